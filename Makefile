@@ -1,0 +1,40 @@
+# egocp: `make reproduce` runs the study, `make test` the test suite.
+# Both create .venv and install the project when it is missing or pyproject.toml changed.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.egocp-installed
+
+.PHONY: setup test test-fast reproduce bench site paper clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
+
+reproduce: $(STAMP)
+	$(BIN)/egocp reproduce
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_geometry.py
+
+site: $(STAMP)
+	@if command -v quarto >/dev/null 2>&1; then quarto render; \
+	else echo "quarto is not on PATH: install it from https://quarto.org/docs/get-started/ and rerun 'make site'"; exit 1; fi
+
+paper:
+	@if command -v latexmk >/dev/null 2>&1; then cd paper && latexmk -pdf -interaction=nonstopmode -halt-on-error main.tex; \
+	else echo "latexmk is not installed (Debian: apt-get install latexmk texlive-latex-recommended texlive-latex-extra)"; exit 1; fi
+
+clean:
+	rm -rf _site .pytest_cache .hypothesis

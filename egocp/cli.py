@@ -1,0 +1,142 @@
+"""Command line: ``egocp calibrate`` (a user's own estimator) and ``egocp reproduce``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .conformal import SplitCP, coverage
+from .data.trajectories import atomic_write_text, read_kitti, read_tum
+from .experiments import resplit_coverage
+from .pairing import paired_scores
+
+READERS = {"tum": read_tum, "kitti": read_kitti}
+
+
+def _read(path: str, fmt: str):
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{path}: no such file")
+    return READERS[fmt](p)
+
+
+def calibrate(args) -> dict:
+    """Run ``egocp calibrate`` and return the summary it prints."""
+    max_diff = None if args.format == "kitti" else args.max_diff
+    weights = {"w_rot": args.w_rot, "w_trans": args.w_trans}
+    cal = paired_scores(_read(args.cal_est, args.format), _read(args.cal_gt, args.format),
+                        args.score, max_diff=max_diff, name=args.cal_est, **weights)
+    cp = SplitCP(alpha=args.alpha).calibrate(cal.scores)
+    radius = float(cp.threshold())
+    summary = {
+        "egocp_version": __version__,
+        "alpha": args.alpha,
+        "score": args.score,
+        **weights,
+        "n_cal": int(len(cal.scores)),
+        "n_cal_unmatched": int(cal.n_unmatched),
+        "threshold": radius,
+    }
+    if args.score in ("geodesic", "chordal"):
+        size = cp.region_size(kind=args.score, **weights)
+        summary["region_rotation_deg"] = float(size.rotation_deg)
+        summary["region_translation"] = float(size.translation)
+    if args.test_est:
+        test = paired_scores(_read(args.test_est, args.format), _read(args.test_gt, args.format),
+                             args.score, max_diff=max_diff, name=args.test_est, **weights)
+        summary["n_test"] = int(len(test.scores))
+        summary["n_test_unmatched"] = int(test.n_unmatched)
+        summary["test_coverage"] = coverage(cp.covers(test.scores))
+    return summary
+
+
+def _print_summary(s: dict) -> None:
+    print(f"calibration pairs: {s['n_cal']} ({s['n_cal_unmatched']} estimate poses unmatched)")
+    print(f"threshold ({s['score']}, alpha={s['alpha']}): {s['threshold']:.6g}")
+    if "region_rotation_deg" in s:
+        print(f"region: up to {s['region_rotation_deg']:.4g} deg of rotation with an exact "
+              f"centre, or {s['region_translation']:.4g} scene units of centre error with an "
+              "exact rotation")
+    if "test_coverage" in s:
+        print(f"test coverage: {s['test_coverage']:.4f} on {s['n_test']} pairs "
+              f"({s['n_test_unmatched']} unmatched); target >= {1 - s['alpha']:.2f}")
+
+
+def reproduce(args) -> int:
+    """Run the stages of the study that exist so far and report what each produced."""
+    t0 = time.time()
+    out = Path(args.results)
+    out.mkdir(parents=True, exist_ok=True)
+    real = Path(args.real_data)
+    gt, est = real / "tum_fr1_xyz_groundtruth.txt", real / "tum_fr1_xyz_rgbdslam_estimate.txt"
+    if gt.is_file() and est.is_file():
+        pairs = paired_scores(read_tum(est), read_tum(gt), "geodesic", name=str(est))
+        table = resplit_coverage(pairs.scores, alpha=args.alpha, n_resplits=args.resplits,
+                                 seed=args.seed, progress=True)
+        path = out / "real_tum_resplits.csv"
+        atomic_write_text(path, table.to_csv(index=False))
+        print(f"TUM fr1/xyz RGBD-SLAM vs ground truth: {len(pairs.scores)} pairs "
+              f"({pairs.n_unmatched} unmatched), {len(table)} random resplits")
+        print(f"mean coverage {table.coverage.mean():.4f} (exact expectation "
+              f"{table.expected_coverage.iloc[0]:.4f}, target >= {1 - args.alpha:.2f}); "
+              f"median threshold {table.threshold.median():.4g}")
+        print(f"wrote {path}")
+    else:
+        print(f"real trajectories not found under {real}: skipping the real-estimator stage")
+    print("stages still to come: synthetic kitchens and predictors (issues 3-4), adaptive CP "
+          "(issue 5), notebooks, site and paper (issue 6)")
+    print(f"done in {time.time() - t0:.1f} s")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="egocp", description=__doc__)
+    p.add_argument("--version", action="version", version=f"egocp {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    c = sub.add_parser("calibrate", help="conformal region for your own estimator's poses")
+    c.add_argument("--cal-est", required=True, help="estimated trajectory (calibration)")
+    c.add_argument("--cal-gt", required=True, help="ground-truth trajectory (calibration)")
+    c.add_argument("--test-est", help="estimated trajectory (test)")
+    c.add_argument("--test-gt", help="ground-truth trajectory (test)")
+    c.add_argument("--format", choices=sorted(READERS), default="tum")
+    c.add_argument("--alpha", type=float, default=0.1)
+    c.add_argument("--score", choices=["geodesic", "chordal", "vector"], default="geodesic")
+    c.add_argument("--w-rot", type=float, default=1.0)
+    c.add_argument("--w-trans", type=float, default=1.0)
+    c.add_argument("--max-diff", type=float, default=0.02,
+                   help="largest timestamp difference for pairing, seconds (TUM)")
+    c.add_argument("--json", help="also write the summary to this JSON file")
+
+    r = sub.add_parser("reproduce", help="run the study")
+    r.add_argument("--results", default="results")
+    r.add_argument("--real-data", default="../shared/data/real")
+    r.add_argument("--alpha", type=float, default=0.1)
+    r.add_argument("--resplits", type=int, default=1000)
+    r.add_argument("--seed", type=int, default=0)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "calibrate":
+            if bool(args.test_est) != bool(args.test_gt):
+                raise ValueError("--test-est and --test-gt: give both or neither")
+            summary = calibrate(args)
+            _print_summary(summary)
+            if args.json:
+                atomic_write_text(args.json, json.dumps(summary, indent=2) + "\n")
+            return 0
+        return reproduce(args)
+    except ValueError as exc:
+        print(f"egocp {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

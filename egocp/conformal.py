@@ -1,0 +1,461 @@
+"""Split conformal prediction for pose scores: standard, normalized and Mondrian.
+
+Given ``n`` calibration scores that are exchangeable with a test score, the threshold
+``q_hat`` = the ``k``-th smallest calibration score with ``k = ceil((n + 1)(1 - alpha))``
+covers the test score with probability at least ``1 - alpha`` (and below
+``1 - alpha + 1 / (n + 1)`` for continuous scores). Three variants share that rule:
+
+* standard: one threshold for all frames;
+* normalized (Romano et al. 2019 style, with a difficulty scale ``sigma``): calibrate on
+  ``s / sigma`` and give each frame the radius ``q_hat * sigma``;
+* Mondrian: one threshold per bin (for example quartiles of predicted difficulty), which
+  guarantees ``1 - alpha`` within every bin.
+
+Also here: coverage metrics, including coverage by quantile bins of any stratifier, the
+paper's Q4 identity and region sizes in degrees and scene units.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from decimal import Decimal
+from fractions import Fraction
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+
+from .geometry.scores import radius_to_extent
+from .geometry.validation import as_scores, as_sigma, check_alpha
+
+__all__ = [
+    "alpha_fraction",
+    "conformal_rank",
+    "conformal_quantile",
+    "expected_coverage",
+    "SplitCP",
+    "coverage",
+    "quantile_bins",
+    "fit_bin_edges",
+    "assign_bins",
+    "stratified_coverage",
+    "q4_identity",
+    "RegionSize",
+    "region_size",
+]
+
+
+def alpha_fraction(alpha) -> Fraction:
+    """The miscoverage level as an exact fraction of what the user wrote.
+
+    A float is read through its shortest round-trip decimal (``0.1`` is ``1/10``, not the
+    binary double just above it), so that ``(n + 1)(1 - alpha)`` is computed exactly.
+
+    Parameters
+    ----------
+    alpha : float, int, str, Decimal or Fraction
+        In the open interval (0, 1).
+    """
+    check_alpha(alpha)
+    if isinstance(alpha, Fraction):
+        return alpha
+    if isinstance(alpha, (str, Decimal)):
+        return Fraction(alpha)
+    if isinstance(alpha, (int, np.integer)):
+        return Fraction(int(alpha))
+    return Fraction(repr(float(alpha)))
+
+
+def conformal_rank(n: int, alpha) -> int:
+    """Rank ``k = ceil((n + 1)(1 - alpha))`` of the split-conformal quantile, exactly.
+
+    Parameters
+    ----------
+    n : int
+        Number of calibration scores (>= 1).
+    alpha : float or Fraction
+        Miscoverage level in (0, 1).
+
+    Returns
+    -------
+    int
+        ``k`` in ``1 .. n + 1``; ``k = n + 1`` means the threshold is infinite.
+
+    Examples
+    --------
+    >>> conformal_rank(9, 0.1), conformal_rank(29, 0.1), conformal_rank(8, 0.1)
+    (9, 27, 9)
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n: need at least one calibration score, got {n!r}")
+    a = alpha_fraction(alpha)
+    num = (int(n) + 1) * (a.denominator - a.numerator)
+    return -(-num // a.denominator)
+
+
+def expected_coverage(n: int, alpha) -> float:
+    """Marginal coverage ``k / (n + 1)`` of split CP with continuous scores.
+
+    It lies in ``[1 - alpha, 1 - alpha + 1 / (n + 1))``; 1.0 when the threshold is infinite.
+    """
+    k = conformal_rank(n, alpha)
+    return min(1.0, k / (n + 1))
+
+
+def conformal_quantile(scores, alpha) -> float:
+    """Split-conformal threshold: the ``k``-th smallest score, ``k = ceil((n+1)(1-alpha))``.
+
+    Parameters
+    ----------
+    scores : array_like, shape (n,)
+        Finite calibration scores.
+    alpha : float
+        Miscoverage level in (0, 1), read exactly (see :func:`alpha_fraction`).
+
+    Returns
+    -------
+    float
+        The threshold, or ``inf`` (with a :class:`UserWarning`) when ``k > n``: too few
+        calibration scores for the requested level.
+
+    Notes
+    -----
+    O(n) selection (``numpy.partition``); memory: one copy of the scores.
+    """
+    s = as_scores(scores, "scores")
+    n = len(s)
+    k = conformal_rank(n, alpha)
+    if k > n:
+        warnings.warn(
+            f"conformal_quantile: n={n} calibration scores are too few for alpha={alpha} "
+            f"(rank k={k} > n); the threshold is infinite. Need n >= {math.ceil(1 / float(alpha_fraction(alpha))) - 1}.",
+            UserWarning,
+            stacklevel=2,
+        )
+        return math.inf
+    return float(np.partition(s, k - 1)[k - 1])
+
+
+def _as_labels(bins, n: int, name: str = "bins") -> np.ndarray:
+    b = np.asarray(bins)
+    if b.shape != (n,):
+        raise ValueError(f"{name}: expected shape ({n},) to match the scores, got {b.shape}")
+    if b.dtype.kind == "f":
+        bad = ~np.isfinite(b)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{name}: non-finite bin label {b[i]!r} at index {i}")
+    return b
+
+
+class SplitCP:
+    """Split conformal prediction with optional normalization and Mondrian bins.
+
+    Parameters
+    ----------
+    alpha : float
+        Target miscoverage in (0, 1); coverage is at least ``1 - alpha``.
+
+    Attributes
+    ----------
+    q_hat_ : float
+        Threshold of standard/normalized CP (in units of ``score / sigma``).
+    q_by_bin_ : dict
+        Mondrian thresholds per bin label.
+    n_cal_ : int
+        Calibration set size; ``n_by_bin_`` per bin for Mondrian CP.
+
+    Examples
+    --------
+    >>> cp = SplitCP(alpha=0.1).calibrate(np.arange(1.0, 20.0))
+    >>> float(cp.threshold())
+    18.0
+    >>> cp.covers(np.array([17.5, 18.5])).tolist()
+    [True, False]
+    """
+
+    def __init__(self, alpha: float = 0.1):
+        check_alpha(alpha)
+        self.alpha = alpha
+        self.q_hat_: float | None = None
+        self.q_by_bin_: dict | None = None
+
+    def __repr__(self) -> str:
+        state = "uncalibrated" if not hasattr(self, "mode_") else f"{self.mode_}, n_cal={self.n_cal_}"
+        return f"SplitCP(alpha={self.alpha}, {state})"
+
+    def calibrate(self, scores, sigma=None, bins=None) -> "SplitCP":
+        """Compute the threshold(s) from calibration scores.
+
+        Parameters
+        ----------
+        scores : array_like, shape (n,)
+            Calibration non-conformity scores (finite).
+        sigma : array_like, shape (n,), optional
+            Per-frame difficulty scale (finite, > 0): normalized CP on ``scores / sigma``.
+        bins : array_like, shape (n,), optional
+            Per-frame bin labels: Mondrian CP, one threshold per label.
+
+        Returns
+        -------
+        SplitCP
+            ``self``, calibrated.
+        """
+        s = as_scores(scores, "scores")
+        n = len(s)
+        self.normalized_ = sigma is not None
+        if self.normalized_:
+            s = s / as_sigma(sigma, n, "sigma")
+        self.n_cal_ = n
+        if bins is None:
+            self.q_hat_ = conformal_quantile(s, self.alpha)
+            self.q_by_bin_ = None
+            self.mode_ = "normalized" if self.normalized_ else "standard"
+        else:
+            labels = _as_labels(bins, n)
+            self.q_by_bin_, self.n_by_bin_ = {}, {}
+            for label in np.unique(labels):
+                members = s[labels == label]
+                key = label.item() if hasattr(label, "item") else label
+                self.n_by_bin_[key] = len(members)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    q = conformal_quantile(members, self.alpha)
+                if math.isinf(q):
+                    warnings.warn(f"SplitCP: bin {key!r} has only {len(members)} calibration "
+                                  f"scores; its threshold is infinite", UserWarning, stacklevel=2)
+                self.q_by_bin_[key] = q
+            self.q_hat_ = None
+            self.mode_ = "mondrian-normalized" if self.normalized_ else "mondrian"
+        return self
+
+    def _check_calibrated(self):
+        if not hasattr(self, "mode_"):
+            raise RuntimeError("SplitCP: call calibrate() before threshold() or covers()")
+
+    def threshold(self, sigma=None, bins=None, n: int | None = None) -> np.ndarray:
+        """Per-frame region radius ``q_hat * sigma`` (or the bin's threshold).
+
+        Parameters
+        ----------
+        sigma : array_like, shape (N,), optional
+            Required exactly when calibrated with ``sigma``.
+        bins : array_like, shape (N,), optional
+            Required exactly when calibrated with ``bins``; every label must have been
+            seen in calibration.
+        n : int, optional
+            For standard CP, the number of frames to broadcast the single threshold to.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,) or () for standard CP without ``n``
+            Radii in score units (``inf`` where the calibration set was too small).
+        """
+        self._check_calibrated()
+        if (sigma is not None) != self.normalized_:
+            raise ValueError("sigma: " + ("required: this SplitCP was calibrated with sigma"
+                                          if self.normalized_ else
+                                          "given, but this SplitCP was calibrated without sigma"))
+        if (bins is not None) != (self.q_by_bin_ is not None):
+            raise ValueError("bins: " + ("required: this SplitCP was calibrated with bins"
+                                         if self.q_by_bin_ is not None else
+                                         "given, but this SplitCP was calibrated without bins"))
+        size = None
+        if sigma is not None:
+            size = len(np.atleast_1d(np.asarray(sigma)))
+        elif bins is not None:
+            size = len(np.asarray(bins))
+        elif n is not None:
+            size = int(n)
+        if self.q_by_bin_ is None:
+            base = np.asarray(self.q_hat_) if size is None else np.full(size, self.q_hat_)
+        else:
+            labels = _as_labels(bins, size)
+            base = np.empty(size)
+            seen = np.zeros(size, dtype=bool)
+            for key, q in self.q_by_bin_.items():
+                m = labels == key
+                base[m] = q
+                seen |= m
+            if not seen.all():
+                i = int(np.flatnonzero(~seen)[0])
+                raise ValueError(f"bins: label {labels[i]!r} at index {i} was not in the "
+                                 f"calibration bins {sorted(self.q_by_bin_)}")
+        if sigma is not None:
+            base = base * as_sigma(sigma, size, "sigma")
+        return base
+
+    def covers(self, scores, sigma=None, bins=None) -> np.ndarray:
+        """Whether each test score lies inside its region (``score <= radius``).
+
+        Parameters
+        ----------
+        scores : array_like, shape (N,)
+            Test scores (finite).
+        sigma, bins : array_like, shape (N,), optional
+            As in :meth:`threshold`.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (N,)
+        """
+        s = as_scores(scores, "scores", allow_empty=True)
+        if sigma is not None:
+            as_sigma(sigma, len(s), "sigma")
+        if bins is not None:
+            _as_labels(bins, len(s))
+        return s <= self.threshold(sigma=sigma, bins=bins, n=len(s))
+
+    def region_size(self, kind: str = "geodesic", sigma=None, bins=None, w_rot: float = 1.0,
+                    w_trans: float = 1.0) -> "RegionSize":
+        """Regions in degrees and scene units (see :func:`region_size`)."""
+        return region_size(self.threshold(sigma=sigma, bins=bins), kind, w_rot, w_trans)
+
+
+def coverage(covered) -> float:
+    """Fraction of frames covered.
+
+    Parameters
+    ----------
+    covered : array_like of bool, shape (N,), N >= 1
+    """
+    c = np.asarray(covered)
+    if c.ndim != 1 or c.size == 0:
+        raise ValueError(f"covered: expected a non-empty 1-D array, got shape {c.shape}")
+    if c.dtype != bool:
+        if not np.isin(c, (0, 1)).all():
+            raise ValueError("covered: expected booleans (or 0/1)")
+        c = c.astype(bool)
+    return float(c.mean())
+
+
+def quantile_bins(values, n_bins: int = 4, name: str = "strata") -> np.ndarray:
+    """Equal-count bins by rank: 0 for the lowest ``1 / n_bins`` of values, ``n_bins - 1``
+    for the top (the paper's "Q4" when ``n_bins = 4``).
+
+    Ties are broken by frame order (stable sort), so bin sizes differ by at most one even
+    when many values are equal (for example a still camera's zero displacement).
+
+    Parameters
+    ----------
+    values : array_like, shape (N,)
+    n_bins : int
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (N,)
+    """
+    v = as_scores(values, name)
+    if int(n_bins) != n_bins or n_bins < 1:
+        raise ValueError(f"n_bins: expected a positive integer, got {n_bins!r}")
+    order = np.argsort(v, kind="stable")
+    rank = np.empty(len(v), dtype=np.int64)
+    rank[order] = np.arange(len(v))
+    return (rank * int(n_bins)) // len(v)
+
+
+def fit_bin_edges(values, n_bins: int = 4) -> np.ndarray:
+    """Interior quantile edges (n_bins - 1,) of calibration values, for :func:`assign_bins`.
+
+    Used for Mondrian CP: edges are fitted on the calibration stratifier only and then
+    applied to test frames, so that bins are defined before any test outcome is seen.
+    """
+    v = as_scores(values, "values")
+    return np.quantile(v, np.arange(1, n_bins) / n_bins)
+
+
+def assign_bins(values, edges) -> np.ndarray:
+    """Bin index (N,) in ``0 .. len(edges)`` of each value: ``i`` where ``edges[i-1] < v <= edges[i]``."""
+    v = as_scores(values, "values", allow_empty=True)
+    return np.searchsorted(np.asarray(edges, dtype=np.float64), v, side="left")
+
+
+def stratified_coverage(covered, strata, n_bins: int = 4) -> pd.DataFrame:
+    """Coverage within equal-count quantile bins of a stratifier.
+
+    Parameters
+    ----------
+    covered : array_like of bool, shape (N,)
+        Per-frame coverage indicators.
+    strata : array_like, shape (N,)
+        The stratifier: a frame's own score (the paper's Q4 metric, circular), a covariate
+        known before the outcome (camera displacement) or a predicted difficulty.
+    n_bins : int
+        Number of quantile bins (4: quartiles).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per bin with columns ``bin`` (1 = lowest, ``n_bins`` = top), ``n``,
+        ``n_covered``, ``coverage``, ``lo``, ``hi`` (the stratifier's range in the bin).
+    """
+    c = np.asarray(covered).astype(bool)
+    v = as_scores(strata, "strata")
+    if c.shape != v.shape:
+        raise ValueError(f"mismatched lengths: covered={c.shape[0] if c.ndim else 0}, strata={len(v)}")
+    b = quantile_bins(v, n_bins)
+    rows = []
+    for i in range(int(n_bins)):
+        m = b == i
+        k = int(m.sum())
+        rows.append({
+            "bin": i + 1,
+            "n": k,
+            "n_covered": int(c[m].sum()),
+            "coverage": float(c[m].mean()) if k else math.nan,
+            "lo": float(v[m].min()) if k else math.nan,
+            "hi": float(v[m].max()) if k else math.nan,
+        })
+    return pd.DataFrame(rows)
+
+
+def q4_identity(c, top: float = 0.25):
+    """Top-bin coverage forced by the marginal coverage when bins are the frames' own scores.
+
+    Standard CP misses exactly the frames whose score exceeds one threshold, so all misses
+    fall in the top ``top`` fraction by own score: its coverage is
+    ``(c - (1 - top)) / top`` for ``c >= 1 - top`` (0.6 at ``c = 0.9`` with quartiles)
+    and 0 below. The paper's Q4 metric for standard CP is therefore fixed by ``c`` alone.
+
+    Parameters
+    ----------
+    c : float or array_like
+        Marginal test coverage.
+    top : float
+        Size of the top bin as a fraction (0.25 for Q4).
+    """
+    c = np.asarray(c, dtype=np.float64)
+    out = np.clip((c - (1.0 - top)) / top, 0.0, 1.0)
+    return float(out) if out.ndim == 0 else out
+
+
+class RegionSize(NamedTuple):
+    """Region extents: largest pure rotation (degrees) and pure translation (scene units)."""
+
+    rotation_deg: np.ndarray
+    translation: np.ndarray
+
+
+def region_size(radius, kind: str = "geodesic", w_rot: float = 1.0,
+                w_trans: float = 1.0) -> RegionSize:
+    """Turn score radii into what a person reads.
+
+    Parameters
+    ----------
+    radius : float or array_like, shape (N,)
+        Radii from :meth:`SplitCP.threshold` (score units).
+    kind : {"geodesic", "chordal"}
+        Score the radii refer to.
+    w_rot, w_trans : float
+        Score weights used for calibration.
+
+    Returns
+    -------
+    RegionSize
+        ``rotation_deg``: the largest rotation error (degrees, <= 180) a pose with an exact
+        centre may have and still be inside; ``translation``: the largest centre error
+        (scene units) with an exact rotation.
+    """
+    rot, trans = radius_to_extent(radius, kind, w_rot, w_trans)
+    return RegionSize(rot, trans)

@@ -1,0 +1,220 @@
+"""TUM and KITTI trajectory files, and timestamp association.
+
+Formats exactly as the ecosystem writes them (evo's conventions):
+
+* TUM: one pose a line, ``timestamp tx ty tz qx qy qz qw``, camera-to-world, space
+  separated, ``#`` comment lines; the quaternion is x, y, z, w (egocp is w-first inside).
+* KITTI: one pose a line, the 12 entries of the row-major 3x4 camera-to-world ``[R | t]``,
+  no timestamps (frame index instead).
+
+Readers refuse malformed lines with the file and line number, normalise quaternions within
+1e-3 (refused beyond), project near-rotations (KITTI prints 7 digits) onto SO(3) within
+1e-6 and keep duplicate timestamps as they are. Writers write to a temporary file and
+rename, so an interrupted write never leaves half a file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry import Poses
+from ..geometry.so3 import _unit_quat_to_matrix
+from ..geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
+
+__all__ = ["Trajectory", "read_tum", "write_tum", "read_kitti", "write_kitti", "associate",
+           "atomic_write_text"]
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Timestamped camera-to-world poses.
+
+    Parameters
+    ----------
+    timestamps : numpy.ndarray, shape (N,)
+        Seconds (TUM) or frame indices (KITTI); duplicates are kept.
+    poses : Poses, length N
+    """
+
+    timestamps: np.ndarray
+    poses: Poses
+
+    def __post_init__(self):
+        ts = np.asarray(self.timestamps, dtype=np.float64)
+        if ts.shape != (len(self.poses),):
+            raise ValueError(f"timestamps: expected shape ({len(self.poses)},), got {ts.shape}")
+        object.__setattr__(self, "timestamps", ts)
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+    def __getitem__(self, index) -> "Trajectory":
+        idx = np.atleast_1d(np.arange(len(self))[index])
+        return Trajectory(self.timestamps[idx], self.poses[idx])
+
+
+def _numeric_lines(path: Path, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``width`` floats and their 1-based line numbers; comments/blank skipped."""
+    rows, line_no = [], []
+    with open(path, encoding="utf-8") as fh:
+        for no, line in enumerate(fh, start=1):
+            text = line.strip()
+            if not text or text.startswith("#"):
+                continue
+            parts = text.replace(",", " ").split()
+            if len(parts) != width:
+                raise ValueError(f"{path}:{no}: expected {width} values, got {len(parts)}: {text[:80]!r}")
+            try:
+                vals = [float(p) for p in parts]
+            except ValueError:
+                raise ValueError(f"{path}:{no}: not a number in {text[:80]!r}") from None
+            rows.append(vals)
+            line_no.append(no)
+    arr = np.array(rows, dtype=np.float64).reshape(-1, width)
+    lines = np.array(line_no, dtype=np.int64)
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{path}:{lines[i]}: non-finite value in pose")
+    return arr, lines
+
+
+def read_tum(path) -> Trajectory:
+    """Read a TUM trajectory (``timestamp tx ty tz qx qy qz qw``, camera-to-world).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Trajectory
+        Timestamps in seconds, poses with centres in the file's units (metres for TUM).
+
+    Raises
+    ------
+    ValueError
+        Naming the file and line of a malformed row or a quaternion whose norm is outside
+        ``1 +- 1e-3``.
+    """
+    path = Path(path)
+    arr, lines = _numeric_lines(path, 8)
+    q_xyzw = arr[:, 4:8]
+    norm = np.linalg.norm(q_xyzw, axis=1)
+    bad = np.abs(1.0 - norm) > QUAT_NORM_TOL
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{path}:{lines[i]}: quaternion norm {norm[i]:.6g} is outside 1 +- {QUAT_NORM_TOL:g}")
+    q_wxyz = np.roll(q_xyzw / norm[:, None], 1, axis=1)
+    return Trajectory(arr[:, 0], Poses(_unit_quat_to_matrix(q_wxyz), arr[:, 1:4], validate=False))
+
+
+def _project_to_so3(R: np.ndarray, path: Path, lines: np.ndarray) -> np.ndarray:
+    gram = np.einsum("nki,nkj->nij", R, R) - np.eye(3)
+    err = np.abs(gram).max(axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = (err > ORTHONORMAL_TOL) | (det <= 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{path}:{lines[i]}: not a rotation (max |R^T R - I| = {err[i]:.3g}, det = {det[i]:.6g})")
+    U, _, Vt = np.linalg.svd(R)
+    return U @ Vt
+
+
+def read_kitti(path, timestamps=None) -> Trajectory:
+    """Read a KITTI pose file (12 values a line: row-major 3x4 camera-to-world ``[R | t]``).
+
+    Parameters
+    ----------
+    path : str or Path
+    timestamps : array_like, shape (N,), optional
+        Times for the poses (KITTI files carry none); default: frame index 0..N-1.
+
+    Returns
+    -------
+    Trajectory
+        Rotations projected onto SO(3) (the files print 7 digits; refused beyond 1e-6).
+    """
+    path = Path(path)
+    arr, lines = _numeric_lines(path, 12)
+    T = arr.reshape(-1, 3, 4)
+    R = _project_to_so3(T[:, :, :3], path, lines)
+    ts = np.arange(len(arr), dtype=np.float64) if timestamps is None else np.asarray(timestamps, float)
+    return Trajectory(ts, Poses(R, T[:, :, 3], validate=False))
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _rows_text(mat: np.ndarray) -> str:
+    # np.savetxt's default "%.18e" with spaces is what evo writes; it round-trips exactly.
+    return "".join(" ".join(f"{v:.18e}" for v in row) + "\n" for row in mat)
+
+
+def write_tum(path, traj: Trajectory) -> None:
+    """Write a TUM file (``timestamp tx ty tz qx qy qz qw``) atomically, as evo does."""
+    q_wxyz = traj.poses.quat_wxyz()
+    mat = np.column_stack([traj.timestamps, traj.poses.c, np.roll(q_wxyz, -1, axis=1)])
+    atomic_write_text(path, _rows_text(mat))
+
+
+def write_kitti(path, traj: Trajectory) -> None:
+    """Write a KITTI file (row-major 3x4 camera-to-world per line) atomically."""
+    T = np.concatenate([traj.poses.R, traj.poses.c[:, :, None]], axis=2).reshape(-1, 12)
+    atomic_write_text(path, _rows_text(T))
+
+
+def associate(times_a, times_b, max_diff: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+    """Pair each time in ``a`` with the nearest time in ``b`` within ``max_diff``.
+
+    As evo's ``matching_time_indices``: every ``a`` entry takes its nearest ``b`` entry
+    (the first of equal ones); entries with no partner within ``max_diff`` are left out
+    of the pairing (their count is ``len(times_a) - len(ia)``).
+
+    Parameters
+    ----------
+    times_a, times_b : array_like, shape (Na,), (Nb,)
+        Timestamps (seconds), for example estimate and ground truth.
+    max_diff : float
+        Largest accepted time difference (seconds).
+
+    Returns
+    -------
+    ia, ib : numpy.ndarray of int
+        Indices into ``a`` and ``b`` of the matched pairs, in ``a``'s order.
+    """
+    a = np.asarray(times_a, dtype=np.float64)
+    b = np.asarray(times_b, dtype=np.float64)
+    if a.ndim != 1 or b.ndim != 1:
+        raise ValueError("times_a, times_b: expected 1-D arrays")
+    if len(b) == 0 or len(a) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    order = np.argsort(b, kind="stable")
+    bs = b[order]
+    pos = np.searchsorted(bs, a)
+    # leftmost of equal values on each side: argmin's first-index choice for sorted b
+    left = np.searchsorted(bs, bs[np.clip(pos - 1, 0, len(bs) - 1)], side="left")
+    right = np.searchsorted(bs, bs[np.clip(pos, 0, len(bs) - 1)], side="left")
+    dl, dr = np.abs(a - bs[left]), np.abs(bs[right] - a)
+    tie_right_first = (dr == dl) & (order[right] < order[left])
+    pick = np.where((dr < dl) | tie_right_first, right, left)
+    d = np.abs(a - bs[pick])
+    keep = d <= max_diff
+    return np.flatnonzero(keep), order[pick[keep]]

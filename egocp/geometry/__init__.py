@@ -1,0 +1,43 @@
+"""SO(3)/SE(3) geometry in numpy float64: pose conventions, exp/log maps and scores.
+
+Torch twins of the same functions (differentiable, any device) live in
+:mod:`egocp.geometry.torch`.
+"""
+
+from .scores import SCORE_KINDS, euclidean_score, geodesic_score, radius_to_extent, score
+from .se3 import Poses, compose, relative_pose, se3_exp, se3_log, se3_power
+from .so3 import (
+    canonical_quat_wxyz,
+    hat,
+    matrix_to_quat_wxyz,
+    quat_wxyz_to_matrix,
+    rotation_angle,
+    so3_exp,
+    so3_log,
+    vee,
+)
+from .validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
+
+__all__ = [
+    "Poses",
+    "quat_wxyz_to_matrix",
+    "matrix_to_quat_wxyz",
+    "canonical_quat_wxyz",
+    "hat",
+    "vee",
+    "so3_exp",
+    "so3_log",
+    "rotation_angle",
+    "geodesic_score",
+    "euclidean_score",
+    "score",
+    "radius_to_extent",
+    "SCORE_KINDS",
+    "relative_pose",
+    "compose",
+    "se3_log",
+    "se3_exp",
+    "se3_power",
+    "ORTHONORMAL_TOL",
+    "QUAT_NORM_TOL",
+]

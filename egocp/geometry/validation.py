@@ -1,0 +1,158 @@
+"""Input checks shared by the geometry and conformal code.
+
+Every check raises :class:`ValueError` that names the argument and the first bad index,
+so that a user can find the offending frame in their own data. Nothing is ever dropped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Largest allowed entry of ``|R^T R - I|`` for a matrix to count as a rotation.
+ORTHONORMAL_TOL = 1e-6
+
+#: Largest allowed ``|1 - ||q|| |`` before a quaternion is refused (otherwise normalised).
+QUAT_NORM_TOL = 1e-3
+
+
+def first_index(mask: np.ndarray) -> tuple[int, ...]:
+    """Index (as a tuple) of the first ``True`` entry of ``mask`` in C order."""
+    flat = int(np.flatnonzero(mask.ravel())[0])
+    return tuple(int(i) for i in np.unravel_index(flat, mask.shape))
+
+
+def _format_index(idx: tuple[int, ...]) -> str:
+    return str(idx[0]) if len(idx) == 1 else str(idx)
+
+
+def as_finite_array(x, name: str, tail: tuple[int, ...] | None = None,
+                    dtype=np.float64) -> np.ndarray:
+    """Convert ``x`` to a float array, check its trailing shape and finiteness.
+
+    Parameters
+    ----------
+    x : array_like
+        The input.
+    name : str
+        Argument name used in error messages.
+    tail : tuple of int, optional
+        Required trailing shape, for example ``(3, 3)``; a single item of that shape is
+        promoted to a batch of one.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N, *tail)`` float64 array (or the input's shape when ``tail`` is None).
+    """
+    try:
+        arr = np.asarray(x, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: cannot be read as a {np.dtype(dtype).name} array ({exc})") from None
+    if tail is not None:
+        if arr.shape == tail:
+            arr = arr[None]
+        if arr.ndim != len(tail) + 1 or arr.shape[1:] != tail:
+            want = "(N, " + ", ".join(map(str, tail)) + ")"
+            raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = first_index(bad)
+        raise ValueError(
+            f"{name}: non-finite value {arr[idx]!r} at index {_format_index(idx[:1] if tail else idx)}"
+        )
+    return arr
+
+
+def as_scores(x, name: str = "scores", allow_empty: bool = False) -> np.ndarray:
+    """Validate a 1-D array of finite scores.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Non-conformity scores.
+    name : str
+        Argument name used in error messages.
+    allow_empty : bool
+        Whether ``N = 0`` is acceptable.
+    """
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = arr[None]
+    if arr.ndim != 1:
+        raise ValueError(f"{name}: expected a 1-D array, got shape {arr.shape}")
+    if arr.size == 0 and not allow_empty:
+        raise ValueError(f"{name}: is empty (a calibration set needs at least one score)")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name}: non-finite value {arr[i]!r} at index {i}")
+    return arr
+
+
+def as_sigma(x, n: int, name: str = "sigma") -> np.ndarray:
+    """Validate per-frame difficulty scales: finite and strictly positive, length ``n``."""
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name}: expected shape ({n},) to match the scores, got {arr.shape}")
+    bad = ~np.isfinite(arr) | (arr <= 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"{name}: must be finite and > 0, got {arr[i]!r} at index {i} "
+            "(floor sigma instead of dropping the frame)"
+        )
+    return arr
+
+
+def check_same_length(**arrays) -> int:
+    """Check that all given arrays share their first dimension and return it."""
+    lengths = {k: len(v) for k, v in arrays.items()}
+    if len(set(lengths.values())) > 1:
+        desc = ", ".join(f"{k}={v}" for k, v in lengths.items())
+        raise ValueError(f"mismatched lengths: {desc}")
+    return next(iter(lengths.values()))
+
+
+def check_rotations(R: np.ndarray, name: str = "R", tol: float = ORTHONORMAL_TOL) -> None:
+    """Refuse matrices that are not rotations.
+
+    Parameters
+    ----------
+    R : numpy.ndarray, shape (N, 3, 3)
+        Candidate rotation matrices (already finite-checked).
+    tol : float
+        Largest allowed entry of ``|R^T R - I|``; ``det(R)`` must be positive.
+    """
+    if len(R) == 0:
+        return
+    gram = np.einsum("nki,nkj->nij", R, R)
+    gram[:, [0, 1, 2], [0, 1, 2]] -= 1.0
+    err = np.abs(gram).max(axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = (err > tol) | (det <= 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"{name}: matrix at index {i} is not a rotation "
+            f"(max |R^T R - I| = {err[i]:.3g} > {tol:g} or det = {det[i]:.6g} <= 0)"
+        )
+
+
+def check_alpha(alpha) -> None:
+    """Refuse a miscoverage level outside the open interval (0, 1)."""
+    try:
+        a = float(alpha)
+    except (TypeError, ValueError):
+        raise ValueError(f"alpha: must be a number in (0, 1), got {alpha!r}") from None
+    if not (0.0 < a < 1.0):
+        raise ValueError(f"alpha: must lie in the open interval (0, 1), got {alpha!r}")
+
+
+def check_weight(w, name: str) -> float:
+    """Score weights must be finite and non-negative."""
+    w = float(w)
+    if not np.isfinite(w) or w < 0:
+        raise ValueError(f"{name}: must be finite and >= 0, got {w!r}")
+    return w
