@@ -145,7 +145,7 @@ def _as_labels(bins, n: int, name: str = "bins") -> np.ndarray:
         bad = ~np.isfinite(b)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"{name}: non-finite bin label {b[i]!r} at index {i}")
+            raise ValueError(f"{name}: non-finite bin label {float(b[i])!r} at index {i}")
     return b
 
 
@@ -280,7 +280,8 @@ class SplitCP:
                 seen |= m
             if not seen.all():
                 i = int(np.flatnonzero(~seen)[0])
-                raise ValueError(f"bins: label {labels[i]!r} at index {i} was not in the "
+                bad = labels[i].item() if hasattr(labels[i], "item") else labels[i]
+                raise ValueError(f"bins: label {bad!r} at index {i} was not in the "
                                  f"calibration bins {sorted(self.q_by_bin_)}")
         if sigma is not None:
             base = base * as_sigma(sigma, size, "sigma")

@@ -58,7 +58,7 @@ def as_finite_array(x, name: str, tail: tuple[int, ...] | None = None,
     if bad.any():
         idx = first_index(bad)
         raise ValueError(
-            f"{name}: non-finite value {arr[idx]!r} at index {_format_index(idx[:1] if tail else idx)}"
+            f"{name}: non-finite value {float(arr[idx])!r} at index {_format_index(idx[:1] if tail else idx)}"
         )
     return arr
 
@@ -85,7 +85,7 @@ def as_scores(x, name: str = "scores", allow_empty: bool = False) -> np.ndarray:
     bad = ~np.isfinite(arr)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{name}: non-finite value {arr[i]!r} at index {i}")
+        raise ValueError(f"{name}: non-finite value {float(arr[i])!r} at index {i}")
     return arr
 
 
@@ -100,7 +100,7 @@ def as_sigma(x, n: int, name: str = "sigma") -> np.ndarray:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(
-            f"{name}: must be finite and > 0, got {arr[i]!r} at index {i} "
+            f"{name}: must be finite and > 0, got {float(arr[i])!r} at index {i} "
             "(floor sigma instead of dropping the frame)"
         )
     return arr

@@ -1,0 +1,57 @@
+"""The project's own promises: set-up commands, CI entry point, site config, clean notebooks."""
+
+import json
+import re
+import tomllib
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_readme_shows_the_two_commands():
+    text = (ROOT / "README.md").read_text()
+    assert "make reproduce" in text and "make test" in text
+
+
+def test_ci_runs_make_test_and_hides_no_failure():
+    text = (ROOT / ".ci" / "run").read_text()
+    assert "make test" in text
+    assert "set -euo pipefail" in text
+    assert "|| true" not in text
+
+
+def test_torch_is_pinned_and_dependencies_declared():
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    deps = meta["dependencies"]
+    assert "torch==2.13.0" in deps
+    names = {re.split(r"[<>=!\[ ]", d)[0] for d in deps}
+    for need in ["numpy", "scipy", "pandas", "matplotlib", "kornia", "opencv-python-headless",
+                 "papermill", "ipykernel", "jupyterlab", "tqdm"]:
+        assert need in names
+    dev = {re.split(r"[<>=!\[ ]", d)[0] for d in meta["optional-dependencies"]["dev"]}
+    assert {"pytest", "hypothesis"} <= dev
+    assert meta["scripts"]["egocp"] == "egocp.cli:main"
+
+
+def test_makefile_reinstalls_when_pyproject_changes():
+    text = (ROOT / "Makefile").read_text()
+    assert re.search(r"^\$\(STAMP\): pyproject\.toml", text, re.M)
+    for target in ("test", "reproduce", "bench", "site", "paper"):
+        assert re.search(rf"^{target}:", text, re.M), target
+
+
+def test_quarto_site_pages_exist_and_nothing_is_executed_by_quarto():
+    cfg = yaml.safe_load((ROOT / "_quarto.yml").read_text())
+    assert cfg["project"]["type"] == "website"
+    assert cfg["execute"]["enabled"] is False
+    for item in cfg["website"]["navbar"]["left"]:
+        assert (ROOT / item["href"]).is_file(), item["href"]
+
+
+def test_notebooks_are_stored_without_outputs():
+    for nb in (ROOT / "notebooks").glob("*.ipynb"):
+        cells = json.loads(nb.read_text())["cells"]
+        assert not any(c.get("outputs") for c in cells), f"{nb.name} is committed with outputs"
+        assert not any(c.get("execution_count") for c in cells), f"{nb.name} has execution counts"
