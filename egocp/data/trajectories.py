@@ -185,7 +185,9 @@ def associate(times_a, times_b, max_diff: float = 0.02) -> tuple[np.ndarray, np.
     """Pair each time in ``a`` with the nearest time in ``b`` within ``max_diff``.
 
     As evo's ``matching_time_indices``: every ``a`` entry takes its nearest ``b`` entry
-    (the first of equal ones); entries with no partner within ``max_diff`` are left out
+    (of equally near ones, the first in ``b``'s order; unlike evo's ``argmin`` over
+    rounded differences, "nearest" is decided exactly, which differs only for times of
+    wildly different magnitude); entries with no partner within ``max_diff`` are left out
     of the pairing (their count is ``len(times_a) - len(ia)``).
 
     Parameters

@@ -45,10 +45,12 @@ class TorchPoses(NamedTuple):
 
 
 def _t(x, like: torch.Tensor | None = None) -> torch.Tensor:
+    """A tensor of ``x``: float64 on the CPU for numpy input, or ``like``'s dtype and device."""
+    if like is not None:
+        return torch.as_tensor(x).to(dtype=like.dtype, device=like.device)
     if isinstance(x, torch.Tensor):
         return x
-    kw = {"dtype": like.dtype, "device": like.device} if like is not None else {"dtype": torch.float64}
-    return torch.as_tensor(x, **kw)
+    return torch.as_tensor(x, dtype=torch.float64)
 
 
 def as_torch_poses(p, device=None, dtype=None) -> TorchPoses:
@@ -147,7 +149,12 @@ def rotation_angle(Ra: torch.Tensor, Rb: torch.Tensor | None = None) -> torch.Te
         Rb = torch.eye(3, dtype=Ra.dtype, device=Ra.device).expand_as(Ra)
     Rb = _t(Rb, Ra)
     two_cos = (Ra * Rb).sum(dim=(-2, -1)) - 1.0
-    v = torch.linalg.cross(Rb, Ra, dim=-1).sum(dim=-2)
+    # sum_i b_i x a_i over rows, from separately rounded products: with Ra == Rb every
+    # difference is exactly 0 (a fused multiply-add in linalg.cross would leave ~1e-17
+    # and a random gradient at zero error).
+    a0, a1, a2 = Ra.unbind(-1)
+    b0, b1, b2 = Rb.unbind(-1)
+    v = torch.stack([b1 * a2 - b2 * a1, b2 * a0 - b0 * a2, b0 * a1 - b1 * a0], dim=-1).sum(dim=-2)
     return torch.atan2(_safe_norm(v), two_cos)
 
 
