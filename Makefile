@@ -27,6 +27,7 @@ reproduce: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_geometry.py
+	$(BIN)/python benchmarks/bench_render.py
 
 site: $(STAMP)
 	@if command -v quarto >/dev/null 2>&1; then quarto render; \

@@ -1,9 +1,13 @@
-"""Data: trajectory files (TUM, KITTI) and timestamp association.
+"""Data: the video model, EPIC-Fields files, TUM/KITTI trajectories, synthetic kitchens.
 
-The EPIC-Fields reader/writer and the synthetic egocentric kitchens join this package in
-the data issue; everything is returned as :class:`egocp.geometry.Poses`.
+Everything loads into :class:`Video` / :class:`Participant` with camera-to-world
+:class:`egocp.geometry.Poses`; the synthetic kitchens are written in EPIC-Fields layout so
+that one loader serves real and synthetic data.
 """
 
+from .epic_fields import find_epic_files, load_epic_fields, read_epic_video, write_epic_fields
+from .model import Camera, FrameSource, JpegFrames, Participant, Video, frame_name, participant_of
+from .synthetic import make_synthetic
 from .trajectories import (
     Trajectory,
     associate,
@@ -14,5 +18,8 @@ from .trajectories import (
     write_tum,
 )
 
-__all__ = ["Trajectory", "read_tum", "write_tum", "read_kitti", "write_kitti", "associate",
-           "atomic_write_text"]
+__all__ = [
+    "Video", "Participant", "Camera", "FrameSource", "JpegFrames", "frame_name", "participant_of",
+    "load_epic_fields", "write_epic_fields", "read_epic_video", "find_epic_files", "make_synthetic",
+    "Trajectory", "read_tum", "write_tum", "read_kitti", "write_kitti", "associate", "atomic_write_text",
+]

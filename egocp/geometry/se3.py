@@ -93,7 +93,7 @@ class Poses:
         R_cw = quat_wxyz_to_matrix(q_wxyz, name=f"{name} quaternion")
         t = as_finite_array(t, f"{name} translation", tail=(3,))
         check_same_length(q_wxyz=R_cw, t=t)
-        R_wc = np.swapaxes(R_cw, 1, 2)
+        R_wc = np.ascontiguousarray(np.swapaxes(R_cw, 1, 2))
         c = -np.einsum("nij,nj->ni", R_wc, t)
         return cls(R_wc, c, validate=False)
 

@@ -1,0 +1,24 @@
+"""Synthetic egocentric kitchens: head motion, a procedural kitchen and its renderer.
+
+The dataset is written in EPIC-Fields layout (:func:`make_synthetic`), so the one loader
+(:func:`egocp.data.load_epic_fields`) serves real and synthetic data alike.
+"""
+
+from .generate import (
+    GENERATOR_VERSION,
+    METADATA_NAME,
+    SyntheticFrames,
+    make_synthetic,
+    read_metadata,
+    registration_gaps,
+)
+from .motion import FPS, HIGH_GROUP, STYLES, MotionStyle, look_rotation, simulate_video
+from .render import KitchenRenderer, RenderSettings, exposure_gain
+from .scene import Box, Kitchen, Station, default_kitchen
+
+__all__ = [
+    "make_synthetic", "SyntheticFrames", "read_metadata", "registration_gaps", "METADATA_NAME",
+    "GENERATOR_VERSION", "FPS", "HIGH_GROUP", "STYLES", "MotionStyle", "look_rotation",
+    "simulate_video", "KitchenRenderer", "RenderSettings", "exposure_gain", "Box", "Kitchen",
+    "Station", "default_kitchen",
+]

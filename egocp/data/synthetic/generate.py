@@ -1,0 +1,256 @@
+"""Write the synthetic egocentric-kitchen dataset in EPIC-Fields layout.
+
+``make_synthetic(root)`` simulates every participant's recordings (see
+:mod:`~egocp.data.synthetic.motion`), removes registration gaps, writes one EPIC-Fields
+JSON per video (world-to-camera poses, OPENCV camera) and, with ``render=True``, the RGB
+frames as ``<root>/<P01>/rgb_frames/<P01_01>/frame_%010d.jpg``. A metadata file
+``egocp_synthetic.json`` beside them records the generator version, seed, units,
+per-participant parameters, gap frames and the scene, so that frames not written to disk
+are rendered on demand by :class:`SyntheticFrames` with identical results.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm.auto import tqdm
+
+from ...geometry import Poses
+from ..model import Camera, JpegFrames, Video
+from ..trajectories import atomic_write_text
+from .motion import FPS, HIGH_GROUP, STYLES, simulate_video
+from .render import KitchenRenderer, RenderSettings
+from .scene import Kitchen, default_kitchen
+
+__all__ = ["make_synthetic", "SyntheticFrames", "METADATA_NAME", "GENERATOR_VERSION", "read_metadata",
+           "registration_gaps"]
+
+METADATA_NAME = "egocp_synthetic.json"
+GENERATOR_VERSION = "1.0"
+PARTICIPANTS = tuple(STYLES)
+
+
+def _camera(image_size) -> Camera:
+    w, h = int(image_size[0]), int(image_size[1])
+    f = 0.55 * w  # about 85 degrees horizontal field of view
+    return Camera(w, h, (f, f, w / 2.0, h / 2.0, 0.0, 0.0, 0.0, 0.0))
+
+
+def registration_gaps(n: int, angular_speed: np.ndarray, rate: float, rng) -> np.ndarray:
+    """Frame indices (sorted) that structure-from-motion failed to register.
+
+    About ``rate * n`` frames: 40% as single dropped frames, the rest as holes of 2-40
+    frames, placed preferably where the head turns fast (blurred frames).
+
+    Parameters
+    ----------
+    n : int
+        Frames in the video.
+    angular_speed : numpy.ndarray, shape (n,)
+        Clean head rotation per frame (rad), used as the failure propensity.
+    rate : float
+        Fraction of frames to remove (0.01-0.05 in the dataset).
+    """
+    weight = 1.0 + 4.0 * angular_speed / max(float(angular_speed.max()), 1e-9)
+    p = weight / weight.sum()
+    target = int(round(rate * n))
+    removed = np.zeros(n, dtype=bool)
+    removed[0] = False
+    while removed.sum() < target:
+        start = int(rng.choice(n, p=p))
+        length = 1 if rng.uniform() < 0.4 else int(rng.integers(2, 41))
+        removed[start: min(n, start + length)] = True
+        removed[0] = False
+    return np.flatnonzero(removed)
+
+
+def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228, 128), seed: int = 0,
+                   render: bool = True, settings: RenderSettings = RenderSettings(),
+                   progress: bool = True) -> Path:
+    """Generate the synthetic dataset under ``root``.
+
+    Parameters
+    ----------
+    root : str or Path
+        Output folder (created). Existing files of the same videos are replaced.
+    participants : list of str, optional
+        Subset of ``P01`` .. ``P12`` (default all twelve).
+    frames : int
+        Frames per participant (before gaps), split over its 3-5 videos.
+    image_size : (int, int)
+        Width and height of the frames in pixels.
+    seed : int
+        Everything (motion, gaps, textures, noise) is deterministic given the seed.
+    render : bool
+        Write JPEG frames; otherwise only poses (frames then render on demand).
+    settings : RenderSettings
+        Camera effects.
+
+    Returns
+    -------
+    Path
+        The metadata file.
+    """
+    root = Path(root)
+    chosen = list(PARTICIPANTS) if participants is None else list(participants)
+    unknown = [p for p in chosen if p not in STYLES]
+    if unknown:
+        raise ValueError(f"participants: unknown id(s) {unknown}; the synthetic set has {list(PARTICIPANTS)}")
+    if int(frames) < 200:
+        raise ValueError(f"frames: need at least 200 frames per participant, got {frames}")
+    root.mkdir(parents=True, exist_ok=True)
+    from ..epic_fields import write_epic_fields
+
+    kitchen = default_kitchen(texture_seed=seed)
+    camera = _camera(image_size)
+    meta = {
+        "generator": "egocp.data.synthetic", "generator_version": GENERATOR_VERSION, "seed": int(seed),
+        "units": {"length": "millimetre", "rotation": "radian", "time": f"frame at {FPS:g} fps"},
+        "fps": FPS, "image_size": [camera.width, camera.height], "camera": camera.to_json(),
+        "rendered": bool(render), "render_settings": asdict(settings), "high_group": list(HIGH_GROUP),
+        "scene": kitchen.to_json(), "participants": {},
+    }
+    existing = read_metadata(root) if (root / METADATA_NAME).is_file() else None
+    if existing is not None and existing.get("seed") == seed and existing.get("image_size") == meta["image_size"]:
+        meta["participants"].update({k: v for k, v in existing["participants"].items() if k not in chosen})
+    renderer = KitchenRenderer(kitchen, camera.width, camera.height, camera.K, settings, seed) if render else None
+    videos_out = []
+    for pid in tqdm(chosen, desc="synthetic participants", disable=not progress):
+        pnum = int(pid[1:])
+        rng = np.random.default_rng([seed, pnum])
+        style = STYLES[pid]
+        n_videos = int(rng.integers(3, 6))
+        share = rng.dirichlet(np.full(n_videos, 4.0))
+        counts = np.maximum((share * frames).astype(int), 100)
+        counts[-1] = max(100, frames - counts[:-1].sum())
+        gap_rate = float(rng.uniform(0.01, 0.05))
+        info = {"group": "High" if pid in HIGH_GROUP else "Low", "style": style.to_json(),
+                "gap_rate": gap_rate, "videos": {}}
+        for j, n in enumerate(counts):
+            vid = f"{pid}_{j + 1:02d}"
+            sim = simulate_video(style, kitchen, int(n), rng, second_style=style.second())
+            gaps = registration_gaps(int(n), sim["angular_speed"], gap_rate, rng)
+            keep = np.setdiff1d(np.arange(n), gaps)
+            frame_numbers = keep + 1  # EPIC frame names are 1-based
+            poses = Poses(sim["R"][keep], sim["c"][keep], validate=False)
+            video = Video(vid, frame_numbers, poses, camera)
+            write_epic_fields(root, video)
+            info["videos"][vid] = {"index": _video_index(vid), "n_frames": int(n),
+                                   "n_registered": int(len(keep)), "gap_frames": (gaps + 1).tolist(),
+                                   "walking_fraction": float(sim["walking"].mean())}
+            videos_out.append(video)
+        meta["participants"][pid] = info
+    atomic_write_text(root / METADATA_NAME, json.dumps(meta, indent=1) + "\n")
+    if render:
+        total = sum(len(v) for v in videos_out)
+        with tqdm(total=total, desc="rendering frames", disable=not progress) as bar:
+            for video in videos_out:
+                source = SyntheticFrames(meta, video, frames_root=None, renderer=renderer)
+                folder = JpegFrames(root).path(video.id, 1).parent
+                folder.mkdir(parents=True, exist_ok=True)
+                for f in video.frames:
+                    rgb = source.render(int(f))[0]
+                    _write_jpeg(folder / f"frame_{int(f):010d}.jpg", rgb)
+                    bar.update(1)
+    return root / METADATA_NAME
+
+
+def _video_index(video_id: str) -> int:
+    p, v = video_id.split("_")
+    return int(p[1:]) * 100 + int(v)
+
+
+def _write_jpeg(path: Path, rgb: np.ndarray) -> None:
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 92])
+    if not ok:
+        raise OSError(f"could not encode {path}")
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(buf.tobytes())
+    tmp.replace(path)
+
+
+def read_metadata(root) -> dict:
+    """The ``egocp_synthetic.json`` of a synthetic dataset root."""
+    path = Path(root) / METADATA_NAME
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read the synthetic metadata ({exc})") from None
+
+
+_RENDERERS: dict = {}
+
+
+def _renderer_for(meta: dict) -> KitchenRenderer:
+    key = (meta["seed"], tuple(meta["image_size"]), json.dumps(meta["render_settings"], sort_keys=True))
+    if key not in _RENDERERS:
+        cam = Camera.from_json(meta["camera"])
+        _RENDERERS[key] = KitchenRenderer(Kitchen.from_json(meta["scene"]), cam.width, cam.height, cam.K,
+                                          RenderSettings(**meta["render_settings"]), meta["seed"])
+    return _RENDERERS[key]
+
+
+class SyntheticFrames:
+    """Frames of one synthetic video: read from disk when present, otherwise rendered.
+
+    Rendering uses only what the dataset stores (the scene in the metadata and the video's
+    registered poses), so on-demand frames equal the written ones up to JPEG compression.
+    Motion blur uses the previous registered frame when it is the adjacent one, else the
+    next one, else none.
+
+    Parameters
+    ----------
+    meta : dict
+        The dataset metadata (:func:`read_metadata`).
+    video : Video
+        The video (frames and poses).
+    frames_root : str or Path, optional
+        Where JPEG frames may exist (EPIC-KITCHENS layout); ``None`` always renders.
+    """
+
+    def __init__(self, meta: dict, video: Video, frames_root=None, renderer: KitchenRenderer | None = None):
+        self.meta, self.video = meta, video
+        self.disk = JpegFrames(Path(frames_root)) if frames_root is not None else None
+        self._renderer = renderer
+        self.video_index = _video_index(video.id)
+
+    @property
+    def renderer(self) -> KitchenRenderer:
+        if self._renderer is None:
+            self._renderer = _renderer_for(self.meta)
+        return self._renderer
+
+    def _neighbour(self, i: int):
+        f = self.video.frames
+        if i > 0 and f[i - 1] == f[i] - 1:
+            return i - 1
+        if i + 1 < len(f) and f[i + 1] == f[i] + 1:
+            return i + 1
+        return None
+
+    def render(self, frame: int):
+        """``(rgb (H, W, 3) uint8, depth (H, W) float32 mm)`` of a registered frame."""
+        i = self.video.index_of(frame)
+        P = self.video.poses
+        j = self._neighbour(i)
+        prev = (None, None) if j is None else (P.R[j], P.c[j])
+        return self.renderer.render(P.R[i], P.c[i], self.video_index, int(frame), prev[0], prev[1])
+
+    def read(self, video_id: str, frame: int) -> np.ndarray:
+        if video_id != self.video.id:
+            raise KeyError(f"this frame source serves video {self.video.id}, not {video_id}")
+        if self.disk is not None:
+            path = self.disk.path(video_id, frame)
+            if path.is_file():
+                return self.disk.read(video_id, frame)
+        return self.render(frame)[0]
+
+    def depth(self, video_id: str, frame: int) -> np.ndarray:
+        """Metric z-depth (H, W) float32 in mm of a registered frame (always rendered)."""
+        if video_id != self.video.id:
+            raise KeyError(f"this frame source serves video {self.video.id}, not {video_id}")
+        return self.render(frame)[1]
