@@ -10,11 +10,18 @@ from pathlib import Path
 
 from . import __version__
 from .conformal import SplitCP, coverage
-from .data.trajectories import atomic_write_text, read_kitti, read_tum
+from .data.epic_fields import read_epic_video
+from .data.trajectories import Trajectory, atomic_write_text, read_kitti, read_tum
 from .experiments import resplit_coverage
 from .pairing import paired_scores
 
-READERS = {"tum": read_tum, "kitti": read_kitti}
+def _read_epic(path: Path) -> Trajectory:
+    """An EPIC-Fields video file as a trajectory timed by frame number."""
+    video = read_epic_video(path)
+    return Trajectory(video.frames.astype(float), video.poses)
+
+
+READERS = {"tum": read_tum, "kitti": read_kitti, "epic": _read_epic}
 
 
 def _read(path: str, fmt: str):
@@ -26,7 +33,8 @@ def _read(path: str, fmt: str):
 
 def calibrate(args) -> dict:
     """Run ``egocp calibrate`` and return the summary it prints."""
-    max_diff = None if args.format == "kitti" else args.max_diff
+    # KITTI has no times: pair by index; EPIC-Fields pairs equal frame numbers exactly
+    max_diff = {"kitti": None, "epic": 0.0}.get(args.format, args.max_diff)
     weights = {"w_rot": args.w_rot, "w_trans": args.w_trans}
     cal = paired_scores(_read(args.cal_est, args.format), _read(args.cal_gt, args.format),
                         args.score, max_diff=max_diff, name=args.cal_est, **weights)
@@ -112,6 +120,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="largest timestamp difference for pairing, seconds (TUM)")
     c.add_argument("--json", help="also write the summary to this JSON file")
 
+    y = sub.add_parser("synth", help="generate the synthetic egocentric-kitchen dataset")
+    y.add_argument("--root", default="data/synthetic", help="output folder (EPIC-Fields layout)")
+    y.add_argument("--participants", nargs="+", help="subset of P01..P12 (default all)")
+    y.add_argument("--frames", type=int, default=20000, help="frames per participant")
+    y.add_argument("--size", type=int, nargs=2, default=(228, 128), metavar=("W", "H"))
+    y.add_argument("--seed", type=int, default=0)
+    y.add_argument("--no-render", action="store_true",
+                   help="write poses only; frames then render on demand")
+
     r = sub.add_parser("reproduce", help="run the study")
     r.add_argument("--results", default="results")
     r.add_argument("--real-data", default="../shared/data/real")
@@ -131,6 +148,14 @@ def main(argv=None) -> int:
             _print_summary(summary)
             if args.json:
                 atomic_write_text(args.json, json.dumps(summary, indent=2) + "\n")
+            return 0
+        if args.command == "synth":
+            from .data.synthetic import make_synthetic
+
+            t0 = time.time()
+            meta = make_synthetic(args.root, participants=args.participants, frames=args.frames,
+                                  image_size=tuple(args.size), seed=args.seed, render=not args.no_render)
+            print(f"wrote the synthetic dataset to {args.root} ({meta.name}) in {time.time() - t0:.1f} s")
             return 0
         return reproduce(args)
     except ValueError as exc:

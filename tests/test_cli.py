@@ -208,3 +208,19 @@ def test_console_script_reports_the_version():
     res = subprocess.run([str(script), "--version"], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == f"egocp {__version__}"
+
+
+def test_synth_and_calibrate_on_epic_fields_files(tmp_path, capsys):
+    root = tmp_path / "syn"
+    assert main(["synth", "--root", str(root), "--participants", "P02", "--frames", "400", "--no-render"]) == 0
+    files = sorted(root.glob("P02_*.json"))
+    assert len(files) >= 3
+    out = tmp_path / "region.json"
+    code = main(["calibrate", "--format", "epic", "--cal-est", str(files[0]), "--cal-gt", str(files[0]),
+                 "--test-est", str(files[1]), "--test-gt", str(files[1]), "--json", str(out)])
+    assert code == 0
+    summary = json.loads(out.read_text())
+    # an estimate equal to the truth: zero threshold, everything covered, all frames paired
+    assert summary["threshold"] == 0.0 and summary["test_coverage"] == 1.0
+    assert summary["n_cal_unmatched"] == 0
+    assert "test coverage: 1.0000" in capsys.readouterr().out

@@ -59,10 +59,10 @@ def registration_gaps(n: int, angular_speed: np.ndarray, rate: float, rng) -> np
     p = weight / weight.sum()
     target = int(round(rate * n))
     removed = np.zeros(n, dtype=bool)
-    removed[0] = False
     while removed.sum() < target:
         start = int(rng.choice(n, p=p))
         length = 1 if rng.uniform() < 0.4 else int(rng.integers(2, 41))
+        length = min(length, target - int(removed.sum()))  # never overshoot the rate
         removed[start: min(n, start + length)] = True
         removed[0] = False
     return np.flatnonzero(removed)

@@ -121,7 +121,8 @@ class KitchenRenderer:
         t_best = np.full(d.shape[1], np.inf, np.float32)
         axis = np.zeros(d.shape[1], np.int64)
         for a in range(3):
-            ta = np.where(d[a] > 0, (self._room_hi[a] - o[a]) * inv[a], (self._room_lo[a] - o[a]) * inv[a])
+            ta = np.where(d[a] > 0, (self._room_hi[a] - o[a]) * inv[a],
+                          np.where(d[a] < 0, (self._room_lo[a] - o[a]) * inv[a], np.inf))
             closer = ta < t_best
             t_best = np.where(closer, ta, t_best)
             axis[closer] = a

@@ -1,0 +1,22 @@
+"""Pose predictors: estimate frame ``i + k`` from frame ``i`` and its history.
+
+``get_predictor(name, **config)`` builds one by name. Available here: ``"const-vel"``;
+the feature-matching and depth predictors join with the predictors issue.
+"""
+
+from .base import Prediction, Predictor, valid_anchors
+from .const_vel import ConstantVelocity
+
+_REGISTRY = {"const-vel": ConstantVelocity}
+
+
+def get_predictor(name: str, **config) -> Predictor:
+    """A predictor by name (``"const-vel"``), configured with keyword arguments."""
+    try:
+        cls = _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"predictor: unknown name {name!r}; available: {sorted(_REGISTRY)}") from None
+    return cls(**config)
+
+
+__all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors"]
