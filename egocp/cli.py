@@ -79,6 +79,47 @@ def reproduce(args) -> int:
     t0 = time.time()
     out = Path(args.results)
     out.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    # 1. data: the synthetic kitchens (generated once) or the user's EPIC-Fields root
+    from .data import load_epic_fields
+    from .data.synthetic import METADATA_NAME, make_synthetic
+
+    root = Path(args.synthetic_root if args.data == "synthetic" else args.data)
+    if args.data == "synthetic" and not (root / METADATA_NAME).is_file():
+        print(f"[1/4] generating the synthetic dataset under {root} ({args.frames} frames per participant)")
+        make_synthetic(root, frames=args.frames, seed=args.seed, render=False)
+    else:
+        print(f"[1/4] using the dataset under {root}")
+    participants = load_epic_fields(root)
+
+    # 2. motion groups by the paper's rule
+    from .experiments import motion_groups
+
+    groups = motion_groups(participants)
+    path = out / "motion_groups.csv"
+    atomic_write_text(path, groups.to_csv(index=False))
+    written.append(path)
+    print("[2/4] motion groups (median const-vel k=10 score over the calibration half):")
+    print(groups.to_string(index=False, float_format=lambda v: f"{v:.1f}"))
+
+    # 3. the data notebook, executed by papermill
+    notebook = Path(__file__).resolve().parents[1] / "notebooks" / "00_data.ipynb"
+    if notebook.is_file() and not args.skip_notebooks:
+        import papermill
+
+        executed = out / "notebooks" / "00_data.ipynb"
+        executed.parent.mkdir(parents=True, exist_ok=True)
+        print(f"[3/4] executing {notebook.name} -> {executed}")
+        papermill.execute_notebook(str(notebook), str(executed), cwd=str(notebook.parent),
+                                   parameters={"data": args.data, "synthetic_root": str(root.resolve()),
+                                               "frames": args.frames, "seed": args.seed},
+                                   progress_bar=False)
+        written.append(executed)
+    else:
+        print("[3/4] notebooks skipped")
+
+    # 4. real estimator errors, where the shared real trajectories are present
     real = Path(args.real_data)
     gt, est = real / "tum_fr1_xyz_groundtruth.txt", real / "tum_fr1_xyz_rgbdslam_estimate.txt"
     if gt.is_file() and est.is_file():
@@ -87,16 +128,16 @@ def reproduce(args) -> int:
                                  seed=args.seed, progress=True)
         path = out / "real_tum_resplits.csv"
         atomic_write_text(path, table.to_csv(index=False))
-        print(f"TUM fr1/xyz RGBD-SLAM vs ground truth: {len(pairs.scores)} pairs "
-              f"({pairs.n_unmatched} unmatched), {len(table)} random resplits")
-        print(f"mean coverage {table.coverage.mean():.4f} (exact expectation "
-              f"{table.expected_coverage.iloc[0]:.4f}, target >= {1 - args.alpha:.2f}); "
-              f"median threshold {table.threshold.median():.4g}")
-        print(f"wrote {path}")
+        written.append(path)
+        print(f"[4/4] TUM fr1/xyz RGBD-SLAM vs ground truth: {len(pairs.scores)} pairs "
+              f"({pairs.n_unmatched} unmatched), {len(table)} random resplits: mean coverage "
+              f"{table.coverage.mean():.4f} (exact expectation {table.expected_coverage.iloc[0]:.4f}, "
+              f"target >= {1 - args.alpha:.2f}), median threshold {table.threshold.median():.4g} m")
     else:
-        print(f"real trajectories not found under {real}: skipping the real-estimator stage")
-    print("stages still to come: synthetic kitchens and predictors (issues 3-4), adaptive CP "
-          "(issue 5), notebooks, site and paper (issue 6)")
+        print(f"[4/4] real trajectories not found under {real}: real-estimator stage skipped")
+    print("still to come: LightGlue/MonoDepth2 predictors (issue 4), adaptive CP (issue 5), "
+          "the study notebooks, site and paper (issue 6)")
+    print("wrote:\n  " + "\n  ".join(map(str, written)))
     print(f"done in {time.time() - t0:.1f} s")
     return 0
 
@@ -130,6 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write poses only; frames then render on demand")
 
     r = sub.add_parser("reproduce", help="run the study")
+    r.add_argument("--data", default="synthetic", help="'synthetic' or an EPIC-Fields root")
+    r.add_argument("--synthetic-root", default="data/synthetic")
+    r.add_argument("--frames", type=int, default=20000, help="synthetic frames per participant")
+    r.add_argument("--skip-notebooks", action="store_true")
     r.add_argument("--results", default="results")
     r.add_argument("--real-data", default="../shared/data/real")
     r.add_argument("--alpha", type=float, default=0.1)

@@ -12,9 +12,11 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from .conformal import SplitCP, coverage, expected_coverage
+from .geometry import geodesic_score
 from .geometry.validation import as_scores
+from .predictors import get_predictor
 
-__all__ = ["resplit_coverage"]
+__all__ = ["resplit_coverage", "chronological_scores", "motion_groups"]
 
 
 def resplit_coverage(scores, alpha: float = 0.1, n_resplits: int = 1000, cal_fraction: float = 0.5,
@@ -58,3 +60,53 @@ def resplit_coverage(scores, alpha: float = 0.1, n_resplits: int = 1000, cal_fra
     table = pd.DataFrame(rows)
     table["expected_coverage"] = expected_coverage(n_cal, alpha)
     return table
+
+
+def chronological_scores(participant, predictor, k: int, w_rot: float = 1.0,
+                         w_trans: float = 1.0) -> np.ndarray:
+    """Geodesic scores of a participant's anchors in chronological order.
+
+    Videos in id order, anchors in frame order within each video (DESIGN §5), so that the
+    first half of the array is the within-participant calibration set.
+
+    Parameters
+    ----------
+    participant : Participant
+    predictor : Predictor or str
+        A predictor or its name for :func:`egocp.predictors.get_predictor`.
+    k : int
+        Horizon in frames.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+    """
+    pred = get_predictor(predictor) if isinstance(predictor, str) else predictor
+    parts = [geodesic_score(p.true, p.pred, w_rot, w_trans) for p in (pred.predict(v, k) for v in participant.videos)]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def motion_groups(participants: dict, k: int = 10, threshold: float = 50.0) -> pd.DataFrame:
+    """The paper's motion-group rule: High if the median const-vel score (horizon ``k``)
+    over the calibration half (first 50% of frames) exceeds ``threshold``.
+
+    Parameters
+    ----------
+    participants : dict of str to Participant
+    k : int
+        Horizon in frames (10 in the paper).
+    threshold : float
+        Score threshold (50 in the paper's units).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per participant: ``participant, n_scores, median_calibration_score, group``.
+    """
+    rows = []
+    for pid, part in participants.items():
+        s = chronological_scores(part, "const-vel", k)
+        med = float(np.median(s[: len(s) // 2])) if len(s) >= 2 else float("nan")
+        rows.append({"participant": pid, "n_scores": len(s), "median_calibration_score": med,
+                     "group": "High" if med > threshold else "Low"})
+    return pd.DataFrame(rows)

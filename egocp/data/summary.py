@@ -26,7 +26,7 @@ from .model import Participant, Video
 
 __all__ = [
     "adjacent_steps", "step_speeds", "frame_angular_speed", "missing_frames", "run_lengths",
-    "synthetic_lengths", "gap_table", "hole_table", "first_half_median", "motion_group_table",
+    "synthetic_lengths", "video_length", "gap_table", "hole_table", "first_half_median", "motion_group_table",
     "laplacian_sharpness", "sharpness_table",
 ]
 
@@ -150,7 +150,8 @@ def synthetic_lengths(meta: dict) -> dict[str, int]:
             for vid, info in p.get("videos", {}).items()}
 
 
-def _length(video: Video, lengths: Mapping | None) -> int:
+def video_length(video: Video, lengths: Mapping | None = None) -> int:
+    """Frames in a video: ``lengths[video.id]`` if given, else first to last registered frame."""
     if lengths is not None and video.id in lengths:
         return int(lengths[video.id])
     if len(video.frames) == 0:
@@ -177,7 +178,7 @@ def gap_table(participants, lengths: Mapping | None = None) -> pd.DataFrame:
     rows = []
     for p in _participants(participants):
         for v in p.videos:
-            n = _length(v, lengths)
+            n = video_length(v, lengths)
             known = lengths is not None and v.id in lengths
             miss = missing_frames(v, n if known else None)
             rows.append({"participant": p.id, "video": v.id, "n_frames": n, "n_registered": len(v),
@@ -199,7 +200,7 @@ def hole_table(participants, lengths: Mapping | None = None) -> pd.DataFrame:
     for p in _participants(participants):
         for v in p.videos:
             known = lengths is not None and v.id in lengths
-            miss = missing_frames(v, _length(v, lengths) if known else None)
+            miss = missing_frames(v, video_length(v, lengths) if known else None)
             runs = run_lengths(miss)
             starts = miss[np.concatenate([[0], np.cumsum(runs)[:-1]])] if runs.size else np.zeros(0, int)
             rows.extend({"participant": p.id, "video": v.id, "start": int(s), "length": int(n)}
