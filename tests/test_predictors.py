@@ -51,3 +51,22 @@ def test_bad_predictor_arguments():
         get_predictor("const-vel", window=0)
     with pytest.raises(ValueError, match="horizon"):
         get_predictor("const-vel").predict(constant_twist_video(), 0)
+
+
+@pytest.mark.parametrize("k", [1.0, 3.5, 10.0, 30.0])
+def test_compiled_kernel_matches_the_numpy_screw_route(k):
+    from egocp.geometry import relative_pose, se3_power
+    from egocp.predictors.const_vel import extrapolate_constant_velocity
+
+    rng = np.random.default_rng(int(k))
+    # large random steps and small realistic ones (1e-9 .. 0.05 rad)
+    R1 = Rotation.random(2000, random_state=1).as_matrix()
+    small = Rotation.from_rotvec(rng.normal(size=(2000, 3)) * 10.0 ** rng.uniform(-9, -1.3, (2000, 1)))
+    R2 = np.concatenate([Rotation.random(1000, random_state=2).as_matrix(),
+                         R1[1000:] @ small.as_matrix()[1000:]])
+    a = Poses(R1, rng.normal(size=(2000, 3)) * 1000)
+    b = Poses(R2, a.c + rng.normal(size=(2000, 3)) * 30)
+    got = extrapolate_constant_velocity(a, b, k)
+    ref = compose(b, se3_power(relative_pose(a, b), k))
+    np.testing.assert_allclose(got.R, ref.R, atol=1e-12)
+    np.testing.assert_allclose(got.c, ref.c, rtol=0, atol=1e-9 * (1 + np.abs(ref.c).max()))

@@ -1,7 +1,7 @@
-"""Descriptive statistics of a loaded dataset: speeds, gaps, motion groups, image sharpness.
+"""Descriptive statistics of a loaded dataset: speeds, gaps, image sharpness.
 
 These are the computations behind ``notebooks/00_data.ipynb`` (the notebook only plots
-them). Everything works on :class:`~egocp.data.Video` / :class:`~egocp.data.Participant`
+them; the motion-group rule is :func:`egocp.experiments.motion_groups`). Everything works on :class:`~egocp.data.Video` / :class:`~egocp.data.Participant`
 objects, real or synthetic.
 
 Units: lengths in the data's units (millimetres for the synthetic kitchens; arbitrary per
@@ -21,12 +21,12 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 import pandas as pd
 
-from ..geometry import geodesic_score, rotation_angle
+from ..geometry import rotation_angle
 from .model import Participant, Video
 
 __all__ = [
     "adjacent_steps", "step_speeds", "frame_angular_speed", "missing_frames", "run_lengths",
-    "synthetic_lengths", "video_length", "gap_table", "hole_table", "first_half_median", "motion_group_table",
+    "synthetic_lengths", "video_length", "gap_table", "hole_table",
     "laplacian_sharpness", "sharpness_table",
 ]
 
@@ -206,70 +206,6 @@ def hole_table(participants, lengths: Mapping | None = None) -> pd.DataFrame:
             rows.extend({"participant": p.id, "video": v.id, "start": int(s), "length": int(n)}
                         for s, n in zip(starts, runs))
     return pd.DataFrame(rows, columns=["participant", "video", "start", "length"])
-
-
-def first_half_median(participant: Participant, predictor, k: int = 10, w_rot: float = 1.0,
-                      w_trans: float = 1.0) -> tuple[float, int, int]:
-    """Median geodesic score of a predictor over a participant's calibration half.
-
-    The participant's (anchor, target) pairs are put in chronological order (videos in id
-    order, anchors in frame order) and the first ``n // 2`` form the calibration half, as
-    in the within-participant protocol.
-
-    Parameters
-    ----------
-    participant : Participant
-    predictor : object with ``predict(video, k) -> Prediction`` (e.g. const-vel)
-    k : int
-        Horizon in frames.
-
-    Returns
-    -------
-    median : float
-        NaN when the participant has fewer than two pairs.
-    n_pairs, n_cal : int
-        All pairs and the calibration half's size.
-    """
-    parts = []
-    for v in participant.videos:
-        pr = predictor.predict(v, k)
-        if len(pr):
-            parts.append(geodesic_score(pr.true, pr.pred, w_rot=w_rot, w_trans=w_trans))
-    scores = np.concatenate(parts) if parts else np.zeros(0)
-    n_cal = len(scores) // 2
-    med = float(np.median(scores[:n_cal])) if n_cal else float("nan")
-    return med, len(scores), n_cal
-
-
-def motion_group_table(participants, predictor, k: int = 10, threshold: float = 50.0,
-                       groups: Mapping | None = None) -> pd.DataFrame:
-    """The paper's motion-group rule: High where the calibration median score > ``threshold``.
-
-    Parameters
-    ----------
-    participants : Participant, mapping, or iterable of Participant
-    predictor : const-vel predictor (anything with ``predict(video, k)``)
-    k : int
-        Horizon in frames (10 in the paper).
-    threshold : float
-        Score threshold in score units (mm-dominated for the synthetic set).
-    groups : mapping of participant id to "High"/"Low", optional
-        Reference groups (the metadata's); ``agree`` compares the rule with them.
-
-    Returns
-    -------
-    pandas.DataFrame
-        Columns ``participant, group, median_score, rule_group, agree, n_pairs, n_cal``.
-    """
-    rows = []
-    for p in _participants(participants):
-        med, n, n_cal = first_half_median(p, predictor, k)
-        rule = "High" if med > threshold else "Low"
-        ref = None if groups is None else groups.get(p.id)
-        rows.append({"participant": p.id, "group": ref, "median_score": med, "rule_group": rule,
-                     "agree": (ref == rule) if ref is not None else None, "n_pairs": n, "n_cal": n_cal})
-    return pd.DataFrame(rows, columns=["participant", "group", "median_score", "rule_group", "agree",
-                                       "n_pairs", "n_cal"])
 
 
 def laplacian_sharpness(rgb: np.ndarray) -> float:
