@@ -5,6 +5,7 @@ the feature-matching and depth predictors join with the predictors issue.
 """
 
 from .base import Prediction, Predictor, valid_anchors
+from .cache import load_prediction, save_prediction, video_fingerprint
 from .const_vel import ConstantVelocity
 
 _REGISTRY = {"const-vel": ConstantVelocity}
@@ -19,4 +20,8 @@ def get_predictor(name: str, **config) -> Predictor:
     return cls(**config)
 
 
-__all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors"]
+from .run import predict_dataset  # noqa: E402  (uses get_predictor)
+
+
+__all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors",
+           "predict_dataset", "video_fingerprint", "save_prediction", "load_prediction"]

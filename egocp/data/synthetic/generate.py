@@ -218,6 +218,12 @@ class SyntheticFrames:
         self._renderer = renderer
         self.video_index = _video_index(video.id)
 
+    def __getstate__(self):
+        # the renderer (textures, ray tables) is rebuilt on demand in the receiving process
+        state = dict(self.__dict__)
+        state["_renderer"] = None
+        return state
+
     @property
     def renderer(self) -> KitchenRenderer:
         if self._renderer is None:

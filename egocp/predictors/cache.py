@@ -1,0 +1,85 @@
+"""On-disk cache of predictions, keyed by everything that determines them.
+
+An entry is one (video, predictor configuration, horizon k). Its key hashes the video's
+*content* (frame numbers, poses, camera: a changed dataset never hits an old entry), the
+video id, the predictor's :meth:`~egocp.predictors.base.Predictor.config` and ``k``,
+plus :data:`CACHE_VERSION`. Entries are ``.npz`` files written to a temporary name and
+renamed, so an interrupted run leaves only complete entries and resumes from them.
+Loading uses ``allow_pickle=False``.
+
+Layout: ``<cache_dir>/<predictor name>/<video id>/k<k>-<key[:16]>.npz``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..data.model import Video
+from ..geometry import Poses
+from .base import Prediction
+
+__all__ = ["CACHE_VERSION", "video_fingerprint", "cache_key", "cache_path", "save_prediction",
+           "load_prediction"]
+
+#: Bumped whenever the meaning of cached predictions changes.
+CACHE_VERSION = 1
+
+
+def video_fingerprint(video: Video) -> str:
+    """SHA-256 of a video's frames, poses and camera (hex)."""
+    h = hashlib.sha256()
+    h.update(video.id.encode())
+    h.update(np.ascontiguousarray(video.frames, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(video.poses.R, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(video.poses.c, dtype=np.float64).tobytes())
+    if video.camera is not None:
+        h.update(json.dumps(video.camera.to_json(), sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def cache_key(fingerprint: str, video_id: str, config: dict, k: int) -> str:
+    """Hex key of one entry; any change of its inputs changes it."""
+    payload = json.dumps({"v": CACHE_VERSION, "fingerprint": fingerprint, "video": video_id,
+                          "config": config, "k": int(k)}, sort_keys=True, default=str)
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def cache_path(cache_dir, video: Video, config: dict, k: int, fingerprint: str | None = None) -> Path:
+    """Where the entry of ``(video, config, k)`` lives."""
+    fp = fingerprint or video_fingerprint(video)
+    key = cache_key(fp, video.id, config, k)
+    name = str(config.get("name", "predictor"))
+    return Path(cache_dir) / name / video.id / f"k{int(k)}-{key[:16]}.npz"
+
+
+def save_prediction(path: Path, pred: Prediction, config: dict) -> None:
+    """Write one entry atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez(tmp, anchors=pred.anchors, pred_R=pred.pred.R, pred_c=pred.pred.c, true_R=pred.true.R,
+                 true_c=pred.true.c, fallback=pred.fallback, backend=np.array(pred.backend),
+                 video_id=np.array(pred.video_id), k=np.array(pred.k),
+                 config=np.array(json.dumps(config, sort_keys=True, default=str)))
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_prediction(path: Path) -> Prediction:
+    """Read one entry (no pickle)."""
+    with np.load(path, allow_pickle=False) as z:
+        return Prediction(str(z["video_id"]), int(z["k"]), z["anchors"].copy(),
+                          Poses(z["pred_R"], z["pred_c"], validate=False),
+                          Poses(z["true_R"], z["true_c"], validate=False),
+                          z["fallback"].copy(), str(z["backend"]))

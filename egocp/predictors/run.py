@@ -1,0 +1,145 @@
+"""Run a predictor over a dataset: cached, resumable, in parallel.
+
+One job per video computes every missing horizon at once (so feature-based predictors
+reuse each frame's features across horizons) and writes each (video, k) entry to the
+cache as soon as it is done. Jobs run in a local process pool by default, in this process
+with ``workers=1``, or on a Dask cluster when a scheduler address is given
+(``tcp://HOST:PORT``, as ``egocp reproduce --scheduler`` passes it).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from ..data.model import Participant, Video
+from .base import Prediction
+from .cache import cache_path, load_prediction, save_prediction, video_fingerprint
+
+__all__ = ["predict_dataset", "run_video_job"]
+
+
+def _make(name: str, config: dict):
+    from . import get_predictor
+
+    return get_predictor(name, **{k: v for k, v in config.items() if k != "name"})
+
+
+def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir) -> dict:
+    """Predict the given horizons of one video and store each in the cache.
+
+    Parameters
+    ----------
+    video : Video
+    name : str
+        Predictor name for :func:`egocp.predictors.get_predictor`.
+    config : dict
+        The predictor's :meth:`config` (its keyword arguments plus ``name``).
+    ks : list of int
+        Horizons to compute.
+    cache_dir : str or Path or None
+        Cache root; ``None`` stores nothing.
+
+    Returns
+    -------
+    dict of int to Prediction
+    """
+    predictor = _make(name, config)
+    out = predictor.predict_many(video, ks)
+    if cache_dir is not None:
+        fp = video_fingerprint(video)
+        for k, pred in out.items():
+            save_prediction(cache_path(cache_dir, video, config, k, fp), pred, config)
+    return out
+
+
+def _videos(participants) -> list[Video]:
+    if isinstance(participants, dict):
+        participants = list(participants.values())
+    videos = []
+    for p in participants:
+        videos.extend(p.videos if isinstance(p, Participant) else [p])
+    return videos
+
+
+def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | None = None,
+                    cache_dir="results/cache", workers: int | None = None, scheduler: str | None = None,
+                    progress: bool = True) -> dict:
+    """Predictions of every video at every horizon, from the cache where possible.
+
+    Parameters
+    ----------
+    participants : dict of str to Participant, or list of Participant/Video
+    name : str
+        Predictor name (``"const-vel"``, ``"sift"``, ``"lightglue"``, ``"monodepth2"``).
+    ks : iterable of int
+        Horizons in frames.
+    config : dict, optional
+        Keyword arguments of the predictor.
+    cache_dir : str or Path or None
+        Cache root (``None`` disables caching).
+    workers : int, optional
+        Local processes (default: CPU count, at most the number of jobs); 1 runs in this
+        process.
+    scheduler : str, optional
+        Dask scheduler address; jobs then run on that cluster.
+    progress : bool
+        Show a progress bar over videos.
+
+    Returns
+    -------
+    dict of (video id, k) to Prediction
+    """
+    ks = [int(k) for k in ks]
+    full_config = _make(name, config or {}).config()
+    results: dict = {}
+    jobs = []
+    for video in _videos(participants):
+        fp = video_fingerprint(video) if cache_dir is not None else None
+        missing = []
+        for k in ks:
+            path = cache_path(cache_dir, video, full_config, k, fp) if cache_dir is not None else None
+            if path is not None and path.is_file():
+                results[(video.id, k)] = load_prediction(path)
+            else:
+                missing.append(k)
+        if missing:
+            jobs.append((video, missing))
+    if not jobs:
+        return results
+    bar = tqdm(total=len(jobs), desc=f"{name} predictions", unit="video", disable=not progress)
+    cache = None if cache_dir is None else str(Path(cache_dir))
+    if scheduler is not None:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+
+        with Client(scheduler) as client:
+            futures = {client.submit(run_video_job, v, name, full_config, ks_, cache, pure=False): v
+                       for v, ks_ in jobs}
+            for fut in dask_completed(futures):
+                _collect(results, futures[fut], fut.result())
+                bar.update(1)
+    else:
+        n = workers if workers is not None else min(os.cpu_count() or 1, len(jobs))
+        if n <= 1:
+            for v, ks_ in jobs:
+                _collect(results, v, run_video_job(v, name, full_config, ks_, cache))
+                bar.update(1)
+        else:
+            with ProcessPoolExecutor(max_workers=n) as pool:
+                futures = {pool.submit(run_video_job, v, name, full_config, ks_, cache): v for v, ks_ in jobs}
+                for fut in as_completed(futures):
+                    _collect(results, futures[fut], fut.result())
+                    bar.update(1)
+    bar.close()
+    return results
+
+
+def _collect(results: dict, video: Video, out: dict) -> None:
+    for k, pred in out.items():
+        if not isinstance(pred, Prediction):  # pragma: no cover - defensive
+            raise TypeError(f"video {video.id}: predictor returned {type(pred).__name__}")
+        results[(video.id, k)] = pred
