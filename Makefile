@@ -28,6 +28,7 @@ reproduce: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_geometry.py
 	$(BIN)/python benchmarks/bench_render.py
+	$(BIN)/python benchmarks/bench_predictors.py
 
 site: $(STAMP)
 	@if command -v quarto >/dev/null 2>&1; then quarto render; \
