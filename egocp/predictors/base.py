@@ -62,6 +62,14 @@ class Predictor:
     def predict(self, video: Video, k: int) -> Prediction:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def predict_many(self, video: Video, ks) -> dict:
+        """Predictions for several horizons, ``{k: Prediction}``.
+
+        Feature-based predictors override this to compute each frame's features once and
+        reuse them across horizons; the default simply loops.
+        """
+        return {int(k): self.predict(video, int(k)) for k in ks}
+
     def config(self) -> dict:
         """Parameters that change the predictions (used as the cache key)."""
         return {"name": self.name}
