@@ -1,0 +1,247 @@
+"""Difficulty models: the Stage-1 visual MLP and the Stage-2 Bridge MLP.
+
+Both are small regressors onto the log of a pose score, trained on the source
+participant only (P01 in the paper) and evaluated elsewhere:
+
+* Stage 1 maps a frame's image embedding (DINOv2 ViT-S/14 CLS + mean patch, or the
+  handcrafted ``image-stats``) to ``log`` of the const-vel geodesic score at k = 10.
+* Stage 2, the *Bridge*, maps the 20 causal kinematic features of the same frame to Stage
+  1's output, so that at test time difficulty is predicted from poses alone (no images).
+
+A difficulty scale is ``sigma = max(exp(model(x)), floor)`` with ``floor`` a fixed fraction
+(:data:`SIGMA_FLOOR_FRACTION`) of the median training score: a frame with an absurdly small
+prediction gets a small but positive radius instead of being dropped.
+
+Training: inputs standardised with training statistics only; a chronological validation
+tail (the last ``val_fraction`` of the training frames, never shuffled into training) for
+early stopping; AdamW; seeded and deterministic on the CPU. Models save as safetensors
+weights plus a JSON config and load with no pickle.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+
+__all__ = ["TrainConfig", "DifficultyRegressor", "train_regressor", "Stage1Model", "BridgeModel",
+           "SIGMA_FLOOR_FRACTION"]
+
+#: ``sigma`` is floored at this fraction of the median training score.
+SIGMA_FLOOR_FRACTION = 0.05
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyper-parameters of a difficulty regressor (fixed before seeing any test data)."""
+
+    hidden: tuple = (128, 64)
+    dropout: float = 0.1
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    batch_size: int = 1024
+    max_epochs: int = 60
+    patience: int = 8
+    val_fraction: float = 0.2
+    seed: int = 0
+
+
+def _mlp(in_dim: int, hidden, dropout: float) -> torch.nn.Sequential:
+    layers, d = [], in_dim
+    for h in hidden:
+        layers += [torch.nn.Linear(d, h), torch.nn.GELU(), torch.nn.Dropout(dropout)]
+        d = h
+    layers.append(torch.nn.Linear(d, 1))
+    return torch.nn.Sequential(*layers)
+
+
+@dataclass
+class DifficultyRegressor:
+    """A trained regressor ``x -> log score`` with its input standardisation.
+
+    Attributes
+    ----------
+    net : torch.nn.Sequential
+    mean, std : numpy.ndarray, shape (D,)
+        Training-set standardisation (source participant only).
+    sigma_floor : float
+        Smallest ``sigma`` returned (score units).
+    config : TrainConfig
+    history : dict
+        ``train_loss``, ``val_loss`` per epoch and ``best_epoch``.
+    kind : str
+        ``"stage1"``, ``"bridge"`` or ``"kinematic"`` (labels only).
+    """
+
+    net: torch.nn.Sequential
+    mean: np.ndarray
+    std: np.ndarray
+    sigma_floor: float
+    config: TrainConfig
+    history: dict = field(default_factory=dict)
+    kind: str = "regressor"
+    feature_names: list | None = None
+
+    @property
+    def in_dim(self) -> int:
+        return int(self.mean.shape[0])
+
+    def predict_log(self, X, batch_size: int = 262144) -> np.ndarray:
+        """Predicted log scores (N,) of inputs ``X`` (N, D)."""
+        X = np.asarray(X, dtype=np.float32)
+        if X.ndim != 2 or X.shape[1] != self.in_dim:
+            raise ValueError(f"X: expected shape (N, {self.in_dim}), got {X.shape}")
+        bad = ~np.isfinite(X)
+        if bad.any():
+            i = int(np.flatnonzero(bad.any(axis=1))[0])
+            raise ValueError(f"X: non-finite feature at row {i}")
+        Z = (X - self.mean.astype(np.float32)) / self.std.astype(np.float32)
+        self.net.eval()
+        out = np.empty(len(Z), dtype=np.float64)
+        with torch.inference_mode():
+            for s in range(0, len(Z), batch_size):
+                out[s: s + batch_size] = self.net(torch.from_numpy(Z[s: s + batch_size])).numpy()[:, 0]
+        return out
+
+    def sigma(self, X) -> np.ndarray:
+        """Difficulty scales (N,) > 0: ``max(exp(predict_log(X)), sigma_floor)``."""
+        return np.maximum(np.exp(self.predict_log(X)), self.sigma_floor)
+
+    # persistence ----------------------------------------------------------------------
+    def save(self, path) -> Path:
+        """Write ``<path>.safetensors`` (weights, standardisation) and ``<path>.json``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tensors = {f"net.{k}": v.detach().cpu().contiguous() for k, v in self.net.state_dict().items()}
+        tensors["mean"] = torch.from_numpy(np.asarray(self.mean, np.float64))
+        tensors["std"] = torch.from_numpy(np.asarray(self.std, np.float64))
+        weights = path.with_suffix(".safetensors")
+        tmp = weights.with_name(weights.name + ".tmp")
+        save_file(tensors, str(tmp))
+        tmp.replace(weights)
+        meta = {"kind": self.kind, "in_dim": self.in_dim, "sigma_floor": self.sigma_floor,
+                "config": {**asdict(self.config), "hidden": list(self.config.hidden)},
+                "history": self.history, "feature_names": self.feature_names}
+        cfg = path.with_suffix(".json")
+        tmp = cfg.with_name(cfg.name + ".tmp")
+        tmp.write_text(json.dumps(meta, indent=1))
+        tmp.replace(cfg)
+        return weights
+
+    @classmethod
+    def load(cls, path) -> "DifficultyRegressor":
+        """Read a model written by :meth:`save` (safetensors: no pickle involved)."""
+        path = Path(path)
+        try:
+            meta = json.loads(path.with_suffix(".json").read_text())
+            tensors = load_file(str(path.with_suffix(".safetensors")))
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: cannot load the difficulty model ({exc})") from None
+        cfg = TrainConfig(**{**meta["config"], "hidden": tuple(meta["config"]["hidden"])})
+        net = _mlp(int(meta["in_dim"]), cfg.hidden, cfg.dropout)
+        state = {k[4:]: v for k, v in tensors.items() if k.startswith("net.")}
+        missing, unexpected = net.load_state_dict(state, strict=False)
+        if missing or unexpected:
+            raise ValueError(f"{path}: weights do not match the config (missing {missing}, unexpected {unexpected})")
+        return cls(net, tensors["mean"].numpy(), tensors["std"].numpy(), float(meta["sigma_floor"]), cfg,
+                   meta.get("history", {}), meta.get("kind", "regressor"), meta.get("feature_names"))
+
+
+def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regressor",
+                    sigma_floor: float | None = None, feature_names=None,
+                    progress: bool = False) -> DifficultyRegressor:
+    """Fit an MLP ``X -> y`` with a chronological validation tail and early stopping.
+
+    Parameters
+    ----------
+    X : array_like, shape (N, D)
+        Inputs in time order (the last ``val_fraction`` of rows validate).
+    y : array_like, shape (N,)
+        Targets (log scores).
+    config : TrainConfig
+    kind : str
+        Label stored with the model.
+    sigma_floor : float, optional
+        Floor of :meth:`DifficultyRegressor.sigma`; default
+        ``SIGMA_FLOOR_FRACTION * median(exp(y))``.
+
+    Returns
+    -------
+    DifficultyRegressor
+        The weights of the epoch with the lowest validation loss.
+    """
+    from tqdm.auto import tqdm
+
+    X = np.asarray(X, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if X.ndim != 2 or y.shape != (len(X),):
+        raise ValueError(f"X, y: expected (N, D) and (N,), got {X.shape} and {y.shape}")
+    for name, arr in (("X", X), ("y", y)):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            i = int(np.flatnonzero(bad.reshape(len(arr), -1).any(axis=1))[0])
+            raise ValueError(f"{name}: non-finite value at row {i}")
+    n_val = max(1, int(round(config.val_fraction * len(X))))
+    if len(X) - n_val < 2:
+        raise ValueError(f"X: need more training rows than {len(X)}")
+    tr, va = slice(0, len(X) - n_val), slice(len(X) - n_val, len(X))
+    mean = X[tr].mean(axis=0)
+    std = X[tr].std(axis=0)
+    std = np.where(std > 1e-12, std, 1.0)
+    Z = torch.from_numpy(((X - mean) / std).astype(np.float32))
+    T = torch.from_numpy(y.astype(np.float32))[:, None]
+    gen = torch.Generator().manual_seed(config.seed)
+    torch.manual_seed(config.seed)
+    net = _mlp(X.shape[1], config.hidden, config.dropout)
+    opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    Ztr, Ttr, Zva, Tva = Z[tr], T[tr], Z[va], T[va]
+    best, best_state, best_epoch, bad_epochs = np.inf, None, -1, 0
+    history = {"train_loss": [], "val_loss": []}
+    for epoch in tqdm(range(config.max_epochs), desc=f"training {kind}", disable=not progress):
+        net.train()
+        perm = torch.randperm(len(Ztr), generator=gen)
+        total = 0.0
+        for s in range(0, len(perm), config.batch_size):
+            idx = perm[s: s + config.batch_size]
+            opt.zero_grad()
+            loss = torch.nn.functional.mse_loss(net(Ztr[idx]), Ttr[idx])
+            loss.backward()
+            opt.step()
+            total += float(loss) * len(idx)
+        net.eval()
+        with torch.inference_mode():
+            val = float(torch.nn.functional.mse_loss(net(Zva), Tva))
+        history["train_loss"].append(total / len(perm))
+        history["val_loss"].append(val)
+        if val < best - 1e-6:
+            best, best_epoch, bad_epochs = val, epoch, 0
+            best_state = {k: v.clone() for k, v in net.state_dict().items()}
+        else:
+            bad_epochs += 1
+            if bad_epochs >= config.patience:
+                break
+    net.load_state_dict(best_state)
+    history["best_epoch"] = best_epoch
+    floor = float(SIGMA_FLOOR_FRACTION * np.median(np.exp(y))) if sigma_floor is None else float(sigma_floor)
+    return DifficultyRegressor(net, mean, std, floor, config, history, kind,
+                               None if feature_names is None else list(feature_names))
+
+
+class Stage1Model:
+    """Stage 1: image embedding -> log const-vel score (a :class:`DifficultyRegressor`)."""
+
+    @staticmethod
+    def fit(embeddings, log_scores, config: TrainConfig = TrainConfig(), **kw) -> DifficultyRegressor:
+        return train_regressor(embeddings, log_scores, config, kind="stage1", **kw)
+
+
+class BridgeModel:
+    """Stage 2 (Bridge): causal kinematic features -> Stage 1's output."""
+
+    @staticmethod
+    def fit(features, stage1_log, config: TrainConfig = TrainConfig(hidden=(64, 32)), **kw) -> DifficultyRegressor:
+        return train_regressor(features, stage1_log, config, kind="bridge", **kw)
