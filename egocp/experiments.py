@@ -16,7 +16,8 @@ from .geometry import geodesic_score
 from .geometry.validation import as_scores
 from .predictors import get_predictor
 
-__all__ = ["resplit_coverage", "chronological_scores", "motion_groups"]
+__all__ = ["resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table",
+           "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS"]
 
 
 def resplit_coverage(scores, alpha: float = 0.1, n_resplits: int = 1000, cal_fraction: float = 0.5,
@@ -109,4 +110,162 @@ def motion_groups(participants: dict, k: int = 10, threshold: float = 50.0) -> p
         med = float(np.median(s[: len(s) // 2])) if len(s) >= 2 else float("nan")
         rows.append({"participant": pid, "n_scores": len(s), "median_calibration_score": med,
                      "group": "High" if med > threshold else "Low"})
+    return pd.DataFrame(rows)
+
+
+# -- adaptive CP (DESIGN §5) -------------------------------------------------------------
+
+#: Cross-participant splits of the paper's adaptive section: (calibration, tests).
+ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
+                   "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
+
+#: Methods of the adaptive table, in display order.
+ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "stage1", "mondrian", "oracle", "bridge-leaky")
+
+#: What each method is, for captions and the index page.
+METHOD_LABELS = {
+    "std-cp": "standard split CP (one threshold)",
+    "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
+    "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
+    "stage1": "normalized CP, sigma from Stage 1 (images at test time)",
+    "mondrian": "Mondrian CP on Bridge-sigma quartiles (coverage guaranteed per quartile)",
+    "oracle": "normalized CP with sigma = the true score (an upper bound, not a method)",
+    "bridge-leaky": "ABLATION: Bridge on features that see poses up to i+k (leaks the target)",
+}
+
+
+def _frames_of(participants: dict, pids, predictions: dict, k: int):
+    """Per-anchor arrays of the given participants' videos, in chronological order."""
+    from .difficulty import kinematic_features
+
+    cols = {"score": [], "feat": [], "leaky": [], "disp": [], "refs": []}
+    for pid in pids:
+        for video in participants[pid].videos:
+            pred = predictions.get((video.id, k))
+            if pred is None:
+                raise KeyError(f"no predictions for video {video.id} at k={k}")
+            if len(pred) == 0:
+                continue
+            cols["score"].append(geodesic_score(pred.true, pred.pred))
+            cols["feat"].append(kinematic_features(video, pred.anchors))
+            cols["leaky"].append(kinematic_features(video, pred.anchors, leaky=True, k=k))
+            i = np.searchsorted(video.frames, pred.anchors)
+            prev = np.maximum(i - 1, 0)
+            cols["disp"].append(np.linalg.norm(video.poses.c[i] - video.poses.c[prev], axis=1))
+            cols["refs"].extend((video, int(a)) for a in pred.anchors)
+    out = {key: np.concatenate(v) for key, v in cols.items() if key != "refs"}
+    out["refs"] = cols["refs"]
+    return out
+
+
+def _cp_row(method, s_cal, s_test, sig_cal, sig_test, strata, kind, w_rot, w_trans, alpha, bins=None):
+    from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
+
+    cp = SplitCP(alpha)
+    if bins is not None:
+        cp.calibrate(s_cal, sigma=None, bins=bins[0])
+        radius = cp.threshold(bins=bins[1])
+    elif sig_cal is None:
+        cp.calibrate(s_cal)
+        radius = cp.threshold(n=len(s_test))
+    else:
+        cp.calibrate(s_cal, sigma=sig_cal)
+        radius = cp.threshold(sigma=sig_test)
+    covered = s_test <= radius
+    cov = float(covered.mean())
+    top = {name: float(stratified_coverage(covered, values).coverage.iloc[-1]) for name, values in strata.items()}
+    size = region_size(radius, kind, w_rot, w_trans)
+    return {"method": method, "n_cal": len(s_cal), "n_test": len(s_test), "coverage": cov,
+            "q4_own": float(stratified_coverage(covered, s_test).coverage.iloc[-1]),
+            "q4_identity": q4_identity(cov), "q4_sigma": top["sigma"], "q4_displacement": top["displacement"],
+            "radius_median": float(np.median(radius)),
+            "radius_deg_median": float(np.median(size.rotation_deg)),
+            "radius_trans_median": float(np.median(size.translation))}
+
+
+def adaptive_table(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
+                   methods=ADAPTIVE_METHODS, alpha: float = 0.1, stage1_stride: int = 1,
+                   progress: bool = True) -> pd.DataFrame:
+    """The adaptive-CP table: one row per (split, predictor, k, method).
+
+    Parameters
+    ----------
+    participants : dict of str to Participant
+    predictions : dict of str to dict
+        ``{predictor name: {(video id, k): Prediction}}`` (from
+        :func:`egocp.predictors.predict_dataset`).
+    models : DifficultyModels
+        Trained on the source participant (:func:`egocp.difficulty.fit_difficulty_models`).
+    backbone : Backbone, optional
+        The image backbone of Stage 1; needed for the ``stage1`` method only.
+    splits : dict, optional
+        ``{name: (calibration participant, test participants)}``; default
+        :data:`ADAPTIVE_SPLITS`.
+    ks : iterable of int
+    methods : iterable of str
+        Subset of :data:`ADAPTIVE_METHODS`.
+    alpha : float
+    stage1_stride : int
+        The ``stage1`` method (images at test time) runs on every ``stage1_stride``-th
+        calibration and test anchor; its ``n_cal``/``n_test`` say so.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``split, predictor, backend, k, method, n_cal, n_test, coverage, q4_own,
+        q4_identity, q4_sigma, q4_displacement, radius_median, radius_deg_median,
+        radius_trans_median``. ``q4_own`` is the paper's metric (top quartile of test frames
+        by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
+        standard CP must equal), ``q4_sigma`` the top quartile of Bridge sigma (the same
+        strata for every method) and ``q4_displacement`` the top quartile of the true camera
+        displacement ``||c_i - c_{i-1}||``.
+    """
+    from .difficulty.pipeline import _embed, prepare_embeddings
+
+    splits = ADAPTIVE_SPLITS if splits is None else splits
+    unknown = set(methods) - set(ADAPTIVE_METHODS)
+    if unknown:
+        raise ValueError(f"methods: unknown {sorted(unknown)}; choose from {ADAPTIVE_METHODS}")
+    if "stage1" in methods and backbone is None:
+        raise ValueError("backbone: the stage1 method needs the image backbone")
+    rows = []
+    jobs = [(s, p, int(k)) for s in splits for p in predictions for k in ks]
+    for split, pname, k in tqdm(jobs, desc="adaptive table", disable=not progress):
+        cal_pid, test_pids = splits[split]
+        cal = _frames_of(participants, [cal_pid], predictions[pname], k)
+        test = _frames_of(participants, list(test_pids), predictions[pname], k)
+        backend = next(p.backend for (vid, kk), p in predictions[pname].items() if kk == k)
+        bridge_cal, bridge_test = models.bridge.sigma(cal["feat"]), models.bridge.sigma(test["feat"])
+        strata = {"sigma": bridge_test, "displacement": test["disp"]}
+        args = dict(kind="geodesic", w_rot=1.0, w_trans=1.0, alpha=alpha)
+        for method in methods:
+            s_cal, s_test = cal["score"], test["score"]
+            if method == "std-cp":
+                row = _cp_row(method, s_cal, s_test, None, None, strata, **args)
+            elif method == "bridge":
+                row = _cp_row(method, s_cal, s_test, bridge_cal, bridge_test, strata, **args)
+            elif method == "kinematic":
+                row = _cp_row(method, s_cal, s_test, models.kinematic.sigma(cal["feat"]),
+                              models.kinematic.sigma(test["feat"]), strata, **args)
+            elif method == "bridge-leaky":
+                row = _cp_row(method, s_cal, s_test, models.bridge_leaky.sigma(cal["leaky"]),
+                              models.bridge_leaky.sigma(test["leaky"]), strata, **args)
+            elif method == "oracle":
+                row = _cp_row(method, s_cal, s_test, np.maximum(s_cal, models.sigma_floor),
+                              np.maximum(s_test, models.sigma_floor), strata, **args)
+            elif method == "mondrian":
+                from .conformal import assign_bins, fit_bin_edges
+
+                edges = fit_bin_edges(bridge_cal, 4)
+                row = _cp_row(method, s_cal, s_test, None, None, strata, **args,
+                              bins=(assign_bins(bridge_cal, edges), assign_bins(bridge_test, edges)))
+            else:  # stage1: images at test time, on a strided subset
+                ci = np.arange(0, len(s_cal), int(stage1_stride))
+                ti = np.arange(0, len(s_test), int(stage1_stride))
+                e_cal = prepare_embeddings(_embed(backbone, [cal["refs"][i] for i in ci]), backbone.name)
+                e_test = prepare_embeddings(_embed(backbone, [test["refs"][i] for i in ti]), backbone.name)
+                sub = {name: v[ti] for name, v in strata.items()}
+                row = _cp_row(method, s_cal[ci], s_test[ti], models.stage1.sigma(e_cal),
+                              models.stage1.sigma(e_test), sub, **args)
+            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row})
     return pd.DataFrame(rows)

@@ -139,8 +139,8 @@ class DifficultyRegressor:
         try:
             meta = json.loads(path.with_suffix(".json").read_text())
             tensors = load_file(str(path.with_suffix(".safetensors")))
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"{path}: cannot load the difficulty model ({exc})") from None
+        except Exception as exc:  # safetensors raises its own error type for foreign files
+            raise ValueError(f"{path}: cannot load the difficulty model ({type(exc).__name__}: {exc})") from None
         cfg = TrainConfig(**{**meta["config"], "hidden": tuple(meta["config"]["hidden"])})
         net = _mlp(int(meta["in_dim"]), cfg.hidden, cfg.dropout)
         state = {k[4:]: v for k, v in tensors.items() if k.startswith("net.")}
@@ -211,7 +211,7 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
             loss = torch.nn.functional.mse_loss(net(Ztr[idx]), Ttr[idx])
             loss.backward()
             opt.step()
-            total += float(loss) * len(idx)
+            total += loss.item() * len(idx)
         net.eval()
         with torch.inference_mode():
             val = float(torch.nn.functional.mse_loss(net(Zva), Tva))

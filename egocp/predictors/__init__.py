@@ -7,8 +7,9 @@ the feature-matching and depth predictors join with the predictors issue.
 from .base import Prediction, Predictor, valid_anchors
 from .cache import load_prediction, save_prediction, video_fingerprint
 from .const_vel import ConstantVelocity
+from .depth import MonoDepth2Predictor
 
-_REGISTRY = {"const-vel": ConstantVelocity}
+_REGISTRY = {"const-vel": ConstantVelocity, "monodepth2": MonoDepth2Predictor}
 
 
 def get_predictor(name: str, **config) -> Predictor:

@@ -1,0 +1,122 @@
+"""Stage-1/Bridge regressors and the source-participant pipeline."""
+
+import numpy as np
+import pytest
+import torch
+
+from egocp.data import load_epic_fields, make_synthetic
+from egocp.difficulty import (
+    SIGMA_FLOOR_FRACTION,
+    DifficultyRegressor,
+    TrainConfig,
+    fit_difficulty_models,
+    get_backbone,
+    train_regressor,
+)
+from egocp.experiments import ADAPTIVE_METHODS, adaptive_table
+from egocp.predictors import predict_dataset
+
+FAST = TrainConfig(hidden=(16,), max_epochs=25, patience=5, batch_size=512)
+
+
+def toy(n=2000, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, 5))
+    y = 0.8 * X[:, 0] - 0.5 * X[:, 1] ** 2 + 0.1 * rng.normal(size=n)
+    return X, y
+
+
+def test_learns_a_signal_with_early_stopping_on_the_chronological_tail():
+    X, y = toy()
+    m = train_regressor(X, y, FAST)
+    pred = m.predict_log(X[-400:])
+    assert np.corrcoef(pred, y[-400:])[0, 1] > 0.8
+    h = m.history
+    assert len(h["val_loss"]) <= FAST.max_epochs and 0 <= h["best_epoch"] < len(h["val_loss"])
+    assert h["val_loss"][h["best_epoch"]] == min(h["val_loss"])
+    # standardisation statistics come from the training rows only (not the tail)
+    np.testing.assert_allclose(m.mean, X[:1600].mean(axis=0))
+
+
+def test_training_is_deterministic_given_the_seed():
+    X, y = toy()
+    a, b = train_regressor(X, y, FAST), train_regressor(X, y, FAST)
+    np.testing.assert_array_equal(a.predict_log(X[:100]), b.predict_log(X[:100]))
+    c = train_regressor(X, y, TrainConfig(**{**FAST.__dict__, "seed": 1}))
+    assert not np.array_equal(a.predict_log(X[:100]), c.predict_log(X[:100]))
+
+
+def test_sigma_is_floored_never_dropped():
+    X, y = toy()
+    m = train_regressor(X, y - 50.0, FAST, sigma_floor=0.3)  # predictions near exp(-50)
+    s = m.sigma(X[:200])
+    assert s.shape == (200,) and np.all(s >= 0.3) and np.all(np.isfinite(s))
+    default = train_regressor(X, y, FAST)
+    assert default.sigma_floor == pytest.approx(SIGMA_FLOOR_FRACTION * np.median(np.exp(y)))
+
+
+def test_save_and_load_roundtrip_without_pickle(tmp_path):
+    X, y = toy()
+    m = train_regressor(X, y, FAST, kind="bridge", feature_names=[f"f{i}" for i in range(5)])
+    path = m.save(tmp_path / "bridge")
+    assert path.suffix == ".safetensors" and (tmp_path / "bridge.json").is_file()
+    back = DifficultyRegressor.load(tmp_path / "bridge")
+    np.testing.assert_array_equal(back.predict_log(X[:50]), m.predict_log(X[:50]))
+    assert back.kind == "bridge" and back.sigma_floor == m.sigma_floor and back.feature_names[0] == "f0"
+    # a pickled object where weights belong is refused
+    torch.save({"evil": object()}, tmp_path / "bad.safetensors")
+    (tmp_path / "bad.json").write_text((tmp_path / "bridge.json").read_text())
+    with pytest.raises(ValueError, match="cannot load"):
+        DifficultyRegressor.load(tmp_path / "bad")
+
+
+def test_bad_inputs_name_the_row():
+    X, y = toy(200)
+    y[7] = np.nan
+    with pytest.raises(ValueError, match="y: non-finite value at row 7"):
+        train_regressor(X, y, FAST)
+    m = train_regressor(*toy(200), FAST)
+    X2 = X.copy()
+    X2[3, 1] = np.inf
+    with pytest.raises(ValueError, match="X: non-finite feature at row 3"):
+        m.predict_log(X2)
+    with pytest.raises(ValueError, match=r"expected shape \(N, 5\)"):
+        m.predict_log(X[:, :4])
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("adaptive")
+    make_synthetic(root, participants=["P01", "P06", "P07", "P10"], frames=1500, render=False, progress=False)
+    data = load_epic_fields(root)
+    preds = {"const-vel": predict_dataset(data, "const-vel", ks=[10, 20], cache_dir=None, workers=1,
+                                          progress=False)}
+    backbone = get_backbone("image-stats", progress=False)
+    models = fit_difficulty_models(data["P01"], backbone, stage1_stride=6, stage1_config=FAST,
+                                   bridge_config=FAST)
+    return data, preds, backbone, models
+
+
+def test_models_are_trained_on_the_source_only(study):
+    data, _, _, models = study
+    assert models.source == "P01" and models.backbone_name == "image-stats"
+    assert models.n_stage1 == len(range(0, models.n_source, 6))
+    assert models.bridge.in_dim == 20 and models.bridge_leaky.kind == "bridge-leaky"
+
+
+def test_adaptive_table_has_every_method_split_and_horizon(study):
+    data, preds, backbone, models = study
+    splits = {"cal-P06": ("P06", ("P07", "P10")), "cal-P10": ("P10", ("P06", "P07"))}
+    tab = adaptive_table(data, preds, models, backbone=backbone, splits=splits, ks=[10, 20],
+                         stage1_stride=10, progress=False)
+    assert len(tab) == 2 * 1 * 2 * len(ADAPTIVE_METHODS)
+    for col in ["split", "predictor", "k", "method", "n_cal", "n_test", "coverage", "q4_own", "q4_identity",
+                "q4_sigma", "q4_displacement", "radius_deg_median", "radius_trans_median"]:
+        assert col in tab.columns
+    std = tab[tab.method == "std-cp"]
+    # the paper's Q4 of standard CP is the identity of its coverage (up to ties and bin rounding)
+    np.testing.assert_allclose(std.q4_own, std.q4_identity, atol=0.01)
+    assert (tab[tab.method == "oracle"].coverage == 1.0).all()
+    s1 = tab[tab.method == "stage1"]
+    assert (s1.n_test < std.n_test.values).all()
+    assert tab[["coverage", "q4_own", "q4_sigma", "q4_displacement"]].apply(lambda c: c.between(0, 1)).all().all()
