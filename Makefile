@@ -29,6 +29,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_geometry.py
 	$(BIN)/python benchmarks/bench_render.py
 	$(BIN)/python benchmarks/bench_predictors.py
+	$(BIN)/python benchmarks/bench_difficulty.py
 
 site: $(STAMP)
 	@if command -v quarto >/dev/null 2>&1; then quarto render; \

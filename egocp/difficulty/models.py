@@ -53,7 +53,7 @@ class TrainConfig:
 def _mlp(in_dim: int, hidden, dropout: float) -> torch.nn.Sequential:
     layers, d = [], in_dim
     for h in hidden:
-        layers += [torch.nn.Linear(d, h), torch.nn.GELU(), torch.nn.Dropout(dropout)]
+        layers += [torch.nn.Linear(d, h), torch.nn.ReLU(), torch.nn.Dropout(dropout)]
         d = h
     layers.append(torch.nn.Linear(d, 1))
     return torch.nn.Sequential(*layers)
@@ -99,12 +99,14 @@ class DifficultyRegressor:
         if bad.any():
             i = int(np.flatnonzero(bad.any(axis=1))[0])
             raise ValueError(f"X: non-finite feature at row {i}")
-        Z = (X - self.mean.astype(np.float32)) / self.std.astype(np.float32)
+        mean = torch.from_numpy(self.mean.astype(np.float32))
+        std = torch.from_numpy(self.std.astype(np.float32))
         self.net.eval()
-        out = np.empty(len(Z), dtype=np.float64)
+        out = np.empty(len(X), dtype=np.float64)
         with torch.inference_mode():
-            for s in range(0, len(Z), batch_size):
-                out[s: s + batch_size] = self.net(torch.from_numpy(Z[s: s + batch_size])).numpy()[:, 0]
+            for s in range(0, len(X), batch_size):
+                z = (torch.from_numpy(X[s: s + batch_size]) - mean) / std
+                out[s: s + batch_size] = self.net(z).numpy()[:, 0]
         return out
 
     def sigma(self, X) -> np.ndarray:
