@@ -16,7 +16,8 @@ from .geometry import geodesic_score
 from .geometry.validation import as_scores
 from .predictors import get_predictor
 
-__all__ = ["resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table",
+__all__ = ["resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "gap_table",
+           "geo_vs_euclidean_table", "GEO_SPLIT",
            "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS"]
 
 
@@ -269,3 +270,116 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
                               models.stage1.sigma(e_test), sub, **args)
             rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row})
     return pd.DataFrame(rows)
+
+
+# -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------
+
+def _participant_arrays(participant, predictions: dict, k: int, kinds=("geodesic",)):
+    """Scores of every kind, true displacement at the anchor, in chronological order."""
+    from .geometry import score as score_fn
+
+    cols = {kind: [] for kind in kinds}
+    disp, fallback = [], []
+    for video in participant.videos:
+        pred = predictions.get((video.id, k))
+        if pred is None:
+            raise KeyError(f"no predictions for video {video.id} at k={k}")
+        if len(pred) == 0:
+            continue
+        for kind in kinds:
+            cols[kind].append(score_fn(pred.true, pred.pred, kind))
+        i = np.searchsorted(video.frames, pred.anchors)
+        disp.append(np.linalg.norm(video.poses.c[i] - video.poses.c[np.maximum(i - 1, 0)], axis=1))
+        fallback.append(pred.fallback)
+    out = {kind: np.concatenate(v) for kind, v in cols.items()}
+    out["displacement"] = np.concatenate(disp)
+    out["fallback"] = np.concatenate(fallback)
+    return out
+
+
+def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
+              progress: bool = True) -> pd.DataFrame:
+    """Within-participant standard CP: one row per (participant, predictor, k).
+
+    Each participant's anchors in chronological order (videos in id order); the first half
+    calibrates, the second half tests (DESIGN §5).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``participant, predictor, backend, k, n_cal, n_test, n_fallback, threshold,
+        coverage, q4_own, q4_identity, q4_displacement, radius_trans``: ``q4_own`` is the
+        paper's Q4 (top quartile of test frames by their own score; for standard CP it
+        equals ``q4_identity``), ``q4_displacement`` the honest conditional coverage in the
+        top quartile of true camera displacement, known before the outcome.
+    """
+    from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
+
+    rows = []
+    jobs = [(pid, name, int(k)) for pid in participants for name in predictions for k in ks]
+    for pid, name, k in tqdm(jobs, desc="gap table", disable=not progress):
+        arr = _participant_arrays(participants[pid], predictions[name], k)
+        s = arr["geodesic"]
+        half = len(s) // 2
+        cal, test = s[:half], s[half:]
+        cp = SplitCP(alpha).calibrate(cal)
+        covered = cp.covers(test)
+        cov = float(covered.mean())
+        backend = next(p.backend for (vid, kk), p in predictions[name].items() if kk == k)
+        rows.append({
+            "participant": pid, "predictor": name, "backend": backend, "k": k, "n_cal": len(cal),
+            "n_test": len(test), "n_fallback": int(arr["fallback"].sum()), "threshold": cp.q_hat_,
+            "coverage": cov, "q4_own": float(stratified_coverage(covered, test).coverage.iloc[-1]),
+            "q4_identity": q4_identity(cov),
+            "q4_displacement": float(stratified_coverage(covered, arr["displacement"][half:]).coverage.iloc[-1]),
+            "radius_trans": float(region_size(cp.q_hat_).translation),
+        })
+    return pd.DataFrame(rows)
+
+
+GEO_SPLIT = ("P06", ("P07", "P08"))
+
+
+def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
+                           split=GEO_SPLIT, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Geodesic against chordal and raw-vector scores on a cross-participant split.
+
+    Returns
+    -------
+    summary : pandas.DataFrame
+        One row per (predictor, k, score): ``n_cal, n_test, coverage, q4_own, q4_identity,
+        q4_displacement, overlap_with_geodesic`` (``|A ∩ G| / |G|`` of the top-quartile frame
+        sets by this score and by the geodesic score on the test frames) and
+        ``q4_mean_displacement`` (mean true displacement of this score's top quartile).
+    quartiles : pandas.DataFrame
+        Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
+        mean_displacement, n``.
+    """
+    from .conformal import SplitCP, q4_identity, quantile_bins, stratified_coverage
+
+    cal_pid, test_pids = split
+    kinds = ("geodesic", "chordal", "vector")
+    rows, qrows = [], []
+    jobs = [(name, int(k)) for name in predictions for k in ks]
+    for name, k in tqdm(jobs, desc="geodesic vs euclidean", disable=not progress):
+        cal = _participant_arrays(participants[cal_pid], predictions[name], k, kinds)
+        parts = [_participant_arrays(participants[p], predictions[name], k, kinds) for p in test_pids]
+        test = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        top = {kind: quantile_bins(test[kind], 4) == 3 for kind in kinds}
+        for kind in kinds:
+            covered = SplitCP(alpha).calibrate(cal[kind]).covers(test[kind])
+            cov = float(covered.mean())
+            rows.append({
+                "predictor": name, "k": k, "score": kind, "n_cal": len(cal[kind]), "n_test": len(test[kind]),
+                "coverage": cov, "q4_own": float(stratified_coverage(covered, test[kind]).coverage.iloc[-1]),
+                "q4_identity": q4_identity(cov),
+                "q4_displacement": float(stratified_coverage(covered, test["displacement"]).coverage.iloc[-1]),
+                "overlap_with_geodesic": float((top[kind] & top["geodesic"]).sum() / top["geodesic"].sum()),
+                "q4_mean_displacement": float(test["displacement"][top[kind]].mean()),
+            })
+            bins = quantile_bins(test[kind], 4)
+            for q in range(4):
+                m = bins == q
+                qrows.append({"predictor": name, "k": k, "score": kind, "quartile": q + 1,
+                              "mean_displacement": float(test["displacement"][m].mean()), "n": int(m.sum())})
+    return pd.DataFrame(rows), pd.DataFrame(qrows)

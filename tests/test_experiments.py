@@ -1,0 +1,50 @@
+"""Study protocols: within-participant gap table and geodesic vs Euclidean scores."""
+
+import numpy as np
+import pytest
+
+from egocp.data import load_epic_fields, make_synthetic
+from egocp.experiments import gap_table, geo_vs_euclidean_table, motion_groups
+from egocp.predictors import predict_dataset
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    make_synthetic(root, participants=["P02", "P06", "P07", "P08"], frames=1200, render=False, progress=False)
+    parts = load_epic_fields(root)
+    preds = {"const-vel": predict_dataset(parts, "const-vel", ks=[10, 20, 30], cache_dir=None, workers=1,
+                                          progress=False)}
+    return parts, preds
+
+
+def test_gap_table_one_row_per_participant_predictor_horizon(data):
+    parts, preds = data
+    g = gap_table(parts, preds, progress=False)
+    assert len(g) == 4 * 1 * 3
+    assert set(g.participant) == set(parts) and set(g.k) == {10, 20, 30}
+    # the paper's Q4 of standard CP is forced by its coverage
+    np.testing.assert_allclose(g.q4_own, g.q4_identity, atol=0.01)
+    assert ((g.n_cal - g.n_test).abs() <= 1).all()
+    # thresholds grow with the horizon for every participant
+    for _, rows in g.groupby("participant"):
+        assert rows.sort_values("k").threshold.is_monotonic_increasing
+
+
+def test_geodesic_vs_euclidean_summary_and_quartiles(data):
+    parts, preds = data
+    summary, quartiles = geo_vs_euclidean_table(parts, preds, ks=[10], progress=False)
+    assert set(summary.score) == {"geodesic", "chordal", "vector"}
+    geo = summary[summary.score == "geodesic"].iloc[0]
+    assert geo.overlap_with_geodesic == 1.0
+    assert summary.overlap_with_geodesic.between(0, 1).all()
+    q = quartiles[(quartiles.score == "geodesic")].sort_values("quartile")
+    assert len(q) == 4 and q.n.sum() == geo.n_test
+    # harder frames by the geodesic score move more
+    assert q.mean_displacement.iloc[-1] > q.mean_displacement.iloc[0]
+
+
+def test_motion_groups_rule(data):
+    parts, _ = data
+    g = motion_groups(parts).set_index("participant")
+    assert g.loc["P02", "group"] == "Low" and g.loc["P07", "group"] == "High"
