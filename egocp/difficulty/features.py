@@ -79,6 +79,7 @@ import numpy as np
 
 from ..data.model import Video
 from ..geometry import Poses, relative_pose, rotation_angle, se3_log
+from ..geometry.kernels import relative_twist_at
 from ..predictors.const_vel import extrapolate_constant_velocity
 
 __all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "WINDOWS", "kinematic_features"]
@@ -112,47 +113,15 @@ _EPS_DIRECTION = 1e-12
 def _twist_kernel(R, c, dt, out):  # pragma: no cover - compiled
     """Body twists per frame ``log(T_{q-1}^{-1} T_q) / dt_q`` into ``out[q]`` (q >= 1).
 
-    Closed form as in :mod:`egocp.predictors.const_vel`: quaternion logarithm (Shepperd,
-    ``w >= 0``) and ``rho = V^{-1} t``; agrees with :func:`egocp.geometry.se3_log`.
+    Closed form of :func:`egocp.geometry.kernels.relative_twist_at`; agrees with
+    :func:`egocp.geometry.se3_log`.
     """
-    D = np.empty((3, 3))
     for q in range(1, R.shape[0]):
-        for a in range(3):
-            for b in range(3):
-                D[a, b] = R[q - 1, 0, a] * R[q, 0, b] + R[q - 1, 1, a] * R[q, 1, b] + R[q - 1, 2, a] * R[q, 2, b]
-        d0, d1, d2 = c[q, 0] - c[q - 1, 0], c[q, 1] - c[q - 1, 1], c[q, 2] - c[q - 1, 2]
-        t0 = R[q - 1, 0, 0] * d0 + R[q - 1, 1, 0] * d1 + R[q - 1, 2, 0] * d2
-        t1 = R[q - 1, 0, 1] * d0 + R[q - 1, 1, 1] * d1 + R[q - 1, 2, 1] * d2
-        t2 = R[q - 1, 0, 2] * d0 + R[q - 1, 1, 2] * d1 + R[q - 1, 2, 2] * d2
-        tr = D[0, 0] + D[1, 1] + D[2, 2]
-        p0, p1, p2, p3 = 1 + tr, 1 + D[0, 0] - D[1, 1] - D[2, 2], 1 - D[0, 0] + D[1, 1] - D[2, 2], 1 - D[0, 0] - D[1, 1] + D[2, 2]
-        if p0 >= p1 and p0 >= p2 and p0 >= p3:
-            w, x, y, z = p0, D[2, 1] - D[1, 2], D[0, 2] - D[2, 0], D[1, 0] - D[0, 1]
-        elif p1 >= p2 and p1 >= p3:
-            w, x, y, z = D[2, 1] - D[1, 2], p1, D[0, 1] + D[1, 0], D[0, 2] + D[2, 0]
-        elif p2 >= p3:
-            w, x, y, z = D[0, 2] - D[2, 0], D[0, 1] + D[1, 0], p2, D[1, 2] + D[2, 1]
-        else:
-            w, x, y, z = D[1, 0] - D[0, 1], D[0, 2] + D[2, 0], D[1, 2] + D[2, 1], p3
-        norm = math.sqrt(w * w + x * x + y * y + z * z)
-        if w < 0:
-            norm = -norm
-        w, x, y, z = w / norm, x / norm, y / norm, z / norm
-        nv = math.sqrt(x * x + y * y + z * z)
-        theta = 2.0 * math.atan2(nv, w)
-        s = 2.0 / w if nv < 1e-8 else theta / nv
-        o0, o1, o2 = s * x, s * y, s * z
-        th2 = theta * theta
-        if theta < 1e-3:
-            C = 1.0 / 12.0 + th2 / 720.0 + th2 * th2 / 30240.0
-        else:
-            C = (1.0 - theta * math.sin(theta) / (2.0 * (1.0 - math.cos(theta)))) / th2
-        a0, a1, a2 = o1 * t2 - o2 * t1, o2 * t0 - o0 * t2, o0 * t1 - o1 * t0
-        b0, b1, b2 = o1 * a2 - o2 * a1, o2 * a0 - o0 * a2, o0 * a1 - o1 * a0
+        r0, r1, r2, o0, o1, o2 = relative_twist_at(R, c, q - 1, R, c, q)
         inv = 1.0 / dt[q]
-        out[q, 0] = (t0 - 0.5 * a0 + C * b0) * inv
-        out[q, 1] = (t1 - 0.5 * a1 + C * b1) * inv
-        out[q, 2] = (t2 - 0.5 * a2 + C * b2) * inv
+        out[q, 0] = r0 * inv
+        out[q, 1] = r1 * inv
+        out[q, 2] = r2 * inv
         out[q, 3] = o0 * inv
         out[q, 4] = o1 * inv
         out[q, 5] = o2 * inv

@@ -1,19 +1,25 @@
 """Pose predictors: estimate frame ``i + k`` from frame ``i`` and its history.
 
-``get_predictor(name, **config)`` builds one by name. Available here: ``"const-vel"``;
-the feature-matching and depth predictors join with the predictors issue.
+``get_predictor(name, **config)`` builds one by name: ``"const-vel"`` (SE(3) constant
+velocity), ``"sift"`` and ``"lightglue"`` (two-view essential matrix on OpenCV SIFT or
+kornia LightGlue matches, scale from the causal previous motion), ``"monodepth2"`` (depth of
+frame i, matches lifted to 3D, PnP). Every predictor falls back to const-vel where it
+cannot predict and flags those anchors.
 """
 
 from .base import Prediction, Predictor, valid_anchors
 from .cache import load_prediction, save_prediction, video_fingerprint
 from .const_vel import ConstantVelocity
 from .depth import MonoDepth2Predictor
+from .matching import LightGluePredictor, SiftPredictor, TwoViewPredictor, match_frames
 
-_REGISTRY = {"const-vel": ConstantVelocity, "monodepth2": MonoDepth2Predictor}
+_REGISTRY = {"const-vel": ConstantVelocity, "monodepth2": MonoDepth2Predictor, "sift": SiftPredictor,
+             "lightglue": LightGluePredictor}
 
 
 def get_predictor(name: str, **config) -> Predictor:
-    """A predictor by name (``"const-vel"``), configured with keyword arguments."""
+    """A predictor by name (``"const-vel"``, ``"sift"``, ``"lightglue"``, ``"monodepth2"``),
+    configured with keyword arguments."""
     try:
         cls = _REGISTRY[name]
     except KeyError:
@@ -25,4 +31,5 @@ from .run import predict_dataset  # noqa: E402  (uses get_predictor)
 
 
 __all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors",
-           "predict_dataset", "video_fingerprint", "save_prediction", "load_prediction"]
+           "predict_dataset", "video_fingerprint", "save_prediction", "load_prediction",
+           "SiftPredictor", "LightGluePredictor", "TwoViewPredictor", "MonoDepth2Predictor", "match_frames"]

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..data.model import Video
 from ..geometry import Poses, compose, relative_pose, se3_exp, se3_log
+from ..geometry.kernels import relative_twist_at
 from .base import Prediction, Predictor, valid_anchors
 
 __all__ = ["ConstantVelocity", "extrapolate_constant_velocity"]
@@ -28,47 +29,10 @@ __all__ = ["ConstantVelocity", "extrapolate_constant_velocity"]
 
 @numba.njit(cache=True, fastmath=False)
 def _extrapolate_kernel(R_prev, c_prev, R_cur, c_cur, k, out_R, out_c):  # pragma: no cover - compiled
-    D = np.empty((3, 3))
     Rk = np.empty((3, 3))
     for n in range(R_prev.shape[0]):
-        # D = R_prev^T R_cur, t = R_prev^T (c_cur - c_prev)
-        for a in range(3):
-            for b in range(3):
-                D[a, b] = R_prev[n, 0, a] * R_cur[n, 0, b] + R_prev[n, 1, a] * R_cur[n, 1, b] + R_prev[n, 2, a] * R_cur[n, 2, b]
-        d0 = c_cur[n, 0] - c_prev[n, 0]
-        d1 = c_cur[n, 1] - c_prev[n, 1]
-        d2 = c_cur[n, 2] - c_prev[n, 2]
-        t0 = R_prev[n, 0, 0] * d0 + R_prev[n, 1, 0] * d1 + R_prev[n, 2, 0] * d2
-        t1 = R_prev[n, 0, 1] * d0 + R_prev[n, 1, 1] * d1 + R_prev[n, 2, 1] * d2
-        t2 = R_prev[n, 0, 2] * d0 + R_prev[n, 1, 2] * d1 + R_prev[n, 2, 2] * d2
-        # quaternion of D by Shepperd's method, sign w >= 0
-        tr = D[0, 0] + D[1, 1] + D[2, 2]
-        p0, p1, p2, p3 = 1 + tr, 1 + D[0, 0] - D[1, 1] - D[2, 2], 1 - D[0, 0] + D[1, 1] - D[2, 2], 1 - D[0, 0] - D[1, 1] + D[2, 2]
-        if p0 >= p1 and p0 >= p2 and p0 >= p3:
-            w, x, y, z = p0, D[2, 1] - D[1, 2], D[0, 2] - D[2, 0], D[1, 0] - D[0, 1]
-        elif p1 >= p2 and p1 >= p3:
-            w, x, y, z = D[2, 1] - D[1, 2], p1, D[0, 1] + D[1, 0], D[0, 2] + D[2, 0]
-        elif p2 >= p3:
-            w, x, y, z = D[0, 2] - D[2, 0], D[0, 1] + D[1, 0], p2, D[1, 2] + D[2, 1]
-        else:
-            w, x, y, z = D[1, 0] - D[0, 1], D[0, 2] + D[2, 0], D[1, 2] + D[2, 1], p3
-        norm = math.sqrt(w * w + x * x + y * y + z * z)
-        if w < 0:
-            norm = -norm
-        w, x, y, z = w / norm, x / norm, y / norm, z / norm
-        nv = math.sqrt(x * x + y * y + z * z)
-        theta = 2.0 * math.atan2(nv, w)
-        s = 2.0 / w if nv < 1e-8 else theta / nv
-        o0, o1, o2 = s * x, s * y, s * z
-        # rho = V^{-1} t = t - 0.5 w x t + C w x (w x t)
-        th2 = theta * theta
-        if theta < 1e-3:
-            C = 1.0 / 12.0 + th2 / 720.0 + th2 * th2 / 30240.0
-        else:
-            C = (1.0 - theta * math.sin(theta) / (2.0 * (1.0 - math.cos(theta)))) / th2
-        a0, a1, a2 = o1 * t2 - o2 * t1, o2 * t0 - o0 * t2, o0 * t1 - o1 * t0
-        b0, b1, b2 = o1 * a2 - o2 * a1, o2 * a0 - o0 * a2, o0 * a1 - o1 * a0
-        r0, r1, r2 = t0 - 0.5 * a0 + C * b0, t1 - 0.5 * a1 + C * b1, t2 - 0.5 * a2 + C * b2
+        r0, r1, r2, o0, o1, o2 = relative_twist_at(R_prev, c_prev, n, R_cur, c_cur, n)
+        theta = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
         # scale the twist by k and exponentiate
         o0, o1, o2, r0, r1, r2 = k * o0, k * o1, k * o2, k * r0, k * r1, k * r2
         th = k * theta

@@ -129,13 +129,23 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
                 _collect(results, v, run_video_job(v, name, full_config, ks_, cache))
                 bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=n) as pool:
+            with ProcessPoolExecutor(max_workers=n, initializer=_one_thread_per_worker) as pool:
                 futures = {pool.submit(run_video_job, v, name, full_config, ks_, cache): v for v, ks_ in jobs}
                 for fut in as_completed(futures):
                     _collect(results, futures[fut], fut.result())
                     bar.update(1)
     bar.close()
     return results
+
+
+def _one_thread_per_worker() -> None:
+    """Each pool worker uses one torch/OpenCV thread: with one worker per core, more
+    threads only contend (LightGlue ran up to 4x slower with 2 threads per worker)."""
+    import cv2
+    import torch
+
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
 
 
 def _collect(results: dict, video: Video, out: dict) -> None:

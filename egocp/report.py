@@ -1,0 +1,394 @@
+"""Writers of the study's tables and figures: LaTeX (booktabs), CSV, PNG and PDF.
+
+Every writer is atomic: the content goes to a temporary file in the destination folder,
+which is then renamed over the destination (:func:`os.replace`), so an interrupted run
+never leaves a half-written table that a later ``latexmk`` would pick up.
+
+The LaTeX is written here rather than by :meth:`pandas.DataFrame.to_latex`, which needs
+jinja2 (not a dependency of egocp) and does not escape math or emit ``\\cmidrule``
+under grouped headers. The output needs ``\\usepackage{booktabs}`` only.
+
+Text in cells, headers and captions is escaped (``\\ & % $ # _ { } ~ ^``) except inside
+``$...$`` math, which is kept as written where the text has an even number of
+unescaped dollar signs (``"$k=10$"`` stays math, ``"cost $5"`` becomes ``cost \\$5``).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
+           "save_figure", "write_csv", "write_text", "PREDICTOR_LABELS", "SCORE_LABELS"]
+
+#: How predictors are named in tables (unknown names are shown as they are).
+PREDICTOR_LABELS = {"const-vel": "Const-vel", "lightglue": "LightGlue", "sift": "SIFT",
+                    "monodepth2": "MonoDepth2"}
+
+#: How scores are named in tables.
+SCORE_LABELS = {"geodesic": "Geodesic", "chordal": "Chordal", "vector": "Raw vector"}
+
+_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+            "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+_SPECIAL_RE = re.compile(r"[\\&%$#_{}~^]")
+_DOLLAR_RE = re.compile(r"(?<!\\)\$")
+
+
+def _escape_plain(text: str) -> str:
+    return _SPECIAL_RE.sub(lambda m: _SPECIAL[m.group(0)], text)
+
+
+def latex_escape(text) -> str:
+    """Escape LaTeX's special characters in ``text``, keeping ``$...$`` math as written.
+
+    Math is recognised only where the text has an even, non-zero number of unescaped
+    ``$``; otherwise every ``$`` is escaped too.
+
+    Examples
+    --------
+    >>> latex_escape("q4_own & 90% target")
+    'q4\\\\_own \\\\& 90\\\\% target'
+    >>> latex_escape("$k=10$, n_test")
+    '$k=10$, n\\\\_test'
+    """
+    text = str(text)
+    if len(_DOLLAR_RE.findall(text)) % 2 == 1 or "$" not in text:
+        return _escape_plain(text)
+    parts = _DOLLAR_RE.split(text)  # even indices: text, odd indices: math
+    return "".join(_escape_plain(p) if i % 2 == 0 else f"${p}$" for i, p in enumerate(parts))
+
+
+def _atomic_write(path, write) -> Path:
+    """Call ``write(tmp_path)`` and rename the temporary file to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text(text: str, path) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return _atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def write_csv(df: pd.DataFrame, path, index: bool = False) -> Path:
+    """Write a DataFrame as CSV atomically (tidy results: ``index=False``)."""
+    return _atomic_write(path, lambda tmp: df.to_csv(tmp, index=index))
+
+
+def _cell(value, float_format: str) -> str:
+    if value is None:
+        return "--"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        v = float(value)
+        if math.isnan(v):
+            return "--"
+        if math.isinf(v):
+            return r"$\infty$" if v > 0 else r"$-\infty$"
+        return float_format % v
+    try:
+        if pd.isna(value):
+            return "--"
+    except (TypeError, ValueError):
+        pass
+    return latex_escape(value)
+
+
+def _header_rows(columns: pd.Index, n_lead: int, lead_names) -> list[str]:
+    """Header lines: grouped levels as \\multicolumn with \\cmidrule, the last level plain."""
+    levels = columns.nlevels
+    tuples = list(columns) if levels > 1 else [(c,) for c in columns]
+    lines = []
+    for lev in range(levels):
+        if lev == levels - 1:
+            lead = [latex_escape(n) if n is not None else "" for n in lead_names]
+            lines.append(" & ".join(lead + [latex_escape(t[lev]) for t in tuples]) + r" \\")
+            continue
+        cells, rules = [""] * n_lead, []
+        j = 0
+        while j < len(tuples):
+            # a group: consecutive columns that agree on this level and every level above it
+            key = tuples[j][: lev + 1]
+            span = 1
+            while j + span < len(tuples) and tuples[j + span][: lev + 1] == key:
+                span += 1
+            label = latex_escape(tuples[j][lev])
+            if span == 1:
+                cells.append(label)
+            else:
+                cells.append(rf"\multicolumn{{{span}}}{{c}}{{{label}}}")
+                a = n_lead + j + 1
+                rules.append(rf"\cmidrule(lr){{{a}-{a + span - 1}}}")
+            j += span
+        lines.append(" & ".join(cells) + r" \\")
+        if rules:
+            lines.append(" ".join(rules))
+    return lines
+
+
+def latex_table(df: pd.DataFrame, path, caption: str, label: str, column_format: str | None = None,
+                float_format: str = "%.3f", midrules=(), placement: str = "t", index: bool | None = None) -> Path:
+    """Write a DataFrame as a booktabs LaTeX table (``table`` float) atomically.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Columns may be a MultiIndex (upper levels become ``\\multicolumn`` groups with a
+        ``\\cmidrule`` under each). A named or non-default index is written as the leading
+        column(s), repeated labels of a MultiIndex index left blank.
+    path : str or Path
+        Destination ``.tex`` (parent folders are created).
+    caption : str
+        Caption text (escaped; ``$...$`` math kept).
+    label : str
+        ``\\label`` key, for example ``"tab:gap"`` (used verbatim).
+    column_format : str, optional
+        The tabular column spec; default ``l`` per index level and ``r`` per column.
+    float_format : str
+        %-format of float cells; NaN is written as ``--``.
+    midrules : iterable of int
+        Body row positions before which a ``\\midrule`` goes (for example a Mean row).
+    placement : str
+        Float placement.
+    index : bool, optional
+        Write the index; default: unless it is an unnamed ``RangeIndex``.
+
+    Returns
+    -------
+    Path
+        The written file. The table compiles with ``\\usepackage{booktabs}``.
+    """
+    if index is None:
+        index = not (isinstance(df.index, pd.RangeIndex) and all(n is None for n in df.index.names))
+    n_lead = df.index.nlevels if index else 0
+    lead_names = list(df.index.names) if index else []
+    if column_format is None:
+        column_format = "l" * n_lead + "r" * df.shape[1]
+    lines = [rf"\begin{{table}}[{placement}]", r"\centering",
+             rf"\caption{{{latex_escape(caption)}}}", rf"\label{{{label}}}",
+             rf"\begin{{tabular}}{{{column_format}}}", r"\toprule"]
+    lines += _header_rows(df.columns, n_lead, lead_names)
+    lines.append(r"\midrule")
+    rules = set(int(r) for r in midrules)
+    previous = None
+    for pos, (key, row) in enumerate(zip(df.index, df.itertuples(index=False, name=None))):
+        if pos in rules:
+            lines.append(r"\midrule")
+            previous = None
+        lead = []
+        if index:
+            key = key if isinstance(key, tuple) else (key,)
+            for lev, value in enumerate(key):
+                same = previous is not None and tuple(previous[: lev + 1]) == tuple(key[: lev + 1])
+                lead.append("" if same and lev < len(key) - 1 else _cell(value, float_format))
+            previous = key
+        lines.append(" & ".join(lead + [_cell(v, float_format) for v in row]) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
+    return write_text("\n".join(lines), path)
+
+
+# -- the study's tables ------------------------------------------------------------------
+
+def _participant_order(pids) -> list:
+    def key(p):
+        m = re.fullmatch(r"P(\d+)", str(p))
+        return (0, int(m.group(1)), "") if m else (1, 0, str(p))
+    return sorted(set(pids), key=key)
+
+
+def _predictor_order(names) -> list:
+    known = list(PREDICTOR_LABELS)
+    seen = list(dict.fromkeys(names))
+    return sorted(seen, key=lambda n: (known.index(n) if n in known else len(known), seen.index(n)))
+
+
+def table1_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
+    """The paper's Table 1 as a DataFrame: participants (then ``Mean``) by (k, predictor).
+
+    Parameters
+    ----------
+    gap_df : pandas.DataFrame
+        :func:`egocp.experiments.gap_table` output (one row per participant, predictor, k).
+    value : str
+        The column shown (``q4_own``: Q4 coverage by own score, the paper's metric).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``participant`` (P01..P12 order, then ``Mean``: the mean over participants),
+        columns a MultiIndex ``(k, predictor)``: one column per (predictor, k).
+    """
+    need = {"participant", "predictor", "k", value}
+    missing = need - set(gap_df.columns)
+    if missing:
+        raise ValueError(f"gap_df: missing columns {sorted(missing)}")
+    if gap_df.duplicated(["participant", "predictor", "k"]).any():
+        raise ValueError("gap_df: more than one row per (participant, predictor, k)")
+    wide = gap_df.pivot(index="participant", columns=["k", "predictor"], values=value)
+    ks = sorted(gap_df.k.unique())
+    preds = _predictor_order(gap_df.predictor)
+    cols = pd.MultiIndex.from_tuples([(k, p) for k in ks for p in preds if (k, p) in wide.columns],
+                                     names=["k", "predictor"])
+    wide = wide.reindex(index=_participant_order(gap_df.participant), columns=cols)
+    wide.loc["Mean"] = wide.mean(axis=0, skipna=True)
+    wide.index.name = "participant"
+    return wide
+
+
+def _backend_text(df: pd.DataFrame) -> str:
+    if "backend" not in df.columns:
+        return ""
+    parts = []
+    for name in _predictor_order(df.predictor):
+        backends = sorted(df.loc[df.predictor == name, "backend"].astype(str).unique())
+        parts.append(f"{PREDICTOR_LABELS.get(name, name)} = {', '.join(backends)}")
+    return "Backends: " + "; ".join(parts) + "."
+
+
+def _fallback_text(df: pd.DataFrame) -> str:
+    if not {"n_fallback", "n_cal", "n_test"} <= set(df.columns):
+        return ""
+    parts = []
+    for name in _predictor_order(df.predictor):
+        d = df[df.predictor == name]
+        frac = d.n_fallback.sum() / max(int((d.n_cal + d.n_test).sum()), 1)
+        if frac > 0:
+            parts.append(f"{PREDICTOR_LABELS.get(name, name)} {100 * frac:.1f}%")
+    return ("Anchors where the predictor fell back to const-vel: " + ", ".join(parts) + ".") if parts else ""
+
+
+def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:gap",
+                 float_format: str = "%.3f") -> Path:
+    """Write Table 1 (within-participant Q4 coverage by own score) as LaTeX.
+
+    Rows are the participants and a Mean row; columns are (k, predictor) groups as in the
+    paper. The caption is ``caption`` followed by the backends that ran (from the
+    ``backend`` column), the calibration and test frame counts and the fallback rates.
+
+    Parameters
+    ----------
+    gap_df : pandas.DataFrame
+        :func:`egocp.experiments.gap_table` output.
+    path : str or Path
+    caption : str, optional
+        Leading caption text; default a description of the table.
+    label : str
+    """
+    table = table1_frame(gap_df, "q4_own")
+    table.columns = pd.MultiIndex.from_tuples(
+        [(f"$k={k}$", PREDICTOR_LABELS.get(p, p)) for k, p in table.columns])
+    table.index.name = "P"
+    if caption is None:
+        caption = (r"Within-participant Q4 coverage by own score (standard split CP, geodesic score, "
+                   r"first half calibrates, second half tests).")
+    n_part = int(gap_df.participant.nunique())
+    counts = (f"{n_part} participants; per evaluation {int(gap_df.n_cal.min())}--{int(gap_df.n_cal.max())} "
+              f"calibration and {int(gap_df.n_test.min())}--{int(gap_df.n_test.max())} test anchor frames "
+              f"({int(gap_df.n_test.sum())} test frames over all {len(gap_df)} evaluations)."
+              if {"n_cal", "n_test"} <= set(gap_df.columns) else "")
+    full = " ".join(t for t in (caption.strip(), _backend_text(gap_df), counts, _fallback_text(gap_df)) if t)
+    return latex_table(table, path, full, label, float_format=float_format, midrules=[len(table) - 1])
+
+
+def table2_frame(summary_df: pd.DataFrame, metrics=("coverage", "q4_own", "overlap_with_geodesic")) -> pd.DataFrame:
+    """Table 2 as a DataFrame: rows (predictor, score), columns (k, metric).
+
+    Parameters
+    ----------
+    summary_df : pandas.DataFrame
+        The first output of :func:`egocp.experiments.geo_vs_euclidean_table`.
+    metrics : sequence of str
+        Columns of ``summary_df`` shown for each k.
+    """
+    need = {"predictor", "k", "score", *metrics}
+    missing = need - set(summary_df.columns)
+    if missing:
+        raise ValueError(f"summary_df: missing columns {sorted(missing)}")
+    wide = summary_df.pivot(index=["predictor", "score"], columns="k", values=list(metrics))
+    wide = wide.swaplevel(0, 1, axis=1)
+    ks = sorted(summary_df.k.unique())
+    wide = wide.reindex(columns=pd.MultiIndex.from_tuples([(k, m) for k in ks for m in metrics],
+                                                          names=["k", "metric"]))
+    scores = [s for s in SCORE_LABELS if s in set(summary_df.score)] + \
+             [s for s in dict.fromkeys(summary_df.score) if s not in SCORE_LABELS]
+    rows = [(p, s) for p in _predictor_order(summary_df.predictor) for s in scores if (p, s) in wide.index]
+    return wide.reindex(index=pd.MultiIndex.from_tuples(rows, names=["predictor", "score"]))
+
+
+_METRIC_LABELS = {"coverage": "Cov.", "q4_own": "Q4", "overlap_with_geodesic": "Overlap",
+                  "q4_displacement": "Q4 disp.", "q4_mean_displacement": "Q4 mean disp."}
+
+
+def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:geo",
+                 metrics=("coverage", "q4_own", "overlap_with_geodesic"), float_format: str = "%.3f") -> Path:
+    """Write Table 2 (geodesic against chordal and raw-vector scores) as LaTeX.
+
+    Rows are (predictor, score); for each k the columns are overall test coverage, Q4
+    coverage by the score's own top quartile and the overlap of that quartile with the
+    geodesic one. Frame counts are appended to the caption.
+    """
+    table = table2_frame(summary_df, metrics)
+    table.columns = pd.MultiIndex.from_tuples(
+        [(f"$k={k}$", _METRIC_LABELS.get(m, m)) for k, m in table.columns])
+    table.index = pd.MultiIndex.from_tuples(
+        [(PREDICTOR_LABELS.get(p, p), SCORE_LABELS.get(s, s)) for p, s in table.index], names=["Predictor", "Score"])
+    if caption is None:
+        caption = "Cross-participant standard split CP with geodesic, chordal and raw-vector scores."
+    counts = ""
+    if {"n_cal", "n_test"} <= set(summary_df.columns):
+        counts = (f"Calibration {int(summary_df.n_cal.min())}--{int(summary_df.n_cal.max())} and test "
+                  f"{int(summary_df.n_test.min())}--{int(summary_df.n_test.max())} anchor frames per horizon.")
+    explain = ("Cov.: overall test coverage; Q4: coverage of the top quarter of test frames by the score's "
+               "own value; Overlap: share of the geodesic top quarter that the score's top quarter contains.")
+    full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts) if t)
+    return latex_table(table, path, full, label, float_format=float_format)
+
+
+# -- figures -----------------------------------------------------------------------------
+
+def save_figure(fig, path, dpi: int = 150, formats=("png", "pdf"), **savefig_kw) -> list[Path]:
+    """Save a matplotlib figure as PNG and PDF next to each other, each atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or Path
+        Destination without suffix, or with one of ``formats`` (which is replaced).
+    dpi : int
+        Resolution of the raster formats.
+    formats : sequence of str
+
+    Returns
+    -------
+    list of Path
+        The written files, in the order of ``formats``.
+    """
+    path = Path(path)
+    if path.suffix.lstrip(".").lower() in formats:
+        path = path.with_suffix("")
+    kw = {"bbox_inches": "tight", **savefig_kw}
+    out = []
+    for fmt in formats:
+        dest = path.with_name(f"{path.name}.{fmt}")
+        out.append(_atomic_write(dest, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, dpi=dpi, **kw)))
+    return out
