@@ -9,6 +9,7 @@ with ``workers=1``, or on a Dask cluster when a scheduler address is given
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -129,7 +130,10 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
                 _collect(results, v, run_video_job(v, name, full_config, ks_, cache))
                 bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=n, initializer=_one_thread_per_worker) as pool:
+            # forkserver: workers start from a clean process, never from a fork of one whose
+            # OpenMP thread pool is running (which can deadlock the child)
+            ctx = multiprocessing.get_context("forkserver")
+            with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_one_thread_per_worker) as pool:
                 futures = {pool.submit(run_video_job, v, name, full_config, ks_, cache): v for v, ks_ in jobs}
                 for fut in as_completed(futures):
                     _collect(results, futures[fut], fut.result())
