@@ -29,7 +29,7 @@ def _make(name: str, config: dict):
     return get_predictor(name, **{k: v for k, v in config.items() if k != "name"})
 
 
-def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir) -> dict:
+def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, inner_progress: bool = False) -> dict:
     """Predict the given horizons of one video and store each in the cache.
 
     Parameters
@@ -43,12 +43,17 @@ def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir) ->
         Horizons to compute.
     cache_dir : str or Path or None
         Cache root; ``None`` stores nothing.
+    inner_progress : bool
+        Let the predictor draw its own per-frame bar (off inside :func:`predict_dataset`,
+        which shows one bar over videos; ``progress`` is not part of a cache key).
 
     Returns
     -------
     dict of int to Prediction
     """
     predictor = _make(name, config)
+    if hasattr(predictor, "progress"):
+        predictor.progress = bool(inner_progress)
     out = predictor.predict_many(video, ks)
     if cache_dir is not None:
         fp = video_fingerprint(video)

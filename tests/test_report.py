@@ -1,0 +1,250 @@
+"""egocp.report: LaTeX escaping, table layouts, atomic writes, figures."""
+
+import re
+import shutil
+import subprocess
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+
+from egocp import report  # noqa: E402
+
+PIDS = [f"P{i:02d}" for i in range(1, 13)]
+
+
+def _gap_df(pids=PIDS, predictors=("const-vel", "monodepth2"), ks=(10, 20, 30), seed=0):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for pid in reversed(pids):  # the table must reorder them
+        for name in predictors:
+            for k in ks:
+                rows.append({"participant": pid, "predictor": name,
+                             "backend": "monodepth2-simulated-depth" if name == "monodepth2" else name,
+                             "k": k, "n_cal": 1000 + k, "n_test": 1001 + k,
+                             "n_fallback": 50 if name == "monodepth2" else 0,
+                             "coverage": rng.uniform(0.85, 0.95), "q4_own": rng.uniform(0.3, 0.8)})
+    return pd.DataFrame(rows)
+
+
+def _summary_df(predictors=("const-vel", "lightglue"), ks=(10, 20)):
+    rows = []
+    for name in predictors:
+        for k in ks:
+            for score in ("vector", "geodesic", "chordal"):
+                rows.append({"predictor": name, "k": k, "score": score, "n_cal": 500, "n_test": 990,
+                             "coverage": 0.9, "q4_own": 0.6,
+                             "overlap_with_geodesic": 1.0 if score == "geodesic" else 0.5})
+    return pd.DataFrame(rows)
+
+
+def _body(tex: str) -> list[str]:
+    """Rows between the header \\midrule and \\bottomrule, without rules."""
+    lines = tex.splitlines()
+    start = lines.index(r"\midrule") + 1
+    end = lines.index(r"\bottomrule")
+    return [ln for ln in lines[start:end] if ln != r"\midrule"]
+
+
+# -- escaping --------------------------------------------------------------------------------
+
+def test_escape_special_characters():
+    assert report.latex_escape("q4_own") == r"q4\_own"
+    assert report.latex_escape("50% & more") == r"50\% \& more"
+    assert report.latex_escape("#1 {a} ~ ^ \\") == (r"\#1 \{a\} \textasciitilde{} "
+                                                     r"\textasciicircum{} \textbackslash{}")
+    assert report.latex_escape(10) == "10"
+
+
+def test_escape_keeps_math_but_not_a_lone_dollar():
+    assert report.latex_escape("$k=10$ and n_test") == r"$k=10$ and n\_test"
+    assert report.latex_escape(r"$\alpha$ = 10%") == r"$\alpha$ = 10\%"
+    assert report.latex_escape("costs $5_a") == r"costs \$5\_a"
+
+
+def test_latex_table_escapes_cells_headers_index_and_caption(tmp_path):
+    df = pd.DataFrame({"q4_own": [0.61234, np.nan], "note": ["P_01 & co", "100%"], "n": [3, 4]},
+                      index=pd.Index(["a_b", "c"], name="split_name"))
+    path = report.latex_table(df, tmp_path / "t.tex", caption="Q4_own at 90% & more", label="tab:x")
+    tex = path.read_text()
+    assert r"\caption{Q4\_own at 90\% \& more}" in tex
+    assert r"\label{tab:x}" in tex
+    assert r"split\_name & q4\_own & note & n \\" in tex
+    assert _body(tex) == [r"a\_b & 0.612 & P\_01 \& co & 3 \\", r"c & -- & 100\% & 4 \\"]
+    assert r"\begin{tabular}{lrrr}" in tex
+    assert all(k in tex for k in (r"\toprule", r"\midrule", r"\bottomrule"))
+    # every unescaped special character has been escaped
+    bare = re.sub(r"\\[&%_#{}$]", "", tex)
+    body_text = "\n".join(_body(bare))
+    assert "_" not in body_text and "%" not in body_text
+    assert body_text.count("&") == 2 * 3   # only the column separators remain
+
+
+def test_latex_table_without_index_and_custom_format(tmp_path):
+    df = pd.DataFrame({"a": [1.0, 2.5], "b": ["x", "y"]})
+    tex = report.latex_table(df, tmp_path / "t.tex", "c", "tab:c", column_format="cl",
+                             float_format="%.1f").read_text()
+    assert r"\begin{tabular}{cl}" in tex
+    assert _body(tex) == [r"1.0 & x \\", r"2.5 & y \\"]
+
+
+def test_grouped_headers_get_multicolumn_and_cmidrule(tmp_path):
+    cols = pd.MultiIndex.from_tuples([("$k=10$", "A"), ("$k=10$", "B"), ("$k=20$", "A"), ("$k=20$", "B")])
+    df = pd.DataFrame(np.ones((2, 4)), index=pd.Index(["P01", "P02"], name="P"), columns=cols)
+    tex = report.latex_table(df, tmp_path / "t.tex", "c", "tab:c").read_text()
+    assert r" & \multicolumn{2}{c}{$k=10$} & \multicolumn{2}{c}{$k=20$} \\" in tex
+    assert r"\cmidrule(lr){2-3} \cmidrule(lr){4-5}" in tex
+    assert r"P & A & B & A & B \\" in tex
+
+
+# -- the study tables ------------------------------------------------------------------------
+
+def test_table1_frame_shape_order_and_mean():
+    gap = _gap_df()
+    t = report.table1_frame(gap)
+    assert t.shape == (13, 6)
+    assert list(t.index) == PIDS + ["Mean"]
+    assert list(t.columns) == [(k, p) for k in (10, 20, 30) for p in ("const-vel", "monodepth2")]
+    np.testing.assert_allclose(t.loc["Mean"].to_numpy(), t.loc[PIDS].mean().to_numpy())
+    row = gap[(gap.participant == "P07") & (gap.predictor == "monodepth2") & (gap.k == 20)]
+    assert t.loc["P07", (20, "monodepth2")] == row.q4_own.item()
+
+
+def test_table1_frame_refuses_duplicates_and_missing_columns():
+    gap = _gap_df()
+    with pytest.raises(ValueError, match="more than one row"):
+        report.table1_frame(pd.concat([gap, gap.iloc[:1]]))
+    with pytest.raises(ValueError, match="missing columns"):
+        report.table1_frame(gap.drop(columns="q4_own"))
+
+
+def test_table1_latex_layout_and_caption(tmp_path):
+    gap = _gap_df()
+    tex = report.table1_latex(gap, tmp_path / "sub" / "table1.tex", caption="Own caption with q4_own.").read_text()
+    body = _body(tex)
+    assert len(body) == 13
+    assert [ln.split(" & ")[0] for ln in body] == PIDS + ["Mean"]
+    assert all(len(ln.split(" & ")) == 1 + 6 for ln in body)
+    lines = tex.splitlines()
+    assert lines[lines.index(r"\bottomrule") - 2] == r"\midrule"   # a rule above the Mean row
+    assert r"\multicolumn{2}{c}{$k=10$}" in tex
+    assert r"P & Const-vel & MonoDepth2 & Const-vel" in tex
+    caption = next(ln for ln in lines if ln.startswith(r"\caption{"))
+    assert caption.startswith(r"\caption{Own caption with q4\_own.")
+    assert "monodepth2-simulated-depth" in caption and "Const-vel = const-vel" in caption
+    assert "1010--1030 calibration" in caption and "1011--1031 test" in caption
+    assert r"MonoDepth2 2.4\%" in caption   # 50 fallbacks in 2021..2061 anchors (2.45%)
+
+
+def test_table1_with_a_subset_of_participants(tmp_path):
+    gap = _gap_df(pids=["P01", "P07", "P10"], predictors=("const-vel",), ks=(10, 20))
+    t = report.table1_frame(gap)
+    assert t.shape == (4, 2)
+    assert len(_body(report.table1_latex(gap, tmp_path / "t.tex").read_text())) == 4
+
+
+def test_table2_frame_and_latex(tmp_path):
+    summary = _summary_df()
+    t = report.table2_frame(summary)
+    assert t.shape == (6, 6)
+    assert list(t.index) == [(p, s) for p in ("const-vel", "lightglue") for s in ("geodesic", "chordal", "vector")]
+    assert list(t.columns)[:3] == [(10, "coverage"), (10, "q4_own"), (10, "overlap_with_geodesic")]
+    tex = report.table2_latex(summary, tmp_path / "t2.tex").read_text()
+    body = _body(tex)
+    assert len(body) == 6
+    assert body[0].startswith("Const-vel & Geodesic & 0.900 & 0.600 & 1.000")
+    assert body[1].startswith(" & Chordal &")          # repeated predictor left blank
+    assert "Raw vector" in body[2]
+    assert r"Predictor & Score & Cov. & Q4 & Overlap" in tex
+    assert "Calibration 500--500 and test 990--990" in tex
+
+
+# -- atomic writes ---------------------------------------------------------------------------
+
+def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
+    dest = tmp_path / "table.tex"
+    dest.write_text("old complete table")
+
+    def broken(tmp):
+        tmp.write_text("half a tab")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        report._atomic_write(dest, broken)
+    assert dest.read_text() == "old complete table"
+    assert [p.name for p in tmp_path.iterdir()] == ["table.tex"]
+
+
+def test_latex_table_replaces_an_existing_file_atomically(tmp_path, monkeypatch):
+    dest = tmp_path / "t.tex"
+    dest.write_text("old")
+    calls = []
+    real_replace = report.os.replace
+
+    def spy(src, dst):
+        calls.append((src, dst))
+        assert open(src).read().endswith("\\end{table}\n")   # complete before the rename
+        assert dest.read_text() == "old"
+        real_replace(src, dst)
+
+    monkeypatch.setattr(report.os, "replace", spy)
+    report.latex_table(pd.DataFrame({"a": [1.0]}), dest, "c", "tab:c")
+    assert len(calls) == 1 and str(calls[0][1]) == str(dest)
+    assert dest.read_text().startswith(r"\begin{table}")
+    assert [p.name for p in tmp_path.iterdir()] == ["t.tex"]
+
+
+def test_write_csv_roundtrip(tmp_path):
+    df = _gap_df(pids=["P01"], predictors=("const-vel",), ks=(10,))
+    path = report.write_csv(df, tmp_path / "r" / "gap.csv")
+    pd.testing.assert_frame_equal(pd.read_csv(path), df)
+
+
+def test_save_figure_png_and_pdf(tmp_path):
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    out = report.save_figure(fig, tmp_path / "figs" / "line.png")
+    plt.close(fig)
+    assert [p.name for p in out] == ["line.png", "line.pdf"]
+    assert out[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert out[1].read_bytes()[:5] == b"%PDF-"
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["line.pdf", "line.png"]
+
+
+def test_save_figure_failure_leaves_nothing(tmp_path, monkeypatch):
+    fig, _ = plt.subplots()
+
+    def boom(*a, **k):
+        raise OSError("no space")
+
+    monkeypatch.setattr(fig, "savefig", boom)
+    with pytest.raises(OSError):
+        report.save_figure(fig, tmp_path / "f")
+    plt.close(fig)
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- compiling -------------------------------------------------------------------------------
+
+def test_tables_compile_with_latex(tmp_path):
+    engine = shutil.which("latexmk") or shutil.which("pdflatex")
+    if engine is None:
+        pytest.skip("neither latexmk nor pdflatex is on PATH: the LaTeX compile check needs a TeX installation")
+    report.table1_latex(_gap_df(), tmp_path / "table1.tex")
+    report.table2_latex(_summary_df(), tmp_path / "table2.tex")
+    report.latex_table(pd.DataFrame({"odd_name": ["a & b", "50%"]}), tmp_path / "table3.tex",
+                       "Special # characters_ & 10%", "tab:odd")
+    (tmp_path / "doc.tex").write_text(
+        "\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
+        "\\input{table1}\n\\input{table2}\n\\input{table3}\n\\end{document}\n")
+    if engine.endswith("latexmk"):
+        cmd = [engine, "-pdf", "-interaction=nonstopmode", "-halt-on-error", "doc.tex"]
+    else:
+        cmd = [engine, "-interaction=nonstopmode", "-halt-on-error", "doc.tex"]
+    run = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout[-3000:]
+    assert (tmp_path / "doc.pdf").is_file()
