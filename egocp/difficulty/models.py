@@ -175,6 +175,11 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
     -------
     DifficultyRegressor
         The weights of the epoch with the lowest validation loss.
+
+    Notes
+    -----
+    The batch size is ``min(config.batch_size, max(64, n_train // 64))``, so that small
+    source sets still get enough gradient steps per epoch (recorded in ``history``).
     """
     from tqdm.auto import tqdm
 
@@ -201,14 +206,16 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
     net = _mlp(X.shape[1], config.hidden, config.dropout)
     opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     Ztr, Ttr, Zva, Tva = Z[tr], T[tr], Z[va], T[va]
+    # small training sets get smaller batches: at least ~64 gradient steps per epoch
+    batch = int(min(config.batch_size, max(64, len(Ztr) // 64)))
     best, best_state, best_epoch, bad_epochs = np.inf, None, -1, 0
-    history = {"train_loss": [], "val_loss": []}
+    history = {"train_loss": [], "val_loss": [], "batch_size": batch}
     for epoch in tqdm(range(config.max_epochs), desc=f"training {kind}", disable=not progress):
         net.train()
         perm = torch.randperm(len(Ztr), generator=gen)
         total = 0.0
-        for s in range(0, len(perm), config.batch_size):
-            idx = perm[s: s + config.batch_size]
+        for s in range(0, len(perm), batch):
+            idx = perm[s: s + batch]
             opt.zero_grad()
             loss = torch.nn.functional.mse_loss(net(Ztr[idx]), Ttr[idx])
             loss.backward()

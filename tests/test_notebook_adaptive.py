@@ -1,0 +1,97 @@
+"""notebooks/03_adaptive.ipynb: stored clean and parametrised, runs under papermill on a small
+synthetic set and writes Table 3 (CSV + LaTeX) and its figures."""
+
+import time
+from pathlib import Path
+
+import nbformat
+import pandas as pd
+import pytest
+
+from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
+
+NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "03_adaptive.ipynb"
+HORIZONS = [10, 20]
+PARAMETERS = ("data", "synthetic_root", "frames", "predictors", "predictor_configs", "horizons", "alpha", "seed",
+              "profile", "backbone", "dinov2", "stage1_stride", "stage1_eval_stride", "cache_dir", "results_dir",
+              "tables_dir", "figures_dir")
+#: The columns of egocp.experiments.adaptive_table.
+COLUMNS = ["split", "predictor", "backend", "k", "method", "n_cal", "n_test", "coverage", "q4_own", "q4_identity",
+           "q4_sigma", "q4_displacement", "radius_median", "radius_deg_median", "radius_trans_median"]
+FIGURES = ("adaptive_training", "adaptive_sigma_quartiles", "adaptive_region_sizes", "adaptive_aci_stream",
+           "adaptive_tube")
+
+
+def _errors(nb) -> list:
+    return [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
+
+
+def test_stored_notebook_is_clean_and_parametrised():
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    nbformat.validate(nb)
+    assert nb.metadata.kernelspec.name == "python3"
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(c.outputs == [] and c.execution_count is None for c in code)
+    params = [c for c in code if "parameters" in c.metadata.get("tags", [])]
+    assert len(params) == 1
+    source = "\n" + params[0].source
+    for name in PARAMETERS:
+        assert f"\n{name} =" in source, name
+    assert 'predictors = ["const-vel", "monodepth2"]' in source
+    assert 'backbone = "auto"' in source and 'profile = "quick"' in source
+
+
+def test_papermill_reads_every_parameter():
+    papermill = pytest.importorskip("papermill")
+    found = set(papermill.inspect_notebook(str(NOTEBOOK)))
+    assert set(PARAMETERS) <= found, sorted(set(PARAMETERS) - found)
+
+
+@pytest.mark.slow
+def test_notebook_runs_and_writes_table3(tmp_path):
+    papermill = pytest.importorskip("papermill")
+    dirs = {name: tmp_path / name for name in ("results", "tables", "figures", "cache")}
+    out = tmp_path / "03_adaptive.ipynb"
+    t0 = time.perf_counter()
+    papermill.execute_notebook(
+        str(NOTEBOOK), str(out), cwd=str(NOTEBOOK.parent), progress_bar=False,
+        parameters={"synthetic_root": str(tmp_path / "synthetic"), "frames": 600, "predictors": ["const-vel"],
+                    "horizons": HORIZONS, "stage1_stride": 4, "cache_dir": str(dirs["cache"]),
+                    "results_dir": str(dirs["results"]), "tables_dir": str(dirs["tables"]),
+                    "figures_dir": str(dirs["figures"])},
+    )  # raises PapermillExecutionError on any cell error
+    seconds = time.perf_counter() - t0
+    nb = nbformat.read(out, as_version=4)
+    assert not _errors(nb)
+    assert seconds < 150, f"the small configuration took {seconds:.0f} s"
+
+    table = pd.read_csv(dirs["results"] / "adaptive.csv")
+    assert list(table.columns) == COLUMNS
+    assert len(table) == len(ADAPTIVE_SPLITS) * len(HORIZONS) * len(ADAPTIVE_METHODS)
+    assert set(table.split) == set(ADAPTIVE_SPLITS)
+    assert sorted(table.k.unique()) == HORIZONS and set(table.predictor) == {"const-vel"}
+    for (split, k), d in table.groupby(["split", "k"]):
+        assert sorted(d.method) == sorted(ADAPTIVE_METHODS), (split, k)
+    assert table.coverage.between(0, 1).all() and table.q4_sigma.between(0, 1).all()
+    oracle = table[table.method == "oracle"]
+    assert (oracle.coverage == 1.0).all()                          # sigma = the true score covers every frame
+    std = table[table.method == "std-cp"]
+    assert (std.q4_own - std.q4_identity).abs().max() < 0.02       # the identity, up to quartile rounding
+    assert (table.radius_deg_median == 180.0).all()                 # translation in mm dominates the score
+
+    tex = (dirs["tables"] / "table3_adaptive.tex").read_text()
+    assert r"\toprule" in tex and r"\bottomrule" in tex and r"\caption{" in tex
+    assert "upper bound" in tex and "ablation" in tex
+    assert "image-stats" in tex or "DINOv2" in tex                  # the caption names the backbone that ran
+    body = tex[tex.index(r"\midrule"): tex.index(r"\bottomrule")]
+    assert body.count("Oracle") == len(ADAPTIVE_SPLITS) and body.count("leaky") == len(ADAPTIVE_SPLITS)
+
+    for name in FIGURES:
+        assert (dirs["figures"] / f"{name}.png").is_file(), name
+    if (NOTEBOOK.parents[1] / "data" / "paper_reported.csv").is_file():
+        assert (dirs["figures"] / "adaptive_reported_vs_reproduced.png").is_file()
+        reported = pd.read_csv(dirs["results"] / "adaptive_vs_reported.csv")
+        assert set(reported.method) == {"std-cp", "bridge"} and reported.here_coverage.notna().all()
+    images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
+              if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
+    assert len(images) >= len(FIGURES)
