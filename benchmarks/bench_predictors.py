@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from egocp.data import Video, load_epic_fields, make_synthetic
-from egocp.data.synthetic import STYLES, default_kitchen, simulate_video
+from egocp.data.synthetic import STYLES, SyntheticFrames, default_kitchen, simulate_video
 from egocp.geometry import Poses, compose, relative_pose, se3_power
 from egocp.predictors import get_predictor
 from egocp.predictors.const_vel import extrapolate_constant_velocity
@@ -44,12 +44,31 @@ def bench_const_vel(n: int = 2_000_000) -> None:
           f"| ratio {t_numpy / t_kernel:5.1f}x | target 5 M/s: {n / t_kernel / 5e6:.2f}x")
 
 
+class InMemoryFrames(SyntheticFrames):
+    """Synthetic frames rendered once up front and then served from memory (RGB and depth)."""
+
+    def __init__(self, video, frames):
+        super().__init__(video.images.meta, video)
+        self.rgb = {int(f): video.images.render(int(f)) for f in frames}
+
+    def read(self, video_id, frame):
+        return self.rgb[int(frame)][0]
+
+    def depth(self, video_id, frame):
+        return self.rgb[int(frame)][1]
+
+    def render(self, frame):
+        return self.rgb[int(frame)]
+
+
 def bench_visual(name: str, size, frames: int, config: dict) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         make_synthetic(tmp, participants=["P02"], frames=max(frames * 4, 400), image_size=size,
                        render=False, progress=False)
         video = max(load_epic_fields(tmp)["P02"].videos, key=len)
-        video = Video(video.id, video.frames[:frames], video.poses[:frames], video.camera, video.images)
+        # render every frame once up front: the timings are the predictor's, not the renderer's
+        images = InMemoryFrames(video, video.frames[:frames])
+        video = Video(video.id, video.frames[:frames], video.poses[:frames], video.camera, images)
         try:
             predictor = get_predictor(name, **config)
             t0 = time.perf_counter()
@@ -65,9 +84,11 @@ def bench_visual(name: str, size, frames: int, config: dict) -> None:
             get_predictor(name, **config).predict(video, k)
         t_plain = time.perf_counter() - t0
         backend = next(iter(out.values())).backend
-        print(f"{name} [{backend}] {size[0]}x{size[1]}: {n_pred / t_reuse:7.1f} predictions/s with reuse "
-              f"| {n_pred / t_plain:7.1f} without | reuse speed-up {t_plain / t_reuse:4.2f}x "
-              f"| {len(video)} frames, fallbacks {fallbacks}/{n_pred}")
+        target = " | target 15 frames/s" if name == "sift" and tuple(size) == (456, 256) else ""
+        print(f"{name} [{backend}] {size[0]}x{size[1]}: {len(video) / t_reuse:6.1f} frames/s "
+              f"({n_pred / t_reuse:6.1f} predictions/s over k={KS}) with reuse | {len(video) / t_plain:6.1f} "
+              f"frames/s without | reuse speed-up {t_plain / t_reuse:4.2f}x | fallbacks {fallbacks}/{n_pred}"
+              + (f"{target}: {len(video) / t_reuse / 15:.2f}x" if target else ""))
 
 
 def main() -> None:
