@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import math
 import numbers
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from ._io import atomic_write
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
            "save_figure", "write_csv", "write_text", "PREDICTOR_LABELS", "SCORE_LABELS"]
@@ -65,31 +65,14 @@ def latex_escape(text) -> str:
     return "".join(_escape_plain(p) if i % 2 == 0 else f"${p}$" for i, p in enumerate(parts))
 
 
-def _atomic_write(path, write) -> Path:
-    """Call ``write(tmp_path)`` and rename the temporary file to ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def write_text(text: str, path) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
-    return _atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def write_csv(df: pd.DataFrame, path, index: bool = False) -> Path:
     """Write a DataFrame as CSV atomically (tidy results: ``index=False``)."""
-    return _atomic_write(path, lambda tmp: df.to_csv(tmp, index=index))
+    return atomic_write(path, lambda tmp: df.to_csv(tmp, index=index))
 
 
 def _cell(value, float_format: str) -> str:
@@ -390,5 +373,5 @@ def save_figure(fig, path, dpi: int = 150, formats=("png", "pdf"), **savefig_kw)
     out = []
     for fmt in formats:
         dest = path.with_name(f"{path.name}.{fmt}")
-        out.append(_atomic_write(dest, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, dpi=dpi, **kw)))
+        out.append(atomic_write(dest, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, dpi=dpi, **kw)))
     return out

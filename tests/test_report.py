@@ -12,7 +12,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from egocp import report  # noqa: E402
+from egocp import report
+from egocp._io import atomic_write
 
 PIDS = [f"P{i:02d}" for i in range(1, 13)]
 
@@ -174,7 +175,7 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
         raise RuntimeError("disk full")
 
     with pytest.raises(RuntimeError, match="disk full"):
-        report._atomic_write(dest, broken)
+        atomic_write(dest, broken)
     assert dest.read_text() == "old complete table"
     assert [p.name for p in tmp_path.iterdir()] == ["table.tex"]
 
@@ -183,7 +184,9 @@ def test_latex_table_replaces_an_existing_file_atomically(tmp_path, monkeypatch)
     dest = tmp_path / "t.tex"
     dest.write_text("old")
     calls = []
-    real_replace = report.os.replace
+    import egocp._io as io_module
+
+    real_replace = io_module.os.replace
 
     def spy(src, dst):
         calls.append((src, dst))
@@ -191,7 +194,7 @@ def test_latex_table_replaces_an_existing_file_atomically(tmp_path, monkeypatch)
         assert dest.read_text() == "old"
         real_replace(src, dst)
 
-    monkeypatch.setattr(report.os, "replace", spy)
+    monkeypatch.setattr(io_module.os, "replace", spy)
     report.latex_table(pd.DataFrame({"a": [1.0]}), dest, "c", "tab:c")
     assert len(calls) == 1 and str(calls[0][1]) == str(dest)
     assert dest.read_text().startswith(r"\begin{table}")

@@ -15,13 +15,12 @@ rename, so an interrupted write never leaves half a file.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write_text
 from ..geometry import Poses
 from ..geometry.so3 import _unit_quat_to_matrix
 from ..geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
@@ -146,21 +145,6 @@ def read_kitti(path, timestamps=None) -> Trajectory:
     R = _project_to_so3(T[:, :, :3], path, lines)
     ts = np.arange(len(arr), dtype=np.float64) if timestamps is None else np.asarray(timestamps, float)
     return Trajectory(ts, Poses(R, T[:, :, 3], validate=False))
-
-
-def atomic_write_text(path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _rows_text(mat: np.ndarray) -> str:

@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write
 from ..data.model import Video
 from ..geometry import Poses
 from .base import Prediction
@@ -60,20 +59,11 @@ def cache_path(cache_dir, video: Video, config: dict, k: int, fingerprint: str |
 
 def save_prediction(path: Path, pred: Prediction, config: dict) -> None:
     """Write one entry atomically (temporary file in the same folder, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
-    os.close(fd)
-    try:
-        np.savez(tmp, anchors=pred.anchors, pred_R=pred.pred.R, pred_c=pred.pred.c, true_R=pred.true.R,
-                 true_c=pred.true.c, fallback=pred.fallback, backend=np.array(pred.backend),
-                 video_id=np.array(pred.video_id), k=np.array(pred.k),
-                 config=np.array(json.dumps(config, sort_keys=True, default=str)))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda tmp: np.savez(
+        tmp, anchors=pred.anchors, pred_R=pred.pred.R, pred_c=pred.pred.c, true_R=pred.true.R,
+        true_c=pred.true.c, fallback=pred.fallback, backend=np.array(pred.backend),
+        video_id=np.array(pred.video_id), k=np.array(pred.k),
+        config=np.array(json.dumps(config, sort_keys=True, default=str))), suffix=".npz")
 
 
 def load_prediction(path: Path) -> Prediction:
