@@ -32,15 +32,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..geometry import Poses
 from ..geometry.validation import QUAT_NORM_TOL
+from .._io import atomic_write
 from .model import Camera, FrameSource, JpegFrames, Participant, Video, frame_name, participant_of
 
 __all__ = ["read_epic_video", "load_epic_fields", "write_epic_fields", "find_epic_files",
@@ -698,10 +697,9 @@ def write_epic_fields(root, video: Video, points=None, images_format: str = "dic
             pts = pts.astype(np.float64)
 
     path = Path(root) / f"{video.id}.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
             fh.write("{")
             if video.camera is not None:
                 fh.write(f'"camera": {json.dumps(video.camera.to_json())},\n')
@@ -718,9 +716,6 @@ def write_epic_fields(root, video: Video, points=None, images_format: str = "dic
                 text = json.dumps(pts[i:i + block].tolist())[1:-1].replace("], [", "],\n[")
                 fh.write(("\n" if i == 0 else ",\n") + text)
             fh.write("\n]}\n" if len(pts) else "]}\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    atomic_write(path, write)
     return path

@@ -28,6 +28,8 @@ import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 
+from .._io import atomic_write, atomic_write_text
+
 __all__ = ["TrainConfig", "DifficultyRegressor", "train_regressor", "Stage1Model", "BridgeModel",
            "SIGMA_FLOOR_FRACTION"]
 
@@ -122,16 +124,11 @@ class DifficultyRegressor:
         tensors["mean"] = torch.from_numpy(np.asarray(self.mean, np.float64))
         tensors["std"] = torch.from_numpy(np.asarray(self.std, np.float64))
         weights = path.with_suffix(".safetensors")
-        tmp = weights.with_name(weights.name + ".tmp")
-        save_file(tensors, str(tmp))
-        tmp.replace(weights)
+        atomic_write(weights, lambda tmp: save_file(tensors, str(tmp)), suffix=".safetensors")
         meta = {"kind": self.kind, "in_dim": self.in_dim, "sigma_floor": self.sigma_floor,
                 "config": {**asdict(self.config), "hidden": list(self.config.hidden)},
                 "history": self.history, "feature_names": self.feature_names}
-        cfg = path.with_suffix(".json")
-        tmp = cfg.with_name(cfg.name + ".tmp")
-        tmp.write_text(json.dumps(meta, indent=1))
-        tmp.replace(cfg)
+        atomic_write_text(path.with_suffix(".json"), json.dumps(meta, indent=1))
         return weights
 
     @classmethod
