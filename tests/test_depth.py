@@ -361,3 +361,21 @@ def test_registry_name():
     if "monodepth2" not in predictors._REGISTRY:
         pytest.skip("monodepth2 not registered in egocp.predictors yet")
     assert isinstance(predictors.get_predictor("monodepth2", depth="exact"), MonoDepth2Predictor)
+
+
+def test_anchor_stride_keeps_every_nth_frame_with_identical_predictions(table):
+    full = MonoDepth2Predictor(depth="simulated", progress=False).predict_many(table, [2, 4])
+    thin_p = MonoDepth2Predictor(depth="simulated", progress=False, anchor_stride=4)
+    assert thin_p.config()["anchor_stride"] == 4
+    assert "anchor_stride" not in MonoDepth2Predictor(depth="simulated").config()
+    thin = thin_p.predict_many(table, [2, 4])
+    for k in (2, 4):
+        a, b = full[k], thin[k]
+        assert len(b) > 0 and np.all(b.anchors % 4 == 0)
+        keep = np.isin(a.anchors, b.anchors)
+        assert np.array_equal(a.anchors[keep], b.anchors)  # the same anchors, none dropped
+        # depth and scale at an anchor only look at the past, so thinning changes nothing there
+        np.testing.assert_allclose(b.pred.c, a.pred.c[keep], atol=1e-9)
+        np.testing.assert_array_equal(b.fallback, a.fallback[keep])
+    with pytest.raises(ValueError, match="anchor_stride"):
+        MonoDepth2Predictor(depth="simulated", anchor_stride=0)

@@ -15,7 +15,7 @@ import numpy as np
 from ..data.model import Video
 from ..geometry import Poses
 
-__all__ = ["Prediction", "Predictor", "valid_anchors"]
+__all__ = ["Prediction", "Predictor", "valid_anchors", "check_anchor_stride", "thin_anchors"]
 
 
 @dataclass(frozen=True)
@@ -100,3 +100,37 @@ def valid_anchors(video: Video, k: int, history: int = 1) -> np.ndarray:
     for h in range(1, int(history) + 1):
         ok &= np.isin(f - h, f)
     return np.flatnonzero(ok)
+
+
+def check_anchor_stride(anchor_stride) -> int:
+    """``anchor_stride`` as a positive int, or a ``ValueError`` naming the argument."""
+    if isinstance(anchor_stride, bool) or int(anchor_stride) != anchor_stride or anchor_stride < 1:
+        raise ValueError(f"anchor_stride: must be a positive integer number of frames, got {anchor_stride!r}")
+    return int(anchor_stride)
+
+
+def thin_anchors(pred: Prediction, anchor_stride: int) -> Prediction:
+    """The anchors of ``pred`` whose frame number is a multiple of ``anchor_stride``.
+
+    The expensive predictors evaluate a subset of anchors this way when time is short
+    (``egocp reproduce`` profiles). Selecting by frame number, not by position, keeps the
+    subset the same for every horizon; with a stride that divides the horizons (10 for
+    k = 10, 20, 30) the targets ``i + k`` are anchors too, so each frame's features serve
+    several pairs.
+
+    Parameters
+    ----------
+    pred : Prediction
+    anchor_stride : int
+        1 keeps every anchor.
+
+    Returns
+    -------
+    Prediction
+    """
+    s = check_anchor_stride(anchor_stride)
+    if s == 1:
+        return pred
+    keep = pred.anchors % s == 0
+    return Prediction(pred.video_id, pred.k, pred.anchors[keep], pred.pred[keep], pred.true[keep],
+                      pred.fallback[keep], pred.backend)

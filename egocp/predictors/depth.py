@@ -76,7 +76,7 @@ from tqdm.auto import tqdm
 
 from ..data.model import Video
 from ..geometry import Poses, compose
-from .base import Prediction, Predictor, valid_anchors
+from .base import Prediction, Predictor, check_anchor_stride, thin_anchors, valid_anchors
 from .const_vel import ConstantVelocity
 
 __all__ = ["MonoDepth2Predictor", "MonoDepth2Network", "SimulatedDepth", "ExactDepth", "DepthSource",
@@ -628,6 +628,9 @@ class MonoDepth2Predictor(Predictor):
     progress : bool
         tqdm bar over anchor frames, for videos of ``progress_min_frames`` or more anchors (does
         not change predictions; not in :meth:`config`).
+    anchor_stride : int
+        Predict only anchors whose frame number is a multiple of this (1: every anchor; see
+        :func:`~egocp.predictors.base.thin_anchors`). In :meth:`config` when not 1.
 
     Attributes
     ----------
@@ -642,7 +645,8 @@ class MonoDepth2Predictor(Predictor):
     def __init__(self, depth="auto", weights_dir=None, weights_sha256: str | None = None, device: str = "cpu",
                  matcher=None, min_inliers: int = 20, threshold: float = 1.5, confidence: float = 0.999,
                  max_iters: int = 2000, refine: bool = True, edge_tol: float = 0.05, scale: str = "auto",
-                 scale_lag: int = 10, scale_window: int = 300, seed: int = 0, progress: bool = True):
+                 scale_lag: int = 10, scale_window: int = 300, seed: int = 0, progress: bool = True,
+                 anchor_stride: int = 1):
         if int(min_inliers) != min_inliers or min_inliers < 4:
             raise ValueError(f"min_inliers: must be an integer >= 4, got {min_inliers!r}")
         if int(scale_lag) != scale_lag or scale_lag < 1:
@@ -663,6 +667,7 @@ class MonoDepth2Predictor(Predictor):
         self.edge_tol = float(edge_tol)
         self.scale_lag, self.scale_window = int(scale_lag), int(scale_window)
         self.seed, self.progress = int(seed), bool(progress)
+        self.anchor_stride = check_anchor_stride(anchor_stride)
         self.weights_sha256 = None
         if isinstance(depth, DepthSource):
             self.source, self.depth = depth, "custom"
@@ -704,6 +709,8 @@ class MonoDepth2Predictor(Predictor):
                "seed": self.seed}
         if self.depth == "custom":
             cfg["depth_source"] = self.source.config()
+        if self.anchor_stride != 1:  # absent at the default, so earlier cache keys stay valid
+            cfg["anchor_stride"] = self.anchor_stride
         return cfg
 
     # -- public ------------------------------------------------------------------------
@@ -726,8 +733,9 @@ class MonoDepth2Predictor(Predictor):
             raise ValueError(f"video {video.id}: the depth predictor needs the camera intrinsics")
         K, dist = video.camera.K, video.camera.dist
         cv = ConstantVelocity(window=1)
-        cvp = {k: cv.predict(video, k) for k in ks}
+        cvp = {k: thin_anchors(cv.predict(video, k), self.anchor_stride) for k in ks}
         idx = {k: valid_anchors(video, k, history=1) for k in ks}
+        idx = {k: i[video.frames[i] % self.anchor_stride == 0] for k, i in idx.items()}
         union = np.unique(np.concatenate([idx[k] for k in ks]))
         capacity = 2 * (max(ks) + self.scale_lag) + 8
         cached = dataclasses.replace(video, images=_FrameCache(video.images, capacity)) \

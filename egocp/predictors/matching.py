@@ -47,7 +47,7 @@ import numpy as np
 
 from ..data.model import Camera, Video
 from ..geometry import Poses, compose
-from .base import Prediction, Predictor
+from .base import Prediction, Predictor, check_anchor_stride, thin_anchors
 from .const_vel import ConstantVelocity
 
 __all__ = ["Matcher", "SiftMatcher", "LightGlueMatcher", "TwoViewPredictor", "SiftPredictor",
@@ -450,13 +450,16 @@ class TwoViewPredictor(Predictor):
         RANSAC confidence.
     progress : bool
         Show a progress bar over frames for videos of ``progress_min_frames`` or more frames.
+    anchor_stride : int
+        Predict only anchors whose frame number is a multiple of this (1: every anchor; see
+        :func:`~egocp.predictors.base.thin_anchors`). Part of the cache key when not 1.
     """
 
     name = "two-view"
     progress_min_frames = 300
 
     def __init__(self, matcher: Matcher, min_inliers: int = 30, threshold: float = 1.0,
-                 confidence: float = 0.999, progress: bool = True):
+                 confidence: float = 0.999, progress: bool = True, anchor_stride: int = 1):
         if int(min_inliers) != min_inliers or min_inliers < 5:
             raise ValueError(f"min_inliers: must be an integer >= 5, got {min_inliers!r}")
         if not threshold > 0:
@@ -466,13 +469,17 @@ class TwoViewPredictor(Predictor):
         self.matcher = matcher
         self.min_inliers, self.threshold, self.confidence = int(min_inliers), float(threshold), float(confidence)
         self.progress = bool(progress)
+        self.anchor_stride = check_anchor_stride(anchor_stride)
 
     @property
     def backend(self) -> str:
         return str(getattr(self.matcher, "backend", self.name))
 
     def _geometry_config(self) -> dict:
-        return {"min_inliers": self.min_inliers, "threshold": self.threshold, "confidence": self.confidence}
+        cfg = {"min_inliers": self.min_inliers, "threshold": self.threshold, "confidence": self.confidence}
+        if self.anchor_stride != 1:  # absent at the default, so earlier cache keys stay valid
+            cfg["anchor_stride"] = self.anchor_stride
+        return cfg
 
     def config(self) -> dict:
         return {"name": self.name, "matcher": self.matcher.config(), **self._geometry_config()}
@@ -499,7 +506,7 @@ class TwoViewPredictor(Predictor):
             return {}
         if video.camera is None:
             raise ValueError(f"video {video.id}: a two-view predictor needs the camera intrinsics")
-        cv = {k: ConstantVelocity(window=1).predict(video, k) for k in ks}
+        cv = {k: thin_anchors(ConstantVelocity(window=1).predict(video, k), self.anchor_stride) for k in ks}
         anchor_sets = {k: set(cv[k].anchors.tolist()) for k in ks}
         order = sorted(set().union(*anchor_sets.values()))
         needed = sorted(set(order) | {a + k for k in ks for a in anchor_sets[k]})
@@ -574,7 +581,7 @@ class SiftPredictor(TwoViewPredictor):
     ----------
     nfeatures, ratio, contrast_threshold, mutual
         See :class:`SiftMatcher`.
-    min_inliers, threshold, confidence, progress
+    min_inliers, threshold, confidence, progress, anchor_stride
         See :class:`TwoViewPredictor`.
     """
 
@@ -582,9 +589,9 @@ class SiftPredictor(TwoViewPredictor):
 
     def __init__(self, nfeatures: int = 1000, ratio: float = 0.8, contrast_threshold: float = 0.02,
                  mutual: bool = True, min_inliers: int = 30, threshold: float = 1.0, confidence: float = 0.999,
-                 progress: bool = True):
+                 progress: bool = True, anchor_stride: int = 1):
         super().__init__(SiftMatcher(nfeatures, ratio, contrast_threshold, mutual), min_inliers, threshold,
-                         confidence, progress)
+                         confidence, progress, anchor_stride)
 
     def config(self) -> dict:
         m = self.matcher
@@ -601,7 +608,7 @@ class LightGluePredictor(TwoViewPredictor):
     width_confidence, pretrained, batch_size
         See :class:`LightGlueMatcher` (missing weights raise ``FileNotFoundError`` naming
         ``egocp weights install lightglue``).
-    min_inliers, threshold, confidence, progress
+    min_inliers, threshold, confidence, progress, anchor_stride
         See :class:`TwoViewPredictor`.
     """
 
@@ -610,10 +617,10 @@ class LightGluePredictor(TwoViewPredictor):
     def __init__(self, features: str = "disk", weights=None, device: str = "cpu", max_keypoints: int = 1024,
                  filter_threshold: float = 0.1, depth_confidence: float = 0.95, width_confidence: float = 0.99,
                  pretrained: bool = True, batch_size: int = 8, min_inliers: int = 30, threshold: float = 1.0,
-                 confidence: float = 0.999, progress: bool = True):
+                 confidence: float = 0.999, progress: bool = True, anchor_stride: int = 1):
         matcher = LightGlueMatcher(features, weights, device, max_keypoints, filter_threshold, depth_confidence,
                                    width_confidence, pretrained, batch_size)
-        super().__init__(matcher, min_inliers, threshold, confidence, progress)
+        super().__init__(matcher, min_inliers, threshold, confidence, progress, anchor_stride)
 
     def config(self) -> dict:
         m = self.matcher.config()

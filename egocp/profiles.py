@@ -1,0 +1,96 @@
+"""Run profiles of the study: how much data and how many predictions each one computes.
+
+``egocp reproduce --profile NAME`` and the notebooks' ``profile`` parameter read the same
+table, so a notebook run by hand with the profile of the last ``make reproduce`` reuses its
+data and its cached predictions.
+
+The image-based predictors set the budget on a CPU: LightGlue (DISK features + LightGlue
+matching) runs at about 3 anchors/s per core at 228x128 and MonoDepth2-style depth + PnP at
+about 30. Profiles below ``full`` therefore evaluate them on every ``anchor_stride``-th frame
+(frame numbers divisible by the stride, see :func:`egocp.predictors.base.thin_anchors`),
+while const-vel always sees every anchor. Every table cell is computed in every profile;
+the captions state the frame counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = ["Profile", "PROFILES", "get_profile"]
+
+
+@dataclass(frozen=True)
+class Profile:
+    """One run profile.
+
+    Attributes
+    ----------
+    name : str
+    frames : int
+        Synthetic frames per participant (before registration gaps).
+    frames_overrides : dict of str to int
+        Participants with another length (``full``: P01 as long as in EPIC-Fields).
+    predictor_configs : dict of str to dict
+        Predictors to run, in order, with their keyword arguments.
+    horizons : tuple of int
+        Horizons k in frames.
+    stage1_stride, stage1_eval_stride : int
+        Every n-th source anchor trains Stage 1 / the Bridge; every n-th calibration/test
+        anchor is embedded for the ``stage1`` row of the adaptive table.
+    budget : str
+        What the profile is for and how long it takes on 2 CPU cores.
+    """
+
+    name: str
+    frames: int
+    predictor_configs: dict
+    frames_overrides: dict = field(default_factory=dict)
+    horizons: tuple = (10, 20, 30)
+    stage1_stride: int = 4
+    stage1_eval_stride: int = 8
+    budget: str = ""
+
+    @property
+    def predictors(self) -> list:
+        return list(self.predictor_configs)
+
+    def frames_of(self, participant: str) -> int:
+        """Synthetic frames of one participant."""
+        return int(self.frames_overrides.get(participant, self.frames))
+
+    def notebook_parameters(self) -> dict:
+        """The papermill parameters this profile fixes (JSON-serialisable)."""
+        return {"profile": self.name, "frames": self.frames,
+                "predictors": self.predictors,
+                "predictor_configs": {k: dict(v) for k, v in self.predictor_configs.items()},
+                "horizons": list(self.horizons)}
+
+
+PROFILES = {
+    "quick": Profile(
+        "quick", frames=600,
+        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 30},
+                           "monodepth2": {"depth": "auto", "anchor_stride": 5}},
+        budget="continuous integration: 600 frames per participant, LightGlue on every 30th frame and "
+               "MonoDepth2 on every 5th; about 4 minutes on 2 cores"),
+    "default": Profile(
+        "default", frames=3000,
+        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 10},
+                           "monodepth2": {"depth": "auto", "anchor_stride": 2}},
+        budget="`make reproduce`: 3000 frames per participant, LightGlue on every 10th frame and "
+               "MonoDepth2 on every 2nd; at most 30 minutes on 2 cores"),
+    "full": Profile(
+        "full", frames=20000, frames_overrides={"P01": 56000},
+        predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},
+        stage1_stride=2, stage1_eval_stride=4,
+        budget="paper scale: 20000 frames per participant (P01: 56000), every anchor of every predictor; "
+               "hours on a CPU, use a GPU or a Dask cluster (--scheduler)"),
+}
+
+
+def get_profile(name: str) -> Profile:
+    """A profile by name, or a ``ValueError`` listing the names."""
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise ValueError(f"profile: expected one of {sorted(PROFILES)}, got {name!r}") from None
