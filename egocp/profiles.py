@@ -5,8 +5,8 @@ table, so a notebook run by hand with the profile of the last ``make reproduce``
 data and its cached predictions.
 
 The image-based predictors set the budget on a CPU: LightGlue (DISK features + LightGlue
-matching) runs at about 3 anchors/s per core at 228x128 and MonoDepth2-style depth + PnP at
-about 30. Profiles below ``full`` therefore evaluate them on every ``anchor_stride``-th frame
+matching) needs about 0.8 s per anchor and core at 228x128 for the three horizons (1.2 s
+where the targets are not anchors too), MonoDepth2-style depth + PnP about 40 ms. Profiles below ``full`` therefore evaluate them on every ``anchor_stride``-th frame
 (frame numbers divisible by the stride, see :func:`egocp.predictors.base.thin_anchors`),
 while const-vel always sees every anchor. Every table cell is computed in every profile;
 the captions state the frame counts.
@@ -69,16 +69,16 @@ class Profile:
 PROFILES = {
     "quick": Profile(
         "quick", frames=600,
-        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 30},
-                           "monodepth2": {"depth": "auto", "anchor_stride": 5}},
-        budget="continuous integration: 600 frames per participant, LightGlue on every 30th frame and "
-               "MonoDepth2 on every 5th; about 4 minutes on 2 cores"),
+        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 60},
+                           "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
+        budget="continuous integration: 600 frames per participant, LightGlue on every 60th frame and "
+               "MonoDepth2 on every 10th; about 4 minutes on 2 cores"),
     "default": Profile(
         "default", frames=3000,
-        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 10},
-                           "monodepth2": {"depth": "auto", "anchor_stride": 2}},
-        budget="`make reproduce`: 3000 frames per participant, LightGlue on every 10th frame and "
-               "MonoDepth2 on every 2nd; at most 30 minutes on 2 cores"),
+        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 30},
+                           "monodepth2": {"depth": "auto", "anchor_stride": 5, "scale_stride": 5}},
+        budget="`make reproduce`: 3000 frames per participant, LightGlue on every 30th frame and "
+               "MonoDepth2 on every 5th; about 20 minutes on 2 cores (at most 30)"),
     "full": Profile(
         "full", frames=20000, frames_overrides={"P01": 56000},
         predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},

@@ -6,7 +6,9 @@ never leaves a half-written table that a later ``latexmk`` would pick up.
 
 The LaTeX is written here rather than by :meth:`pandas.DataFrame.to_latex`, which needs
 jinja2 (not a dependency of egocp) and does not escape math or emit ``\\cmidrule``
-under grouped headers. The output needs ``\\usepackage{booktabs}`` only.
+under grouped headers. The output needs ``\\usepackage{booktabs}`` (and ``adjustbox``
+for tables written with ``max_width``, as the study's tables are: wide ones shrink to the
+line width).
 
 Text in cells, headers and captions is escaped (``\\ & % $ # _ { } ~ ^``) except inside
 ``$...$`` math, which is kept as written where the text has an even number of
@@ -26,7 +28,7 @@ import pandas as pd
 from ._io import atomic_write
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
-           "save_figure", "write_csv", "write_text", "PREDICTOR_LABELS", "SCORE_LABELS"]
+           "save_figure", "write_csv", "write_text", "reported_vs_reproduced", "latex_macros", "PREDICTOR_LABELS", "SCORE_LABELS"]
 
 #: How predictors are named in tables (unknown names are shown as they are).
 PREDICTOR_LABELS = {"const-vel": "Const-vel", "lightglue": "LightGlue", "sift": "SIFT",
@@ -130,7 +132,8 @@ def _header_rows(columns: pd.Index, n_lead: int, lead_names) -> list[str]:
 
 
 def latex_table(df: pd.DataFrame, path, caption: str, label: str, column_format: str | None = None,
-                float_format: str = "%.3f", midrules=(), placement: str = "t", index: bool | None = None) -> Path:
+                float_format: str = "%.3f", midrules=(), placement: str = "t", index: bool | None = None,
+                max_width: str | None = None) -> Path:
     """Write a DataFrame as a booktabs LaTeX table (``table`` float) atomically.
 
     Parameters
@@ -155,11 +158,15 @@ def latex_table(df: pd.DataFrame, path, caption: str, label: str, column_format:
         Float placement.
     index : bool, optional
         Write the index; default: unless it is an unnamed ``RangeIndex``.
+    max_width : str, optional
+        A LaTeX length (``r"\\linewidth"``): the tabular is shrunk to it where it is wider
+        (``adjustbox`` environment; the document then needs ``\\usepackage{adjustbox}``).
 
     Returns
     -------
     Path
-        The written file. The table compiles with ``\\usepackage{booktabs}``.
+        The written file. The table compiles with ``\\usepackage{booktabs}`` (and
+        ``adjustbox`` with ``max_width``).
     """
     if index is None:
         index = not (isinstance(df.index, pd.RangeIndex) and all(n is None for n in df.index.names))
@@ -169,6 +176,7 @@ def latex_table(df: pd.DataFrame, path, caption: str, label: str, column_format:
         column_format = "l" * n_lead + "r" * df.shape[1]
     lines = [rf"\begin{{table}}[{placement}]", r"\centering",
              rf"\caption{{{latex_escape(caption)}}}", rf"\label{{{label}}}",
+             *([rf"\begin{{adjustbox}}{{max width={max_width}}}"] if max_width else []),
              rf"\begin{{tabular}}{{{column_format}}}", r"\toprule"]
     lines += _header_rows(df.columns, n_lead, lead_names)
     lines.append(r"\midrule")
@@ -186,7 +194,7 @@ def latex_table(df: pd.DataFrame, path, caption: str, label: str, column_format:
                 lead.append("" if same and lev < len(key) - 1 else _cell(value, float_format))
             previous = key
         lines.append(" & ".join(lead + [_cell(v, float_format) for v in row]) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
+    lines += [r"\bottomrule", r"\end{tabular}", *([r"\end{adjustbox}"] if max_width else []), r"\end{table}", ""]
     return write_text("\n".join(lines), path)
 
 
@@ -261,7 +269,7 @@ def _fallback_text(df: pd.DataFrame) -> str:
 
 
 def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:gap",
-                 float_format: str = "%.3f") -> Path:
+                 float_format: str = "%.3f", max_width: str | None = r"\linewidth") -> Path:
     """Write Table 1 (within-participant Q4 coverage by own score) as LaTeX.
 
     Rows are the participants and a Mean row; columns are (k, predictor) groups as in the
@@ -276,6 +284,8 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
     caption : str, optional
         Leading caption text; default a description of the table.
     label : str
+    max_width : str or None
+        Shrink the table to this width where it is wider (see :func:`latex_table`).
     """
     table = table1_frame(gap_df, "q4_own")
     table.columns = pd.MultiIndex.from_tuples(
@@ -290,7 +300,8 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
               f"({int(gap_df.n_test.sum())} test frames over all {len(gap_df)} evaluations)."
               if {"n_cal", "n_test"} <= set(gap_df.columns) else "")
     full = " ".join(t for t in (caption.strip(), _backend_text(gap_df), counts, _fallback_text(gap_df)) if t)
-    return latex_table(table, path, full, label, float_format=float_format, midrules=[len(table) - 1])
+    return latex_table(table, path, full, label, float_format=float_format, midrules=[len(table) - 1],
+                       max_width=max_width)
 
 
 def table2_frame(summary_df: pd.DataFrame, metrics=("coverage", "q4_own", "overlap_with_geodesic")) -> pd.DataFrame:
@@ -323,12 +334,14 @@ _METRIC_LABELS = {"coverage": "Cov.", "q4_own": "Q4", "overlap_with_geodesic": "
 
 
 def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:geo",
-                 metrics=("coverage", "q4_own", "overlap_with_geodesic"), float_format: str = "%.3f") -> Path:
+                 metrics=("coverage", "q4_own", "overlap_with_geodesic"), float_format: str = "%.3f",
+                 max_width: str | None = r"\linewidth") -> Path:
     """Write Table 2 (geodesic against chordal and raw-vector scores) as LaTeX.
 
     Rows are (predictor, score); for each k the columns are overall test coverage, Q4
     coverage by the score's own top quartile and the overlap of that quartile with the
-    geodesic one. Frame counts are appended to the caption.
+    geodesic one. Frame counts are appended to the caption; ``max_width`` shrinks the table
+    to that width where it is wider (:func:`latex_table`).
     """
     table = table2_frame(summary_df, metrics)
     table.columns = pd.MultiIndex.from_tuples(
@@ -344,7 +357,7 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
     explain = ("Cov.: overall test coverage; Q4: coverage of the top quarter of test frames by the score's "
                "own value; Overlap: share of the geodesic top quarter that the score's top quarter contains.")
     full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts) if t)
-    return latex_table(table, path, full, label, float_format=float_format)
+    return latex_table(table, path, full, label, float_format=float_format, max_width=max_width)
 
 
 # -- figures -----------------------------------------------------------------------------
@@ -375,3 +388,85 @@ def save_figure(fig, path, dpi: int = 150, formats=("png", "pdf"), **savefig_kw)
         dest = path.with_name(f"{path.name}.{fmt}")
         out.append(atomic_write(dest, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, dpi=dpi, **kw)))
     return out
+
+
+#: Which score of ours stands for the paper's "Euclidean" score in Table 2.
+EUCLIDEAN_STAND_INS = ("vector", "chordal")
+
+
+def reported_vs_reproduced(reported: pd.DataFrame, gap: pd.DataFrame | None = None,
+                           geo: pd.DataFrame | None = None, adaptive: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Every number of the paper's Tables 1-3 next to the same cell computed here.
+
+    Parameters
+    ----------
+    reported : pandas.DataFrame
+        ``data/paper_reported.csv``: ``table, setting, participant, predictor, k, method,
+        metric, value``.
+    gap, geo, adaptive : pandas.DataFrame, optional
+        ``results/gap.csv``, ``results/geo_vs_euclidean.csv``, ``results/adaptive.csv``;
+        a table that is missing leaves its ``here`` values NaN.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per reported value (Table 2's Euclidean rows once per stand-in score,
+        ``vector`` and ``chordal``): ``table, setting, participant, predictor, k, method,
+        metric, here_score, paper, here, difference`` (here - paper). A cell the run did
+        not compute (a predictor that was skipped) has ``here`` NaN, never a made-up value.
+    """
+    rows = []
+    metric_col = {"q4_coverage_by_own_score": "q4_own", "overall_coverage": "coverage"}
+
+    def lookup(df, where: dict, col: str) -> float:
+        if df is None or col not in df:
+            return float("nan")
+        m = np.ones(len(df), bool)
+        for key, value in where.items():
+            m &= (df[key].astype(str) == str(value)).to_numpy()
+        return float(df.loc[m, col].iloc[0]) if m.any() else float("nan")
+
+    for r in reported.itertuples(index=False):
+        base = {"table": int(r.table), "setting": r.setting, "participant": r.participant, "predictor": r.predictor,
+                "k": int(r.k), "method": r.method, "metric": r.metric, "paper": float(r.value)}
+        col = metric_col.get(r.metric)
+        if int(r.table) == 1:
+            here = [("geodesic", lookup(gap, {"participant": r.participant, "predictor": r.predictor, "k": r.k}, col))]
+        elif int(r.table) == 2:
+            score = str(r.method).split("/")[-1]
+            kinds = ("geodesic",) if score == "geodesic" else EUCLIDEAN_STAND_INS
+            here = [(kind, lookup(geo, {"predictor": r.predictor, "k": r.k, "score": kind}, col)) for kind in kinds]
+        else:
+            cal = re.search(r"cal=(P\d+)", str(r.setting))
+            split = f"cal-{cal.group(1)}" if cal else str(r.setting)
+            here = [("geodesic", lookup(adaptive, {"split": split, "predictor": r.predictor, "k": r.k,
+                                                   "method": r.method}, col))]
+        for kind, value in here:
+            rows.append({**base, "here_score": kind, "here": value, "difference": value - base["paper"]})
+    return pd.DataFrame(rows)
+
+
+def latex_macros(values: dict, path) -> Path:
+    """Write ``\\newcommand`` definitions for numbers quoted in the paper's prose.
+
+    Parameters
+    ----------
+    values : dict of str to object
+        Macro name (letters only, without the backslash) to its text; floats are written
+        with three decimals, NaN as ``n/a``; text is escaped (``$...$`` math kept).
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
+    lines = ["% Generated by egocp (the index notebook of `egocp reproduce`); do not edit."]
+    for name, value in values.items():
+        if not re.fullmatch(r"[A-Za-z]+", str(name)):
+            raise ValueError(f"values: macro name {name!r} must consist of letters only")
+        if isinstance(value, numbers.Real) and not isinstance(value, (bool, numbers.Integral)):
+            text = "n/a" if not math.isfinite(float(value)) else f"{float(value):.3f}"
+        else:
+            text = latex_escape(str(value))
+        lines.append(rf"\newcommand{{\{name}}}{{{text}}}")
+    return write_text("\n".join(lines) + "\n", path)

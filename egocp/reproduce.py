@@ -102,9 +102,10 @@ class NotebookRun:
         return self.output.parent / ".done" / f"{self.output.stem}.json"
 
     def fingerprint(self) -> str:
+        """Hash of the notebook, its parameters and the egocp code it runs."""
         h = hashlib.sha256(self.source.read_bytes())
         h.update(json.dumps(self.parameters, sort_keys=True, default=str).encode())
-        h.update(__version__.encode())
+        h.update(library_fingerprint().encode())
         return h.hexdigest()
 
     def is_done(self) -> bool:
@@ -114,6 +115,16 @@ class NotebookRun:
             return json.loads(self.marker.read_text()).get("fingerprint") == self.fingerprint()
         except (OSError, ValueError):
             return False
+
+
+def library_fingerprint() -> str:
+    """Hash of egocp's own source files: an edited library reruns the notebooks."""
+    h = hashlib.sha256(__version__.encode())
+    package = Path(__file__).resolve().parent
+    for path in sorted(package.rglob("*.py")):
+        h.update(str(path.relative_to(package)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 def _log(msg: str) -> None:
@@ -177,7 +188,7 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
     except MissingWeightsError as exc:
         if choice != "auto":
             raise ValueError(f"--backbone {choice}: {exc}") from None
-        return {"backbone": "image-stats", "note": "DINOv2 weights not found offline: " + str(exc).split(";")[0]}
+        return {"backbone": "image-stats", "note": str(exc).split(";")[0]}
 
 
 def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tuple[Path, dict]:
@@ -245,12 +256,10 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
     ex = layout.executed
 
     def run(name, out, **extra):
-        return NotebookRun(name, src / f"{name.split(' ')[0]}.ipynb", out, {**common, **extra})
+        source = src / f"{name}.ipynb"
+        return NotebookRun(name, source, out, declared({**common, **extra}, source))
 
-    data_params = {k: common[k] for k in ("frames", "seed", "figures_dir") if k in common}
-    data_params.update({k: common[k] for k in ("data", "synthetic_root") if k in common})
-    first = [NotebookRun("00_data", src / "00_data.ipynb", ex / "00_data.ipynb", data_params),
-             run("01_gap", ex / "01_gap.ipynb")]
+    first = [run("00_data", ex / "00_data.ipynb"), run("01_gap", ex / "01_gap.ipynb")]
     pages = [run("01_gap", ex / "gap" / f"{pid}.ipynb", participant=pid) for pid in dataset]
     for p in pages:
         p.name = f"01_gap ({p.parameters['participant']})"
@@ -263,6 +272,14 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
                          **({"reported_csv": common["reported_csv"]} if "reported_csv" in common else {})},
                         always=True)
     return [first, pages + rest, [index]]
+
+
+def declared(parameters: dict, notebook: Path) -> dict:
+    """The entries of ``parameters`` that ``notebook``'s parameters cell declares."""
+    import papermill
+
+    names = papermill.inspect_notebook(str(notebook))
+    return {k: v for k, v in parameters.items() if k in names}
 
 
 def versions() -> dict:

@@ -379,3 +379,16 @@ def test_anchor_stride_keeps_every_nth_frame_with_identical_predictions(table):
         np.testing.assert_array_equal(b.fallback, a.fallback[keep])
     with pytest.raises(ValueError, match="anchor_stride"):
         MonoDepth2Predictor(depth="simulated", anchor_stride=0)
+
+
+def test_scale_stride_pools_fewer_frames_and_costs_fewer_depth_maps(table):
+    full = MonoDepth2Predictor(depth="simulated", progress=False, anchor_stride=4)
+    full.predict_many(table, [4])
+    strided = MonoDepth2Predictor(depth="simulated", progress=False, anchor_stride=4, scale_stride=4)
+    assert strided.config()["scale_stride"] == 4
+    pred = strided.predict_many(table, [4])[4]
+    assert len(strided.depth_calls) < len(full.depth_calls) / 2
+    assert all(f % 4 == 0 for f in strided.depth_calls)  # anchors and pooled frames only
+    assert pred.n_fallback < len(pred)  # the thinner pool still gives a scale
+    with pytest.raises(ValueError, match="scale_stride"):
+        MonoDepth2Predictor(depth="simulated", scale_stride=-1)

@@ -242,7 +242,7 @@ def test_tables_compile_with_latex(tmp_path):
     report.latex_table(pd.DataFrame({"odd_name": ["a & b", "50%"]}), tmp_path / "table3.tex",
                        "Special # characters_ & 10%", "tab:odd")
     (tmp_path / "doc.tex").write_text(
-        "\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
+        "\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage{adjustbox}\n\\begin{document}\n"
         "\\input{table1}\n\\input{table2}\n\\input{table3}\n\\end{document}\n")
     if engine.endswith("latexmk"):
         cmd = [engine, "-pdf", "-interaction=nonstopmode", "-halt-on-error", "doc.tex"]

@@ -623,6 +623,11 @@ class MonoDepth2Predictor(Predictor):
         Past frame used for the scale (``i - scale_lag``, or the largest registered lag below).
     scale_window : int
         Frames of past motion pooled into the causal scale (``(i - scale_window, i]``).
+    scale_stride : int
+        Pool only every n-th frame of that window (frame numbers divisible by it, plus the
+        anchor itself): the scale then costs one depth map and one PnP per n frames, which
+        is what makes ``anchor_stride`` save time (set both to the same value). In
+        :meth:`config` when not 1.
     seed : int
         Seed of the simulated depth and of USAC's random state.
     progress : bool
@@ -646,7 +651,7 @@ class MonoDepth2Predictor(Predictor):
                  matcher=None, min_inliers: int = 20, threshold: float = 1.5, confidence: float = 0.999,
                  max_iters: int = 2000, refine: bool = True, edge_tol: float = 0.05, scale: str = "auto",
                  scale_lag: int = 10, scale_window: int = 300, seed: int = 0, progress: bool = True,
-                 anchor_stride: int = 1):
+                 anchor_stride: int = 1, scale_stride: int = 1):
         if int(min_inliers) != min_inliers or min_inliers < 4:
             raise ValueError(f"min_inliers: must be an integer >= 4, got {min_inliers!r}")
         if int(scale_lag) != scale_lag or scale_lag < 1:
@@ -668,6 +673,9 @@ class MonoDepth2Predictor(Predictor):
         self.scale_lag, self.scale_window = int(scale_lag), int(scale_window)
         self.seed, self.progress = int(seed), bool(progress)
         self.anchor_stride = check_anchor_stride(anchor_stride)
+        if isinstance(scale_stride, bool) or int(scale_stride) != scale_stride or scale_stride < 1:
+            raise ValueError(f"scale_stride: must be a positive integer number of frames, got {scale_stride!r}")
+        self.scale_stride = int(scale_stride)
         self.weights_sha256 = None
         if isinstance(depth, DepthSource):
             self.source, self.depth = depth, "custom"
@@ -711,6 +719,8 @@ class MonoDepth2Predictor(Predictor):
             cfg["depth_source"] = self.source.config()
         if self.anchor_stride != 1:  # absent at the default, so earlier cache keys stay valid
             cfg["anchor_stride"] = self.anchor_stride
+        if self.scale_stride != 1:
+            cfg["scale_stride"] = self.scale_stride
         return cfg
 
     # -- public ------------------------------------------------------------------------
@@ -822,8 +832,8 @@ class MonoDepth2Predictor(Predictor):
     def _scale_at(self, video, f, D, er, K, dist, match, registered, motions):
         """Causal metric scale at frame ``f``: ``sum ||c_g - c_{g-m}|| / sum d_depth(g)``.
 
-        The sums run over the registered frames ``g`` in ``(f - scale_window, f]`` whose past
-        PnP succeeded; large baselines dominate them, so still phases (whose depth-unit
+        The sums run over the registered frames ``g`` in ``(f - scale_window, f]`` (every
+        ``scale_stride``-th, and ``f`` itself) whose past PnP succeeded; large baselines dominate them, so still phases (whose depth-unit
         baselines are mostly noise) barely matter. Estimates of earlier frames are computed
         on demand and kept for the call whether or not those frames are anchors of the
         requested horizons, so a prediction never depends on which horizons were asked
@@ -832,7 +842,7 @@ class MonoDepth2Predictor(Predictor):
         motions[f] = self._past_motion(video, f, D, er, K, dist, match, registered)
         num = den = 0.0
         for g in range(f - self.scale_window + 1, f + 1):
-            if g not in registered:
+            if g not in registered or (g % self.scale_stride and g != f):
                 continue
             if g not in motions:
                 Dg = self._depth(video, g)

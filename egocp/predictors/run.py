@@ -9,6 +9,7 @@ with ``workers=1``, or on a Dask cluster when a scheduler address is given
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -27,6 +28,19 @@ def _make(name: str, config: dict):
     from . import get_predictor
 
     return get_predictor(name, **{k: v for k, v in config.items() if k != "name"})
+
+
+#: Predictors built in this process, by configuration: a pool worker loads a network's
+#: weights once, not once per video.
+_BUILT: dict = {}
+
+
+def _built(name: str, config: dict):
+    key = (name, json.dumps(config, sort_keys=True, default=str))
+    if key not in _BUILT:
+        _BUILT.clear()  # one configuration at a time keeps memory bounded
+        _BUILT[key] = _make(name, config)
+    return _BUILT[key]
 
 
 def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, inner_progress: bool = False) -> dict:
@@ -51,7 +65,7 @@ def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, in
     -------
     dict of int to Prediction
     """
-    predictor = _make(name, config)
+    predictor = _built(name, config)
     if hasattr(predictor, "progress"):
         predictor.progress = bool(inner_progress)
     out = predictor.predict_many(video, ks)
