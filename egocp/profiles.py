@@ -6,10 +6,11 @@ data and its cached predictions.
 
 The image-based predictors set the budget on a CPU: LightGlue (DISK features + LightGlue
 matching) needs about 0.8 s per anchor and core at 228x128 for the three horizons (1.2 s
-where the targets are not anchors too), MonoDepth2-style depth + PnP about 40 ms. Profiles below ``full`` therefore evaluate them on every ``anchor_stride``-th frame
-(frame numbers divisible by the stride, see :func:`egocp.predictors.base.thin_anchors`),
-while const-vel always sees every anchor. Every table cell is computed in every profile;
-the captions state the frame counts.
+where the targets are not anchors too), MonoDepth2-style depth + PnP about 40 ms. Profiles
+below ``full`` therefore evaluate them on every ``anchor_stride``-th frame (frame numbers
+divisible by the stride, see :func:`egocp.predictors.base.thin_anchors`; MonoDepth2 also pools
+its causal scale over every ``scale_stride``-th frame), while const-vel always sees every
+anchor. Every table cell is computed in every profile; the captions state the frame counts.
 """
 
 from __future__ import annotations
@@ -69,9 +70,9 @@ class Profile:
 PROFILES = {
     "quick": Profile(
         "quick", frames=600,
-        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 60},
+        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 30},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
-        budget="continuous integration: 600 frames per participant, LightGlue on every 60th frame and "
+        budget="continuous integration: 600 frames per participant, LightGlue on every 30th frame and "
                "MonoDepth2 on every 10th; about 4 minutes on 2 cores"),
     "default": Profile(
         "default", frames=3000,

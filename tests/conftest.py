@@ -24,3 +24,39 @@ def real_data() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+PROJECT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def quick_study(tmp_path_factory):
+    """``egocp reproduce --profile quick`` once per test session, into a scratch project.
+
+    The scratch folder gets copies of ``_quarto.yml``, ``index.qmd`` and ``paper/main.tex``
+    so that the site check and the paper build see exactly what a clone would. LightGlue
+    weights come from the default torch hub (installed there by the run when absent, as
+    ``make reproduce`` does).
+    """
+    pytest.importorskip("papermill")
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path_factory.mktemp("quick_study")
+    for name in ("_quarto.yml", "index.qmd"):
+        shutil.copy(PROJECT / name, out / name)
+    (out / "paper").mkdir()
+    shutil.copy(PROJECT / "paper" / "main.tex", out / "paper" / "main.tex")
+    cmd = [sys.executable, "-m", "egocp.cli", "reproduce", "--profile", "quick", "--output", str(out),
+           "--no-site", "--resplits", "200"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+    seconds = time.perf_counter() - t0
+    if proc.returncode != 0:
+        pytest.fail(f"egocp reproduce --profile quick exited {proc.returncode}:\n{proc.stdout[-4000:]}\n"
+                    f"{proc.stderr[-4000:]}")
+    return {"root": out, "results": out / "results", "tables": out / "paper" / "tables",
+            "figures": out / "paper" / "figures", "pages": out / "results" / "notebooks",
+            "stdout": proc.stdout, "stderr": proc.stderr, "seconds": seconds, "cmd": cmd}

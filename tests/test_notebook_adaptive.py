@@ -1,7 +1,6 @@
 """notebooks/03_adaptive.ipynb: stored clean and parametrised, runs under papermill on a small
 synthetic set and writes Table 3 (CSV + LaTeX) and its figures."""
 
-import time
 from pathlib import Path
 
 import nbformat
@@ -11,7 +10,8 @@ import pytest
 from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "03_adaptive.ipynb"
-HORIZONS = [10, 20]
+HORIZONS = [10, 20, 30]
+PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 PARAMETERS = ("data", "synthetic_root", "frames", "predictors", "predictor_configs", "horizons", "alpha", "seed",
               "profile", "backbone", "dinov2", "stage1_stride", "stage1_eval_stride", "cache_dir", "results_dir",
               "tables_dir", "figures_dir")
@@ -37,8 +37,8 @@ def test_stored_notebook_is_clean_and_parametrised():
     source = "\n" + params[0].source
     for name in PARAMETERS:
         assert f"\n{name} =" in source, name
-    assert 'predictors = ["const-vel", "monodepth2"]' in source
-    assert 'backbone = "auto"' in source and 'profile = "quick"' in source
+    assert "predictors = None" in source                            # the profile's
+    assert 'backbone = "auto"' in source and 'profile = "default"' in source
 
 
 def test_papermill_reads_every_parameter():
@@ -48,34 +48,22 @@ def test_papermill_reads_every_parameter():
 
 
 @pytest.mark.slow
-def test_notebook_runs_and_writes_table3(tmp_path):
-    papermill = pytest.importorskip("papermill")
-    dirs = {name: tmp_path / name for name in ("results", "tables", "figures", "cache")}
-    out = tmp_path / "03_adaptive.ipynb"
-    t0 = time.perf_counter()
-    papermill.execute_notebook(
-        str(NOTEBOOK), str(out), cwd=str(NOTEBOOK.parent), progress_bar=False,
-        parameters={"synthetic_root": str(tmp_path / "synthetic"), "frames": 600, "predictors": ["const-vel"],
-                    "horizons": HORIZONS, "stage1_stride": 4, "cache_dir": str(dirs["cache"]),
-                    "results_dir": str(dirs["results"]), "tables_dir": str(dirs["tables"]),
-                    "figures_dir": str(dirs["figures"])},
-    )  # raises PapermillExecutionError on any cell error
-    seconds = time.perf_counter() - t0
-    nb = nbformat.read(out, as_version=4)
+def test_notebook_ran_and_wrote_table3(quick_study):
+    dirs = {"results": quick_study["results"], "tables": quick_study["tables"], "figures": quick_study["figures"]}
+    nb = nbformat.read(quick_study["pages"] / "03_adaptive.ipynb", as_version=4)
     assert not _errors(nb)
-    assert seconds < 150, f"the small configuration took {seconds:.0f} s"
 
     table = pd.read_csv(dirs["results"] / "adaptive.csv")
     assert list(table.columns) == COLUMNS
-    assert len(table) == len(ADAPTIVE_SPLITS) * len(HORIZONS) * len(ADAPTIVE_METHODS)
+    assert len(table) == len(ADAPTIVE_SPLITS) * len(PREDICTORS) * len(HORIZONS) * len(ADAPTIVE_METHODS)
     assert set(table.split) == set(ADAPTIVE_SPLITS)
-    assert sorted(table.k.unique()) == HORIZONS and set(table.predictor) == {"const-vel"}
-    for (split, k), d in table.groupby(["split", "k"]):
-        assert sorted(d.method) == sorted(ADAPTIVE_METHODS), (split, k)
+    assert sorted(table.k.unique()) == HORIZONS and sorted(table.predictor.unique()) == PREDICTORS
+    for (split, pred, k), d in table.groupby(["split", "predictor", "k"]):
+        assert sorted(d.method) == sorted(ADAPTIVE_METHODS), (split, pred, k)
     assert table.coverage.between(0, 1).all() and table.q4_sigma.between(0, 1).all()
     oracle = table[table.method == "oracle"]
     assert (oracle.coverage == 1.0).all()                          # sigma = the true score covers every frame
-    std = table[table.method == "std-cp"]
+    std = table[(table.method == "std-cp") & (table.predictor == "const-vel")]   # every anchor
     assert (std.q4_own - std.q4_identity).abs().max() < 0.02       # the identity, up to quartile rounding
     assert (table.radius_deg_median == 180.0).all()                 # translation in mm dominates the score
 

@@ -26,14 +26,8 @@ def test_stored_notebook_is_clean_and_parametrised():
 
 
 @pytest.mark.slow
-def test_notebook_runs_on_a_small_synthetic_set(tmp_path):
-    papermill = pytest.importorskip("papermill")
-    out = tmp_path / "00_data.ipynb"
-    papermill.execute_notebook(
-        str(NOTEBOOK), str(out), cwd=str(NOTEBOOK.parent), progress_bar=False,
-        parameters={"synthetic_root": str(tmp_path / "synthetic"), "frames": 1500,
-                    "participants": ["P01", "P02", "P07"], "figures_dir": str(tmp_path / "figures")},
-    )  # raises PapermillExecutionError on any cell error
+def test_notebook_ran_on_the_quick_synthetic_set(quick_study):
+    out = quick_study["pages"] / "00_data.ipynb"
     nb = nbformat.read(out, as_version=4)
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
@@ -42,14 +36,15 @@ def test_notebook_runs_on_a_small_synthetic_set(tmp_path):
     assert len(table) == 1
     text = "".join(o.data.get("text/plain", "") for o in table[0].outputs if o.output_type == "execute_result")
     found = {f"P{i:02d}" for i in range(1, 13) if f"P{i:02d}" in text}
-    assert found == {"P01", "P02", "P07"}
+    assert found == {f"P{i:02d}" for i in range(1, 13)}
     for pid, group in [("P01", "High"), ("P02", "Low"), ("P07", "High")]:
         line = next(ln for ln in text.splitlines() if pid in ln)
         assert line.split()[2] == group and "True" in line  # metadata group, rule agrees
 
     images = [o for o in outputs if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
     assert len(images) >= 5
-    assert len(list((tmp_path / "figures").glob("*.png"))) >= 5
+    for name in ("trajectories", "speeds", "motion_groups", "gaps"):
+        assert (quick_study["figures"] / f"{name}.png").is_file(), name
 
 
 # -- the helpers in egocp.data.summary ------------------------------------------------------

@@ -42,12 +42,12 @@ def test_makefile_reinstalls_when_pyproject_changes():
         assert re.search(rf"^{target}:", text, re.M), target
 
 
-def test_quarto_site_pages_exist_and_nothing_is_executed_by_quarto():
+def test_quarto_renders_the_static_pages_of_the_clone():
+    # the executed notebooks appear only after a reproduction (tests/test_reproduce.py checks them)
     cfg = yaml.safe_load((ROOT / "_quarto.yml").read_text())
-    assert cfg["project"]["type"] == "website"
-    assert cfg["execute"]["enabled"] is False
-    for item in cfg["website"]["navbar"]["left"]:
-        assert (ROOT / item["href"]).is_file(), item["href"]
+    static = [p for p in cfg["project"]["render"] if not p.startswith("results/")]
+    assert static == ["index.qmd"] and (ROOT / "index.qmd").is_file()
+    assert all(p.startswith("results/notebooks/") for p in cfg["project"]["render"][1:])
 
 
 def test_notebooks_are_stored_without_outputs():

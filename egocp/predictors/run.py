@@ -43,7 +43,8 @@ def _built(name: str, config: dict):
     return _BUILT[key]
 
 
-def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, inner_progress: bool = False) -> dict:
+def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, inner_progress: bool = False,
+                  reuse_predictor: bool = False) -> dict:
     """Predict the given horizons of one video and store each in the cache.
 
     Parameters
@@ -60,12 +61,15 @@ def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, in
     inner_progress : bool
         Let the predictor draw its own per-frame bar (off inside :func:`predict_dataset`,
         which shows one bar over videos; ``progress`` is not part of a cache key).
+    reuse_predictor : bool
+        Keep the built predictor in this process for the next job with the same
+        configuration (pool and Dask workers: a network's weights load once per worker).
 
     Returns
     -------
     dict of int to Prediction
     """
-    predictor = _built(name, config)
+    predictor = _built(name, config) if reuse_predictor else _make(name, config)
     if hasattr(predictor, "progress"):
         predictor.progress = bool(inner_progress)
     out = predictor.predict_many(video, ks)
@@ -137,7 +141,7 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
         from distributed import as_completed as dask_completed
 
         with Client(scheduler) as client:
-            futures = {client.submit(run_video_job, v, name, full_config, ks_, cache, pure=False): v
+            futures = {client.submit(run_video_job, v, name, full_config, ks_, cache, False, True, pure=False): v
                        for v, ks_ in jobs}
             for fut in dask_completed(futures):
                 _collect(results, futures[fut], fut.result())
@@ -153,7 +157,8 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
             # OpenMP thread pool is running (which can deadlock the child)
             ctx = multiprocessing.get_context("forkserver")
             with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_one_thread_per_worker) as pool:
-                futures = {pool.submit(run_video_job, v, name, full_config, ks_, cache): v for v, ks_ in jobs}
+                futures = {pool.submit(run_video_job, v, name, full_config, ks_, cache, False, True): v
+                           for v, ks_ in jobs}
                 for fut in as_completed(futures):
                     _collect(results, futures[fut], fut.result())
                     bar.update(1)

@@ -1,0 +1,282 @@
+"""``egocp reproduce --profile quick`` end to end: results, tables, figures, executed notebooks,
+the Quarto site's pages, the paper PDF, reuse on a rerun, and the participant-page command."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat
+import pandas as pd
+import pytest
+import yaml
+
+from egocp import reproduce as R
+from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
+from egocp.profiles import PROFILES, get_profile
+
+PROJECT = Path(__file__).resolve().parents[1]
+PIDS = [f"P{i:02d}" for i in range(1, 13)]
+PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
+HORIZONS = [10, 20, 30]
+TABLES = ["table1_gap.tex", "table2_geo_vs_euclidean.tex", "table3_adaptive.tex", "table3_adaptive_all.tex",
+          "numbers.tex"] + [f"table1_gap_{p}.tex" for p in PIDS]
+FIGURES = ["gap_coverage", "gap_q4_identity", "gap_motion_groups", "gap_displacement_quartiles",
+           "gap_reported_vs_reproduced", "geo_overlap", "geo_displacement_quartiles", "adaptive_training",
+           "adaptive_sigma_quartiles", "adaptive_region_sizes", "adaptive_aci_stream", "adaptive_tube",
+           "index_reported_vs_reproduced"] + [f"gap_{p}_{kind}" for p in PIDS for kind in ("quartiles", "scores",
+                                                                                          "trajectory")]
+
+
+def _body_rows(tex: str) -> list[list[str]]:
+    lines = tex.splitlines()
+    body = lines[lines.index(r"\midrule") + 1: lines.index(r"\bottomrule")]
+    return [ln.removesuffix(r" \\").split(" & ") for ln in body if ln != r"\midrule"]
+
+
+# -- the run ------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_quick_run_writes_every_result_table_and_figure(quick_study):
+    out = quick_study["stdout"]
+    assert "egocp reproduce --profile quick: done in" in out
+    for name in ("gap.csv", "geo_vs_euclidean.csv", "adaptive.csv", "run.json"):
+        assert name in out and (quick_study["results"] / name).is_file(), name
+
+    gap = pd.read_csv(quick_study["results"] / "gap.csv")
+    assert len(gap) == len(PIDS) * len(PREDICTORS) * len(HORIZONS) == 108
+    assert sorted(gap.participant.unique()) == PIDS and sorted(gap.predictor.unique()) == PREDICTORS
+    rows = _body_rows((quick_study["tables"] / "table1_gap.tex").read_text())
+    assert [r[0] for r in rows] == PIDS + ["Mean"]
+    cells = [c for r in rows[:-1] for c in r[1:]]
+    assert len(cells) == 108 and "--" not in cells          # Table 1: every one of its 108 cells computed
+    assert gap.backend.str.contains("lightglue-disk").any()  # real LightGlue, not a stand-in
+
+    geo = pd.read_csv(quick_study["results"] / "geo_vs_euclidean.csv")
+    assert len(geo) == len(PREDICTORS) * len(HORIZONS) * 3
+    adaptive = pd.read_csv(quick_study["results"] / "adaptive.csv")
+    assert len(adaptive) == len(ADAPTIVE_SPLITS) * len(PREDICTORS) * len(HORIZONS) * len(ADAPTIVE_METHODS)
+    assert {"split", "predictor", "k", "method", "coverage", "q4_own", "q4_sigma"} <= set(adaptive.columns)
+
+    for name in TABLES:
+        tex = (quick_study["tables"] / name).read_text()
+        assert name == "numbers.tex" or (r"\toprule" in tex and r"\caption{" in tex), name
+    for name in FIGURES:
+        assert (quick_study["figures"] / f"{name}.png").is_file(), name
+        assert (quick_study["figures"] / f"{name}.pdf").is_file(), name
+
+    run = json.loads((quick_study["results"] / "run.json").read_text())
+    assert run["profile"] == "quick" and run["data"]["kind"] == "synthetic"
+    assert sorted(run["data"]["participants"]) == PIDS
+    assert set(run["predictors"]) == set(PREDICTORS) and all("backend" in p for p in run["predictors"].values())
+    assert run["versions"]["torch"] == "2.13.0" and run["wall_seconds"] > 0
+    assert run["backbone"]["backbone"] in ("image-stats", "dinov2-vits14")
+
+
+@pytest.mark.slow
+def test_every_notebook_executed_without_errors_and_shows_figures(quick_study):
+    pages = quick_study["pages"]
+    expected = ["00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index"] + [f"gap/{p}" for p in PIDS]
+    for name in expected:
+        nb = nbformat.read(pages / f"{name}.ipynb", as_version=4)
+        outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+        assert not [o for o in outputs if o.output_type == "error"], name
+        assert any(o.output_type in ("display_data", "execute_result") and "image/png" in o.get("data", {})
+                   for o in outputs), name
+        injected = [c for c in nb.cells if "injected-parameters" in c.metadata.get("tags", [])]
+        assert len(injected) == 1, name                      # papermill ran it with the profile's parameters
+        if name != "index":
+            assert "profile = \"quick\"" in injected[0].source, name
+
+
+@pytest.mark.slow
+def test_index_page_compares_every_reported_value(quick_study):
+    cmp = pd.read_csv(quick_study["results"] / "reported_vs_reproduced.csv")
+    reported = pd.read_csv(PROJECT / "data" / "paper_reported.csv")
+    assert len(cmp[cmp.here_score != "chordal"]) == len(reported)   # each reported value once (+ chordal)
+    assert cmp.here.notna().all()                                    # every cell computed in this run
+    summary = (quick_study["results"] / "site_index.md").read_text()
+    assert "profile `quick`" in summary and "Table 1" in summary and "lightglue-disk" in summary
+    numbers = (quick_study["tables"] / "numbers.tex").read_text()
+    for macro in ("EgoProfile", "EgoGapCoverage", "EgoIdentityMaxDev", "EgoBackbone", "EgoOverlapVector"):
+        assert rf"\newcommand{{\{macro}}}" in numbers, macro
+
+
+# -- the site -----------------------------------------------------------------------------------
+
+#: Options of _quarto.yml as Quarto's reference spells them (quarto.org/docs/reference/projects/
+#: websites.html, .../formats/html.html, .../cells/cells-jupyter.html): a misspelt key fails.
+QUARTO_KEYS = {
+    "": {"project", "website", "execute", "format"},
+    "project": {"type", "output-dir", "render"},
+    "website": {"title", "navbar", "page-navigation"},
+    "navbar": {"left"},
+    "navbar item": {"href", "text", "menu"},
+    "execute": {"enabled"},
+    "format": {"html"},
+    "html": {"toc", "code-fold", "code-summary", "fig-cap-location"},
+}
+
+
+def _navbar_hrefs(items):
+    for item in items:
+        assert set(item) <= QUARTO_KEYS["navbar item"], item
+        if "menu" in item:
+            yield from _navbar_hrefs(item["menu"])
+        else:
+            yield item["href"]
+
+
+def test_quarto_options_are_spelled_as_quarto_documents_them():
+    cfg = yaml.safe_load((PROJECT / "_quarto.yml").read_text())
+    assert set(cfg) <= QUARTO_KEYS[""]
+    for key in ("project", "website", "execute", "format"):
+        assert set(cfg[key]) <= QUARTO_KEYS[key], key
+    assert set(cfg["website"]["navbar"]) <= QUARTO_KEYS["navbar"]
+    assert set(cfg["format"]["html"]) <= QUARTO_KEYS["html"]
+    assert cfg["project"]["type"] == "website" and cfg["project"]["output-dir"] == "_site"
+    assert cfg["execute"]["enabled"] is False                 # papermill executes, Quarto only renders
+    assert cfg["format"]["html"]["code-fold"] is True
+    hrefs = list(_navbar_hrefs(cfg["website"]["navbar"]["left"]))
+    assert set(hrefs) <= set(cfg["project"]["render"])         # every link is a page the site renders
+    assert [h for h in hrefs if "/gap/" in h] == [f"results/notebooks/gap/{p}.ipynb" for p in PIDS]
+
+
+@pytest.mark.slow
+def test_every_page_the_site_renders_and_links_exists_after_the_quick_run(quick_study):
+    root = quick_study["root"]
+    cfg = yaml.safe_load((root / "_quarto.yml").read_text())
+    for page in cfg["project"]["render"]:
+        assert (root / page).is_file(), page
+    for href in _navbar_hrefs(cfg["website"]["navbar"]["left"]):
+        assert (root / href).is_file(), href
+    index = (root / "index.qmd").read_text()
+    for include in [ln.split()[2] for ln in index.splitlines() if ln.startswith("{{< include")]:
+        assert (root / include).is_file(), include
+    # figures are captioned: every cell that draws one carries a Quarto fig-cap option
+    for page in cfg["project"]["render"]:
+        if page.endswith(".ipynb"):
+            nb = nbformat.read(root / page, as_version=4)
+            for cell in nb.cells:
+                if cell.cell_type == "code" and any("image/png" in o.get("data", {}) for o in cell.outputs):
+                    assert "#| fig-cap:" in cell.source, (page, cell.source[:80])
+
+
+# -- the paper ----------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_paper_builds_from_the_generated_tables_and_figures(quick_study):
+    latexmk = shutil.which("latexmk")
+    if latexmk is None:
+        assert not os.environ.get("EGOCP_REQUIRE_LATEX"), "EGOCP_REQUIRE_LATEX is set (CI) but latexmk is missing"
+        pytest.skip("latexmk is not installed (CI installs latexmk texlive-latex-recommended texlive-latex-extra)")
+    paper = quick_study["root"] / "paper"
+    proc = subprocess.run([latexmk, "-pdf", "-interaction=nonstopmode", "-halt-on-error", "main.tex"], cwd=paper,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert (paper / "main.pdf").stat().st_size > 50_000
+    log = (paper / "main.log").read_text(errors="replace")
+    assert "Undefined control sequence" not in log and "There were undefined references" not in log
+
+
+# -- reuse and the participant page ---------------------------------------------------------------
+
+@pytest.mark.slow
+def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
+    done = quick_study["pages"] / "gap" / ".done" / "P05.json"
+    done.unlink()                                             # as if the run stopped inside the P05 page
+    proc = subprocess.run(quick_study["cmd"], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    run = json.loads((quick_study["results"] / "run.json").read_text())
+    states = {r["name"]: r["reused"] for r in run["notebooks"]}
+    assert states["01_gap (P05)"] is False
+    assert all(reused for name, reused in states.items() if name != "01_gap (P05)"), states
+    assert run["stages"]["predictions"] < 60                  # every prediction came from the cache
+    assert done.is_file()
+
+
+@pytest.mark.slow
+def test_papermill_command_renders_one_participant_page(quick_study, tmp_path):
+    root = quick_study["root"]
+    out = tmp_path / "out.ipynb"
+    cmd = [sys.executable, "-m", "papermill", str(PROJECT / "notebooks" / "01_gap.ipynb"), str(out),
+           "-p", "participant", "P07", "-p", "profile", "quick",
+           "-p", "synthetic_root", str(root / "data" / "synthetic" / "quick"),
+           "-p", "cache_dir", str(root / "results" / "cache"), "-p", "results_dir", str(tmp_path / "results"),
+           "-p", "tables_dir", str(tmp_path / "tables"), "-p", "figures_dir", str(tmp_path / "figures"),
+           "--cwd", str(PROJECT / "notebooks")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    page = pd.read_csv(tmp_path / "results" / "gap_P07.csv")
+    assert set(page.participant) == {"P07"} and len(page) == len(PREDICTORS) * len(HORIZONS)
+    full = pd.read_csv(quick_study["results"] / "gap.csv")
+    pd.testing.assert_frame_equal(page.reset_index(drop=True),
+                                  full[full.participant == "P07"].reset_index(drop=True))
+    for kind in ("quartiles", "scores", "trajectory"):
+        assert (tmp_path / "figures" / f"gap_P07_{kind}.png").is_file(), kind
+
+
+# -- pieces ---------------------------------------------------------------------------------------
+
+def test_profiles_cover_every_predictor_and_horizon():
+    for name, prof in PROFILES.items():
+        assert prof.predictors == PREDICTORS and list(prof.horizons) == HORIZONS, name
+        assert get_profile(name) is prof
+    assert PROFILES["full"].frames_of("P01") == 56000 and PROFILES["full"].frames_of("P07") == 20000
+    assert all(not cfg.get("anchor_stride", 1) > 1 for cfg in PROFILES["full"].predictor_configs.values())
+    with pytest.raises(ValueError, match="profile"):
+        get_profile("huge")
+
+
+def test_lightglue_weights_are_installed_when_absent(monkeypatch):
+    from egocp.predictors import weights as W
+
+    state = {"installed": False}
+    monkeypatch.setattr(W, "lightglue_weights_status", lambda dest=None: {"dir": "/x", "disk": state["installed"]})
+
+    def install(progress=True):
+        state["installed"] = True
+
+    monkeypatch.setattr(W, "install_lightglue", install)
+    got = R.ensure_lightglue(install=True)
+    assert got["available"] and got["installed_now"]
+    assert R.ensure_lightglue(install=True)["installed_now"] is False     # present: nothing to do
+
+    state["installed"] = False
+
+    def offline(progress=True):
+        raise OSError("no network")
+
+    monkeypatch.setattr(W, "install_lightglue", offline)
+    got = R.ensure_lightglue(install=True)
+    assert not got["available"] and "no network" in got["reason"]
+    assert "egocp weights install lightglue" in R.ensure_lightglue(install=False)["reason"]
+
+
+def test_a_notebook_is_reused_only_when_source_parameters_and_code_are_unchanged(tmp_path):
+    src = tmp_path / "nb.ipynb"
+    src.write_text("{}")
+    run = R.NotebookRun("nb", src, tmp_path / "out" / "nb.ipynb", {"alpha": 0.1})
+    assert not run.is_done()
+    run.output.parent.mkdir()
+    run.output.write_text("{}")
+    run.marker.parent.mkdir()
+    run.marker.write_text(json.dumps({"fingerprint": run.fingerprint()}))
+    assert run.is_done()
+    assert not R.NotebookRun("nb", src, run.output, {"alpha": 0.05}).is_done()   # other parameters
+    src.write_text('{"cells": []}')
+    assert not run.is_done()                                                   # edited notebook
+    always = R.NotebookRun("nb", src, run.output, {"alpha": 0.1}, always=True)
+    assert not always.is_done()
+
+
+def test_reproduce_refuses_a_missing_data_folder(tmp_path, capsys):
+    from egocp.cli import main
+
+    assert main(["reproduce", "--data", str(tmp_path / "nowhere"), "--output", str(tmp_path),
+                 "--no-weights-install", "--skip-notebooks"]) == 2
+    assert "nowhere" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--profile", "huge"])
