@@ -71,7 +71,7 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
     assert run["profile"] == "quick" and run["data"]["kind"] == "synthetic"
     assert sorted(run["data"]["participants"]) == PIDS
     assert set(run["predictors"]) == set(PREDICTORS) and all("backend" in p for p in run["predictors"].values())
-    assert run["versions"]["torch"] == "2.13.0" and run["wall_seconds"] > 0
+    assert run["versions"]["torch"].split("+")[0] == "2.13.0" and run["wall_seconds"] > 0
     assert run["backbone"]["backbone"] in ("image-stats", "dinov2-vits14")
 
 
@@ -191,8 +191,8 @@ def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     run = json.loads((quick_study["results"] / "run.json").read_text())
     states = {r["name"]: r["reused"] for r in run["notebooks"]}
-    assert states["01_gap (P05)"] is False
-    assert all(reused for name, reused in states.items() if name != "01_gap (P05)"), states
+    assert states["01_gap (P05)"] is False and states["index"] is False    # the index always reruns
+    assert all(reused for name, reused in states.items() if name not in ("01_gap (P05)", "index")), states
     assert run["stages"]["predictions"] < 60                  # every prediction came from the cache
     assert done.is_file()
 
