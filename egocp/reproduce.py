@@ -404,8 +404,11 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     else:
         _log("[4/5] notebooks skipped (--skip-notebooks)")
 
-    site_state = {"rendered": False, "message": "site not rendered (notebooks skipped or failed)"}
-    if site and notebooks and not failed:
+    if not site:
+        site_state = {"rendered": False, "message": "site not rendered (--no-site); `make site` renders it"}
+    elif not notebooks or failed:
+        site_state = {"rendered": False, "message": "site not rendered: the notebooks were skipped or one failed"}
+    else:
         site_state = render_site(layout)
     manifest["site"] = site_state
     _log(f"[5/5] {site_state['message']}")

@@ -1,0 +1,199 @@
+"""What every study notebook does before its own section: parameters, data and predictions.
+
+The notebooks hold narrative, parameters and plots; the plumbing they share lives here so that
+each section reads as the science it reports:
+
+* :func:`as_list` turns papermill's ``-p`` strings (``"P01,P07"``) into lists;
+* :func:`notebook_resolver` makes relative paths relative to ``notebooks/``;
+* :func:`load_study_data` loads the synthetic set (generating what is missing) or an
+  EPIC-Fields root;
+* :func:`run_predictors` runs every requested predictor through the prediction cache,
+  skipping (and reporting) one that cannot be built;
+* :func:`prediction_overview` summarises what ran: backends, anchors, fallback rates.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+__all__ = ["as_list", "notebook_resolver", "load_study_data", "run_predictors", "prediction_overview"]
+
+
+def as_list(value, cast=str):
+    """``None`` stays ``None``; ``"P01,P07"`` and ``["P01", "P07"]`` become ``["P01", "P07"]``.
+
+    Parameters
+    ----------
+    value : None, str, int or iterable
+    cast : callable
+        Applied to every element (``int`` for horizons).
+    """
+    if value is None:
+        return None
+    if isinstance(value, (str, int)):
+        value = [v for v in str(value).split(",") if v.strip()]
+    return [cast(v.strip()) if isinstance(v, str) else cast(v) for v in value]
+
+
+def notebook_resolver(notebook_name: str):
+    """A function mapping a path to an absolute one, relative paths taken from ``notebooks/``.
+
+    papermill runs with ``cwd = notebooks/``; run from the repository root instead, the
+    ``notebooks`` folder below the working directory is used.
+    """
+    base = Path.cwd()
+    if not (base / notebook_name).exists() and (base / "notebooks").is_dir():
+        base = base / "notebooks"
+
+    def resolve(path) -> Path:
+        path = Path(path).expanduser()
+        return path if path.is_absolute() else (base / path).resolve()
+
+    return resolve
+
+
+def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 0):
+    """The study's dataset.
+
+    Parameters
+    ----------
+    data : str or Path
+        ``"synthetic"`` or the path of an EPIC-Fields root (absolute).
+    synthetic_root : Path
+        Where the synthetic set lives; participants that are missing are generated (poses
+        only, frames rendered on demand).
+    wanted : list of str or None
+        Participants to load (``None``: all).
+    frames : int
+        Frames per participant when generating.
+    seed : int
+        Generator seed.
+
+    Returns
+    -------
+    root : Path
+    dataset : dict of str to Participant
+    meta : dict or None
+        The synthetic metadata (``None`` for EPIC-Fields data).
+    """
+    from .data import load_epic_fields, make_synthetic, summary
+    from .data.synthetic import METADATA_NAME, read_metadata
+
+    if data != "synthetic":
+        root = Path(data)
+        return root, load_epic_fields(root, participants=wanted), None
+    root = Path(synthetic_root)
+    if not (root / METADATA_NAME).is_file():
+        print(f"generating the synthetic set under {root} ({frames} frames per participant, seed {seed})")
+        make_synthetic(root, participants=wanted, frames=frames, seed=seed, render=False, progress=False)
+    else:
+        have = set(read_metadata(root)["participants"])
+        missing = [p for p in (wanted or []) if p not in have]
+        if missing:
+            print(f"adding participant(s) {missing} to {root}")
+            make_synthetic(root, participants=missing, frames=frames, seed=seed, render=False, progress=False)
+    meta = read_metadata(root)
+    lengths = summary.synthetic_lengths(meta)
+    per_participant = {pid: sum(lengths[v] for v in info["videos"]) for pid, info in meta["participants"].items()}
+    # the generator splits the frames over 3-5 videos, so totals differ from `frames` by a few percent
+    off = sorted(pid for pid, n in per_participant.items()
+                 if (wanted is None or pid in wanted) and abs(n - frames) > 0.1 * frames)
+    if off:
+        print(f"note: the existing set at {root} has {sorted(set(per_participant[p] for p in off))} frames per "
+              f"participant for {off}, not {frames}; it is used as it is (choose another synthetic_root "
+              f"or delete it to regenerate)")
+    return root, load_epic_fields(root, participants=wanted), meta
+
+
+_BAR = re.compile(r"\d+%\|")   # a tqdm progress-bar line
+
+
+@contextlib.contextmanager
+def _without_progress_bars():
+    """Swallow tqdm bars of this process and of worker processes it starts meanwhile.
+
+    ``predict_dataset(progress=False)`` silences its own bar, but pool workers rebuild the
+    predictor and may draw per-video bars (MonoDepth2). ``sys.stderr`` and file descriptor 2,
+    which child processes inherit, are redirected; any line that is not a bar is replayed.
+    """
+    buf = io.StringIO()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            with contextlib.redirect_stderr(buf):
+                yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = buf.getvalue() + tmp.read().decode(errors="replace")
+            rest = [ln for ln in text.replace("\r", "\n").splitlines() if ln.strip() and not _BAR.search(ln)]
+            if rest:
+                print("\n".join(rest), file=sys.stderr)
+
+
+def run_predictors(dataset: dict, predictors, predictor_configs: dict | None, horizons, cache_dir=None,
+                   workers: int | None = None) -> tuple[dict, dict]:
+    """Every predictor over every video and horizon, through the prediction cache.
+
+    Parameters
+    ----------
+    dataset : dict of str to Participant
+    predictors : list of str
+    predictor_configs : dict of str to dict, optional
+        Keyword arguments per predictor.
+    horizons : list of int
+    cache_dir : Path, optional
+    workers : int, optional
+        Local processes for what is not cached.
+
+    Returns
+    -------
+    predictions : dict of str to dict
+        ``{name: {(video id, k): Prediction}}`` for the predictors that ran.
+    failed : dict of str to str
+        ``{name: reason}`` for a predictor that could not be built (weights, packages): it is
+        skipped and reported, never replaced by another.
+    """
+    from .predictors import predict_dataset
+
+    predictions, failed = {}, {}
+    for name in predictors:
+        config = dict((predictor_configs or {}).get(name, {}))
+        try:
+            with _without_progress_bars():
+                predictions[name] = predict_dataset(dataset, name, horizons, config, cache_dir=cache_dir,
+                                                    workers=workers, progress=False)
+        except Exception as exc:  # noqa: BLE001 - reported and skipped, as the docstring says
+            failed[name] = f"{type(exc).__name__}: {exc}"
+            print(f"predictor {name!r} skipped: {failed[name]}")
+    if not predictions:
+        raise RuntimeError(f"no predictor could run: {failed}")
+    return predictions, failed
+
+
+def prediction_overview(predictions: dict, horizons, participants=None) -> pd.DataFrame:
+    """One row per (predictor, k): ``predictor, backend, k, anchors, fallback`` (a fraction).
+
+    ``participants`` restricts the count to those participants' videos.
+    """
+    rows = []
+    for name, preds in predictions.items():
+        backend = ", ".join(sorted({p.backend for p in preds.values()}))
+        for k in horizons:
+            ps = [p for (vid, kk), p in preds.items()
+                  if kk == k and (participants is None or vid.split("_")[0] in participants)]
+            n = sum(len(p) for p in ps)
+            rows.append({"predictor": name, "backend": backend, "k": k, "anchors": n,
+                         "fallback": sum(p.n_fallback for p in ps) / max(n, 1)})
+    return pd.DataFrame(rows)
