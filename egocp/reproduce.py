@@ -388,6 +388,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
                 stages["notebooks"] = time.perf_counter() - t0
                 manifest["wall_seconds"] = time.time() - t_start
                 manifest["notebooks"] = _notebook_records(runs_done, layout)
+                manifest["runs"] = _run_history(layout, manifest)
                 atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
             with ThreadPoolExecutor(max_workers=parallel) as pool:
                 for run in pool.map(execute, wave):
@@ -414,9 +415,25 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     _log(f"[5/5] {site_state['message']}")
     manifest["wall_seconds"] = time.time() - t_start
     manifest["finished"] = time.strftime("%Y-%m-%d %H:%M:%S")
+    manifest["runs"] = _run_history(layout, manifest)
     atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
     _summary(layout, manifest, failed)
     return 1 if failed else 0
+
+
+def _run_history(layout: Layout, manifest: dict) -> list:
+    """Earlier invocations on the same profile and data (whose cached work this one reused),
+    then this one: ``[{started, wall_seconds, stages}]``, so the index can state the whole cost."""
+    earlier = []
+    try:
+        previous = json.loads(layout.manifest.read_text())
+    except (OSError, ValueError):
+        previous = None
+    if previous and previous.get("profile") == manifest["profile"] and \
+            previous.get("data", {}).get("root") == manifest["data"]["root"]:
+        earlier = [r for r in previous.get("runs", []) if r.get("started") != manifest["started"]]
+    return earlier + [{"started": manifest["started"], "wall_seconds": manifest["wall_seconds"],
+                       "stages": dict(manifest["stages"])}]
 
 
 def _notebook_records(runs: list, layout: Layout) -> list:
