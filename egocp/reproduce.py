@@ -18,6 +18,7 @@ Stages (each reuses what an earlier, possibly interrupted, run finished):
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -96,15 +97,21 @@ class NotebookRun:
     reused: bool = False
     error: str | None = None
     always: bool = False   # rerun even when nothing changed (the index reads the wall times)
+    #: What the results depend on beyond the parameters: which predictors ran with which
+    #: backend, a digest of the data, the reported numbers (see :func:`run_context`).
+    context: dict = field(default_factory=dict)
 
     @property
     def marker(self) -> Path:
         return self.output.parent / ".done" / f"{self.output.stem}.json"
 
     def fingerprint(self) -> str:
-        """Hash of the notebook, its parameters and the egocp code it runs."""
+        """Hash of the notebook, its parameters (less ``workers``, which changes no number),
+        the run context and the egocp code it runs."""
         h = hashlib.sha256(self.source.read_bytes())
-        h.update(json.dumps(self.parameters, sort_keys=True, default=str).encode())
+        params = {k: v for k, v in self.parameters.items() if k != "workers"}
+        h.update(json.dumps(params, sort_keys=True, default=str).encode())
+        h.update(json.dumps(self.context, sort_keys=True, default=str).encode())
         h.update(library_fingerprint().encode())
         return h.hexdigest()
 
@@ -136,6 +143,7 @@ def execute(run: NotebookRun, start_timeout: int = 300) -> NotebookRun:
     if run.is_done():
         run.reused = True
         return run
+    fingerprint = run.fingerprint()   # of what this execution starts from
     run.output.parent.mkdir(parents=True, exist_ok=True)
     run.marker.unlink(missing_ok=True)
     params = run.output.parent / ".done" / f"{run.output.stem}.parameters.json"
@@ -149,7 +157,7 @@ def execute(run: NotebookRun, start_timeout: int = 300) -> NotebookRun:
         tail = [ln for ln in (proc.stderr or "").splitlines() if ln.strip()][-12:]
         run.error = "\n".join(tail) or f"papermill exited with status {proc.returncode}"
         return run
-    atomic_write_text(run.marker, json.dumps({"fingerprint": run.fingerprint(), "seconds": run.seconds,
+    atomic_write_text(run.marker, json.dumps({"fingerprint": fingerprint, "seconds": run.seconds,
                                               "finished": time.strftime("%Y-%m-%d %H:%M:%S")}))
     return run
 
@@ -240,8 +248,10 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
 
 
 def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, dataset: dict, seed: int, alpha: float,
-                  workers, backbone: str, dinov2) -> list[list[NotebookRun]]:
-    """The notebook executions, in waves: runs of one wave are independent of each other."""
+                  workers, backbone: str, dinov2, context: dict | None = None) -> tuple[list, dict]:
+    """The notebook executions, in waves (runs of one wave are independent of each other),
+    and the sections skipped because the data lack the participants of their splits."""
+    from .experiments import ADAPTIVE_SPLITS, GEO_SPLIT
     src = layout.notebooks_src
     common = {**profile.notebook_parameters(), "alpha": alpha, "seed": seed, "workers": workers,
               "cache_dir": str(layout.cache), "results_dir": str(layout.results),
@@ -257,29 +267,59 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
 
     def run(name, out, **extra):
         source = src / f"{name}.ipynb"
-        return NotebookRun(name, source, out, declared({**common, **extra}, source))
+        return NotebookRun(name, source, out, declared({**common, **extra}, source), context=dict(context or {}))
 
     first = [run("00_data", ex / "00_data.ipynb"), run("01_gap", ex / "01_gap.ipynb")]
     pages = [run("01_gap", ex / "gap" / f"{pid}.ipynb", participant=pid) for pid in dataset]
     for p in pages:
         p.name = f"01_gap ({p.parameters['participant']})"
-    rest = [run("02_geo_vs_euclidean", ex / "02_geo_vs_euclidean.ipynb"),
-            run("03_adaptive", ex / "03_adaptive.ipynb", backbone=backbone, dinov2=str(dinov2) if dinov2 else None,
-                stage1_stride=profile.stage1_stride, stage1_eval_stride=profile.stage1_eval_stride)]
+    needs = {"02_geo_vs_euclidean": [GEO_SPLIT[0], *GEO_SPLIT[1]],
+             "03_adaptive": ["P01"] + [p for cal, tests in ADAPTIVE_SPLITS.values() for p in (cal, *tests)]}
+    skipped = {name: f"the data lack participant(s) {sorted(set(p for p in pids if p not in dataset))} of its splits"
+               for name, pids in needs.items() if any(p not in dataset for p in pids)}
+    rest = []
+    if "02_geo_vs_euclidean" not in skipped:
+        rest.append(run("02_geo_vs_euclidean", ex / "02_geo_vs_euclidean.ipynb"))
+    if "03_adaptive" not in skipped:
+        rest.append(run("03_adaptive", ex / "03_adaptive.ipynb", backbone=backbone, dinov2=dinov2,
+                        stage1_stride=profile.stage1_stride, stage1_eval_stride=profile.stage1_eval_stride))
     index = NotebookRun("index", src / "index.ipynb", ex / "index.ipynb",
                         {"results_dir": str(layout.results), "tables_dir": str(layout.tables),
                          "figures_dir": str(layout.figures), "manifest": str(layout.manifest),
                          **({"reported_csv": common["reported_csv"]} if "reported_csv" in common else {})},
                         always=True)
-    return [first, pages + rest, [index]]
+    return [first, pages + rest, [index]], skipped
+
+
+@functools.lru_cache(maxsize=None)
+def _declared_names(notebook: str) -> frozenset:
+    import papermill
+
+    return frozenset(papermill.inspect_notebook(notebook))
 
 
 def declared(parameters: dict, notebook: Path) -> dict:
     """The entries of ``parameters`` that ``notebook``'s parameters cell declares."""
-    import papermill
-
-    names = papermill.inspect_notebook(str(notebook))
+    names = _declared_names(str(notebook))
     return {k: v for k, v in parameters.items() if k in names}
+
+
+def data_digest(root: Path) -> str:
+    """Names, sizes and modification times of the pose files under ``root`` (not their
+    content: a changed or added video changes the digest without reading gigabytes)."""
+    h = hashlib.sha256()
+    for path in sorted(Path(root).rglob("*.json")):
+        st = path.stat()
+        h.update(f"{path.relative_to(root)}:{st.st_size}:{st.st_mtime_ns}".encode())
+    return h.hexdigest()
+
+
+def run_context(root: Path, predictors: dict) -> dict:
+    """What every notebook's results depend on beyond its parameters."""
+    reported = PROJECT_ROOT / "data" / "paper_reported.csv"
+    return {"data": data_digest(root),
+            "predictors": {n: p.get("backend") or f"skipped: {p.get('error')}" for n, p in predictors.items()},
+            "reported": hashlib.sha256(reported.read_bytes()).hexdigest() if reported.is_file() else None}
 
 
 def versions() -> dict:
@@ -349,10 +389,14 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
                 "alpha": alpha, "seed": seed, "horizons": list(prof.horizons), "scheduler": scheduler,
                 "versions": versions(), "stages": stages}
 
+    if data != "synthetic" and not Path(data).expanduser().is_dir():
+        raise ValueError(f"--data {data}: no such folder (give an EPIC-Fields root or 'synthetic')")
+    _copy_project_files(layout)
     _log(f"egocp reproduce --profile {prof.name}: {prof.budget}")
     t0 = time.perf_counter()
     if "lightglue" in prof.predictor_configs:
         manifest["lightglue_weights"] = ensure_lightglue(install_weights)
+    dinov2 = str(Path(dinov2).expanduser().resolve()) if dinov2 else None   # the notebooks run in notebooks/
     manifest["backbone"] = resolve_backbone(backbone, dinov2)
     stages["models"] = time.perf_counter() - t0
     _log(f"[1/5] models: LightGlue weights {'present' if manifest.get('lightglue_weights', {}).get('available') else 'absent'}, "
@@ -377,8 +421,12 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     failed = []
     if notebooks:
         t0 = time.perf_counter()
-        waves = notebook_runs(layout, prof, data, root, dataset, seed, alpha, workers,
-                              manifest["backbone"]["backbone"] if backbone == "auto" else backbone, dinov2)
+        waves, skipped = notebook_runs(layout, prof, data, root, dataset, seed, alpha, workers,
+                                       manifest["backbone"]["backbone"] if backbone == "auto" else backbone, dinov2,
+                                       run_context(root, manifest["predictors"]))
+        manifest["skipped_sections"] = skipped
+        for name, why in skipped.items():
+            _log(f"  {name} skipped: {why}")
         total = sum(len(w) for w in waves)
         bar = tqdm(total=total, desc="[4/5] notebooks", unit="notebook")
         runs_done = []
@@ -419,6 +467,18 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
     _summary(layout, manifest, failed)
     return 1 if failed else 0
+
+
+def _copy_project_files(layout: Layout) -> None:
+    """An ``--output`` folder other than the repository gets the site configuration and the
+    paper source (where it has none), so ``quarto render`` and ``latexmk`` work there too."""
+    if layout.output == PROJECT_ROOT:
+        return
+    for rel in ("_quarto.yml", "index.qmd", "paper/main.tex"):
+        src, dst = PROJECT_ROOT / rel, layout.output / rel
+        if src.is_file() and not dst.exists():
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
 
 
 def _run_history(layout: Layout, manifest: dict) -> list:

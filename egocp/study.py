@@ -24,7 +24,8 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["as_list", "notebook_resolver", "load_study_data", "run_predictors", "prediction_overview"]
+__all__ = ["as_list", "apply_profile", "notebook_resolver", "load_study_data", "run_predictors",
+           "prediction_overview"]
 
 
 def as_list(value, cast=str):
@@ -41,6 +42,27 @@ def as_list(value, cast=str):
     if isinstance(value, (str, int)):
         value = [v for v in str(value).split(",") if v.strip()]
     return [cast(v.strip()) if isinstance(v, str) else cast(v) for v in value]
+
+
+def apply_profile(profile: str, frames=None, predictors=None, predictor_configs=None, synthetic_root=None):
+    """Fill the parameters left as ``None`` from a run profile (:mod:`egocp.profiles`).
+
+    A notebook run by hand with the profile of the last ``egocp reproduce`` then finds that
+    run's data (``../data/synthetic/<profile>``) and its cached predictions.
+
+    Returns
+    -------
+    tuple
+        ``(profile, frames, predictors, predictor_configs, synthetic_root)``: the
+        :class:`~egocp.profiles.Profile` and the filled values (``frames`` an int).
+    """
+    from .profiles import get_profile
+
+    prof = get_profile(profile)
+    return (prof, int(frames) if frames is not None else prof.frames,
+            list(predictors) if predictors is not None else prof.predictors,
+            predictor_configs if predictor_configs is not None else prof.predictor_configs,
+            synthetic_root if synthetic_root is not None else f"../data/synthetic/{prof.name}")
 
 
 def notebook_resolver(notebook_name: str):

@@ -2,6 +2,7 @@
 reproduction executed them, they wrote their tables and figures (and participant pages that
 leave the full-study outputs alone)."""
 
+import re
 from pathlib import Path
 
 import nbformat
@@ -67,7 +68,7 @@ def study(quick_study):
     pages = quick_study["pages"]
     nb = {key: nbformat.read(pages / name, as_version=4)
           for key, name in (("gap", "01_gap.ipynb"), ("geo", "02_geo_vs_euclidean.ipynb"), ("page", "gap/P07.ipynb"))}
-    return {"nb": nb, **{k: quick_study[k] for k in ("results", "tables", "figures")}}
+    return {"nb": nb, **{k: quick_study[k] for k in ("results", "tables", "figures", "pages")}}
 
 
 @pytest.mark.slow
@@ -93,7 +94,7 @@ def test_gap_notebook_runs_and_writes_table1(study):
 
     figures = {p.stem for p in study["figures"].glob("*.png")}
     for name in ("gap_coverage", "gap_q4_identity", "gap_motion_groups", "gap_displacement_quartiles",
-                 "gap_P07_quartiles", "gap_P07_scores", "gap_P07_trajectory"):
+                 "gap_example_P07_quartiles", "gap_example_P07_scores", "gap_example_P07_trajectory"):
         assert name in figures, name
         assert (study["figures"] / f"{name}.pdf").is_file()
     if (NOTEBOOKS.parent / "data" / "paper_reported.csv").is_file():
@@ -137,6 +138,12 @@ def test_participant_page_writes_its_own_files(study):
     assert [r[0] for r in _body_rows((study["tables"] / "table1_gap_P07.tex").read_text())] == ["P07", "Mean"]
     for name in ("gap_P07_quartiles", "gap_P07_scores", "gap_P07_trajectory", "gap_coverage_P07"):
         assert (study["figures"] / f"{name}.png").is_file(), name
-    # the pages ran after the full study and left its outputs alone
+    # the pages ran after the full study and left its outputs alone: nothing without a
+    # participant suffix changed after the full 01_gap finished
     assert sorted(full.participant.unique()) == PIDS
     assert [r[0] for r in _body_rows((study["tables"] / "table1_gap.tex").read_text())] == PIDS + ["Mean"]
+    finished = (study["pages"] / ".done" / "01_gap.json").stat().st_mtime
+    shared = [f for folder in ("results", "tables", "figures") for f in study[folder].iterdir()
+              if re.match(r"(gap[._]|table1_gap)", f.name) and not re.search(r"P\d\d", f.name)]
+    assert shared and all(f.stat().st_mtime <= finished for f in shared), \
+        [f.name for f in shared if f.stat().st_mtime > finished]

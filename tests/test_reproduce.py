@@ -272,6 +272,34 @@ def test_a_notebook_is_reused_only_when_source_parameters_and_code_are_unchanged
     assert not always.is_done()
 
 
+def test_reuse_also_depends_on_what_ran_and_on_the_code(tmp_path, monkeypatch):
+    src = tmp_path / "nb.ipynb"
+    src.write_text("{}")
+    out = tmp_path / "out" / "nb.ipynb"
+    ctx = {"predictors": {"lightglue": "skipped: FileNotFoundError"}, "data": "d1"}
+    run = R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ctx)
+    out.parent.mkdir()
+    out.write_text("{}")
+    run.marker.parent.mkdir()
+    run.marker.write_text(json.dumps({"fingerprint": run.fingerprint()}))
+    assert run.is_done()
+    assert R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 2}, context=ctx).is_done()  # same numbers
+    ran = {**ctx, "predictors": {"lightglue": "lightglue-disk"}}              # the weights arrived since
+    assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ran).is_done()
+    assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context={**ctx, "data": "d2"}).is_done()
+    monkeypatch.setattr(R, "library_fingerprint", lambda: "edited egocp")
+    assert not run.is_done()
+
+
+def test_sections_whose_split_participants_are_missing_are_skipped_not_failed(tmp_path):
+    layout = R.Layout(tmp_path)
+    waves, skipped = R.notebook_runs(layout, get_profile("quick"), "synthetic", tmp_path, {"P01": None, "P02": None},
+                                     0, 0.1, None, "image-stats", None)
+    assert set(skipped) == {"02_geo_vs_euclidean", "03_adaptive"} and "P06" in skipped["02_geo_vs_euclidean"]
+    names = [r.name for wave in waves for r in wave]
+    assert names == ["00_data", "01_gap", "01_gap (P01)", "01_gap (P02)", "index"]
+
+
 def test_reproduce_refuses_a_missing_data_folder(tmp_path, capsys):
     from egocp.cli import main
 

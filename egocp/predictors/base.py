@@ -102,10 +102,10 @@ def valid_anchors(video: Video, k: int, history: int = 1) -> np.ndarray:
     return np.flatnonzero(ok)
 
 
-def check_anchor_stride(anchor_stride) -> int:
-    """``anchor_stride`` as a positive int, or a ``ValueError`` naming the argument."""
+def check_anchor_stride(anchor_stride, name: str = "anchor_stride") -> int:
+    """A stride in frames as a positive int, or a ``ValueError`` naming the argument ``name``."""
     if isinstance(anchor_stride, bool) or int(anchor_stride) != anchor_stride or anchor_stride < 1:
-        raise ValueError(f"anchor_stride: must be a positive integer number of frames, got {anchor_stride!r}")
+        raise ValueError(f"{name}: must be a positive integer number of frames, got {anchor_stride!r}")
     return int(anchor_stride)
 
 

@@ -673,9 +673,7 @@ class MonoDepth2Predictor(Predictor):
         self.scale_lag, self.scale_window = int(scale_lag), int(scale_window)
         self.seed, self.progress = int(seed), bool(progress)
         self.anchor_stride = check_anchor_stride(anchor_stride)
-        if isinstance(scale_stride, bool) or int(scale_stride) != scale_stride or scale_stride < 1:
-            raise ValueError(f"scale_stride: must be a positive integer number of frames, got {scale_stride!r}")
-        self.scale_stride = int(scale_stride)
+        self.scale_stride = check_anchor_stride(scale_stride, "scale_stride")
         self.weights_sha256 = None
         if isinstance(depth, DepthSource):
             self.source, self.depth = depth, "custom"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -30,17 +31,18 @@ def _make(name: str, config: dict):
     return get_predictor(name, **{k: v for k, v in config.items() if k != "name"})
 
 
-#: Predictors built in this process, by configuration: a pool worker loads a network's
-#: weights once, not once per video.
-_BUILT: dict = {}
+#: Predictors built in this process, by configuration and per thread (Dask workers run jobs
+#: in several threads; a predictor keeps per-call state): a worker loads a network's weights
+#: once, not once per video.
+_BUILT = threading.local()
 
 
 def _built(name: str, config: dict):
     key = (name, json.dumps(config, sort_keys=True, default=str))
-    if key not in _BUILT:
-        _BUILT.clear()  # one configuration at a time keeps memory bounded
-        _BUILT[key] = _make(name, config)
-    return _BUILT[key]
+    cache = getattr(_BUILT, "cache", None)
+    if cache is None or key not in cache:
+        _BUILT.cache = cache = {key: _make(name, config)}  # one configuration at a time bounds memory
+    return cache[key]
 
 
 def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, inner_progress: bool = False,
