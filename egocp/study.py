@@ -104,14 +104,16 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
     root : Path
     dataset : dict of str to Participant
     meta : dict or None
-        The synthetic metadata (``None`` for EPIC-Fields data).
+        The synthetic metadata (``None`` for EPIC-Fields data without it).
     """
     from .data import load_epic_fields, make_synthetic, summary
     from .data.synthetic import METADATA_NAME, read_metadata
 
     if data != "synthetic":
         root = Path(data)
-        return root, load_epic_fields(root, participants=wanted), None
+        # a synthetic set given by its path is still synthetic (units, metadata)
+        meta = read_metadata(root) if (root / METADATA_NAME).is_file() else None
+        return root, load_epic_fields(root, participants=wanted), meta
     root = Path(synthetic_root)
     if not (root / METADATA_NAME).is_file():
         print(f"generating the synthetic set under {root} ({frames} frames per participant, seed {seed})")
