@@ -175,6 +175,24 @@ def textured_subvideos(videos, k: int = 10, per_video: int = 4, min_keypoints: i
 # geometry and conventions
 
 
+def _accuracy_on(predictor, subvideos, backend, capsys, k=10):
+    """Rotation errors (deg) of the non-fallback predictions over the sub-videos, the number of
+    predictions and of fallbacks; prints the summary line the benchmarks quote."""
+    rot, cos, n, n_fb = [], [], 0, 0
+    for sv in subvideos:
+        pred = predictor.predict(sv, k)
+        assert pred.backend == backend
+        r, c = errors(sv, pred)
+        rot += list(r[~pred.fallback])
+        cos += list(c[~pred.fallback])
+        n += len(pred)
+        n_fb += pred.n_fallback
+    with capsys.disabled():
+        print(f"\n[{backend} P02 k={k} textured] median rotation error {np.median(rot):.3f} deg, "
+              f"median translation cosine {np.median(cos):.3f}, fallback {n_fb}/{n}")
+    return rot, n, n_fb
+
+
 def _two_plane_points(rng, n=300):
     """3-D points (mm) on two planes in front of the origin camera (a wall and a floor)."""
     wall = np.c_[rng.uniform(-900, 900, n // 2), rng.uniform(-500, 300, n // 2), np.full(n // 2, 1800.0)]
@@ -250,17 +268,7 @@ def test_scale_is_the_previous_k_frames_motion():
 def test_sift_accuracy_on_textured_views_of_a_low_motion_participant(p02, capsys):
     subs = textured_subvideos(p02, k=10, per_video=12)
     assert len(subs) >= 2
-    rot, cos, n, n_fb = [], [], 0, 0
-    for sv in subs:
-        pred = SiftPredictor(progress=False).predict(sv, 10)
-        r, c = errors(sv, pred)
-        rot += list(r[~pred.fallback])
-        cos += list(c[~pred.fallback])
-        n += len(pred)
-        n_fb += pred.n_fallback
-    with capsys.disabled():
-        print(f"\n[sift P02 k=10 textured] median rotation error {np.median(rot):.3f} deg, "
-              f"median translation cosine {np.median(cos):.3f}, fallback {n_fb}/{n}")
+    rot, n, n_fb = _accuracy_on(SiftPredictor(progress=False), subs, "sift", capsys)
     assert n_fb < n / 2
     assert np.median(rot) < 1.0
 
@@ -486,18 +494,7 @@ def test_lightglue_accuracy_with_real_weights(lightglue_weights, monkeypatch, p0
     assert not m.lightglue.training and not m.extractor.training and predictor.config()["pretrained"]
     ref = LightGlueMatcher(pretrained=False)
     assert not torch.equal(next(m.lightglue.parameters()), next(ref.lightglue.parameters()))
-    rot, cos, n, n_fb = [], [], 0, 0
-    for sv in textured_subvideos(p02, k=10, per_video=3):
-        pred = predictor.predict(sv, 10)
-        assert pred.backend == "lightglue-disk"
-        r, c = errors(sv, pred)
-        rot += list(r[~pred.fallback])
-        cos += list(c[~pred.fallback])
-        n += len(pred)
-        n_fb += pred.n_fallback
-    with capsys.disabled():
-        print(f"\n[lightglue-disk P02 k=10 textured] median rotation error {np.median(rot):.3f} deg, "
-              f"median translation cosine {np.median(cos):.3f}, fallback {n_fb}/{n}")
+    rot, n, n_fb = _accuracy_on(predictor, textured_subvideos(p02, k=10, per_video=3), "lightglue-disk", capsys)
     assert n_fb < n / 2
     assert np.median(rot) < 1.0
 
