@@ -97,6 +97,7 @@ class NotebookRun:
     reused: bool = False
     error: str | None = None
     always: bool = False   # rerun even when nothing changed (the index reads the wall times)
+    attempts: int = 0      # kernel starts this execution took (see :func:`execute`)
     #: What the results depend on beyond the parameters: which predictors ran with which
     #: backend, a digest of the data, the reported numbers (see :func:`run_context`).
     context: dict = field(default_factory=dict)
@@ -138,8 +139,41 @@ def _log(msg: str) -> None:
     tqdm.write(msg)
 
 
-def execute(run: NotebookRun, start_timeout: int = 300) -> NotebookRun:
-    """Execute one notebook with papermill in a child process (unless already done)."""
+#: What papermill prints when the kernel never came up. jupyter_client picks free ports, closes
+#: them and hands them to the kernel; a kernel started at the same moment can take one first and
+#: the loser dies before its first reply (jupyter/jupyter_client#154, nteract/papermill#511).
+KERNEL_START_FAILURES = ("Kernel died before replying to kernel_info", "Kernel didn't respond in",
+                         "Address already in use")
+
+
+def kernel_never_started(stderr: str, output: Path) -> bool:
+    """True when papermill failed before the kernel ran any cell (so rerunning is safe).
+
+    Parameters
+    ----------
+    stderr : str
+        What the papermill process printed on standard error.
+    output : Path
+        The notebook papermill was writing (absent when it failed before writing it).
+    """
+    if not any(sign in stderr for sign in KERNEL_START_FAILURES):
+        return False
+    if not output.is_file():
+        return True
+    try:
+        cells = json.loads(output.read_text()).get("cells", [])
+    except (OSError, ValueError):
+        return True
+    return all(c.get("execution_count") is None for c in cells if c.get("cell_type") == "code")
+
+
+def execute(run: NotebookRun, start_timeout: int = 300, start_attempts: int = 3) -> NotebookRun:
+    """Execute one notebook with papermill in a child process (unless already done).
+
+    A kernel that dies before running any cell is started again, up to ``start_attempts`` times
+    in all; a failure inside the notebook is never retried. Papermill's whole standard error of
+    the last attempt is kept next to the marker (``.done/<name>.log``).
+    """
     if run.is_done():
         run.reused = True
         return run
@@ -147,17 +181,28 @@ def execute(run: NotebookRun, start_timeout: int = 300) -> NotebookRun:
     run.output.parent.mkdir(parents=True, exist_ok=True)
     run.marker.unlink(missing_ok=True)
     params = run.output.parent / ".done" / f"{run.output.stem}.parameters.json"
+    log = run.marker.with_suffix(".log")
     atomic_write_text(params, json.dumps(run.parameters, indent=1, default=str))
     cmd = [sys.executable, "-m", "papermill", str(run.source), str(run.output), "-f", str(params),
            "--cwd", str(run.source.parent), "--no-progress-bar", "--start-timeout", str(start_timeout)]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    for attempt in range(1, start_attempts + 1):
+        run.attempts = attempt
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode == 0 or not kernel_never_started(proc.stderr or "", run.output):
+            break
+        if attempt < start_attempts:
+            _log(f"  {run.name}: the kernel did not start (attempt {attempt} of {start_attempts}); "
+                 "starting it again")
+            time.sleep(0.5 * attempt)
     run.seconds = time.perf_counter() - t0
+    atomic_write_text(log, proc.stderr or "")
     if proc.returncode != 0:
         tail = [ln for ln in (proc.stderr or "").splitlines() if ln.strip()][-12:]
-        run.error = "\n".join(tail) or f"papermill exited with status {proc.returncode}"
+        run.error = ("\n".join(tail) or f"papermill exited with status {proc.returncode}") + f"\n(full log: {log})"
         return run
     atomic_write_text(run.marker, json.dumps({"fingerprint": fingerprint, "seconds": run.seconds,
+                                              "attempts": run.attempts,
                                               "finished": time.strftime("%Y-%m-%d %H:%M:%S")}))
     return run
 
@@ -498,7 +543,7 @@ def _run_history(layout: Layout, manifest: dict) -> list:
 
 def _notebook_records(runs: list, layout: Layout) -> list:
     return [{"name": r.name, "output": str(r.output.relative_to(layout.output)), "seconds": r.seconds,
-             "reused": r.reused, "error": r.error} for r in runs]
+             "reused": r.reused, "kernel_starts": r.attempts, "error": r.error} for r in runs]
 
 
 def _real_resplits(manifest: dict, layout: Layout, real_data, alpha: float, resplits: int, seed: int) -> None:

@@ -308,3 +308,56 @@ def test_reproduce_refuses_a_missing_data_folder(tmp_path, capsys):
     assert "nowhere" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["reproduce", "--profile", "huge"])
+
+
+def _fake_papermill(monkeypatch, outcomes):
+    """``subprocess.run`` in egocp.reproduce answers with ``outcomes`` in turn: (returncode,
+    stderr, cells or None); cells are written as the output notebook."""
+    calls = []
+
+    def run(cmd, **kw):
+        code, stderr, cells = outcomes[len(calls)]
+        calls.append(cmd)
+        out = Path(cmd[4])
+        if cells is not None:
+            out.write_text(json.dumps({"cells": cells}))
+        return R.subprocess.CompletedProcess(cmd, code, stdout="", stderr=stderr)
+
+    monkeypatch.setattr(R.subprocess, "run", run)
+    monkeypatch.setattr(R.time, "sleep", lambda s: None)
+    return calls
+
+
+def _source(tmp_path):
+    src = tmp_path / "nb.ipynb"
+    src.write_text("{}")
+    return src
+
+
+DIED = "Traceback ...\nRuntimeError: Kernel died before replying to kernel_info\n"
+UNRUN = [{"cell_type": "code", "execution_count": None, "source": "x = 1"}]
+RAN = [{"cell_type": "code", "execution_count": 1, "source": "x = 1"}]
+
+
+def test_a_kernel_that_dies_at_start_is_started_again(tmp_path, monkeypatch):
+    calls = _fake_papermill(monkeypatch, [(1, DIED, None), (1, DIED, UNRUN), (0, "", RAN)])
+    run = R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}))
+    assert len(calls) == 3 and run.attempts == 3 and run.error is None
+    assert json.loads(run.marker.read_text())["attempts"] == 3 and run.is_done()
+
+
+def test_a_failure_inside_the_notebook_is_not_retried_and_its_log_is_kept(tmp_path, monkeypatch):
+    err = "papermill.exceptions.PapermillExecutionError: ValueError: bad alpha\n"
+    calls = _fake_papermill(monkeypatch, [(1, err, RAN)])
+    run = R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}))
+    assert len(calls) == 1 and "bad alpha" in run.error and not run.marker.exists()
+    assert run.marker.with_suffix(".log").read_text() == err and "full log" in run.error
+    # a kernel that died after running cells is a real failure too (the notebook may have written files)
+    calls = _fake_papermill(monkeypatch, [(1, DIED, RAN)])
+    assert R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "o2" / "nb.ipynb", {})).attempts == 1
+
+
+def test_kernel_start_failures_give_up_after_the_last_attempt(tmp_path, monkeypatch):
+    calls = _fake_papermill(monkeypatch, [(1, DIED, None)] * 3)
+    run = R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}), start_attempts=3)
+    assert len(calls) == 3 and "Kernel died" in run.error and not run.marker.exists()
