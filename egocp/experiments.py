@@ -135,6 +135,28 @@ METHOD_LABELS = {
 }
 
 
+def _unusable(n_cal: int, n_test: int) -> str:
+    """Why an evaluation cell cannot be computed ("" when it can).
+
+    A predictor may leave a participant without anchors (a strided predictor on very short
+    videos): such a cell is kept as a row of NaN with this note, never dropped.
+    """
+    if n_cal == 0:
+        return "no calibration anchors"
+    if n_test == 0:
+        return "no test anchors"
+    return ""
+
+
+def _nan_row(columns, **known) -> dict:
+    return {**{c: float("nan") for c in columns}, **known}
+
+
+#: The metric columns of one adaptive-table row (see :func:`_cp_row`).
+_CP_METRICS = ("coverage", "q4_own", "q4_identity", "q4_sigma", "q4_displacement", "radius_median",
+               "radius_deg_median", "radius_trans_median")
+
+
 def _frames_of(participants: dict, pids, predictions: dict, k: int):
     """Per-anchor arrays of the given participants' videos, in chronological order."""
     from .difficulty import kinematic_features
@@ -154,6 +176,8 @@ def _frames_of(participants: dict, pids, predictions: dict, k: int):
             prev = np.maximum(i - 1, 0)
             cols["disp"].append(np.linalg.norm(video.poses.c[i] - video.poses.c[prev], axis=1))
             cols["refs"].extend((video, int(a)) for a in pred.anchors)
+    if not cols["score"]:
+        return {"score": np.empty(0), "refs": []}
     out = {key: np.concatenate(v) for key, v in cols.items() if key != "refs"}
     out["refs"] = cols["refs"]
     return out
@@ -215,11 +239,12 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
     pandas.DataFrame
         Columns ``split, predictor, backend, k, method, n_cal, n_test, coverage, q4_own,
         q4_identity, q4_sigma, q4_displacement, radius_median, radius_deg_median,
-        radius_trans_median``. ``q4_own`` is the paper's metric (top quartile of test frames
+        radius_trans_median, note``. ``q4_own`` is the paper's metric (top quartile of test frames
         by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
         standard CP must equal), ``q4_sigma`` the top quartile of Bridge sigma (the same
         strata for every method) and ``q4_displacement`` the top quartile of the true camera
-        displacement ``||c_i - c_{i-1}||``.
+        displacement ``||c_i - c_{i-1}||``. ``note`` says why a row is NaN (no calibration or
+        no test anchors for that predictor and horizon); it is empty otherwise.
     """
     from .difficulty.pipeline import _embed, prepare_embeddings
 
@@ -236,6 +261,11 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         cal = _frames_of(participants, [cal_pid], predictions[pname], k)
         test = _frames_of(participants, list(test_pids), predictions[pname], k)
         backend = next(p.backend for (vid, kk), p in predictions[pname].items() if kk == k)
+        why = _unusable(len(cal["score"]), len(test["score"]))
+        if why:
+            rows += [_nan_row(_CP_METRICS, split=split, predictor=pname, backend=backend, k=k, method=m,
+                              n_cal=len(cal["score"]), n_test=len(test["score"]), note=why) for m in methods]
+            continue
         bridge_cal, bridge_test = models.bridge.sigma(cal["feat"]), models.bridge.sigma(test["feat"])
         strata = {"sigma": bridge_test, "displacement": test["disp"]}
         args = dict(kind="geodesic", w_rot=1.0, w_trans=1.0, alpha=alpha)
@@ -268,7 +298,7 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
                 sub = {name: v[ti] for name, v in strata.items()}
                 row = _cp_row(method, s_cal[ci], s_test[ti], models.stage1.sigma(e_cal),
                               models.stage1.sigma(e_test), sub, **args)
-            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row})
+            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row, "note": ""})
     return pd.DataFrame(rows)
 
 
@@ -291,10 +321,13 @@ def _participant_arrays(participant, predictions: dict, k: int, kinds=("geodesic
         i = np.searchsorted(video.frames, pred.anchors)
         disp.append(np.linalg.norm(video.poses.c[i] - video.poses.c[np.maximum(i - 1, 0)], axis=1))
         fallback.append(pred.fallback)
-    out = {kind: np.concatenate(v) for kind, v in cols.items()}
-    out["displacement"] = np.concatenate(disp)
-    out["fallback"] = np.concatenate(fallback)
+    out = {kind: np.concatenate(v or [np.empty(0)]) for kind, v in cols.items()}
+    out["displacement"] = np.concatenate(disp or [np.empty(0)])
+    out["fallback"] = np.concatenate(fallback or [np.zeros(0, bool)])
     return out
+
+
+_GAP_METRICS = ("threshold", "coverage", "q4_own", "q4_identity", "q4_displacement", "radius_trans")
 
 
 def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
@@ -311,7 +344,8 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
         coverage, q4_own, q4_identity, q4_displacement, radius_trans``: ``q4_own`` is the
         paper's Q4 (top quartile of test frames by their own score; for standard CP it
         equals ``q4_identity``), ``q4_displacement`` the honest conditional coverage in the
-        top quartile of true camera displacement, known before the outcome.
+        top quartile of true camera displacement, known before the outcome. ``note`` is empty,
+        or says why a cell is NaN (``"no calibration anchors"``, ``"no test anchors"``).
     """
     from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
 
@@ -322,22 +356,30 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
         s = arr["geodesic"]
         half = len(s) // 2
         cal, test = s[:half], s[half:]
+        backend = next(p.backend for (vid, kk), p in predictions[name].items() if kk == k)
+        why = _unusable(len(cal), len(test))
+        if why:
+            rows.append(_nan_row(_GAP_METRICS, participant=pid, predictor=name, backend=backend, k=k,
+                                 n_cal=len(cal), n_test=len(test), n_fallback=int(arr["fallback"].sum()),
+                                 note=why))
+            continue
         cp = SplitCP(alpha).calibrate(cal)
         covered = cp.covers(test)
         cov = float(covered.mean())
-        backend = next(p.backend for (vid, kk), p in predictions[name].items() if kk == k)
         rows.append({
             "participant": pid, "predictor": name, "backend": backend, "k": k, "n_cal": len(cal),
             "n_test": len(test), "n_fallback": int(arr["fallback"].sum()), "threshold": cp.q_hat_,
             "coverage": cov, "q4_own": float(stratified_coverage(covered, test).coverage.iloc[-1]),
             "q4_identity": q4_identity(cov),
             "q4_displacement": float(stratified_coverage(covered, arr["displacement"][half:]).coverage.iloc[-1]),
-            "radius_trans": float(region_size(cp.q_hat_).translation),
+            "radius_trans": float(region_size(cp.q_hat_).translation), "note": "",
         })
     return pd.DataFrame(rows)
 
 
 GEO_SPLIT = ("P06", ("P07", "P08"))
+_GEO_METRICS = ("coverage", "q4_own", "q4_identity", "q4_displacement", "overlap_with_geodesic",
+                "q4_mean_displacement")
 
 
 def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
@@ -350,7 +392,8 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         One row per (predictor, k, score): ``n_cal, n_test, coverage, q4_own, q4_identity,
         q4_displacement, overlap_with_geodesic`` (``|A ∩ G| / |G|`` of the top-quartile frame
         sets by this score and by the geodesic score on the test frames) and
-        ``q4_mean_displacement`` (mean true displacement of this score's top quartile).
+        ``q4_mean_displacement`` (mean true displacement of this score's top quartile), and
+        ``note`` (why a row is NaN, e.g. ``"no test anchors"``; else empty).
     quartiles : pandas.DataFrame
         Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
         mean_displacement, n``.
@@ -365,6 +408,11 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         cal = _participant_arrays(participants[cal_pid], predictions[name], k, kinds)
         parts = [_participant_arrays(participants[p], predictions[name], k, kinds) for p in test_pids]
         test = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        why = _unusable(len(cal["geodesic"]), len(test["geodesic"]))
+        if why:
+            rows += [_nan_row(_GEO_METRICS, predictor=name, k=k, score=kind, n_cal=len(cal[kind]),
+                              n_test=len(test[kind]), note=why) for kind in kinds]
+            continue
         top = {kind: quantile_bins(test[kind], 4) == 3 for kind in kinds}
         for kind in kinds:
             covered = SplitCP(alpha).calibrate(cal[kind]).covers(test[kind])
@@ -375,7 +423,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
                 "q4_identity": q4_identity(cov),
                 "q4_displacement": float(stratified_coverage(covered, test["displacement"]).coverage.iloc[-1]),
                 "overlap_with_geodesic": float((top[kind] & top["geodesic"]).sum() / top["geodesic"].sum()),
-                "q4_mean_displacement": float(test["displacement"][top[kind]].mean()),
+                "q4_mean_displacement": float(test["displacement"][top[kind]].mean()), "note": "",
             })
             bins = quantile_bins(test[kind], 4)
             for q in range(4):

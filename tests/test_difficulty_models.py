@@ -120,3 +120,20 @@ def test_adaptive_table_has_every_method_split_and_horizon(study):
     s1 = tab[tab.method == "stage1"]
     assert (s1.n_test < std.n_test.values).all()
     assert tab[["coverage", "q4_own", "q4_sigma", "q4_displacement"]].apply(lambda c: c.between(0, 1)).all().all()
+
+
+def test_a_split_without_calibration_anchors_keeps_a_nan_row_per_method(study):
+    import dataclasses
+
+    data, preds, backbone, models = study
+    cal_videos = {v.id for v in data["P06"].videos}
+    empty = {name: {key: dataclasses.replace(p, anchors=p.anchors[:0], pred=p.pred[:0], true=p.true[:0],
+                                             fallback=p.fallback[:0]) if key[0] in cal_videos else p
+                    for key, p in table.items()} for name, table in preds.items()}
+    methods = ("std-cp", "bridge", "mondrian")
+    tab = adaptive_table(data, empty, models, splits={"cal-P06": ("P06", ("P07",)), "cal-P10": ("P10", ("P07",))},
+                         ks=[10], methods=methods, progress=False)
+    bad, good = tab[tab.split == "cal-P06"], tab[tab.split == "cal-P10"]
+    assert list(bad.method) == list(methods) and (bad.note == "no calibration anchors").all()
+    assert bad.coverage.isna().all() and (bad.n_cal == 0).all() and (bad.n_test > 0).all()
+    assert (good.note == "").all() and good.coverage.notna().all()

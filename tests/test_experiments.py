@@ -48,3 +48,38 @@ def test_motion_groups_rule(data):
     parts, _ = data
     g = motion_groups(parts).set_index("participant")
     assert g.loc["P02", "group"] == "Low" and g.loc["P07", "group"] == "High"
+
+
+def _without_anchors(preds, videos, k=None):
+    """The predictions with every anchor of ``videos`` removed (at horizon ``k``, or all)."""
+    import dataclasses
+
+    out = {}
+    for name, table in preds.items():
+        out[name] = {key: (dataclasses.replace(p, anchors=p.anchors[:0], pred=p.pred[:0], true=p.true[:0],
+                                               fallback=p.fallback[:0])
+                           if key[0] in videos and (k is None or key[1] == k) else p)
+                     for key, p in table.items()}
+    return out
+
+
+def test_a_participant_without_anchors_is_a_row_of_nan_with_a_note(data):
+    parts, preds = data
+    empty = _without_anchors(preds, {v.id for v in parts["P02"].videos}, k=20)
+    g = gap_table(parts, empty, progress=False).set_index(["participant", "k"])
+    assert len(g) == 12                                       # the cell is kept, not dropped
+    row = g.loc[("P02", 20)]
+    assert row.n_cal == 0 and row.n_test == 0 and row.note == "no calibration anchors"
+    assert np.isnan(row.coverage) and np.isnan(row.threshold) and np.isnan(row.q4_own)
+    others = g.drop(index=("P02", 20))
+    assert (others.note == "").all() and others.coverage.notna().all()
+
+
+def test_a_split_without_test_anchors_keeps_its_rows(data):
+    parts, preds = data
+    empty = _without_anchors(preds, {v.id for p in ("P07", "P08") for v in parts[p].videos}, k=10)
+    summary, quartiles = geo_vs_euclidean_table(parts, empty, ks=[10, 20], progress=False)
+    at10 = summary[summary.k == 10]
+    assert len(at10) == 3 and (at10.note == "no test anchors").all() and at10.coverage.isna().all()
+    assert (at10.n_test == 0).all() and (at10.n_cal > 0).all()
+    assert summary[summary.k == 20].coverage.notna().all() and set(quartiles.k) == {20}
