@@ -472,6 +472,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
         manifest["skipped_sections"] = skipped
         for name, why in skipped.items():
             _log(f"  {name} skipped: {why}")
+        manifest["site_config"] = _site_config_for(layout, waves)
         total = sum(len(w) for w in waves)
         bar = tqdm(total=total, desc="[4/5] notebooks", unit="notebook")
         runs_done = []
@@ -512,6 +513,21 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
     _summary(layout, manifest, failed)
     return 1 if failed else 0
+
+
+def _site_config_for(layout: Layout, waves: list) -> dict:
+    """Write ``_quarto.yml`` for the pages these runs make (participants, sections)."""
+    from .site import write_site_config
+
+    runs = [r for wave in waves for r in wave]
+    participants = [r.parameters["participant"] for r in runs if r.parameters.get("participant")]
+    sections = sorted({r.source.stem for r in runs if r.source.stem != "index"})
+    path = layout.output / "_quarto.yml"
+    written = write_site_config(path, participants, sections)
+    if written:
+        _log(f"  wrote {path} for these pages (participants {', '.join(participants) or 'none'}; "
+             f"sections {', '.join(sections)})")
+    return {"path": str(path), "participants": participants, "sections": sections, "rewritten": written}
 
 
 def _copy_project_files(layout: Layout) -> None:

@@ -16,6 +16,7 @@ import yaml
 from egocp import reproduce as R
 from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
 from egocp.profiles import PROFILES, get_profile
+from egocp.site import site_config, site_config_text, write_site_config
 
 PROJECT = Path(__file__).resolve().parents[1]
 PIDS = [f"P{i:02d}" for i in range(1, 13)]
@@ -142,6 +143,29 @@ def test_quarto_options_are_spelled_as_quarto_documents_them():
     hrefs = list(_navbar_hrefs(cfg["website"]["navbar"]["left"]))
     assert set(hrefs) <= set(cfg["project"]["render"])         # every link is a page the site renders
     assert [h for h in hrefs if "/gap/" in h] == [f"results/notebooks/gap/{p}.ipynb" for p in PIDS]
+    # the committed file is what the code writes for the paper's twelve participants
+    assert (PROJECT / "_quarto.yml").read_text() == site_config_text()
+
+
+def test_the_site_lists_the_participants_and_sections_a_run_made(tmp_path):
+    cfg = site_config(["P03", "P22"], ["00_data", "01_gap"])
+    render = cfg["project"]["render"]
+    assert render == ["index.qmd", "results/notebooks/index.ipynb", "results/notebooks/00_data.ipynb",
+                      "results/notebooks/01_gap.ipynb", "results/notebooks/gap/P03.ipynb",
+                      "results/notebooks/gap/P22.ipynb"]
+    hrefs = list(_navbar_hrefs(cfg["website"]["navbar"]["left"]))
+    assert set(hrefs) == set(render) and not any("02_" in h or "03_" in h for h in hrefs)
+    with pytest.raises(ValueError, match="sections: unknown"):
+        site_config(["P01"], ["04_extra"])
+    # a run writes the configuration for its own pages, and leaves an identical file alone
+    layout = R.Layout(tmp_path)
+    waves, _ = R.notebook_runs(layout, get_profile("quick"), "synthetic", tmp_path, {"P03": None, "P22": None},
+                               0, 0.1, None, "image-stats", None)
+    got = R._site_config_for(layout, waves)
+    assert got["participants"] == ["P03", "P22"] and got["rewritten"]
+    assert yaml.safe_load((tmp_path / "_quarto.yml").read_text()) == cfg
+    assert not R._site_config_for(layout, waves)["rewritten"]
+    assert write_site_config(tmp_path / "_quarto.yml") and "gap/P12.ipynb" in (tmp_path / "_quarto.yml").read_text()
 
 
 @pytest.mark.slow
@@ -162,6 +186,22 @@ def test_every_page_the_site_renders_and_links_exists_after_the_quick_run(quick_
             for cell in nb.cells:
                 if cell.cell_type == "code" and any("image/png" in o.get("data", {}) for o in cell.outputs):
                     assert "#| fig-cap:" in cell.source, (page, cell.source[:80])
+
+
+@pytest.mark.slow
+def test_quarto_renders_every_page_of_the_quick_run_where_quarto_is_installed(quick_study):
+    quarto = shutil.which("quarto")
+    if quarto is None:
+        pytest.skip("quarto is not on PATH (its installers download a binary; none here): the configuration "
+                    "and page checks above still run")
+    root = quick_study["root"]
+    proc = subprocess.run([quarto, "render"], cwd=root, capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cfg = yaml.safe_load((root / "_quarto.yml").read_text())
+    for page in cfg["project"]["render"]:
+        assert (root / "_site" / Path(page).with_suffix(".html")).is_file(), page
+    home = (root / "_site" / "index.html").read_text()
+    assert "profile" in home and "quick" in home            # the run summary was included
 
 
 # -- the paper ----------------------------------------------------------------------------------
