@@ -1,4 +1,4 @@
-"""Shared fixtures: the real trajectories in ../shared and hypothesis settings."""
+"""Shared fixtures: the real trajectories in ../shared, one torch thread, hypothesis settings."""
 
 from pathlib import Path
 
@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+from helpers import REAL as REAL_DATA
+
 settings.register_profile("egocp", deadline=None, max_examples=200,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("egocp")
-
-REAL_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 
 
 @pytest.fixture
@@ -24,6 +24,21 @@ def real_data() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Run the test on one torch thread and restore the thread count afterwards.
+
+    Small CPU networks run fastest on one thread, and much faster when CI shares its cores;
+    a module takes it for all its tests with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``.
+    """
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
 
 
 PROJECT = Path(__file__).resolve().parents[1]

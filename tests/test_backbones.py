@@ -5,8 +5,7 @@ import pytest
 from transformers import Dinov2Config
 
 from egocp.data import load_epic_fields
-from egocp.data.synthetic import KitchenRenderer, RenderSettings, default_kitchen, look_rotation, make_synthetic
-from egocp.data.synthetic.generate import _camera
+from egocp.data.synthetic import make_synthetic
 from egocp.difficulty import (
     Dinov2Backbone,
     ImageStatsBackbone,
@@ -14,6 +13,8 @@ from egocp.difficulty import (
     get_backbone,
 )
 from egocp.difficulty.backbones import IMAGE_STAT_NAMES, IMAGENET_MEAN, IMAGENET_STD
+
+from helpers import static_view
 
 TINY = dict(hidden_size=32, num_hidden_layers=2, num_attention_heads=2, patch_size=14, image_size=224)
 N_FRAMES = 8
@@ -130,15 +131,9 @@ def test_backbone_registry():
 
 
 # --- image statistics ------------------------------------------------------------------------
-def static_view(station_name):
-    kitchen = default_kitchen()
-    cam = _camera((228, 128))
-    r = KitchenRenderer(kitchen, cam.width, cam.height, cam.K, RenderSettings(noise=0.0, blur=False))
-    st = next(s for s in kitchen.stations if s.name == station_name)
-    c = np.array([st.stand[0], st.stand[1], 1600.0])
-    d = np.asarray(st.target) - c
-    yaw, pitch = np.arctan2(d[1], d[0]), np.arctan2(d[2], np.hypot(d[0], d[1]))
-    R = look_rotation(np.array([yaw]), np.array([pitch]), np.zeros(1))[0]
+def static_image(station_name):
+    """The noise-free RGB frame (H, W, 3) uint8 of a still camera facing ``station_name``."""
+    r, R, c = static_view(station_name)
     return r.render(R, c, 0, 1)[0]
 
 
@@ -157,7 +152,7 @@ def test_image_stats_shape_names_and_cache(video, frames, tmp_path):
 
 def test_blank_wall_has_less_structure_than_a_textured_counter():
     b = ImageStatsBackbone(progress=False)
-    blank, busy = b.embed_images([static_view("blank_wall"), static_view("west_counter")])
+    blank, busy = b.embed_images([static_image("blank_wall"), static_image("west_counter")])
     col = {n: i for i, n in enumerate(IMAGE_STAT_NAMES)}
     for name in ("sharpness", "gradient_energy", "keypoint_density", "edge_density", "textured_fraction"):
         assert blank[col[name]] < busy[col[name]], name

@@ -19,17 +19,7 @@ from egocp.conformal import conformal_quantile
 from egocp.data import Trajectory, read_kitti, read_tum, write_kitti, write_tum
 from egocp.geometry import Poses
 
-REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
-TUM_GT = REAL / "tum_fr1_xyz_groundtruth.txt"
-TUM_EST = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt"
-KITTI_GT = REAL / "kitti_00_groundtruth.txt"
-
-
-def _need(path: Path) -> Path:
-    if not path.is_file():
-        pytest.skip(f"real trajectory {path.name} not found under {REAL} "
-                    "(the shared test data is not on this machine)")
-    return path
+from helpers import KITTI_GT, TUM_EST, TUM_GT, need
 
 
 def _printed_threshold(out: str) -> float:
@@ -42,7 +32,7 @@ def _printed_threshold(out: str) -> float:
 
 
 def test_calibrate_on_real_tum_prints_threshold_and_region_and_writes_json(tmp_path, capsys):
-    est, gt = _need(TUM_EST), _need(TUM_GT)
+    est, gt = need(TUM_EST), need(TUM_GT)
     out_json = tmp_path / "out.json"
     rc = main(["calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--json", str(out_json)])
     out = capsys.readouterr().out
@@ -65,7 +55,7 @@ def test_calibrate_on_real_tum_prints_threshold_and_region_and_writes_json(tmp_p
 def test_calibrate_threshold_is_the_conformal_quantile_of_the_paired_scores(tmp_path):
     from egocp.pairing import paired_scores
 
-    est, gt = read_tum(_need(TUM_EST)), read_tum(_need(TUM_GT))
+    est, gt = read_tum(need(TUM_EST)), read_tum(need(TUM_GT))
     scores = paired_scores(est, gt, "geodesic").scores
     out_json = tmp_path / "s.json"
     assert main(["calibrate", "--cal-est", str(TUM_EST), "--cal-gt", str(TUM_GT),
@@ -76,7 +66,7 @@ def test_calibrate_threshold_is_the_conformal_quantile_of_the_paired_scores(tmp_
 
 
 def test_calibrate_with_the_same_files_as_test_covers_at_least_the_target(tmp_path, capsys):
-    est, gt = str(_need(TUM_EST)), str(_need(TUM_GT))
+    est, gt = str(need(TUM_EST)), str(need(TUM_GT))
     out_json = tmp_path / "out.json"
     rc = main(["calibrate", "--cal-est", est, "--cal-gt", gt, "--test-est", est, "--test-gt", gt,
                "--json", str(out_json)])
@@ -89,7 +79,7 @@ def test_calibrate_with_the_same_files_as_test_covers_at_least_the_target(tmp_pa
 
 
 def test_calibrate_on_two_halves_reports_test_coverage(tmp_path):
-    est = read_tum(_need(TUM_EST))
+    est = read_tum(need(TUM_EST))
     half = len(est) // 2
     first, second = tmp_path / "est_first.txt", tmp_path / "est_second.txt"
     write_tum(first, est[:half])
@@ -107,7 +97,7 @@ def test_calibrate_on_two_halves_reports_test_coverage(tmp_path):
 @pytest.mark.parametrize("score", ["chordal", "vector"])
 def test_calibrate_with_other_scores(tmp_path, score):
     out_json = tmp_path / "out.json"
-    rc = main(["calibrate", "--cal-est", str(_need(TUM_EST)), "--cal-gt", str(_need(TUM_GT)),
+    rc = main(["calibrate", "--cal-est", str(need(TUM_EST)), "--cal-gt", str(need(TUM_GT)),
                "--score", score, "--json", str(out_json)])
     assert rc == 0
     summary = json.loads(out_json.read_text())
@@ -122,7 +112,7 @@ def test_calibrate_with_other_scores(tmp_path, score):
 
 def _kitti_pair(tmp_path, n: int = 400, n_gt: int | None = None):
     """A ground truth and an estimate with known per-frame errors, written as KITTI."""
-    full = read_kitti(_need(KITTI_GT))
+    full = read_kitti(need(KITTI_GT))
     gt, base = full[: n if n_gt is None else n_gt], full[:n]
     rng = np.random.default_rng(0)
     omega = rng.normal(scale=0.02, size=(n, 3))

@@ -48,13 +48,8 @@ EXPECTED_DECODER = {
 }
 
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """Small CPU convolutions: one thread is fastest and immune to oversubscribed cores."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+# small CPU networks: one torch thread is fastest and immune to oversubscribed cores
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _random_model(height=64, width=96, seed=0) -> MonoDepth2:

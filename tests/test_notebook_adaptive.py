@@ -9,6 +9,8 @@ import pytest
 
 from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
 
+from helpers import notebook_errors, stored_parameters_source
+
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "03_adaptive.ipynb"
 HORIZONS = [10, 20, 30]
 PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
@@ -22,19 +24,8 @@ FIGURES = ("adaptive_training", "adaptive_sigma_quartiles", "adaptive_region_siz
            "adaptive_tube")
 
 
-def _errors(nb) -> list:
-    return [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
-
-
 def test_stored_notebook_is_clean_and_parametrised():
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    nbformat.validate(nb)
-    assert nb.metadata.kernelspec.name == "python3"
-    code = [c for c in nb.cells if c.cell_type == "code"]
-    assert all(c.outputs == [] and c.execution_count is None for c in code)
-    params = [c for c in code if "parameters" in c.metadata.get("tags", [])]
-    assert len(params) == 1
-    source = "\n" + params[0].source
+    source = "\n" + stored_parameters_source(NOTEBOOK)
     for name in PARAMETERS:
         assert f"\n{name} =" in source, name
     assert "predictors = None" in source                            # the profile's
@@ -51,7 +42,7 @@ def test_papermill_reads_every_parameter():
 def test_notebook_ran_and_wrote_table3(quick_study):
     dirs = {"results": quick_study["results"], "tables": quick_study["tables"], "figures": quick_study["figures"]}
     nb = nbformat.read(quick_study["pages"] / "03_adaptive.ipynb", as_version=4)
-    assert not _errors(nb)
+    assert not notebook_errors(nb)
 
     table = pd.read_csv(dirs["results"] / "adaptive.csv")
     assert list(table.columns) == COLUMNS

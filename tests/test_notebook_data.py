@@ -10,19 +10,15 @@ from egocp.data import Participant, Video
 from egocp.data import summary
 from egocp.geometry import Poses, so3_exp
 
+from helpers import stored_parameters_source
+
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "00_data.ipynb"
 
 
 def test_stored_notebook_is_clean_and_parametrised():
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    nbformat.validate(nb)
-    assert nb.metadata.kernelspec.name == "python3"
-    code = [c for c in nb.cells if c.cell_type == "code"]
-    assert all(c.outputs == [] and c.execution_count is None for c in code)
-    params = [c for c in code if "parameters" in c.metadata.get("tags", [])]
-    assert len(params) == 1
+    source = stored_parameters_source(NOTEBOOK)
     for name in ("data", "synthetic_root", "participants", "frames", "seed", "sample_frames", "figures_dir"):
-        assert f"{name} =" in params[0].source
+        assert f"{name} =" in source
 
 
 @pytest.mark.slow

@@ -9,6 +9,8 @@ import nbformat
 import pandas as pd
 import pytest
 
+from helpers import notebook_errors, stored_parameters_source
+
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 GAP, GEO = NOTEBOOKS / "01_gap.ipynb", NOTEBOOKS / "02_geo_vs_euclidean.ipynb"
 PIDS = [f"P{i:02d}" for i in range(1, 13)]
@@ -18,20 +20,9 @@ COMMON = ("data", "synthetic_root", "frames", "participants", "predictors", "pre
           "alpha", "seed", "profile", "cache_dir", "results_dir", "tables_dir", "figures_dir")
 
 
-def _params(nb) -> str:
-    cells = [c for c in nb.cells if c.cell_type == "code" and "parameters" in c.metadata.get("tags", [])]
-    assert len(cells) == 1
-    return cells[0].source
-
-
 @pytest.mark.parametrize("path", [GAP, GEO], ids=lambda p: p.name)
 def test_stored_notebook_is_clean_and_parametrised(path):
-    nb = nbformat.read(path, as_version=4)
-    nbformat.validate(nb)
-    assert nb.metadata.kernelspec.name == "python3"
-    code = [c for c in nb.cells if c.cell_type == "code"]
-    assert all(c.outputs == [] and c.execution_count is None for c in code)
-    source = _params(nb)
+    source = stored_parameters_source(path)
     for name in COMMON + (("participant",) if path == GAP else ("split_cal", "split_test")):
         assert f"\n{name} =" in "\n" + source, name
     assert "predictors = None" in source and "predictor_configs = None" in source   # the profile's
@@ -49,10 +40,6 @@ def _body_rows(tex: str) -> list[list[str]]:
     lines = tex.splitlines()
     body = lines[lines.index(r"\midrule") + 1: lines.index(r"\bottomrule")]
     return [ln.removesuffix(r" \\").split(" & ") for ln in body if ln != r"\midrule"]
-
-
-def _errors(nb) -> list:
-    return [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
 
 
 def _tagged_text(nb, tag) -> str:
@@ -74,7 +61,7 @@ def study(quick_study):
 @pytest.mark.slow
 def test_gap_notebook_runs_and_writes_table1(study):
     nb = study["nb"]["gap"]
-    assert not _errors(nb)
+    assert not notebook_errors(nb)
     gap = pd.read_csv(study["results"] / "gap.csv")
     assert len(gap) == len(PIDS) * len(PREDICTORS) * len(HORIZONS)
     assert sorted(gap.participant.unique()) == PIDS
@@ -108,7 +95,7 @@ def test_gap_notebook_runs_and_writes_table1(study):
 @pytest.mark.slow
 def test_geo_notebook_runs_and_writes_table2(study):
     nb = study["nb"]["geo"]
-    assert not _errors(nb)
+    assert not notebook_errors(nb)
     geo = pd.read_csv(study["results"] / "geo_vs_euclidean.csv")
     assert len(geo) == len(PREDICTORS) * len(HORIZONS) * 3
     assert set(geo.score) == {"geodesic", "chordal", "vector"}
@@ -129,7 +116,7 @@ def test_geo_notebook_runs_and_writes_table2(study):
 @pytest.mark.slow
 def test_participant_page_writes_its_own_files(study):
     nb = study["nb"]["page"]
-    assert not _errors(nb)
+    assert not notebook_errors(nb)
     page = pd.read_csv(study["results"] / "gap_P07.csv")
     assert set(page.participant) == {"P07"} and len(page) == len(PREDICTORS) * len(HORIZONS)
     full = pd.read_csv(study["results"] / "gap.csv")

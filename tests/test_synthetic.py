@@ -11,7 +11,6 @@ from egocp.data.synthetic import (
     HIGH_GROUP,
     METADATA_NAME,
     STYLES,
-    KitchenRenderer,
     RenderSettings,
     default_kitchen,
     exposure_gain,
@@ -21,9 +20,10 @@ from egocp.data.synthetic import (
     registration_gaps,
     simulate_video,
 )
-from egocp.data.synthetic.generate import _camera
 from egocp.geometry import geodesic_score, rotation_angle
 from egocp.predictors import get_predictor
+
+from helpers import static_view
 
 
 @pytest.fixture(scope="module")
@@ -106,18 +106,6 @@ def test_written_frames_match_the_on_demand_render(tmp_path):
     # identical up to the JPEG encoding: re-encoding the on-demand render reproduces the file
     ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rendered, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 92])
     np.testing.assert_array_equal(from_disk, cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB))
-
-
-def static_view(station_name, blur=False):
-    kitchen = default_kitchen()
-    cam = _camera((228, 128))
-    r = KitchenRenderer(kitchen, cam.width, cam.height, cam.K, RenderSettings(noise=0.0, blur=blur))
-    st = next(s for s in kitchen.stations if s.name == station_name)
-    c = np.array([st.stand[0], st.stand[1], 1600.0])
-    d = np.asarray(st.target) - c
-    yaw, pitch = np.arctan2(d[1], d[0]), np.arctan2(d[2], np.hypot(d[0], d[1]))
-    R = look_rotation(np.array([yaw]), np.array([pitch]), np.zeros(1))[0]
-    return r, R, c
 
 
 def test_visual_difficulty_varies_without_motion():

@@ -61,6 +61,17 @@ CASES = list(ROTATIONS)
 NEAR_PI = {"angle_pi_minus_1e-9", "angle_pi"}
 
 
+def every_case_dtype_and_device(test):
+    """Parametrise ``test`` over ``case`` in CASES, ``dtype`` in DTYPES and ``device`` in DEVICES.
+
+    The same as stacking the three ``pytest.mark.parametrize`` decorators, ``case`` nearest
+    the test: ids read ``case-dtype-device``.
+    """
+    for name, values in (("case", CASES), ("dtype", DTYPES), ("device", DEVICES)):
+        test = pytest.mark.parametrize(name, values)(test)
+    return test
+
+
 def _tol(dtype) -> float:
     return TOL64 if dtype == torch.float64 else TOL32
 
@@ -98,9 +109,7 @@ def _assert_close(actual: torch.Tensor, expected: np.ndarray, dtype, device: str
 # --- rotations --------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_quat_wxyz_to_matrix_matches_numpy_for_either_quaternion_sign(case, dtype, device):
     q = G.matrix_to_quat_wxyz(ROTATIONS[case])
     q = np.concatenate([q, -q])  # q and -q are the same rotation
@@ -108,9 +117,7 @@ def test_quat_wxyz_to_matrix_matches_numpy_for_either_quaternion_sign(case, dtyp
                   dtype, device)
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_matrix_to_quat_wxyz_matches_numpy(case, dtype, device):
     R = ROTATIONS[case]
     _skip_near_pi_in_float32(case, dtype)
@@ -118,17 +125,13 @@ def test_matrix_to_quat_wxyz_matches_numpy(case, dtype, device):
                   dtype, device)
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_so3_exp_matches_numpy(case, dtype, device):
     omega = Rotation.from_matrix(ROTATIONS[case]).as_rotvec()
     _assert_close(T.so3_exp(_tensor(omega, device, dtype)), G.so3_exp(omega), dtype, device)
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_so3_log_matches_numpy(case, dtype, device):
     R = ROTATIONS[case]
     _skip_near_pi_in_float32(case, dtype)
@@ -148,9 +151,7 @@ def test_float32_near_pi_quaternion_and_log_are_right_up_to_the_axis_sign(case, 
     np.testing.assert_allclose(_np(T.so3_exp(omega)), R, atol=TOL32)
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_rotation_angle_of_one_rotation_matches_numpy_and_scipy(case, dtype, device):
     R = ROTATIONS[case]
     angle = T.rotation_angle(_tensor(R, device, dtype))
@@ -159,9 +160,7 @@ def test_rotation_angle_of_one_rotation_matches_numpy_and_scipy(case, dtype, dev
     np.testing.assert_allclose(_np(angle), scipy_angle, rtol=0, atol=_tol(dtype))
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_rotation_angle_between_two_rotations_matches_numpy(case, dtype, device):
     rel = ROTATIONS[case]
     Ra = Rotation.random(len(rel), random_state=3).as_matrix()
@@ -224,9 +223,7 @@ def _assert_poses_close(actual: T.TorchPoses, expected: G.Poses, dtype, device) 
     _assert_close(actual.c, expected.c, dtype, device)
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_relative_pose_and_compose_match_numpy(case, dtype, device):
     a = _poses(Rotation.random(len(ROTATIONS[case]), random_state=11).as_matrix(), seed=1)
     b = _pred_poses(a, ROTATIONS[case])
@@ -240,18 +237,14 @@ def test_relative_pose_and_compose_match_numpy(case, dtype, device):
     _assert_poses_close(T.compose(ta, rel), b, dtype, device)
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_se3_log_matches_numpy(case, dtype, device):
     _skip_near_pi_in_float32(case, dtype)
     rel = _poses(ROTATIONS[case], seed=2)
     _assert_close(T.se3_log(T.as_torch_poses(rel, device, dtype)), G.se3_log(rel), dtype, device)
 
 
-@pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("case", CASES)
+@every_case_dtype_and_device
 def test_se3_exp_matches_numpy(case, dtype, device):
     omega = Rotation.from_matrix(ROTATIONS[case]).as_rotvec()
     rho = np.random.default_rng(4).normal(size=omega.shape)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,17 +13,7 @@ from scipy.spatial.transform import Rotation
 from egocp.data import Trajectory, associate, read_kitti, read_tum, write_kitti, write_tum
 from egocp.geometry import Poses
 
-REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
-TUM_GT = REAL / "tum_fr1_xyz_groundtruth.txt"
-TUM_EST = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt"
-KITTI_GT = REAL / "kitti_00_groundtruth.txt"
-
-
-def _need(path: Path) -> Path:
-    if not path.is_file():
-        pytest.skip(f"real trajectory {path.name} not found under {REAL} "
-                    "(the shared test data is not on this machine)")
-    return path
+from helpers import KITTI_GT, TUM_EST, TUM_GT, need
 
 
 def _random_trajectory(n: int = 50, seed: int = 0) -> Trajectory:
@@ -138,46 +127,37 @@ def test_quaternion_slightly_off_unit_norm_is_normalised(tmp_path):
 
 # --- malformed lines --------------------------------------------------------------------
 
-_GOOD_TUM = "# header\n\n0.0 0 0 0 0 0 0 1\n"  # the bad line below is line 4
-_GOOD_KITTI = "# header\n\n1 0 0 0 0 1 0 0 0 0 1 0\n"
+#: format -> (reader, the lines before the bad one, which is line 4; a good line after it)
+_MALFORMED_FILES = {
+    "tum": (read_tum, "# header\n\n0.0 0 0 0 0 0 0 1\n", "0.5 0 0 0 0 0 0 1\n"),
+    "kitti": (read_kitti, "# header\n\n1 0 0 0 0 1 0 0 0 0 1 0\n", "1 0 0 0 0 1 0 0 0 0 1 0\n"),
+}
 
 
 @pytest.mark.parametrize(
-    "bad_line",
+    "fmt,bad_line",
     [
-        pytest.param("1.0 0 0 0 0 0 1", id="seven_columns"),
-        pytest.param("1.0 0 0 0 0 0 0 1 9", id="nine_columns"),
-        pytest.param("1.0 0 0 0 0 0 zero 1", id="not_a_number"),
-        pytest.param("1.0 0 0 0 0 0 0 1.01", id="quaternion_norm_1.01"),
-        pytest.param("1.0 0 0 0 0 0 0 nan", id="nan"),
+        pytest.param("tum", "1.0 0 0 0 0 0 1", id="tum-seven_columns"),
+        pytest.param("tum", "1.0 0 0 0 0 0 0 1 9", id="tum-nine_columns"),
+        pytest.param("tum", "1.0 0 0 0 0 0 zero 1", id="tum-not_a_number"),
+        pytest.param("tum", "1.0 0 0 0 0 0 0 1.01", id="tum-quaternion_norm_1.01"),
+        pytest.param("tum", "1.0 0 0 0 0 0 0 nan", id="tum-nan"),
+        pytest.param("kitti", "1 0 0 0 0 1 0 0 0 0 1", id="kitti-eleven_columns"),
+        pytest.param("kitti", "1 0 0 0 0 1 0 0 0 0 1 x", id="kitti-not_a_number"),
+        pytest.param("kitti", "1 0 0 0 0 1 0 0 0 0 1.01 0", id="kitti-scaled_axis"),
+        pytest.param("kitti", "1 0 0 0 0 1 0 0 0 0 -1 0", id="kitti-reflection"),
+        pytest.param("kitti", "1 0 0 0 1 0 0 0 0 0 1 0", id="kitti-repeated_row"),
     ],
 )
-def test_malformed_tum_line_names_file_and_line(tmp_path, bad_line):
-    path = tmp_path / "bad_tum.txt"
-    path.write_text(_GOOD_TUM + bad_line + "\n0.5 0 0 0 0 0 0 1\n")
+def test_malformed_line_names_file_and_line(tmp_path, fmt, bad_line):
+    reader, before, after = _MALFORMED_FILES[fmt]
+    path = tmp_path / f"bad_{fmt}.txt"
+    path.write_text(before + bad_line + "\n" + after)
     with pytest.raises(ValueError) as info:
-        read_tum(path)
+        reader(path)
     msg = str(info.value)
     assert str(path) in msg
     assert f"{path}:4" in msg
-
-
-@pytest.mark.parametrize(
-    "bad_line",
-    [
-        pytest.param("1 0 0 0 0 1 0 0 0 0 1", id="eleven_columns"),
-        pytest.param("1 0 0 0 0 1 0 0 0 0 1 x", id="not_a_number"),
-        pytest.param("1 0 0 0 0 1 0 0 0 0 1.01 0", id="scaled_axis"),
-        pytest.param("1 0 0 0 0 1 0 0 0 0 -1 0", id="reflection"),
-        pytest.param("1 0 0 0 1 0 0 0 0 0 1 0", id="repeated_row"),
-    ],
-)
-def test_malformed_kitti_line_names_file_and_line(tmp_path, bad_line):
-    path = tmp_path / "bad_kitti.txt"
-    path.write_text(_GOOD_KITTI + bad_line + "\n1 0 0 0 0 1 0 0 0 0 1 0\n")
-    with pytest.raises(ValueError) as info:
-        read_kitti(path)
-    assert f"{path}:4" in str(info.value)
 
 
 def test_kitti_accepts_rotations_printed_with_seven_digits(tmp_path):
@@ -295,7 +275,7 @@ def test_associate_with_empty_input_matches_nothing(a, b):
     pytest.param(KITTI_GT, read_kitti, 4541, id="kitti_00"),
 ])
 def test_real_file_has_the_published_pose_count(path, reader, n):
-    traj = reader(_need(path))
+    traj = reader(need(path))
     assert len(traj) == n
     R = traj.poses.R
     np.testing.assert_allclose(np.einsum("nki,nkj->nij", R, R), np.broadcast_to(np.eye(3), R.shape),
@@ -308,7 +288,7 @@ def test_real_file_has_the_published_pose_count(path, reader, n):
     pytest.param(KITTI_GT, read_kitti, write_kitti, id="kitti_00"),
 ])
 def test_real_file_read_write_read_round_trips(tmp_path, path, reader, writer):
-    first = reader(_need(path))
+    first = reader(need(path))
     out = tmp_path / path.name
     writer(out, first)
     second = reader(out)
@@ -317,7 +297,7 @@ def test_real_file_read_write_read_round_trips(tmp_path, path, reader, writer):
 
 
 def test_real_tum_first_pose_is_read_in_the_tum_column_order():
-    traj = read_tum(_need(TUM_GT))
+    traj = read_tum(need(TUM_GT))
     # first data line: 1305031098.6659 1.3563 0.6305 1.6380 0.6132 0.5962 -0.3311 -0.3986
     assert traj.timestamps[0] == 1305031098.6659
     np.testing.assert_array_equal(traj.poses.c[0], [1.3563, 0.6305, 1.6380])
@@ -326,7 +306,7 @@ def test_real_tum_first_pose_is_read_in_the_tum_column_order():
 
 
 def test_real_estimate_associates_786_pairs_with_the_groundtruth():
-    est, gt = read_tum(_need(TUM_EST)), read_tum(_need(TUM_GT))
+    est, gt = read_tum(need(TUM_EST)), read_tum(need(TUM_GT))
     ia, ib = associate(est.timestamps, gt.timestamps, max_diff=0.02)
     assert len(ia) == len(ib) == 786
     assert np.all(np.abs(est.timestamps[ia] - gt.timestamps[ib]) <= 0.02)
