@@ -401,3 +401,32 @@ def test_kernel_start_failures_give_up_after_the_last_attempt(tmp_path, monkeypa
     calls = _fake_papermill(monkeypatch, [(1, DIED, None)] * 3)
     run = R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}), start_attempts=3)
     assert len(calls) == 3 and "Kernel died" in run.error and not run.marker.exists()
+
+
+def test_a_real_kernel_that_dies_at_its_first_start_is_started_again(tmp_path, monkeypatch):
+    """papermill end to end, with a kernel that exits before its first reply once (as a kernel
+    that lost the port race does), then starts as ipykernel."""
+    pytest.importorskip("papermill")
+    starts = tmp_path / "starts"
+    launcher = tmp_path / "flaky_kernel.py"
+    launcher.write_text(
+        "import sys\nfrom pathlib import Path\n"
+        f"count = Path({str(starts)!r})\n"
+        "n = int(count.read_text()) if count.exists() else 0\n"
+        "count.write_text(str(n + 1))\n"
+        "if n == 0:\n    sys.exit(1)\n"
+        "from ipykernel.kernelapp import launch_new_instance\nlaunch_new_instance()\n")
+    spec = tmp_path / "jupyter" / "kernels" / "flaky"
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps(
+        {"argv": [sys.executable, str(launcher), "-f", "{connection_file}"], "display_name": "flaky",
+         "language": "python"}))
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 6 * 7\nprint(x)")])
+    nb.metadata.kernelspec = {"name": "flaky", "display_name": "flaky", "language": "python"}
+    src = tmp_path / "nb.ipynb"
+    nbformat.write(nb, src)
+    run = R.execute(R.NotebookRun("nb", src, tmp_path / "out" / "nb.ipynb", {}), start_timeout=60)
+    assert run.error is None and run.attempts == 2 and starts.read_text() == "2"
+    out = nbformat.read(run.output, as_version=4)
+    assert out.cells[0].outputs[0]["text"].strip() == "42"
