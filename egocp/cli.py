@@ -11,7 +11,8 @@ from pathlib import Path
 from . import __version__
 from .conformal import SplitCP, coverage
 from .data.epic_fields import read_epic_video
-from .data.trajectories import Trajectory, atomic_write_text, read_kitti, read_tum
+from ._io import atomic_write_text
+from .data.trajectories import Trajectory, read_kitti, read_tum
 from .pairing import paired_scores
 
 def _read_epic(path: Path) -> Trajectory:

@@ -148,6 +148,11 @@ def _unusable(n_cal: int, n_test: int) -> str:
     return ""
 
 
+def _quartile_note(n_test: int) -> str:
+    """The note of a computed row whose test frames are too few for a top quartile."""
+    return "fewer than 4 test anchors: the top quartile is empty (Q4 is NaN)" if n_test < 4 else ""
+
+
 def _nan_row(columns, **known) -> dict:
     return {**{c: float("nan") for c in columns}, **known}
 
@@ -243,7 +248,7 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
         standard CP must equal), ``q4_sigma`` the top quartile of Bridge sigma (the same
         strata for every method) and ``q4_displacement`` the top quartile of the true camera
-        displacement ``||c_i - c_{i-1}||``. ``note`` says why a row is NaN (no calibration or
+        displacement ``||c_i - c_{i-1}||``. ``note`` says why values are NaN (no calibration or
         no test anchors for that predictor and horizon); it is empty otherwise.
     """
     from .difficulty.pipeline import _embed, prepare_embeddings
@@ -298,7 +303,8 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
                 sub = {name: v[ti] for name, v in strata.items()}
                 row = _cp_row(method, s_cal[ci], s_test[ti], models.stage1.sigma(e_cal),
                               models.stage1.sigma(e_test), sub, **args)
-            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row, "note": ""})
+            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
+                         "note": _quartile_note(row["n_test"])})
     return pd.DataFrame(rows)
 
 
@@ -345,7 +351,7 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
         paper's Q4 (top quartile of test frames by their own score; for standard CP it
         equals ``q4_identity``), ``q4_displacement`` the honest conditional coverage in the
         top quartile of true camera displacement, known before the outcome. ``note`` is empty,
-        or says why a cell is NaN (``"no calibration anchors"``, ``"no test anchors"``).
+        or says why values are NaN (``"no calibration anchors"``, ``"no test anchors"``).
     """
     from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
 
@@ -372,7 +378,7 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
             "coverage": cov, "q4_own": float(stratified_coverage(covered, test).coverage.iloc[-1]),
             "q4_identity": q4_identity(cov),
             "q4_displacement": float(stratified_coverage(covered, arr["displacement"][half:]).coverage.iloc[-1]),
-            "radius_trans": float(region_size(cp.q_hat_).translation), "note": "",
+            "radius_trans": float(region_size(cp.q_hat_).translation), "note": _quartile_note(len(test)),
         })
     return pd.DataFrame(rows)
 
@@ -393,7 +399,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         q4_displacement, overlap_with_geodesic`` (``|A ∩ G| / |G|`` of the top-quartile frame
         sets by this score and by the geodesic score on the test frames) and
         ``q4_mean_displacement`` (mean true displacement of this score's top quartile), and
-        ``note`` (why a row is NaN, e.g. ``"no test anchors"``; else empty).
+        ``note`` (why values are NaN, e.g. ``"no test anchors"``; else empty).
     quartiles : pandas.DataFrame
         Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
         mean_displacement, n``.
@@ -422,12 +428,16 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
                 "coverage": cov, "q4_own": float(stratified_coverage(covered, test[kind]).coverage.iloc[-1]),
                 "q4_identity": q4_identity(cov),
                 "q4_displacement": float(stratified_coverage(covered, test["displacement"]).coverage.iloc[-1]),
-                "overlap_with_geodesic": float((top[kind] & top["geodesic"]).sum() / top["geodesic"].sum()),
-                "q4_mean_displacement": float(test["displacement"][top[kind]].mean()), "note": "",
+                "overlap_with_geodesic": (float((top[kind] & top["geodesic"]).sum() / top["geodesic"].sum())
+                                          if top["geodesic"].any() else float("nan")),
+                "q4_mean_displacement": (float(test["displacement"][top[kind]].mean())
+                                         if top[kind].any() else float("nan")),
+                "note": _quartile_note(len(test[kind])),
             })
             bins = quantile_bins(test[kind], 4)
             for q in range(4):
                 m = bins == q
                 qrows.append({"predictor": name, "k": k, "score": kind, "quartile": q + 1,
-                              "mean_displacement": float(test["displacement"][m].mean()), "n": int(m.sum())})
+                              "mean_displacement": float(test["displacement"][m].mean()) if m.any() else float("nan"),
+                              "n": int(m.sum())})
     return pd.DataFrame(rows), pd.DataFrame(qrows)

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ._io import atomic_write
+from ._io import atomic_write, atomic_write_text
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
            "save_figure", "write_csv", "write_text", "reported_vs_reproduced", "latex_macros", "PREDICTOR_LABELS", "SCORE_LABELS"]
@@ -69,7 +69,7 @@ def latex_escape(text) -> str:
 
 def write_text(text: str, path) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
-    return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return atomic_write_text(path, text)
 
 
 def write_csv(df: pd.DataFrame, path, index: bool = False) -> Path:

@@ -34,19 +34,17 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from . import __version__
-from ._io import atomic_write_text
+from ._io import atomic_write, atomic_write_text
 from .profiles import Profile, get_profile
+from .site import PAPER_PARTICIPANTS
 
-__all__ = ["NotebookRun", "Layout", "reproduce_study", "PROJECT_ROOT", "SECTION_NOTEBOOKS"]
+__all__ = ["NotebookRun", "Layout", "reproduce_study", "PROJECT_ROOT"]
 
 #: The repository the package lives in (notebooks/, _quarto.yml, paper/main.tex).
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
-#: Section notebooks in the order they run (the participant pages run after 01_gap).
-SECTION_NOTEBOOKS = ("00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive")
-
-#: The participants of the study (one 01_gap page each).
-STUDY_PARTICIPANTS = tuple(f"P{i:02d}" for i in range(1, 13))
+#: The participants of the synthetic study (one 01_gap page each): the paper's twelve.
+STUDY_PARTICIPANTS = PAPER_PARTICIPANTS
 
 
 @dataclass(frozen=True)
@@ -125,6 +123,7 @@ class NotebookRun:
             return False
 
 
+@functools.lru_cache(maxsize=None)
 def library_fingerprint() -> str:
     """Hash of egocp's own source files: an edited library reruns the notebooks."""
     h = hashlib.sha256(__version__.encode())
@@ -188,6 +187,7 @@ def execute(run: NotebookRun, start_timeout: int = 300, start_attempts: int = 3)
     t0 = time.perf_counter()
     for attempt in range(1, start_attempts + 1):
         run.attempts = attempt
+        run.output.unlink(missing_ok=True)   # an earlier run's notebook must not pass for this one's
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode == 0 or not kernel_never_started(proc.stderr or "", run.output):
             break
@@ -247,7 +247,7 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
 def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tuple[Path, dict]:
     """The dataset root and what it holds; the synthetic set is generated where missing."""
     from .data import load_epic_fields
-    from .data.synthetic import METADATA_NAME, make_synthetic, read_metadata
+    from .data.synthetic import check_existing_set, make_synthetic
 
     if data != "synthetic":
         root = Path(data).expanduser().resolve()
@@ -258,7 +258,8 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
             raise ValueError(f"--data {data}: no EPIC-Fields video files (P01_01.json, ...) found")
         return root, dataset
     root = layout.synthetic_root(profile)
-    have = set(read_metadata(root)["participants"]) if (root / METADATA_NAME).is_file() else set()
+    existing = check_existing_set(root, seed)
+    have = set(existing["participants"]) if existing else set()
     missing = [p for p in STUDY_PARTICIPANTS if p not in have]
     by_length: dict = {}
     for p in missing:
@@ -467,7 +468,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     if notebooks:
         t0 = time.perf_counter()
         waves, skipped = notebook_runs(layout, prof, data, root, dataset, seed, alpha, workers,
-                                       manifest["backbone"]["backbone"] if backbone == "auto" else backbone, dinov2,
+                                       manifest["backbone"]["backbone"], dinov2,
                                        run_context(root, manifest["predictors"]))
         manifest["skipped_sections"] = skipped
         for name, why in skipped.items():
@@ -539,7 +540,7 @@ def _copy_project_files(layout: Layout) -> None:
         src, dst = PROJECT_ROOT / rel, layout.output / rel
         if src.is_file() and not dst.exists():
             dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src, dst)
+            atomic_write(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))
 
 
 def _run_history(layout: Layout, manifest: dict) -> list:

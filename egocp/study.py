@@ -107,7 +107,7 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         The synthetic metadata (``None`` for EPIC-Fields data without it).
     """
     from .data import load_epic_fields, make_synthetic, summary
-    from .data.synthetic import METADATA_NAME, read_metadata
+    from .data.synthetic import METADATA_NAME, check_existing_set, read_metadata
 
     if data != "synthetic":
         root = Path(data)
@@ -115,7 +115,7 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         meta = read_metadata(root) if (root / METADATA_NAME).is_file() else None
         return root, load_epic_fields(root, participants=wanted), meta
     root = Path(synthetic_root)
-    if not (root / METADATA_NAME).is_file():
+    if check_existing_set(root, seed) is None:
         print(f"generating the synthetic set under {root} ({frames} frames per participant, seed {seed})")
         make_synthetic(root, participants=wanted, frames=frames, seed=seed, render=False, progress=False)
     else:

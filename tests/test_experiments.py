@@ -83,3 +83,24 @@ def test_a_split_without_test_anchors_keeps_its_rows(data):
     assert len(at10) == 3 and (at10.note == "no test anchors").all() and at10.coverage.isna().all()
     assert (at10.n_test == 0).all() and (at10.n_cal > 0).all()
     assert summary[summary.k == 20].coverage.notna().all() and set(quartiles.k) == {20}
+
+
+def test_too_few_test_anchors_for_a_quartile_are_computed_and_noted(data):
+    import dataclasses
+    import warnings
+
+    parts, preds = data
+    first = parts["P02"].videos[0].id
+    few = {name: {key: (dataclasses.replace(p, anchors=p.anchors[:5], pred=p.pred[:5], true=p.true[:5],
+                                            fallback=p.fallback[:5]) if key[0].startswith("P02") else p)
+                  for key, p in table.items()} for name, table in preds.items()}
+    few = {name: {key: (dataclasses.replace(p, anchors=p.anchors[:0], pred=p.pred[:0], true=p.true[:0],
+                                            fallback=p.fallback[:0]) if key[0].startswith("P02") and key[0] != first
+                        else p) for key, p in table.items()} for name, table in few.items()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)        # too few to calibrate: infinite threshold
+        g = gap_table(parts, few, ks=[10], progress=False).set_index("participant")
+    row = g.loc["P02"]
+    assert row.n_cal == 2 and row.n_test == 3 and "top quartile is empty" in row.note
+    assert row.coverage == 1.0 and np.isinf(row.threshold) and np.isnan(row.q4_own)
+    assert (g.drop(index="P02").note == "").all()

@@ -523,5 +523,6 @@ def test_anchor_stride_thins_anchors_by_frame_number_and_keeps_their_predictions
         keep = a.anchors % 5 == 0
         np.testing.assert_allclose(b.pred.R, a.pred.R[keep], atol=1e-12)
         np.testing.assert_array_equal(b.fallback, a.fallback[keep])
-    with pytest.raises(ValueError, match="anchor_stride"):
-        SiftPredictor(anchor_stride=2.5)
+    for bad in (2.5, None, "x", True):
+        with pytest.raises(ValueError, match="anchor_stride"):
+            SiftPredictor(anchor_stride=bad)

@@ -430,3 +430,23 @@ def test_a_real_kernel_that_dies_at_its_first_start_is_started_again(tmp_path, m
     assert run.error is None and run.attempts == 2 and starts.read_text() == "2"
     out = nbformat.read(run.output, as_version=4)
     assert out.cells[0].outputs[0]["text"].strip() == "42"
+
+
+def test_an_earlier_runs_notebook_does_not_hide_a_kernel_that_died_at_start(tmp_path, monkeypatch):
+    out = tmp_path / "out" / "nb.ipynb"
+    out.parent.mkdir()
+    out.write_text(json.dumps({"cells": RAN}))              # left by an earlier, finished execution
+    calls = _fake_papermill(monkeypatch, [(1, DIED, None), (0, "", RAN)])
+    run = R.execute(R.NotebookRun("nb", _source(tmp_path), out, {}))
+    assert len(calls) == 2 and run.error is None and run.attempts == 2
+
+
+def test_the_existing_synthetic_set_must_have_the_seed_asked_for(tmp_path):
+    from egocp.data import make_synthetic
+
+    layout = R.Layout(tmp_path)
+    prof = get_profile("quick")
+    make_synthetic(layout.synthetic_root(prof), participants=["P01"], frames=300, seed=0, render=False,
+                   progress=False)
+    with pytest.raises(ValueError, match="made with seed 0, not 3"):
+        R.prepare_data("synthetic", layout, prof, seed=3)

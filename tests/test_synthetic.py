@@ -179,3 +179,17 @@ def test_activity_changes_within_a_recording(small):
         half = len(s) // 2
         rises.append(np.median(s[half:]) / np.median(s[:half]))
     assert np.median(rises) > 1.1
+
+
+def test_a_folder_of_another_seed_is_refused_and_left_as_it_was(tmp_path):
+    root = tmp_path / "set"
+    make_synthetic(root, participants=["P02"], frames=300, seed=0, render=False, progress=False)
+    before = {p.name: p.read_bytes() for p in root.iterdir()}
+    with pytest.raises(ValueError, match=rf"{root}: holds a synthetic set made with seed 0, not 1"):
+        make_synthetic(root, participants=["P03"], frames=300, seed=1, render=False, progress=False)
+    with pytest.raises(ValueError, match="image size"):
+        make_synthetic(root, participants=["P03"], frames=300, seed=0, image_size=(114, 64), render=False,
+                       progress=False)
+    assert {p.name: p.read_bytes() for p in root.iterdir()} == before
+    make_synthetic(root, participants=["P03"], frames=300, seed=0, render=False, progress=False)   # same seed: adds
+    assert set(read_metadata(root)["participants"]) == {"P02", "P03"}

@@ -104,7 +104,11 @@ def valid_anchors(video: Video, k: int, history: int = 1) -> np.ndarray:
 
 def check_anchor_stride(anchor_stride, name: str = "anchor_stride") -> int:
     """A stride in frames as a positive int, or a ``ValueError`` naming the argument ``name``."""
-    if isinstance(anchor_stride, bool) or int(anchor_stride) != anchor_stride or anchor_stride < 1:
+    try:
+        ok = not isinstance(anchor_stride, bool) and int(anchor_stride) == anchor_stride and anchor_stride >= 1
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
         raise ValueError(f"{name}: must be a positive integer number of frames, got {anchor_stride!r}")
     return int(anchor_stride)
 

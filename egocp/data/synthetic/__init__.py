@@ -8,6 +8,7 @@ from .generate import (
     GENERATOR_VERSION,
     METADATA_NAME,
     SyntheticFrames,
+    check_existing_set,
     make_synthetic,
     read_metadata,
     registration_gaps,
@@ -17,7 +18,7 @@ from .render import KitchenRenderer, RenderSettings, exposure_gain
 from .scene import Box, Kitchen, Station, default_kitchen
 
 __all__ = [
-    "make_synthetic", "SyntheticFrames", "read_metadata", "registration_gaps", "METADATA_NAME",
+    "make_synthetic", "check_existing_set", "SyntheticFrames", "read_metadata", "registration_gaps", "METADATA_NAME",
     "GENERATOR_VERSION", "FPS", "HIGH_GROUP", "STYLES", "MotionStyle", "look_rotation",
     "simulate_video", "KitchenRenderer", "RenderSettings", "exposure_gain", "Box", "Kitchen",
     "Station", "default_kitchen",

@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 
 from ...geometry import Poses
 from ..model import Camera, JpegFrames, Video
-from ..trajectories import atomic_write_text
+from ..._io import atomic_write_text
 from .motion import FPS, HIGH_GROUP, STYLES, simulate_video
 from .render import KitchenRenderer, RenderSettings
 from .scene import Kitchen, default_kitchen
@@ -114,8 +114,8 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
         "rendered": bool(render), "render_settings": asdict(settings), "high_group": list(HIGH_GROUP),
         "scene": kitchen.to_json(), "participants": {},
     }
-    existing = read_metadata(root) if (root / METADATA_NAME).is_file() else None
-    if existing is not None and existing.get("seed") == seed and existing.get("image_size") == meta["image_size"]:
+    existing = check_existing_set(root, seed, meta["image_size"])
+    if existing is not None:
         meta["participants"].update({k: v for k, v in existing["participants"].items() if k not in chosen})
     renderer = KitchenRenderer(kitchen, camera.width, camera.height, camera.K, settings, seed) if render else None
     videos_out = []
@@ -180,6 +180,31 @@ def read_metadata(root) -> dict:
         return json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: cannot read the synthetic metadata ({exc})") from None
+
+
+def check_existing_set(root, seed: int, image_size=None) -> dict | None:
+    """The metadata of the synthetic set already at ``root`` (``None`` where there is none),
+    refusing one made with another seed or image size.
+
+    Adding participants of another seed to such a folder would leave the old videos beside the
+    new ones, and a loader would read both.
+
+    Raises
+    ------
+    ValueError
+        Naming ``root``, the seed (or image size) it holds and the one asked for.
+    """
+    root = Path(root)
+    if not (root / METADATA_NAME).is_file():
+        return None
+    meta = read_metadata(root)
+    if meta.get("seed") != int(seed):
+        raise ValueError(f"{root}: holds a synthetic set made with seed {meta.get('seed')}, not {seed}; "
+                         "choose another folder or delete this one")
+    if image_size is not None and list(meta.get("image_size", [])) != list(image_size):
+        raise ValueError(f"{root}: holds a synthetic set of image size {meta.get('image_size')}, not "
+                         f"{list(image_size)}; choose another folder or delete this one")
+    return meta
 
 
 _RENDERERS: dict = {}
