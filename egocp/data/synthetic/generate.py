@@ -5,7 +5,8 @@
 JSON per video (world-to-camera poses, OPENCV camera) and, with ``render=True``, the RGB
 frames as ``<root>/<P01>/rgb_frames/<P01_01>/frame_%010d.jpg``. A metadata file
 ``egocp_synthetic.json`` beside them records the generator version, seed, units,
-per-participant parameters, gap frames and the scene, so that frames not written to disk
+per-participant parameters, gap frames, every frame's activity label (run-length coded; for
+analysis only, never a model input) and the scene, so that frames not written to disk
 are rendered on demand by :class:`SyntheticFrames` with identical results.
 """
 
@@ -27,10 +28,14 @@ from .render import KitchenRenderer, RenderSettings
 from .scene import Kitchen, default_kitchen
 
 __all__ = ["make_synthetic", "SyntheticFrames", "METADATA_NAME", "GENERATOR_VERSION", "read_metadata",
-           "registration_gaps"]
+           "registration_gaps", "activity_labels", "SCORE_UNIT_MM", "check_existing_set", "remove_stale_set"]
 
 METADATA_NAME = "egocp_synthetic.json"
-GENERATOR_VERSION = "1.0"
+#: 2.0: head motion calibrated to real recordings (DESIGN §6), activities and their labels.
+GENERATOR_VERSION = "2.0"
+#: Length of one scene unit in millimetres: poses, depths and scores of the synthetic set are
+#: in this unit (EPIC-Fields' COLMAP scale is arbitrary; here it is fixed and recorded).
+SCORE_UNIT_MM = 1.0
 PARTICIPANTS = tuple(STYLES)
 
 
@@ -110,6 +115,7 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
     meta = {
         "generator": "egocp.data.synthetic", "generator_version": GENERATOR_VERSION, "seed": int(seed),
         "units": {"length": "millimetre", "rotation": "radian", "time": f"frame at {FPS:g} fps"},
+        "score_unit_mm": SCORE_UNIT_MM,
         "fps": FPS, "image_size": [camera.width, camera.height], "camera": camera.to_json(),
         "rendered": bool(render), "render_settings": asdict(settings), "high_group": list(HIGH_GROUP),
         "scene": kitchen.to_json(), "participants": {},
@@ -141,7 +147,8 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
             write_epic_fields(root, video)
             info["videos"][vid] = {"index": _video_index(vid), "n_frames": int(n),
                                    "n_registered": int(len(keep)), "gap_frames": (gaps + 1).tolist(),
-                                   "walking_fraction": float(sim["walking"].mean())}
+                                   "walking_fraction": float(sim["walking"].mean()),
+                                   "activity_runs": _runs(sim["activity"])}
             videos_out.append(video)
         meta["participants"][pid] = info
     atomic_write_text(root / METADATA_NAME, json.dumps(meta, indent=1) + "\n")
@@ -157,6 +164,50 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
                     _write_jpeg(folder / f"frame_{int(f):010d}.jpg", rgb)
                     bar.update(1)
     return root / METADATA_NAME
+
+
+def _runs(labels: np.ndarray) -> list:
+    """Run-length code of per-frame labels: ``[[first_frame, last_frame, label], ...]`` (1-based)."""
+    labels = np.asarray(labels)
+    if labels.size == 0:
+        return []
+    cut = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    starts = np.concatenate([[0], cut])
+    ends = np.concatenate([cut, [labels.size]])
+    return [[int(a) + 1, int(b), str(labels[a])] for a, b in zip(starts, ends)]
+
+
+def activity_labels(meta: dict, video_id: str, frames=None) -> np.ndarray:
+    """Activity label of frames of a synthetic video (for analysis only, never a model input).
+
+    Parameters
+    ----------
+    meta : dict
+        The dataset metadata (:func:`read_metadata`).
+    video_id : str
+    frames : array_like of int, optional
+        Frame numbers (1-based); default every frame of the video.
+
+    Returns
+    -------
+    numpy.ndarray of str, shape (N,)
+        ``chopping``, ``stirring``, ... (a station's activity), ``walk`` or ``glance``.
+    """
+    pid = video_id.split("_")[0]
+    try:
+        info = meta["participants"][pid]["videos"][video_id]
+        runs = info["activity_runs"]
+    except KeyError:
+        raise KeyError(f"video {video_id}: no activity labels in the synthetic metadata (generator "
+                       f"{meta.get('generator_version')}; labels exist from 2.0)") from None
+    n = int(info["n_frames"])
+    full = np.empty(n, dtype=object)
+    for a, b, label in runs:
+        full[int(a) - 1: int(b)] = label
+    f = np.arange(1, n + 1) if frames is None else np.asarray(frames, dtype=np.int64)
+    if f.size and (f.min() < 1 or f.max() > n):
+        raise ValueError(f"video {video_id}: frames must lie in 1..{n}")
+    return full[f - 1].astype(str)
 
 
 def _video_index(video_id: str) -> int:
@@ -184,7 +235,7 @@ def read_metadata(root) -> dict:
 
 def check_existing_set(root, seed: int, image_size=None) -> dict | None:
     """The metadata of the synthetic set already at ``root`` (``None`` where there is none),
-    refusing one made with another seed or image size.
+    refusing one made with another seed, image size or generator version.
 
     Adding participants of another seed to such a folder would leave the old videos beside the
     new ones, and a loader would read both.
@@ -198,6 +249,10 @@ def check_existing_set(root, seed: int, image_size=None) -> dict | None:
     if not (root / METADATA_NAME).is_file():
         return None
     meta = read_metadata(root)
+    if meta.get("generator_version") != GENERATOR_VERSION:
+        raise ValueError(f"{root}: holds a synthetic set of generator version {meta.get('generator_version')}, "
+                         f"not {GENERATOR_VERSION} (another synthetic world); choose another folder or delete "
+                         "this one (egocp reproduce replaces its own sets)")
     if meta.get("seed") != int(seed):
         raise ValueError(f"{root}: holds a synthetic set made with seed {meta.get('seed')}, not {seed}; "
                          "choose another folder or delete this one")
@@ -205,6 +260,30 @@ def check_existing_set(root, seed: int, image_size=None) -> dict | None:
         raise ValueError(f"{root}: holds a synthetic set of image size {meta.get('image_size')}, not "
                          f"{list(image_size)}; choose another folder or delete this one")
     return meta
+
+
+def remove_stale_set(root) -> bool:
+    """Delete a synthetic set of another generator version at ``root``; ``True`` if one was removed.
+
+    Only what the generator wrote is removed: the metadata, each listed video's EPIC-Fields
+    JSON and its ``<participant>/rgb_frames/<video>`` folder. Used for the sets that
+    ``egocp reproduce`` and the notebooks generate themselves (``data/synthetic/<profile>``),
+    which are derived data: a new generator makes another world, never to be mixed with the old.
+    """
+    import shutil
+
+    root = Path(root)
+    if not (root / METADATA_NAME).is_file():
+        return False
+    meta = read_metadata(root)
+    if meta.get("generator_version") == GENERATOR_VERSION:
+        return False
+    for pid, info in meta.get("participants", {}).items():
+        for vid in info.get("videos", {}):
+            (root / f"{vid}.json").unlink(missing_ok=True)
+            shutil.rmtree(root / pid / "rgb_frames" / vid, ignore_errors=True)
+    (root / METADATA_NAME).unlink()
+    return True
 
 
 _RENDERERS: dict = {}

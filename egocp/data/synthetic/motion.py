@@ -1,17 +1,31 @@
-"""Head motion of a person cooking: per-participant styles and trajectory simulation.
+"""Head motion of a person cooking: activities, per-participant styles, trajectory simulation.
 
-A recording alternates between *working* at a kitchen station (the head nearly still,
-gaze hopping between nearby points, an occasional fast glance elsewhere) and *walking* to
-the next station (turn towards the way, walk with head bob and sway, turn to the work
-surface). On top come physiological tremor (band-limited, about 6-12 Hz) and per-frame
-registration jitter, which is what a structure-from-motion reconstruction adds to a real
-trajectory. Each participant has a :class:`MotionStyle`; "High" styles move faster,
-glance more, pause less and carry more jitter than "Low" ones. A recording's second half
-uses a shifted activity mix (``second_half``), so that the two halves can differ as real
+A recording alternates between *working* at a kitchen station and *walking* to the next
+one. What the head does while working depends on the activity the station affords
+(:data:`ACTIVITIES`): chopping at a counter looks down at a small area and shifts gaze
+slowly; stirring at the hob alternates between the pot and the counter; reaching into the
+fridge moves the head in and out and scans shelves up and down; browsing the shelf sweeps
+along it. Walking turns towards the way, walks with head bob and sway and turns to the work
+surface on arrival. Rare fast *glances* to another station (up to ~300 deg/s, a fraction of
+a second each) are the brief events that make the hardest frames. On top come a slow head
+wobble, physiological tremor and per-frame registration jitter, which is what a
+structure-from-motion reconstruction adds to a real trajectory; the jitter grows with the
+head's angular speed, as registration degrades on blurred frames.
+
+Every frame carries an activity label (the station activity's name, ``walk`` or
+``glance``): metadata for analysis only, never an input of a model.
+
+Each participant has a :class:`MotionStyle`. The styles are calibrated in physical units
+against real recordings (DESIGN §6, measured with :func:`egocp.data.motion_stats.motion_statistics`
+at 30 frames/s): High participants move their heads at a median 15-45 deg/s (p90 40-130,
+p99 <= 300), Low ones at 4-20 deg/s (p90 15-70), and the participants' constant-velocity
+difficulty is ordered as in the paper (P06 hardest, then P08, then P07). A recording's second
+half uses a shifted style (``second_half``), so that the two halves can differ as real
 recordings do.
 
-Units: millimetres, radians, frames at ``fps`` (30). Angles follow the camera convention of
-:func:`look_rotation` (OpenCV camera: x right, y down, z forward; world z up).
+Units: millimetres, radians inside (degrees in the style's attributes), frames at ``fps``
+(30). Angles follow the camera convention of :func:`look_rotation` (OpenCV camera: x right,
+y down, z forward; world z up).
 """
 
 from __future__ import annotations
@@ -24,12 +38,57 @@ from scipy.signal import butter, sosfiltfilt
 from ...geometry import rotation_angle
 from .scene import Kitchen
 
-__all__ = ["MotionStyle", "STYLES", "HIGH_GROUP", "simulate_video", "look_rotation", "FPS"]
+__all__ = ["MotionStyle", "Activity", "ACTIVITIES", "STYLES", "HIGH_GROUP", "simulate_video", "look_rotation",
+           "FPS", "activity_of", "WALK", "GLANCE"]
 
 FPS = 30.0
 
 #: The paper's High-motion participants (the rest are Low).
 HIGH_GROUP = ("P01", "P06", "P07", "P08", "P10", "P12")
+
+#: Activity labels of the frames spent walking between stations and glancing elsewhere.
+WALK, GLANCE = "walk", "glance"
+
+
+@dataclass(frozen=True)
+class Activity:
+    """What the head does while working at one kind of station.
+
+    Attributes
+    ----------
+    name : the per-frame label.
+    spread : standard deviation (mm) of the gaze targets around the station's target, (x, y, z).
+    fixation_s : mean time between gaze shifts (s).
+    shift_speed : peak speed of a gaze shift (deg/s) for a style of unit ``tempo``.
+    lean : standard deviation of the slow head translation while working (mm): leaning in,
+        reaching, bending over the sink.
+    duration : factor on the style's mean time at a station.
+    """
+
+    name: str
+    spread: tuple
+    fixation_s: float
+    shift_speed: float
+    lean: float
+    duration: float = 1.0
+
+
+#: Activity of each station of :func:`~egocp.data.synthetic.scene.default_kitchen`.
+ACTIVITIES = {
+    "counter_left": Activity("chopping", (90.0, 60.0, 20.0), 1.6, 45.0, 12.0, 1.3),
+    "stove": Activity("stirring", (220.0, 120.0, 50.0), 0.9, 70.0, 25.0, 1.0),
+    "sink": Activity("washing", (150.0, 80.0, 30.0), 1.1, 55.0, 30.0, 1.0),
+    "fridge": Activity("fridge", (260.0, 120.0, 380.0), 0.6, 95.0, 60.0, 0.6),
+    "west_counter": Activity("shelf", (60.0, 420.0, 150.0), 0.7, 80.0, 20.0, 0.8),
+    "table": Activity("table", (260.0, 160.0, 20.0), 2.0, 40.0, 10.0, 1.2),
+    "blank_wall": Activity("wall", (120.0, 120.0, 120.0), 2.2, 35.0, 8.0, 0.5),
+}
+_DEFAULT_ACTIVITY = Activity("work", (150.0, 100.0, 50.0), 1.0, 60.0, 15.0)
+
+
+def activity_of(station) -> Activity:
+    """The :class:`Activity` of a station (by name; unknown stations get a generic one)."""
+    return ACTIVITIES.get(station.name, replace(_DEFAULT_ACTIVITY, name=f"work_{station.name}"))
 
 
 @dataclass(frozen=True)
@@ -43,13 +102,16 @@ class MotionStyle:
     bob : vertical head-bob amplitude while walking (mm).
     step_hz : step frequency (Hz).
     turn_speed : peak head-turn speed when setting off or arriving (deg/s).
+    tempo : factor on the activities' gaze-shift speeds.
     glance_rate : fast glances to another station per second of work.
     glance_speed : peak speed of those glances (deg/s; up to about 300).
-    fixation_s : mean time between gaze shifts while working (s).
+    fixation_scale : factor on the activities' fixation times.
     pause_s : mean time spent working at a station (s).
-    drift : slow head drift while working, standard deviation (mm).
-    tremor_mm, tremor_deg : physiological tremor, standard deviation.
-    jitter_mm, jitter_deg : per-frame registration jitter, standard deviation.
+    lean_scale : factor on the activities' head translation while working.
+    wobble_deg : slow (below ~1 Hz) head wobble, standard deviation (deg).
+    tremor_mm, tremor_deg : physiological tremor (6-12 Hz), standard deviation.
+    jitter_mm, jitter_deg : per-frame registration jitter at rest, standard deviation; it
+        grows by ``1 + speed / 150 deg/s`` with the head's angular speed (blurred frames).
     second_half : factors applied to ``pause_s``, ``glance_rate``, ``walk_speed`` and to
         the tremor and jitter in the recording's second half (a change of activity).
     """
@@ -59,11 +121,13 @@ class MotionStyle:
     bob: float
     step_hz: float
     turn_speed: float
+    tempo: float
     glance_rate: float
     glance_speed: float
-    fixation_s: float
+    fixation_scale: float
     pause_s: float
-    drift: float
+    lean_scale: float
+    wobble_deg: float
     tremor_mm: float
     tremor_deg: float
     jitter_mm: float
@@ -87,26 +151,42 @@ class MotionStyle:
         return d
 
 
-def _style(high: bool, i: int) -> MotionStyle:
-    """Participant ``i``'s style: a group template with fixed individual variations."""
-    # individual multipliers, fixed so that every participant is recognisable
-    var = np.array([1.00, 0.90, 1.12, 0.95, 1.06, 0.85, 1.15, 0.92, 1.04, 0.97, 1.10, 0.88])[i]
-    shift = [(0.7, 1.3, 1.1, 1.25), (1.3, 0.8, 0.9, 0.8), (1.0, 1.5, 1.0, 1.1), (0.8, 1.0, 1.2, 0.9)][i % 4]
-    if high:
-        return MotionStyle(eye_height=1600 + 40 * var, walk_speed=1150 * var, bob=24 * var, step_hz=2.0,
-                           turn_speed=220 * var, glance_rate=0.30 * var, glance_speed=250 * min(var, 1.12),
-                           fixation_s=0.7, pause_s=4.0 / var, drift=35 * var, tremor_mm=2.0 * var,
-                           tremor_deg=0.35 * var, jitter_mm=3.5 * var, jitter_deg=0.25 * var,
+#: Per-participant motion intensity: scales head-turn and gaze-shift speeds, walking speed,
+#: head bob, lean and glances around the group's template.
+INTENSITY = {"P01": 0.85, "P02": 0.75, "P03": 0.95, "P04": 0.65, "P05": 1.10, "P06": 1.30,
+             "P07": 1.00, "P08": 1.15, "P09": 0.85, "P10": 0.90, "P11": 1.20, "P12": 0.80}
+
+#: Per-participant registration jitter at rest (mm, standard deviation per axis). It sets most
+#: of the const-vel score at short horizons, as on SfM reconstructions, and is what orders the
+#: participants as in the paper: P06 > P08 > P07 > the other High > twice every Low one.
+JITTER_MM = {"P01": 2.75, "P02": 0.45, "P03": 0.75, "P04": 0.35, "P05": 0.90, "P06": 5.20,
+             "P07": 3.45, "P08": 4.15, "P09": 0.60, "P10": 2.95, "P11": 1.00, "P12": 2.85}
+
+#: Second-half shifts (pause, glance rate, walk speed, tremor/jitter), cycling over participants.
+_SHIFTS = [(0.7, 1.3, 1.1, 1.25), (1.3, 0.8, 0.9, 0.8), (1.0, 1.5, 1.0, 1.1), (0.8, 1.0, 1.2, 0.9)]
+
+
+def _style(pid: str) -> MotionStyle:
+    """Participant ``pid``'s style: its group's template, its intensity and its jitter."""
+    i = int(pid[1:]) - 1
+    a, j = INTENSITY[pid], JITTER_MM[pid]
+    shift = _SHIFTS[i % 4]
+    if pid in HIGH_GROUP:
+        return MotionStyle(eye_height=1600 + 40 * a, walk_speed=1000 + 200 * a, bob=14 * a, step_hz=2.0,
+                           turn_speed=110 + 40 * a, tempo=0.9 + 0.3 * a, glance_rate=0.04 * a,
+                           glance_speed=min(180 + 60 * a, 280), fixation_scale=1.0 / (0.8 + 0.2 * a),
+                           pause_s=8.0, lean_scale=1.0 + 0.8 * a, wobble_deg=2.0 + 0.8 * a,
+                           tremor_mm=0.3 * a, tremor_deg=0.03 * a, jitter_mm=j, jitter_deg=0.05 * j,
                            second_half=shift)
-    return MotionStyle(eye_height=1580 + 40 * var, walk_speed=750 * var, bob=9 * var, step_hz=1.7,
-                       turn_speed=120 * var, glance_rate=0.08 * var, glance_speed=140 * var,
-                       fixation_s=1.2, pause_s=10.0 / var, drift=12 * var, tremor_mm=0.45 * var,
-                       tremor_deg=0.12 * var, jitter_mm=0.6 * var, jitter_deg=0.08 * var,
-                       second_half=shift)
+    return MotionStyle(eye_height=1580 + 40 * a, walk_speed=600 + 150 * a, bob=5 * a, step_hz=1.7,
+                       turn_speed=40 + 20 * a, tempo=0.5 + 0.2 * a, glance_rate=0.012 * a,
+                       glance_speed=90 + 40 * a, fixation_scale=1.5, pause_s=22.0, lean_scale=0.4 * a,
+                       wobble_deg=0.8 + 0.4 * a, tremor_mm=0.1 * a, tremor_deg=0.012 * a,
+                       jitter_mm=j, jitter_deg=0.06 * j, second_half=shift)
 
 
 #: Motion style of each synthetic participant.
-STYLES = {f"P{i + 1:02d}": _style(f"P{i + 1:02d}" in HIGH_GROUP, i) for i in range(12)}
+STYLES = {f"P{i + 1:02d}": _style(f"P{i + 1:02d}") for i in range(12)}
 
 
 def look_rotation(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:
@@ -146,18 +226,21 @@ def _aim(xy: np.ndarray, z: float, target) -> tuple[float, float]:
 
 
 class _Track:
-    """Growing per-frame arrays of head position (mm) and gaze angles (rad)."""
+    """Growing per-frame arrays of head position (mm), gaze angles (rad) and labels."""
 
     def __init__(self):
         self.xy, self.z, self.yaw, self.pitch, self.walking = [], [], [], [], []
+        self.label, self.lean = [], []
 
-    def add(self, xy, z, yaw, pitch, walking: bool):
+    def add(self, xy, z, yaw, pitch, label: str, lean: float = 0.0):
         n = len(yaw)
         self.xy.append(np.broadcast_to(xy, (n, 2)))
         self.z.append(np.broadcast_to(z, (n,)))
         self.yaw.append(yaw)
         self.pitch.append(pitch)
-        self.walking.append(np.full(n, walking))
+        self.walking.append(np.full(n, label == WALK))
+        self.label.append(np.full(n, label, dtype=object))
+        self.lean.append(np.full(n, float(lean)))
 
     def __len__(self):
         return sum(len(y) for y in self.yaw)
@@ -167,40 +250,47 @@ class _Track:
 
     def arrays(self, n: int):
         cat = lambda parts: np.concatenate(parts)[:n]  # noqa: E731
-        return cat(self.xy), cat(self.z), np.unwrap(cat(self.yaw)), cat(self.pitch), cat(self.walking)
+        return (cat(self.xy), cat(self.z), np.unwrap(cat(self.yaw)), cat(self.pitch), cat(self.walking),
+                cat(self.label), cat(self.lean))
 
 
-def _turn(track: _Track, xy, z, yaw0, pitch0, yaw1, pitch1, speed_deg: float):
+def _turn(track: _Track, xy, z, yaw0, pitch0, yaw1, pitch1, speed_deg: float, label: str, lean: float = 0.0):
     dyaw = float(_wrap(yaw1 - yaw0))
     n = _transition_frames(np.degrees(max(abs(dyaw), abs(pitch1 - pitch0))), speed_deg)
     s = _min_jerk(n)
-    track.add(xy, z, yaw0 + dyaw * s, pitch0 + (pitch1 - pitch0) * s, False)
+    track.add(xy, z, yaw0 + dyaw * s, pitch0 + (pitch1 - pitch0) * s, label, lean)
     return yaw0 + dyaw, pitch1
 
 
 def _work(track: _Track, rng, kitchen: Kitchen, station, style: MotionStyle, z: float):
-    """Working at a station: fixations near the target, drift, occasional fast glances."""
+    """Working at a station: the activity's fixations and gaze shifts, rare fast glances."""
+    act = activity_of(station)
     xy = np.asarray(station.stand, dtype=float)
-    duration = rng.gamma(2.0, style.pause_s / 2.0)
+    duration = rng.gamma(2.0, style.pause_s * act.duration / 2.0)
     n_total = max(int(duration * FPS), 5)
     _, _, yaw, pitch = track.last()
     start = len(track)
     others = [s for s in kitchen.stations if s.name != station.name]
+    lean = act.lean * style.lean_scale
+    fixation = act.fixation_s * style.fixation_scale
     while len(track) - start < n_total:
-        if rng.uniform() < style.glance_rate * style.fixation_s:
+        if others and rng.uniform() < style.glance_rate * fixation:
             other = others[rng.integers(len(others))]
             gy, gp = _aim(xy, z, other.target)
             y0, p0 = yaw, pitch
-            yaw, pitch = _turn(track, xy, z, yaw, pitch, gy, gp, style.glance_speed * rng.uniform(0.7, 1.0))
-            hold = max(int(rng.uniform(0.3, 1.2) * FPS), 1)
-            track.add(xy, z, np.full(hold, yaw), np.full(hold, pitch), False)
-            yaw, pitch = _turn(track, xy, z, yaw, pitch, y0, p0, style.glance_speed * rng.uniform(0.6, 1.0))
+            yaw, pitch = _turn(track, xy, z, yaw, pitch, gy, gp, style.glance_speed * rng.uniform(0.7, 1.0),
+                               GLANCE, lean)
+            hold = max(int(rng.uniform(0.2, 0.6) * FPS), 1)
+            track.add(xy, z, np.full(hold, yaw), np.full(hold, pitch), GLANCE, lean)
+            yaw, pitch = _turn(track, xy, z, yaw, pitch, y0, p0, style.glance_speed * rng.uniform(0.6, 1.0),
+                               GLANCE, lean)
             continue
-        target = np.asarray(station.target, float) + rng.normal(0, [180.0, 120.0, 60.0])
+        target = np.asarray(station.target, float) + rng.normal(0, act.spread)
         gy, gp = _aim(xy, z, target)
-        yaw, pitch = _turn(track, xy, z, yaw, pitch, gy, gp, 60.0 + 80.0 * rng.uniform())
-        hold = max(int(rng.exponential(style.fixation_s) * FPS), 1)
-        track.add(xy, z, np.full(hold, yaw), np.full(hold, pitch), False)
+        speed = act.shift_speed * style.tempo * rng.uniform(0.6, 1.4)
+        yaw, pitch = _turn(track, xy, z, yaw, pitch, gy, gp, speed, act.name, lean)
+        hold = max(int(rng.exponential(fixation) * FPS), 1)
+        track.add(xy, z, np.full(hold, yaw), np.full(hold, pitch), act.name, lean)
 
 
 def _route(kitchen: Kitchen, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -232,15 +322,15 @@ def _walk(track: _Track, rng, kitchen: Kitchen, target_station, style: MotionSty
     if length < 1.0:
         return
     heading0 = float(np.arctan2(seg[0, 1], seg[0, 0]))
-    yaw, pitch = _turn(track, xy0, z, yaw, pitch, heading0, np.radians(-12.0), style.turn_speed)
+    yaw, pitch = _turn(track, xy0, z, yaw, pitch, heading0, np.radians(-12.0), style.turn_speed, WALK)
     n = _transition_frames(length, style.walk_speed, minimum=6)
     s = _min_jerk(n) * length
     cum = np.concatenate([[0.0], np.cumsum(seg_len)])
     k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
     xy = path[k] + (s - cum[k])[:, None] * (seg[k] / seg_len[k, None])
     heading = np.unwrap(np.arctan2(seg[k, 1], seg[k, 0]))
-    # smooth heading changes at waypoints over ~0.4 s
-    w = max(int(0.4 * FPS), 1)
+    # smooth heading changes at waypoints over ~0.5 s
+    w = max(int(0.5 * FPS), 1)
     heading = np.convolve(np.pad(heading, (w, w), mode="edge"), np.ones(2 * w + 1) / (2 * w + 1), "valid")
     heading = yaw + _wrap(heading - yaw)
     speed = np.gradient(s) * FPS / style.walk_speed
@@ -250,9 +340,9 @@ def _walk(track: _Track, rng, kitchen: Kitchen, target_station, style: MotionSty
     sway = 0.5 * style.bob * speed * np.sin(0.5 * phase)
     normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
     track.add(xy + sway[:, None] * normal, z + bob, heading + 0.004 * np.sin(0.5 * phase),
-              np.radians(-12.0) + 0.003 * np.sin(phase), True)
+              np.radians(-12.0) + 0.003 * np.sin(phase), WALK)
     gy, gp = _aim(xy[-1], z, target_station.target)
-    _turn(track, xy[-1], z, float(heading[-1]), float(np.radians(-12.0)), gy, gp, style.turn_speed)
+    _turn(track, xy[-1], z, float(heading[-1]), float(np.radians(-12.0)), gy, gp, style.turn_speed, WALK)
 
 
 def _band_noise(rng, n: int, sigma: float, low: float, high: float, dims: int) -> np.ndarray:
@@ -270,6 +360,18 @@ def _slow_noise(rng, n: int, sigma: float, cutoff: float, dims: int) -> np.ndarr
     sos = butter(2, cutoff / (FPS / 2), btype="low", output="sos")
     x = sosfiltfilt(sos, rng.normal(size=(n, dims)), axis=0)
     return sigma * x / max(x.std(), 1e-12)
+
+
+def _smooth(x: np.ndarray, frames: int) -> np.ndarray:
+    """Moving average over ``frames`` (edges repeated): soft on/off of a per-frame level."""
+    if frames <= 1 or len(x) < 2:
+        return x
+    w = int(frames) | 1
+    return np.convolve(np.pad(x, (w // 2, w // 2), mode="edge"), np.ones(w) / w, "valid")
+
+
+#: Angular speed (deg/s) at which the registration jitter has doubled.
+JITTER_KNEE_DEG_S = 150.0
 
 
 def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.Generator,
@@ -292,7 +394,8 @@ def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.
     -------
     dict
         ``R`` (n, 3, 3) camera-to-world rotations, ``c`` (n, 3) centres in mm,
-        ``walking`` (n,) bool, ``angular_speed`` (n,) rad/frame of the clean motion.
+        ``walking`` (n,) bool, ``activity`` (n,) str labels (:data:`ACTIVITIES` names,
+        :data:`WALK`, :data:`GLANCE`), ``angular_speed`` (n,) rad/frame of the clean motion.
     """
     track = _Track()
     stations = kitchen.stations
@@ -300,7 +403,7 @@ def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.
     z = style.eye_height
     xy = np.asarray(station.stand, float)
     y0, p0 = _aim(xy, z, station.target)
-    track.add(xy, z, np.array([y0]), np.array([p0]), False)
+    track.add(xy, z, np.array([y0]), np.array([p0]), activity_of(station).name)
     while len(track) < n:
         current = style if (second_style is None or len(track) < n // 2) else second_style
         _work(track, rng, kitchen, station, current, z)
@@ -309,7 +412,7 @@ def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.
             nxt = stations[(stations.index(station) + 1) % len(stations)]
         _walk(track, rng, kitchen, nxt, current, z)
         station = nxt
-    xy, zz, yaw, pitch, walking = track.arrays(n)
+    xy, zz, yaw, pitch, walking, label, lean = track.arrays(n)
     clean_R = look_rotation(yaw, pitch, np.zeros(n))
     ang = np.zeros(n)
     ang[1:] = rotation_angle(clean_R[1:], clean_R[:-1], check=False)
@@ -320,12 +423,16 @@ def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.
     def level(attr: str) -> np.ndarray:
         return np.where(late, getattr(second, attr), getattr(style, attr))
 
-    drift = _slow_noise(rng, n, style.drift, 0.3, 3) * (~walking)[:, None]
+    working = _smooth((~walking).astype(float), int(0.5 * FPS))[:, None]
+    lean_level = _smooth(lean, int(0.7 * FPS))[:, None]
+    lean_motion = _slow_noise(rng, n, 1.0, 0.5, 3) * lean_level * np.array([1.0, 1.0, 0.6])
+    wobble = np.radians(style.wobble_deg) * _slow_noise(rng, n, 1.0, 0.8, 3) * (0.4 + 0.6 * working)
+    speed_factor = (1.0 + np.degrees(ang) * FPS / JITTER_KNEE_DEG_S)[:, None]
     tremor = _band_noise(rng, n, 1.0, 6.0, 12.0, 3) * level("tremor_mm")
-    jitter = rng.normal(size=(n, 3)) * level("jitter_mm")
-    c = np.column_stack([xy, zz]) + drift + tremor + jitter
+    jitter = rng.normal(size=(n, 3)) * level("jitter_mm") * speed_factor
+    c = np.column_stack([xy, zz]) + lean_motion + tremor + jitter
     ang_noise = (np.radians(level("tremor_deg")) * _band_noise(rng, n, 1.0, 6.0, 12.0, 3)
-                 + rng.normal(size=(n, 3)) * np.radians(level("jitter_deg")))
+                 + rng.normal(size=(n, 3)) * np.radians(level("jitter_deg")) * speed_factor + wobble)
     roll = 0.04 * np.gradient(yaw) * FPS / 5.0 + ang_noise[:, 2]
     R = look_rotation(yaw + ang_noise[:, 0], pitch + ang_noise[:, 1], roll)
-    return {"R": R, "c": c, "walking": walking, "angular_speed": ang}
+    return {"R": R, "c": c, "walking": walking, "activity": label.astype(str), "angular_speed": ang}
