@@ -63,6 +63,7 @@ class Activity:
     lean : standard deviation of the slow head translation while working (mm): leaning in,
         reaching, bending over the sink.
     duration : factor on the style's mean time at a station.
+    weight : how often the station is chosen as the next one (relative).
     """
 
     name: str
@@ -71,17 +72,18 @@ class Activity:
     shift_speed: float
     lean: float
     duration: float = 1.0
+    weight: float = 1.0
 
 
 #: Activity of each station of :func:`~egocp.data.synthetic.scene.default_kitchen`.
 ACTIVITIES = {
-    "counter_left": Activity("chopping", (90.0, 60.0, 20.0), 1.6, 45.0, 12.0, 1.3),
-    "stove": Activity("stirring", (220.0, 120.0, 50.0), 0.9, 70.0, 25.0, 1.0),
-    "sink": Activity("washing", (150.0, 80.0, 30.0), 1.1, 55.0, 30.0, 1.0),
-    "fridge": Activity("fridge", (260.0, 120.0, 380.0), 0.6, 95.0, 60.0, 0.6),
-    "west_counter": Activity("shelf", (60.0, 420.0, 150.0), 0.7, 80.0, 20.0, 0.8),
-    "table": Activity("table", (260.0, 160.0, 20.0), 2.0, 40.0, 10.0, 1.2),
-    "blank_wall": Activity("wall", (120.0, 120.0, 120.0), 2.2, 35.0, 8.0, 0.5),
+    "counter_left": Activity("chopping", (90.0, 60.0, 20.0), 1.6, 45.0, 12.0, 1.3, 3.0),
+    "stove": Activity("stirring", (220.0, 120.0, 50.0), 0.9, 70.0, 25.0, 1.0, 3.0),
+    "sink": Activity("washing", (150.0, 80.0, 30.0), 1.1, 55.0, 30.0, 1.0, 2.5),
+    "fridge": Activity("fridge", (260.0, 120.0, 380.0), 0.6, 95.0, 60.0, 0.6, 1.5),
+    "west_counter": Activity("shelf", (60.0, 420.0, 150.0), 0.7, 80.0, 20.0, 0.8, 1.5),
+    "table": Activity("table", (260.0, 160.0, 20.0), 2.0, 40.0, 10.0, 1.2, 1.5),
+    "blank_wall": Activity("wall", (120.0, 120.0, 120.0), 2.2, 35.0, 8.0, 0.3, 0.35),
 }
 _DEFAULT_ACTIVITY = Activity("work", (150.0, 100.0, 50.0), 1.0, 60.0, 15.0)
 
@@ -399,7 +401,8 @@ def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.
     """
     track = _Track()
     stations = kitchen.stations
-    station = stations[rng.integers(len(stations))]
+    weight = np.array([activity_of(s).weight for s in stations], dtype=float)
+    station = stations[rng.choice(len(stations), p=weight / weight.sum())]
     z = style.eye_height
     xy = np.asarray(station.stand, float)
     y0, p0 = _aim(xy, z, station.target)
@@ -407,9 +410,8 @@ def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.
     while len(track) < n:
         current = style if (second_style is None or len(track) < n // 2) else second_style
         _work(track, rng, kitchen, station, current, z)
-        nxt = stations[rng.integers(len(stations))]
-        if nxt.name == station.name:
-            nxt = stations[(stations.index(station) + 1) % len(stations)]
+        others = weight * np.array([s.name != station.name for s in stations])
+        nxt = stations[rng.choice(len(stations), p=others / others.sum())]
         _walk(track, rng, kitchen, nxt, current, z)
         station = nxt
     xy, zz, yaw, pitch, walking, label, lean = track.arrays(n)

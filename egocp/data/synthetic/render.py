@@ -40,7 +40,7 @@ class RenderSettings:
     blur : whether to apply motion blur.
     """
 
-    exposure: float = 0.6
+    exposure: float = 0.45
     gain_sigma: float = 0.25
     flicker: float = 0.04
     noise: float = 0.012

@@ -88,10 +88,14 @@ class Kitchen:
 def default_kitchen(texture_seed: int = 0) -> Kitchen:
     """A 4.0 m x 3.2 m x 2.6 m kitchen.
 
-    North wall: tiled, with a counter run, a stove, a sink and upper cabinets. West wall:
-    shelves with labelled jars (rich texture). East and south walls: plain paint, nearly
-    textureless, with a station facing the east wall so that a still camera can stare at a
-    blank surface. A wooden table stands in the middle; a shiny fridge in the north-east.
+    North wall: tiled, with a counter run, a stove, a sink and upper cabinets; on the counters
+    the clutter of a kitchen in use (a cutting board, a bread bin, bottles, a pot on the hob, a
+    dish rack). West wall: shelves with labelled jars and a spice rack (rich texture). South
+    wall: a poster and a wall calendar. East wall: plain paint, with a station facing it so
+    that a still camera can stare at a blank surface. In the north-east an open fridge:
+    shelves of food, and its door, plain but for a note, open against the east wall (with the
+    east wall, the genuinely texture-poor views). A wooden table with a
+    fruit bowl and a newspaper stands in the middle.
     """
     boxes = (
         Box("north_counter", (0, 2600, 0), (3200, 3200, 900), "wood_cabinet", "granite"),
@@ -106,6 +110,22 @@ def default_kitchen(texture_seed: int = 0) -> Kitchen:
         Box("table", (1600, 1100, 700), (2600, 1800, 750), "wood", "wood"),
         Box("table_leg_a", (1650, 1150, 0), (1720, 1220, 700), "wood", "wood"),
         Box("table_leg_b", (2480, 1680, 0), (2550, 1750, 700), "wood", "wood"),
+        # clutter of a kitchen in use
+        Box("cutting_board", (480, 2720, 900), (920, 3000, 925), "wood", "cutting_board"),
+        Box("bread_bin", (150, 2880, 900), (420, 3150, 1120), "labels_box", "labels_box"),
+        Box("bottles", (960, 2980, 900), (1140, 3160, 1180), "bottles", "bottles"),
+        Box("pot", (1330, 2780, 940), (1590, 3040, 1090), "pot", "metal"),
+        Box("dish_rack", (2980, 2760, 900), (3190, 3120, 1060), "dish_rack", "dish_rack"),
+        Box("spice_rack", (40, 950, 900), (230, 1650, 1010), "jars", "jars"),
+        Box("fruit_bowl", (1980, 1300, 750), (2220, 1520, 850), "fruit", "fruit"),
+        Box("newspaper", (2280, 1180, 750), (2520, 1460, 756), "newspaper", "newspaper"),
+        Box("poster", (1400, 0, 1050), (2300, 15, 1750), "poster", "poster"),
+        Box("calendar", (600, 0, 1200), (900, 12, 1600), "newspaper", "newspaper"),
+        # the fridge stands open while someone works at it: shelves of food behind the door
+        # opening, the door itself (plain) swung open against the east wall
+        Box("fridge_shelves", (3340, 2488, 80), (3960, 2500, 1880), "fridge_shelves", "metal_white"),
+        Box("fridge_door", (3955, 1830, 20), (3985, 2480, 1930), "metal_white", "metal_white"),
+        Box("fridge_note", (3947, 2150, 1280), (3955, 2300, 1440), "newspaper", "newspaper"),
     )
     stations = (
         Station("counter_left", (700, 2150), (700, 2900, 900)),

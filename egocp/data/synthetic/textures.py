@@ -43,6 +43,15 @@ MATERIALS = {
     "metal": Material("metal", (0.70, 0.72, 0.74), 2.0, specular=0.9, shininess=60.0),
     "metal_white": Material("metal", (0.90, 0.90, 0.88), 4.0, specular=0.6, shininess=40.0),
     "stove_top": Material("burners", (0.10, 0.10, 0.11), 2.5, specular=0.5),
+    "cutting_board": Material("wood", (0.72, 0.55, 0.34), 1.0),
+    "labels_box": Material("labels", (0.75, 0.20, 0.15), 1.0),
+    "bottles": Material("stripes", (0.20, 0.45, 0.25), 0.8, specular=0.4),
+    "pot": Material("stripes", (0.55, 0.56, 0.58), 0.7, specular=0.8, shininess=50.0),
+    "dish_rack": Material("stripes", (0.85, 0.85, 0.82), 0.6, specular=0.2),
+    "fruit": Material("spots", (0.80, 0.55, 0.10), 0.8),
+    "newspaper": Material("print", (0.88, 0.87, 0.82), 0.8),
+    "poster": Material("spots", (0.25, 0.35, 0.60), 3.0),
+    "fridge_shelves": Material("labels", (0.92, 0.93, 0.95), 1.6),
 }
 
 
@@ -116,6 +125,29 @@ def make_texture(name: str, seed: int) -> np.ndarray:
             img[i: i + h, j: j + w] = rng.uniform(0.05, 0.95, size=3)
             for k in range(i + 3, i + h - 3, 6):  # "text" lines on the label
                 img[k: k + 2, j + 2: j + w - rng.integers(2, max(3, w // 2))] *= 0.3
+    elif m.pattern == "stripes":  # bottles, plates in a rack, a pot's rim: vertical bands
+        widths = rng.integers(6, 28, size=40)
+        edges = np.cumsum(widths) % TILE
+        band = np.searchsorted(np.sort(edges), x.astype(int) % TILE) % len(edges)
+        shade = rng.uniform(0.55, 1.25, size=len(edges)).astype(np.float32)[band]
+        hue = rng.uniform(0.7, 1.3, size=(len(edges), 3)).astype(np.float32)[band]
+        img = base * hue * (shade * (1 + 0.04 * _fractal(rng)))[..., None]
+    elif m.pattern == "spots":  # fruit in a bowl, a poster: blobs of colour
+        img = np.tile(base, (TILE, TILE, 1)) * (1 + 0.15 * _fractal(rng))[..., None]
+        for _ in range(45):
+            cy, cx, r = rng.uniform(0, TILE), rng.uniform(0, TILE), rng.uniform(8, 30)
+            d = np.hypot((y - cy + TILE / 2) % TILE - TILE / 2, (x - cx + TILE / 2) % TILE - TILE / 2)
+            img[d < r] = rng.uniform(0.1, 0.95, size=3) * (0.8 + 0.2 * (1 - d[d < r, None] / r))
+    elif m.pattern == "print":  # newspaper, calendar, a note: columns of text lines
+        img = np.tile(base, (TILE, TILE, 1))
+        for col in range(0, TILE, 64):
+            for k in range(4, TILE - 4, 7):
+                end = col + 58 - int(rng.integers(0, 30))
+                img[k: k + 3, col + 4: end] *= rng.uniform(0.15, 0.45)
+        for _ in range(3):  # photographs
+            h, w = rng.integers(30, 70), rng.integers(30, 60)
+            i, j = rng.integers(0, TILE - h), rng.integers(0, TILE - w)
+            img[i: i + h, j: j + w] = base * (0.6 + 0.4 * _fractal(rng)[i: i + h, j: j + w, None])
     else:  # pragma: no cover - MATERIALS is fixed
         raise ValueError(f"unknown pattern {m.pattern!r}")
     return np.clip(img, 0, 1).astype(np.float32)
