@@ -311,11 +311,20 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
 # -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------
 
 def _participant_arrays(participant, predictions: dict, k: int, kinds=("geodesic",)):
-    """Scores of every kind, true displacement at the anchor, in chronological order."""
+    """Scores of every kind, true displacement at the anchor, fallback flags and causes.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray, each shape (N,)
+        One per score kind (float), ``displacement`` (float), ``fallback`` (bool) and
+        ``fallback_cause`` (str, ``""`` where the anchor did not fall back), over the
+        participant's anchors in chronological order (videos in id order).
+    """
     from .geometry import score as score_fn
+    from .predictors.base import CAUSE_DTYPE
 
     cols = {kind: [] for kind in kinds}
-    disp, fallback = [], []
+    disp, fallback, cause = [], [], []
     for video in participant.videos:
         pred = predictions.get((video.id, k))
         if pred is None:
@@ -327,9 +336,11 @@ def _participant_arrays(participant, predictions: dict, k: int, kinds=("geodesic
         i = np.searchsorted(video.frames, pred.anchors)
         disp.append(np.linalg.norm(video.poses.c[i] - video.poses.c[np.maximum(i - 1, 0)], axis=1))
         fallback.append(pred.fallback)
+        cause.append(pred.fallback_cause)
     out = {kind: np.concatenate(v or [np.empty(0)]) for kind, v in cols.items()}
     out["displacement"] = np.concatenate(disp or [np.empty(0)])
     out["fallback"] = np.concatenate(fallback or [np.zeros(0, bool)])
+    out["fallback_cause"] = np.concatenate(cause or [np.zeros(0, CAUSE_DTYPE)]).astype(CAUSE_DTYPE)
     return out
 
 

@@ -247,7 +247,7 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
 def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tuple[Path, dict]:
     """The dataset root and what it holds; the synthetic set is generated where missing."""
     from .data import load_epic_fields
-    from .data.synthetic import check_existing_set, make_synthetic
+    from .data.synthetic import check_existing_set, make_synthetic, remove_stale_set
 
     if data != "synthetic":
         root = Path(data).expanduser().resolve()
@@ -258,6 +258,8 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
             raise ValueError(f"--data {data}: no EPIC-Fields video files (P01_01.json, ...) found")
         return root, dataset
     root = layout.synthetic_root(profile)
+    if remove_stale_set(root):
+        _log(f"removed the synthetic set of an older generator under {root} (another world)")
     existing = check_existing_set(root, seed)
     have = set(existing["participants"]) if existing else set()
     missing = [p for p in STUDY_PARTICIPANTS if p not in have]
@@ -271,8 +273,14 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
 
 
 def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, scheduler) -> dict:
-    """Every predictor of the profile into the cache; returns what ran per predictor."""
-    from .predictors import predict_dataset
+    """Every predictor of the profile into the cache; returns what ran per predictor.
+
+    Per predictor: ``config, backend, predictions`` (anchors over all horizons), ``fallback``
+    (a fraction), ``fallback_by_cause`` (records ``{participant, k, anchors, fallback,
+    <cause>: fraction}`` of :func:`egocp.predictors.fallback_table`, causes that never occur
+    left out) and ``seconds``; or ``error`` and ``seconds`` for one that could not run.
+    """
+    from .predictors import FALLBACK_CAUSES, fallback_counts, fallback_table, predict_dataset
 
     out = {}
     for name, config in profile.predictor_configs.items():
@@ -285,11 +293,17 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
             _log(f"predictor {name} skipped: {out[name]['error']}")
             continue
         n = sum(len(p) for p in preds.values())
+        table = fallback_table(preds, name=name).drop(columns="predictor")
+        seen = [c for c in FALLBACK_CAUSES if table[c].any()]
+        by_cause = json.loads(table[["participant", "k", "anchors", "fallback", *seen]].to_json(orient="records"))
         out[name] = {"config": config, "backend": ", ".join(sorted({p.backend for p in preds.values()})),
                      "predictions": n, "fallback": sum(p.n_fallback for p in preds.values()) / max(n, 1),
-                     "seconds": time.perf_counter() - t0}
+                     "fallback_by_cause": by_cause, "seconds": time.perf_counter() - t0}
+        causes = fallback_counts(preds.values())
+        why = ", ".join(f"{c} {causes[c] / max(n, 1):.1%}" for c in seen)
         _log(f"  {name} [{out[name]['backend']}]: {n} predictions over {len(profile.horizons)} horizons, "
-             f"{out[name]['fallback']:.1%} fell back to const-vel, {out[name]['seconds']:.0f} s")
+             f"{out[name]['fallback']:.1%} fell back to const-vel{f' ({why})' if why else ''}, "
+             f"{out[name]['seconds']:.0f} s")
     return out
 
 

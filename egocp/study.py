@@ -9,7 +9,8 @@ each section reads as the science it reports:
   EPIC-Fields root;
 * :func:`run_predictors` runs every requested predictor through the prediction cache,
   skipping (and reporting) one that cannot be built;
-* :func:`prediction_overview` summarises what ran: backends, anchors, fallback rates.
+* :func:`prediction_overview` summarises what ran: backends, anchors, fallback rates (in
+  all and by cause).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 __all__ = ["as_list", "apply_profile", "notebook_resolver", "load_study_data", "run_predictors",
@@ -107,7 +109,7 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         The synthetic metadata (``None`` for EPIC-Fields data without it).
     """
     from .data import load_epic_fields, make_synthetic, summary
-    from .data.synthetic import METADATA_NAME, check_existing_set, read_metadata
+    from .data.synthetic import METADATA_NAME, check_existing_set, read_metadata, remove_stale_set
 
     if data != "synthetic":
         root = Path(data)
@@ -115,6 +117,8 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         meta = read_metadata(root) if (root / METADATA_NAME).is_file() else None
         return root, load_epic_fields(root, participants=wanted), meta
     root = Path(synthetic_root)
+    if remove_stale_set(root):
+        print(f"removed the synthetic set of an older generator under {root} (another world)")
     if check_existing_set(root, seed) is None:
         print(f"generating the synthetic set under {root} ({frames} frames per participant, seed {seed})")
         make_synthetic(root, participants=wanted, frames=frames, seed=seed, render=False, progress=False)
@@ -206,18 +210,37 @@ def run_predictors(dataset: dict, predictors, predictor_configs: dict | None, ho
     return predictions, failed
 
 
-def prediction_overview(predictions: dict, horizons, participants=None) -> pd.DataFrame:
-    """One row per (predictor, k): ``predictor, backend, k, anchors, fallback`` (a fraction).
+def prediction_overview(predictions: dict, horizons, participants=None, by_participant: bool = False) -> pd.DataFrame:
+    """What ran: one row per (predictor, k), or per (predictor, participant, k).
 
-    ``participants`` restricts the count to those participants' videos.
+    Parameters
+    ----------
+    predictions : dict of str to dict
+        ``{name: {(video id, k): Prediction}}`` (:func:`run_predictors`).
+    horizons : list of int
+    participants : list of str, optional
+        Restrict the counts to those participants' videos.
+    by_participant : bool
+        One row per participant too (:func:`egocp.predictors.fallback_table`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``predictor, backend, [participant,] k, anchors, fallback`` and one column per
+        fallback cause (:data:`~egocp.predictors.FALLBACK_CAUSES`); ``fallback`` and the
+        causes are fractions of ``anchors`` and the causes add up to ``fallback``.
     """
-    rows = []
-    for name, preds in predictions.items():
-        backend = ", ".join(sorted({p.backend for p in preds.values()}))
-        for k in horizons:
-            ps = [p for (vid, kk), p in preds.items()
-                  if kk == k and (participants is None or vid.split("_")[0] in participants)]
-            n = sum(len(p) for p in ps)
-            rows.append({"predictor": name, "backend": backend, "k": k, "anchors": n,
-                         "fallback": sum(p.n_fallback for p in ps) / max(n, 1)})
-    return pd.DataFrame(rows)
+    from .predictors import FALLBACK_CAUSES, fallback_table
+
+    rates = ["fallback", *FALLBACK_CAUSES]
+    ks = [int(k) for k in horizons]
+    table = fallback_table(predictions, participants=participants, fractions=False)
+    table = table[table.k.isin(ks)]
+    if not by_participant:  # every (predictor, k) asked for, with 0 anchors where none
+        cells = pd.MultiIndex.from_product([list(predictions), ks], names=["predictor", "k"])
+        table = table.groupby(["predictor", "k"])[["anchors", *rates]].sum().reindex(cells, fill_value=0).reset_index()
+    backends = {name: ", ".join(sorted({p.backend for p in preds.values()})) for name, preds in predictions.items()}
+    table = table.assign(backend=table.predictor.map(backends)).astype({"anchors": np.int64})
+    table[rates] = table[rates].astype(float).div(table.anchors.clip(lower=1), axis=0)
+    keys = ["predictor", "backend", "participant", "k"] if by_participant else ["predictor", "backend", "k"]
+    return table[keys + ["anchors", *rates]].reset_index(drop=True)

@@ -387,3 +387,60 @@ def test_scale_stride_pools_fewer_frames_and_costs_fewer_depth_maps(table):
     assert pred.n_fallback < len(pred)  # the thinner pool still gives a scale
     with pytest.raises(ValueError, match="scale_stride"):
         MonoDepth2Predictor(depth="simulated", scale_stride=-1)
+
+
+# -- fallback causes ------------------------------------------------------------------------
+
+class _ConstantDepth(DepthSource):
+    """The same z-depth everywhere (NaN: no valid depth at all)."""
+
+    backend = "monodepth2-exact-depth"
+
+    def __init__(self, value: float, metric: bool = True):
+        self.value, self.metric = float(value), metric
+
+    def depth(self, video, frame):
+        return np.full((video.camera.height, video.camera.width), self.value, np.float32)
+
+
+@pytest.fixture(scope="module")
+def small_table():
+    return _table_view(n=16, size=(228, 128))
+
+
+def _causes(pred) -> set:
+    assert ((pred.fallback_cause != "") == pred.fallback).all()   # a cause exactly at each fallback
+    return set(pred.fallback_cause[pred.fallback].tolist())
+
+
+def test_successful_anchors_have_no_cause(small_table):
+    pred = MonoDepth2Predictor(depth="exact", progress=False).predict(small_table, 5)
+    assert pred.n_fallback < len(pred) and (pred.fallback_cause[~pred.fallback] == "").all()
+    _causes(pred)
+
+
+def test_no_valid_depth_records_no_depth_points(small_table):
+    pred = MonoDepth2Predictor(depth=_ConstantDepth(np.nan), scale="none", progress=False).predict(small_table, 5)
+    assert pred.fallback.all() and _causes(pred) == {"no_depth_points"}
+    # with the causal scale, the past motions fail first: no scale at any anchor
+    causal = MonoDepth2Predictor(depth=_ConstantDepth(np.nan, metric=False), progress=False).predict(small_table, 5)
+    assert causal.fallback.all() and _causes(causal) == {"no_scale"}
+
+
+def test_pnp_failures_record_pnp_failed_or_few_inliers(small_table, monkeypatch):
+    import egocp.predictors.depth as depth_mod
+
+    monkeypatch.setattr(depth_mod, "solve_pnp", lambda *a, **kw: None)
+    pred = MonoDepth2Predictor(depth="exact", progress=False).predict(small_table, 5)
+    assert pred.fallback.all() and _causes(pred) == {"pnp_failed"}
+    monkeypatch.setattr(depth_mod, "solve_pnp", lambda X, *a, **kw: (np.eye(3), np.zeros(3), np.arange(5)))
+    pred = MonoDepth2Predictor(depth="exact", min_inliers=20, progress=False).predict(small_table, 5)
+    assert pred.fallback.all() and _causes(pred) == {"few_inliers"}
+
+
+def test_a_textureless_view_records_few_matches_or_no_scale():
+    video = _blank_wall()
+    metric = MonoDepth2Predictor(depth="exact", progress=False).predict(video, 10)
+    assert metric.fallback.all() and _causes(metric) == {"few_matches"}
+    causal = MonoDepth2Predictor(depth="simulated", progress=False).predict(video, 10)
+    assert causal.fallback.all() and _causes(causal) == {"no_scale"}

@@ -123,12 +123,9 @@ def test_adaptive_table_has_every_method_split_and_horizon(study):
 
 
 def test_a_split_without_calibration_anchors_keeps_a_nan_row_per_method(study):
-    import dataclasses
-
     data, preds, backbone, models = study
     cal_videos = {v.id for v in data["P06"].videos}
-    empty = {name: {key: dataclasses.replace(p, anchors=p.anchors[:0], pred=p.pred[:0], true=p.true[:0],
-                                             fallback=p.fallback[:0]) if key[0] in cal_videos else p
+    empty = {name: {key: p.subset(slice(0)) if key[0] in cal_videos else p
                     for key, p in table.items()} for name, table in preds.items()}
     methods = ("std-cp", "bridge", "mondrian")
     tab = adaptive_table(data, empty, models, splits={"cal-P06": ("P06", ("P07",)), "cal-P10": ("P10", ("P07",))},

@@ -52,13 +52,9 @@ def test_motion_groups_rule(data):
 
 def _without_anchors(preds, videos, k=None):
     """The predictions with every anchor of ``videos`` removed (at horizon ``k``, or all)."""
-    import dataclasses
-
     out = {}
     for name, table in preds.items():
-        out[name] = {key: (dataclasses.replace(p, anchors=p.anchors[:0], pred=p.pred[:0], true=p.true[:0],
-                                               fallback=p.fallback[:0])
-                           if key[0] in videos and (k is None or key[1] == k) else p)
+        out[name] = {key: (p.subset(slice(0)) if key[0] in videos and (k is None or key[1] == k) else p)
                      for key, p in table.items()}
     return out
 
@@ -86,16 +82,13 @@ def test_a_split_without_test_anchors_keeps_its_rows(data):
 
 
 def test_too_few_test_anchors_for_a_quartile_are_computed_and_noted(data):
-    import dataclasses
     import warnings
 
     parts, preds = data
     first = parts["P02"].videos[0].id
-    few = {name: {key: (dataclasses.replace(p, anchors=p.anchors[:5], pred=p.pred[:5], true=p.true[:5],
-                                            fallback=p.fallback[:5]) if key[0].startswith("P02") else p)
+    few = {name: {key: (p.subset(slice(5)) if key[0].startswith("P02") else p)
                   for key, p in table.items()} for name, table in preds.items()}
-    few = {name: {key: (dataclasses.replace(p, anchors=p.anchors[:0], pred=p.pred[:0], true=p.true[:0],
-                                            fallback=p.fallback[:0]) if key[0].startswith("P02") and key[0] != first
+    few = {name: {key: (p.subset(slice(0)) if key[0].startswith("P02") and key[0] != first
                         else p) for key, p in table.items()} for name, table in few.items()}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)        # too few to calibrate: infinite threshold

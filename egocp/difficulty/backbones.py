@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.model import JpegFrames, Video
+from ..data.identity import source_identity, video_content_hash
+from ..data.model import Video
 
 __all__ = ["Backbone", "Dinov2Backbone", "ImageStatsBackbone", "MissingWeightsError", "get_backbone",
            "BACKBONES", "IMAGE_STAT_NAMES", "DINOV2_MODELS"]
@@ -61,32 +62,14 @@ class MissingWeightsError(FileNotFoundError):
     """The DINOv2 weights are not available offline."""
 
 
-def _source_identity(images) -> object:
-    """What determines a video's images beyond its poses (for the cache key)."""
-    if images is None:
-        return None
-    if isinstance(images, JpegFrames):
-        return {"type": "JpegFrames", "root": str(Path(images.root).resolve())}
-    meta = getattr(images, "meta", None)
-    if isinstance(meta, dict):  # egocp.data.synthetic.SyntheticFrames
-        disk = getattr(images, "disk", None)
-        return {"type": type(images).__name__, "seed": meta.get("seed"), "image_size": meta.get("image_size"),
-                "render_settings": meta.get("render_settings"), "version": meta.get("generator_version"),
-                "disk": None if disk is None else str(Path(disk.root).resolve())}
-    return {"type": f"{type(images).__module__}.{type(images).__qualname__}"}
+#: What determines a video's images beyond its poses (kept for callers of the old name).
+_source_identity = source_identity
 
 
 def video_key(video: Video) -> str:
-    """Hex hash of a video's frames, poses, camera and image source."""
-    h = hashlib.sha256()
-    h.update(video.id.encode())
-    h.update(np.ascontiguousarray(video.frames, dtype=np.int64).tobytes())
-    h.update(np.ascontiguousarray(video.poses.R, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(video.poses.c, dtype=np.float64).tobytes())
-    cam = None if video.camera is None else video.camera.to_json()
-    h.update(json.dumps({"camera": cam, "images": _source_identity(video.images)}, sort_keys=True,
-                        default=str).encode())
-    return h.hexdigest()
+    """Hex hash of a video's frames, poses, camera and image source
+    (:func:`egocp.data.identity.video_content_hash`, shared with the prediction cache)."""
+    return video_content_hash(video)
 
 
 class Backbone:

@@ -12,7 +12,7 @@ there is a registration gap),
     xi_b = log(T_a^{-1} T_b) / dt = [rho_b, omega_b],
 
 ``omega_b`` the rotation vector (rad/frame) and ``rho_b`` the translational part
-(scene units/frame; millimetres on the synthetic kitchens, arbitrary per video on
+(scene units/frame; 0.5 mm (``score_unit_mm``) on the synthetic kitchens, arbitrary per video on
 EPIC-Fields/COLMAP, whose scale is arbitrary). ``|rho|`` is the camera-centre speed for a
 pure translation and within ``O(|omega|)`` of it otherwise. On a trajectory of constant
 twist ``xi_b`` is constant even across gaps (``log`` of ``exp(dt xi)`` is ``dt xi``), so
@@ -93,7 +93,7 @@ FEATURE_NAMES = [
     "cv_resid_rot", "cv_resid_trans", "dir_change", "axis_change",
 ]
 
-#: Units of the columns (``unit`` is the scene's length unit: mm on the synthetic kitchens).
+#: Units of the columns (``unit`` is the scene's length unit: ``score_unit_mm`` on the synthetic kitchens).
 FEATURE_UNITS = [
     "rad/frame", "unit/frame", "rad/frame^2", "unit/frame^2", "rad/frame^3", "unit/frame^3",
     "rad/frame", "rad/frame", "rad/frame", "rad/frame", "rad/frame",

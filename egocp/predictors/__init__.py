@@ -4,14 +4,16 @@
 velocity), ``"sift"`` and ``"lightglue"`` (two-view essential matrix on OpenCV SIFT or
 kornia LightGlue matches, scale from the causal previous motion), ``"monodepth2"`` (depth of
 frame i, matches lifted to 3D, PnP). Every predictor falls back to const-vel where it
-cannot predict and flags those anchors.
+cannot predict and flags those anchors with the cause (``Prediction.fallback_cause``, one of
+``FALLBACK_CAUSES``); :func:`fallback_table` tabulates the rates by cause.
 """
 
-from .base import Prediction, Predictor, valid_anchors
+from .base import FALLBACK_CAUSES, Prediction, Predictor, fallback_counts, valid_anchors
 from .cache import load_prediction, save_prediction, video_fingerprint
 from .const_vel import ConstantVelocity
 from .depth import MonoDepth2Predictor
 from .matching import LightGluePredictor, SiftPredictor, TwoViewPredictor, match_frames
+from .summary import fallback_table
 
 _REGISTRY = {"const-vel": ConstantVelocity, "monodepth2": MonoDepth2Predictor, "sift": SiftPredictor,
              "lightglue": LightGluePredictor}
@@ -32,4 +34,5 @@ from .run import predict_dataset  # noqa: E402  (uses get_predictor)
 
 __all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors",
            "predict_dataset", "video_fingerprint", "save_prediction", "load_prediction",
-           "SiftPredictor", "LightGluePredictor", "TwoViewPredictor", "MonoDepth2Predictor", "match_frames"]
+           "SiftPredictor", "LightGluePredictor", "TwoViewPredictor", "MonoDepth2Predictor", "match_frames",
+           "FALLBACK_CAUSES", "fallback_counts", "fallback_table"]

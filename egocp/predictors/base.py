@@ -2,8 +2,33 @@
 
 A predictor returns a :class:`Prediction` over every valid anchor of a video: frame ``i``
 and frame ``i + k`` (video frame numbers) both registered, plus whatever history the
-predictor needs. Frames the predictor cannot handle are flagged (``fallback``), never
-dropped, and ``backend`` names what actually ran.
+predictor needs. Frames the predictor cannot handle are flagged (``fallback``) with the
+reason (``fallback_cause``, one of :data:`FALLBACK_CAUSES`), never dropped, and ``backend``
+names what actually ran.
+
+Fallback causes
+---------------
+Each names the first step of the pipeline that failed for the anchor (the anchor then
+carries const-vel's prediction):
+
+=================== =========================================================================
+cause               where it is set
+=================== =========================================================================
+``few_matches``     fewer feature matches between the two frames than the predictor's
+                    ``min_inliers`` (two-view: before any geometry is tried; depth: frame
+                    ``i`` to frame ``i + k``)
+``few_inliers``     a model was fitted but fewer than ``min_inliers`` matches agree with it
+                    (the essential matrix's RANSAC inliers; PnP's USAC inliers)
+``degenerate``      the two-view geometry has no solution: no (finite) essential matrix,
+                    OpenCV raised, or the recovered translation has zero length
+``pnp_failed``      ``solvePnPRansac`` found no pose (or raised)
+``no_scale``        no causal metric scale at the anchor: no frame of the scale window has a
+                    usable past motion (depth predictor with ``scale="causal"``)
+``no_depth_points`` too few matches of frame ``i`` could be lifted to 3-D (invalid depth or
+                    occlusion edges)
+``unspecified``     the :class:`Prediction` was built without causes (a third-party
+                    predictor); egocp's own predictors never set it
+=================== =========================================================================
 """
 
 from __future__ import annotations
@@ -15,7 +40,38 @@ import numpy as np
 from ..data.model import Video
 from ..geometry import Poses
 
-__all__ = ["Prediction", "Predictor", "valid_anchors", "check_anchor_stride", "thin_anchors"]
+__all__ = ["Prediction", "Predictor", "valid_anchors", "check_anchor_stride", "thin_anchors",
+           "FALLBACK_CAUSES", "CAUSE_DTYPE", "fallback_counts"]
+
+#: The vocabulary of :attr:`Prediction.fallback_cause` (see the module docstring).
+FALLBACK_CAUSES = ("few_matches", "few_inliers", "degenerate", "pnp_failed", "no_scale", "no_depth_points",
+                   "unspecified")
+#: Numpy dtype of :attr:`Prediction.fallback_cause` (fits the longest cause).
+CAUSE_DTYPE = "<U16"
+
+
+def _check_causes(cause, fallback: np.ndarray, video_id: str, k) -> np.ndarray:
+    """``cause`` as a (N,) :data:`CAUSE_DTYPE` array, non-empty exactly where ``fallback``."""
+    n = len(fallback)
+    if cause is None:
+        return np.where(fallback, "unspecified", "").astype(CAUSE_DTYPE)
+    raw = np.asarray(cause)
+    if raw.shape != (n,):
+        raise ValueError(f"video {video_id} k={k}: fallback_cause has shape {raw.shape}, expected ({n},)")
+    if n and raw.dtype.kind not in "US":
+        raise ValueError(f"video {video_id} k={k}: fallback_cause must hold strings, got dtype {raw.dtype}")
+    raw = raw.astype(str)
+    bad = ~np.isin(raw, ("",) + FALLBACK_CAUSES)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"video {video_id} k={k}: fallback_cause[{i}] = {str(raw[i])!r} is not one of "
+                         f"{list(FALLBACK_CAUSES)}")
+    wrong = (raw != "") != fallback
+    if wrong.any():
+        i = int(np.flatnonzero(wrong)[0])
+        raise ValueError(f"video {video_id} k={k}: anchor {i} has fallback={bool(fallback[i])} but "
+                         f"fallback_cause={str(raw[i])!r} (a cause is given exactly where fallback is True)")
+    return raw.astype(CAUSE_DTYPE)
 
 
 @dataclass(frozen=True)
@@ -36,6 +92,11 @@ class Prediction:
         feature matching failed).
     backend : str
         What ran (``"const-vel"``, ``"lightglue-disk"``, ``"sift"``, ...).
+    fallback_cause : numpy.ndarray of str (:data:`CAUSE_DTYPE`), shape (N,), optional
+        Why each anchor fell back: ``""`` where it did not, else one of
+        :data:`FALLBACK_CAUSES` (module docstring). Omitted, it is ``""`` everywhere for a
+        prediction without fallbacks (const-vel) and ``"unspecified"`` at fallbacks.
+        Validated: non-empty exactly where ``fallback`` is True.
     """
 
     video_id: str
@@ -45,6 +106,14 @@ class Prediction:
     true: Poses
     fallback: np.ndarray
     backend: str
+    fallback_cause: np.ndarray | None = None
+
+    def __post_init__(self):
+        fb = np.asarray(self.fallback, dtype=bool).reshape(-1)
+        if len(fb) != len(self.anchors):
+            raise ValueError(f"video {self.video_id} k={self.k}: {len(fb)} fallback flags for "
+                             f"{len(self.anchors)} anchors")
+        object.__setattr__(self, "fallback_cause", _check_causes(self.fallback_cause, fb, self.video_id, self.k))
 
     def __len__(self) -> int:
         return len(self.anchors)
@@ -52,6 +121,29 @@ class Prediction:
     @property
     def n_fallback(self) -> int:
         return int(self.fallback.sum())
+
+    def subset(self, keep) -> "Prediction":
+        """The anchors selected by ``keep`` (a boolean mask (N,), indices or a slice).
+
+        Returns a plain :class:`Prediction` (subclass diagnostics are dropped) whose anchors,
+        poses, fallback flags and causes are the selected ones.
+        """
+        return Prediction(self.video_id, self.k, self.anchors[keep], self.pred[keep], self.true[keep],
+                          np.asarray(self.fallback)[keep], self.backend, self.fallback_cause[keep])
+
+
+def fallback_counts(pred) -> dict:
+    """Fallbacks per cause of one :class:`Prediction` or an iterable of them.
+
+    Returns
+    -------
+    dict of str to int
+        Every cause of :data:`FALLBACK_CAUSES` (zeros included), in that order; the counts
+        add up to the number of fallbacks.
+    """
+    preds = [pred] if isinstance(pred, Prediction) else list(pred)
+    causes = np.concatenate([p.fallback_cause for p in preds] or [np.zeros(0, CAUSE_DTYPE)])
+    return {c: int((causes == c).sum()) for c in FALLBACK_CAUSES}
 
 
 class Predictor:
@@ -131,10 +223,10 @@ def thin_anchors(pred: Prediction, anchor_stride: int) -> Prediction:
     Returns
     -------
     Prediction
+        A plain :class:`Prediction` (subclass diagnostics are dropped) with the kept
+        anchors' poses, fallback flags and fallback causes.
     """
     s = check_anchor_stride(anchor_stride)
     if s == 1:
         return pred
-    keep = pred.anchors % s == 0
-    return Prediction(pred.video_id, pred.k, pred.anchors[keep], pred.pred[keep], pred.true[keep],
-                      pred.fallback[keep], pred.backend)
+    return pred.subset(pred.anchors % s == 0)

@@ -1,11 +1,14 @@
 """On-disk cache of predictions, keyed by everything that determines them.
 
 An entry is one (video, predictor configuration, horizon k). Its key hashes the video's
-*content* (frame numbers, poses, camera: a changed dataset never hits an old entry), the
-video id, the predictor's :meth:`~egocp.predictors.base.Predictor.config` and ``k``,
-plus :data:`CACHE_VERSION`. Entries are ``.npz`` files written to a temporary name and
-renamed, so an interrupted run leaves only complete entries and resumes from them.
-Loading uses ``allow_pickle=False``.
+*content* (:func:`egocp.data.identity.video_content_hash`: frame numbers, poses, camera and
+the image source, e.g. the synthetic generator's version and seed; a changed dataset or a
+re-rendered world never hits an old entry), the video id, the predictor's
+:meth:`~egocp.predictors.base.Predictor.config` and ``k``, plus :data:`CACHE_VERSION`.
+Entries are ``.npz`` files written to a temporary name and renamed, so an interrupted run
+leaves only complete entries and resumes from them. An entry stores the anchors, both pose
+sets, the fallback flags and their causes (a unicode array), the backend, the video id,
+``k`` and the configuration; loading uses ``allow_pickle=False``.
 
 Layout: ``<cache_dir>/<predictor name>/<video id>/k<k>-<key[:16]>.npz``.
 """
@@ -19,27 +22,23 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write
+from ..data.identity import video_content_hash
 from ..data.model import Video
 from ..geometry import Poses
-from .base import Prediction
+from .base import CAUSE_DTYPE, Prediction
 
 __all__ = ["CACHE_VERSION", "video_fingerprint", "cache_key", "cache_path", "save_prediction",
            "load_prediction"]
 
-#: Bumped whenever the meaning of cached predictions changes.
-CACHE_VERSION = 1
+#: Bumped whenever the meaning of cached predictions changes (2: entries carry
+#: ``fallback_cause``; the key covers the image source).
+CACHE_VERSION = 2
 
 
 def video_fingerprint(video: Video) -> str:
-    """SHA-256 of a video's frames, poses and camera (hex)."""
-    h = hashlib.sha256()
-    h.update(video.id.encode())
-    h.update(np.ascontiguousarray(video.frames, dtype=np.int64).tobytes())
-    h.update(np.ascontiguousarray(video.poses.R, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(video.poses.c, dtype=np.float64).tobytes())
-    if video.camera is not None:
-        h.update(json.dumps(video.camera.to_json(), sort_keys=True).encode())
-    return h.hexdigest()
+    """SHA-256 (hex) of a video's frames, poses, camera and image source
+    (:func:`egocp.data.identity.video_content_hash`)."""
+    return video_content_hash(video)
 
 
 def cache_key(fingerprint: str, video_id: str, config: dict, k: int) -> str:
@@ -61,15 +60,17 @@ def save_prediction(path: Path, pred: Prediction, config: dict) -> None:
     """Write one entry atomically (temporary file in the same folder, then rename)."""
     atomic_write(path, lambda tmp: np.savez(
         tmp, anchors=pred.anchors, pred_R=pred.pred.R, pred_c=pred.pred.c, true_R=pred.true.R,
-        true_c=pred.true.c, fallback=pred.fallback, backend=np.array(pred.backend),
+        true_c=pred.true.c, fallback=pred.fallback,
+        fallback_cause=np.asarray(pred.fallback_cause, dtype=CAUSE_DTYPE), backend=np.array(pred.backend),
         video_id=np.array(pred.video_id), k=np.array(pred.k),
         config=np.array(json.dumps(config, sort_keys=True, default=str))), suffix=".npz")
 
 
 def load_prediction(path: Path) -> Prediction:
-    """Read one entry (no pickle)."""
+    """Read one entry (no pickle); the causes are validated against the fallback flags."""
     with np.load(path, allow_pickle=False) as z:
+        cause = z["fallback_cause"].astype(CAUSE_DTYPE) if "fallback_cause" in z.files else None
         return Prediction(str(z["video_id"]), int(z["k"]), z["anchors"].copy(),
                           Poses(z["pred_R"], z["pred_c"], validate=False),
                           Poses(z["true_R"], z["true_c"], validate=False),
-                          z["fallback"].copy(), str(z["backend"]))
+                          z["fallback"].copy(), str(z["backend"]), cause)

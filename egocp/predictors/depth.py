@@ -52,7 +52,17 @@ units (for :class:`ExactDepth`, whose depth is metric; ``scale="auto"`` picks th
 metric sources and ``"causal"`` otherwise).
 
 Failures are never dropped: where matching, lifting, PnP (fewer than ``min_inliers``
-inliers) or the scale fail, the anchor gets the const-vel prediction and ``fallback=True``.
+inliers) or the scale fail, the anchor gets the const-vel prediction, ``fallback=True`` and
+its ``fallback_cause`` (:data:`~egocp.predictors.base.FALLBACK_CAUSES`), the first step that
+failed:
+
+- ``no_scale``: no frame of the scale window has a usable past motion (checked first: the
+  forward PnP is not even tried then);
+- ``few_matches``: fewer matches ``i -> i + k`` than ``min_inliers``;
+- ``no_depth_points``: fewer than ``min_inliers`` of them lift to 3-D (invalid depth,
+  occlusion edges);
+- ``pnp_failed``: ``solvePnPRansac`` found no pose;
+- ``few_inliers``: it did, with fewer than ``min_inliers`` inliers.
 
 :meth:`MonoDepth2Predictor.predict_many` computes each frame's depth at most once (the
 anchors', plus registered non-anchor frames of the scale window) and each frame's features
@@ -76,7 +86,7 @@ from tqdm.auto import tqdm
 
 from ..data.model import Video
 from ..geometry import Poses, compose
-from .base import Prediction, Predictor, check_anchor_stride, thin_anchors, valid_anchors
+from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, thin_anchors, valid_anchors
 from .const_vel import ConstantVelocity
 
 __all__ = ["MonoDepth2Predictor", "MonoDepth2Network", "SimulatedDepth", "ExactDepth", "DepthSource",
@@ -136,7 +146,7 @@ def _synthetic_source(video: Video):
 
 
 def renderer_depth(video: Video, frame: int) -> np.ndarray:
-    """The synthetic renderer's metric z-depth (H, W) float32 (scene units, mm) of a frame."""
+    """The synthetic renderer's metric z-depth (H, W) float32 of a frame, in the set's scene units (those of its poses)."""
     src = video.images
     if hasattr(src, "inner"):
         _synthetic_source(video)
@@ -159,7 +169,7 @@ class SimulatedDepth(DepthSource):
 
     ``D = s_v · Z · exp(f + σ · n)`` where
 
-    - ``Z`` is the renderer's metric z-depth (mm);
+    - ``Z`` is the renderer's metric z-depth (scene units);
     - ``s_v`` is an unknown global scale, fixed per video: drawn once, log-uniform in
       ``scale_range``, from ``numpy.random.default_rng([seed, crc32(video id), 1])``
       (monocular depth has no metric scale; see the module docstring for its recovery);
@@ -750,7 +760,7 @@ class MonoDepth2Predictor(Predictor):
             if video.images is not None else video
         match = _FeatureCache(self.matcher, cached, capacity)
         registered = set(video.frames.tolist())
-        results = {k: {} for k in ks}  # k -> {anchor index: (R, c) or None}
+        results = {k: {} for k in ks}  # k -> {anchor index: ((R, c) or None, cause)}
         motions: dict = {}  # frame -> (metric, depth-unit) past baseline, or None
         self.depth_calls = {}
         in_k = {k: set(idx[k].tolist()) for k in ks}
@@ -760,27 +770,29 @@ class MonoDepth2Predictor(Predictor):
             f = int(video.frames[a])
             D = self._depth(cached, f)
             er = _edge_strength(D)
-            s = 1.0
+            s, why = 1.0, ""
             if self.scale == "causal":
-                s = self._scale_at(cached, f, D, er, K, dist, match, registered, motions)
+                s, why = self._scale_at(cached, f, D, er, K, dist, match, registered, motions)
             for k in ks:
                 if a not in in_k[k]:
                     continue
-                results[k][a] = None if s is None else self._forward(cached, a, f, f + k, D, er, K, dist, match, s)
+                results[k][a] = (None, why) if s is None else \
+                    self._forward(cached, a, f, f + k, D, er, K, dist, match, s)
         self.feature_calls = dict(match.computed)
         out = {}
         for k in ks:
             base = cvp[k]
             R, c = base.pred.R.copy(), base.pred.c.copy()
             fallback = np.zeros(len(idx[k]), bool)
+            cause = np.zeros(len(idx[k]), CAUSE_DTYPE)
             for j, a in enumerate(idx[k]):
-                r = results[k][int(a)]
+                r, why = results[k][int(a)]
                 if r is None:
-                    fallback[j] = True
+                    fallback[j], cause[j] = True, why
                 else:
                     R[j], c[j] = r
             out[k] = Prediction(video.id, k, base.anchors, Poses(R, c, validate=False), base.true, fallback,
-                                self.backend)
+                                self.backend, fallback_cause=cause)
         return out
 
     # -- internals -----------------------------------------------------------------------
@@ -793,39 +805,48 @@ class MonoDepth2Predictor(Predictor):
         return D
 
     def _pnp(self, fa, fb, D, er, K, dist, match):
-        """PnP of frame ``fb`` against frame ``fa``'s lifted matches: (R_ba, t_ba, inlier X) or None."""
+        """PnP of frame ``fb`` against frame ``fa``'s lifted matches.
+
+        Returns ``((R_ba, t_ba, inlier X), "")``, or ``(None, cause)`` with cause
+        ``"few_matches"``, ``"no_depth_points"``, ``"pnp_failed"`` or ``"few_inliers"``.
+        """
         pa, pb = match(fa, fb)
         if len(pa) < self.min_inliers:
-            return None
+            return None, "few_matches"
         X, keep = lift_points(pa, D, K, dist, self.edge_tol, er)
         if len(X) < self.min_inliers:
-            return None
+            return None, "no_depth_points"
         sol = solve_pnp(X, pb[keep], K, dist, self.threshold, self.confidence, self.max_iters, self.seed,
                         self.refine)
-        if sol is None or len(sol[2]) < self.min_inliers:
-            return None
+        if sol is None:
+            return None, "pnp_failed"
+        if len(sol[2]) < self.min_inliers:
+            return None, "few_inliers"
         R_ba, t_ba, inl = sol
-        return R_ba, t_ba, X[inl]
+        return (R_ba, t_ba, X[inl]), ""
 
     def _past_motion(self, video, f, D, er, K, dist, match, registered):
-        """``(||c_f - c_{f-m}||, ||PnP centre of f-m in f's depth units||)`` or None.
+        """``((||c_f - c_{f-m}||, ||PnP centre of f-m in f's depth units||), "")`` or ``(None, cause)``.
 
         PnP of the past frame ``f - m`` against frame ``f``'s lifted matches, with ``m`` the
-        largest registered lag ``<= scale_lag``.
+        largest registered lag ``<= scale_lag``. The cause is ``"no_scale"`` when no past
+        frame within the lag is registered, ``"degenerate"`` for a non-finite baseline, else
+        that of :meth:`_pnp`. (An anchor whose whole scale window fails falls back as
+        ``"no_scale"``; these per-frame causes say why a frame did not contribute.)
         """
         m = next((m for m in range(self.scale_lag, 0, -1) if f - m in registered), None)
         if m is None:
-            return None
-        sol = self._pnp(f, f - m, D, er, K, dist, match)
+            return None, "no_scale"
+        sol, why = self._pnp(f, f - m, D, er, K, dist, match)
         if sol is None:
-            return None
+            return None, why
         R_ba, t_ba, _ = sol
         d_depth = float(np.linalg.norm(R_ba.T @ t_ba))  # the past camera's centre seen from f
         c = video.poses.c
         d_world = float(np.linalg.norm(c[video.index_of(f)] - c[video.index_of(f - m)]))
         if not (np.isfinite(d_depth) and np.isfinite(d_world)):
-            return None
-        return d_world, d_depth
+            return None, "degenerate"
+        return (d_world, d_depth), ""
 
     def _scale_at(self, video, f, D, er, K, dist, match, registered, motions):
         """Causal metric scale at frame ``f``: ``sum ||c_g - c_{g-m}|| / sum d_depth(g)``.
@@ -835,30 +856,34 @@ class MonoDepth2Predictor(Predictor):
         baselines are mostly noise) barely matter. Estimates of earlier frames are computed
         on demand and kept for the call whether or not those frames are anchors of the
         requested horizons, so a prediction never depends on which horizons were asked
-        for together. None when no frame of the window has a usable past motion.
+        for together.
+
+        Returns ``(scale, "")``, or ``(None, "no_scale")`` when no frame of the window has a
+        usable past motion (or the pooled baselines are zero).
         """
-        motions[f] = self._past_motion(video, f, D, er, K, dist, match, registered)
+        motions[f] = self._past_motion(video, f, D, er, K, dist, match, registered)[0]
         num = den = 0.0
         for g in range(f - self.scale_window + 1, f + 1):
             if g not in registered or (g % self.scale_stride and g != f):
                 continue
             if g not in motions:
                 Dg = self._depth(video, g)
-                motions[g] = self._past_motion(video, g, Dg, _edge_strength(Dg), K, dist, match, registered)
+                motions[g] = self._past_motion(video, g, Dg, _edge_strength(Dg), K, dist, match, registered)[0]
             if motions[g] is not None:
                 num += motions[g][0]
                 den += motions[g][1]
         if not (num > 0 and den > 0):
-            return None
-        return num / den
+            return None, "no_scale"
+        return num / den, ""
 
     def _forward(self, video, a, fa, fb, D, er, K, dist, match, s):
-        sol = self._pnp(fa, fb, D, er, K, dist, match)
+        """``((R (3, 3), c (3,)), "")``: the pose of frame ``fb``; or ``(None, cause)`` of :meth:`_pnp`."""
+        sol, why = self._pnp(fa, fb, D, er, K, dist, match)
         if sol is None:
-            return None
+            return None, why
         R_ba, t_ba, _ = sol
         # PnP gives camera b's world-to-camera transform with camera a as the world:
         # invert it for b's camera-to-world pose in a (egocp's relative pose), scale to metric
         rel = Poses(R_ba.T[None], (-(R_ba.T @ t_ba) * s)[None], validate=False)
         T = compose(video.poses[a], rel)
-        return T.R[0], T.c[0]
+        return (T.R[0], T.c[0]), ""

@@ -11,9 +11,12 @@ Pipeline per anchor ``i`` and horizon ``k``:
    with ``cv2.recoverPose`` (:func:`essential_relative_pose`);
 4. conversion to egocp's convention and metric scale (below);
 5. where fewer than ``min_inliers`` matches survive (or no essential matrix is found) the
-   anchor falls back to constant velocity and is flagged ``fallback=True``; no frame is
-   ever dropped, and the anchors are exactly const-vel's (``valid_anchors(video, k,
-   history=1)``: the fallback needs the previous frame).
+   anchor falls back to constant velocity and is flagged ``fallback=True`` with its cause
+   (:data:`~egocp.predictors.base.FALLBACK_CAUSES`): ``few_matches`` (fewer matches than
+   ``min_inliers``, no geometry tried), ``degenerate`` (no finite essential matrix, OpenCV
+   raised, or a zero-length translation) or ``few_inliers`` (fewer RANSAC inliers than
+   ``min_inliers``); no frame is ever dropped, and the anchors are exactly const-vel's
+   (``valid_anchors(video, k, history=1)``: the fallback needs the previous frame).
 
 Conventions
 -----------
@@ -47,7 +50,7 @@ import numpy as np
 
 from ..data.model import Camera, Video
 from ..geometry import Poses, compose
-from .base import Prediction, Predictor, check_anchor_stride, thin_anchors
+from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, thin_anchors
 from .const_vel import ConstantVelocity
 
 __all__ = ["Matcher", "SiftMatcher", "LightGlueMatcher", "TwoViewPredictor", "SiftPredictor",
@@ -183,6 +186,11 @@ class _DeepFeatures:
 
 _OLD_LAYER = re.compile(r"^(self_attn|cross_attn)\.(\d+)\.")
 _UNUSED = re.compile(r"^log_assignment\.\d+\.r$")
+_INDEXED = re.compile(r"^(transformers|log_assignment|token_confidence)\.(\d+)\.")
+#: Layers of the released LightGlue networks (DISK and ALIKED).
+_LIGHTGLUE_LAYERS = 9
+#: kornia's ALIKED ``detection_threshold`` (threshold mode), used where ours is None.
+_ALIKED_THRESHOLD = 0.2
 
 
 class LightGlueMatcher:
@@ -220,7 +228,8 @@ class LightGlueMatcher:
 
     def __init__(self, features: str = "disk", weights=None, device: str = "cpu", max_keypoints: int = 1024,
                  filter_threshold: float = 0.1, depth_confidence: float = 0.95, width_confidence: float = 0.99,
-                 pretrained: bool = True, batch_size: int = 8):
+                 pretrained: bool = True, batch_size: int = 8, detection_threshold: float | None = None,
+                 n_layers: int | None = None):
         import torch
 
         from .weights import FEATURES, lightglue_weight_paths
@@ -229,6 +238,10 @@ class LightGlueMatcher:
             raise ValueError(f"features: expected one of {list(FEATURES)}, got {features!r}")
         if int(max_keypoints) != max_keypoints or max_keypoints < 1:
             raise ValueError(f"max_keypoints: must be a positive integer, got {max_keypoints!r}")
+        if n_layers is not None and (int(n_layers) != n_layers or not 1 <= n_layers <= _LIGHTGLUE_LAYERS):
+            raise ValueError(f"n_layers: must be an integer in [1, {_LIGHTGLUE_LAYERS}] or None, got {n_layers!r}")
+        if detection_threshold is not None and not np.isfinite(detection_threshold):
+            raise ValueError(f"detection_threshold: must be a finite float or None, got {detection_threshold!r}")
         self.features_name, self.weights = features, None if weights is None else str(weights)
         self.device = str(device)
         if self.device.startswith("cuda") and not torch.cuda.is_available():
@@ -236,6 +249,8 @@ class LightGlueMatcher:
         self.max_keypoints, self.batch_size = int(max_keypoints), max(1, int(batch_size))
         self.filter_threshold, self.depth_confidence = float(filter_threshold), float(depth_confidence)
         self.width_confidence, self.pretrained = float(width_confidence), bool(pretrained)
+        self.detection_threshold = None if detection_threshold is None else float(detection_threshold)
+        self.n_layers = None if n_layers is None else int(n_layers)
         self.backend = f"lightglue-{features}"
         paths = lightglue_weight_paths(features, weights) if self.pretrained else None
         self._build(paths)
@@ -253,17 +268,28 @@ class LightGlueMatcher:
                 sd = load(paths["detector"])
                 extractor.load_state_dict(sd.get("extractor", sd))
         else:
-            extractor = KF.ALIKED(model_name="aliked-n16", max_num_keypoints=self.max_keypoints)
+            threshold = _ALIKED_THRESHOLD if self.detection_threshold is None else self.detection_threshold
+            extractor = KF.ALIKED(model_name="aliked-n16", max_num_keypoints=self.max_keypoints,
+                                  detection_threshold=threshold)
             if paths:
                 extractor.load_state_dict(load(paths["detector"]))
         preset = {k: v for k, v in KF.LightGlue.features[self.features_name].items() if k != "weights"}
-        lg = KF.LightGlue(None, **preset, filter_threshold=self.filter_threshold,
+        layers = {} if self.n_layers is None else {"n_layers": self.n_layers}
+        lg = KF.LightGlue(None, **preset, **layers, filter_threshold=self.filter_threshold,
                           depth_confidence=self.depth_confidence, width_confidence=self.width_confidence)
         if paths:
             # the released checkpoints name layers as cvg/LightGlue did (self_attn.0...) and
             # carry an unused scalar log_assignment.<i>.r; rename and drop as kornia does
             sd = {_OLD_LAYER.sub(r"transformers.\2.\1.", k): v for k, v in load(paths["matcher"]).items()
                   if not _UNUSED.match(k)}
+            if self.n_layers is not None:
+                # a truncated network keeps the first n_layers layers and their assignment heads
+                # (LightGlue is trained with a match assignment after every layer, which is what
+                # its early stopping reads); drop the checkpoint's deeper layers
+                size = {name: len(getattr(lg, name)) for name in ("transformers", "log_assignment",
+                                                                   "token_confidence")}
+                sd = {k: v for k, v in sd.items()
+                      if not ((m := _INDEXED.match(k)) and int(m.group(2)) >= size[m.group(1)])}
             res = lg.load_state_dict(sd, strict=False)
             params = dict(lg.named_parameters())
             missing = [k for k in res.missing_keys if k in params]
@@ -274,10 +300,16 @@ class LightGlueMatcher:
         self.lightglue = lg.eval().to(self.device)
 
     def config(self) -> dict:
-        return {"matcher": "lightglue", "features": self.features_name, "weights": self.weights,
-                "device": self.device, "max_keypoints": self.max_keypoints,
-                "filter_threshold": self.filter_threshold, "depth_confidence": self.depth_confidence,
-                "width_confidence": self.width_confidence, "pretrained": self.pretrained}
+        cfg = {"matcher": "lightglue", "features": self.features_name, "weights": self.weights,
+               "device": self.device, "max_keypoints": self.max_keypoints,
+               "filter_threshold": self.filter_threshold, "depth_confidence": self.depth_confidence,
+               "width_confidence": self.width_confidence, "pretrained": self.pretrained}
+        # absent where None (the library defaults), so the cache keys of earlier configs stay valid
+        if self.detection_threshold is not None:
+            cfg["detection_threshold"] = self.detection_threshold
+        if self.n_layers is not None:
+            cfg["n_layers"] = self.n_layers
+        return cfg
 
     def features(self, image: np.ndarray) -> _DeepFeatures:
         return self.features_batch([image])[0]
@@ -307,7 +339,8 @@ class LightGlueMatcher:
         H, W = x.shape[-2:]
         with torch.inference_mode():
             if self.features_name == "disk":
-                feats = self.extractor(x, n=self.max_keypoints, pad_if_not_divisible=True)
+                extra = {} if self.detection_threshold is None else {"score_threshold": self.detection_threshold}
+                feats = self.extractor(x, n=self.max_keypoints, pad_if_not_divisible=True, **extra)
             else:
                 feats = self.extractor(x)
         return [_DeepFeatures(f.keypoints.float(), f.descriptors.float(), (int(W), int(H))) for f in feats]
@@ -358,7 +391,7 @@ def _undistort_to_pixels(pts: np.ndarray, K: np.ndarray, dist: np.ndarray | None
 
 def essential_relative_pose(pts_a, pts_b, camera: Camera | None = None, K=None, dist=None,
                             threshold: float = 1.0, confidence: float = 0.999,
-                            max_iters: int = 10000) -> TwoViewGeometry | None:
+                            max_iters: int = 10000, return_cause: bool = False):
     """Relative pose from matched pixels through the essential matrix.
 
     Points are undistorted with the OPENCV distortion (``cv2.undistortPoints``, mapped back
@@ -375,11 +408,17 @@ def essential_relative_pose(pts_a, pts_b, camera: Camera | None = None, K=None, 
         Gives ``K`` and ``dist``; or pass them directly.
     threshold : float
         RANSAC threshold in pixels.
+    return_cause : bool
+        Also return why no geometry was found.
 
     Returns
     -------
     TwoViewGeometry or None
         ``None`` when fewer than 5 matches are given or no essential matrix is found.
+    cause : str
+        Only with ``return_cause``: ``""`` on success, else ``"few_matches"`` (under 5
+        matches), ``"degenerate"`` (OpenCV raised, no finite essential matrix, or the
+        recovered translation has zero length) or ``"few_inliers"`` (under 5 RANSAC inliers).
     """
     import cv2
 
@@ -392,20 +431,24 @@ def essential_relative_pose(pts_a, pts_b, camera: Camera | None = None, K=None, 
     pb = np.ascontiguousarray(np.asarray(pts_b, np.float64).reshape(-1, 2))
     if len(pa) != len(pb):
         raise ValueError(f"pts_a and pts_b: {len(pa)} and {len(pb)} points")
+
+    def fail(cause: str):
+        return (None, cause) if return_cause else None
+
     if len(pa) < 5:
-        return None
+        return fail("few_matches")
     ua, ub = _undistort_to_pixels(pa, K, dist), _undistort_to_pixels(pb, K, dist)
     try:
         E, mask = cv2.findEssentialMat(ua, ub, K, method=cv2.USAC_ACCURATE, prob=confidence,
                                        threshold=threshold, maxIters=int(max_iters))
     except cv2.error:
-        return None
+        return fail("degenerate")
     if E is None or E.shape[0] < 3 or mask is None or not np.all(np.isfinite(E[:3])):
-        return None
+        return fail("degenerate")
     inliers = mask.reshape(-1).astype(bool)
     n_inl = int(inliers.sum())
     if n_inl < 5:
-        return None
+        return fail("few_inliers")
     # chirality: of the four decompositions, the one with the most points in front of both
     # cameras. distanceThresh is in units of the (unit) baseline; OpenCV's default of 50
     # would reject every point of a short-baseline pair (a still head: 5 mm at 1 m) as
@@ -414,8 +457,9 @@ def essential_relative_pose(pts_a, pts_b, camera: Camera | None = None, K=None, 
     t = -(R_cv.T @ t_cv.reshape(3))
     norm = np.linalg.norm(t)
     if not np.isfinite(norm) or norm == 0:
-        return None
-    return TwoViewGeometry(np.ascontiguousarray(R_cv.T), t / norm, n_inl)
+        return fail("degenerate")
+    geometry = TwoViewGeometry(np.ascontiguousarray(R_cv.T), t / norm, n_inl)
+    return (geometry, "") if return_cause else geometry
 
 
 # --------------------------------------------------------------------------------------
@@ -443,7 +487,8 @@ class TwoViewPredictor(Predictor):
     matcher : Matcher
         Computes features of one image and matches two sets (see :class:`Matcher`).
     min_inliers : int
-        Fewer inliers than this (or no essential matrix) falls back to const-vel.
+        Fewer matches or inliers than this (or no essential matrix) falls back to const-vel;
+        the prediction's ``fallback_cause`` says which (module docstring, step 5).
     threshold : float
         RANSAC threshold of the essential matrix, pixels.
     confidence : float
@@ -539,21 +584,26 @@ class TwoViewPredictor(Predictor):
                     continue
                 pa, pb = self.matcher.match(fa, get(f + k))
                 n_match[k][f] = len(pa)
-                g = None
                 if len(pa) >= self.min_inliers:
-                    g = essential_relative_pose(pa, pb, video.camera, threshold=self.threshold,
-                                                confidence=self.confidence)
-                geo[k][f] = g
+                    geo[k][f] = essential_relative_pose(pa, pb, video.camera, threshold=self.threshold,
+                                                        confidence=self.confidence, return_cause=True)
+                else:
+                    geo[k][f] = (None, "few_matches")
         cache.clear()
         return {k: self._assemble(video, k, cv[k], geo[k], n_match[k]) for k in ks}
 
     def _assemble(self, video: Video, k: int, cvp: Prediction, geo: dict, n_match: dict) -> TwoViewPrediction:
+        """The prediction of horizon ``k`` from ``geo`` (anchor frame -> (geometry or None, cause))."""
         P, frames = video.poses, video.frames
         anchors = cvp.anchors
         n = len(anchors)
         idx = np.searchsorted(frames, anchors)
-        n_inl = np.array([geo[a].n_inliers if geo.get(a) is not None else 0 for a in anchors], dtype=np.int64)
+        found = [geo.get(int(a), (None, "few_matches")) for a in anchors]
+        n_inl = np.array([g.n_inliers if g is not None else 0 for g, _ in found], dtype=np.int64).reshape(n)
         ok = n_inl >= self.min_inliers
+        # a geometry with fewer inliers than min_inliers falls back too: too few inliers
+        cause = np.array([("" if good else (why or "few_inliers")) for good, (_, why) in zip(ok, found)],
+                         dtype=CAUSE_DTYPE).reshape(n)
         R, c = cvp.pred.R.copy(), cvp.pred.c.copy()
         if ok.any():
             sel = np.flatnonzero(ok)
@@ -564,14 +614,14 @@ class TwoViewPredictor(Predictor):
             has_prev = (j < len(frames)) & (frames[jj] == prev)
             scale = np.linalg.norm(cvp.pred.c[sel] - P.c[idx[sel]], axis=1)
             scale[has_prev] = np.linalg.norm(P.c[idx[sel]][has_prev] - P.c[jj[has_prev]], axis=1)
-            Rr = np.stack([geo[a].R for a in anchors[sel]])
-            tr = np.stack([geo[a].t for a in anchors[sel]]) * scale[:, None]
+            Rr = np.stack([geo[a][0].R for a in anchors[sel]])
+            tr = np.stack([geo[a][0].t for a in anchors[sel]]) * scale[:, None]
             T = compose(P[idx[sel]], Poses(Rr, tr, validate=False))
             R[sel], c[sel] = T.R, T.c
         return TwoViewPrediction(video.id, int(k), anchors, Poses(R, c, validate=False), cvp.true, ~ok,
-                                 self.backend,
-                                 np.array([n_match.get(a, 0) for a in anchors], dtype=np.int64).reshape(n),
-                                 n_inl)
+                                 self.backend, fallback_cause=cause,
+                                 n_matches=np.array([n_match.get(a, 0) for a in anchors], dtype=np.int64).reshape(n),
+                                 n_inliers=n_inl)
 
 
 class SiftPredictor(TwoViewPredictor):
@@ -617,9 +667,10 @@ class LightGluePredictor(TwoViewPredictor):
     def __init__(self, features: str = "disk", weights=None, device: str = "cpu", max_keypoints: int = 1024,
                  filter_threshold: float = 0.1, depth_confidence: float = 0.95, width_confidence: float = 0.99,
                  pretrained: bool = True, batch_size: int = 8, min_inliers: int = 30, threshold: float = 1.0,
-                 confidence: float = 0.999, progress: bool = True, anchor_stride: int = 1):
+                 confidence: float = 0.999, progress: bool = True, anchor_stride: int = 1,
+                 detection_threshold: float | None = None, n_layers: int | None = None):
         matcher = LightGlueMatcher(features, weights, device, max_keypoints, filter_threshold, depth_confidence,
-                                   width_confidence, pretrained, batch_size)
+                                   width_confidence, pretrained, batch_size, detection_threshold, n_layers)
         super().__init__(matcher, min_inliers, threshold, confidence, progress, anchor_stride)
 
     def config(self) -> dict:

@@ -33,9 +33,13 @@ __all__ = ["make_synthetic", "SyntheticFrames", "METADATA_NAME", "GENERATOR_VERS
 METADATA_NAME = "egocp_synthetic.json"
 #: 2.0: head motion calibrated to real recordings (DESIGN §6), activities and their labels.
 GENERATOR_VERSION = "2.0"
-#: Length of one scene unit in millimetres: poses, depths and scores of the synthetic set are
-#: in this unit (EPIC-Fields' COLMAP scale is arbitrary; here it is fixed and recorded).
-SCORE_UNIT_MM = 1.0
+#: Length of one scene unit in millimetres: the poses (camera centres), depths and scores of the
+#: synthetic set are in this unit. EPIC-Fields' COLMAP scale is arbitrary; here it is fixed and
+#: recorded (``score_unit_mm`` in the metadata), and chosen so that the participants' median
+#: const-vel scores at k = 10 fall on the paper's scale (High 70.9-141.1, Low 8.0-34.5) while the
+#: motion itself is calibrated in mm and deg/s against real recordings. The scene (``scene`` in
+#: the metadata) stays in millimetres.
+SCORE_UNIT_MM = 0.5
 PARTICIPANTS = tuple(STYLES)
 
 
@@ -114,7 +118,8 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
     camera = _camera(image_size)
     meta = {
         "generator": "egocp.data.synthetic", "generator_version": GENERATOR_VERSION, "seed": int(seed),
-        "units": {"length": "millimetre", "rotation": "radian", "time": f"frame at {FPS:g} fps"},
+        "units": {"length": f"scene unit of {SCORE_UNIT_MM:g} mm (camera centres, depths, scores; the scene "
+                            "geometry is in mm)", "rotation": "radian", "time": f"frame at {FPS:g} fps"},
         "score_unit_mm": SCORE_UNIT_MM,
         "fps": FPS, "image_size": [camera.width, camera.height], "camera": camera.to_json(),
         "rendered": bool(render), "render_settings": asdict(settings), "high_group": list(HIGH_GROUP),
@@ -142,7 +147,7 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
             gaps = registration_gaps(int(n), sim["angular_speed"], gap_rate, rng)
             keep = np.setdiff1d(np.arange(n), gaps)
             frame_numbers = keep + 1  # EPIC frame names are 1-based
-            poses = Poses(sim["R"][keep], sim["c"][keep], validate=False)
+            poses = Poses(sim["R"][keep], sim["c"][keep] / SCORE_UNIT_MM, validate=False)
             video = Video(vid, frame_numbers, poses, camera)
             write_epic_fields(root, video)
             info["videos"][vid] = {"index": _video_index(vid), "n_frames": int(n),
@@ -342,13 +347,24 @@ class SyntheticFrames:
             return i + 1
         return None
 
+    @property
+    def unit_mm(self) -> float:
+        """Millimetres per scene unit of the poses (``score_unit_mm``; 1 before generator 2.0)."""
+        return float(self.meta.get("score_unit_mm", 1.0))
+
     def render(self, frame: int):
-        """``(rgb (H, W, 3) uint8, depth (H, W) float32 mm)`` of a registered frame."""
+        """``(rgb (H, W, 3) uint8, depth (H, W) float32)`` of a registered frame.
+
+        The depth is the z-depth in the set's scene units (:attr:`unit_mm` mm each), the
+        unit of the poses, so that depth and poses agree.
+        """
         i = self.video.index_of(frame)
         P = self.video.poses
+        u = self.unit_mm
         j = self._neighbour(i)
-        prev = (None, None) if j is None else (P.R[j], P.c[j])
-        return self.renderer.render(P.R[i], P.c[i], self.video_index, int(frame), prev[0], prev[1])
+        prev = (None, None) if j is None else (P.R[j], P.c[j] * u)
+        rgb, depth_mm = self.renderer.render(P.R[i], P.c[i] * u, self.video_index, int(frame), prev[0], prev[1])
+        return rgb, depth_mm / np.float32(u)
 
     def read(self, video_id: str, frame: int) -> np.ndarray:
         if video_id != self.video.id:
@@ -360,7 +376,7 @@ class SyntheticFrames:
         return self.render(frame)[0]
 
     def depth(self, video_id: str, frame: int) -> np.ndarray:
-        """Metric z-depth (H, W) float32 in mm of a registered frame (always rendered)."""
+        """Metric z-depth (H, W) float32 in scene units of a registered frame (always rendered)."""
         if video_id != self.video.id:
             raise KeyError(f"this frame source serves video {self.video.id}, not {video_id}")
         return self.render(frame)[1]

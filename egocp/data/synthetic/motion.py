@@ -64,6 +64,8 @@ class Activity:
         reaching, bending over the sink.
     duration : factor on the style's mean time at a station.
     weight : how often the station is chosen as the next one (relative).
+    pursuit : standard deviation (deg/s) of the slow, steady head turn while fixating
+        (following the hands, scanning a shelf) for a style of unit ``tempo``.
     """
 
     name: str
@@ -73,17 +75,18 @@ class Activity:
     lean: float
     duration: float = 1.0
     weight: float = 1.0
+    pursuit: float = 8.0
 
 
 #: Activity of each station of :func:`~egocp.data.synthetic.scene.default_kitchen`.
 ACTIVITIES = {
-    "counter_left": Activity("chopping", (90.0, 60.0, 20.0), 1.6, 45.0, 12.0, 1.3, 3.0),
-    "stove": Activity("stirring", (220.0, 120.0, 50.0), 0.9, 70.0, 25.0, 1.0, 3.0),
-    "sink": Activity("washing", (150.0, 80.0, 30.0), 1.1, 55.0, 30.0, 1.0, 2.5),
-    "fridge": Activity("fridge", (260.0, 120.0, 380.0), 0.6, 95.0, 60.0, 0.6, 1.5),
-    "west_counter": Activity("shelf", (60.0, 420.0, 150.0), 0.7, 80.0, 20.0, 0.8, 1.5),
-    "table": Activity("table", (260.0, 160.0, 20.0), 2.0, 40.0, 10.0, 1.2, 1.5),
-    "blank_wall": Activity("wall", (120.0, 120.0, 120.0), 2.2, 35.0, 8.0, 0.3, 0.35),
+    "counter_left": Activity("chopping", (90.0, 60.0, 20.0), 1.6, 45.0, 12.0, 1.3, 3.0, 6.0),
+    "stove": Activity("stirring", (220.0, 120.0, 50.0), 0.9, 70.0, 25.0, 1.0, 3.0, 10.0),
+    "sink": Activity("washing", (150.0, 80.0, 30.0), 1.1, 55.0, 30.0, 1.0, 2.5, 8.0),
+    "fridge": Activity("fridge", (260.0, 120.0, 380.0), 0.6, 95.0, 60.0, 0.6, 1.5, 12.0),
+    "west_counter": Activity("shelf", (60.0, 420.0, 150.0), 0.7, 80.0, 20.0, 0.8, 1.5, 15.0),
+    "table": Activity("table", (260.0, 160.0, 20.0), 2.0, 40.0, 10.0, 1.2, 1.5, 5.0),
+    "blank_wall": Activity("wall", (120.0, 120.0, 120.0), 2.2, 35.0, 8.0, 0.3, 0.35, 3.0),
 }
 _DEFAULT_ACTIVITY = Activity("work", (150.0, 100.0, 50.0), 1.0, 60.0, 15.0)
 
@@ -111,11 +114,13 @@ class MotionStyle:
     pause_s : mean time spent working at a station (s).
     lean_scale : factor on the activities' head translation while working.
     wobble_deg : slow (below ~1 Hz) head wobble, standard deviation (deg).
+    sway_mm : body and head sway (0.4-2 Hz) of the camera centre, standard deviation (mm): the
+        part of the motion whose changes are not announced by the current speed.
     tremor_mm, tremor_deg : physiological tremor (6-12 Hz), standard deviation.
     jitter_mm, jitter_deg : per-frame registration jitter at rest, standard deviation; it
         grows by ``1 + speed / 150 deg/s`` with the head's angular speed (blurred frames).
     second_half : factors applied to ``pause_s``, ``glance_rate``, ``walk_speed`` and to
-        the tremor and jitter in the recording's second half (a change of activity).
+        the sway, tremor and jitter in the recording's second half (a change of activity).
     """
 
     eye_height: float
@@ -130,6 +135,7 @@ class MotionStyle:
     pause_s: float
     lean_scale: float
     wobble_deg: float
+    sway_mm: float
     tremor_mm: float
     tremor_deg: float
     jitter_mm: float
@@ -141,7 +147,7 @@ class MotionStyle:
         return replace(self, pause_s=self.pause_s * pause, glance_rate=self.glance_rate * glance,
                        walk_speed=self.walk_speed * speed, tremor_mm=self.tremor_mm * intensity,
                        tremor_deg=self.tremor_deg * intensity, jitter_mm=self.jitter_mm * intensity,
-                       jitter_deg=self.jitter_deg * intensity)
+                       jitter_deg=self.jitter_deg * intensity, sway_mm=self.sway_mm * intensity)
 
     def second(self) -> "MotionStyle":
         """The style of the recording's second half."""
@@ -155,36 +161,38 @@ class MotionStyle:
 
 #: Per-participant motion intensity: scales head-turn and gaze-shift speeds, walking speed,
 #: head bob, lean and glances around the group's template.
-INTENSITY = {"P01": 0.85, "P02": 0.75, "P03": 0.95, "P04": 0.65, "P05": 1.10, "P06": 1.30,
-             "P07": 1.00, "P08": 1.15, "P09": 0.85, "P10": 0.90, "P11": 1.20, "P12": 0.80}
+INTENSITY = {"P01": 0.85, "P02": 0.75, "P03": 0.95, "P04": 0.65, "P05": 1.10, "P06": 1.10,
+             "P07": 1.00, "P08": 1.00, "P09": 0.85, "P10": 0.90, "P11": 1.20, "P12": 0.80}
 
-#: Per-participant registration jitter at rest (mm, standard deviation per axis). It sets most
-#: of the const-vel score at short horizons, as on SfM reconstructions, and is what orders the
-#: participants as in the paper: P06 > P08 > P07 > the other High > twice every Low one.
-JITTER_MM = {"P01": 2.75, "P02": 0.45, "P03": 0.75, "P04": 0.35, "P05": 0.90, "P06": 5.20,
-             "P07": 3.45, "P08": 4.15, "P09": 0.60, "P10": 2.95, "P11": 1.00, "P12": 2.85}
+#: Per-participant amplitude (mm) of the motion that the current speed does not announce: body
+#: and head sway (standard deviation ``2 * a``) and registration jitter at rest (``a / 4`` per
+#: axis). With the walks and gaze shifts it sets the const-vel score at short horizons and is
+#: what orders the participants as in the paper: P06 > P08 > P07 > the other High > twice
+#: every Low one.
+AMPLITUDE_MM = {"P01": 2.45, "P02": 0.45, "P03": 0.75, "P04": 0.35, "P05": 0.85, "P06": 6.30,
+                "P07": 3.50, "P08": 4.80, "P09": 0.60, "P10": 2.45, "P11": 0.90, "P12": 2.50}
 
 #: Second-half shifts (pause, glance rate, walk speed, tremor/jitter), cycling over participants.
 _SHIFTS = [(0.7, 1.3, 1.1, 1.25), (1.3, 0.8, 0.9, 0.8), (1.0, 1.5, 1.0, 1.1), (0.8, 1.0, 1.2, 0.9)]
 
 
 def _style(pid: str) -> MotionStyle:
-    """Participant ``pid``'s style: its group's template, its intensity and its jitter."""
+    """Participant ``pid``'s style: its group's template, its intensity and its amplitude."""
     i = int(pid[1:]) - 1
-    a, j = INTENSITY[pid], JITTER_MM[pid]
+    a, j = INTENSITY[pid], AMPLITUDE_MM[pid]
     shift = _SHIFTS[i % 4]
     if pid in HIGH_GROUP:
         return MotionStyle(eye_height=1600 + 40 * a, walk_speed=1000 + 200 * a, bob=14 * a, step_hz=2.0,
                            turn_speed=110 + 40 * a, tempo=0.9 + 0.3 * a, glance_rate=0.04 * a,
                            glance_speed=min(180 + 60 * a, 280), fixation_scale=1.0 / (0.8 + 0.2 * a),
-                           pause_s=8.0, lean_scale=1.0 + 0.8 * a, wobble_deg=2.0 + 0.8 * a,
-                           tremor_mm=0.3 * a, tremor_deg=0.03 * a, jitter_mm=j, jitter_deg=0.05 * j,
+                           pause_s=8.0, lean_scale=1.0 + 0.8 * a, wobble_deg=2.0 + 0.8 * a, sway_mm=2.0 * j,
+                           tremor_mm=0.3 * a, tremor_deg=0.03 * a, jitter_mm=0.25 * j, jitter_deg=0.0125 * j,
                            second_half=shift)
     return MotionStyle(eye_height=1580 + 40 * a, walk_speed=600 + 150 * a, bob=5 * a, step_hz=1.7,
                        turn_speed=40 + 20 * a, tempo=0.5 + 0.2 * a, glance_rate=0.012 * a,
                        glance_speed=90 + 40 * a, fixation_scale=1.5, pause_s=22.0, lean_scale=0.4 * a,
-                       wobble_deg=0.8 + 0.4 * a, tremor_mm=0.1 * a, tremor_deg=0.012 * a,
-                       jitter_mm=j, jitter_deg=0.06 * j, second_half=shift)
+                       wobble_deg=0.8 + 0.4 * a, sway_mm=2.0 * j, tremor_mm=0.1 * a, tremor_deg=0.012 * a,
+                       jitter_mm=0.25 * j, jitter_deg=0.015 * j, second_half=shift)
 
 
 #: Motion style of each synthetic participant.
@@ -292,7 +300,10 @@ def _work(track: _Track, rng, kitchen: Kitchen, station, style: MotionStyle, z: 
         speed = act.shift_speed * style.tempo * rng.uniform(0.6, 1.4)
         yaw, pitch = _turn(track, xy, z, yaw, pitch, gy, gp, speed, act.name, lean)
         hold = max(int(rng.exponential(fixation) * FPS), 1)
-        track.add(xy, z, np.full(hold, yaw), np.full(hold, pitch), act.name, lean)
+        drift = np.radians(rng.normal(0.0, act.pursuit * style.tempo, size=2)) / FPS  # rad per frame
+        t = np.arange(1, hold + 1)
+        track.add(xy, z, yaw + drift[0] * t, pitch + 0.5 * drift[1] * t, act.name, lean)
+        yaw, pitch = yaw + drift[0] * hold, pitch + 0.5 * drift[1] * hold
 
 
 def _route(kitchen: Kitchen, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -372,6 +383,10 @@ def _smooth(x: np.ndarray, frames: int) -> np.ndarray:
     return np.convolve(np.pad(x, (w // 2, w // 2), mode="edge"), np.ones(w) / w, "valid")
 
 
+#: Camera centre relative to the neck pivot, in camera axes (x right, y down, z forward), mm:
+#: above and in front of the pivot, so head turns swing the camera on a lever arm.
+NECK_LEVER_MM = (0.0, -100.0, 90.0)
+
 #: Angular speed (deg/s) at which the registration jitter has doubled.
 JITTER_KNEE_DEG_S = 150.0
 
@@ -432,7 +447,13 @@ def simulate_video(style: MotionStyle, kitchen: Kitchen, n: int, rng: np.random.
     speed_factor = (1.0 + np.degrees(ang) * FPS / JITTER_KNEE_DEG_S)[:, None]
     tremor = _band_noise(rng, n, 1.0, 6.0, 12.0, 3) * level("tremor_mm")
     jitter = rng.normal(size=(n, 3)) * level("jitter_mm") * speed_factor
-    c = np.column_stack([xy, zz]) + lean_motion + tremor + jitter
+    # the head turns about the neck, not about the camera: the camera sits NECK_LEVER_MM
+    # (camera x, y, z) from the pivot, so every head rotation also moves the camera centre
+    roll_head = 0.04 * np.gradient(yaw) * FPS / 5.0 + wobble[:, 2]
+    R_head = look_rotation(yaw + wobble[:, 0], pitch + wobble[:, 1], roll_head)
+    pivot = np.column_stack([xy, zz + NECK_LEVER_MM[1]])  # the camera, not the neck, at eye height
+    sway = _band_noise(rng, n, 1.0, 0.4, 2.0, 3) * level("sway_mm") * np.array([1.0, 1.0, 0.5])
+    c = pivot + R_head @ np.asarray(NECK_LEVER_MM) + lean_motion + sway + tremor + jitter
     ang_noise = (np.radians(level("tremor_deg")) * _band_noise(rng, n, 1.0, 6.0, 12.0, 3)
                  + rng.normal(size=(n, 3)) * np.radians(level("jitter_deg")) * speed_factor + wobble)
     roll = 0.04 * np.gradient(yaw) * FPS / 5.0 + ang_noise[:, 2]
