@@ -278,9 +278,11 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     Per predictor: ``config, backend, predictions`` (anchors over all horizons), ``fallback``
     (a fraction), ``fallback_by_cause`` (records ``{participant, k, anchors, fallback,
     <cause>: fraction}`` of :func:`egocp.predictors.fallback_table`, causes that never occur
-    left out) and ``seconds``; or ``error`` and ``seconds`` for one that could not run.
+    left out), ``accuracy`` (records of :func:`egocp.world.predictor_accuracy` per k) and
+    ``seconds``; or ``error`` and ``seconds`` for one that could not run.
     """
     from .predictors import FALLBACK_CAUSES, fallback_counts, fallback_table, predict_dataset
+    from .world import predictor_accuracy
 
     out = {}
     for name, config in profile.predictor_configs.items():
@@ -296,9 +298,11 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
         table = fallback_table(preds, name=name).drop(columns="predictor")
         seen = [c for c in FALLBACK_CAUSES if table[c].any()]
         by_cause = json.loads(table[["participant", "k", "anchors", "fallback", *seen]].to_json(orient="records"))
+        accuracy = predictor_accuracy({name: preds}).drop(columns="predictor")
         out[name] = {"config": config, "backend": ", ".join(sorted({p.backend for p in preds.values()})),
                      "predictions": n, "fallback": sum(p.n_fallback for p in preds.values()) / max(n, 1),
-                     "fallback_by_cause": by_cause, "seconds": time.perf_counter() - t0}
+                     "fallback_by_cause": by_cause, "accuracy": json.loads(accuracy.to_json(orient="records")),
+                     "seconds": time.perf_counter() - t0}
         causes = fallback_counts(preds.values())
         why = ", ".join(f"{c} {causes[c] / max(n, 1):.1%}" for c in seen)
         _log(f"  {name} [{out[name]['backend']}]: {n} predictions over {len(profile.horizons)} horizons, "
@@ -307,15 +311,47 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     return out
 
 
+def world_report(root: Path, dataset: dict, predictors: dict) -> dict:
+    """How the synthetic world meets its targets (:mod:`egocp.world`): head motion per group,
+    the paper's participant ordering, the visual predictors' fallbacks and accuracy.
+
+    Returns
+    -------
+    dict
+        :func:`egocp.world.checks_summary` of every check that applies, plus ``motion``
+        (the participants' statistics in mm and deg/s) and ``score_unit_mm``.
+    """
+    import pandas as pd
+
+    from .data.synthetic import read_metadata
+    from .experiments import motion_groups
+    from .world import checks_summary, participant_motion, world_checks
+
+    meta = read_metadata(root)
+    unit = float(meta.get("score_unit_mm", 1.0))
+    groups = {pid: info["group"] for pid, info in meta["participants"].items()}
+    motion = participant_motion(dataset, groups, length_unit_mm=unit)
+    rows = [{"predictor": name, **r} for name, info in predictors.items() for r in info.get("accuracy", [])]
+    accuracy = pd.DataFrame(rows) if rows else None
+    checks = world_checks(motion, motion_groups(dataset), accuracy)
+    out = checks_summary(checks)
+    out["score_unit_mm"] = unit
+    out["motion"] = json.loads(motion.round(3).to_json(orient="records"))
+    why = "; ".join(f"{r['check']} for {r['subject']} ({r['value']:.3g}, target {r['target']})" for r in out["failed"])
+    _log(f"  world: {out['n_passed']} of {out['n_checks']} targets met" + (f"; not met: {why}" if why else ""))
+    return out
+
+
 def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, dataset: dict, seed: int, alpha: float,
-                  workers, backbone: str, dinov2, context: dict | None = None) -> tuple[list, dict]:
+                  workers, backbone: str, dinov2, context: dict | None = None, real_data=None) -> tuple[list, dict]:
     """The notebook executions, in waves (runs of one wave are independent of each other),
     and the sections skipped because the data lack the participants of their splits."""
     from .experiments import ADAPTIVE_SPLITS, GEO_SPLIT
     src = layout.notebooks_src
     common = {**profile.notebook_parameters(), "alpha": alpha, "seed": seed, "workers": workers,
               "cache_dir": str(layout.cache), "results_dir": str(layout.results),
-              "tables_dir": str(layout.tables), "figures_dir": str(layout.figures)}
+              "tables_dir": str(layout.tables), "figures_dir": str(layout.figures),
+              "real_data": str(Path(real_data).resolve()) if real_data else None}
     if data == "synthetic":
         common.update(data="synthetic", synthetic_root=str(root))
     else:
@@ -476,6 +512,8 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
          f"cached under {layout.cache}")
     manifest["predictors"] = run_predictions(dataset, prof, layout, workers, scheduler)
     stages["predictions"] = time.perf_counter() - t0
+    if data == "synthetic":
+        manifest["world"] = world_report(root, dataset, manifest["predictors"])
     _real_resplits(manifest, layout, real_data, alpha, resplits, seed)
 
     failed = []
@@ -483,7 +521,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
         t0 = time.perf_counter()
         waves, skipped = notebook_runs(layout, prof, data, root, dataset, seed, alpha, workers,
                                        manifest["backbone"]["backbone"], dinov2,
-                                       run_context(root, manifest["predictors"]))
+                                       run_context(root, manifest["predictors"]), real_data=real_data)
         manifest["skipped_sections"] = skipped
         for name, why in skipped.items():
             _log(f"  {name} skipped: {why}")

@@ -86,7 +86,7 @@ ACTIVITIES = {
     "fridge": Activity("fridge", (260.0, 120.0, 380.0), 0.6, 95.0, 60.0, 0.6, 1.5, 12.0),
     "west_counter": Activity("shelf", (60.0, 420.0, 150.0), 0.7, 80.0, 20.0, 0.8, 1.5, 15.0),
     "table": Activity("table", (260.0, 160.0, 20.0), 2.0, 40.0, 10.0, 1.2, 1.5, 5.0),
-    "blank_wall": Activity("wall", (120.0, 120.0, 120.0), 2.2, 35.0, 8.0, 0.3, 0.35, 3.0),
+    "blank_wall": Activity("wall", (120.0, 120.0, 120.0), 2.2, 35.0, 8.0, 0.3, 0.25, 3.0),
 }
 _DEFAULT_ACTIVITY = Activity("work", (150.0, 100.0, 50.0), 1.0, 60.0, 15.0)
 
@@ -335,7 +335,7 @@ def _walk(track: _Track, rng, kitchen: Kitchen, target_station, style: MotionSty
     if length < 1.0:
         return
     heading0 = float(np.arctan2(seg[0, 1], seg[0, 0]))
-    yaw, pitch = _turn(track, xy0, z, yaw, pitch, heading0, np.radians(-12.0), style.turn_speed, WALK)
+    yaw, pitch = _turn(track, xy0, z, yaw, pitch, heading0, WALK_PITCH, style.turn_speed, WALK)
     n = _transition_frames(length, style.walk_speed, minimum=6)
     s = _min_jerk(n) * length
     cum = np.concatenate([[0.0], np.cumsum(seg_len)])
@@ -353,9 +353,9 @@ def _walk(track: _Track, rng, kitchen: Kitchen, target_station, style: MotionSty
     sway = 0.5 * style.bob * speed * np.sin(0.5 * phase)
     normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
     track.add(xy + sway[:, None] * normal, z + bob, heading + 0.004 * np.sin(0.5 * phase),
-              np.radians(-12.0) + 0.003 * np.sin(phase), WALK)
+              WALK_PITCH + 0.003 * np.sin(phase), WALK)
     gy, gp = _aim(xy[-1], z, target_station.target)
-    _turn(track, xy[-1], z, float(heading[-1]), float(np.radians(-12.0)), gy, gp, style.turn_speed, WALK)
+    _turn(track, xy[-1], z, float(heading[-1]), float(WALK_PITCH), gy, gp, style.turn_speed, WALK)
 
 
 def _band_noise(rng, n: int, sigma: float, low: float, high: float, dims: int) -> np.ndarray:
@@ -382,6 +382,9 @@ def _smooth(x: np.ndarray, frames: int) -> np.ndarray:
     w = int(frames) | 1
     return np.convolve(np.pad(x, (w // 2, w // 2), mode="edge"), np.ones(w) / w, "valid")
 
+
+#: Gaze pitch while walking (rad): people look at the floor a few steps ahead.
+WALK_PITCH = np.radians(-25.0)
 
 #: Camera centre relative to the neck pivot, in camera axes (x right, y down, z forward), mm:
 #: above and in front of the pivot, so head turns swing the camera on a lever arm.

@@ -91,7 +91,7 @@ def default_kitchen(texture_seed: int = 0) -> Kitchen:
     North wall: tiled, with a counter run, a stove, a sink and upper cabinets; on the counters
     the clutter of a kitchen in use (a cutting board, a bread bin, bottles, a pot on the hob, a
     dish rack). West wall: shelves with labelled jars and a spice rack (rich texture). South
-    wall: a poster and a wall calendar. East wall: plain paint, with a station facing it so
+    wall: a poster, a wall calendar, a window and a radiator. East wall: plain paint, with a station facing it so
     that a still camera can stare at a blank surface. In the north-east an open fridge:
     shelves of food, and its door, plain but for a note, open against the east wall (with the
     east wall, the genuinely texture-poor views). A wooden table with a
@@ -120,6 +120,9 @@ def default_kitchen(texture_seed: int = 0) -> Kitchen:
         Box("fruit_bowl", (1980, 1300, 750), (2220, 1520, 850), "fruit", "fruit"),
         Box("newspaper", (2280, 1180, 750), (2520, 1460, 756), "newspaper", "newspaper"),
         Box("poster", (1400, 0, 1050), (2300, 15, 1750), "poster", "poster"),
+        Box("window", (2700, 0, 1000), (3600, 20, 2000), "window", "window"),
+        Box("radiator", (100, 0, 150), (1100, 60, 750), "dish_rack", "dish_rack"),
+        Box("dishes", (2420, 2760, 880), (2880, 3090, 960), "fruit", "fruit"),
         Box("calendar", (600, 0, 1200), (900, 12, 1600), "newspaper", "newspaper"),
         # the fridge stands open while someone works at it: shelves of food behind the door
         # opening, the door itself (plain) swung open against the east wall

@@ -52,6 +52,7 @@ MATERIALS = {
     "newspaper": Material("print", (0.88, 0.87, 0.82), 0.8),
     "poster": Material("spots", (0.25, 0.35, 0.60), 3.0),
     "fridge_shelves": Material("labels", (0.92, 0.93, 0.95), 1.6),
+    "window": Material("spots", (0.55, 0.70, 0.85), 4.0),
 }
 
 
