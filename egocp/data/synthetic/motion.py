@@ -169,7 +169,7 @@ INTENSITY = {"P01": 0.85, "P02": 0.75, "P03": 0.95, "P04": 0.65, "P05": 1.10, "P
 #: axis). With the walks and gaze shifts it sets the const-vel score at short horizons and is
 #: what orders the participants as in the paper: P06 > P08 > P07 > the other High > twice
 #: every Low one.
-AMPLITUDE_MM = {"P01": 2.45, "P02": 0.45, "P03": 0.75, "P04": 0.35, "P05": 0.85, "P06": 6.30,
+AMPLITUDE_MM = {"P01": 2.45, "P02": 0.45, "P03": 0.75, "P04": 0.35, "P05": 0.85, "P06": 6.90,
                 "P07": 3.50, "P08": 4.80, "P09": 0.60, "P10": 2.45, "P11": 0.90, "P12": 2.50}
 
 #: Second-half shifts (pause, glance rate, walk speed, tremor/jitter), cycling over participants.
