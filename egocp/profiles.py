@@ -4,9 +4,10 @@
 table, so a notebook run by hand with the profile of the last ``make reproduce`` reuses its
 data and its cached predictions.
 
-The image-based predictors set the budget on a CPU: LightGlue (DISK features + LightGlue
-matching) needs about 0.8 s per anchor and core at 228x128 for the three horizons (1.2 s
-where the targets are not anchors too), MonoDepth2-style depth + PnP about 40 ms. Profiles
+The image-based predictors set the budget on a CPU: LightGlue as the profiles run it
+(:data:`FAST_LIGHTGLUE`: ALIKED features + a four-layer LightGlue) needs about 0.25 s per
+anchor and core at 228x128 for the three horizons where the targets are anchors too (DISK with
+1024 keypoints about 0.8 s), MonoDepth2-style depth + PnP about 40 ms. Profiles
 below ``full`` therefore evaluate them on every ``anchor_stride``-th frame (frame numbers
 divisible by the stride, see :func:`egocp.predictors.base.thin_anchors`; MonoDepth2 also pools
 its causal scale over every ``scale_stride``-th frame), while const-vel always sees every
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["Profile", "PROFILES", "get_profile"]
+__all__ = ["Profile", "PROFILES", "get_profile", "FAST_LIGHTGLUE"]
 
 
 @dataclass(frozen=True)
@@ -67,19 +68,27 @@ class Profile:
                 "horizons": list(self.horizons)}
 
 
+#: LightGlue as the profiles run it: ALIKED with its 192 strongest keypoints and the first four
+#: of LightGlue's nine layers, without early stopping (``benchmarks/bench_predictors.py --only
+#: lightglue-configs``: about 3x the anchors per second of DISK with 1024 keypoints on 2 cores at
+#: 228x128, with the same median rotation error and fallback rate on a High-motion video).
+FAST_LIGHTGLUE = {"features": "aliked", "max_keypoints": 192, "detection_threshold": 0.0, "n_layers": 4,
+                  "depth_confidence": -1}
+
 PROFILES = {
     "quick": Profile(
         "quick", frames=600,
-        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 30},
+        predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
-        budget="continuous integration: 600 frames per participant, LightGlue on every 30th frame and "
-               "MonoDepth2 on every 10th; about 4 minutes on 2 cores"),
+        budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
+               "frame (at least 20 calibration anchors in every within-participant cell); about 5 minutes "
+               "on 2 cores"),
     "default": Profile(
         "default", frames=3000,
-        predictor_configs={"const-vel": {}, "lightglue": {"anchor_stride": 30},
+        predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 5, "scale_stride": 5}},
-        budget="`make reproduce`: 3000 frames per participant, LightGlue on every 30th frame and "
-               "MonoDepth2 on every 5th; about 20 minutes on 2 cores (at most 30)"),
+        budget="`make reproduce`: 3000 frames per participant, LightGlue on every 10th frame and "
+               "MonoDepth2 on every 5th; about 25 minutes on 2 cores (at most 30)"),
     "full": Profile(
         "full", frames=20000, frames_overrides={"P01": 56000},
         predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},

@@ -617,7 +617,10 @@ class MonoDepth2Predictor(Predictor):
         :func:`~egocp.predictors.matching.match_frames` uses); a dict is a matcher's
         ``config()`` (``{"matcher": "sift", "nfeatures": ...}``), as :meth:`config` returns it.
     min_inliers : int
-        PnP inliers needed (fewer: const-vel fallback).
+        PnP inliers needed (fewer: const-vel fallback). 12: a 3-D-to-2-D pose has six
+        unknowns, and on the synthetic kitchens (generator 2.0, four participants, every 10th
+        anchor) 12 instead of 20 cut the fallbacks at k = 10 from 12.6% to 7.5% (k = 30: 28% to
+        21%) with the same median rotation error where PnP succeeded (0.23-0.32 deg).
     threshold : float
         USAC inlier threshold (reprojection error, pixels).
     confidence, max_iters : float, int
@@ -658,7 +661,7 @@ class MonoDepth2Predictor(Predictor):
     progress_min_frames = 300
 
     def __init__(self, depth="auto", weights_dir=None, weights_sha256: str | None = None, device: str = "cpu",
-                 matcher=None, min_inliers: int = 20, threshold: float = 1.5, confidence: float = 0.999,
+                 matcher=None, min_inliers: int = 12, threshold: float = 1.5, confidence: float = 0.999,
                  max_iters: int = 2000, refine: bool = True, edge_tol: float = 0.05, scale: str = "auto",
                  scale_lag: int = 10, scale_window: int = 300, seed: int = 0, progress: bool = True,
                  anchor_stride: int = 1, scale_stride: int = 1):
