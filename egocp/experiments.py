@@ -293,8 +293,13 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
                 from .conformal import assign_bins, fit_bin_edges
 
                 edges = fit_bin_edges(bridge_cal, 4)
-                row = _cp_row(method, s_cal, s_test, None, None, strata, **args,
-                              bins=(assign_bins(bridge_cal, edges), assign_bins(bridge_test, edges)))
+                b_cal, b_test = assign_bins(bridge_cal, edges), assign_bins(bridge_test, edges)
+                # tied sigmas (many at the floor) leave calibration bins empty: a test frame in such
+                # a bin joins the nearest calibration bin below it (bins are merged, never dropped)
+                present = np.unique(b_cal)
+                b_test = present[np.clip(np.searchsorted(present, b_test, side="right") - 1, 0, None)]
+                row = _cp_row(method, s_cal, s_test, None, None, strata, **args, bins=(b_cal, b_test))
+                row["mondrian_bins"] = int(len(present))
             else:  # stage1: images at test time, on a strided subset
                 ci = np.arange(0, len(s_cal), int(stage1_stride))
                 ti = np.arange(0, len(s_test), int(stage1_stride))

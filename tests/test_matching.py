@@ -489,7 +489,12 @@ def test_lightglue_accuracy_with_real_weights(lightglue_weights, monkeypatch, p0
     assert not m.lightglue.training and not m.extractor.training and predictor.config()["pretrained"]
     ref = LightGlueMatcher(pretrained=False)
     assert not torch.equal(next(m.lightglue.parameters()), next(ref.lightglue.parameters()))
-    rot, n, n_fb = _accuracy_on(predictor, textured_subvideos(p02, k=10, per_video=3), "lightglue-disk", capsys)
+    # the default (ALIKED, 192 keypoints, four layers) and the former default (DISK, 1024) both hold
+    rot, n, n_fb = _accuracy_on(predictor, textured_subvideos(p02, k=10, per_video=3), "lightglue-aliked", capsys)
+    assert n_fb < n / 2
+    assert np.median(rot) < 1.0
+    disk = LightGluePredictor(**LightGluePredictor.DISK_1024, progress=False)
+    rot, n, n_fb = _accuracy_on(disk, textured_subvideos(p02, k=10, per_video=3), "lightglue-disk", capsys)
     assert n_fb < n / 2
     assert np.median(rot) < 1.0
 

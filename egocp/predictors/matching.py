@@ -226,10 +226,10 @@ class LightGlueMatcher:
         ``egocp weights install lightglue``.
     """
 
-    def __init__(self, features: str = "disk", weights=None, device: str = "cpu", max_keypoints: int = 1024,
-                 filter_threshold: float = 0.1, depth_confidence: float = 0.95, width_confidence: float = 0.99,
-                 pretrained: bool = True, batch_size: int = 8, detection_threshold: float | None = None,
-                 n_layers: int | None = None):
+    def __init__(self, features: str = "aliked", weights=None, device: str = "cpu", max_keypoints: int = 192,
+                 filter_threshold: float = 0.1, depth_confidence: float = -1.0, width_confidence: float = 0.99,
+                 pretrained: bool = True, batch_size: int | None = None, detection_threshold: float | None = 0.0,
+                 n_layers: int | None = 4, channels_last: bool | None = None):
         import torch
 
         from .weights import FEATURES, lightglue_weight_paths
@@ -246,7 +246,10 @@ class LightGlueMatcher:
         self.device = str(device)
         if self.device.startswith("cuda") and not torch.cuda.is_available():
             raise ValueError(f"device: {device!r} requested but CUDA is not available")
-        self.max_keypoints, self.batch_size = int(max_keypoints), max(1, int(batch_size))
+        on_cpu = self.device == "cpu"
+        self.max_keypoints = int(max_keypoints)
+        self.batch_size = max(1, int((1 if on_cpu else 8) if batch_size is None else batch_size))
+        self.channels_last = on_cpu if channels_last is None else bool(channels_last)
         self.filter_threshold, self.depth_confidence = float(filter_threshold), float(depth_confidence)
         self.width_confidence, self.pretrained = float(width_confidence), bool(pretrained)
         self.detection_threshold = None if detection_threshold is None else float(detection_threshold)
@@ -297,6 +300,8 @@ class LightGlueMatcher:
                 raise ValueError(f"{paths['matcher']}: not LightGlue weights for {self.features_name} "
                                  f"(missing {missing[:3]}, unexpected {res.unexpected_keys[:3]})")
         self.extractor = extractor.eval().to(self.device)
+        if self.channels_last:
+            self.extractor = self.extractor.to(memory_format=torch.channels_last)
         self.lightglue = lg.eval().to(self.device)
 
     def config(self) -> dict:
@@ -329,6 +334,8 @@ class LightGlueMatcher:
             while e < len(ims) and e - s < self.batch_size and ims[e].shape == ims[s].shape:
                 e += 1
             x = torch.from_numpy(np.stack(ims[s:e])).to(self.device).permute(0, 3, 1, 2).float().div_(255.0)
+            if self.channels_last:
+                x = x.contiguous(memory_format=torch.channels_last)
             out.extend(self._run(x))
             s = e
         return out
@@ -664,13 +671,21 @@ class LightGluePredictor(TwoViewPredictor):
 
     name = "lightglue"
 
-    def __init__(self, features: str = "disk", weights=None, device: str = "cpu", max_keypoints: int = 1024,
-                 filter_threshold: float = 0.1, depth_confidence: float = 0.95, width_confidence: float = 0.99,
-                 pretrained: bool = True, batch_size: int = 8, min_inliers: int = 30, threshold: float = 1.0,
-                 confidence: float = 0.999, progress: bool = True, anchor_stride: int = 1,
-                 detection_threshold: float | None = None, n_layers: int | None = None):
+    #: The default configuration until 2026-12 (DISK, 1024 keypoints, the full 9-layer network with
+    #: kornia's adaptive depth and width): ``LightGluePredictor(**LightGluePredictor.DISK_1024)``
+    #: gives its predictions and its config (hence its prediction-cache key) exactly.
+    DISK_1024 = {"features": "disk", "max_keypoints": 1024, "depth_confidence": 0.95, "width_confidence": 0.99,
+                 "filter_threshold": 0.1, "detection_threshold": None, "n_layers": None}
+
+    def __init__(self, features: str = "aliked", weights=None, device: str = "cpu", max_keypoints: int = 192,
+                 filter_threshold: float = 0.1, depth_confidence: float = -1.0, width_confidence: float = 0.99,
+                 pretrained: bool = True, batch_size: int | None = None, min_inliers: int = 30,
+                 threshold: float = 1.0, confidence: float = 0.999, progress: bool = True, anchor_stride: int = 1,
+                 detection_threshold: float | None = 0.0, n_layers: int | None = 4,
+                 channels_last: bool | None = None):
         matcher = LightGlueMatcher(features, weights, device, max_keypoints, filter_threshold, depth_confidence,
-                                   width_confidence, pretrained, batch_size, detection_threshold, n_layers)
+                                   width_confidence, pretrained, batch_size, detection_threshold, n_layers,
+                                   channels_last)
         super().__init__(matcher, min_inliers, threshold, confidence, progress, anchor_stride)
 
     def config(self) -> dict:
