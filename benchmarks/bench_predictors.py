@@ -170,7 +170,12 @@ def _lg_accuracy(out: dict) -> dict:
     def med(x):
         return float(np.median(x)) if len(x) else float("nan")
 
+    causes: dict = {}
+    for q in out.values():
+        for c in np.asarray(getattr(q, "fallback_cause", np.where(q.fallback, "fallback", "")))[q.fallback]:
+            causes[str(c)] = causes.get(str(c), 0) + 1
     return {"n_pred": n_pred, "fallback": sum(int(np.sum(q.fallback)) for q in out.values()) / max(n_pred, 1),
+            "causes": " ".join(f"{c}:{n}" for c, n in sorted(causes.items())) or "-",
             "fallback10": float(np.mean(p.fallback)) if len(p) else float("nan"),
             "rot10_ok": med(rot[ok]), "rot10_all": med(rot), "c10_ok": med(cerr[ok]), "c10_all": med(cerr),
             "matches10": med(p.n_matches) if p.n_matches is not None else float("nan")}
@@ -225,7 +230,7 @@ def bench_lightglue_configs(frames: int = 120, configs=None, rounds: int = 1, pa
     base = next((row for row in rows if row["label"] == LG_BASELINE[0]), None)
     head = (f"{'configuration':30s} {'thr':>3s} {'frames/s':>8s} {'anch/CPU-s':>10s} {'ratio':>6s} "
             f"{'anch/wall-s':>11s} {'ratio':>6s} {'CPU-s/anch':>10s} {'fallback':>8s} {'fb k10':>6s} "
-            f"{'rot10 ok':>8s} {'rot10 all':>9s} {'c10 ok':>7s} {'c10 all':>7s} {'match10':>7s}")
+            f"{'rot10 ok':>8s} {'rot10 all':>9s} {'c10 ok':>7s} {'c10 all':>7s} {'match10':>7s}  fallback causes")
     print(head)
     print("-" * len(head))
     for row in rows:
@@ -240,7 +245,7 @@ def bench_lightglue_configs(frames: int = 120, configs=None, rounds: int = 1, pa
               f"{row['anchors_per_cpu_s']:10.2f} {row['ratio_cpu']:5.2f}x {row['anchors_per_wall_s']:11.2f} "
               f"{row['ratio_wall']:5.2f}x {row['cpu'] / anchors:10.3f} {row['fallback']:8.3f} "
               f"{row['fallback10']:6.3f} {row['rot10_ok']:8.4f} {row['rot10_all']:9.4f} {row['c10_ok']:7.2f} "
-              f"{row['c10_all']:7.2f} {row['matches10']:7.0f}")
+              f"{row['c10_all']:7.2f} {row['matches10']:7.0f}  {row['causes']}")
     print("(frames/s and anchors/wall-s: wall clock; anch/CPU-s: per CPU-second of this process; ratios against "
           f"{LG_BASELINE[0]}; rot10 in degrees and c10 in mm at k = 10, 'ok' = non-fallback anchors; match10: "
           "median LightGlue matches at k = 10)")
