@@ -244,12 +244,14 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
     pandas.DataFrame
         Columns ``split, predictor, backend, k, method, n_cal, n_test, coverage, q4_own,
         q4_identity, q4_sigma, q4_displacement, radius_median, radius_deg_median,
-        radius_trans_median, note``. ``q4_own`` is the paper's metric (top quartile of test frames
+        radius_trans_median, note, mondrian_bins``. ``q4_own`` is the paper's metric (top quartile of test frames
         by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
         standard CP must equal), ``q4_sigma`` the top quartile of Bridge sigma (the same
         strata for every method) and ``q4_displacement`` the top quartile of the true camera
         displacement ``||c_i - c_{i-1}||``. ``note`` says why values are NaN (no calibration or
         no test anchors for that predictor and horizon); it is empty otherwise.
+        ``mondrian_bins`` is the number of sigma bins Mondrian CP used after merging bins
+        left empty by tied sigmas (at most 4; missing for the other methods).
     """
     from .difficulty.pipeline import _embed, prepare_embeddings
 
@@ -310,7 +312,10 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
                               models.stage1.sigma(e_test), sub, **args)
             rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
                          "note": _quartile_note(row["n_test"])})
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    if "mondrian_bins" not in table:            # one column set and order whichever methods ran
+        table["mondrian_bins"] = np.nan
+    return table[[c for c in table.columns if c != "mondrian_bins"] + ["mondrian_bins"]]
 
 
 # -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------

@@ -53,7 +53,7 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
     assert [r[0] for r in rows] == PIDS + ["Mean"]
     cells = [c for r in rows[:-1] for c in r[1:]]
     assert len(cells) == 108 and "--" not in cells          # Table 1: every one of its 108 cells computed
-    assert gap.backend.str.contains("lightglue-disk").any()  # real LightGlue, not a stand-in
+    assert gap.backend.str.contains("lightglue-aliked").any()  # real LightGlue (the default features), not a stand-in
 
     geo = pd.read_csv(quick_study["results"] / "geo_vs_euclidean.csv")
     assert len(geo) == len(PREDICTORS) * len(HORIZONS) * 3
@@ -99,7 +99,7 @@ def test_index_page_compares_every_reported_value(quick_study):
     assert len(cmp[cmp.here_score != "chordal"]) == len(reported)   # each reported value once (+ chordal)
     assert cmp.here.notna().all()                                    # every cell computed in this run
     summary = (quick_study["results"] / "site_index.md").read_text()
-    assert "profile `quick`" in summary and "Table 1" in summary and "lightglue-disk" in summary
+    assert "profile `quick`" in summary and "Table 1" in summary and "lightglue-aliked" in summary
     numbers = (quick_study["tables"] / "numbers.tex").read_text()
     for macro in ("EgoProfile", "EgoGapCoverage", "EgoIdentityMaxDev", "EgoBackbone", "EgoOverlapVector"):
         assert rf"\newcommand{{\{macro}}}" in numbers, macro
