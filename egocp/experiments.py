@@ -7,17 +7,20 @@ cross-participant protocols join this module with the predictors.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from .anchors import anchor_cell, anchor_cells, anchor_features, anchor_refs, anchor_table, score_column
 from .conformal import SplitCP, coverage, expected_coverage
 from .geometry import geodesic_score
 from .geometry.validation import as_scores
 from .predictors import get_predictor
 
-__all__ = ["resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "gap_table",
-           "geo_vs_euclidean_table", "GEO_SPLIT",
+__all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "gap_table",
+           "geo_vs_euclidean_table", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
            "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS"]
 
 
@@ -148,6 +151,37 @@ def _unusable(n_cal: int, n_test: int) -> str:
     return ""
 
 
+def _calibrate(cp, *args, **kwargs):
+    """``cp.calibrate(*args, **kwargs)`` with its small-sample warnings silenced: an infinite
+    threshold is reported in the row's note (:func:`_infinite_note`), not on stderr."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return cp.calibrate(*args, **kwargs)
+
+
+def _infinite_note(cp, alpha: float) -> str:
+    """The note of a row whose threshold (or a Mondrian bin's) is infinite ("" otherwise):
+    too few calibration scores for ``alpha``, so every test region is the whole space and the
+    coverage of 1 means nothing."""
+    from .conformal import alpha_fraction
+
+    need = int(np.ceil(1 / float(alpha_fraction(alpha)))) - 1
+    if getattr(cp, "q_by_bin_", None):
+        bad = {b: cp.n_by_bin_[b] for b, q in cp.q_by_bin_.items() if np.isinf(q)}
+        if bad:
+            return (f"infinite threshold in Mondrian bin(s) {', '.join(map(str, bad))} "
+                    f"({', '.join(map(str, bad.values()))} calibration scores; alpha={alpha:g} needs {need})")
+        return ""
+    if cp.q_hat_ is not None and np.isinf(cp.q_hat_):
+        return (f"infinite threshold: {cp.n_cal_} calibration scores are too few for alpha={alpha:g} "
+                f"(needs {need}); coverage 1 is vacuous")
+    return ""
+
+
+def _notes(*notes) -> str:
+    return "; ".join(n for n in notes if n)
+
+
 def _quartile_note(n_test: int) -> str:
     """The note of a computed row whose test frames are too few for a top quartile."""
     return "fewer than 4 test anchors: the top quartile is empty (Q4 is NaN)" if n_test < 4 else ""
@@ -162,29 +196,16 @@ _CP_METRICS = ("coverage", "q4_own", "q4_identity", "q4_sigma", "q4_displacement
                "radius_deg_median", "radius_trans_median")
 
 
-def _frames_of(participants: dict, pids, predictions: dict, k: int):
-    """Per-anchor arrays of the given participants' videos, in chronological order."""
-    from .difficulty import kinematic_features
-
-    cols = {"score": [], "feat": [], "leaky": [], "disp": [], "refs": []}
-    for pid in pids:
-        for video in participants[pid].videos:
-            pred = predictions.get((video.id, k))
-            if pred is None:
-                raise KeyError(f"no predictions for video {video.id} at k={k}")
-            if len(pred) == 0:
-                continue
-            cols["score"].append(geodesic_score(pred.true, pred.pred))
-            cols["feat"].append(kinematic_features(video, pred.anchors))
-            cols["leaky"].append(kinematic_features(video, pred.anchors, leaky=True, k=k))
-            i = np.searchsorted(video.frames, pred.anchors)
-            prev = np.maximum(i - 1, 0)
-            cols["disp"].append(np.linalg.norm(video.poses.c[i] - video.poses.c[prev], axis=1))
-            cols["refs"].extend((video, int(a)) for a in pred.anchors)
-    if not cols["score"]:
-        return {"score": np.empty(0), "refs": []}
-    out = {key: np.concatenate(v) for key, v in cols.items() if key != "refs"}
-    out["refs"] = cols["refs"]
+def _split_arrays(participants: dict, cells: dict, pids, name: str, k: int, features: bool = True) -> dict:
+    """Per-anchor arrays of the given participants for one predictor and horizon, from the
+    anchor table's cells: ``score`` (geodesic), ``disp``, and the kinematic ``feat`` and
+    ``leaky`` features (with ``features``); ``rows`` is the anchor-table slice itself."""
+    rows = anchor_cell(cells, pids, name, k)
+    out = {"rows": rows, "score": rows["score_geodesic"].to_numpy(float),
+           "disp": rows["displacement"].to_numpy(float)}
+    if features:
+        out["feat"] = anchor_features(participants, rows)
+        out["leaky"] = anchor_features(participants, rows, leaky=True)
     return out
 
 
@@ -193,13 +214,13 @@ def _cp_row(method, s_cal, s_test, sig_cal, sig_test, strata, kind, w_rot, w_tra
 
     cp = SplitCP(alpha)
     if bins is not None:
-        cp.calibrate(s_cal, sigma=None, bins=bins[0])
+        _calibrate(cp, s_cal, sigma=None, bins=bins[0])
         radius = cp.threshold(bins=bins[1])
     elif sig_cal is None:
-        cp.calibrate(s_cal)
+        _calibrate(cp, s_cal)
         radius = cp.threshold(n=len(s_test))
     else:
-        cp.calibrate(s_cal, sigma=sig_cal)
+        _calibrate(cp, s_cal, sigma=sig_cal)
         radius = cp.threshold(sigma=sig_test)
     covered = s_test <= radius
     cov = float(covered.mean())
@@ -210,12 +231,12 @@ def _cp_row(method, s_cal, s_test, sig_cal, sig_test, strata, kind, w_rot, w_tra
             "q4_identity": q4_identity(cov), "q4_sigma": top["sigma"], "q4_displacement": top["displacement"],
             "radius_median": float(np.median(radius)),
             "radius_deg_median": float(np.median(size.rotation_deg)),
-            "radius_trans_median": float(np.median(size.translation))}
+            "radius_trans_median": float(np.median(size.translation)), "_note": _infinite_note(cp, alpha)}
 
 
 def adaptive_table(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
                    methods=ADAPTIVE_METHODS, alpha: float = 0.1, stage1_stride: int = 1,
-                   progress: bool = True) -> pd.DataFrame:
+                   progress: bool = True, anchors: pd.DataFrame | None = None) -> pd.DataFrame:
     """The adaptive-CP table: one row per (split, predictor, k, method).
 
     Parameters
@@ -238,6 +259,9 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
     stage1_stride : int
         The ``stage1`` method (images at test time) runs on every ``stage1_stride``-th
         calibration and test anchor; its ``n_cal``/``n_test`` say so.
+    anchors : pandas.DataFrame, optional
+        The anchor table of ``participants`` and ``predictions`` (:func:`anchor_table`),
+        when the caller has it already; computed otherwise.
 
     Returns
     -------
@@ -261,12 +285,13 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         raise ValueError(f"methods: unknown {sorted(unknown)}; choose from {ADAPTIVE_METHODS}")
     if "stage1" in methods and backbone is None:
         raise ValueError("backbone: the stage1 method needs the image backbone")
+    cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
     rows = []
     jobs = [(s, p, int(k)) for s in splits for p in predictions for k in ks]
     for split, pname, k in tqdm(jobs, desc="adaptive table", disable=not progress):
         cal_pid, test_pids = splits[split]
-        cal = _frames_of(participants, [cal_pid], predictions[pname], k)
-        test = _frames_of(participants, list(test_pids), predictions[pname], k)
+        cal = _split_arrays(participants, cells, [cal_pid], pname, k)
+        test = _split_arrays(participants, cells, list(test_pids), pname, k)
         backend = next(p.backend for (vid, kk), p in predictions[pname].items() if kk == k)
         why = _unusable(len(cal["score"]), len(test["score"]))
         if why:
@@ -305,13 +330,15 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
             else:  # stage1: images at test time, on a strided subset
                 ci = np.arange(0, len(s_cal), int(stage1_stride))
                 ti = np.arange(0, len(s_test), int(stage1_stride))
-                e_cal = prepare_embeddings(_embed(backbone, [cal["refs"][i] for i in ci]), backbone.name)
-                e_test = prepare_embeddings(_embed(backbone, [test["refs"][i] for i in ti]), backbone.name)
+                e_cal = prepare_embeddings(_embed(backbone, anchor_refs(participants, cal["rows"].iloc[ci])),
+                                           backbone.name)
+                e_test = prepare_embeddings(_embed(backbone, anchor_refs(participants, test["rows"].iloc[ti])),
+                                            backbone.name)
                 sub = {name: v[ti] for name, v in strata.items()}
                 row = _cp_row(method, s_cal[ci], s_test[ti], models.stage1.sigma(e_cal),
                               models.stage1.sigma(e_test), sub, **args)
-            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
-                         "note": _quartile_note(row["n_test"])})
+            note = _notes(row.pop("_note"), _quartile_note(row["n_test"]))
+            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row, "note": note})
     table = pd.DataFrame(rows)
     if "mondrian_bins" not in table:            # one column set and order whichever methods ran
         table["mondrian_bins"] = np.nan
@@ -320,49 +347,16 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
 
 # -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------
 
-def _participant_arrays(participant, predictions: dict, k: int, kinds=("geodesic",)):
-    """Scores of every kind, true displacement at the anchor, fallback flags and causes.
-
-    Returns
-    -------
-    dict of str to numpy.ndarray, each shape (N,)
-        One per score kind (float), ``displacement`` (float), ``fallback`` (bool) and
-        ``fallback_cause`` (str, ``""`` where the anchor did not fall back), over the
-        participant's anchors in chronological order (videos in id order).
-    """
-    from .geometry import score as score_fn
-    from .predictors.base import CAUSE_DTYPE
-
-    cols = {kind: [] for kind in kinds}
-    disp, fallback, cause = [], [], []
-    for video in participant.videos:
-        pred = predictions.get((video.id, k))
-        if pred is None:
-            raise KeyError(f"no predictions for video {video.id} at k={k}")
-        if len(pred) == 0:
-            continue
-        for kind in kinds:
-            cols[kind].append(score_fn(pred.true, pred.pred, kind))
-        i = np.searchsorted(video.frames, pred.anchors)
-        disp.append(np.linalg.norm(video.poses.c[i] - video.poses.c[np.maximum(i - 1, 0)], axis=1))
-        fallback.append(pred.fallback)
-        cause.append(pred.fallback_cause)
-    out = {kind: np.concatenate(v or [np.empty(0)]) for kind, v in cols.items()}
-    out["displacement"] = np.concatenate(disp or [np.empty(0)])
-    out["fallback"] = np.concatenate(fallback or [np.zeros(0, bool)])
-    out["fallback_cause"] = np.concatenate(cause or [np.zeros(0, CAUSE_DTYPE)]).astype(CAUSE_DTYPE)
-    return out
-
-
 _GAP_METRICS = ("threshold", "coverage", "q4_own", "q4_identity", "q4_displacement", "radius_trans")
 
 
 def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
-              progress: bool = True) -> pd.DataFrame:
+              progress: bool = True, anchors: pd.DataFrame | None = None) -> pd.DataFrame:
     """Within-participant standard CP: one row per (participant, predictor, k).
 
     Each participant's anchors in chronological order (videos in id order); the first half
-    calibrates, the second half tests (DESIGN §5).
+    calibrates, the second half tests (DESIGN §5): the ``role`` column of the anchor table,
+    which ``anchors`` passes in when the caller has it (computed otherwise).
 
     Returns
     -------
@@ -376,32 +370,97 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
     """
     from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
 
+    cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
     rows = []
     jobs = [(pid, name, int(k)) for pid in participants for name in predictions for k in ks]
     for pid, name, k in tqdm(jobs, desc="gap table", disable=not progress):
-        arr = _participant_arrays(participants[pid], predictions[name], k)
-        s = arr["geodesic"]
-        half = len(s) // 2
-        cal, test = s[:half], s[half:]
+        cell = anchor_cell(cells, pid, name, k)
+        is_cal = (cell["role"] == "calibration").to_numpy()
+        s = cell["score_geodesic"].to_numpy(float)
+        disp = cell["displacement"].to_numpy(float)
+        n_fallback = int(cell["fallback"].astype(bool).sum())
+        cal, test = s[is_cal], s[~is_cal]
         backend = next(p.backend for (vid, kk), p in predictions[name].items() if kk == k)
         why = _unusable(len(cal), len(test))
         if why:
             rows.append(_nan_row(_GAP_METRICS, participant=pid, predictor=name, backend=backend, k=k,
-                                 n_cal=len(cal), n_test=len(test), n_fallback=int(arr["fallback"].sum()),
+                                 n_cal=len(cal), n_test=len(test), n_fallback=n_fallback,
                                  note=why))
             continue
-        cp = SplitCP(alpha).calibrate(cal)
+        cp = _calibrate(SplitCP(alpha), cal)
         covered = cp.covers(test)
         cov = float(covered.mean())
         rows.append({
             "participant": pid, "predictor": name, "backend": backend, "k": k, "n_cal": len(cal),
-            "n_test": len(test), "n_fallback": int(arr["fallback"].sum()), "threshold": cp.q_hat_,
+            "n_test": len(test), "n_fallback": n_fallback, "threshold": cp.q_hat_,
             "coverage": cov, "q4_own": float(stratified_coverage(covered, test).coverage.iloc[-1]),
             "q4_identity": q4_identity(cov),
-            "q4_displacement": float(stratified_coverage(covered, arr["displacement"][half:]).coverage.iloc[-1]),
-            "radius_trans": float(region_size(cp.q_hat_).translation), "note": _quartile_note(len(test)),
+            "q4_displacement": float(stratified_coverage(covered, disp[~is_cal]).coverage.iloc[-1]),
+            "radius_trans": float(region_size(cp.q_hat_).translation),
+            "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test))),
         })
     return pd.DataFrame(rows)
+
+
+def within_participant_regions(anchors: pd.DataFrame, alpha: float = 0.1) -> pd.DataFrame:
+    """Every anchor with the threshold of its within-participant standard CP and its covered flag.
+
+    Parameters
+    ----------
+    anchors : pandas.DataFrame
+        An anchor table (:func:`anchor_table`).
+    alpha : float
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``anchors`` plus ``threshold`` (the cell's conformal threshold on the geodesic score,
+        calibrated on its ``role == "calibration"`` rows; ``inf`` where they are too few, NaN
+        where there are none) and ``covered`` (``score_geodesic <= threshold``; meaningful on
+        the test rows, which :func:`gap_table` summarises).
+    """
+    from .conformal import SplitCP
+
+    out = anchors.copy()
+    out["threshold"] = np.nan
+    for _, rows in anchors.groupby(["participant", "predictor", "k"], sort=False):
+        cal = rows.loc[rows.role == "calibration", "score_geodesic"].to_numpy(float)
+        if len(cal):
+            with warnings.catch_warnings():   # an infinite threshold is reported by the tables' notes
+                warnings.simplefilter("ignore")
+                out.loc[rows.index, "threshold"] = SplitCP(alpha).calibrate(cal).q_hat_
+    out["covered"] = out["score_geodesic"] <= out["threshold"]
+    return out
+
+
+def quartile_coverage(rows: pd.DataFrame, stratifiers: dict, by=("participant", "predictor", "k")) -> pd.DataFrame:
+    """Coverage per quartile of each stratifier, per group of rows.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        Rows with a boolean ``covered`` column (e.g. the test rows of
+        :func:`within_participant_regions`).
+    stratifiers : dict of str to str
+        ``{label: column}``, e.g. ``{"own score": "score_geodesic", "displacement": "displacement"}``.
+    by : sequence of str
+        The grouping columns.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``*by, stratifier, quartile (1-4), n, coverage``.
+    """
+    from .conformal import stratified_coverage
+
+    out = []
+    for key, g in rows.groupby(list(by), sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        for label, col in stratifiers.items():
+            sc = stratified_coverage(g["covered"].to_numpy(bool), g[col].to_numpy(float))
+            out += [{**dict(zip(by, key)), "stratifier": label, "quartile": int(r.bin), "n": int(r.n),
+                     "coverage": float(r.coverage)} for r in sc.itertuples()]
+    return pd.DataFrame(out, columns=[*by, "stratifier", "quartile", "n", "coverage"])
 
 
 GEO_SPLIT = ("P06", ("P07", "P08"))
@@ -410,8 +469,11 @@ _GEO_METRICS = ("coverage", "q4_own", "q4_identity", "q4_displacement", "overlap
 
 
 def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
-                           split=GEO_SPLIT, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+                           split=GEO_SPLIT, progress: bool = True,
+                           anchors: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Geodesic against chordal and raw-vector scores on a cross-participant split.
+
+    ``anchors``: the anchor table (:func:`anchor_table`) when the caller has it.
 
     Returns
     -------
@@ -429,12 +491,15 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
 
     cal_pid, test_pids = split
     kinds = ("geodesic", "chordal", "vector")
+    cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
     rows, qrows = [], []
     jobs = [(name, int(k)) for name in predictions for k in ks]
     for name, k in tqdm(jobs, desc="geodesic vs euclidean", disable=not progress):
-        cal = _participant_arrays(participants[cal_pid], predictions[name], k, kinds)
-        parts = [_participant_arrays(participants[p], predictions[name], k, kinds) for p in test_pids]
-        test = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        cal_rows = anchor_cell(cells, cal_pid, name, k)
+        test_rows = anchor_cell(cells, list(test_pids), name, k)
+        cal = {kind: cal_rows[score_column(kind)].to_numpy(float) for kind in kinds}
+        test = {kind: test_rows[score_column(kind)].to_numpy(float) for kind in kinds}
+        test["displacement"] = test_rows["displacement"].to_numpy(float)
         why = _unusable(len(cal["geodesic"]), len(test["geodesic"]))
         if why:
             rows += [_nan_row(_GEO_METRICS, predictor=name, k=k, score=kind, n_cal=len(cal[kind]),
@@ -442,7 +507,8 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
             continue
         top = {kind: quantile_bins(test[kind], 4) == 3 for kind in kinds}
         for kind in kinds:
-            covered = SplitCP(alpha).calibrate(cal[kind]).covers(test[kind])
+            cp = _calibrate(SplitCP(alpha), cal[kind])
+            covered = cp.covers(test[kind])
             cov = float(covered.mean())
             rows.append({
                 "predictor": name, "k": k, "score": kind, "n_cal": len(cal[kind]), "n_test": len(test[kind]),
@@ -453,7 +519,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
                                           if top["geodesic"].any() else float("nan")),
                 "q4_mean_displacement": (float(test["displacement"][top[kind]].mean())
                                          if top[kind].any() else float("nan")),
-                "note": _quartile_note(len(test[kind])),
+                "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test[kind]))),
             })
             bins = quantile_bins(test[kind], 4)
             for q in range(4):

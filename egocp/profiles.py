@@ -71,9 +71,13 @@ class Profile:
 #: LightGlue as the profiles run it: ALIKED with its 192 strongest keypoints and the first four
 #: of LightGlue's nine layers, without early stopping (``benchmarks/bench_predictors.py --only
 #: lightglue-configs``: about 3x the anchors per second of DISK with 1024 keypoints on 2 cores at
-#: 228x128, with the same median rotation error and fallback rate on a High-motion video).
+#: 228x128, with the same median rotation error and fallback rate on a High-motion video), and an
+#: essential matrix from 20 inliers instead of 30: on P01, P03 and P07 of the default world (every
+#: 10th anchor) the fallbacks fall from 6.1% to 4.0% at k = 10 and from 26.4% to 21.2% at k = 30,
+#: the median rotation error where it did not fall back from 0.77 to 0.79 deg (k = 10) and from
+#: 1.14 to 1.22 deg (k = 30).
 FAST_LIGHTGLUE = {"features": "aliked", "max_keypoints": 192, "detection_threshold": 0.0, "n_layers": 4,
-                  "depth_confidence": -1}
+                  "depth_confidence": -1, "min_inliers": 20}
 
 PROFILES = {
     "quick": Profile(

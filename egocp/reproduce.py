@@ -31,9 +31,11 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pandas as pd
 from tqdm.auto import tqdm
 
 from . import __version__
+from .anchors import anchor_table
 from ._io import atomic_write, atomic_write_text
 from .profiles import Profile, get_profile
 from .site import PAPER_PARTICIPANTS
@@ -81,6 +83,11 @@ class Layout:
     @property
     def manifest(self) -> Path:
         return self.results / "run.json"
+
+    @property
+    def anchors(self) -> Path:
+        """The per-anchor table of the run (:func:`egocp.anchors.anchor_table`)."""
+        return self.results / "anchors.parquet"
 
 
 @dataclass
@@ -272,8 +279,13 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
     return root, load_epic_fields(root)
 
 
-def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, scheduler) -> dict:
+def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, scheduler,
+                    anchors: bool = False, meta: dict | None = None) -> dict:
     """Every predictor of the profile into the cache; returns what ran per predictor.
+
+    With ``anchors``, the per-anchor table of every predictor that ran
+    (:func:`egocp.anchors.anchor_table`, activity labels from the synthetic ``meta``) is
+    written to ``results/anchors.parquet`` (:func:`write_anchor_table`).
 
     Per predictor: ``config, backend, predictions`` (anchors over all horizons), ``fallback``
     (a fraction), ``fallback_by_cause`` (records ``{participant, k, anchors, fallback,
@@ -284,7 +296,7 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     from .predictors import FALLBACK_CAUSES, fallback_counts, fallback_table, predict_dataset
     from .world import predictor_accuracy
 
-    out = {}
+    out, tables = {}, []
     for name, config in profile.predictor_configs.items():
         t0 = time.perf_counter()
         try:
@@ -308,7 +320,17 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
         _log(f"  {name} [{out[name]['backend']}]: {n} predictions over {len(profile.horizons)} horizons, "
              f"{out[name]['fallback']:.1%} fell back to const-vel{f' ({why})' if why else ''}, "
              f"{out[name]['seconds']:.0f} s")
+        if anchors:
+            tables.append(anchor_table(dataset, {name: preds}, ks=profile.horizons, meta=meta))
+    if anchors and tables:
+        path = write_anchor_table(pd.concat(tables, ignore_index=True), layout.anchors)
+        _log(f"  per-anchor table: {sum(len(t) for t in tables)} rows -> {path}")
     return out
+
+
+def write_anchor_table(table: "pd.DataFrame", path: Path) -> Path:
+    """Write an anchor table as Parquet (pyarrow), atomically (temp file, then rename)."""
+    return atomic_write(path, lambda tmp: table.to_parquet(tmp, engine="pyarrow", index=False), suffix=".parquet.tmp")
 
 
 def world_report(root: Path, dataset: dict, predictors: dict) -> dict:
@@ -510,7 +532,13 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     t0 = time.perf_counter()
     _log(f"[3/5] predictions ({', '.join(prof.predictors)}; k = {', '.join(map(str, prof.horizons))}), "
          f"cached under {layout.cache}")
-    manifest["predictors"] = run_predictions(dataset, prof, layout, workers, scheduler)
+    meta = None
+    if data == "synthetic":
+        from .data.synthetic import read_metadata
+
+        meta = read_metadata(root)
+    manifest["predictors"] = run_predictions(dataset, prof, layout, workers, scheduler, anchors=True, meta=meta)
+    manifest["anchors"] = str(layout.anchors)
     stages["predictions"] = time.perf_counter() - t0
     if data == "synthetic":
         manifest["world"] = world_report(root, dataset, manifest["predictors"])

@@ -115,7 +115,7 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         root = Path(data)
         # a synthetic set given by its path is still synthetic (units, metadata)
         meta = read_metadata(root) if (root / METADATA_NAME).is_file() else None
-        return root, load_epic_fields(root, participants=wanted), meta
+        return root, load_epic_fields(root, participants=wanted, progress=False), meta
     root = Path(synthetic_root)
     if remove_stale_set(root):
         print(f"removed the synthetic set of an older generator under {root} (another world)")
@@ -138,7 +138,7 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         print(f"note: the existing set at {root} has {sorted(set(per_participant[p] for p in off))} frames per "
               f"participant for {off}, not {frames}; it is used as it is (choose another synthetic_root "
               f"or delete it to regenerate)")
-    return root, load_epic_fields(root, participants=wanted), meta
+    return root, load_epic_fields(root, participants=wanted, progress=False), meta
 
 
 _BAR = re.compile(r"\d+%\|")   # a tqdm progress-bar line

@@ -13,13 +13,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import egocp.data.epic_fields as epic_fields
-from egocp.data.epic_fields import (
-    _frame_source,
-    frame_number,
-    load_epic_fields,
-    read_epic_video,
-    write_epic_fields,
-)
+from egocp.data.epic_fields import frame_number, read_epic_video, write_epic_fields
+from egocp.data.loader import _frame_source, load_epic_fields
 from egocp.data.model import Camera, JpegFrames, Participant, Video, frame_name
 from egocp.geometry import Poses
 

@@ -351,17 +351,18 @@ def test_run_json_records_fallback_rates_by_cause(tiny, tmp_path, monkeypatch):
                for r in out["const-vel"]["fallback_by_cause"])
 
 
-def test_participant_arrays_carry_the_causes_and_tables_keep_their_numbers(tiny):
-    from egocp.experiments import _participant_arrays, gap_table
+def test_the_anchor_table_carries_the_causes_and_the_gap_table_counts_them(tiny):
+    from egocp.experiments import anchor_table, gap_table
 
     _, dataset = tiny
     preds = {"half": {(v.id, 10): HalfFallback().predict(v, 10) for p in dataset.values() for v in p.videos}}
-    arr = _participant_arrays(dataset["P02"], preds["half"], 10)
+    rows = anchor_table(dataset, preds)
+    rows = rows[rows.participant == "P02"]
     expected = np.concatenate([preds["half"][(v.id, 10)].fallback_cause for v in dataset["P02"].videos])
-    assert arr["fallback_cause"].tolist() == expected.tolist() and len(arr["fallback_cause"]) == len(arr["geodesic"])
-    assert ((arr["fallback_cause"] != "") == arr["fallback"]).all()
+    assert rows.fallback_cause.tolist() == expected.tolist()
+    assert ((rows.fallback_cause != "") == rows.fallback).all()
     gap = gap_table(dataset, preds, ks=[10], progress=False).set_index("participant")
-    assert gap.loc["P02", "n_fallback"] == int(arr["fallback"].sum())
+    assert gap.loc["P02", "n_fallback"] == int(rows.fallback.sum())
 
 
 # -- the content hash of a video ------------------------------------------------------------

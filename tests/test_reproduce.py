@@ -77,6 +77,27 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
 
 
 @pytest.mark.slow
+@pytest.mark.slow
+def test_the_per_anchor_table_holds_every_prediction_and_gives_table1(quick_study):
+    from egocp.conformal import SplitCP
+
+    anchors = pd.read_parquet(quick_study["results"] / "anchors.parquet")
+    run = json.loads((quick_study["results"] / "run.json").read_text())
+    assert run["anchors"].endswith("anchors.parquet")
+    counts = anchors.groupby("predictor").size()
+    assert {p: int(counts[p]) for p in PREDICTORS} == {p: run["predictors"][p]["predictions"] for p in PREDICTORS}
+    assert (anchors.activity != "").all()                      # synthetic: every anchor has its label
+    assert ((anchors.fallback_cause != "") == anchors.fallback).all()
+    # Table 1's coverage is a group-by over the table: recompute two cells from the rows
+    gap = pd.read_csv(quick_study["results"] / "gap.csv").set_index(["participant", "predictor", "k"])
+    for key in [("P07", "const-vel", 10), ("P02", "lightglue", 30)]:
+        cell = anchors[(anchors.participant == key[0]) & (anchors.predictor == key[1]) & (anchors.k == key[2])]
+        cal, test = cell[cell.role == "calibration"], cell[cell.role == "test"]
+        covered = SplitCP(0.1).calibrate(cal.score_geodesic.to_numpy()).covers(test.score_geodesic.to_numpy())
+        assert covered.mean() == pytest.approx(gap.loc[key, "coverage"])
+        assert int(cell.fallback.sum()) == gap.loc[key, "n_fallback"]
+
+
 def test_every_notebook_executed_without_errors_and_shows_figures(quick_study):
     pages = quick_study["pages"]
     expected = ["00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index"] + [f"gap/{p}" for p in PIDS]

@@ -5,7 +5,8 @@ Everything loads into :class:`Video` / :class:`Participant` with camera-to-world
 that one loader serves real and synthetic data.
 """
 
-from .epic_fields import find_epic_files, load_epic_fields, read_epic_video, write_epic_fields
+from .epic_fields import read_epic_video, write_epic_fields
+from .loader import find_epic_files, load_epic_fields
 from .model import Camera, FrameSource, JpegFrames, Participant, Video, frame_name, participant_of
 from .synthetic import make_synthetic
 from .trajectories import (

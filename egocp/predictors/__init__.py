@@ -13,23 +13,10 @@ from .cache import load_prediction, save_prediction, video_fingerprint
 from .const_vel import ConstantVelocity
 from .depth import MonoDepth2Predictor
 from .matching import LightGluePredictor, SiftPredictor, TwoViewPredictor, match_frames
+from .registry import REGISTRY as _REGISTRY  # noqa: F401  (the same dict: tests register stand-ins in it)
+from .registry import get_predictor
+from .run import predict_dataset
 from .summary import fallback_table
-
-_REGISTRY = {"const-vel": ConstantVelocity, "monodepth2": MonoDepth2Predictor, "sift": SiftPredictor,
-             "lightglue": LightGluePredictor}
-
-
-def get_predictor(name: str, **config) -> Predictor:
-    """A predictor by name (``"const-vel"``, ``"sift"``, ``"lightglue"``, ``"monodepth2"``),
-    configured with keyword arguments."""
-    try:
-        cls = _REGISTRY[name]
-    except KeyError:
-        raise ValueError(f"predictor: unknown name {name!r}; available: {sorted(_REGISTRY)}") from None
-    return cls(**config)
-
-
-from .run import predict_dataset  # noqa: E402  (uses get_predictor)
 
 
 __all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors",

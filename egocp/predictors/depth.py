@@ -617,10 +617,13 @@ class MonoDepth2Predictor(Predictor):
         :func:`~egocp.predictors.matching.match_frames` uses); a dict is a matcher's
         ``config()`` (``{"matcher": "sift", "nfeatures": ...}``), as :meth:`config` returns it.
     min_inliers : int
-        PnP inliers needed (fewer: const-vel fallback). 12: a 3-D-to-2-D pose has six
-        unknowns, and on the synthetic kitchens (generator 2.0, four participants, every 10th
-        anchor) 12 instead of 20 cut the fallbacks at k = 10 from 12.6% to 7.5% (k = 30: 28% to
-        21%) with the same median rotation error where PnP succeeded (0.23-0.32 deg).
+        PnP inliers needed (fewer: const-vel fallback). 6: a 3-D-to-2-D pose has six
+        unknowns and RANSAC's minimal set is four points. On the synthetic kitchens (generator
+        2.0, the High-motion P01 and P07, every 10th anchor) 12 / 8 / 6 inliers fall back on
+        10.9% / 5.7% / 4.1% of the anchors at k = 10 (k = 30: 31.7% / 25.8% / 22.3%) while the
+        median rotation error where PnP succeeded moves from 0.30 to 0.31 and 0.32 deg (p90
+        0.96 / 1.14 / 1.26 deg): a fallback's const-vel guess is far worse (median 3 deg at
+        k = 10), so the lower bar gives the better column.
     threshold : float
         USAC inlier threshold (reprojection error, pixels).
     confidence, max_iters : float, int
@@ -661,7 +664,7 @@ class MonoDepth2Predictor(Predictor):
     progress_min_frames = 300
 
     def __init__(self, depth="auto", weights_dir=None, weights_sha256: str | None = None, device: str = "cpu",
-                 matcher=None, min_inliers: int = 12, threshold: float = 1.5, confidence: float = 0.999,
+                 matcher=None, min_inliers: int = 6, threshold: float = 1.5, confidence: float = 0.999,
                  max_iters: int = 2000, refine: bool = True, edge_tol: float = 0.05, scale: str = "auto",
                  scale_lag: int = 10, scale_window: int = 300, seed: int = 0, progress: bool = True,
                  anchor_stride: int = 1, scale_stride: int = 1):

@@ -21,13 +21,12 @@ from tqdm.auto import tqdm
 from ..data.model import Participant, Video
 from .base import Prediction
 from .cache import cache_path, load_prediction, save_prediction, video_fingerprint
+from .registry import get_predictor
 
 __all__ = ["predict_dataset", "run_video_job"]
 
 
 def _make(name: str, config: dict):
-    from . import get_predictor
-
     return get_predictor(name, **{k: v for k, v in config.items() if k != "name"})
 
 

@@ -1,0 +1,216 @@
+"""The per-anchor table: one row per (participant, video, predictor, k, anchor).
+
+Every result of the study is a summary of prediction errors at anchors. This module computes
+them once, as a tidy :class:`pandas.DataFrame`, and the tables of :mod:`egocp.experiments`,
+the notebooks and ``results/anchors.parquet`` are group-bys and filters over it:
+
+>>> anchors = anchor_table(dataset, predictions)                       # doctest: +SKIP
+>>> anchors[(anchors.predictor == "lightglue") & anchors.fallback]     # doctest: +SKIP
+
+Row order is the study's chronological order (DESIGN §5): participants as given, then
+predictor, horizon, videos in id order and anchors in frame order, so that within one
+(participant, predictor, k) the first half of the rows is the within-participant calibration
+set. Features of a model join on ``(video, anchor)`` (:func:`anchor_features`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .geometry import SCORE_KINDS, rotation_angle
+from .geometry import score as score_fn
+
+__all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
+           "anchor_refs", "score_column"]
+
+#: The columns of :func:`anchor_table`, in order (``activity`` only where labels are known).
+ANCHOR_COLUMNS = ("participant", "video", "predictor", "backend", "k", "anchor", "order", "role",
+                  "score_geodesic", "score_chordal", "score_vector", "rot_err_deg", "centre_err",
+                  "displacement", "fallback", "fallback_cause", "activity",
+                  "true_cx", "true_cy", "true_cz", "pred_cx", "pred_cy", "pred_cz")
+
+
+def score_column(kind: str) -> str:
+    """The anchor-table column of a score kind (``"geodesic"`` -> ``"score_geodesic"``)."""
+    if kind not in SCORE_KINDS:
+        raise ValueError(f"kind: expected one of {SCORE_KINDS}, got {kind!r}")
+    return f"score_{kind}"
+
+
+def _video_rows(participant_id, video, pred, name, activity) -> dict:
+    i = np.searchsorted(video.frames, pred.anchors)
+    prev = np.maximum(i - 1, 0)
+    rows = {
+        "participant": participant_id, "video": video.id, "predictor": name, "backend": pred.backend,
+        "k": int(pred.k), "anchor": np.asarray(pred.anchors, dtype=np.int64),
+        **{score_column(kind): score_fn(pred.true, pred.pred, kind) for kind in SCORE_KINDS},
+        "rot_err_deg": np.degrees(rotation_angle(pred.true.R, pred.pred.R, check=False)),
+        "centre_err": np.linalg.norm(pred.pred.c - pred.true.c, axis=1),
+        "displacement": np.linalg.norm(video.poses.c[i] - video.poses.c[prev], axis=1),
+        "fallback": np.asarray(pred.fallback, dtype=bool),
+        "fallback_cause": np.asarray(pred.fallback_cause, dtype=str),
+        **{f"true_c{a}": pred.true.c[:, j] for j, a in enumerate("xyz")},
+        **{f"pred_c{a}": pred.pred.c[:, j] for j, a in enumerate("xyz")},
+    }
+    if activity is not None:
+        rows["activity"] = activity(video.id, pred.anchors)
+    return rows
+
+
+def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | None = None) -> pd.DataFrame:
+    """Every anchor of every predictor and horizon with its scores, errors and flags.
+
+    Parameters
+    ----------
+    participants : dict of str to Participant
+        The study's participants; their videos in id order.
+    predictions : dict of str to dict
+        ``{predictor name: {(video id, k): Prediction}}`` (:func:`egocp.predictors.predict_dataset`).
+    ks : iterable of int, optional
+        Horizons to include; default every horizon in ``predictions``.
+    meta : dict, optional
+        The synthetic set's metadata (``egocp_synthetic.json``): adds each anchor's activity
+        label (for analysis only, never a model input).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per anchor, columns :data:`ANCHOR_COLUMNS`:
+
+        - ``participant, video, predictor, backend, k`` (k in frames), ``anchor`` (frame
+          number ``i``; the target is frame ``i + k``);
+        - ``order``: position in the chronological order of its (participant, predictor, k),
+          ``role``: ``"calibration"`` for the first half (``order < n // 2``), else ``"test"``
+          (the within-participant protocol);
+        - ``score_geodesic, score_chordal, score_vector``: the scores with ``w_rot = w_trans =
+          1`` (scene units); ``rot_err_deg``: rotation error (degrees); ``centre_err``: camera
+          centre error (scene units); ``displacement``: true ``||c_i - c_{i-1}||`` (0 at a
+          video's first frame);
+        - ``fallback`` (bool) and ``fallback_cause`` (``""`` where it did not fall back);
+        - ``activity``: the synthetic world's label at the anchor, ``""`` without ``meta``;
+        - ``true_cx, true_cy, true_cz, pred_cx, pred_cy, pred_cz``: true and predicted camera
+          centre of the target frame ``i + k`` (scene units, the video's world frame).
+
+    Raises
+    ------
+    KeyError
+        Where a video of ``participants`` has no prediction at a requested horizon.
+    """
+    activity = None
+    if meta is not None and any("activity_runs" in v for p in meta.get("participants", {}).values()
+                                for v in p.get("videos", {}).values()):
+        from .data.synthetic import activity_labels
+
+        def activity(video_id, frames):
+            return activity_labels(meta, video_id, frames)
+
+    blocks = []
+    for name, preds in predictions.items():
+        horizons = sorted({int(k) for _, k in preds}) if ks is None else [int(k) for k in ks]
+        for pid, participant in participants.items():
+            for k in horizons:
+                for video in participant.videos:
+                    pred = preds.get((video.id, k))
+                    if pred is None:
+                        raise KeyError(f"predictor {name}: no predictions for video {video.id} at k={k}")
+                    if len(pred):
+                        blocks.append(pd.DataFrame(_video_rows(pid, video, pred, name, activity)))
+    if not blocks:
+        return _empty()
+    table = pd.concat(blocks, ignore_index=True)
+    if "activity" not in table:
+        table["activity"] = ""
+    cell = table.groupby(["participant", "predictor", "k"], sort=False)
+    table["order"] = cell.cumcount().astype(np.int64)
+    n = cell["anchor"].transform("size")
+    table["role"] = np.where(table["order"] < n // 2, "calibration", "test")
+    # rows grouped by predictor first, then participant and k (the tables' job order)
+    table["_p"] = table["predictor"].map({p: j for j, p in enumerate(predictions)})
+    table["_q"] = table["participant"].map({p: j for j, p in enumerate(participants)})
+    table = table.sort_values(["_p", "_q", "k", "order"], kind="stable").drop(columns=["_p", "_q"])
+    return table[list(ANCHOR_COLUMNS)].reset_index(drop=True)
+
+
+def _empty() -> pd.DataFrame:
+    dtypes = {"k": np.int64, "anchor": np.int64, "order": np.int64, "fallback": bool}
+    return pd.DataFrame({c: pd.Series(dtype=dtypes.get(c, float if c.startswith(("score", "rot", "centre", "disp", "true_c", "pred_c"))
+                                                      else object)) for c in ANCHOR_COLUMNS})
+
+
+def anchor_cells(anchors: pd.DataFrame) -> dict:
+    """``{(participant, predictor, k): rows}`` of an anchor table, each in chronological order."""
+    return {key: rows for key, rows in anchors.groupby(["participant", "predictor", "k"], sort=False)}
+
+
+def anchor_cell(cells: dict, participants, predictor: str, k: int, columns=None) -> pd.DataFrame:
+    """The rows of one or more participants for one predictor and horizon, in the given order.
+
+    Parameters
+    ----------
+    cells : dict
+        From :func:`anchor_cells`.
+    participants : str or iterable of str
+    predictor : str
+    k : int
+    columns : list of str, optional
+        The columns of an empty result (default :data:`ANCHOR_COLUMNS`).
+    """
+    pids = [participants] if isinstance(participants, str) else list(participants)
+    parts = [cells[(p, predictor, int(k))] for p in pids if (p, predictor, int(k)) in cells]
+    if not parts:
+        return pd.DataFrame(columns=list(columns or ANCHOR_COLUMNS))
+    return pd.concat(parts) if len(parts) > 1 else parts[0]
+
+
+def _by_video(rows: pd.DataFrame):
+    """Contiguous (video id, positions, anchors) blocks of ``rows`` in row order."""
+    vids = rows["video"].to_numpy()
+    anchors = rows["anchor"].to_numpy()
+    if len(vids) == 0:
+        return
+    cuts = np.flatnonzero(vids[1:] != vids[:-1]) + 1
+    for start, stop in zip(np.r_[0, cuts], np.r_[cuts, len(vids)]):
+        yield vids[start], np.arange(start, stop), anchors[start:stop]
+
+
+def _videos_of(participants: dict) -> dict:
+    return {v.id: v for p in participants.values() for v in p.videos}
+
+
+def anchor_features(participants: dict, rows: pd.DataFrame, leaky: bool = False) -> np.ndarray:
+    """The 20 kinematic features of the anchors in ``rows`` (row order).
+
+    Parameters
+    ----------
+    participants : dict of str to Participant
+        Where the rows' videos come from.
+    rows : pandas.DataFrame
+        Rows of :func:`anchor_table` (``video, anchor`` and, for ``leaky``, ``k``).
+    leaky : bool
+        The leakage ablation's features that see poses up to ``i + k``
+        (:func:`egocp.difficulty.kinematic_features`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (len(rows), 20)
+    """
+    from .difficulty import FEATURE_NAMES, kinematic_features
+
+    videos = _videos_of(participants)
+    out = np.zeros((len(rows), len(FEATURE_NAMES)))
+    ks = rows["k"].to_numpy() if leaky else None
+    for vid, pos, anchors in _by_video(rows):
+        if leaky:
+            for k in np.unique(ks[pos]):
+                m = ks[pos] == k
+                out[pos[m]] = kinematic_features(videos[vid], anchors[m], leaky=True, k=int(k))
+        else:
+            out[pos] = kinematic_features(videos[vid], anchors)
+    return out
+
+
+def anchor_refs(participants: dict, rows: pd.DataFrame) -> list:
+    """``(Video, frame)`` of every row, for an image backbone (:meth:`Backbone.embed`)."""
+    videos = _videos_of(participants)
+    return [(videos[v], int(a)) for v, a in zip(rows["video"], rows["anchor"])]

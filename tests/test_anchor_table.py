@@ -1,0 +1,189 @@
+"""The per-anchor table and the study tables computed from it.
+
+The tables must give the numbers the loops before the anchor table gave: the reference CSVs in
+``tests/data/reference_tables`` were written by ``tests/reference_tables.py`` from that code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import reference_tables as ref
+from egocp.anchors import ANCHOR_COLUMNS, anchor_cells, anchor_features, anchor_table
+from egocp.experiments import adaptive_table, gap_table, geo_vs_euclidean_table
+from egocp.geometry import geodesic_score
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return ref.study_inputs(tmp_path_factory.mktemp("reference"))
+    finally:
+        torch.set_num_threads(n)
+
+
+def assert_same_table(new: pd.DataFrame, name: str):
+    old = pd.read_csv(ref.REFERENCE / f"{name}.csv", keep_default_na=False, na_values=[""])
+    assert list(new.columns) == list(old.columns)
+    assert len(new) == len(old)
+    for col in old.columns:
+        a, b = new[col].reset_index(drop=True), old[col]
+        numeric = [pd.api.types.is_numeric_dtype(x) and not pd.api.types.is_bool_dtype(x) for x in (a, b)]
+        if all(numeric):
+            np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), rtol=1e-8, atol=1e-9,
+                                       equal_nan=True, err_msg=f"{name}.csv column {col}")
+        else:
+            def text(x):
+                return ["" if pd.isna(v) else str(v) for v in x]
+
+            if col == "note":   # notes may only have gained the infinite-threshold remark
+                assert all(o in n and (n == o or "infinite threshold" in n) for n, o in zip(text(a), text(b))), name
+            else:
+                assert text(a) == text(b), f"{name}.csv column {col}"
+
+
+def test_one_row_per_anchor_with_every_column(inputs):
+    data, predictions, _, _ = inputs
+    table = anchor_table(data, predictions)
+    assert tuple(table.columns) == ANCHOR_COLUMNS
+    n = sum(len(p) for preds in predictions.values() for p in preds.values())
+    assert len(table) == n
+    assert not table.duplicated(["video", "predictor", "k", "anchor"]).any()
+    # scores agree with the geometry module, row by row
+    pred = predictions["strided"][(data["P07"].videos[0].id, 10)]
+    rows = table[(table.video == pred.video_id) & (table.predictor == "strided") & (table.k == 10)]
+    np.testing.assert_array_equal(rows.anchor.to_numpy(), pred.anchors)
+    np.testing.assert_allclose(rows.score_geodesic.to_numpy(), geodesic_score(pred.true, pred.pred))
+    np.testing.assert_array_equal(rows.fallback.to_numpy(), pred.fallback)
+    assert (rows.fallback_cause.to_numpy() == pred.fallback_cause).all()
+    assert (rows.fallback_cause[rows.fallback] != "").all() and (rows.fallback_cause[~rows.fallback] == "").all()
+
+
+def test_roles_split_each_participant_in_time_order(inputs):
+    data, predictions, _, _ = inputs
+    table = anchor_table(data, predictions)
+    for (pid, name, k), cell in anchor_cells(table).items():
+        n = len(cell)
+        assert (cell.order.to_numpy() == np.arange(n)).all()
+        assert (cell.role.to_numpy()[: n // 2] == "calibration").all()
+        assert (cell.role.to_numpy()[n // 2:] == "test").all()
+        # chronological: videos in id order, anchors increasing within a video
+        vids = cell.video.to_numpy()
+        assert list(dict.fromkeys(vids)) == sorted(set(vids))
+        for v in set(vids):
+            assert np.all(np.diff(cell.anchor.to_numpy()[vids == v]) > 0)
+
+
+def test_rotation_and_centre_errors_in_degrees_and_scene_units(inputs):
+    data, predictions, _, _ = inputs
+    table = anchor_table(data, predictions, ks=[10])
+    assert set(table.k) == {10}
+    assert (table.rot_err_deg >= 0).all() and (table.rot_err_deg <= 180).all()
+    # with unit weights the squared geodesic score is at least the squared centre error
+    assert (table.score_geodesic ** 2 >= table.centre_err ** 2 - 1e-6).all()
+
+
+def test_activity_labels_join_from_the_synthetic_metadata(inputs, tmp_path):
+    from egocp.data import load_epic_fields, make_synthetic
+    from egocp.data.synthetic import read_metadata
+    from egocp.predictors import predict_dataset
+
+    make_synthetic(tmp_path, participants=["P02"], frames=300, seed=0, render=False, progress=False)
+    data = load_epic_fields(tmp_path)
+    preds = {"const-vel": predict_dataset(data, "const-vel", ks=[10], cache_dir=None, workers=1, progress=False)}
+    plain = anchor_table(data, preds)
+    labelled = anchor_table(data, preds, meta=read_metadata(tmp_path))
+    assert (plain.activity == "").all()
+    assert (labelled.activity != "").all()
+    assert labelled.drop(columns="activity").equals(plain.drop(columns="activity"))
+
+
+def test_a_missing_prediction_names_the_video(inputs):
+    data, predictions, _, _ = inputs
+    broken = {"const-vel": {key: p for key, p in predictions["const-vel"].items() if key != ("P06_01", 10)}}
+    with pytest.raises(KeyError, match="P06_01"):
+        anchor_table(data, broken)
+
+
+def test_features_join_on_video_and_anchor(inputs):
+    from egocp.difficulty import kinematic_features
+
+    data, predictions, _, _ = inputs
+    table = anchor_table(data, predictions, ks=[20])
+    rows = table[table.participant == "P08"]
+    feats = anchor_features(data, rows)
+    video = data["P08"].videos[1]
+    m = (rows.video == video.id).to_numpy()
+    np.testing.assert_allclose(feats[m], kinematic_features(video, rows.anchor.to_numpy()[m]))
+    leaky = anchor_features(data, rows, leaky=True)
+    np.testing.assert_allclose(leaky[m], kinematic_features(video, rows.anchor.to_numpy()[m], leaky=True, k=20))
+
+
+def test_gap_table_keeps_its_numbers(inputs):
+    data, predictions, _, _ = inputs
+    assert_same_table(gap_table(data, predictions, ks=ref.KS, progress=False), "gap")
+
+
+def test_geo_vs_euclidean_tables_keep_their_numbers(inputs):
+    data, predictions, _, _ = inputs
+    geo, quartiles = geo_vs_euclidean_table(data, predictions, ks=ref.KS, progress=False)
+    assert_same_table(geo, "geo")
+    assert_same_table(quartiles, "geo_quartiles")
+
+
+def test_adaptive_table_keeps_its_numbers(inputs):
+    data, predictions, backbone, models = inputs
+    table = adaptive_table(data, predictions, models, backbone, ks=ref.KS, stage1_stride=4, progress=False)
+    assert_same_table(table, "adaptive")
+
+
+def test_tables_accept_a_precomputed_anchor_table(inputs):
+    data, predictions, _, _ = inputs
+    anchors = anchor_table(data, predictions)
+    pd.testing.assert_frame_equal(gap_table(data, predictions, ks=ref.KS, progress=False, anchors=anchors),
+                                  gap_table(data, predictions, ks=ref.KS, progress=False))
+
+
+def test_within_participant_regions_give_the_gap_tables_coverage(inputs):
+    from egocp.experiments import quartile_coverage, within_participant_regions
+
+    data, predictions, _, _ = inputs
+    regions = within_participant_regions(anchor_table(data, predictions), alpha=0.1)
+    gap = gap_table(data, predictions, ks=ref.KS, progress=False).set_index(["participant", "predictor", "k"])
+    test = regions[regions.role == "test"]
+    by_cell = test.groupby(["participant", "predictor", "k"]).agg(coverage=("covered", "mean"),
+                                                                  threshold=("threshold", "first"))
+    np.testing.assert_allclose(by_cell.coverage, gap.loc[by_cell.index, "coverage"])
+    np.testing.assert_allclose(by_cell.threshold, gap.loc[by_cell.index, "threshold"])
+    strata = quartile_coverage(test, {"own score": "score_geodesic", "displacement": "displacement"})
+    top = strata[(strata.quartile == 4) & (strata.stratifier == "displacement")].set_index(
+        ["participant", "predictor", "k"])
+    np.testing.assert_allclose(top.coverage, gap.loc[top.index, "q4_displacement"])
+    own = strata[(strata.quartile == 4) & (strata.stratifier == "own score")].set_index(
+        ["participant", "predictor", "k"])
+    np.testing.assert_allclose(own.coverage, gap.loc[own.index, "q4_own"])
+    assert (strata.groupby(["participant", "predictor", "k", "stratifier"]).n.sum()
+            == test.groupby(["participant", "predictor", "k"]).size().reindex(
+                strata.groupby(["participant", "predictor", "k", "stratifier"]).n.sum().index.droplevel(3))
+            .to_numpy()).all()
+
+
+def test_an_infinite_threshold_is_a_note_not_a_warning(inputs):
+    import warnings
+
+    data, predictions, _, _ = inputs
+    few = {"few": {key: p.subset(slice(0, 3)) for key, p in predictions["const-vel"].items()}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                     # no warning reaches the caller
+        gap = gap_table(data, few, ks=[10], progress=False)
+    row = gap.set_index("participant").loc["P01"]
+    assert np.isinf(row.threshold) and row.coverage == 1.0
+    assert "infinite threshold" in row.note and "vacuous" in row.note
