@@ -58,6 +58,16 @@ def _video_rows(participant_id, video, pred, name, activity) -> dict:
     return rows
 
 
+def _activity_labeller(meta: dict | None):
+    """``labels(video_id, frames)`` from a synthetic set's metadata, or None without labels."""
+    if meta is None or not any("activity_runs" in v for p in meta.get("participants", {}).values()
+                               for v in p.get("videos", {}).values()):
+        return None
+    from .data.synthetic import activity_labels
+
+    return lambda video_id, frames: activity_labels(meta, video_id, frames)
+
+
 def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | None = None) -> pd.DataFrame:
     """Every anchor of every predictor and horizon with its scores, errors and flags.
 
@@ -97,14 +107,7 @@ def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | No
     KeyError
         Where a video of ``participants`` has no prediction at a requested horizon.
     """
-    activity = None
-    if meta is not None and any("activity_runs" in v for p in meta.get("participants", {}).values()
-                                for v in p.get("videos", {}).values()):
-        from .data.synthetic import activity_labels
-
-        def activity(video_id, frames):
-            return activity_labels(meta, video_id, frames)
-
+    labels = _activity_labeller(meta)
     blocks = []
     for name, preds in predictions.items():
         horizons = sorted({int(k) for _, k in preds}) if ks is None else [int(k) for k in ks]
@@ -115,7 +118,7 @@ def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | No
                     if pred is None:
                         raise KeyError(f"predictor {name}: no predictions for video {video.id} at k={k}")
                     if len(pred):
-                        blocks.append(pd.DataFrame(_video_rows(pid, video, pred, name, activity)))
+                        blocks.append(pd.DataFrame(_video_rows(pid, video, pred, name, labels)))
     if not blocks:
         return _empty()
     table = pd.concat(blocks, ignore_index=True)

@@ -20,7 +20,7 @@ from .geometry.validation import as_scores
 from .predictors import get_predictor
 
 __all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "gap_table",
-           "geo_vs_euclidean_table", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
+           "geo_vs_euclidean_table", "adaptive_regions", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
            "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS"]
 
 
@@ -209,29 +209,141 @@ def _split_arrays(participants: dict, cells: dict, pids, name: str, k: int, feat
     return out
 
 
-def _cp_row(method, s_cal, s_test, sig_cal, sig_test, strata, kind, w_rot, w_trans, alpha, bins=None):
-    from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
+def _method_region(method, cal, test, models, participants, backbone, alpha, stage1_stride):
+    """One method's regions on one split: ``(test positions, radius, sigma or None, cp, extra)``.
 
+    ``cal`` and ``test`` are :func:`_split_arrays`; ``test positions`` index the test rows
+    (every one, or the stage1 subset); ``radius`` is the threshold on the geodesic score of
+    each of those frames; ``extra`` holds ``mondrian_bins`` for Mondrian CP.
+    """
+    from .conformal import assign_bins, fit_bin_edges
+    from .difficulty.pipeline import _embed, prepare_embeddings
+
+    s_cal, n_test = cal["score"], len(test["score"])
+    every = np.arange(n_test)
     cp = SplitCP(alpha)
-    if bins is not None:
-        _calibrate(cp, s_cal, sigma=None, bins=bins[0])
-        radius = cp.threshold(bins=bins[1])
-    elif sig_cal is None:
+    if method == "std-cp":
         _calibrate(cp, s_cal)
-        radius = cp.threshold(n=len(s_test))
+        return every, cp.threshold(n=n_test), None, cp, {}
+    if method == "mondrian":
+        bridge_cal, bridge_test = models.bridge.sigma(cal["feat"]), models.bridge.sigma(test["feat"])
+        edges = fit_bin_edges(bridge_cal, 4)
+        b_cal, b_test = assign_bins(bridge_cal, edges), assign_bins(bridge_test, edges)
+        # tied sigmas (many at the floor) leave calibration bins empty: a test frame in such
+        # a bin joins the nearest calibration bin below it (bins are merged, never dropped)
+        present = np.unique(b_cal)
+        b_test = present[np.clip(np.searchsorted(present, b_test, side="right") - 1, 0, None)]
+        _calibrate(cp, s_cal, sigma=None, bins=b_cal)
+        return every, cp.threshold(bins=b_test), None, cp, {"mondrian_bins": int(len(present))}
+    if method == "stage1":   # images at test time, on a strided subset
+        ci, ti = np.arange(0, len(s_cal), int(stage1_stride)), np.arange(0, n_test, int(stage1_stride))
+        e_cal = prepare_embeddings(_embed(backbone, anchor_refs(participants, cal["rows"].iloc[ci])), backbone.name)
+        e_test = prepare_embeddings(_embed(backbone, anchor_refs(participants, test["rows"].iloc[ti])),
+                                    backbone.name)
+        sig_test = models.stage1.sigma(e_test)
+        _calibrate(cp, s_cal[ci], sigma=models.stage1.sigma(e_cal))
+        return ti, cp.threshold(sigma=sig_test), sig_test, cp, {}
+    if method == "oracle":
+        sig_cal = np.maximum(s_cal, models.sigma_floor)
+        sig_test = np.maximum(test["score"], models.sigma_floor)
     else:
-        _calibrate(cp, s_cal, sigma=sig_cal)
-        radius = cp.threshold(sigma=sig_test)
-    covered = s_test <= radius
+        model = {"bridge": models.bridge, "kinematic": models.kinematic, "bridge-leaky": models.bridge_leaky}[method]
+        key = "leaky" if method == "bridge-leaky" else "feat"
+        sig_cal, sig_test = model.sigma(cal[key]), model.sigma(test[key])
+    _calibrate(cp, s_cal, sigma=sig_cal)
+    return every, cp.threshold(sigma=sig_test), sig_test, cp, {}
+
+
+def _check_methods(methods, backbone):
+    unknown = set(methods) - set(ADAPTIVE_METHODS)
+    if unknown:
+        raise ValueError(f"methods: unknown {sorted(unknown)}; choose from {ADAPTIVE_METHODS}")
+    if "stage1" in methods and backbone is None:
+        raise ValueError("backbone: the stage1 method needs the image backbone")
+
+
+def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride):
+    """Every method's per-frame regions on one split, as one DataFrame, and per-method facts."""
+    from .conformal import region_size
+
+    rows = test["rows"]
+    bridge_test = models.bridge.sigma(test["feat"])
+    parts, facts = [], {}
+    for method in methods:
+        idx, radius, sigma, cp, extra = _method_region(method, cal, test, models, participants, backbone, alpha,
+                                                       stage1_stride)
+        radius = np.broadcast_to(np.asarray(radius, float), idx.shape)
+        size = region_size(radius, "geodesic", 1.0, 1.0)
+        sub = rows.iloc[idx]
+        parts.append(pd.DataFrame({
+            "method": method, "participant": sub["participant"].to_numpy(), "video": sub["video"].to_numpy(),
+            "anchor": sub["anchor"].to_numpy(), "score_geodesic": test["score"][idx],
+            "displacement": test["disp"][idx], "bridge_sigma": bridge_test[idx],
+            "sigma": np.full(len(idx), np.nan) if sigma is None else sigma,
+            "radius": radius, "radius_deg": np.broadcast_to(size.rotation_deg, idx.shape).astype(float),
+            "radius_trans": np.broadcast_to(size.translation, idx.shape).astype(float),
+            "covered": test["score"][idx] <= radius}))
+        n_cal = len(cal["score"]) if method != "stage1" else len(range(0, len(cal["score"]), int(stage1_stride)))
+        facts[method] = {"n_cal": n_cal, "note": _infinite_note(cp, alpha), **extra}
+    return pd.concat(parts, ignore_index=True), facts
+
+
+def adaptive_regions(participants: dict, predictions: dict, models, split, predictor: str, k: int,
+                     backbone=None, methods=ADAPTIVE_METHODS, alpha: float = 0.1, stage1_stride: int = 1,
+                     anchors: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Each test frame's region under every adaptive method, on one split, predictor and horizon.
+
+    Parameters
+    ----------
+    participants, predictions, models, backbone, methods, alpha, stage1_stride, anchors
+        As :func:`adaptive_table`.
+    split : tuple
+        ``(calibration participant, test participants)``, e.g. ``ADAPTIVE_SPLITS["cal-P06"]``.
+    predictor : str
+    k : int
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (method, test anchor): ``method, participant, video, anchor,
+        score_geodesic, displacement, bridge_sigma`` (the Bridge's sigma, the strata of
+        ``q4_sigma``), ``sigma`` (the method's own sigma; NaN for standard and Mondrian CP),
+        ``radius`` (threshold on the geodesic score, scene units), ``radius_deg`` and
+        ``radius_trans`` (the region's rotation and translation extents) and ``covered``.
+        Test anchors in chronological order; the ``stage1`` rows on its strided subset.
+        :func:`adaptive_table` summarises exactly these rows.
+
+    Raises
+    ------
+    ValueError
+        Where the split has no calibration or no test anchors for this predictor and horizon.
+    """
+    _check_methods(methods, backbone)
+    cells = anchor_cells(anchor_table(participants, predictions, [k]) if anchors is None else anchors)
+    cal_pid, test_pids = split
+    cal = _split_arrays(participants, cells, [cal_pid], predictor, k)
+    test = _split_arrays(participants, cells, list(test_pids), predictor, k)
+    why = _unusable(len(cal["score"]), len(test["score"]))
+    if why:
+        raise ValueError(f"split {split}, {predictor} k={k}: {why}")
+    return _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride)[0]
+
+
+def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
+    """One adaptive-table row from one method's per-frame regions."""
+    from .conformal import q4_identity, stratified_coverage
+
+    covered = regions["covered"].to_numpy(bool)
     cov = float(covered.mean())
-    top = {name: float(stratified_coverage(covered, values).coverage.iloc[-1]) for name, values in strata.items()}
-    size = region_size(radius, kind, w_rot, w_trans)
-    return {"method": method, "n_cal": len(s_cal), "n_test": len(s_test), "coverage": cov,
-            "q4_own": float(stratified_coverage(covered, s_test).coverage.iloc[-1]),
-            "q4_identity": q4_identity(cov), "q4_sigma": top["sigma"], "q4_displacement": top["displacement"],
-            "radius_median": float(np.median(radius)),
-            "radius_deg_median": float(np.median(size.rotation_deg)),
-            "radius_trans_median": float(np.median(size.translation)), "_note": _infinite_note(cp, alpha)}
+
+    def top(col):
+        return float(stratified_coverage(covered, regions[col].to_numpy(float)).coverage.iloc[-1])
+
+    return {"method": method, "n_cal": int(n_cal), "n_test": len(regions), "coverage": cov,
+            "q4_own": top("score_geodesic"), "q4_identity": q4_identity(cov), "q4_sigma": top("bridge_sigma"),
+            "q4_displacement": top("displacement"), "radius_median": float(regions["radius"].median()),
+            "radius_deg_median": float(regions["radius_deg"].median()),
+            "radius_trans_median": float(regions["radius_trans"].median())}
 
 
 def adaptive_table(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
@@ -277,14 +389,8 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         ``mondrian_bins`` is the number of sigma bins Mondrian CP used after merging bins
         left empty by tied sigmas (at most 4; missing for the other methods).
     """
-    from .difficulty.pipeline import _embed, prepare_embeddings
-
     splits = ADAPTIVE_SPLITS if splits is None else splits
-    unknown = set(methods) - set(ADAPTIVE_METHODS)
-    if unknown:
-        raise ValueError(f"methods: unknown {sorted(unknown)}; choose from {ADAPTIVE_METHODS}")
-    if "stage1" in methods and backbone is None:
-        raise ValueError("backbone: the stage1 method needs the image backbone")
+    _check_methods(methods, backbone)
     cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
     rows = []
     jobs = [(s, p, int(k)) for s in splits for p in predictions for k in ks]
@@ -298,47 +404,14 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
             rows += [_nan_row(_CP_METRICS, split=split, predictor=pname, backend=backend, k=k, method=m,
                               n_cal=len(cal["score"]), n_test=len(test["score"]), note=why) for m in methods]
             continue
-        bridge_cal, bridge_test = models.bridge.sigma(cal["feat"]), models.bridge.sigma(test["feat"])
-        strata = {"sigma": bridge_test, "displacement": test["disp"]}
-        args = dict(kind="geodesic", w_rot=1.0, w_trans=1.0, alpha=alpha)
-        for method in methods:
-            s_cal, s_test = cal["score"], test["score"]
-            if method == "std-cp":
-                row = _cp_row(method, s_cal, s_test, None, None, strata, **args)
-            elif method == "bridge":
-                row = _cp_row(method, s_cal, s_test, bridge_cal, bridge_test, strata, **args)
-            elif method == "kinematic":
-                row = _cp_row(method, s_cal, s_test, models.kinematic.sigma(cal["feat"]),
-                              models.kinematic.sigma(test["feat"]), strata, **args)
-            elif method == "bridge-leaky":
-                row = _cp_row(method, s_cal, s_test, models.bridge_leaky.sigma(cal["leaky"]),
-                              models.bridge_leaky.sigma(test["leaky"]), strata, **args)
-            elif method == "oracle":
-                row = _cp_row(method, s_cal, s_test, np.maximum(s_cal, models.sigma_floor),
-                              np.maximum(s_test, models.sigma_floor), strata, **args)
-            elif method == "mondrian":
-                from .conformal import assign_bins, fit_bin_edges
-
-                edges = fit_bin_edges(bridge_cal, 4)
-                b_cal, b_test = assign_bins(bridge_cal, edges), assign_bins(bridge_test, edges)
-                # tied sigmas (many at the floor) leave calibration bins empty: a test frame in such
-                # a bin joins the nearest calibration bin below it (bins are merged, never dropped)
-                present = np.unique(b_cal)
-                b_test = present[np.clip(np.searchsorted(present, b_test, side="right") - 1, 0, None)]
-                row = _cp_row(method, s_cal, s_test, None, None, strata, **args, bins=(b_cal, b_test))
-                row["mondrian_bins"] = int(len(present))
-            else:  # stage1: images at test time, on a strided subset
-                ci = np.arange(0, len(s_cal), int(stage1_stride))
-                ti = np.arange(0, len(s_test), int(stage1_stride))
-                e_cal = prepare_embeddings(_embed(backbone, anchor_refs(participants, cal["rows"].iloc[ci])),
-                                           backbone.name)
-                e_test = prepare_embeddings(_embed(backbone, anchor_refs(participants, test["rows"].iloc[ti])),
-                                            backbone.name)
-                sub = {name: v[ti] for name, v in strata.items()}
-                row = _cp_row(method, s_cal[ci], s_test[ti], models.stage1.sigma(e_cal),
-                              models.stage1.sigma(e_test), sub, **args)
-            note = _notes(row.pop("_note"), _quartile_note(row["n_test"]))
-            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row, "note": note})
+        regions, facts = _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride)
+        for method, group in regions.groupby("method", sort=False):
+            fact = facts[method]
+            row = _summary_row(method, group, fact["n_cal"])
+            if "mondrian_bins" in fact:
+                row["mondrian_bins"] = fact["mondrian_bins"]
+            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
+                         "note": _notes(fact["note"], _quartile_note(row["n_test"]))})
     table = pd.DataFrame(rows)
     if "mondrian_bins" not in table:            # one column set and order whichever methods ran
         table["mondrian_bins"] = np.nan

@@ -18,17 +18,14 @@ Stages (each reuses what an earlier, possibly interrupted, run finished):
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import os
 import platform
 import shutil
-import subprocess
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -38,7 +35,8 @@ from . import __version__
 from .anchors import anchor_table
 from ._io import atomic_write, atomic_write_text
 from .profiles import Profile, get_profile
-from .site import PAPER_PARTICIPANTS
+from .runner import NotebookRun, declared, execute
+from .site import PAPER_PARTICIPANTS, render_site, site_config_for_runs
 
 __all__ = ["NotebookRun", "Layout", "reproduce_study", "PROJECT_ROOT"]
 
@@ -90,128 +88,8 @@ class Layout:
         return self.results / "anchors.parquet"
 
 
-@dataclass
-class NotebookRun:
-    """One papermill execution: ``source`` with ``parameters`` into ``output``."""
-
-    name: str
-    source: Path
-    output: Path
-    parameters: dict
-    seconds: float = 0.0
-    reused: bool = False
-    error: str | None = None
-    always: bool = False   # rerun even when nothing changed (the index reads the wall times)
-    attempts: int = 0      # kernel starts this execution took (see :func:`execute`)
-    #: What the results depend on beyond the parameters: which predictors ran with which
-    #: backend, a digest of the data, the reported numbers (see :func:`run_context`).
-    context: dict = field(default_factory=dict)
-
-    @property
-    def marker(self) -> Path:
-        return self.output.parent / ".done" / f"{self.output.stem}.json"
-
-    def fingerprint(self) -> str:
-        """Hash of the notebook, its parameters (less ``workers``, which changes no number),
-        the run context and the egocp code it runs."""
-        h = hashlib.sha256(self.source.read_bytes())
-        params = {k: v for k, v in self.parameters.items() if k != "workers"}
-        h.update(json.dumps(params, sort_keys=True, default=str).encode())
-        h.update(json.dumps(self.context, sort_keys=True, default=str).encode())
-        h.update(library_fingerprint().encode())
-        return h.hexdigest()
-
-    def is_done(self) -> bool:
-        if self.always or not (self.output.is_file() and self.marker.is_file()):
-            return False
-        try:
-            return json.loads(self.marker.read_text()).get("fingerprint") == self.fingerprint()
-        except (OSError, ValueError):
-            return False
-
-
-@functools.lru_cache(maxsize=None)
-def library_fingerprint() -> str:
-    """Hash of egocp's own source files: an edited library reruns the notebooks."""
-    h = hashlib.sha256(__version__.encode())
-    package = Path(__file__).resolve().parent
-    for path in sorted(package.rglob("*.py")):
-        h.update(str(path.relative_to(package)).encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()
-
-
 def _log(msg: str) -> None:
     tqdm.write(msg)
-
-
-#: What papermill prints when the kernel never came up. jupyter_client picks free ports, closes
-#: them and hands them to the kernel; a kernel started at the same moment can take one first and
-#: the loser dies before its first reply (jupyter/jupyter_client#154, nteract/papermill#511).
-KERNEL_START_FAILURES = ("Kernel died before replying to kernel_info", "Kernel didn't respond in",
-                         "Address already in use")
-
-
-def kernel_never_started(stderr: str, output: Path) -> bool:
-    """True when papermill failed before the kernel ran any cell (so rerunning is safe).
-
-    Parameters
-    ----------
-    stderr : str
-        What the papermill process printed on standard error.
-    output : Path
-        The notebook papermill was writing (absent when it failed before writing it).
-    """
-    if not any(sign in stderr for sign in KERNEL_START_FAILURES):
-        return False
-    if not output.is_file():
-        return True
-    try:
-        cells = json.loads(output.read_text()).get("cells", [])
-    except (OSError, ValueError):
-        return True
-    return all(c.get("execution_count") is None for c in cells if c.get("cell_type") == "code")
-
-
-def execute(run: NotebookRun, start_timeout: int = 300, start_attempts: int = 3) -> NotebookRun:
-    """Execute one notebook with papermill in a child process (unless already done).
-
-    A kernel that dies before running any cell is started again, up to ``start_attempts`` times
-    in all; a failure inside the notebook is never retried. Papermill's whole standard error of
-    the last attempt is kept next to the marker (``.done/<name>.log``).
-    """
-    if run.is_done():
-        run.reused = True
-        return run
-    fingerprint = run.fingerprint()   # of what this execution starts from
-    run.output.parent.mkdir(parents=True, exist_ok=True)
-    run.marker.unlink(missing_ok=True)
-    params = run.output.parent / ".done" / f"{run.output.stem}.parameters.json"
-    log = run.marker.with_suffix(".log")
-    atomic_write_text(params, json.dumps(run.parameters, indent=1, default=str))
-    cmd = [sys.executable, "-m", "papermill", str(run.source), str(run.output), "-f", str(params),
-           "--cwd", str(run.source.parent), "--no-progress-bar", "--start-timeout", str(start_timeout)]
-    t0 = time.perf_counter()
-    for attempt in range(1, start_attempts + 1):
-        run.attempts = attempt
-        run.output.unlink(missing_ok=True)   # an earlier run's notebook must not pass for this one's
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode == 0 or not kernel_never_started(proc.stderr or "", run.output):
-            break
-        if attempt < start_attempts:
-            _log(f"  {run.name}: the kernel did not start (attempt {attempt} of {start_attempts}); "
-                 "starting it again")
-            time.sleep(0.5 * attempt)
-    run.seconds = time.perf_counter() - t0
-    atomic_write_text(log, proc.stderr or "")
-    if proc.returncode != 0:
-        tail = [ln for ln in (proc.stderr or "").splitlines() if ln.strip()][-12:]
-        run.error = ("\n".join(tail) or f"papermill exited with status {proc.returncode}") + f"\n(full log: {log})"
-        return run
-    atomic_write_text(run.marker, json.dumps({"fingerprint": fingerprint, "seconds": run.seconds,
-                                              "attempts": run.attempts,
-                                              "finished": time.strftime("%Y-%m-%d %H:%M:%S")}))
-    return run
 
 
 # -- stages --------------------------------------------------------------------------------
@@ -235,26 +113,26 @@ def ensure_lightglue(install: bool = True) -> dict:
 
 
 def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
-    """Which Stage-1 backbone the adaptive section will use: DINOv2 if offline, else image-stats."""
-    from .difficulty import MissingWeightsError, get_backbone
+    """Which Stage-1 backbone the adaptive section will use (:func:`egocp.study.make_backbone`)."""
+    from .difficulty import MissingWeightsError
+    from .study import make_backbone
 
     if choice == "image-stats":
         return {"backbone": "image-stats", "note": "chosen"}
-    name = "dinov2-vits14" if choice == "auto" else choice
-    kw = {"path_or_name": str(dinov2)} if dinov2 else {}
     try:
-        get_backbone(name, progress=False, **kw)
-        return {"backbone": name, "note": f"weights from {dinov2 or 'the Hugging Face cache'}"}
+        backbone, note = make_backbone(choice, dinov2)
     except MissingWeightsError as exc:
-        if choice != "auto":
-            raise ValueError(f"--backbone {choice}: {exc}") from None
-        return {"backbone": "image-stats", "note": str(exc).split(";")[0]}
+        raise ValueError(f"--backbone {choice}: {exc}") from None
+    if note:
+        return {"backbone": backbone.name, "note": note}
+    return {"backbone": backbone.name, "note": f"weights from {dinov2 or 'the Hugging Face cache'}"}
 
 
 def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tuple[Path, dict]:
-    """The dataset root and what it holds; the synthetic set is generated where missing."""
+    """The dataset root and what it holds; the synthetic set is generated where missing
+    (:func:`egocp.study.ensure_synthetic`, as the notebooks do)."""
     from .data import load_epic_fields
-    from .data.synthetic import check_existing_set, make_synthetic, remove_stale_set
+    from .study import ensure_synthetic
 
     if data != "synthetic":
         root = Path(data).expanduser().resolve()
@@ -264,18 +142,8 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
         if not dataset:
             raise ValueError(f"--data {data}: no EPIC-Fields video files (P01_01.json, ...) found")
         return root, dataset
-    root = layout.synthetic_root(profile)
-    if remove_stale_set(root):
-        _log(f"removed the synthetic set of an older generator under {root} (another world)")
-    existing = check_existing_set(root, seed)
-    have = set(existing["participants"]) if existing else set()
-    missing = [p for p in STUDY_PARTICIPANTS if p not in have]
-    by_length: dict = {}
-    for p in missing:
-        by_length.setdefault(profile.frames_of(p), []).append(p)
-    for frames, pids in by_length.items():
-        _log(f"generating synthetic participants {', '.join(pids)} ({frames} frames each) under {root}")
-        make_synthetic(root, participants=pids, frames=frames, seed=seed, render=False, progress=True)
+    root = ensure_synthetic(layout.synthetic_root(profile), STUDY_PARTICIPANTS, profile.frames_of, seed,
+                            log=_log, progress=True)
     return root, load_epic_fields(root)
 
 
@@ -409,19 +277,6 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
     return [first, pages + rest, [index]], skipped
 
 
-@functools.lru_cache(maxsize=None)
-def _declared_names(notebook: str) -> frozenset:
-    import papermill
-
-    return frozenset(papermill.inspect_notebook(notebook))
-
-
-def declared(parameters: dict, notebook: Path) -> dict:
-    """The entries of ``parameters`` that ``notebook``'s parameters cell declares."""
-    names = _declared_names(str(notebook))
-    return {k: v for k, v in parameters.items() if k in names}
-
-
 def data_digest(root: Path) -> str:
     """Names, sizes and modification times of the pose files under ``root`` (not their
     content: a changed or added video changes the digest without reading gigabytes)."""
@@ -458,19 +313,6 @@ def versions() -> dict:
     except Exception:  # pragma: no cover - torch is a dependency
         out["device"] = f"CPU ({os.cpu_count()} cores)"
     return out
-
-
-def render_site(layout: Layout) -> dict:
-    """``quarto render`` in the project where quarto is on PATH; otherwise say how to get it."""
-    quarto = shutil.which("quarto")
-    if quarto is None:
-        return {"rendered": False, "message": "quarto is not on PATH, so the site was not rendered: install Quarto "
-                "(https://quarto.org/docs/get-started/) and run `make site`; the executed notebooks are in "
-                f"{layout.executed}"}
-    proc = subprocess.run([quarto, "render"], cwd=layout.output, capture_output=True, text=True)
-    if proc.returncode != 0:
-        return {"rendered": False, "message": "quarto render failed:\n" + proc.stderr[-2000:]}
-    return {"rendered": True, "message": f"site rendered to {layout.output / '_site'}"}
 
 
 # -- the command ---------------------------------------------------------------------------
@@ -585,7 +427,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     elif not notebooks or failed:
         site_state = {"rendered": False, "message": "site not rendered: the notebooks were skipped or one failed"}
     else:
-        site_state = render_site(layout)
+        site_state = render_site(layout.output, layout.executed)
     manifest["site"] = site_state
     _log(f"[5/5] {site_state['message']}")
     manifest["wall_seconds"] = time.time() - t_start
@@ -597,18 +439,12 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
 
 
 def _site_config_for(layout: Layout, waves: list) -> dict:
-    """Write ``_quarto.yml`` for the pages these runs make (participants, sections)."""
-    from .site import write_site_config
-
-    runs = [r for wave in waves for r in wave]
-    participants = [r.parameters["participant"] for r in runs if r.parameters.get("participant")]
-    sections = sorted({r.source.stem for r in runs if r.source.stem != "index"})
-    path = layout.output / "_quarto.yml"
-    written = write_site_config(path, participants, sections)
-    if written:
-        _log(f"  wrote {path} for these pages (participants {', '.join(participants) or 'none'}; "
-             f"sections {', '.join(sections)})")
-    return {"path": str(path), "participants": participants, "sections": sections, "rewritten": written}
+    """Write ``_quarto.yml`` for the pages these runs make (:func:`egocp.site.site_config_for_runs`)."""
+    out = site_config_for_runs(layout.output / "_quarto.yml", [r for wave in waves for r in wave])
+    if out["rewritten"]:
+        _log(f"  wrote {out['path']} for these pages (participants {', '.join(out['participants']) or 'none'}; "
+             f"sections {', '.join(out['sections'])})")
+    return out
 
 
 def _copy_project_files(layout: Layout) -> None:

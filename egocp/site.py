@@ -10,6 +10,8 @@ study, and a test keeps the two identical.
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 from pathlib import Path
 
 import yaml
@@ -112,3 +114,45 @@ def write_site_config(path, participants=PAPER_PARTICIPANTS, sections=tuple(s fo
         return False
     atomic_write_text(path, text)
     return True
+
+
+def site_config_for_runs(path, runs) -> dict:
+    """Write the site configuration at ``path`` for the pages of these notebook runs.
+
+    Parameters
+    ----------
+    path : Path
+        ``_quarto.yml`` of the project the runs write into.
+    runs : iterable of egocp.runner.NotebookRun
+        Every execution of the run; participant pages carry a ``participant`` parameter.
+
+    Returns
+    -------
+    dict
+        ``path, participants, sections`` and ``rewritten`` (False when the file already said so).
+    """
+    runs = list(runs)
+    participants = [r.parameters["participant"] for r in runs if r.parameters.get("participant")]
+    sections = sorted({r.source.stem for r in runs if r.source.stem != "index"})
+    written = write_site_config(path, participants, sections)
+    return {"path": str(path), "participants": participants, "sections": sections, "rewritten": written}
+
+
+def render_site(project: Path, executed: Path) -> dict:
+    """``quarto render`` in ``project`` where quarto is on PATH; otherwise say how to get it.
+
+    Returns
+    -------
+    dict
+        ``rendered`` (bool) and ``message``; ``executed`` (the executed notebooks' folder) is
+        named in the message when Quarto is missing.
+    """
+    quarto = shutil.which("quarto")
+    if quarto is None:
+        return {"rendered": False, "message": "quarto is not on PATH, so the site was not rendered: install Quarto "
+                "(https://quarto.org/docs/get-started/) and run `make site`; the executed notebooks are in "
+                f"{executed}"}
+    proc = subprocess.run([quarto, "render"], cwd=project, capture_output=True, text=True)
+    if proc.returncode != 0:
+        return {"rendered": False, "message": "quarto render failed:\n" + proc.stderr[-2000:]}
+    return {"rendered": True, "message": f"site rendered to {Path(project) / '_site'}"}

@@ -5,8 +5,9 @@ each section reads as the science it reports:
 
 * :func:`as_list` turns papermill's ``-p`` strings (``"P01,P07"``) into lists;
 * :func:`notebook_resolver` makes relative paths relative to ``notebooks/``;
-* :func:`load_study_data` loads the synthetic set (generating what is missing) or an
-  EPIC-Fields root;
+* :func:`load_study_data` loads the synthetic set (generating what is missing with
+  :func:`ensure_synthetic`, as ``egocp reproduce`` does) or an EPIC-Fields root;
+* :func:`make_backbone` picks Stage 1's image backbone (DINOv2 where its weights are offline);
 * :func:`run_predictors` runs every requested predictor through the prediction cache,
   skipping (and reporting) one that cannot be built;
 * :func:`prediction_overview` summarises what ran: backends, anchors, fallback rates (in
@@ -26,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["as_list", "apply_profile", "notebook_resolver", "load_study_data", "run_predictors",
-           "prediction_overview"]
+__all__ = ["as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
+           "run_predictors", "prediction_overview"]
 
 
 def as_list(value, cast=str):
@@ -84,7 +85,50 @@ def notebook_resolver(notebook_name: str):
     return resolve
 
 
-def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 0):
+def ensure_synthetic(root, participants, frames_of, seed: int = 0, log=print, progress: bool = False) -> Path:
+    """The synthetic set under ``root`` with every participant asked for, generating what is missing.
+
+    A set written by an older generator (another world) is removed first; one of another seed
+    is refused (:func:`egocp.data.synthetic.check_existing_set`).
+
+    Parameters
+    ----------
+    root : Path
+    participants : iterable of str
+    frames_of : callable
+        Frames of a participant (:meth:`egocp.profiles.Profile.frames_of`), or an int for all.
+    seed : int
+    log : callable
+        Where the messages go (``print`` in a notebook, the progress log in ``egocp reproduce``).
+    progress : bool
+        The generator's progress bar.
+
+    Returns
+    -------
+    Path
+        ``root``.
+    """
+    from .data import make_synthetic
+    from .data.synthetic import check_existing_set, remove_stale_set
+
+    root = Path(root)
+    if not callable(frames_of):
+        frames_of = (lambda n: (lambda pid: int(n)))(frames_of)
+    if remove_stale_set(root):
+        log(f"removed the synthetic set of an older generator under {root} (another world)")
+    existing = check_existing_set(root, seed)
+    have = set(existing["participants"]) if existing else set()
+    by_length: dict = {}
+    for pid in participants:
+        if pid not in have:
+            by_length.setdefault(frames_of(pid), []).append(pid)
+    for frames, pids in by_length.items():
+        log(f"generating synthetic participants {', '.join(pids)} ({frames} frames each, seed {seed}) under {root}")
+        make_synthetic(root, participants=pids, frames=frames, seed=seed, render=False, progress=progress)
+    return root
+
+
+def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 0, profile=None):
     """The study's dataset.
 
     Parameters
@@ -95,11 +139,15 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         Where the synthetic set lives; participants that are missing are generated (poses
         only, frames rendered on demand).
     wanted : list of str or None
-        Participants to load (``None``: all).
+        Participants to load (``None``: the study's twelve).
     frames : int
         Frames per participant when generating.
     seed : int
         Generator seed.
+    profile : Profile, optional
+        The run profile ``frames`` came from: its per-participant lengths
+        (:meth:`~egocp.profiles.Profile.frames_of`) apply where ``frames`` is its default, so
+        that a notebook makes the same set as ``egocp reproduce``.
 
     Returns
     -------
@@ -108,37 +156,71 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
     meta : dict or None
         The synthetic metadata (``None`` for EPIC-Fields data without it).
     """
-    from .data import load_epic_fields, make_synthetic, summary
-    from .data.synthetic import METADATA_NAME, check_existing_set, read_metadata, remove_stale_set
+    from .data import load_epic_fields, summary
+    from .data.synthetic import METADATA_NAME, read_metadata
+    from .site import PAPER_PARTICIPANTS
 
     if data != "synthetic":
         root = Path(data)
         # a synthetic set given by its path is still synthetic (units, metadata)
         meta = read_metadata(root) if (root / METADATA_NAME).is_file() else None
         return root, load_epic_fields(root, participants=wanted, progress=False), meta
-    root = Path(synthetic_root)
-    if remove_stale_set(root):
-        print(f"removed the synthetic set of an older generator under {root} (another world)")
-    if check_existing_set(root, seed) is None:
-        print(f"generating the synthetic set under {root} ({frames} frames per participant, seed {seed})")
-        make_synthetic(root, participants=wanted, frames=frames, seed=seed, render=False, progress=False)
-    else:
-        have = set(read_metadata(root)["participants"])
-        missing = [p for p in (wanted or []) if p not in have]
-        if missing:
-            print(f"adding participant(s) {missing} to {root}")
-            make_synthetic(root, participants=missing, frames=frames, seed=seed, render=False, progress=False)
+    frames_of = profile.frames_of if profile is not None and int(frames) == profile.frames else (lambda pid: int(frames))
+    root = ensure_synthetic(synthetic_root, wanted or PAPER_PARTICIPANTS, frames_of, seed)
     meta = read_metadata(root)
     lengths = summary.synthetic_lengths(meta)
     per_participant = {pid: sum(lengths[v] for v in info["videos"]) for pid, info in meta["participants"].items()}
     # the generator splits the frames over 3-5 videos, so totals differ from `frames` by a few percent
     off = sorted(pid for pid, n in per_participant.items()
-                 if (wanted is None or pid in wanted) and abs(n - frames) > 0.1 * frames)
+                 if (wanted is None or pid in wanted) and abs(n - frames_of(pid)) > 0.1 * frames_of(pid))
     if off:
         print(f"note: the existing set at {root} has {sorted(set(per_participant[p] for p in off))} frames per "
-              f"participant for {off}, not {frames}; it is used as it is (choose another synthetic_root "
-              f"or delete it to regenerate)")
+              f"participant for {off}, not {sorted(set(frames_of(p) for p in off))}; it is used as it is "
+              f"(choose another synthetic_root or delete it to regenerate)")
     return root, load_epic_fields(root, participants=wanted, progress=False), meta
+
+
+def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str | None = None):
+    """The Stage-1 image backbone: DINOv2 where its weights are on this machine, else image-stats.
+
+    Parameters
+    ----------
+    choice : str
+        ``"auto"`` (DINOv2 if its weights are offline, else ``image-stats``), ``"image-stats"``
+        or a DINOv2 name such as ``"dinov2-vits14"`` (then missing weights are an error).
+    dinov2 : str or Path, optional
+        A local DINOv2 folder (``save_pretrained`` layout); default the Hugging Face cache.
+    cache_dir : Path, optional
+        The embedding cache.
+    device : str, optional
+        Default ``"cuda"`` where available, else ``"cpu"``.
+
+    Returns
+    -------
+    backbone : Backbone
+    note : str or None
+        Why ``auto`` fell back to ``image-stats``, e.g. where the DINOv2 weights were looked
+        for (``None`` when it did not fall back).
+    """
+    from .difficulty import MissingWeightsError, get_backbone
+
+    if choice == "image-stats":
+        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), None
+    if device is None:
+        import torch
+
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    name = "dinov2-vits14" if choice == "auto" else choice
+    kw = {"cache_dir": cache_dir, "progress": False, "device": device}
+    if dinov2:
+        kw["path_or_name"] = str(dinov2)
+    try:
+        return get_backbone(name, **kw), None
+    except MissingWeightsError as exc:
+        if choice != "auto":
+            raise
+        note = str(exc).split(";")[0]
+        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), note
 
 
 _BAR = re.compile(r"\d+%\|")   # a tqdm progress-bar line

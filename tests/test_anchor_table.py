@@ -187,3 +187,21 @@ def test_an_infinite_threshold_is_a_note_not_a_warning(inputs):
     row = gap.set_index("participant").loc["P01"]
     assert np.isinf(row.threshold) and row.coverage == 1.0
     assert "infinite threshold" in row.note and "vacuous" in row.note
+
+
+def test_adaptive_regions_are_the_rows_the_table_summarises(inputs):
+    from egocp.experiments import ADAPTIVE_SPLITS, adaptive_regions
+
+    data, predictions, backbone, models = inputs
+    regions = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "strided", 20,
+                               backbone=backbone, stage1_stride=4)
+    table = adaptive_table(data, predictions, models, backbone, ks=[20], stage1_stride=4, progress=False)
+    table = table[(table.split == "cal-P06") & (table.predictor == "strided")].set_index("method")
+    for method, rows in regions.groupby("method"):
+        assert len(rows) == table.loc[method, "n_test"]
+        assert rows.covered.mean() == pytest.approx(table.loc[method, "coverage"])
+        assert rows.radius.median() == pytest.approx(table.loc[method, "radius_median"])
+        assert (rows.covered == (rows.score_geodesic <= rows.radius)).all()
+    assert regions[regions.method == "std-cp"].sigma.isna().all()
+    assert (regions[regions.method == "bridge"].sigma == regions[regions.method == "bridge"].bridge_sigma).all()
+    assert set(regions.participant) == {"P07", "P08", "P10", "P12"}

@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 from egocp import reproduce as R
+from egocp import runner as RUN
 from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
 from egocp.profiles import PROFILES, get_profile
 from egocp.site import site_config, site_config_text, write_site_config
@@ -96,6 +97,19 @@ def test_the_per_anchor_table_holds_every_prediction_and_gives_table1(quick_stud
         covered = SplitCP(0.1).calibrate(cal.score_geodesic.to_numpy()).covers(test.score_geodesic.to_numpy())
         assert covered.mean() == pytest.approx(gap.loc[key, "coverage"])
         assert int(cell.fallback.sum()) == gap.loc[key, "n_fallback"]
+
+
+@pytest.mark.slow
+def test_executed_pages_carry_no_stderr(quick_study):
+    """No progress-bar residue, Python warning or raw stderr on a page a reader opens."""
+    found = {}
+    for path in sorted(quick_study["pages"].rglob("*.ipynb")):
+        nb = nbformat.read(path, as_version=4)
+        err = [f"cell {i}: {''.join(o.get('text', ''))[:300]!r}" for i, c in enumerate(nb.cells)
+               if c.cell_type == "code" for o in c.outputs if o.output_type == "stream" and o.name == "stderr"]
+        if err:
+            found[str(path.relative_to(quick_study["pages"]))] = err
+    assert not found, found
 
 
 def test_every_notebook_executed_without_errors_and_shows_figures(quick_study):
@@ -348,7 +362,9 @@ def test_reuse_also_depends_on_what_ran_and_on_the_code(tmp_path, monkeypatch):
     ran = {**ctx, "predictors": {"lightglue": "lightglue-disk"}}              # the weights arrived since
     assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ran).is_done()
     assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context={**ctx, "data": "d2"}).is_done()
-    monkeypatch.setattr(R, "library_fingerprint", lambda: "edited egocp")
+    from egocp import runner
+
+    monkeypatch.setattr(runner, "library_fingerprint", lambda: "edited egocp")
     assert not run.is_done()
 
 
@@ -382,10 +398,10 @@ def _fake_papermill(monkeypatch, outcomes):
         out = Path(cmd[4])
         if cells is not None:
             out.write_text(json.dumps({"cells": cells}))
-        return R.subprocess.CompletedProcess(cmd, code, stdout="", stderr=stderr)
+        return RUN.subprocess.CompletedProcess(cmd, code, stdout="", stderr=stderr)
 
-    monkeypatch.setattr(R.subprocess, "run", run)
-    monkeypatch.setattr(R.time, "sleep", lambda s: None)
+    monkeypatch.setattr(RUN.subprocess, "run", run)
+    monkeypatch.setattr(RUN.time, "sleep", lambda s: None)
     return calls
 
 

@@ -36,10 +36,10 @@ def test_missing_participants_are_generated_and_the_rest_reused(small, capsys):
     root, dataset, meta = small
     assert sorted(dataset) == ["P02", "P07"] and meta is not None
     root2, more, _ = load_study_data("synthetic", root, ["P07", "P10"], 400, seed=0)
-    assert "adding participant(s) ['P10']" in capsys.readouterr().out
+    assert "generating synthetic participants P10 (400 frames each" in capsys.readouterr().out
     assert sorted(more) == ["P07", "P10"] and sorted(read_metadata(root)["participants"]) == ["P02", "P07", "P10"]
     _, again, _ = load_study_data("synthetic", root, ["P02"], 3000, seed=0)   # another length: said, not redone
-    assert "not 3000" in capsys.readouterr().out and again["P02"].n_frames == dataset["P02"].n_frames
+    assert "not [3000]" in capsys.readouterr().out and again["P02"].n_frames == dataset["P02"].n_frames
 
 
 def test_a_predictor_that_cannot_be_built_is_skipped_and_reported(small, tmp_path, capsys):
