@@ -16,9 +16,9 @@ from egocp.predictors.depth import (
     MonoDepth2Network,
     MonoDepth2Predictor,
     SimulatedDepth,
-    _sift_matches,
     lift_points,
 )
+from egocp.predictors.matching import SiftMatcher
 from egocp.predictors.monodepth2 import MonoDepth2, disp_to_depth, expected_keys, load_monodepth2
 
 # -- the network --------------------------------------------------------------------------
@@ -218,7 +218,8 @@ def test_lift_points_recovers_rendered_geometry(table):
     """Back-projected matches land on the scene: reprojection with the true pose is sub-pixel."""
     rgb_a, depth_a = table.images.render(5)
     rgb_b, _ = table.images.render(15)
-    pa, pb = _sift_matches(rgb_a, rgb_b)
+    sift = SiftMatcher()
+    pa, pb = sift.match(sift.features(rgb_a), sift.features(rgb_b))
     X, keep = lift_points(pa, depth_a, table.camera.K)
     assert len(X) > 50
     A, B = table.poses[4], table.poses[14]
@@ -272,7 +273,8 @@ def test_simulated_depth_refuses_real_videos():
 
 def test_textureless_view_falls_back_to_const_vel():
     video = _blank_wall()
-    pa, _ = _sift_matches(video.image(5), video.image(15))
+    sift = SiftMatcher()
+    pa, _ = sift.match(sift.features(video.image(5)), sift.features(video.image(15)))
     assert len(pa) < 20
     for depth in ("exact", "simulated"):
         pred = MonoDepth2Predictor(depth=depth, progress=False).predict(video, 10)
@@ -337,7 +339,7 @@ def test_config_round_trips_and_validates():
     p = MonoDepth2Predictor(depth="simulated", min_inliers=25, progress=False)
     cfg = p.config()
     assert cfg["name"] == "monodepth2" and cfg["min_inliers"] == 25 and cfg["depth"] == "simulated"
-    assert cfg["matcher"]["matcher"] in ("sift", "private-sift")
+    assert cfg["matcher"]["matcher"] == "sift"
     assert MonoDepth2Predictor(**{k: v for k, v in cfg.items() if k != "name"}).config() == cfg
     import json
 

@@ -88,6 +88,8 @@ from ..data.model import Video
 from ..geometry import Poses, compose
 from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, thin_anchors, valid_anchors
 from .const_vel import ConstantVelocity
+from .matching import make_matcher
+from .two_view import _edge_strength, lift_points, solve_pnp
 
 __all__ = ["MonoDepth2Predictor", "MonoDepth2Network", "SimulatedDepth", "ExactDepth", "DepthSource",
            "DEFAULT_WEIGHTS_DIR", "default_weights_dir", "lift_points", "solve_pnp", "renderer_depth"]
@@ -364,80 +366,6 @@ class _FrameCache:
         return self._depth[frame]
 
 
-#: Matcher coordinates put the centre of the top-left pixel at (0.5, 0.5) (COLMAP, renderer).
-PIXEL_OFFSET = 0.5
-
-
-class _PrivateSift:
-    """Stand-in SIFT matcher (OpenCV SIFT + Lowe's ratio test, one-to-one) with the
-    ``features``/``match`` protocol of :mod:`egocp.predictors.matching`; used only where that
-    module cannot be imported. Coordinates: top-left pixel centre at (0.5, 0.5)."""
-
-    backend = "sift"
-
-    def __init__(self, ratio: float = 0.8, nfeatures: int = 1000):
-        self.ratio, self.nfeatures = float(ratio), int(nfeatures)
-        self._sift = None
-
-    def config(self) -> dict:
-        return {"matcher": "private-sift", "ratio": self.ratio, "nfeatures": self.nfeatures}
-
-    def features(self, img: np.ndarray):
-        if self._sift is None:
-            self._sift = cv2.SIFT_create(nfeatures=self.nfeatures)
-        img = np.ascontiguousarray(img)
-        grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY) if img.ndim == 3 else img
-        kp, des = self._sift.detectAndCompute(grey, None)
-        return np.array([p.pt for p in kp], np.float64).reshape(-1, 2) + PIXEL_OFFSET, des
-
-    def match(self, fa, fb):
-        (pa, da), (pb, db) = fa, fb
-        if da is None or db is None or len(pa) < 2 or len(pb) < 2:
-            return np.zeros((0, 2)), np.zeros((0, 2))
-        knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(da, db, k=2)
-        ia, ib = [], []
-        for m in knn:
-            if len(m) == 2 and m[0].distance < self.ratio * m[1].distance:
-                ia.append(m[0].queryIdx)
-                ib.append(m[0].trainIdx)
-        ia, ib = np.asarray(ia, int), np.asarray(ib, int)
-        _, first = np.unique(ib, return_index=True)  # one-to-one: first use of each target
-        keep = np.sort(first)
-        return pa[ia[keep]], pb[ib[keep]]
-
-
-def _sift_matches(img_a: np.ndarray, img_b: np.ndarray, ratio: float = 0.8):
-    """Fallback matcher: ``(pts_a (M, 2), pts_b (M, 2))`` pixels (top-left centre at 0.5).
-
-    OpenCV SIFT + Lowe's ratio test, for use where :mod:`egocp.predictors.matching` is
-    absent (it is the default matcher's algorithm there too).
-    """
-    m = _PrivateSift(ratio)
-    return m.match(m.features(img_a), m.features(img_b))
-
-
-def _make_matcher(spec):
-    """A matcher object from ``None``/``"sift"``/``"lightglue"``/a config dict/a matcher."""
-    if spec is not None and not isinstance(spec, (str, dict)):
-        if not (hasattr(spec, "features") and hasattr(spec, "match")):
-            raise ValueError(f"matcher: expected None, 'sift', 'lightglue', a matcher config dict or an "
-                             f"object with features()/match(), got {spec!r}")
-        return spec
-    cfg = {"matcher": spec} if not isinstance(spec, dict) else dict(spec)
-    kind = cfg.pop("matcher", None) or "sift"
-    try:
-        from . import matching
-    except ImportError:
-        matching = None
-    if kind == "private-sift" or (matching is None and kind == "sift"):
-        return _PrivateSift(**cfg)
-    if matching is None:
-        raise ValueError(f"matcher: {kind!r} needs egocp.predictors.matching, which cannot be imported")
-    if kind == "sift":
-        return matching.SiftMatcher(**cfg)
-    if kind == "lightglue":
-        return matching.LightGlueMatcher(**cfg)
-    raise ValueError(f"matcher: unknown kind {kind!r}; expected 'sift' or 'lightglue'")
 
 
 class _FeatureCache:
@@ -462,129 +390,6 @@ class _FeatureCache:
     def __call__(self, fa: int, fb: int):
         pa, pb = self.matcher.match(self.get(fa), self.get(fb))
         return np.asarray(pa, np.float64).reshape(-1, 2), np.asarray(pb, np.float64).reshape(-1, 2)
-
-
-# -- geometry -------------------------------------------------------------------------------
-def _bilinear(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Bilinear samples of a (H, W) map at (x, y) in array coordinates; NaN outside."""
-    H, W = img.shape
-    x, y = pts[:, 0], pts[:, 1]
-    ok = (x >= 0) & (y >= 0) & (x <= W - 1) & (y <= H - 1)
-    xs, ys = np.clip(x, 0, W - 1), np.clip(y, 0, H - 1)
-    x0, y0 = np.minimum(np.floor(xs).astype(int), W - 2), np.minimum(np.floor(ys).astype(int), H - 2)
-    fx, fy = xs - x0, ys - y0
-    v = (img[y0, x0] * (1 - fx) * (1 - fy) + img[y0, x0 + 1] * fx * (1 - fy)
-         + img[y0 + 1, x0] * (1 - fx) * fy + img[y0 + 1, x0 + 1] * fx * fy)
-    return np.where(ok, v, np.nan)
-
-
-def _edge_strength(depth: np.ndarray) -> np.ndarray:
-    """Occlusion-edge strength (H, W): relative second differences of inverse depth.
-
-    Inverse depth is affine in the pixel coordinates on a plane, so
-    ``(|Δ²_x ρ| + |Δ²_y ρ|) / ρ`` (``ρ = 1 / z``, after a 5x5 median filter against per-pixel
-    noise) is 0 on planar surfaces however slanted, and about the relative depth jump at an
-    occlusion edge or a crease; dilated by 3x3 so both sides of an edge are marked.
-    Invalid depth (non-finite or <= 0) is infinite.
-    """
-    ok = np.isfinite(depth) & (depth > 0)
-    inv = np.where(ok, 1.0 / np.where(ok, depth, 1.0), 0.0).astype(np.float32)
-    inv = cv2.medianBlur(inv, 5)
-    p = np.pad(inv, 1, mode="edge")
-    dxx = np.abs(p[1:-1, :-2] - 2 * p[1:-1, 1:-1] + p[1:-1, 2:])
-    dyy = np.abs(p[:-2, 1:-1] - 2 * p[1:-1, 1:-1] + p[2:, 1:-1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        e = np.where(inv > 0, (dxx + dyy) / inv, np.inf).astype(np.float32)
-    e = cv2.dilate(np.where(ok, e, np.inf).astype(np.float32), np.ones((3, 3), np.uint8))
-    return e
-
-
-def lift_points(pts: np.ndarray, depth: np.ndarray, K: np.ndarray, dist=None, edge_tol: float = 0.05,
-                edge_map: np.ndarray | None = None):
-    """Back-project pixels to 3-D camera coordinates with a z-depth map.
-
-    Parameters
-    ----------
-    pts : (M, 2) float
-        Pixel positions in the intrinsics' convention (top-left pixel centre at (0.5, 0.5));
-        depth is sampled bilinearly at ``pts - 0.5`` (array coordinates).
-    depth : (H, W) float
-        z-depth along the optical axis.
-    K : (3, 3), dist : (4,) or None
-        Intrinsics and OPENCV distortion (rays through undistorted points).
-    edge_tol : float
-        Points whose 3x3 depth neighbourhood varies by more than this fraction are dropped
-        (bilinear depth across an occlusion edge is wrong).
-    edge_map : (H, W), optional
-        Precomputed :func:`_edge_strength` of ``depth``.
-
-    Returns
-    -------
-    X : (M', 3) float64
-        Points in the camera frame, in the depth's units.
-    keep : (M,) bool
-        Which input points were lifted.
-    """
-    pts = np.asarray(pts, np.float64).reshape(-1, 2)
-    if len(pts) == 0:
-        return np.zeros((0, 3)), np.zeros(0, bool)
-    arr = pts - PIXEL_OFFSET
-    depth = np.asarray(depth, np.float64)
-    ok = np.isfinite(depth) & (depth > 0)
-    # interpolate inverse depth: exact on planes (depth itself is not affine in pixels)
-    inv = _bilinear(np.where(ok, 1.0 / np.where(ok, depth, 1.0), np.nan), arr)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = 1.0 / inv
-    er = _edge_strength(depth) if edge_map is None else edge_map
-    edge = _bilinear(np.where(np.isfinite(er), er, 1e9).astype(np.float64), arr)
-    keep = np.isfinite(z) & (z > 0) & np.isfinite(edge) & (edge <= edge_tol)
-    q = pts[keep]
-    if dist is not None and np.any(np.asarray(dist) != 0):
-        xn = cv2.undistortPoints(q.reshape(-1, 1, 2), K, np.asarray(dist, np.float64)).reshape(-1, 2)
-    else:
-        Kinv = np.linalg.inv(K)
-        xn = q @ Kinv[:2, :2].T + Kinv[:2, 2]
-    X = np.column_stack([xn * z[keep, None], z[keep]])
-    return X, keep
-
-
-def solve_pnp(X: np.ndarray, pts_b: np.ndarray, K: np.ndarray, dist=None, threshold: float = 1.5,
-              confidence: float = 0.999, max_iters: int = 2000, seed: int = 0, refine: bool = True):
-    """Robust PnP with OpenCV's USAC: the transform from the points' frame into camera ``b``.
-
-    ``pts_b`` are pixels in ``K``'s convention. Uses the overload
-    ``cv2.solvePnPRansac(objectPoints, imagePoints, cameraMatrix, distCoeffs, params=UsacParams())``
-    (OpenCV >= 4.5; it has no ``flags`` argument), with a fixed random state for
-    reproducibility, then ``cv2.solvePnPRefineLM`` on the inliers.
-
-    Returns
-    -------
-    (R_ba (3, 3), t_ba (3,), inliers (I,) int) or None when PnP fails or has < 4 points.
-    """
-    if len(X) < 4:
-        return None
-    obj = np.ascontiguousarray(X, np.float64).reshape(-1, 1, 3)
-    img = np.ascontiguousarray(pts_b, np.float64).reshape(-1, 1, 2)
-    dist = np.zeros(4) if dist is None else np.asarray(dist, np.float64)
-    params = cv2.UsacParams()
-    params.threshold = float(threshold)
-    params.confidence = float(confidence)
-    params.maxIterations = int(max_iters)
-    params.randomGeneratorState = int(seed)
-    try:
-        ok, _, rvec, tvec, inliers = cv2.solvePnPRansac(obj, img, K.astype(np.float64), dist, params=params)
-    except cv2.error:
-        return None
-    if not ok or inliers is None or len(inliers) < 4:
-        return None
-    inl = np.asarray(inliers).ravel().astype(int)
-    if refine and len(inl) >= 6:
-        try:
-            rvec, tvec = cv2.solvePnPRefineLM(obj[inl], img[inl], K.astype(np.float64), dist, rvec, tvec)
-        except cv2.error:
-            pass
-    R, _ = cv2.Rodrigues(rvec)
-    return R, np.asarray(tvec, np.float64).ravel(), inl
 
 
 # -- the predictor --------------------------------------------------------------------------
@@ -682,7 +487,7 @@ class MonoDepth2Predictor(Predictor):
             raise ValueError(f"confidence: must lie in (0, 1), got {confidence!r}")
         self.weights_dir = Path(weights_dir).expanduser() if weights_dir is not None else default_weights_dir()
         self.device = str(device)
-        self.matcher = _make_matcher(matcher)
+        self.matcher = make_matcher(matcher)
         self.min_inliers, self.threshold = int(min_inliers), float(threshold)
         self.confidence, self.max_iters, self.refine = float(confidence), int(max_iters), bool(refine)
         self.edge_tol = float(edge_tol)

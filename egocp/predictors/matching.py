@@ -48,18 +48,15 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..data.model import Camera, Video
+from ..data.model import Video
 from ..geometry import Poses, compose
 from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, thin_anchors
 from .const_vel import ConstantVelocity
+from .two_view import PIXEL_OFFSET, TwoViewGeometry, essential_relative_pose  # noqa: F401  (re-exported)
 
 __all__ = ["Matcher", "SiftMatcher", "LightGlueMatcher", "TwoViewPredictor", "SiftPredictor",
            "LightGluePredictor", "TwoViewPrediction", "TwoViewGeometry", "essential_relative_pose",
-           "match_frames", "PIXEL_OFFSET"]
-
-#: Added to OpenCV/kornia keypoints (top-left pixel centre at 0) to reach the camera
-#: convention of EPIC-Fields/COLMAP intrinsics (top-left pixel centre at 0.5).
-PIXEL_OFFSET = 0.5
+           "match_frames", "make_matcher", "PIXEL_OFFSET"]
 
 
 @runtime_checkable
@@ -414,104 +411,6 @@ class LightGlueMatcher:
 
 
 # --------------------------------------------------------------------------------------
-# two-view geometry
-
-
-@dataclass(frozen=True)
-class TwoViewGeometry:
-    """Relative pose of view ``b`` in view ``a`` (egocp convention) from matches.
-
-    ``R`` (3, 3) is ``R_a^T R_b``; ``t`` (3,) the unit direction of ``R_a^T (c_b - c_a)``;
-    ``n_inliers`` the matches consistent with the essential matrix (RANSAC inliers).
-    """
-
-    R: np.ndarray
-    t: np.ndarray
-    n_inliers: int
-
-
-def _undistort_to_pixels(pts: np.ndarray, K: np.ndarray, dist: np.ndarray | None) -> np.ndarray:
-    import cv2
-
-    if dist is None or not np.any(dist):
-        return pts
-    return cv2.undistortPoints(pts.reshape(-1, 1, 2), K, np.asarray(dist, np.float64), P=K).reshape(-1, 2)
-
-
-def essential_relative_pose(pts_a, pts_b, camera: Camera | None = None, K=None, dist=None,
-                            threshold: float = 1.0, confidence: float = 0.999,
-                            max_iters: int = 10000, return_cause: bool = False):
-    """Relative pose from matched pixels through the essential matrix.
-
-    Points are undistorted with the OPENCV distortion (``cv2.undistortPoints``, mapped back
-    to ideal pixels with ``P=K``), then ``cv2.findEssentialMat`` (``USAC_ACCURATE``,
-    ``threshold`` in pixels) and ``cv2.recoverPose`` (chirality). The result is converted
-    from OpenCV's ``x_b = R x_a + t`` to egocp's ``R_rel = R_a^T R_b`` and the direction of
-    the centre of ``b`` seen from ``a`` (see the module docstring).
-
-    Parameters
-    ----------
-    pts_a, pts_b : array_like, shape (M, 2)
-        Matched pixel coordinates (top-left pixel centre at 0.5).
-    camera : Camera, optional
-        Gives ``K`` and ``dist``; or pass them directly.
-    threshold : float
-        RANSAC threshold in pixels.
-    return_cause : bool
-        Also return why no geometry was found.
-
-    Returns
-    -------
-    TwoViewGeometry or None
-        ``None`` when fewer than 5 matches are given or no essential matrix is found.
-    cause : str
-        Only with ``return_cause``: ``""`` on success, else ``"few_matches"`` (under 5
-        matches), ``"degenerate"`` (OpenCV raised, no finite essential matrix, or the
-        recovered translation has zero length) or ``"few_inliers"`` (under 5 RANSAC inliers).
-    """
-    import cv2
-
-    if camera is not None:
-        K, dist = camera.K, camera.dist
-    if K is None:
-        raise ValueError("essential_relative_pose: need a camera or K")
-    K = np.asarray(K, np.float64)
-    pa = np.ascontiguousarray(np.asarray(pts_a, np.float64).reshape(-1, 2))
-    pb = np.ascontiguousarray(np.asarray(pts_b, np.float64).reshape(-1, 2))
-    if len(pa) != len(pb):
-        raise ValueError(f"pts_a and pts_b: {len(pa)} and {len(pb)} points")
-
-    def fail(cause: str):
-        return (None, cause) if return_cause else None
-
-    if len(pa) < 5:
-        return fail("few_matches")
-    ua, ub = _undistort_to_pixels(pa, K, dist), _undistort_to_pixels(pb, K, dist)
-    try:
-        E, mask = cv2.findEssentialMat(ua, ub, K, method=cv2.USAC_ACCURATE, prob=confidence,
-                                       threshold=threshold, maxIters=int(max_iters))
-    except cv2.error:
-        return fail("degenerate")
-    if E is None or E.shape[0] < 3 or mask is None or not np.all(np.isfinite(E[:3])):
-        return fail("degenerate")
-    inliers = mask.reshape(-1).astype(bool)
-    n_inl = int(inliers.sum())
-    if n_inl < 5:
-        return fail("few_inliers")
-    # chirality: of the four decompositions, the one with the most points in front of both
-    # cameras. distanceThresh is in units of the (unit) baseline; OpenCV's default of 50
-    # would reject every point of a short-baseline pair (a still head: 5 mm at 1 m) as
-    # "at infinity" and leave the choice to chance.
-    _, R_cv, t_cv, _, _ = cv2.recoverPose(E[:3], ua[inliers], ub[inliers], K, distanceThresh=1e9)
-    t = -(R_cv.T @ t_cv.reshape(3))
-    norm = np.linalg.norm(t)
-    if not np.isfinite(norm) or norm == 0:
-        return fail("degenerate")
-    geometry = TwoViewGeometry(np.ascontiguousarray(R_cv.T), t / norm, n_inl)
-    return (geometry, "") if return_cause else geometry
-
-
-# --------------------------------------------------------------------------------------
 # predictors
 
 
@@ -743,6 +642,36 @@ class LightGluePredictor(TwoViewPredictor):
 
 
 _DEFAULT_MATCHER: SiftMatcher | None = None
+
+
+def make_matcher(spec=None):
+    """A matcher from ``None``/``"sift"``/``"lightglue"``/a matcher's ``config()`` dict/a matcher.
+
+    Parameters
+    ----------
+    spec : None, str, dict or object
+        ``None`` and ``"sift"``: :class:`SiftMatcher` with its defaults; ``"lightglue"``:
+        :class:`LightGlueMatcher`; a dict ``{"matcher": kind, **keyword arguments}`` (what a
+        matcher's ``config()`` returns); any object with ``features()`` and ``match()`` is
+        returned as it is.
+
+    Raises
+    ------
+    ValueError
+        For another kind or object, naming it.
+    """
+    if spec is not None and not isinstance(spec, (str, dict)):
+        if not (hasattr(spec, "features") and hasattr(spec, "match")):
+            raise ValueError(f"matcher: expected None, 'sift', 'lightglue', a matcher config dict or an "
+                             f"object with features()/match(), got {spec!r}")
+        return spec
+    cfg = {"matcher": spec} if not isinstance(spec, dict) else dict(spec)
+    kind = cfg.pop("matcher", None) or "sift"
+    if kind == "sift":
+        return SiftMatcher(**cfg)
+    if kind == "lightglue":
+        return LightGlueMatcher(**cfg)
+    raise ValueError(f"matcher: unknown kind {kind!r}; expected 'sift' or 'lightglue'")
 
 
 def match_frames(video: Video, frame_a: int, frame_b: int, matcher: Matcher | None = None):
