@@ -86,13 +86,14 @@ PROFILES = {
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
         budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
                "frame (at least 20 calibration anchors in every within-participant cell); about 5 minutes "
-               "on 2 cores"),
+               "on 2 cores (4.3 min measured under the test suite, 2026-12-18)"),
     "default": Profile(
         "default", frames=3000,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 5, "scale_stride": 5}},
         budget="`make reproduce`: 3000 frames per participant, LightGlue on every 10th frame and "
-               "MonoDepth2 on every 5th; about 25 minutes on 2 cores (at most 30)"),
+               "MonoDepth2 on every 5th; about 15 minutes on 2 cores (measured 2026-12-18 from a fresh clone: "
+               "16.4 min, 18 min with the install, with other work on the machine; at most 30)"),
     "full": Profile(
         "full", frames=20000, frames_overrides={"P01": 56000},
         predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},

@@ -112,6 +112,60 @@ def test_executed_pages_carry_no_stderr(quick_study):
     assert not found, found
 
 
+@pytest.fixture(scope="module")
+def static_site(quick_study, tmp_path_factory):
+    """The quick run's site as static HTML (what `make site` builds where Quarto is absent)."""
+    from egocp.static_site import build_static_site
+
+    out = tmp_path_factory.mktemp("static_site")
+    return out, build_static_site(quick_study["root"], out)
+
+
+@pytest.mark.slow
+def test_the_static_site_has_every_page_with_its_navbar_and_embedded_figures(quick_study, static_site):
+    import base64
+    import re
+
+    from egocp.static_site import html_path
+
+    out, pages = static_site
+    config = yaml.safe_load((quick_study["root"] / "_quarto.yml").read_text())
+    assert [p.relative_to(out).as_posix() for p in pages] == [html_path(p) for p in config["project"]["render"]]
+    figures = 0
+    for page in pages:
+        text = page.read_text()
+        assert re.search(r"<title>[^<]+</title>", text) and "<nav>" in text, page
+        assert "In&nbsp;[" not in text and "def show(" not in text            # code hidden
+        for href in re.findall(r'href="([^"#]+)"', text):
+            if not href.startswith(("http:", "https:", "mailto:")):
+                assert (page.parent / href).resolve().is_file(), (page, href)
+        for src in re.findall(r'<img[^>]+src="([^"]+)"', text):
+            assert src.startswith("data:image/png;base64,"), (page, src[:60])
+            assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
+            figures += 1
+    assert figures >= 20
+
+
+@pytest.mark.slow
+def test_every_page_of_the_static_site_loads_in_chromium(static_site):
+    import re
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+    if browser is None:
+        pytest.skip("no Chromium on PATH (Debian: apt-get install chromium)")
+    out, pages = static_site
+    for page in pages:
+        proc = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                               "--enable-logging=stderr", "--v=0", "--virtual-time-budget=10000", "--dump-dom",
+                               page.as_uri()], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, (page, proc.stderr[-2000:])
+        dom = proc.stdout
+        assert "<nav>" in dom and re.search(r"<title>[^<]+</title>", dom), page
+        assert 'data-broken-images="0"' in dom, (page, re.findall(r"data-broken-images=\"\d+\"", dom))
+        console = [ln for ln in proc.stderr.splitlines() if "CONSOLE" in ln and ("Uncaught" in ln or "rror" in ln)]
+        assert not console, (page, console)
+
+
 def test_every_notebook_executed_without_errors_and_shows_figures(quick_study):
     pages = quick_study["pages"]
     expected = ["00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index"] + [f"gap/{p}" for p in PIDS]
