@@ -20,7 +20,7 @@ from .geometry.validation import as_scores
 from .predictors import get_predictor
 
 __all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "gap_table",
-           "geo_vs_euclidean_table", "adaptive_regions", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
+           "geo_vs_euclidean_table", "score_anatomy", "adaptive_regions", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
            "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS"]
 
 
@@ -534,6 +534,53 @@ def quartile_coverage(rows: pd.DataFrame, stratifiers: dict, by=("participant", 
             out += [{**dict(zip(by, key)), "stratifier": label, "quartile": int(r.bin), "n": int(r.n),
                      "coverage": float(r.coverage)} for r in sc.itertuples()]
     return pd.DataFrame(out, columns=[*by, "stratifier", "quartile", "n", "coverage"])
+
+
+def score_anatomy(anchors: pd.DataFrame) -> pd.DataFrame:
+    """What each score is made of and which frames it calls hard, per (participant, predictor, k).
+
+    Parameters
+    ----------
+    anchors : pandas.DataFrame
+        An anchor table (:func:`anchor_table`), all anchors (no calibration/test split).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``participant, predictor, k, n, theta_deg_median`` (rotation error), ``centre_err_median``,
+        ``rot_share_median`` (median of theta^2 / geodesic score^2 with theta in radians: the
+        rotation's share of the squared score), ``spearman_chordal`` and ``spearman_vector``
+        (rank correlation of each score with the geodesic one), ``overlap_chordal`` and
+        ``overlap_vector`` (``|A ∩ G| / |G|`` of the top-quartile frame sets) and
+        ``overlap_rotation_only`` (the same for the rotation terms alone: the chordal one,
+        ``2 sqrt(2) sin(theta / 2)``, against the geodesic one, ``theta``).
+    """
+    from scipy.stats import spearmanr
+
+    from .conformal import quantile_bins
+
+    def top(v):
+        return quantile_bins(np.asarray(v, float), 4) == 3
+
+    def overlap(a, g):
+        return float((a & g).sum() / g.sum()) if g.any() else float("nan")
+
+    rows = []
+    for (pid, name, k), g in anchors.groupby(["participant", "predictor", "k"], sort=False):
+        theta = np.radians(g["rot_err_deg"].to_numpy(float))
+        geo = g["score_geodesic"].to_numpy(float)
+        t_geo, t_chord, t_vec = top(geo), top(g["score_chordal"]), top(g["score_vector"])
+        rows.append({
+            "participant": pid, "predictor": name, "k": int(k), "n": len(g),
+            "theta_deg_median": float(np.degrees(np.median(theta))),
+            "centre_err_median": float(g["centre_err"].median()),
+            "rot_share_median": float(np.median(theta ** 2 / np.maximum(geo ** 2, 1e-300))),
+            "spearman_chordal": float(spearmanr(geo, g["score_chordal"]).statistic),
+            "spearman_vector": float(spearmanr(geo, g["score_vector"]).statistic),
+            "overlap_chordal": overlap(t_chord, t_geo), "overlap_vector": overlap(t_vec, t_geo),
+            "overlap_rotation_only": overlap(top(2 * np.sqrt(2) * np.sin(theta / 2)), top(theta)),
+        })
+    return pd.DataFrame(rows)
 
 
 GEO_SPLIT = ("P06", ("P07", "P08"))

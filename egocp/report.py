@@ -28,7 +28,8 @@ import pandas as pd
 from ._io import atomic_write, atomic_write_text
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
-           "save_figure", "write_csv", "write_text", "reported_vs_reproduced", "latex_macros", "PREDICTOR_LABELS", "SCORE_LABELS"]
+           "table3_frame", "table3_latex", "save_figure", "write_csv", "write_text", "reported_vs_reproduced",
+           "latex_macros", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX"]
 
 #: How predictors are named in tables (unknown names are shown as they are).
 PREDICTOR_LABELS = {"const-vel": "Const-vel", "lightglue": "LightGlue", "sift": "SIFT",
@@ -361,6 +362,73 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
 
 
 # -- figures -----------------------------------------------------------------------------
+
+#: The methods of Table 3 as its rows name them.
+METHOD_TEX = {"std-cp": "Std CP", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
+              "stage1": "Stage 1 (images at test)", "mondrian": r"Mondrian on Bridge $\sigma$",
+              "oracle": r"Oracle $\sigma=s$ (upper bound)", "bridge-leaky": "Bridge, leaky (ablation)"}
+
+_T3_METRICS = {"coverage": "Cov.", "q4_own": "Q4 own", "q4_sigma": r"Q4 $\sigma$"}
+
+
+def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, methods) -> pd.DataFrame:
+    """Table 3 as a frame: rows (split, predictor, method), columns (k, metric).
+
+    Parameters
+    ----------
+    adaptive_df : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_table` output.
+    splits : dict
+        ``{name: (calibration participant, test participants)}`` in row order.
+    predictors, horizons, methods : sequence
+        Which rows and columns, in order.
+    """
+    rows = adaptive_df[adaptive_df.predictor.isin(list(predictors))]
+    tex = rows.pivot_table(index=["split", "predictor", "method"], columns="k", values=list(_T3_METRICS),
+                           sort=False, dropna=False)
+    tex = tex.swaplevel(0, 1, axis=1)
+    tex = tex.reindex(columns=pd.MultiIndex.from_tuples([(k, m) for k in horizons for m in _T3_METRICS]))
+    return tex.reindex(index=pd.MultiIndex.from_tuples([(s, p, m) for s in splits for p in predictors
+                                                        for m in methods]))
+
+
+def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, splits: dict, predictors, horizons,
+                 methods, float_format: str = "%.3f") -> Path:
+    """Write Table 3 (adaptive CP across participants) as LaTeX.
+
+    The caption is ``caption`` followed by the anchor counts of each split (standard CP's
+    calibration and test sizes) and the number of cells whose threshold was infinite, so
+    that a coverage of 1 there reads as the vacuous region it is.
+
+    Parameters
+    ----------
+    adaptive_df : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_table` output.
+    path : str or Path
+    caption, label : str
+    splits : dict
+        ``{name: (calibration participant, test participants)}``.
+    predictors, horizons, methods : sequence
+    """
+    tex = table3_frame(adaptive_df, splits, predictors, horizons, methods)
+    tex.columns = pd.MultiIndex.from_tuples([(f"$k={k}$", _T3_METRICS[m]) for k, m in tex.columns])
+    tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", PREDICTOR_LABELS.get(p, p), METHOD_TEX.get(m, m))
+                                           for s, p, m in tex.index], names=["Split", "Predictor", "Method"])
+    rows = adaptive_df[adaptive_df.predictor.isin(list(predictors))]
+    std = rows[rows.method == "std-cp"]
+    counts = "; ".join(
+        f"cal {cal} (test {'+'.join(tests)}): {int(d.n_cal.min())}--{int(d.n_cal.max())} calibration and "
+        f"{int(d.n_test.min())}--{int(d.n_test.max())} test anchors"
+        for (cal, tests), d in ((splits[s], std[std.split == s]) for s in splits) if len(d))
+    notes = rows["note"].fillna("").astype(str) if "note" in rows else pd.Series([], dtype=str)
+    infinite = int(notes.str.contains("infinite threshold").sum())
+    full = " ".join(t for t in (caption.strip(), f"Anchors per horizon: {counts}." if counts else "",
+                                (f"{infinite} of {len(rows)} cells have an infinite threshold (too few calibration "
+                                 "scores): their coverage of 1 is vacuous." if infinite else "")) if t)
+    groups = len(splits) * len(list(predictors))
+    return latex_table(tex, path, full, label, float_format=float_format,
+                       midrules=[len(methods) * g for g in range(1, groups)], max_width=r"\linewidth")
+
 
 def save_figure(fig, path, dpi: int = 150, formats=("png", "pdf"), **savefig_kw) -> list[Path]:
     """Save a matplotlib figure as PNG and PDF next to each other, each atomically.

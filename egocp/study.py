@@ -3,6 +3,8 @@
 The notebooks hold narrative, parameters and plots; the plumbing they share lives here so that
 each section reads as the science it reports:
 
+* :func:`setup` is a notebook's setup cell in one call (profile, folders, figure saving);
+* :func:`reported_numbers` finds the paper's numbers for the comparison sections;
 * :func:`as_list` turns papermill's ``-p`` strings (``"P01,P07"``) into lists;
 * :func:`notebook_resolver` makes relative paths relative to ``notebooks/``;
 * :func:`load_study_data` loads the synthetic set (generating what is missing with
@@ -22,12 +24,13 @@ import os
 import re
 import sys
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
+__all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
            "run_predictors", "prediction_overview"]
 
 
@@ -66,6 +69,105 @@ def apply_profile(profile: str, frames=None, predictors=None, predictor_configs=
             list(predictors) if predictors is not None else prof.predictors,
             predictor_configs if predictor_configs is not None else prof.predictor_configs,
             synthetic_root if synthetic_root is not None else f"../data/synthetic/{prof.name}")
+
+
+@dataclass
+class NotebookSetup:
+    """What a study notebook's setup cell makes: the run profile's values and the folders.
+
+    Attributes
+    ----------
+    profile : Profile
+    frames, predictors, predictor_configs, synthetic_root, horizons
+        The parameters, those left as ``None`` filled from the profile (:func:`apply_profile`).
+    resolve : callable
+        Paths relative to ``notebooks/`` made absolute (:func:`notebook_resolver`).
+    cache, results, tables, figures : Path or None
+        The prediction cache and the output folders (created; ``None`` where not given).
+    written : list of Path
+        Every file the notebook writes (:meth:`show` appends its figures).
+    """
+
+    profile: object
+    frames: int
+    predictors: list
+    predictor_configs: dict
+    synthetic_root: str
+    horizons: list
+    resolve: object
+    cache: Path | None
+    results: Path | None
+    tables: Path | None
+    figures: Path | None
+    written: list = field(default_factory=list)
+
+    def show(self, fig, name: str) -> None:
+        """Show a figure and write it as ``figures/<name>.png`` and ``.pdf`` (where figures is set)."""
+        import matplotlib.pyplot as plt
+
+        from .report import save_figure
+
+        if self.figures is not None:
+            self.written.extend(save_figure(fig, self.figures / name))
+        plt.show()
+
+
+def setup(notebook_name: str, profile: str = "default", frames=None, predictors=None, predictor_configs=None,
+          synthetic_root=None, horizons=None, cache_dir=None, results_dir=None, tables_dir=None,
+          figures_dir=None) -> NotebookSetup:
+    """The setup of a study notebook in one call: profile, parameters, folders, figure saving.
+
+    Parameters
+    ----------
+    notebook_name : str
+        The notebook's file name (``"01_gap.ipynb"``): relative paths are taken from its folder.
+    profile, frames, predictors, predictor_configs, synthetic_root
+        As :func:`apply_profile` (``predictors`` may be papermill's ``"a,b"`` string).
+    horizons : str, int or list, optional
+        Horizons in frames; default the profile's.
+    cache_dir, results_dir, tables_dir, figures_dir : str, optional
+        Relative to ``notebooks/``; the output folders are created.
+
+    Returns
+    -------
+    NotebookSetup
+    """
+    resolve = notebook_resolver(notebook_name)
+    prof, frames, predictors, predictor_configs, synthetic_root = apply_profile(
+        profile, frames, as_list(predictors), predictor_configs, synthetic_root)
+    folders = {name: resolve(value) if value else None
+               for name, value in (("results", results_dir), ("tables", tables_dir), ("figures", figures_dir))}
+    for folder in folders.values():
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+    return NotebookSetup(prof, frames, predictors, predictor_configs, synthetic_root,
+                         as_list(horizons, int) if horizons is not None else list(prof.horizons), resolve,
+                         resolve(cache_dir) if cache_dir else None, **folders)
+
+
+def reported_numbers(reported_csv, resolve):
+    """The paper's numbers (``paper_reported.csv``) for a notebook's comparison section.
+
+    Parameters
+    ----------
+    reported_csv : str or None
+        The file given as a parameter; ``None``: ``../data/paper_reported.csv`` or the shared copy.
+    resolve : callable
+        :func:`notebook_resolver` of the notebook.
+
+    Returns
+    -------
+    table : pandas.DataFrame or None
+        ``None`` (and a printed note naming where it looked) when no file is found.
+    path : Path or None
+    """
+    candidates = ([resolve(reported_csv)] if reported_csv else
+                  [resolve("../data/paper_reported.csv"), resolve("../../shared/reference/paper_reported.csv")])
+    path = next((p for p in candidates if p.is_file()), None)
+    if path is None:
+        print("no paper_reported.csv found (looked at: " + ", ".join(map(str, candidates)) + "): comparison skipped")
+        return None, None
+    return pd.read_csv(path), path
 
 
 def notebook_resolver(notebook_name: str):

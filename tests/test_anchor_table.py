@@ -205,3 +205,21 @@ def test_adaptive_regions_are_the_rows_the_table_summarises(inputs):
     assert regions[regions.method == "std-cp"].sigma.isna().all()
     assert (regions[regions.method == "bridge"].sigma == regions[regions.method == "bridge"].bridge_sigma).all()
     assert set(regions.participant) == {"P07", "P08", "P10", "P12"}
+
+
+def test_score_anatomy_splits_each_score_into_its_parts(inputs):
+    from egocp.experiments import score_anatomy
+    from egocp.geometry import euclidean_score
+
+    data, predictions, _, _ = inputs
+    anatomy = score_anatomy(anchor_table(data, predictions)).set_index(["participant", "predictor", "k"])
+    row = anatomy.loc[("P07", "const-vel", 10)]
+    preds = [predictions["const-vel"][(v.id, 10)] for v in data["P07"].videos]
+    theta = np.concatenate([np.degrees(np.arccos(np.clip((np.einsum("nij,nij->n", p.true.R, p.pred.R) - 1) / 2,
+                                                         -1, 1))) for p in preds])
+    assert row.n == len(theta) and row.theta_deg_median == pytest.approx(np.median(theta), rel=1e-6)
+    # with unit weights and scores in scene units, rotation is a sliver of the score
+    assert 0 <= row.rot_share_median < 0.05 and row.overlap_rotation_only == pytest.approx(1.0, abs=0.01)
+    assert -1 <= row.spearman_vector <= 1 and 0 <= row.overlap_vector <= 1
+    chord = np.concatenate([euclidean_score(p.true, p.pred, "chordal", w_trans=0.0) for p in preds])
+    np.testing.assert_allclose(chord, 2 * np.sqrt(2) * np.sin(np.radians(theta) / 2), atol=1e-9)

@@ -251,3 +251,26 @@ def test_tables_compile_with_latex(tmp_path):
     run = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stdout[-3000:]
     assert (tmp_path / "doc.pdf").is_file()
+
+
+def test_table3_lays_out_splits_predictors_and_methods_and_counts_infinite_cells(tmp_path):
+    splits = {"cal-P06": ("P06", ("P07", "P08")), "cal-P10": ("P10", ("P06",))}
+    rows = []
+    for split in splits:
+        for pred in ("const-vel", "lightglue"):
+            for k in (10, 30):
+                for method in ("std-cp", "bridge"):
+                    inf = pred == "lightglue" and k == 30
+                    rows.append({"split": split, "predictor": pred, "k": k, "method": method, "n_cal": 5 if inf else 40,
+                                 "n_test": 80, "coverage": 1.0 if inf else 0.9, "q4_own": 0.6, "q4_sigma": 0.8,
+                                 "note": "infinite threshold: 5 calibration scores are too few" if inf else ""})
+    df = pd.DataFrame(rows)
+    frame = report.table3_frame(df, splits, ["const-vel", "lightglue"], [10, 30], ["std-cp", "bridge"])
+    assert frame.shape == (2 * 2 * 2, 2 * 3)
+    assert list(frame.index[:2]) == [("cal-P06", "const-vel", "std-cp"), ("cal-P06", "const-vel", "bridge")]
+    path = report.table3_latex(df, tmp_path / "t3.tex", "Adaptive CP.", "tab:t3", splits, ["const-vel", "lightglue"],
+                               [10, 30], ["std-cp", "bridge"])
+    tex = path.read_text()
+    assert "cal P06 (test P07+P08): 5--40 calibration" in tex
+    assert "4 of 16 cells have an infinite threshold" in tex and "vacuous" in tex
+    assert tex.count(r"\midrule") >= 4 and "Std CP" in tex and r"Q4 $\sigma$" in tex
