@@ -17,8 +17,8 @@ import numpy as np
 
 from ..geometry import Poses
 
-__all__ = ["Camera", "FrameSource", "JpegFrames", "Video", "Participant", "frame_name",
-           "participant_of"]
+__all__ = ["Camera", "FrameSource", "DepthFrameSource", "has_depth", "JpegFrames", "Video", "Participant",
+           "frame_name", "participant_of"]
 
 #: EPIC-KITCHENS frame file names: 1-based video frame numbers, zero padded to 10 digits.
 FRAME_PATTERN = "frame_{:010d}.jpg"
@@ -101,6 +101,27 @@ class FrameSource(Protocol):
     """Anything that returns the RGB image (H, W, 3) uint8 of a video frame number."""
 
     def read(self, video_id: str, frame: int) -> np.ndarray: ...
+
+
+@runtime_checkable
+class DepthFrameSource(FrameSource, Protocol):
+    """A frame source that also knows each frame's metric depth (the synthetic renderer).
+
+    ``depth`` gives the z-depth (H, W) float32 along the optical axis in the poses' units;
+    ``render_with_depth`` gives ``(rgb, depth)`` from one rendering where the image has to be
+    rendered anyway, and ``None`` where the image comes from elsewhere (a JPEG on disk), so
+    that a caller that needs both pays for one rendering. Predictors ask a video's source for
+    this capability (:func:`has_depth`) instead of checking its type.
+    """
+
+    def depth(self, video_id: str, frame: int) -> np.ndarray: ...
+
+    def render_with_depth(self, video_id: str, frame: int): ...
+
+
+def has_depth(source) -> bool:
+    """Whether a frame source provides metric depth (:class:`DepthFrameSource`)."""
+    return isinstance(source, DepthFrameSource)
 
 
 @dataclass(frozen=True)

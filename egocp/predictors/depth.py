@@ -84,7 +84,7 @@ import cv2
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..data.model import Video
+from ..data.model import Video, has_depth
 from ..geometry import Poses, compose
 from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, thin_anchors, valid_anchors
 from .const_vel import ConstantVelocity
@@ -132,17 +132,17 @@ class DepthSource:
         return {"source": self.backend}
 
 
-def _synthetic_source(video: Video):
-    from ..data.synthetic import SyntheticFrames
-
+def _depth_source(video: Video):
+    """The video's frame source where it provides metric depth, else a ValueError that says
+    what to use instead."""
     src = video.images
     src = getattr(src, "inner", src)  # the predictor's frame cache wraps the source
-    if not isinstance(src, SyntheticFrames):
+    if not has_depth(src):
         kind = "no image source" if src is None else f"a {type(src).__name__} image source"
         raise ValueError(
-            f"video {video.id}: renderer depth needs a synthetic video (a SyntheticFrames image "
-            f"source, as load_epic_fields gives for a synthetic root), but it has {kind}; on real "
-            f"frames use the MonoDepth2 network (depth='network' with encoder.pth and depth.pth in "
+            f"video {video.id}: renderer depth needs a synthetic video (a frame source with depth, such as "
+            f"the SyntheticFrames that load_epic_fields gives for a synthetic root), but it has {kind}; on "
+            f"real frames use the MonoDepth2 network (depth='network' with encoder.pth and depth.pth in "
             f"{default_weights_dir()} or weights_dir=...)")
     return src
 
@@ -151,9 +151,9 @@ def renderer_depth(video: Video, frame: int) -> np.ndarray:
     """The synthetic renderer's metric z-depth (H, W) float32 of a frame, in the set's scene units (those of its poses)."""
     src = video.images
     if hasattr(src, "inner"):
-        _synthetic_source(video)
+        _depth_source(video)
         return src.depth(video.id, int(frame))
-    return _synthetic_source(video).depth(video.id, int(frame))
+    return _depth_source(video).depth(video.id, int(frame))
 
 
 class ExactDepth(DepthSource):
@@ -319,8 +319,8 @@ def _weights_fingerprint(folder: Path) -> str:
 class _FrameCache:
     """LRU over a video's frame source: each frame's image (and renderer depth) read once.
 
-    A :class:`~egocp.data.synthetic.SyntheticFrames` frame that is not on disk is rendered
-    once for both its image and its depth.
+    A frame of a source with depth (:class:`~egocp.data.model.DepthFrameSource`) that has to
+    be rendered is rendered once for both its image and its depth.
     """
 
     def __init__(self, inner, capacity: int):
@@ -335,14 +335,12 @@ class _FrameCache:
             store.popitem(last=False)
 
     def _render_both(self, video_id: str, frame: int) -> bool:
-        from ..data.synthetic import SyntheticFrames
-
-        src = self.inner
-        if not isinstance(src, SyntheticFrames):
+        if not has_depth(self.inner):
             return False
-        if src.disk is not None and src.disk.path(video_id, frame).is_file():
+        both = self.inner.render_with_depth(video_id, frame)
+        if both is None:
             return False
-        rgb, depth = src.render(frame)
+        rgb, depth = both
         self._put(self._rgb, frame, rgb)
         self._put(self._depth, frame, depth)
         return True

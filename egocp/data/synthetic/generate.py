@@ -380,3 +380,12 @@ class SyntheticFrames:
         if video_id != self.video.id:
             raise KeyError(f"this frame source serves video {self.video.id}, not {video_id}")
         return self.render(frame)[1]
+
+    def render_with_depth(self, video_id: str, frame: int):
+        """``(rgb, depth)`` from one rendering, or ``None`` where the frame's JPEG is on disk
+        (:class:`~egocp.data.model.DepthFrameSource`)."""
+        if video_id != self.video.id:
+            raise KeyError(f"this frame source serves video {self.video.id}, not {video_id}")
+        if self.disk is not None and self.disk.path(video_id, frame).is_file():
+            return None
+        return self.render(frame)
