@@ -429,3 +429,23 @@ def test_jpeg_roots_custom_sources_and_wrappers_are_identified(tmp_path):
     wrapped = source_identity(Cache(JpegFrames(tmp_path / "a")))
     assert wrapped["inner"] == source_identity(JpegFrames(tmp_path / "a"))
     assert source_identity(Cache(JpegFrames(tmp_path / "a"))) != source_identity(Cache(JpegFrames(tmp_path / "b")))
+
+
+def test_estimate_or_fallback_keeps_every_anchor_and_names_each_cause(tiny):
+    from egocp.predictors.base import estimate_or_fallback
+
+    _, dataset = tiny
+    video = dataset["P02"].videos[0]
+    base = ConstantVelocity().predict(video, 10)
+    n = len(base)
+    ok = np.arange(n) % 3 != 0
+    R = np.repeat(np.eye(3)[None], n, axis=0)
+    c = np.full((n, 3), 7.0)
+    cause = np.where(ok, "", np.where(np.arange(n) % 2 == 0, "few_matches", ""))
+    pred = estimate_or_fallback(base, ok, R, c, cause, "test-backend")
+    np.testing.assert_array_equal(pred.anchors, base.anchors)
+    np.testing.assert_array_equal(pred.fallback, ~ok)
+    np.testing.assert_allclose(pred.pred.c[ok], 7.0)
+    np.testing.assert_allclose(pred.pred.c[~ok], base.pred.c[~ok])          # const-vel's guess where it fell back
+    assert set(pred.fallback_cause[~ok]) == {"few_matches", "unspecified"} and (pred.fallback_cause[ok] == "").all()
+    assert pred.backend == "test-backend" and pred.true.allclose(base.true)

@@ -41,7 +41,7 @@ from ..data.model import Video
 from ..geometry import Poses
 
 __all__ = ["Prediction", "Predictor", "valid_anchors", "check_anchor_stride", "thin_anchors",
-           "FALLBACK_CAUSES", "CAUSE_DTYPE", "fallback_counts"]
+           "estimate_or_fallback", "FALLBACK_CAUSES", "CAUSE_DTYPE", "fallback_counts"]
 
 #: The vocabulary of :attr:`Prediction.fallback_cause` (see the module docstring).
 FALLBACK_CAUSES = ("few_matches", "few_inliers", "degenerate", "pnp_failed", "no_scale", "no_depth_points",
@@ -230,3 +230,39 @@ def thin_anchors(pred: Prediction, anchor_stride: int) -> Prediction:
     if s == 1:
         return pred
     return pred.subset(pred.anchors % s == 0)
+
+
+def estimate_or_fallback(base: Prediction, ok, R, c, cause, backend: str, cls=Prediction,
+                         **diagnostics) -> Prediction:
+    """The outline every visual predictor fills in: its own estimate where it has one, else
+    const-vel's guess, flagged with the reason.
+
+    Parameters
+    ----------
+    base : Prediction
+        Const-vel over exactly the predictor's anchors (its poses are the fallback guesses).
+    ok : array_like of bool, shape (N,)
+        Where the predictor estimated the pose.
+    R : numpy.ndarray, shape (N, 3, 3)
+    c : numpy.ndarray, shape (N, 3)
+        The predictor's camera-to-world estimates of frame ``i + k`` (read where ``ok`` only).
+    cause : array_like of str, shape (N,)
+        Why each anchor fell back (:data:`FALLBACK_CAUSES`; read where not ``ok``; an empty
+        cause becomes ``"unspecified"``).
+    backend : str
+    cls : type
+        :class:`Prediction` or a subclass; ``diagnostics`` are its extra fields.
+
+    Returns
+    -------
+    Prediction
+        No anchor is dropped: the anchors and true poses are ``base``'s.
+    """
+    ok = np.asarray(ok, dtype=bool).reshape(len(base))
+    R_out, c_out = base.pred.R.copy(), base.pred.c.copy()
+    if ok.any():
+        R_out[ok], c_out[ok] = np.asarray(R)[ok], np.asarray(c)[ok]
+    why = np.asarray(cause, dtype=CAUSE_DTYPE).reshape(len(base))
+    why = np.where(ok, "", np.where(why == "", "unspecified", why)).astype(CAUSE_DTYPE)
+    return cls(base.video_id, int(base.k), base.anchors, Poses(R_out, c_out, validate=False), base.true, ~ok, backend,
+               fallback_cause=why, **diagnostics)

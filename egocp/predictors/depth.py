@@ -86,7 +86,8 @@ from tqdm.auto import tqdm
 
 from ..data.model import Video, has_depth
 from ..geometry import Poses, compose
-from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, thin_anchors, valid_anchors
+from .base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, estimate_or_fallback, thin_anchors,
+                   valid_anchors)
 from .const_vel import ConstantVelocity
 from .matching import make_matcher
 from .two_view import _edge_strength, lift_points, solve_pnp
@@ -591,17 +592,17 @@ class MonoDepth2Predictor(Predictor):
         out = {}
         for k in ks:
             base = cvp[k]
-            R, c = base.pred.R.copy(), base.pred.c.copy()
-            fallback = np.zeros(len(idx[k]), bool)
-            cause = np.zeros(len(idx[k]), CAUSE_DTYPE)
+            n = len(idx[k])
+            ok, R, c = np.zeros(n, bool), np.zeros((n, 3, 3)), np.zeros((n, 3))
+            cause = np.zeros(n, CAUSE_DTYPE)
             for j, a in enumerate(idx[k]):
                 r, why = results[k][int(a)]
                 if r is None:
-                    fallback[j], cause[j] = True, why
+                    cause[j] = why
                 else:
+                    ok[j] = True
                     R[j], c[j] = r
-            out[k] = Prediction(video.id, k, base.anchors, Poses(R, c, validate=False), base.true, fallback,
-                                self.backend, fallback_cause=cause)
+            out[k] = estimate_or_fallback(base, ok, R, c, cause, self.backend)
         return out
 
     # -- internals -----------------------------------------------------------------------

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..data.model import Video
 from ..geometry import Poses, compose
-from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, thin_anchors
+from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, estimate_or_fallback, thin_anchors
 from .const_vel import ConstantVelocity
 from .two_view import PIXEL_OFFSET, TwoViewGeometry, essential_relative_pose  # noqa: F401  (re-exported)
 
@@ -552,7 +552,7 @@ class TwoViewPredictor(Predictor):
         # a geometry with fewer inliers than min_inliers falls back too: too few inliers
         cause = np.array([("" if good else (why or "few_inliers")) for good, (_, why) in zip(ok, found)],
                          dtype=CAUSE_DTYPE).reshape(n)
-        R, c = cvp.pred.R.copy(), cvp.pred.c.copy()
+        R, c = np.zeros((n, 3, 3)), np.zeros((n, 3))
         if ok.any():
             sel = np.flatnonzero(ok)
             # causal scale: distance moved over the previous k frames, else const-vel's step length
@@ -566,10 +566,9 @@ class TwoViewPredictor(Predictor):
             tr = np.stack([geo[a][0].t for a in anchors[sel]]) * scale[:, None]
             T = compose(P[idx[sel]], Poses(Rr, tr, validate=False))
             R[sel], c[sel] = T.R, T.c
-        return TwoViewPrediction(video.id, int(k), anchors, Poses(R, c, validate=False), cvp.true, ~ok,
-                                 self.backend, fallback_cause=cause,
-                                 n_matches=np.array([n_match.get(a, 0) for a in anchors], dtype=np.int64).reshape(n),
-                                 n_inliers=n_inl)
+        return estimate_or_fallback(cvp, ok, R, c, cause, self.backend, TwoViewPrediction,
+                                    n_matches=np.array([n_match.get(a, 0) for a in anchors], dtype=np.int64).reshape(n),
+                                    n_inliers=n_inl)
 
 
 class SiftPredictor(TwoViewPredictor):
