@@ -269,6 +269,25 @@ def _fallback_text(df: pd.DataFrame) -> str:
     return ("Anchors where the predictor fell back to const-vel: " + ", ".join(parts) + ".") if parts else ""
 
 
+def _vacuous(df: pd.DataFrame) -> pd.Series:
+    """Rows whose threshold is infinite (their ``note`` says so): a coverage of 1 there is no result."""
+    if "note" not in df.columns:
+        return pd.Series(False, index=df.index)
+    return df["note"].fillna("").astype(str).str.contains("infinite threshold")
+
+
+def _without_vacuous(df: pd.DataFrame, metrics) -> tuple[pd.DataFrame, str]:
+    """``df`` with the metrics of infinite-threshold rows set to NaN (printed "--"), and the
+    caption sentence that says how many there are (empty when none)."""
+    bad = _vacuous(df)
+    if not bad.any():
+        return df, ""
+    out = df.copy()
+    out.loc[bad, [m for m in metrics if m in out.columns]] = np.nan
+    return out, (f"-- marks the {int(bad.sum())} of {len(df)} cells whose threshold is infinite (too few calibration "
+                 f"anchors for alpha): their coverage of 1 would be vacuous.")
+
+
 def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:gap",
                  float_format: str = "%.3f", max_width: str | None = r"\linewidth") -> Path:
     """Write Table 1 (within-participant Q4 coverage by own score) as LaTeX.
@@ -288,7 +307,8 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
     max_width : str or None
         Shrink the table to this width where it is wider (see :func:`latex_table`).
     """
-    table = table1_frame(gap_df, "q4_own")
+    shown, vacuous = _without_vacuous(gap_df, ("q4_own", "coverage", "q4_displacement"))
+    table = table1_frame(shown, "q4_own")
     table.columns = pd.MultiIndex.from_tuples(
         [(f"$k={k}$", PREDICTOR_LABELS.get(p, p)) for k, p in table.columns])
     table.index.name = "P"
@@ -300,7 +320,8 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
               f"calibration and {int(gap_df.n_test.min())}--{int(gap_df.n_test.max())} test anchor frames "
               f"({int(gap_df.n_test.sum())} test frames over all {len(gap_df)} evaluations)."
               if {"n_cal", "n_test"} <= set(gap_df.columns) else "")
-    full = " ".join(t for t in (caption.strip(), _backend_text(gap_df), counts, _fallback_text(gap_df)) if t)
+    full = " ".join(t for t in (caption.strip(), _backend_text(gap_df), counts, _fallback_text(gap_df), vacuous)
+                    if t)
     return latex_table(table, path, full, label, float_format=float_format, midrules=[len(table) - 1],
                        max_width=max_width)
 
@@ -344,7 +365,8 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
     geodesic one. Frame counts are appended to the caption; ``max_width`` shrinks the table
     to that width where it is wider (:func:`latex_table`).
     """
-    table = table2_frame(summary_df, metrics)
+    shown, vacuous = _without_vacuous(summary_df, ("coverage", "q4_own", "q4_identity", "q4_displacement"))
+    table = table2_frame(shown, metrics)
     table.columns = pd.MultiIndex.from_tuples(
         [(f"$k={k}$", _METRIC_LABELS.get(m, m)) for k, m in table.columns])
     table.index = pd.MultiIndex.from_tuples(
@@ -357,7 +379,7 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
                   f"{int(summary_df.n_test.min())}--{int(summary_df.n_test.max())} anchor frames per horizon.")
     explain = ("Cov.: overall test coverage; Q4: coverage of the top quarter of test frames by the score's "
                "own value; Overlap: share of the geodesic top quarter that the score's top quarter contains.")
-    full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts) if t)
+    full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts, vacuous) if t)
     return latex_table(table, path, full, label, float_format=float_format, max_width=max_width)
 
 
@@ -410,7 +432,8 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
         ``{name: (calibration participant, test participants)}``.
     predictors, horizons, methods : sequence
     """
-    tex = table3_frame(adaptive_df, splits, predictors, horizons, methods)
+    shown, _ = _without_vacuous(adaptive_df, list(_T3_METRICS))
+    tex = table3_frame(shown, splits, predictors, horizons, methods)
     tex.columns = pd.MultiIndex.from_tuples([(f"$k={k}$", _T3_METRICS[m]) for k, m in tex.columns])
     tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", PREDICTOR_LABELS.get(p, p), METHOD_TEX.get(m, m))
                                            for s, p, m in tex.index], names=["Split", "Predictor", "Method"])
@@ -423,8 +446,9 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     notes = rows["note"].fillna("").astype(str) if "note" in rows else pd.Series([], dtype=str)
     infinite = int(notes.str.contains("infinite threshold").sum())
     full = " ".join(t for t in (caption.strip(), f"Anchors per horizon: {counts}." if counts else "",
-                                (f"{infinite} of {len(rows)} cells have an infinite threshold (too few calibration "
-                                 "scores): their coverage of 1 is vacuous." if infinite else "")) if t)
+                                (f"-- marks the {infinite} of {len(rows)} cells that have an infinite threshold (too "
+                                 "few calibration scores): their coverage of 1 would be vacuous." if infinite else ""))
+                    if t)
     groups = len(splits) * len(list(predictors))
     return latex_table(tex, path, full, label, float_format=float_format,
                        midrules=[len(methods) * g for g in range(1, groups)], max_width=r"\linewidth")

@@ -272,5 +272,19 @@ def test_table3_lays_out_splits_predictors_and_methods_and_counts_infinite_cells
                                [10, 30], ["std-cp", "bridge"])
     tex = path.read_text()
     assert "cal P06 (test P07+P08): 5--40 calibration" in tex
-    assert "4 of 16 cells have an infinite threshold" in tex and "vacuous" in tex
+    assert "the 4 of 16 cells that have an infinite threshold" in tex and "vacuous" in tex
+    assert "1.000" not in tex                         # the vacuous cells print "--", the rest 0.9 etc.
     assert tex.count(r"\midrule") >= 4 and "Std CP" in tex and r"Q4 $\sigma$" in tex
+
+
+def test_table1_prints_a_vacuous_cell_as_a_dash_and_says_why(tmp_path):
+    rows = [{"participant": p, "predictor": "lightglue", "backend": "lightglue-aliked", "k": 10, "n_cal": 5 if p == "P02"
+             else 40, "n_test": 40, "n_fallback": 2, "coverage": 1.0 if p == "P02" else 0.9,
+             "q4_own": 1.0 if p == "P02" else 0.6, "q4_displacement": 0.7,
+             "note": "infinite threshold: 5 calibration scores are too few" if p == "P02" else ""}
+            for p in ("P01", "P02")]
+    tex = report.table1_latex(pd.DataFrame(rows), tmp_path / "t1.tex").read_text()
+    body = tex[tex.index(r"\midrule"): tex.index(r"\bottomrule")]
+    p02 = next(line for line in body.splitlines() if line.strip().startswith("P02"))
+    assert "--" in p02 and "1.000" not in p02
+    assert "the 1 of 2 cells whose threshold is infinite" in tex
