@@ -182,6 +182,12 @@ def _notes(*notes) -> str:
     return "; ".join(n for n in notes if n)
 
 
+def _no_fallback_coverage(covered, fallback) -> float:
+    """Coverage over the test frames where the predictor did not fall back (NaN if none)."""
+    keep = ~np.asarray(fallback, dtype=bool)
+    return float(np.asarray(covered, dtype=bool)[keep].mean()) if keep.any() else float("nan")
+
+
 def _quartile_note(n_test: int) -> str:
     """The note of a computed row whose test frames are too few for a top quartile."""
     return "fewer than 4 test anchors: the top quartile is empty (Q4 is NaN)" if n_test < 4 else ""
@@ -277,7 +283,8 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
         sub = rows.iloc[idx]
         parts.append(pd.DataFrame({
             "method": method, "participant": sub["participant"].to_numpy(), "video": sub["video"].to_numpy(),
-            "anchor": sub["anchor"].to_numpy(), "score_geodesic": test["score"][idx],
+            "anchor": sub["anchor"].to_numpy(), "fallback": sub["fallback"].to_numpy(bool),
+            "score_geodesic": test["score"][idx],
             "displacement": test["disp"][idx], "bridge_sigma": bridge_test[idx],
             "sigma": np.full(len(idx), np.nan) if sigma is None else sigma,
             "radius": radius, "radius_deg": np.broadcast_to(size.rotation_deg, idx.shape).astype(float),
@@ -343,7 +350,9 @@ def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
             "q4_own": top("score_geodesic"), "q4_identity": q4_identity(cov), "q4_sigma": top("bridge_sigma"),
             "q4_displacement": top("displacement"), "radius_median": float(regions["radius"].median()),
             "radius_deg_median": float(regions["radius_deg"].median()),
-            "radius_trans_median": float(regions["radius_trans"].median())}
+            "radius_trans_median": float(regions["radius_trans"].median()),
+            "fallback_rate": float(regions["fallback"].mean()),
+            "coverage_no_fallback": _no_fallback_coverage(covered, regions["fallback"])}
 
 
 def adaptive_table(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
@@ -380,7 +389,8 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
     pandas.DataFrame
         Columns ``split, predictor, backend, k, method, n_cal, n_test, coverage, q4_own,
         q4_identity, q4_sigma, q4_displacement, radius_median, radius_deg_median,
-        radius_trans_median, note, mondrian_bins``. ``q4_own`` is the paper's metric (top quartile of test frames
+        radius_trans_median, note, mondrian_bins, fallback_rate, coverage_no_fallback``. ``q4_own`` is the
+        paper's metric (top quartile of test frames
         by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
         standard CP must equal), ``q4_sigma`` the top quartile of Bridge sigma (the same
         strata for every method) and ``q4_displacement`` the top quartile of the true camera
@@ -388,6 +398,8 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         no test anchors for that predictor and horizon); it is empty otherwise.
         ``mondrian_bins`` is the number of sigma bins Mondrian CP used after merging bins
         left empty by tied sigmas (at most 4; missing for the other methods).
+        ``fallback_rate`` is the fraction of the test frames where the predictor fell back to
+        const-vel, ``coverage_no_fallback`` the coverage over the others.
     """
     splits = ADAPTIVE_SPLITS if splits is None else splits
     _check_methods(methods, backbone)
@@ -415,7 +427,11 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
     table = pd.DataFrame(rows)
     if "mondrian_bins" not in table:            # one column set and order whichever methods ran
         table["mondrian_bins"] = np.nan
-    return table[[c for c in table.columns if c != "mondrian_bins"] + ["mondrian_bins"]]
+    for col in ("fallback_rate", "coverage_no_fallback"):
+        if col not in table:
+            table[col] = np.nan
+    last = ["mondrian_bins", "fallback_rate", "coverage_no_fallback"]
+    return table[[c for c in table.columns if c not in last] + last]
 
 
 # -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------
@@ -439,7 +455,11 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
         paper's Q4 (top quartile of test frames by their own score; for standard CP it
         equals ``q4_identity``), ``q4_displacement`` the honest conditional coverage in the
         top quartile of true camera displacement, known before the outcome. ``note`` is empty,
-        or says why values are NaN (``"no calibration anchors"``, ``"no test anchors"``).
+        or says why values are NaN (``"no calibration anchors"``, ``"no test anchors"``) or
+        that the threshold is infinite (a coverage of 1 that means nothing).
+        ``fallback_rate`` is the fraction of the cell's anchors where the predictor fell back
+        to const-vel, ``coverage_no_fallback`` the test coverage over the frames where it did
+        not (what the predictor's own estimates achieve).
     """
     from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
 
@@ -451,14 +471,16 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
         is_cal = (cell["role"] == "calibration").to_numpy()
         s = cell["score_geodesic"].to_numpy(float)
         disp = cell["displacement"].to_numpy(float)
-        n_fallback = int(cell["fallback"].astype(bool).sum())
+        fb = cell["fallback"].to_numpy(bool)
+        n_fallback = int(fb.sum())
         cal, test = s[is_cal], s[~is_cal]
         backend = next(p.backend for (vid, kk), p in predictions[name].items() if kk == k)
         why = _unusable(len(cal), len(test))
         if why:
             rows.append(_nan_row(_GAP_METRICS, participant=pid, predictor=name, backend=backend, k=k,
                                  n_cal=len(cal), n_test=len(test), n_fallback=n_fallback,
-                                 note=why))
+                                 note=why, fallback_rate=n_fallback / max(len(s), 1),
+                                 coverage_no_fallback=float("nan")))
             continue
         cp = _calibrate(SplitCP(alpha), cal)
         covered = cp.covers(test)
@@ -471,6 +493,8 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
             "q4_displacement": float(stratified_coverage(covered, disp[~is_cal]).coverage.iloc[-1]),
             "radius_trans": float(region_size(cp.q_hat_).translation),
             "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test))),
+            "fallback_rate": n_fallback / max(len(s), 1),
+            "coverage_no_fallback": _no_fallback_coverage(covered, fb[~is_cal]),
         })
     return pd.DataFrame(rows)
 
@@ -601,8 +625,9 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         One row per (predictor, k, score): ``n_cal, n_test, coverage, q4_own, q4_identity,
         q4_displacement, overlap_with_geodesic`` (``|A ∩ G| / |G|`` of the top-quartile frame
         sets by this score and by the geodesic score on the test frames) and
-        ``q4_mean_displacement`` (mean true displacement of this score's top quartile), and
-        ``note`` (why values are NaN, e.g. ``"no test anchors"``; else empty).
+        ``q4_mean_displacement`` (mean true displacement of this score's top quartile),
+        ``note`` (why values are NaN, e.g. ``"no test anchors"``; else empty), ``fallback_rate``
+        (test frames where the predictor fell back) and ``coverage_no_fallback``.
     quartiles : pandas.DataFrame
         Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
         mean_displacement, n``.
@@ -640,6 +665,8 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
                 "q4_mean_displacement": (float(test["displacement"][top[kind]].mean())
                                          if top[kind].any() else float("nan")),
                 "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test[kind]))),
+                "fallback_rate": float(test_rows["fallback"].to_numpy(bool).mean()),
+                "coverage_no_fallback": _no_fallback_coverage(covered, test_rows["fallback"].to_numpy(bool)),
             })
             bins = quantile_bins(test[kind], 4)
             for q in range(4):

@@ -257,6 +257,22 @@ def _backend_text(df: pd.DataFrame) -> str:
     return "Backends: " + "; ".join(parts) + "."
 
 
+def _test_fallback_text(df: pd.DataFrame) -> str:
+    """The caption sentence with each predictor's fallback rate over the test frames (from
+    ``fallback_rate`` and ``n_test``; one row per evaluation, duplicates by score/method ignored)."""
+    if not {"fallback_rate", "n_test", "predictor"} <= set(df.columns):
+        return ""
+    keys = [c for c in ("split", "predictor", "k") if c in df.columns]
+    d = df.dropna(subset=["fallback_rate"]).drop_duplicates(keys)
+    parts = []
+    for name in _predictor_order(d.predictor):
+        e = d[d.predictor == name]
+        frac = float((e.fallback_rate * e.n_test).sum() / max(float(e.n_test.sum()), 1.0))
+        if frac > 0:
+            parts.append(f"{PREDICTOR_LABELS.get(name, name)} {100 * frac:.1f}%")
+    return ("Test frames where the predictor fell back to const-vel: " + ", ".join(parts) + ".") if parts else ""
+
+
 def _fallback_text(df: pd.DataFrame) -> str:
     if not {"n_fallback", "n_cal", "n_test"} <= set(df.columns):
         return ""
@@ -379,7 +395,8 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
                   f"{int(summary_df.n_test.min())}--{int(summary_df.n_test.max())} anchor frames per horizon.")
     explain = ("Cov.: overall test coverage; Q4: coverage of the top quarter of test frames by the score's "
                "own value; Overlap: share of the geodesic top quarter that the score's top quarter contains.")
-    full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts, vacuous) if t)
+    full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts,
+                                _test_fallback_text(summary_df), vacuous) if t)
     return latex_table(table, path, full, label, float_format=float_format, max_width=max_width)
 
 
@@ -446,6 +463,7 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     notes = rows["note"].fillna("").astype(str) if "note" in rows else pd.Series([], dtype=str)
     infinite = int(notes.str.contains("infinite threshold").sum())
     full = " ".join(t for t in (caption.strip(), f"Anchors per horizon: {counts}." if counts else "",
+                                _test_fallback_text(std),
                                 (f"-- marks the {infinite} of {len(rows)} cells that have an infinite threshold (too "
                                  "few calibration scores): their coverage of 1 would be vacuous." if infinite else ""))
                     if t)

@@ -32,7 +32,10 @@ def inputs(tmp_path_factory):
 
 def assert_same_table(new: pd.DataFrame, name: str):
     old = pd.read_csv(ref.REFERENCE / f"{name}.csv", keep_default_na=False, na_values=[""])
-    assert list(new.columns) == list(old.columns)
+    # the tables may only have gained columns, after the old ones (fallback rates and the like)
+    assert list(new.columns)[: len(old.columns)] == list(old.columns)
+    extra = set(new.columns) - set(old.columns)
+    assert extra <= {"fallback_rate", "coverage_no_fallback"}, extra
     assert len(new) == len(old)
     for col in old.columns:
         a, b = new[col].reset_index(drop=True), old[col]
@@ -223,3 +226,22 @@ def test_score_anatomy_splits_each_score_into_its_parts(inputs):
     assert -1 <= row.spearman_vector <= 1 and 0 <= row.overlap_vector <= 1
     chord = np.concatenate([euclidean_score(p.true, p.pred, "chordal", w_trans=0.0) for p in preds])
     np.testing.assert_allclose(chord, 2 * np.sqrt(2) * np.sin(np.radians(theta) / 2), atol=1e-9)
+
+
+def test_every_table_carries_the_fallback_rate_and_the_coverage_without_fallbacks(inputs):
+    data, predictions, backbone, models = inputs
+    gap = gap_table(data, predictions, ks=[10], progress=False).set_index(["participant", "predictor"])
+    strided, const = gap.xs("strided", level="predictor"), gap.xs("const-vel", level="predictor")
+    assert (const.fallback_rate == 0).all() and np.allclose(const.coverage_no_fallback, const.coverage)
+    assert np.allclose(strided.fallback_rate, strided.n_fallback / (strided.n_cal + strided.n_test))
+    assert strided.fallback_rate.between(0.15, 0.25).all()        # every 5th kept anchor falls back
+    from egocp.experiments import within_participant_regions
+
+    regions = within_participant_regions(anchor_table(data, predictions, ks=[10]))
+    test = regions[(regions.role == "test") & (regions.predictor == "strided") & (regions.participant == "P07")]
+    assert strided.loc["P07", "coverage_no_fallback"] == pytest.approx(test.covered[~test.fallback].mean())
+    geo, _ = geo_vs_euclidean_table(data, predictions, ks=[10], progress=False)
+    assert {"fallback_rate", "coverage_no_fallback"} <= set(geo.columns)
+    table = adaptive_table(data, predictions, models, backbone, ks=[10], methods=("std-cp", "bridge"), progress=False)
+    assert table[table.predictor == "const-vel"].fallback_rate.eq(0).all()
+    assert table[table.predictor == "strided"].fallback_rate.between(0.15, 0.25).all()

@@ -263,6 +263,7 @@ def test_table3_lays_out_splits_predictors_and_methods_and_counts_infinite_cells
                     inf = pred == "lightglue" and k == 30
                     rows.append({"split": split, "predictor": pred, "k": k, "method": method, "n_cal": 5 if inf else 40,
                                  "n_test": 80, "coverage": 1.0 if inf else 0.9, "q4_own": 0.6, "q4_sigma": 0.8,
+                                 "fallback_rate": 0.1 if pred == "lightglue" else 0.0,
                                  "note": "infinite threshold: 5 calibration scores are too few" if inf else ""})
     df = pd.DataFrame(rows)
     frame = report.table3_frame(df, splits, ["const-vel", "lightglue"], [10, 30], ["std-cp", "bridge"])
@@ -274,6 +275,7 @@ def test_table3_lays_out_splits_predictors_and_methods_and_counts_infinite_cells
     assert "cal P06 (test P07+P08): 5--40 calibration" in tex
     assert "the 4 of 16 cells that have an infinite threshold" in tex and "vacuous" in tex
     assert "1.000" not in tex                         # the vacuous cells print "--", the rest 0.9 etc.
+    assert r"fell back to const-vel: LightGlue 10.0\%" in tex and "Const-vel 0" not in tex
     assert tex.count(r"\midrule") >= 4 and "Std CP" in tex and r"Q4 $\sigma$" in tex
 
 
