@@ -68,7 +68,8 @@ def _activity_labeller(meta: dict | None):
     return lambda video_id, frames: activity_labels(meta, video_id, frames)
 
 
-def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | None = None) -> pd.DataFrame:
+def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | None = None,
+                 guard: bool = True) -> pd.DataFrame:
     """Every anchor of every predictor and horizon with its scores, errors and flags.
 
     Parameters
@@ -82,6 +83,12 @@ def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | No
     meta : dict, optional
         The synthetic set's metadata (``egocp_synthetic.json``): adds each anchor's activity
         label (for analysis only, never a model input).
+    guard : bool
+        Keep the within-participant test half ``k`` frames away from the calibration half:
+        test anchors of the video where the halves meet, up to the last calibration anchor's
+        target frame ``i + k``, get the role ``"guard"`` (kept and counted, in neither half),
+        so that no calibration target frame is a test anchor. ``False`` gives the plain split
+        of the paper (and of egocp before this option).
 
     Returns
     -------
@@ -91,8 +98,9 @@ def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | No
         - ``participant, video, predictor, backend, k`` (k in frames), ``anchor`` (frame
           number ``i``; the target is frame ``i + k``);
         - ``order``: position in the chronological order of its (participant, predictor, k),
-          ``role``: ``"calibration"`` for the first half (``order < n // 2``), else ``"test"``
-          (the within-participant protocol);
+          ``role``: ``"calibration"`` for the first half (``order < n // 2``), ``"guard"``
+          for second-half anchors within ``k`` frames after the last calibration anchor in the
+          same video (with ``guard``), else ``"test"`` (the within-participant protocol);
         - ``score_geodesic, score_chordal, score_vector``: the scores with ``w_rot = w_trans =
           1`` (scene units); ``rot_err_deg``: rotation error (degrees); ``centre_err``: camera
           centre error (scene units); ``displacement``: true ``||c_i - c_{i-1}||`` (0 at a
@@ -128,11 +136,26 @@ def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | No
     table["order"] = cell.cumcount().astype(np.int64)
     n = cell["anchor"].transform("size")
     table["role"] = np.where(table["order"] < n // 2, "calibration", "test")
+    if guard:
+        table["role"] = _guard_roles(table)
     # rows grouped by predictor first, then participant and k (the tables' job order)
     table["_p"] = table["predictor"].map({p: j for j, p in enumerate(predictions)})
     table["_q"] = table["participant"].map({p: j for j, p in enumerate(participants)})
     table = table.sort_values(["_p", "_q", "k", "order"], kind="stable").drop(columns=["_p", "_q"])
     return table[list(ANCHOR_COLUMNS)].reset_index(drop=True)
+
+
+def _guard_roles(table: pd.DataFrame) -> np.ndarray:
+    """Roles with ``"guard"`` for test anchors up to ``k`` frames after the last calibration
+    anchor of their (participant, predictor, k) in the same video."""
+    role = table["role"].to_numpy(object).copy()
+    cal = table[table["role"] == "calibration"]
+    last = cal.groupby(["participant", "predictor", "k"], sort=False).tail(1)
+    for r in last.itertuples():
+        near = ((table["participant"] == r.participant) & (table["predictor"] == r.predictor) & (table["k"] == r.k)
+                & (table["video"] == r.video) & (table["role"] == "test") & (table["anchor"] <= r.anchor + r.k))
+        role[near.to_numpy()] = "guard"
+    return role
 
 
 def _empty() -> pd.DataFrame:

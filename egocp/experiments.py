@@ -444,8 +444,10 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
     """Within-participant standard CP: one row per (participant, predictor, k).
 
     Each participant's anchors in chronological order (videos in id order); the first half
-    calibrates, the second half tests (DESIGN §5): the ``role`` column of the anchor table,
-    which ``anchors`` passes in when the caller has it (computed otherwise).
+    calibrates, the second half tests (DESIGN §5), with the test anchors within ``k`` frames
+    of the last calibration anchor left out (``role == "guard"``, counted in ``n_guard``): the
+    ``role`` column of the anchor table, which ``anchors`` passes in when the caller has it
+    (computed otherwise, with the guard).
 
     Returns
     -------
@@ -469,18 +471,19 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
     for pid, name, k in tqdm(jobs, desc="gap table", disable=not progress):
         cell = anchor_cell(cells, pid, name, k)
         is_cal = (cell["role"] == "calibration").to_numpy()
+        is_test = (cell["role"] == "test").to_numpy()          # guard anchors are in neither half
         s = cell["score_geodesic"].to_numpy(float)
         disp = cell["displacement"].to_numpy(float)
         fb = cell["fallback"].to_numpy(bool)
         n_fallback = int(fb.sum())
-        cal, test = s[is_cal], s[~is_cal]
+        cal, test = s[is_cal], s[is_test]
         backend = next(p.backend for (vid, kk), p in predictions[name].items() if kk == k)
         why = _unusable(len(cal), len(test))
         if why:
             rows.append(_nan_row(_GAP_METRICS, participant=pid, predictor=name, backend=backend, k=k,
                                  n_cal=len(cal), n_test=len(test), n_fallback=n_fallback,
                                  note=why, fallback_rate=n_fallback / max(len(s), 1),
-                                 coverage_no_fallback=float("nan")))
+                                 coverage_no_fallback=float("nan"), n_guard=int((~is_cal & ~is_test).sum())))
             continue
         cp = _calibrate(SplitCP(alpha), cal)
         covered = cp.covers(test)
@@ -490,11 +493,12 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
             "n_test": len(test), "n_fallback": n_fallback, "threshold": cp.q_hat_,
             "coverage": cov, "q4_own": float(stratified_coverage(covered, test).coverage.iloc[-1]),
             "q4_identity": q4_identity(cov),
-            "q4_displacement": float(stratified_coverage(covered, disp[~is_cal]).coverage.iloc[-1]),
+            "q4_displacement": float(stratified_coverage(covered, disp[is_test]).coverage.iloc[-1]),
             "radius_trans": float(region_size(cp.q_hat_).translation),
             "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test))),
             "fallback_rate": n_fallback / max(len(s), 1),
-            "coverage_no_fallback": _no_fallback_coverage(covered, fb[~is_cal]),
+            "coverage_no_fallback": _no_fallback_coverage(covered, fb[is_test]),
+            "n_guard": int((~is_cal & ~is_test).sum()),
         })
     return pd.DataFrame(rows)
 

@@ -279,7 +279,8 @@ def _fallback_text(df: pd.DataFrame) -> str:
     parts = []
     for name in _predictor_order(df.predictor):
         d = df[df.predictor == name]
-        frac = d.n_fallback.sum() / max(int((d.n_cal + d.n_test).sum()), 1)
+        total = d.n_cal + d.n_test + (d.n_guard if "n_guard" in d else 0)
+        frac = d.n_fallback.sum() / max(int(total.sum()), 1)
         if frac > 0:
             parts.append(f"{PREDICTOR_LABELS.get(name, name)} {100 * frac:.1f}%")
     return ("Anchors where the predictor fell back to const-vel: " + ", ".join(parts) + ".") if parts else ""

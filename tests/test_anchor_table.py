@@ -35,7 +35,7 @@ def assert_same_table(new: pd.DataFrame, name: str):
     # the tables may only have gained columns, after the old ones (fallback rates and the like)
     assert list(new.columns)[: len(old.columns)] == list(old.columns)
     extra = set(new.columns) - set(old.columns)
-    assert extra <= {"fallback_rate", "coverage_no_fallback"}, extra
+    assert extra <= {"fallback_rate", "coverage_no_fallback", "n_guard"}, extra
     assert len(new) == len(old)
     for col in old.columns:
         a, b = new[col].reset_index(drop=True), old[col]
@@ -72,7 +72,7 @@ def test_one_row_per_anchor_with_every_column(inputs):
 
 def test_roles_split_each_participant_in_time_order(inputs):
     data, predictions, _, _ = inputs
-    table = anchor_table(data, predictions)
+    table = anchor_table(data, predictions, guard=False)
     for (pid, name, k), cell in anchor_cells(table).items():
         n = len(cell)
         assert (cell.order.to_numpy() == np.arange(n)).all()
@@ -132,7 +132,8 @@ def test_features_join_on_video_and_anchor(inputs):
 
 def test_gap_table_keeps_its_numbers(inputs):
     data, predictions, _, _ = inputs
-    assert_same_table(gap_table(data, predictions, ks=ref.KS, progress=False), "gap")
+    plain = anchor_table(data, predictions, guard=False)        # the split the reference was written with
+    assert_same_table(gap_table(data, predictions, ks=ref.KS, progress=False, anchors=plain), "gap")
 
 
 def test_geo_vs_euclidean_tables_keep_their_numbers(inputs):
@@ -233,7 +234,7 @@ def test_every_table_carries_the_fallback_rate_and_the_coverage_without_fallback
     gap = gap_table(data, predictions, ks=[10], progress=False).set_index(["participant", "predictor"])
     strided, const = gap.xs("strided", level="predictor"), gap.xs("const-vel", level="predictor")
     assert (const.fallback_rate == 0).all() and np.allclose(const.coverage_no_fallback, const.coverage)
-    assert np.allclose(strided.fallback_rate, strided.n_fallback / (strided.n_cal + strided.n_test))
+    assert np.allclose(strided.fallback_rate, strided.n_fallback / (strided.n_cal + strided.n_test + strided.n_guard))
     assert strided.fallback_rate.between(0.15, 0.25).all()        # every 5th kept anchor falls back
     from egocp.experiments import within_participant_regions
 
@@ -245,3 +246,23 @@ def test_every_table_carries_the_fallback_rate_and_the_coverage_without_fallback
     table = adaptive_table(data, predictions, models, backbone, ks=[10], methods=("std-cp", "bridge"), progress=False)
     assert table[table.predictor == "const-vel"].fallback_rate.eq(0).all()
     assert table[table.predictor == "strided"].fallback_rate.between(0.15, 0.25).all()
+
+
+def test_the_guard_keeps_calibration_targets_out_of_the_test_half(inputs):
+    data, predictions, _, _ = inputs
+    table = anchor_table(data, predictions)
+    plain = anchor_table(data, predictions, guard=False)
+    assert (table.drop(columns="role") == plain.drop(columns="role")).all().all()    # only roles differ
+    for (pid, name, k), cell in anchor_cells(table).items():
+        cal, test = cell[cell.role == "calibration"], cell[cell.role == "test"]
+        guard = cell[cell.role == "guard"]
+        last = cal.iloc[-1]
+        same = test[test.video == last.video]
+        assert (same.anchor > last.anchor + k).all()           # no calibration target frame is a test anchor
+        assert ((guard.video == last.video) & (guard.anchor <= last.anchor + k)).all()
+        step = 2 if name == "strided" else 1
+        assert len(guard) <= k // step + 1
+        assert (plain[(plain.participant == pid) & (plain.predictor == name) & (plain.k == k)].role == "test").sum() \
+            == len(test) + len(guard)
+    gap = gap_table(data, predictions, ks=[10], progress=False, anchors=table)
+    assert (gap.n_guard > 0).any() and (gap.n_test == gap.n_test).all()

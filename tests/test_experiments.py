@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from egocp.data import load_epic_fields, make_synthetic
+from egocp.anchors import anchor_table
 from egocp.experiments import gap_table, geo_vs_euclidean_table, motion_groups
 from egocp.predictors import predict_dataset
 
@@ -25,7 +26,9 @@ def test_gap_table_one_row_per_participant_predictor_horizon(data):
     assert set(g.participant) == set(parts) and set(g.k) == {10, 20, 30}
     # the paper's Q4 of standard CP is forced by its coverage
     np.testing.assert_allclose(g.q4_own, g.q4_identity, atol=0.01)
-    assert ((g.n_cal - g.n_test).abs() <= 1).all()
+    # halves of equal size; the test half starts k frames after the last calibration anchor
+    assert ((g.n_cal - g.n_test - g.n_guard).abs() <= 1).all()
+    assert ((g.n_guard > 0) & (g.n_guard <= g.k)).all()
     # thresholds grow with the horizon for every participant
     for _, rows in g.groupby("participant"):
         assert rows.sort_values("k").threshold.is_monotonic_increasing
@@ -92,8 +95,13 @@ def test_too_few_test_anchors_for_a_quartile_are_computed_and_noted(data):
                         else p) for key, p in table.items()} for name, table in few.items()}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)        # too few to calibrate: infinite threshold
-        g = gap_table(parts, few, ks=[10], progress=False).set_index("participant")
+        # five consecutive anchors: without the guard two calibrate and three test
+        plain = anchor_table(parts, few, ks=[10], guard=False)
+        g = gap_table(parts, few, ks=[10], progress=False, anchors=plain).set_index("participant")
+        guarded = gap_table(parts, few, ks=[10], progress=False).set_index("participant")
     row = g.loc["P02"]
     assert row.n_cal == 2 and row.n_test == 3 and "top quartile is empty" in row.note
+    # with the guard all three lie within k frames of the calibration targets: no test anchors, said so
+    assert guarded.loc["P02", "n_guard"] == 3 and guarded.loc["P02", "note"] == "no test anchors"
     assert row.coverage == 1.0 and np.isinf(row.threshold) and np.isnan(row.q4_own)
     assert (g.drop(index="P02").note == "").all()
