@@ -29,7 +29,7 @@ from ._io import atomic_write, atomic_write_text
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
            "table3_frame", "table3_latex", "save_figure", "write_csv", "write_text", "reported_vs_reproduced",
-           "latex_macros", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX"]
+           "latex_macros", "predictor_label", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX"]
 
 #: How predictors are named in tables (unknown names are shown as they are).
 PREDICTOR_LABELS = {"const-vel": "Const-vel", "lightglue": "LightGlue", "sift": "SIFT",
@@ -247,6 +247,28 @@ def table1_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
     return wide
 
 
+#: What a backend adds to its predictor's name, so that no table passes off a stand-in as the
+#: real thing (MonoDepth2's network against the synthetic world's simulated depth).
+BACKEND_QUALIFIERS = {"simulated-depth": "simulated depth", "exact-depth": "renderer depth"}
+
+
+def predictor_label(name: str, backends=()) -> str:
+    """A predictor's name for tables and figures, qualified by what ran where that matters
+    (``predictor_label("monodepth2", ["monodepth2-simulated-depth"])`` is
+    ``"MonoDepth2 (simulated depth)"``)."""
+    label = PREDICTOR_LABELS.get(name, name)
+    quals = sorted({q for b in backends for key, q in BACKEND_QUALIFIERS.items() if key in str(b)})
+    return f"{label} ({', '.join(quals)})" if quals else label
+
+
+def _labels(df: pd.DataFrame) -> dict:
+    """``{predictor: label}`` of a result table, from its ``backend`` column where it has one."""
+    names = list(dict.fromkeys(df["predictor"]))
+    if "backend" not in df.columns:
+        return {n: predictor_label(n) for n in names}
+    return {n: predictor_label(n, df.loc[df.predictor == n, "backend"].astype(str).unique()) for n in names}
+
+
 def _backend_text(df: pd.DataFrame) -> str:
     if "backend" not in df.columns:
         return ""
@@ -326,8 +348,9 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
     """
     shown, vacuous = _without_vacuous(gap_df, ("q4_own", "coverage", "q4_displacement"))
     table = table1_frame(shown, "q4_own")
+    labels = _labels(gap_df)
     table.columns = pd.MultiIndex.from_tuples(
-        [(f"$k={k}$", PREDICTOR_LABELS.get(p, p)) for k, p in table.columns])
+        [(f"$k={k}$", labels.get(p, p)) for k, p in table.columns])
     table.index.name = "P"
     if caption is None:
         caption = (r"Within-participant Q4 coverage by own score (standard split CP, geodesic score, "
@@ -387,7 +410,7 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
     table.columns = pd.MultiIndex.from_tuples(
         [(f"$k={k}$", _METRIC_LABELS.get(m, m)) for k, m in table.columns])
     table.index = pd.MultiIndex.from_tuples(
-        [(PREDICTOR_LABELS.get(p, p), SCORE_LABELS.get(s, s)) for p, s in table.index], names=["Predictor", "Score"])
+        [(_labels(summary_df).get(p, p), SCORE_LABELS.get(s, s)) for p, s in table.index], names=["Predictor", "Score"])
     if caption is None:
         caption = "Cross-participant standard split CP with geodesic, chordal and raw-vector scores."
     counts = ""
@@ -453,7 +476,8 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     shown, _ = _without_vacuous(adaptive_df, list(_T3_METRICS))
     tex = table3_frame(shown, splits, predictors, horizons, methods)
     tex.columns = pd.MultiIndex.from_tuples([(f"$k={k}$", _T3_METRICS[m]) for k, m in tex.columns])
-    tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", PREDICTOR_LABELS.get(p, p), METHOD_TEX.get(m, m))
+    labels = _labels(adaptive_df)
+    tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", labels.get(p, p), METHOD_TEX.get(m, m))
                                            for s, p, m in tex.index], names=["Split", "Predictor", "Method"])
     rows = adaptive_df[adaptive_df.predictor.isin(list(predictors))]
     std = rows[rows.method == "std-cp"]

@@ -72,7 +72,12 @@ def tables(data, predictions, backbone, models) -> dict:
     from egocp.experiments import adaptive_table, gap_table, geo_vs_euclidean_table
 
     geo, quartiles = geo_vs_euclidean_table(data, predictions, ks=KS, progress=False)
-    return {"gap": gap_table(data, predictions, ks=KS, progress=False), "geo": geo, "geo_quartiles": quartiles,
+    from egocp.anchors import anchor_table
+
+    # the split without the k-frame guard: the protocol the reference was written with
+    plain = anchor_table(data, predictions, ks=KS, guard=False)
+    return {"gap": gap_table(data, predictions, ks=KS, progress=False, anchors=plain), "geo": geo,
+            "geo_quartiles": quartiles,
             "adaptive": adaptive_table(data, predictions, models, backbone, ks=KS, stage1_stride=4,
                                        progress=False)}
 

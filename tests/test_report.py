@@ -133,7 +133,7 @@ def test_table1_latex_layout_and_caption(tmp_path):
     lines = tex.splitlines()
     assert lines[lines.index(r"\bottomrule") - 2] == r"\midrule"   # a rule above the Mean row
     assert r"\multicolumn{2}{c}{$k=10$}" in tex
-    assert r"P & Const-vel & MonoDepth2 & Const-vel" in tex
+    assert r"P & Const-vel & MonoDepth2 (simulated depth) & Const-vel" in tex   # the stand-in is named
     caption = next(ln for ln in lines if ln.startswith(r"\caption{"))
     assert caption.startswith(r"\caption{Own caption with q4\_own.")
     assert "monodepth2-simulated-depth" in caption and "Const-vel = const-vel" in caption
@@ -290,3 +290,15 @@ def test_table1_prints_a_vacuous_cell_as_a_dash_and_says_why(tmp_path):
     p02 = next(line for line in body.splitlines() if line.strip().startswith("P02"))
     assert "--" in p02 and "1.000" not in p02
     assert "the 1 of 2 cells whose threshold is infinite" in tex
+
+
+def test_a_stand_in_backend_is_named_in_the_predictor_label(tmp_path):
+    assert report.predictor_label("monodepth2", ["monodepth2-simulated-depth"]) == "MonoDepth2 (simulated depth)"
+    assert report.predictor_label("monodepth2", ["monodepth2-network"]) == "MonoDepth2"
+    assert report.predictor_label("lightglue", ["lightglue-aliked"]) == "LightGlue"
+    rows = [{"participant": "P01", "predictor": p, "backend": b, "k": 10, "n_cal": 40, "n_test": 40, "n_fallback": 0,
+             "coverage": 0.9, "q4_own": 0.6, "q4_displacement": 0.7, "note": ""}
+            for p, b in (("const-vel", "const-vel"), ("monodepth2", "monodepth2-simulated-depth"))]
+    tex = report.table1_latex(pd.DataFrame(rows), tmp_path / "t1.tex").read_text()
+    header = tex[tex.index(r"\toprule"): tex.index(r"\midrule")]
+    assert "MonoDepth2 (simulated depth)" in header
