@@ -214,23 +214,23 @@ def anchor_features(participants: dict, rows: pd.DataFrame, leaky: bool = False)
     rows : pandas.DataFrame
         Rows of :func:`anchor_table` (``video, anchor`` and, for ``leaky``, ``k``).
     leaky : bool
-        The leakage ablation's features that see poses up to ``i + k``
-        (:func:`egocp.difficulty.kinematic_features`).
+        The leakage ablation's 54 features that see poses up to ``i + k``
+        (:func:`egocp.difficulty.leaky_features`).
 
     Returns
     -------
-    numpy.ndarray, shape (len(rows), 20)
+    numpy.ndarray, shape (len(rows), 20), or (len(rows), 54) with ``leaky``
     """
-    from .difficulty import FEATURE_NAMES, kinematic_features
+    from .difficulty import FEATURE_NAMES, kinematic_features, leaky_features
 
     videos = _videos_of(participants)
-    out = np.zeros((len(rows), len(FEATURE_NAMES)))
+    out = np.zeros((len(rows), 2 * len(FEATURE_NAMES) + 14 if leaky else len(FEATURE_NAMES)))
     ks = rows["k"].to_numpy() if leaky else None
     for vid, pos, anchors in _by_video(rows):
         if leaky:
             for k in np.unique(ks[pos]):
                 m = ks[pos] == k
-                out[pos[m]] = kinematic_features(videos[vid], anchors[m], leaky=True, k=int(k))
+                out[pos[m]] = leaky_features(videos[vid], anchors[m], int(k))
         else:
             out[pos] = kinematic_features(videos[vid], anchors)
     return out

@@ -124,7 +124,7 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
                    "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
 
 #: Methods of the adaptive table, in display order.
-ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "stage1", "mondrian", "oracle", "bridge-leaky")
+ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "stage1", "mondrian", "oracle", "leaky")
 
 #: What each method is, for captions and the index page.
 METHOD_LABELS = {
@@ -134,7 +134,7 @@ METHOD_LABELS = {
     "stage1": "normalized CP, sigma from Stage 1 (images at test time)",
     "mondrian": "Mondrian CP on Bridge-sigma quartiles (coverage guaranteed per quartile)",
     "oracle": "normalized CP with sigma = the true score (an upper bound, not a method)",
-    "bridge-leaky": "ABLATION: Bridge on features that see poses up to i+k (leaks the target)",
+    "leaky": "ABLATION: the kinematic model on features that see poses up to i+k (leaks the target)",
 }
 
 
@@ -215,7 +215,7 @@ def _split_arrays(participants: dict, cells: dict, pids, name: str, k: int, feat
     return out
 
 
-def _method_region(method, cal, test, models, participants, backbone, alpha, stage1_stride):
+def _method_region(method, cal, test, models, participants, backbone, alpha, stage1_stride, k):
     """One method's regions on one split: ``(test positions, radius, sigma or None, cp, extra)``.
 
     ``cal`` and ``test`` are :func:`_split_arrays`; ``test positions`` index the test rows
@@ -252,10 +252,13 @@ def _method_region(method, cal, test, models, participants, backbone, alpha, sta
     if method == "oracle":
         sig_cal = np.maximum(s_cal, models.sigma_floor)
         sig_test = np.maximum(test["score"], models.sigma_floor)
+    elif method == "leaky":
+        if k not in models.leaky:
+            raise ValueError(f"the leakage ablation has no model for k={k} (trained for {sorted(models.leaky)})")
+        sig_cal, sig_test = models.leaky[k].sigma(cal["leaky"]), models.leaky[k].sigma(test["leaky"])
     else:
-        model = {"bridge": models.bridge, "kinematic": models.kinematic, "bridge-leaky": models.bridge_leaky}[method]
-        key = "leaky" if method == "bridge-leaky" else "feat"
-        sig_cal, sig_test = model.sigma(cal[key]), model.sigma(test[key])
+        model = {"bridge": models.bridge, "kinematic": models.kinematic}[method]
+        sig_cal, sig_test = model.sigma(cal["feat"]), model.sigma(test["feat"])
     _calibrate(cp, s_cal, sigma=sig_cal)
     return every, cp.threshold(sigma=sig_test), sig_test, cp, {}
 
@@ -268,7 +271,7 @@ def _check_methods(methods, backbone):
         raise ValueError("backbone: the stage1 method needs the image backbone")
 
 
-def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride):
+def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k):
     """Every method's per-frame regions on one split, as one DataFrame, and per-method facts."""
     from .conformal import region_size
 
@@ -277,7 +280,7 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
     parts, facts = [], {}
     for method in methods:
         idx, radius, sigma, cp, extra = _method_region(method, cal, test, models, participants, backbone, alpha,
-                                                       stage1_stride)
+                                                       stage1_stride, k)
         radius = np.broadcast_to(np.asarray(radius, float), idx.shape)
         size = region_size(radius, "geodesic", 1.0, 1.0)
         sub = rows.iloc[idx]
@@ -333,7 +336,7 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     why = _unusable(len(cal["score"]), len(test["score"]))
     if why:
         raise ValueError(f"split {split}, {predictor} k={k}: {why}")
-    return _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride)[0]
+    return _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, int(k))[0]
 
 
 def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
@@ -416,7 +419,7 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
             rows += [_nan_row(_CP_METRICS, split=split, predictor=pname, backend=backend, k=k, method=m,
                               n_cal=len(cal["score"]), n_test=len(test["score"]), note=why) for m in methods]
             continue
-        regions, facts = _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride)
+        regions, facts = _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k)
         for method, group in regions.groupby("method", sort=False):
             fact = facts[method]
             row = _summary_row(method, group, fact["n_cal"])

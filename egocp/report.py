@@ -429,7 +429,7 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
 #: The methods of Table 3 as its rows name them.
 METHOD_TEX = {"std-cp": "Std CP", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
               "stage1": "Stage 1 (images at test)", "mondrian": r"Mondrian on Bridge $\sigma$",
-              "oracle": r"Oracle $\sigma=s$ (upper bound)", "bridge-leaky": "Bridge, leaky (ablation)"}
+              "oracle": r"Oracle $\sigma=s$ (upper bound)", "leaky": "Kinematic, leaky (ablation)"}
 
 _T3_METRICS = {"coverage": "Cov.", "q4_own": "Q4 own", "q4_sigma": r"Q4 $\sigma$"}
 

@@ -1,10 +1,12 @@
 """The study tables of a small, fixed synthetic set: what the refactor onto the anchor table must keep.
 
 ``python tests/reference_tables.py`` writes ``tests/data/reference_tables/*.csv`` from the code
-as it stands; ``tests/test_anchor_table.py`` recomputes the same tables and compares. The CSVs
-were written by the code before :func:`egocp.experiments.anchor_table` existed (commit
-``11023a2``), so the test checks that the group-bys over the anchor table give the numbers the
-hand-written loops gave.
+as it stands; ``tests/test_anchor_table.py`` recomputes the same tables and compares. ``gap``,
+``geo`` and ``geo_quartiles`` were written by the code before :func:`egocp.experiments.anchor_table`
+existed (commit ``11023a2``), so the test checks that the group-bys over the anchor table give
+the numbers the hand-written loops gave. ``adaptive.csv`` was written again when the difficulty
+models changed on purpose (one training set for every regressor, the leakage ablation as the
+kinematic model on features that see the future); it pins the adaptive table from then on.
 
 The set: five participants (the adaptive splits' P01, P06, P07, P08, P10 and P12), 900 frames
 each, const-vel at k = 10 and 20, and a second predictor ``strided`` made from const-vel's

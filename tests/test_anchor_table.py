@@ -121,13 +121,23 @@ def test_features_join_on_video_and_anchor(inputs):
 
     data, predictions, _, _ = inputs
     table = anchor_table(data, predictions, ks=[20])
-    rows = table[table.participant == "P08"]
+    rows = table[(table.participant == "P08") & (table.predictor == "const-vel")]
     feats = anchor_features(data, rows)
     video = data["P08"].videos[1]
     m = (rows.video == video.id).to_numpy()
     np.testing.assert_allclose(feats[m], kinematic_features(video, rows.anchor.to_numpy()[m]))
     leaky = anchor_features(data, rows, leaky=True)
-    np.testing.assert_allclose(leaky[m], kinematic_features(video, rows.anchor.to_numpy()[m], leaky=True, k=20))
+    assert leaky.shape == (len(rows), 54)
+    np.testing.assert_allclose(leaky[m][:, :20], feats[m])                  # the causal features first
+    np.testing.assert_allclose(leaky[m][:, 20:40], kinematic_features(video, rows.anchor.to_numpy()[m], leaky=True,
+                                                                      k=20))
+    # the realised motion over the horizon and its distance from the const-vel extrapolation
+    pred = predictions["const-vel"][(video.id, 20)]
+    miss = leaky[m][:, 52]
+    err = np.linalg.norm(pred.true.c - pred.pred.c, axis=1)
+    from scipy.stats import spearmanr
+
+    assert spearmanr(miss, err).statistic > 0.8
 
 
 def test_gap_table_keeps_its_numbers(inputs):
@@ -266,3 +276,19 @@ def test_the_guard_keeps_calibration_targets_out_of_the_test_half(inputs):
             == len(test) + len(guard)
     gap = gap_table(data, predictions, ks=[10], progress=False, anchors=table)
     assert (gap.n_guard > 0).any() and (gap.n_test == gap.n_test).all()
+
+
+def test_the_leakage_ablation_shows_a_leak_on_held_out_participants(inputs):
+    """Features that see the poses up to i + k rank the test scores far better than causal ones."""
+    from scipy.stats import spearmanr
+
+    from egocp.difficulty import fit_difficulty_models
+    from egocp.experiments import ADAPTIVE_SPLITS, adaptive_regions
+
+    data, predictions, backbone, _ = inputs
+    models = fit_difficulty_models(data["P01"], backbone, stage1_stride=2, leaky_ks=(10, 20))
+    for k in (10, 20):
+        regions = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "const-vel", k,
+                                   backbone=backbone, methods=("kinematic", "leaky"))
+        rho = {m: spearmanr(g.sigma, g.score_geodesic).statistic for m, g in regions.groupby("method")}
+        assert rho["leaky"] > rho["kinematic"] + 0.15, (k, rho)

@@ -101,7 +101,9 @@ def test_models_are_trained_on_the_source_only(study):
     data, _, _, models = study
     assert models.source == "P01" and models.backbone_name == "image-stats"
     assert models.n_stage1 == len(range(0, models.n_source, 6))
-    assert models.bridge.in_dim == 20 and models.bridge_leaky.kind == "bridge-leaky"
+    assert models.bridge.in_dim == 20 and models.kinematic.in_dim == 20
+    assert sorted(models.leaky) == [10, 20, 30] and all(m.in_dim == 54 for m in models.leaky.values())
+    assert models.leaky[20].kind == "leaky-k20"
 
 
 def test_adaptive_table_has_every_method_split_and_horizon(study):

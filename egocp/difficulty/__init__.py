@@ -18,12 +18,12 @@ from .backbones import (
     MissingWeightsError,
     get_backbone,
 )
-from .features import FEATURE_NAMES, FEATURE_UNITS, N_FEATURES, kinematic_features
+from .features import FEATURE_NAMES, FEATURE_UNITS, N_FEATURES, kinematic_features, leaky_features
 from .models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig, train_regressor
 from .pipeline import DifficultyModels, fit_difficulty_models
 
 __all__ = [
-    "kinematic_features", "FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES",
+    "kinematic_features", "leaky_features", "FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES",
     "Backbone", "Dinov2Backbone", "ImageStatsBackbone", "MissingWeightsError", "get_backbone",
     "BACKBONES", "BridgeModel", "Stage1Model", "DifficultyRegressor", "TrainConfig", "train_regressor",
     "SIGMA_FLOOR_FRACTION", "DifficultyModels", "fit_difficulty_models",

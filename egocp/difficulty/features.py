@@ -82,7 +82,7 @@ from ..geometry import Poses, relative_pose, rotation_angle, se3_log
 from ..geometry.kernels import relative_twist_at
 from ..predictors.const_vel import extrapolate_constant_velocity
 
-__all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "WINDOWS", "kinematic_features"]
+__all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "WINDOWS", "kinematic_features", "leaky_features"]
 
 #: Column names of :func:`kinematic_features`, in order (see the module docstring).
 FEATURE_NAMES = [
@@ -326,3 +326,39 @@ def kinematic_features(video: Video, anchors=None, leaky: bool = False, k: int =
     # a pose validated as finite gives finite features; guard against overflow anyway
     np.nan_to_num(out, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
     return (out, n_hist) if return_mask else out
+
+
+def leaky_features(video: Video, anchors, k: int) -> np.ndarray:
+    """**The leakage ablation's inputs** (never a method's): features of anchor ``i`` that see
+    the poses up to ``i + k``.
+
+    Columns: the 20 causal features of ``i`` (:func:`kinematic_features`); the 20 of
+    ``kinematic_features(..., leaky=True)`` (windows and accelerations of the last registered
+    frame ``j <= i + k``, the mean twist of ``i -> j``); the realised twist of ``i -> j``
+    (6, ``se3_log``, translation first, scene units and radians); and what const-vel
+    extrapolates for the same span, the last causal step's twist times the number of steps
+    (6); and the sizes of their difference, ``log1p`` of its translation norm (scene units) and
+    of its rotation norm (degrees) (2). These are what a horizon-``k`` const-vel error is made
+    of, so a regressor on these inputs can learn the target it must not see: the ablation
+    shows what such a leak buys.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 54)
+    """
+    anchors = np.asarray(anchors, dtype=np.int64).reshape(-1)
+    frames, P = np.asarray(video.frames), video.poses
+    i = np.searchsorted(frames, anchors)
+    if anchors.size and (i.max() >= len(frames) or np.any(frames[np.minimum(i, len(frames) - 1)] != anchors)):
+        raise ValueError(f"video {video.id}: anchors must be registered frames")
+    j = np.maximum(np.searchsorted(frames, anchors + int(k), side="right") - 1, i)
+    prev = np.maximum(i - 1, 0)
+    realised = se3_log(relative_pose(P[i], P[j])) if anchors.size else np.zeros((0, 6))
+    step = se3_log(relative_pose(P[prev], P[i])) if anchors.size else np.zeros((0, 6))
+    gap = np.maximum(frames[i] - frames[prev], 1)
+    extrapolated = step * ((frames[j] - frames[i]) / gap)[:, None]
+    miss = realised - extrapolated
+    sizes = np.log1p(np.stack([np.linalg.norm(miss[:, :3], axis=1), np.degrees(np.linalg.norm(miss[:, 3:], axis=1))],
+                              axis=1))
+    return np.hstack([kinematic_features(video, anchors), kinematic_features(video, anchors, leaky=True, k=k),
+                      realised, extrapolated, sizes])

@@ -3,16 +3,19 @@
 :func:`fit_difficulty_models` follows the paper's recipe on one source participant (P01):
 
 1. const-vel predictions at k = 10 give the target, ``log`` of the geodesic score;
-2. Stage 1 learns it from image embeddings (every ``stage1_stride``-th anchor, since
-   images are the expensive part);
+2. Stage 1 learns it from image embeddings;
 3. the Bridge learns Stage 1's output from the 20 causal kinematic features of the same
    frames, so that test-time difficulty needs poses only;
-4. two comparisons: ``kinematic`` learns the score directly from the kinematic features
-   (no images anywhere), and ``bridge-leaky`` is the Bridge trained and evaluated on
-   features that see poses up to ``i + k`` (the leakage ablation, never a method).
+4. two comparisons: ``kinematic`` learns the log score directly from the kinematic features
+   (no images anywhere), and ``leaky`` (the leakage ablation, never a method) is the same
+   model class, rows and target with features that also see the poses up to ``i + k``
+   (including the realised motion over the horizon), one model per horizon ``k``.
 
-All standardisation statistics come from the source participant; the sigma floor is
-:data:`~egocp.difficulty.models.SIGMA_FLOOR_FRACTION` of its median score.
+Every regressor is trained on the same rows: every ``stage1_stride``-th source anchor in time
+order (images are the expensive part), with the same chronological tail as validation, so
+that the rows of the adaptive table differ only by their inputs. All standardisation
+statistics come from the source participant; the sigma floor is
+:data:`~egocp.difficulty.models.SIGMA_FLOOR_FRACTION` of its median score at ``k``.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 from ..data.model import Participant, Video
 from ..geometry import geodesic_score
 from ..predictors import ConstantVelocity
-from .features import kinematic_features
+from .features import kinematic_features, leaky_features
 from .models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig
 
 __all__ = ["DifficultyModels", "fit_difficulty_models", "prepare_embeddings"]
@@ -45,7 +48,10 @@ class DifficultyModels:
 
     Attributes
     ----------
-    stage1, bridge, kinematic, bridge_leaky : DifficultyRegressor
+    stage1, bridge, kinematic : DifficultyRegressor
+    leaky : dict of int to DifficultyRegressor
+        The leakage ablation, one per horizon: the kinematic model class on features that
+        see the poses up to ``i + k``, trained on the log score at ``k``.
     backbone_name : str
         Which image backbone Stage 1 saw (``dinov2-vits14`` or ``image-stats``).
     source : str
@@ -53,15 +59,16 @@ class DifficultyModels:
     sigma_floor : float
         Smallest sigma (score units), shared by every model.
     k : int
-        Horizon of the training target (10).
+        Horizon of the training target of Stage 1, the Bridge and ``kinematic`` (10).
     n_source : int
-        Anchors of the source participant (``n_stage1`` of them with embeddings).
+        Anchors of the source participant at ``k``; ``n_stage1`` of them (every
+        ``stage1_stride``-th) train every model.
     """
 
     stage1: DifficultyRegressor
     bridge: DifficultyRegressor
     kinematic: DifficultyRegressor
-    bridge_leaky: DifficultyRegressor
+    leaky: dict
     backbone_name: str
     source: str
     sigma_floor: float
@@ -79,7 +86,7 @@ def _source_arrays(participant: Participant, k: int):
             continue
         scores.append(geodesic_score(pred.true, pred.pred))
         feats.append(kinematic_features(video, pred.anchors))
-        leaky.append(kinematic_features(video, pred.anchors, leaky=True, k=k))
+        leaky.append(leaky_features(video, pred.anchors, k))
         refs.extend((video, int(a)) for a in pred.anchors)
     if not scores:
         raise ValueError(f"participant {participant.id}: no const-vel anchors at k={k}")
@@ -105,7 +112,7 @@ def _embed(backbone, refs) -> np.ndarray:
 def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage1_stride: int = 1,
                           stage1_config: TrainConfig = TrainConfig(),
                           bridge_config: TrainConfig = TrainConfig(hidden=(64, 32)),
-                          progress: bool = False) -> DifficultyModels:
+                          leaky_ks=(10, 20, 30), progress: bool = False) -> DifficultyModels:
     """Train Stage 1, the Bridge and the comparison models on one source participant.
 
     Parameters
@@ -117,9 +124,12 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
     k : int
         Horizon of the const-vel training target.
     stage1_stride : int
-        Use every ``stage1_stride``-th anchor (in time order) for the image models.
+        Every model trains on every ``stage1_stride``-th anchor (in time order).
     stage1_config, bridge_config : TrainConfig
-        Hyper-parameters (fixed in advance, not tuned on any evaluation split).
+        Hyper-parameters (fixed in advance, not tuned on any evaluation split); the
+        kinematic and leaky models use ``bridge_config``.
+    leaky_ks : iterable of int
+        Horizons of the leakage ablation (one model each).
 
     Returns
     -------
@@ -127,17 +137,23 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
     """
     if int(stage1_stride) != stage1_stride or stage1_stride < 1:
         raise ValueError(f"stage1_stride: must be a positive integer, got {stage1_stride!r}")
-    scores, feats, leaky, refs = _source_arrays(participant, k)
+    scores, feats, _, refs = _source_arrays(participant, k)
     floor = float(SIGMA_FLOOR_FRACTION * np.median(scores))
     log_s = np.log(np.maximum(scores, floor))
     sub = np.arange(0, len(scores), int(stage1_stride))
     emb = prepare_embeddings(_embed(backbone, [refs[i] for i in sub]), backbone.name)
     stage1 = Stage1Model.fit(emb, log_s[sub], stage1_config, sigma_floor=floor, progress=progress)
-    target = stage1.predict_log(emb)
-    bridge = BridgeModel.fit(feats[sub], target, bridge_config, sigma_floor=floor, progress=progress)
-    leaky_bridge = BridgeModel.fit(leaky[sub], target, bridge_config, sigma_floor=floor, progress=progress)
-    leaky_bridge.kind = "bridge-leaky"
-    kinematic = BridgeModel.fit(feats, log_s, bridge_config, sigma_floor=floor, progress=progress)
+    bridge = BridgeModel.fit(feats[sub], stage1.predict_log(emb), bridge_config, sigma_floor=floor,
+                             progress=progress)
+    kinematic = BridgeModel.fit(feats[sub], log_s[sub], bridge_config, sigma_floor=floor, progress=progress)
     kinematic.kind = "kinematic"
-    return DifficultyModels(stage1, bridge, kinematic, leaky_bridge, backbone.name, participant.id, floor,
+    leaky = {}
+    for kk in sorted({int(x) for x in leaky_ks}):
+        s_k, _, leaky_k, _ = _source_arrays(participant, kk)
+        rows = np.arange(0, len(s_k), int(stage1_stride))
+        model = BridgeModel.fit(leaky_k[rows], np.log(np.maximum(s_k[rows], floor)), bridge_config,
+                                sigma_floor=floor, progress=progress)
+        model.kind = f"leaky-k{kk}"
+        leaky[kk] = model
+    return DifficultyModels(stage1, bridge, kinematic, leaky, backbone.name, participant.id, floor,
                             int(k), len(scores), len(sub))
