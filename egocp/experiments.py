@@ -132,7 +132,8 @@ METHOD_LABELS = {
     "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
     "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
     "stage1": "normalized CP, sigma from Stage 1 (images at test time)",
-    "mondrian": "Mondrian CP on Bridge-sigma quartiles (coverage guaranteed per quartile)",
+    "mondrian": "Mondrian CP on Bridge-sigma quartiles (per-quartile coverage guaranteed only where calibration "
+                "and test frames are exchangeable, not across participants)",
     "oracle": "normalized CP with sigma = the true score (an upper bound, not a method)",
     "leaky": "ABLATION: the kinematic model on features that see poses up to i+k (leaks the target)",
 }

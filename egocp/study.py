@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
-           "run_predictors", "prediction_overview"]
+           "run_predictors", "prediction_overview", "predictor_labels"]
 
 
 def as_list(value, cast=str):
@@ -392,6 +392,14 @@ def run_predictors(dataset: dict, predictors, predictor_configs: dict | None, ho
     if not predictions:
         raise RuntimeError(f"no predictor could run: {failed}")
     return predictions, failed
+
+
+def predictor_labels(predictions: dict) -> dict:
+    """``{name: label}`` for figures and tables, naming a stand-in backend where one ran
+    (``"MonoDepth2 (simulated depth)"``; :func:`egocp.report.predictor_label`)."""
+    from .report import predictor_label
+
+    return {name: predictor_label(name, {p.backend for p in preds.values()}) for name, preds in predictions.items()}
 
 
 def prediction_overview(predictions: dict, horizons, participants=None, by_participant: bool = False) -> pd.DataFrame:
