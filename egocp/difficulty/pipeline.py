@@ -137,7 +137,8 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
     """
     if int(stage1_stride) != stage1_stride or stage1_stride < 1:
         raise ValueError(f"stage1_stride: must be a positive integer, got {stage1_stride!r}")
-    scores, feats, _, refs = _source_arrays(participant, k)
+    source = _source_arrays(participant, k)
+    scores, feats, _, refs = source
     floor = float(SIGMA_FLOOR_FRACTION * np.median(scores))
     log_s = np.log(np.maximum(scores, floor))
     sub = np.arange(0, len(scores), int(stage1_stride))
@@ -149,7 +150,7 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
     kinematic.kind = "kinematic"
     leaky = {}
     for kk in sorted({int(x) for x in leaky_ks}):
-        s_k, _, leaky_k, _ = _source_arrays(participant, kk)
+        s_k, _, leaky_k, _ = source if kk == int(k) else _source_arrays(participant, kk)
         rows = np.arange(0, len(s_k), int(stage1_stride))
         model = BridgeModel.fit(leaky_k[rows], np.log(np.maximum(s_k[rows], floor)), bridge_config,
                                 sigma_floor=floor, progress=progress)
