@@ -22,7 +22,7 @@ from .geometry import SCORE_KINDS, rotation_angle
 from .geometry import score as score_fn
 
 __all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
-           "anchor_refs", "score_column"]
+           "anchor_refs", "score_column", "prediction_digest", "write_anchor_table", "read_anchor_table"]
 
 #: The columns of :func:`anchor_table`, in order (``activity`` only where labels are known).
 ANCHOR_COLUMNS = ("participant", "video", "predictor", "backend", "k", "anchor", "order", "role",
@@ -240,3 +240,109 @@ def anchor_refs(participants: dict, rows: pd.DataFrame) -> list:
     """``(Video, frame)`` of every row, for an image backbone (:meth:`Backbone.embed`)."""
     videos = _videos_of(participants)
     return [(videos[v], int(a)) for v, a in zip(rows["video"], rows["anchor"])]
+
+
+# --- the table on disk -------------------------------------------------------------------------
+
+#: Key of the Parquet schema metadata that records what a stored table was computed from.
+PROVENANCE_KEY = b"egocp.anchor_table"
+
+
+def prediction_digest(pred) -> str:
+    """SHA-256 (hex, 16 characters) of one :class:`~egocp.predictors.Prediction`'s content:
+    anchors, true and predicted poses, fallback flags and causes, backend."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for arr in (pred.anchors, pred.true.R, pred.true.c, pred.pred.R, pred.pred.c, pred.fallback):
+        a = np.ascontiguousarray(arr)
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    h.update("|".join(map(str, pred.fallback_cause)).encode())
+    h.update(str(pred.backend).encode())
+    return h.hexdigest()[:16]
+
+
+def _provenance(predictions: dict, guard: bool, activity: bool) -> dict:
+    return {"guard": bool(guard), "activity": bool(activity),
+            "digests": {name: {f"{vid}|{int(k)}": prediction_digest(p) for (vid, k), p in preds.items()}
+                        for name, preds in predictions.items()}}
+
+
+def write_anchor_table(table: pd.DataFrame, path, predictions: dict, guard: bool = True):
+    """Write an anchor table as Parquet (pyarrow), atomically, with what it was computed from.
+
+    The file's schema metadata records a digest of every prediction the rows summarise
+    (:func:`prediction_digest`) and the ``guard`` option, so that :func:`read_anchor_table`
+    can tell whether the file still describes a given set of predictions.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`anchor_table`.
+    path : str or Path
+        Destination (``.parquet``).
+    predictions : dict
+        The ``{predictor: {(video id, k): Prediction}}`` the table was computed from.
+    guard : bool
+        The ``guard`` the table was computed with.
+    """
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from ._io import atomic_write
+
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    info = _provenance(predictions, guard, bool((table["activity"] != "").any()) if len(table) else False)
+    arrow = arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), PROVENANCE_KEY: json.dumps(info).encode()})
+    return atomic_write(path, lambda tmp: pq.write_table(arrow, tmp), suffix=".parquet.tmp")
+
+
+def read_anchor_table(path, participants: dict, predictions: dict, ks=None, meta: dict | None = None,
+                      guard: bool = True) -> pd.DataFrame | None:
+    """The rows of a stored anchor table that :func:`anchor_table` would compute, or None.
+
+    The stored table is used only where it describes exactly the given predictions: every
+    ``(video, k)`` of ``participants``' videos and ``ks`` has a stored digest equal to the
+    prediction's (:func:`prediction_digest`), with the same ``guard``, and with activity labels
+    where ``meta`` has them. Rows are then filtered to ``participants``, ``predictions`` and
+    ``ks`` and put in :func:`anchor_table`'s order, so the result equals a fresh computation.
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        None where the file is missing, unreadable or describes other predictions.
+    """
+    import json
+    from pathlib import Path
+
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        schema = pq.read_schema(path)
+        info = json.loads((schema.metadata or {})[PROVENANCE_KEY])
+    except Exception:  # not our file, or written before provenance was recorded
+        return None
+    if info.get("guard") != bool(guard) or (_activity_labeller(meta) is not None and not info.get("activity")):
+        return None
+    wanted_ks = None if ks is None else {int(k) for k in ks}
+    videos = {v.id for p in participants.values() for v in p.videos}
+    for name, preds in predictions.items():
+        stored = info.get("digests", {}).get(name, {})
+        for (vid, k), pred in preds.items():
+            if vid in videos and (wanted_ks is None or int(k) in wanted_ks):
+                if stored.get(f"{vid}|{int(k)}") != prediction_digest(pred):
+                    return None
+    table = pd.read_parquet(path, engine="pyarrow")
+    keep = (table["participant"].isin(list(participants)) & table["predictor"].isin(list(predictions))
+            & (table["k"].isin(sorted(wanted_ks)) if wanted_ks is not None else True))
+    table = table[keep].copy()
+    table["_p"] = table["predictor"].map({p: j for j, p in enumerate(predictions)})
+    table["_q"] = table["participant"].map({p: j for j, p in enumerate(participants)})
+    table = table.sort_values(["_p", "_q", "k", "order"], kind="stable").drop(columns=["_p", "_q"])
+    return table[list(ANCHOR_COLUMNS)].reset_index(drop=True)

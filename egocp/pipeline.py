@@ -13,8 +13,7 @@ from pathlib import Path
 import pandas as pd
 from tqdm.auto import tqdm
 
-from ._io import atomic_write
-from .anchors import anchor_table
+from .anchors import anchor_table, write_anchor_table
 from .profiles import Profile
 from .site import PAPER_PARTICIPANTS
 
@@ -145,7 +144,7 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     from .predictors import FALLBACK_CAUSES, fallback_counts, fallback_table, predict_dataset
     from .world import predictor_accuracy
 
-    out, tables = {}, []
+    out, tables, ran = {}, [], {}
     for name, config in profile.predictor_configs.items():
         t0 = time.perf_counter()
         try:
@@ -171,15 +170,11 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
              f"{out[name]['seconds']:.0f} s")
         if anchors:
             tables.append(anchor_table(dataset, {name: preds}, ks=profile.horizons, meta=meta))
+            ran[name] = preds
     if anchors and tables:
-        path = write_anchor_table(pd.concat(tables, ignore_index=True), layout.anchors)
+        path = write_anchor_table(pd.concat(tables, ignore_index=True), layout.anchors, ran)
         _log(f"  per-anchor table: {sum(len(t) for t in tables)} rows -> {path}")
     return out
-
-
-def write_anchor_table(table: "pd.DataFrame", path: Path) -> Path:
-    """Write an anchor table as Parquet (pyarrow), atomically (temp file, then rename)."""
-    return atomic_write(path, lambda tmp: table.to_parquet(tmp, engine="pyarrow", index=False), suffix=".parquet.tmp")
 
 
 def world_report(root: Path, dataset: dict, predictors: dict) -> dict:

@@ -12,6 +12,8 @@ each section reads as the science it reports:
 * :func:`make_backbone` picks Stage 1's image backbone (DINOv2 where its weights are offline);
 * :func:`run_predictors` runs every requested predictor through the prediction cache,
   skipping (and reporting) one that cannot be built;
+* :func:`study_anchors` reads the per-anchor table that ``egocp reproduce`` stored, where it
+  describes the same predictions, or computes it;
 * :func:`prediction_overview` summarises what ran: backends, anchors, fallback rates (in
   all and by cause).
 """
@@ -31,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
-           "run_predictors", "prediction_overview", "predictor_labels"]
+           "run_predictors", "prediction_overview", "predictor_labels", "study_anchors"]
 
 
 def as_list(value, cast=str):
@@ -436,3 +438,38 @@ def prediction_overview(predictions: dict, horizons, participants=None, by_parti
     table[rates] = table[rates].astype(float).div(table.anchors.clip(lower=1), axis=0)
     keys = ["predictor", "backend", "participant", "k"] if by_participant else ["predictor", "backend", "k"]
     return table[keys + ["anchors", *rates]].reset_index(drop=True)
+
+
+def study_anchors(dataset: dict, predictions: dict, horizons, meta: dict | None = None,
+                  stored=None) -> tuple[pd.DataFrame, str]:
+    """The per-anchor table of a notebook: read from ``egocp reproduce``'s
+    ``results/anchors.parquet`` where it describes these predictions, else computed.
+
+    Parameters
+    ----------
+    dataset : dict of str to Participant
+    predictions : dict
+        ``{name: {(video id, k): Prediction}}`` (:func:`run_predictors`).
+    horizons : list of int
+    meta : dict, optional
+        The synthetic metadata (activity labels).
+    stored : str or Path, optional
+        The stored table (:func:`egocp.anchors.write_anchor_table`); it is used only where
+        every digest matches (:func:`egocp.anchors.read_anchor_table`).
+
+    Returns
+    -------
+    anchors : pandas.DataFrame
+        :func:`egocp.anchors.anchor_table` of ``dataset``, ``predictions`` and ``horizons``.
+    source : str
+        ``"read from <path>"`` or ``"computed"`` (with why the stored table was not used).
+    """
+    from .anchors import anchor_table, read_anchor_table
+
+    if stored is not None:
+        table = read_anchor_table(stored, dataset, predictions, ks=horizons, meta=meta)
+        if table is not None:
+            return table, f"read from {stored}"
+        why = "absent" if not Path(stored).is_file() else "computed from other predictions"
+        return anchor_table(dataset, predictions, ks=horizons, meta=meta), f"computed ({stored}: {why})"
+    return anchor_table(dataset, predictions, ks=horizons, meta=meta), "computed"

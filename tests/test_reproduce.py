@@ -97,6 +97,11 @@ def test_the_per_anchor_table_holds_every_prediction_and_gives_table1(quick_stud
         covered = SplitCP(0.1).calibrate(cal.score_geodesic.to_numpy()).covers(test.score_geodesic.to_numpy())
         assert covered.mean() == pytest.approx(gap.loc[key, "coverage"])
         assert int(cell.fallback.sum()) == gap.loc[key, "n_fallback"]
+    # the sections read this table instead of computing it again (it describes their predictions)
+    for name in ["01_gap", "02_geo_vs_euclidean", "03_adaptive", "gap/P07"]:
+        nb = nbformat.read(quick_study["pages"] / f"{name}.ipynb", as_version=4)
+        said = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+        assert "per-anchor table:" in said and "rows, read from" in said, name
 
 
 @pytest.mark.slow
