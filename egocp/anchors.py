@@ -22,7 +22,7 @@ from .geometry import SCORE_KINDS, rotation_angle
 from .geometry import score as score_fn
 
 __all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
-           "anchor_refs", "score_column", "prediction_digest", "write_anchor_table", "read_anchor_table"]
+           "anchor_refs", "score_column", "score_values", "balanced_weight", "prediction_digest", "write_anchor_table", "read_anchor_table"]
 
 #: The columns of :func:`anchor_table`, in order (``activity`` only where labels are known).
 ANCHOR_COLUMNS = ("participant", "video", "predictor", "backend", "k", "anchor", "order", "role",
@@ -36,6 +36,40 @@ def score_column(kind: str) -> str:
     if kind not in SCORE_KINDS:
         raise ValueError(f"kind: expected one of {SCORE_KINDS}, got {kind!r}")
     return f"score_{kind}"
+
+
+def balanced_weight(rows: pd.DataFrame) -> float:
+    """The balanced rotation weight ``w_rot`` fitted on ``rows`` (calibration rows only)
+    (:func:`egocp.geometry.balanced_rotation_weight` of their rotation and centre errors)."""
+    from .geometry import balanced_rotation_weight
+
+    return balanced_rotation_weight(np.radians(rows["rot_err_deg"].to_numpy(float)), rows["centre_err"].to_numpy(float))
+
+
+def score_values(rows: pd.DataFrame, kind: str, w_rot: float = 1.0) -> np.ndarray:
+    """Scores of ``rows`` by kind: a stored column, or the geodesic score with weight ``w_rot``.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        Rows of :func:`anchor_table`.
+    kind : str
+        One of :data:`~egocp.geometry.SCORE_KINDS` (the stored scores, ``w_rot = w_trans = 1``)
+        or ``"balanced"``: ``sqrt(w_rot theta^2 + ||c - c_hat||^2)`` from ``rot_err_deg`` and
+        ``centre_err`` (``w_rot`` from :func:`balanced_weight` on the calibration rows).
+    w_rot : float
+        The rotation weight of ``"balanced"`` (for the stored kinds it must be 1).
+
+    Returns
+    -------
+    numpy.ndarray, shape (len(rows),)
+    """
+    if kind == "balanced":
+        theta = np.radians(rows["rot_err_deg"].to_numpy(float))
+        return np.sqrt(float(w_rot) * theta ** 2 + rows["centre_err"].to_numpy(float) ** 2)
+    if w_rot != 1.0:
+        raise ValueError(f"w_rot: the stored {kind!r} scores have w_rot = 1; use kind='balanced' for another weight")
+    return rows[score_column(kind)].to_numpy(float)
 
 
 def _video_rows(participant_id, video, pred, name, activity) -> dict:

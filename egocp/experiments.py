@@ -13,7 +13,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from .anchors import anchor_cell, anchor_cells, anchor_features, anchor_refs, anchor_table, score_column
+from .anchors import (anchor_cell, anchor_cells, anchor_features, anchor_refs, anchor_table, balanced_weight,
+                      score_values)
 from .conformal import SplitCP, coverage, expected_coverage
 from .geometry import geodesic_score
 from .geometry.validation import as_scores
@@ -272,10 +273,24 @@ def _check_methods(methods, backbone):
         raise ValueError("backbone: the stage1 method needs the image backbone")
 
 
-def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k):
+def _with_score(cal: dict, test: dict, kind: str) -> tuple[dict, dict, float]:
+    """``cal`` and ``test`` of :func:`_split_arrays` with ``score`` of the given kind, and its
+    ``w_rot``: 1 for the geodesic score, :func:`egocp.anchors.balanced_weight` fitted on the
+    calibration rows for ``"balanced"``."""
+    if kind == "geodesic":
+        return cal, test, 1.0
+    if kind != "balanced":
+        raise ValueError(f"scores: the adaptive methods take 'geodesic' or 'balanced', got {kind!r}")
+    w = balanced_weight(cal["rows"])
+    return ({**cal, "score": score_values(cal["rows"], kind, w)},
+            {**test, "score": score_values(test["rows"], kind, w)}, w)
+
+
+def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k, kind="geodesic"):
     """Every method's per-frame regions on one split, as one DataFrame, and per-method facts."""
     from .conformal import region_size
 
+    cal, test, w_rot = _with_score(cal, test, kind)
     rows = test["rows"]
     bridge_test = models.bridge.sigma(test["feat"])
     parts, facts = [], {}
@@ -283,25 +298,26 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
         idx, radius, sigma, cp, extra = _method_region(method, cal, test, models, participants, backbone, alpha,
                                                        stage1_stride, k)
         radius = np.broadcast_to(np.asarray(radius, float), idx.shape)
-        size = region_size(radius, "geodesic", 1.0, 1.0)
+        size = region_size(radius, "geodesic", w_rot, 1.0)
         sub = rows.iloc[idx]
         parts.append(pd.DataFrame({
-            "method": method, "participant": sub["participant"].to_numpy(), "video": sub["video"].to_numpy(),
-            "anchor": sub["anchor"].to_numpy(), "fallback": sub["fallback"].to_numpy(bool),
-            "score_geodesic": test["score"][idx],
+            "method": method, "score": kind, "w_rot": w_rot, "participant": sub["participant"].to_numpy(),
+            "video": sub["video"].to_numpy(), "anchor": sub["anchor"].to_numpy(),
+            "fallback": sub["fallback"].to_numpy(bool), "score_geodesic": sub["score_geodesic"].to_numpy(float),
+            "score_value": test["score"][idx],
             "displacement": test["disp"][idx], "bridge_sigma": bridge_test[idx],
             "sigma": np.full(len(idx), np.nan) if sigma is None else sigma,
             "radius": radius, "radius_deg": np.broadcast_to(size.rotation_deg, idx.shape).astype(float),
             "radius_trans": np.broadcast_to(size.translation, idx.shape).astype(float),
             "covered": test["score"][idx] <= radius}))
         n_cal = len(cal["score"]) if method != "stage1" else len(range(0, len(cal["score"]), int(stage1_stride)))
-        facts[method] = {"n_cal": n_cal, "note": _infinite_note(cp, alpha), **extra}
+        facts[method] = {"n_cal": n_cal, "w_rot": w_rot, "note": _infinite_note(cp, alpha), **extra}
     return pd.concat(parts, ignore_index=True), facts
 
 
 def adaptive_regions(participants: dict, predictions: dict, models, split, predictor: str, k: int,
                      backbone=None, methods=ADAPTIVE_METHODS, alpha: float = 0.1, stage1_stride: int = 1,
-                     anchors: pd.DataFrame | None = None) -> pd.DataFrame:
+                     anchors: pd.DataFrame | None = None, score: str = "geodesic") -> pd.DataFrame:
     """Each test frame's region under every adaptive method, on one split, predictor and horizon.
 
     Parameters
@@ -312,15 +328,22 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
         ``(calibration participant, test participants)``, e.g. ``ADAPTIVE_SPLITS["cal-P06"]``.
     predictor : str
     k : int
+    score : {"geodesic", "balanced"}
+        The score the regions bound: the geodesic score with the paper's weights, or with the
+        balanced rotation weight fitted on the calibration participant's rows
+        (:func:`egocp.anchors.balanced_weight`).
 
     Returns
     -------
     pandas.DataFrame
-        One row per (method, test anchor): ``method, participant, video, anchor,
-        score_geodesic, displacement, bridge_sigma`` (the Bridge's sigma, the strata of
-        ``q4_sigma``), ``sigma`` (the method's own sigma; NaN for standard and Mondrian CP),
-        ``radius`` (threshold on the geodesic score, scene units), ``radius_deg`` and
-        ``radius_trans`` (the region's rotation and translation extents) and ``covered``.
+        One row per (method, test anchor): ``method, score`` (the kind), ``w_rot``,
+        ``participant, video, anchor, fallback, score_geodesic`` (paper's weights),
+        ``score_value`` (the score the region bounds), ``displacement, bridge_sigma`` (the
+        Bridge's sigma, the strata of ``q4_sigma``), ``sigma`` (the method's own sigma; NaN
+        for standard and Mondrian CP), ``radius`` (threshold on ``score_value``, scene units),
+        ``radius_deg`` and ``radius_trans`` (the region's rotation bound in degrees at an
+        exact centre and translation bound in scene units at an exact rotation) and
+        ``covered`` (``score_value <= radius``).
         Test anchors in chronological order; the ``stage1`` rows on its strided subset.
         :func:`adaptive_table` summarises exactly these rows.
 
@@ -337,7 +360,8 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     why = _unusable(len(cal["score"]), len(test["score"]))
     if why:
         raise ValueError(f"split {split}, {predictor} k={k}: {why}")
-    return _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, int(k))[0]
+    return _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, int(k),
+                          score)[0]
 
 
 def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
@@ -346,12 +370,13 @@ def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
 
     covered = regions["covered"].to_numpy(bool)
     cov = float(covered.mean())
+    kind = str(regions["score"].iloc[0]) if len(regions) else "geodesic"
 
     def top(col):
         return float(stratified_coverage(covered, regions[col].to_numpy(float)).coverage.iloc[-1])
 
-    return {"method": method, "n_cal": int(n_cal), "n_test": len(regions), "coverage": cov,
-            "q4_own": top("score_geodesic"), "q4_identity": q4_identity(cov), "q4_sigma": top("bridge_sigma"),
+    return {"method": method, "score": kind, "n_cal": int(n_cal), "n_test": len(regions), "coverage": cov,
+            "q4_own": top("score_value"), "q4_identity": q4_identity(cov), "q4_sigma": top("bridge_sigma"),
             "q4_displacement": top("displacement"), "radius_median": float(regions["radius"].median()),
             "radius_deg_median": float(regions["radius_deg"].median()),
             "radius_trans_median": float(regions["radius_trans"].median()),
@@ -361,8 +386,9 @@ def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
 
 def adaptive_table(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
                    methods=ADAPTIVE_METHODS, alpha: float = 0.1, stage1_stride: int = 1,
-                   progress: bool = True, anchors: pd.DataFrame | None = None) -> pd.DataFrame:
-    """The adaptive-CP table: one row per (split, predictor, k, method).
+                   progress: bool = True, anchors: pd.DataFrame | None = None,
+                   scores=("geodesic",)) -> pd.DataFrame:
+    """The adaptive-CP table: one row per (split, predictor, k, method, score).
 
     Parameters
     ----------
@@ -387,15 +413,20 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
     anchors : pandas.DataFrame, optional
         The anchor table of ``participants`` and ``predictions`` (:func:`anchor_table`),
         when the caller has it already; computed otherwise.
+    scores : iterable of {"geodesic", "balanced"}
+        The scores the regions bound (:func:`adaptive_regions`); the sigma models are the same.
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``split, predictor, backend, k, method, n_cal, n_test, coverage, q4_own,
+        Columns ``split, predictor, backend, k, method, score, n_cal, n_test, coverage, q4_own,
         q4_identity, q4_sigma, q4_displacement, radius_median, radius_deg_median,
-        radius_trans_median, note, mondrian_bins, fallback_rate, coverage_no_fallback``. ``q4_own`` is the
-        paper's metric (top quartile of test frames
-        by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
+        radius_trans_median, note, w_rot, mondrian_bins, fallback_rate, coverage_no_fallback``.
+        ``radius_deg_median`` and ``radius_trans_median`` are the median region's rotation
+        bound (degrees, at an exact centre; 180 where the rotation is unbounded) and
+        translation bound (scene units, at an exact rotation); ``w_rot`` the score's rotation
+        weight (1 for the geodesic score, fitted on the calibration rows for ``balanced``).
+        ``q4_own`` is the paper's metric (top quartile of test frames by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
         standard CP must equal), ``q4_sigma`` the top quartile of Bridge sigma (the same
         strata for every method) and ``q4_displacement`` the top quartile of the true camera
         displacement ``||c_i - c_{i-1}||``. ``note`` says why values are NaN (no calibration or
@@ -415,27 +446,36 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         cal = _split_arrays(participants, cells, [cal_pid], pname, k)
         test = _split_arrays(participants, cells, list(test_pids), pname, k)
         backend = next(p.backend for (vid, kk), p in predictions[pname].items() if kk == k)
-        why = _unusable(len(cal["score"]), len(test["score"]))
-        if why:
-            rows += [_nan_row(_CP_METRICS, split=split, predictor=pname, backend=backend, k=k, method=m,
-                              n_cal=len(cal["score"]), n_test=len(test["score"]), note=why) for m in methods]
-            continue
-        regions, facts = _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k)
-        for method, group in regions.groupby("method", sort=False):
-            fact = facts[method]
-            row = _summary_row(method, group, fact["n_cal"])
-            if "mondrian_bins" in fact:
-                row["mondrian_bins"] = fact["mondrian_bins"]
-            rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
-                         "note": _notes(fact["note"], _quartile_note(row["n_test"]))})
+        for kind in scores:
+            why = _unusable(len(cal["score"]), len(test["score"]))
+            if not why and kind == "balanced":
+                try:
+                    balanced_weight(cal["rows"])
+                except ValueError as exc:
+                    why = str(exc)
+            if why:
+                rows += [_nan_row(_CP_METRICS, split=split, predictor=pname, backend=backend, k=k, method=m,
+                                  score=kind, n_cal=len(cal["score"]), n_test=len(test["score"]), note=why)
+                         for m in methods]
+                continue
+            regions, facts = _split_regions(participants, cal, test, models, backbone, methods, alpha,
+                                            stage1_stride, k, kind)
+            for method, group in regions.groupby("method", sort=False):
+                fact = facts[method]
+                row = _summary_row(method, group, fact["n_cal"])
+                if "mondrian_bins" in fact:
+                    row["mondrian_bins"] = fact["mondrian_bins"]
+                rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
+                             "note": _notes(fact["note"], _quartile_note(row["n_test"])), "w_rot": fact["w_rot"]})
     table = pd.DataFrame(rows)
     if "mondrian_bins" not in table:            # one column set and order whichever methods ran
         table["mondrian_bins"] = np.nan
-    for col in ("fallback_rate", "coverage_no_fallback"):
+    for col in ("w_rot", "fallback_rate", "coverage_no_fallback"):
         if col not in table:
             table[col] = np.nan
-    last = ["mondrian_bins", "fallback_rate", "coverage_no_fallback"]
-    return table[[c for c in table.columns if c not in last] + last]
+    first = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", *_CP_METRICS, "note"]
+    last = ["w_rot", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
+    return table[first + [c for c in table.columns if c not in first + last] + last]
 
 
 # -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------
@@ -457,7 +497,9 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
     -------
     pandas.DataFrame
         ``participant, predictor, backend, k, n_cal, n_test, n_fallback, threshold,
-        coverage, q4_own, q4_identity, q4_displacement, radius_trans``: ``q4_own`` is the
+        coverage, q4_own, q4_identity, q4_displacement, radius_trans`` (the region's
+        translation bound, scene units), ..., ``radius_deg`` (its rotation bound, degrees; with
+        the paper's weights 180 wherever the threshold exceeds pi scene units): ``q4_own`` is the
         paper's Q4 (top quartile of test frames by their own score; for standard CP it
         equals ``q4_identity``), ``q4_displacement`` the honest conditional coverage in the
         top quartile of true camera displacement, known before the outcome. ``note`` is empty,
@@ -503,8 +545,12 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
             "fallback_rate": n_fallback / max(len(s), 1),
             "coverage_no_fallback": _no_fallback_coverage(covered, fb[is_test]),
             "n_guard": int((~is_cal & ~is_test).sum()),
+            "radius_deg": float(region_size(cp.q_hat_).rotation_deg),
         })
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    if "radius_deg" not in table:
+        table["radius_deg"] = np.nan
+    return table
 
 
 def within_participant_regions(anchors: pd.DataFrame, alpha: float = 0.1) -> pd.DataFrame:
@@ -616,16 +662,35 @@ def score_anatomy(anchors: pd.DataFrame) -> pd.DataFrame:
 
 
 GEO_SPLIT = ("P06", ("P07", "P08"))
+#: The scores of Table 2: the paper's three, and the geodesic score with the balanced rotation weight.
+GEO_SCORES = ("geodesic", "balanced", "chordal", "vector")
 _GEO_METRICS = ("coverage", "q4_own", "q4_identity", "q4_displacement", "overlap_with_geodesic",
                 "q4_mean_displacement")
+_EXTENT_COLUMNS = ("threshold", "radius_deg", "radius_trans", "w_rot")
+
+
+def _extent(threshold: float, kind: str, w_rot: float) -> tuple[float, float, str]:
+    """Rotation bound (deg), translation bound (scene units) of a score threshold, and a note
+    where a bound does not exist."""
+    from .geometry import radius_to_extent
+
+    if not np.isfinite(threshold):
+        return float("nan"), float("nan"), ""
+    if kind == "vector":   # the world-to-camera translation moves with the rotation: no rotation bound
+        return float("nan"), float(threshold), "vector: no rotation bound (its translation part moves with rotation)"
+    deg, trans = radius_to_extent(threshold, "chordal" if kind == "chordal" else "geodesic", w_rot, 1.0)
+    return float(deg), float(trans), ""
 
 
 def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
                            split=GEO_SPLIT, progress: bool = True,
-                           anchors: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+                           anchors: pd.DataFrame | None = None,
+                           scores=GEO_SCORES) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Geodesic against chordal and raw-vector scores on a cross-participant split.
 
-    ``anchors``: the anchor table (:func:`anchor_table`) when the caller has it.
+    ``anchors``: the anchor table (:func:`anchor_table`) when the caller has it. ``scores``:
+    a subset of :data:`GEO_SCORES`; ``balanced`` is the geodesic score with the rotation
+    weight fitted on the calibration participant's rows (:func:`egocp.anchors.balanced_weight`).
 
     Returns
     -------
@@ -634,8 +699,12 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         q4_displacement, overlap_with_geodesic`` (``|A ∩ G| / |G|`` of the top-quartile frame
         sets by this score and by the geodesic score on the test frames) and
         ``q4_mean_displacement`` (mean true displacement of this score's top quartile),
-        ``note`` (why values are NaN, e.g. ``"no test anchors"``; else empty), ``fallback_rate``
-        (test frames where the predictor fell back) and ``coverage_no_fallback``.
+        ``note`` (why values are NaN, e.g. ``"no test anchors"``, or that the threshold is
+        infinite; else empty), ``fallback_rate`` (test frames where the predictor fell back),
+        ``coverage_no_fallback``, and the region: ``threshold`` (score units), ``radius_deg``
+        (its rotation bound in degrees at an exact centre; 180 where rotation is unbounded;
+        NaN for ``vector``, whose translation part moves with rotation), ``radius_trans`` (its
+        translation bound in scene units at an exact rotation) and ``w_rot``.
     quartiles : pandas.DataFrame
         Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
         mean_displacement, n``.
@@ -643,26 +712,36 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
     from .conformal import SplitCP, q4_identity, quantile_bins, stratified_coverage
 
     cal_pid, test_pids = split
-    kinds = ("geodesic", "chordal", "vector")
+    kinds = tuple(scores)
+    if not set(kinds) <= set(GEO_SCORES) or "geodesic" not in kinds:
+        raise ValueError(f"scores: expected 'geodesic' and others of {GEO_SCORES}, got {kinds}")
     cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
     rows, qrows = [], []
     jobs = [(name, int(k)) for name in predictions for k in ks]
     for name, k in tqdm(jobs, desc="geodesic vs euclidean", disable=not progress):
         cal_rows = anchor_cell(cells, cal_pid, name, k)
         test_rows = anchor_cell(cells, list(test_pids), name, k)
-        cal = {kind: cal_rows[score_column(kind)].to_numpy(float) for kind in kinds}
-        test = {kind: test_rows[score_column(kind)].to_numpy(float) for kind in kinds}
-        test["displacement"] = test_rows["displacement"].to_numpy(float)
-        why = _unusable(len(cal["geodesic"]), len(test["geodesic"]))
+        why = _unusable(len(cal_rows), len(test_rows))
+        weights = {kind: 1.0 for kind in kinds}
+        if not why and "balanced" in kinds:
+            try:
+                weights["balanced"] = balanced_weight(cal_rows)
+            except ValueError as exc:
+                why = str(exc)
         if why:
-            rows += [_nan_row(_GEO_METRICS, predictor=name, k=k, score=kind, n_cal=len(cal[kind]),
-                              n_test=len(test[kind]), note=why) for kind in kinds]
+            rows += [_nan_row(_GEO_METRICS + _EXTENT_COLUMNS, predictor=name, k=k, score=kind, n_cal=len(cal_rows),
+                              n_test=len(test_rows), note=why) for kind in kinds]
             continue
+        cal = {kind: score_values(cal_rows, kind, weights[kind]) for kind in kinds}
+        test = {kind: score_values(test_rows, kind, weights[kind]) for kind in kinds}
+        test["displacement"] = test_rows["displacement"].to_numpy(float)
         top = {kind: quantile_bins(test[kind], 4) == 3 for kind in kinds}
         for kind in kinds:
             cp = _calibrate(SplitCP(alpha), cal[kind])
             covered = cp.covers(test[kind])
             cov = float(covered.mean())
+            threshold = float(cp.threshold())
+            deg, trans, extent_note = _extent(threshold, kind, weights[kind])
             rows.append({
                 "predictor": name, "k": k, "score": kind, "n_cal": len(cal[kind]), "n_test": len(test[kind]),
                 "coverage": cov, "q4_own": float(stratified_coverage(covered, test[kind]).coverage.iloc[-1]),
@@ -672,9 +751,10 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
                                           if top["geodesic"].any() else float("nan")),
                 "q4_mean_displacement": (float(test["displacement"][top[kind]].mean())
                                          if top[kind].any() else float("nan")),
-                "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test[kind]))),
+                "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test[kind])), extent_note),
                 "fallback_rate": float(test_rows["fallback"].to_numpy(bool).mean()),
                 "coverage_no_fallback": _no_fallback_coverage(covered, test_rows["fallback"].to_numpy(bool)),
+                "threshold": threshold, "radius_deg": deg, "radius_trans": trans, "w_rot": weights[kind],
             })
             bins = quantile_bins(test[kind], 4)
             for q in range(4):

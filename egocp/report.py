@@ -36,7 +36,8 @@ PREDICTOR_LABELS = {"const-vel": "Const-vel", "lightglue": "LightGlue", "sift": 
                     "monodepth2": "MonoDepth2"}
 
 #: How scores are named in tables.
-SCORE_LABELS = {"geodesic": "Geodesic", "chordal": "Chordal", "vector": "Raw vector"}
+SCORE_LABELS = {"geodesic": "Geodesic", "balanced": "Geodesic, balanced", "chordal": "Chordal",
+                "vector": "Raw vector"}
 
 _SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
             "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
@@ -327,6 +328,43 @@ def _without_vacuous(df: pd.DataFrame, metrics) -> tuple[pd.DataFrame, str]:
                  f"anchors for alpha): their coverage of 1 would be vacuous.")
 
 
+def region_text(df: pd.DataFrame, deg: str = "radius_deg", trans: str = "radius_trans",
+                unit: str = "scene units") -> str:
+    """The caption sentence that gives the regions' rotation and translation bounds.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Result rows with a rotation bound column ``deg`` (degrees, 180 where rotation is
+        unbounded) and a translation bound column ``trans``; rows with an infinite threshold
+        (their note says so) are left out, as are NaN bounds.
+    unit : str
+        The translation bound's unit.
+
+    Returns
+    -------
+    str
+        Empty where ``df`` has no such columns or no finite bound.
+    """
+    if not {deg, trans} <= set(df.columns):
+        return ""
+    d = df[~_vacuous(df)]
+    r, t = d[deg].to_numpy(float), d[trans].to_numpy(float)
+    t = t[np.isfinite(t)]
+    if not len(t):
+        return ""
+    trans_part = f"translation bound {t.min():.3g}--{t.max():.3g} {unit} at an exact rotation"
+    r = r[np.isfinite(r)]
+    if len(r) and np.all(r >= 180.0 - 1e-9):
+        return (f"Regions: {trans_part}; the rotation bound is 180 deg (none) in every cell, since with the "
+                f"paper's weights the score is in effect the centre distance.")
+    if not len(r):
+        return f"Regions: {trans_part}."
+    unbounded = int((r >= 180.0 - 1e-9).sum())
+    return (f"Regions: rotation bound {r.min():.3g}--{r.max():.3g} deg at an exact centre"
+            + (f" (180, i.e. none, in {unbounded} of {len(r)} cells)" if unbounded else "") + f", {trans_part}.")
+
+
 def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:gap",
                  float_format: str = "%.3f", max_width: str | None = r"\linewidth") -> Path:
     """Write Table 1 (within-participant Q4 coverage by own score) as LaTeX.
@@ -360,8 +398,8 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
               f"calibration and {int(gap_df.n_test.min())}--{int(gap_df.n_test.max())} test anchor frames "
               f"({int(gap_df.n_test.sum())} test frames over all {len(gap_df)} evaluations)."
               if {"n_cal", "n_test"} <= set(gap_df.columns) else "")
-    full = " ".join(t for t in (caption.strip(), _backend_text(gap_df), counts, _fallback_text(gap_df), vacuous)
-                    if t)
+    full = " ".join(t for t in (caption.strip(), _backend_text(gap_df), counts, _fallback_text(gap_df), vacuous,
+                                region_text(gap_df)) if t)
     return latex_table(table, path, full, label, float_format=float_format, midrules=[len(table) - 1],
                        max_width=max_width)
 
@@ -392,21 +430,30 @@ def table2_frame(summary_df: pd.DataFrame, metrics=("coverage", "q4_own", "overl
 
 
 _METRIC_LABELS = {"coverage": "Cov.", "q4_own": "Q4", "overlap_with_geodesic": "Overlap",
+                  "radius_deg": "Rot.", "radius_trans": "Trans.",
                   "q4_displacement": "Q4 disp.", "q4_mean_displacement": "Q4 mean disp."}
 
 
 def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:geo",
-                 metrics=("coverage", "q4_own", "overlap_with_geodesic"), float_format: str = "%.3f",
+                 metrics=None, float_format: str = "%.3f",
                  max_width: str | None = r"\linewidth") -> Path:
     """Write Table 2 (geodesic against chordal and raw-vector scores) as LaTeX.
 
     Rows are (predictor, score); for each k the columns are overall test coverage, Q4
-    coverage by the score's own top quartile and the overlap of that quartile with the
-    geodesic one. Frame counts are appended to the caption; ``max_width`` shrinks the table
-    to that width where it is wider (:func:`latex_table`).
+    coverage by the score's own top quartile, the overlap of that quartile with the
+    geodesic one and, where the table has them, the region's rotation bound (degrees, at an
+    exact centre) and translation bound (scene units, at an exact rotation), one decimal.
+    Frame counts are appended to the caption; ``max_width`` shrinks the table to that width
+    where it is wider (:func:`latex_table`).
     """
-    shown, vacuous = _without_vacuous(summary_df, ("coverage", "q4_own", "q4_identity", "q4_displacement"))
-    table = table2_frame(shown, metrics)
+    if metrics is None:
+        metrics = ("coverage", "q4_own", "overlap_with_geodesic") + tuple(
+            m for m in ("radius_deg", "radius_trans") if m in summary_df.columns)
+    shown, vacuous = _without_vacuous(summary_df, ("coverage", "q4_own", "q4_identity", "q4_displacement",
+                                                   "radius_deg", "radius_trans"))
+    table = table2_frame(shown, metrics).astype(object)
+    for col in [c for c in table.columns if c[1] in ("radius_deg", "radius_trans")]:
+        table[col] = [None if pd.isna(v) else f"{float(v):.1f}" for v in table[col]]
     table.columns = pd.MultiIndex.from_tuples(
         [(f"$k={k}$", _METRIC_LABELS.get(m, m)) for k, m in table.columns])
     table.index = pd.MultiIndex.from_tuples(
@@ -419,6 +466,16 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
                   f"{int(summary_df.n_test.min())}--{int(summary_df.n_test.max())} anchor frames per horizon.")
     explain = ("Cov.: overall test coverage; Q4: coverage of the top quarter of test frames by the score's "
                "own value; Overlap: share of the geodesic top quarter that the score's top quarter contains.")
+    if "radius_deg" in metrics:
+        explain += (" Rot., Trans.: the region's rotation bound (deg, at an exact centre; 180 is no bound) and "
+                    "translation bound (scene units, at an exact rotation); the raw-vector score has no rotation "
+                    "bound.")
+    if "balanced" in set(summary_df.score):
+        w = summary_df.loc[summary_df.score == "balanced", "w_rot"].dropna() if "w_rot" in summary_df else []
+        explain += (r" Geodesic, balanced: the geodesic score with $w_R = \ell^2$, $\ell$ the ratio of the median "
+                    "centre error to the median rotation angle on the calibration participant"
+                    + (rf" ($\ell$ = {np.sqrt(w.min()):.3g}--{np.sqrt(w.max()):.3g} scene units per rad)" if len(w) else "")
+                    + ".")
     full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts,
                                 _test_fallback_text(summary_df), vacuous) if t)
     return latex_table(table, path, full, label, float_format=float_format, max_width=max_width)
@@ -434,8 +491,17 @@ METHOD_TEX = {"std-cp": "Std CP", "bridge": "Bridge", "kinematic": "Kinematic (n
 _T3_METRICS = {"coverage": "Cov.", "q4_own": "Q4 own", "q4_sigma": r"Q4 $\sigma$"}
 
 
-def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, methods) -> pd.DataFrame:
-    """Table 3 as a frame: rows (split, predictor, method), columns (k, metric).
+def _of_score(adaptive_df: pd.DataFrame, score: str) -> pd.DataFrame:
+    """The rows of one score kind (tables written before the ``score`` column are geodesic)."""
+    if "score" not in adaptive_df.columns:
+        return adaptive_df
+    return adaptive_df[adaptive_df.score == score]
+
+
+def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, methods,
+                 score: str = "geodesic") -> pd.DataFrame:
+    """Table 3 as a frame: rows (split, predictor, method), columns (k, metric), of one score
+    kind (``score``: the ``score`` column of :func:`egocp.experiments.adaptive_table`).
 
     Parameters
     ----------
@@ -446,7 +512,8 @@ def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, 
     predictors, horizons, methods : sequence
         Which rows and columns, in order.
     """
-    rows = adaptive_df[adaptive_df.predictor.isin(list(predictors))]
+    rows = _of_score(adaptive_df, score)
+    rows = rows[rows.predictor.isin(list(predictors))]
     tex = rows.pivot_table(index=["split", "predictor", "method"], columns="k", values=list(_T3_METRICS),
                            sort=False, dropna=False)
     tex = tex.swaplevel(0, 1, axis=1)
@@ -456,7 +523,7 @@ def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, 
 
 
 def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, splits: dict, predictors, horizons,
-                 methods, float_format: str = "%.3f") -> Path:
+                 methods, float_format: str = "%.3f", score: str = "geodesic") -> Path:
     """Write Table 3 (adaptive CP across participants) as LaTeX.
 
     The caption is ``caption`` followed by the anchor counts of each split (standard CP's
@@ -472,9 +539,12 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     splits : dict
         ``{name: (calibration participant, test participants)}``.
     predictors, horizons, methods : sequence
+    score : str
+        The score kind whose rows are shown (``"geodesic"`` or ``"balanced"``).
     """
+    adaptive_df = _of_score(adaptive_df, score)
     shown, _ = _without_vacuous(adaptive_df, list(_T3_METRICS))
-    tex = table3_frame(shown, splits, predictors, horizons, methods)
+    tex = table3_frame(shown, splits, predictors, horizons, methods, score)
     tex.columns = pd.MultiIndex.from_tuples([(f"$k={k}$", _T3_METRICS[m]) for k, m in tex.columns])
     labels = _labels(adaptive_df)
     tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", labels.get(p, p), METHOD_TEX.get(m, m))
@@ -490,7 +560,9 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     full = " ".join(t for t in (caption.strip(), f"Anchors per horizon: {counts}." if counts else "",
                                 _test_fallback_text(std),
                                 (f"-- marks the {infinite} of {len(rows)} cells that have an infinite threshold (too "
-                                 "few calibration scores): their coverage of 1 would be vacuous." if infinite else ""))
+                                 "few calibration scores): their coverage of 1 would be vacuous." if infinite else ""),
+                                region_text(rows[rows.method.isin(list(methods))], "radius_deg_median",
+                                            "radius_trans_median").replace("Regions:", "Median regions:"))
                     if t)
     groups = len(splits) * len(list(predictors))
     return latex_table(tex, path, full, label, float_format=float_format,

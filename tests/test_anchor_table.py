@@ -32,23 +32,28 @@ def inputs(tmp_path_factory):
 
 def assert_same_table(new: pd.DataFrame, name: str):
     old = pd.read_csv(ref.REFERENCE / f"{name}.csv", keep_default_na=False, na_values=[""])
-    # the tables may only have gained columns, after the old ones (fallback rates and the like)
-    assert list(new.columns)[: len(old.columns)] == list(old.columns)
+    # the tables may only have gained columns (fallback rates, region bounds and the like); the old
+    # ones keep their order
+    assert [c for c in new.columns if c in set(old.columns)] == list(old.columns)
     extra = set(new.columns) - set(old.columns)
-    assert extra <= {"fallback_rate", "coverage_no_fallback", "n_guard"}, extra
+    assert extra <= {"fallback_rate", "coverage_no_fallback", "n_guard", "score", "threshold", "radius_deg",
+                     "radius_trans", "w_rot"}, extra
     assert len(new) == len(old)
     for col in old.columns:
         a, b = new[col].reset_index(drop=True), old[col]
         numeric = [pd.api.types.is_numeric_dtype(x) and not pd.api.types.is_bool_dtype(x) for x in (a, b)]
         if all(numeric):
-            np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), rtol=1e-8, atol=1e-9,
+            # 1e-6: the sigma models train in float32, whose last bits may differ between machines
+            np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), rtol=1e-6, atol=1e-9,
                                        equal_nan=True, err_msg=f"{name}.csv column {col}")
         else:
             def text(x):
                 return ["" if pd.isna(v) else str(v) for v in x]
 
-            if col == "note":   # notes may only have gained the infinite-threshold remark
-                assert all(o in n and (n == o or "infinite threshold" in n) for n, o in zip(text(a), text(b))), name
+            if col == "note":
+                # notes may only have gained the infinite-threshold or the vector-bound remark
+                assert all(o in n and (n == o or "infinite threshold" in n or "no rotation bound" in n)
+                           for n, o in zip(text(a), text(b))), name
             else:
                 assert text(a) == text(b), f"{name}.csv column {col}"
 
@@ -148,7 +153,8 @@ def test_gap_table_keeps_its_numbers(inputs):
 
 def test_geo_vs_euclidean_tables_keep_their_numbers(inputs):
     data, predictions, _, _ = inputs
-    geo, quartiles = geo_vs_euclidean_table(data, predictions, ks=ref.KS, progress=False)
+    geo, quartiles = geo_vs_euclidean_table(data, predictions, ks=ref.KS, progress=False,
+                                            scores=("geodesic", "chordal", "vector"))   # the reference's scores
     assert_same_table(geo, "geo")
     assert_same_table(quartiles, "geo_quartiles")
 
@@ -325,3 +331,26 @@ def test_a_stored_table_is_read_only_where_it_describes_the_same_predictions(inp
     pq.write_table(pq.read_table(path).replace_schema_metadata({}), tmp_path / "bare.parquet")
     assert read_anchor_table(tmp_path / "bare.parquet", data, predictions) is None
     assert read_anchor_table(tmp_path / "missing.parquet", data, predictions) is None
+
+
+def test_the_adaptive_table_bounds_rotation_with_the_balanced_score(inputs):
+    from egocp.experiments import ADAPTIVE_SPLITS, adaptive_regions
+
+    data, predictions, backbone, models = inputs
+    table = adaptive_table(data, predictions, models, backbone, ks=[10], methods=("std-cp", "kinematic"),
+                           splits={"cal-P06": ADAPTIVE_SPLITS["cal-P06"]}, progress=False,
+                           scores=("geodesic", "balanced"))
+    assert list(table.columns[:6]) == ["split", "predictor", "backend", "k", "method", "score"]
+    cv = table[table.predictor == "const-vel"].set_index(["method", "score"])
+    for method in ("std-cp", "kinematic"):
+        assert cv.loc[(method, "geodesic"), "radius_deg_median"] == 180.0       # the paper's weights: no bound
+        assert cv.loc[(method, "geodesic"), "w_rot"] == 1.0
+        assert 0 < cv.loc[(method, "balanced"), "radius_deg_median"] < 180.0
+        assert cv.loc[(method, "balanced"), "w_rot"] > 1.0
+    # the per-frame rows: a region covers where the score it bounds is within the radius
+    regions = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "const-vel", 10,
+                               methods=("kinematic",), score="balanced")
+    assert (regions.covered == (regions.score_value <= regions.radius)).all()
+    assert (regions.score_value >= regions.score_geodesic - 1e-9).all()      # w_rot > 1 only adds
+    assert regions.covered.mean() == pytest.approx(
+        cv.loc[("kinematic", "balanced"), "coverage"])

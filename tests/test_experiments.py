@@ -37,7 +37,7 @@ def test_gap_table_one_row_per_participant_predictor_horizon(data):
 def test_geodesic_vs_euclidean_summary_and_quartiles(data):
     parts, preds = data
     summary, quartiles = geo_vs_euclidean_table(parts, preds, ks=[10], progress=False)
-    assert set(summary.score) == {"geodesic", "chordal", "vector"}
+    assert set(summary.score) == {"geodesic", "balanced", "chordal", "vector"}
     geo = summary[summary.score == "geodesic"].iloc[0]
     assert geo.overlap_with_geodesic == 1.0
     assert summary.overlap_with_geodesic.between(0, 1).all()
@@ -45,6 +45,33 @@ def test_geodesic_vs_euclidean_summary_and_quartiles(data):
     assert len(q) == 4 and q.n.sum() == geo.n_test
     # harder frames by the geodesic score move more
     assert q.mean_displacement.iloc[-1] > q.mean_displacement.iloc[0]
+
+
+def test_table2_gives_each_region_a_rotation_and_a_translation_bound(data):
+    """With the paper's weights the rotation bound is empty (180 deg); the balanced weight,
+    fitted on the calibration participant alone, gives a finite one."""
+    from egocp.anchors import balanced_weight
+
+    parts, preds = data
+    anchors = anchor_table(parts, preds, ks=[10, 30])
+    summary, _ = geo_vs_euclidean_table(parts, preds, ks=[10, 30], progress=False, anchors=anchors)
+    by = summary.set_index(["score", "k"])
+    for k in (10, 30):
+        geo, bal = by.loc[("geodesic", k)], by.loc[("balanced", k)]
+        assert geo.radius_deg == 180.0 and geo.radius_trans == pytest.approx(geo.threshold)
+        assert 0 < bal.radius_deg < 170 and np.isfinite(bal.radius_trans) and bal.radius_trans == bal.threshold
+        cal = anchors[(anchors.participant == "P06") & (anchors.k == k)]
+        assert bal.w_rot == pytest.approx(balanced_weight(cal)) and geo.w_rot == 1.0
+        # the balanced score ranks frames differently: rotation now counts
+        assert bal.overlap_with_geodesic < 0.95
+        vec = by.loc[("vector", k)]
+        assert np.isnan(vec.radius_deg) and "no rotation bound" in vec.note
+    # the weight does not see the test participants: changing their errors leaves it alone
+    moved = anchors.copy()
+    test = moved.participant.isin(["P07", "P08"])
+    moved.loc[test, "rot_err_deg"] *= 10
+    again, _ = geo_vs_euclidean_table(parts, preds, ks=[10], progress=False, anchors=moved, scores=("geodesic", "balanced"))
+    assert again.set_index("score").loc["balanced", "w_rot"] == by.loc[("balanced", 10), "w_rot"]
 
 
 def test_motion_groups_rule(data):
@@ -79,7 +106,7 @@ def test_a_split_without_test_anchors_keeps_its_rows(data):
     empty = _without_anchors(preds, {v.id for p in ("P07", "P08") for v in parts[p].videos}, k=10)
     summary, quartiles = geo_vs_euclidean_table(parts, empty, ks=[10, 20], progress=False)
     at10 = summary[summary.k == 10]
-    assert len(at10) == 3 and (at10.note == "no test anchors").all() and at10.coverage.isna().all()
+    assert len(at10) == 4 and (at10.note == "no test anchors").all() and at10.coverage.isna().all()
     assert (at10.n_test == 0).all() and (at10.n_cal > 0).all()
     assert summary[summary.k == 20].coverage.notna().all() and set(quartiles.k) == {20}
 

@@ -302,3 +302,44 @@ def test_a_stand_in_backend_is_named_in_the_predictor_label(tmp_path):
     tex = report.table1_latex(pd.DataFrame(rows), tmp_path / "t1.tex").read_text()
     header = tex[tex.index(r"\toprule"): tex.index(r"\midrule")]
     assert "MonoDepth2 (simulated depth)" in header
+
+
+def test_table3_shows_one_score_and_the_regions_bounds(tmp_path):
+    splits = {"cal-P06": ("P06", ("P07",))}
+    rows = [{"split": "cal-P06", "predictor": "const-vel", "k": 10, "method": m, "score": s, "n_cal": 40,
+             "n_test": 80, "coverage": 0.9 if s == "geodesic" else 0.8, "q4_own": 0.6, "q4_sigma": 0.7,
+             "radius_deg_median": 180.0 if s == "geodesic" else 12.5, "radius_trans_median": 100.0,
+             "fallback_rate": 0.0, "note": ""} for m in ("std-cp", "bridge") for s in ("geodesic", "balanced")]
+    df = pd.DataFrame(rows)
+    args = (splits, ["const-vel"], [10], ["std-cp", "bridge"])
+    frame = report.table3_frame(df, *args)
+    assert (frame[(10, "coverage")] == 0.9).all()                       # geodesic rows only, not averaged
+    assert (report.table3_frame(df, *args, score="balanced")[(10, "coverage")] == 0.8).all()
+    tex = report.table3_latex(df, tmp_path / "t3.tex", "Adaptive.", "tab:t3", *args).read_text()
+    assert "rotation bound is 180 deg (none) in every cell" in tex and "centre distance" in tex
+    tex = report.table3_latex(df, tmp_path / "t3b.tex", "Adaptive.", "tab:t3b", *args, score="balanced").read_text()
+    assert "rotation bound 12.5--12.5 deg" in tex and "0.800" in tex
+
+
+def test_region_text_says_where_rotation_is_unbounded():
+    df = pd.DataFrame({"radius_deg": [180.0, 20.0, np.nan], "radius_trans": [50.0, 30.0, 10.0],
+                       "note": ["", "", "infinite threshold: too few"]})
+    text = report.region_text(df)
+    assert "rotation bound 20--180 deg" in text and "(180, i.e. none, in 1 of 2 cells)" in text
+    assert "translation bound 30--50 scene units" in text                 # the vacuous row is left out
+    assert report.region_text(df.drop(columns="radius_deg")) == ""
+
+
+def test_table2_gives_the_bounds_and_explains_the_balanced_score(tmp_path):
+    summary = _summary_df(predictors=("const-vel",), ks=(10,))
+    summary["radius_deg"] = summary.score.map({"geodesic": 180.0, "chordal": 180.0, "vector": np.nan})
+    summary["radius_trans"] = 250.04
+    summary["w_rot"] = 1.0
+    balanced = summary[summary.score == "geodesic"].assign(score="balanced", radius_deg=33.33, w_rot=4.0e4)
+    summary = pd.concat([summary, balanced], ignore_index=True)
+    tex = report.table2_latex(summary, tmp_path / "t2.tex").read_text()
+    body = _body(tex)
+    assert [r.split("&")[1].strip() for r in body] == ["Geodesic", "Geodesic, balanced", "Chordal", "Raw vector"]
+    assert body[0].rstrip(" \\").endswith("180.0 & 250.0") and "33.3 & 250.0" in body[1]
+    assert body[3].rstrip(" \\").endswith("-- & 250.0")                # the raw vector has no rotation bound
+    assert "Rot." in tex and "Trans." in tex and r"$\ell$ = 200--200" in tex

@@ -97,3 +97,54 @@ def test_region_extent_caps_at_half_turn_and_handles_inf():
     assert trans[1] == np.inf
     with pytest.raises(ValueError, match="vector"):
         radius_to_extent(1.0, "vector")
+
+
+def test_the_balanced_weight_makes_median_rotation_and_centre_errors_weigh_the_same():
+    from egocp.geometry import balanced_rotation_weight
+
+    rng = np.random.default_rng(3)
+    theta = rng.gamma(2.0, 0.01, size=501)          # rad
+    dist = rng.gamma(2.0, 40.0, size=501)           # scene units (mm-like)
+    w = balanced_rotation_weight(theta, dist)
+    assert np.median(np.sqrt(w) * theta) == pytest.approx(np.median(dist))
+    # units: centre errors 1000x larger (m -> mm) give a weight 1e6 x larger; the score scales with them
+    assert balanced_rotation_weight(theta, 1000 * dist) == pytest.approx(1e6 * w)
+    # with the weight, the rotation part is no longer negligible (with w_rot = 1 it is < 0.01% here)
+    assert np.median(theta ** 2 / (theta ** 2 + dist ** 2)) < 1e-4
+    assert 0.2 < np.median(w * theta ** 2 / (w * theta ** 2 + dist ** 2)) < 0.8
+    # the region's rotation bound is then finite: a threshold of 2 median centre errors admits
+    # about 2 median rotation errors
+    deg, _ = radius_to_extent(2 * np.median(dist), "geodesic", w, 1.0)
+    assert float(deg) == pytest.approx(np.degrees(2 * np.median(theta)))
+
+
+@pytest.mark.parametrize("bad, match", [
+    (([], []), "non-empty"), (([0.1, 0.2], [1.0]), "equal"), (([0.1, -0.2], [1.0, 2.0]), "finite and >= 0"),
+    (([0.1, np.nan], [1.0, 2.0]), "finite"), (([0.0, 0.0, 0.1], [1.0, 2.0, 3.0]), "median rotation error"),
+    (([0.1, 0.2], [0.0, 0.0]), "must both be > 0")])
+def test_the_balanced_weight_refuses_what_has_no_scale(bad, match):
+    from egocp.geometry import balanced_rotation_weight
+
+    with pytest.raises(ValueError, match=match):
+        balanced_rotation_weight(*bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [50, 1000])
+def test_a_weight_fitted_on_the_calibration_pairs_keeps_coverage(n):
+    """The weight is fitted on the calibration pairs only; split CP's coverage survives within a point."""
+    from egocp.conformal import SplitCP
+    from egocp.geometry import balanced_rotation_weight
+
+    rng = np.random.default_rng(n)
+    size = n + 400
+    theta = rng.gamma(2.0, 0.01, size) * rng.lognormal(0, 0.5, size)
+    dist = rng.gamma(2.0, 40.0, size) * rng.lognormal(0, 0.5, size)
+    covs = []
+    for _ in range(400):
+        p = rng.permutation(size)
+        cal, test = p[:n], p[n:]
+        w = balanced_rotation_weight(theta[cal], dist[cal])
+        s = np.sqrt(w * theta ** 2 + dist ** 2)
+        covs.append(SplitCP(0.1).calibrate(s[cal]).covers(s[test]).mean())
+    assert 0.89 <= np.mean(covs) <= 0.9 + 1 / (n + 1) + 0.01

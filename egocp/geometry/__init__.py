@@ -4,7 +4,7 @@ Torch twins of the same functions (differentiable, any device) live in
 :mod:`egocp.geometry.torch`.
 """
 
-from .scores import SCORE_KINDS, euclidean_score, geodesic_score, radius_to_extent, score
+from .scores import SCORE_KINDS, balanced_rotation_weight, euclidean_score, geodesic_score, radius_to_extent, score
 from .se3 import Poses, compose, relative_pose, se3_exp, se3_log, se3_power
 from .so3 import (
     canonical_quat_wxyz,
@@ -32,6 +32,7 @@ __all__ = [
     "euclidean_score",
     "score",
     "radius_to_extent",
+    "balanced_rotation_weight",
     "SCORE_KINDS",
     "relative_pose",
     "compose",

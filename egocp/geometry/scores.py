@@ -12,7 +12,12 @@
   world-to-camera 7-vectors ``[qw, qx, qy, qz, tx, ty, tz]`` as a careless user would
   compute it (quaternion signs canonicalised to ``w >= 0``).
 
-Weights are fixed before calibration (defaults 1, 1) and never fitted on calibration data.
+Weights are fixed before calibration (defaults 1, 1, the paper's) or, with
+:func:`balanced_rotation_weight`, fitted on the calibration pairs alone (never on test
+pairs). With the paper's weights and centres in millimetres a rotation error of 1 degree
+weighs as much as 0.017 mm, so the geodesic score is, in effect, the centre distance and
+its region's rotation bound is 180 degrees; the balanced weight makes one median rotation
+error weigh as much as one median centre error.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import numpy as np
 from .se3 import Poses
 from .validation import check_weight
 
-__all__ = ["geodesic_score", "euclidean_score", "radius_to_extent", "SCORE_KINDS"]
+__all__ = ["geodesic_score", "euclidean_score", "radius_to_extent", "balanced_rotation_weight", "SCORE_KINDS"]
 
 #: Score names understood by :func:`score` and the command line.
 SCORE_KINDS = ("geodesic", "chordal", "vector")
@@ -206,3 +211,43 @@ def radius_to_extent(radius, kind: str = "geodesic", w_rot: float = 1.0,
         trans = r / np.sqrt(w_trans) if w_trans > 0 else np.full_like(r, np.inf)
     rot = np.where(np.isnan(rot), np.pi, rot)
     return np.degrees(rot), trans
+
+
+def balanced_rotation_weight(rotation_rad, centre_err) -> float:
+    """The rotation weight ``w_rot = l^2`` that balances the geodesic score's two parts.
+
+    ``l = median(centre error) / median(rotation angle)`` (scene units per radian), so that
+    with ``w_trans = 1`` a median rotation error adds as much to the score as a median centre
+    error. Fit it on the calibration pairs only: the test pairs must not choose the score.
+
+    Parameters
+    ----------
+    rotation_rad : array_like, shape (N,)
+        Rotation errors ``theta`` of the calibration pairs (radians, >= 0).
+    centre_err : array_like, shape (N,)
+        Camera-centre errors ``||c - c_hat||`` of the same pairs (scene units, >= 0).
+
+    Returns
+    -------
+    float
+        ``l^2`` in scene units squared per radian squared.
+
+    Raises
+    ------
+    ValueError
+        For empty, mismatched, negative or non-finite inputs, or where either median is 0
+        (no scale to balance: half the pairs are exact in rotation or in centre).
+    """
+    theta = np.asarray(rotation_rad, dtype=np.float64).ravel()
+    dist = np.asarray(centre_err, dtype=np.float64).ravel()
+    if theta.size == 0 or theta.shape != dist.shape:
+        raise ValueError(f"rotation_rad, centre_err: expected two equal non-empty arrays, got "
+                         f"{theta.shape} and {dist.shape}")
+    for name, v in (("rotation_rad", theta), ("centre_err", dist)):
+        if not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ValueError(f"{name}: errors must be finite and >= 0")
+    m_theta, m_dist = float(np.median(theta)), float(np.median(dist))
+    if m_theta <= 0 or m_dist <= 0:
+        raise ValueError(f"balanced weight: the median rotation error ({m_theta:g} rad) and the median centre "
+                         f"error ({m_dist:g}) must both be > 0")
+    return (m_dist / m_theta) ** 2
