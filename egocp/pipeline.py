@@ -103,9 +103,10 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
         backbone, note = make_backbone(choice, dinov2)
     except MissingWeightsError as exc:
         raise ValueError(f"--backbone {choice}: {exc}") from None
+    source = getattr(backbone, "source", None) or dinov2 or "the Hugging Face cache"
     if note:
-        return {"backbone": backbone.name, "note": note}
-    return {"backbone": backbone.name, "note": f"weights from {dinov2 or 'the Hugging Face cache'}"}
+        return {"backbone": backbone.name, "note": note + (f"; weights from {source}" if backbone.name == "disk" else "")}
+    return {"backbone": backbone.name, "note": f"weights from {source}"}
 
 
 def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tuple[Path, dict]:

@@ -9,7 +9,8 @@ each section reads as the science it reports:
 * :func:`notebook_resolver` makes relative paths relative to ``notebooks/``;
 * :func:`load_study_data` loads the synthetic set (generating what is missing with
   :func:`ensure_synthetic`, as ``egocp reproduce`` does) or an EPIC-Fields root;
-* :func:`make_backbone` picks Stage 1's image backbone (DINOv2 where its weights are offline);
+* :func:`make_backbone` picks Stage 1's image backbone (DINOv2 where its weights are offline,
+  else DISK, else image statistics);
 * :func:`run_predictors` runs every requested predictor through the prediction cache,
   skipping (and reporting) one that cannot be built;
 * :func:`study_anchors` reads the per-anchor table that ``egocp reproduce`` stored, where it
@@ -285,13 +286,15 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
 
 
 def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str | None = None):
-    """The Stage-1 image backbone: DINOv2 where its weights are on this machine, else image-stats.
+    """The Stage-1 image backbone: DINOv2 where its weights are on this machine, else DISK
+    (the LightGlue checkpoints), else the handcrafted image statistics.
 
     Parameters
     ----------
     choice : str
-        ``"auto"`` (DINOv2 if its weights are offline, else ``image-stats``), ``"image-stats"``
-        or a DINOv2 name such as ``"dinov2-vits14"`` (then missing weights are an error).
+        ``"auto"`` (DINOv2 if its weights are offline, else ``disk`` if its checkpoint is
+        installed, else ``image-stats``), ``"disk"``, ``"image-stats"`` or a DINOv2 name such
+        as ``"dinov2-vits14"`` (a named backbone whose weights are missing is an error).
     dinov2 : str or Path, optional
         A local DINOv2 folder (``save_pretrained`` layout); default the Hugging Face cache.
     cache_dir : Path, optional
@@ -303,8 +306,8 @@ def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str
     -------
     backbone : Backbone
     note : str or None
-        Why ``auto`` fell back to ``image-stats``, e.g. where the DINOv2 weights were looked
-        for (``None`` when it did not fall back).
+        Why ``auto`` did not get DINOv2 (and, where it fell back to ``image-stats``, why not
+        DISK either); ``None`` when it did not fall back.
     """
     from .difficulty import MissingWeightsError, get_backbone
 
@@ -314,6 +317,8 @@ def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str
         import torch
 
         device = "cuda" if torch.cuda.is_available() else "cpu"
+    if choice == "disk":
+        return get_backbone("disk", cache_dir=cache_dir, progress=False, device=device), None
     name = "dinov2-vits14" if choice == "auto" else choice
     kw = {"cache_dir": cache_dir, "progress": False, "device": device}
     if dinov2:
@@ -324,7 +329,10 @@ def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str
         if choice != "auto":
             raise
         note = str(exc).split(";")[0]
-        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), note
+    try:
+        return get_backbone("disk", cache_dir=cache_dir, progress=False, device=device), note
+    except MissingWeightsError as exc:
+        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), f"{note}; {exc}"
 
 
 _BAR = re.compile(r"\d+%\|")   # a tqdm progress-bar line

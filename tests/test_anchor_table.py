@@ -354,3 +354,45 @@ def test_the_adaptive_table_bounds_rotation_with_the_balanced_score(inputs):
     assert (regions.score_value >= regions.score_geodesic - 1e-9).all()      # w_rot > 1 only adds
     assert regions.covered.mean() == pytest.approx(
         cv.loc[("kinematic", "balanced"), "coverage"])
+
+
+def test_stage1_quality_ranks_sigma_against_the_realised_score_and_the_activity(inputs):
+    from types import SimpleNamespace
+
+    from egocp.backbone_quality import QUALITY_COLUMNS, stage1_quality
+
+    data, predictions, backbone, models = inputs
+    anchors = anchor_table(data, predictions, ks=[10])
+    cv = anchors[anchors.predictor == "const-vel"]
+    # activity labels by displacement band: a label whose median score orders the frames
+    anchors["activity"] = pd.cut(anchors.displacement.rank(pct=True), [0, 0.5, 0.9, 1.0],
+                                 labels=["still", "move", "rush"]).astype(str)
+    truth = {(v, int(a)): s for v, a, s in zip(cv.video, cv.anchor, cv.score_geodesic)}
+
+    class Oracle:
+        """A 'backbone' whose one embedding value is the realised score of the frame."""
+        name, dim = "oracle", 1
+
+        def __init__(self, sign):
+            self.sign = sign
+
+        def embed(self, video, frames, progress=None):
+            return np.array([[self.sign * truth[(video.id, int(f))]] for f in frames], dtype=np.float32)
+
+    def fake(sign):
+        return SimpleNamespace(stage1=SimpleNamespace(sigma=lambda e: np.exp(e[:, 0] / 1000.0)),
+                               bridge=models.bridge, kinematic=models.kinematic), Oracle(sign)
+
+    tests = ["P06", "P07", "P08"]
+    q = stage1_quality(data, anchors, {"oracle": fake(1), "reversed": fake(-1), "image-stats": (models, backbone)},
+                       tests, stride=2).set_index("backbone")
+    assert tuple(q.reset_index().columns) == QUALITY_COLUMNS
+    assert q.loc["oracle", "rho_score"] == pytest.approx(1.0) and q.loc["reversed", "rho_score"] == pytest.approx(-1.0)
+    assert q.loc["oracle", "rho_activity"] > 0.3 and q.loc["oracle", "n_activities"] == 3
+    assert -1 <= q.loc["image-stats", "rho_score"] <= 1
+    n = len(cv[cv.participant.isin(tests)])
+    assert (q.n == (n + 1) // 2).all()
+    # the Bridge and kinematic columns are the same models on the same rows
+    assert q.loc["oracle", "rho_kinematic"] == q.loc["image-stats", "rho_kinematic"]
+    with pytest.raises(ValueError, match="no anchors"):
+        stage1_quality(data, anchors, {"oracle": fake(1)}, ["P99"])

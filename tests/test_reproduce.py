@@ -74,7 +74,7 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
     assert sorted(run["data"]["participants"]) == PIDS
     assert set(run["predictors"]) == set(PREDICTORS) and all("backend" in p for p in run["predictors"].values())
     assert run["versions"]["torch"].split("+")[0] == "2.13.0" and run["wall_seconds"] > 0
-    assert run["backbone"]["backbone"] in ("image-stats", "dinov2-vits14")
+    assert run["backbone"]["backbone"] in ("image-stats", "disk", "dinov2-vits14")
 
 
 @pytest.mark.slow

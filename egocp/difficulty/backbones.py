@@ -1,7 +1,8 @@
 """Frame embeddings for the Stage-1 visual difficulty model.
 
-Two backbones share one interface, ``embed(video, frames) -> (N, D) float32``, with a
-per-frame cache (in memory, and optionally on disk):
+The backbones share one interface, ``embed(video, frames) -> (N, D) float32``, with a
+per-frame cache (in memory, and optionally on disk); :mod:`egocp.difficulty.disk` adds DISK
+and :mod:`egocp.difficulty.registry` names them all (:func:`get_backbone`):
 
 - :class:`Dinov2Backbone`: DINOv2 (ViT-S/14 by default) through ``transformers``'
   ``Dinov2Model``, loaded from a local directory or the Hugging Face cache and never
@@ -37,8 +38,8 @@ import numpy as np
 from ..data.identity import source_identity, video_content_hash
 from ..data.model import Video
 
-__all__ = ["Backbone", "Dinov2Backbone", "ImageStatsBackbone", "MissingWeightsError", "get_backbone",
-           "BACKBONES", "IMAGE_STAT_NAMES", "DINOV2_MODELS"]
+__all__ = ["Backbone", "Dinov2Backbone", "ImageStatsBackbone", "MissingWeightsError", "IMAGE_STAT_NAMES",
+           "DINOV2_MODELS"]
 
 #: Short names of the published DINOv2 models and their Hugging Face repository ids.
 DINOV2_MODELS = {
@@ -495,30 +496,3 @@ class ImageStatsBackbone(Backbone):
         if not images:
             return np.zeros((0, self.dim), dtype=np.float32)
         return np.stack([self.stats(im) for im in images]).astype(np.float32)
-
-
-# --------------------------------------------------------------------------------------
-def _dinov2_factory(short_name):
-    def make(**kw):
-        kw.setdefault("path_or_name", DINOV2_MODELS[short_name])
-        return Dinov2Backbone(**kw)
-    return make
-
-
-#: Backbone names accepted by :func:`get_backbone`.
-BACKBONES = {**{n: _dinov2_factory(n) for n in DINOV2_MODELS}, "image-stats": ImageStatsBackbone}
-
-
-def get_backbone(name: str, **kwargs) -> Backbone:
-    """A backbone by name: ``"dinov2-vits14"`` (also ``-vitb14``, ``-vitl14``, ``-vitg14``) or
-    ``"image-stats"``, configured with keyword arguments.
-
-    DINOv2 names load the corresponding ``facebook/dinov2-*`` weights from the local
-    Hugging Face cache unless ``path_or_name`` says otherwise; they raise
-    :class:`MissingWeightsError` when the weights are not on this machine.
-    """
-    try:
-        factory = BACKBONES[name]
-    except KeyError:
-        raise ValueError(f"backbone: unknown name {name!r}; available: {sorted(BACKBONES)}") from None
-    return factory(**kwargs)

@@ -1,0 +1,94 @@
+"""How well Stage 1 predicts difficulty, per image backbone, on participants it never saw.
+
+Stage 1 regresses the log score on an image embedding of the anchor frame; its sigma is only
+as useful as its ranking of frames. :func:`stage1_quality` measures that ranking on the test
+participants' anchors with two rank correlations:
+
+* ``rho_score``: Spearman's rho of sigma with the realised score of the same anchor;
+* ``rho_activity``: Spearman's rho of sigma with the median realised score of the anchor's
+  activity (the synthetic world's per-frame label: chopping, walking, ...), i.e. whether Stage 1
+  orders the activities as their difficulty does, whatever the frame-to-frame noise.
+
+The Bridge (which distils Stage 1 into kinematic features) and the kinematic model are reported
+beside it on the same anchors, so a row says what the images add.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .anchors import anchor_features, anchor_refs
+
+__all__ = ["stage1_quality", "QUALITY_COLUMNS"]
+
+#: Columns of :func:`stage1_quality`.
+QUALITY_COLUMNS = ("backbone", "predictor", "k", "n", "rho_score", "rho_activity", "rho_bridge", "rho_kinematic",
+                   "n_activities")
+
+
+def _spearman(a, b) -> float:
+    from scipy.stats import spearmanr
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
+        return float("nan")
+    return float(spearmanr(a, b).statistic)
+
+
+def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test_participants, predictor: str = "const-vel",
+                   k: int = 10, stride: int = 8) -> pd.DataFrame:
+    """Rank correlations of each backbone's Stage-1 sigma with realised difficulty.
+
+    Parameters
+    ----------
+    participants : dict of str to Participant
+        Where the anchors' videos (and frames) come from.
+    anchors : pandas.DataFrame
+        The per-anchor table (:func:`egocp.anchors.anchor_table`), with ``activity`` labels
+        where the data has them.
+    fitted : dict
+        ``{label: (DifficultyModels, Backbone)}``: the models trained on the source
+        participant with that backbone (:func:`egocp.difficulty.fit_difficulty_models`).
+    test_participants : iterable of str
+        Participants the models never saw.
+    predictor : str
+        Whose scores are the realised difficulty.
+    k : int
+        Horizon (frames).
+    stride : int
+        Every ``stride``-th of the test anchors is embedded (images cost time).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per backbone, columns :data:`QUALITY_COLUMNS`: ``n`` anchors evaluated,
+        ``rho_score`` and ``rho_activity`` (module docstring; NaN without activity labels),
+        ``rho_bridge`` and ``rho_kinematic`` (the same rank correlation with the score for the
+        Bridge trained on that backbone's Stage 1 and for the kinematic model), ``n_activities``.
+    """
+    from .difficulty.pipeline import _embed, prepare_embeddings
+
+    if int(stride) != stride or stride < 1:
+        raise ValueError(f"stride: must be a positive integer, got {stride!r}")
+    rows = anchors[(anchors.predictor == predictor) & (anchors.k == int(k))
+                   & anchors.participant.isin(list(test_participants))].iloc[:: int(stride)]
+    if not len(rows):
+        raise ValueError(f"no anchors of {predictor} at k={k} for participants {list(test_participants)}")
+    score = rows["score_geodesic"].to_numpy(float)
+    labels = rows["activity"].astype(str).to_numpy() if "activity" in rows else np.full(len(rows), "")
+    has_labels = bool((labels != "").all())
+    activity_score = (rows.groupby("activity")["score_geodesic"].transform("median").to_numpy(float)
+                      if has_labels else None)
+    feat = anchor_features(participants, rows)
+    refs = anchor_refs(participants, rows)
+    out = []
+    for label, (models, backbone) in fitted.items():
+        sigma = models.stage1.sigma(prepare_embeddings(_embed(backbone, refs), backbone.name))
+        out.append({"backbone": label, "predictor": predictor, "k": int(k), "n": len(rows),
+                    "rho_score": _spearman(sigma, score),
+                    "rho_activity": _spearman(sigma, activity_score) if has_labels else float("nan"),
+                    "rho_bridge": _spearman(models.bridge.sigma(feat), score),
+                    "rho_kinematic": _spearman(models.kinematic.sigma(feat), score),
+                    "n_activities": int(len(set(labels))) if has_labels else 0})
+    return pd.DataFrame(out, columns=list(QUALITY_COLUMNS))
