@@ -265,6 +265,16 @@ def _method_region(method, cal, test, models, participants, backbone, alpha, sta
     return every, cp.threshold(sigma=sig_test), sig_test, cp, {}
 
 
+def _models_for(models, predictor: str):
+    """The difficulty models of one predictor: ``models`` itself, or its entry where ``models``
+    is ``{predictor: DifficultyModels}`` (models trained on each predictor's own scores)."""
+    if not isinstance(models, dict):
+        return models
+    if predictor not in models:
+        raise KeyError(f"models: none trained for predictor {predictor!r} (have {sorted(models)})")
+    return models[predictor]
+
+
 def _check_methods(methods, backbone):
     unknown = set(methods) - set(ADAPTIVE_METHODS)
     if unknown:
@@ -360,8 +370,9 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     why = _unusable(len(cal["score"]), len(test["score"]))
     if why:
         raise ValueError(f"split {split}, {predictor} k={k}: {why}")
-    return _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, int(k),
-                          score)[0]
+    m = _models_for(models, predictor)
+    return _split_regions(participants, cal, test, m, backbone, methods, alpha, stage1_stride, int(k),
+                          score)[0].assign(sigma_from=getattr(m, "predictor", "const-vel"))
 
 
 def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
@@ -396,8 +407,10 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
     predictions : dict of str to dict
         ``{predictor name: {(video id, k): Prediction}}`` (from
         :func:`egocp.predictors.predict_dataset`).
-    models : DifficultyModels
-        Trained on the source participant (:func:`egocp.difficulty.fit_difficulty_models`).
+    models : DifficultyModels or dict of str to DifficultyModels
+        Trained on the source participant (:func:`egocp.difficulty.fit_difficulty_models`):
+        one set for every predictor (the paper: trained on const-vel's scores), or one per
+        predictor, trained on that predictor's own scores (``sigma_from`` says which ran).
     backbone : Backbone, optional
         The image backbone of Stage 1; needed for the ``stage1`` method only.
     splits : dict, optional
@@ -425,7 +438,8 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         ``radius_deg_median`` and ``radius_trans_median`` are the median region's rotation
         bound (degrees, at an exact centre; 180 where the rotation is unbounded) and
         translation bound (scene units, at an exact rotation); ``w_rot`` the score's rotation
-        weight (1 for the geodesic score, fitted on the calibration rows for ``balanced``).
+        weight (1 for the geodesic score, fitted on the calibration rows for ``balanced``);
+        ``sigma_from`` the predictor whose scores the sigma models learned.
         ``q4_own`` is the paper's metric (top quartile of test frames by their own score), ``q4_identity = (coverage - 0.75) / 0.25`` (what ``q4_own`` of
         standard CP must equal), ``q4_sigma`` the top quartile of Bridge sigma (the same
         strata for every method) and ``q4_displacement`` the top quartile of the true camera
@@ -458,7 +472,8 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
                                   score=kind, n_cal=len(cal["score"]), n_test=len(test["score"]), note=why)
                          for m in methods]
                 continue
-            regions, facts = _split_regions(participants, cal, test, models, backbone, methods, alpha,
+            m = _models_for(models, pname)
+            regions, facts = _split_regions(participants, cal, test, m, backbone, methods, alpha,
                                             stage1_stride, k, kind)
             for method, group in regions.groupby("method", sort=False):
                 fact = facts[method]
@@ -466,15 +481,16 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
                 if "mondrian_bins" in fact:
                     row["mondrian_bins"] = fact["mondrian_bins"]
                 rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
-                             "note": _notes(fact["note"], _quartile_note(row["n_test"])), "w_rot": fact["w_rot"]})
+                             "note": _notes(fact["note"], _quartile_note(row["n_test"])), "w_rot": fact["w_rot"],
+                             "sigma_from": getattr(m, "predictor", "const-vel")})
     table = pd.DataFrame(rows)
     if "mondrian_bins" not in table:            # one column set and order whichever methods ran
         table["mondrian_bins"] = np.nan
-    for col in ("w_rot", "fallback_rate", "coverage_no_fallback"):
+    for col in ("w_rot", "sigma_from", "fallback_rate", "coverage_no_fallback"):
         if col not in table:
             table[col] = np.nan
     first = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", *_CP_METRICS, "note"]
-    last = ["w_rot", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
+    last = ["w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
     return table[first + [c for c in table.columns if c not in first + last] + last]
 
 

@@ -37,7 +37,7 @@ def assert_same_table(new: pd.DataFrame, name: str):
     assert [c for c in new.columns if c in set(old.columns)] == list(old.columns)
     extra = set(new.columns) - set(old.columns)
     assert extra <= {"fallback_rate", "coverage_no_fallback", "n_guard", "score", "threshold", "radius_deg",
-                     "radius_trans", "w_rot"}, extra
+                     "radius_trans", "w_rot", "sigma_from"}, extra
     assert len(new) == len(old)
     for col in old.columns:
         a, b = new[col].reset_index(drop=True), old[col]
@@ -396,3 +396,31 @@ def test_stage1_quality_ranks_sigma_against_the_realised_score_and_the_activity(
     assert q.loc["oracle", "rho_kinematic"] == q.loc["image-stats", "rho_kinematic"]
     with pytest.raises(ValueError, match="no anchors"):
         stage1_quality(data, anchors, {"oracle": fake(1)}, ["P99"])
+
+
+def test_each_predictor_can_have_difficulty_models_trained_on_its_own_scores(inputs):
+    from egocp.difficulty import fit_difficulty_models
+    from egocp.experiments import ADAPTIVE_SPLITS
+
+    data, predictions, backbone, models = inputs
+    source = {key: p for key, p in predictions["strided"].items() if key[0].startswith("P01_")}
+    own = fit_difficulty_models(data["P01"], backbone, stage1_stride=1, leaky_ks=(10,), predictions=source,
+                                predictor="strided")
+    assert own.predictor == "strided" and models.predictor == "const-vel"
+    assert own.n_source == sum(len(p) for (v, k), p in source.items() if k == 10)
+    splits = {"cal-P06": ADAPTIVE_SPLITS["cal-P06"]}
+    table = adaptive_table(data, predictions, {"const-vel": models, "strided": own}, backbone, ks=[10],
+                           splits=splits, methods=("std-cp", "kinematic", "bridge"), progress=False)
+    assert (table.sigma_from == table.predictor).all()
+    shared = adaptive_table(data, predictions, models, backbone, ks=[10], splits=splits,
+                            methods=("std-cp", "kinematic", "bridge"), progress=False)
+    assert (shared.sigma_from == "const-vel").all()
+    a, b = (t[(t.predictor == "strided") & (t.method == "kinematic")].iloc[0] for t in (table, shared))
+    assert a.radius_median != b.radius_median                      # other sigma, other regions
+    std = [t[(t.predictor == "strided") & (t.method == "std-cp")].iloc[0].coverage for t in (table, shared)]
+    assert std[0] == std[1]                                        # standard CP has no sigma
+    with pytest.raises(KeyError, match="none trained for predictor 'strided'"):
+        adaptive_table(data, predictions, {"const-vel": models}, backbone, ks=[10], splits=splits,
+                       methods=("std-cp",), progress=False)
+    with pytest.raises(ValueError, match="give both"):
+        fit_difficulty_models(data["P01"], backbone, predictions=source)

@@ -2,7 +2,9 @@
 
 :func:`fit_difficulty_models` follows the paper's recipe on one source participant (P01):
 
-1. const-vel predictions at k = 10 give the target, ``log`` of the geodesic score;
+1. const-vel predictions at k = 10 give the target, ``log`` of the geodesic score (or, with
+   ``predictions``, another predictor's: the visual predictors, where texture and blur
+   matter, get difficulty models of their own);
 2. Stage 1 learns it from image embeddings;
 3. the Bridge learns Stage 1's output from the 20 causal kinematic features of the same
    frames, so that test-time difficulty needs poses only;
@@ -63,6 +65,8 @@ class DifficultyModels:
     n_source : int
         Anchors of the source participant at ``k``; ``n_stage1`` of them (every
         ``stage1_stride``-th) train every model.
+    predictor : str
+        Whose scores the models learned (``const-vel`` unless trained on ``predictions``).
     """
 
     stage1: DifficultyRegressor
@@ -75,13 +79,22 @@ class DifficultyModels:
     k: int
     n_source: int
     n_stage1: int
+    predictor: str = "const-vel"
 
 
-def _source_arrays(participant: Participant, k: int):
+def _source_arrays(participant: Participant, k: int, predictions: dict | None = None):
+    """Scores, kinematic and leaky features and (video, frame) references of the source
+    participant's anchors at ``k``: const-vel's, or those of ``predictions``
+    (``{(video id, k): Prediction}``)."""
     cv = ConstantVelocity()
     scores, feats, leaky, refs = [], [], [], []
     for video in participant.videos:
-        pred = cv.predict(video, k)
+        if predictions is None:
+            pred = cv.predict(video, k)
+        else:
+            pred = predictions.get((video.id, int(k)))
+            if pred is None:
+                raise KeyError(f"predictions: none for video {video.id} of {participant.id} at k={k}")
         if len(pred) == 0:
             continue
         scores.append(geodesic_score(pred.true, pred.pred))
@@ -89,7 +102,8 @@ def _source_arrays(participant: Participant, k: int):
         leaky.append(leaky_features(video, pred.anchors, k))
         refs.extend((video, int(a)) for a in pred.anchors)
     if not scores:
-        raise ValueError(f"participant {participant.id}: no const-vel anchors at k={k}")
+        who = "const-vel" if predictions is None else "the given predictor's"
+        raise ValueError(f"participant {participant.id}: no {who} anchors at k={k}")
     return np.concatenate(scores), np.concatenate(feats), np.concatenate(leaky), refs
 
 
@@ -112,7 +126,8 @@ def _embed(backbone, refs) -> np.ndarray:
 def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage1_stride: int = 1,
                           stage1_config: TrainConfig = TrainConfig(),
                           bridge_config: TrainConfig = TrainConfig(hidden=(64, 32)),
-                          leaky_ks=(10, 20, 30), progress: bool = False) -> DifficultyModels:
+                          leaky_ks=(10, 20, 30), progress: bool = False, predictions: dict | None = None,
+                          predictor: str | None = None) -> DifficultyModels:
     """Train Stage 1, the Bridge and the comparison models on one source participant.
 
     Parameters
@@ -130,6 +145,12 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
         kinematic and leaky models use ``bridge_config``.
     leaky_ks : iterable of int
         Horizons of the leakage ablation (one model each).
+    predictions : dict, optional
+        ``{(video id, k): Prediction}`` of one predictor on the source participant's videos
+        (:func:`egocp.predictors.predict_dataset`): its scores become the targets, at ``k`` and
+        at every leaky horizon. Default const-vel's, computed here.
+    predictor : str, optional
+        The name of the predictor of ``predictions`` (recorded in the models).
 
     Returns
     -------
@@ -137,7 +158,9 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
     """
     if int(stage1_stride) != stage1_stride or stage1_stride < 1:
         raise ValueError(f"stage1_stride: must be a positive integer, got {stage1_stride!r}")
-    source = _source_arrays(participant, k)
+    if (predictions is None) != (predictor is None):
+        raise ValueError("predictions and predictor: give both (another predictor's targets) or neither (const-vel)")
+    source = _source_arrays(participant, k, predictions)
     scores, feats, _, refs = source
     floor = float(SIGMA_FLOOR_FRACTION * np.median(scores))
     log_s = np.log(np.maximum(scores, floor))
@@ -150,11 +173,11 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
     kinematic.kind = "kinematic"
     leaky = {}
     for kk in sorted({int(x) for x in leaky_ks}):
-        s_k, _, leaky_k, _ = source if kk == int(k) else _source_arrays(participant, kk)
+        s_k, _, leaky_k, _ = source if kk == int(k) else _source_arrays(participant, kk, predictions)
         rows = np.arange(0, len(s_k), int(stage1_stride))
         model = BridgeModel.fit(leaky_k[rows], np.log(np.maximum(s_k[rows], floor)), bridge_config,
                                 sigma_floor=floor, progress=progress)
         model.kind = f"leaky-k{kk}"
         leaky[kk] = model
     return DifficultyModels(stage1, bridge, kinematic, leaky, backbone.name, participant.id, floor,
-                            int(k), len(scores), len(sub))
+                            int(k), len(scores), len(sub), predictor or "const-vel")
