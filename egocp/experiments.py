@@ -20,7 +20,7 @@ from .geometry import geodesic_score
 from .geometry.validation import as_scores
 from .predictors import get_predictor
 
-__all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "gap_table",
+__all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "available_methods", "gap_table",
            "geo_vs_euclidean_table", "score_anatomy", "adaptive_regions", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
            "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS"]
 
@@ -125,13 +125,14 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
                    "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
 
 #: Methods of the adaptive table, in display order.
-ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "stage1", "mondrian", "oracle", "leaky")
+ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "pooled", "stage1", "mondrian", "oracle", "leaky")
 
 #: What each method is, for captions and the index page.
 METHOD_LABELS = {
     "std-cp": "standard split CP (one threshold)",
     "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
     "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
+    "pooled": "normalized CP, the kinematic sigma trained on the source and the participants no split uses",
     "stage1": "normalized CP, sigma from Stage 1 (images at test time)",
     "mondrian": "Mondrian CP on Bridge-sigma quartiles (per-quartile coverage guaranteed only where calibration "
                 "and test frames are exchangeable, not across participants)",
@@ -258,6 +259,10 @@ def _method_region(method, cal, test, models, participants, backbone, alpha, sta
         if k not in models.leaky:
             raise ValueError(f"the leakage ablation has no model for k={k} (trained for {sorted(models.leaky)})")
         sig_cal, sig_test = models.leaky[k].sigma(cal["leaky"]), models.leaky[k].sigma(test["leaky"])
+    elif method == "pooled":
+        if models.pooled is None:
+            raise ValueError("the pooled method needs models trained with pooled_sources")
+        sig_cal, sig_test = models.pooled.sigma(cal["feat"]), models.pooled.sigma(test["feat"])
     else:
         model = {"bridge": models.bridge, "kinematic": models.kinematic}[method]
         sig_cal, sig_test = model.sigma(cal["feat"]), model.sigma(test["feat"])
@@ -273,6 +278,14 @@ def _models_for(models, predictor: str):
     if predictor not in models:
         raise KeyError(f"models: none trained for predictor {predictor!r} (have {sorted(models)})")
     return models[predictor]
+
+
+def available_methods(models) -> tuple:
+    """:data:`ADAPTIVE_METHODS` that ``models`` can run: ``pooled`` only where the models
+    were trained with ``pooled_sources`` (every entry's, for one model set per predictor)."""
+    sets = models.values() if isinstance(models, dict) else [models]
+    pooled = all(getattr(m, "pooled", None) is not None for m in sets)
+    return tuple(m for m in ADAPTIVE_METHODS if m != "pooled" or pooled)
 
 
 def _check_methods(methods, backbone):
@@ -326,7 +339,7 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
 
 
 def adaptive_regions(participants: dict, predictions: dict, models, split, predictor: str, k: int,
-                     backbone=None, methods=ADAPTIVE_METHODS, alpha: float = 0.1, stage1_stride: int = 1,
+                     backbone=None, methods=None, alpha: float = 0.1, stage1_stride: int = 1,
                      anchors: pd.DataFrame | None = None, score: str = "geodesic") -> pd.DataFrame:
     """Each test frame's region under every adaptive method, on one split, predictor and horizon.
 
@@ -362,6 +375,7 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     ValueError
         Where the split has no calibration or no test anchors for this predictor and horizon.
     """
+    methods = available_methods(models) if methods is None else tuple(methods)
     _check_methods(methods, backbone)
     cells = anchor_cells(anchor_table(participants, predictions, [k]) if anchors is None else anchors)
     cal_pid, test_pids = split
@@ -396,7 +410,7 @@ def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
 
 
 def adaptive_table(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
-                   methods=ADAPTIVE_METHODS, alpha: float = 0.1, stage1_stride: int = 1,
+                   methods=None, alpha: float = 0.1, stage1_stride: int = 1,
                    progress: bool = True, anchors: pd.DataFrame | None = None,
                    scores=("geodesic",)) -> pd.DataFrame:
     """The adaptive-CP table: one row per (split, predictor, k, method, score).
@@ -417,8 +431,9 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         ``{name: (calibration participant, test participants)}``; default
         :data:`ADAPTIVE_SPLITS`.
     ks : iterable of int
-    methods : iterable of str
-        Subset of :data:`ADAPTIVE_METHODS`.
+    methods : iterable of str, optional
+        Subset of :data:`ADAPTIVE_METHODS`; default every method the models can run
+        (:func:`available_methods`).
     alpha : float
     stage1_stride : int
         The ``stage1`` method (images at test time) runs on every ``stage1_stride``-th
@@ -451,6 +466,7 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         const-vel, ``coverage_no_fallback`` the coverage over the others.
     """
     splits = ADAPTIVE_SPLITS if splits is None else splits
+    methods = available_methods(models) if methods is None else tuple(methods)
     _check_methods(methods, backbone)
     cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
     rows = []

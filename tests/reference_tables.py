@@ -6,7 +6,9 @@ as it stands; ``tests/test_anchor_table.py`` recomputes the same tables and comp
 existed (commit ``11023a2``), so the test checks that the group-bys over the anchor table give
 the numbers the hand-written loops gave. ``adaptive.csv`` was written again when the difficulty
 models changed on purpose (one training set for every regressor, the leakage ablation as the
-kinematic model on features that see the future); it pins the adaptive table from then on.
+kinematic model on features that see the future; then sigma capped at the largest training
+target); it pins the adaptive table from then on. ``python tests/reference_tables.py adaptive``
+rewrites that file only.
 
 The set: five participants (the adaptive splits' P01, P06, P07, P08, P10 and P12), 900 frames
 each, const-vel at k = 10 and 20, and a second predictor ``strided`` made from const-vel's
@@ -91,6 +93,11 @@ if __name__ == "__main__":
     warnings.simplefilter("ignore")
     REFERENCE.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
+        import sys
+
+        only = set(sys.argv[1:])
         for name, table in tables(*study_inputs(Path(tmp))).items():
+            if only and name not in only:
+                continue
             table.to_csv(REFERENCE / f"{name}.csv", index=False, float_format="%.10g")
             print(f"wrote {REFERENCE / name}.csv: {len(table)} rows")

@@ -53,6 +53,11 @@ def test_sigma_is_floored_never_dropped():
     assert s.shape == (200,) and np.all(s >= 0.3) and np.all(np.isfinite(s))
     default = train_regressor(X, y, FAST)
     assert default.sigma_floor == pytest.approx(SIGMA_FLOOR_FRACTION * np.median(np.exp(y)))
+    # and capped at the largest training target: inputs far outside the training range
+    # (another participant's motion) cannot give a sigma beyond any seen in training
+    assert default.sigma_ceiling == pytest.approx(np.exp(y.max()))
+    far = default.sigma(np.vstack([X[:5] * 1e3, -X[:5] * 1e3]))
+    assert np.all(far <= default.sigma_ceiling * (1 + 1e-12)) and np.all(far >= default.sigma_floor)
 
 
 def test_save_and_load_roundtrip_without_pickle(tmp_path):
@@ -63,6 +68,7 @@ def test_save_and_load_roundtrip_without_pickle(tmp_path):
     back = DifficultyRegressor.load(tmp_path / "bridge")
     np.testing.assert_array_equal(back.predict_log(X[:50]), m.predict_log(X[:50]))
     assert back.kind == "bridge" and back.sigma_floor == m.sigma_floor and back.feature_names[0] == "f0"
+    assert back.sigma_ceiling == m.sigma_ceiling and np.isfinite(back.sigma_ceiling)
     # a pickled object where weights belong is refused
     torch.save({"evil": object()}, tmp_path / "bad.safetensors")
     (tmp_path / "bad.json").write_text((tmp_path / "bridge.json").read_text())
@@ -87,14 +93,31 @@ def test_bad_inputs_name_the_row():
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     root = tmp_path_factory.mktemp("adaptive")
-    make_synthetic(root, participants=["P01", "P06", "P07", "P10"], frames=1500, render=False, progress=False)
+    make_synthetic(root, participants=["P01", "P02", "P06", "P07", "P10"], frames=1500, render=False, progress=False)
     data = load_epic_fields(root)
     preds = {"const-vel": predict_dataset(data, "const-vel", ks=[10, 20], cache_dir=None, workers=1,
                                           progress=False)}
     backbone = get_backbone("image-stats", progress=False)
     models = fit_difficulty_models(data["P01"], backbone, stage1_stride=6, stage1_config=FAST,
-                                   bridge_config=FAST)
+                                   bridge_config=FAST, pooled_sources=[data["P02"]])
     return data, preds, backbone, models
+
+
+def test_the_pooled_model_learns_from_participants_outside_the_splits(study):
+    from egocp.anchors import anchor_features, anchor_table
+    from egocp.experiments import available_methods
+
+    data, preds, backbone, models = study
+    assert models.pooled_from == ("P01", "P02") and models.pooled.kind == "pooled"
+    assert models.pooled.in_dim == models.kinematic.in_dim == 20
+    rows = anchor_table({"P07": data["P07"]}, preds, ks=[10])
+    feat = anchor_features(data, rows)
+    assert not np.allclose(models.pooled.sigma(feat), models.kinematic.sigma(feat))
+    assert "pooled" in available_methods(models)
+    alone = fit_difficulty_models(data["P01"], backbone, stage1_stride=6, stage1_config=FAST, bridge_config=FAST,
+                                  leaky_ks=())
+    assert alone.pooled is None and "pooled" not in available_methods(alone)
+    assert "pooled" not in available_methods({"const-vel": models, "other": alone})
 
 
 def test_models_are_trained_on_the_source_only(study):

@@ -8,9 +8,13 @@ participant only (P01 in the paper) and evaluated elsewhere:
 * Stage 2, the *Bridge*, maps the 20 causal kinematic features of the same frame to Stage
   1's output, so that at test time difficulty is predicted from poses alone (no images).
 
-A difficulty scale is ``sigma = max(exp(model(x)), floor)`` with ``floor`` a fixed fraction
-(:data:`SIGMA_FLOOR_FRACTION`) of the median training score: a frame with an absurdly small
-prediction gets a small but positive radius instead of being dropped.
+A difficulty scale is ``sigma = clip(exp(model(x)), floor, ceiling)`` with ``floor`` a fixed
+fraction (:data:`SIGMA_FLOOR_FRACTION`) of the median training score and ``ceiling`` the
+largest training target: a frame with an absurdly small prediction gets a small but positive
+radius instead of being dropped, and a frame whose features lie far outside the source
+participant's (another participant's motion) cannot get a sigma thousands of times any seen
+in training (on the default synthetic world, before the ceiling, the kinematic model's mean
+region on cal-P06 was 1100x standard CP's, from a few such frames).
 
 Training: inputs standardised with training statistics only; a chronological validation
 tail (the last ``val_fraction`` of the training frames, never shuffled into training) for
@@ -72,6 +76,8 @@ class DifficultyRegressor:
         Training-set standardisation (source participant only).
     sigma_floor : float
         Smallest ``sigma`` returned (score units).
+    sigma_ceiling : float
+        Largest ``sigma`` returned: the largest training target, ``exp(max y)``.
     config : TrainConfig
     history : dict
         ``train_loss``, ``val_loss`` per epoch and ``best_epoch``.
@@ -87,6 +93,7 @@ class DifficultyRegressor:
     history: dict = field(default_factory=dict)
     kind: str = "regressor"
     feature_names: list | None = None
+    sigma_ceiling: float = float("inf")
 
     @property
     def in_dim(self) -> int:
@@ -112,8 +119,8 @@ class DifficultyRegressor:
         return out
 
     def sigma(self, X) -> np.ndarray:
-        """Difficulty scales (N,) > 0: ``max(exp(predict_log(X)), sigma_floor)``."""
-        return np.maximum(np.exp(self.predict_log(X)), self.sigma_floor)
+        """Difficulty scales (N,) > 0: ``clip(exp(predict_log(X)), sigma_floor, sigma_ceiling)``."""
+        return np.clip(np.exp(self.predict_log(X)), self.sigma_floor, max(self.sigma_ceiling, self.sigma_floor))
 
     # persistence ----------------------------------------------------------------------
     def save(self, path) -> Path:
@@ -126,6 +133,7 @@ class DifficultyRegressor:
         weights = path.with_suffix(".safetensors")
         atomic_write(weights, lambda tmp: save_file(tensors, str(tmp)), suffix=".safetensors")
         meta = {"kind": self.kind, "in_dim": self.in_dim, "sigma_floor": self.sigma_floor,
+                "sigma_ceiling": None if not np.isfinite(self.sigma_ceiling) else self.sigma_ceiling,
                 "config": {**asdict(self.config), "hidden": list(self.config.hidden)},
                 "history": self.history, "feature_names": self.feature_names}
         atomic_write_text(path.with_suffix(".json"), json.dumps(meta, indent=1))
@@ -147,7 +155,8 @@ class DifficultyRegressor:
         if missing or unexpected:
             raise ValueError(f"{path}: weights do not match the config (missing {missing}, unexpected {unexpected})")
         return cls(net, tensors["mean"].numpy(), tensors["std"].numpy(), float(meta["sigma_floor"]), cfg,
-                   meta.get("history", {}), meta.get("kind", "regressor"), meta.get("feature_names"))
+                   meta.get("history", {}), meta.get("kind", "regressor"), meta.get("feature_names"),
+                   float("inf") if meta.get("sigma_ceiling") is None else float(meta["sigma_ceiling"]))
 
 
 def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regressor",
@@ -234,7 +243,7 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
     history["best_epoch"] = best_epoch
     floor = float(SIGMA_FLOOR_FRACTION * np.median(np.exp(y))) if sigma_floor is None else float(sigma_floor)
     return DifficultyRegressor(net, mean, std, floor, config, history, kind,
-                               None if feature_names is None else list(feature_names))
+                               None if feature_names is None else list(feature_names), float(np.exp(y.max())))
 
 
 class Stage1Model:

@@ -11,7 +11,10 @@
 4. two comparisons: ``kinematic`` learns the log score directly from the kinematic features
    (no images anywhere), and ``leaky`` (the leakage ablation, never a method) is the same
    model class, rows and target with features that also see the poses up to ``i + k``
-   (including the realised motion over the horizon), one model per horizon ``k``.
+   (including the realised motion over the horizon), one model per horizon ``k``;
+5. with ``pooled_sources``, ``pooled``: the kinematic model trained on the source and further
+   participants that no evaluation split uses (more kinds of head motion to learn from, so that
+   sigma transfers to participants it never saw).
 
 Every regressor is trained on the same rows: every ``stage1_stride``-th source anchor in time
 order (images are the expensive part), with the same chronological tail as validation, so
@@ -54,6 +57,9 @@ class DifficultyModels:
     leaky : dict of int to DifficultyRegressor
         The leakage ablation, one per horizon: the kinematic model class on features that
         see the poses up to ``i + k``, trained on the log score at ``k``.
+    pooled : DifficultyRegressor or None
+        The kinematic model trained on the source and the ``pooled_sources`` participants
+        (None where none were given); ``pooled_from`` lists them.
     backbone_name : str
         Which image backbone Stage 1 saw (``dinov2-vits14`` or ``image-stats``).
     source : str
@@ -80,6 +86,8 @@ class DifficultyModels:
     n_source: int
     n_stage1: int
     predictor: str = "const-vel"
+    pooled: DifficultyRegressor | None = None
+    pooled_from: tuple = ()
 
 
 def _source_arrays(participant: Participant, k: int, predictions: dict | None = None):
@@ -127,7 +135,7 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
                           stage1_config: TrainConfig = TrainConfig(),
                           bridge_config: TrainConfig = TrainConfig(hidden=(64, 32)),
                           leaky_ks=(10, 20, 30), progress: bool = False, predictions: dict | None = None,
-                          predictor: str | None = None) -> DifficultyModels:
+                          predictor: str | None = None, pooled_sources=()) -> DifficultyModels:
     """Train Stage 1, the Bridge and the comparison models on one source participant.
 
     Parameters
@@ -151,6 +159,10 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
         at every leaky horizon. Default const-vel's, computed here.
     predictor : str, optional
         The name of the predictor of ``predictions`` (recorded in the models).
+    pooled_sources : iterable of Participant
+        Further training participants for the ``pooled`` kinematic model (every
+        ``stage1_stride``-th anchor of each, appended after the source's); they must not be in
+        any evaluation split. ``predictions``, where given, must cover their videos too.
 
     Returns
     -------
@@ -179,5 +191,18 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
                                 sigma_floor=floor, progress=progress)
         model.kind = f"leaky-k{kk}"
         leaky[kk] = model
+    pooled, pooled_from = None, ()
+    extra = [p for p in pooled_sources if p.id != participant.id]
+    if extra:
+        blocks = [(scores[sub], feats[sub])]
+        for p in extra:
+            s_p, f_p, _, _ = _source_arrays(p, k, predictions)
+            rows = np.arange(0, len(s_p), int(stage1_stride))
+            blocks.append((s_p[rows], f_p[rows]))
+        s_all = np.concatenate([b[0] for b in blocks])
+        pooled = BridgeModel.fit(np.concatenate([b[1] for b in blocks]), np.log(np.maximum(s_all, floor)),
+                                 bridge_config, sigma_floor=floor, progress=progress)
+        pooled.kind = "pooled"
+        pooled_from = (participant.id, *[p.id for p in extra])
     return DifficultyModels(stage1, bridge, kinematic, leaky, backbone.name, participant.id, floor,
-                            int(k), len(scores), len(sub), predictor or "const-vel")
+                            int(k), len(scores), len(sub), predictor or "const-vel", pooled, pooled_from)
