@@ -2,17 +2,18 @@
 
 Every function takes the rows it draws or summarises and returns a
 :class:`matplotlib.figure.Figure`, a :class:`pandas.DataFrame` or the text it builds; none of
-them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables:
+them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables
+(``experiments``: :mod:`egocp.experiments`):
 
-============  ======================================================================  ==================================================
+============  ======================================================================  ==========================================
 name          one row per                                                             made by
-============  ======================================================================  ==================================================
-``gap``       (participant, predictor, k): ``coverage, q4_own, q4_identity, ...``     :func:`egocp.experiments.gap_table`
-``strata``    (participant, predictor, k, stratifier, quartile): ``n, coverage``     :func:`egocp.experiments.quartile_coverage`
-``regions``   anchor, with ``role``, ``threshold`` and ``covered``                    :func:`egocp.experiments.within_participant_regions`
-``rule``      participant: ``median_calibration_score, group``                        :func:`egocp.experiments.motion_groups`
+============  ======================================================================  ==========================================
+``gap``       (participant, predictor, k): ``coverage, q4_own, q4_identity, ...``     ``experiments.gap_table``
+``strata``    (participant, predictor, k, stratifier, quartile): ``n, coverage``      ``experiments.quartile_coverage``
+``regions``   anchor, with ``role``, ``threshold`` and ``covered``                    ``experiments.within_participant_regions``
+``rule``      participant: ``median_calibration_score, group``                        ``experiments.motion_groups``
 ``reported``  (participant, predictor, k) of the paper: ``reported_q4, implied_...``  :func:`reported_table1`
-============  ======================================================================  ==================================================
+============  ======================================================================  ==========================================
 
 Units: coverages are fractions in [0, 1]; scores, thresholds and radii are in the data's length
 unit (scene units on the synthetic set, ``unit_mm`` millimetres each; COLMAP units on

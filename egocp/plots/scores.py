@@ -2,15 +2,16 @@
 
 Every function takes the rows it draws or summarises and returns a
 :class:`matplotlib.figure.Figure`, a :class:`pandas.DataFrame` or the text it builds; none of
-them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables:
+them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables
+(``experiments``: :mod:`egocp.experiments`):
 
-=============  =================================================================  =======================================================
-name           one row per                                                        made by
-=============  =================================================================  =======================================================
-``anatomy``    (participant, predictor, k): medians, rank correlations, overlaps  :func:`egocp.experiments.score_anatomy`
-``geo``        (predictor, k, score) of the cross split: ``coverage, q4_own, ...``  :func:`egocp.experiments.geo_vs_euclidean_table`
-``quartiles``  (predictor, k, score, quartile): ``mean_displacement, n``          :func:`egocp.experiments.geo_vs_euclidean_table`
-=============  =================================================================  =======================================================
+=============  ===================================================================  ======================================
+name           one row per                                                          made by
+=============  ===================================================================  ======================================
+``anatomy``    (participant, predictor, k): medians, rank correlations, overlaps    ``experiments.score_anatomy``
+``geo``        (predictor, k, score) of the cross split: ``coverage, q4_own, ...``  ``experiments.geo_vs_euclidean_table``
+``quartiles``  (predictor, k, score, quartile): ``mean_displacement, n``            ``experiments.geo_vs_euclidean_table``
+=============  ===================================================================  ======================================
 
 Units: overlaps, coverages and shares are fractions in [0, 1]; rotation errors in degrees;
 centre errors, scores and displacements in the data's length unit (scene units on the
