@@ -1,0 +1,742 @@
+"""The analyses and the text of section 03 (adaptive CP), beside its figures (:mod:`egocp.plots.adaptive`).
+
+Everything here takes what the notebook has already computed (the result table of
+:func:`egocp.experiments.adaptive_table`, the per-frame regions of
+:func:`egocp.experiments.adaptive_regions`, the per-anchor table, the trained
+:class:`~egocp.difficulty.pipeline.DifficultyModels`) and returns a table, arrays or the
+sentences of the page; nothing here trains a model or evaluates a method that the result
+table does not already hold, except the online stream (:func:`online_stream`), which the
+table has no row for.
+
+Units: scores, sigmas and radii are in the data's scene unit (``score_unit_mm`` millimetres
+per unit on the synthetic set, COLMAP units on EPIC-Fields); coverages are fractions in
+[0, 1].
+
+============================  ==================================================================
+function                      what it gives
+============================  ==================================================================
+:func:`focus_cell`            the (split, predictor, k) the figures zoom into
+:func:`require_participants`  refuses data that lacks a participant of the splits
+:func:`data_description`      the data's label and length unit, as the captions name them
+:func:`data_note`             what the page prints about the loaded data
+:func:`backbone_text`         the Stage 1 backbone as the captions name it
+:func:`backbone_report`       what the page prints about the backbone that ran
+:func:`training_configs`      the library's training hyper-parameters, batch size overridable
+:func:`model_rows`            the four difficulty regressors the page shows, with their labels
+:func:`training_table`        one row per regressor: rows, epochs, best epoch, best validation MSE
+:func:`undertrained`          the regressors whose early stopping never triggered, with a warning
+:func:`training_note`         what the page prints after training
+:func:`method_pivots`         every split and predictor of Table 3 as methods x horizons text
+:func:`table3_caption`        the LaTeX caption of Table 3
+:func:`sigma_ranks`           Spearman correlation of each method's sigma with the test scores
+:func:`stream_arrays`         one participant's anchors as arrays, in time order
+:func:`split_streams`         the calibration and test streams of a split, with the Bridge's sigma
+:func:`online_stream`         fixed split CP, normalized CP and ACI on one stream
+:func:`tube_video`            the stream video that travels furthest
+:func:`tube_regions`          the Bridge-normalized translation radius and coverage of each anchor
+:func:`reported_comparison`   the paper's Table 3 beside this run's cells
+:func:`summary_lines`         the bullet points of the page's summary (the sentences chosen from
+                              the numbers)
+============================  ==================================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .anchors import anchor_features
+from .conformal import SplitCP, region_size
+from .online import AdaptiveCI, aci_error_bound, rolling_coverage
+
+__all__ = ["focus_cell", "require_participants", "data_description", "data_note", "backbone_text",
+           "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
+           "training_note", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks", "stream_arrays",
+           "split_streams", "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
+           "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
+
+#: The methods with a sigma of their own, in the order :func:`sigma_ranks` lists them.
+RANKED_METHODS = ("stage1", "bridge", "kinematic", "oracle", "leaky")
+
+#: The methods the summary quotes for every split and horizon.
+SUMMARY_METHODS = ("std-cp", "bridge", "mondrian", "oracle", "leaky")
+
+#: The Table 3 caption's reading guide (after the settings of the run).
+_CAPTION_GUIDE = (
+    r"Cov.: test coverage; Q4 own: coverage of the quarter of test frames with the largest own score (the "
+    r"paper's Q4; for standard CP it equals $(c-0.75)/0.25$); Q4 $\sigma$: coverage of the quarter with the "
+    r"largest Bridge $\sigma$ (known before the outcome). The oracle row ($\sigma$ = the true score) is an "
+    r"upper bound, not a method; the leaky row is an ablation whose features see poses after the anchor.")
+
+
+def focus_cell(splits, predictors, horizons, adaptive: pd.DataFrame | None = None) -> tuple:
+    """The cell of Table 3 that the figures zoom into: cal-P06, const-vel, k = 10 where they ran.
+
+    Parameters
+    ----------
+    splits, predictors : iterable of str
+        The split names (``"cal-P06"``, ...) and predictor names of the run, in order.
+    horizons : sequence of int
+        The horizons k of the run (frames).
+    adaptive : pandas.DataFrame, optional
+        :func:`egocp.experiments.adaptive_table`; where given, the cell must have been evaluated.
+
+    Returns
+    -------
+    tuple of (str, str, int)
+        ``(split, predictor, k)``; each the first of its kind where the preferred one did not run.
+
+    Raises
+    ------
+    ValueError
+        Where ``adaptive`` notes that the cell has no anchors on one side of the split.
+
+    Examples
+    --------
+    >>> focus_cell(["cal-P10"], ["lightglue", "const-vel"], [20, 30])
+    ('cal-P10', 'const-vel', 20)
+    """
+    splits, predictors = list(splits), list(predictors)
+    split, pred, k = ("cal-P06" if "cal-P06" in splits else splits[0],
+                      "const-vel" if "const-vel" in predictors else predictors[0],
+                      10 if 10 in horizons else horizons[0])
+    if adaptive is not None and adaptive.set_index(["split", "predictor", "k"]).loc[(split, pred, k), "note"].any():
+        raise ValueError(f"{pred} at k={k} has no anchors on one side of {split}: "
+                         "pick other predictors/horizons for this notebook")
+    return split, pred, k
+
+
+def require_participants(dataset: dict, wanted, root) -> None:
+    """Raise a ValueError naming the participants of ``wanted`` that ``dataset`` (loaded from ``root``) lacks."""
+    missing = [p for p in wanted if p not in dataset]
+    if missing:
+        raise ValueError(f"this section needs participant(s) {missing}, which the data at {root} lacks")
+
+
+def data_description(meta: dict | None, root) -> tuple:
+    """How the page names the data and its length unit.
+
+    Parameters
+    ----------
+    meta : dict or None
+        The synthetic set's metadata (its ``score_unit_mm``: millimetres per scene unit;
+        1 mm before generator 2.0); None for EPIC-Fields data.
+    root : path-like
+        Where the data was loaded from.
+
+    Returns
+    -------
+    tuple of (str, float or None, str)
+        ``(label, unit_mm, unit)``: the data's label for captions, millimetres per scene unit
+        (None on EPIC-Fields, whose COLMAP units have no scale) and the unit's name.
+    """
+    if meta is None:
+        return f"EPIC-Fields data from {root}", None, "COLMAP units"
+    unit_mm = float(meta.get("score_unit_mm", 1.0))
+    return "the synthetic egocentric kitchens (not EPIC-Fields)", unit_mm, f"scene units of {unit_mm:g} mm"
+
+
+def data_note(root, frames_of: dict, unit: str, synthetic: bool) -> str:
+    """Two lines on the loaded data: where from, registered frames per participant, the length unit."""
+    return (f"{len(frames_of)} participant(s) from {root}; registered frames: "
+            + ", ".join(f"{p} {n}" for p, n in frames_of.items())
+            + f"\nlengths, scores and radii in {unit}" + (" (score_unit_mm in the set's metadata)" if synthetic else ""))
+
+
+def backbone_text(name: str) -> str:
+    """The Stage 1 backbone as the captions name it (``"dinov2-vits14"``, ``"image-stats"`` or other)."""
+    return ("DINOv2 ViT-S/14 embeddings" if name == "dinov2-vits14" else
+            "handcrafted image statistics, image-stats (not DINOv2)" if name == "image-stats" else name)
+
+
+def backbone_report(name: str, note=None) -> str:
+    """What the page prints about the Stage 1 backbone that ran (and why, where DINOv2 was missing).
+
+    Parameters
+    ----------
+    name : str
+        The backbone's name.
+    note : str, optional
+        Why the backbone asked for could not be built (:func:`egocp.study.make_backbone`).
+    """
+    return ((f"note: {note}; Stage 1 uses the image-stats backbone instead\n" if note else "")
+            + f"Stage 1 backbone: {name} ({backbone_text(name)})")
+
+
+def training_configs(batch_size=None, fit=None) -> dict:
+    """The hyper-parameters :func:`~egocp.difficulty.fit_difficulty_models` trains with by default.
+
+    Parameters
+    ----------
+    batch_size : int, optional
+        Mini-batch size of every model (fixed before any evaluation); None keeps the library's.
+    fit : callable, optional
+        The function whose ``stage1_config`` and ``bridge_config`` defaults are read; default
+        :func:`~egocp.difficulty.fit_difficulty_models`.
+
+    Returns
+    -------
+    dict
+        ``{"stage1_config": TrainConfig, "bridge_config": TrainConfig}``, keyword arguments of
+        :func:`~egocp.difficulty.fit_difficulty_models`.
+    """
+    if fit is None:
+        from .difficulty import fit_difficulty_models as fit
+
+    defaults = inspect.signature(fit).parameters
+    configs = {key: defaults[key].default for key in ("stage1_config", "bridge_config")}
+    if batch_size is not None:
+        configs = {key: dataclasses.replace(cfg, batch_size=int(batch_size)) for key, cfg in configs.items()}
+    return configs
+
+
+@dataclass(frozen=True)
+class ModelRow:
+    """One trained difficulty regressor as the page shows it.
+
+    Attributes
+    ----------
+    key : str
+        The method it sizes the regions of (``"stage1"``, ``"bridge"``, ``"kinematic"``, ``"leaky"``).
+    label, input, target : str
+        Its name, what it sees and what it regresses on, for tables and titles.
+    rows : int
+        Training rows (the last ``val_fraction`` of them, in time order, for early stopping).
+    regressor : egocp.difficulty.models.DifficultyRegressor
+        The model; its ``history`` holds the per-epoch losses.
+    """
+
+    key: str
+    label: str
+    input: str
+    target: str
+    rows: int
+    regressor: object
+
+    @property
+    def history(self) -> dict:
+        """``train_loss``, ``val_loss`` (per epoch, MSE of log scores) and ``best_epoch`` (0-based)."""
+        return self.regressor.history
+
+
+def model_rows(models, backbone: str) -> list:
+    """The four regressors of the training figure and table, in the page's order.
+
+    Parameters
+    ----------
+    models : egocp.difficulty.pipeline.DifficultyModels
+        As :func:`~egocp.difficulty.fit_difficulty_models` returns them; the leaky ablation is
+        shown at its smallest horizon.
+    backbone : str
+        The Stage 1 backbone's name.
+
+    Returns
+    -------
+    list of ModelRow
+    """
+    k = min(models.leaky)
+    causal = "20 causal kinematic features"
+    return [ModelRow("stage1", "Stage 1", f"{backbone} embedding", "log score", models.n_stage1, models.stage1),
+            ModelRow("bridge", "Bridge", causal, "Stage 1 output", models.n_stage1, models.bridge),
+            ModelRow("kinematic", "Kinematic", causal, "log score", models.n_stage1, models.kinematic),
+            ModelRow("leaky", f"Leaky, k={k} (ablation)", "54 features seeing poses up to i+k", "log score",
+                     models.n_stage1, models.leaky[k])]
+
+
+def training_table(rows) -> pd.DataFrame:
+    """One row per regressor: ``model, input, target, rows, epochs, best_epoch`` (0-based), ``best_val_mse``.
+
+    Parameters
+    ----------
+    rows : list of ModelRow
+    """
+    return pd.DataFrame([{"model": r.label, "input": r.input, "target": r.target, "rows": r.rows,
+                          "epochs": len(r.history["val_loss"]), "best_epoch": r.history["best_epoch"],
+                          "best_val_mse": min(r.history["val_loss"])} for r in rows])
+
+
+def undertrained(rows) -> dict:
+    """The regressors whose early stopping never triggered (they ran ``max_epochs`` epochs).
+
+    Parameters
+    ----------
+    rows : list of ModelRow
+
+    Returns
+    -------
+    dict of str to str
+        ``{label: warning}`` in the order of ``rows``; the warning gives the best epoch and
+        about how many gradient steps the model took.
+    """
+    out = {}
+    for r in rows:
+        h, cfg = r.history, r.regressor.config
+        if len(h["val_loss"]) == cfg.max_epochs:
+            steps = cfg.max_epochs * int(np.ceil((1 - cfg.val_fraction) * r.rows / cfg.batch_size))
+            out[r.label] = (f"{r.label}: validation loss still improving near the end (best epoch "
+                            f"{h['best_epoch'] + 1} of {cfg.max_epochs}; about {steps} gradient steps on {r.rows} "
+                            f"rows, batch {cfg.batch_size}): probably undertrained")
+    return out
+
+
+def training_note(models, rows, unit: str, seconds: float, configs: dict) -> str:
+    """What the page prints after training: the source's anchors, the sigma floor, the time taken, the
+    batch sizes, and a warning per undertrained regressor (:func:`undertrained`).
+
+    Parameters
+    ----------
+    models : egocp.difficulty.pipeline.DifficultyModels
+    rows : list of ModelRow
+    unit : str
+        The length unit of the sigma floor.
+    seconds : float
+        Training time.
+    configs : dict
+        :func:`training_configs`.
+    """
+    text = (f"source {models.source}: {models.n_source} const-vel anchors at k={models.k}, {models.n_stage1} with "
+            f"embeddings; sigma floor {models.sigma_floor:.2f} {unit}; trained in {seconds:.0f} s "
+            f"(batch sizes: Stage 1 {configs['stage1_config'].batch_size}, "
+            f"Bridge {configs['bridge_config'].batch_size})")
+    return "\n".join([text] + [f"warning: {w}" for w in undertrained(rows).values()])
+
+
+def method_pivots(adaptive: pd.DataFrame, splits: dict, backends: dict, methods):
+    """Every split and predictor of Table 3 as a heading and a :func:`method_pivot`.
+
+    Parameters
+    ----------
+    adaptive : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_table`.
+    splits : dict of str to (str, sequence of str)
+        ``{split: (calibration participant, test participants)}``.
+    backends : dict of str to str
+        ``{predictor: backend}``, in the order shown.
+    methods : sequence of str
+
+    Yields
+    ------
+    tuple of (str, pandas.DataFrame)
+        A Markdown heading and the pivot it names.
+    """
+    for split, (cal, tests) in splits.items():
+        for name, backend in backends.items():
+            yield (f"**{split}** (calibration {cal}, test {', '.join(tests)}), {name} "
+                   f"[{backend}]: coverage / q4_own / q4_sigma", method_pivot(adaptive, split, name, methods))
+
+
+def method_pivot(adaptive: pd.DataFrame, split: str, predictor: str, methods) -> pd.DataFrame:
+    """One split and predictor of Table 3 as text: a row per method, a column per horizon.
+
+    Parameters
+    ----------
+    adaptive : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_table`.
+    split, predictor : str
+    methods : sequence of str
+        The rows, in order.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Cells ``"coverage / q4_own / q4_sigma"`` (three decimals), columns ``k=10``, ...
+    """
+    d = adaptive[(adaptive.split == split) & (adaptive.predictor == predictor)].copy()
+    d["cell"] = (d.coverage.map("{:.3f}".format) + " / " + d.q4_own.map("{:.3f}".format) + " / "
+                 + d.q4_sigma.map("{:.3f}".format))
+    pivot = d.pivot(index="method", columns="k", values="cell").reindex(list(methods))
+    pivot.columns = [f"k={k}" for k in pivot.columns]
+    return pivot
+
+
+def table3_caption(alpha: float, data_label: str, frames, registered, source: str, backbone: str,
+                   backends: dict, stage1_stride: int, skipped=()) -> str:
+    """The caption of Table 3 (LaTeX; ``$...$`` is math).
+
+    Parameters
+    ----------
+    alpha : float
+        Target miscoverage.
+    data_label : str
+        The data (:func:`data_description`).
+    frames : int or str
+        Frames per participant as generated, or ``"all"``.
+    registered : dict of str to int, optional
+        Registered frames per participant (their range is quoted); None to leave it out.
+    source : str
+        The participant the difficulty models learnt from.
+    backbone : str
+        The Stage 1 backbone (:func:`backbone_text`).
+    backends : dict of str to str
+        ``{predictor label: backend}`` of the predictors the table shows.
+    stage1_stride : int
+        The Stage 1 rows use every ``stage1_stride``-th anchor.
+    skipped : sequence of str
+        Predictors that could not be built.
+
+    Returns
+    -------
+    str
+    """
+    counts = list(registered.values()) if registered else []
+    return (rf"Adaptive CP across participants ($\alpha={alpha:g}$) on {data_label}, "
+            rf"{frames} frames per participant"
+            + (f" ({min(counts)}--{max(counts)} registered)" if registered else "")
+            + rf". Difficulty models trained on {source} only; Stage 1 backbone: {backbone}. "
+            + "Backends: " + "; ".join(f"{n} = {b}" for n, b in backends.items()) + ". "
+            + f"The Stage 1 rows use every {stage1_stride}th anchor. "
+            + _CAPTION_GUIDE
+            + (f" Skipped predictors: {', '.join(skipped)}." if skipped else ""))
+
+
+def sigma_ranks(regions: pd.DataFrame, methods=RANKED_METHODS) -> pd.DataFrame:
+    """How well each method's sigma ranks the realised test scores.
+
+    Parameters
+    ----------
+    regions : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_regions` (``method``, ``sigma``, ``score_geodesic``).
+    methods : sequence of str
+        Methods with a sigma of their own.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``sigma from, spearman with test score, frames``, one row per method.
+    """
+    from scipy.stats import spearmanr
+
+    by_method = dict(tuple(regions.groupby("method")))
+    return pd.DataFrame([{"sigma from": m, "spearman with test score":
+                          float(spearmanr(by_method[m].sigma, by_method[m].score_geodesic).statistic),
+                          "frames": len(by_method[m])} for m in methods])
+
+
+def stream_arrays(anchors: pd.DataFrame, dataset: dict, participant: str, predictor: str, k: int) -> dict:
+    """One participant's anchors of one predictor and horizon as arrays, in the table's (time) order.
+
+    Parameters
+    ----------
+    anchors : pandas.DataFrame
+        The per-anchor table (:func:`egocp.anchors.anchor_table`).
+    dataset : dict of str to Participant
+        The loaded participants (for the kinematic features).
+    participant, predictor : str
+    k : int
+        Horizon (frames).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``score`` (N,) geodesic scores, ``feat`` (N, 20) causal kinematic features, ``vid`` (N,)
+        video ids, ``pred_c`` and ``true_c`` (N, 3) predicted and true camera centres of frame
+        i + k (scene units).
+    """
+    rows = anchors[(anchors.participant == participant) & (anchors.predictor == predictor) & (anchors.k == k)]
+    return {"score": rows.score_geodesic.to_numpy(), "feat": anchor_features(dataset, rows),
+            "vid": rows.video.to_numpy(), "pred_c": rows[["pred_cx", "pred_cy", "pred_cz"]].to_numpy(),
+            "true_c": rows[["true_cx", "true_cy", "true_cz"]].to_numpy()}
+
+
+def split_streams(anchors: pd.DataFrame, dataset: dict, bridge, splits: dict, cell: tuple, participant: str) -> tuple:
+    """The calibration participant's anchors and one test participant's, with the Bridge's sigma.
+
+    Parameters
+    ----------
+    anchors, dataset
+        As :func:`stream_arrays`.
+    bridge : egocp.difficulty.models.DifficultyRegressor
+        The Bridge (its ``sigma`` maps the kinematic features to score units).
+    splits : dict of str to (str, sequence of str)
+        ``{split: (calibration participant, test participants)}``.
+    cell : tuple of (str, str, int)
+        ``(split, predictor, k)``, e.g. :func:`focus_cell`.
+    participant : str
+        The stream's participant, one of the split's test participants.
+
+    Returns
+    -------
+    tuple of dict
+        ``(calibration, stream)``: :func:`stream_arrays` plus ``sigma`` (N,), score units.
+
+    Raises
+    ------
+    ValueError
+        Where ``participant`` is not a test participant of ``split``.
+    """
+    split, predictor, k = cell
+    cal, tests = splits[split]
+    if participant not in tests:
+        raise ValueError(f"stream_participant: {participant} is not a test participant of {split}")
+    out = []
+    for pid in (cal, participant):
+        arrays = stream_arrays(anchors, dataset, pid, predictor, k)
+        out.append({**arrays, "sigma": bridge.sigma(arrays["feat"])})
+    return tuple(out)
+
+
+@dataclass
+class OnlineStream:
+    """Fixed and adaptive conformal prediction on one stream (:func:`online_stream`).
+
+    Attributes
+    ----------
+    covered : dict of str to numpy.ndarray of bool, each shape (T,)
+        Per frame, whether each method's region held the realised score; keys ``"fixed split
+        CP"``, ``"fixed normalized CP (Bridge)"``, ``"ACI (gamma=...)"``, ``"ACI normalized
+        (Bridge, gamma=...)"``.
+    fixed_threshold : numpy.ndarray, shape (T,)
+        Split CP's radius (score units), the same for every frame.
+    aci, aci_normalized : egocp.online.ACIResult
+        ACI on the raw scores and on the Bridge-normalized ones (radii ``threshold``, score units;
+        infinite where the working level asks for more than the buffer holds).
+    alpha, gamma : float
+        Target miscoverage and ACI step size.
+    window : int
+        Frames of the rolling coverage (at most T).
+    bound : float
+        Gibbs-Candes bound on ``|miss rate - alpha|`` after T frames.
+    """
+
+    covered: dict
+    fixed_threshold: np.ndarray
+    aci: object
+    aci_normalized: object
+    alpha: float
+    gamma: float
+    window: int
+    bound: float
+
+    @property
+    def T(self) -> int:
+        """Frames in the stream."""
+        return len(self.fixed_threshold)
+
+    def table(self) -> pd.DataFrame:
+        """``method, long-run coverage, min rolling coverage (<window> frames)``, one row per method."""
+        w = self.window
+        return pd.DataFrame([{"method": m, "long-run coverage": float(c.mean()),
+                              f"min rolling coverage ({w} frames)": float(rolling_coverage(c, w)[w - 1:].min())}
+                             for m, c in self.covered.items()])
+
+    def report(self, heading: str) -> str:
+        """The stream and the Gibbs-Candes bound, then one line per ACI variant: its ``|miss rate -
+        alpha|`` against :attr:`bound`.
+
+        Parameters
+        ----------
+        heading : str
+            What the stream is (``"P07, 1200 anchors (cal P06, const-vel, k=10)"``).
+        """
+        out = [f"stream: {heading}; Gibbs-Candes bound on |miss rate - alpha| after T frames: {self.bound:.4f}"]
+        for m in (f"ACI (gamma={self.gamma:g})", f"ACI normalized (Bridge, gamma={self.gamma:g})"):
+            gap = abs(1 - self.covered[m].mean() - self.alpha)
+            out.append(f"  {m}: |miss rate - alpha| = {gap:.4f} <= {self.bound:.4f}: {gap <= self.bound}")
+        return "\n".join(out)
+
+
+def online_stream(cal_scores, cal_sigma, scores, sigma, alpha: float, gamma: float, window: int) -> OnlineStream:
+    """Run fixed split CP, fixed normalized CP and ACI (raw and normalized) over one stream.
+
+    Parameters
+    ----------
+    cal_scores, cal_sigma : array_like, shape (n,)
+        Calibration scores and their sigma (score units).
+    scores, sigma : array_like, shape (T,)
+        The stream's realised scores and sigma, in time order.
+    alpha : float
+        Target miscoverage.
+    gamma : float
+        ACI step size.
+    window : int
+        Frames of the rolling coverage; capped at T.
+
+    Returns
+    -------
+    OnlineStream
+    """
+    cal_scores, cal_sigma = np.asarray(cal_scores, float), np.asarray(cal_sigma, float)
+    scores, sigma = np.asarray(scores, float), np.asarray(sigma, float)
+    T = len(scores)
+    covered = {
+        "fixed split CP": SplitCP(alpha).calibrate(cal_scores).covers(scores),
+        "fixed normalized CP (Bridge)": SplitCP(alpha).calibrate(cal_scores, sigma=cal_sigma).covers(
+            scores, sigma=sigma),
+    }
+    aci = AdaptiveCI(alpha, gamma=gamma).calibrate(cal_scores).run(scores)
+    aci_n = AdaptiveCI(alpha, gamma=gamma).calibrate(cal_scores / cal_sigma).run(scores, sigma=sigma)
+    covered[f"ACI (gamma={gamma:g})"] = aci.covered
+    covered[f"ACI normalized (Bridge, gamma={gamma:g})"] = aci_n.covered
+    return OnlineStream(covered, SplitCP(alpha).calibrate(cal_scores).threshold(n=T), aci, aci_n, alpha, gamma,
+                        int(min(window, T)), aci_error_bound(alpha, gamma, T))
+
+
+def tube_video(participant, videos, min_anchors: int = 50):
+    """The video of a stream that travels furthest (walks as well as pauses).
+
+    Parameters
+    ----------
+    participant : egocp.data.Participant
+        The stream's participant (its videos' poses give the path lengths).
+    videos : array_like of str, shape (T,)
+        The video id of every anchor of the stream.
+    min_anchors : int
+        Only videos with at least this many anchors count (or with the most anchors, where
+        none has that many).
+
+    Returns
+    -------
+    egocp.data.Video
+    """
+    by_id = {v.id: v for v in participant.videos}
+    vids, counts = np.unique(np.asarray(videos), return_counts=True)
+    eligible = [v for v, n in zip(vids, counts) if n >= min(min_anchors, counts.max())]
+
+    def path_length(v):
+        return float(np.linalg.norm(np.diff(v.poses.c, axis=0), axis=1).sum())
+
+    return by_id[max(eligible, key=lambda v: path_length(by_id[v]))]
+
+
+def tube_regions(cal_scores, cal_sigma, scores, sigma, alpha: float) -> tuple:
+    """Bridge-normalized CP regions of some anchors: translation radius and coverage.
+
+    Parameters
+    ----------
+    cal_scores, cal_sigma : array_like, shape (n,)
+        Calibration scores and sigma (score units).
+    scores, sigma : array_like, shape (M,)
+        The anchors' realised scores and sigma.
+    alpha : float
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(radius, covered)``, each shape (M,): the largest centre error a region admits when
+        the rotation is exact (scene units), and whether the realised score was inside.
+    """
+    threshold = SplitCP(alpha).calibrate(cal_scores, sigma=cal_sigma).threshold(sigma=sigma)
+    return region_size(threshold).translation, np.asarray(scores) <= threshold
+
+
+def reported_comparison(paper: pd.DataFrame, adaptive: pd.DataFrame, splits, horizons) -> pd.DataFrame:
+    """The paper's Table 3 beside this run's cells.
+
+    Parameters
+    ----------
+    paper : pandas.DataFrame
+        The reported numbers (:func:`egocp.study.reported_numbers`): ``table, setting``
+        (``"cal=P06 ..."``), ``predictor, k, method, metric, value``.
+    adaptive : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_table`.
+    splits : iterable of str
+        The splits of this run; reported cells of other splits or horizons are left out.
+    horizons : sequence of int
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``split, predictor, k, method, paper_coverage, paper_q4_own, paper_q4_identity`` (what
+        the identity (c - 0.75)/0.25 makes of the reported coverage; standard CP only),
+        ``here_coverage, here_q4_own, here_q4_sigma`` (NaN where this run has no such cell).
+    """
+    t3 = paper[paper["table"].astype(str) == "3"].copy()
+    t3["split"] = "cal-" + t3.setting.str.extract(r"cal=(P\d+)", expand=False)
+    t3 = t3[t3.k.isin(horizons) & t3.split.isin(list(splits))]
+    rep = t3.pivot_table(index=["split", "predictor", "k", "method"], columns="metric", values="value")
+    rep = rep.rename(columns={"overall_coverage": "paper_coverage", "q4_coverage_by_own_score": "paper_q4_own"})
+    ident = ((rep.paper_coverage - 0.75) / 0.25).clip(0, 1)
+    rep["paper_q4_identity"] = ident.where(rep.index.get_level_values("method") == "std-cp")
+    ours = adaptive.set_index(["split", "predictor", "k", "method"])[["coverage", "q4_own", "q4_sigma"]]
+    ours.columns = ["here_coverage", "here_q4_own", "here_q4_sigma"]
+    return rep.join(ours, how="left").reset_index()
+
+
+def rotation_extents(adaptive: pd.DataFrame) -> str:
+    """The distinct rotation extents of the median regions (degrees, one decimal), e.g. ``"180"``."""
+    return ", ".join(f"{d:g}" for d in sorted(adaptive.radius_deg_median.round(1).unique()))
+
+
+def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStream, *, data_label: str,
+                  source: str, splits: dict, backends: dict, horizons, skipped, backbone: str, backbone_note,
+                  focus: tuple, unit: str, stream_participant: str, model_rows=()) -> list:
+    """The bullet points of the page's summary; the sentences about the leak, the Bridge's ranking
+    and the training are chosen from the numbers.
+
+    Parameters
+    ----------
+    adaptive : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_table`.
+    ranks : pandas.DataFrame
+        :func:`sigma_ranks` on the focus cell (at least the bridge, kinematic and leaky rows).
+    online : OnlineStream
+        The stream of :func:`online_stream`.
+    data_label, source : str
+        The data (:func:`data_description`) and the source participant.
+    splits : dict of str to (str, sequence of str)
+        ``{split: (calibration participant, test participants)}``.
+    backends : dict of str to str
+        ``{predictor: backend}``.
+    horizons : list of int
+    skipped : sequence of str
+        Predictors that could not be built.
+    backbone : str
+        The Stage 1 backbone (:func:`backbone_text`); ``backbone_note`` is truthy where DINOv2
+        was asked for but its weights were missing.
+    focus : tuple of (str, str, int)
+        The focus cell (:func:`focus_cell`): ranks were computed there, and the coverage lines
+        quote its predictor.
+    unit : str
+        The length unit of the radii.
+    stream_participant : str
+    model_rows : list of ModelRow
+        The difficulty regressors (:func:`model_rows`); those whose early stopping never
+        triggered (:func:`undertrained`) are named.
+
+    Returns
+    -------
+    list of str
+        Markdown list items.
+    """
+    split_f, pred_f, k_f = focus
+    lines = [f"- Data: {data_label}; source {source}; splits " + "; ".join(
+        f"{s} (test {'+'.join(t)})" for s, (c, t) in splits.items()) + "; predictors "
+        + ", ".join(f"{n} [{b}]" for n, b in backends.items()) + f"; horizons {horizons}."
+        + (f" Skipped: {', '.join(skipped)}." if skipped else ""),
+        f"- Stage 1 backbone: {backbone}" + (" (DINOv2 weights not available offline)." if backbone_note else ".")]
+    mine = adaptive[adaptive.predictor == pred_f]
+    for s in splits:
+        for k in horizons:
+            parts = []
+            for m in SUMMARY_METHODS:
+                r = mine[(mine.split == s) & (mine.k == k) & (mine.method == m)].iloc[0]
+                parts.append(f"{m} {r.coverage:.3f}/{r.q4_own:.3f}/{r.q4_sigma:.3f} (r {r.radius_trans_median:.0f})")
+            lines.append(f"- {s}, {pred_f}, k={k} (coverage/q4_own/q4_sigma, median radius {unit}): "
+                         + "; ".join(parts))
+    lines.append(f"- Online ({stream_participant}, {online.T} anchors): " + "; ".join(
+        f"{m} {c.mean():.3f}" for m, c in online.covered.items()) + f"; ACI bound {online.bound:.4f}.")
+    lines.append(f"- Rotation extents of the median regions: {rotation_extents(adaptive)} deg (the translation "
+                 "term dominates the score).")
+    rho = ranks.set_index("sigma from")["spearman with test score"]
+    lines.append(f"- How well sigma ranks the test errors ({split_f}, {pred_f}, k={k_f}; Spearman): "
+                 + ", ".join(f"{m} {v:.2f}" for m, v in rho.items()) + ".")
+    best_causal = max(("bridge", "kinematic"), key=lambda m: rho[m])
+    lines.append(f"- The leakage ablation: leaky sigma ranks the test scores with rho = {rho['leaky']:.2f} against "
+                 f"{rho[best_causal]:.2f} for the best causal sigma ({best_causal}); "
+                 + ("the leak shows as a better ranking, which no deployed system can have."
+                    if rho["leaky"] > rho[best_causal] else
+                    "it does not rank them better here, so this run cannot show what a leak would buy."))
+    if rho["bridge"] < 0.3:
+        lines.append(f"- The Bridge's sigma hardly ranks the test errors (rho = {rho['bridge']:.2f}): normalized CP "
+                     "then moves coverage between sigma quartiles (the top quartile gains what the bottom one loses) "
+                     "instead of repairing the frames that are actually hard.")
+    late = list(undertrained(model_rows))
+    if late:
+        lines.append("- Early stopping never triggered (validation loss still improving) for: "
+                     f"{', '.join(late)} (see the training curves; `train_batch_size` sets the "
+                     "mini-batch size).")
+    return lines
