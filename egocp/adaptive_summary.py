@@ -4,9 +4,9 @@ Everything here takes what the notebook has already computed (the result table o
 :func:`egocp.experiments.adaptive_table`, the per-frame regions of
 :func:`egocp.experiments.adaptive_regions`, the per-anchor table, the trained
 :class:`~egocp.difficulty.pipeline.DifficultyModels`) and returns a table, arrays or the
-sentences of the page; nothing here trains a model or evaluates a method that the result
-table does not already hold, except the online stream (:func:`online_stream`), which the
-table has no row for.
+sentences of the page. Nothing here trains a model; the only conformal calibrations are those
+the result table has no row for: the online stream (:func:`online_stream`) and the per-anchor
+regions of the tube (:func:`tube_regions`).
 
 Units: scores, sigmas and radii are in the data's scene unit (``score_unit_mm`` millimetres
 per unit on the synthetic set, COLMAP units on EPIC-Fields); coverages are fractions in
