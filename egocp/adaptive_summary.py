@@ -150,7 +150,9 @@ def data_note(root, frames_of: dict, unit: str, synthetic: bool) -> str:
 def backbone_text(name: str) -> str:
     """The Stage 1 backbone as the captions name it (``"dinov2-vits14"``, ``"image-stats"`` or other)."""
     return ("DINOv2 ViT-S/14 embeddings" if name == "dinov2-vits14" else
-            "handcrafted image statistics, image-stats (not DINOv2)" if name == "image-stats" else name)
+            "handcrafted image statistics, image-stats (not DINOv2)" if name == "image-stats" else
+            "DISK descriptors pooled over the frame (pretrained, the LightGlue checkpoint; not DINOv2)"
+            if name == "disk" else name)
 
 
 def backbone_report(name: str, note=None) -> str:
@@ -163,7 +165,7 @@ def backbone_report(name: str, note=None) -> str:
     note : str, optional
         Why the backbone asked for could not be built (:func:`egocp.study.make_backbone`).
     """
-    return ((f"note: {note}; Stage 1 uses the image-stats backbone instead\n" if note else "")
+    return ((f"note: {note}; Stage 1 uses the {name} backbone instead\n" if note else "")
             + f"Stage 1 backbone: {name} ({backbone_text(name)})")
 
 
@@ -244,7 +246,9 @@ def model_rows(models, backbone: str) -> list:
             ModelRow("bridge", "Bridge", causal, "Stage 1 output", models.n_stage1, models.bridge),
             ModelRow("kinematic", "Kinematic", causal, "log score", models.n_stage1, models.kinematic),
             ModelRow("leaky", f"Leaky, k={k} (ablation)", "54 features seeing poses up to i+k", "log score",
-                     models.n_stage1, models.leaky[k])]
+                     models.n_stage1, models.leaky[k])] + (
+        [ModelRow("pooled", f"Kinematic, pooled ({len(models.pooled_from)} participants)", causal, "log score",
+                  models.n_pooled, models.pooled)] if getattr(models, "pooled", None) is not None else [])
 
 
 def training_table(rows) -> pd.DataFrame:

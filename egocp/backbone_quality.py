@@ -20,7 +20,7 @@ import pandas as pd
 
 from .anchors import anchor_features, anchor_refs
 
-__all__ = ["stage1_quality", "QUALITY_COLUMNS"]
+__all__ = ["stage1_quality", "fit_other_backbones", "quality_sentence", "QUALITY_COLUMNS"]
 
 #: Columns of :func:`stage1_quality`.
 QUALITY_COLUMNS = ("backbone", "predictor", "k", "n", "rho_score", "rho_activity", "rho_bridge", "rho_kinematic",
@@ -92,3 +92,61 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
                     "rho_kinematic": _spearman(models.kinematic.sigma(feat), score),
                     "n_activities": int(len(set(labels))) if has_labels else 0})
     return pd.DataFrame(out, columns=list(QUALITY_COLUMNS))
+
+
+def fit_other_backbones(participant, fitted: dict, names=("image-stats", "disk"), cache_dir=None,
+                        **fit_kwargs) -> tuple[dict, dict]:
+    """Difficulty models for further backbones beside the one that ran, for :func:`stage1_quality`.
+
+    Parameters
+    ----------
+    participant : Participant
+        The source participant.
+    fitted : dict
+        ``{backbone name: (DifficultyModels, Backbone)}`` already trained (the study's own).
+    names : iterable of str
+        Backbones to add (:func:`egocp.difficulty.get_backbone` names); one whose weights are
+        not on this machine is skipped and reported.
+    cache_dir : Path, optional
+        The embedding cache.
+    **fit_kwargs
+        Passed to :func:`egocp.difficulty.fit_difficulty_models` (``k``, ``stage1_stride``,
+        configs); the leakage ablation is not trained again.
+
+    Returns
+    -------
+    fitted : dict
+        ``fitted`` with the new entries.
+    skipped : dict
+        ``{name: why}`` for the backbones that could not be built.
+    """
+    from .difficulty import MissingWeightsError, fit_difficulty_models, get_backbone
+
+    out, skipped = dict(fitted), {}
+    for name in names:
+        if name in out:
+            continue
+        try:
+            backbone = get_backbone(name, cache_dir=cache_dir, progress=False)
+        except MissingWeightsError as exc:
+            skipped[name] = str(exc).split(";")[0]
+            continue
+        models = fit_difficulty_models(participant, backbone, leaky_ks=(), **fit_kwargs)
+        out[name] = (models, backbone)
+    return out, skipped
+
+
+def quality_sentence(quality: pd.DataFrame) -> str:
+    """The page's sentence on Stage 1's ranking per backbone, best first (empty without rows)."""
+    q = quality.dropna(subset=["rho_score"]).sort_values("rho_score", ascending=False)
+    if not len(q):
+        return ""
+    parts = [f"{r.backbone} rho = {r.rho_score:.2f}" + ("" if np.isnan(r.rho_activity) else
+                                                          f" (activity order {r.rho_activity:.2f})")
+             for r in q.itertuples()]
+    best = q.iloc[0]
+    verdict = ("no backbone's sigma ranks the held-out scores usefully (rho < 0.2)" if best.rho_score < 0.2 else
+               f"{best.backbone} ranks them best")
+    return (f"- **Stage 1 per backbone** (Spearman's rho of sigma with the realised score on {int(best.n)} anchors of "
+            f"participants the models never saw): " + "; ".join(parts) + f"; {verdict}; the kinematic model reaches "
+            f"{best.rho_kinematic:.2f} on the same anchors without images.")

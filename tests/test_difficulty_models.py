@@ -159,3 +159,32 @@ def test_a_split_without_calibration_anchors_keeps_a_nan_row_per_method(study):
     assert list(bad.method) == list(methods) and (bad.note == "no calibration anchors").all()
     assert bad.coverage.isna().all() and (bad.n_cal == 0).all() and (bad.n_test > 0).all()
     assert (good.note == "").all() and good.coverage.notna().all()
+
+
+def test_transfer_checks_measure_every_target_and_say_what_was_missed(study):
+    from egocp.transfer import CAUSAL_METHODS, best_causal, transfer_checks, transfer_sentences
+
+    data, preds, backbone, models = study
+    splits = {"cal-P06": ("P06", ("P07", "P10"))}
+    checks = transfer_checks(data, preds, models, splits, [10, 20])
+    assert set(checks.method) == {"std-cp", "mondrian", *CAUSAL_METHODS} and len(checks) == 2 * 5
+    std = checks[checks.method == "std-cp"]
+    assert np.allclose(std.radius_ratio, 1.0) and (std.coverage == std.std_coverage).all()
+    assert ((checks.shortfall == 0) == checks.meets).all() and (checks.shortfall >= 0).all()
+    assert (checks.q_min <= checks[["q1", "q2", "q3", "q4"]].mean(axis=1) + 1e-12).all()
+    best = best_causal(checks)
+    assert len(best) == 2 and set(best.method) <= set(CAUSAL_METHODS)
+    lines = transfer_sentences(checks)
+    assert f"met in {int(best.meets.sum())} of 2 cells" in lines[0]
+    assert len([ln for ln in lines if ln.startswith("  - ")]) == int((~best.meets).sum())
+    assert any(ln.startswith("- **Mondrian CP:**") for ln in lines)
+
+
+def test_a_shortfall_adds_the_amounts_by_which_each_target_is_missed():
+    from egocp.transfer import _shortfall
+
+    row = {"method": "kinematic", "coverage": 0.86, "q_min": 0.80, "q_max": 0.99, "radius_ratio": 1.0}
+    assert _shortfall(row) == pytest.approx(0.02 + 0.05 + 0.02 + 0.15)
+    assert _shortfall({**row, "coverage": 0.9, "q_min": 0.9, "q_max": 0.95, "radius_ratio": 0.8}) == 0.0
+    assert _shortfall({**row, "method": "mondrian"}) == pytest.approx(0.05)
+    assert _shortfall({**row, "method": "std-cp"}) == 0.0

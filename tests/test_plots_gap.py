@@ -313,3 +313,19 @@ def test_reported_table2_and_summary(geo, anatomy):
     assert "cross split cal P06 / test P07+P08" in text and "(centre error in COLMAP units)" in text
     assert "Cross split coverage (geodesic): 0.900–0.920; raw vector: 0.920–0.940." in text
     assert "Skipped: sift." in S.summary_markdown(anatomy, geo, "X", "P06", ["P07"], NAMES, [10], "u", ["sift"])
+
+
+def test_the_summary_says_what_the_paper_weights_and_the_balanced_weight_bound():
+    import pandas as pd
+
+    from egocp.plots.scores import balanced_lines
+
+    anatomy = pd.DataFrame({"rot_share_median": [2e-6, 5e-6]})
+    geo = pd.DataFrame({"score": ["geodesic", "balanced", "geodesic", "balanced"], "coverage": [0.95, 0.9, 0.93, 0.91],
+                        "radius_deg": [180.0, 31.7, 180.0, 99.0], "overlap_with_geodesic": [1.0, 0.62, 1.0, 0.7],
+                        "w_rot": [1.0, 4.0e4, 1.0, 9.0e4]})
+    first, second = balanced_lines(anatomy, geo, "P06")
+    assert "in effect, the centre distance" in first and "in 2 of 2 cells" in first
+    assert "l = 200–300" in second and "rotation bound 31.7–99.0 deg" in second and "P06" in second
+    assert balanced_lines(anatomy, geo[geo.score == "geodesic"], "P06") == []
+    assert "dominated by" in balanced_lines(anatomy.assign(rot_share_median=0.05), geo, "P06")[0]

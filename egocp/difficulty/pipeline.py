@@ -59,7 +59,8 @@ class DifficultyModels:
         see the poses up to ``i + k``, trained on the log score at ``k``.
     pooled : DifficultyRegressor or None
         The kinematic model trained on the source and the ``pooled_sources`` participants
-        (None where none were given); ``pooled_from`` lists them.
+        (None where none were given); ``pooled_from`` lists them, ``n_pooled`` counts its
+        training rows.
     backbone_name : str
         Which image backbone Stage 1 saw (``dinov2-vits14`` or ``image-stats``).
     source : str
@@ -88,6 +89,7 @@ class DifficultyModels:
     predictor: str = "const-vel"
     pooled: DifficultyRegressor | None = None
     pooled_from: tuple = ()
+    n_pooled: int = 0
 
 
 def _source_arrays(participant: Participant, k: int, predictions: dict | None = None):
@@ -191,7 +193,7 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
                                 sigma_floor=floor, progress=progress)
         model.kind = f"leaky-k{kk}"
         leaky[kk] = model
-    pooled, pooled_from = None, ()
+    pooled, pooled_from, n_pooled = None, (), 0
     extra = [p for p in pooled_sources if p.id != participant.id]
     if extra:
         blocks = [(scores[sub], feats[sub])]
@@ -203,6 +205,6 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
         pooled = BridgeModel.fit(np.concatenate([b[1] for b in blocks]), np.log(np.maximum(s_all, floor)),
                                  bridge_config, sigma_floor=floor, progress=progress)
         pooled.kind = "pooled"
-        pooled_from = (participant.id, *[p.id for p in extra])
+        pooled_from, n_pooled = (participant.id, *[p.id for p in extra]), len(s_all)
     return DifficultyModels(stage1, bridge, kinematic, leaky, backbone.name, participant.id, floor,
-                            int(k), len(scores), len(sub), predictor or "const-vel", pooled, pooled_from)
+                            int(k), len(scores), len(sub), predictor or "const-vel", pooled, pooled_from, n_pooled)

@@ -6,7 +6,18 @@ the data it draws (rows of the per-anchor table, a result table, arrays) and ret
 from ``results/`` without running a notebook.
 
 Shared here: the page style (:func:`use_style`) and the colours every page uses for the same
-thing.
+thing. The modules, one per page:
+
+- :mod:`egocp.plots.data`: the data page (``00_data``): trajectories over the kitchen, head
+  speeds, synthetic vs real motion, coverage by displacement, fallback causes, the motion-group
+  rule, easy/hard frames, sharpness, depth, registration gaps, and the page's summary sentences;
+- :mod:`egocp.plots.gap` (page 01): coverage, the Q4 identity, motion groups, displacement
+  quartiles, reported vs reproduced, the participant page and its summary;
+- :mod:`egocp.plots.scores` (page 02): score anatomy, top-quartile overlap, displacement per
+  score quartile, Table 2's caption, reported vs reproduced and the summary;
+- :mod:`egocp.plots.adaptive` (page 03): training curves, coverage and region radius by sigma
+  quartile, the online (ACI) stream, the uncertainty tube, Table 3 against the paper; its
+  analyses and text are in :mod:`egocp.adaptive_summary`.
 """
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ from matplotlib.figure import Figure
 from ..report import SCORE_LABELS
 
 __all__ = ["SCORES", "anatomy_summary", "with_split_and_backend", "table2_caption", "overlap_figure",
-           "quartile_displacement_figure", "q4_displacement_ratio", "reported_table2", "summary_markdown"]
+           "quartile_displacement_figure", "q4_displacement_ratio", "reported_table2", "summary_markdown",
+           "balanced_lines"]
 
 #: The score kinds compared on the page, in the order of its tables and panels.
 SCORES = ("geodesic", "chordal", "vector")
@@ -122,7 +123,8 @@ def table2_caption(alpha: float, split_cal: str, split_test: Sequence, data_labe
     str
     """
     return (rf"Cross-participant standard split CP ($\alpha={alpha:g}$; calibration {split_cal}, test "
-            rf"{'+'.join(split_test)}) with geodesic, chordal and raw-vector scores on {data_label}. Q4 by own "
+            rf"{'+'.join(split_test)}) with geodesic (the paper's weights and balanced), chordal and raw-vector scores "
+            rf"on {data_label}. Q4 by own "
             rf"score equals $(c-0.75)/0.25$ of each score's coverage $c$.")
 
 
@@ -314,4 +316,39 @@ def summary_markdown(anatomy: pd.DataFrame, geo: pd.DataFrame, data_label: str, 
         f"- Cross split coverage (geodesic): {cov['geodesic'].min():.3f}–{cov['geodesic'].max():.3f}; "
         f"raw vector: {cov['vector'].min():.3f}–{cov['vector'].max():.3f}.",
     ]
+    lines += balanced_lines(g, geo, split_cal)
     return "\n".join(lines)
+
+
+def balanced_lines(anatomy: pd.DataFrame, geo: pd.DataFrame, split_cal: str) -> list:
+    """What the rotation weight does: the paper's weights against the balanced one (Markdown bullets).
+
+    Parameters
+    ----------
+    anatomy : pandas.DataFrame
+        :func:`egocp.experiments.score_anatomy` (``rot_share_median``).
+    geo : pandas.DataFrame
+        The cross-split table with ``score, coverage, radius_deg, overlap_with_geodesic, w_rot``
+        (:func:`egocp.experiments.geo_vs_euclidean_table`); empty list without a balanced row.
+    split_cal : str
+        The calibration participant the weight was fitted on.
+    """
+    if "radius_deg" not in geo or not (geo.score == "balanced").any():
+        return []
+    paper, bal = geo[geo.score == "geodesic"].dropna(subset=["radius_deg"]), geo[geo.score == "balanced"].dropna(
+        subset=["radius_deg"])
+    if not len(paper) or not len(bal):
+        return []
+    share = float(anatomy.rot_share_median.max())
+    unbounded = int((paper.radius_deg >= 180.0 - 1e-9).sum())
+    ell = np.sqrt(bal.w_rot.to_numpy(float))
+    effect = ("is, in effect, the centre distance" if share < 1e-3 else
+              "is dominated by the centre distance" if share < 0.1 else "weighs rotation and translation")
+    return [f"- With the paper's weights (w_R = w_t = 1) the geodesic score {effect} (rotation's share of the squared "
+            f"score at most {share:.1e}): its region bounds rotation at 180 deg, i.e. not at all, in {unbounded} of "
+            f"{len(paper)} cells.",
+            f"- The balanced weight, fitted on {split_cal}'s calibration rows only (l = {ell.min():.3g}–{ell.max():.3g} "
+            f"scene units per radian), makes a median rotation error count as much as a median centre error: coverage "
+            f"{bal.coverage.min():.3f}–{bal.coverage.max():.3f}, rotation bound {bal.radius_deg.min():.1f}–"
+            f"{bal.radius_deg.max():.1f} deg, and its top quartile shares {bal.overlap_with_geodesic.min():.2f}–"
+            f"{bal.overlap_with_geodesic.max():.2f} of the geodesic top quartile's frames (it calls other frames hard)."]

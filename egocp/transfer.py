@@ -1,0 +1,155 @@
+"""Does sigma transfer across participants? The adaptive section's targets, checked per cell.
+
+The targets (egocp issue 12, on the default synthetic data, const-vel, both splits, every k):
+
+* the best causal method (``bridge``, ``kinematic`` or ``pooled``: no images, nothing from
+  the future) covers at least :data:`OVERALL` of the test frames, at least :data:`QUARTILE_LOW`
+  and at most :data:`QUARTILE_HIGH` in every quartile of its own sigma, with a mean region
+  radius at most :data:`RADIUS_RATIO` times standard CP's;
+* Mondrian CP covers at least :data:`QUARTILE_LOW` in every quartile of the Bridge's sigma.
+
+:func:`transfer_checks` computes every method's numbers from the per-frame regions
+(:func:`egocp.experiments.adaptive_regions`) and :func:`transfer_sentences` says, from them,
+which targets were met, by how much the others were missed, and the reason the numbers give.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["transfer_checks", "best_causal", "transfer_sentences", "CAUSAL_METHODS", "OVERALL", "QUARTILE_LOW",
+           "QUARTILE_HIGH", "RADIUS_RATIO"]
+
+OVERALL = 0.88
+QUARTILE_LOW = 0.85
+QUARTILE_HIGH = 0.97
+RADIUS_RATIO = 0.85
+#: Methods that need neither images at test time nor the future.
+CAUSAL_METHODS = ("bridge", "kinematic", "pooled")
+
+
+def _quartiles(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:
+    from .conformal import quantile_bins
+
+    bins = quantile_bins(strata, 4)
+    return np.array([covered[bins == q].mean() if (bins == q).any() else np.nan for q in range(4)])
+
+
+def transfer_checks(participants: dict, predictions: dict, models, splits: dict, ks, anchors=None,
+                    alpha: float = 0.1, predictor: str = "const-vel", methods=None, score: str = "geodesic",
+                    backbone=None) -> pd.DataFrame:
+    """Coverage, quartile coverage and region size of each method, per split and horizon.
+
+    Parameters
+    ----------
+    participants, predictions, models, anchors, alpha
+        As :func:`egocp.experiments.adaptive_regions`.
+    splits : dict
+        ``{name: (calibration participant, test participants)}``.
+    ks : iterable of int
+    predictor : str
+    methods : iterable of str, optional
+        Default: standard CP, Mondrian and the causal methods the models can run.
+    score : str
+        The score the regions bound.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (split, k, method): ``coverage``, ``q1``..``q4`` (coverage by quartile of
+        the method's own sigma; of the Bridge's sigma for standard and Mondrian CP),
+        ``q_min``, ``q_max``, ``radius_ratio`` (mean radius over standard CP's, finite regions
+        only), ``std_coverage`` (standard CP's on the same frames), ``shortfall`` (the summed
+        amounts by which the method misses its targets; 0 where it meets them all) and
+        ``meets`` (bool).
+    """
+    from .experiments import adaptive_regions, available_methods
+
+    if methods is None:
+        have = available_methods(models if not isinstance(models, dict) else models.get(predictor, models))
+        methods = ("std-cp", "mondrian", *[m for m in CAUSAL_METHODS if m in have])
+    methods = tuple(dict.fromkeys(("std-cp", *methods)))
+    rows = []
+    for split, (cal, tests) in splits.items():
+        for k in ks:
+            reg = adaptive_regions(participants, predictions, models, (cal, tests), predictor, int(k), methods=methods,
+                                   alpha=alpha, anchors=anchors, score=score, backbone=backbone)
+            std = reg[reg.method == "std-cp"]
+            std_radius = float(np.mean(std.radius[np.isfinite(std.radius)])) if len(std) else np.nan
+            for method, g in reg.groupby("method", sort=False):
+                covered = g.covered.to_numpy(bool)
+                strata = g.bridge_sigma if method in ("std-cp", "mondrian") else g.sigma
+                q = _quartiles(covered, strata.to_numpy(float))
+                finite = np.isfinite(g.radius.to_numpy(float))
+                ratio = float(np.mean(g.radius[finite]) / std_radius) if finite.any() and std_radius > 0 else np.nan
+                row = {"split": split, "k": int(k), "method": method, "coverage": float(covered.mean()),
+                       **{f"q{i + 1}": float(v) for i, v in enumerate(q)}, "q_min": float(np.nanmin(q)),
+                       "q_max": float(np.nanmax(q)), "radius_ratio": ratio,
+                       "std_coverage": float(std.covered.mean())}
+                row["shortfall"] = _shortfall(row)
+                row["meets"] = row["shortfall"] == 0.0
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _shortfall(row: dict) -> float:
+    if row["method"] == "mondrian":
+        return max(0.0, QUARTILE_LOW - row["q_min"])
+    if row["method"] not in CAUSAL_METHODS:
+        return 0.0
+    ratio = row["radius_ratio"] if np.isfinite(row["radius_ratio"]) else np.inf
+    return float(max(0.0, OVERALL - row["coverage"]) + max(0.0, QUARTILE_LOW - row["q_min"])
+                 + max(0.0, row["q_max"] - QUARTILE_HIGH) + max(0.0, ratio - RADIUS_RATIO))
+
+
+def best_causal(checks: pd.DataFrame) -> pd.DataFrame:
+    """Per (split, k), the causal method with the smallest shortfall (ties: higher coverage)."""
+    causal = checks[checks.method.isin(CAUSAL_METHODS)]
+    order = causal.sort_values(["split", "k", "shortfall", "coverage"], ascending=[True, True, True, False])
+    return order.groupby(["split", "k"], sort=False).head(1).reset_index(drop=True)
+
+
+def _misses(r) -> list:
+    out = []
+    if r.coverage < OVERALL:
+        out.append(f"coverage {r.coverage:.3f} ({OVERALL - r.coverage:.3f} short of {OVERALL})")
+    if r.q_min < QUARTILE_LOW:
+        out.append(f"lowest quartile {r.q_min:.3f} ({QUARTILE_LOW - r.q_min:.3f} short)")
+    if r.q_max > QUARTILE_HIGH:
+        out.append(f"highest quartile {r.q_max:.3f} ({r.q_max - QUARTILE_HIGH:.3f} over {QUARTILE_HIGH})")
+    if not np.isfinite(r.radius_ratio) or r.radius_ratio > RADIUS_RATIO:
+        out.append(f"mean radius {r.radius_ratio:.2f}x standard CP's (target {RADIUS_RATIO}x)")
+    return out
+
+
+def transfer_sentences(checks: pd.DataFrame, alpha: float = 0.1) -> list[str]:
+    """Markdown lines: which targets the best causal method and Mondrian met, by how much the
+    others were missed, and why where the numbers say (standard CP's own coverage)."""
+    best = best_causal(checks)
+    lines = []
+    met = int(best.meets.sum())
+    lines.append(f"- **Transfer targets (best causal method per split and horizon):** met in {met} of {len(best)} "
+                 f"cells (coverage >= {OVERALL}, every sigma quartile in [{QUARTILE_LOW}, {QUARTILE_HIGH}], mean "
+                 f"radius <= {RADIUS_RATIO}x standard CP's).")
+    for r in best.itertuples():
+        if r.meets:
+            continue
+        why = ""
+        if r.std_coverage < 1 - alpha - 0.02 and (not np.isfinite(r.radius_ratio) or r.radius_ratio > RADIUS_RATIO):
+            why = (f"; standard CP itself covers only {r.std_coverage:.3f} here (the calibration participant's "
+                   f"errors are smaller than the test participants'), so a region that covers must be larger than its")
+        elif r.std_coverage > 1 - alpha + 0.03:
+            why = (f"; standard CP over-covers here ({r.std_coverage:.3f}: the calibration participant's errors are "
+                   f"larger), which sets a low bar for its radius but leaves sigma to undo the shift")
+        lines.append(f"  - {r.split}, k = {r.k}, {r.method}: " + "; ".join(_misses(r)) + why + ".")
+    mond = checks[checks.method == "mondrian"]
+    if len(mond):
+        ok = int(mond.meets.sum())
+        worst = mond.loc[mond.q_min.idxmin()]
+        lines.append(f"- **Mondrian CP:** every Bridge-sigma quartile >= {QUARTILE_LOW} in {ok} of {len(mond)} cells"
+                     + ("" if ok == len(mond) else f"; its worst quartile is {worst.q_min:.3f} ({worst.split}, "
+                                                   f"k = {worst.k}): its per-quartile guarantee needs calibration "
+                                                   f"and test frames to be exchangeable, which two participants are not")
+                     + ".")
+    return lines
