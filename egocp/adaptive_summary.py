@@ -744,3 +744,42 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
                      f"{', '.join(late)} (see the training curves; `train_batch_size` sets the "
                      "mini-batch size).")
     return lines
+
+
+def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, caption_of, splits: dict, horizons,
+                  methods) -> list:
+    """Write the LaTeX versions of Table 3: const-vel in the paper's layout
+    (``table3_adaptive.tex``), every predictor (``table3_adaptive_all.tex``) and, where
+    ``balanced`` has rows, const-vel with the balanced score (``table3_adaptive_balanced.tex``).
+
+    Parameters
+    ----------
+    adaptive, balanced : pandas.DataFrame
+        :func:`egocp.experiments.adaptive_table` with the geodesic and the balanced score.
+    tables_dir : Path
+    caption_of : callable
+        ``caption_of(predictors) -> str``, the caption of a table of those predictors
+        (:func:`table3_caption`).
+    splits : dict
+    horizons, methods : sequence
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from . import report
+
+    predictors = list(dict.fromkeys(adaptive.predictor))
+    paper = ["const-vel"] if "const-vel" in predictors else predictors[:1]
+    out = [report.table3_latex(adaptive, tables_dir / "table3_adaptive.tex", caption_of(paper), "tab:adaptive", splits,
+                               paper, horizons, methods),
+           report.table3_latex(adaptive, tables_dir / "table3_adaptive_all.tex", caption_of(predictors),
+                               "tab:adaptive-all", splits, predictors, horizons, methods)]
+    if len(balanced):
+        lead = ("The same evaluation with the balanced geodesic score (rotation weighted so that a median rotation error "
+                "counts as much as a median centre error on the calibration participant). ")
+        out.append(report.table3_latex(balanced, tables_dir / "table3_adaptive_balanced.tex",
+                                       lead + caption_of(["const-vel"]), "tab:adaptive-balanced", splits, ["const-vel"],
+                                       horizons, methods, score="balanced"))
+    return out

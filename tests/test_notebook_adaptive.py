@@ -18,9 +18,9 @@ PARAMETERS = ("data", "synthetic_root", "frames", "predictors", "predictor_confi
               "profile", "backbone", "dinov2", "stage1_stride", "stage1_eval_stride", "cache_dir", "results_dir",
               "tables_dir", "figures_dir")
 #: The columns of egocp.experiments.adaptive_table.
-COLUMNS = ["split", "predictor", "backend", "k", "method", "n_cal", "n_test", "coverage", "q4_own", "q4_identity",
-           "q4_sigma", "q4_displacement", "radius_median", "radius_deg_median", "radius_trans_median", "note",
-           "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
+COLUMNS = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", "coverage", "q4_own",
+           "q4_identity", "q4_sigma", "q4_displacement", "radius_median", "radius_deg_median", "radius_trans_median",
+           "note", "w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
 FIGURES = ("adaptive_training", "adaptive_sigma_quartiles", "adaptive_region_sizes", "adaptive_aci_stream",
            "adaptive_tube")
 
@@ -58,11 +58,27 @@ def test_notebook_ran_and_wrote_table3(quick_study):
     std = table[(table.method == "std-cp") & (table.predictor == "const-vel")]   # every anchor
     assert (std.q4_own - std.q4_identity).abs().max() < 0.02       # the identity, up to quartile rounding
     assert (table.radius_deg_median == 180.0).all()                 # translation in mm dominates the score
+    assert (table.score == "geodesic").all() and (table.sigma_from == table.predictor).all()   # own-score sigma
+    # the balanced score bounds rotation (const-vel, the paper's Table 3 predictor)
+    balanced = pd.read_csv(dirs["results"] / "adaptive_balanced.csv")
+    assert set(balanced.predictor) == {"const-vel"} and (balanced.score == "balanced").all()
+    std_b = balanced[balanced.method == "std-cp"]
+    assert (std_b.radius_deg_median < 180.0).all() and (std_b.w_rot > 1).all()
+    assert (dirs["tables"] / "table3_adaptive_balanced.tex").is_file()
+    # Stage 1's quality for every backbone this machine has, on participants it never saw
+    quality = pd.read_csv(dirs["results"] / "stage1_quality.csv")
+    assert "image-stats" in set(quality.backbone) and quality.rho_score.between(-1, 1).all()
+    # the transfer targets, checked per split and horizon, and said on the page
+    transfer = pd.read_csv(dirs["results"] / "adaptive_transfer.csv")
+    assert set(transfer.split) == set(ADAPTIVE_SPLITS) and "pooled" in set(transfer.method)
+    said = "".join("".join(o.get("data", {}).get("text/markdown", "")) for c in nb.cells if c.cell_type == "code"
+                   for o in c.outputs)
+    assert "Transfer targets" in said and "Stage 1 per backbone" in said
 
     tex = (dirs["tables"] / "table3_adaptive.tex").read_text()
     assert r"\toprule" in tex and r"\bottomrule" in tex and r"\caption{" in tex
     assert "upper bound" in tex and "ablation" in tex
-    assert "image-stats" in tex or "DINOv2" in tex                  # the caption names the backbone that ran
+    assert "image-stats" in tex or "DINOv2" in tex or "DISK" in tex   # the caption names the backbone that ran
     body = tex[tex.index(r"\midrule"): tex.index(r"\bottomrule")]
     assert body.count("Oracle") == len(ADAPTIVE_SPLITS) and body.count("leaky") == len(ADAPTIVE_SPLITS)
 

@@ -17,11 +17,11 @@ from .disk import DiskBackbone
 from .registry import BACKBONES, get_backbone
 from .features import FEATURE_NAMES, FEATURE_UNITS, N_FEATURES, kinematic_features, leaky_features
 from .models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig, train_regressor
-from .pipeline import DifficultyModels, fit_difficulty_models
+from .pipeline import DifficultyModels, fit_difficulty_models, fit_models_by_predictor
 
 __all__ = [
     "kinematic_features", "leaky_features", "FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES",
     "Backbone", "Dinov2Backbone", "DiskBackbone", "ImageStatsBackbone", "MissingWeightsError", "get_backbone",
     "BACKBONES", "BridgeModel", "Stage1Model", "DifficultyRegressor", "TrainConfig", "train_regressor",
-    "SIGMA_FLOOR_FRACTION", "DifficultyModels", "fit_difficulty_models",
+    "SIGMA_FLOOR_FRACTION", "DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor",
 ]

@@ -35,7 +35,7 @@ from ..predictors import ConstantVelocity
 from .features import kinematic_features, leaky_features
 from .models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig
 
-__all__ = ["DifficultyModels", "fit_difficulty_models", "prepare_embeddings"]
+__all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor", "prepare_embeddings"]
 
 
 def prepare_embeddings(emb: np.ndarray, backbone_name: str) -> np.ndarray:
@@ -208,3 +208,36 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
         pooled_from, n_pooled = (participant.id, *[p.id for p in extra]), len(s_all)
     return DifficultyModels(stage1, bridge, kinematic, leaky, backbone.name, participant.id, floor,
                             int(k), len(scores), len(sub), predictor or "const-vel", pooled, pooled_from, n_pooled)
+
+
+def fit_models_by_predictor(participant: Participant, backbone, predictions: dict, own_scores: bool = True,
+                            k: int = 10, stage1_stride: int = 1, pooled_sources=(), **kwargs) -> dict:
+    """One set of difficulty models per predictor.
+
+    Parameters
+    ----------
+    participant : Participant
+        The source participant.
+    backbone : Backbone
+    predictions : dict
+        ``{predictor: {(video id, k): Prediction}}`` covering the source's (and the pooled
+        sources') videos.
+    own_scores : bool
+        Train each visual predictor's models on its own scores (on all its anchors: they are
+        strided already), where texture and blur matter; else every predictor shares
+        const-vel's models, as the paper does.
+    k, stage1_stride, pooled_sources, **kwargs
+        As :func:`fit_difficulty_models`; ``stage1_stride`` applies to const-vel's dense
+        anchors.
+
+    Returns
+    -------
+    dict of str to DifficultyModels
+        Keyed like ``predictions``; const-vel's set is shared where ``own_scores`` is False.
+    """
+    shared = fit_difficulty_models(participant, backbone, k=k, stage1_stride=stage1_stride,
+                                   pooled_sources=pooled_sources, **kwargs)
+    return {name: shared if name == "const-vel" or not own_scores else
+            fit_difficulty_models(participant, backbone, k=k, stage1_stride=1, predictions=preds, predictor=name,
+                                  pooled_sources=pooled_sources, **kwargs)
+            for name, preds in predictions.items()}
