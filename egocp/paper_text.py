@@ -45,12 +45,12 @@ def _backbone_sentence(backbone: str, quality: pd.DataFrame | None) -> str:
         rho = (f" On participants it never saw, its $\\sigma$ ranked the realised scores with Spearman "
                f"$\\rho={r.rho_score:.2f}$ (the kinematic model's: ${r.rho_kinematic:.2f}$).")
     if backbone.startswith("dinov2"):
-        return f"Stage~1 used DINOv2 ({backbone}) embeddings, as the paper does.{rho}"
+        return f"Stage 1 used DINOv2 ({backbone}) embeddings, as the paper does.{rho}"
     if backbone == "disk":
-        return ("DINOv2 weights were not on the machine, so Stage~1 used DISK's pretrained descriptors pooled over "
+        return ("DINOv2 weights were not on the machine, so Stage 1 used DISK's pretrained descriptors pooled over "
                 "the frame (the LightGlue checkpoint): a learned image model, but one trained for matching, not "
                 f"DINOv2.{rho}")
-    return ("Neither DINOv2 nor DISK weights were on the machine, so Stage~1 used handcrafted image statistics, "
+    return ("Neither DINOv2 nor DISK weights were on the machine, so Stage 1 used handcrafted image statistics, "
             f"which weakens the Bridge.{rho}")
 
 
@@ -62,8 +62,7 @@ def _transfer_sentence(transfer: pd.DataFrame | None) -> str:
     best = best_causal(transfer)
     met = int(best.meets.sum())
     if met == len(best):
-        return (f"A causal $\\sigma$ met the transfer targets in all {len(best)} split and horizon cells "
-                f"(Section~\\ref{{sec:adaptive}}).")
+        return f"A causal $\\sigma$ met the transfer targets in all {len(best)} split and horizon cells."
     worst = best.loc[best.shortfall.idxmax()]
     return (f"$\\sigma$ did not transfer across participants everywhere: the best causal method met the transfer "
             f"targets in {met} of {len(best)} split and horizon cells, the worst being {worst.split}, $k={worst.k}$ "

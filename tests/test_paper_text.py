@@ -36,4 +36,4 @@ def test_run_sentences_follow_the_results(tmp_path):
     # without results, nothing is claimed
     bare = run_sentences(tmp_path / "missing", {"backbone": {"backbone": "dinov2-vits14"}, "predictors": {}})
     assert bare["EgoTransferLimitation"] == "" and bare["EgoRotShare"] == "n/a"
-    assert bare["EgoBackboneLimitation"].startswith("Stage~1 used DINOv2")
+    assert bare["EgoBackboneLimitation"].startswith("Stage 1 used DINOv2")

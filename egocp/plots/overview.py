@@ -52,6 +52,8 @@ MARKERS = {"const-vel": "o", "lightglue": "s", "monodepth2": "^", "sift": "D"}
 _SUMMARY_ROWS = {1: "Table 1, Q4 coverage (within)", 2: "Table 2, Q4 coverage (cross)", 3: "Table 3"}
 
 _BACKBONES = {"image-stats": "handcrafted image statistics (image-stats; DINOv2 weights were not available)",
+              "disk": "DISK descriptors pooled over the frame (the LightGlue checkpoint; DINOv2 weights were not "
+                      "available)",
               "dinov2-vits14": "DINOv2 ViT-S/14"}
 
 
