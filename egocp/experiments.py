@@ -125,7 +125,7 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
                    "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
 
 #: Methods of the adaptive table, in display order.
-ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "pooled", "stage1", "mondrian", "oracle", "leaky")
+ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "pooled", "weighted", "stage1", "mondrian", "oracle", "leaky")
 
 #: What each method is, for captions and the index page.
 METHOD_LABELS = {
@@ -133,6 +133,8 @@ METHOD_LABELS = {
     "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
     "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
     "pooled": "normalized CP, the kinematic sigma trained on the source and the participants no split uses",
+    "weighted": "weighted normalized CP for covariate shift (Tibshirani et al. 2019): the pooled (else kinematic) "
+                "sigma, calibration scores weighted by a classifier's estimate of dP_test/dP_cal from the features",
     "stage1": "normalized CP, sigma from Stage 1 (images at test time)",
     "mondrian": "Mondrian CP on Bridge-sigma quartiles (per-quartile coverage guaranteed only where calibration "
                 "and test frames are exchangeable, not across participants)",
@@ -244,6 +246,14 @@ def _method_region(method, cal, test, models, participants, backbone, alpha, sta
         b_test = present[np.clip(np.searchsorted(present, b_test, side="right") - 1, 0, None)]
         _calibrate(cp, s_cal, sigma=None, bins=b_cal)
         return every, cp.threshold(bins=b_test), None, cp, {"mondrian_bins": int(len(present))}
+    if method == "weighted":   # covariate-shift weights from the test frames' features (never their scores)
+        from .weighted import shift_weights, weighted_thresholds
+
+        model = models.pooled if models.pooled is not None else models.kinematic
+        sig_cal, sig_test = model.sigma(cal["feat"]), model.sigma(test["feat"])
+        w_cal, w_test = shift_weights(np.c_[cal["feat"], np.log(sig_cal)], np.c_[test["feat"], np.log(sig_test)])
+        q = weighted_thresholds(s_cal / sig_cal, w_cal, w_test, alpha)
+        return every, q * sig_test, sig_test, _calibrate(cp, s_cal, sigma=sig_cal), {}
     if method == "stage1":   # images at test time, on a strided subset
         ci, ti = np.arange(0, len(s_cal), int(stage1_stride)), np.arange(0, n_test, int(stage1_stride))
         e_cal = prepare_embeddings(_embed(backbone, anchor_refs(participants, cal["rows"].iloc[ci])), backbone.name)
@@ -334,7 +344,11 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
             "radius_trans": np.broadcast_to(size.translation, idx.shape).astype(float),
             "covered": test["score"][idx] <= radius}))
         n_cal = len(cal["score"]) if method != "stage1" else len(range(0, len(cal["score"]), int(stage1_stride)))
-        facts[method] = {"n_cal": n_cal, "w_rot": w_rot, "note": _infinite_note(cp, alpha), **extra}
+        note = _infinite_note(cp, alpha)
+        unbounded = int(np.isinf(radius).sum())
+        if unbounded and not note:   # per-frame thresholds (weighted CP): some regions are the whole space
+            note = f"{method}: unbounded region for {unbounded} of {len(radius)} test frames"
+        facts[method] = {"n_cal": n_cal, "w_rot": w_rot, "note": note, **extra}
     return pd.concat(parts, ignore_index=True), facts
 
 

@@ -2,8 +2,8 @@
 
 The targets (egocp issue 12, on the default synthetic data, const-vel, both splits, every k):
 
-* the best causal method (``bridge``, ``kinematic`` or ``pooled``: no images, nothing from
-  the future) covers at least :data:`OVERALL` of the test frames, at least :data:`QUARTILE_LOW`
+* the best causal method (``bridge``, ``kinematic``, ``pooled`` or ``weighted``: no images,
+  nothing from the future, no test score) covers at least :data:`OVERALL` of the test frames, at least :data:`QUARTILE_LOW`
   and at most :data:`QUARTILE_HIGH` in every quartile of its own sigma, with a mean region
   radius at most :data:`RADIUS_RATIO` times standard CP's;
 * Mondrian CP covers at least :data:`QUARTILE_LOW` in every quartile of the Bridge's sigma.
@@ -26,7 +26,7 @@ QUARTILE_LOW = 0.85
 QUARTILE_HIGH = 0.97
 RADIUS_RATIO = 0.85
 #: Methods that need neither images at test time nor the future.
-CAUSAL_METHODS = ("bridge", "kinematic", "pooled")
+CAUSAL_METHODS = ("bridge", "kinematic", "pooled", "weighted")
 
 
 def _quartiles(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:
@@ -61,8 +61,8 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
         the method's own sigma; of the Bridge's sigma for standard and Mondrian CP),
         ``q_min``, ``q_max``, ``radius_ratio`` (mean radius over standard CP's, finite regions
         only), ``std_coverage`` (standard CP's on the same frames), ``shortfall`` (the summed
-        amounts by which the method misses its targets; 0 where it meets them all) and
-        ``meets`` (bool).
+        amounts by which the method misses its targets; 0 where it meets them all),
+        ``coverage_shortfall`` (the same without the radius target) and ``meets`` (bool).
     """
     from .experiments import adaptive_regions, available_methods
 
@@ -88,6 +88,7 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
                        "q_max": float(np.nanmax(q)), "radius_ratio": ratio,
                        "std_coverage": float(std.covered.mean())}
                 row["shortfall"] = _shortfall(row)
+                row["coverage_shortfall"] = _shortfall({**row, "radius_ratio": 0.0})
                 row["meets"] = row["shortfall"] == 0.0
                 rows.append(row)
     return pd.DataFrame(rows)
@@ -104,9 +105,11 @@ def _shortfall(row: dict) -> float:
 
 
 def best_causal(checks: pd.DataFrame) -> pd.DataFrame:
-    """Per (split, k), the causal method with the smallest shortfall (ties: higher coverage)."""
+    """Per (split, k), the causal method that covers best: the smallest coverage shortfall, then
+    the smallest total shortfall (the radius target counts only between methods that cover)."""
     causal = checks[checks.method.isin(CAUSAL_METHODS)]
-    order = causal.sort_values(["split", "k", "shortfall", "coverage"], ascending=[True, True, True, False])
+    first = "coverage_shortfall" if "coverage_shortfall" in causal else "shortfall"
+    order = causal.sort_values(["split", "k", first, "shortfall"], ascending=True)
     return order.groupby(["split", "k"], sort=False).head(1).reset_index(drop=True)
 
 

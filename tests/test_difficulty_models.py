@@ -167,7 +167,7 @@ def test_transfer_checks_measure_every_target_and_say_what_was_missed(study):
     data, preds, backbone, models = study
     splits = {"cal-P06": ("P06", ("P07", "P10"))}
     checks = transfer_checks(data, preds, models, splits, [10, 20])
-    assert set(checks.method) == {"std-cp", "mondrian", *CAUSAL_METHODS} and len(checks) == 2 * 5
+    assert set(checks.method) == {"std-cp", "mondrian", *CAUSAL_METHODS} and len(checks) == 2 * (2 + len(CAUSAL_METHODS))
     std = checks[checks.method == "std-cp"]
     assert np.allclose(std.radius_ratio, 1.0) and (std.coverage == std.std_coverage).all()
     assert ((checks.shortfall == 0) == checks.meets).all() and (checks.shortfall >= 0).all()

@@ -21,7 +21,7 @@ __all__ = ["METHOD_COLOURS", "ONLINE_COLOURS", "QUARTILE_LABELS", "method_label"
            "sigma_quartile_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure", "reported_figure"]
 
 #: Colour of each adaptive method (Table 3's rows).
-METHOD_COLOURS = {"std-cp": "0.45", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive",
+METHOD_COLOURS = {"std-cp": "0.45", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "weighted": "tab:cyan",
                   "stage1": "tab:purple",
                   "mondrian": "tab:blue", "oracle": "tab:green", "leaky": "tab:brown"}
 
