@@ -104,7 +104,9 @@ def focus_cell(splits, predictors, horizons, adaptive: pd.DataFrame | None = Non
     split, pred, k = ("cal-P06" if "cal-P06" in splits else splits[0],
                       "const-vel" if "const-vel" in predictors else predictors[0],
                       10 if 10 in horizons else horizons[0])
-    if adaptive is not None and adaptive.set_index(["split", "predictor", "k"]).loc[(split, pred, k), "note"].any():
+    notes = (adaptive.set_index(["split", "predictor", "k"]).loc[[(split, pred, k)], "note"].fillna("").astype(str)
+             if adaptive is not None else pd.Series([], dtype=str))
+    if notes.str.contains("no calibration anchors|no test anchors").any():
         raise ValueError(f"{pred} at k={k} has no anchors on one side of {split}: "
                          "pick other predictors/horizons for this notebook")
     return split, pred, k

@@ -180,6 +180,10 @@ def test_focus_cell_prefers_the_papers_cell_and_refuses_an_empty_one():
     assert summary.focus_cell(["cal-P10"], ["lightglue"], [20]) == ("cal-P10", "lightglue", 20)
     a = adaptive_rows()
     assert summary.focus_cell(SPLITS, ["const-vel"], HORIZONS, a) == ("cal-P06", "const-vel", 10)
+    # a note that is not about missing anchors (an unbounded weighted region) does not refuse the cell
+    a.loc[(a.split == "cal-P06") & (a.predictor == "const-vel") & (a.k == 10), "note"] = \
+        "weighted: unbounded region for 2 of 300 test frames"
+    assert summary.focus_cell(SPLITS, ["const-vel"], HORIZONS, a) == ("cal-P06", "const-vel", 10)
     a.loc[(a.split == "cal-P06") & (a.predictor == "const-vel") & (a.k == 10), "note"] = "no calibration anchors"
     with pytest.raises(ValueError, match="const-vel at k=10 has no anchors on one side of cal-P06"):
         summary.focus_cell(SPLITS, ["const-vel"], HORIZONS, a)

@@ -17,7 +17,10 @@ thing. The modules, one per page:
   score quartile, Table 2's caption, reported vs reproduced and the summary;
 - :mod:`egocp.plots.adaptive` (page 03): training curves, coverage and region radius by sigma
   quartile, the online (ACI) stream, the uncertainty tube, Table 3 against the paper; its
-  analyses and text are in :mod:`egocp.adaptive_summary`.
+  analyses and text are in :mod:`egocp.adaptive_summary`;
+- :mod:`egocp.plots.overview` (the index page): what ran, reported vs reproduced, the macros of
+  ``paper/tables/numbers.tex`` (:func:`~egocp.plots.overview.paper_numbers`) and the landing-page
+  summary.
 """
 
 from __future__ import annotations
