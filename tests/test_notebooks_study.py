@@ -97,8 +97,10 @@ def test_geo_notebook_runs_and_writes_table2(study):
     nb = study["nb"]["geo"]
     assert not notebook_errors(nb)
     geo = pd.read_csv(study["results"] / "geo_vs_euclidean.csv")
-    assert len(geo) == len(PREDICTORS) * len(HORIZONS) * 3
-    assert set(geo.score) == {"geodesic", "chordal", "vector"}
+    assert len(geo) == len(PREDICTORS) * len(HORIZONS) * 4
+    assert set(geo.score) == {"geodesic", "balanced", "chordal", "vector"}
+    cv = geo[geo.predictor == "const-vel"].set_index("score")
+    assert (cv.loc["geodesic", "radius_deg"] == 180.0).all() and (cv.loc["balanced", "radius_deg"] < 180.0).all()
     assert (geo[geo.score == "geodesic"].overlap_with_geodesic == 1.0).all()
     assert (geo.n_test > geo.n_cal).all()                       # two test participants, one calibration
     overlap = pd.read_csv(study["results"] / "geo_overlap.csv")
@@ -107,8 +109,8 @@ def test_geo_notebook_runs_and_writes_table2(study):
     assert (cv.overlap_rotation_only > 0.99).all()               # chordal is monotone in the angle
 
     rows = _body_rows((study["tables"] / "table2_geo_vs_euclidean.tex").read_text())
-    assert [r[1] for r in rows] == ["Geodesic", "Chordal", "Raw vector"] * len(PREDICTORS)
-    assert all(len(r) == 2 + 3 * len(HORIZONS) for r in rows)
+    assert [r[1] for r in rows] == ["Geodesic", "Geodesic, balanced", "Chordal", "Raw vector"] * len(PREDICTORS)
+    assert all(len(r) == 2 + 5 * len(HORIZONS) for r in rows)     # Cov., Q4, Overlap, Rot., Trans. per k
     for name in ("geo_overlap", "geo_displacement_quartiles"):
         assert (study["figures"] / f"{name}.png").is_file() and (study["figures"] / f"{name}.pdf").is_file()
 

@@ -57,7 +57,7 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
     assert gap.backend.str.contains("lightglue-aliked").any()  # real LightGlue (the default features), not a stand-in
 
     geo = pd.read_csv(quick_study["results"] / "geo_vs_euclidean.csv")
-    assert len(geo) == len(PREDICTORS) * len(HORIZONS) * 3
+    assert len(geo) == len(PREDICTORS) * len(HORIZONS) * 4          # geodesic, balanced, chordal, raw vector
     adaptive = pd.read_csv(quick_study["results"] / "adaptive.csv")
     assert len(adaptive) == len(ADAPTIVE_SPLITS) * len(PREDICTORS) * len(HORIZONS) * len(ADAPTIVE_METHODS)
     assert {"split", "predictor", "k", "method", "coverage", "q4_own", "q4_sigma"} <= set(adaptive.columns)
