@@ -172,7 +172,13 @@ def anchor_table(participants: dict, predictions: dict, ks=None, meta: dict | No
     table["role"] = np.where(table["order"] < n // 2, "calibration", "test")
     if guard:
         table["role"] = _guard_roles(table)
-    # rows grouped by predictor first, then participant and k (the tables' job order)
+    return _in_table_order(table, predictions, participants)
+
+
+def _in_table_order(table: pd.DataFrame, predictions, participants) -> pd.DataFrame:
+    """Rows grouped by predictor first, then participant and k (the tables' job order), each
+    cell in chronological order; columns :data:`ANCHOR_COLUMNS`."""
+    table = table.copy()
     table["_p"] = table["predictor"].map({p: j for j, p in enumerate(predictions)})
     table["_q"] = table["participant"].map({p: j for j, p in enumerate(participants)})
     table = table.sort_values(["_p", "_q", "k", "order"], kind="stable").drop(columns=["_p", "_q"])
@@ -375,8 +381,4 @@ def read_anchor_table(path, participants: dict, predictions: dict, ks=None, meta
     table = pd.read_parquet(path, engine="pyarrow")
     keep = (table["participant"].isin(list(participants)) & table["predictor"].isin(list(predictions))
             & (table["k"].isin(sorted(wanted_ks)) if wanted_ks is not None else True))
-    table = table[keep].copy()
-    table["_p"] = table["predictor"].map({p: j for j, p in enumerate(predictions)})
-    table["_q"] = table["participant"].map({p: j for j, p in enumerate(participants)})
-    table = table.sort_values(["_p", "_q", "k", "order"], kind="stable").drop(columns=["_p", "_q"])
-    return table[list(ANCHOR_COLUMNS)].reset_index(drop=True)
+    return _in_table_order(table[keep], predictions, participants)
