@@ -23,7 +23,7 @@ function                      what it gives
 :func:`backbone_report`       what the page prints about the backbone that ran
 :func:`training_configs`      the library's training hyper-parameters, batch size overridable
 :func:`model_rows`            the four difficulty regressors the page shows, with their labels
-:func:`training_table`        one row per regressor: rows, epochs, best epoch, best validation MSE
+:func:`training_table`        one row per regressor: rows, epochs, best epoch, loss, best validation loss
 :func:`undertrained`          the regressors whose early stopping never triggered, with a warning
 :func:`training_note`         what the page prints after training
 :func:`method_pivots`         every split and predictor of Table 3 as methods x horizons text
@@ -223,7 +223,8 @@ class ModelRow:
 
     @property
     def history(self) -> dict:
-        """``train_loss``, ``val_loss`` (per epoch, MSE of log scores) and ``best_epoch`` (0-based)."""
+        """``train_loss``, ``val_loss`` (per epoch: MSE of log scores, or the pinball loss of a
+        quantile regressor) and ``best_epoch`` (0-based)."""
         return self.regressor.history
 
 
@@ -250,11 +251,16 @@ def model_rows(models, backbone: str) -> list:
             ModelRow("leaky", f"Leaky, k={k} (ablation)", "54 features seeing poses up to i+k", "log score",
                      models.n_stage1, models.leaky[k])] + (
         [ModelRow("pooled", f"Kinematic, pooled ({len(models.pooled_from)} participants)", causal, "log score",
-                  models.n_pooled, models.pooled)] if getattr(models, "pooled", None) is not None else [])
+                  models.n_pooled, models.pooled)] if getattr(models, "pooled", None) is not None else []) + (
+        [ModelRow("quantile", f"Quantile regression ({len(models.quantile_from)} participants)", causal,
+                  f"{models.quantile.config.quantile:g}-quantile of log score (pinball loss)",
+                  models.n_pooled if models.pooled is not None else models.n_stage1, models.quantile)]
+        if getattr(models, "quantile", None) is not None else [])
 
 
 def training_table(rows) -> pd.DataFrame:
-    """One row per regressor: ``model, input, target, rows, epochs, best_epoch`` (0-based), ``best_val_mse``.
+    """One row per regressor: ``model, input, target, rows, epochs, best_epoch`` (0-based), ``loss``
+    (``mse`` or ``pinball``) and ``best_val_loss`` (the validation value of that loss).
 
     Parameters
     ----------
@@ -262,7 +268,8 @@ def training_table(rows) -> pd.DataFrame:
     """
     return pd.DataFrame([{"model": r.label, "input": r.input, "target": r.target, "rows": r.rows,
                           "epochs": len(r.history["val_loss"]), "best_epoch": r.history["best_epoch"],
-                          "best_val_mse": min(r.history["val_loss"])} for r in rows])
+                          "loss": r.regressor.config.loss, "best_val_loss": min(r.history["val_loss"])}
+                         for r in rows])
 
 
 def undertrained(rows) -> dict:

@@ -125,7 +125,8 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
                    "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
 
 #: Methods of the adaptive table, in display order.
-ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "pooled", "weighted", "stage1", "mondrian", "oracle", "leaky")
+ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
+                    "leaky")
 
 #: What each method is, for captions and the index page.
 METHOD_LABELS = {
@@ -133,6 +134,8 @@ METHOD_LABELS = {
     "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
     "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
     "pooled": "normalized CP, the kinematic sigma trained on the source and the participants no split uses",
+    "quantile": "normalized CP with sigma = the 0.9-quantile of the score regressed on kinematics (pinball loss; "
+                "conformalized quantile regression, Romano et al. 2019), on the pooled rows where there are some",
     "weighted": "weighted normalized CP for covariate shift (Tibshirani et al. 2019): the pooled (else kinematic) "
                 "sigma, calibration scores weighted by a classifier's estimate of dP_test/dP_cal from the features",
     "stage1": "normalized CP, sigma from Stage 1 (images at test time)",
@@ -273,6 +276,10 @@ def _method_region(method, cal, test, models, participants, backbone, alpha, sta
         if models.pooled is None:
             raise ValueError("the pooled method needs models trained with pooled_sources")
         sig_cal, sig_test = models.pooled.sigma(cal["feat"]), models.pooled.sigma(test["feat"])
+    elif method == "quantile":
+        if getattr(models, "quantile", None) is None:
+            raise ValueError("the quantile method needs models trained with a quantile_level")
+        sig_cal, sig_test = models.quantile.sigma(cal["feat"]), models.quantile.sigma(test["feat"])
     else:
         model = {"bridge": models.bridge, "kinematic": models.kinematic}[method]
         sig_cal, sig_test = model.sigma(cal["feat"]), model.sigma(test["feat"])
@@ -292,10 +299,10 @@ def _models_for(models, predictor: str):
 
 def available_methods(models) -> tuple:
     """:data:`ADAPTIVE_METHODS` that ``models`` can run: ``pooled`` only where the models
-    were trained with ``pooled_sources`` (every entry's, for one model set per predictor)."""
-    sets = models.values() if isinstance(models, dict) else [models]
-    pooled = all(getattr(m, "pooled", None) is not None for m in sets)
-    return tuple(m for m in ADAPTIVE_METHODS if m != "pooled" or pooled)
+    were trained with ``pooled_sources``, ``quantile`` only where with a ``quantile_level`` (every entry's, for one model set per predictor)."""
+    sets = list(models.values()) if isinstance(models, dict) else [models]
+    have = {name: all(getattr(m, name, None) is not None for m in sets) for name in ("pooled", "quantile")}
+    return tuple(m for m in ADAPTIVE_METHODS if have.get(m, True))
 
 
 def _check_methods(methods, backbone):

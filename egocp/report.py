@@ -485,7 +485,8 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
 
 #: The methods of Table 3 as its rows name them.
 METHOD_TEX = {"std-cp": "Std CP", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
-              "pooled": "Kinematic, pooled sources", "weighted": "Weighted (covariate shift)",
+              "pooled": "Kinematic, pooled sources",
+              "quantile": "Quantile regression", "weighted": "Weighted (covariate shift)",
               "stage1": "Stage 1 (images at test)", "mondrian": r"Mondrian on Bridge $\sigma$",
               "oracle": r"Oracle $\sigma=s$ (upper bound)", "leaky": "Kinematic, leaky (ablation)"}
 

@@ -2,7 +2,7 @@
 
 The targets (egocp issue 12, on the default synthetic data, const-vel, both splits, every k):
 
-* the best causal method (``bridge``, ``kinematic``, ``pooled`` or ``weighted``: no images,
+* the best causal method (``bridge``, ``kinematic``, ``pooled``, ``quantile`` or ``weighted``: no images,
   nothing from the future, no test score) covers at least :data:`OVERALL` of the test frames, at least :data:`QUARTILE_LOW`
   and at most :data:`QUARTILE_HIGH` in every quartile of its own sigma, with a mean region
   radius at most :data:`RADIUS_RATIO` times standard CP's;
@@ -26,7 +26,7 @@ QUARTILE_LOW = 0.85
 QUARTILE_HIGH = 0.97
 RADIUS_RATIO = 0.85
 #: Methods that need neither images at test time nor the future.
-CAUSAL_METHODS = ("bridge", "kinematic", "pooled", "weighted")
+CAUSAL_METHODS = ("bridge", "kinematic", "pooled", "quantile", "weighted")
 
 
 def _quartiles(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:

@@ -46,6 +46,27 @@ def test_training_is_deterministic_given_the_seed():
     assert not np.array_equal(a.predict_log(X[:100]), c.predict_log(X[:100]))
 
 
+def test_pinball_loss_learns_the_conditional_quantile():
+    # heteroscedastic noise: the 0.9-quantile is 1.2816 * spread(x) above the mean
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(6000, 3))
+    spread = 0.2 + 0.6 * (X[:, 0] > 0)
+    y = 0.5 * X[:, 1] + spread * rng.normal(size=len(X))
+    cfg = TrainConfig(hidden=(32,), max_epochs=60, patience=8, batch_size=256, loss="pinball", quantile=0.9)
+    q = train_regressor(X[:5000], y[:5000], cfg)
+    pred = q.predict_log(X[5000:])
+    held = y[5000:] <= pred
+    assert abs(held.mean() - 0.9) < 0.03
+    for side in (X[5000:, 0] > 0, X[5000:, 0] <= 0):   # conditional, not only marginal
+        assert abs(held[side].mean() - 0.9) < 0.07
+    mean = train_regressor(X[:5000], y[:5000], TrainConfig(hidden=(32,), max_epochs=60, patience=8, batch_size=256))
+    assert (y[5000:] <= mean.predict_log(X[5000:])).mean() < 0.65   # the MSE model targets the mean
+    with pytest.raises(ValueError, match="config.loss"):
+        train_regressor(X[:100], y[:100], TrainConfig(loss="l1"))
+    with pytest.raises(ValueError, match="config.quantile"):
+        train_regressor(X[:100], y[:100], TrainConfig(loss="pinball", quantile=1.0))
+
+
 def test_sigma_is_floored_never_dropped():
     X, y = toy()
     m = train_regressor(X, y - 50.0, FAST, sigma_floor=0.3)  # predictions near exp(-50)
@@ -118,6 +139,15 @@ def test_the_pooled_model_learns_from_participants_outside_the_splits(study):
                                   leaky_ks=())
     assert alone.pooled is None and "pooled" not in available_methods(alone)
     assert "pooled" not in available_methods({"const-vel": models, "other": alone})
+    # the quantile regressor learns from the same rows as pooled, with the pinball loss
+    assert models.quantile_from == ("P01", "P02") and models.quantile.config.loss == "pinball"
+    assert models.quantile.config.quantile == 0.9 and "quantile" in available_methods(models)
+    above = (models.quantile.sigma(feat) > models.pooled.sigma(feat)).mean()
+    assert above > 0.8   # the upper tail sits above the typical (geometric-mean) score
+    none = fit_difficulty_models(data["P01"], backbone, stage1_stride=6, stage1_config=FAST, bridge_config=FAST,
+                                 leaky_ks=(), quantile_level=None)
+    assert none.quantile is None and "quantile" not in available_methods(none)
+    assert alone.quantile_from == ("P01",)
 
 
 def test_models_are_trained_on_the_source_only(study):

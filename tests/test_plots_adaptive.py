@@ -65,9 +65,9 @@ def history(epochs=12, best=7) -> dict:
             (epochs - best - 1), "best_epoch": best}
 
 
-def model_row(label, epochs, max_epochs=60, rows=1000, batch=64):
+def model_row(label, epochs, max_epochs=60, rows=1000, batch=64, loss="mse"):
     reg = SimpleNamespace(history=history(epochs, best=epochs - 2),
-                          config=SimpleNamespace(max_epochs=max_epochs, val_fraction=0.2, batch_size=batch))
+                          config=SimpleNamespace(max_epochs=max_epochs, val_fraction=0.2, batch_size=batch, loss=loss))
     return summary.ModelRow(label.lower(), label, "features", "log score", rows, reg)
 
 
@@ -79,7 +79,7 @@ def test_training_figure_has_one_log_panel_per_model_with_the_best_epoch_marked(
     assert len(axes) == 2 and fig._suptitle.get_text() == "trained on P01"
     assert [ax.get_title() for ax in axes] == ["Stage 1\nemb", "Bridge\nkin"]
     assert all(ax.get_yscale() == "log" for ax in axes)
-    assert axes[0].get_ylabel() == "MSE of log score" and axes[1].get_ylabel() == ""
+    assert axes[0].get_ylabel() == "loss of log score (MSE; pinball for quantile)" and axes[1].get_ylabel() == ""
     labels = [t.get_text() for t in axes[1].get_legend().get_texts()]
     assert labels == ["train (dropout on)", "validation (last 20%)", "best epoch 6"]
     train = axes[1].lines[0]
@@ -225,10 +225,13 @@ def test_training_configs_override_only_the_batch_size():
 
 
 def test_training_table_and_the_undertrained_warning():
-    rows = [model_row("Stage 1", 60), model_row("Bridge", 20)]
+    rows = [model_row("Stage 1", 60), model_row("Bridge", 20), model_row("Quantile", 20, loss="pinball")]
     table = summary.training_table(rows)
-    assert list(table.columns) == ["model", "input", "target", "rows", "epochs", "best_epoch", "best_val_mse"]
-    assert list(table.epochs) == [60, 20] and list(table.best_epoch) == [58, 18]
+    assert list(table.columns) == ["model", "input", "target", "rows", "epochs", "best_epoch", "loss",
+                                   "best_val_loss"]
+    assert list(table.loss) == ["mse", "mse", "pinball"]
+    rows = rows[:2]
+    assert list(table.epochs) == [60, 20, 20] and list(table.best_epoch) == [58, 18, 18]
     late = summary.undertrained(rows)
     assert list(late) == ["Stage 1"]                                 # only the one that ran max_epochs
     assert "about 780 gradient steps on 1000 rows, batch 64" in late["Stage 1"]   # 60 * ceil(800 / 64)

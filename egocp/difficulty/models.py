@@ -54,6 +54,10 @@ class TrainConfig:
     patience: int = 8
     val_fraction: float = 0.2
     seed: int = 0
+    #: ``"mse"`` (the mean log score) or ``"pinball"`` (its ``quantile``-th conditional
+    #: quantile: quantile regression, Koenker & Bassett 1978).
+    loss: str = "mse"
+    quantile: float = 0.9
 
 
 def _mlp(in_dim: int, hidden, dropout: float) -> torch.nn.Sequential:
@@ -159,6 +163,25 @@ class DifficultyRegressor:
                    float("inf") if meta.get("sigma_ceiling") is None else float(meta["sigma_ceiling"]))
 
 
+def _loss_fn(config: TrainConfig):
+    """The training loss of ``config``: mean squared error, or the pinball (check) loss
+    ``mean(max(tau * r, (tau - 1) * r))`` of the residual ``r = y - f(x)`` at ``tau = quantile``,
+    whose minimiser is the conditional ``tau``-quantile."""
+    if config.loss == "mse":
+        return torch.nn.functional.mse_loss
+    if config.loss != "pinball":
+        raise ValueError(f"config.loss: expected 'mse' or 'pinball', got {config.loss!r}")
+    tau = float(config.quantile)
+    if not 0.0 < tau < 1.0:
+        raise ValueError(f"config.quantile: must be in (0, 1), got {config.quantile!r}")
+
+    def pinball(pred, target):
+        r = target - pred
+        return torch.maximum(tau * r, (tau - 1.0) * r).mean()
+
+    return pinball
+
+
 def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regressor",
                     sigma_floor: float | None = None, feature_names=None,
                     progress: bool = False) -> DifficultyRegressor:
@@ -180,7 +203,8 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
     Returns
     -------
     DifficultyRegressor
-        The weights of the epoch with the lowest validation loss.
+        The weights of the epoch with the lowest validation loss (``config.loss``: the mean
+        squared error, or the pinball loss of ``config.quantile``).
 
     Notes
     -----
@@ -189,6 +213,7 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
     """
     from tqdm.auto import tqdm
 
+    loss_fn = _loss_fn(config)
     X = np.asarray(X, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     if X.ndim != 2 or y.shape != (len(X),):
@@ -210,6 +235,11 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
     gen = torch.Generator().manual_seed(config.seed)
     torch.manual_seed(config.seed)
     net = _mlp(X.shape[1], config.hidden, config.dropout)
+    if config.loss == "pinball":
+        # the pinball loss's gradient has a fixed size per row, so from a zero output the net
+        # would spend its epochs walking towards the targets' level: start at their quantile
+        with torch.no_grad():
+            net[-1].bias.fill_(float(np.quantile(y[tr], config.quantile)))
     opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     Ztr, Ttr, Zva, Tva = Z[tr], T[tr], Z[va], T[va]
     # small training sets get smaller batches: at least ~64 gradient steps per epoch
@@ -223,13 +253,13 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
         for s in range(0, len(perm), batch):
             idx = perm[s: s + batch]
             opt.zero_grad()
-            loss = torch.nn.functional.mse_loss(net(Ztr[idx]), Ttr[idx])
+            loss = loss_fn(net(Ztr[idx]), Ttr[idx])
             loss.backward()
             opt.step()
             total += loss.item() * len(idx)
         net.eval()
         with torch.inference_mode():
-            val = float(torch.nn.functional.mse_loss(net(Zva), Tva))
+            val = float(loss_fn(net(Zva), Tva))
         history["train_loss"].append(total / len(perm))
         history["val_loss"].append(val)
         if val < best - 1e-6:

@@ -14,7 +14,12 @@
    (including the realised motion over the horizon), one model per horizon ``k``;
 5. with ``pooled_sources``, ``pooled``: the kinematic model trained on the source and further
    participants that no evaluation split uses (more kinds of head motion to learn from, so that
-   sigma transfers to participants it never saw).
+   sigma transfers to participants it never saw);
+6. ``quantile``: quantile regression of the log score (pinball loss at ``quantile_level``, 0.9
+   for the study's alpha = 0.1) on the kinematic features and the rows of ``pooled`` (of the
+   source alone where no pooled sources are given): normalized CP on ``s / exp(q(x))`` is then
+   the one-sided, multiplicative form of conformalized quantile regression (Romano et al.
+   2019), whose scale follows the upper tail of the score rather than its typical size.
 
 Every regressor is trained on the same rows: every ``stage1_stride``-th source anchor in time
 order (images are the expensive part), with the same chronological tail as validation, so
@@ -25,7 +30,7 @@ statistics come from the source participant; the sigma floor is
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -61,6 +66,9 @@ class DifficultyModels:
         The kinematic model trained on the source and the ``pooled_sources`` participants
         (None where none were given); ``pooled_from`` lists them, ``n_pooled`` counts its
         training rows.
+    quantile : DifficultyRegressor or None
+        Quantile regression (pinball loss) of the log score on the kinematic features, on the
+        rows of ``pooled`` (or the source's); ``quantile_from`` lists the participants.
     backbone_name : str
         Which image backbone Stage 1 saw (``dinov2-vits14`` or ``image-stats``).
     source : str
@@ -90,6 +98,8 @@ class DifficultyModels:
     pooled: DifficultyRegressor | None = None
     pooled_from: tuple = ()
     n_pooled: int = 0
+    quantile: DifficultyRegressor | None = None
+    quantile_from: tuple = ()
 
 
 def _source_arrays(participant: Participant, k: int, predictions: dict | None = None):
@@ -137,7 +147,8 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
                           stage1_config: TrainConfig = TrainConfig(),
                           bridge_config: TrainConfig = TrainConfig(hidden=(64, 32)),
                           leaky_ks=(10, 20, 30), progress: bool = False, predictions: dict | None = None,
-                          predictor: str | None = None, pooled_sources=()) -> DifficultyModels:
+                          predictor: str | None = None, pooled_sources=(),
+                          quantile_level: float | None = 0.9) -> DifficultyModels:
     """Train Stage 1, the Bridge and the comparison models on one source participant.
 
     Parameters
@@ -165,6 +176,9 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
         Further training participants for the ``pooled`` kinematic model (every
         ``stage1_stride``-th anchor of each, appended after the source's); they must not be in
         any evaluation split. ``predictions``, where given, must cover their videos too.
+    quantile_level : float or None
+        Level of the ``quantile`` model (fixed in advance: ``1 - alpha`` of the study); None
+        trains none.
 
     Returns
     -------
@@ -206,8 +220,19 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
                                  bridge_config, sigma_floor=floor, progress=progress)
         pooled.kind = "pooled"
         pooled_from, n_pooled = (participant.id, *[p.id for p in extra]), len(s_all)
+        q_feats, q_scores = np.concatenate([b[1] for b in blocks]), s_all
+    else:
+        q_feats, q_scores = feats[sub], scores[sub]
+    quantile, quantile_from = None, ()
+    if quantile_level is not None:
+        q_config = replace(bridge_config, loss="pinball", quantile=float(quantile_level))
+        quantile = BridgeModel.fit(q_feats, np.log(np.maximum(q_scores, floor)), q_config, sigma_floor=floor,
+                                   progress=progress)
+        quantile.kind = f"quantile-{float(quantile_level):g}"
+        quantile_from = pooled_from or (participant.id,)
     return DifficultyModels(stage1, bridge, kinematic, leaky, backbone.name, participant.id, floor,
-                            int(k), len(scores), len(sub), predictor or "const-vel", pooled, pooled_from, n_pooled)
+                            int(k), len(scores), len(sub), predictor or "const-vel", pooled, pooled_from, n_pooled,
+                            quantile, quantile_from)
 
 
 def fit_models_by_predictor(participant: Participant, backbone, predictions: dict, own_scores: bool = True,

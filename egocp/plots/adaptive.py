@@ -21,7 +21,8 @@ __all__ = ["METHOD_COLOURS", "ONLINE_COLOURS", "QUARTILE_LABELS", "method_label"
            "sigma_quartile_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure", "reported_figure"]
 
 #: Colour of each adaptive method (Table 3's rows).
-METHOD_COLOURS = {"std-cp": "0.45", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "weighted": "tab:cyan",
+METHOD_COLOURS = {"std-cp": "0.45", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "quantile": "gold",
+                  "weighted": "tab:cyan",
                   "stage1": "tab:purple",
                   "mondrian": "tab:blue", "oracle": "tab:green", "leaky": "tab:brown"}
 
@@ -46,7 +47,8 @@ def training_figure(histories: dict, title: str):
     ----------
     histories : dict of str to dict
         ``{panel title: history}``; a history holds ``train_loss`` and ``val_loss`` (sequences of
-        length E, the MSE of log scores per epoch) and ``best_epoch`` (0-based).
+        length E, the loss of log scores per epoch: MSE, or the pinball loss of a quantile
+        regressor) and ``best_epoch`` (0-based).
     title : str
         The figure's title.
 
@@ -69,7 +71,7 @@ def training_figure(histories: dict, title: str):
         ax.set_xlabel("epoch")
         ax.set_title(label, fontsize=9)
         ax.legend(fontsize=7)
-    axes[0].set_ylabel("MSE of log score")
+    axes[0].set_ylabel("loss of log score (MSE; pinball for quantile)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig
