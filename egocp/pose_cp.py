@@ -11,13 +11,13 @@ radius from split CP (``q_hat``; ``q_hat * sigma`` for normalized CP; the bin's 
 for Mondrian CP). For exchangeable calibration and test pairs and fixed weights, at least
 ``1 - alpha`` of test true poses lie in their regions on average.
 
-=============  =========================================================  ==================
-score          ``score(T, T_hat)``                                        region extents
-=============  =========================================================  ==================
-``geodesic``   ``sqrt(w_rot theta^2 + w_trans ||c - c_hat||^2)``          degrees, units
-``chordal``    ``sqrt(w_rot ||R - R_hat||_F^2 + w_trans ||c - c_hat||^2)``  degrees, units
-``vector``     ``sqrt(w_rot ||q - q_hat||^2 + w_trans ||t - t_hat||^2)``    none (refused)
-=============  =========================================================  ==================
+============  =============================================================  ================
+score         ``score(T, T_hat)``                                            region extents
+============  =============================================================  ================
+geodesic      ``sqrt(w_rot theta^2 + w_trans ||c - c_hat||^2)``              degrees, units
+chordal       ``sqrt(w_rot ||R - R_hat||_F^2 + w_trans ||c - c_hat||^2)``    degrees, units
+vector        ``sqrt(w_rot ||q - q_hat||^2 + w_trans ||t - t_hat||^2)``      none (refused)
+============  =============================================================  ================
 
 ``theta`` is the rotation angle in radians, ``c`` the camera centre (scene units), ``q, t``
 the stored world-to-camera quaternion and translation (see :mod:`egocp.geometry.scores`).
