@@ -12,6 +12,8 @@ REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 TUM_GT = REAL / "tum_fr1_xyz_groundtruth.txt"
 TUM_EST = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt"
 KITTI_GT = REAL / "kitti_00_groundtruth.txt"
+TUM_FR2_GT = REAL / "tum_fr2_desk_groundtruth.txt"
+TUM_FR2_EST = REAL / "tum_fr2_desk_orbslam_estimate.txt"
 
 
 def need(path: Path) -> Path:

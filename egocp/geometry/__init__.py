@@ -4,6 +4,7 @@ Torch twins of the same functions (differentiable, any device) live in
 :mod:`egocp.geometry.torch`.
 """
 
+from .align import ALIGN_METHODS, Alignment, align, alignment_hint
 from .scores import SCORE_KINDS, balanced_rotation_weight, euclidean_score, geodesic_score, radius_to_extent, score
 from .se3 import Poses, compose, relative_pose, se3_exp, se3_log, se3_power
 from .so3 import (
@@ -39,6 +40,10 @@ __all__ = [
     "se3_log",
     "se3_exp",
     "se3_power",
+    "align",
+    "alignment_hint",
+    "Alignment",
+    "ALIGN_METHODS",
     "ORTHONORMAL_TOL",
     "QUAT_NORM_TOL",
 ]
