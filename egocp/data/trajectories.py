@@ -9,12 +9,19 @@ Formats exactly as the ecosystem writes them (evo's conventions):
 
 Readers refuse malformed lines with the file and line number, normalise quaternions within
 1e-3 (refused beyond), project near-rotations (KITTI prints 7 digits) onto SO(3) within
-1e-6 and keep duplicate timestamps as they are. Writers write to a temporary file and
+1e-6 and keep duplicate timestamps as they are. Text is UTF-8 (a byte-order mark at the
+start is accepted; undecodable bytes are refused with the file and line); numbers must be
+plain decimal or scientific (``1.5``, ``-2e-3``): Python's ``float`` also takes ``1_0`` and
+non-ASCII digits, which no trajectory tool writes, so those are refused with file and line;
+``nan``/``inf`` are refused as non-finite. A file without a single pose (empty, or only
+comments) is refused, naming the file. The other formats (EuRoC, Aria MPS, generic CSV) are
+in :mod:`egocp.data.formats`, built on the same helpers. Writers write to a temporary file and
 rename, so an interrupted write never leaves half a file.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,23 +64,78 @@ class Trajectory:
         return Trajectory(self.timestamps[idx], self.poses[idx])
 
 
+#: A plain decimal or scientific number (ASCII digits only, no ``_``), or nan/inf (which
+#: parse, to be refused as non-finite with their line).
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|nan|inf|infinity)",
+                     re.IGNORECASE)
+
+
+def _decode_error(path: Path, exc: UnicodeDecodeError) -> ValueError:
+    """The ValueError for a file that is not UTF-8, naming the file and the line of the bad byte."""
+    where = ""
+    try:
+        data = path.read_bytes()
+        data.decode("utf-8-sig")
+    except UnicodeDecodeError as first:     # the exact byte: count the newlines before it
+        where = ":" + str(data.count(b"\n", 0, first.start) + 1)
+        exc = first
+    except OSError:
+        pass
+    return ValueError(f"{path}{where}: not UTF-8 text ({exc.reason} at byte {exc.start}); "
+                      "save the file as UTF-8")
+
+
+def _text_lines(path: Path):
+    """Yield ``(line number, line)`` of a UTF-8 text file (a leading BOM is dropped).
+
+    Raises
+    ------
+    ValueError
+        Naming the file and line where the bytes are not UTF-8.
+    """
+    try:
+        with open(path, encoding="utf-8-sig") as fh:
+            yield from enumerate(fh, start=1)
+    except UnicodeDecodeError as exc:
+        raise _decode_error(path, exc) from None
+
+
+def _no_poses(path: Path) -> ValueError:
+    return ValueError(f"{path}: no poses (the file is empty or holds only comments and blank lines)")
+
+
+def _parse_number(token: str, path: Path, no: int, what: str = "") -> float:
+    """``float(token)`` for a plain decimal/scientific number; anything else refused with file:line."""
+    if _NUMBER.fullmatch(token) is None:
+        col = f" in column {what}" if what else ""
+        raise ValueError(f"{path}:{no}: not a plain decimal number{col}: {token[:40]!r}")
+    return float(token)
+
+
 def _numeric_lines(path: Path, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of ``width`` floats and their 1-based line numbers; comments/blank skipped."""
+    """Rows of ``width`` floats and their 1-based line numbers; comments/blank skipped.
+
+    Raises
+    ------
+    ValueError
+        ``path:line:`` for a row of another width, a token that is not a plain number or a
+        non-finite value; ``path:`` for undecodable text or a file without a single row.
+    """
     rows, line_no = [], []
-    with open(path, encoding="utf-8") as fh:
-        for no, line in enumerate(fh, start=1):
-            text = line.strip()
-            if not text or text.startswith("#"):
-                continue
-            parts = text.replace(",", " ").split()
-            if len(parts) != width:
-                raise ValueError(f"{path}:{no}: expected {width} values, got {len(parts)}: {text[:80]!r}")
-            try:
-                vals = [float(p) for p in parts]
-            except ValueError:
-                raise ValueError(f"{path}:{no}: not a number in {text[:80]!r}") from None
-            rows.append(vals)
-            line_no.append(no)
+    for no, line in _text_lines(path):
+        text = line.strip()
+        if not text or text.startswith("#"):
+            continue
+        parts = text.replace(",", " ").split()
+        if len(parts) != width:
+            raise ValueError(f"{path}:{no}: expected {width} values, got {len(parts)}: {text[:80]!r}")
+        for p in parts:
+            if _NUMBER.fullmatch(p) is None:
+                raise ValueError(f"{path}:{no}: not a plain decimal number {p[:40]!r} in {text[:80]!r}")
+        rows.append([float(p) for p in parts])
+        line_no.append(no)
+    if not rows:
+        raise _no_poses(path)
     arr = np.array(rows, dtype=np.float64).reshape(-1, width)
     lines = np.array(line_no, dtype=np.int64)
     bad = ~np.isfinite(arr).all(axis=1)
@@ -81,6 +143,19 @@ def _numeric_lines(path: Path, width: int) -> tuple[np.ndarray, np.ndarray]:
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{path}:{lines[i]}: non-finite value in pose")
     return arr, lines
+
+
+def _unit_quat_rotations(q_wxyz: np.ndarray, path: Path, lines: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) from w-first quaternions read from ``path``.
+
+    Normalised where ``|1 - ||q||| <= 1e-3``; refused beyond with ``path:line`` and the norm.
+    """
+    norm = np.linalg.norm(q_wxyz, axis=1)
+    bad = ~(np.abs(1.0 - norm) <= QUAT_NORM_TOL)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{path}:{lines[i]}: quaternion norm {norm[i]:.6g} is outside 1 +- {QUAT_NORM_TOL:g}")
+    return _unit_quat_to_matrix(q_wxyz / norm[:, None])
 
 
 def read_tum(path) -> Trajectory:
@@ -98,19 +173,14 @@ def read_tum(path) -> Trajectory:
     Raises
     ------
     ValueError
-        Naming the file and line of a malformed row or a quaternion whose norm is outside
-        ``1 +- 1e-3``.
+        Naming the file and line of a malformed row (wrong width, not a plain number,
+        non-finite) or a quaternion whose norm is outside ``1 +- 1e-3``; naming the file of
+        text that is not UTF-8 or holds no pose.
     """
     path = Path(path)
     arr, lines = _numeric_lines(path, 8)
-    q_xyzw = arr[:, 4:8]
-    norm = np.linalg.norm(q_xyzw, axis=1)
-    bad = np.abs(1.0 - norm) > QUAT_NORM_TOL
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{path}:{lines[i]}: quaternion norm {norm[i]:.6g} is outside 1 +- {QUAT_NORM_TOL:g}")
-    q_wxyz = np.roll(q_xyzw / norm[:, None], 1, axis=1)
-    return Trajectory(arr[:, 0], Poses(_unit_quat_to_matrix(q_wxyz), arr[:, 1:4], validate=False))
+    q_wxyz = np.roll(arr[:, 4:8], 1, axis=1)
+    return Trajectory(arr[:, 0], Poses(_unit_quat_rotations(q_wxyz, path, lines), arr[:, 1:4], validate=False))
 
 
 def _project_to_so3(R: np.ndarray, path: Path, lines: np.ndarray) -> np.ndarray:
@@ -138,6 +208,13 @@ def read_kitti(path, timestamps=None) -> Trajectory:
     -------
     Trajectory
         Rotations projected onto SO(3) (the files print 7 digits; refused beyond 1e-6).
+
+    Raises
+    ------
+    ValueError
+        Naming the file and line of a malformed row (wrong width, not a plain number,
+        non-finite) or a matrix that is not a rotation; naming the file of text that is not
+        UTF-8 or holds no pose.
     """
     path = Path(path)
     arr, lines = _numeric_lines(path, 12)
