@@ -1,0 +1,583 @@
+"""Trajectory file formats, format detection and one reader for them all.
+
+:func:`read_trajectory` reads any of :data:`FORMATS` into a :class:`Trajectory`
+(timestamps in seconds or frame numbers, camera-to-world :class:`~egocp.geometry.Poses`);
+:func:`detect_format` tells the format from the file's first line where that is
+unambiguous. The conventions, as each ecosystem writes its files:
+
+=========  ==========================  ==================  ============  ==========  ===================
+format     layout                      pose direction      units         quaternion  timestamps
+=========  ==========================  ==================  ============  ==========  ===================
+``tum``    ``t tx ty tz qx qy qz qw``  camera-to-world     metres        x, y, z, w  seconds
+           a line, ``#`` comments
+``kitti``  12 values a line: the row-  camera-to-world     metres        (matrix)    none: frame index
+           major 3x4 ``[R | t]``                                                     0..N-1
+``euroc``  CSV, header ``#timestamp    body-to-world       metres        w, x, y, z  nanoseconds (read
+           [ns], p_RS_R_x [m], ...,    (``T_RS``: sensor                             as seconds)
+           q_RS_w [], ...``; 17        S = IMU body, R =
+           columns (ground truth) or   world)
+           8 (pose only)
+``aria``   Project Aria MPS            device-to-world     metres        x, y, z, w  ``tracking_timestamp_us``,
+           ``closed_loop_trajectory``  ``T_world_device``                            device clock, µs (read
+           ``.csv``, 28 named columns                                                as seconds)
+``csv``    any delimited table with a  camera-to-world     the file's    chosen      chosen column and
+           header; columns chosen by                                     columns     ``time_unit``, or
+           name (read_csv_poses)                                                     frame index
+``epic``   EPIC-Fields JSON (one       stored world-to-    COLMAP's      w, x, y, z  frame number
+           video)                      camera, read as     (arbitrary
+                                       camera-to-world     per video)
+=========  ==========================  ==================  ============  ==========  ===================
+
+Notes per format:
+
+* EuRoC MAV (``state_groundtruth_estimate0/data.csv``, ``vicon0/data.csv``): ``p_RS_R`` is
+  the position of the sensor body S in the world R and ``q_RS`` the rotation from S to R,
+  so a row is a body-to-world pose with the body's position as centre. The body is the IMU,
+  not a camera: a camera's pose needs the extrinsics ``T_BS`` of the dataset's
+  ``sensor.yaml``. Columns are found by name (a trailing unit in brackets is ignored), so
+  the 17-column ground truth and the 8-column pose files read alike; the header is required.
+* Aria MPS (``closed_loop_trajectory.csv``): the pose of the *device* frame (Aria's
+  device frame, not the RGB camera's) in the world; columns found by name in any order;
+  ``graph_uid`` (a string) names the world frame a row is expressed in: a file mixing
+  several is refused unless one is chosen (``read_aria(path, graph_uid=...)``). The other
+  columns (UTC time, velocities, gravity, ``quality_score``, ECEF pose) are read past.
+* Timestamps given in integer nanoseconds or microseconds are converted to seconds exactly
+  rounded (``1403636579763555584`` ns becomes the float nearest ``1403636579.763555584``),
+  never through a float of the raw count (which loses up to 128 ns).
+
+Every reader refuses malformed input with the file and line (``path:line: ...``): a row of
+the wrong width, a value that is not a plain decimal or scientific number (``1_0``, which
+Python's ``float`` accepts, is refused), a non-finite value, a quaternion whose norm is
+outside ``1 +- 1e-3`` (normalised within it). Text is UTF-8 (a leading byte-order mark is
+accepted; other bytes are refused naming the file and line); a file without a single pose is
+refused naming the file.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from decimal import Decimal
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry import Poses
+from .epic_fields import read_epic_video
+from .trajectories import (
+    _NUMBER,
+    Trajectory,
+    _no_poses,
+    _text_lines,
+    _unit_quat_rotations,
+    read_kitti,
+    read_tum,
+)
+
+__all__ = ["FORMATS", "TIME_UNITS", "CSV_ROLES", "read_trajectory", "detect_format", "read_euroc",
+           "read_aria", "read_csv_poses", "read_epic", "parse_columns"]
+
+#: The formats :func:`read_trajectory` knows ("auto": :func:`detect_format`).
+FORMATS = ("auto", "tum", "kitti", "euroc", "aria", "csv", "epic")
+
+#: Time units of a ``csv`` timestamp column: the power of ten per second.
+TIME_UNITS = {"s": 0, "ms": 3, "us": 6, "ns": 9}
+
+#: The roles a ``csv`` column can take: time (optional), camera centre, quaternion w-x-y-z.
+CSV_ROLES = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
+
+_POSE_ROLES = ("x", "y", "z", "qw", "qx", "qy", "qz")
+
+#: EuRoC's column names (without their units) for each role.
+_EUROC_COLUMNS = {"t": "timestamp", "x": "p_RS_R_x", "y": "p_RS_R_y", "z": "p_RS_R_z",
+                  "qw": "q_RS_w", "qx": "q_RS_x", "qy": "q_RS_y", "qz": "q_RS_z"}
+
+#: Aria MPS closed-loop trajectory column names for each role.
+_ARIA_COLUMNS = {"t": "tracking_timestamp_us", "x": "tx_world_device", "y": "ty_world_device",
+                 "z": "tz_world_device", "qw": "qw_world_device", "qx": "qx_world_device",
+                 "qy": "qy_world_device", "qz": "qz_world_device"}
+
+#: A trailing unit such as `` [m]`` or `` []`` in a header name.
+_UNIT = re.compile(r"\s*\[[^\]]*\]\s*$")
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+
+
+# --- tables with a header -----------------------------------------------------------------
+
+
+def _delimiter(header: str) -> str | None:
+    """The delimiter a header line uses: comma, tab or semicolon, else whitespace (None)."""
+    for d in (",", "\t", ";"):
+        if d in header:
+            return d
+    return None
+
+
+def _split(text: str, delim: str | None) -> list[str]:
+    return [p.strip() for p in text.split(delim)] if delim else text.split()
+
+
+def _header_names(text: str) -> tuple[list[str], str | None]:
+    """Column names of a header line (a leading ``#`` dropped) and its delimiter."""
+    delim = _delimiter(text)
+    names = _split(text, delim)
+    if names:
+        names[0] = names[0].lstrip("#").strip()
+    return names, delim
+
+
+def _column_hits(names: list[str], wanted: str) -> list[int]:
+    """Indices of the header entries named ``wanted`` (exactly, else without a ``[unit]``)."""
+    hits = [i for i, n in enumerate(names) if n == wanted]
+    return hits or [i for i, n in enumerate(names) if _UNIT.sub("", n) == wanted]
+
+
+def _column_index(hits: list[int], names: list[str], wanted: str, path: Path, no: int, fmt: str) -> int:
+    if len(hits) > 1:
+        raise ValueError(f"{path}:{no}: column {wanted!r} appears {len(hits)} times in the header")
+    if not hits:
+        have = ", ".join(names)
+        raise ValueError(f"{path}:{no}: the {fmt} header has no column {wanted!r} "
+                         f"(its columns: {have[:400]})")
+    return hits[0]
+
+
+def _read_table(path: Path, wanted: Mapping[str, str], fmt: str, text_roles=(), optional=()):
+    """Columns of a delimited text table with a header, picked by name.
+
+    Parameters
+    ----------
+    wanted : mapping role -> column name
+    text_roles : roles kept as strings (all others must be plain numbers)
+    optional : roles whose column may be absent (left out of the result)
+
+    Returns
+    -------
+    cols : dict role -> list of str (the raw cells)
+    names : dict role -> column name as in the header
+    lines : numpy.ndarray of int, the 1-based line of each row
+    """
+    header_no, idx, delim, ncol, header = None, {}, None, 0, []
+    cols: dict[str, list[str]] = {}
+    lines: list[int] = []
+    for no, line in _text_lines(path):
+        text = line.strip()
+        if not text:
+            continue
+        if header_no is None:
+            names, delim = _header_names(text)
+            if all(_NUMBER.fullmatch(n) for n in names):
+                raise ValueError(f"{path}:{no}: expected the {fmt} header line naming the columns, "
+                                 f"got a row of numbers: {text[:80]!r}")
+            for role, name in wanted.items():
+                hits = _column_hits(names, name)
+                if hits or role not in optional:
+                    idx[role] = _column_index(hits, names, name, path, no, fmt)
+            header_no, ncol, header = no, len(names), names
+            cols = {role: [] for role in idx}
+            continue
+        if text.startswith("#"):
+            continue
+        parts = _split(text, delim)
+        if len(parts) != ncol:
+            raise ValueError(f"{path}:{no}: expected {ncol} values (as the header on line "
+                             f"{header_no}), got {len(parts)}: {text[:80]!r}")
+        for role, i in idx.items():
+            cols[role].append(parts[i])
+        lines.append(no)
+    if not lines:
+        raise _no_poses(path)
+    line_arr = np.array(lines, dtype=np.int64)
+    for role, i in idx.items():
+        if role in text_roles:
+            continue
+        for tok, no in zip(cols[role], lines):
+            if _NUMBER.fullmatch(tok) is None:
+                raise ValueError(f"{path}:{no}: not a plain decimal number in column "
+                                 f"{header[i]!r}: {tok[:40]!r}")
+    return cols, {role: header[i] for role, i in idx.items()}, line_arr
+
+
+def _floats(tokens: list[str], name: str, path: Path, lines: np.ndarray) -> np.ndarray:
+    arr = np.array([float(t) for t in tokens], dtype=np.float64)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{path}:{lines[i]}: non-finite value {tokens[i]!r} in column {name!r}")
+    return arr
+
+
+def _seconds(tokens: list[str], power: int, name: str, path: Path, lines: np.ndarray) -> np.ndarray:
+    """Timestamps in units of ``10**-power`` s as float seconds, correctly rounded."""
+    if power == 0:
+        return _floats(tokens, name, path, lines)
+    scale = 10 ** power
+    out = np.empty(len(tokens), dtype=np.float64)
+    for k, tok in enumerate(tokens):
+        if _INTEGER.fullmatch(tok):
+            out[k] = int(tok) / scale                 # int / int: correctly rounded
+        else:
+            out[k] = float(Decimal(tok).scaleb(-power))
+    bad = ~np.isfinite(out)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{path}:{lines[i]}: non-finite value {tokens[i]!r} in column {name!r}")
+    return out
+
+
+def _trajectory(cols, names, lines, path: Path, power: int | None) -> Trajectory:
+    """Build the trajectory from the role columns (quaternion w-x-y-z, centre x-y-z)."""
+    vals = {r: _floats(cols[r], names[r], path, lines) for r in _POSE_ROLES}
+    q_wxyz = np.column_stack([vals["qw"], vals["qx"], vals["qy"], vals["qz"]])
+    c = np.column_stack([vals["x"], vals["y"], vals["z"]])
+    R = _unit_quat_rotations(q_wxyz, path, lines)
+    if "t" in cols:
+        ts = _seconds(cols["t"], power or 0, names["t"], path, lines)
+    else:
+        ts = np.arange(len(lines), dtype=np.float64)
+    return Trajectory(ts, Poses(R, c, validate=False))
+
+
+# --- the readers ----------------------------------------------------------------------------
+
+
+def read_euroc(path) -> Trajectory:
+    """Read a EuRoC MAV pose CSV (``state_groundtruth_estimate0/data.csv`` or ``vicon0/data.csv``).
+
+    The header ``#timestamp [ns], p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [],
+    q_RS_x [], q_RS_y [], q_RS_z [], ...`` is required (17 columns in the ground truth, 8 in
+    pose-only files; other columns are read past).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Trajectory
+        Timestamps in seconds (from integer nanoseconds, correctly rounded); body-to-world
+        poses (the IMU body S in the world R): ``R = R(q_RS)``, centre ``p_RS_R`` in metres.
+
+    Raises
+    ------
+    ValueError
+        ``path:line:`` for a missing header or column, a row of the wrong width, a value that
+        is not a plain number or not finite, a quaternion norm outside ``1 +- 1e-3``;
+        ``path:`` for text that is not UTF-8 or holds no pose.
+    """
+    path = Path(path)
+    cols, names, lines = _read_table(path, _EUROC_COLUMNS, "EuRoC")
+    return _trajectory(cols, names, lines, path, TIME_UNITS["ns"])
+
+
+def read_aria(path, graph_uid: str | None = None) -> Trajectory:
+    """Read a Project Aria MPS ``closed_loop_trajectory.csv``.
+
+    Columns are found by name, in any order: ``tracking_timestamp_us``,
+    ``tx_world_device``, ``ty_world_device``, ``tz_world_device``, ``qx_world_device``,
+    ``qy_world_device``, ``qz_world_device``, ``qw_world_device`` and (where present)
+    ``graph_uid``; the others of the 28 are read past.
+
+    Parameters
+    ----------
+    path : str or Path
+    graph_uid : str, optional
+        Keep only the rows of this world frame. Default: all rows, which must then share one
+        ``graph_uid`` (poses of different world frames cannot be compared).
+
+    Returns
+    -------
+    Trajectory
+        Timestamps in seconds of the device clock (from ``tracking_timestamp_us``, correctly
+        rounded); device-to-world poses ``T_world_device`` (centre in metres).
+
+    Raises
+    ------
+    ValueError
+        ``path:line:`` for a missing column, a row of the wrong width, a value that is not a
+        plain number or not finite, a quaternion norm outside ``1 +- 1e-3``, rows of more
+        than one ``graph_uid`` without a choice (the values and their counts are listed);
+        ``path:`` for text that is not UTF-8, holds no pose, or no row of ``graph_uid``.
+    """
+    path = Path(path)
+    wanted = {**_ARIA_COLUMNS, "graph": "graph_uid"}
+    cols, names, lines = _read_table(path, wanted, "Aria MPS", text_roles=("graph",),
+                                     optional=("graph",))
+    if "graph" in cols:
+        uids = np.array(cols.pop("graph"), dtype=object)
+        names.pop("graph")
+        if graph_uid is not None:
+            keep = np.flatnonzero(uids == graph_uid)
+            if len(keep) == 0:
+                seen = ", ".join(sorted(set(uids))[:5])
+                raise ValueError(f"{path}: no row has graph_uid {graph_uid!r} (the file has: {seen})")
+            cols = {r: [v[i] for i in keep] for r, v in cols.items()}
+            lines = lines[keep]
+        else:
+            values, first, counts = np.unique(uids, return_index=True, return_counts=True)
+            if len(values) > 1:
+                order = np.argsort(first)
+                desc = ", ".join(f"{values[i]!r} ({counts[i]} rows)" for i in order[:5])
+                raise ValueError(
+                    f"{path}:{lines[first[order[1]]]}: the rows are in {len(values)} world frames "
+                    f"(graph_uid {desc}); choose one with read_aria(path, graph_uid=...)")
+    elif graph_uid is not None:
+        raise ValueError(f"graph_uid: {path} has no graph_uid column to select {graph_uid!r} by")
+    return _trajectory(cols, names, lines, path, TIME_UNITS["us"])
+
+
+def parse_columns(columns) -> dict[str, str]:
+    """The column mapping of a ``csv`` file: role -> column name.
+
+    Parameters
+    ----------
+    columns : mapping or str
+        ``{"t": "timestamp", "x": "tx", ...}`` or the same as a string
+        ``"t=timestamp,x=tx,y=ty,z=tz,qw=qw,qx=qx,qy=qy,qz=qz"`` (roles in any order, spaces
+        around names ignored). Roles: :data:`CSV_ROLES`; ``x y z qw qx qy qz`` are required,
+        ``t`` is optional (without it the poses are timed by row index).
+
+    Returns
+    -------
+    dict
+        Role -> column name, in :data:`CSV_ROLES` order.
+
+    Raises
+    ------
+    ValueError
+        Naming ``columns``: an unknown or repeated role, a missing required role, an empty
+        name, one column given to two roles, an entry without ``=``.
+
+    Examples
+    --------
+    >>> parse_columns("qw=w, qx=x_q, qy=y_q, qz=z_q, x=px, y=py, z=pz")["qw"]
+    'w'
+    """
+    if isinstance(columns, str):
+        spec: dict[str, str] = {}
+        for entry in columns.split(","):
+            if not entry.strip():
+                continue
+            role, eq, name = entry.partition("=")
+            role = role.strip()
+            if not eq:
+                raise ValueError(f"columns: expected role=column entries, got {entry.strip()!r} "
+                                 f"(roles: {', '.join(CSV_ROLES)})")
+            if role in spec:
+                raise ValueError(f"columns: role {role!r} given twice")
+            spec[role] = name.strip()
+    elif isinstance(columns, Mapping):
+        spec = {str(k).strip(): v for k, v in columns.items()}
+    else:
+        raise ValueError(f"columns: expected a mapping or a 'role=column,...' string, "
+                         f"got {type(columns).__name__}")
+    unknown = [r for r in spec if r not in CSV_ROLES]
+    if unknown:
+        raise ValueError(f"columns: unknown role {unknown[0]!r} (roles: {', '.join(CSV_ROLES)})")
+    missing = [r for r in _POSE_ROLES if r not in spec]
+    if missing:
+        raise ValueError(f"columns: no column given for {', '.join(missing)} "
+                         f"(required: {', '.join(_POSE_ROLES)}; t optional)")
+    for role, name in spec.items():
+        if not isinstance(name, str) or not name.strip():
+            raise ValueError(f"columns: role {role!r} needs a column name, got {name!r}")
+    by_name: dict[str, str] = {}
+    for role in CSV_ROLES:
+        if role in spec:
+            name = spec[role].strip()
+            if name in by_name:
+                raise ValueError(f"columns: column {name!r} given for both {by_name[name]} and {role}")
+            by_name[name] = role
+    return {role: spec[role].strip() for role in CSV_ROLES if role in spec}
+
+
+def read_csv_poses(path, columns, time_unit: str = "s") -> Trajectory:
+    """Read camera-to-world poses from a delimited table with a header, columns chosen by name.
+
+    The first non-blank line is the header (a leading ``#`` is dropped); its delimiter
+    (comma, else tab, else semicolon, else whitespace) splits every row; later ``#`` lines
+    are comments. A name matches a header entry exactly, or with the entry's trailing unit in
+    brackets left out (``p_x`` matches ``p_x [m]``).
+
+    Parameters
+    ----------
+    path : str or Path
+    columns : mapping or str
+        Role -> column name, see :func:`parse_columns`: ``x y z`` the camera centre,
+        ``qw qx qy qz`` the camera-to-world rotation as a quaternion, ``t`` (optional) the
+        time. A world-to-camera file reads as ``Trajectory(t, poses.inverse())`` after this.
+    time_unit : {"s", "ms", "us", "ns"}
+        Unit of the ``t`` column; converted to seconds (integer counts correctly rounded).
+
+    Returns
+    -------
+    Trajectory
+        Timestamps in seconds (or row indices 0..N-1 without ``t``); poses with centres in
+        the file's units.
+
+    Raises
+    ------
+    ValueError
+        Naming ``columns`` or ``time_unit`` for a bad spec; ``path:line:`` for a missing
+        column, a row of the wrong width, a value that is not a plain number or not finite,
+        a quaternion norm outside ``1 +- 1e-3``; ``path:`` for text that is not UTF-8 or
+        holds no pose.
+    """
+    path = Path(path)
+    spec = parse_columns(columns)
+    if time_unit not in TIME_UNITS:
+        raise ValueError(f"time_unit: expected one of {', '.join(TIME_UNITS)}, got {time_unit!r}")
+    cols, names, lines = _read_table(path, spec, "CSV")
+    return _trajectory(cols, names, lines, path, TIME_UNITS[time_unit])
+
+
+def read_epic(path) -> Trajectory:
+    """One EPIC-Fields video file as a trajectory timed by frame number.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``<video id>.json`` (see :func:`egocp.data.read_epic_video`).
+
+    Returns
+    -------
+    Trajectory
+        Timestamps: the registered frame numbers (float, gaps kept); camera-to-world poses
+        in the reconstruction's COLMAP units.
+    """
+    video = read_epic_video(path)
+    return Trajectory(video.frames.astype(np.float64), video.poses)
+
+
+# --- detection and the one entry point ---------------------------------------------------------
+
+_ARIA_MARKERS = frozenset({"tracking_timestamp_us", "tx_world_device", "qw_world_device"})
+
+
+def _header_kind(names: list[str]) -> str | None:
+    """``aria``/``euroc`` for a header naming their columns (even some: the reader then says
+    which column is missing), else None."""
+    plain = {_UNIT.sub("", n) for n in names}
+    if plain & _ARIA_MARKERS or any(n.endswith("_world_device") for n in plain):
+        return "aria"
+    if "p_RS_R_x" in plain or "q_RS_w" in plain:
+        return "euroc"
+    return None
+
+
+def detect_format(path) -> str:
+    """The format of a trajectory file, told from its first line where unambiguous.
+
+    Rules, on the first non-blank line (``#`` comment lines skipped, except a EuRoC header):
+
+    * the file starts with ``{`` (after a BOM and whitespace): ``epic`` (EPIC-Fields JSON);
+    * a header naming ``tracking_timestamp_us`` or a ``*_world_device`` column: ``aria``;
+    * a header naming ``p_RS_R_x`` or ``q_RS_w`` (EuRoC writes it as a ``#`` line):
+      ``euroc``;
+    * 8 plain numbers: ``tum``; 12 plain numbers: ``kitti``.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    str
+        One of ``tum``, ``kitti``, ``euroc``, ``aria``, ``epic``.
+
+    Raises
+    ------
+    ValueError
+        Naming the file (and line) where the format is ambiguous (another header: pass
+        ``--format csv`` with ``--columns``; another count of numbers, or an 8-number line
+        whose first value is too large for seconds, as headerless EuRoC rows in nanoseconds:
+        pass ``--format``), where the file holds no pose or is not UTF-8 text.
+    """
+    path = Path(path)
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if head.startswith(b"\xef\xbb\xbf"):
+        head = head[3:]
+    if head.lstrip().startswith(b"{"):
+        return "epic"
+    choices = "pass --format with one of tum, kitti, euroc, aria, csv, epic"
+    for no, line in _text_lines(path):
+        text = line.strip()
+        if not text:
+            continue
+        if text.startswith("#"):
+            kind = _header_kind(_header_names(text)[0])
+            if kind is not None:
+                return kind
+            continue                                   # a comment (TUM writes them)
+        parts = text.replace(",", " ").split()
+        if all(_NUMBER.fullmatch(p) for p in parts):
+            if len(parts) == 8:
+                if abs(float(parts[0])) >= 1e12:
+                    raise ValueError(
+                        f"{path}:{no}: 8 numbers but the first ({parts[0]}) is too large for TUM "
+                        f"seconds (nanoseconds?); {choices} (csv with --columns and a time unit)")
+                return "tum"
+            if len(parts) == 12:
+                return "kitti"
+            raise ValueError(f"{path}:{no}: cannot tell the format from a line of {len(parts)} "
+                             f"numbers (TUM has 8, KITTI 12; EuRoC and Aria files need their "
+                             f"header line); {choices}")
+        kind = _header_kind(_header_names(text)[0])
+        if kind is not None:
+            return kind
+        raise ValueError(f"{path}:{no}: a header that is neither Aria MPS nor EuRoC: "
+                         f"{text[:80]!r}; pass --format csv with --columns naming the columns")
+    raise _no_poses(path)
+
+
+def read_trajectory(path, fmt: str = "auto", columns=None, time_unit: str | None = None) -> Trajectory:
+    """Read a trajectory file of any of :data:`FORMATS`.
+
+    Parameters
+    ----------
+    path : str or Path
+    fmt : {"auto", "tum", "kitti", "euroc", "aria", "csv", "epic"}
+        ``auto``: :func:`detect_format`, or ``csv`` where ``columns`` is given.
+    columns : mapping or str, optional
+        The ``csv`` column mapping (:func:`parse_columns`); only for ``csv``.
+    time_unit : {"s", "ms", "us", "ns"}, optional
+        Unit of the ``csv`` time column (default seconds); only for ``csv`` (the other
+        formats fix their units, see the module docstring).
+
+    Returns
+    -------
+    Trajectory
+        Timestamps in seconds (frame numbers for ``kitti``, ``epic`` and an untimed
+        ``csv``); camera-to-world poses (body/device-to-world for ``euroc``/``aria``).
+
+    Raises
+    ------
+    ValueError
+        Naming ``fmt``, ``columns`` or ``time_unit`` where they do not fit together; the
+        reader's errors (``path:line: ...``) otherwise.
+    """
+    if fmt not in FORMATS:
+        raise ValueError(f"fmt: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    path = Path(path)
+    if fmt == "auto":
+        fmt = "csv" if columns is not None else detect_format(path)
+    if fmt != "csv":
+        if columns is not None:
+            raise ValueError(f"columns: only for the csv format, not {fmt} ({path})")
+        if time_unit is not None:
+            raise ValueError(f"time_unit: only for the csv format; {fmt} fixes its own unit ({path})")
+    if fmt == "tum":
+        return read_tum(path)
+    if fmt == "kitti":
+        return read_kitti(path)
+    if fmt == "euroc":
+        return read_euroc(path)
+    if fmt == "aria":
+        return read_aria(path)
+    if fmt == "epic":
+        return read_epic(path)
+    if columns is None:
+        raise ValueError(f"columns: the csv format needs the column mapping, e.g. "
+                         f"'t=timestamp,x=tx,y=ty,z=tz,qw=qw,qx=qx,qy=qy,qz=qz' ({path})")
+    return read_csv_poses(path, columns, time_unit or "s")
