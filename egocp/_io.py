@@ -1,17 +1,73 @@
 """Atomic file writes: nothing is ever left half-written.
 
 Every writer in egocp goes through :func:`atomic_write`: the content is written to a
-temporary file in the destination folder, which is then renamed over the destination (a
-rename within one file system is atomic), and removed if anything fails.
+temporary file in the destination folder (``.<name>.<8 random characters><suffix>``, from
+:func:`tempfile.mkstemp`), flushed to disk (``fsync``), then renamed over the destination
+(a rename within one file system is atomic), and the folder is synced so that the rename
+itself survives a crash. The temporary file is removed if anything fails.
+
+- An existing destination keeps its permission bits; a new file gets ``0o644``.
+- A destination that is a symbolic link stays a link: the file it points to is replaced
+  (the temporary file is made beside the link's final target).
+- A process killed between ``mkstemp`` and the rename leaves its temporary file behind;
+  :func:`clean_stale_temps` removes such orphans once they are old enough that no live
+  writer can still own them.
 """
 
 from __future__ import annotations
 
 import os
+import re
+import stat
 import tempfile
+import time
+import warnings
 from pathlib import Path
 
-__all__ = ["atomic_write", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "STALE_TEMP_AGE_S", "NEW_FILE_MODE"]
+
+#: Permission bits of a file that :func:`atomic_write` creates.
+NEW_FILE_MODE = 0o644
+
+#: Age (seconds since the last modification) from which :func:`clean_stale_temps` treats a
+#: temporary file as an orphan: far longer than any single write of egocp takes.
+STALE_TEMP_AGE_S = 3600.0
+
+
+def _fsync_file(path: str) -> None:
+    """Flush a written file's data to disk (opened again: writers get a path, not a handle)."""
+    fd = os.open(path, os.O_RDWR if os.name == "nt" else os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Sync a folder's entry table (makes a rename durable) where the OS allows it.
+
+    POSIX systems open a directory read-only for that; Windows cannot (and does not need
+    to), and some file systems refuse: those cases are skipped, the rename itself is done.
+    """
+    if os.name == "nt" or not hasattr(os, "O_DIRECTORY"):
+        return
+    try:
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _destination(path: Path) -> Path:
+    """The file to replace: ``path`` itself, or the final target of a symbolic link."""
+    if path.is_symlink():
+        return Path(os.path.realpath(path))
+    return path
 
 
 def atomic_write(path, write, suffix: str = ".tmp") -> Path:
@@ -20,27 +76,111 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
     Parameters
     ----------
     path : str or Path
-        Destination (its folder is created).
+        Destination (its folder is created). If it is a symbolic link, the link is kept and
+        the file it resolves to is replaced.
     write : callable
         Writes the content to the temporary path it is given.
     suffix : str
         Suffix of the temporary name (some writers, such as ``numpy.savez``, need theirs).
+
+    Returns
+    -------
+    Path
+        ``path`` as given.
+
+    Notes
+    -----
+    The temporary file is ``fsync``-ed before the rename and the folder after it, so that
+    after a power loss the destination holds either the old or the new content, never an
+    empty or partial file. The destination's permission bits are kept when it exists
+    (``NEW_FILE_MODE`` otherwise): ``mkstemp`` creates ``0o600`` files, which would silently
+    make a shared results folder unreadable to others.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    dest = _destination(path)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        mode = stat.S_IMODE(os.stat(dest).st_mode)
+    except FileNotFoundError:
+        mode = NEW_FILE_MODE
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=suffix, dir=dest.parent)
     os.close(fd)
     try:
         write(Path(tmp))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
+        _fsync_file(tmp)
+        os.chmod(tmp, mode)
+        os.replace(tmp, dest)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    _fsync_dir(dest.parent)
     return path
 
 
 def atomic_write_text(path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def _temp_name_pattern(suffix: str) -> re.Pattern:
+    # mkstemp(prefix=".<name>.", suffix=suffix): 8 characters of [a-z0-9_] in between
+    return re.compile(r"\..+\.[a-z0-9_]{8}" + re.escape(suffix))
+
+
+def clean_stale_temps(folder, suffix: str = ".tmp", older_than_s: float = STALE_TEMP_AGE_S,
+                      now: float | None = None) -> list[Path]:
+    """Remove the orphan temporary files that :func:`atomic_write` left in ``folder``.
+
+    A writer killed before its rename leaves ``.<name>.<8 random characters><suffix>``
+    behind. Only such names are considered (a real file never starts with a dot in
+    egocp's folders), only regular files (never a link or a folder), only directly in
+    ``folder`` (not below it), and only files last modified at least ``older_than_s``
+    seconds ago: a temporary file of a write still in progress is younger than that and
+    is left alone.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder to clean; a missing folder has nothing to clean.
+    suffix : str
+        The ``suffix`` the writers passed to :func:`atomic_write` (``".tmp"`` by default,
+        ``".npz"`` for prediction cache entries).
+    older_than_s : float
+        Minimum age in seconds (>= 0).
+    now : float, optional
+        The current time (``time.time()``); for tests.
+
+    Returns
+    -------
+    list of Path
+        The files removed. A file that cannot be removed (permissions) is reported with a
+        :class:`UserWarning` and kept.
+    """
+    older_than_s = float(older_than_s)
+    if not older_than_s >= 0:
+        raise ValueError(f"older_than_s: must be a number >= 0, got {older_than_s!r}")
+    if not suffix:
+        raise ValueError("suffix: must not be empty (it tells temporary files from real ones)")
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    pattern = _temp_name_pattern(suffix)
+    now = time.time() if now is None else float(now)
+    removed = []
+    for entry in os.scandir(folder):
+        if not pattern.fullmatch(entry.name):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if not stat.S_ISREG(st.st_mode) or now - st.st_mtime < older_than_s:
+                continue
+            os.unlink(entry.path)
+        except FileNotFoundError:  # another process cleaned or renamed it meanwhile
+            continue
+        except OSError as exc:
+            warnings.warn(f"clean_stale_temps: cannot remove the orphan temporary file {entry.path} ({exc})",
+                          UserWarning, stacklevel=2)
+            continue
+        removed.append(Path(entry.path))
+    return removed
