@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from .geometry.scores import radius_to_extent
-from .geometry.validation import as_scores, as_sigma, check_alpha
+from .geometry.validation import as_scores, as_sigma, check_alpha, check_int, normalized_scores
 
 __all__ = [
     "alpha_fraction",
@@ -87,10 +87,12 @@ def conformal_rank(n: int, alpha) -> int:
     >>> conformal_rank(9, 0.1), conformal_rank(29, 0.1), conformal_rank(8, 0.1)
     (9, 27, 9)
     """
-    if int(n) != n or n < 1:
-        raise ValueError(f"n: need at least one calibration score, got {n!r}")
+    try:
+        n = check_int(n, "n", minimum=1)
+    except ValueError:
+        raise ValueError(f"n: need a whole number >= 1 of calibration scores, got {n!r}") from None
     a = alpha_fraction(alpha)
-    num = (int(n) + 1) * (a.denominator - a.numerator)
+    num = (n + 1) * (a.denominator - a.numerator)
     return -(-num // a.denominator)
 
 
@@ -194,6 +196,8 @@ class SplitCP:
             Calibration non-conformity scores (finite).
         sigma : array_like, shape (n,), optional
             Per-frame difficulty scale (finite, > 0): normalized CP on ``scores / sigma``.
+            A sigma so small that ``score / sigma`` overflows is refused as a bad sigma
+            (the message names ``sigma`` and the frame), not as a bad score.
         bins : array_like, shape (n,), optional
             Per-frame bin labels: Mondrian CP, one threshold per label.
 
@@ -204,9 +208,10 @@ class SplitCP:
         """
         s = as_scores(scores, "scores")
         n = len(s)
-        self.normalized_ = sigma is not None
-        if self.normalized_:
-            s = s / as_sigma(sigma, n, "sigma")
+        normalized = sigma is not None
+        if normalized:
+            s = normalized_scores(s, as_sigma(sigma, n, "sigma"), "sigma")
+        self.normalized_ = normalized
         self.n_cal_ = n
         if bins is None:
             self.q_hat_ = conformal_quantile(s, self.alpha)
@@ -267,7 +272,7 @@ class SplitCP:
         elif bins is not None:
             size = len(np.asarray(bins))
         elif n is not None:
-            size = int(n)
+            size = check_int(n, "n", minimum=0)
         if self.q_by_bin_ is None:
             base = np.asarray(self.q_hat_) if size is None else np.full(size, self.q_hat_)
         else:
@@ -284,7 +289,15 @@ class SplitCP:
                 raise ValueError(f"bins: label {bad!r} at index {i} was not in the "
                                  f"calibration bins {sorted(self.q_by_bin_)}")
         if sigma is not None:
-            base = base * as_sigma(sigma, size, "sigma")
+            sig = as_sigma(sigma, size, "sigma")
+            with np.errstate(over="ignore"):
+                radius = base * sig
+            bad = np.isfinite(base) & ~np.isfinite(radius)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"sigma: too large at index {i}: the radius q_hat * sigma = "
+                                 f"{float(base[i])!r} * {float(sig[i])!r} overflows")
+            base = radius
         return base
 
     def covers(self, scores, sigma=None, bins=None) -> np.ndarray:
@@ -348,8 +361,7 @@ def quantile_bins(values, n_bins: int = 4, name: str = "strata") -> np.ndarray:
     numpy.ndarray of int, shape (N,)
     """
     v = as_scores(values, name)
-    if int(n_bins) != n_bins or n_bins < 1:
-        raise ValueError(f"n_bins: expected a positive integer, got {n_bins!r}")
+    n_bins = check_int(n_bins, "n_bins", minimum=1)
     order = np.argsort(v, kind="stable")
     rank = np.empty(len(v), dtype=np.int64)
     rank[order] = np.arange(len(v))
@@ -363,6 +375,7 @@ def fit_bin_edges(values, n_bins: int = 4) -> np.ndarray:
     applied to test frames, so that bins are defined before any test outcome is seen.
     """
     v = as_scores(values, "values")
+    n_bins = check_int(n_bins, "n_bins", minimum=1)
     return np.quantile(v, np.arange(1, n_bins) / n_bins)
 
 
@@ -391,13 +404,14 @@ def stratified_coverage(covered, strata, n_bins: int = 4) -> pd.DataFrame:
         One row per bin with columns ``bin`` (1 = lowest, ``n_bins`` = top), ``n``,
         ``n_covered``, ``coverage``, ``lo``, ``hi`` (the stratifier's range in the bin).
     """
+    n_bins = check_int(n_bins, "n_bins", minimum=1)
     c = np.asarray(covered).astype(bool)
     v = as_scores(strata, "strata")
     if c.shape != v.shape:
         raise ValueError(f"mismatched lengths: covered={c.shape[0] if c.ndim else 0}, strata={len(v)}")
     b = quantile_bins(v, n_bins)
     rows = []
-    for i in range(int(n_bins)):
+    for i in range(n_bins):
         m = b == i
         k = int(m.sum())
         rows.append({

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .geometry.validation import as_scores, as_sigma, check_alpha
+from .geometry.validation import as_scores, as_sigma, check_alpha, check_int, check_real, normalized_scores
 
 __all__ = ["AdaptiveCI", "ACIResult", "rolling_coverage", "aci_error_bound"]
 
@@ -55,6 +55,13 @@ class AdaptiveCI:
         scores first, then the stream's); otherwise the calibration scores stay fixed and
         only ``alpha_t`` adapts.
 
+    Raises
+    ------
+    ValueError
+        Naming the argument: ``alpha`` or ``gamma`` not a real number (a string, a bool),
+        ``alpha`` outside (0, 1), ``gamma`` not finite and > 0, ``window`` not a positive
+        integer.
+
     Examples
     --------
     >>> aci = AdaptiveCI(alpha=0.1, gamma=0.01).calibrate(np.arange(100.0))
@@ -64,15 +71,19 @@ class AdaptiveCI:
     """
 
     def __init__(self, alpha: float = 0.1, gamma: float = 0.005, window: int | None = None):
-        check_alpha(alpha)
-        if not (np.isfinite(gamma) and gamma > 0):
+        a = check_real(alpha, "alpha")
+        check_alpha(a)
+        g = check_real(gamma, "gamma")
+        if not g > 0:
             raise ValueError(f"gamma: must be finite and > 0, got {gamma!r}")
-        if window is not None and (int(window) != window or window < 1):
-            raise ValueError(f"window: must be a positive integer, got {window!r}")
-        self.alpha = float(alpha)
-        self.gamma = float(gamma)
-        self.window = None if window is None else int(window)
-        self.alpha_t = float(alpha)
+        try:
+            w = None if window is None else check_int(window, "window", minimum=1)
+        except ValueError:
+            raise ValueError(f"window: must be a positive integer (or None), got {window!r}") from None
+        self.alpha = a
+        self.gamma = g
+        self.window = w
+        self.alpha_t = a
 
     def calibrate(self, scores) -> "AdaptiveCI":
         """Start the buffer with calibration scores (shape (n,), finite, n >= 1)."""
@@ -109,17 +120,34 @@ class AdaptiveCI:
         Parameters
         ----------
         score : float
-            The frame's realised score (known once its true pose arrives).
+            The frame's realised score (known once its true pose arrives): a finite real
+            number, as :meth:`run` accepts.
         sigma : float
-            Difficulty scale for normalized ACI (the buffer holds ``score / sigma``).
+            Difficulty scale for normalized ACI (finite, > 0; the buffer holds
+            ``score / sigma``, which must be finite too).
 
         Returns
         -------
         bool
             Whether the frame was covered.
+
+        Raises
+        ------
+        ValueError
+            Naming ``score`` or ``sigma`` (not a real number, not finite, ``sigma <= 0``, or
+            a ``sigma`` so small that ``score / sigma`` overflows). The state (``alpha_t``,
+            the buffer) is left unchanged: a bad frame never corrupts later thresholds.
         """
         self._check()
-        s = float(score) / float(sigma)
+        s = _scalar(score, "score")
+        sig = _scalar(sigma, "sigma")
+        if not sig > 0:
+            raise ValueError(f"sigma: must be finite and > 0, got {sigma!r} (floor sigma instead of dropping "
+                             "the frame)")
+        return self._step(float(normalized_scores(np.array([s]), np.array([sig]), "sigma")[0]))
+
+    def _step(self, s: float) -> bool:
+        """One validated, normalized score: test coverage, adapt, update the buffer."""
         covered = s <= self.threshold()
         self.alpha_t += self.gamma * (self.alpha - (0.0 if covered else 1.0))
         if self.window is not None:
@@ -146,12 +174,24 @@ class AdaptiveCI:
         """
         s = as_scores(scores, "scores")
         sig = np.ones(len(s)) if sigma is None else as_sigma(sigma, len(s), "sigma")
+        self._check()
+        ratio = normalized_scores(s, sig, "sigma")   # the whole stream is checked before any update
         thr, cov, lev = np.empty(len(s)), np.empty(len(s), dtype=bool), np.empty(len(s))
         for t in range(len(s)):
             lev[t] = self.alpha_t
             thr[t] = self.threshold() * sig[t]
-            cov[t] = self.update(s[t], sig[t])
+            cov[t] = self._step(float(ratio[t]))
         return ACIResult(thr, cov, lev)
+
+
+def _scalar(x, name: str) -> float:
+    """One finite real number (a float, an int, a numpy scalar or 0-d array), else a
+    ``ValueError`` naming ``name``."""
+    if isinstance(x, np.ndarray):
+        if x.shape not in ((), (1,)):
+            raise ValueError(f"{name}: expected one number, got an array of shape {x.shape}")
+        x = x.reshape(()).item()
+    return check_real(x, name)
 
 
 def rolling_coverage(covered, window: int) -> np.ndarray:
@@ -170,9 +210,8 @@ def rolling_coverage(covered, window: int) -> np.ndarray:
     c = np.asarray(covered, dtype=np.float64)
     if c.ndim != 1:
         raise ValueError(f"covered: expected a 1-D array, got shape {c.shape}")
-    if int(window) != window or window < 1:
-        raise ValueError(f"window: must be a positive integer, got {window!r}")
+    window = check_int(window, "window", minimum=1)
     csum = np.concatenate([[0.0], np.cumsum(c)])
     t = np.arange(1, len(c) + 1)
-    lo = np.maximum(0, t - int(window))
+    lo = np.maximum(0, t - window)
     return (csum[t] - csum[lo]) / (t - lo)

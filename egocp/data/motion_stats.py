@@ -39,6 +39,7 @@ import pandas as pd
 
 from ..conformal import SplitCP, stratified_coverage
 from ..geometry import Poses, compose, geodesic_score, relative_pose, rotation_angle, se3_power
+from ..geometry.validation import check_int
 from .model import Participant, Video
 from .trajectories import Trajectory, read_tum
 
@@ -164,6 +165,7 @@ def motion_statistics(source, fps: float = DEFAULT_FPS, horizons=(10, 20, 30),
     dict
         The statistics of the module table, pooled over all videos.
     """
+    ks = [check_int(k, "horizons", minimum=1) for k in horizons]
     videos, unit = as_videos(source, fps, length_unit_mm, max_gap)
     ang, lin = [], []
     for v in videos:
@@ -178,8 +180,7 @@ def motion_statistics(source, fps: float = DEFAULT_FPS, horizons=(10, 20, 30),
     for name, x in (("angular", ang), ("linear", lin)):
         for label, q in (("median", 0.5), ("p90", 0.9), ("p99", 0.99)):
             out[f"{name}_{label}"] = _q(x, q)
-    for k in horizons:
-        k = int(k)
+    for k in ks:
         rot, cen = [], []
         for v in videos:
             idx, pred, true = _const_vel_pairs(v, k)
@@ -233,10 +234,13 @@ def displacement_coverage(source, k: int = 10, alpha: float = 0.1, n_splits: int
         One row per bin: ``bin`` (1 slowest), ``coverage`` (mean over splits), ``n`` (test
         anchors per split), ``marginal`` (mean test coverage), ``n_anchors``.
     """
+    k = check_int(k, "k", minimum=1)
+    n_splits = check_int(n_splits, "n_splits", minimum=1)
+    n_bins = check_int(n_bins, "n_bins", minimum=1)
     videos, unit = as_videos(source, fps, length_unit_mm)
     scores, disp = [], []
     for v in videos:
-        idx, pred, true = _const_vel_pairs(v, int(k))
+        idx, pred, true = _const_vel_pairs(v, k)
         if idx.size:
             mm = lambda p: Poses(p.R, p.c * unit, validate=False)  # noqa: E731
             scores.append(geodesic_score(mm(true), mm(pred)))
@@ -245,9 +249,9 @@ def displacement_coverage(source, k: int = 10, alpha: float = 0.1, n_splits: int
         raise ValueError(f"source: too few const-vel anchors at k={k} for a split-CP coverage by quartile")
     s, d = np.concatenate(scores), np.concatenate(disp)
     rng = np.random.default_rng(seed)
-    cov, marg = np.zeros((int(n_splits), int(n_bins))), np.zeros(int(n_splits))
+    cov, marg = np.zeros((n_splits, n_bins)), np.zeros(n_splits)
     n_test = 0
-    for r in range(int(n_splits)):
+    for r in range(n_splits):
         perm = rng.permutation(len(s))
         cal, test = perm[: len(s) // 2], perm[len(s) // 2:]
         covered = SplitCP(alpha=alpha).calibrate(s[cal]).covers(s[test])
@@ -255,5 +259,5 @@ def displacement_coverage(source, k: int = 10, alpha: float = 0.1, n_splits: int
         cov[r] = table["coverage"].to_numpy()
         marg[r] = covered.mean()
         n_test = len(test)
-    return pd.DataFrame({"bin": np.arange(1, int(n_bins) + 1), "coverage": cov.mean(0),
-                         "n": n_test // int(n_bins), "marginal": marg.mean(), "n_anchors": len(s)})
+    return pd.DataFrame({"bin": np.arange(1, n_bins + 1), "coverage": cov.mean(0),
+                         "n": n_test // n_bins, "marginal": marg.mean(), "n_anchors": len(s)})

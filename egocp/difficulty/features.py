@@ -80,6 +80,7 @@ import numpy as np
 from ..data.model import Video
 from ..geometry import Poses, relative_pose, rotation_angle, se3_log
 from ..geometry.kernels import relative_twist_at
+from ..geometry.validation import check_int
 from ..predictors.const_vel import extrapolate_constant_velocity
 
 __all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "WINDOWS", "kinematic_features", "leaky_features"]
@@ -278,8 +279,10 @@ def kinematic_features(video: Video, anchors=None, leaky: bool = False, k: int =
         raise ValueError(f"anchors: expected a 1-D integer array of frame numbers, got {anchors.dtype} "
                          f"{anchors.shape}")
     anchors = anchors.astype(np.int64)
-    if int(k) != k or k < 1:
-        raise ValueError(f"k: the look-ahead of the leaky variant must be a positive integer, got {k!r}")
+    try:
+        k = check_int(k, "k", minimum=1)
+    except ValueError:
+        raise ValueError(f"k: the look-ahead of the leaky variant must be a positive integer, got {k!r}") from None
     n_anchor = len(anchors)
     out = np.zeros((n_anchor, N_FEATURES))
     n_hist = np.zeros(n_anchor, dtype=np.int64)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .se3 import Poses
-from .validation import check_weight
+from .validation import check_int, check_weight
 
 __all__ = ["geodesic_score", "euclidean_score", "radius_to_extent", "balanced_rotation_weight", "SCORE_KINDS"]
 
@@ -94,7 +94,8 @@ def geodesic_score(true: Poses, pred: Poses, w_rot: float = 1.0, w_trans: float 
     w_trans : float
         Weight of the squared centre distance (scene units^-2 times score units squared).
     chunk : int
-        Pairs per kernel chunk (memory stays at the output plus O(chunk)).
+        Pairs per kernel chunk (a positive integer; memory stays at the output plus
+        O(chunk)).
 
     Returns
     -------
@@ -103,6 +104,7 @@ def geodesic_score(true: Poses, pred: Poses, w_rot: float = 1.0, w_trans: float 
     """
     n = _check_pair(true, pred)
     w_rot, w_trans = check_weight(w_rot, "w_rot"), check_weight(w_trans, "w_trans")
+    chunk = check_int(chunk, "chunk", minimum=1)
     out = np.empty(n)
     if n == 0:
         return out

@@ -6,6 +6,10 @@ so that a user can find the offending frame in their own data. Nothing is ever d
 
 from __future__ import annotations
 
+import math
+import numbers
+import operator
+
 import numpy as np
 
 #: Largest allowed entry of ``|R^T R - I|`` for a matrix to count as a rotation.
@@ -156,3 +160,92 @@ def check_weight(w, name: str) -> float:
     if not np.isfinite(w) or w < 0:
         raise ValueError(f"{name}: must be finite and >= 0, got {w!r}")
     return w
+
+
+def check_int(value, name: str, minimum: int | None = None) -> int:
+    """An integer argument (a count, a horizon, a size) as a Python ``int``.
+
+    Accepted: any integer (``int``, numpy integers, ``numbers.Integral``) and a float
+    whose value is a whole number (``10.0``). Refused with a :class:`ValueError` that
+    names ``name``: ``bool`` (``True`` is not a count), strings (``"3"``), fractional or
+    non-finite numbers (``2.5`` is never silently truncated to 2) and anything else.
+
+    Parameters
+    ----------
+    value : object
+        The argument as the caller passed it.
+    name : str
+        Argument name used in the message.
+    minimum : int, optional
+        Smallest allowed value (for example 1 for a horizon ``k``).
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> check_int(10.0, "k", minimum=1)
+    10
+    >>> check_int(2.5, "k")
+    Traceback (most recent call last):
+    ...
+    ValueError: k: must be an integer, got 2.5
+    """
+    out = None
+    if not isinstance(value, (bool, np.bool_, str, bytes)):
+        if isinstance(value, numbers.Integral):
+            out = int(value)
+        elif isinstance(value, (float, np.floating)):
+            f = float(value)
+            if math.isfinite(f) and f.is_integer():
+                out = int(f)
+        else:
+            try:
+                out = operator.index(value)   # a 0-d integer array, other __index__ types
+            except TypeError:
+                out = None
+    if out is None:
+        raise ValueError(f"{name}: must be an integer, got {value!r}")
+    if minimum is not None and out < minimum:
+        raise ValueError(f"{name}: must be an integer >= {minimum}, got {value!r}")
+    return out
+
+
+def check_real(value, name: str) -> float:
+    """A real-number argument as a finite ``float``, or a :class:`ValueError` naming ``name``.
+
+    ``bool`` and strings are refused (``True`` or ``"abc"`` is never a step size); so are
+    NaN and infinities, and anything ``float()`` cannot read.
+    """
+    ok = not isinstance(value, (bool, np.bool_, str, bytes))
+    f = math.nan
+    if ok:
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            ok = False
+    if not ok:
+        raise ValueError(f"{name}: must be a real number, got {value!r}")
+    if not math.isfinite(f):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return f
+
+
+def normalized_scores(scores: np.ndarray, sigma: np.ndarray, name: str = "sigma") -> np.ndarray:
+    """``scores / sigma`` for already validated arrays, refusing a ratio that overflows.
+
+    A ``sigma`` so small that ``score / sigma`` is no longer a finite float (for example
+    ``1e3 / 1e-307``) is a bad sigma, not a bad score: the message names ``name`` and the
+    first such frame.
+    """
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        out = np.asarray(scores, dtype=np.float64) / sigma
+    bad = ~np.isfinite(out)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"{name}: too small at index {i}: score {float(np.asarray(scores)[i])!r} / {name} "
+            f"{float(sigma[i])!r} overflows (floor sigma instead of dropping the frame)"
+        )
+    return out

@@ -39,8 +39,9 @@ import numpy as np
 
 from ..data.model import Video
 from ..geometry import Poses
+from ..geometry.validation import check_int
 
-__all__ = ["Prediction", "Predictor", "valid_anchors", "check_anchor_stride", "thin_anchors",
+__all__ = ["Prediction", "Predictor", "valid_anchors", "check_horizon", "check_anchor_stride", "thin_anchors",
            "estimate_or_fallback", "FALLBACK_CAUSES", "CAUSE_DTYPE", "fallback_counts"]
 
 #: The vocabulary of :attr:`Prediction.fallback_cause` (see the module docstring).
@@ -160,11 +161,21 @@ class Predictor:
         Feature-based predictors override this to compute each frame's features once and
         reuse them across horizons; the default simply loops.
         """
-        return {int(k): self.predict(video, int(k)) for k in ks}
+        ks = [check_horizon(k) for k in ks]
+        return {k: self.predict(video, k) for k in ks}
 
     def config(self) -> dict:
         """Parameters that change the predictions (used as the cache key)."""
         return {"name": self.name}
+
+
+def check_horizon(k, name: str = "k") -> int:
+    """A horizon in frames as a positive ``int``; ``2.5``, ``"3"`` or ``True`` is refused
+    (never truncated) with a ``ValueError`` naming ``name``."""
+    try:
+        return check_int(k, name, minimum=1)
+    except ValueError:
+        raise ValueError(f"{name}: the horizon must be a positive integer number of frames, got {k!r}") from None
 
 
 def valid_anchors(video: Video, k: int, history: int = 1) -> np.ndarray:
@@ -185,11 +196,11 @@ def valid_anchors(video: Video, k: int, history: int = 1) -> np.ndarray:
     -------
     numpy.ndarray of int, shape (N,)
     """
-    if int(k) != k or k < 1:
-        raise ValueError(f"k: the horizon must be a positive integer number of frames, got {k!r}")
+    k = check_horizon(k)
+    history = check_int(history, "history", minimum=0)
     f = video.frames
-    ok = np.isin(f + int(k), f)
-    for h in range(1, int(history) + 1):
+    ok = np.isin(f + k, f)
+    for h in range(1, history + 1):
         ok &= np.isin(f - h, f)
     return np.flatnonzero(ok)
 
@@ -197,12 +208,9 @@ def valid_anchors(video: Video, k: int, history: int = 1) -> np.ndarray:
 def check_anchor_stride(anchor_stride, name: str = "anchor_stride") -> int:
     """A stride in frames as a positive int, or a ``ValueError`` naming the argument ``name``."""
     try:
-        ok = not isinstance(anchor_stride, bool) and int(anchor_stride) == anchor_stride and anchor_stride >= 1
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ValueError(f"{name}: must be a positive integer number of frames, got {anchor_stride!r}")
-    return int(anchor_stride)
+        return check_int(anchor_stride, name, minimum=1)
+    except ValueError:
+        raise ValueError(f"{name}: must be a positive integer number of frames, got {anchor_stride!r}") from None
 
 
 def thin_anchors(pred: Prediction, anchor_stride: int) -> Prediction:

@@ -22,7 +22,8 @@ import numpy as np
 from ..data.model import Video
 from ..geometry import Poses, compose, relative_pose, se3_exp, se3_log
 from ..geometry.kernels import relative_twist_at
-from .base import Prediction, Predictor, valid_anchors
+from ..geometry.validation import check_int
+from .base import Prediction, Predictor, check_horizon, valid_anchors
 
 __all__ = ["ConstantVelocity", "extrapolate_constant_velocity"]
 
@@ -101,9 +102,7 @@ class ConstantVelocity(Predictor):
     name = "const-vel"
 
     def __init__(self, window: int = 1):
-        if int(window) != window or window < 1:
-            raise ValueError(f"window: must be a positive integer, got {window!r}")
-        self.window = int(window)
+        self.window = check_int(window, "window", minimum=1)
 
     def config(self) -> dict:
         return {"name": self.name, "window": self.window}
@@ -120,8 +119,9 @@ class ConstantVelocity(Predictor):
 
     def predict(self, video: Video, k: int) -> Prediction:
         """Predict frame ``i + k`` at every anchor with ``window`` past steps registered."""
+        k = check_horizon(k)
         idx = valid_anchors(video, k, history=self.window)
         pred = self.extrapolate(video, idx, k)
-        target = np.searchsorted(video.frames, video.frames[idx] + int(k))
-        return Prediction(video.id, int(k), video.frames[idx], pred, video.poses[target],
+        target = np.searchsorted(video.frames, video.frames[idx] + k)
+        return Prediction(video.id, k, video.frames[idx], pred, video.poses[target],
                           np.zeros(len(idx), dtype=bool), self.name)

@@ -86,8 +86,8 @@ from tqdm.auto import tqdm
 
 from ..data.model import Video, has_depth
 from ..geometry import Poses, compose
-from .base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, estimate_or_fallback, thin_anchors,
-                   valid_anchors)
+from .base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, check_horizon, estimate_or_fallback,
+                   thin_anchors, valid_anchors)
 from .const_vel import ConstantVelocity
 from .matching import make_matcher
 from .two_view import _edge_strength, lift_points, solve_pnp
@@ -544,7 +544,8 @@ class MonoDepth2Predictor(Predictor):
     # -- public ------------------------------------------------------------------------
     def predict(self, video: Video, k: int) -> Prediction:
         """Predictions of frame ``i + k`` at every anchor (``valid_anchors(video, k, history=1)``)."""
-        return self.predict_many(video, [k])[int(k)]
+        k = check_horizon(k)
+        return self.predict_many(video, [k])[k]
 
     def predict_many(self, video: Video, ks) -> dict:
         """``{k: Prediction}``; each anchor frame's depth and each frame's features once.
@@ -552,7 +553,7 @@ class MonoDepth2Predictor(Predictor):
         Anchors are those of const-vel (``valid_anchors(video, k, history=1)``), processed
         in frame order; a failed anchor carries const-vel's prediction and ``fallback=True``.
         """
-        ks = sorted({int(k) for k in ks})
+        ks = sorted({check_horizon(k) for k in ks})
         for k in ks:
             valid_anchors(video, k, history=1)  # validates k
         if not ks:

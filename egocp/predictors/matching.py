@@ -50,7 +50,8 @@ import numpy as np
 
 from ..data.model import Video
 from ..geometry import Poses, compose
-from .base import CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, estimate_or_fallback, thin_anchors
+from .base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, check_horizon, estimate_or_fallback,
+                   thin_anchors)
 from .const_vel import ConstantVelocity
 from .two_view import PIXEL_OFFSET, TwoViewGeometry, essential_relative_pose  # noqa: F401  (re-exported)
 
@@ -479,7 +480,8 @@ class TwoViewPredictor(Predictor):
 
     def predict(self, video: Video, k: int) -> Prediction:
         """Predict frame ``i + k`` at every const-vel anchor (see :meth:`predict_many`)."""
-        return self.predict_many(video, [k])[int(k)]
+        k = check_horizon(k)
+        return self.predict_many(video, [k])[k]
 
     def predict_many(self, video: Video, ks) -> dict:
         """Predictions for several horizons, each frame's features computed once.
@@ -494,7 +496,7 @@ class TwoViewPredictor(Predictor):
         """
         from tqdm.auto import tqdm
 
-        ks = sorted({int(k) for k in ks})
+        ks = sorted({check_horizon(k) for k in ks})
         if not ks:
             return {}
         if video.camera is None:

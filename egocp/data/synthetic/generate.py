@@ -21,6 +21,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ...geometry import Poses
+from ...geometry.validation import check_int
 from ..model import Camera, JpegFrames, Video
 from ..._io import atomic_write_text
 from .motion import FPS, HIGH_GROUP, STYLES, simulate_video
@@ -109,8 +110,10 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
     unknown = [p for p in chosen if p not in STYLES]
     if unknown:
         raise ValueError(f"participants: unknown id(s) {unknown}; the synthetic set has {list(PARTICIPANTS)}")
-    if int(frames) < 200:
+    frames = check_int(frames, "frames")
+    if frames < 200:
         raise ValueError(f"frames: need at least 200 frames per participant, got {frames}")
+    seed = check_int(seed, "seed", minimum=0)
     root.mkdir(parents=True, exist_ok=True)
     from ..epic_fields import write_epic_fields
 
