@@ -9,7 +9,7 @@ cannot predict and flags those anchors with the cause (``Prediction.fallback_cau
 """
 
 from .base import FALLBACK_CAUSES, Prediction, Predictor, fallback_counts, valid_anchors
-from .cache import load_prediction, save_prediction, video_fingerprint
+from .cache import CacheEntryError, CacheEntryWarning, load_prediction, save_prediction, video_fingerprint
 from .const_vel import ConstantVelocity
 from .depth import MonoDepth2Predictor
 from .matching import LightGluePredictor, SiftPredictor, TwoViewPredictor, match_frames
@@ -20,6 +20,7 @@ from .summary import fallback_table
 
 
 __all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors",
-           "predict_dataset", "video_fingerprint", "save_prediction", "load_prediction",
+           "predict_dataset", "video_fingerprint", "save_prediction", "load_prediction", "CacheEntryError",
+           "CacheEntryWarning",
            "SiftPredictor", "LightGluePredictor", "TwoViewPredictor", "MonoDepth2Predictor", "match_frames",
            "FALLBACK_CAUSES", "fallback_counts", "fallback_table"]

@@ -5,6 +5,14 @@ reuse each frame's features across horizons) and writes each (video, k) entry to
 cache as soon as it is done. Jobs run in a local process pool by default, in this process
 with ``workers=1``, or on a Dask cluster when a scheduler address is given
 (``tcp://HOST:PORT``, as ``egocp reproduce --scheduler`` passes it).
+
+Cache entries are checked on read (:func:`egocp.predictors.cache.load_prediction` with the
+expected video, horizon and configuration). A bad entry (truncated, empty, garbage, another
+video's, another k's or configuration's) is reported with a
+:class:`~egocp.predictors.cache.CacheEntryWarning` naming the file and the reason, and is
+recomputed and overwritten like a missing one. Opening a video's cache folder removes the
+orphan temporary files of writers killed more than an hour ago
+(:func:`~egocp.predictors.cache.clean_video_folder`).
 """
 
 from __future__ import annotations
@@ -13,14 +21,16 @@ import json
 import multiprocessing
 import os
 import threading
+import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
 from ..data.model import Participant, Video
-from .base import Prediction
-from .cache import cache_path, load_prediction, save_prediction, video_fingerprint
+from .base import Prediction, check_horizon
+from .cache import (CacheEntryError, CacheEntryWarning, cache_path, clean_video_folder, load_prediction,
+                    save_prediction, video_fingerprint)
 from .registry import get_predictor
 
 __all__ = ["predict_dataset", "run_video_job"]
@@ -117,20 +127,33 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
     Returns
     -------
     dict of (video id, k) to Prediction
+
+    Warns
+    -----
+    CacheEntryWarning
+        For each unusable cache entry (the message names the file and the reason); its
+        prediction is recomputed and the entry overwritten.
     """
-    ks = [int(k) for k in ks]
+    ks = [check_horizon(k, "ks") for k in ks]
     full_config = _make(name, config or {}).config()
     results: dict = {}
     jobs = []
     for video in _videos(participants):
-        fp = video_fingerprint(video) if cache_dir is not None else None
+        fp = None
+        if cache_dir is not None:
+            fp = video_fingerprint(video)
+            clean_video_folder(cache_dir, video, full_config)
         missing = []
         for k in ks:
             path = cache_path(cache_dir, video, full_config, k, fp) if cache_dir is not None else None
             if path is not None and path.is_file():
-                results[(video.id, k)] = load_prediction(path)
-            else:
-                missing.append(k)
+                try:
+                    results[(video.id, k)] = load_prediction(path, video=video, k=k, config=full_config)
+                    continue
+                except CacheEntryError as exc:
+                    warnings.warn(CacheEntryWarning(f"{exc}; recomputing the prediction and overwriting the entry"),
+                                  stacklevel=2)
+            missing.append(k)
         if missing:
             jobs.append((video, missing))
     if not jobs:
