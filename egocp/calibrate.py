@@ -1,0 +1,590 @@
+"""The computation behind ``egocp calibrate``: a conformal region for a user's own estimator.
+
+The pipeline, one function per step (:func:`run_calibrate` chains them):
+
+====  ==========================  ==============================================================
+step  function                    what it does
+====  ==========================  ==============================================================
+1     :func:`read_trajectory`     read an estimate or ground-truth file (TUM, KITTI, EPIC-Fields)
+2     :func:`pair_poses`          pair estimate and ground-truth poses (nearest timestamp, index
+                                  for KITTI, equal frame number for EPIC-Fields); keeps the
+                                  paired :class:`~egocp.geometry.Poses`, not only their scores
+3     :func:`split_pairs`         calibration/test pairs: from separate files, or one pair of
+                                  files split ``random`` | ``time`` | ``sequence`` | ``none``
+4     :func:`align_estimates`     THE ALIGNMENT STEP: an alignment fitted on the calibration
+                                  pairs only, applied to every estimate pose (calibration and
+                                  test). Today only ``"none"`` (the identity).
+5     :func:`score_pairs`         non-conformity scores of the (aligned) pairs
+6     :func:`run_calibrate`       split CP on the calibration scores: threshold, region size,
+                                  coverage of the test pairs, one row per pair
+====  ==========================  ==============================================================
+
+Why the split matters: split CP's guarantee needs calibration and test pairs that are
+exchangeable. A ``random`` split makes them so. A ``time`` split (first part calibrates,
+the rest tests) need not be: the error distribution drifts along a trajectory, and on TUM
+fr1/xyz (RGBD-SLAM estimate) the time split covers 0.865 against 0.902 averaged over 1000
+random splits at ``alpha = 0.1``. A ``sequence`` split assigns whole contiguous blocks at
+random, so it tests on stretches the calibration never saw (blocks are exchangeable, frames
+within a block are not: the guarantee holds for blocks, only roughly for frames).
+
+Units: rotation errors are degrees; translations (centre errors, the region's translation
+bound) are in the files' units (metres for TUM and KITTI, scene units for EPIC-Fields, whose
+COLMAP scale is arbitrary); the score is in "score units" (see :func:`units`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .conformal import SplitCP, alpha_fraction, conformal_rank, coverage
+from .data.epic_fields import read_epic_video
+from .data.trajectories import Trajectory, read_kitti, read_tum
+from .geometry import Poses, rotation_angle, score
+from .pairing import pair_indices
+
+__all__ = ["READERS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
+           "CalibrationResult", "read_trajectory", "pair_poses", "split_pairs", "align_estimates",
+           "score_pairs", "units", "min_calibration_pairs", "run_calibrate", "per_frame_table", "summary_json",
+           "calibration_figure"]
+
+
+def _read_epic(path: Path) -> Trajectory:
+    """An EPIC-Fields video file as a trajectory timed by frame number."""
+    video = read_epic_video(path)
+    return Trajectory(video.frames.astype(float), video.poses)
+
+
+#: Readers by ``--format``.
+READERS = {"tum": read_tum, "kitti": read_kitti, "epic": _read_epic}
+
+#: Translation unit of each format: (short name for printed lines, description for JSON).
+TRANSLATION_UNITS = {
+    "tum": ("metres", "metres (TUM)"),
+    "kitti": ("metres", "metres (KITTI)"),
+    "epic": ("scene units", "scene units (EPIC-Fields/COLMAP: arbitrary scale per video)"),
+}
+
+#: ``--split`` choices (``files`` is what runs when test files are given).
+SPLITS = ("random", "time", "sequence", "none")
+
+#: Columns of the ``--per-frame`` CSV.
+PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_error", "radius", "covered")
+
+#: Pairing tolerance by format: KITTI has no times (pair by index), EPIC-Fields pairs
+#: equal frame numbers exactly; other formats use the ``max_diff`` given.
+_FORMAT_MAX_DIFF = {"kitti": None, "epic": 0.0}
+
+
+# --- 1. files ---------------------------------------------------------------------------
+
+
+def read_trajectory(path, fmt: str) -> Trajectory:
+    """Read one trajectory file.
+
+    Parameters
+    ----------
+    path : str or Path
+    fmt : {"tum", "kitti", "epic"}
+
+    Raises
+    ------
+    ValueError
+        Naming the file where it does not exist or is malformed.
+    """
+    if fmt not in READERS:
+        raise ValueError(f"--format: expected one of {sorted(READERS)}, got {fmt!r}")
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{path}: no such file")
+    return READERS[fmt](p)
+
+
+# --- 2. pairs ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class PosePairs:
+    """Paired camera-to-world poses: ``est[i]`` estimates ``gt[i]``.
+
+    Parameters
+    ----------
+    est, gt : Poses, length N
+        Estimated and ground-truth poses of the pairs.
+    timestamps : numpy.ndarray, shape (N,)
+        The estimate's times (seconds for TUM, frame index for KITTI, frame number for
+        EPIC-Fields).
+    source : str
+        Where the pairs come from (the estimate file), for messages.
+    n_estimate : int
+        Estimate poses in the source file (matched or not).
+    n_matched : int
+        Pairs the source file gave (``n_estimate - n_matched`` estimate poses found no
+        ground truth); a subset made by :meth:`take` keeps the source's counts.
+    """
+
+    est: Poses
+    gt: Poses
+    timestamps: np.ndarray
+    source: str
+    n_estimate: int
+    n_matched: int
+
+    def __len__(self) -> int:
+        return len(self.est)
+
+    @property
+    def n_unmatched(self) -> int:
+        """Estimate poses of the source file with no ground-truth partner."""
+        return self.n_estimate - self.n_matched
+
+    def take(self, index) -> "PosePairs":
+        """The pairs at ``index`` (an integer array), in that order."""
+        idx = np.asarray(index, dtype=np.int64)
+        return replace(self, est=self.est[idx], gt=self.gt[idx], timestamps=self.timestamps[idx])
+
+    def with_estimate(self, est: Poses) -> "PosePairs":
+        """The same pairs with other estimate poses (for example aligned ones)."""
+        if len(est) != len(self):
+            raise ValueError(f"est: expected {len(self)} poses, got {len(est)}")
+        return replace(self, est=est)
+
+
+def pair_poses(est: Trajectory, gt: Trajectory, fmt: str = "tum", max_diff: float | None = 0.02,
+               name: str = "estimate") -> PosePairs:
+    """Pair an estimated trajectory with its ground truth.
+
+    Parameters
+    ----------
+    est, gt : Trajectory
+    fmt : str
+        The files' format: KITTI pairs by index (equal lengths required), EPIC-Fields by
+        equal frame number; otherwise nearest timestamp within ``max_diff``.
+    max_diff : float or None
+        Time tolerance in seconds (TUM).
+    name : str
+        The estimate's label in error messages.
+    """
+    tol = _FORMAT_MAX_DIFF.get(fmt, max_diff)
+    ia, ib = pair_indices(est, gt, max_diff=tol, name=name)
+    return PosePairs(est.poses[ia], gt.poses[ib], est.timestamps[ia].copy(), str(name), len(est), len(ia))
+
+
+# --- 3. split ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Split:
+    """Which calibration/test split ran.
+
+    ``method`` is one of :data:`SPLITS` or ``"files"`` (separate test files).
+    """
+
+    method: str
+    cal_fraction: float | None = None
+    seed: int | None = None
+    segments: int | None = None
+
+    def describe(self) -> str:
+        """One line for the printed summary."""
+        if self.method == "files":
+            return "the files (calibration from --cal-est/--cal-gt, test from --test-est/--test-gt)"
+        if self.method == "none":
+            return "none (every pair calibrates; no test set, so no test coverage)"
+        if self.method == "random":
+            return f"random (exchangeable; seed {self.seed}; {self.cal_fraction:g} of the pairs calibrate)"
+        if self.method == "time":
+            return (f"time (the first {self.cal_fraction:g} of the pairs in time calibrate, the rest test; "
+                    "not exchangeable: may under-cover)")
+        return (f"sequence ({self.segments} contiguous blocks, {self.cal_fraction:g} of them chosen at random "
+                f"calibrate; seed {self.seed}; whole stretches are left out)")
+
+    def to_json(self) -> dict:
+        """The JSON summary's ``"split"`` object: the method, its parameters and a description."""
+        out = {"method": self.method}
+        for key in ("cal_fraction", "seed", "segments"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        out["description"] = self.describe()
+        return out
+
+
+def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 0.5, seed: int = 0,
+                segments: int = 10) -> tuple[PosePairs, PosePairs | None, Split]:
+    """Split one set of pairs into calibration and test pairs.
+
+    Parameters
+    ----------
+    pairs : PosePairs
+    method : {"random", "time", "sequence", "none"}
+        ``random``: a seeded random permutation (exchangeable: split CP's guarantee holds);
+        ``time``: the first ``cal_fraction`` of the pairs in time calibrates, the rest tests
+        (can under-cover where the errors drift along the trajectory); ``sequence``: the
+        time-ordered pairs cut into ``segments`` contiguous blocks, ``round(cal_fraction *
+        segments)`` whole blocks chosen at random calibrate (leaves whole stretches out);
+        ``none``: every pair calibrates and there is no test set.
+    cal_fraction : float
+        Share of the pairs (``random``, ``time``) or blocks (``sequence``) that calibrates,
+        in (0, 1).
+    seed : int
+        Seed of ``random`` and ``sequence``.
+    segments : int
+        Number of blocks of ``sequence`` (>= 2, at most the number of pairs).
+
+    Returns
+    -------
+    cal, test, split : PosePairs, PosePairs or None, Split
+        Each set in time order; ``test`` is None for ``none``.
+
+    Raises
+    ------
+    ValueError
+        Naming ``--cal-fraction`` (or ``--segments``) where a set would be empty.
+    """
+    n = len(pairs)
+    order = np.argsort(pairs.timestamps, kind="stable")
+    if method == "none":
+        return pairs.take(order), None, Split("none")
+    if method not in SPLITS:
+        raise ValueError(f"--split: expected one of {list(SPLITS)}, got {method!r}")
+    f = float(cal_fraction)
+    if not 0.0 < f < 1.0:
+        raise ValueError(f"--cal-fraction: must be in the open interval (0, 1), got {cal_fraction}")
+    in_cal = np.zeros(n, dtype=bool)
+    if method == "sequence":
+        segments = int(segments)
+        if not 2 <= segments <= n:
+            raise ValueError(f"--segments: the sequence split needs 2 to {n} blocks (the number of pairs), "
+                             f"got {segments}")
+        n_blocks = int(round(f * segments))
+        if not 1 <= n_blocks < segments:
+            raise ValueError(f"--cal-fraction {cal_fraction} with --segments {segments}: {n_blocks} of "
+                             f"{segments} blocks would calibrate; calibration and test need at least one each")
+        blocks = np.array_split(order, segments)
+        for b in np.random.default_rng(seed).permutation(segments)[:n_blocks]:
+            in_cal[blocks[b]] = True
+        split = Split("sequence", f, int(seed), segments)
+    else:
+        n_cal = int(round(f * n))
+        if not 1 <= n_cal < n:
+            raise ValueError(f"--cal-fraction {cal_fraction}: the {method} split of {n} pairs leaves {n_cal} "
+                             f"calibration and {n - n_cal} test pairs; each needs at least one")
+        if method == "random":
+            in_cal[np.random.default_rng(seed).permutation(n)[:n_cal]] = True
+            split = Split("random", f, int(seed))
+        else:
+            in_cal[order[:n_cal]] = True
+            split = Split("time", f)
+    return pairs.take(order[in_cal[order]]), pairs.take(order[~in_cal[order]]), split
+
+
+# --- 4. alignment -------------------------------------------------------------------------
+
+
+def align_estimates(cal: PosePairs, test: PosePairs | None,
+                    method: str = "none") -> tuple[PosePairs, PosePairs | None, dict]:
+    """THE ALIGNMENT STEP: fit on the calibration pairs only, apply to every estimate pose.
+
+    An estimator that works in its own world frame (SLAM, visual odometry) must be aligned
+    to the ground truth before its errors mean anything. The alignment is part of the
+    predictor: it is fitted on the calibration pairs alone (``cal.est`` against ``cal.gt``)
+    and the same transform is applied to the calibration and the test estimates, so that
+    no test ground truth reaches the threshold. Scores are computed after this step.
+
+    To add alignment (``egocp.geometry.align``), fit ``T = align(cal.est, cal.gt, method, n)``
+    here and return ``cal.with_estimate(T applied to cal.est)`` and ``test.with_estimate(T
+    applied to test.est)`` with the fitted parameters in the info dict.
+
+    Parameters
+    ----------
+    cal, test : PosePairs, PosePairs or None
+    method : str
+        Only ``"none"`` (the identity) for now.
+
+    Returns
+    -------
+    cal, test, info : PosePairs, PosePairs or None, dict
+        ``info`` is the JSON summary's ``"alignment"`` object.
+    """
+    if method != "none":
+        raise ValueError(f"alignment: only 'none' is available, got {method!r}")
+    return cal, test, {"method": "none"}
+
+
+# --- 5. scores --------------------------------------------------------------------------
+
+
+def score_pairs(pairs: PosePairs, kind: str = "geodesic", w_rot: float = 1.0,
+                w_trans: float = 1.0) -> np.ndarray:
+    """Non-conformity scores (N,) of the pairs (ground truth first, as in :func:`egocp.geometry.score`)."""
+    return score(pairs.gt, pairs.est, kind=kind, w_rot=w_rot, w_trans=w_trans)
+
+
+def _errors(pairs: PosePairs) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation error (degrees) and centre error (the files' units) of each pair."""
+    rot = np.degrees(rotation_angle(pairs.gt.R, pairs.est.R, check=False))
+    return np.atleast_1d(rot), np.linalg.norm(pairs.est.c - pairs.gt.c, axis=1)
+
+
+def units(fmt: str, kind: str) -> dict:
+    """The JSON summary's ``"units"`` object for a file format and a score kind."""
+    short, long = TRANSLATION_UNITS.get(fmt, ("file units", "the files' units"))
+    formula = {
+        "geodesic": f"sqrt(w_rot*rad^2 + w_trans*{short}^2), rad the rotation angle",
+        "chordal": f"sqrt(w_rot*|R - R_hat|_F^2 + w_trans*{short}^2)",
+        "vector": f"L2 distance of the stored 7-vectors [q_wxyz, t] (unit quaternion mixed with {short})",
+    }[kind]
+    return {"translation": long, "rotation": "deg", "score": f"score units: {formula}"}
+
+
+def min_calibration_pairs(alpha) -> int:
+    """Fewest calibration pairs that give a finite threshold at level ``alpha``.
+
+    The threshold is the ``k``-th smallest of ``n`` scores, ``k = ceil((n + 1)(1 - alpha))``;
+    it is finite where ``k <= n``, that is ``n >= (1 - alpha) / alpha`` (exactly, in fractions).
+
+    >>> min_calibration_pairs(0.1), min_calibration_pairs(0.05)
+    (9, 19)
+    """
+    a = alpha_fraction(alpha)
+    n = max(1, math.ceil((1 - a) / a))
+    assert conformal_rank(n, alpha) <= n and (n == 1 or conformal_rank(n - 1, alpha) > n - 1)
+    return n
+
+
+# --- 6. split CP ------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class CalibrationResult:
+    """What :func:`run_calibrate` computed.
+
+    Attributes
+    ----------
+    summary : dict
+        The summary (``threshold`` and the region bounds may be ``inf``; :func:`summary_json`
+        writes those as ``null`` with a ``<key>_infinite: true`` flag).
+    frames : pandas.DataFrame
+        One row per pair, calibration rows first (each set in time order): the columns of
+        :data:`PER_FRAME_COLUMNS` plus ``gt_x, gt_y, gt_z`` (ground-truth centre).
+    warnings : list of str
+        Things the user must know (for example an infinite threshold).
+    """
+
+    summary: dict
+    frames: pd.DataFrame
+    warnings: list = field(default_factory=list)
+
+
+def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> pd.DataFrame:
+    rot, centre = _errors(pairs)
+    return pd.DataFrame({
+        "set": name, "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
+        "centre_error": centre, "radius": radius, "covered": (scores <= radius).astype(int),
+        "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2],
+    })
+
+
+def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "tum", kind: str = "geodesic",
+                  alpha: float = 0.1, w_rot: float = 1.0, w_trans: float = 1.0, max_diff: float = 0.02,
+                  split: str | None = None, cal_fraction: float = 0.5, seed: int = 0,
+                  segments: int = 10, alignment: str = "none") -> CalibrationResult:
+    """Calibrate a conformal region on (estimate, ground truth) files.
+
+    Parameters
+    ----------
+    cal_est, cal_gt : str or Path
+        Estimate and ground-truth files (calibration; also the test set where
+        ``test_est`` is None and ``split`` is not ``"none"``).
+    test_est, test_gt : str or Path, optional
+        Separate test files (give both or neither); ``split`` must then be None.
+    fmt : {"tum", "kitti", "epic"}
+    kind : {"geodesic", "chordal", "vector"}
+    alpha : float
+        Miscoverage level in (0, 1).
+    w_rot, w_trans : float
+        Fixed score weights.
+    max_diff : float
+        Pairing tolerance, seconds (TUM).
+    split : {"random", "time", "sequence", "none"} or None
+        How the one pair of files is split where no test files are given (None:
+        ``"random"``); must be None with test files. See :func:`split_pairs`.
+    cal_fraction, seed, segments
+        See :func:`split_pairs`; used only without test files.
+
+    Returns
+    -------
+    CalibrationResult
+    alignment : str
+        See :func:`align_estimates`.
+    """
+    if (test_est is None) != (test_gt is None):
+        raise ValueError("--test-est and --test-gt: give both or neither")
+    # 1-2: read the files and pair their poses
+    cal_pairs = pair_poses(read_trajectory(cal_est, fmt), read_trajectory(cal_gt, fmt), fmt, max_diff,
+                           name=str(cal_est))
+    if test_est is not None:
+        if split is not None:
+            raise ValueError(f"--split {split}: not with --test-est/--test-gt (the files define the split)")
+        test_pairs = pair_poses(read_trajectory(test_est, fmt), read_trajectory(test_gt, fmt), fmt, max_diff,
+                                name=str(test_est))
+        cal, test, how = cal_pairs, test_pairs, Split("files")
+    else:
+        # 3: split one set of pairs
+        cal, test, how = split_pairs(cal_pairs, split or "random", cal_fraction, seed, segments)
+
+    # 4: ALIGNMENT (fitted on the calibration pairs only; applied to every estimate pose)
+    cal, test, alignment_info = align_estimates(cal, test, alignment)
+
+    # 5: scores
+    weights = {"w_rot": float(w_rot), "w_trans": float(w_trans)}
+    cal_scores = score_pairs(cal, kind, **weights)
+    test_scores = None if test is None else score_pairs(test, kind, **weights)
+
+    # 6: split CP
+    with warnings.catch_warnings():  # too few pairs: said below, once, in the CLI's words
+        warnings.filterwarnings("ignore", message="conformal_quantile: .* too few", category=UserWarning)
+        cp = SplitCP(alpha=alpha).calibrate(cal_scores)
+    radius = float(cp.threshold())
+    summary = {
+        "egocp_version": __version__,
+        "alpha": alpha,
+        "score": kind,
+        **weights,
+        "format": fmt,
+        "units": units(fmt, kind),
+        "files": {"cal_est": str(cal_est), "cal_gt": str(cal_gt),
+                  **({"test_est": str(test_est), "test_gt": str(test_gt)} if test_est is not None else {})},
+        "split": how.to_json(),
+        "alignment": alignment_info,
+        "n_pairs": len(cal_pairs) + (len(test_pairs) if how.method == "files" else 0),
+        "n_cal": len(cal),
+    }
+    if how.method == "files":
+        summary["n_cal_unmatched"] = cal_pairs.n_unmatched
+    else:
+        summary["n_unmatched"] = cal_pairs.n_unmatched
+        if how.method == "none":
+            summary["n_cal_unmatched"] = cal_pairs.n_unmatched
+    summary["threshold"] = radius
+    summary["threshold_infinite"] = math.isinf(radius)
+    summary["n_cal_min"] = min_calibration_pairs(alpha)
+    if kind in ("geodesic", "chordal"):
+        size = cp.region_size(kind=kind, **weights)
+        summary["region_rotation_deg"] = float(size.rotation_deg)
+        summary["region_translation"] = float(size.translation)
+    frames = [_frame_rows("cal", cal, cal_scores, radius)]
+    summary["cal_coverage"] = coverage(cal_scores <= radius)
+    if test is not None:
+        summary["n_test"] = len(test)
+        if how.method == "files":
+            summary["n_test_unmatched"] = test.n_unmatched
+        summary["test_coverage"] = coverage(cp.covers(test_scores))
+        frames.append(_frame_rows("test", test, test_scores, radius))
+    notes = []
+    if math.isinf(radius):
+        notes.append(f"n_cal = {len(cal)} calibration pairs are too few for alpha = {alpha}: the threshold is "
+                     f"infinite (the region is the whole space); a finite one needs at least "
+                     f"{summary['n_cal_min']} pairs")
+    summary["warnings"] = notes
+    return CalibrationResult(summary, pd.concat(frames, ignore_index=True), notes)
+
+
+def per_frame_table(result: CalibrationResult) -> pd.DataFrame:
+    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`) of ``result.frames``."""
+    return result.frames.loc[:, list(PER_FRAME_COLUMNS)]
+
+
+def summary_json(summary: dict) -> str:
+    """The summary as strict JSON: an infinite number becomes ``null`` plus ``"<key>_infinite": true``.
+
+    ``json.dumps(..., allow_nan=False)`` guarantees that no ``Infinity``/``NaN`` (not JSON)
+    is ever written.
+    """
+    out = {}
+    for key, value in summary.items():
+        if isinstance(value, float) and math.isinf(value):
+            out[key] = None
+            out[f"{key}_infinite"] = True
+        elif key not in out:
+            out[key] = value
+    return json.dumps(out, indent=2, allow_nan=False) + "\n"
+
+
+# --- figure -----------------------------------------------------------------------------
+
+
+def calibration_figure(result: CalibrationResult, window: int = 50):
+    """Three panels: scores with the threshold, the trajectory by coverage, rolling coverage.
+
+    Parameters
+    ----------
+    result : CalibrationResult
+    window : int
+        Test frames per rolling-coverage window (fewer where the test set is smaller).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Drawn without pyplot (no global state; saved through the Agg canvas).
+    """
+    from matplotlib.figure import Figure
+
+    s, f = result.summary, result.frames
+    alpha, radius = float(s["alpha"]), float(s["threshold"])
+    unit = TRANSLATION_UNITS.get(s["format"], ("file units",))[0]
+    cal, test = f[f["set"] == "cal"], f[f["set"] == "test"]
+    fig = Figure(figsize=(15, 4.5), layout="constrained")
+    ax_h, ax_t, ax_c = fig.subplots(1, 3)
+
+    finite = f["score"].to_numpy()
+    bins = np.histogram_bin_edges(finite, bins=min(50, max(5, len(finite) // 10)))
+    ax_h.hist(cal["score"], bins=bins, alpha=0.6, label=f"calibration ({len(cal)})", color="tab:blue")
+    if len(test):
+        ax_h.hist(test["score"], bins=bins, alpha=0.6, label=f"test ({len(test)})", color="tab:orange")
+    if math.isfinite(radius):
+        ax_h.axvline(radius, color="k", ls="--", label=f"threshold {radius:.4g}")
+    else:
+        ax_h.set_title("threshold infinite (too few calibration pairs)", fontsize=9)
+    ax_h.set_xlabel(f"{s['score']} score (score units)")
+    ax_h.set_ylabel("pairs")
+    ax_h.legend(fontsize=8)
+
+    ax_t.plot(f["gt_x"].iloc[np.argsort(f["timestamp"].to_numpy(), kind="stable")],
+              f["gt_y"].iloc[np.argsort(f["timestamp"].to_numpy(), kind="stable")],
+              color="0.8", lw=0.8, zorder=0)
+    ax_t.scatter(cal["gt_x"], cal["gt_y"], s=6, color="0.6", label="calibration")
+    if len(test):
+        hit, miss = test[test["covered"] == 1], test[test["covered"] == 0]
+        ax_t.scatter(hit["gt_x"], hit["gt_y"], s=8, color="tab:green", label=f"test covered ({len(hit)})")
+        ax_t.scatter(miss["gt_x"], miss["gt_y"], s=14, color="tab:red", label=f"test missed ({len(miss)})")
+    ax_t.set_xlabel(f"x ({unit})")
+    ax_t.set_ylabel(f"y ({unit})")
+    ax_t.set_aspect("equal", adjustable="datalim")
+    ax_t.set_title("ground-truth camera centres", fontsize=9)
+    ax_t.legend(fontsize=8)
+
+    if len(test):
+        w = max(1, min(int(window), len(test)))
+        cov = pd.Series(test["covered"].to_numpy(float)).rolling(w).mean()
+        few = int(cov.notna().sum()) < 10
+        ax_c.plot(np.arange(len(test)), cov, color="tab:orange", marker="o" if few else None,
+                  label=f"rolling coverage ({w} test frames)")
+        ax_c.axhline(1 - alpha, color="k", ls="--", label=f"1 - alpha = {1 - alpha:g}")
+        ax_c.axhline(float(s["test_coverage"]), color="tab:orange", ls=":",
+                     label=f"test coverage {float(s['test_coverage']):.3f}")
+        ax_c.set_ylim(min(0.5, float(np.nanmin(cov)) - 0.05) if cov.notna().any() else 0.5, 1.02)
+        ax_c.set_xlabel("test frame (time order)")
+        ax_c.legend(fontsize=8, loc="lower left")
+    else:
+        ax_c.text(0.5, 0.5, "no test set (--split none)", ha="center", va="center", transform=ax_c.transAxes)
+    ax_c.set_ylabel("coverage")
+    fig.suptitle(f"egocp calibrate: {s['score']} score, alpha = {alpha:g}, split {s['split']['method']}")
+    return fig
