@@ -102,6 +102,8 @@ def read_trajectory(path, fmt: str) -> Trajectory:
     if fmt not in READERS:
         raise ValueError(f"--format: expected one of {sorted(READERS)}, got {fmt!r}")
     p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{path}: is a folder, not a trajectory file")
     if not p.is_file():
         raise ValueError(f"{path}: no such file")
     return READERS[fmt](p)
