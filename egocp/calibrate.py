@@ -5,15 +5,18 @@ The pipeline, one function per step (:func:`run_calibrate` chains them):
 ====  ==========================  ==============================================================
 step  function                    what it does
 ====  ==========================  ==============================================================
-1     :func:`read_trajectory`     read an estimate or ground-truth file (TUM, KITTI, EPIC-Fields)
+1     :func:`read_input`          read an estimate or ground-truth file (TUM, KITTI, EuRoC,
+                                  Aria MPS, a CSV with named columns, EPIC-Fields; detected
+                                  from the file where unambiguous)
 2     :func:`pair_poses`          pair estimate and ground-truth poses (nearest timestamp, index
                                   for KITTI, equal frame number for EPIC-Fields); keeps the
                                   paired :class:`~egocp.geometry.Poses`, not only their scores
 3     :func:`split_pairs`         calibration/test pairs: from separate files, or one pair of
                                   files split ``random`` | ``time`` | ``sequence`` | ``none``
-4     :func:`align_estimates`     THE ALIGNMENT STEP: an alignment fitted on the calibration
-                                  pairs only, applied to every estimate pose (calibration and
-                                  test). Today only ``"none"`` (the identity).
+4     :func:`align_estimates`     the alignment (``none`` | ``origin`` | ``se3`` | ``sim3``,
+                                  :func:`egocp.geometry.align`) fitted on the calibration pairs
+                                  only, applied to every estimate pose (calibration and test);
+                                  with ``none``, a warning where the pairs look like two frames
 5     :func:`score_pairs`         non-conformity scores of the (aligned) pairs
 6     :func:`run_calibrate`       split CP on the calibration scores: threshold, region size,
                                   coverage of the test pairs, one row per pair
@@ -27,9 +30,16 @@ random splits at ``alpha = 0.1``. A ``sequence`` split assigns whole contiguous 
 random, so it tests on stretches the calibration never saw (blocks are exchangeable, frames
 within a block are not: the guarantee holds for blocks, only roughly for frames).
 
+Why alignment matters: an estimator that reports poses in its own world frame (ORB-SLAM
+starts at the identity; monocular methods have no scale) has "errors" that are mostly the
+frame difference: on TUM fr2/desk with ORB-SLAM the unaligned region is 180 deg / 5.3 m,
+the Sim(3)-aligned one 1.3 deg / 23 mm. The alignment belongs to the predictor, so it is
+fitted on calibration pairs only and the test pairs stay exchangeable with them.
+
 Units: rotation errors are degrees; translations (centre errors, the region's translation
-bound) are in the files' units (metres for TUM and KITTI, scene units for EPIC-Fields, whose
-COLMAP scale is arbitrary); the score is in "score units" (see :func:`units`).
+bound) are in the ground truth's units (metres for TUM, KITTI, EuRoC and Aria, scene units
+for EPIC-Fields, whose COLMAP scale is arbitrary, the file's own for a CSV); the score is in
+"score units" (see :func:`units`).
 """
 
 from __future__ import annotations
@@ -45,30 +55,25 @@ import pandas as pd
 
 from . import __version__
 from .conformal import SplitCP, alpha_fraction, conformal_rank, coverage
-from .data.epic_fields import read_epic_video
-from .data.trajectories import Trajectory, read_kitti, read_tum
+from .data.formats import FORMATS, detect_format, read_trajectory
+from .data.trajectories import Trajectory
 from .geometry import Poses, rotation_angle, score
+from .geometry.align import ALIGN_METHODS, align, alignment_hint
 from .pairing import pair_indices
 
-__all__ = ["READERS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
-           "CalibrationResult", "read_trajectory", "pair_poses", "split_pairs", "align_estimates",
+__all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
+           "CalibrationResult", "read_input", "pair_poses", "split_pairs", "align_estimates",
            "score_pairs", "units", "min_calibration_pairs", "run_calibrate", "per_frame_table", "summary_json",
            "calibration_figure"]
 
-
-def _read_epic(path: Path) -> Trajectory:
-    """An EPIC-Fields video file as a trajectory timed by frame number."""
-    video = read_epic_video(path)
-    return Trajectory(video.frames.astype(float), video.poses)
-
-
-#: Readers by ``--format``.
-READERS = {"tum": read_tum, "kitti": read_kitti, "epic": _read_epic}
 
 #: Translation unit of each format: (short name for printed lines, description for JSON).
 TRANSLATION_UNITS = {
     "tum": ("metres", "metres (TUM)"),
     "kitti": ("metres", "metres (KITTI)"),
+    "euroc": ("metres", "metres (EuRoC)"),
+    "aria": ("metres", "metres (Aria MPS)"),
+    "csv": ("file units", "the CSV's own units"),
     "epic": ("scene units", "scene units (EPIC-Fields/COLMAP: arbitrary scale per video)"),
 }
 
@@ -83,30 +88,52 @@ PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_
 _FORMAT_MAX_DIFF = {"kitti": None, "epic": 0.0}
 
 
+def pairing_format(est_fmt: str, gt_fmt: str) -> str:
+    """The format whose pairing rule applies to an (estimate, ground truth) pair of files:
+    ``kitti`` (by index) where either has no times, ``epic`` (equal frame numbers) where both
+    are EPIC-Fields, else the estimate's (nearest timestamp)."""
+    if "kitti" in (est_fmt, gt_fmt):
+        return "kitti"
+    return "epic" if est_fmt == gt_fmt == "epic" else est_fmt
+
+
 # --- 1. files ---------------------------------------------------------------------------
 
 
-def read_trajectory(path, fmt: str) -> Trajectory:
-    """Read one trajectory file.
+def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = None,
+               option: str = "file") -> tuple[Trajectory, str]:
+    """Read one trajectory file and say which format it was read as.
 
     Parameters
     ----------
     path : str or Path
-    fmt : {"tum", "kitti", "epic"}
+    fmt : str
+        One of :data:`~egocp.data.formats.FORMATS`; ``auto`` detects it from the file
+        (:func:`~egocp.data.formats.detect_format`), or ``csv`` where ``columns`` is given.
+    columns, time_unit
+        The ``csv`` column mapping and time unit (:func:`~egocp.data.formats.read_csv_poses`).
+    option : str
+        The option that named the file, for messages (``--cal-est``).
+
+    Returns
+    -------
+    trajectory, fmt : Trajectory, str
+        ``fmt`` the format read (never ``auto``).
 
     Raises
     ------
     ValueError
-        Naming the file where it does not exist or is malformed.
+        Naming the file where it does not exist, is a folder or is malformed.
     """
-    if fmt not in READERS:
-        raise ValueError(f"--format: expected one of {sorted(READERS)}, got {fmt!r}")
+    if fmt not in FORMATS:
+        raise ValueError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     p = Path(path)
     if p.is_dir():
-        raise ValueError(f"{path}: is a folder, not a trajectory file")
+        raise ValueError(f"{option} {path}: is a folder, not a trajectory file")
     if not p.is_file():
-        raise ValueError(f"{path}: no such file")
-    return READERS[fmt](p)
+        raise ValueError(f"{option} {path}: no such file")
+    resolved = ("csv" if columns is not None else detect_format(p)) if fmt == "auto" else fmt
+    return read_trajectory(p, resolved, columns=columns, time_unit=time_unit), resolved
 
 
 # --- 2. pairs ---------------------------------------------------------------------------
@@ -290,9 +317,9 @@ def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 
 # --- 4. alignment -------------------------------------------------------------------------
 
 
-def align_estimates(cal: PosePairs, test: PosePairs | None,
-                    method: str = "none") -> tuple[PosePairs, PosePairs | None, dict]:
-    """THE ALIGNMENT STEP: fit on the calibration pairs only, apply to every estimate pose.
+def align_estimates(cal: PosePairs, test: PosePairs | None, method: str = "none",
+                    n: int | None = None) -> tuple[PosePairs, PosePairs | None, dict, str | None]:
+    """Fit an alignment on the calibration pairs only and apply it to every estimate pose.
 
     An estimator that works in its own world frame (SLAM, visual odometry) must be aligned
     to the ground truth before its errors mean anything. The alignment is part of the
@@ -300,24 +327,39 @@ def align_estimates(cal: PosePairs, test: PosePairs | None,
     and the same transform is applied to the calibration and the test estimates, so that
     no test ground truth reaches the threshold. Scores are computed after this step.
 
-    To add alignment (``egocp.geometry.align``), fit ``T = align(cal.est, cal.gt, method, n)``
-    here and return ``cal.with_estimate(T applied to cal.est)`` and ``test.with_estimate(T
-    applied to test.est)`` with the fitted parameters in the info dict.
-
     Parameters
     ----------
     cal, test : PosePairs, PosePairs or None
-    method : str
-        Only ``"none"`` (the identity) for now.
+    method : {"none", "origin", "se3", "sim3"}
+        See :func:`egocp.geometry.align`.
+    n : int, optional
+        Fit on the first ``n`` calibration pairs in time only (evo's ``--n_to_align``).
 
     Returns
     -------
-    cal, test, info : PosePairs, PosePairs or None, dict
-        ``info`` is the JSON summary's ``"alignment"`` object.
+    cal, test, info, hint : PosePairs, PosePairs or None, dict, str or None
+        ``info`` is the JSON summary's ``"alignment"`` object (the fitted transform, the pairs
+        it used and the RMS centre error of the calibration pairs before and after);
+        ``hint`` a warning where ``method`` is ``none`` and a Sim(3) fit would cut that RMS
+        tenfold or more (the two files look like two frames), else None.
     """
-    if method != "none":
-        raise ValueError(f"alignment: only 'none' is available, got {method!r}")
-    return cal, test, {"method": "none"}
+    if method not in ALIGN_METHODS:
+        raise ValueError(f"--align: expected one of {', '.join(ALIGN_METHODS)}, got {method!r}")
+    if method == "none":
+        if n is not None:
+            raise ValueError("--n-to-align: only with --align origin, se3 or sim3")
+        hint = alignment_hint(cal.est, cal.gt)
+        return cal, test, {"method": "none"}, hint
+    fit = align(cal.est, cal.gt, method, n)
+    cal_aligned = cal.with_estimate(fit.apply(cal.est))
+    test_aligned = None if test is None else test.with_estimate(fit.apply(test.est))
+
+    def rms(p: PosePairs) -> float:
+        return float(np.sqrt(np.mean(np.sum((p.est.c - p.gt.c) ** 2, axis=1))))
+
+    info = {**fit.as_dict(), "fitted_on": "calibration pairs" + ("" if n is None else f" (the first {fit.n_pairs})"),
+            "rms_centre_error_before": rms(cal), "rms_centre_error_after": rms(cal_aligned)}
+    return cal_aligned, test_aligned, info, None
 
 
 # --- 5. scores --------------------------------------------------------------------------
@@ -394,10 +436,11 @@ def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) 
     })
 
 
-def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "tum", kind: str = "geodesic",
+def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto", kind: str = "geodesic",
                   alpha: float = 0.1, w_rot: float = 1.0, w_trans: float = 1.0, max_diff: float = 0.02,
                   split: str | None = None, cal_fraction: float = 0.5, seed: int = 0,
-                  segments: int = 10, alignment: str = "none") -> CalibrationResult:
+                  segments: int = 10, alignment: str = "none", n_to_align: int | None = None,
+                  columns=None, time_unit: str | None = None) -> CalibrationResult:
     """Calibrate a conformal region on (estimate, ground truth) files.
 
     Parameters
@@ -407,7 +450,8 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "tum"
         ``test_est`` is None and ``split`` is not ``"none"``).
     test_est, test_gt : str or Path, optional
         Separate test files (give both or neither); ``split`` must then be None.
-    fmt : {"tum", "kitti", "epic"}
+    fmt : str
+        One of :data:`~egocp.data.formats.FORMATS` for every file (``auto``: detected per file).
     kind : {"geodesic", "chordal", "vector"}
     alpha : float
         Miscoverage level in (0, 1).
@@ -421,29 +465,40 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "tum"
     cal_fraction, seed, segments
         See :func:`split_pairs`; used only without test files.
 
+    alignment : {"none", "origin", "se3", "sim3"}
+        See :func:`align_estimates`; ``n_to_align`` its ``n``.
+    columns, time_unit
+        The ``csv`` format's column mapping and time unit (:func:`read_input`).
+
     Returns
     -------
     CalibrationResult
-    alignment : str
-        See :func:`align_estimates`.
     """
     if (test_est is None) != (test_gt is None):
         raise ValueError("--test-est and --test-gt: give both or neither")
     # 1-2: read the files and pair their poses
-    cal_pairs = pair_poses(read_trajectory(cal_est, fmt), read_trajectory(cal_gt, fmt), fmt, max_diff,
-                           name=str(cal_est))
+    read = {}
+
+    def load(option, path):
+        traj, read[option] = read_input(path, fmt, columns, time_unit, option=option)
+        return traj
+
+    cal_pairs = pair_poses(load("--cal-est", cal_est), load("--cal-gt", cal_gt),
+                           pairing_format(read["--cal-est"], read["--cal-gt"]), max_diff, name=str(cal_est))
     if test_est is not None:
         if split is not None:
             raise ValueError(f"--split {split}: not with --test-est/--test-gt (the files define the split)")
-        test_pairs = pair_poses(read_trajectory(test_est, fmt), read_trajectory(test_gt, fmt), fmt, max_diff,
+        test_pairs = pair_poses(load("--test-est", test_est), load("--test-gt", test_gt),
+                                pairing_format(read["--test-est"], read["--test-gt"]), max_diff,
                                 name=str(test_est))
         cal, test, how = cal_pairs, test_pairs, Split("files")
     else:
         # 3: split one set of pairs
         cal, test, how = split_pairs(cal_pairs, split or "random", cal_fraction, seed, segments)
 
-    # 4: ALIGNMENT (fitted on the calibration pairs only; applied to every estimate pose)
-    cal, test, alignment_info = align_estimates(cal, test, alignment)
+    # 4: alignment (fitted on the calibration pairs only; applied to every estimate pose)
+    cal, test, alignment_info, hint = align_estimates(cal, test, alignment, n_to_align)
+    unit_format = read["--cal-gt"]
 
     # 5: scores
     weights = {"w_rot": float(w_rot), "w_trans": float(w_trans)}
@@ -460,8 +515,9 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "tum"
         "alpha": alpha,
         "score": kind,
         **weights,
-        "format": fmt,
-        "units": units(fmt, kind),
+        "format": unit_format,
+        "formats": {option.lstrip("-").replace("-", "_"): f for option, f in read.items()},
+        "units": units(unit_format, kind),
         "files": {"cal_est": str(cal_est), "cal_gt": str(cal_gt),
                   **({"test_est": str(test_est), "test_gt": str(test_gt)} if test_est is not None else {})},
         "split": how.to_json(),
@@ -490,7 +546,7 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "tum"
             summary["n_test_unmatched"] = test.n_unmatched
         summary["test_coverage"] = coverage(cp.covers(test_scores))
         frames.append(_frame_rows("test", test, test_scores, radius))
-    notes = []
+    notes = [] if hint is None else [hint]
     if math.isinf(radius):
         notes.append(f"n_cal = {len(cal)} calibration pairs are too few for alpha = {alpha}: the threshold is "
                      f"infinite (the region is the whole space); a finite one needs at least "

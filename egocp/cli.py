@@ -19,8 +19,8 @@ from pathlib import Path
 
 from . import __version__
 from ._io import atomic_write, atomic_write_text
-from .calibrate import READERS, SPLITS, TRANSLATION_UNITS, calibration_figure, per_frame_table, run_calibrate, \
-    summary_json
+from .calibrate import ALIGN_METHODS, FORMATS, SPLITS, TRANSLATION_UNITS, calibration_figure, per_frame_table, \
+    run_calibrate, summary_json
 
 #: ``egocp --help``'s description (plain text: argparse prints it as it is).
 DESCRIPTION = ("egocp: conformal prediction regions for camera poses on SE(3). Give it an estimator's poses and "
@@ -78,6 +78,16 @@ def check_calibrate_args(args) -> None:
         raise ValueError("--w-rot and --w-trans: both are 0, so every score would be 0; give at least one > 0")
     if math.isnan(args.max_diff) or args.max_diff < 0:
         raise ValueError(f"--max-diff: must be >= 0 seconds, got {args.max_diff}")
+    if (args.columns is not None or args.time_unit is not None) and args.format not in ("auto", "csv"):
+        given = "--columns" if args.columns is not None else "--time-unit"
+        raise ValueError(f"{given}: only with --format csv (the {args.format} format fixes its columns and units)")
+    if args.time_unit is not None and args.columns is None:
+        raise ValueError("--time-unit: give --columns too (it is the unit of the csv format's time column)")
+    if args.n_to_align is not None:
+        if args.align == "none":
+            raise ValueError("--n-to-align: only with --align origin, se3 or sim3")
+        if args.n_to_align < 1:
+            raise ValueError(f"--n-to-align: must be a positive number of pairs, got {args.n_to_align}")
     if args.test_est:
         given = [_opt(d) for d in ("split", "cal_fraction", "seed", "segments") if getattr(args, d) is not None]
         if given:
@@ -148,6 +158,7 @@ def calibrate(args) -> dict:
     split = None if args.test_est else (args.split or "random")
     result = run_calibrate(
         args.cal_est, args.cal_gt, args.test_est, args.test_gt, fmt=args.format, kind=args.score, alpha=args.alpha,
+        alignment=args.align, n_to_align=args.n_to_align, columns=args.columns, time_unit=args.time_unit,
         w_rot=args.w_rot, w_trans=args.w_trans, max_diff=args.max_diff, split=split,
         cal_fraction=0.5 if args.cal_fraction is None else args.cal_fraction,
         seed=0 if args.seed is None else args.seed, segments=10 if args.segments is None else args.segments)
@@ -176,6 +187,10 @@ def _print_summary(s: dict) -> None:
     else:
         print(f"pairs: {s['n_pairs']} ({s['n_unmatched']} estimate poses unmatched)")
     print(f"split: {s['split']['description']}")
+    a = s["alignment"]
+    if a["method"] != "none":
+        print(f"alignment: {a['method']} fitted on {a['n_pairs']} {a['fitted_on']} (scale {a['scale']:.6g}); RMS "
+              f"centre error {a['rms_centre_error_before']:.4g} -> {a['rms_centre_error_after']:.4g} {unit}")
     if split not in ("files", "none"):
         print(f"calibration pairs: {s['n_cal']}, test pairs: {s['n_test']}")
     if s["threshold_infinite"]:
@@ -227,9 +242,25 @@ def _add_calibrate(sub) -> None:
     c.add_argument("--test-est", metavar="FILE",
                    help="estimated trajectory (test); default: none, the calibration files are split (--split)")
     c.add_argument("--test-gt", metavar="FILE", help="ground-truth trajectory (test; with --test-est); default: none")
-    c.add_argument("--format", choices=sorted(READERS), default="tum",
-                   help="file format: tum (timestamp tx ty tz qx qy qz qw; metres), kitti (3x4 matrices, "
-                        "paired by index; metres), epic (EPIC-Fields JSON, paired by frame; scene units)")
+    c.add_argument("--format", choices=list(FORMATS), default="auto",
+                   help="file format of every input: auto (detected from each file's header or first line), tum "
+                        "(timestamp tx ty tz qx qy qz qw; metres), kitti (3x4 matrices, paired by index; metres), "
+                        "euroc (ground-truth CSV, ns, w-first quaternion; metres), aria (Aria MPS "
+                        "closed_loop_trajectory.csv, device-to-world; metres), csv (a header and --columns), epic "
+                        "(EPIC-Fields JSON, paired by frame; scene units)")
+    c.add_argument("--columns", metavar="SPEC",
+                   help="the csv format's columns as role=name pairs, e.g. 't=time,x=px,y=py,z=pz,qw=qw,qx=qx,"
+                        "qy=qy,qz=qz' (t optional: rows are then paired by index); default: none")
+    c.add_argument("--time-unit", choices=["s", "ms", "us", "ns"],
+                   help="unit of the csv format's time column (default: s)")
+    c.add_argument("--align", choices=list(ALIGN_METHODS), default="none",
+                   help="align the estimate to the ground truth first, fitted on the calibration pairs only: "
+                        "none, origin (first poses coincide), se3 (Umeyama, rigid), sim3 (Umeyama with scale, for "
+                        "monocular or SLAM estimates in their own frame); with none, a warning where the files "
+                        "look like two frames")
+    c.add_argument("--n-to-align", type=int, metavar="N",
+                   help="fit the alignment on the first N calibration pairs in time only (evo's --n_to_align; "
+                        "default: all)")
     c.add_argument("--split", choices=list(SPLITS),
                    help="how one pair of files is split when no test files are given (default: random): random = "
                         "a seeded random permutation of the pairs (exchangeable: the guarantee holds); time = the "

@@ -1,0 +1,41 @@
+"""The README's examples run as written on the real fr1/xyz pair and split at random."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+from pathlib import Path
+
+from helpers import TUM_EST, TUM_GT, need
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _python_block(heading: str) -> str:
+    text = README.read_text()
+    section = text[text.index(heading):]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_the_own_estimator_example_runs_on_a_random_split():
+    code = _python_block("## Use it on your own estimator")
+    assert "permutation" in code and "[: len(scores) // 2]" not in code   # no time split in the example
+    code = code.replace('"groundtruth.txt"', repr(str(need(TUM_GT)))).replace('"estimate.txt"', repr(str(TUM_EST)))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md", "exec"), {})
+    coverage = float(out.getvalue().strip().splitlines()[-1])
+    assert 0.85 <= coverage <= 0.95
+
+
+def test_the_pose_level_example_runs_and_prints_what_it_says():
+    code = _python_block("## Pose-level API")
+    code = (code.replace('"tum_fr1_xyz_rgbdslam_estimate.txt"', repr(str(need(TUM_EST))))
+            .replace('"tum_fr1_xyz_groundtruth.txt"', repr(str(need(TUM_GT)))))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md", "exec"), {})
+    lines = out.getvalue().strip().splitlines()
+    assert "rotation_deg=1.3" in lines[0]             # the README's comment: 1.39 deg, 0.040 m
+    assert abs(float(lines[1]) - 0.906) < 1e-3        # and its coverage
