@@ -451,6 +451,13 @@ class RegionSize(NamedTuple):
     rotation_deg: np.ndarray
     translation: np.ndarray
 
+    def __repr__(self) -> str:
+        def show(v):
+            a = np.asarray(v, dtype=float)
+            return f"{float(a):.4g}" if a.ndim == 0 else np.array2string(a, precision=4, threshold=8)
+
+        return f"RegionSize(rotation_deg={show(self.rotation_deg)}, translation={show(self.translation)})"
+
 
 def region_size(radius, kind: str = "geodesic", w_rot: float = 1.0,
                 w_trans: float = 1.0) -> RegionSize:
