@@ -55,3 +55,17 @@ def test_notebooks_are_stored_without_outputs():
         cells = json.loads(nb.read_text())["cells"]
         assert not any(c.get("outputs") for c in cells), f"{nb.name} is committed with outputs"
         assert not any(c.get("execution_count") for c in cells), f"{nb.name} has execution counts"
+
+
+def test_readme_profile_table_matches_the_profiles():
+    from egocp.profiles import PROFILES
+
+    text = (ROOT / "README.md").read_text()
+    for name in ("quick", "default"):
+        row = next(line for line in text.splitlines() if line.startswith(f"| `{name}`"))
+        prof = PROFILES[name]
+        assert f"{prof.frames} frames per participant" in row
+        lg = prof.predictor_configs["lightglue"]["anchor_stride"]
+        md = prof.predictor_configs["monodepth2"]["anchor_stride"]
+        ordinal = {5: "5th", 10: "10th", 30: "30th"}
+        assert f"LightGlue on every {ordinal[lg]} frame" in row and f"MonoDepth2 every {ordinal[md]}" in row
