@@ -6,7 +6,11 @@ temporary file in the destination folder (``.<name>.<8 random characters><suffix
 (a rename within one file system is atomic), and the folder is synced so that the rename
 itself survives a crash. The temporary file is removed if anything fails.
 
-- An existing destination keeps its permission bits; a new file gets ``0o644``.
+- An existing destination keeps its permission bits; a new file gets ``0o666`` less the
+  process's umask, as ``open`` would give it.
+- Only regular files are replaced: a destination that exists and is a device, a pipe or a
+  socket (``/dev/null``, ``/dev/stdout``) is refused, since renaming over it would put an
+  ordinary file in its place; so is an existing file the process may not write (read-only).
 - A destination that is a symbolic link stays a link: the file it points to is replaced
   (the temporary file is made beside the link's final target).
 - A process killed between ``mkstemp`` and the rename leaves its temporary file behind;
@@ -26,8 +30,12 @@ from pathlib import Path
 
 __all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "STALE_TEMP_AGE_S", "NEW_FILE_MODE"]
 
-#: Permission bits of a file that :func:`atomic_write` creates.
-NEW_FILE_MODE = 0o644
+#: Permission bits of a file that :func:`atomic_write` creates, before the umask.
+NEW_FILE_MODE = 0o666
+
+#: Longest file name component kept in a temporary name (file systems allow 255 bytes;
+#: the prefix dot, the 8 random characters and the suffix need room too).
+_TEMP_NAME_MAX = 200
 
 #: Age (seconds since the last modification) from which :func:`clean_stale_temps` treats a
 #: temporary file as an orphan: far longer than any single write of egocp takes.
@@ -63,6 +71,12 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _destination(path: Path) -> Path:
     """The file to replace: ``path`` itself, or the final target of a symbolic link."""
     if path.is_symlink():
@@ -93,17 +107,31 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
     The temporary file is ``fsync``-ed before the rename and the folder after it, so that
     after a power loss the destination holds either the old or the new content, never an
     empty or partial file. The destination's permission bits are kept when it exists
-    (``NEW_FILE_MODE`` otherwise): ``mkstemp`` creates ``0o600`` files, which would silently
-    make a shared results folder unreadable to others.
+    (``NEW_FILE_MODE`` less the umask otherwise): ``mkstemp`` creates ``0o600`` files, which
+    would silently make a shared results folder unreadable to others.
+
+    Raises
+    ------
+    OSError
+        Where the destination exists and is not a regular file, is a folder, or is
+        read-only for this process (nothing is written then).
     """
     path = Path(path)
     dest = _destination(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
     try:
-        mode = stat.S_IMODE(os.stat(dest).st_mode)
+        st = os.stat(dest)
     except FileNotFoundError:
-        mode = NEW_FILE_MODE
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=suffix, dir=dest.parent)
+        st = None
+    if st is not None:
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(f"{path}: is a folder, not a file")
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError(f"{path}: not a regular file (a device, pipe or socket); refusing to replace it")
+        if not os.access(dest, os.W_OK):
+            raise PermissionError(f"{path}: the file is read-only; refusing to replace it")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    mode = stat.S_IMODE(st.st_mode) if st is not None else NEW_FILE_MODE & ~_umask()
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name[:_TEMP_NAME_MAX]}.", suffix=suffix, dir=dest.parent)
     os.close(fd)
     try:
         write(Path(tmp))

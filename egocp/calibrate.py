@@ -88,20 +88,41 @@ PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_
 _FORMAT_MAX_DIFF = {"kitti": None, "epic": 0.0}
 
 
-def pairing_format(est_fmt: str, gt_fmt: str) -> str:
-    """The format whose pairing rule applies to an (estimate, ground truth) pair of files:
-    ``kitti`` (by index) where either has no times, ``epic`` (equal frame numbers) where both
-    are EPIC-Fields, else the estimate's (nearest timestamp)."""
-    if "kitti" in (est_fmt, gt_fmt):
-        return "kitti"
-    return "epic" if est_fmt == gt_fmt == "epic" else est_fmt
+def pairing_format(est_fmt: str, gt_fmt: str, columns=None) -> tuple[str, str | None]:
+    """How an (estimate, ground truth) pair of files is paired, and a note where that is not
+    by time.
+
+    Returns ``("kitti", note)`` (by row index, equal lengths required) where either file has
+    no times (KITTI, a ``csv`` without a ``t`` column), ``("epic", None)`` (equal frame
+    numbers) where both are EPIC-Fields, else ``("tum", None)`` (nearest timestamp).
+
+    Raises
+    ------
+    ValueError
+        Where an EPIC-Fields file (timed by frame number) meets a file timed in seconds.
+    """
+    if est_fmt == gt_fmt == "epic":
+        return "epic", None
+    if "epic" in (est_fmt, gt_fmt):
+        raise ValueError(f"--format: an EPIC-Fields file is paired by frame number, so its partner must be one "
+                         f"too (here a {est_fmt} estimate and a {gt_fmt} ground truth)")
+    timed = (is_timed(est_fmt, columns), is_timed(gt_fmt, columns))
+    if not all(timed):
+        note = None
+        if any(timed):
+            untimed = "estimate" if not timed[0] else "ground truth"
+            note = (f"the {untimed} ({(est_fmt, gt_fmt)[0 if untimed == 'estimate' else 1]}) has no times, so the "
+                    f"pairs are made by row index and the other file's timestamps are ignored: both files must "
+                    f"hold the same frames in the same order")
+        return "kitti", note
+    return "tum", None
 
 
 # --- 1. files ---------------------------------------------------------------------------
 
 
 def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = None,
-               option: str = "file") -> tuple[Trajectory, str]:
+               option: str = "file", graph_uid: str | None = None) -> tuple[Trajectory, str]:
     """Read one trajectory file and say which format it was read as.
 
     Parameters
@@ -109,22 +130,32 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
     path : str or Path
     fmt : str
         One of :data:`~egocp.data.formats.FORMATS`; ``auto`` detects it from the file
-        (:func:`~egocp.data.formats.detect_format`), or ``csv`` where ``columns`` is given.
-    columns, time_unit
-        The ``csv`` column mapping and time unit (:func:`~egocp.data.formats.read_csv_poses`).
+        (:func:`~egocp.data.formats.detect_format`).
+    columns : mapping or str, optional
+        The ``csv`` column mapping (:func:`~egocp.data.formats.read_csv_poses`); used where
+        the file is read as ``csv`` (with ``auto``, only a file that is not detected as one
+        of the other formats).
+    time_unit : {"s", "ms", "us", "ns"}, optional
+        Unit of the time column of a ``csv`` or ``tum`` file (ORB-SLAM3 writes TUM lines
+        with nanosecond times); default seconds.
     option : str
         The option that named the file, for messages (``--cal-est``).
+    graph_uid : str, optional
+        The world frame to keep from an Aria MPS file whose rows carry several.
 
     Returns
     -------
     trajectory, fmt : Trajectory, str
-        ``fmt`` the format read (never ``auto``).
+        ``fmt`` the format read (never ``auto``); timestamps in seconds (frame numbers or row
+        indices for untimed formats).
 
     Raises
     ------
     ValueError
         Naming the file where it does not exist, is a folder or is malformed.
     """
+    from .data.formats import TIME_UNITS, read_aria
+
     if fmt not in FORMATS:
         raise ValueError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     p = Path(path)
@@ -132,8 +163,35 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
         raise ValueError(f"{option} {path}: is a folder, not a trajectory file")
     if not p.is_file():
         raise ValueError(f"{option} {path}: no such file")
-    resolved = ("csv" if columns is not None else detect_format(p)) if fmt == "auto" else fmt
-    return read_trajectory(p, resolved, columns=columns, time_unit=time_unit), resolved
+    if fmt == "auto":
+        try:
+            resolved = detect_format(p)
+        except ValueError:
+            if columns is None:
+                raise
+            resolved = "csv"     # a header of its own: the columns the user named
+    else:
+        resolved = fmt
+    if resolved == "aria" and graph_uid is not None:
+        return read_aria(p, graph_uid=graph_uid), resolved
+    if resolved == "csv":
+        return read_trajectory(p, "csv", columns=columns, time_unit=time_unit), resolved
+    traj = read_trajectory(p, resolved)
+    if resolved == "tum" and time_unit not in (None, "s"):
+        traj = Trajectory(traj.timestamps / 10.0 ** TIME_UNITS[time_unit], traj.poses)
+    return traj, resolved
+
+
+def is_timed(fmt: str, columns=None) -> bool:
+    """Whether a file of ``fmt`` carries times: KITTI and a ``csv`` without a ``t`` column are
+    timed by row index, EPIC-Fields by frame number (both paired by position, not time)."""
+    from .data.formats import parse_columns
+
+    if fmt == "kitti":
+        return False
+    if fmt == "csv":
+        return "t" in parse_columns(columns)
+    return fmt != "epic"
 
 
 # --- 2. pairs ---------------------------------------------------------------------------
@@ -232,8 +290,8 @@ class Split:
         if self.method == "time":
             return (f"time (the first {self.cal_fraction:g} of the pairs in time calibrate, the rest test; "
                     "not exchangeable: may under-cover)")
-        return (f"sequence ({self.segments} contiguous blocks, {self.cal_fraction:g} of them chosen at random "
-                f"calibrate; seed {self.seed}; whole stretches are left out)")
+        return (f"sequence ({self.segments} contiguous blocks, {cal_blocks(self.cal_fraction, self.segments)} of "
+                f"them chosen at random calibrate; seed {self.seed}; whole stretches are left out)")
 
     def to_json(self) -> dict:
         """The JSON summary's ``"split"`` object: the method, its parameters and a description."""
@@ -243,6 +301,12 @@ class Split:
                 out[key] = getattr(self, key)
         out["description"] = self.describe()
         return out
+
+
+def cal_blocks(cal_fraction: float, segments: int) -> int:
+    """Blocks of the sequence split that calibrate: ``cal_fraction * segments`` rounded half up
+    (2.5 -> 3, not Python's round-half-even 2)."""
+    return int(math.floor(float(cal_fraction) * int(segments) + 0.5))
 
 
 def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 0.5, seed: int = 0,
@@ -256,8 +320,8 @@ def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 
         ``random``: a seeded random permutation (exchangeable: split CP's guarantee holds);
         ``time``: the first ``cal_fraction`` of the pairs in time calibrates, the rest tests
         (can under-cover where the errors drift along the trajectory); ``sequence``: the
-        time-ordered pairs cut into ``segments`` contiguous blocks, ``round(cal_fraction *
-        segments)`` whole blocks chosen at random calibrate (leaves whole stretches out);
+        time-ordered pairs cut into ``segments`` contiguous blocks, :func:`cal_blocks` of them
+        chosen at random calibrate (leaves whole stretches out);
         ``none``: every pair calibrates and there is no test set.
     cal_fraction : float
         Share of the pairs (``random``, ``time``) or blocks (``sequence``) that calibrates,
@@ -292,7 +356,7 @@ def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 
         if not 2 <= segments <= n:
             raise ValueError(f"--segments: the sequence split needs 2 to {n} blocks (the number of pairs), "
                              f"got {segments}")
-        n_blocks = int(round(f * segments))
+        n_blocks = cal_blocks(f, segments)
         if not 1 <= n_blocks < segments:
             raise ValueError(f"--cal-fraction {cal_fraction} with --segments {segments}: {n_blocks} of "
                              f"{segments} blocks would calibrate; calibration and test need at least one each")
@@ -306,7 +370,8 @@ def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 
             raise ValueError(f"--cal-fraction {cal_fraction}: the {method} split of {n} pairs leaves {n_cal} "
                              f"calibration and {n - n_cal} test pairs; each needs at least one")
         if method == "random":
-            in_cal[np.random.default_rng(seed).permutation(n)[:n_cal]] = True
+            # positions in time order, so that the split does not depend on the files' row order
+            in_cal[order[np.random.default_rng(seed).permutation(n)[:n_cal]]] = True
             split = Split("random", f, int(seed))
         else:
             in_cal[order[:n_cal]] = True
@@ -350,16 +415,50 @@ def align_estimates(cal: PosePairs, test: PosePairs | None, method: str = "none"
             raise ValueError("--n-to-align: only with --align origin, se3 or sim3")
         hint = alignment_hint(cal.est, cal.gt)
         return cal, test, {"method": "none"}, hint
-    fit = align(cal.est, cal.gt, method, n)
+    try:
+        fit = align(cal.est, cal.gt, method, n)
+    except ValueError as exc:
+        raise ValueError(f"--align {method}" + (f" --n-to-align {n}" if n is not None else "")
+                         + f": cannot fit on the {len(cal)} calibration pairs ({exc})") from None
     cal_aligned = cal.with_estimate(fit.apply(cal.est))
     test_aligned = None if test is None else test.with_estimate(fit.apply(test.est))
-
-    def rms(p: PosePairs) -> float:
-        return float(np.sqrt(np.mean(np.sum((p.est.c - p.gt.c) ** 2, axis=1))))
-
+    before, after = _median_rotation_deg(cal), _median_rotation_deg(cal_aligned)
     info = {**fit.as_dict(), "fitted_on": "calibration pairs" + ("" if n is None else f" (the first {fit.n_pairs})"),
-            "rms_centre_error_before": rms(cal), "rms_centre_error_after": rms(cal_aligned)}
-    return cal_aligned, test_aligned, info, None
+            "rms_centre_error_before": _rms_centre(cal), "rms_centre_error_after": _rms_centre(cal_aligned),
+            "median_rotation_error_deg_before": before, "median_rotation_error_deg_after": after}
+    hint = None
+    if after > 1.5 * before and after - before > 0.25:
+        # the fit uses camera centres only (as evo does): files already in one frame can come
+        # out with worse rotations, and a larger region
+        hint = (f"--align {method}: the alignment (fitted on camera centres) raised the median rotation error of "
+                f"the calibration pairs from {before:.3g} to {after:.3g} deg; if the files already share a frame, "
+                "--align none gives the smaller region")
+    return cal_aligned, test_aligned, info, hint
+
+
+def _rms_centre(p: PosePairs) -> float:
+    """RMS camera-centre distance of the pairs (the ground truth's units)."""
+    return float(np.sqrt(np.mean(np.sum((p.est.c - p.gt.c) ** 2, axis=1))))
+
+
+def _median_rotation_deg(p: PosePairs) -> float:
+    return float(np.median(np.degrees(rotation_angle(p.gt.R, p.est.R, check=False))))
+
+
+def frame_gap_note(test: PosePairs, threshold: float = 10.0) -> str | None:
+    """A warning where separate test files look like another frame than the calibration's:
+    their RMS centre error falls ``threshold``-fold under a Sim(3) fit on the test pairs
+    themselves (the region calibrated in one frame does not apply in another)."""
+    try:
+        fit = align(test.est, test.gt, "sim3")
+    except ValueError:
+        return None
+    raw, fitted = _rms_centre(test), _rms_centre(test.with_estimate(fit.apply(test.est)))
+    if not raw >= threshold * max(fitted, 1e-300):
+        return None
+    return (f"{test.source}: the test pairs look like another frame than the calibration pairs (RMS centre error "
+            f"{raw:.4g}, {fitted:.4g} after a Sim(3) fit on the test pairs themselves); the region does not apply "
+            "to them as they are")
 
 
 # --- 5. scores --------------------------------------------------------------------------
@@ -440,7 +539,8 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto
                   alpha: float = 0.1, w_rot: float = 1.0, w_trans: float = 1.0, max_diff: float = 0.02,
                   split: str | None = None, cal_fraction: float = 0.5, seed: int = 0,
                   segments: int = 10, alignment: str = "none", n_to_align: int | None = None,
-                  columns=None, time_unit: str | None = None) -> CalibrationResult:
+                  columns=None, time_unit: str | None = None, gt_format: str | None = None,
+                  gt_time_unit: str | None = None, graph_uid: str | None = None) -> CalibrationResult:
     """Calibrate a conformal region on (estimate, ground truth) files.
 
     Parameters
@@ -451,7 +551,14 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto
     test_est, test_gt : str or Path, optional
         Separate test files (give both or neither); ``split`` must then be None.
     fmt : str
-        One of :data:`~egocp.data.formats.FORMATS` for every file (``auto``: detected per file).
+        One of :data:`~egocp.data.formats.FORMATS` for the estimate files (``auto``: detected
+        per file), and the ground-truth files unless ``gt_format`` is given.
+    gt_format, gt_time_unit : str, optional
+        The ground-truth files' format and time unit where they differ from ``fmt`` and
+        ``time_unit`` (a TUM estimate in nanoseconds against a TUM, Aria or EuRoC ground
+        truth).
+    graph_uid : str, optional
+        The world frame to keep from Aria MPS files with several (:func:`read_input`).
     kind : {"geodesic", "chordal", "vector"}
     alpha : float
         Miscoverage level in (0, 1).
@@ -477,20 +584,31 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto
     if (test_est is None) != (test_gt is None):
         raise ValueError("--test-est and --test-gt: give both or neither")
     # 1-2: read the files and pair their poses
-    read = {}
+    read, notes = {}, []
 
     def load(option, path):
-        traj, read[option] = read_input(path, fmt, columns, time_unit, option=option)
+        gt = option.endswith("-gt")
+        f = gt_format if gt and gt_format is not None else fmt
+        unit = gt_time_unit if gt and gt_time_unit is not None else time_unit
+        traj, read[option] = read_input(path, f, columns, unit, option=option, graph_uid=graph_uid)
         return traj
 
-    cal_pairs = pair_poses(load("--cal-est", cal_est), load("--cal-gt", cal_gt),
-                           pairing_format(read["--cal-est"], read["--cal-gt"]), max_diff, name=str(cal_est))
+    def pair(est_option, gt_option, est_path, gt_path):
+        est, gt = load(est_option, est_path), load(gt_option, gt_path)
+        how, note = pairing_format(read[est_option], read[gt_option], columns)
+        if note is not None and note not in notes:
+            notes.append(note)
+        dup = len(est) - len(np.unique(est.timestamps)) if how == "tum" else 0
+        if dup:
+            notes.append(f"{est_path}: {dup} estimate poses repeat an earlier timestamp; each is paired and scored "
+                         "(a repeated pose can fall in both the calibration and the test set)")
+        return pair_poses(est, gt, how, max_diff, name=str(est_path))
+
+    cal_pairs = pair("--cal-est", "--cal-gt", cal_est, cal_gt)
     if test_est is not None:
         if split is not None:
             raise ValueError(f"--split {split}: not with --test-est/--test-gt (the files define the split)")
-        test_pairs = pair_poses(load("--test-est", test_est), load("--test-gt", test_gt),
-                                pairing_format(read["--test-est"], read["--test-gt"]), max_diff,
-                                name=str(test_est))
+        test_pairs = pair("--test-est", "--test-gt", test_est, test_gt)
         cal, test, how = cal_pairs, test_pairs, Split("files")
     else:
         # 3: split one set of pairs
@@ -546,7 +664,10 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto
             summary["n_test_unmatched"] = test.n_unmatched
         summary["test_coverage"] = coverage(cp.covers(test_scores))
         frames.append(_frame_rows("test", test, test_scores, radius))
-    notes = [] if hint is None else [hint]
+    notes += [] if hint is None else [hint]
+    if how.method == "files":
+        gap = frame_gap_note(test)
+        notes += [] if gap is None else [gap]
     if math.isinf(radius):
         notes.append(f"n_cal = {len(cal)} calibration pairs are too few for alpha = {alpha}: the threshold is "
                      f"infinite (the region is the whole space); a finite one needs at least "
@@ -615,16 +736,18 @@ def calibration_figure(result: CalibrationResult, window: int = 50):
     ax_h.set_ylabel("pairs")
     ax_h.legend(fontsize=8)
 
-    ax_t.plot(f["gt_x"].iloc[np.argsort(f["timestamp"].to_numpy(), kind="stable")],
-              f["gt_y"].iloc[np.argsort(f["timestamp"].to_numpy(), kind="stable")],
-              color="0.8", lw=0.8, zorder=0)
-    ax_t.scatter(cal["gt_x"], cal["gt_y"], s=6, color="0.6", label="calibration")
+    # the plane of the two axes along which the camera moved most (x-z for a KITTI car)
+    spread = f[["gt_x", "gt_y", "gt_z"]].to_numpy(float).std(axis=0)
+    a, b = (f"gt_{'xyz'[i]}" for i in sorted(np.argsort(-spread, kind="stable")[:2]))
+    in_time = np.argsort(f["timestamp"].to_numpy(), kind="stable")
+    ax_t.plot(f[a].iloc[in_time], f[b].iloc[in_time], color="0.8", lw=0.8, zorder=0)
+    ax_t.scatter(cal[a], cal[b], s=6, color="0.6", label="calibration")
     if len(test):
         hit, miss = test[test["covered"] == 1], test[test["covered"] == 0]
-        ax_t.scatter(hit["gt_x"], hit["gt_y"], s=8, color="tab:green", label=f"test covered ({len(hit)})")
-        ax_t.scatter(miss["gt_x"], miss["gt_y"], s=14, color="tab:red", label=f"test missed ({len(miss)})")
-    ax_t.set_xlabel(f"x ({unit})")
-    ax_t.set_ylabel(f"y ({unit})")
+        ax_t.scatter(hit[a], hit[b], s=8, color="tab:green", label=f"test covered ({len(hit)})")
+        ax_t.scatter(miss[a], miss[b], s=14, color="tab:red", label=f"test missed ({len(miss)})")
+    ax_t.set_xlabel(f"{a[-1]} ({unit})")
+    ax_t.set_ylabel(f"{b[-1]} ({unit})")
     ax_t.set_aspect("equal", adjustable="datalim")
     ax_t.set_title("ground-truth camera centres", fontsize=9)
     ax_t.legend(fontsize=8)

@@ -78,11 +78,16 @@ def check_calibrate_args(args) -> None:
         raise ValueError("--w-rot and --w-trans: both are 0, so every score would be 0; give at least one > 0")
     if math.isnan(args.max_diff) or args.max_diff < 0:
         raise ValueError(f"--max-diff: must be >= 0 seconds, got {args.max_diff}")
-    if (args.columns is not None or args.time_unit is not None) and args.format not in ("auto", "csv"):
-        given = "--columns" if args.columns is not None else "--time-unit"
-        raise ValueError(f"{given}: only with --format csv (the {args.format} format fixes its columns and units)")
-    if args.time_unit is not None and args.columns is None:
-        raise ValueError("--time-unit: give --columns too (it is the unit of the csv format's time column)")
+    formats = {args.format, args.gt_format or args.format}
+    if args.columns is not None and not formats & {"auto", "csv"}:
+        raise ValueError(f"--columns: only for files read as csv (--format/--gt-format csv or auto; here "
+                         f"{' and '.join(sorted(formats))})")
+    for option, unit in (("--time-unit", args.time_unit), ("--gt-time-unit", args.gt_time_unit)):
+        if unit is not None and not formats & {"auto", "csv", "tum"}:
+            raise ValueError(f"{option}: only for csv or tum files (here {' and '.join(sorted(formats))}: they fix "
+                             "their own time unit)")
+    if args.graph_uid is not None and not formats & {"auto", "aria"}:
+        raise ValueError("--graph-uid: only for Aria MPS files (--format aria or auto)")
     if args.n_to_align is not None:
         if args.align == "none":
             raise ValueError("--n-to-align: only with --align origin, se3 or sim3")
@@ -103,6 +108,8 @@ def check_calibrate_args(args) -> None:
         raise ValueError(f"--segments: only with --split sequence (the split is {split})")
     if args.segments is not None and args.segments < 2:
         raise ValueError(f"--segments: need at least 2 blocks, got {args.segments}")
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed: must be a non-negative integer, got {args.seed}")
     if args.seed is not None and split in ("time", "none"):
         raise ValueError(f"--seed: the {split} split is not random")
 
@@ -112,9 +119,9 @@ def _same_file(a: str, b: str) -> bool:
     try:
         if os.path.exists(a) and os.path.exists(b):
             return os.path.samefile(a, b)
-    except OSError:
-        pass
-    return Path(a).expanduser().resolve() == Path(b).expanduser().resolve()
+        return Path(a).expanduser().resolve() == Path(b).expanduser().resolve()
+    except (OSError, RuntimeError) as exc:     # a symbolic-link loop (RuntimeError before Python 3.13)
+        raise OSError(f"{a}: cannot resolve the path ({exc})") from None
 
 
 def check_outputs(args, outputs=OUTPUTS, inputs=INPUTS) -> None:
@@ -123,6 +130,9 @@ def check_outputs(args, outputs=OUTPUTS, inputs=INPUTS) -> None:
     outs = [(d, getattr(args, d)) for d in outputs if getattr(args, d, None)]
     ins = [(d, getattr(args, d)) for d in inputs if getattr(args, d, None)]
     for i, (d, path) in enumerate(outs):
+        if path == "-":
+            raise ValueError(f"{_opt(d)} -: give a file name (standard output is not supported; the summary is "
+                             "printed there)")
         for d_in, path_in in ins:
             if _same_file(path, path_in):
                 raise ValueError(f"{_opt(d)} {path}: is the input {_opt(d_in)} {path_in}; "
@@ -131,6 +141,14 @@ def check_outputs(args, outputs=OUTPUTS, inputs=INPUTS) -> None:
             if _same_file(path, path2):
                 raise ValueError(f"{_opt(d2)} {path2} and {_opt(d)} {path}: the same file; give two outputs "
                                  "different paths")
+        if d == "plot":
+            from matplotlib.figure import Figure
+
+            suffix = Path(path).suffix.lower().lstrip(".")
+            kinds = Figure().canvas.get_supported_filetypes()
+            if suffix not in kinds:
+                raise ValueError(f"--plot {path}: the file name must end in an image type matplotlib writes "
+                                 f"({', '.join('.' + k for k in sorted(kinds))})")
         p = Path(path)
         if p.is_dir():
             raise OSError(f"{_opt(d)} {path}: is a folder, not a file")
@@ -159,6 +177,7 @@ def calibrate(args) -> dict:
     result = run_calibrate(
         args.cal_est, args.cal_gt, args.test_est, args.test_gt, fmt=args.format, kind=args.score, alpha=args.alpha,
         alignment=args.align, n_to_align=args.n_to_align, columns=args.columns, time_unit=args.time_unit,
+        gt_format=args.gt_format, gt_time_unit=args.gt_time_unit, graph_uid=args.graph_uid,
         w_rot=args.w_rot, w_trans=args.w_trans, max_diff=args.max_diff, split=split,
         cal_fraction=0.5 if args.cal_fraction is None else args.cal_fraction,
         seed=0 if args.seed is None else args.seed, segments=10 if args.segments is None else args.segments)
@@ -172,8 +191,7 @@ def calibrate(args) -> dict:
                lambda: atomic_write(args.per_frame, lambda tmp: table.to_csv(tmp, index=False), suffix=".csv"))
     if args.plot:
         fig = calibration_figure(result)
-        suffix = Path(args.plot).suffix.lower().lstrip(".")
-        fmt = suffix if suffix in fig.canvas.get_supported_filetypes() else "png"
+        fmt = Path(args.plot).suffix.lower().lstrip(".")       # checked by check_outputs
         _write("--plot", args.plot,
                lambda: atomic_write(args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110), suffix=f".{fmt}"))
     return result.summary
@@ -190,7 +208,9 @@ def _print_summary(s: dict) -> None:
     a = s["alignment"]
     if a["method"] != "none":
         print(f"alignment: {a['method']} fitted on {a['n_pairs']} {a['fitted_on']} (scale {a['scale']:.6g}); RMS "
-              f"centre error {a['rms_centre_error_before']:.4g} -> {a['rms_centre_error_after']:.4g} {unit}")
+              f"centre error {a['rms_centre_error_before']:.4g} -> {a['rms_centre_error_after']:.4g} {unit}, median "
+              f"rotation error {a['median_rotation_error_deg_before']:.3g} -> "
+              f"{a['median_rotation_error_deg_after']:.3g} deg")
     if split not in ("files", "none"):
         print(f"calibration pairs: {s['n_cal']}, test pairs: {s['n_test']}")
     if s["threshold_infinite"]:
@@ -209,7 +229,7 @@ def _print_summary(s: dict) -> None:
     if "test_coverage" in s:
         unmatched = f" ({s['n_test_unmatched']} unmatched)" if "n_test_unmatched" in s else ""
         print(f"test coverage: {s['test_coverage']:.4f} on {s['n_test']} pairs{unmatched}; "
-              f"target >= {1 - s['alpha']:.2f}")
+              f"target >= {1 - s['alpha']:.6g}")
 
 
 # --- reproduce --------------------------------------------------------------------------
@@ -243,16 +263,28 @@ def _add_calibrate(sub) -> None:
                    help="estimated trajectory (test); default: none, the calibration files are split (--split)")
     c.add_argument("--test-gt", metavar="FILE", help="ground-truth trajectory (test; with --test-est); default: none")
     c.add_argument("--format", choices=list(FORMATS), default="auto",
-                   help="file format of every input: auto (detected from each file's header or first line), tum "
+                   help="file format of the inputs (of the estimates only where --gt-format is given): auto "
+                        "(detected from each file's header or first line), tum "
                         "(timestamp tx ty tz qx qy qz qw; metres), kitti (3x4 matrices, paired by index; metres), "
                         "euroc (ground-truth CSV, ns, w-first quaternion; metres), aria (Aria MPS "
                         "closed_loop_trajectory.csv, device-to-world; metres), csv (a header and --columns), epic "
                         "(EPIC-Fields JSON, paired by frame; scene units)")
+    c.add_argument("--gt-format", choices=list(FORMATS),
+                   help="file format of the ground-truth files where it differs from --format (a TUM estimate "
+                        "against an Aria or EuRoC ground truth); default: --format")
     c.add_argument("--columns", metavar="SPEC",
                    help="the csv format's columns as role=name pairs, e.g. 't=time,x=px,y=py,z=pz,qw=qw,qx=qx,"
-                        "qy=qy,qz=qz' (t optional: rows are then paired by index); default: none")
+                        "qy=qy,qz=qz' (t optional: rows are then paired by index); used for the files read as "
+                        "csv; default: none")
     c.add_argument("--time-unit", choices=["s", "ms", "us", "ns"],
-                   help="unit of the csv format's time column (default: s)")
+                   help="unit of the time column of csv and tum files (ORB-SLAM3 writes TUM lines in ns); "
+                        "the ground truth's too unless --gt-time-unit is given (default: s)")
+    c.add_argument("--gt-time-unit", choices=["s", "ms", "us", "ns"],
+                   help="unit of the ground truth's time column where it differs from --time-unit "
+                        "(default: --time-unit)")
+    c.add_argument("--graph-uid", metavar="UID",
+                   help="the world frame to keep from an Aria MPS file whose rows carry several graph_uid values; "
+                        "default: the file must hold one")
     c.add_argument("--align", choices=list(ALIGN_METHODS), default="none",
                    help="align the estimate to the ground truth first, fitted on the calibration pairs only: "
                         "none, origin (first poses coincide), se3 (Umeyama, rigid), sim3 (Umeyama with scale, for "
@@ -282,7 +314,7 @@ def _add_calibrate(sub) -> None:
     c.add_argument("--w-trans", type=float, default=1.0,
                    help="translation weight of the score (>= 0, per squared file unit)")
     c.add_argument("--max-diff", type=float, default=0.02,
-                   help="largest timestamp difference for pairing, seconds (TUM; >= 0)")
+                   help="largest timestamp difference for pairing, seconds (every timed format; >= 0)")
     c.add_argument("--json", metavar="FILE",
                    help="also write the summary (units, split, alignment, bounds) to this JSON file; default: none")
     c.add_argument("--per-frame", metavar="FILE.csv",
@@ -383,8 +415,16 @@ def _synth(args) -> int:
     if root.exists() and not root.is_dir():
         raise OSError(f"--root {args.root}: is a file, not a folder")
     t0 = time.time()
-    meta = make_synthetic(args.root, participants=args.participants, frames=args.frames,
-                          image_size=tuple(args.size), seed=args.seed, render=not args.no_render)
+    try:
+        meta = make_synthetic(args.root, participants=args.participants, frames=args.frames,
+                              image_size=tuple(args.size), seed=args.seed, render=not args.no_render)
+    except ValueError as exc:   # the library names its arguments; the user typed options
+        text = str(exc)
+        for arg, option in (("participants", "--participants"), ("frames", "--frames"), ("seed", "--seed"),
+                            ("image_size", "--size")):
+            if text.startswith(f"{arg}:"):
+                text = option + text[len(arg):]
+        raise ValueError(text) from None
     print(f"wrote the synthetic dataset to {args.root} ({meta.name}) in {time.time() - t0:.1f} s")
     return 0
 

@@ -35,7 +35,13 @@ class ACIResult(NamedTuple):
 
 
 def aci_error_bound(alpha: float, gamma: float, T: int, alpha_1: float | None = None) -> float:
-    """Gibbs & Candes bound on ``|mean miss rate - alpha|`` after ``T`` frames."""
+    """Gibbs & Candes bound on ``|mean miss rate - alpha|`` after ``T`` frames (``gamma > 0``,
+    ``T >= 1``)."""
+    from .geometry.validation import check_int, check_real
+
+    gamma, T = check_real(gamma, "gamma"), check_int(T, "T", minimum=1)
+    if not gamma > 0:
+        raise ValueError(f"gamma: must be > 0, got {gamma!r}")
     a1 = alpha if alpha_1 is None else alpha_1
     return (max(a1, 1 - a1) + gamma) / (gamma * T)
 

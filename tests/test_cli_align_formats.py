@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 
 import numpy as np
 import pytest
@@ -135,8 +137,9 @@ def test_a_csv_with_named_columns(tmp_path, capsys):
 @pytest.mark.parametrize("args, message", [
     (["--n-to-align", "10"], "--n-to-align: only with --align"),
     (["--align", "se3", "--n-to-align", "0"], "--n-to-align: must be a positive"),
-    (["--format", "tum", "--columns", "x=a"], "--columns: only with --format csv"),
-    (["--time-unit", "ms"], "--time-unit: give --columns too"),
+    (["--format", "tum", "--columns", "x=a"], "--columns: only for files read as csv"),
+    (["--format", "kitti", "--time-unit", "ms"], "--time-unit: only for csv or tum files"),
+    (["--format", "tum", "--graph-uid", "x"], "--graph-uid: only for Aria MPS files"),
 ])
 def test_alignment_and_format_options_are_checked(tmp_path, capsys, args, message):
     rc = main(["calibrate", "--cal-est", str(need(TUM_EST)), "--cal-gt", str(need(TUM_GT)), *args])
@@ -153,3 +156,149 @@ def test_too_few_pairs_to_align_is_a_clear_error(tmp_path, capsys):
                "--split", "none", "--align", "sim3"])
     err = capsys.readouterr().err
     assert rc == 2 and "egocp calibrate: error:" in err and np.size(err.strip().splitlines()) == 1
+
+
+# --- what a reviewer's probes found ------------------------------------------------------------
+
+
+def _tum_lines(traj, scale: float = 1.0) -> str:
+    q = traj.poses.quat_wxyz()
+    return "".join(f"{t * scale:.0f} " + " ".join(repr(float(v)) for v in (*c, qq[1], qq[2], qq[3], qq[0])) + "\n"
+                   for t, c, qq in zip(traj.timestamps, traj.poses.c, q))
+
+
+def test_a_tum_file_in_nanoseconds_reads_with_time_unit(tmp_path, capsys):
+    est = read_tum(need(TUM_EST))
+    ns = tmp_path / "orbslam3.txt"
+    ns.write_text(_tum_lines(est, 1e9))
+    rc = main(["calibrate", "--cal-est", str(ns), "--cal-gt", str(TUM_GT)])
+    assert rc == 2 and "--time-unit ns" in capsys.readouterr().err      # auto detection says what to pass
+    s, _ = _run(tmp_path, capsys, "--cal-est", str(ns), "--cal-gt", str(TUM_GT), "--format", "tum",
+                "--time-unit", "ns", "--gt-time-unit", "s")
+    ref, _ = _run(tmp_path, capsys, "--cal-est", str(TUM_EST), "--cal-gt", str(TUM_GT))
+    assert s["n_cal"] == ref["n_cal"] and s["threshold"] == pytest.approx(ref["threshold"], rel=1e-9)
+
+
+def test_gt_format_lets_a_csv_estimate_meet_a_tum_ground_truth(tmp_path, capsys):
+    e = read_tum(need(TUM_EST))
+    q = e.poses.quat_wxyz()
+    est_csv = tmp_path / "est.csv"
+    est_csv.write_text("time,px,py,pz,w,x,y,z\n" + "".join(
+        ",".join(repr(float(v)) for v in (t, *c, *qq)) + "\n" for t, c, qq in zip(e.timestamps, e.poses.c, q)))
+    spec = "t=time,x=px,y=py,z=pz,qw=w,qx=x,qy=y,qz=z"
+    s, _ = _run(tmp_path, capsys, "--cal-est", str(est_csv), "--cal-gt", str(TUM_GT), "--format", "csv",
+                "--gt-format", "tum", "--columns", spec)
+    ref, _ = _run(tmp_path, capsys, "--cal-est", str(TUM_EST), "--cal-gt", str(TUM_GT))
+    assert s["formats"] == {"cal_est": "csv", "cal_gt": "tum"}
+    assert s["threshold"] == pytest.approx(ref["threshold"], rel=1e-9)
+    # with auto, --columns applies to the file no other format claims
+    s2, _ = _run(tmp_path, capsys, "--cal-est", str(est_csv), "--cal-gt", str(TUM_GT), "--columns", spec)
+    assert s2["formats"] == {"cal_est": "csv", "cal_gt": "tum"} and s2["threshold"] == s["threshold"]
+
+
+def test_untimed_files_pair_by_row_and_say_so(tmp_path, capsys):
+    from egocp.data import write_kitti
+
+    gt = read_tum(need(TUM_GT))
+    rows = "x,y,z,qw,qx,qy,qz\n" + "".join(",".join(repr(float(v)) for v in (*c, *q)) + "\n"
+                                           for c, q in zip(gt.poses.c, gt.poses.quat_wxyz()))
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    a.write_text(rows)
+    b.write_text(rows.split("\n", 1)[0] + "\n" + "".join(rows.split("\n")[1:789][i] + "\n" for i in range(788)))
+    spec = "x=x,y=y,z=z,qw=qw,qx=qx,qy=qy,qz=qz"
+    rc = main(["calibrate", "--cal-est", str(b), "--cal-gt", str(a), "--columns", spec])
+    err = capsys.readouterr().err
+    assert rc == 2 and "788 poses but the ground truth has 3000" in err        # never a silent prefix match
+    # a KITTI estimate against a timed ground truth: paired by row, with a warning saying so
+    write_kitti(tmp_path / "est.kitti", gt)
+    s, cap = _run(tmp_path, capsys, "--cal-est", str(tmp_path / "est.kitti"), "--cal-gt", str(TUM_GT))
+    assert "by row index" in cap.err and s["threshold"] < 1e-6
+
+
+def test_aria_graph_uid_option_chooses_a_world_frame(tmp_path, capsys):
+    gt = read_tum(need(TUM_GT))
+    aria = tmp_path / "closed_loop_trajectory.csv"
+    _aria_csv(aria, gt)
+    text = aria.read_text().splitlines()
+    text = [text[0]] + [line.replace("0f0e", "beef", 1) if i % 2 else line for i, line in enumerate(text[1:])]
+    aria.write_text("\n".join(text) + "\n")
+    rc = main(["calibrate", "--cal-est", str(TUM_EST), "--cal-gt", str(aria)])
+    assert rc == 2 and "--graph-uid" in capsys.readouterr().err
+    s, _ = _run(tmp_path, capsys, "--cal-est", str(TUM_EST), "--cal-gt", str(aria), "--graph-uid", "0f0e",
+                "--max-diff", "0.03")
+    assert s["n_cal"] > 0
+
+
+def test_the_trajectory_panel_shows_the_plane_the_camera_moved_in(tmp_path):
+    from egocp.calibrate import calibration_figure, run_calibrate
+    from egocp.data import write_kitti
+    from egocp.data.trajectories import Trajectory
+    from egocp.geometry import Poses
+
+    rng = np.random.default_rng(0)
+    n = 300
+    c = np.c_[np.cos(np.linspace(0, 6, n)) * 100, rng.normal(0, 0.1, n), np.sin(np.linspace(0, 6, n)) * 100]
+    R = np.repeat(np.eye(3)[None], n, axis=0)
+    write_kitti(tmp_path / "gt.txt", Trajectory(np.arange(n), Poses(R, c)))
+    write_kitti(tmp_path / "est.txt", Trajectory(np.arange(n), Poses(R, c + rng.normal(0, 0.5, (n, 3)))))
+    result = run_calibrate(tmp_path / "est.txt", tmp_path / "gt.txt")
+    ax = calibration_figure(result).axes[1]
+    assert ax.get_xlabel().startswith("x") and ax.get_ylabel().startswith("z")   # a car's ground plane
+
+
+def test_output_paths_that_cannot_be_files_are_refused_in_one_line(tmp_path, capsys):
+    base = ["calibrate", "--cal-est", str(need(TUM_EST)), "--cal-gt", str(need(TUM_GT))]
+    loop = tmp_path / "loop.json"
+    loop.symlink_to(loop.name)
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    for extra, code, message in [(["--json", str(loop)], 1, "cannot resolve"),
+                                 (["--json", "-"], 2, "standard output is not supported"),
+                                 (["--json", str(fifo)], 1, "not a regular file"),
+                                 (["--plot", str(tmp_path / "p.xyz")], 2, "must end in an image type"),
+                                 (["--seed", "-5"], 2, "--seed: must be a non-negative integer")]:
+        rc = main(base + extra)
+        err = capsys.readouterr().err
+        assert rc == code and message in err and len(err.strip().splitlines()) == 1, (extra, err)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_split_descriptions_and_row_order(tmp_path, capsys):
+    s, cap = _run(tmp_path, capsys, "--cal-est", str(need(TUM_EST)), "--cal-gt", str(need(TUM_GT)),
+                  "--split", "sequence", "--segments", "5")
+    assert "3 of them chosen at random calibrate" in cap.out          # 0.5 * 5 = 2.5 rounds up
+    # the random split is a function of the pairs in time order, not of the file's row order
+    lines = need(TUM_EST).read_text().splitlines()
+    body = [ln for ln in lines if ln and not ln.startswith("#")]
+    (tmp_path / "rev.txt").write_text("\n".join(body[::-1]) + "\n")
+    fwd, _ = _run(tmp_path, capsys, "--cal-est", str(TUM_EST), "--cal-gt", str(TUM_GT))
+    rev, _ = _run(tmp_path, capsys, "--cal-est", str(tmp_path / "rev.txt"), "--cal-gt", str(TUM_GT))
+    assert fwd["threshold"] == rev["threshold"] and fwd["test_coverage"] == rev["test_coverage"]
+    # repeated estimate rows are kept and said
+    (tmp_path / "dup.txt").write_text("\n".join(body + body[:20]) + "\n")
+    _, cap = _run(tmp_path, capsys, "--cal-est", str(tmp_path / "dup.txt"), "--cal-gt", str(TUM_GT))
+    assert "20 estimate poses repeat an earlier timestamp" in cap.err
+
+
+def test_alignment_that_worsens_rotations_and_test_files_in_another_frame_are_said(tmp_path, capsys):
+    s, cap = _run(tmp_path, capsys, "--cal-est", str(need(TUM_EST)), "--cal-gt", str(need(TUM_GT)),
+                  "--align", "se3")
+    a = s["alignment"]
+    assert a["median_rotation_error_deg_after"] > 1.5 * a["median_rotation_error_deg_before"]
+    assert "raised the median rotation error" in cap.err and "median rotation error" in cap.out
+    s, cap = _run(tmp_path, capsys, "--cal-est", str(TUM_EST), "--cal-gt", str(TUM_GT),
+                  "--test-est", str(need(TUM_FR2_EST)), "--test-gt", str(need(TUM_FR2_GT)), "--alpha", "0.025")
+    assert "look like another frame than the calibration pairs" in cap.err
+    assert "target >= 0.975" in cap.out                                   # not rounded to 0.97
+
+
+def test_library_and_synth_errors_name_what_the_user_typed(tmp_path, capsys):
+    from egocp.geometry import Poses, score
+
+    p = Poses(np.repeat(np.eye(3)[None], 2, axis=0), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="both are 0"):
+        score(p, p, w_rot=0, w_trans=0)
+    with pytest.raises(ValueError, match="w_rot: must be a number"):
+        score(p, p, w_rot="a")
+    rc = main(["synth", "--root", str(tmp_path / "s"), "--frames", "5", "--no-render"])
+    assert rc == 2 and "--frames: need at least 200" in capsys.readouterr().err

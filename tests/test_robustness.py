@@ -189,9 +189,38 @@ def test_opening_a_video_cache_folder_removes_only_stale_temps(dataset, tmp_path
 # -- 2. atomic writes -------------------------------------------------------------------------
 
 
-def test_atomic_write_keeps_an_existing_mode_and_gives_new_files_0644(tmp_path):
-    new = atomic_write_text(tmp_path / "new.txt", "a")
-    assert stat.S_IMODE(new.stat().st_mode) == 0o644
+def test_atomic_write_never_replaces_a_device_or_pipe(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(OSError, match="not a regular file"):
+        atomic_write_text(fifo, "x")
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    link = tmp_path / "pipe-link"        # (a link to /dev/null alike; not tried here: a regression
+    link.symlink_to(fifo)                # would replace the machine's /dev/null when run as root)
+    with pytest.raises(OSError, match="not a regular file"):
+        atomic_write_text(link, "x")
+    assert link.is_symlink() and stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_atomic_write_handles_long_names_and_refuses_folders(tmp_path):
+    long = tmp_path / ("n" * 245 + ".json")
+    atomic_write_text(long, "x")
+    assert long.read_text() == "x"
+    with pytest.raises(IsADirectoryError):
+        atomic_write_text(tmp_path, "x")
+
+
+def test_atomic_write_keeps_an_existing_mode_and_gives_new_files_the_umask_mode(tmp_path):
+    old_mask = os.umask(0o022)
+    try:
+        new = atomic_write_text(tmp_path / "new.txt", "a")
+        assert stat.S_IMODE(new.stat().st_mode) == 0o644
+        os.umask(0o077)
+        private_new = atomic_write_text(tmp_path / "private_new.txt", "a")
+        assert stat.S_IMODE(private_new.stat().st_mode) == 0o600     # as open() under umask 077
+    finally:
+        os.umask(old_mask)
     private = tmp_path / "private.txt"
     private.write_text("old")
     os.chmod(private, 0o600)

@@ -123,6 +123,8 @@ def _header_names(text: str) -> tuple[list[str], str | None]:
     names = _split(text, delim)
     if names:
         names[0] = names[0].lstrip("#").strip()
+    # spreadsheet exports quote their header names ("time","px",...)
+    names = [n[1:-1] if len(n) >= 2 and n[0] == n[-1] and n[0] in "\"'" else n for n in names]
     return names, delim
 
 
@@ -320,7 +322,7 @@ def read_aria(path, graph_uid: str | None = None) -> Trajectory:
                 desc = ", ".join(f"{values[i]!r} ({counts[i]} rows)" for i in order[:5])
                 raise ValueError(
                     f"{path}:{lines[first[order[1]]]}: the rows are in {len(values)} world frames "
-                    f"(graph_uid {desc}); choose one with read_aria(path, graph_uid=...)")
+                    f"(graph_uid {desc}); choose one (--graph-uid, or read_aria(path, graph_uid=...))")
     elif graph_uid is not None:
         raise ValueError(f"graph_uid: {path} has no graph_uid column to select {graph_uid!r} by")
     return _trajectory(cols, names, lines, path, TIME_UNITS["us"])
@@ -516,7 +518,7 @@ def detect_format(path) -> str:
                 if abs(float(parts[0])) >= 1e12:
                     raise ValueError(
                         f"{path}:{no}: 8 numbers but the first ({parts[0]}) is too large for TUM "
-                        f"seconds (nanoseconds?); {choices} (csv with --columns and a time unit)")
+                        f"seconds (nanoseconds?); pass --format tum --time-unit ns (or us, ms)")
                 return "tum"
             if len(parts) == 12:
                 return "kitti"

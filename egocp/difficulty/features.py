@@ -74,9 +74,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from .._jit import njit
 from ..data.model import Video
 from ..geometry import Poses, relative_pose, rotation_angle, se3_log
 from ..geometry.kernels import relative_twist_at
@@ -110,7 +110,7 @@ WINDOWS = (5, 15)
 _EPS_DIRECTION = 1e-12
 
 
-@numba.njit(cache=True)
+@njit()
 def _twist_kernel(R, c, dt, out):  # pragma: no cover - compiled
     """Body twists per frame ``log(T_{q-1}^{-1} T_q) / dt_q`` into ``out[q]`` (q >= 1).
 
@@ -188,7 +188,7 @@ def _step_features(frames: np.ndarray, poses: Poses) -> dict:
             "axis_change": axis_change}
 
 
-@numba.njit(cache=True)
+@njit()
 def _window_kernel(frames, pos, speed_r, speed_t, windows, out):  # pragma: no cover - compiled
     """Mean, std (ddof=0) and max of both speeds over the steps ending in ``(f - W, f]``.
 

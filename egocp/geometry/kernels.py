@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import math
 
-import numba
+from .._jit import njit
 
 __all__ = ["relative_twist_at"]
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def relative_twist_at(Ra, ca, ia, Rb, cb, ib):  # pragma: no cover - compiled
     """Twist ``(rho0, rho1, rho2, omega0, omega1, omega2)`` of ``T_a[ia]^{-1} T_b[ib]``."""
     # D = Ra^T Rb and t = Ra^T (cb - ca), entry by entry

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .se3 import Poses
-from .validation import check_int, check_weight
+from .validation import check_int, check_weight, check_weights
 
 __all__ = ["geodesic_score", "euclidean_score", "radius_to_extent", "balanced_rotation_weight", "SCORE_KINDS"]
 
@@ -103,7 +103,7 @@ def geodesic_score(true: Poses, pred: Poses, w_rot: float = 1.0, w_trans: float 
         Scores, ``theta`` in radians in [0, pi].
     """
     n = _check_pair(true, pred)
-    w_rot, w_trans = check_weight(w_rot, "w_rot"), check_weight(w_trans, "w_trans")
+    w_rot, w_trans = check_weights(w_rot, w_trans)
     chunk = check_int(chunk, "chunk", minimum=1)
     out = np.empty(n)
     if n == 0:
@@ -148,7 +148,7 @@ def euclidean_score(true: Poses, pred: Poses, kind: str = "chordal", w_rot: floa
     numpy.ndarray, shape (N,)
     """
     n = _check_pair(true, pred)
-    w_rot, w_trans = check_weight(w_rot, "w_rot"), check_weight(w_trans, "w_trans")
+    w_rot, w_trans = check_weights(w_rot, w_trans)
     if kind == "chordal":
         dR = (true.R - pred.R).reshape(n, 9)
         rot2 = np.einsum("ij,ij->i", dR, dR)

@@ -155,11 +155,22 @@ def check_alpha(alpha) -> None:
 
 
 def check_weight(w, name: str) -> float:
-    """Score weights must be finite and non-negative."""
+    """Score weights must be real numbers, finite and non-negative (``bool`` and strings refused)."""
+    if isinstance(w, (bool, str, bytes)) or not isinstance(w, numbers.Real):
+        raise ValueError(f"{name}: must be a number >= 0, got {w!r}")
     w = float(w)
     if not np.isfinite(w) or w < 0:
         raise ValueError(f"{name}: must be finite and >= 0, got {w!r}")
     return w
+
+
+def check_weights(w_rot, w_trans) -> tuple[float, float]:
+    """Both score weights (:func:`check_weight`); at least one must be > 0, else every score
+    is 0 and so is every threshold."""
+    w_rot, w_trans = check_weight(w_rot, "w_rot"), check_weight(w_trans, "w_trans")
+    if w_rot == 0 and w_trans == 0:
+        raise ValueError("w_rot, w_trans: both are 0, so every score would be 0; give at least one > 0")
+    return w_rot, w_trans
 
 
 def check_int(value, name: str, minimum: int | None = None) -> int:

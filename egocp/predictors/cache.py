@@ -135,7 +135,10 @@ def _read(path: Path) -> dict:
     with f:
         try:
             z = np.load(f, allow_pickle=False)
-        except Exception as exc:  # EOFError, BadZipFile, ValueError (pickle refused), OSError, ...
+        except ValueError as exc:  # numpy's "pickled data ... allow_pickle=True" is advice we never take
+            raise CacheEntryError(path, "unreadable: not a numpy archive of plain arrays (garbage, or an object "
+                                        "array that would need pickle)") from exc
+        except Exception as exc:  # EOFError, BadZipFile, OSError, ...
             raise CacheEntryError(path, f"unreadable ({type(exc).__name__}: {exc})") from exc
         if not isinstance(z, np.lib.npyio.NpzFile):
             raise CacheEntryError(path, f"not an .npz archive (a single {type(z).__name__})")

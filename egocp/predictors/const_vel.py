@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from .._jit import njit
 from ..data.model import Video
 from ..geometry import Poses, compose, relative_pose, se3_exp, se3_log
 from ..geometry.kernels import relative_twist_at
@@ -28,7 +28,7 @@ from .base import Prediction, Predictor, check_horizon, valid_anchors
 __all__ = ["ConstantVelocity", "extrapolate_constant_velocity"]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _extrapolate_kernel(R_prev, c_prev, R_cur, c_cur, k, out_R, out_c):  # pragma: no cover - compiled
     Rk = np.empty((3, 3))
     for n in range(R_prev.shape[0]):
