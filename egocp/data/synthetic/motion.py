@@ -33,7 +33,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 
 from ...geometry import rotation_angle
 from .scene import Kitchen
@@ -360,6 +359,8 @@ def _walk(track: _Track, rng, kitchen: Kitchen, target_station, style: MotionSty
 
 def _band_noise(rng, n: int, sigma: float, low: float, high: float, dims: int) -> np.ndarray:
     """Gaussian noise (n, dims) band-limited to [low, high] Hz with standard deviation sigma."""
+    from scipy.signal import butter, sosfiltfilt   # here: scipy.signal takes ~2 s to import
+
     if sigma <= 0 or n < 30:
         return np.zeros((n, dims))
     sos = butter(2, [low / (FPS / 2), min(high / (FPS / 2), 0.95)], btype="band", output="sos")
@@ -368,6 +369,8 @@ def _band_noise(rng, n: int, sigma: float, low: float, high: float, dims: int) -
 
 
 def _slow_noise(rng, n: int, sigma: float, cutoff: float, dims: int) -> np.ndarray:
+    from scipy.signal import butter, sosfiltfilt
+
     if sigma <= 0 or n < 30:
         return np.zeros((n, dims))
     sos = butter(2, cutoff / (FPS / 2), btype="low", output="sos")
