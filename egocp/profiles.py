@@ -92,8 +92,9 @@ PROFILES = {
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 5, "scale_stride": 5}},
         budget="`make reproduce`: 3000 frames per participant, LightGlue on every 10th frame and "
-               "MonoDepth2 on every 5th; about 15 minutes on 2 cores (measured 2026-12-18 from a fresh clone: "
-               "16.4 min, 18 min with the install, with other work on the machine; at most 30)"),
+               "MonoDepth2 on every 5th; about 30 minutes on 2 cores (measured 2026-12-21 from a fresh clone "
+               "with nothing else running: 27.8 min, 29 min with the install; predictions 12 min, "
+               "notebooks 15.6 min of which the adaptive notebook 12.8 min)"),
     "full": Profile(
         "full", frames=20000, frames_overrides={"P01": 56000},
         predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},
