@@ -85,8 +85,9 @@ PROFILES = {
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
         budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
-               "frame (at least 20 calibration anchors in every within-participant cell); about 5 minutes "
-               "on 2 cores (4.3 min measured under the test suite, 2026-12-18)"),
+               "frame (at least 20 calibration anchors in every within-participant cell); about 8 minutes "
+               "on 2 cores (measured 2026-12-21: 7.8 min alone with the weights installed, 8.4 min "
+               "inside the test suite with their install)"),
     "default": Profile(
         "default", frames=3000,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
