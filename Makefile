@@ -36,7 +36,7 @@ site: $(STAMP)
 	@test -f results/notebooks/index.ipynb || { echo "no executed notebooks in results/notebooks: run 'make reproduce' first"; exit 1; }
 	@if command -v quarto >/dev/null 2>&1; then quarto render; \
 	else echo "quarto is not on PATH (https://quarto.org/docs/get-started/): building the static HTML site instead"; \
-	$(BIN)/python -m egocp.static_site .; fi
+	$(BIN)/python -m egocp.study.run.static_site .; fi
 
 paper:
 	@test -f paper/tables/numbers.tex || { echo "paper/tables is empty: run 'make reproduce' (or 'make reproduce PROFILE=quick') first"; exit 1; }

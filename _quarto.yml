@@ -1,7 +1,7 @@
 # The study's website. papermill executes the notebooks (egocp reproduce writes them to
 # results/notebooks/); Quarto only renders them, so execution is switched off here.
 # `make site` (or the last step of `egocp reproduce`) runs `quarto render` where Quarto is on PATH.
-# Written by egocp.site.write_site_config for the pages a run made: edit that, not this file.
+# Written by egocp.study.run.site.write_site_config for the pages a run made: edit that, not this file.
 project:
   type: website
   output-dir: _site

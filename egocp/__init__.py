@@ -1,26 +1,21 @@
 """egocp: conformal prediction regions for egocentric camera poses on SE(3).
 
 The package turns any camera-pose estimator into one that reports a region with a
-finite-sample coverage guarantee. Sub-packages follow the one-way import arrow
-``geometry <- conformal <- data <- predictors <- difficulty <- experiments``.
+finite-sample coverage guarantee. Two layers:
 
-The pose-level estimator :class:`egocp.PoseCP` (``from egocp import PoseCP``; defined in
-:mod:`egocp.pose_cp`, on ``geometry`` and ``conformal`` only) is loaded on first use, so
-that ``import egocp.geometry`` stays free of pandas.
+- **the library** (``pip install egocp``: numpy and scipy): :mod:`egocp.geometry`,
+  :mod:`egocp.conformal`, :class:`egocp.PoseCP`, trajectory formats, association and
+  alignment, :mod:`egocp.calibrate`; with extras, the video data model and the synthetic
+  world (:mod:`egocp.data`), :mod:`egocp.predictors` and :mod:`egocp.difficulty`;
+- **the study** (:mod:`egocp.study`, ``egocp[study]``): the paper's protocols, tables,
+  pages, LaTeX, site and ``egocp reproduce``. The library never imports the study.
+
+Names are imported on first use: ``from egocp import PoseCP`` costs about an import of numpy.
 """
+
+from egocp._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
-__all__ = ["PoseCP", "__version__"]
-
-
-def __getattr__(name):
-    if name == "PoseCP":
-        from .pose_cp import PoseCP
-
-        return PoseCP
-    raise AttributeError(f"module 'egocp' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | {"PoseCP"})
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {"PoseCP": "egocp.pose_cp"})
+__all__ = [*__all__, "__version__"]

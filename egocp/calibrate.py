@@ -53,13 +53,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .conformal import SplitCP, alpha_fraction, conformal_rank, coverage
-from .data.formats import FORMATS, detect_format, read_trajectory
-from .data.trajectories import Trajectory
-from .geometry import Poses, rotation_angle, score
-from .geometry.align import ALIGN_METHODS, align, alignment_hint
-from .pairing import pair_indices
+from egocp import __version__
+from egocp.conformal import SplitCP, alpha_fraction, conformal_rank, coverage
+from egocp.data.formats import FORMATS, detect_format, read_trajectory
+from egocp.data.trajectories import Trajectory
+from egocp.geometry import Poses, rotation_angle, score
+from egocp.geometry.align import ALIGN_METHODS, align, alignment_hint
+from egocp.pairing import pair_indices
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
            "CalibrationResult", "read_input", "pair_poses", "split_pairs", "align_estimates",
@@ -154,7 +154,7 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
     ValueError
         Naming the file where it does not exist, is a folder or is malformed.
     """
-    from .data.formats import TIME_UNITS, read_aria
+    from egocp.data.formats import TIME_UNITS, read_aria
 
     if fmt not in FORMATS:
         raise ValueError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -185,7 +185,7 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
 def is_timed(fmt: str, columns=None) -> bool:
     """Whether a file of ``fmt`` carries times: KITTI and a ``csv`` without a ``t`` column are
     timed by row index, EPIC-Fields by frame number (both paired by position, not time)."""
-    from .data.formats import parse_columns
+    from egocp.data.formats import parse_columns
 
     if fmt == "kitti":
         return False

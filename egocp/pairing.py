@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .data.trajectories import Trajectory, associate
-from .geometry import score
+from egocp.data.trajectories import Trajectory, associate
+from egocp.geometry import score
 
 __all__ = ["PairedScores", "pair_indices", "paired_scores"]
 

@@ -34,9 +34,9 @@ from fractions import Fraction
 
 import numpy as np
 
-from .conformal import RegionSize, SplitCP, alpha_fraction
-from .geometry import SCORE_KINDS, Poses, balanced_rotation_weight, rotation_angle, score
-from .geometry.validation import check_alpha
+from egocp.conformal import RegionSize, SplitCP, alpha_fraction
+from egocp.geometry import SCORE_KINDS, Poses, balanced_rotation_weight, rotation_angle, score
+from egocp.geometry.validation import check_alpha
 
 __all__ = ["PoseCP", "min_calibration_size"]
 

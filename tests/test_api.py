@@ -8,7 +8,7 @@ import pytest
 import egocp.conformal as conformal
 import egocp.geometry as geometry
 import egocp.geometry.torch as gtorch
-import egocp.online as online
+import egocp.conformal.online as online
 
 DESIGN_NAMES = {
     geometry: ["Poses", "quat_wxyz_to_matrix", "matrix_to_quat_wxyz", "so3_log", "so3_exp",

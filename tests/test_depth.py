@@ -355,7 +355,7 @@ def test_config_round_trips_and_validates():
 def test_registry_name():
     from egocp import predictors
 
-    if "monodepth2" not in predictors._REGISTRY:
+    if "monodepth2" not in predictors.registry.REGISTRY:
         pytest.skip("monodepth2 not registered in egocp.predictors yet")
     assert isinstance(predictors.get_predictor("monodepth2", depth="exact"), MonoDepth2Predictor)
 

@@ -13,7 +13,7 @@ from egocp.difficulty import (
     get_backbone,
     train_regressor,
 )
-from egocp.experiments import ADAPTIVE_METHODS, adaptive_table
+from egocp.study.experiments import ADAPTIVE_METHODS, adaptive_table
 from egocp.predictors import predict_dataset
 
 FAST = TrainConfig(hidden=(16,), max_epochs=25, patience=5, batch_size=512)
@@ -125,8 +125,8 @@ def study(tmp_path_factory):
 
 
 def test_the_pooled_model_learns_from_participants_outside_the_splits(study):
-    from egocp.anchors import anchor_features, anchor_table
-    from egocp.experiments import available_methods
+    from egocp.study.anchors import anchor_features, anchor_table
+    from egocp.study.experiments import available_methods
 
     data, preds, backbone, models = study
     assert models.pooled_from == ("P01", "P02") and models.pooled.kind == "pooled"
@@ -192,7 +192,7 @@ def test_a_split_without_calibration_anchors_keeps_a_nan_row_per_method(study):
 
 
 def test_transfer_checks_measure_every_target_and_say_what_was_missed(study):
-    from egocp.transfer import CAUSAL_METHODS, best_causal, transfer_checks, transfer_sentences
+    from egocp.study.transfer import CAUSAL_METHODS, best_causal, transfer_checks, transfer_sentences
 
     data, preds, backbone, models = study
     splits = {"cal-P06": ("P06", ("P07", "P10"))}
@@ -211,7 +211,7 @@ def test_transfer_checks_measure_every_target_and_say_what_was_missed(study):
 
 
 def test_a_shortfall_adds_the_amounts_by_which_each_target_is_missed():
-    from egocp.transfer import _shortfall
+    from egocp.study.transfer import _shortfall
 
     row = {"method": "kinematic", "coverage": 0.86, "q_min": 0.80, "q_max": 0.99, "radius_ratio": 1.0}
     assert _shortfall(row) == pytest.approx(0.02 + 0.05 + 0.02 + 0.15)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from egocp.data import load_epic_fields, make_synthetic
-from egocp.anchors import anchor_table
-from egocp.experiments import gap_table, geo_vs_euclidean_table, motion_groups
+from egocp.study.anchors import anchor_table
+from egocp.study.experiments import gap_table, geo_vs_euclidean_table, motion_groups
 from egocp.predictors import predict_dataset
 
 
@@ -50,7 +50,7 @@ def test_geodesic_vs_euclidean_summary_and_quartiles(data):
 def test_table2_gives_each_region_a_rotation_and_a_translation_bound(data):
     """With the paper's weights the rotation bound is empty (180 deg); the balanced weight,
     fitted on the calibration participant alone, gives a finite one."""
-    from egocp.anchors import balanced_weight
+    from egocp.study.anchors import balanced_weight
 
     parts, preds = data
     anchors = anchor_table(parts, preds, ks=[10, 30])

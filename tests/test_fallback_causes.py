@@ -298,7 +298,7 @@ def test_fallback_table_of_one_predictor_and_of_some_participants(table_input):
 
 
 def test_prediction_overview_reports_causes(table_input):
-    from egocp.study import prediction_overview
+    from egocp.study.notebook import prediction_overview
 
     ov = prediction_overview(table_input, [10, 20])
     assert list(zip(ov.predictor, ov.k)) == [("sift", 10), ("sift", 20), ("monodepth2", 10), ("monodepth2", 20)]
@@ -333,10 +333,10 @@ def tiny(tmp_path_factory):
 
 
 def test_run_json_records_fallback_rates_by_cause(tiny, tmp_path, monkeypatch):
-    from egocp import reproduce as R
-    from egocp.profiles import Profile
+    from egocp.study.run import reproduce as R
+    from egocp.study.run.profiles import Profile
 
-    monkeypatch.setitem(predictors._REGISTRY, "half", HalfFallback)
+    monkeypatch.setitem(predictors.registry.REGISTRY, "half", HalfFallback)
     _, dataset = tiny
     profile = Profile("test", 300, {"const-vel": {}, "half": {}}, horizons=(10, 20))
     out = R.run_predictions(dataset, profile, R.Layout(tmp_path), workers=1, scheduler=None)
@@ -352,7 +352,7 @@ def test_run_json_records_fallback_rates_by_cause(tiny, tmp_path, monkeypatch):
 
 
 def test_the_anchor_table_carries_the_causes_and_the_gap_table_counts_them(tiny):
-    from egocp.experiments import anchor_table, gap_table
+    from egocp.study.experiments import anchor_table, gap_table
 
     _, dataset = tiny
     preds = {"half": {(v.id, 10): HalfFallback().predict(v, 10) for p in dataset.values() for v in p.videos}}

@@ -7,7 +7,7 @@ import nbformat
 import pandas as pd
 import pytest
 
-from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
+from egocp.study.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
 
 from helpers import notebook_errors, stored_parameters_source
 
@@ -17,7 +17,7 @@ PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 PARAMETERS = ("data", "synthetic_root", "frames", "predictors", "predictor_configs", "horizons", "alpha", "seed",
               "profile", "backbone", "dinov2", "stage1_stride", "stage1_eval_stride", "cache_dir", "results_dir",
               "tables_dir", "figures_dir")
-#: The columns of egocp.experiments.adaptive_table.
+#: The columns of egocp.study.experiments.adaptive_table.
 COLUMNS = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", "coverage", "q4_own",
            "q4_identity", "q4_sigma", "q4_displacement", "radius_median", "radius_deg_median", "radius_trans_median",
            "note", "w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]

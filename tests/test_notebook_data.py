@@ -43,7 +43,7 @@ def test_notebook_ran_on_the_quick_synthetic_set(quick_study):
         assert (quick_study["figures"] / f"{name}.png").is_file(), name
 
 
-# -- the helpers in egocp.data.summary ------------------------------------------------------
+# -- the helpers in egocp.study.dataset ------------------------------------------------------
 
 def _video(frames, angles_deg, step_mm=10.0, vid="P01_01"):
     """Camera turning about z by ``angles_deg`` per frame number and moving along x."""

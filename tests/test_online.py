@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from egocp.conformal import SplitCP, coverage
-from egocp.online import AdaptiveCI, aci_error_bound, rolling_coverage
+from egocp.conformal.online import AdaptiveCI, aci_error_bound, rolling_coverage
 
 ALPHA, T = 0.1, 20000
 

@@ -2,7 +2,7 @@
 
 import pandas as pd
 
-from egocp.paper_text import bridge_name, depth_source, run_sentences
+from egocp.study.report.paper_text import bridge_name, depth_source, run_sentences
 
 
 def test_the_bridge_and_the_depth_are_named_as_they_ran():

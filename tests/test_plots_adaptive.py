@@ -1,5 +1,5 @@
-"""The figures of section 03 (egocp.plots.adaptive) and its analyses and sentences
-(egocp.adaptive_summary), on small hand-made data."""
+"""The figures of section 03 (egocp.study.pages.adaptive) and its analyses and sentences
+(egocp.study.pages.adaptive_summary), on small hand-made data."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 
-from egocp import adaptive_summary as summary  # noqa: E402
-from egocp.plots import adaptive as plots  # noqa: E402
+from egocp.study.pages import adaptive_summary as summary  # noqa: E402
+from egocp.study.pages import adaptive as plots  # noqa: E402
 
 METHODS = ["std-cp", "bridge", "kinematic", "stage1", "mondrian", "oracle", "leaky"]
 SPLITS = {"cal-P06": ("P06", ("P07", "P08")), "cal-P10": ("P10", ("P06", "P07"))}

@@ -1,4 +1,4 @@
-"""egocp.plots.data: the figures and sentences of the data page, drawn from small tables."""
+"""egocp.study.pages.data: the figures and sentences of the data page, drawn from small tables."""
 
 import matplotlib
 
@@ -12,8 +12,8 @@ from matplotlib.colors import to_rgba  # noqa: E402
 from egocp.data import Participant, Video  # noqa: E402
 from egocp.data.synthetic import default_kitchen  # noqa: E402
 from egocp.geometry import Poses, so3_exp  # noqa: E402
-from egocp.plots import GROUP_COLOURS  # noqa: E402
-from egocp.plots import data as plots  # noqa: E402
+from egocp.study.pages import GROUP_COLOURS  # noqa: E402
+from egocp.study.pages import data as plots  # noqa: E402
 
 GROUPS = {"P01": "High", "P02": "Low", "P03": "High"}
 

@@ -1,4 +1,4 @@
-"""The figures, tables and sentences of pages 01 and 02 (egocp.plots.gap, egocp.plots.scores),
+"""The figures, tables and sentences of pages 01 and 02 (egocp.study.pages.gap, egocp.study.pages.scores),
 drawn from small hand-made tables."""
 
 from types import SimpleNamespace
@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from egocp.plots import GROUP_COLOURS, gap as G, scores as S  # noqa: E402
+from egocp.study.pages import GROUP_COLOURS, gap as G, scores as S  # noqa: E402
 
 LABELS = {"const-vel": "Const-vel", "monodepth2": "MonoDepth2 (simulated depth)"}
 NAMES = ["const-vel", "monodepth2"]
@@ -318,7 +318,7 @@ def test_reported_table2_and_summary(geo, anatomy):
 def test_the_summary_says_what_the_paper_weights_and_the_balanced_weight_bound():
     import pandas as pd
 
-    from egocp.plots.scores import balanced_lines
+    from egocp.study.pages.scores import balanced_lines
 
     anatomy = pd.DataFrame({"rot_share_median": [2e-6, 5e-6]})
     geo = pd.DataFrame({"score": ["geodesic", "balanced", "geodesic", "balanced"], "coverage": [0.95, 0.9, 0.93, 0.91],

@@ -1,4 +1,4 @@
-"""The figure, tables and text of the index page (egocp.plots.overview), from a small
+"""The figure, tables and text of the index page (egocp.study.pages.overview), from a small
 hand-made run manifest and result tables."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from egocp import report  # noqa: E402
-from egocp.plots import overview as O  # noqa: E402
+from egocp.study.report import writers as report  # noqa: E402
+from egocp.study.pages import overview as O  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -30,7 +30,7 @@ class Counting(ConstantVelocity):
 
 @pytest.fixture
 def counting(monkeypatch):
-    monkeypatch.setitem(predictors._REGISTRY, "const-vel", Counting)
+    monkeypatch.setitem(predictors.registry.REGISTRY, "const-vel", Counting)
     Counting.calls, Counting.fail_on = [], None
     return Counting
 

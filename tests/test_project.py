@@ -58,7 +58,7 @@ def test_notebooks_are_stored_without_outputs():
 
 
 def test_readme_profile_table_matches_the_profiles():
-    from egocp.profiles import PROFILES
+    from egocp.study.run.profiles import PROFILES
 
     text = (ROOT / "README.md").read_text()
     for name in ("quick", "default"):

@@ -1,4 +1,4 @@
-"""egocp.report: LaTeX escaping, table layouts, atomic writes, figures."""
+"""egocp.study.report.writers: LaTeX escaping, table layouts, atomic writes, figures."""
 
 import re
 import shutil
@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from egocp import report
+from egocp.study.report import writers as report
 from egocp._io import atomic_write
 
 PIDS = [f"P{i:02d}" for i in range(1, 13)]

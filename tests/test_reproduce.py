@@ -13,11 +13,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from egocp import reproduce as R
-from egocp import runner as RUN
-from egocp.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
-from egocp.profiles import PROFILES, get_profile
-from egocp.site import site_config, site_config_text, write_site_config
+from egocp.study.run import reproduce as R
+from egocp.study.run import runner as RUN
+from egocp.study.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
+from egocp.study.run.profiles import PROFILES, get_profile
+from egocp.study.run.site import site_config, site_config_text, write_site_config
 
 PROJECT = Path(__file__).resolve().parents[1]
 PIDS = [f"P{i:02d}" for i in range(1, 13)]
@@ -120,7 +120,7 @@ def test_executed_pages_carry_no_stderr(quick_study):
 @pytest.fixture(scope="module")
 def static_site(quick_study, tmp_path_factory):
     """The quick run's site as static HTML (what `make site` builds where Quarto is absent)."""
-    from egocp.static_site import build_static_site
+    from egocp.study.run.static_site import build_static_site
 
     out = tmp_path_factory.mktemp("static_site")
     return out, build_static_site(quick_study["root"], out)
@@ -131,7 +131,7 @@ def test_the_static_site_has_every_page_with_its_navbar_and_embedded_figures(qui
     import base64
     import re
 
-    from egocp.static_site import html_path
+    from egocp.study.run.static_site import html_path
 
     out, pages = static_site
     config = yaml.safe_load((quick_study["root"] / "_quarto.yml").read_text())
@@ -421,7 +421,7 @@ def test_reuse_also_depends_on_what_ran_and_on_the_code(tmp_path, monkeypatch):
     ran = {**ctx, "predictors": {"lightglue": "lightglue-disk"}}              # the weights arrived since
     assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ran).is_done()
     assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context={**ctx, "data": "d2"}).is_done()
-    from egocp import runner
+    from egocp.study.run import runner
 
     monkeypatch.setattr(runner, "library_fingerprint", lambda: "edited egocp")
     assert not run.is_done()
@@ -447,7 +447,7 @@ def test_reproduce_refuses_a_missing_data_folder(tmp_path, capsys):
 
 
 def _fake_papermill(monkeypatch, outcomes):
-    """``subprocess.run`` in egocp.reproduce answers with ``outcomes`` in turn: (returncode,
+    """``subprocess.run`` in egocp.study.run.reproduce answers with ``outcomes`` in turn: (returncode,
     stderr, cells or None); cells are written as the output notebook."""
     calls = []
 

@@ -28,7 +28,7 @@ from egocp.data import load_epic_fields, make_synthetic
 from egocp.data.motion_stats import displacement_coverage, motion_statistics
 from egocp.geometry import Poses, geodesic_score
 from egocp.geometry.validation import check_int
-from egocp.online import AdaptiveCI
+from egocp.conformal.online import AdaptiveCI
 from egocp.predictors import ConstantVelocity, get_predictor, predict_dataset
 from egocp.predictors.base import valid_anchors
 from egocp.predictors.cache import (

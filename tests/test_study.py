@@ -1,4 +1,4 @@
-"""egocp.study: the plumbing the study notebooks share (lists from papermill strings, paths,
+"""egocp.study.notebook: the plumbing the study notebooks share (lists from papermill strings, paths,
 data loading, predictor runs that skip and report what cannot be built)."""
 
 from pathlib import Path
@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from egocp.data.synthetic import read_metadata
-from egocp.study import as_list, load_study_data, notebook_resolver, prediction_overview, run_predictors
+from egocp.study.notebook import as_list, load_study_data, notebook_resolver, prediction_overview, run_predictors
 
 
 def test_as_list_accepts_papermill_strings_and_lists():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from egocp.conformal import SplitCP
-from egocp.weighted import shift_weights, weighted_thresholds
+from egocp.conformal.weighted import shift_weights, weighted_thresholds
 
 
 def test_equal_weights_give_split_cp_exactly():

@@ -1,5 +1,5 @@
 """The synthetic world against real video: head motion, the paper's participant ordering,
-activities, and where the visual predictors fall back (egocp.world)."""
+activities, and where the visual predictors fall back (egocp.study.world)."""
 
 import json
 
@@ -7,10 +7,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from egocp import world
+from egocp.study import world
 from egocp.data import load_epic_fields, make_synthetic
 from egocp.data.motion_stats import motion_statistics
-from egocp.data.summary import frame_angular_speed
+from egocp.study.dataset import frame_angular_speed
 from egocp.data.synthetic import (
     ACTIVITIES,
     GENERATOR_VERSION,
@@ -25,7 +25,7 @@ from egocp.data.synthetic import (
     simulate_video,
 )
 from egocp.data.synthetic.motion import GLANCE, WALK
-from egocp.experiments import motion_groups
+from egocp.study.experiments import motion_groups
 from egocp.predictors import FALLBACK_CAUSES, get_predictor
 
 from helpers import REAL

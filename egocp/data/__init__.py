@@ -6,24 +6,35 @@ Everything loads into :class:`Video` / :class:`Participant` with camera-to-world
 that one loader serves real and synthetic data.
 """
 
-from .epic_fields import read_epic_video, write_epic_fields
-from .formats import FORMATS, detect_format, read_aria, read_csv_poses, read_euroc, read_trajectory
-from .loader import find_epic_files, load_epic_fields
-from .model import Camera, FrameSource, JpegFrames, Participant, Video, frame_name, participant_of
-from .synthetic import make_synthetic
-from .trajectories import (
-    Trajectory,
-    associate,
-    atomic_write_text,
-    read_kitti,
-    read_tum,
-    write_kitti,
-    write_tum,
-)
+from egocp._lazy import lazy_exports
 
-__all__ = [
-    "Video", "Participant", "Camera", "FrameSource", "JpegFrames", "frame_name", "participant_of",
-    "load_epic_fields", "write_epic_fields", "read_epic_video", "find_epic_files", "make_synthetic",
-    "Trajectory", "read_tum", "write_tum", "read_kitti", "write_kitti", "associate", "atomic_write_text",
-    "read_trajectory", "detect_format", "read_euroc", "read_aria", "read_csv_poses", "FORMATS",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        'Video': 'egocp.data.model',
+        'Participant': 'egocp.data.model',
+        'Camera': 'egocp.data.model',
+        'FrameSource': 'egocp.data.model',
+        'JpegFrames': 'egocp.data.model',
+        'frame_name': 'egocp.data.model',
+        'participant_of': 'egocp.data.model',
+        'load_epic_fields': 'egocp.data.loader',
+        'write_epic_fields': 'egocp.data.epic_fields',
+        'read_epic_video': 'egocp.data.epic_fields',
+        'find_epic_files': 'egocp.data.loader',
+        'make_synthetic': 'egocp.data.synthetic',
+        'Trajectory': 'egocp.data.trajectories',
+        'read_tum': 'egocp.data.trajectories',
+        'write_tum': 'egocp.data.trajectories',
+        'read_kitti': 'egocp.data.trajectories',
+        'write_kitti': 'egocp.data.trajectories',
+        'associate': 'egocp.data.trajectories',
+        'atomic_write_text': 'egocp.data.trajectories',
+        'read_trajectory': 'egocp.data.formats',
+        'detect_format': 'egocp.data.formats',
+        'read_euroc': 'egocp.data.formats',
+        'read_aria': 'egocp.data.formats',
+        'read_csv_poses': 'egocp.data.formats',
+        'FORMATS': 'egocp.data.formats',
+    },
+)

@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import Poses
-from .._io import atomic_write
-from .json_stream import CHUNK_SIZE, VIDEO_FILE, _parse_images, _Stream, frame_number
-from .model import Camera, FrameSource, Video, frame_name
+from egocp.geometry import Poses
+from egocp._io import atomic_write
+from egocp.data.json_stream import CHUNK_SIZE, VIDEO_FILE, _parse_images, _Stream, frame_number
+from egocp.data.model import Camera, FrameSource, Video, frame_name
 
 __all__ = ["read_epic_video", "write_epic_fields", "frame_number", "VIDEO_FILE"]
 

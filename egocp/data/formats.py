@@ -62,9 +62,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import Poses
-from .epic_fields import read_epic_video
-from .trajectories import (
+from egocp.geometry import Poses
+from egocp.data.epic_fields import read_epic_video
+from egocp.data.trajectories import (
     _NUMBER,
     Trajectory,
     _no_poses,

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import JpegFrames, Video
+from egocp.data.model import JpegFrames, Video
 
 __all__ = ["source_identity", "video_content_hash"]
 

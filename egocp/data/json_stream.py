@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry.validation import QUAT_NORM_TOL
+from egocp.geometry.validation import QUAT_NORM_TOL
 
 CHUNK_SIZE = 64 * 1024
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from .epic_fields import VIDEO_FILE, read_epic_video
-from .model import FrameSource, JpegFrames, Participant, participant_of
-from .synthetic import METADATA_NAME, SyntheticFrames, read_metadata
+from egocp._progress import progress_bar
+from egocp.data.epic_fields import VIDEO_FILE, read_epic_video
+from egocp.data.model import FrameSource, JpegFrames, Participant, participant_of
 
 __all__ = ["load_epic_fields", "find_epic_files"]
 
@@ -53,7 +53,10 @@ def _frame_source(root, frames_root) -> FrameSource:
 
 def _synthetic_metadata(root: Path) -> dict | None:
     """The synthetic dataset's metadata when ``root`` holds one (frames then render on
-    demand where no JPEG is on disk), else None."""
+    demand where no JPEG is on disk), else None. The generator is imported only for such a
+    root (it needs ``egocp[vision]``), so real EPIC-Fields poses load with numpy alone."""
+    from egocp.data.synthetic.generate import METADATA_NAME, read_metadata
+
     return read_metadata(root) if (Path(root) / METADATA_NAME).is_file() else None
 
 
@@ -86,8 +89,6 @@ def load_epic_fields(root, participants=None, frames_root=None, progress: bool =
         has no files (naming it and the root), or for any file :func:`read_epic_video`
         refuses.
     """
-    from tqdm.auto import tqdm
-
     root = Path(root)
     if not root.is_dir():
         raise ValueError(f"EPIC-Fields root {root} does not exist or is not a folder")
@@ -107,8 +108,10 @@ def load_epic_fields(root, participants=None, frames_root=None, progress: bool =
     source = _frame_source(root, frames_root)
     synthetic = _synthetic_metadata(root)
     grouped: dict[str, list] = {}
-    for vid, p in tqdm(files.items(), total=len(files), desc="EPIC-Fields", unit="video",
-                       disable=not progress or len(files) <= 4):
+    if synthetic is not None:
+        from egocp.data.synthetic.generate import SyntheticFrames
+    for vid, p in progress_bar(files.items(), total=len(files), desc="EPIC-Fields", unit="video",
+                               disable=not progress or len(files) <= 4):
         video = read_epic_video(p, images=source)
         if synthetic is not None:
             video.images = SyntheticFrames(synthetic, video, frames_root)

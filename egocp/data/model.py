@@ -15,7 +15,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..geometry import Poses
+from egocp.geometry import Poses
 
 __all__ = ["Camera", "FrameSource", "DepthFrameSource", "has_depth", "JpegFrames", "Video", "Participant",
            "frame_name", "participant_of"]

@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..conformal import SplitCP, stratified_coverage
-from ..geometry import Poses, compose, geodesic_score, relative_pose, rotation_angle, se3_power
-from ..geometry.validation import check_int
-from .model import Participant, Video
-from .trajectories import Trajectory, read_tum
+from egocp.conformal import SplitCP, stratified_coverage
+from egocp.geometry import Poses, compose, geodesic_score, relative_pose, rotation_angle, se3_power
+from egocp.geometry.validation import check_int
+from egocp.data.model import Participant, Video
+from egocp.data.trajectories import Trajectory, read_tum
 
 __all__ = ["resample_trajectory", "as_videos", "motion_statistics", "motion_statistics_table",
            "displacement_coverage", "METRES"]

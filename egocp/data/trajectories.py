@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_text
-from ..geometry import Poses
-from ..geometry.so3 import _unit_quat_to_matrix
-from ..geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
+from egocp._io import atomic_write_text
+from egocp.geometry import Poses
+from egocp.geometry.so3 import _unit_quat_to_matrix
+from egocp.geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
 
 __all__ = ["Trajectory", "read_tum", "write_tum", "read_kitti", "write_kitti", "associate",
            "atomic_write_text"]

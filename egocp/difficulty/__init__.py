@@ -12,16 +12,31 @@
 - :mod:`egocp.difficulty.pipeline`: :func:`fit_difficulty_models` on the source participant.
 """
 
-from .backbones import Backbone, Dinov2Backbone, ImageStatsBackbone, MissingWeightsError
-from .disk import DiskBackbone
-from .registry import BACKBONES, get_backbone
-from .features import FEATURE_NAMES, FEATURE_UNITS, N_FEATURES, kinematic_features, leaky_features
-from .models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig, train_regressor
-from .pipeline import DifficultyModels, fit_difficulty_models, fit_models_by_predictor
+from egocp._lazy import lazy_exports
 
-__all__ = [
-    "kinematic_features", "leaky_features", "FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES",
-    "Backbone", "Dinov2Backbone", "DiskBackbone", "ImageStatsBackbone", "MissingWeightsError", "get_backbone",
-    "BACKBONES", "BridgeModel", "Stage1Model", "DifficultyRegressor", "TrainConfig", "train_regressor",
-    "SIGMA_FLOOR_FRACTION", "DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        'kinematic_features': 'egocp.difficulty.features',
+        'leaky_features': 'egocp.difficulty.features',
+        'FEATURE_NAMES': 'egocp.difficulty.features',
+        'FEATURE_UNITS': 'egocp.difficulty.features',
+        'N_FEATURES': 'egocp.difficulty.features',
+        'Backbone': 'egocp.difficulty.backbones',
+        'Dinov2Backbone': 'egocp.difficulty.backbones',
+        'DiskBackbone': 'egocp.difficulty.disk',
+        'ImageStatsBackbone': 'egocp.difficulty.backbones',
+        'MissingWeightsError': 'egocp.difficulty.backbones',
+        'get_backbone': 'egocp.difficulty.registry',
+        'BACKBONES': 'egocp.difficulty.registry',
+        'BridgeModel': 'egocp.difficulty.models',
+        'Stage1Model': 'egocp.difficulty.models',
+        'DifficultyRegressor': 'egocp.difficulty.models',
+        'TrainConfig': 'egocp.difficulty.models',
+        'train_regressor': 'egocp.difficulty.models',
+        'SIGMA_FLOOR_FRACTION': 'egocp.difficulty.models',
+        'DifficultyModels': 'egocp.difficulty.pipeline',
+        'fit_difficulty_models': 'egocp.difficulty.pipeline',
+        'fit_models_by_predictor': 'egocp.difficulty.pipeline',
+    },
+)

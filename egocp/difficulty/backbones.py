@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.identity import source_identity, video_content_hash
-from ..data.model import Video
+from egocp.data.identity import source_identity, video_content_hash
+from egocp.data.model import Video
 
 __all__ = ["Backbone", "Dinov2Backbone", "ImageStatsBackbone", "MissingWeightsError", "IMAGE_STAT_NAMES",
            "DINOV2_MODELS"]

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .backbones import Backbone, MissingWeightsError
+from egocp.difficulty.backbones import Backbone, MissingWeightsError
 
 __all__ = ["DiskBackbone", "DISK_STAT_NAMES"]
 
@@ -147,7 +147,7 @@ class DiskBackbone(Backbone):
 
 
 def _installed_checkpoint() -> Path:
-    from ..predictors.weights import lightglue_weight_paths
+    from egocp.predictors.weights import lightglue_weight_paths
 
     return Path(lightglue_weight_paths("disk")["detector"])
 

@@ -76,12 +76,12 @@ import math
 
 import numpy as np
 
-from .._jit import njit
-from ..data.model import Video
-from ..geometry import Poses, relative_pose, rotation_angle, se3_log
-from ..geometry.kernels import relative_twist_at
-from ..geometry.validation import check_int
-from ..predictors.const_vel import extrapolate_constant_velocity
+from egocp._jit import njit
+from egocp.data.model import Video
+from egocp.geometry import Poses, relative_pose, rotation_angle, se3_log
+from egocp.geometry.kernels import relative_twist_at
+from egocp.geometry.validation import check_int
+from egocp.predictors.const_vel import extrapolate_constant_velocity
 
 __all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "WINDOWS", "kinematic_features", "leaky_features"]
 

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 
-from .._io import atomic_write, atomic_write_text
+from egocp._io import atomic_write, atomic_write_text
 
 __all__ = ["TrainConfig", "DifficultyRegressor", "train_regressor", "Stage1Model", "BridgeModel",
            "SIGMA_FLOOR_FRACTION"]

@@ -34,11 +34,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..data.model import Participant, Video
-from ..geometry import geodesic_score
-from ..predictors import ConstantVelocity
-from .features import kinematic_features, leaky_features
-from .models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig
+from egocp.data.model import Participant, Video
+from egocp.geometry import geodesic_score
+from egocp.predictors import ConstantVelocity
+from egocp.difficulty.features import kinematic_features, leaky_features
+from egocp.difficulty.models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig
 
 __all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor", "prepare_embeddings"]
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .backbones import DINOV2_MODELS, Dinov2Backbone, ImageStatsBackbone
-from .disk import DiskBackbone
+from egocp.difficulty.backbones import DINOV2_MODELS, Dinov2Backbone, ImageStatsBackbone
+from egocp.difficulty.disk import DiskBackbone
 
 __all__ = ["BACKBONES", "get_backbone"]
 

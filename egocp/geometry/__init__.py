@@ -4,10 +4,10 @@ Torch twins of the same functions (differentiable, any device) live in
 :mod:`egocp.geometry.torch`.
 """
 
-from .align import ALIGN_METHODS, Alignment, align, alignment_hint
-from .scores import SCORE_KINDS, balanced_rotation_weight, euclidean_score, geodesic_score, radius_to_extent, score
-from .se3 import Poses, compose, relative_pose, se3_exp, se3_log, se3_power
-from .so3 import (
+from egocp.geometry.align import ALIGN_METHODS, Alignment, align, alignment_hint
+from egocp.geometry.scores import SCORE_KINDS, balanced_rotation_weight, euclidean_score, geodesic_score, radius_to_extent, score
+from egocp.geometry.se3 import Poses, compose, relative_pose, se3_exp, se3_log, se3_power
+from egocp.geometry.so3 import (
     canonical_quat_wxyz,
     hat,
     matrix_to_quat_wxyz,
@@ -17,7 +17,7 @@ from .so3 import (
     so3_log,
     vee,
 )
-from .validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
+from egocp.geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
 
 __all__ = [
     "Poses",

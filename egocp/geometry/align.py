@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .se3 import Poses
+from egocp.geometry.se3 import Poses
 
 __all__ = ["Alignment", "ALIGN_METHODS", "align", "alignment_hint"]
 

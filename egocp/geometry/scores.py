@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .se3 import Poses
-from .validation import check_int, check_weight, check_weights
+from egocp.geometry.se3 import Poses
+from egocp.geometry.validation import check_int, check_weight, check_weights
 
 __all__ = ["geodesic_score", "euclidean_score", "radius_to_extent", "balanced_rotation_weight", "SCORE_KINDS"]
 

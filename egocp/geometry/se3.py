@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .so3 import (
+from egocp.geometry.so3 import (
     _matrix_to_quat_unchecked,
     _quat_log,
     canonical_quat_wxyz,
@@ -26,7 +26,7 @@ from .so3 import (
     quat_wxyz_to_matrix,
     so3_exp,
 )
-from .validation import as_finite_array, check_rotations, check_same_length
+from egocp.geometry.validation import as_finite_array, check_rotations, check_same_length
 
 __all__ = ["Poses", "relative_pose", "compose", "se3_log", "se3_exp", "se3_power"]
 

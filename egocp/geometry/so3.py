@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .validation import QUAT_NORM_TOL, as_finite_array, check_rotations
+from egocp.geometry.validation import QUAT_NORM_TOL, as_finite_array, check_rotations
 
 __all__ = [
     "hat",

@@ -8,19 +8,29 @@ cannot predict and flags those anchors with the cause (``Prediction.fallback_cau
 ``FALLBACK_CAUSES``); :func:`fallback_table` tabulates the rates by cause.
 """
 
-from .base import FALLBACK_CAUSES, Prediction, Predictor, fallback_counts, valid_anchors
-from .cache import CacheEntryError, CacheEntryWarning, load_prediction, save_prediction, video_fingerprint
-from .const_vel import ConstantVelocity
-from .depth import MonoDepth2Predictor
-from .matching import LightGluePredictor, SiftPredictor, TwoViewPredictor, match_frames
-from .registry import REGISTRY as _REGISTRY  # noqa: F401  (the same dict: tests register stand-ins in it)
-from .registry import get_predictor
-from .run import predict_dataset
-from .summary import fallback_table
+from egocp._lazy import lazy_exports
 
-
-__all__ = ["get_predictor", "Prediction", "Predictor", "ConstantVelocity", "valid_anchors",
-           "predict_dataset", "video_fingerprint", "save_prediction", "load_prediction", "CacheEntryError",
-           "CacheEntryWarning",
-           "SiftPredictor", "LightGluePredictor", "TwoViewPredictor", "MonoDepth2Predictor", "match_frames",
-           "FALLBACK_CAUSES", "fallback_counts", "fallback_table"]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        'get_predictor': 'egocp.predictors.registry',
+        'Prediction': 'egocp.predictors.base',
+        'Predictor': 'egocp.predictors.base',
+        'ConstantVelocity': 'egocp.predictors.const_vel',
+        'valid_anchors': 'egocp.predictors.base',
+        'predict_dataset': 'egocp.predictors.run',
+        'video_fingerprint': 'egocp.predictors.cache',
+        'save_prediction': 'egocp.predictors.cache',
+        'load_prediction': 'egocp.predictors.cache',
+        'CacheEntryError': 'egocp.predictors.cache',
+        'CacheEntryWarning': 'egocp.predictors.cache',
+        'SiftPredictor': 'egocp.predictors.matching',
+        'LightGluePredictor': 'egocp.predictors.matching',
+        'TwoViewPredictor': 'egocp.predictors.matching',
+        'MonoDepth2Predictor': 'egocp.predictors.depth',
+        'match_frames': 'egocp.predictors.matching',
+        'FALLBACK_CAUSES': 'egocp.predictors.base',
+        'fallback_counts': 'egocp.predictors.base',
+        'fallback_table': 'egocp.predictors.summary',
+    },
+)

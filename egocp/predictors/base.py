@@ -37,9 +37,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..data.model import Video
-from ..geometry import Poses
-from ..geometry.validation import check_int
+from egocp.data.model import Video
+from egocp.geometry import Poses
+from egocp.geometry.validation import check_int
 
 __all__ = ["Prediction", "Predictor", "valid_anchors", "check_horizon", "check_anchor_stride", "thin_anchors",
            "estimate_or_fallback", "FALLBACK_CAUSES", "CAUSE_DTYPE", "fallback_counts"]

@@ -31,11 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import STALE_TEMP_AGE_S, atomic_write, clean_stale_temps
-from ..data.identity import video_content_hash
-from ..data.model import Video
-from ..geometry import Poses
-from .base import CAUSE_DTYPE, Prediction, check_horizon
+from egocp._io import STALE_TEMP_AGE_S, atomic_write, clean_stale_temps
+from egocp.data.identity import video_content_hash
+from egocp.data.model import Video
+from egocp.geometry import Poses
+from egocp.predictors.base import CAUSE_DTYPE, Prediction, check_horizon
 
 __all__ = ["CACHE_VERSION", "CacheEntryError", "CacheEntryWarning", "video_fingerprint", "cache_key", "cache_path",
            "save_prediction", "load_prediction", "config_text", "clean_video_folder", "ENTRY_KEYS"]

@@ -18,12 +18,12 @@ import math
 
 import numpy as np
 
-from .._jit import njit
-from ..data.model import Video
-from ..geometry import Poses, compose, relative_pose, se3_exp, se3_log
-from ..geometry.kernels import relative_twist_at
-from ..geometry.validation import check_int
-from .base import Prediction, Predictor, check_horizon, valid_anchors
+from egocp._jit import njit
+from egocp.data.model import Video
+from egocp.geometry import Poses, compose, relative_pose, se3_exp, se3_log
+from egocp.geometry.kernels import relative_twist_at
+from egocp.geometry.validation import check_int
+from egocp.predictors.base import Prediction, Predictor, check_horizon, valid_anchors
 
 __all__ = ["ConstantVelocity", "extrapolate_constant_velocity"]
 

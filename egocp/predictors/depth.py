@@ -84,13 +84,13 @@ import cv2
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..data.model import Video, has_depth
-from ..geometry import Poses, compose
-from .base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, check_horizon, estimate_or_fallback,
+from egocp.data.model import Video, has_depth
+from egocp.geometry import Poses, compose
+from egocp.predictors.base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, check_horizon, estimate_or_fallback,
                    thin_anchors, valid_anchors)
-from .const_vel import ConstantVelocity
-from .matching import make_matcher
-from .two_view import _edge_strength, lift_points, solve_pnp
+from egocp.predictors.const_vel import ConstantVelocity
+from egocp.predictors.matching import make_matcher
+from egocp.predictors.two_view import _edge_strength, lift_points, solve_pnp
 
 __all__ = ["MonoDepth2Predictor", "MonoDepth2Network", "SimulatedDepth", "ExactDepth", "DepthSource",
            "DEFAULT_WEIGHTS_DIR", "default_weights_dir", "lift_points", "solve_pnp", "renderer_depth"]
@@ -286,7 +286,7 @@ class MonoDepth2Network(DepthSource):
 
     def __init__(self, weights_dir=None, device: str = "cpu", min_depth: float = 0.1, max_depth: float = 100.0,
                  model=None, rescale=None):
-        from .monodepth2 import load_monodepth2
+        from egocp.predictors.monodepth2 import load_monodepth2
 
         self.weights_dir = Path(weights_dir).expanduser() if weights_dir is not None else default_weights_dir()
         self.device = str(device)

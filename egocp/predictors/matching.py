@@ -48,12 +48,12 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..data.model import Video
-from ..geometry import Poses, compose
-from .base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, check_horizon, estimate_or_fallback,
+from egocp.data.model import Video
+from egocp.geometry import Poses, compose
+from egocp.predictors.base import (CAUSE_DTYPE, Prediction, Predictor, check_anchor_stride, check_horizon, estimate_or_fallback,
                    thin_anchors)
-from .const_vel import ConstantVelocity
-from .two_view import PIXEL_OFFSET, TwoViewGeometry, essential_relative_pose  # noqa: F401  (re-exported)
+from egocp.predictors.const_vel import ConstantVelocity
+from egocp.predictors.two_view import PIXEL_OFFSET, TwoViewGeometry, essential_relative_pose  # noqa: F401  (re-exported)
 
 __all__ = ["Matcher", "SiftMatcher", "LightGlueMatcher", "TwoViewPredictor", "SiftPredictor",
            "LightGluePredictor", "TwoViewPrediction", "TwoViewGeometry", "essential_relative_pose",
@@ -274,7 +274,7 @@ class LightGlueMatcher:
                  n_layers: int | None = 4, channels_last: bool | None = None):
         import torch
 
-        from .weights import FEATURES, lightglue_weight_paths
+        from egocp.predictors.weights import FEATURES, lightglue_weight_paths
 
         if features not in FEATURES:
             raise ValueError(f"features: expected one of {list(FEATURES)}, got {features!r}")

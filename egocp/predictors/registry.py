@@ -6,10 +6,10 @@ A new predictor is a :class:`~egocp.predictors.base.Predictor` subclass added to
 
 from __future__ import annotations
 
-from .base import Predictor
-from .const_vel import ConstantVelocity
-from .depth import MonoDepth2Predictor
-from .matching import LightGluePredictor, SiftPredictor
+from egocp.predictors.base import Predictor
+from egocp.predictors.const_vel import ConstantVelocity
+from egocp.predictors.depth import MonoDepth2Predictor
+from egocp.predictors.matching import LightGluePredictor, SiftPredictor
 
 __all__ = ["REGISTRY", "get_predictor"]
 

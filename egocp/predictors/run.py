@@ -27,11 +27,11 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from ..data.model import Participant, Video
-from .base import Prediction, check_horizon
-from .cache import (CacheEntryError, CacheEntryWarning, cache_path, clean_video_folder, load_prediction,
+from egocp.data.model import Participant, Video
+from egocp.predictors.base import Prediction, check_horizon
+from egocp.predictors.cache import (CacheEntryError, CacheEntryWarning, cache_path, clean_video_folder, load_prediction,
                     save_prediction, video_fingerprint)
-from .registry import get_predictor
+from egocp.predictors.registry import get_predictor
 
 __all__ = ["predict_dataset", "run_video_job"]
 

@@ -1,8 +1,8 @@
 """Summaries of what the predictors did: fallback rates by cause.
 
 :func:`fallback_table` is pure (predictions in, a small table out) and serves both the
-study notebooks (:func:`egocp.study.prediction_overview`) and ``results/run.json``
-(:func:`egocp.reproduce.run_predictions`).
+study notebooks (:func:`egocp.study.notebook.prediction_overview`) and ``results/run.json``
+(:func:`egocp.study.run.reproduce.run_predictions`).
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..data.model import natural_key, participant_of
-from .base import FALLBACK_CAUSES, Prediction, fallback_counts
+from egocp.data.model import natural_key, participant_of
+from egocp.predictors.base import FALLBACK_CAUSES, Prediction, fallback_counts
 
 __all__ = ["fallback_table"]
 
@@ -34,7 +34,7 @@ def fallback_table(predictions: dict, name: str | None = None, participants=None
     Parameters
     ----------
     predictions : dict
-        ``{predictor name: {(video id, k): Prediction}}`` (as :func:`egocp.study.run_predictors`
+        ``{predictor name: {(video id, k): Prediction}}`` (as :func:`egocp.study.notebook.run_predictors`
         returns), or one predictor's ``{(video id, k): Prediction}`` (as
         :func:`~egocp.predictors.predict_dataset` returns; ``name`` labels it).
     name : str, optional

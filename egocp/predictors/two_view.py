@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..data.model import Camera
+from egocp.data.model import Camera
 
 __all__ = ["TwoViewGeometry", "essential_relative_pose", "lift_points", "solve_pnp", "PIXEL_OFFSET"]
 

@@ -20,13 +20,13 @@ import cv2
 import numpy as np
 from tqdm.auto import tqdm
 
-from ...geometry import Poses
-from ...geometry.validation import check_int
-from ..model import Camera, JpegFrames, Video
-from ..._io import atomic_write_text
-from .motion import FPS, HIGH_GROUP, STYLES, simulate_video
-from .render import KitchenRenderer, RenderSettings
-from .scene import Kitchen, default_kitchen
+from egocp.geometry import Poses
+from egocp.geometry.validation import check_int
+from egocp.data.model import Camera, JpegFrames, Video
+from egocp._io import atomic_write_text
+from egocp.data.synthetic.motion import FPS, HIGH_GROUP, STYLES, simulate_video
+from egocp.data.synthetic.render import KitchenRenderer, RenderSettings
+from egocp.data.synthetic.scene import Kitchen, default_kitchen
 
 __all__ = ["make_synthetic", "SyntheticFrames", "METADATA_NAME", "GENERATOR_VERSION", "read_metadata",
            "registration_gaps", "activity_labels", "SCORE_UNIT_MM", "check_existing_set", "remove_stale_set"]
@@ -115,7 +115,7 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
         raise ValueError(f"frames: need at least 200 frames per participant, got {frames}")
     seed = check_int(seed, "seed", minimum=0)
     root.mkdir(parents=True, exist_ok=True)
-    from ..epic_fields import write_epic_fields
+    from egocp.data.epic_fields import write_epic_fields
 
     kitchen = default_kitchen(texture_seed=seed)
     camera = _camera(image_size)

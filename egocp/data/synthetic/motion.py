@@ -34,8 +34,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from ...geometry import rotation_angle
-from .scene import Kitchen
+from egocp.geometry import rotation_angle
+from egocp.data.synthetic.scene import Kitchen
 
 __all__ = ["MotionStyle", "Activity", "ACTIVITIES", "STYLES", "HIGH_GROUP", "simulate_video", "look_rotation",
            "FPS", "activity_of", "WALK", "GLANCE"]

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .scene import Kitchen
-from .textures import MATERIALS, TILE, make_texture
+from egocp.data.synthetic.scene import Kitchen
+from egocp.data.synthetic.textures import MATERIALS, TILE, make_texture
 
 __all__ = ["RenderSettings", "KitchenRenderer", "exposure_gain"]
 

@@ -57,7 +57,7 @@ def _backbone_sentence(backbone: str, quality: pd.DataFrame | None) -> str:
 def _transfer_sentence(transfer: pd.DataFrame | None) -> str:
     if transfer is None or not len(transfer):
         return ""
-    from .transfer import best_causal
+    from egocp.study.transfer import best_causal
 
     best = best_causal(transfer)
     met = int(best.meets.sum())

@@ -3,7 +3,7 @@
 Every function takes the rows it draws or summarises and returns a
 :class:`matplotlib.figure.Figure`, a :class:`pandas.DataFrame` or the text it builds; none of
 them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables
-(``experiments``: :mod:`egocp.experiments`):
+(``experiments``: :mod:`egocp.study.experiments`):
 
 =============  ===================================================================  ======================================
 name           one row per                                                          made by
@@ -16,7 +16,7 @@ name           one row per                                                      
 Units: overlaps, coverages and shares are fractions in [0, 1]; rotation errors in degrees;
 centre errors, scores and displacements in the data's length unit (scene units on the
 synthetic set, COLMAP units on EPIC-Fields); horizons ``k`` in video frames. ``labels``
-(``{predictor: label}``, :func:`egocp.study.predictor_labels`) names the predictors (a name
+(``{predictor: label}``, :func:`egocp.study.notebook.predictor_labels`) names the predictors (a name
 without one is shown as it is).
 """
 
@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..report import SCORE_LABELS
+from egocp.study.report.writers import SCORE_LABELS
 
 __all__ = ["SCORES", "anatomy_summary", "with_split_and_backend", "table2_caption", "overlap_figure",
            "quartile_displacement_figure", "q4_displacement_ratio", "reported_table2", "summary_markdown",
@@ -53,7 +53,7 @@ def anatomy_summary(anatomy: pd.DataFrame, rounded: bool = True) -> pd.DataFrame
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.experiments.score_anatomy`.
+        :func:`egocp.study.experiments.score_anatomy`.
     rounded : bool
         Round for display (degrees to 0.01, centre errors to 0.1 length units, rank
         correlations and overlaps to 3-4 decimals).
@@ -83,9 +83,9 @@ def with_split_and_backend(geo: pd.DataFrame, predictions: Mapping, split_cal: s
     Parameters
     ----------
     geo : pandas.DataFrame
-        The summary of :func:`egocp.experiments.geo_vs_euclidean_table`: ``predictor, k, ...``.
+        The summary of :func:`egocp.study.experiments.geo_vs_euclidean_table`: ``predictor, k, ...``.
     predictions : dict
-        ``{predictor: {(video, k): Prediction}}`` as run (:func:`egocp.study.run_predictors`).
+        ``{predictor: {(video, k): Prediction}}`` as run (:func:`egocp.study.notebook.run_predictors`).
     split_cal : str
         The calibration participant.
     split_test : sequence of str
@@ -135,7 +135,7 @@ def overlap_figure(anatomy: pd.DataFrame, participants: Sequence | None = None, 
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.experiments.score_anatomy`: ``participant, predictor, k, overlap_chordal,
+        :func:`egocp.study.experiments.score_anatomy`: ``participant, predictor, k, overlap_chordal,
         overlap_vector``.
     participants, predictors, horizons : sequence, optional
         x positions, panels (one row each) and colours, in order; default those of ``anatomy``.
@@ -184,7 +184,7 @@ def quartile_displacement_figure(quartiles: pd.DataFrame, k: int, split_cal: str
     Parameters
     ----------
     quartiles : pandas.DataFrame
-        The quartile table of :func:`egocp.experiments.geo_vs_euclidean_table`: ``predictor, k,
+        The quartile table of :func:`egocp.study.experiments.geo_vs_euclidean_table`: ``predictor, k,
         score, quartile, mean_displacement``.
     k : int
         Horizon in frames.
@@ -249,7 +249,7 @@ def reported_table2(paper: pd.DataFrame, geo: pd.DataFrame, horizons) -> tuple[p
     Parameters
     ----------
     paper : pandas.DataFrame
-        The paper's numbers (:func:`egocp.study.reported_numbers`): ``table, metric, method,
+        The paper's numbers (:func:`egocp.study.notebook.reported_numbers`): ``table, metric, method,
         setting, predictor, k, value``; ``method`` ends in ``/<score>``.
     geo : pandas.DataFrame
         The cross-split table: ``predictor, k, score, q4_own``.
@@ -280,7 +280,7 @@ def summary_markdown(anatomy: pd.DataFrame, geo: pd.DataFrame, data_label: str, 
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.experiments.score_anatomy`.
+        :func:`egocp.study.experiments.score_anatomy`.
     geo : pandas.DataFrame
         The cross-split table: ``score, coverage``.
     data_label : str
@@ -326,10 +326,10 @@ def balanced_lines(anatomy: pd.DataFrame, geo: pd.DataFrame, split_cal: str) -> 
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.experiments.score_anatomy` (``rot_share_median``).
+        :func:`egocp.study.experiments.score_anatomy` (``rot_share_median``).
     geo : pandas.DataFrame
         The cross-split table with ``score, coverage, radius_deg, overlap_with_geodesic, w_rot``
-        (:func:`egocp.experiments.geo_vs_euclidean_table`); empty list without a balanced row.
+        (:func:`egocp.study.experiments.geo_vs_euclidean_table`); empty list without a balanced row.
     split_cal : str
         The calibration participant the weight was fitted on.
     """

@@ -3,7 +3,7 @@
 papermill executes the notebooks into ``results/notebooks/``; Quarto only renders them. The
 page list and the navbar depend on the data: EPIC-Fields data name their own participants
 (one ``01_gap`` page each) and may lack the participants of a section's split (that section
-is then skipped). :func:`egocp.reproduce.reproduce_study` therefore writes ``_quarto.yml``
+is then skipped). :func:`egocp.study.run.reproduce.reproduce_study` therefore writes ``_quarto.yml``
 for what it ran; the committed file is the one for the twelve participants of the paper's
 study, and a test keeps the two identical.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import yaml
 
-from ._io import atomic_write_text
+from egocp._io import atomic_write_text
 
 #: The paper's participants: the committed ``_quarto.yml`` is written for these.
 PAPER_PARTICIPANTS = tuple(f"P{i:02d}" for i in range(1, 13))
@@ -29,7 +29,7 @@ HEADER = """\
 # The study's website. papermill executes the notebooks (egocp reproduce writes them to
 # results/notebooks/); Quarto only renders them, so execution is switched off here.
 # `make site` (or the last step of `egocp reproduce`) runs `quarto render` where Quarto is on PATH.
-# Written by egocp.site.write_site_config for the pages a run made: edit that, not this file.
+# Written by egocp.study.run.site.write_site_config for the pages a run made: edit that, not this file.
 """
 
 EXECUTED = "results/notebooks"
@@ -123,7 +123,7 @@ def site_config_for_runs(path, runs) -> dict:
     ----------
     path : Path
         ``_quarto.yml`` of the project the runs write into.
-    runs : iterable of egocp.runner.NotebookRun
+    runs : iterable of egocp.study.run.runner.NotebookRun
         Every execution of the run; participant pages carry a ``participant`` parameter.
 
     Returns

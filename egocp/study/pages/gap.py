@@ -3,7 +3,7 @@
 Every function takes the rows it draws or summarises and returns a
 :class:`matplotlib.figure.Figure`, a :class:`pandas.DataFrame` or the text it builds; none of
 them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables
-(``experiments``: :mod:`egocp.experiments`):
+(``experiments``: :mod:`egocp.study.experiments`):
 
 ============  ======================================================================  ==========================================
 name          one row per                                                             made by
@@ -19,7 +19,7 @@ Units: coverages are fractions in [0, 1]; scores, thresholds and radii are in th
 unit (scene units on the synthetic set, ``unit_mm`` millimetres each; COLMAP units on
 EPIC-Fields); horizons ``k`` in video frames.
 
-``labels`` (``{predictor: label}``, :func:`egocp.study.predictor_labels`) names the predictors
+``labels`` (``{predictor: label}``, :func:`egocp.study.notebook.predictor_labels`) names the predictors
 (a name without one is shown as it is); ``colours`` (``{predictor: colour}``,
 :func:`predictor_colours`) colours them. ``rng`` draws the horizontal jitter of dot plots;
 pass one generator through the page's figures to draw them exactly as the page did.
@@ -35,8 +35,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..conformal import q4_identity
-from . import GROUP_COLOURS
+from egocp.conformal import q4_identity
+from egocp.study.pages import GROUP_COLOURS
 
 __all__ = ["predictor_colours", "table1_caption", "coverage_summary", "coverage_figure", "identity_note",
            "q4_identity_figure", "group_summary", "motion_groups_figure", "quartile_coverage_figure",
@@ -99,7 +99,7 @@ def coverage_summary(gap: pd.DataFrame, alpha: float, unit_mm: float | None = No
     Parameters
     ----------
     gap : pandas.DataFrame
-        The gap table (:func:`egocp.experiments.gap_table`).
+        The gap table (:func:`egocp.study.experiments.gap_table`).
     alpha : float
         Target miscoverage: ``below_target`` counts participants with coverage < 1 - alpha.
     unit_mm : float, optional
@@ -227,7 +227,7 @@ def group_summary(gap: pd.DataFrame, rule: pd.DataFrame) -> pd.DataFrame:
     gap : pandas.DataFrame
         The gap table: ``participant, predictor, k, coverage, q4_own, q4_displacement``.
     rule : pandas.DataFrame
-        The motion groups (:func:`egocp.experiments.motion_groups`): ``participant, group``.
+        The motion groups (:func:`egocp.study.experiments.motion_groups`): ``participant, group``.
 
     Returns
     -------
@@ -261,7 +261,7 @@ def motion_groups_figure(by_group: pd.DataFrame, alpha: float, predictors: Seque
     -------
     matplotlib.figure.Figure
         One row of axes (shared y); per group two bar sets, Q4 by own score (solid) and Q4 by
-        displacement (hatched), coloured by :data:`egocp.plots.GROUP_COLOURS`.
+        displacement (hatched), coloured by :data:`egocp.study.pages.GROUP_COLOURS`.
     """
     predictors = list(dict.fromkeys(by_group.predictor)) if predictors is None else list(predictors)
     horizons = sorted(set(by_group.k)) if horizons is None else list(horizons)
@@ -296,7 +296,7 @@ def quartile_coverage_figure(strata: pd.DataFrame, predictor: str, k: int, alpha
     Parameters
     ----------
     strata : pandas.DataFrame
-        :func:`egocp.experiments.quartile_coverage` with stratifiers ``"own score"`` and
+        :func:`egocp.study.experiments.quartile_coverage` with stratifiers ``"own score"`` and
         ``"displacement"``: ``participant, predictor, k, stratifier, quartile, coverage``.
     predictor : str
     k : int
@@ -339,7 +339,7 @@ def reported_table1(paper: pd.DataFrame, participants, horizons) -> pd.DataFrame
     Parameters
     ----------
     paper : pandas.DataFrame
-        The paper's numbers (:func:`egocp.study.reported_numbers`): ``table, metric, participant,
+        The paper's numbers (:func:`egocp.study.notebook.reported_numbers`): ``table, metric, participant,
         predictor, k, value``.
     participants : iterable of str
         Participant ids loaded here.
@@ -501,7 +501,7 @@ def page_scores_figure(rows: pd.DataFrame, unit_mm: float | None = None, score_u
     ----------
     rows : pandas.DataFrame
         The anchors of one (participant, predictor, k) from
-        :func:`egocp.experiments.within_participant_regions`: ``role, score_geodesic,
+        :func:`egocp.study.experiments.within_participant_regions`: ``role, score_geodesic,
         threshold, covered``.
     unit_mm : float, optional
         Millimetres per scene unit: the threshold's legend entry then gives it in mm too.

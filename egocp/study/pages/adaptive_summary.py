@@ -1,8 +1,8 @@
-"""The analyses and the text of section 03 (adaptive CP), beside its figures (:mod:`egocp.plots.adaptive`).
+"""The analyses and the text of section 03 (adaptive CP), beside its figures (:mod:`egocp.study.pages.adaptive`).
 
 Everything here takes what the notebook has already computed (the result table of
-:func:`egocp.experiments.adaptive_table`, the per-frame regions of
-:func:`egocp.experiments.adaptive_regions`, the per-anchor table, the trained
+:func:`egocp.study.experiments.adaptive_table`, the per-frame regions of
+:func:`egocp.study.experiments.adaptive_regions`, the per-anchor table, the trained
 :class:`~egocp.difficulty.pipeline.DifficultyModels`) and returns a table, arrays or the
 sentences of the page. Nothing here trains a model; the only conformal calibrations are those
 the result table has no row for: the online stream (:func:`online_stream`) and the per-anchor
@@ -49,9 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .anchors import anchor_features
-from .conformal import SplitCP, region_size
-from .online import AdaptiveCI, aci_error_bound, rolling_coverage
+from egocp.study.anchors import anchor_features
+from egocp.conformal import SplitCP, region_size
+from egocp.conformal.online import AdaptiveCI, aci_error_bound, rolling_coverage
 
 __all__ = ["focus_cell", "require_participants", "data_description", "data_note", "backbone_text",
            "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
@@ -83,7 +83,7 @@ def focus_cell(splits, predictors, horizons, adaptive: pd.DataFrame | None = Non
     horizons : sequence of int
         The horizons k of the run (frames).
     adaptive : pandas.DataFrame, optional
-        :func:`egocp.experiments.adaptive_table`; where given, the cell must have been evaluated.
+        :func:`egocp.study.experiments.adaptive_table`; where given, the cell must have been evaluated.
 
     Returns
     -------
@@ -165,7 +165,7 @@ def backbone_report(name: str, note=None) -> str:
     name : str
         The backbone's name.
     note : str, optional
-        Why the backbone asked for could not be built (:func:`egocp.study.make_backbone`).
+        Why the backbone asked for could not be built (:func:`egocp.study.notebook.make_backbone`).
     """
     return ((f"note: {note}; Stage 1 uses the {name} backbone instead\n" if note else "")
             + f"Stage 1 backbone: {name} ({backbone_text(name)})")
@@ -189,7 +189,7 @@ def training_configs(batch_size=None, fit=None) -> dict:
         :func:`~egocp.difficulty.fit_difficulty_models`.
     """
     if fit is None:
-        from .difficulty import fit_difficulty_models as fit
+        from egocp.difficulty import fit_difficulty_models as fit
 
     defaults = inspect.signature(fit).parameters
     configs = {key: defaults[key].default for key in ("stage1_config", "bridge_config")}
@@ -324,7 +324,7 @@ def method_pivots(adaptive: pd.DataFrame, splits: dict, backends: dict, methods)
     Parameters
     ----------
     adaptive : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_table`.
+        :func:`egocp.study.experiments.adaptive_table`.
     splits : dict of str to (str, sequence of str)
         ``{split: (calibration participant, test participants)}``.
     backends : dict of str to str
@@ -348,7 +348,7 @@ def method_pivot(adaptive: pd.DataFrame, split: str, predictor: str, methods) ->
     Parameters
     ----------
     adaptive : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_table`.
+        :func:`egocp.study.experiments.adaptive_table`.
     split, predictor : str
     methods : sequence of str
         The rows, in order.
@@ -412,7 +412,7 @@ def sigma_ranks(regions: pd.DataFrame, methods=RANKED_METHODS) -> pd.DataFrame:
     Parameters
     ----------
     regions : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_regions` (``method``, ``sigma``, ``score_geodesic``).
+        :func:`egocp.study.experiments.adaptive_regions` (``method``, ``sigma``, ``score_geodesic``).
     methods : sequence of str
         Methods with a sigma of their own.
 
@@ -435,7 +435,7 @@ def stream_arrays(anchors: pd.DataFrame, dataset: dict, participant: str, predic
     Parameters
     ----------
     anchors : pandas.DataFrame
-        The per-anchor table (:func:`egocp.anchors.anchor_table`).
+        The per-anchor table (:func:`egocp.study.anchors.anchor_table`).
     dataset : dict of str to Participant
         The loaded participants (for the kinematic features).
     participant, predictor : str
@@ -504,7 +504,7 @@ class OnlineStream:
         (Bridge, gamma=...)"``.
     fixed_threshold : numpy.ndarray, shape (T,)
         Split CP's radius (score units), the same for every frame.
-    aci, aci_normalized : egocp.online.ACIResult
+    aci, aci_normalized : egocp.conformal.online.ACIResult
         ACI on the raw scores and on the Bridge-normalized ones (radii ``threshold``, score units;
         infinite where the working level asks for more than the buffer holds).
     alpha, gamma : float
@@ -642,10 +642,10 @@ def reported_comparison(paper: pd.DataFrame, adaptive: pd.DataFrame, splits, hor
     Parameters
     ----------
     paper : pandas.DataFrame
-        The reported numbers (:func:`egocp.study.reported_numbers`): ``table, setting``
+        The reported numbers (:func:`egocp.study.notebook.reported_numbers`): ``table, setting``
         (``"cal=P06 ..."``), ``predictor, k, method, metric, value``.
     adaptive : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_table`.
+        :func:`egocp.study.experiments.adaptive_table`.
     splits : iterable of str
         The splits of this run; reported cells of other splits or horizons are left out.
     horizons : sequence of int
@@ -683,7 +683,7 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
     Parameters
     ----------
     adaptive : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_table`.
+        :func:`egocp.study.experiments.adaptive_table`.
     ranks : pandas.DataFrame
         :func:`sigma_ranks` on the focus cell (at least the bridge, kinematic and leaky rows).
     online : OnlineStream
@@ -764,7 +764,7 @@ def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, ca
     Parameters
     ----------
     adaptive, balanced : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_table` with the geodesic and the balanced score.
+        :func:`egocp.study.experiments.adaptive_table` with the geodesic and the balanced score.
     tables_dir : Path
     caption_of : callable
         ``caption_of(predictors) -> str``, the caption of a table of those predictors
@@ -777,7 +777,7 @@ def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, ca
     list of Path
         The files written.
     """
-    from . import report
+    from egocp.study.report import writers as report
 
     predictors = list(dict.fromkeys(adaptive.predictor))
     paper = ["const-vel"] if "const-vel" in predictors else predictors[:1]

@@ -14,8 +14,8 @@ Stages (each reuses what an earlier, possibly interrupted, run finished):
 5. the Quarto site, where ``quarto`` is on PATH.
 
 ``results/run.json`` records what ran: profile, data, backends, versions and wall times.
-The stages themselves live in :mod:`egocp.pipeline` (shared with the notebooks), the papermill
-runner in :mod:`egocp.runner`, the site in :mod:`egocp.site`; this module plans the notebook
+The stages themselves live in :mod:`egocp.study.run.pipeline` (shared with the notebooks), the papermill
+runner in :mod:`egocp.study.run.runner`, the site in :mod:`egocp.study.run.site`; this module plans the notebook
 executions and keeps the run record.
 """
 
@@ -32,13 +32,13 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from . import __version__
-from ._io import atomic_write, atomic_write_text
-from .pipeline import (PROJECT_ROOT, Layout, ensure_lightglue, prepare_data, resolve_backbone, run_predictions,
+from egocp import __version__
+from egocp._io import atomic_write, atomic_write_text
+from egocp.study.run.pipeline import (PROJECT_ROOT, Layout, ensure_lightglue, prepare_data, resolve_backbone, run_predictions,
                        world_report)
-from .profiles import Profile, get_profile
-from .runner import NotebookRun, declared, execute
-from .site import render_site, site_config_for_runs
+from egocp.study.run.profiles import Profile, get_profile
+from egocp.study.run.runner import NotebookRun, declared, execute
+from egocp.study.run.site import render_site, site_config_for_runs
 
 __all__ = ["NotebookRun", "Layout", "reproduce_study", "PROJECT_ROOT"]
 
@@ -51,7 +51,7 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
                   workers, backbone: str, dinov2, context: dict | None = None, real_data=None) -> tuple[list, dict]:
     """The notebook executions, in waves (runs of one wave are independent of each other),
     and the sections skipped because the data lack the participants of their splits."""
-    from .experiments import ADAPTIVE_SPLITS, GEO_SPLIT
+    from egocp.study.experiments import ADAPTIVE_SPLITS, GEO_SPLIT
     src = layout.notebooks_src
     common = {**profile.notebook_parameters(), "alpha": alpha, "seed": seed, "workers": workers,
               "cache_dir": str(layout.cache), "results_dir": str(layout.results),
@@ -191,7 +191,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
          f"cached under {layout.cache}")
     meta = None
     if data == "synthetic":
-        from .data.synthetic import read_metadata
+        from egocp.data.synthetic import read_metadata
 
         meta = read_metadata(root)
     manifest["predictors"] = run_predictions(dataset, prof, layout, workers, scheduler, anchors=True, meta=meta)
@@ -254,7 +254,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
 
 
 def _site_config_for(layout: Layout, waves: list) -> dict:
-    """Write ``_quarto.yml`` for the pages these runs make (:func:`egocp.site.site_config_for_runs`)."""
+    """Write ``_quarto.yml`` for the pages these runs make (:func:`egocp.study.run.site.site_config_for_runs`)."""
     out = site_config_for_runs(layout.output / "_quarto.yml", [r for wave in waves for r in wave])
     if out["rewritten"]:
         _log(f"  wrote {out['path']} for these pages (participants {', '.join(out['participants']) or 'none'}; "
@@ -298,9 +298,9 @@ def _real_resplits(manifest: dict, layout: Layout, real_data, alpha: float, resp
     """Random resplits of a real estimator's errors (TUM fr1/xyz), where the files exist."""
     if real_data is None:
         return
-    from .data.trajectories import read_tum
-    from .experiments import resplit_coverage
-    from .pairing import paired_scores
+    from egocp.data.trajectories import read_tum
+    from egocp.study.experiments import resplit_coverage
+    from egocp.pairing import paired_scores
 
     real = Path(real_data)
     gt, est = real / "tum_fr1_xyz_groundtruth.txt", real / "tum_fr1_xyz_rgbdslam_estimate.txt"

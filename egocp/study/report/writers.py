@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ._io import atomic_write, atomic_write_text
+from egocp._io import atomic_write, atomic_write_text
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
            "table3_frame", "table3_latex", "save_figure", "write_csv", "write_text", "reported_vs_reproduced",
@@ -221,7 +221,7 @@ def table1_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
     Parameters
     ----------
     gap_df : pandas.DataFrame
-        :func:`egocp.experiments.gap_table` output (one row per participant, predictor, k).
+        :func:`egocp.study.experiments.gap_table` output (one row per participant, predictor, k).
     value : str
         The column shown (``q4_own``: Q4 coverage by own score, the paper's metric).
 
@@ -376,7 +376,7 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
     Parameters
     ----------
     gap_df : pandas.DataFrame
-        :func:`egocp.experiments.gap_table` output.
+        :func:`egocp.study.experiments.gap_table` output.
     path : str or Path
     caption : str, optional
         Leading caption text; default a description of the table.
@@ -410,7 +410,7 @@ def table2_frame(summary_df: pd.DataFrame, metrics=("coverage", "q4_own", "overl
     Parameters
     ----------
     summary_df : pandas.DataFrame
-        The first output of :func:`egocp.experiments.geo_vs_euclidean_table`.
+        The first output of :func:`egocp.study.experiments.geo_vs_euclidean_table`.
     metrics : sequence of str
         Columns of ``summary_df`` shown for each k.
     """
@@ -503,12 +503,12 @@ def _of_score(adaptive_df: pd.DataFrame, score: str) -> pd.DataFrame:
 def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, methods,
                  score: str = "geodesic") -> pd.DataFrame:
     """Table 3 as a frame: rows (split, predictor, method), columns (k, metric), of one score
-    kind (``score``: the ``score`` column of :func:`egocp.experiments.adaptive_table`).
+    kind (``score``: the ``score`` column of :func:`egocp.study.experiments.adaptive_table`).
 
     Parameters
     ----------
     adaptive_df : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_table` output.
+        :func:`egocp.study.experiments.adaptive_table` output.
     splits : dict
         ``{name: (calibration participant, test participants)}`` in row order.
     predictors, horizons, methods : sequence
@@ -535,7 +535,7 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     Parameters
     ----------
     adaptive_df : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_table` output.
+        :func:`egocp.study.experiments.adaptive_table` output.
     path : str or Path
     caption, label : str
     splits : dict

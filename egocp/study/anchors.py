@@ -1,7 +1,7 @@
 """The per-anchor table: one row per (participant, video, predictor, k, anchor).
 
 Every result of the study is a summary of prediction errors at anchors. This module computes
-them once, as a tidy :class:`pandas.DataFrame`, and the tables of :mod:`egocp.experiments`,
+them once, as a tidy :class:`pandas.DataFrame`, and the tables of :mod:`egocp.study.experiments`,
 the notebooks and ``results/anchors.parquet`` are group-bys and filters over it:
 
 >>> anchors = anchor_table(dataset, predictions)                       # doctest: +SKIP
@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .geometry import SCORE_KINDS, rotation_angle
-from .geometry import score as score_fn
+from egocp.geometry import SCORE_KINDS, rotation_angle
+from egocp.geometry import score as score_fn
 
 __all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
            "anchor_refs", "score_column", "score_values", "balanced_weight", "prediction_digest", "write_anchor_table", "read_anchor_table"]
@@ -41,7 +41,7 @@ def score_column(kind: str) -> str:
 def balanced_weight(rows: pd.DataFrame) -> float:
     """The balanced rotation weight ``w_rot`` fitted on ``rows`` (calibration rows only)
     (:func:`egocp.geometry.balanced_rotation_weight` of their rotation and centre errors)."""
-    from .geometry import balanced_rotation_weight
+    from egocp.geometry import balanced_rotation_weight
 
     return balanced_rotation_weight(np.radians(rows["rot_err_deg"].to_numpy(float)), rows["centre_err"].to_numpy(float))
 
@@ -97,7 +97,7 @@ def _activity_labeller(meta: dict | None):
     if meta is None or not any("activity_runs" in v for p in meta.get("participants", {}).values()
                                for v in p.get("videos", {}).values()):
         return None
-    from .data.synthetic import activity_labels
+    from egocp.data.synthetic import activity_labels
 
     return lambda video_id, frames: activity_labels(meta, video_id, frames)
 
@@ -261,7 +261,7 @@ def anchor_features(participants: dict, rows: pd.DataFrame, leaky: bool = False)
     -------
     numpy.ndarray, shape (len(rows), 20), or (len(rows), 54) with ``leaky``
     """
-    from .difficulty import FEATURE_NAMES, kinematic_features, leaky_features
+    from egocp.difficulty import FEATURE_NAMES, kinematic_features, leaky_features
 
     videos = _videos_of(participants)
     out = np.zeros((len(rows), 2 * len(FEATURE_NAMES) + 14 if leaky else len(FEATURE_NAMES)))
@@ -332,7 +332,7 @@ def write_anchor_table(table: pd.DataFrame, path, predictions: dict, guard: bool
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from ._io import atomic_write
+    from egocp._io import atomic_write
 
     arrow = pa.Table.from_pandas(table, preserve_index=False)
     info = _provenance(predictions, guard, bool((table["activity"] != "").any()) if len(table) else False)

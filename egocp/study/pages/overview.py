@@ -17,7 +17,7 @@ name          what                                                              
 A result table that a run did not write is passed as ``None``. Units: coverages are fractions
 in [0, 1]; times in seconds (shown by :func:`minutes`); frame counts in registered frames.
 ``labels`` (``{predictor: label}``) names the predictors; ``None`` means
-:data:`egocp.report.PREDICTOR_LABELS` (a name without a label is shown as it is).
+:data:`egocp.study.report.writers.PREDICTOR_LABELS` (a name without a label is shown as it is).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..report import PREDICTOR_LABELS
+from egocp.study.report.writers import PREDICTOR_LABELS
 
 __all__ = ["PAGE_TITLES", "SUMMARY_PAGES", "minutes", "mean_of", "read_result", "run_warnings", "what_ran_table",
            "predictors_table", "versions_table", "page_links", "pages_table", "compare_summary",
@@ -291,7 +291,7 @@ def compare_summary(compare: pd.DataFrame) -> pd.DataFrame:
     Parameters
     ----------
     compare : pandas.DataFrame
-        :func:`egocp.report.reported_vs_reproduced`.
+        :func:`egocp.study.report.writers.reported_vs_reproduced`.
 
     Returns
     -------
@@ -314,7 +314,7 @@ def reported_figure(compare: pd.DataFrame, data_kind: str, profile: str, labels:
     Parameters
     ----------
     compare : pandas.DataFrame
-        :func:`egocp.report.reported_vs_reproduced`: ``table, predictor, here_score, paper, here``.
+        :func:`egocp.study.report.writers.reported_vs_reproduced`: ``table, predictor, here_score, paper, here``.
     data_kind : str
         The run's data (``"synthetic"`` or ``"epic-fields"``), for the y label.
     profile : str
@@ -385,7 +385,7 @@ def paper_numbers(run: Mapping, gap: pd.DataFrame | None, geo: pd.DataFrame | No
     -------
     dict of str to object
         ``{macro name: value}`` in the order of ``paper/tables/numbers.tex``, for
-        :func:`egocp.report.latex_macros` (floats: coverages and overlaps in [0, 1], NaN where
+        :func:`egocp.study.report.writers.latex_macros` (floats: coverages and overlaps in [0, 1], NaN where
         not computed; ints: counts of participants, frames, evaluations and median test frames).
     """
     frames = run["data"]["participants"]

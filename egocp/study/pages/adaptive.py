@@ -5,7 +5,7 @@ Each function takes the data it draws and returns the :class:`matplotlib.figure.
 (made with :mod:`matplotlib.pyplot`, so that a notebook's inline backend shows it). Scores,
 thresholds and radii are in the data's scene unit (named by the ``unit`` argument);
 coverages are fractions in [0, 1]. The analyses behind them are in
-:mod:`egocp.adaptive_summary`.
+:mod:`egocp.study.pages.adaptive_summary`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.collections import PatchCollection
 from matplotlib.patches import Circle
 
-from ..conformal import quantile_bins
+from egocp.conformal import quantile_bins
 
 __all__ = ["METHOD_COLOURS", "ONLINE_COLOURS", "QUARTILE_LABELS", "method_label", "training_figure",
            "sigma_quartile_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure", "reported_figure"]
@@ -27,7 +27,7 @@ METHOD_COLOURS = {"std-cp": "0.45", "bridge": "tab:red", "kinematic": "tab:orang
                   "mondrian": "tab:blue", "oracle": "tab:green", "leaky": "tab:brown"}
 
 #: Colours of the online stream's methods, in the order of :attr:`OnlineStream.covered
-#: <egocp.adaptive_summary.OnlineStream.covered>` (fixed split CP, fixed normalized CP, ACI,
+#: <egocp.study.pages.adaptive_summary.OnlineStream.covered>` (fixed split CP, fixed normalized CP, ACI,
 #: ACI normalized).
 ONLINE_COLOURS = ["0.45", "tab:red", "tab:blue", "tab:purple"]
 
@@ -83,7 +83,7 @@ def sigma_quartile_figure(quart, methods, alpha: float, title: str):
     Parameters
     ----------
     quart : pandas.DataFrame
-        ``method, quartile`` (1-4), ``coverage``: :func:`egocp.experiments.quartile_coverage`
+        ``method, quartile`` (1-4), ``coverage``: :func:`egocp.study.experiments.quartile_coverage`
         of the focus cell's regions by ``method``.
     methods : sequence of str
         The bars of each quartile, in order (colours from :data:`METHOD_COLOURS`).
@@ -119,10 +119,10 @@ def region_sizes_figure(sizes, regions, methods, cells, unit: str, predictor: st
     Parameters
     ----------
     sizes : pandas.DataFrame
-        Rows of :func:`egocp.experiments.adaptive_table` for one predictor: ``split, k, method,
+        Rows of :func:`egocp.study.experiments.adaptive_table` for one predictor: ``split, k, method,
         radius_trans_median`` (scene units).
     regions : pandas.DataFrame
-        :func:`egocp.experiments.adaptive_regions` of the focus cell: ``method, bridge_sigma,
+        :func:`egocp.study.experiments.adaptive_regions` of the focus cell: ``method, bridge_sigma,
         radius_trans`` (scene units), one row per (method, test frame).
     methods : sequence of str
         The methods drawn, in order; each must have a row per cell in ``sizes`` and rows in
@@ -202,7 +202,7 @@ def aci_stream_figure(covered: dict, scores, fixed, aci, aci_normalized, videos,
     matplotlib.figure.Figure
         Two axes sharing the frame index; the radii on a log scale.
     """
-    from ..online import rolling_coverage
+    from egocp.conformal.online import rolling_coverage
 
     videos = np.asarray(videos)
     T = len(videos)
@@ -304,7 +304,7 @@ def reported_figure(compare, alpha: float, title: str):
     Parameters
     ----------
     compare : pandas.DataFrame
-        :func:`egocp.adaptive_summary.reported_comparison`: ``split, method, k`` and
+        :func:`egocp.study.pages.adaptive_summary.reported_comparison`: ``split, method, k`` and
         ``paper_coverage, here_coverage, paper_q4_own, here_q4_own``.
     alpha : float
         Target miscoverage (the dashed line at 1 - alpha).

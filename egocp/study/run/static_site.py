@@ -7,7 +7,7 @@ their figures embedded (nbconvert writes image outputs as data URIs), so the fol
 any browser without a server. ``index.qmd`` is Markdown with Quarto's ``include`` shortcode,
 which is resolved here; no other Quarto syntax is used by the project's pages.
 
-``python -m egocp.static_site [PROJECT]`` builds it.
+``python -m egocp.study.run.static_site [PROJECT]`` builds it.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from ._io import atomic_write_text
+from egocp._io import atomic_write_text
 
 __all__ = ["build_static_site", "html_path"]
 
@@ -168,7 +168,7 @@ def build_static_site(project, out=None) -> list:
 
 
 def main(argv=None) -> int:
-    """``python -m egocp.static_site [PROJECT]``: build the static site and say where it is."""
+    """``python -m egocp.study.run.static_site [PROJECT]``: build the static site and say where it is."""
     argv = sys.argv[1:] if argv is None else argv
     project = Path(argv[0]) if argv else Path.cwd()
     try:

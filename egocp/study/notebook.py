@@ -54,7 +54,7 @@ def as_list(value, cast=str):
 
 
 def apply_profile(profile: str, frames=None, predictors=None, predictor_configs=None, synthetic_root=None):
-    """Fill the parameters left as ``None`` from a run profile (:mod:`egocp.profiles`).
+    """Fill the parameters left as ``None`` from a run profile (:mod:`egocp.study.run.profiles`).
 
     A notebook run by hand with the profile of the last ``egocp reproduce`` then finds that
     run's data (``../data/synthetic/<profile>``) and its cached predictions.
@@ -63,9 +63,9 @@ def apply_profile(profile: str, frames=None, predictors=None, predictor_configs=
     -------
     tuple
         ``(profile, frames, predictors, predictor_configs, synthetic_root)``: the
-        :class:`~egocp.profiles.Profile` and the filled values (``frames`` an int).
+        :class:`~egocp.study.run.profiles.Profile` and the filled values (``frames`` an int).
     """
-    from .profiles import get_profile
+    from egocp.study.run.profiles import get_profile
 
     prof = get_profile(profile)
     return (prof, int(frames) if frames is not None else prof.frames,
@@ -108,7 +108,7 @@ class NotebookSetup:
         """Show a figure and write it as ``figures/<name>.png`` and ``.pdf`` (where figures is set)."""
         import matplotlib.pyplot as plt
 
-        from .report import save_figure
+        from egocp.study.report.writers import save_figure
 
         if self.figures is not None:
             self.written.extend(save_figure(fig, self.figures / name))
@@ -201,7 +201,7 @@ def ensure_synthetic(root, participants, frames_of, seed: int = 0, log=print, pr
     root : Path
     participants : iterable of str
     frames_of : callable
-        Frames of a participant (:meth:`egocp.profiles.Profile.frames_of`), or an int for all.
+        Frames of a participant (:meth:`egocp.study.run.profiles.Profile.frames_of`), or an int for all.
     seed : int
     log : callable
         Where the messages go (``print`` in a notebook, the progress log in ``egocp reproduce``).
@@ -213,8 +213,8 @@ def ensure_synthetic(root, participants, frames_of, seed: int = 0, log=print, pr
     Path
         ``root``.
     """
-    from .data import make_synthetic
-    from .data.synthetic import check_existing_set, remove_stale_set
+    from egocp.data import make_synthetic
+    from egocp.data.synthetic import check_existing_set, remove_stale_set
 
     root = Path(root)
     if not callable(frames_of):
@@ -251,7 +251,7 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
         Generator seed.
     profile : Profile, optional
         The run profile ``frames`` came from: its per-participant lengths
-        (:meth:`~egocp.profiles.Profile.frames_of`) apply where ``frames`` is its default, so
+        (:meth:`~egocp.study.run.profiles.Profile.frames_of`) apply where ``frames`` is its default, so
         that a notebook makes the same set as ``egocp reproduce``.
 
     Returns
@@ -261,9 +261,9 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
     meta : dict or None
         The synthetic metadata (``None`` for EPIC-Fields data without it).
     """
-    from .data import load_epic_fields, summary
-    from .data.synthetic import METADATA_NAME, read_metadata
-    from .site import PAPER_PARTICIPANTS
+    from egocp.data import load_epic_fields, summary
+    from egocp.data.synthetic import METADATA_NAME, read_metadata
+    from egocp.study.run.site import PAPER_PARTICIPANTS
 
     if data != "synthetic":
         root = Path(data)
@@ -309,7 +309,7 @@ def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str
         Why ``auto`` did not get DINOv2 (and, where it fell back to ``image-stats``, why not
         DISK either); ``None`` when it did not fall back.
     """
-    from .difficulty import MissingWeightsError, get_backbone
+    from egocp.difficulty import MissingWeightsError, get_backbone
 
     if choice == "image-stats":
         return get_backbone("image-stats", cache_dir=cache_dir, progress=False), None
@@ -387,7 +387,7 @@ def run_predictors(dataset: dict, predictors, predictor_configs: dict | None, ho
         ``{name: reason}`` for a predictor that could not be built (weights, packages): it is
         skipped and reported, never replaced by another.
     """
-    from .predictors import predict_dataset
+    from egocp.predictors import predict_dataset
 
     predictions, failed = {}, {}
     for name in predictors:
@@ -406,8 +406,8 @@ def run_predictors(dataset: dict, predictors, predictor_configs: dict | None, ho
 
 def predictor_labels(predictions: dict) -> dict:
     """``{name: label}`` for figures and tables, naming a stand-in backend where one ran
-    (``"MonoDepth2 (simulated depth)"``; :func:`egocp.report.predictor_label`)."""
-    from .report import predictor_label
+    (``"MonoDepth2 (simulated depth)"``; :func:`egocp.study.report.writers.predictor_label`)."""
+    from egocp.study.report.writers import predictor_label
 
     return {name: predictor_label(name, {p.backend for p in preds.values()}) for name, preds in predictions.items()}
 
@@ -432,7 +432,7 @@ def prediction_overview(predictions: dict, horizons, participants=None, by_parti
         fallback cause (:data:`~egocp.predictors.FALLBACK_CAUSES`); ``fallback`` and the
         causes are fractions of ``anchors`` and the causes add up to ``fallback``.
     """
-    from .predictors import FALLBACK_CAUSES, fallback_table
+    from egocp.predictors import FALLBACK_CAUSES, fallback_table
 
     rates = ["fallback", *FALLBACK_CAUSES]
     ks = [int(k) for k in horizons]
@@ -462,17 +462,17 @@ def study_anchors(dataset: dict, predictions: dict, horizons, meta: dict | None 
     meta : dict, optional
         The synthetic metadata (activity labels).
     stored : str or Path, optional
-        The stored table (:func:`egocp.anchors.write_anchor_table`); it is used only where
-        every digest matches (:func:`egocp.anchors.read_anchor_table`).
+        The stored table (:func:`egocp.study.anchors.write_anchor_table`); it is used only where
+        every digest matches (:func:`egocp.study.anchors.read_anchor_table`).
 
     Returns
     -------
     anchors : pandas.DataFrame
-        :func:`egocp.anchors.anchor_table` of ``dataset``, ``predictions`` and ``horizons``.
+        :func:`egocp.study.anchors.anchor_table` of ``dataset``, ``predictions`` and ``horizons``.
     source : str
         ``"read from <path>"`` or ``"computed"`` (with why the stored table was not used).
     """
-    from .anchors import anchor_table, read_anchor_table
+    from egocp.study.anchors import anchor_table, read_anchor_table
 
     if stored is not None:
         table = read_anchor_table(stored, dataset, predictions, ks=horizons, meta=meta)

@@ -13,9 +13,9 @@ from pathlib import Path
 import pandas as pd
 from tqdm.auto import tqdm
 
-from .anchors import anchor_table, write_anchor_table
-from .profiles import Profile
-from .site import PAPER_PARTICIPANTS
+from egocp.study.anchors import anchor_table, write_anchor_table
+from egocp.study.run.profiles import Profile
+from egocp.study.run.site import PAPER_PARTICIPANTS
 
 __all__ = ["Layout", "PROJECT_ROOT", "STUDY_PARTICIPANTS", "ensure_lightglue", "resolve_backbone", "prepare_data",
            "run_predictions", "write_anchor_table", "world_report"]
@@ -68,14 +68,14 @@ class Layout:
 
     @property
     def anchors(self) -> Path:
-        """The per-anchor table of the run (:func:`egocp.anchors.anchor_table`)."""
+        """The per-anchor table of the run (:func:`egocp.study.anchors.anchor_table`)."""
         return self.results / "anchors.parquet"
 
 
 
 def ensure_lightglue(install: bool = True) -> dict:
     """LightGlue checkpoints present, installing them when absent (``install``)."""
-    from .predictors.weights import install_lightglue, lightglue_weights_status
+    from egocp.predictors.weights import install_lightglue, lightglue_weights_status
 
     status = lightglue_weights_status()
     if status.get("disk"):
@@ -93,9 +93,9 @@ def ensure_lightglue(install: bool = True) -> dict:
 
 
 def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
-    """Which Stage-1 backbone the adaptive section will use (:func:`egocp.study.make_backbone`)."""
-    from .difficulty import MissingWeightsError
-    from .study import make_backbone
+    """Which Stage-1 backbone the adaptive section will use (:func:`egocp.study.notebook.make_backbone`)."""
+    from egocp.difficulty import MissingWeightsError
+    from egocp.study.notebook import make_backbone
 
     if choice == "image-stats":
         return {"backbone": "image-stats", "note": "chosen"}
@@ -111,9 +111,9 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
 
 def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tuple[Path, dict]:
     """The dataset root and what it holds; the synthetic set is generated where missing
-    (:func:`egocp.study.ensure_synthetic`, as the notebooks do)."""
-    from .data import load_epic_fields
-    from .study import ensure_synthetic
+    (:func:`egocp.study.notebook.ensure_synthetic`, as the notebooks do)."""
+    from egocp.data import load_epic_fields
+    from egocp.study.notebook import ensure_synthetic
 
     if data != "synthetic":
         root = Path(data).expanduser().resolve()
@@ -133,17 +133,17 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     """Every predictor of the profile into the cache; returns what ran per predictor.
 
     With ``anchors``, the per-anchor table of every predictor that ran
-    (:func:`egocp.anchors.anchor_table`, activity labels from the synthetic ``meta``) is
+    (:func:`egocp.study.anchors.anchor_table`, activity labels from the synthetic ``meta``) is
     written to ``results/anchors.parquet`` (:func:`write_anchor_table`).
 
     Per predictor: ``config, backend, predictions`` (anchors over all horizons), ``fallback``
     (a fraction), ``fallback_by_cause`` (records ``{participant, k, anchors, fallback,
     <cause>: fraction}`` of :func:`egocp.predictors.fallback_table`, causes that never occur
-    left out), ``accuracy`` (records of :func:`egocp.world.predictor_accuracy` per k) and
+    left out), ``accuracy`` (records of :func:`egocp.study.world.predictor_accuracy` per k) and
     ``seconds``; or ``error`` and ``seconds`` for one that could not run.
     """
-    from .predictors import FALLBACK_CAUSES, fallback_counts, fallback_table, predict_dataset
-    from .world import predictor_accuracy
+    from egocp.predictors import FALLBACK_CAUSES, fallback_counts, fallback_table, predict_dataset
+    from egocp.study.world import predictor_accuracy
 
     out, tables, ran = {}, [], {}
     for name, config in profile.predictor_configs.items():
@@ -179,20 +179,20 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
 
 
 def world_report(root: Path, dataset: dict, predictors: dict) -> dict:
-    """How the synthetic world meets its targets (:mod:`egocp.world`): head motion per group,
+    """How the synthetic world meets its targets (:mod:`egocp.study.world`): head motion per group,
     the paper's participant ordering, the visual predictors' fallbacks and accuracy.
 
     Returns
     -------
     dict
-        :func:`egocp.world.checks_summary` of every check that applies, plus ``motion``
+        :func:`egocp.study.world.checks_summary` of every check that applies, plus ``motion``
         (the participants' statistics in mm and deg/s) and ``score_unit_mm``.
     """
     import pandas as pd
 
-    from .data.synthetic import read_metadata
-    from .experiments import motion_groups
-    from .world import checks_summary, participant_motion, world_checks
+    from egocp.data.synthetic import read_metadata
+    from egocp.study.experiments import motion_groups
+    from egocp.study.world import checks_summary, participant_motion, world_checks
 
     meta = read_metadata(root)
     unit = float(meta.get("score_unit_mm", 1.0))

@@ -8,18 +8,18 @@ from ``results/`` without running a notebook.
 Shared here: the page style (:func:`use_style`) and the colours every page uses for the same
 thing. The modules, one per page:
 
-- :mod:`egocp.plots.data`: the data page (``00_data``): trajectories over the kitchen, head
+- :mod:`egocp.study.pages.data`: the data page (``00_data``): trajectories over the kitchen, head
   speeds, synthetic vs real motion, coverage by displacement, fallback causes, the motion-group
   rule, easy/hard frames, sharpness, depth, registration gaps, and the page's summary sentences;
-- :mod:`egocp.plots.gap` (page 01): coverage, the Q4 identity, motion groups, displacement
+- :mod:`egocp.study.pages.gap` (page 01): coverage, the Q4 identity, motion groups, displacement
   quartiles, reported vs reproduced, the participant page and its summary;
-- :mod:`egocp.plots.scores` (page 02): score anatomy, top-quartile overlap, displacement per
+- :mod:`egocp.study.pages.scores` (page 02): score anatomy, top-quartile overlap, displacement per
   score quartile, Table 2's caption, reported vs reproduced and the summary;
-- :mod:`egocp.plots.adaptive` (page 03): training curves, coverage and region radius by sigma
+- :mod:`egocp.study.pages.adaptive` (page 03): training curves, coverage and region radius by sigma
   quartile, the online (ACI) stream, the uncertainty tube, Table 3 against the paper; its
-  analyses and text are in :mod:`egocp.adaptive_summary`;
-- :mod:`egocp.plots.overview` (the index page): what ran, reported vs reproduced, the macros of
-  ``paper/tables/numbers.tex`` (:func:`~egocp.plots.overview.paper_numbers`) and the landing-page
+  analyses and text are in :mod:`egocp.study.pages.adaptive_summary`;
+- :mod:`egocp.study.pages.overview` (the index page): what ran, reported vs reproduced, the macros of
+  ``paper/tables/numbers.tex`` (:func:`~egocp.study.pages.overview.paper_numbers`) and the landing-page
   summary.
 """
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry.validation import as_scores
+from egocp.geometry.validation import as_scores
 
 __all__ = ["shift_weights", "weighted_thresholds"]
 

@@ -6,9 +6,9 @@ Every figure function takes the tables it draws and returns a
 the sentences (plain text or Markdown) that the page chooses from its numbers.
 
 The statistics come from elsewhere: speeds, gaps and sharpness from
-:mod:`egocp.data.summary`, motion statistics, coverage by displacement, predictor accuracy
-and the world's checks from :mod:`egocp.world`, the motion-group rule from
-:func:`egocp.experiments.motion_groups`.
+:mod:`egocp.study.dataset`, motion statistics, coverage by displacement, predictor accuracy
+and the world's checks from :mod:`egocp.study.world`, the motion-group rule from
+:func:`egocp.study.experiments.motion_groups`.
 
 Units, as on the page: lengths in metres (or the data's units where a reconstruction has
 no metric scale: pass ``length_unit``), speeds in m/s and deg/s, rotation errors in
@@ -37,9 +37,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..data import summary
-from ..data.synthetic import FPS
-from . import GROUP_COLOURS
+from egocp.study import dataset as summary
+from egocp.data.synthetic import FPS
+from egocp.study.pages import GROUP_COLOURS
 
 __all__ = [
     "SOURCE_COLOURS", "GROUP_BANDS", "overview_table", "source_sentence", "first_video_paths", "draw_kitchen",
@@ -78,7 +78,7 @@ def overview_table(dataset: Mapping, groups: Mapping, lengths: Mapping | None = 
     groups : dict of str to str
         Participant -> ``"High"`` or ``"Low"`` (missing: ``None``).
     lengths : dict of str to int, optional
-        Video id -> number of video frames (:func:`egocp.data.summary.synthetic_lengths`);
+        Video id -> number of video frames (:func:`egocp.study.dataset.synthetic_lengths`);
         without it a video's length is its last registered frame.
 
     Returns
@@ -230,7 +230,7 @@ def speeds_figure(speeds: pd.DataFrame, participants: Sequence[str], groups: Map
     Parameters
     ----------
     speeds : pandas.DataFrame
-        :func:`egocp.data.summary.step_speeds`: ``participant, speed_m_s`` (``speed_unit``)
+        :func:`egocp.study.dataset.step_speeds`: ``participant, speed_m_s`` (``speed_unit``)
         and ``angular_deg_s`` (deg/s), one row per step between adjacent registered frames.
     participants : sequence of str
         The boxes, left to right.
@@ -278,7 +278,7 @@ def real_motion_figure(motion: pd.DataFrame, horizons: Sequence[int]):
     Parameters
     ----------
     motion : pandas.DataFrame
-        :func:`egocp.world.motion_comparison`: ``source, group`` (``"High"``, ``"Low"`` or
+        :func:`egocp.study.world.motion_comparison`: ``source, group`` (``"High"``, ``"Low"`` or
         ``"real"``), ``angular_median, angular_p90`` [deg/s] and ``cv_rot_median_<k>`` [deg]
         for every k of ``horizons``.
     horizons : sequence of int
@@ -327,7 +327,7 @@ def displacement_coverage_figure(coverage: pd.DataFrame, horizons: Sequence[int]
     Parameters
     ----------
     coverage : pandas.DataFrame
-        :func:`egocp.world.displacement_coverage_table`: ``source, k, Q1, Q2, Q3, Q4``
+        :func:`egocp.study.world.displacement_coverage_table`: ``source, k, Q1, Q2, Q3, Q4``
         (coverage, fractions). Sources named ``"synthetic <group>"`` take their group's
         colour (solid); the others are real trajectories (black, dashed).
     horizons : sequence of int
@@ -400,7 +400,7 @@ def _failed(checks: pd.DataFrame) -> pd.Series:
 
 
 def checks_sentence(checks: pd.DataFrame) -> str:
-    """How many of the world's checks pass (:func:`egocp.world.world_checks`), e.g.
+    """How many of the world's checks pass (:func:`egocp.study.world.world_checks`), e.g.
     ``"7 of 8 checks pass; 1 fail:"``."""
     n_bad = int(_failed(checks).sum())
     return f"{len(checks) - n_bad} of {len(checks)} checks pass" + (f"; {n_bad} fail:" if n_bad else "")
@@ -420,7 +420,7 @@ def motion_group_table(rule: pd.DataFrame, groups: Mapping) -> pd.DataFrame:
     Parameters
     ----------
     rule : pandas.DataFrame
-        :func:`egocp.experiments.motion_groups`: ``participant, median_calibration_score, group``.
+        :func:`egocp.study.experiments.motion_groups`: ``participant, median_calibration_score, group``.
     groups : dict of str to str
         Participant -> group recorded in the metadata.
 
@@ -487,7 +487,7 @@ def frame_grid_figure(rows: pd.DataFrame, images: Sequence[np.ndarray], title: s
     Parameters
     ----------
     rows : pandas.DataFrame
-        :func:`egocp.data.summary.sharpness_table` rows: ``video, frame, angular_deg_s``
+        :func:`egocp.study.dataset.sharpness_table` rows: ``video, frame, angular_deg_s``
         (deg/s) and ``sharpness`` (variance of the Laplacian, grey levels²).
     images : sequence of numpy.ndarray
         The frames of ``rows``, in order: RGB (H, W, 3) uint8.
@@ -520,7 +520,7 @@ def sharpness_figure(sharp: pd.DataFrame, participant: str, group: str | None = 
     Parameters
     ----------
     sharp : pandas.DataFrame
-        :func:`egocp.data.summary.sharpness_table`: ``angular_deg_s`` (deg/s) and
+        :func:`egocp.study.dataset.sharpness_table`: ``angular_deg_s`` (deg/s) and
         ``sharpness`` (variance of the Laplacian, grey levels²).
     participant : str
         Whose frames (for the title).
@@ -580,7 +580,7 @@ def depth_figure(rgb: np.ndarray, depth: np.ndarray, title: str, depth_unit: str
 # -- registration gaps -----------------------------------------------------------------------
 
 def gaps_per_participant(gaps: pd.DataFrame) -> pd.DataFrame:
-    """:func:`egocp.data.summary.gap_table` summed per participant (in order of appearance).
+    """:func:`egocp.study.dataset.gap_table` summed per participant (in order of appearance).
 
     Returns
     -------
@@ -602,7 +602,7 @@ def gaps_figure(per_participant: pd.DataFrame, holes: pd.DataFrame, groups: Mapp
     per_participant : pandas.DataFrame
         :func:`gaps_per_participant`: ``missing_fraction`` (fraction) by participant.
     holes : pandas.DataFrame
-        :func:`egocp.data.summary.hole_table`: ``participant, length`` [frames], one row per
+        :func:`egocp.study.dataset.hole_table`: ``participant, length`` [frames], one row per
         run of consecutive missing frames.
     groups : dict of str to str
         Participant -> motion group: bar colours; the histogram stacks the groups.
@@ -659,13 +659,13 @@ def summary_markdown(group_table: pd.DataFrame, motion: pd.DataFrame, coverage: 
     group_table : pandas.DataFrame
         :func:`motion_group_table` (median scores ≈ mm).
     motion : pandas.DataFrame
-        :func:`egocp.world.motion_comparison` (``angular_median`` in deg/s).
+        :func:`egocp.study.world.motion_comparison` (``angular_median`` in deg/s).
     coverage : pandas.DataFrame
-        :func:`egocp.world.displacement_coverage_table` (the k = 10 rows are reported).
+        :func:`egocp.study.world.displacement_coverage_table` (the k = 10 rows are reported).
     accuracy : pandas.DataFrame
-        :func:`egocp.world.predictor_accuracy` (fallback fraction, ``rot_median_deg``).
+        :func:`egocp.study.world.predictor_accuracy` (fallback fraction, ``rot_median_deg``).
     checks : pandas.DataFrame
-        :func:`egocp.world.world_checks`.
+        :func:`egocp.study.world.world_checks`.
     horizon : int
         The horizon k [frames] at which the visual predictors' fallbacks are reported.
 

@@ -13,12 +13,12 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from .anchors import (anchor_cell, anchor_cells, anchor_features, anchor_refs, anchor_table, balanced_weight,
+from egocp.study.anchors import (anchor_cell, anchor_cells, anchor_features, anchor_refs, anchor_table, balanced_weight,
                       score_values)
-from .conformal import SplitCP, coverage, expected_coverage
-from .geometry import geodesic_score
-from .geometry.validation import as_scores
-from .predictors import get_predictor
+from egocp.conformal import SplitCP, coverage, expected_coverage
+from egocp.geometry import geodesic_score
+from egocp.geometry.validation import as_scores
+from egocp.predictors import get_predictor
 
 __all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "available_methods", "gap_table",
            "geo_vs_euclidean_table", "score_anatomy", "adaptive_regions", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
@@ -171,7 +171,7 @@ def _infinite_note(cp, alpha: float) -> str:
     """The note of a row whose threshold (or a Mondrian bin's) is infinite ("" otherwise):
     too few calibration scores for ``alpha``, so every test region is the whole space and the
     coverage of 1 means nothing."""
-    from .conformal import alpha_fraction
+    from egocp.conformal import alpha_fraction
 
     need = int(np.ceil(1 / float(alpha_fraction(alpha)))) - 1
     if getattr(cp, "q_by_bin_", None):
@@ -230,8 +230,8 @@ def _method_region(method, cal, test, models, participants, backbone, alpha, sta
     (every one, or the stage1 subset); ``radius`` is the threshold on the geodesic score of
     each of those frames; ``extra`` holds ``mondrian_bins`` for Mondrian CP.
     """
-    from .conformal import assign_bins, fit_bin_edges
-    from .difficulty.pipeline import _embed, prepare_embeddings
+    from egocp.conformal import assign_bins, fit_bin_edges
+    from egocp.difficulty.pipeline import _embed, prepare_embeddings
 
     s_cal, n_test = cal["score"], len(test["score"])
     every = np.arange(n_test)
@@ -250,7 +250,7 @@ def _method_region(method, cal, test, models, participants, backbone, alpha, sta
         _calibrate(cp, s_cal, sigma=None, bins=b_cal)
         return every, cp.threshold(bins=b_test), None, cp, {"mondrian_bins": int(len(present))}
     if method == "weighted":   # covariate-shift weights from the test frames' features (never their scores)
-        from .weighted import shift_weights, weighted_thresholds
+        from egocp.conformal.weighted import shift_weights, weighted_thresholds
 
         model = models.pooled if models.pooled is not None else models.kinematic
         sig_cal, sig_test = model.sigma(cal["feat"]), model.sigma(test["feat"])
@@ -315,7 +315,7 @@ def _check_methods(methods, backbone):
 
 def _with_score(cal: dict, test: dict, kind: str) -> tuple[dict, dict, float]:
     """``cal`` and ``test`` of :func:`_split_arrays` with ``score`` of the given kind, and its
-    ``w_rot``: 1 for the geodesic score, :func:`egocp.anchors.balanced_weight` fitted on the
+    ``w_rot``: 1 for the geodesic score, :func:`egocp.study.anchors.balanced_weight` fitted on the
     calibration rows for ``"balanced"``."""
     if kind == "geodesic":
         return cal, test, 1.0
@@ -328,7 +328,7 @@ def _with_score(cal: dict, test: dict, kind: str) -> tuple[dict, dict, float]:
 
 def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k, kind="geodesic"):
     """Every method's per-frame regions on one split, as one DataFrame, and per-method facts."""
-    from .conformal import region_size
+    from egocp.conformal import region_size
 
     cal, test, w_rot = _with_score(cal, test, kind)
     rows = test["rows"]
@@ -375,7 +375,7 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     score : {"geodesic", "balanced"}
         The score the regions bound: the geodesic score with the paper's weights, or with the
         balanced rotation weight fitted on the calibration participant's rows
-        (:func:`egocp.anchors.balanced_weight`).
+        (:func:`egocp.study.anchors.balanced_weight`).
 
     Returns
     -------
@@ -412,7 +412,7 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
 
 def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
     """One adaptive-table row from one method's per-frame regions."""
-    from .conformal import q4_identity, stratified_coverage
+    from egocp.conformal import q4_identity, stratified_coverage
 
     covered = regions["covered"].to_numpy(bool)
     cov = float(covered.mean())
@@ -562,7 +562,7 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
         to const-vel, ``coverage_no_fallback`` the test coverage over the frames where it did
         not (what the predictor's own estimates achieve).
     """
-    from .conformal import SplitCP, q4_identity, region_size, stratified_coverage
+    from egocp.conformal import SplitCP, q4_identity, region_size, stratified_coverage
 
     cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
     rows = []
@@ -623,7 +623,7 @@ def within_participant_regions(anchors: pd.DataFrame, alpha: float = 0.1) -> pd.
         where there are none) and ``covered`` (``score_geodesic <= threshold``; meaningful on
         the test rows, which :func:`gap_table` summarises).
     """
-    from .conformal import SplitCP
+    from egocp.conformal import SplitCP
 
     out = anchors.copy()
     out["threshold"] = np.nan
@@ -655,7 +655,7 @@ def quartile_coverage(rows: pd.DataFrame, stratifiers: dict, by=("participant", 
     pandas.DataFrame
         ``*by, stratifier, quartile (1-4), n, coverage``.
     """
-    from .conformal import stratified_coverage
+    from egocp.conformal import stratified_coverage
 
     out = []
     for key, g in rows.groupby(list(by), sort=False):
@@ -688,7 +688,7 @@ def score_anatomy(anchors: pd.DataFrame) -> pd.DataFrame:
     """
     from scipy.stats import spearmanr
 
-    from .conformal import quantile_bins
+    from egocp.conformal import quantile_bins
 
     def top(v):
         return quantile_bins(np.asarray(v, float), 4) == 3
@@ -725,7 +725,7 @@ _EXTENT_COLUMNS = ("threshold", "radius_deg", "radius_trans", "w_rot")
 def _extent(threshold: float, kind: str, w_rot: float) -> tuple[float, float, str]:
     """Rotation bound (deg), translation bound (scene units) of a score threshold, and a note
     where a bound does not exist."""
-    from .geometry import radius_to_extent
+    from egocp.geometry import radius_to_extent
 
     if not np.isfinite(threshold):
         return float("nan"), float("nan"), ""
@@ -743,7 +743,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
 
     ``anchors``: the anchor table (:func:`anchor_table`) when the caller has it. ``scores``:
     a subset of :data:`GEO_SCORES`; ``balanced`` is the geodesic score with the rotation
-    weight fitted on the calibration participant's rows (:func:`egocp.anchors.balanced_weight`).
+    weight fitted on the calibration participant's rows (:func:`egocp.study.anchors.balanced_weight`).
 
     Returns
     -------
@@ -762,7 +762,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
         mean_displacement, n``.
     """
-    from .conformal import SplitCP, q4_identity, quantile_bins, stratified_coverage
+    from egocp.conformal import SplitCP, q4_identity, quantile_bins, stratified_coverage
 
     cal_pid, test_pids = split
     kinds = tuple(scores)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .anchors import anchor_features, anchor_refs
+from egocp.study.anchors import anchor_features, anchor_refs
 
 __all__ = ["stage1_quality", "fit_other_backbones", "quality_sentence", "QUALITY_COLUMNS"]
 
@@ -45,7 +45,7 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
     participants : dict of str to Participant
         Where the anchors' videos (and frames) come from.
     anchors : pandas.DataFrame
-        The per-anchor table (:func:`egocp.anchors.anchor_table`), with ``activity`` labels
+        The per-anchor table (:func:`egocp.study.anchors.anchor_table`), with ``activity`` labels
         where the data has them.
     fitted : dict
         ``{label: (DifficultyModels, Backbone)}``: the models trained on the source
@@ -67,7 +67,7 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
         ``rho_bridge`` and ``rho_kinematic`` (the same rank correlation with the score for the
         Bridge trained on that backbone's Stage 1 and for the kinematic model), ``n_activities``.
     """
-    from .difficulty.pipeline import _embed, prepare_embeddings
+    from egocp.difficulty.pipeline import _embed, prepare_embeddings
 
     if int(stride) != stride or stride < 1:
         raise ValueError(f"stride: must be a positive integer, got {stride!r}")
@@ -120,7 +120,7 @@ def fit_other_backbones(participant, fitted: dict, names=("image-stats", "disk")
     skipped : dict
         ``{name: why}`` for the backbones that could not be built.
     """
-    from .difficulty import MissingWeightsError, fit_difficulty_models, get_backbone
+    from egocp.difficulty import MissingWeightsError, fit_difficulty_models, get_backbone
 
     out, skipped = dict(fitted), {}
     for name in names:

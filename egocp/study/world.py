@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .data.motion_stats import motion_statistics, resample_trajectory
-from .data.trajectories import Trajectory, read_kitti, read_tum
-from .geometry import rotation_angle
+from egocp.data.motion_stats import motion_statistics, resample_trajectory
+from egocp.data.trajectories import Trajectory, read_kitti, read_tum
+from egocp.geometry import rotation_angle
 
 __all__ = ["MOTION_TARGETS", "FALLBACK_TARGETS", "ROTATION_TARGET_DEG", "PAPER_ORDER", "REAL_TRAJECTORIES",
            "real_trajectories", "participant_motion", "motion_checks", "ordering_checks", "predictor_accuracy",
@@ -140,7 +140,7 @@ def ordering_checks(rule: pd.DataFrame) -> pd.DataFrame:
     Parameters
     ----------
     rule : pandas.DataFrame
-        :func:`egocp.experiments.motion_groups` (``participant, median_calibration_score, group``).
+        :func:`egocp.study.experiments.motion_groups` (``participant, median_calibration_score, group``).
     """
     med = rule.set_index("participant").median_calibration_score.astype(float)
     rows = []
@@ -286,7 +286,7 @@ def displacement_coverage_table(sources: dict, horizons=(10, 30), alpha: float =
         ``source, k, marginal, n_anchors, Q1, Q2, Q3, Q4`` (Q1: the slowest quarter of anchors by
         ground-truth displacement ``||c_i - c_{i-1}||``); sources with too few anchors are left out.
     """
-    from .data.motion_stats import displacement_coverage
+    from egocp.data.motion_stats import displacement_coverage
 
     units = dict(units or {})
     rows = []
@@ -321,7 +321,7 @@ def fallback_by_activity(predictions: dict, meta: dict, k: int = 10) -> pd.DataF
         One row per (predictor, activity): ``anchors``, ``fallback`` (fraction) and
         ``share_of_fallbacks`` (this activity's part of the predictor's fallbacks).
     """
-    from .data.synthetic import activity_labels
+    from egocp.data.synthetic import activity_labels
 
     rows = []
     for name, preds in predictions.items():

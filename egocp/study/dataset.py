@@ -1,7 +1,7 @@
 """Descriptive statistics of a loaded dataset: speeds, gaps, image sharpness.
 
 These are the computations behind ``notebooks/00_data.ipynb`` (the notebook only plots
-them; the motion-group rule is :func:`egocp.experiments.motion_groups`). Everything works on :class:`~egocp.data.Video` / :class:`~egocp.data.Participant`
+them; the motion-group rule is :func:`egocp.study.experiments.motion_groups`). Everything works on :class:`~egocp.data.Video` / :class:`~egocp.data.Participant`
 objects, real or synthetic.
 
 Units: lengths in the data's units (millimetres for the synthetic kitchens; arbitrary per
@@ -21,8 +21,8 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 import pandas as pd
 
-from ..geometry import rotation_angle
-from .model import Participant, Video
+from egocp.geometry import rotation_angle
+from egocp.data.model import Participant, Video
 
 __all__ = [
     "adjacent_steps", "step_speeds", "frame_angular_speed", "missing_frames", "run_lengths",

@@ -21,8 +21,8 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from . import __version__
-from ._io import atomic_write_text
+from egocp import __version__
+from egocp._io import atomic_write_text
 
 __all__ = ["NotebookRun", "execute", "declared", "library_fingerprint", "kernel_never_started",
            "KERNEL_START_FAILURES"]

@@ -9,7 +9,7 @@ The targets (egocp issue 12, on the default synthetic data, const-vel, both spli
 * Mondrian CP covers at least :data:`QUARTILE_LOW` in every quartile of the Bridge's sigma.
 
 :func:`transfer_checks` computes every method's numbers from the per-frame regions
-(:func:`egocp.experiments.adaptive_regions`) and :func:`transfer_sentences` says, from them,
+(:func:`egocp.study.experiments.adaptive_regions`) and :func:`transfer_sentences` says, from them,
 which targets were met, by how much the others were missed, and the reason the numbers give.
 """
 
@@ -30,7 +30,7 @@ CAUSAL_METHODS = ("bridge", "kinematic", "pooled", "quantile", "weighted")
 
 
 def _quartiles(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:
-    from .conformal import quantile_bins
+    from egocp.conformal import quantile_bins
 
     bins = quantile_bins(strata, 4)
     return np.array([covered[bins == q].mean() if (bins == q).any() else np.nan for q in range(4)])
@@ -44,7 +44,7 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
     Parameters
     ----------
     participants, predictions, models, anchors, alpha
-        As :func:`egocp.experiments.adaptive_regions`.
+        As :func:`egocp.study.experiments.adaptive_regions`.
     splits : dict
         ``{name: (calibration participant, test participants)}``.
     ks : iterable of int
@@ -64,7 +64,7 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
         amounts by which the method misses its targets; 0 where it meets them all),
         ``coverage_shortfall`` (the same without the radius target) and ``meets`` (bool).
     """
-    from .experiments import adaptive_regions, available_methods
+    from egocp.study.experiments import adaptive_regions, available_methods
 
     if methods is None:
         have = available_methods(models if not isinstance(models, dict) else models.get(predictor, models))

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .geometry.validation import as_scores, as_sigma, check_alpha, check_int, check_real, normalized_scores
+from egocp.geometry.validation import as_scores, as_sigma, check_alpha, check_int, check_real, normalized_scores
 
 __all__ = ["AdaptiveCI", "ACIResult", "rolling_coverage", "aci_error_bound"]
 
@@ -37,7 +37,7 @@ class ACIResult(NamedTuple):
 def aci_error_bound(alpha: float, gamma: float, T: int, alpha_1: float | None = None) -> float:
     """Gibbs & Candes bound on ``|mean miss rate - alpha|`` after ``T`` frames (``gamma > 0``,
     ``T >= 1``)."""
-    from .geometry.validation import check_int, check_real
+    from egocp.geometry.validation import check_int, check_real
 
     gamma, T = check_real(gamma, "gamma"), check_int(T, "T", minimum=1)
     if not gamma > 0:

@@ -1,0 +1,72 @@
+"""Optional dependencies: a clear one-line error naming the extra to install.
+
+``pip install egocp`` brings numpy and scipy only. Everything else is an extra, grouped by
+need (``pyproject.toml``):
+
+===========  ==============================================================================
+extra        what it enables
+===========  ==============================================================================
+``plot``     matplotlib: ``egocp calibrate --plot`` and every figure
+``learn``    scikit-learn: weighted CP's likelihood-ratio classifier
+``vision``   torch, kornia, OpenCV, numba, transformers, safetensors, tqdm: predictors,
+             backbones, sigma models, the synthetic renderer, JPEG frames
+``cluster``  distributed: predictions on a Dask cluster
+``study``    all of the above plus pandas, pyarrow, papermill, Jupyter: the study and its site
+``dev``      pytest, hypothesis: the test suite
+===========  ==============================================================================
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__all__ = ["MissingExtraError", "EXTRA_OF", "require"]
+
+#: The extra that installs each optional top-level module.
+EXTRA_OF = {
+    "matplotlib": "plot", "sklearn": "learn", "torch": "vision", "kornia": "vision", "cv2": "vision",
+    "numba": "vision", "transformers": "vision", "safetensors": "vision", "tqdm": "vision",
+    "distributed": "cluster", "pandas": "study", "pyarrow": "study", "papermill": "study", "yaml": "study",
+    "nbformat": "study", "mistune": "study",
+}
+
+#: pip names of modules whose import name differs.
+_PIP_NAME = {"cv2": "opencv-python-headless", "sklearn": "scikit-learn", "yaml": "pyyaml"}
+
+
+class MissingExtraError(ImportError):
+    """An optional dependency is absent; the message names the extra that installs it."""
+
+
+def require(module: str, extra: str | None = None, what: str | None = None):
+    """Import ``module`` or raise :class:`MissingExtraError` in one line.
+
+    Parameters
+    ----------
+    module : str
+        Top-level import name (``"pandas"``, ``"cv2"``).
+    extra : str, optional
+        The egocp extra that installs it (default: :data:`EXTRA_OF`).
+    what : str, optional
+        What needs it, for the message (``"egocp calibrate --plot"``).
+
+    Returns
+    -------
+    module
+        The imported module.
+
+    Examples
+    --------
+    >>> require("numpy").__name__
+    'numpy'
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        if exc.name not in (module, module.split(".")[0]):
+            raise                                   # installed, but broken inside: show that
+        extra = extra or EXTRA_OF.get(module.split(".")[0], "study")
+        pip_name = _PIP_NAME.get(module.split(".")[0], module.split(".")[0])
+        raise MissingExtraError(
+            f"{what or module} needs {pip_name}, which is not installed: pip install 'egocp[{extra}]'"
+        ) from None

@@ -1,0 +1,16 @@
+"""The study: the paper's three results reproduced on top of the :mod:`egocp` library.
+
+Needs ``pip install 'egocp[study]'``. Imports point down the layers:
+
+- the spine, :mod:`egocp.study.anchors`: one row per (participant, video, predictor, k,
+  anchor), stored as ``results/anchors.parquet``;
+- the protocols and tables, group-bys over the spine: :mod:`egocp.study.experiments`
+  (roles, splits, Tables 1-3, adaptive regions), :mod:`egocp.study.transfer`,
+  :mod:`egocp.study.backbone_quality`, :mod:`egocp.study.world` (synthetic vs real
+  motion), :mod:`egocp.study.dataset` (lengths, speeds, sharpness and registration gaps);
+- the pages, :mod:`egocp.study.pages`: each page's figures and run-dependent sentences;
+- the report, :mod:`egocp.study.report`: CSV and LaTeX writers, ``numbers.tex``;
+- the run, :mod:`egocp.study.run`: profiles, the pipeline of stages, the papermill runner,
+  the site and :func:`egocp.study.run.reproduce.reproduce_study` (``egocp reproduce``);
+  :mod:`egocp.study.notebook` is what every notebook calls to set itself up.
+"""
