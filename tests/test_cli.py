@@ -453,7 +453,7 @@ def test_an_unwritable_folder_exits_1(tmp_path, capsys):
 
 
 def test_a_write_failure_exits_1_naming_the_option_and_path(tmp_path, capsys, monkeypatch):
-    import egocp.cli as cli
+    import egocp.cli.calibrate as cli
 
     def fail(path, text):
         raise PermissionError(13, "Permission denied", str(Path(path).parent / ".tmp123"))

@@ -44,8 +44,10 @@ def shift_weights(cal_features, test_features, C: float = 1.0, clip: float = 1e-
         ``p / (1 - p) * n / m`` with ``p`` the classifier's probability of "test"; the
         factor corrects for the class sizes, so that without shift the weights are about 1.
     """
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.preprocessing import StandardScaler
+    from egocp._extras import require
+
+    LogisticRegression = require("sklearn.linear_model", "learn", "shift_weights").LogisticRegression
+    StandardScaler = require("sklearn.preprocessing", "learn", "shift_weights").StandardScaler
 
     a, b = np.asarray(cal_features, float), np.asarray(test_features, float)
     if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1] or not len(a) or not len(b):

@@ -32,16 +32,20 @@ are only as good as the scale given); trajectories (TUM, KITTI) are in metres.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
+from egocp._extras import require
 from egocp.conformal import SplitCP, stratified_coverage
 from egocp.geometry import Poses, compose, geodesic_score, relative_pose, rotation_angle, se3_power
 from egocp.geometry.validation import check_int
 from egocp.data.model import Participant, Video
 from egocp.data.trajectories import Trajectory, read_tum
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["resample_trajectory", "as_videos", "motion_statistics", "motion_statistics_table",
            "displacement_coverage", "METRES"]
@@ -196,7 +200,7 @@ def motion_statistics(source, fps: float = DEFAULT_FPS, horizons=(10, 20, 30),
 
 
 def motion_statistics_table(sources: Mapping, fps: float = DEFAULT_FPS, horizons=(10, 20, 30),
-                            units: Mapping | None = None) -> pd.DataFrame:
+                            units: Mapping | None = None) -> "pd.DataFrame":
     """:func:`motion_statistics` of several named sources, one row each.
 
     Parameters
@@ -213,12 +217,12 @@ def motion_statistics_table(sources: Mapping, fps: float = DEFAULT_FPS, horizons
     units = dict(units or {})
     rows = [{"source": name, **motion_statistics(src, fps, horizons, units.get(name))}
             for name, src in sources.items()]
-    return pd.DataFrame(rows)
+    return require("pandas", what="motion_statistics_table").DataFrame(rows)
 
 
 def displacement_coverage(source, k: int = 10, alpha: float = 0.1, n_splits: int = 20, seed: int = 0,
                           fps: float = DEFAULT_FPS, length_unit_mm: float | None = None,
-                          n_bins: int = 4) -> pd.DataFrame:
+                          n_bins: int = 4) -> "pd.DataFrame":
     """Standard split CP's coverage by displacement quartile, for constant velocity.
 
     The phenomenon of the study on one recording, with an exchangeable split: the anchors
@@ -259,5 +263,5 @@ def displacement_coverage(source, k: int = 10, alpha: float = 0.1, n_splits: int
         cov[r] = table["coverage"].to_numpy()
         marg[r] = covered.mean()
         n_test = len(test)
-    return pd.DataFrame({"bin": np.arange(1, n_bins + 1), "coverage": cov.mean(0),
+    return require("pandas", what="displacement_coverage").DataFrame({"bin": np.arange(1, n_bins + 1), "coverage": cov.mean(0),
                          "n": n_test // n_bins, "marginal": marg.mean(), "n_anchors": len(s)})

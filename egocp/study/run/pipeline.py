@@ -17,11 +17,33 @@ from egocp.study.anchors import anchor_table, write_anchor_table
 from egocp.study.run.profiles import Profile
 from egocp.study.run.site import PAPER_PARTICIPANTS
 
-__all__ = ["Layout", "PROJECT_ROOT", "STUDY_PARTICIPANTS", "ensure_lightglue", "resolve_backbone", "prepare_data",
+__all__ = ["Layout", "PROJECT_FILES", "check_project", "STUDY_PARTICIPANTS", "ensure_lightglue", "resolve_backbone", "prepare_data",
            "run_predictions", "write_anchor_table", "world_report"]
 
-#: The repository the package lives in (notebooks/, _quarto.yml, paper/main.tex).
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
+#: What a project folder holds for ``egocp reproduce`` (the repository's layout): the notebooks
+#: are required; the rest is used where present.
+PROJECT_FILES = {"notebooks/index.ipynb": "the study notebooks (required)",
+                 "data/paper_reported.csv": "the paper's reported numbers (tables 'reported' columns)",
+                 "_quarto.yml": "the site configuration", "index.qmd": "the site's landing page",
+                 "paper/main.tex": "the paper source"}
+
+
+def check_project(project) -> Path:
+    """The project folder, resolved, or ``ValueError`` in one line saying what it must hold.
+
+    Parameters
+    ----------
+    project : str or Path
+        A checkout of the egocp repository (or a folder laid out like one).
+    """
+    folder = Path(project).expanduser().resolve()
+    missing = [n for n in ("00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index")
+               if not (folder / "notebooks" / f"{n}.ipynb").is_file()]
+    if missing:
+        raise ValueError(f"--project {project}: no study notebooks there (missing notebooks/"
+                         f"{', notebooks/'.join(m + '.ipynb' for m in missing)}); run egocp reproduce from a "
+                         "checkout of the egocp repository or give its folder with --project")
+    return folder
 
 #: The participants of the synthetic study (one 01_gap page each): the paper's twelve.
 STUDY_PARTICIPANTS = PAPER_PARTICIPANTS
@@ -33,10 +55,26 @@ def _log(msg: str) -> None:
 
 @dataclass(frozen=True)
 class Layout:
-    """Where a run reads and writes; every path below ``output`` (the project root by default)."""
+    """Where a run reads and writes: sources under ``project`` (the repository: notebooks,
+    the paper's reported numbers, site and paper sources), every output below ``output``
+    (``project`` by default)."""
 
     output: Path
-    notebooks_src: Path = PROJECT_ROOT / "notebooks"
+    project: Path | None = None
+
+    @property
+    def source(self) -> Path:
+        """The project folder (``output`` where none was given)."""
+        return self.output if self.project is None else self.project
+
+    @property
+    def notebooks_src(self) -> Path:
+        return self.source / "notebooks"
+
+    @property
+    def reported_csv(self) -> Path:
+        """The paper's reported numbers."""
+        return self.source / "data" / "paper_reported.csv"
 
     @property
     def results(self) -> Path:

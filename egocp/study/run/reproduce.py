@@ -34,13 +34,13 @@ from tqdm.auto import tqdm
 
 from egocp import __version__
 from egocp._io import atomic_write, atomic_write_text
-from egocp.study.run.pipeline import (PROJECT_ROOT, Layout, ensure_lightglue, prepare_data, resolve_backbone, run_predictions,
+from egocp.study.run.pipeline import (Layout, check_project, ensure_lightglue, prepare_data, resolve_backbone, run_predictions,
                        world_report)
 from egocp.study.run.profiles import Profile, get_profile
 from egocp.study.run.runner import NotebookRun, declared, execute
 from egocp.study.run.site import render_site, site_config_for_runs
 
-__all__ = ["NotebookRun", "Layout", "reproduce_study", "PROJECT_ROOT"]
+__all__ = ["NotebookRun", "Layout", "reproduce_study"]
 
 
 def _log(msg: str) -> None:
@@ -61,7 +61,7 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
         common.update(data="synthetic", synthetic_root=str(root))
     else:
         common.update(data=str(root))
-    reported = PROJECT_ROOT / "data" / "paper_reported.csv"
+    reported = layout.reported_csv
     if reported.is_file():
         common["reported_csv"] = str(reported)
     ex = layout.executed
@@ -102,9 +102,9 @@ def data_digest(root: Path) -> str:
     return h.hexdigest()
 
 
-def run_context(root: Path, predictors: dict) -> dict:
-    """What every notebook's results depend on beyond its parameters."""
-    reported = PROJECT_ROOT / "data" / "paper_reported.csv"
+def run_context(root: Path, predictors: dict, reported: Path) -> dict:
+    """What every notebook's results depend on beyond its parameters (``reported``: the
+    paper's reported-numbers CSV)."""
     return {"data": data_digest(root),
             "predictors": {n: p.get("backend") or f"skipped: {p.get('error')}" for n, p in predictors.items()},
             "reported": hashlib.sha256(reported.read_bytes()).hexdigest() if reported.is_file() else None}
@@ -134,17 +134,22 @@ def versions() -> dict:
 def reproduce_study(data: str = "synthetic", profile: str = "default", output=None, scheduler: str | None = None,
                     workers: int | None = None, seed: int = 0, alpha: float = 0.1, backbone: str = "auto",
                     dinov2=None, install_weights: bool = True, notebooks: bool = True, site: bool = True,
-                    real_data=None, resplits: int = 1000) -> int:
+                    real_data=None, resplits: int = 1000, project=".") -> int:
     """Run the study; returns the exit status (0: everything ran, 1: a notebook failed).
 
     Parameters
     ----------
+    project : str or Path
+        The project folder: a checkout of the repository, whose ``notebooks/`` are executed
+        and whose ``data/paper_reported.csv``, ``_quarto.yml``, ``index.qmd`` and
+        ``paper/main.tex`` are used (default: the current directory). Without its notebooks a
+        ``ValueError`` says so (with ``notebooks=False`` they are not needed).
     data : str
         ``"synthetic"`` or an EPIC-Fields root.
     profile : {"quick", "default", "full"}
     output : str or Path, optional
-        Project folder to write ``results/``, ``paper/tables``, ``paper/figures`` and
-        ``data/synthetic`` into (default: the repository).
+        Folder to write ``results/``, ``paper/tables``, ``paper/figures`` and
+        ``data/synthetic`` into (default: ``project``).
     scheduler : str, optional
         Dask scheduler address for the predictions.
     workers : int, optional
@@ -152,11 +157,16 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     backbone, dinov2
         Stage-1 backbone choice and a local DINOv2 folder.
     real_data : str or Path, optional
-        Folder with the TUM fr1/xyz trajectories for the real-estimator resplits.
+        Folder with the TUM fr1/xyz trajectories for the real-estimator resplits (default:
+        ``shared/data/real`` beside the project folder, the workplace's layout; skipped
+        where absent).
     """
     t_start = time.time()
     prof = get_profile(profile)
-    layout = Layout(Path(output).resolve() if output else PROJECT_ROOT)
+    project = check_project(project) if notebooks else Path(project).expanduser().resolve()
+    if real_data is None:
+        real_data = project.parent / "shared" / "data" / "real"
+    layout = Layout(Path(output).resolve() if output else project, project)
     for folder in (layout.results, layout.tables, layout.figures, layout.executed):
         folder.mkdir(parents=True, exist_ok=True)
     stages: dict = {}
@@ -206,7 +216,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
         t0 = time.perf_counter()
         waves, skipped = notebook_runs(layout, prof, data, root, dataset, seed, alpha, workers,
                                        manifest["backbone"]["backbone"], dinov2,
-                                       run_context(root, manifest["predictors"]), real_data=real_data)
+                                       run_context(root, manifest["predictors"], layout.reported_csv), real_data=real_data)
         manifest["skipped_sections"] = skipped
         for name, why in skipped.items():
             _log(f"  {name} skipped: {why}")
@@ -265,10 +275,10 @@ def _site_config_for(layout: Layout, waves: list) -> dict:
 def _copy_project_files(layout: Layout) -> None:
     """An ``--output`` folder other than the repository gets the site configuration and the
     paper source (where it has none), so ``quarto render`` and ``latexmk`` work there too."""
-    if layout.output == PROJECT_ROOT:
+    if layout.output == layout.source:
         return
     for rel in ("_quarto.yml", "index.qmd", "paper/main.tex"):
-        src, dst = PROJECT_ROOT / rel, layout.output / rel
+        src, dst = layout.source / rel, layout.output / rel
         if src.is_file() and not dst.exists():
             dst.parent.mkdir(parents=True, exist_ok=True)
             atomic_write(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))

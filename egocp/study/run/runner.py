@@ -76,7 +76,9 @@ class NotebookRun:
 def library_fingerprint() -> str:
     """Hash of egocp's own source files: an edited library reruns the notebooks."""
     h = hashlib.sha256(__version__.encode())
-    package = Path(__file__).resolve().parent
+    import egocp
+
+    package = Path(egocp.__file__).resolve().parent
     for path in sorted(package.rglob("*.py")):
         h.update(str(path.relative_to(package)).encode())
         h.update(path.read_bytes())

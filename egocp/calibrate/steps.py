@@ -1,59 +1,20 @@
-"""The computation behind ``egocp calibrate``: a conformal region for a user's own estimator.
+"""The steps of ``egocp calibrate``, one function each (see :mod:`egocp.calibrate`).
 
-The pipeline, one function per step (:func:`run_calibrate` chains them):
-
-====  ==========================  ==============================================================
-step  function                    what it does
-====  ==========================  ==============================================================
-1     :func:`read_input`          read an estimate or ground-truth file (TUM, KITTI, EuRoC,
-                                  Aria MPS, a CSV with named columns, EPIC-Fields; detected
-                                  from the file where unambiguous)
-2     :func:`pair_poses`          pair estimate and ground-truth poses (nearest timestamp, index
-                                  for KITTI, equal frame number for EPIC-Fields); keeps the
-                                  paired :class:`~egocp.geometry.Poses`, not only their scores
-3     :func:`split_pairs`         calibration/test pairs: from separate files, or one pair of
-                                  files split ``random`` | ``time`` | ``sequence`` | ``none``
-4     :func:`align_estimates`     the alignment (``none`` | ``origin`` | ``se3`` | ``sim3``,
-                                  :func:`egocp.geometry.align`) fitted on the calibration pairs
-                                  only, applied to every estimate pose (calibration and test);
-                                  with ``none``, a warning where the pairs look like two frames
-5     :func:`score_pairs`         non-conformity scores of the (aligned) pairs
-6     :func:`run_calibrate`       split CP on the calibration scores: threshold, region size,
-                                  coverage of the test pairs, one row per pair
-====  ==========================  ==============================================================
-
-Why the split matters: split CP's guarantee needs calibration and test pairs that are
-exchangeable. A ``random`` split makes them so. A ``time`` split (first part calibrates,
-the rest tests) need not be: the error distribution drifts along a trajectory, and on TUM
-fr1/xyz (RGBD-SLAM estimate) the time split covers 0.865 against 0.902 averaged over 1000
-random splits at ``alpha = 0.1``. A ``sequence`` split assigns whole contiguous blocks at
-random, so it tests on stretches the calibration never saw (blocks are exchangeable, frames
-within a block are not: the guarantee holds for blocks, only roughly for frames).
-
-Why alignment matters: an estimator that reports poses in its own world frame (ORB-SLAM
-starts at the identity; monocular methods have no scale) has "errors" that are mostly the
-frame difference: on TUM fr2/desk with ORB-SLAM the unaligned region is 180 deg / 5.3 m,
-the Sim(3)-aligned one 1.3 deg / 23 mm. The alignment belongs to the predictor, so it is
-fitted on calibration pairs only and the test pairs stay exchangeable with them.
-
-Units: rotation errors are degrees; translations (centre errors, the region's translation
-bound) are in the ground truth's units (metres for TUM, KITTI, EuRoC and Aria, scene units
-for EPIC-Fields, whose COLMAP scale is arbitrary, the file's own for a CSV); the score is in
-"score units" (see :func:`units`).
+numpy and scipy only: the per-pair rows are a :class:`~egocp.calibrate.frames.FrameTable`
+of numpy columns, written to CSV and drawn by :mod:`egocp.calibrate.outputs`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from egocp import __version__
+from egocp.calibrate.frames import FrameTable
 from egocp.conformal import SplitCP, alpha_fraction, conformal_rank, coverage
 from egocp.data.formats import FORMATS, detect_format, read_trajectory
 from egocp.data.trajectories import Trajectory
@@ -63,8 +24,7 @@ from egocp.pairing import pair_indices
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
            "CalibrationResult", "read_input", "pair_poses", "split_pairs", "align_estimates",
-           "score_pairs", "units", "min_calibration_pairs", "run_calibrate", "per_frame_table", "summary_json",
-           "calibration_figure"]
+           "score_pairs", "units", "min_calibration_pairs", "run_calibrate"]
 
 
 #: Translation unit of each format: (short name for printed lines, description for JSON).
@@ -514,22 +474,23 @@ class CalibrationResult:
     summary : dict
         The summary (``threshold`` and the region bounds may be ``inf``; :func:`summary_json`
         writes those as ``null`` with a ``<key>_infinite: true`` flag).
-    frames : pandas.DataFrame
+    frames : FrameTable
         One row per pair, calibration rows first (each set in time order): the columns of
-        :data:`PER_FRAME_COLUMNS` plus ``gt_x, gt_y, gt_z`` (ground-truth centre).
+        :data:`PER_FRAME_COLUMNS` plus ``gt_x, gt_y, gt_z`` (ground-truth centre); numpy
+        columns (``frames["score"]``), ``frames.to_pandas()`` where pandas is installed.
     warnings : list of str
         Things the user must know (for example an infinite threshold).
     """
 
     summary: dict
-    frames: pd.DataFrame
+    frames: FrameTable
     warnings: list = field(default_factory=list)
 
 
-def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> pd.DataFrame:
+def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> FrameTable:
     rot, centre = _errors(pairs)
-    return pd.DataFrame({
-        "set": name, "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
+    return FrameTable({
+        "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
         "centre_error": centre, "radius": radius, "covered": (scores <= radius).astype(int),
         "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2],
     })
@@ -673,99 +634,4 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto
                      f"infinite (the region is the whole space); a finite one needs at least "
                      f"{summary['n_cal_min']} pairs")
     summary["warnings"] = notes
-    return CalibrationResult(summary, pd.concat(frames, ignore_index=True), notes)
-
-
-def per_frame_table(result: CalibrationResult) -> pd.DataFrame:
-    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`) of ``result.frames``."""
-    return result.frames.loc[:, list(PER_FRAME_COLUMNS)]
-
-
-def summary_json(summary: dict) -> str:
-    """The summary as strict JSON: an infinite number becomes ``null`` plus ``"<key>_infinite": true``.
-
-    ``json.dumps(..., allow_nan=False)`` guarantees that no ``Infinity``/``NaN`` (not JSON)
-    is ever written.
-    """
-    out = {}
-    for key, value in summary.items():
-        if isinstance(value, float) and math.isinf(value):
-            out[key] = None
-            out[f"{key}_infinite"] = True
-        elif key not in out:
-            out[key] = value
-    return json.dumps(out, indent=2, allow_nan=False) + "\n"
-
-
-# --- figure -----------------------------------------------------------------------------
-
-
-def calibration_figure(result: CalibrationResult, window: int = 50):
-    """Three panels: scores with the threshold, the trajectory by coverage, rolling coverage.
-
-    Parameters
-    ----------
-    result : CalibrationResult
-    window : int
-        Test frames per rolling-coverage window (fewer where the test set is smaller).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        Drawn without pyplot (no global state; saved through the Agg canvas).
-    """
-    from matplotlib.figure import Figure
-
-    s, f = result.summary, result.frames
-    alpha, radius = float(s["alpha"]), float(s["threshold"])
-    unit = TRANSLATION_UNITS.get(s["format"], ("file units",))[0]
-    cal, test = f[f["set"] == "cal"], f[f["set"] == "test"]
-    fig = Figure(figsize=(15, 4.5), layout="constrained")
-    ax_h, ax_t, ax_c = fig.subplots(1, 3)
-
-    finite = f["score"].to_numpy()
-    bins = np.histogram_bin_edges(finite, bins=min(50, max(5, len(finite) // 10)))
-    ax_h.hist(cal["score"], bins=bins, alpha=0.6, label=f"calibration ({len(cal)})", color="tab:blue")
-    if len(test):
-        ax_h.hist(test["score"], bins=bins, alpha=0.6, label=f"test ({len(test)})", color="tab:orange")
-    if math.isfinite(radius):
-        ax_h.axvline(radius, color="k", ls="--", label=f"threshold {radius:.4g}")
-    else:
-        ax_h.set_title("threshold infinite (too few calibration pairs)", fontsize=9)
-    ax_h.set_xlabel(f"{s['score']} score (score units)")
-    ax_h.set_ylabel("pairs")
-    ax_h.legend(fontsize=8)
-
-    # the plane of the two axes along which the camera moved most (x-z for a KITTI car)
-    spread = f[["gt_x", "gt_y", "gt_z"]].to_numpy(float).std(axis=0)
-    a, b = (f"gt_{'xyz'[i]}" for i in sorted(np.argsort(-spread, kind="stable")[:2]))
-    in_time = np.argsort(f["timestamp"].to_numpy(), kind="stable")
-    ax_t.plot(f[a].iloc[in_time], f[b].iloc[in_time], color="0.8", lw=0.8, zorder=0)
-    ax_t.scatter(cal[a], cal[b], s=6, color="0.6", label="calibration")
-    if len(test):
-        hit, miss = test[test["covered"] == 1], test[test["covered"] == 0]
-        ax_t.scatter(hit[a], hit[b], s=8, color="tab:green", label=f"test covered ({len(hit)})")
-        ax_t.scatter(miss[a], miss[b], s=14, color="tab:red", label=f"test missed ({len(miss)})")
-    ax_t.set_xlabel(f"{a[-1]} ({unit})")
-    ax_t.set_ylabel(f"{b[-1]} ({unit})")
-    ax_t.set_aspect("equal", adjustable="datalim")
-    ax_t.set_title("ground-truth camera centres", fontsize=9)
-    ax_t.legend(fontsize=8)
-
-    if len(test):
-        w = max(1, min(int(window), len(test)))
-        cov = pd.Series(test["covered"].to_numpy(float)).rolling(w).mean()
-        few = int(cov.notna().sum()) < 10
-        ax_c.plot(np.arange(len(test)), cov, color="tab:orange", marker="o" if few else None,
-                  label=f"rolling coverage ({w} test frames)")
-        ax_c.axhline(1 - alpha, color="k", ls="--", label=f"1 - alpha = {1 - alpha:g}")
-        ax_c.axhline(float(s["test_coverage"]), color="tab:orange", ls=":",
-                     label=f"test coverage {float(s['test_coverage']):.3f}")
-        ax_c.set_ylim(min(0.5, float(np.nanmin(cov)) - 0.05) if cov.notna().any() else 0.5, 1.02)
-        ax_c.set_xlabel("test frame (time order)")
-        ax_c.legend(fontsize=8, loc="lower left")
-    else:
-        ax_c.text(0.5, 0.5, "no test set (--split none)", ha="center", va="center", transform=ax_c.transAxes)
-    ax_c.set_ylabel("coverage")
-    fig.suptitle(f"egocp calibrate: {s['score']} score, alpha = {alpha:g}, split {s['split']['method']}")
-    return fig
+    return CalibrationResult(summary, FrameTable.concat(frames), notes)

@@ -1,0 +1,7 @@
+"""``python -m egocp.cli``: the ``egocp`` command."""
+
+import sys
+
+from egocp.cli import main
+
+sys.exit(main())
