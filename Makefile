@@ -1,5 +1,7 @@
 # egocp: `make reproduce` runs the study, `make test` the test suite.
-# Both create .venv and install the project when it is missing or pyproject.toml changed.
+# Both create .venv and install the project with the study's extras, every package at the
+# version pinned in constraints.txt, when .venv is missing or pyproject.toml/constraints.txt
+# changed. `make check-core` checks the library alone (pip install ., numpy and scipy).
 
 PYTHON ?= python3
 PROFILE ?= default
@@ -7,12 +9,12 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.egocp-installed
 
-.PHONY: setup test test-fast reproduce bench site paper clean
+.PHONY: setup test test-fast check-core reproduce bench constraints site paper clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[study,dev]"
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -23,14 +25,23 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
 
+check-core:
+	bash .ci/core_only $(PYTHON)
+
 reproduce: $(STAMP)
 	$(BIN)/egocp reproduce --profile $(PROFILE)
 
 bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_startup.py
 	$(BIN)/python benchmarks/bench_geometry.py
 	$(BIN)/python benchmarks/bench_render.py
 	$(BIN)/python benchmarks/bench_predictors.py
 	$(BIN)/python benchmarks/bench_difficulty.py
+
+# pin the current .venv's packages (after a dependency change in pyproject.toml)
+constraints: $(STAMP)
+	@{ sed -n '1,4p' constraints.txt; $(BIN)/python -m pip freeze --exclude-editable | grep -v '^egocp' | \
+	   sed 's/^torch==2.13.0+cpu$$/torch==2.13.0/'; } > constraints.txt.tmp && mv constraints.txt.tmp constraints.txt
 
 site: $(STAMP)
 	@test -f results/notebooks/index.ipynb || { echo "no executed notebooks in results/notebooks: run 'make reproduce' first"; exit 1; }

@@ -64,7 +64,8 @@ def quick_study(tmp_path_factory):
         shutil.copy(PROJECT / name, out / name)
     (out / "paper").mkdir()
     shutil.copy(PROJECT / "paper" / "main.tex", out / "paper" / "main.tex")
-    cmd = [sys.executable, "-m", "egocp.cli", "reproduce", "--profile", "quick", "--output", str(out),
+    cmd = [sys.executable, "-m", "egocp.cli", "reproduce", "--profile", "quick", "--project", str(PROJECT),
+           "--output", str(out),
            "--no-site", "--resplits", "200"]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)

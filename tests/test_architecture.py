@@ -1,5 +1,6 @@
-"""The package's import graph: no module imports one that imports it back, and every module
-imports on its own, in any order."""
+"""The package's import graph: two layers (the library never imports the study), no module
+imports one that imports it back, every module imports on its own, in any order, and the core
+library runs without any extra installed."""
 
 from __future__ import annotations
 
@@ -104,7 +105,114 @@ def test_the_data_layer_is_one_way():
 
 
 def test_every_module_imports_in_reverse_order_in_a_fresh_interpreter():
-    names = sorted(modules(), reverse=True)
+    names = sorted((m for m in modules() if not m.endswith("__main__")), reverse=True)
     code = "import importlib\nfor n in %r:\n    importlib.import_module(n)\nprint('ok')" % names
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
+
+
+# --- two layers ---------------------------------------------------------------------------
+
+#: The command line sits above both layers (it runs library and study commands).
+ABOVE_BOTH = ("egocp.cli", "egocp.__main__")
+
+
+def in_package(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def study_imports_of_the_library(graph: dict) -> dict:
+    """``{library module: [study modules it imports]}`` for every offending library module."""
+    out = {}
+    for mod, targets in graph.items():
+        if in_package(mod, "egocp.study") or any(in_package(mod, top) for top in ABOVE_BOTH):
+            continue
+        bad = sorted(t for t in targets if in_package(t, "egocp.study"))
+        if bad:
+            out[mod] = bad
+    return out
+
+
+def test_the_library_never_imports_the_study():
+    assert study_imports_of_the_library(import_graph()) == {}
+
+
+def test_the_layer_check_finds_a_library_module_that_imports_the_study():
+    graph = {"egocp.conformal.split": {"egocp.study.anchors"}, "egocp.study.anchors": {"egocp.geometry"},
+             "egocp.cli.reproduce": {"egocp.study.run.reproduce"}, "egocp.geometry": set()}
+    assert study_imports_of_the_library(graph) == {"egocp.conformal.split": ["egocp.study.anchors"]}
+
+
+def test_the_layers_are_folders():
+    graph = import_graph()
+    study = {m for m in graph if in_package(m, "egocp.study")}
+    assert {"egocp.study.anchors", "egocp.study.experiments", "egocp.study.pages", "egocp.study.report",
+            "egocp.study.run.reproduce"} <= study
+    assert all(modules()[m][0].is_relative_to(PACKAGE / "study") for m in study)
+
+
+def _run_isolated(code: str, blocked=()) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh interpreter where importing any of ``blocked`` fails as if the
+    package were not installed (a core-only environment, in-process)."""
+    guard = (
+        "import sys\n"
+        "class _Absent:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        f"        if name.split('.')[0] in {set(blocked)!r}:\n"
+        "            raise ModuleNotFoundError(f'No module named {name!r}', name=name.split('.')[0])\n"
+        "sys.meta_path.insert(0, _Absent())\n"
+    )
+    return subprocess.run([sys.executable, "-c", guard + code], capture_output=True, text=True, timeout=120)
+
+
+#: What ``pip install egocp`` does not bring (every extra's packages).
+EXTRAS_ONLY = ("pandas", "pyarrow", "matplotlib", "torch", "kornia", "cv2", "numba", "transformers", "safetensors",
+               "tqdm", "sklearn", "distributed", "papermill", "yaml", "nbformat", "IPython")
+
+
+def test_the_command_line_imports_no_subcommand_to_build_its_parser():
+    proc = _run_isolated(
+        "import sys\nfrom egocp.cli import build_parser\nbuild_parser()\n"
+        "print(sorted(m for m in sys.modules if m.startswith('egocp') or m in ('numpy', 'scipy')))")
+    assert proc.returncode == 0, proc.stderr
+    loaded = eval(proc.stdout)
+    assert set(loaded) <= {"egocp", "egocp._lazy", "egocp._io", "egocp.cli", "egocp.cli.calibrate",
+                           "egocp.cli.synth", "egocp.cli.weights", "egocp.cli.reproduce"}, loaded
+
+
+def test_the_core_library_runs_without_any_extra(tmp_path):
+    """PoseCP, the readers, alignment and egocp calibrate (JSON and per-frame CSV) with every
+    extra's packages unimportable; a call that needs an extra names it in one line."""
+    code = f"""
+import json, numpy as np
+from pathlib import Path
+from scipy.spatial.transform import Rotation
+from egocp import PoseCP
+from egocp.geometry import Poses
+from egocp.data import Trajectory, write_tum, read_tum
+from egocp.cli import main
+rng = np.random.default_rng(0)
+n = 400
+gt = Poses(Rotation.random(n, random_state=1).as_matrix(), rng.normal(size=(n, 3)))
+noise = Rotation.from_rotvec(rng.normal(scale=0.01, size=(n, 3))).as_matrix()
+est = Poses(gt.R @ noise, gt.c + rng.normal(scale=0.01, size=(n, 3)))
+t = np.arange(n) / 30.0
+root = Path({str(tmp_path)!r})
+write_tum(root / "gt.txt", Trajectory(t, gt)); write_tum(root / "est.txt", Trajectory(t, est))
+cp = PoseCP(alpha=0.1).calibrate(gt[:200], est[:200])
+assert 0.8 < cp.covers(gt[200:], est[200:]).mean() <= 1.0
+rc = main(["calibrate", "--cal-est", str(root / "est.txt"), "--cal-gt", str(root / "gt.txt"),
+           "--json", str(root / "s.json"), "--per-frame", str(root / "f.csv")])
+assert rc == 0, rc
+assert json.loads((root / "s.json").read_text())["n_pairs"] == n
+assert (root / "f.csv").read_text().splitlines()[0] == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered"
+rc = main(["calibrate", "--cal-est", str(root / "est.txt"), "--cal-gt", str(root / "gt.txt"),
+           "--plot", str(root / "p.png")])
+assert rc == 2 and not (root / "p.png").exists()
+import sys
+print(sorted(m for m in {EXTRAS_ONLY!r} if m in sys.modules))
+"""
+    proc = _run_isolated(code, blocked=EXTRAS_ONLY)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+    assert "needs matplotlib, which is not installed: pip install 'egocp[plot]'" in proc.stderr

@@ -551,3 +551,19 @@ def test_every_option_has_help_text_showing_its_default():
             elif not action.required and not parser.prog.startswith("egocp weights"):
                 # no default value: the text says what happens without it (weights' own parser aside)
                 assert "default" in shown, f"{parser.prog} {name}: {shown}"
+
+
+def test_the_option_choices_spelled_out_for_help_are_the_librarys():
+    # egocp.cli.calibrate lists them so that --help imports nothing; they must not drift
+    from egocp.calibrate import ALIGN_METHODS, FORMATS, SPLITS
+    from egocp.cli import calibrate as cli_calibrate
+
+    assert tuple(cli_calibrate.FORMATS) == tuple(FORMATS)
+    assert tuple(cli_calibrate.ALIGN_METHODS) == tuple(ALIGN_METHODS)
+    assert tuple(cli_calibrate.SPLITS) == tuple(SPLITS)
+
+
+def test_reproduce_outside_a_checkout_says_what_it_needs_in_one_line(tmp_path, capsys):
+    assert main(["reproduce", "--project", str(tmp_path), "--profile", "quick"]) == 2
+    line = _one_line_error(capsys, "egocp reproduce: error: --project", str(tmp_path), "notebooks/01_gap.ipynb")
+    assert "checkout of the egocp repository" in line

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from egocp.data import Participant, Video
-from egocp.data import summary
+from egocp.study import dataset as summary
 from egocp.geometry import Poses, so3_exp
 
 from helpers import stored_parameters_source

@@ -22,17 +22,42 @@ def test_ci_runs_make_test_and_hides_no_failure():
     assert "|| true" not in text
 
 
-def test_torch_is_pinned_and_dependencies_declared():
+def _names(deps) -> set:
+    return {re.split(r"[<>=!\[ ]", d)[0] for d in deps}
+
+
+def test_the_core_needs_numpy_and_scipy_only_and_the_rest_is_extras():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    deps = meta["dependencies"]
-    assert "torch==2.13.0" in deps
-    names = {re.split(r"[<>=!\[ ]", d)[0] for d in deps}
-    for need in ["numpy", "scipy", "pandas", "matplotlib", "kornia", "opencv-python-headless",
-                 "papermill", "ipykernel", "jupyterlab", "tqdm"]:
-        assert need in names
-    dev = {re.split(r"[<>=!\[ ]", d)[0] for d in meta["optional-dependencies"]["dev"]}
-    assert {"pytest", "hypothesis"} <= dev
+    assert _names(meta["dependencies"]) == {"numpy", "scipy"}
+    extras = meta["optional-dependencies"]
+    assert "torch==2.13.0" in extras["vision"]
+    assert {"matplotlib"} <= _names(extras["plot"]) and {"scikit-learn"} <= _names(extras["learn"])
+    assert {"distributed"} <= _names(extras["cluster"])
+    study = _names(extras["study"])
+    for need in ["pandas", "pyarrow", "papermill", "ipykernel", "jupyterlab", "tqdm", "pyyaml"]:
+        assert need in study, need
+    assert "egocp[plot,learn,vision,cluster]" in extras["study"]
+    assert {"pytest", "hypothesis"} <= _names(extras["dev"])
     assert meta["scripts"]["egocp"] == "egocp.cli:main"
+
+
+def test_the_constraints_pin_every_package_the_study_declares():
+    pins = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            assert version, f"constraints.txt: {line!r} is not pinned with =="
+            pins[name.lower().replace("_", "-")] = version
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = _names(meta["dependencies"]) | {n for e in meta["optional-dependencies"].values() for n in _names(e)}
+    missing = {n for n in declared if n != "egocp" and n.lower().replace("_", "-") not in pins}
+    assert not missing, f"constraints.txt lacks {sorted(missing)}"
+    assert pins["torch"] == "2.13.0"
+
+
+def test_makefile_installs_the_study_from_the_constraints():
+    text = (ROOT / "Makefile").read_text()
+    assert "-c constraints.txt" in text and '".[study,dev]"' in text
 
 
 def test_makefile_reinstalls_when_pyproject_changes():

@@ -491,7 +491,7 @@ def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) 
     rot, centre = _errors(pairs)
     return FrameTable({
         "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
-        "centre_error": centre, "radius": radius, "covered": (scores <= radius).astype(int),
+        "centre_error": centre, "radius": np.full(len(scores), float(radius)), "covered": (scores <= radius).astype(int),
         "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2],
     })
 

@@ -261,7 +261,8 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
     meta : dict or None
         The synthetic metadata (``None`` for EPIC-Fields data without it).
     """
-    from egocp.data import load_epic_fields, summary
+    from egocp.data import load_epic_fields
+    from egocp.study import dataset as summary
     from egocp.data.synthetic import METADATA_NAME, read_metadata
     from egocp.study.run.site import PAPER_PARTICIPANTS
 

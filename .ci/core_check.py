@@ -1,0 +1,94 @@
+"""Run inside a venv that holds `pip install .` alone (the core): no extra is installed, and
+the library's promises hold there: `egocp calibrate` (JSON and per-frame CSV) and the README's
+PoseCP example, on a pair of TUM files this script writes itself and on TUM fr1/xyz where
+../shared is present. Called by .ci/core_only; exits non-zero on the first broken promise."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL = ROOT.parent / "shared" / "data" / "real"
+EGOCP = Path(sys.executable).with_name("egocp")
+
+present = [m for m in ("torch", "pandas", "matplotlib", "cv2", "sklearn", "numba", "tqdm", "pyarrow")
+           if importlib.util.find_spec(m) is not None]
+assert not present, f"the core install pulled in {present}"
+
+import numpy as np                                   # noqa: E402  (after the absence check)
+from scipy.spatial.transform import Rotation         # noqa: E402
+
+import egocp                                         # noqa: E402
+
+assert not Path(egocp.__file__).is_relative_to(ROOT), f"egocp imported from the checkout: {egocp.__file__}"
+
+
+def write_pair(folder: Path) -> tuple[Path, Path]:
+    """A 600-pose TUM ground truth and an estimate 1 deg / 2 cm off it (seeded)."""
+    rng = np.random.default_rng(7)
+    n = 600
+    t = 1.0 + np.arange(n) / 30.0
+    c = np.cumsum(rng.normal(scale=0.01, size=(n, 3)), axis=0)
+    R = Rotation.from_rotvec(np.cumsum(rng.normal(scale=0.02, size=(n, 3)), axis=0))
+    R_est = R * Rotation.from_rotvec(rng.normal(scale=np.radians(1.0) / np.sqrt(3), size=(n, 3)))
+    c_est = c + rng.normal(scale=0.02 / np.sqrt(3), size=(n, 3))
+
+    def tum(path, centres, rot):
+        rows = np.column_stack([t, centres, rot.as_quat()])          # tx ty tz qx qy qz qw
+        path.write_text("# timestamp tx ty tz qx qy qz qw\n" + "".join(" ".join(f"{v:.9f}" for v in r) + "\n"
+                                                                     for r in rows))
+        return path
+
+    return tum(folder / "estimate.txt", c_est, R_est), tum(folder / "groundtruth.txt", c, R)
+
+
+def calibrate(est: Path, gt: Path, folder: Path) -> dict:
+    out = folder / f"{est.stem}.json"
+    frames = folder / f"{est.stem}.csv"
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--json", str(out),
+                           "--per-frame", str(frames)], capture_output=True, text=True)
+    assert proc.returncode == 0, f"egocp calibrate on {est}: exit {proc.returncode}\n{proc.stderr}"
+    summary = json.loads(out.read_text())
+    header = frames.read_text().splitlines()[0]
+    assert header == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered", header
+    assert 0.8 <= summary["test_coverage"] <= 1.0, summary
+    print(f"  egocp calibrate {est.name}: {summary['n_pairs']} pairs, threshold {summary['threshold']:.4g}, "
+          f"test coverage {summary['test_coverage']:.3f}")
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--plot",
+                           str(folder / "p.png")], capture_output=True, text=True)
+    assert proc.returncode == 2 and "pip install 'egocp[plot]'" in proc.stderr, (proc.returncode, proc.stderr)
+    return summary
+
+
+def readme_pose_example(est: Path, gt: Path) -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text[text.index("## Pose-level API"):], re.S).group(1)
+    code = (code.replace('"tum_fr1_xyz_rgbdslam_estimate.txt"', repr(str(est)))
+            .replace('"tum_fr1_xyz_groundtruth.txt"', repr(str(gt))))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, f"README's PoseCP example on {est}:\n{proc.stderr}"
+    lines = proc.stdout.strip().splitlines()
+    assert "rotation_deg=" in lines[0] and 0.8 <= float(lines[1]) <= 1.0, lines
+    print(f"  README PoseCP example on {est.name}: {lines[0]}; coverage {lines[1]}")
+    return lines
+
+
+with tempfile.TemporaryDirectory() as tmp:
+    folder = Path(tmp)
+    est, gt = write_pair(folder)
+    calibrate(est, gt, folder)
+    readme_pose_example(est, gt)
+    if (REAL / "tum_fr1_xyz_groundtruth.txt").is_file():
+        est, gt = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt", REAL / "tum_fr1_xyz_groundtruth.txt"
+        calibrate(est, gt, folder)
+        lines = readme_pose_example(est, gt)
+        assert abs(float(lines[1]) - 0.906) < 1e-3, lines      # the README's comment
+    else:
+        print(f"  {REAL} absent: the fr1/xyz checks are skipped")
+print(f"core-only install OK on Python {sys.version.split()[0]}")
