@@ -252,7 +252,7 @@ def test_the_site_lists_the_participants_and_sections_a_run_made(tmp_path):
     with pytest.raises(ValueError, match="sections: unknown"):
         site_config(["P01"], ["04_extra"])
     # a run writes the configuration for its own pages, and leaves an identical file alone
-    layout = R.Layout(tmp_path)
+    layout = R.Layout(tmp_path, PROJECT)
     waves, _ = R.notebook_runs(layout, get_profile("quick"), "synthetic", tmp_path, {"P03": None, "P22": None},
                                0, 0.1, None, "image-stats", None)
     got = R._site_config_for(layout, waves)
@@ -428,7 +428,7 @@ def test_reuse_also_depends_on_what_ran_and_on_the_code(tmp_path, monkeypatch):
 
 
 def test_sections_whose_split_participants_are_missing_are_skipped_not_failed(tmp_path):
-    layout = R.Layout(tmp_path)
+    layout = R.Layout(tmp_path, PROJECT)
     waves, skipped = R.notebook_runs(layout, get_profile("quick"), "synthetic", tmp_path, {"P01": None, "P02": None},
                                      0, 0.1, None, "image-stats", None)
     assert set(skipped) == {"02_geo_vs_euclidean", "03_adaptive"} and "P06" in skipped["02_geo_vs_euclidean"]
@@ -540,7 +540,7 @@ def test_an_earlier_runs_notebook_does_not_hide_a_kernel_that_died_at_start(tmp_
 def test_the_existing_synthetic_set_must_have_the_seed_asked_for(tmp_path):
     from egocp.data import make_synthetic
 
-    layout = R.Layout(tmp_path)
+    layout = R.Layout(tmp_path, PROJECT)
     prof = get_profile("quick")
     make_synthetic(layout.synthetic_root(prof), participants=["P01"], frames=300, seed=0, render=False,
                    progress=False)
