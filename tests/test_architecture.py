@@ -216,3 +216,35 @@ print(sorted(m for m in {EXTRAS_ONLY!r} if m in sys.modules))
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip().splitlines()[-1] == "[]"
     assert "needs matplotlib, which is not installed: pip install 'egocp[plot]'" in proc.stderr
+
+
+#: The study's layers, lowest first: the spine and the tables over it, the pages, the report,
+#: the run (with the notebooks' set-up). A module imports only from its own layer or below.
+STUDY_LAYERS = ("tables", "egocp.study.pages", "egocp.study.report", "egocp.study.run")
+
+
+def study_layer(module: str) -> int | None:
+    if not in_package(module, "egocp.study") or module == "egocp.study":
+        return None
+    if module == "egocp.study.notebook":
+        return STUDY_LAYERS.index("egocp.study.run")
+    for i, package in enumerate(STUDY_LAYERS[1:], start=1):
+        if in_package(module, package):
+            return i
+    return 0
+
+
+def upward_study_imports(graph: dict) -> list:
+    """``(module, target)`` pairs where a study module imports a higher study layer."""
+    return sorted((m, t) for m, targets in graph.items() for t in targets
+                  if study_layer(m) is not None and study_layer(t) is not None and study_layer(t) > study_layer(m))
+
+
+def test_inside_the_study_imports_point_down():
+    assert upward_study_imports(import_graph()) == []
+
+
+def test_the_study_layer_check_finds_a_page_that_imports_the_report():
+    graph = {"egocp.study.pages.gap": {"egocp.study.report.writers", "egocp.study.anchors"},
+             "egocp.study.run.reproduce": {"egocp.study.pages.gap"}, "egocp.study.anchors": set()}
+    assert upward_study_imports(graph) == [("egocp.study.pages.gap", "egocp.study.report.writers")]

@@ -20,11 +20,10 @@ import math
 import warnings
 from decimal import Decimal
 from fractions import Fraction
-from typing import NamedTuple
 
 import numpy as np
 
-from egocp.conformal.metrics import region_size
+from egocp.conformal.metrics import RegionSize, region_size
 from egocp.geometry.validation import as_scores, as_sigma, check_alpha, check_int, normalized_scores
 
 __all__ = ["alpha_fraction", "conformal_rank", "conformal_quantile", "expected_coverage", "SplitCP"]

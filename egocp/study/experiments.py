@@ -13,12 +13,13 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from egocp.study.anchors import (anchor_cell, anchor_cells, anchor_features, anchor_refs, anchor_table, balanced_weight,
+from egocp.study.anchors import (anchor_cell, anchor_cells, anchor_features, anchor_table, balanced_weight,
                       score_values)
 from egocp.conformal import SplitCP, coverage, expected_coverage
 from egocp.geometry import geodesic_score
 from egocp.geometry.validation import as_scores
 from egocp.predictors import get_predictor
+from egocp.study.methods import calibrate_quietly, get_method
 
 __all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "available_methods", "gap_table",
            "geo_vs_euclidean_table", "score_anatomy", "adaptive_regions", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
@@ -159,12 +160,7 @@ def _unusable(n_cal: int, n_test: int) -> str:
     return ""
 
 
-def _calibrate(cp, *args, **kwargs):
-    """``cp.calibrate(*args, **kwargs)`` with its small-sample warnings silenced: an infinite
-    threshold is reported in the row's note (:func:`_infinite_note`), not on stderr."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return cp.calibrate(*args, **kwargs)
+_calibrate = calibrate_quietly
 
 
 def _infinite_note(cp, alpha: float) -> str:
@@ -223,70 +219,6 @@ def _split_arrays(participants: dict, cells: dict, pids, name: str, k: int, feat
     return out
 
 
-def _method_region(method, cal, test, models, participants, backbone, alpha, stage1_stride, k):
-    """One method's regions on one split: ``(test positions, radius, sigma or None, cp, extra)``.
-
-    ``cal`` and ``test`` are :func:`_split_arrays`; ``test positions`` index the test rows
-    (every one, or the stage1 subset); ``radius`` is the threshold on the geodesic score of
-    each of those frames; ``extra`` holds ``mondrian_bins`` for Mondrian CP.
-    """
-    from egocp.conformal import assign_bins, fit_bin_edges
-    from egocp.difficulty.pipeline import _embed, prepare_embeddings
-
-    s_cal, n_test = cal["score"], len(test["score"])
-    every = np.arange(n_test)
-    cp = SplitCP(alpha)
-    if method == "std-cp":
-        _calibrate(cp, s_cal)
-        return every, cp.threshold(n=n_test), None, cp, {}
-    if method == "mondrian":
-        bridge_cal, bridge_test = models.bridge.sigma(cal["feat"]), models.bridge.sigma(test["feat"])
-        edges = fit_bin_edges(bridge_cal, 4)
-        b_cal, b_test = assign_bins(bridge_cal, edges), assign_bins(bridge_test, edges)
-        # tied sigmas (many at the floor) leave calibration bins empty: a test frame in such
-        # a bin joins the nearest calibration bin below it (bins are merged, never dropped)
-        present = np.unique(b_cal)
-        b_test = present[np.clip(np.searchsorted(present, b_test, side="right") - 1, 0, None)]
-        _calibrate(cp, s_cal, sigma=None, bins=b_cal)
-        return every, cp.threshold(bins=b_test), None, cp, {"mondrian_bins": int(len(present))}
-    if method == "weighted":   # covariate-shift weights from the test frames' features (never their scores)
-        from egocp.conformal.weighted import shift_weights, weighted_thresholds
-
-        model = models.pooled if models.pooled is not None else models.kinematic
-        sig_cal, sig_test = model.sigma(cal["feat"]), model.sigma(test["feat"])
-        w_cal, w_test = shift_weights(np.c_[cal["feat"], np.log(sig_cal)], np.c_[test["feat"], np.log(sig_test)])
-        q = weighted_thresholds(s_cal / sig_cal, w_cal, w_test, alpha)
-        return every, q * sig_test, sig_test, _calibrate(cp, s_cal, sigma=sig_cal), {}
-    if method == "stage1":   # images at test time, on a strided subset
-        ci, ti = np.arange(0, len(s_cal), int(stage1_stride)), np.arange(0, n_test, int(stage1_stride))
-        e_cal = prepare_embeddings(_embed(backbone, anchor_refs(participants, cal["rows"].iloc[ci])), backbone.name)
-        e_test = prepare_embeddings(_embed(backbone, anchor_refs(participants, test["rows"].iloc[ti])),
-                                    backbone.name)
-        sig_test = models.stage1.sigma(e_test)
-        _calibrate(cp, s_cal[ci], sigma=models.stage1.sigma(e_cal))
-        return ti, cp.threshold(sigma=sig_test), sig_test, cp, {}
-    if method == "oracle":
-        sig_cal = np.maximum(s_cal, models.sigma_floor)
-        sig_test = np.maximum(test["score"], models.sigma_floor)
-    elif method == "leaky":
-        if k not in models.leaky:
-            raise ValueError(f"the leakage ablation has no model for k={k} (trained for {sorted(models.leaky)})")
-        sig_cal, sig_test = models.leaky[k].sigma(cal["leaky"]), models.leaky[k].sigma(test["leaky"])
-    elif method == "pooled":
-        if models.pooled is None:
-            raise ValueError("the pooled method needs models trained with pooled_sources")
-        sig_cal, sig_test = models.pooled.sigma(cal["feat"]), models.pooled.sigma(test["feat"])
-    elif method == "quantile":
-        if getattr(models, "quantile", None) is None:
-            raise ValueError("the quantile method needs models trained with a quantile_level")
-        sig_cal, sig_test = models.quantile.sigma(cal["feat"]), models.quantile.sigma(test["feat"])
-    else:
-        model = {"bridge": models.bridge, "kinematic": models.kinematic}[method]
-        sig_cal, sig_test = model.sigma(cal["feat"]), model.sigma(test["feat"])
-    _calibrate(cp, s_cal, sigma=sig_cal)
-    return every, cp.threshold(sigma=sig_test), sig_test, cp, {}
-
-
 def _models_for(models, predictor: str):
     """The difficulty models of one predictor: ``models`` itself, or its entry where ``models``
     is ``{predictor: DifficultyModels}`` (models trained on each predictor's own scores)."""
@@ -306,9 +238,11 @@ def available_methods(models) -> tuple:
 
 
 def _check_methods(methods, backbone):
-    unknown = set(methods) - set(ADAPTIVE_METHODS)
+    from egocp.study.methods import METHODS
+
+    unknown = set(methods) - set(METHODS)
     if unknown:
-        raise ValueError(f"methods: unknown {sorted(unknown)}; choose from {ADAPTIVE_METHODS}")
+        raise ValueError(f"methods: unknown {sorted(unknown)}; choose from {tuple(METHODS)}")
     if "stage1" in methods and backbone is None:
         raise ValueError("backbone: the stage1 method needs the image backbone")
 
@@ -335,9 +269,10 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
     bridge_test = models.bridge.sigma(test["feat"])
     parts, facts = [], {}
     for method in methods:
-        idx, radius, sigma, cp, extra = _method_region(method, cal, test, models, participants, backbone, alpha,
-                                                       stage1_stride, k)
-        radius = np.broadcast_to(np.asarray(radius, float), idx.shape)
+        region = (get_method(method, alpha).fit(models, k=k, participants=participants, backbone=backbone,
+                                                stage1_stride=stage1_stride).calibrate(cal).predict(test))
+        idx, sigma, cp, extra = region.positions, region.sigma, region.cp, region.extra
+        radius = np.broadcast_to(np.asarray(region.radius, float), idx.shape)
         size = region_size(radius, "geodesic", w_rot, 1.0)
         sub = rows.iloc[idx]
         parts.append(pd.DataFrame({
@@ -350,7 +285,7 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
             "radius": radius, "radius_deg": np.broadcast_to(size.rotation_deg, idx.shape).astype(float),
             "radius_trans": np.broadcast_to(size.translation, idx.shape).astype(float),
             "covered": test["score"][idx] <= radius}))
-        n_cal = len(cal["score"]) if method != "stage1" else len(range(0, len(cal["score"]), int(stage1_stride)))
+        n_cal = region.n_cal
         note = _infinite_note(cp, alpha)
         unbounded = int(np.isinf(radius).sum())
         if unbounded and not note:   # per-frame thresholds (weighted CP): some regions are the whole space

@@ -17,7 +17,7 @@ name          what                                                              
 A result table that a run did not write is passed as ``None``. Units: coverages are fractions
 in [0, 1]; times in seconds (shown by :func:`minutes`); frame counts in registered frames.
 ``labels`` (``{predictor: label}``) names the predictors; ``None`` means
-:data:`egocp.study.report.writers.PREDICTOR_LABELS` (a name without a label is shown as it is).
+:data:`egocp.study.labels.PREDICTOR_LABELS` (a name without a label is shown as it is).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from egocp.study.report.writers import PREDICTOR_LABELS
+from egocp.study.labels import PREDICTOR_LABELS
 
 __all__ = ["PAGE_TITLES", "SUMMARY_PAGES", "minutes", "mean_of", "read_result", "run_warnings", "what_ran_table",
            "predictors_table", "versions_table", "page_links", "pages_table", "compare_summary",

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from egocp.study.report.writers import SCORE_LABELS
+from egocp.study.labels import SCORE_LABELS
 
 __all__ = ["SCORES", "anatomy_summary", "with_split_and_backend", "table2_caption", "overlap_figure",
            "quartile_displacement_figure", "q4_displacement_ratio", "reported_table2", "summary_markdown",

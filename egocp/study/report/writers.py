@@ -26,18 +26,11 @@ import numpy as np
 import pandas as pd
 
 from egocp._io import atomic_write, atomic_write_text
+from egocp.study.labels import PREDICTOR_LABELS, SCORE_LABELS
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
            "table3_frame", "table3_latex", "save_figure", "write_csv", "write_text", "reported_vs_reproduced",
-           "latex_macros", "predictor_label", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX"]
-
-#: How predictors are named in tables (unknown names are shown as they are).
-PREDICTOR_LABELS = {"const-vel": "Const-vel", "lightglue": "LightGlue", "sift": "SIFT",
-                    "monodepth2": "MonoDepth2"}
-
-#: How scores are named in tables.
-SCORE_LABELS = {"geodesic": "Geodesic", "balanced": "Geodesic, balanced", "chordal": "Chordal",
-                "vector": "Raw vector"}
+           "latex_macros", "write_table3s", "predictor_label", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX"]
 
 _SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
             "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
@@ -679,3 +672,40 @@ def latex_macros(values: dict, path) -> Path:
             text = latex_escape(str(value))
         lines.append(rf"\newcommand{{\{name}}}{{{text}}}")
     return write_text("\n".join(lines) + "\n", path)
+
+
+def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, caption_of, splits: dict, horizons,
+                  methods) -> list:
+    """Write the LaTeX versions of Table 3: const-vel in the paper's layout
+    (``table3_adaptive.tex``), every predictor (``table3_adaptive_all.tex``) and, where
+    ``balanced`` has rows, const-vel with the balanced score (``table3_adaptive_balanced.tex``).
+
+    Parameters
+    ----------
+    adaptive, balanced : pandas.DataFrame
+        :func:`egocp.study.experiments.adaptive_table` with the geodesic and the balanced score.
+    tables_dir : Path
+    caption_of : callable
+        ``caption_of(predictors) -> str``, the caption of a table of those predictors
+        (:func:`egocp.study.pages.adaptive_summary.table3_caption`).
+    splits : dict
+    horizons, methods : sequence
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    predictors = list(dict.fromkeys(adaptive.predictor))
+    paper = ["const-vel"] if "const-vel" in predictors else predictors[:1]
+    out = [table3_latex(adaptive, tables_dir / "table3_adaptive.tex", caption_of(paper), "tab:adaptive", splits,
+                               paper, horizons, methods),
+           table3_latex(adaptive, tables_dir / "table3_adaptive_all.tex", caption_of(predictors),
+                               "tab:adaptive-all", splits, predictors, horizons, methods)]
+    if len(balanced):
+        lead = ("The same evaluation with the balanced geodesic score (rotation weighted so that a median rotation error "
+                "counts as much as a median centre error on the calibration participant). ")
+        out.append(table3_latex(balanced, tables_dir / "table3_adaptive_balanced.tex",
+                                       lead + caption_of(["const-vel"]), "tab:adaptive-balanced", splits, ["const-vel"],
+                                       horizons, methods, score="balanced"))
+    return out

@@ -1,0 +1,364 @@
+"""The adaptive CP methods of Table 3 as objects, one class each, registered by name.
+
+Every method has the same three steps, in the manner of MAPIE's conformity-score objects:
+
+1. ``fit(models, k=..., participants=..., backbone=..., stage1_stride=...)``: take what it
+   learned on the training rows (the trained :class:`~egocp.difficulty.DifficultyModels`
+   of the predictor; standard CP learns nothing);
+2. ``calibrate(cal)``: the calibration rows of one split (scores and features);
+3. ``predict(test)``: a :class:`Region` for the test rows: a radius per frame (score units,
+   ``inf`` where the region is the whole space), the sigma it scaled, and the conformal
+   object for its notes.
+
+``provenance`` says what a method's sigma is made of (inputs, training participants and
+rows). :data:`METHODS` maps names to classes; :func:`get_method` builds one. Adding a method
+is one class with :func:`register`.
+
+The rows are the dicts of :func:`egocp.study.experiments._split_arrays`: ``score`` (N,) the
+non-conformity scores, ``feat`` (N, 20) the causal kinematic features, ``leaky`` (N, 54) the
+leakage ablation's features, ``rows`` the anchor-table rows (for the images of Stage 1).
+
+=============  ==================================================================
+name           sigma and calibration
+=============  ==================================================================
+``std-cp``     none: one threshold (split CP)
+``bridge``     the Bridge (kinematics -> Stage 1's image target); normalized CP
+``kinematic``  the kinematic model (kinematics -> log score); normalized CP
+``pooled``     the kinematic model on the source and the pooled participants
+``quantile``   quantile regression of the score (pinball loss at 1 - alpha)
+``weighted``   pooled (else kinematic) sigma and likelihood-ratio weights (covariate shift)
+``stage1``     Stage 1 on images at test time (a strided subset of frames)
+``mondrian``   one threshold per quartile of the Bridge's sigma (calibration edges)
+``oracle``     the realised score itself (a reference, not a method)
+``leaky``      the kinematic model on features that see the future (an ablation)
+=============  ==================================================================
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from egocp.conformal import SplitCP
+
+__all__ = ["Region", "AdaptiveMethod", "METHODS", "register", "get_method", "calibrate_quietly"]
+
+
+@dataclass
+class Region:
+    """One method's regions for the test rows of a split.
+
+    Attributes
+    ----------
+    positions : numpy.ndarray of int, shape (M,)
+        The test rows the regions are for (every row, or Stage 1's strided subset).
+    radius : numpy.ndarray, shape (M,)
+        Threshold on the score of each of those rows (score units; ``inf``: unbounded).
+    sigma : numpy.ndarray, shape (M,), or None
+        The difficulty that scaled the radius (None for unscaled methods).
+    cp : SplitCP
+        The calibrated conformal object (its infinite-threshold note).
+    n_cal : int
+        Calibration rows used.
+    extra : dict
+        Method-specific facts for the table (``mondrian_bins``).
+    """
+
+    positions: np.ndarray
+    radius: np.ndarray
+    sigma: np.ndarray | None
+    cp: SplitCP
+    n_cal: int
+    extra: dict = field(default_factory=dict)
+
+
+#: ``{name: class}`` of every registered method.
+METHODS: dict[str, type] = {}
+
+
+def register(cls):
+    """Class decorator: add ``cls`` to :data:`METHODS` under ``cls.name``."""
+    METHODS[cls.name] = cls
+    return cls
+
+
+def get_method(name: str, alpha: float = 0.1) -> "AdaptiveMethod":
+    """A new method object by name (``ValueError`` naming the known ones otherwise)."""
+    if name not in METHODS:
+        raise ValueError(f"methods: unknown method {name!r} (known: {', '.join(METHODS)})")
+    return METHODS[name](alpha)
+
+
+def calibrate_quietly(cp: SplitCP, *args, **kwargs) -> SplitCP:
+    """``cp.calibrate(*args, **kwargs)`` with its small-sample warnings silenced: an infinite
+    threshold is reported in the table row's note, not on stderr."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return cp.calibrate(*args, **kwargs)
+
+
+_calibrate = calibrate_quietly
+
+
+class AdaptiveMethod:
+    """The interface every method implements (see the module docstring).
+
+    Parameters
+    ----------
+    alpha : float
+        Miscoverage level in (0, 1).
+    """
+
+    #: Registry name.
+    name: ClassVar[str] = ""
+    #: What the sigma is computed from.
+    inputs: ClassVar[str] = ""
+
+    def __init__(self, alpha: float = 0.1):
+        self.alpha = alpha
+        self.models = None
+
+    def fit(self, models, k: int | None = None, participants=None, backbone=None, stage1_stride: int = 1):
+        """Take the difficulty models trained on the training rows (and what else the method
+        needs: the horizon, the data and backbone for images); returns ``self``."""
+        self.models, self.k = models, k
+        self.participants, self.backbone, self.stage1_stride = participants, backbone, int(stage1_stride)
+        return self
+
+    def calibrate(self, cal: dict):
+        """Calibrate on one split's calibration rows; returns ``self``."""
+        raise NotImplementedError
+
+    def predict(self, test: dict) -> Region:
+        """Regions for the split's test rows."""
+        raise NotImplementedError
+
+    @property
+    def provenance(self) -> dict:
+        """What the sigma is made of: ``method``, ``inputs``, ``trained_on`` (participants),
+        ``training_rows`` and the ``predictor`` whose scores it learned."""
+        m = self.models
+        out = {"method": self.name, "inputs": self.inputs, "trained_on": [], "training_rows": 0,
+               "predictor": getattr(m, "predictor", None)}
+        if m is not None and self._trained():
+            out.update(trained_on=[m.source], training_rows=int(m.n_stage1))
+        return out
+
+    def _trained(self) -> bool:
+        return True
+
+
+@register
+class StandardCP(AdaptiveMethod):
+    """Split CP: one threshold for every frame."""
+
+    name, inputs = "std-cp", "none (one threshold)"
+
+    def calibrate(self, cal):
+        self.cp, self.n_cal = _calibrate(SplitCP(self.alpha), cal["score"]), len(cal["score"])
+        return self
+
+    def predict(self, test):
+        n = len(test["score"])
+        return Region(np.arange(n), self.cp.threshold(n=n), None, self.cp, self.n_cal)
+
+    def _trained(self):
+        return False
+
+
+class NormalizedCP(AdaptiveMethod):
+    """Normalized CP on ``score / sigma`` with a sigma model of the rows' features."""
+
+    #: Which features of the rows the model reads.
+    feature: ClassVar[str] = "feat"
+
+    def model(self):
+        """The sigma model (a :class:`~egocp.difficulty.DifficultyRegressor`)."""
+        raise NotImplementedError
+
+    def sigma(self, rows: dict) -> np.ndarray:
+        return self.model().sigma(rows[self.feature])
+
+    def calibrate(self, cal):
+        self.cp = _calibrate(SplitCP(self.alpha), cal["score"], sigma=self.sigma(cal))
+        self.n_cal = len(cal["score"])
+        return self
+
+    def predict(self, test):
+        sig = self.sigma(test)
+        return Region(np.arange(len(test["score"])), self.cp.threshold(sigma=sig), sig, self.cp, self.n_cal)
+
+
+@register
+class BridgeCP(NormalizedCP):
+    """The paper's DINOv2-Bridge: kinematics regressed on Stage 1's image-based target."""
+
+    name, inputs = "bridge", "20 causal kinematic features (target: Stage 1 on images)"
+
+    def model(self):
+        return self.models.bridge
+
+
+@register
+class KinematicCP(NormalizedCP):
+    """The kinematic model: the same features regressed on the log score directly."""
+
+    name, inputs = "kinematic", "20 causal kinematic features (target: log score)"
+
+    def model(self):
+        return self.models.kinematic
+
+
+@register
+class PooledCP(NormalizedCP):
+    """The kinematic model trained on the source and the pooled participants."""
+
+    name, inputs = "pooled", "20 causal kinematic features, several participants"
+
+    def model(self):
+        if self.models.pooled is None:
+            raise ValueError("the pooled method needs models trained with pooled_sources")
+        return self.models.pooled
+
+    @property
+    def provenance(self):
+        m = self.models
+        return {**super().provenance, "trained_on": [m.source, *m.pooled_from], "training_rows": int(m.n_pooled)}
+
+
+@register
+class QuantileCP(PooledCP):
+    """Quantile regression of the score (pinball loss at 1 - alpha) on the pooled rows."""
+
+    name, inputs = "quantile", "20 causal kinematic features, pinball loss"
+
+    def model(self):
+        if getattr(self.models, "quantile", None) is None:
+            raise ValueError("the quantile method needs models trained with a quantile_level")
+        return self.models.quantile
+
+    @property
+    def provenance(self):
+        m = self.models
+        out = super().provenance
+        return {**out, "trained_on": [m.source, *getattr(m, "quantile_from", m.pooled_from)]}
+
+
+@register
+class LeakyCP(NormalizedCP):
+    """The leakage ablation: the kinematic model on features that see poses up to i + k."""
+
+    name, inputs = "leaky", "54 features that see the future (an ablation)"
+    feature = "leaky"
+
+    def model(self):
+        if self.k not in self.models.leaky:
+            raise ValueError(f"the leakage ablation has no model for k={self.k} "
+                             f"(trained for {sorted(self.models.leaky)})")
+        return self.models.leaky[self.k]
+
+
+@register
+class OracleCP(NormalizedCP):
+    """The realised score as sigma (floored): what a perfect difficulty model would give."""
+
+    name, inputs = "oracle", "the frame's own realised score (a reference)"
+
+    def sigma(self, rows):
+        return np.maximum(rows["score"], self.models.sigma_floor)
+
+    def _trained(self):
+        return False
+
+
+@register
+class WeightedCP(AdaptiveMethod):
+    """Weighted split CP under covariate shift: likelihood ratios of the test frames' features
+    (never their scores) against the calibration frames', on pooled (else kinematic) sigma."""
+
+    name, inputs = "weighted", "20 causal kinematic features and log sigma (classifier weights)"
+
+    def model(self):
+        return self.models.pooled if self.models.pooled is not None else self.models.kinematic
+
+    def calibrate(self, cal):
+        self.sig_cal = self.model().sigma(cal["feat"])
+        self.cal = cal
+        self.cp = _calibrate(SplitCP(self.alpha), cal["score"], sigma=self.sig_cal)
+        self.n_cal = len(cal["score"])
+        return self
+
+    def predict(self, test):
+        from egocp.conformal.weighted import shift_weights, weighted_thresholds
+
+        cal, sig_cal = self.cal, self.sig_cal
+        sig_test = self.model().sigma(test["feat"])
+        w_cal, w_test = shift_weights(np.c_[cal["feat"], np.log(sig_cal)], np.c_[test["feat"], np.log(sig_test)])
+        q = weighted_thresholds(cal["score"] / sig_cal, w_cal, w_test, self.alpha)
+        return Region(np.arange(len(test["score"])), q * sig_test, sig_test, self.cp, self.n_cal)
+
+    @property
+    def provenance(self):
+        m = self.models
+        if m.pooled is None:
+            return super().provenance
+        return {**super().provenance, "trained_on": [m.source, *m.pooled_from], "training_rows": int(m.n_pooled)}
+
+
+@register
+class Stage1CP(AdaptiveMethod):
+    """Stage 1 on the frames' images at test time, on every ``stage1_stride``-th frame."""
+
+    name, inputs = "stage1", "image embeddings (the backbone's)"
+
+    def _sigma_of(self, rows: dict, positions: np.ndarray) -> np.ndarray:
+        from egocp.difficulty.pipeline import _embed, prepare_embeddings
+        from egocp.study.anchors import anchor_refs
+
+        refs = anchor_refs(self.participants, rows["rows"].iloc[positions])
+        return self.models.stage1.sigma(prepare_embeddings(_embed(self.backbone, refs), self.backbone.name))
+
+    def calibrate(self, cal):
+        ci = np.arange(0, len(cal["score"]), self.stage1_stride)
+        self.cal_positions = ci
+        self.cal = cal
+        self.n_cal = len(ci)
+        return self
+
+    def predict(self, test):
+        ti = np.arange(0, len(test["score"]), self.stage1_stride)
+        sig_cal = self._sigma_of(self.cal, self.cal_positions)
+        sig_test = self._sigma_of(test, ti)
+        cp = _calibrate(SplitCP(self.alpha), self.cal["score"][self.cal_positions], sigma=sig_cal)
+        return Region(ti, cp.threshold(sigma=sig_test), sig_test, cp, self.n_cal)
+
+
+@register
+class MondrianCP(AdaptiveMethod):
+    """One threshold per quartile of the Bridge's sigma (edges from the calibration frames);
+    a test frame in a quartile that no calibration frame fills joins the nearest one below."""
+
+    name, inputs = "mondrian", "quartiles of the Bridge's sigma"
+
+    def calibrate(self, cal):
+        from egocp.conformal import assign_bins, fit_bin_edges
+
+        sig_cal = self.models.bridge.sigma(cal["feat"])
+        self.edges = fit_bin_edges(sig_cal, 4)
+        b_cal = assign_bins(sig_cal, self.edges)
+        self.present = np.unique(b_cal)
+        self.cp = _calibrate(SplitCP(self.alpha), cal["score"], sigma=None, bins=b_cal)
+        self.n_cal = len(cal["score"])
+        return self
+
+    def predict(self, test):
+        from egocp.conformal import assign_bins
+
+        b_test = assign_bins(self.models.bridge.sigma(test["feat"]), self.edges)
+        # tied sigmas (many at the floor) leave calibration bins empty: merged, never dropped
+        b_test = self.present[np.clip(np.searchsorted(self.present, b_test, side="right") - 1, 0, None)]
+        return Region(np.arange(len(test["score"])), self.cp.threshold(bins=b_test), None, self.cp, self.n_cal,
+                      {"mondrian_bins": int(len(self.present))})

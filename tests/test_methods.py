@@ -1,0 +1,112 @@
+"""The adaptive methods as objects: one interface (fit, calibrate, predict, provenance), a
+registry by name, and the guarantee each calibrated region carries on exchangeable rows."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from egocp.study.experiments import ADAPTIVE_METHODS, _check_methods
+from egocp.study.methods import METHODS, AdaptiveMethod, NormalizedCP, Region, get_method, register
+
+
+class SpeedSigma:
+    """A stand-in sigma model: exp of the first feature column (floored), as a trained one gives."""
+
+    def __init__(self, column: int = 0, floor: float = 0.05):
+        self.column, self.floor = column, floor
+
+    def sigma(self, x):
+        return np.maximum(np.exp(np.asarray(x, float)[:, self.column]), self.floor)
+
+
+def fake_models(k: int = 10):
+    return SimpleNamespace(bridge=SpeedSigma(), kinematic=SpeedSigma(), pooled=SpeedSigma(), quantile=SpeedSigma(),
+                           leaky={k: SpeedSigma()}, stage1=None, sigma_floor=0.05, source="P01",
+                           pooled_from=("P02", "P03"), n_pooled=900, quantile_from=("P02", "P03"), n_stage1=300,
+                           predictor="const-vel")
+
+
+def rows(n: int, seed: int) -> dict:
+    """Heteroscedastic scores whose scale is exp(feature 0): exchangeable across seeds."""
+    rng = np.random.default_rng(seed)
+    feat = rng.normal(scale=0.7, size=(n, 20))
+    score = np.exp(feat[:, 0]) * rng.exponential(size=n)
+    return {"score": score, "feat": feat, "leaky": np.c_[feat, feat, feat[:, :14]]}
+
+
+def test_every_method_of_the_table_is_registered_and_nothing_else():
+    assert set(METHODS) == set(ADAPTIVE_METHODS)
+    assert all(issubclass(cls, AdaptiveMethod) and cls.name == name for name, cls in METHODS.items())
+
+
+def test_an_unknown_method_is_refused_naming_the_known_ones():
+    with pytest.raises(ValueError, match=r"unknown method 'bogus' \(known: std-cp, "):
+        get_method("bogus")
+
+
+@pytest.mark.parametrize("name", ["std-cp", "bridge", "kinematic", "pooled", "quantile", "leaky", "mondrian",
+                                  "weighted"])
+def test_each_method_covers_exchangeable_rows(name):
+    cal, test = rows(3000, 1), rows(3000, 2)
+    region = get_method(name, alpha=0.1).fit(fake_models(), k=10).calibrate(cal).predict(test)
+    assert isinstance(region, Region)
+    assert region.radius.shape == region.positions.shape == (3000,)
+    assert region.n_cal == 3000
+    covered = test["score"][region.positions] <= region.radius
+    assert 0.87 <= covered.mean() <= 0.93, covered.mean()
+    if name in ("std-cp", "mondrian"):
+        assert region.sigma is None
+    else:
+        assert region.sigma.shape == (3000,) and (region.sigma > 0).all()
+
+
+def test_the_oracle_scales_by_the_realised_score_so_it_covers_every_frame_above_the_floor():
+    cal, test = rows(3000, 1), rows(3000, 2)
+    region = get_method("oracle").fit(fake_models(), k=10).calibrate(cal).predict(test)
+    np.testing.assert_array_equal(region.sigma, np.maximum(test["score"], 0.05))
+    assert (test["score"] <= region.radius).all()    # a reference, not a method: it sees the outcome
+
+
+def test_a_sigma_that_tracks_difficulty_gives_wider_regions_where_scores_are_larger():
+    cal, test = rows(3000, 1), rows(3000, 2)
+    region = get_method("kinematic").fit(fake_models(), k=10).calibrate(cal).predict(test)
+    hard = test["feat"][:, 0] > np.quantile(test["feat"][:, 0], 0.75)
+    assert np.median(region.radius[hard]) > 2 * np.median(region.radius[~hard])
+
+
+def test_provenance_names_inputs_participants_and_rows():
+    models = fake_models()
+    assert get_method("std-cp").fit(models).provenance["trained_on"] == []
+    kin = get_method("kinematic").fit(models).provenance
+    assert kin["trained_on"] == ["P01"] and kin["training_rows"] == 300 and "kinematic" in kin["inputs"]
+    pooled = get_method("pooled").fit(models).provenance
+    assert pooled["trained_on"] == ["P01", "P02", "P03"] and pooled["training_rows"] == 900
+    assert get_method("oracle").fit(models).provenance["trained_on"] == []
+
+
+def test_methods_that_need_a_model_say_which_one():
+    models = fake_models()
+    models.pooled = None
+    with pytest.raises(ValueError, match="pooled_sources"):
+        get_method("pooled").fit(models).calibrate(rows(100, 0))
+    with pytest.raises(ValueError, match="no model for k=20"):
+        get_method("leaky").fit(fake_models(k=10), k=20).calibrate(rows(100, 0))
+
+
+def test_adding_a_method_is_one_class():
+    @register
+    class FirstFeature(NormalizedCP):
+        name, inputs = "first-feature", "the first kinematic feature, untrained"
+
+        def sigma(self, rows):
+            return np.exp(rows["feat"][:, 0])
+
+    try:
+        _check_methods(["std-cp", "first-feature"], backbone=None)   # the tables accept it
+        region = get_method("first-feature").fit(fake_models()).calibrate(rows(2000, 1)).predict(rows(2000, 2))
+        assert region.radius.shape == (2000,)
+    finally:
+        del METHODS["first-feature"]
