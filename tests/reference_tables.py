@@ -7,7 +7,8 @@ existed (commit ``11023a2``), so the test checks that the group-bys over the anc
 the numbers the hand-written loops gave. ``adaptive.csv`` was written again when the difficulty
 models changed on purpose (one training set for every regressor, the leakage ablation as the
 kinematic model on features that see the future; then sigma capped at the largest training
-target); it pins the adaptive table from then on. ``python tests/reference_tables.py adaptive``
+target; then Stage 1's test-time subset taken by anchor frame number instead of row position,
+which changed the ``stage1`` rows only); it pins the adaptive table from then on. ``python tests/reference_tables.py adaptive``
 rewrites that file only.
 
 The set: five participants (the adaptive splits' P01, P06, P07, P08, P10 and P12), 900 frames

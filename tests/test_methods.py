@@ -110,3 +110,17 @@ def test_adding_a_method_is_one_class():
         assert region.radius.shape == (2000,)
     finally:
         del METHODS["first-feature"]
+
+
+def test_stage1_embeds_the_same_frames_at_every_horizon_and_never_loses_a_split():
+    import pandas as pd
+
+    from egocp.study.methods import Stage1CP
+
+    method = Stage1CP().fit(fake_models(), stage1_stride=4)
+    k10 = {"score": np.ones(9), "rows": pd.DataFrame({"anchor": [0, 1, 2, 3, 4, 5, 6, 7, 8]})}
+    k20 = {"score": np.ones(7), "rows": pd.DataFrame({"anchor": [1, 2, 3, 4, 5, 7, 8]})}
+    frames = lambda rows: rows["rows"]["anchor"].to_numpy()[method.subset(rows)].tolist()  # noqa: E731
+    assert frames(k10) == [0, 4, 8] and frames(k20) == [4, 8]
+    off_grid = {"score": np.ones(5), "rows": pd.DataFrame({"anchor": [1, 5, 9, 13, 17]})}
+    assert method.subset(off_grid).tolist() == [0, 4]

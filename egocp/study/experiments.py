@@ -392,8 +392,9 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         (:func:`available_methods`).
     alpha : float
     stage1_stride : int
-        The ``stage1`` method (images at test time) runs on every ``stage1_stride``-th
-        calibration and test anchor; its ``n_cal``/``n_test`` say so.
+        The ``stage1`` method (images at test time) runs on the calibration and test anchors
+        whose frame number is a multiple of ``stage1_stride`` (the same frames at every
+        horizon); its ``n_cal``/``n_test`` say so.
     anchors : pandas.DataFrame, optional
         The anchor table of ``participants`` and ``predictions`` (:func:`anchor_table`),
         when the caller has it already; computed otherwise.

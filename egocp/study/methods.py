@@ -27,7 +27,7 @@ name           sigma and calibration
 ``pooled``     the kinematic model on the source and the pooled participants
 ``quantile``   quantile regression of the score (pinball loss at 1 - alpha)
 ``weighted``   pooled (else kinematic) sigma and likelihood-ratio weights (covariate shift)
-``stage1``     Stage 1 on images at test time (a strided subset of frames)
+``stage1``     Stage 1 on images at test time (anchors at every stride-th frame number)
 ``mondrian``   one threshold per quartile of the Bridge's sigma (calibration edges)
 ``oracle``     the realised score itself (a reference, not a method)
 ``leaky``      the kinematic model on features that see the future (an ablation)
@@ -310,9 +310,22 @@ class WeightedCP(AdaptiveMethod):
 
 @register
 class Stage1CP(AdaptiveMethod):
-    """Stage 1 on the frames' images at test time, on every ``stage1_stride``-th frame."""
+    """Stage 1 on the frames' images at test time, on the anchors whose frame number is a
+    multiple of ``stage1_stride``.
+
+    Choosing the subset by frame number (not by row position) gives every horizon and score
+    kind the same frames wherever they have anchors there, so each frame is rendered and
+    embedded once per run (the backbone remembers its embeddings by video and frame).
+    """
 
     name, inputs = "stage1", "image embeddings (the backbone's)"
+
+    def subset(self, rows: dict) -> np.ndarray:
+        """Positions of the rows whose anchor frame is a multiple of ``stage1_stride``; where
+        no anchor is (a predictor whose anchors all sit off that grid), every
+        ``stage1_stride``-th row instead, so that the method never loses a split."""
+        grid = np.flatnonzero(rows["rows"]["anchor"].to_numpy(np.int64) % self.stage1_stride == 0)
+        return grid if len(grid) or not len(rows["score"]) else np.arange(0, len(rows["score"]), self.stage1_stride)
 
     def _sigma_of(self, rows: dict, positions: np.ndarray) -> np.ndarray:
         from egocp.difficulty.pipeline import _embed, prepare_embeddings
@@ -322,14 +335,12 @@ class Stage1CP(AdaptiveMethod):
         return self.models.stage1.sigma(prepare_embeddings(_embed(self.backbone, refs), self.backbone.name))
 
     def calibrate(self, cal):
-        ci = np.arange(0, len(cal["score"]), self.stage1_stride)
-        self.cal_positions = ci
-        self.cal = cal
-        self.n_cal = len(ci)
+        self.cal, self.cal_positions = cal, self.subset(cal)
+        self.n_cal = len(self.cal_positions)
         return self
 
     def predict(self, test):
-        ti = np.arange(0, len(test["score"]), self.stage1_stride)
+        ti = self.subset(test)
         sig_cal = self._sigma_of(self.cal, self.cal_positions)
         sig_test = self._sigma_of(test, ti)
         cp = _calibrate(SplitCP(self.alpha), self.cal["score"][self.cal_positions], sigma=sig_cal)
