@@ -37,8 +37,8 @@ class Profile:
     horizons : tuple of int
         Horizons k in frames.
     stage1_stride, stage1_eval_stride : int
-        Every n-th source anchor trains Stage 1 / the Bridge; every n-th calibration/test
-        anchor is embedded for the ``stage1`` row of the adaptive table.
+        Every n-th source anchor trains Stage 1 / the Bridge; the calibration/test anchors at
+        every n-th frame number are embedded for the ``stage1`` row of the adaptive table.
     budget : str
         What the profile is for and how long it takes on 2 CPU cores.
     """
