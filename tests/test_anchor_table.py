@@ -424,3 +424,25 @@ def test_each_predictor_can_have_difficulty_models_trained_on_its_own_scores(inp
                        methods=("std-cp",), progress=False)
     with pytest.raises(ValueError, match="give both"):
         fit_difficulty_models(data["P01"], backbone, predictions=source)
+
+
+def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(inputs):
+    from egocp.study.experiments import (ADAPTIVE_SPLITS, adaptive_regions, adaptive_study, cell_regions,
+                                         summarise_regions)
+
+    data, predictions, backbone, models = inputs
+    table, regions = adaptive_study(data, predictions, models, backbone, ks=[10], stage1_stride=4, progress=False)
+    assert len(regions.groupby(["split", "predictor", "k", "score", "method"])) == len(table)
+    for _, row in table.iterrows():
+        cell = regions[(regions.split == row.split) & (regions.predictor == row.predictor) & (regions.k == row.k)
+                       & (regions.method == row.method)]
+        again = summarise_regions(cell)
+        for metric in ("n_cal", "n_test", "coverage", "q4_own", "q4_sigma", "radius_median"):
+            assert again[metric] == pytest.approx(row[metric], nan_ok=True), (row.split, row.method, metric)
+    one = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "const-vel", 10, backbone=backbone,
+                           stage1_stride=4)
+    stored = cell_regions(regions, "cal-P06", "const-vel", 10)
+    pd.testing.assert_frame_equal(stored[list(one.columns)], one)
+    assert (stored.block == stored.anchor // 100).all() and set(stored.role) == {"test"}
+    with pytest.raises(ValueError, match="no rows for split cal-P06, const-vel, k=30"):
+        cell_regions(regions, "cal-P06", "const-vel", 30)

@@ -91,3 +91,38 @@ def test_notebook_ran_and_wrote_table3(quick_study):
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
     assert len(images) >= len(FIGURES)
+
+
+def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_stored_regions(quick_study):
+    from egocp.study.experiments import quartile_coverage, summarise_regions
+
+    results = quick_study["results"]
+    regions = pd.read_parquet(results / "regions.parquet")
+    table = pd.read_csv(results / "adaptive.csv")
+    for col in ("split", "predictor", "k", "score", "method", "role", "participant", "video", "anchor", "block",
+                "sigma", "radius", "covered", "unbounded", "n_cal", "provenance"):
+        assert col in regions.columns, col
+    assert set(regions.role) == {"test"}
+    assert (regions.covered[regions.unbounded]).all()                       # the whole space covers
+    geodesic = regions[regions.score == "geodesic"]
+    # a Table 3 cell of each method, recomputed from the parquet rows alone
+    for method in ADAPTIVE_METHODS:
+        row = table[(table.split == "cal-P06") & (table.predictor == "const-vel") & (table.k == 10)
+                    & (table.method == method)].iloc[0]
+        cell = geodesic[(geodesic.split == "cal-P06") & (geodesic.predictor == "const-vel") & (geodesic.k == 10)
+                        & (geodesic.method == method)]
+        again = summarise_regions(cell)
+        assert again["n_cal"] == row.n_cal and again["n_test"] == row.n_test, method
+        for metric in ("coverage", "q4_sigma", "q4_displacement", "radius_median", "fallback_rate"):
+            assert again[metric] == pytest.approx(row[metric], rel=1e-9, nan_ok=True), (method, metric)
+    assert len(geodesic.groupby(["split", "predictor", "k", "method"])) == len(table)
+    # the page's sigma-quartile coverages, from the same rows
+    quart = pd.read_csv(results / "adaptive_sigma_quartiles.csv")
+    split, pred, k = quart.split.iloc[0], quart.predictor.iloc[0], int(quart.k.iloc[0])
+    cell = geodesic[(geodesic.split == split) & (geodesic.predictor == pred) & (geodesic.k == k)]
+    again = quartile_coverage(cell, {"bridge sigma": "bridge_sigma"}, by=("method",))
+    merged = quart.merge(again, on=["method", "quartile"], suffixes=("", "_again"))
+    assert len(merged) == len(quart)
+    assert merged.coverage.to_numpy() == pytest.approx(merged.coverage_again.to_numpy())
+    prov = regions[regions.method == "pooled"].provenance.iloc[0]
+    assert '"trained_on": ["P01"' in prov and "training_rows" in prov

@@ -23,7 +23,8 @@ from egocp.study.methods import calibrate_quietly, get_method
 
 __all__ = ["anchor_table", "resplit_coverage", "chronological_scores", "motion_groups", "adaptive_table", "available_methods", "gap_table",
            "geo_vs_euclidean_table", "score_anatomy", "adaptive_regions", "within_participant_regions", "quartile_coverage", "GEO_SPLIT",
-           "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS"]
+           "ADAPTIVE_SPLITS", "ADAPTIVE_METHODS", "METHOD_LABELS", "adaptive_study", "summarise_regions", "cell_regions",
+           "REGION_BLOCK_FRAMES"]
 
 
 def resplit_coverage(scores, alpha: float = 0.1, n_resplits: int = 1000, cal_fraction: float = 0.5,
@@ -269,8 +270,9 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
     bridge_test = models.bridge.sigma(test["feat"])
     parts, facts = [], {}
     for method in methods:
-        region = (get_method(method, alpha).fit(models, k=k, participants=participants, backbone=backbone,
-                                                stage1_stride=stage1_stride).calibrate(cal).predict(test))
+        obj = get_method(method, alpha).fit(models, k=k, participants=participants, backbone=backbone,
+                                            stage1_stride=stage1_stride)
+        region = obj.calibrate(cal).predict(test)
         idx, sigma, cp, extra = region.positions, region.sigma, region.cp, region.extra
         radius = np.broadcast_to(np.asarray(region.radius, float), idx.shape)
         size = region_size(radius, "geodesic", w_rot, 1.0)
@@ -290,7 +292,7 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
         unbounded = int(np.isinf(radius).sum())
         if unbounded and not note:   # per-frame thresholds (weighted CP): some regions are the whole space
             note = f"{method}: unbounded region for {unbounded} of {len(radius)} test frames"
-        facts[method] = {"n_cal": n_cal, "w_rot": w_rot, "note": note, **extra}
+        facts[method] = {"n_cal": n_cal, "w_rot": w_rot, "note": note, "provenance": obj.provenance, **extra}
     return pd.concat(parts, ignore_index=True), facts
 
 
@@ -365,11 +367,29 @@ def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
             "coverage_no_fallback": _no_fallback_coverage(covered, regions["fallback"])}
 
 
+#: Frames of a resampling block of the stored regions: ``(video, anchor // REGION_BLOCK_FRAMES)``.
+REGION_BLOCK_FRAMES = 100
+
+
 def adaptive_table(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
                    methods=None, alpha: float = 0.1, stage1_stride: int = 1,
                    progress: bool = True, anchors: pd.DataFrame | None = None,
                    scores=("geodesic",)) -> pd.DataFrame:
     """The adaptive-CP table: one row per (split, predictor, k, method, score).
+
+    The table of :func:`adaptive_study` (which also returns the per-frame regions it
+    summarises); the parameters and columns are documented there.
+    """
+    return adaptive_study(participants, predictions, models, backbone, splits, ks, methods, alpha, stage1_stride,
+                          progress, anchors, scores)[0]
+
+
+def adaptive_study(participants: dict, predictions: dict, models, backbone=None, splits=None, ks=(10, 20, 30),
+                   methods=None, alpha: float = 0.1, stage1_stride: int = 1,
+                   progress: bool = True, anchors: pd.DataFrame | None = None,
+                   scores=("geodesic",)) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The adaptive-CP table (one row per split, predictor, k, method, score) and the per-frame
+    regions it summarises (what ``egocp reproduce`` stores as ``results/regions.parquet``).
 
     Parameters
     ----------
@@ -403,7 +423,7 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
 
     Returns
     -------
-    pandas.DataFrame
+    table : pandas.DataFrame
         Columns ``split, predictor, backend, k, method, score, n_cal, n_test, coverage, q4_own,
         q4_identity, q4_sigma, q4_displacement, radius_median, radius_deg_median,
         radius_trans_median, note, w_rot, mondrian_bins, fallback_rate, coverage_no_fallback``.
@@ -421,12 +441,23 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
         left empty by tied sigmas (at most 4; missing for the other methods).
         ``fallback_rate`` is the fraction of the test frames where the predictor fell back to
         const-vel, ``coverage_no_fallback`` the coverage over the others.
+    regions : pandas.DataFrame
+        One row per (split, predictor, k, score, method, test anchor): the columns of
+        :func:`adaptive_regions` plus ``split, predictor, backend, k, role`` (``"test"``),
+        ``n_cal``, ``sigma_from``, ``unbounded`` (an infinite radius: the whole space,
+        counted as covered), ``block`` (``anchor // REGION_BLOCK_FRAMES``: with ``video``,
+        a contiguous block for resampling) and ``provenance`` (JSON: the method's inputs,
+        training participants and rows). Every metric of ``table`` is a group-by over these
+        rows (:func:`summarise_regions`); cells without anchors have no rows (their table
+        row says why).
     """
+    import json
+
     splits = ADAPTIVE_SPLITS if splits is None else splits
     methods = available_methods(models) if methods is None else tuple(methods)
     _check_methods(methods, backbone)
     cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
-    rows = []
+    rows, stored = [], []
     jobs = [(s, p, int(k)) for s in splits for p in predictions for k in ks]
     for split, pname, k in tqdm(jobs, desc="adaptive table", disable=not progress):
         cal_pid, test_pids = splits[split]
@@ -448,6 +479,14 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
             m = _models_for(models, pname)
             regions, facts = _split_regions(participants, cal, test, m, backbone, methods, alpha,
                                             stage1_stride, k, kind)
+            per_method = regions["method"]
+            stored.append(regions.assign(
+                split=split, predictor=pname, backend=backend, k=k, role="test",
+                n_cal=per_method.map({mm: f["n_cal"] for mm, f in facts.items()}).astype(np.int64),
+                sigma_from=getattr(m, "predictor", "const-vel"), unbounded=np.isinf(regions["radius"].to_numpy()),
+                block=regions["anchor"].to_numpy(np.int64) // REGION_BLOCK_FRAMES,
+                provenance=per_method.map({mm: json.dumps(f["provenance"], sort_keys=True)
+                                           for mm, f in facts.items()})))
             for method, group in regions.groupby("method", sort=False):
                 fact = facts[method]
                 row = _summary_row(method, group, fact["n_cal"])
@@ -464,7 +503,49 @@ def adaptive_table(participants: dict, predictions: dict, models, backbone=None,
             table[col] = np.nan
     first = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", *_CP_METRICS, "note"]
     last = ["w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
-    return table[first + [c for c in table.columns if c not in first + last] + last]
+    table = table[first + [c for c in table.columns if c not in first + last] + last]
+    lead = ["split", "predictor", "backend", "k", "score", "method", "role", "participant", "video", "anchor", "block"]
+    regions = pd.concat(stored, ignore_index=True) if stored else pd.DataFrame(columns=lead)
+    return table, regions[lead + [c for c in regions.columns if c not in lead]]
+
+
+def cell_regions(regions: pd.DataFrame, split: str, predictor: str, k: int, score: str = "geodesic") -> pd.DataFrame:
+    """The stored regions of one (split, predictor, k, score) cell, every method, in the order
+    :func:`adaptive_regions` gives them (the same rows, without recomputing them).
+
+    Raises
+    ------
+    ValueError
+        Where the regions hold no rows of that cell.
+    """
+    keep = ((regions["split"] == split) & (regions["predictor"] == predictor) & (regions["k"] == int(k))
+            & (regions["score"] == score))
+    if not keep.any():
+        raise ValueError(f"regions: no rows for split {split}, {predictor}, k={k}, score {score}")
+    return regions[keep].reset_index(drop=True)
+
+
+def summarise_regions(regions: pd.DataFrame, method: str | None = None) -> dict:
+    """The adaptive table's metrics of one cell's stored regions (one split, predictor, k,
+    score and method), as :func:`adaptive_study` computed them: a group-by over
+    ``results/regions.parquet``.
+
+    Parameters
+    ----------
+    regions : pandas.DataFrame
+        The rows of one cell (columns of :func:`adaptive_study`'s ``regions``).
+    method : str, optional
+        The method's name (default: the rows' own).
+
+    Returns
+    -------
+    dict
+        ``method, score, n_cal, n_test, coverage, q4_own, q4_identity, q4_sigma,
+        q4_displacement, radius_median, radius_deg_median, radius_trans_median,
+        fallback_rate, coverage_no_fallback``.
+    """
+    method = str(regions["method"].iloc[0]) if method is None else method
+    return _summary_row(method, regions, int(regions["n_cal"].iloc[0]))
 
 
 # -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------

@@ -29,7 +29,7 @@ from egocp._io import atomic_write, atomic_write_text
 from egocp.study.labels import PREDICTOR_LABELS, SCORE_LABELS
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
-           "table3_frame", "table3_latex", "save_figure", "write_csv", "write_text", "reported_vs_reproduced",
+           "table3_frame", "table3_latex", "save_figure", "write_csv", "write_parquet", "write_text", "reported_vs_reproduced",
            "latex_macros", "write_table3s", "predictor_label", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX"]
 
 _SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
@@ -70,6 +70,14 @@ def write_text(text: str, path) -> Path:
 def write_csv(df: pd.DataFrame, path, index: bool = False) -> Path:
     """Write a DataFrame as CSV atomically (tidy results: ``index=False``)."""
     return atomic_write(path, lambda tmp: df.to_csv(tmp, index=index))
+
+
+def write_parquet(df, path) -> Path:
+    """Write a DataFrame (or the rows of several, one after another) as Parquet atomically
+    (no index; pyarrow)."""
+    if not isinstance(df, pd.DataFrame):
+        df = pd.concat(list(df), ignore_index=True)
+    return atomic_write(path, lambda tmp: df.to_parquet(tmp, index=False), suffix=".parquet")
 
 
 def _cell(value, float_format: str) -> str:
