@@ -102,9 +102,19 @@ def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_s
     for col in ("split", "predictor", "k", "score", "method", "role", "participant", "video", "anchor", "block",
                 "sigma", "radius", "covered", "unbounded", "n_cal", "provenance"):
         assert col in regions.columns, col
-    assert set(regions.role) == {"test"}
-    assert (regions.covered[regions.unbounded]).all()                       # the whole space covers
-    geodesic = regions[regions.score == "geodesic"]
+    assert set(regions.role) == {"test", "calibration"}
+    test_rows = regions[regions.role == "test"]
+    assert (test_rows.covered[test_rows.unbounded]).all()                   # the whole space covers
+    assert test_rows.covered.notna().all() and test_rows.radius.notna().all()
+    # the calibration rows each method used: its sigma, no region
+    cal_rows = regions[regions.role == "calibration"]
+    assert cal_rows.radius.isna().all() and cal_rows.covered.isna().all() and not cal_rows.unbounded.any()
+    assert cal_rows[cal_rows.method.isin(["bridge", "kinematic", "weighted"])].sigma.notna().all()
+    assert cal_rows[cal_rows.method == "std-cp"].sigma.isna().all()
+    one = cal_rows[(cal_rows.split == "cal-P06") & (cal_rows.predictor == "const-vel") & (cal_rows.k == 10)]
+    assert set(one.participant) == {"P06"}
+    assert (one.groupby("method").size().drop("stage1") == len(one[one.method == "std-cp"])).all()
+    geodesic = test_rows[test_rows.score == "geodesic"]
     # a Table 3 cell of each method, recomputed from the parquet rows alone
     for method in ADAPTIVE_METHODS:
         row = table[(table.split == "cal-P06") & (table.predictor == "const-vel") & (table.k == 10)
@@ -124,5 +134,9 @@ def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_s
     merged = quart.merge(again, on=["method", "quartile"], suffixes=("", "_again"))
     assert len(merged) == len(quart)
     assert merged.coverage.to_numpy() == pytest.approx(merged.coverage_again.to_numpy())
+    # the page read the stored stage: it trained, embedded and predicted nothing
+    nb = nbformat.read(quick_study["pages"] / "03_adaptive.ipynb", as_version=4)
+    printed = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert "stored results:" in printed and "no stored adaptive results" not in printed
     prov = regions[regions.method == "pooled"].provenance.iloc[0]
     assert '"trained_on": ["P01"' in prov and "training_rows" in prov

@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import SimpleNamespace
 
+import io
+import json
 import matplotlib
 
 matplotlib.use("Agg")
@@ -228,16 +230,19 @@ def test_training_table_and_the_undertrained_warning():
     rows = [model_row("Stage 1", 60), model_row("Bridge", 20), model_row("Quantile", 20, loss="pinball")]
     table = summary.training_table(rows)
     assert list(table.columns) == ["model", "input", "target", "rows", "epochs", "best_epoch", "loss",
-                                   "best_val_loss"]
+                                   "best_val_loss", "max_epochs", "batch_size", "val_fraction"]
     assert list(table.loss) == ["mse", "mse", "pinball"]
-    rows = rows[:2]
     assert list(table.epochs) == [60, 20, 20] and list(table.best_epoch) == [58, 18, 18]
-    late = summary.undertrained(rows)
+    # the stored table (CSV) gives the same warnings as the in-memory one
+    stored = pd.read_csv(io.StringIO(table.to_csv(index=False))).iloc[:2]
+    late = summary.undertrained(stored)
     assert list(late) == ["Stage 1"]                                 # only the one that ran max_epochs
     assert "about 780 gradient steps on 1000 rows, batch 64" in late["Stage 1"]   # 60 * ceil(800 / 64)
     models = SimpleNamespace(source="P01", n_source=2000, k=10, n_stage1=1000, sigma_floor=1.234)
     configs = {"stage1_config": SimpleNamespace(batch_size=64), "bridge_config": SimpleNamespace(batch_size=128)}
-    note = summary.training_note(models, rows, "scene units", 12.3, configs).splitlines()
+    facts = summary.training_facts(models, configs, 12.3)
+    assert json.loads(json.dumps(facts)) == facts                  # stored in results/adaptive.json
+    note = summary.training_note(facts, stored, "scene units").splitlines()
     assert note[0].startswith("source P01: 2000 const-vel anchors at k=10, 1000 with embeddings; sigma floor 1.23")
     assert "Bridge 128" in note[0] and note[1].startswith("warning: Stage 1: validation loss") and len(note) == 2
 
@@ -287,21 +292,35 @@ def test_online_stream_runs_every_method_and_caps_the_window():
     assert report[1].endswith(": True") or report[1].endswith(": False")
 
 
-def test_split_streams_refuses_a_participant_outside_the_test_side():
-    with pytest.raises(ValueError, match="P10 is not a test participant of cal-P06"):
-        summary.split_streams(pd.DataFrame(), {}, None, SPLITS, ("cal-P06", "const-vel", 10), "P10")
-
-
 def test_tube_video_takes_the_longest_path_among_videos_with_enough_anchors():
-    def video(vid, length):
+    def path(length):
         c = np.zeros((5, 3))
         c[:, 0] = np.linspace(0, length, 5)
-        return SimpleNamespace(id=vid, poses=SimpleNamespace(c=c))
+        return c
 
-    p = SimpleNamespace(videos=[video("a", 1.0), video("b", 9.0), video("c", 5.0)])
+    paths = {"a": path(1.0), "b": path(9.0), "c": path(5.0)}
     vids = np.array(["a"] * 60 + ["b"] * 10 + ["c"] * 50)
-    assert summary.tube_video(p, vids).id == "c"                    # b travels further but has 10 anchors
-    assert summary.tube_video(p, vids, min_anchors=5).id == "b"
+    assert summary.tube_video(paths, vids) == "c"                   # b travels further but has 10 anchors
+    assert summary.tube_video(paths, vids, min_anchors=5) == "b"
+
+
+def test_video_paths_and_stored_streams_read_the_spine_and_the_regions():
+    anchors = pd.DataFrame({"participant": "P07", "video": ["v1"] * 3 + ["v2"] * 2, "predictor": "const-vel",
+                            "k": 10, "anchor": [2, 0, 1, 0, 1], "true_cx": [2.0, 0.0, 1.0, 5.0, 6.0],
+                            "true_cy": 0.0, "true_cz": 0.0, "pred_cx": 9.0, "pred_cy": 0.0, "pred_cz": 0.0})
+    paths = summary.video_paths(anchors, "P07")
+    assert list(paths) == ["v1", "v2"] and paths["v1"][:, 0].tolist() == [0.0, 1.0, 2.0]   # time order
+    cal = anchors.assign(participant="P06")
+    both = pd.concat([anchors, cal], ignore_index=True)
+    regions = pd.DataFrame({"split": "cal-P06", "predictor": "const-vel", "k": 10, "score": "geodesic",
+                            "method": "bridge", "role": ["test"] * 5 + ["calibration"] * 5,
+                            "participant": ["P07"] * 5 + ["P06"] * 5, "video": list(both.video),
+                            "anchor": list(both.anchor), "score_geodesic": np.arange(10.0), "sigma": 1.0 + np.arange(10)})
+    c, st = summary.stored_streams(regions, both, SPLITS, ("cal-P06", "const-vel", 10), "P07")
+    assert c["score"].tolist() == [5.0, 6.0, 7.0, 8.0, 9.0] and st["sigma"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert st["true_c"][:, 0].tolist() == [2.0, 0.0, 1.0, 5.0, 6.0] and (st["pred_c"][:, 0] == 9.0).all()
+    with pytest.raises(ValueError, match="P10 is not a test participant of cal-P06"):
+        summary.stored_streams(regions, both, SPLITS, ("cal-P06", "const-vel", 10), "P10")
 
 
 def test_tube_regions_scale_with_sigma():
@@ -332,7 +351,8 @@ def summary_text(rho: dict, rows=()):
     return summary.summary_lines(adaptive_rows(), ranks, on, data_label="synthetic", source="P01", splits=SPLITS,
                                  backends={"const-vel": "const-vel"}, horizons=HORIZONS, skipped=["sift"],
                                  backbone="image-stats", backbone_note=None, focus=("cal-P06", "const-vel", 10),
-                                 unit="scene units", stream_participant="P07", model_rows=list(rows))
+                                 unit="scene units", stream_participant="P07",
+                                 training=summary.training_table(list(rows)))
 
 
 def test_summary_says_what_the_leak_bought_and_whether_the_bridge_ranks():

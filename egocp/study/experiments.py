@@ -261,13 +261,34 @@ def _with_score(cal: dict, test: dict, kind: str) -> tuple[dict, dict, float]:
             {**test, "score": score_values(test["rows"], kind, w)}, w)
 
 
-def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k, kind="geodesic"):
-    """Every method's per-frame regions on one split, as one DataFrame, and per-method facts."""
+def _calibration_rows(method: str, kind: str, w_rot: float, cal: dict, obj, bridge_cal) -> pd.DataFrame:
+    """The calibration rows one method used, with the sigma it gave them (no region: ``radius``
+    NaN, ``covered`` missing)."""
+    idx = obj.calibration_positions
+    sub = cal["rows"].iloc[idx]
+    sigma = obj.calibration_sigma
+    nan = np.full(len(idx), np.nan)
+    return pd.DataFrame({
+        "method": method, "role": "calibration", "score": kind, "w_rot": w_rot,
+        "participant": sub["participant"].to_numpy(), "video": sub["video"].to_numpy(),
+        "anchor": sub["anchor"].to_numpy(), "fallback": sub["fallback"].to_numpy(bool),
+        "score_geodesic": sub["score_geodesic"].to_numpy(float), "score_value": cal["score"][idx],
+        "displacement": cal["disp"][idx], "bridge_sigma": bridge_cal[idx],
+        "sigma": nan if sigma is None else np.asarray(sigma, float), "radius": nan, "radius_deg": nan,
+        "radius_trans": nan, "covered": pd.array([pd.NA] * len(idx), dtype="boolean")})
+
+
+def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k, kind="geodesic",
+                   calibration: bool = False):
+    """Every method's per-frame regions on one split, as one DataFrame (``role`` ``"test"``;
+    with ``calibration`` also the calibration rows each method used, ``role``
+    ``"calibration"``), and per-method facts."""
     from egocp.conformal import region_size
 
     cal, test, w_rot = _with_score(cal, test, kind)
     rows = test["rows"]
     bridge_test = models.bridge.sigma(test["feat"])
+    bridge_cal = models.bridge.sigma(cal["feat"]) if calibration else None
     parts, facts = [], {}
     for method in methods:
         obj = get_method(method, alpha).fit(models, k=k, participants=participants, backbone=backbone,
@@ -278,7 +299,8 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
         size = region_size(radius, "geodesic", w_rot, 1.0)
         sub = rows.iloc[idx]
         parts.append(pd.DataFrame({
-            "method": method, "score": kind, "w_rot": w_rot, "participant": sub["participant"].to_numpy(),
+            "method": method, "role": "test", "score": kind, "w_rot": w_rot,
+            "participant": sub["participant"].to_numpy(),
             "video": sub["video"].to_numpy(), "anchor": sub["anchor"].to_numpy(),
             "fallback": sub["fallback"].to_numpy(bool), "score_geodesic": sub["score_geodesic"].to_numpy(float),
             "score_value": test["score"][idx],
@@ -286,7 +308,9 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
             "sigma": np.full(len(idx), np.nan) if sigma is None else sigma,
             "radius": radius, "radius_deg": np.broadcast_to(size.rotation_deg, idx.shape).astype(float),
             "radius_trans": np.broadcast_to(size.translation, idx.shape).astype(float),
-            "covered": test["score"][idx] <= radius}))
+            "covered": pd.array(test["score"][idx] <= radius, dtype="boolean")}))
+        if calibration:
+            parts.append(_calibration_rows(method, kind, w_rot, cal, obj, bridge_cal))
         n_cal = region.n_cal
         note = _infinite_note(cp, alpha)
         unbounded = int(np.isinf(radius).sum())
@@ -317,7 +341,7 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     Returns
     -------
     pandas.DataFrame
-        One row per (method, test anchor): ``method, score`` (the kind), ``w_rot``,
+        One row per (method, test anchor): ``method, role`` (``"test"``), ``score`` (the kind), ``w_rot``,
         ``participant, video, anchor, fallback, score_geodesic`` (paper's weights),
         ``score_value`` (the score the region bounds), ``displacement, bridge_sigma`` (the
         Bridge's sigma, the strata of ``q4_sigma``), ``sigma`` (the method's own sigma; NaN
@@ -442,8 +466,11 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
         ``fallback_rate`` is the fraction of the test frames where the predictor fell back to
         const-vel, ``coverage_no_fallback`` the coverage over the others.
     regions : pandas.DataFrame
-        One row per (split, predictor, k, score, method, test anchor): the columns of
-        :func:`adaptive_regions` plus ``split, predictor, backend, k, role`` (``"test"``),
+        One row per (split, predictor, k, score, method, role, anchor): the test rows of
+        :func:`adaptive_regions` and the calibration rows each method used (``role``
+        ``"calibration"``: its ``sigma`` and ``bridge_sigma``, no region: ``radius`` NaN and
+        ``covered`` missing), with the columns of :func:`adaptive_regions` plus ``split,
+        predictor, backend, k``,
         ``n_cal``, ``sigma_from``, ``unbounded`` (an infinite radius: the whole space,
         counted as covered), ``block`` (``anchor // REGION_BLOCK_FRAMES``: with ``video``,
         a contiguous block for resampling) and ``provenance`` (JSON: the method's inputs,
@@ -478,16 +505,16 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
                 continue
             m = _models_for(models, pname)
             regions, facts = _split_regions(participants, cal, test, m, backbone, methods, alpha,
-                                            stage1_stride, k, kind)
+                                            stage1_stride, k, kind, calibration=True)
             per_method = regions["method"]
             stored.append(regions.assign(
-                split=split, predictor=pname, backend=backend, k=k, role="test",
+                split=split, predictor=pname, backend=backend, k=k,
                 n_cal=per_method.map({mm: f["n_cal"] for mm, f in facts.items()}).astype(np.int64),
                 sigma_from=getattr(m, "predictor", "const-vel"), unbounded=np.isinf(regions["radius"].to_numpy()),
                 block=regions["anchor"].to_numpy(np.int64) // REGION_BLOCK_FRAMES,
                 provenance=per_method.map({mm: json.dumps(f["provenance"], sort_keys=True)
                                            for mm, f in facts.items()})))
-            for method, group in regions.groupby("method", sort=False):
+            for method, group in regions[regions["role"] == "test"].groupby("method", sort=False):
                 fact = facts[method]
                 row = _summary_row(method, group, fact["n_cal"])
                 if "mondrian_bins" in fact:
@@ -509,9 +536,11 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
     return table, regions[lead + [c for c in regions.columns if c not in lead]]
 
 
-def cell_regions(regions: pd.DataFrame, split: str, predictor: str, k: int, score: str = "geodesic") -> pd.DataFrame:
+def cell_regions(regions: pd.DataFrame, split: str, predictor: str, k: int, score: str = "geodesic",
+                 role: str = "test") -> pd.DataFrame:
     """The stored regions of one (split, predictor, k, score) cell, every method, in the order
-    :func:`adaptive_regions` gives them (the same rows, without recomputing them).
+    :func:`adaptive_regions` gives them (the same rows, without recomputing them): the test
+    rows, or with ``role="calibration"`` the calibration rows each method used.
 
     Raises
     ------
@@ -519,7 +548,7 @@ def cell_regions(regions: pd.DataFrame, split: str, predictor: str, k: int, scor
         Where the regions hold no rows of that cell.
     """
     keep = ((regions["split"] == split) & (regions["predictor"] == predictor) & (regions["k"] == int(k))
-            & (regions["score"] == score))
+            & (regions["score"] == score) & (regions["role"] == role))
     if not keep.any():
         raise ValueError(f"regions: no rows for split {split}, {predictor}, k={k}, score {score}")
     return regions[keep].reset_index(drop=True)
@@ -544,6 +573,8 @@ def summarise_regions(regions: pd.DataFrame, method: str | None = None) -> dict:
         q4_displacement, radius_median, radius_deg_median, radius_trans_median,
         fallback_rate, coverage_no_fallback``.
     """
+    if "role" in regions:
+        regions = regions[regions["role"] == "test"]
     method = str(regions["method"].iloc[0]) if method is None else method
     return _summary_row(method, regions, int(regions["n_cal"].iloc[0]))
 

@@ -10,6 +10,11 @@ Every method has the same three steps, in the manner of MAPIE's conformity-score
    ``inf`` where the region is the whole space), the sigma it scaled, and the conformal
    object for its notes.
 
+After ``calibrate`` (Stage 1: after ``predict``, where its images are embedded),
+``calibration_positions`` and ``calibration_sigma`` say which calibration rows the method
+used and the sigma it gave them (``None`` for unscaled methods): the stored regions keep them
+as the ``"calibration"`` rows.
+
 ``provenance`` says what a method's sigma is made of (inputs, training participants and
 rows). :data:`METHODS` maps names to classes; :func:`get_method` builds one. Adding a method
 is one class with :func:`register`.
@@ -120,6 +125,9 @@ class AdaptiveMethod:
     def __init__(self, alpha: float = 0.1):
         self.alpha = alpha
         self.models = None
+        #: Calibration rows used (positions into ``cal``) and their sigma (None: unscaled).
+        self.calibration_positions: np.ndarray | None = None
+        self.calibration_sigma: np.ndarray | None = None
 
     def fit(self, models, k: int | None = None, participants=None, backbone=None, stage1_stride: int = 1):
         """Take the difficulty models trained on the training rows (and what else the method
@@ -159,6 +167,7 @@ class StandardCP(AdaptiveMethod):
 
     def calibrate(self, cal):
         self.cp, self.n_cal = _calibrate(SplitCP(self.alpha), cal["score"]), len(cal["score"])
+        self.calibration_positions = np.arange(self.n_cal)
         return self
 
     def predict(self, test):
@@ -183,8 +192,10 @@ class NormalizedCP(AdaptiveMethod):
         return self.model().sigma(rows[self.feature])
 
     def calibrate(self, cal):
-        self.cp = _calibrate(SplitCP(self.alpha), cal["score"], sigma=self.sigma(cal))
+        self.calibration_sigma = self.sigma(cal)
+        self.cp = _calibrate(SplitCP(self.alpha), cal["score"], sigma=self.calibration_sigma)
         self.n_cal = len(cal["score"])
+        self.calibration_positions = np.arange(self.n_cal)
         return self
 
     def predict(self, test):
@@ -289,6 +300,7 @@ class WeightedCP(AdaptiveMethod):
         self.cal = cal
         self.cp = _calibrate(SplitCP(self.alpha), cal["score"], sigma=self.sig_cal)
         self.n_cal = len(cal["score"])
+        self.calibration_positions, self.calibration_sigma = np.arange(self.n_cal), self.sig_cal
         return self
 
     def predict(self, test):
@@ -337,12 +349,14 @@ class Stage1CP(AdaptiveMethod):
     def calibrate(self, cal):
         self.cal, self.cal_positions = cal, self.subset(cal)
         self.n_cal = len(self.cal_positions)
+        self.calibration_positions = self.cal_positions
         return self
 
     def predict(self, test):
         ti = self.subset(test)
         sig_cal = self._sigma_of(self.cal, self.cal_positions)
         sig_test = self._sigma_of(test, ti)
+        self.calibration_sigma = sig_cal
         cp = _calibrate(SplitCP(self.alpha), self.cal["score"][self.cal_positions], sigma=sig_cal)
         return Region(ti, cp.threshold(sigma=sig_test), sig_test, cp, self.n_cal)
 
@@ -363,6 +377,7 @@ class MondrianCP(AdaptiveMethod):
         self.present = np.unique(b_cal)
         self.cp = _calibrate(SplitCP(self.alpha), cal["score"], sigma=None, bins=b_cal)
         self.n_cal = len(cal["score"])
+        self.calibration_positions = np.arange(self.n_cal)
         return self
 
     def predict(self, test):

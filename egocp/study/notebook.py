@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
-           "run_predictors", "prediction_overview", "predictor_labels", "study_anchors"]
+           "run_predictors", "prediction_overview", "predictor_labels", "study_anchors", "study_inputs"]
 
 
 def as_list(value, cast=str):
@@ -482,3 +482,29 @@ def study_anchors(dataset: dict, predictions: dict, horizons, meta: dict | None 
         why = "absent" if not Path(stored).is_file() else "computed from other predictions"
         return anchor_table(dataset, predictions, ks=horizons, meta=meta), f"computed ({stored}: {why})"
     return anchor_table(dataset, predictions, ks=horizons, meta=meta), "computed"
+
+
+def study_inputs(data: str, synthetic_root, participants, frames: int, seed: int, profile, predictors,
+                 predictor_configs, horizons, cache, results, workers=None) -> dict:
+    """The data and prediction stages for a notebook that must rebuild a stored result: the
+    data (:func:`load_study_data`), the predictions through the cache (:func:`run_predictors`)
+    and their per-anchor table, which is written to ``results/anchors.parquet`` where it was
+    computed here, so the spine on disk describes what the rebuilt results came from.
+
+    Returns
+    -------
+    dict
+        ``dataset, predictions, anchors, cache, root, meta, skipped``: the keyword arguments
+        of :func:`egocp.study.run.adaptive.build_adaptive` (``skipped``: the predictors that
+        could not run, with why).
+    """
+    from egocp.study.anchors import write_anchor_table
+
+    root, dataset, meta = load_study_data(data, synthetic_root, participants, frames, seed, profile=profile)
+    predictions, failed = run_predictors(dataset, predictors, predictor_configs, horizons, cache, workers)
+    stored = None if results is None else Path(results) / "anchors.parquet"
+    anchors, source = study_anchors(dataset, predictions, horizons, meta, stored=stored)
+    if stored is not None and not source.startswith("read"):
+        write_anchor_table(anchors, stored, predictions)
+    return {"dataset": dataset, "predictions": predictions, "anchors": anchors, "cache": cache, "root": root,
+            "meta": meta, "skipped": failed}

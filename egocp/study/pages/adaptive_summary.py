@@ -1,10 +1,11 @@
 """The analyses and the text of section 03 (adaptive CP), beside its figures (:mod:`egocp.study.pages.adaptive`).
 
-Everything here takes what the notebook has already computed (the result table of
-:func:`egocp.study.experiments.adaptive_table`, the per-frame regions of
-:func:`egocp.study.experiments.adaptive_regions`, the per-anchor table, the trained
-:class:`~egocp.difficulty.pipeline.DifficultyModels`) and returns a table, arrays or the
-sentences of the page. Nothing here trains a model; the only conformal calibrations are those
+Everything here takes what the adaptive stage stored (:mod:`egocp.study.run.adaptive`: the
+result table of :func:`egocp.study.experiments.adaptive_study` and its per-frame regions, the
+training tables) and the per-anchor table, and returns a table, arrays or the sentences of the
+page; :func:`model_rows`, :func:`training_table`, :func:`training_history` and
+:func:`training_facts` turn the trained :class:`~egocp.difficulty.pipeline.DifficultyModels`
+into what is stored. Nothing here trains a model; the only conformal calibrations are those
 the result table has no row for: the online stream (:func:`online_stream`) and the per-anchor
 regions of the tube (:func:`tube_regions`).
 
@@ -24,13 +25,17 @@ function                      what it gives
 :func:`training_configs`      the library's training hyper-parameters, batch size overridable
 :func:`model_rows`            the four difficulty regressors the page shows, with their labels
 :func:`training_table`        one row per regressor: rows, epochs, best epoch, loss, best validation loss
+:func:`training_history`      the per-epoch losses of every regressor (stored long)
+:func:`histories`             the stored losses as the training figure's panels
 :func:`undertrained`          the regressors whose early stopping never triggered, with a warning
+:func:`training_facts`        the source, sigma floor, time and batch sizes of the training
 :func:`training_note`         what the page prints after training
 :func:`method_pivots`         every split and predictor of Table 3 as methods x horizons text
 :func:`table3_caption`        the LaTeX caption of Table 3
 :func:`sigma_ranks`           Spearman correlation of each method's sigma with the test scores
-:func:`stream_arrays`         one participant's anchors as arrays, in time order
-:func:`split_streams`         the calibration and test streams of a split, with the Bridge's sigma
+:func:`stored_streams`        the calibration and test streams of a split with the Bridge's sigma,
+                              from the stored regions (nothing recomputed)
+:func:`video_paths`           each video's true camera path from the per-anchor table
 :func:`online_stream`         fixed split CP, normalized CP and ACI on one stream
 :func:`tube_video`            the stream video that travels furthest
 :func:`tube_regions`          the Bridge-normalized translation radius and coverage of each anchor
@@ -49,14 +54,14 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from egocp.study.anchors import anchor_features
 from egocp.conformal import SplitCP, region_size
 from egocp.conformal.online import AdaptiveCI, aci_error_bound, rolling_coverage
 
 __all__ = ["focus_cell", "require_participants", "data_description", "data_note", "backbone_text",
            "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
-           "training_note", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks", "stream_arrays",
-           "split_streams", "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
+           "training_note", "TRAINING_COLUMNS", "training_history", "histories", "training_facts",
+           "stored_streams", "video_paths", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks",
+           "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
 #: The methods with a sigma of their own, in the order :func:`sigma_ranks` lists them.
@@ -258,9 +263,15 @@ def model_rows(models, backbone: str) -> list:
         if getattr(models, "quantile", None) is not None else [])
 
 
+#: The columns of :func:`training_table` (what ``results/adaptive_training.csv`` stores).
+TRAINING_COLUMNS = ("model", "input", "target", "rows", "epochs", "best_epoch", "loss", "best_val_loss",
+                    "max_epochs", "batch_size", "val_fraction")
+
+
 def training_table(rows) -> pd.DataFrame:
     """One row per regressor: ``model, input, target, rows, epochs, best_epoch`` (0-based), ``loss``
-    (``mse`` or ``pinball``) and ``best_val_loss`` (the validation value of that loss).
+    (``mse`` or ``pinball``), ``best_val_loss`` (the validation value of that loss) and the
+    training settings ``max_epochs, batch_size, val_fraction``.
 
     Parameters
     ----------
@@ -268,54 +279,96 @@ def training_table(rows) -> pd.DataFrame:
     """
     return pd.DataFrame([{"model": r.label, "input": r.input, "target": r.target, "rows": r.rows,
                           "epochs": len(r.history["val_loss"]), "best_epoch": r.history["best_epoch"],
-                          "loss": r.regressor.config.loss, "best_val_loss": min(r.history["val_loss"])}
-                         for r in rows])
+                          "loss": r.regressor.config.loss, "best_val_loss": min(r.history["val_loss"]),
+                          "max_epochs": r.regressor.config.max_epochs, "batch_size": r.regressor.config.batch_size,
+                          "val_fraction": r.regressor.config.val_fraction}
+                         for r in rows], columns=list(TRAINING_COLUMNS))
 
 
-def undertrained(rows) -> dict:
-    """The regressors whose early stopping never triggered (they ran ``max_epochs`` epochs).
+def training_history(rows) -> pd.DataFrame:
+    """The per-epoch losses of every regressor, long: ``model, input, epoch`` (0-based),
+    ``train_loss, val_loss, best_epoch`` (what ``results/adaptive_training_history.csv`` stores).
 
     Parameters
     ----------
     rows : list of ModelRow
+    """
+    return pd.DataFrame([{"model": r.label, "input": r.input, "epoch": e, "train_loss": float(tr),
+                          "val_loss": float(va), "best_epoch": int(r.history["best_epoch"])}
+                         for r in rows for e, (tr, va) in enumerate(zip(r.history["train_loss"],
+                                                                        r.history["val_loss"]))])
+
+
+def histories(history: pd.DataFrame) -> dict:
+    """``{"<model>\\n<input>": {train_loss, val_loss, best_epoch}}`` from :func:`training_history`'s
+    table, in its order: the panels of :func:`egocp.study.pages.adaptive.training_figure`."""
+    out = {}
+    for (model, inputs), g in history.groupby(["model", "input"], sort=False):
+        out[f"{model}\n{inputs}"] = {"train_loss": g.train_loss.tolist(), "val_loss": g.val_loss.tolist(),
+                                     "best_epoch": int(g.best_epoch.iloc[0])}
+    return out
+
+
+def undertrained(table: pd.DataFrame) -> dict:
+    """The regressors whose early stopping never triggered (they ran ``max_epochs`` epochs).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :func:`training_table` (as stored in ``results/adaptive_training.csv``).
 
     Returns
     -------
     dict of str to str
-        ``{label: warning}`` in the order of ``rows``; the warning gives the best epoch and
+        ``{model: warning}`` in the table's order; the warning gives the best epoch and
         about how many gradient steps the model took.
     """
     out = {}
-    for r in rows:
-        h, cfg = r.history, r.regressor.config
-        if len(h["val_loss"]) == cfg.max_epochs:
-            steps = cfg.max_epochs * int(np.ceil((1 - cfg.val_fraction) * r.rows / cfg.batch_size))
-            out[r.label] = (f"{r.label}: validation loss still improving near the end (best epoch "
-                            f"{h['best_epoch'] + 1} of {cfg.max_epochs}; about {steps} gradient steps on {r.rows} "
-                            f"rows, batch {cfg.batch_size}): probably undertrained")
+    for r in table.itertuples():
+        if r.epochs == r.max_epochs:
+            steps = int(r.max_epochs) * int(np.ceil((1 - r.val_fraction) * r.rows / r.batch_size))
+            out[r.model] = (f"{r.model}: validation loss still improving near the end (best epoch "
+                            f"{r.best_epoch + 1} of {r.max_epochs}; about {steps} gradient steps on {r.rows} "
+                            f"rows, batch {r.batch_size}): probably undertrained")
     return out
 
 
-def training_note(models, rows, unit: str, seconds: float, configs: dict) -> str:
+def training_facts(models, configs: dict, seconds: float) -> dict:
+    """What the page says about the training, JSON-serialisable: ``source, n_source, k,
+    n_stage1, sigma_floor`` (score units), ``seconds`` and the two batch sizes.
+
+    Parameters
+    ----------
+    models : egocp.difficulty.pipeline.DifficultyModels
+    configs : dict
+        :func:`training_configs`.
+    seconds : float
+        Training time.
+    """
+    return {"source": models.source, "n_source": int(models.n_source), "k": int(models.k),
+            "n_stage1": int(models.n_stage1), "sigma_floor": float(models.sigma_floor), "seconds": float(seconds),
+            "stage1_batch_size": int(configs["stage1_config"].batch_size),
+            "bridge_batch_size": int(configs["bridge_config"].batch_size)}
+
+
+def training_note(facts: dict, table: pd.DataFrame, unit: str) -> str:
     """What the page prints after training: the source's anchors, the sigma floor, the time taken, the
     batch sizes, and a warning per undertrained regressor (:func:`undertrained`).
 
     Parameters
     ----------
-    models : egocp.difficulty.pipeline.DifficultyModels
-    rows : list of ModelRow
+    facts : dict
+        :func:`training_facts`.
+    table : pandas.DataFrame
+        :func:`training_table`.
     unit : str
         The length unit of the sigma floor.
-    seconds : float
-        Training time.
-    configs : dict
-        :func:`training_configs`.
     """
-    text = (f"source {models.source}: {models.n_source} const-vel anchors at k={models.k}, {models.n_stage1} with "
-            f"embeddings; sigma floor {models.sigma_floor:.2f} {unit}; trained in {seconds:.0f} s "
-            f"(batch sizes: Stage 1 {configs['stage1_config'].batch_size}, "
-            f"Bridge {configs['bridge_config'].batch_size})")
-    return "\n".join([text] + [f"warning: {w}" for w in undertrained(rows).values()])
+    f = facts
+    text = (f"source {f['source']}: {f['n_source']} const-vel anchors at k={f['k']}, {f['n_stage1']} with "
+            f"embeddings; sigma floor {f['sigma_floor']:.2f} {unit}; trained in {f['seconds']:.0f} s "
+            f"(batch sizes: Stage 1 {f['stage1_batch_size']}, Bridge {f['bridge_batch_size']})")
+    return "\n".join([text] + [f"warning: {w}" for w in undertrained(table).values()])
 
 
 def method_pivots(adaptive: pd.DataFrame, splits: dict, backends: dict, methods):
@@ -429,66 +482,54 @@ def sigma_ranks(regions: pd.DataFrame, methods=RANKED_METHODS) -> pd.DataFrame:
                           "frames": len(by_method[m])} for m in methods])
 
 
-def stream_arrays(anchors: pd.DataFrame, dataset: dict, participant: str, predictor: str, k: int) -> dict:
-    """One participant's anchors of one predictor and horizon as arrays, in the table's (time) order.
+def stored_streams(regions: pd.DataFrame, anchors: pd.DataFrame, splits: dict, cell: tuple, participant: str,
+                   method: str = "bridge") -> tuple:
+    """The calibration participant's anchors and one test participant's, with a method's sigma,
+    from the stored regions (``results/regions.parquet``): nothing is recomputed.
 
     Parameters
     ----------
+    regions : pandas.DataFrame
+        :func:`egocp.study.experiments.adaptive_study`'s regions (calibration and test rows).
     anchors : pandas.DataFrame
-        The per-anchor table (:func:`egocp.study.anchors.anchor_table`).
-    dataset : dict of str to Participant
-        The loaded participants (for the kinematic features).
-    participant, predictor : str
-    k : int
-        Horizon (frames).
-
-    Returns
-    -------
-    dict of str to numpy.ndarray
-        ``score`` (N,) geodesic scores, ``feat`` (N, 20) causal kinematic features, ``vid`` (N,)
-        video ids, ``pred_c`` and ``true_c`` (N, 3) predicted and true camera centres of frame
-        i + k (scene units).
-    """
-    rows = anchors[(anchors.participant == participant) & (anchors.predictor == predictor) & (anchors.k == k)]
-    return {"score": rows.score_geodesic.to_numpy(), "feat": anchor_features(dataset, rows),
-            "vid": rows.video.to_numpy(), "pred_c": rows[["pred_cx", "pred_cy", "pred_cz"]].to_numpy(),
-            "true_c": rows[["true_cx", "true_cy", "true_cz"]].to_numpy()}
-
-
-def split_streams(anchors: pd.DataFrame, dataset: dict, bridge, splits: dict, cell: tuple, participant: str) -> tuple:
-    """The calibration participant's anchors and one test participant's, with the Bridge's sigma.
-
-    Parameters
-    ----------
-    anchors, dataset
-        As :func:`stream_arrays`.
-    bridge : egocp.difficulty.models.DifficultyRegressor
-        The Bridge (its ``sigma`` maps the kinematic features to score units).
+        The per-anchor table (the predicted and true centres of frame i + k).
     splits : dict of str to (str, sequence of str)
-        ``{split: (calibration participant, test participants)}``.
     cell : tuple of (str, str, int)
-        ``(split, predictor, k)``, e.g. :func:`focus_cell`.
+        ``(split, predictor, k)``.
     participant : str
         The stream's participant, one of the split's test participants.
+    method : str
+        Whose sigma (default the Bridge's).
 
     Returns
     -------
     tuple of dict
-        ``(calibration, stream)``: :func:`stream_arrays` plus ``sigma`` (N,), score units.
+        ``(calibration, stream)``, each ``score`` (N,) geodesic scores, ``sigma`` (N,) score
+        units, ``vid`` (N,), ``pred_c`` and ``true_c`` (N, 3) scene units, in time order.
 
     Raises
     ------
     ValueError
-        Where ``participant`` is not a test participant of ``split``.
+        Where ``participant`` is not a test participant of the split, or the regions hold no
+        rows of that cell.
     """
     split, predictor, k = cell
     cal, tests = splits[split]
     if participant not in tests:
         raise ValueError(f"stream_participant: {participant} is not a test participant of {split}")
+    keys = ["participant", "video", "anchor"]
+    cells = anchors[(anchors.predictor == predictor) & (anchors.k == int(k))].set_index(keys)
     out = []
-    for pid in (cal, participant):
-        arrays = stream_arrays(anchors, dataset, pid, predictor, k)
-        out.append({**arrays, "sigma": bridge.sigma(arrays["feat"])})
+    for role, pid in (("calibration", cal), ("test", participant)):
+        rows = regions[(regions.split == split) & (regions.predictor == predictor) & (regions.k == int(k))
+                       & (regions.score == "geodesic") & (regions.method == method) & (regions.role == role)
+                       & (regions.participant == pid)]
+        if rows.empty:
+            raise ValueError(f"regions: no {role} rows of {method} for {pid} in {split}, {predictor}, k={k}")
+        at = cells.loc[pd.MultiIndex.from_frame(rows[keys])]
+        out.append({"score": rows.score_geodesic.to_numpy(float), "sigma": rows.sigma.to_numpy(float),
+                    "vid": rows.video.to_numpy(), "pred_c": at[["pred_cx", "pred_cy", "pred_cz"]].to_numpy(),
+                    "true_c": at[["true_cx", "true_cy", "true_cz"]].to_numpy()})
     return tuple(out)
 
 
@@ -588,13 +629,13 @@ def online_stream(cal_scores, cal_sigma, scores, sigma, alpha: float, gamma: flo
                         int(min(window, T)), aci_error_bound(alpha, gamma, T))
 
 
-def tube_video(participant, videos, min_anchors: int = 50):
+def tube_video(paths: dict, videos, min_anchors: int = 50) -> str:
     """The video of a stream that travels furthest (walks as well as pauses).
 
     Parameters
     ----------
-    participant : egocp.data.Participant
-        The stream's participant (its videos' poses give the path lengths).
+    paths : dict of str to array_like, shape (N, 3)
+        Each video's camera centres in time order (scene units), e.g. :func:`video_paths`.
     videos : array_like of str, shape (T,)
         The video id of every anchor of the stream.
     min_anchors : int
@@ -603,16 +644,30 @@ def tube_video(participant, videos, min_anchors: int = 50):
 
     Returns
     -------
-    egocp.data.Video
+    str
+        The video id.
     """
-    by_id = {v.id: v for v in participant.videos}
     vids, counts = np.unique(np.asarray(videos), return_counts=True)
     eligible = [v for v, n in zip(vids, counts) if n >= min(min_anchors, counts.max())]
 
     def path_length(v):
-        return float(np.linalg.norm(np.diff(v.poses.c, axis=0), axis=1).sum())
+        return float(np.linalg.norm(np.diff(np.asarray(paths[v], float), axis=0), axis=1).sum())
 
-    return by_id[max(eligible, key=lambda v: path_length(by_id[v]))]
+    return str(max(eligible, key=path_length))
+
+
+def video_paths(anchors: pd.DataFrame, participant: str, predictor: str = "const-vel", k: int = 10) -> dict:
+    """Each video's true camera path from the per-anchor table: the centres of frame i + k of
+    the predictor's anchors (const-vel has one at every registered frame), in time order.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray, shape (N, 3)
+        Scene units.
+    """
+    rows = anchors[(anchors.participant == participant) & (anchors.predictor == predictor) & (anchors.k == k)]
+    return {str(v): g.sort_values("anchor")[["true_cx", "true_cy", "true_cz"]].to_numpy(float)
+            for v, g in rows.groupby("video", sort=False)}
 
 
 def tube_regions(cal_scores, cal_sigma, scores, sigma, alpha: float) -> tuple:
@@ -676,7 +731,7 @@ def rotation_extents(adaptive: pd.DataFrame) -> str:
 
 def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStream, *, data_label: str,
                   source: str, splits: dict, backends: dict, horizons, skipped, backbone: str, backbone_note,
-                  focus: tuple, unit: str, stream_participant: str, model_rows=()) -> list:
+                  focus: tuple, unit: str, stream_participant: str, training: pd.DataFrame | None = None) -> list:
     """The bullet points of the page's summary; the sentences about the leak, the Bridge's ranking
     and the training are chosen from the numbers.
 
@@ -706,8 +761,8 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
     unit : str
         The length unit of the radii.
     stream_participant : str
-    model_rows : list of ModelRow
-        The difficulty regressors (:func:`model_rows`); those whose early stopping never
+    training : pandas.DataFrame, optional
+        :func:`training_table` of the difficulty regressors; those whose early stopping never
         triggered (:func:`undertrained`) are named.
 
     Returns
@@ -747,7 +802,7 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
         lines.append(f"- The Bridge's sigma hardly ranks the test errors (rho = {rho['bridge']:.2f}): normalized CP "
                      "then moves coverage between sigma quartiles (the top quartile gains what the bottom one loses) "
                      "instead of repairing the frames that are actually hard.")
-    late = list(undertrained(model_rows))
+    late = list(undertrained(training)) if training is not None else []
     if late:
         lines.append("- Early stopping never triggered (validation loss still improving) for: "
                      f"{', '.join(late)} (see the training curves; `train_batch_size` sets the "

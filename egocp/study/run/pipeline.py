@@ -167,7 +167,7 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
 
 
 def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, scheduler,
-                    anchors: bool = False, meta: dict | None = None) -> dict:
+                    anchors: bool = False, meta: dict | None = None, keep: dict | None = None) -> dict:
     """Every predictor of the profile into the cache; returns what ran per predictor.
 
     With ``anchors``, the per-anchor table of every predictor that ran
@@ -179,6 +179,10 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     <cause>: fraction}`` of :func:`egocp.predictors.fallback_table`, causes that never occur
     left out), ``accuracy`` (records of :func:`egocp.study.world.predictor_accuracy` per k) and
     ``seconds``; or ``error`` and ``seconds`` for one that could not run.
+
+    ``keep``, where given, receives the predictions themselves (``{name: {(video, k):
+    Prediction}}``) and, with ``anchors``, the anchor table under ``"__anchors__"``: what the
+    adaptive stage (:func:`egocp.study.run.adaptive.build_adaptive`) computes from.
     """
     from egocp.predictors import FALLBACK_CAUSES, fallback_counts, fallback_table, predict_dataset
     from egocp.study.world import predictor_accuracy
@@ -209,10 +213,15 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
              f"{out[name]['seconds']:.0f} s")
         if anchors:
             tables.append(anchor_table(dataset, {name: preds}, ks=profile.horizons, meta=meta))
-            ran[name] = preds
+        ran[name] = preds
     if anchors and tables:
-        path = write_anchor_table(pd.concat(tables, ignore_index=True), layout.anchors, ran)
-        _log(f"  per-anchor table: {sum(len(t) for t in tables)} rows -> {path}")
+        table = pd.concat(tables, ignore_index=True)
+        path = write_anchor_table(table, layout.anchors, ran)
+        _log(f"  per-anchor table: {len(table)} rows -> {path}")
+        if keep is not None:
+            keep["__anchors__"] = table
+    if keep is not None:
+        keep.update(ran)
     return out
 
 

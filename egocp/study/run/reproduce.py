@@ -8,10 +8,14 @@ Stages (each reuses what an earlier, possibly interrupted, run finished):
    ``data/synthetic/<profile>``) or the user's EPIC-Fields root;
 3. predictions: every predictor of the profile over every video and horizon, in parallel
    (local processes or a Dask cluster), into the prediction cache;
-4. notebooks: ``00_data``, ``01_gap``, one ``01_gap`` page per participant, ``02``, ``03``
+4. adaptive: the difficulty models, every adaptive method's region of every frame
+   (``results/regions.parquet``) and the tables over them
+   (:func:`egocp.study.run.adaptive.build_adaptive`), beside the per-anchor table;
+5. notebooks: ``00_data``, ``01_gap``, one ``01_gap`` page per participant, ``02``, ``03``
    and last the ``index`` page, executed by papermill (a notebook whose source and
-   parameters are unchanged since its last successful run is not run again);
-5. the Quarto site, where ``quarto`` is on PATH.
+   parameters are unchanged since its last successful run is not run again); ``03`` reads
+   the adaptive stage's files;
+6. the Quarto site, where ``quarto`` is on PATH.
 
 ``results/run.json`` records what ran: profile, data, backends, versions and wall times.
 The stages themselves live in :mod:`egocp.study.run.pipeline` (shared with the notebooks), the papermill
@@ -37,7 +41,8 @@ from egocp._io import atomic_write, atomic_write_text
 from egocp.study.run.pipeline import (Layout, check_project, ensure_lightglue, prepare_data, resolve_backbone, run_predictions,
                        world_report)
 from egocp.study.run.profiles import Profile, get_profile
-from egocp.study.run.runner import NotebookRun, declared, execute
+from egocp.study.run.adaptive import AdaptiveSettings
+from egocp.study.run.runner import NotebookRun, declared, execute, library_fingerprint
 from egocp.study.run.site import render_site, site_config_for_runs
 
 __all__ = ["NotebookRun", "Layout", "reproduce_study"]
@@ -89,7 +94,7 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
                          "figures_dir": str(layout.figures), "manifest": str(layout.manifest),
                          **({"reported_csv": common["reported_csv"]} if "reported_csv" in common else {})},
                         always=True)
-    return [first, pages + rest, [index]], skipped
+    return [first, rest + pages, [index]], skipped   # the longest first: two run at a time
 
 
 def data_digest(root: Path) -> str:
@@ -102,12 +107,17 @@ def data_digest(root: Path) -> str:
     return h.hexdigest()
 
 
-def run_context(root: Path, predictors: dict, reported: Path) -> dict:
+def run_context(root: Path, predictors: dict, reported: Path, adaptive: Path | None = None) -> dict:
     """What every notebook's results depend on beyond its parameters (``reported``: the
-    paper's reported-numbers CSV)."""
+    paper's reported-numbers CSV; ``adaptive``: the adaptive stage's record, which changes
+    whenever that stage recomputed)."""
+
+    def digest(path):
+        return hashlib.sha256(path.read_bytes()).hexdigest() if path is not None and path.is_file() else None
+
     return {"data": data_digest(root),
             "predictors": {n: p.get("backend") or f"skipped: {p.get('error')}" for n, p in predictors.items()},
-            "reported": hashlib.sha256(reported.read_bytes()).hexdigest() if reported.is_file() else None}
+            "reported": digest(reported), "adaptive": digest(adaptive)}
 
 
 def versions() -> dict:
@@ -184,7 +194,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     dinov2 = str(Path(dinov2).expanduser().resolve()) if dinov2 else None   # the notebooks run in notebooks/
     manifest["backbone"] = resolve_backbone(backbone, dinov2)
     stages["models"] = time.perf_counter() - t0
-    _log(f"[1/5] models: LightGlue weights {'present' if manifest.get('lightglue_weights', {}).get('available') else 'absent'}, "
+    _log(f"[1/6] models: LightGlue weights {'present' if manifest.get('lightglue_weights', {}).get('available') else 'absent'}, "
          f"Stage-1 backbone {manifest['backbone']['backbone']} ({manifest['backbone']['note']})")
 
     t0 = time.perf_counter()
@@ -193,36 +203,47 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     manifest["data"] = {"kind": "synthetic" if data == "synthetic" else "EPIC-Fields", "root": str(root),
                         "participants": {pid: p.n_frames for pid, p in dataset.items()},
                         "videos": sum(len(p.videos) for p in dataset.values())}
-    _log(f"[2/5] data: {manifest['data']['kind']} under {root}: {len(dataset)} participants, "
+    _log(f"[2/6] data: {manifest['data']['kind']} under {root}: {len(dataset)} participants, "
          f"{sum(manifest['data']['participants'].values())} registered frames")
 
     t0 = time.perf_counter()
-    _log(f"[3/5] predictions ({', '.join(prof.predictors)}; k = {', '.join(map(str, prof.horizons))}), "
+    _log(f"[3/6] predictions ({', '.join(prof.predictors)}; k = {', '.join(map(str, prof.horizons))}), "
          f"cached under {layout.cache}")
     meta = None
     if data == "synthetic":
         from egocp.data.synthetic import read_metadata
 
         meta = read_metadata(root)
-    manifest["predictors"] = run_predictions(dataset, prof, layout, workers, scheduler, anchors=True, meta=meta)
+    ran: dict = {}
+    manifest["predictors"] = run_predictions(dataset, prof, layout, workers, scheduler, anchors=True, meta=meta,
+                                             keep=ran)
     manifest["anchors"] = str(layout.anchors)
     stages["predictions"] = time.perf_counter() - t0
     if data == "synthetic":
         manifest["world"] = world_report(root, dataset, manifest["predictors"])
     _real_resplits(manifest, layout, real_data, alpha, resplits, seed)
 
+    t0 = time.perf_counter()
+    settings = AdaptiveSettings(alpha=alpha, horizons=prof.horizons, backbone=manifest["backbone"]["backbone"],
+                                dinov2=dinov2, stage1_stride=prof.stage1_stride,
+                                stage1_eval_stride=prof.stage1_eval_stride)
+    manifest["adaptive"] = _adaptive_stage(layout, settings, dataset, ran, root, meta, manifest["predictors"])
+    stages["adaptive"] = time.perf_counter() - t0
+    del ran
+
     failed = []
     if notebooks:
         t0 = time.perf_counter()
         waves, skipped = notebook_runs(layout, prof, data, root, dataset, seed, alpha, workers,
                                        manifest["backbone"]["backbone"], dinov2,
-                                       run_context(root, manifest["predictors"], layout.reported_csv), real_data=real_data)
+                                       run_context(root, manifest["predictors"], layout.reported_csv,
+                                                   layout.results / "adaptive.json"), real_data=real_data)
         manifest["skipped_sections"] = skipped
         for name, why in skipped.items():
             _log(f"  {name} skipped: {why}")
         manifest["site_config"] = _site_config_for(layout, waves)
         total = sum(len(w) for w in waves)
-        bar = tqdm(total=total, desc="[4/5] notebooks", unit="notebook")
+        bar = tqdm(total=total, desc="[5/6] notebooks", unit="notebook")
         runs_done = []
         parallel = max(1, min(2, os.cpu_count() or 1))
         for i, wave in enumerate(waves):
@@ -245,7 +266,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
         stages["notebooks"] = time.perf_counter() - t0
         manifest["notebooks"] = _notebook_records(runs_done, layout)
     else:
-        _log("[4/5] notebooks skipped (--skip-notebooks)")
+        _log("[5/6] notebooks skipped (--skip-notebooks)")
 
     if not site:
         site_state = {"rendered": False, "message": "site not rendered (--no-site); `make site` renders it"}
@@ -254,13 +275,36 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     else:
         site_state = render_site(layout.output, layout.executed)
     manifest["site"] = site_state
-    _log(f"[5/5] {site_state['message']}")
+    _log(f"[6/6] {site_state['message']}")
     manifest["wall_seconds"] = time.time() - t_start
     manifest["finished"] = time.strftime("%Y-%m-%d %H:%M:%S")
     manifest["runs"] = _run_history(layout, manifest)
     atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
     _summary(layout, manifest, failed)
     return 1 if failed else 0
+
+
+def _adaptive_stage(layout: Layout, settings, dataset: dict, ran: dict, root: Path, meta, predictors: dict) -> dict:
+    """Difficulty models, every method's regions and the adaptive tables, stored under
+    ``results/`` (:func:`egocp.study.run.adaptive.build_adaptive`); reused where the stored ones
+    were made with the same settings, per-anchor table and library."""
+    from egocp.study.run.adaptive import build_adaptive, load_adaptive
+
+    anchors = ran.pop("__anchors__", None)
+    missing = [p for p in settings.participants() if p not in dataset]
+    if missing or anchors is None or not ran:
+        why = (f"the data lack participant(s) {missing} of its splits" if missing else "no predictor ran")
+        _log(f"[4/6] adaptive stage skipped: {why}")
+        return {"skipped": why}
+    stored = load_adaptive(layout.results, settings)
+    if stored is not None and stored.record.get("library") == library_fingerprint():
+        _log(f"[4/6] adaptive stage: reused {layout.results / 'adaptive.json'}")
+        return {"reused": True, "seconds": stored.record["seconds"]}
+    skipped = {n: p["error"] for n, p in predictors.items() if "error" in p}
+    _log("[4/6] adaptive stage: difficulty models, every method's regions, Table 3")
+    record = build_adaptive(dataset, ran, anchors, settings, layout.results, layout.cache, root=root, meta=meta,
+                            skipped=skipped, log=_log, extra={"library": library_fingerprint()})
+    return {"reused": False, "seconds": record["seconds"]}
 
 
 def _site_config_for(layout: Layout, waves: list) -> dict:

@@ -1,0 +1,310 @@
+"""The adaptive stage of the study: difficulty models, every method's regions, Table 3 and the
+checks over them, computed once and stored beside the spine.
+
+``egocp reproduce`` runs :func:`build_adaptive` after the predictions; notebook 03 reads what
+it wrote (:func:`load_adaptive`) and rebuilds it (:func:`adaptive_results`) only where the
+stored files are missing or were made with other settings. Nothing else trains a model or
+embeds an image.
+
+Files (under ``results/``):
+
+==================================  ===========================================================
+``regions.parquet``                 every method's region of every test frame and the sigma of
+                                    every calibration frame it used, for both scores
+``adaptive.csv``                    Table 3 (geodesic score), a group-by over the regions
+``adaptive_balanced.csv``           Table 3 with the balanced score (const-vel)
+``stage1_quality.csv``              Stage 1 per backbone on held-out participants
+``adaptive_transfer.csv``           the transfer targets per split and horizon
+``adaptive_training.csv``           the difficulty regressors (rows, epochs, losses)
+``adaptive_training_history.csv``   their per-epoch losses
+``adaptive.json``                   the settings, the backbone, the training facts, seconds
+==================================  ===========================================================
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from egocp._io import atomic_write_text
+
+__all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "build_adaptive", "load_adaptive",
+           "adaptive_results"]
+
+#: What :func:`build_adaptive` writes under ``results/``, by the name :class:`AdaptiveResults` gives it.
+ADAPTIVE_FILES = {"regions": "regions.parquet", "table": "adaptive.csv", "balanced": "adaptive_balanced.csv",
+                  "quality": "stage1_quality.csv", "transfer": "adaptive_transfer.csv",
+                  "training": "adaptive_training.csv", "history": "adaptive_training_history.csv"}
+RECORD = "adaptive.json"
+
+
+@dataclass(frozen=True)
+class AdaptiveSettings:
+    """What the adaptive stage's numbers depend on beyond the data and the predictions.
+
+    Attributes
+    ----------
+    alpha : float
+        Target miscoverage.
+    horizons : tuple of int
+        k in frames.
+    backbone : str
+        Stage 1's backbone choice (``"auto"``, ``"disk"``, ``"image-stats"``, a DINOv2 name).
+    dinov2 : str or None
+        A local DINOv2 folder.
+    stage1_stride, stage1_eval_stride : int
+        Every n-th source anchor trains Stage 1 and the Bridge; the ``stage1`` row embeds the
+        anchors at every n-th frame number.
+    train_batch_size : int or None
+        Mini-batch size of the difficulty models (None: the library's).
+    source : str
+        The participant the difficulty models learn from.
+    pooled_sources : tuple of str or None
+        More training participants for ``pooled``/``quantile``/``weighted`` (None: the
+        study's participants that no split uses).
+    own_sigma : bool
+        The visual predictors' sigma models learn from their own scores.
+    splits : dict
+        ``{split: (calibration participant, test participants)}``; default the study's.
+    """
+
+    alpha: float = 0.1
+    horizons: tuple = (10, 20, 30)
+    backbone: str = "auto"
+    dinov2: str | None = None
+    stage1_stride: int = 4
+    stage1_eval_stride: int = 8
+    train_batch_size: int | None = None
+    source: str = "P01"
+    pooled_sources: tuple | None = None
+    own_sigma: bool = True
+    splits: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        from egocp.study.experiments import ADAPTIVE_SPLITS
+
+        object.__setattr__(self, "horizons", tuple(int(k) for k in self.horizons))
+        if self.pooled_sources is not None:
+            object.__setattr__(self, "pooled_sources", tuple(self.pooled_sources))
+        splits = self.splits or ADAPTIVE_SPLITS
+        object.__setattr__(self, "splits", {s: (c, tuple(t)) for s, (c, t) in splits.items()})
+
+    def to_json(self) -> dict:
+        out = asdict(self)
+        out["horizons"] = list(self.horizons)
+        out["splits"] = {s: [c, list(t)] for s, (c, t) in self.splits.items()}
+        out["pooled_sources"] = None if self.pooled_sources is None else list(self.pooled_sources)
+        return out
+
+    def participants(self) -> list:
+        """The source and every participant of a split, in order."""
+        return list(dict.fromkeys([self.source] + [p for c, t in self.splits.values() for p in (c, *t)]))
+
+
+@dataclass
+class AdaptiveResults:
+    """What the adaptive stage stored, read back (:func:`load_adaptive`).
+
+    Attributes
+    ----------
+    table, balanced : pandas.DataFrame
+        Table 3 with the geodesic and with the balanced score.
+    regions : pandas.DataFrame
+        The per-frame regions (:func:`egocp.study.experiments.adaptive_study`).
+    quality, transfer, training, history : pandas.DataFrame
+        Stage 1 per backbone, the transfer checks, the regressors and their losses.
+    record : dict
+        ``settings``, ``data`` (``root, synthetic, label, unit_mm, unit, frames_of``),
+        ``backends`` and ``labels`` per predictor, ``skipped`` predictors, ``backbone,
+        backbone_note, no_weights, pooled, training`` (facts), ``sigma_from``, ``seconds`` (per
+        step), ``anchors_digest``.
+    """
+
+    table: pd.DataFrame
+    balanced: pd.DataFrame
+    regions: pd.DataFrame
+    quality: pd.DataFrame
+    transfer: pd.DataFrame
+    training: pd.DataFrame
+    history: pd.DataFrame
+    record: dict
+
+
+def _digest(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, settings: AdaptiveSettings,
+                   results: Path, cache: Path | None = None, *, root=None, meta: dict | None = None,
+                   skipped: dict | None = None, log=print, extra: dict | None = None) -> dict:
+    """Train the difficulty models, compute every method's regions and the tables over them,
+    and write them under ``results`` (see the module docstring).
+
+    Parameters
+    ----------
+    dataset : dict of str to Participant
+        At least the source, the splits' participants and the pooled ones.
+    predictions : dict of str to dict
+        ``{predictor: {(video, k): Prediction}}``.
+    anchors : pandas.DataFrame
+        Their per-anchor table (``results/anchors.parquet``).
+    settings : AdaptiveSettings
+    results : Path
+        The results folder.
+    cache : Path, optional
+        The cache folder (embeddings under ``cache/embeddings``).
+    root : path-like, optional
+        Where the data was loaded from (for the page's data label).
+    meta : dict, optional
+        The synthetic set's metadata (None for EPIC-Fields data): the length unit.
+    skipped : dict of str to str, optional
+        Predictors that could not run, with why (said in the caption).
+    extra : dict, optional
+        More entries for the record (``egocp reproduce``: the library's fingerprint).
+    log : callable
+        Progress messages.
+
+    Returns
+    -------
+    dict
+        The record written to ``results/adaptive.json``.
+    """
+    from egocp.difficulty import fit_models_by_predictor
+    from egocp.study.backbone_quality import fit_other_backbones, stage1_quality
+    from egocp.study.experiments import adaptive_study
+    from egocp.study.notebook import make_backbone
+    from egocp.study.pages import adaptive_summary as summary
+    from egocp.study.report.writers import write_csv, write_parquet
+    from egocp.study.run.site import PAPER_PARTICIPANTS
+    from egocp.study.transfer import transfer_checks
+
+    results = Path(results)
+    results.mkdir(parents=True, exist_ok=True)
+    s = settings
+    wanted = s.participants()
+    missing = [p for p in wanted if p not in dataset]
+    if missing:
+        raise ValueError(f"adaptive stage: the data lack participant(s) {missing} of its splits")
+    pooled = [p for p in (s.pooled_sources or PAPER_PARTICIPANTS) if p in dataset and p not in wanted]
+    embeddings = None if cache is None else Path(cache) / "embeddings"
+    seconds = {}
+
+    t0 = time.perf_counter()
+    bb, backbone_note = make_backbone(s.backbone, dinov2=s.dinov2, cache_dir=embeddings)
+    configs = summary.training_configs(s.train_batch_size)
+    models = fit_models_by_predictor(dataset[s.source], bb, predictions, s.own_sigma, k=10,
+                                     stage1_stride=s.stage1_stride, pooled_sources=[dataset[p] for p in pooled],
+                                     quantile_level=1 - s.alpha, **configs)
+    seconds["models"] = time.perf_counter() - t0
+    shown = models.get("const-vel", next(iter(models.values())))   # the paper's: const-vel's scores
+    rows = summary.model_rows(shown, bb.name)
+    facts = summary.training_facts(shown, configs, seconds["models"])
+    log(f"  difficulty models: {len(models)} set(s) trained on {s.source} in {seconds['models']:.0f} s "
+        f"(Stage 1 backbone {bb.name})")
+
+    t0 = time.perf_counter()
+    fitted, no_weights = fit_other_backbones(dataset[s.source], {bb.name: (shown, bb)}, k=10,
+                                             stage1_stride=s.stage1_stride, cache_dir=embeddings, **configs)
+    tests = sorted({p for c, t in s.splits.values() for p in (c, *t)})
+    quality = stage1_quality(dataset, anchors, fitted, tests, stride=s.stage1_eval_stride)
+    seconds["stage1_quality"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    table, regions = adaptive_study(dataset, predictions, models, backbone=bb, splits=s.splits, ks=s.horizons,
+                                    alpha=s.alpha, stage1_stride=s.stage1_eval_stride, progress=False,
+                                    anchors=anchors)
+    if "const-vel" in predictions:   # the rotation-weighted score on the paper's Table 3 predictor
+        balanced, regions_b = adaptive_study(dataset, {"const-vel": predictions["const-vel"]}, models, backbone=bb,
+                                             splits=s.splits, ks=s.horizons, alpha=s.alpha,
+                                             stage1_stride=s.stage1_eval_stride, progress=False, anchors=anchors,
+                                             scores=("balanced",))
+    else:
+        balanced, regions_b = table.iloc[:0], regions.iloc[:0]
+    seconds["regions"] = time.perf_counter() - t0
+    log(f"  adaptive regions: {len(table) + len(balanced)} evaluations, "
+        f"{len(regions) + len(regions_b)} region rows in {seconds['regions']:.0f} s")
+
+    t0 = time.perf_counter()
+    transfer = (transfer_checks(dataset, predictions, models, s.splits, list(s.horizons), anchors=anchors,
+                                alpha=s.alpha) if "const-vel" in predictions else pd.DataFrame())
+    seconds["transfer"] = time.perf_counter() - t0
+
+    files = ADAPTIVE_FILES
+    write_parquet([regions, regions_b], results / files["regions"])
+    for name, frame in (("table", table), ("balanced", balanced), ("quality", quality), ("transfer", transfer),
+                        ("training", summary.training_table(rows)), ("history", summary.training_history(rows))):
+        write_csv(frame, results / files[name])
+    from egocp.study.report.writers import predictor_label
+
+    label, unit_mm, unit = summary.data_description(meta, root)
+    backends = {n: sorted({p.backend for p in preds.values()}) for n, preds in predictions.items()}
+    record = {"settings": s.to_json(),
+              "data": {"root": str(root), "synthetic": meta is not None, "label": label, "unit_mm": unit_mm,
+                       "unit": unit, "frames_of": {p: int(dataset[p].n_frames) for p in wanted}},
+              "backends": {n: ", ".join(b) for n, b in backends.items()},
+              "labels": {n: predictor_label(n, set(b)) for n, b in backends.items()},
+              "skipped": dict(skipped or {}), "backbone": bb.name, "backbone_note": backbone_note,
+              "no_weights": dict(no_weights), "pooled": pooled, "training": facts,
+              "sigma_from": {name: getattr(m, "predictor", "const-vel") for name, m in models.items()},
+              "seconds": seconds, "anchors_digest": _digest(results / "anchors.parquet"), **(extra or {})}
+    atomic_write_text(results / RECORD, json.dumps(record, indent=1, default=str))
+    return record
+
+
+def load_adaptive(results: Path, settings: AdaptiveSettings | None = None) -> AdaptiveResults | None:
+    """The stored adaptive stage, or ``None`` where a file is missing, or where ``settings``
+    (when given) differ from those it was made with, or the per-anchor table changed since."""
+    results = Path(results)
+    try:
+        record = json.loads((results / RECORD).read_text())
+    except (OSError, ValueError):
+        return None
+    if settings is not None and record.get("settings") != json.loads(json.dumps(settings.to_json())):
+        return None
+    if record.get("anchors_digest") != _digest(results / "anchors.parquet"):
+        return None
+    if not all((results / f).is_file() for f in ADAPTIVE_FILES.values()):
+        return None
+    frames = {name: (pd.read_parquet(results / f) if f.endswith(".parquet") else _read_csv(results / f))
+              for name, f in ADAPTIVE_FILES.items()}
+    return AdaptiveResults(record=record, **frames)
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path)
+    except pd.errors.EmptyDataError:   # a table with no rows (no const-vel: no transfer checks)
+        return pd.DataFrame()
+
+
+def adaptive_results(results: Path, settings: AdaptiveSettings, rebuild=None, log=print) -> AdaptiveResults:
+    """The stored adaptive stage made with ``settings``; where there is none, ``rebuild()`` is
+    called (it returns ``(dataset, predictions, anchors, cache)``: the study's data stage) and
+    :func:`build_adaptive` writes it first.
+
+    Raises
+    ------
+    FileNotFoundError
+        Where nothing matching is stored and no ``rebuild`` is given.
+    """
+    stored = load_adaptive(results, settings)
+    if stored is not None:
+        return stored
+    if rebuild is None:
+        raise FileNotFoundError(f"{results}: no adaptive results made with these settings "
+                                "(run egocp reproduce, or pass rebuild)")
+    log(f"no stored adaptive results in {results} for these settings: computing them")
+    dataset, predictions, anchors, cache = rebuild()
+    build_adaptive(dataset, predictions, anchors, settings, results, cache, log=log)
+    out = load_adaptive(results, settings)
+    if out is None:   # pragma: no cover - build_adaptive wrote every file
+        raise RuntimeError(f"{results}: the adaptive results just written cannot be read back")
+    return out
