@@ -261,10 +261,28 @@ def test_table3_caption_names_the_setting():
     cap = summary.table3_caption(0.1, "the synthetic kitchens", 600, {"P06": 590, "P07": 598}, "P01",
                                  "image-stats", {"Const-vel": "const-vel"}, 8, ["lightglue"])
     assert cap.startswith(r"Adaptive CP across participants ($\alpha=0.1$) on the synthetic kitchens, 600 frames")
-    assert "(590--598 registered)" in cap and "every 8th anchor" in cap and "Const-vel = const-vel" in cap
+    assert "(590--598 registered)" in cap and "every 8th frame" in cap and "Const-vel = const-vel" in cap
     assert "upper bound" in cap and "ablation" in cap and cap.endswith("Skipped predictors: lightglue.")
-    epic = summary.table3_caption(0.1, "EPIC", "all", None, "P01", "DINOv2", {}, 8)
+    assert "trained on P01 only" in cap                              # no pooled participants
+    epic = summary.table3_caption(0.1, "EPIC", "all", None, "P01", "DINOv2", {}, 8, pooled=["P02", "P03"])
     assert "all frames per participant. Difficulty" in epic and "Skipped" not in epic
+    # the pooled, quantile and weighted rows learnt from more than the source: the caption says so
+    assert "only" not in epic and "(pooled, quantile and weighted: P01 and P02, P03)" in epic
+
+
+def test_the_captioner_and_the_note_read_the_stored_stage():
+    stored = SimpleNamespace(
+        data={"label": "the synthetic kitchens", "synthetic": True, "frames_of": {"P06": 590, "P07": 598},
+              "root": "/d", "unit": "scene units of 0.5 mm"},
+        labels={"monodepth2": "MonoDepth2 (simulated depth)"}, backends={"monodepth2": "simulated", "const-vel": "cv"},
+        skipped={"lightglue": "no weights"}, record={"pooled": ["P02"], "seconds": {"models": 12.4, "regions": 3.0}},
+        regions=pd.DataFrame({"x": range(7)}))
+    cap = summary.table3_captioner(stored, 0.1, 600, "P01", "DISK", 8)(["monodepth2", "const-vel"])
+    assert "MonoDepth2 (simulated depth) = simulated; const-vel = cv" in cap and "(590--598 registered)" in cap
+    assert "P01 and P02" in cap and cap.endswith("Skipped predictors: lightglue.")
+    note = summary.stored_note(stored).splitlines()
+    assert note[0] == "2 participant(s) from /d; registered frames: P06 590, P07 598"
+    assert note[-1] == "stored adaptive stage: 7 region rows; computed in models 12 s, regions 3 s"
 
 
 def test_sigma_ranks_is_one_for_the_oracle():

@@ -1,7 +1,6 @@
 """The figures, tables and sentences of pages 01 and 02 (egocp.study.pages.gap, egocp.study.pages.scores),
 drawn from small hand-made tables."""
 
-from types import SimpleNamespace
 
 import matplotlib
 
@@ -265,8 +264,8 @@ def test_anatomy_summary_aggregates_over_participants(anatomy):
 
 
 def test_with_split_and_backend_names_the_split_and_the_backends(geo):
-    preds = {name: {("v1", k): SimpleNamespace(backend=f"{name}-{k}") for k in (10, 20)} for name in NAMES}
-    out = S.with_split_and_backend(geo, preds, "P06", ["P07", "P08"])
+    anchors = pd.DataFrame([{"predictor": name, "k": k, "backend": f"{name}-{k}"} for name in NAMES for k in (10, 20)])
+    out = S.with_split_and_backend(geo, anchors, "P06", ["P07", "P08"])
     assert list(out.columns[:3]) == ["split", "predictor", "backend"] and "backend" not in geo
     assert set(out.split) == {"cal=P06 test=P07+P08"}
     assert out.backend.iloc[0] == "const-vel-10" and out.backend.iloc[-1] == "monodepth2-20"

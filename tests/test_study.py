@@ -54,3 +54,78 @@ def test_a_predictor_that_cannot_be_built_is_skipped_and_reported(small, tmp_pat
     assert overview.anchors.iloc[0] == n07 and (overview.fallback == 0).all()
     with pytest.raises(RuntimeError, match="no predictor could run"):
         run_predictors(dataset, ["no-such-predictor"], None, [10], cache_dir=None, workers=1)
+
+
+# --- the pages read the stored spine ------------------------------------------------------
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+#: What only the stages compute: a notebook that calls one of these predicts, trains or embeds.
+COMPUTES = ("run_predictors", "predict_dataset", "get_predictor", "study_anchors", "anchor_table(", "study_inputs",
+            "fit_models_by_predictor", "fit_difficulty_models", "fit_other_backbones", "make_backbone",
+            "adaptive_study", "adaptive_regions", "transfer_checks", "stage1_quality", "import torch")
+
+
+def _code(path: Path) -> str:
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    return "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+
+
+@pytest.mark.parametrize("name", ["00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index"])
+def test_no_notebook_predicts_trains_or_embeds_and_each_is_short(name):
+    code = _code(NOTEBOOKS / f"{name}.ipynb")
+    assert [c for c in COMPUTES if c in code] == []
+    if name != "00_data":            # the data page loads the poses it plots; the others only results/
+        assert "load_study_data" not in code
+    lines = [ln for ln in code.splitlines() if ln.strip() and not ln.strip().startswith(("#", "%"))]
+    assert len(lines) <= 120, f"{name}: {len(lines)} code lines"
+
+
+@pytest.fixture(scope="module")
+def spine(tmp_path_factory):
+    """A two-participant synthetic set with const-vel only, opened once without a stored run."""
+    from egocp.study.notebook import open_study
+
+    base = tmp_path_factory.mktemp("spine")
+    kw = dict(data="synthetic", synthetic_root=str(base / "synthetic"), participants=["P02", "P07"], frames=400,
+              profile="quick", predictors=["const-vel"], predictor_configs={"const-vel": {}}, horizons=[10],
+              cache_dir=str(base / "cache"), results_dir=str(base / "results"))
+    return kw, open_study("01_gap.ipynb", **kw)
+
+
+def test_a_page_without_a_stored_run_computes_the_spine_once_and_stores_it(spine):
+    kw, page = spine
+    assert page.anchors_source.startswith("computed") and "absent" in page.anchors_source
+    assert (Path(kw["results_dir"]) / "anchors.parquet").is_file()
+    assert page.participants == ["P02", "P07"] and page.predictors == ["const-vel"]
+    assert page.synthetic and page.unit_mm == 0.5 and page.score_unit == "scene units of 0.5 mm"
+    assert page.length == (0.5e-3, "m") and page.labels == {"const-vel": "Const-vel"}
+    assert set(page.anchors.k) == {10} and page.describe().splitlines()[1].startswith("per-anchor table: ")
+
+
+def test_a_page_reads_the_stored_spine_where_a_run_describes_it(spine, monkeypatch):
+    import json
+
+    from egocp.study import notebook
+
+    kw, first = spine
+    results = Path(kw["results_dir"])
+    (results / "run.json").write_text(json.dumps({"profile": "quick", "data": {"root": kw["synthetic_root"]},
+                                                  "predictors": {"const-vel": {"backend": "const-vel"}}}))
+
+    def no_predictions(*args, **kwargs):
+        raise AssertionError("the page predicted although the stored table holds what it shows")
+
+    monkeypatch.setattr(notebook, "study_inputs", no_predictions)
+    again = notebook.open_study("01_gap.ipynb", **kw)
+    assert again.anchors_source == f"read from {results / 'anchors.parquet'}"
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(again.anchors, first.anchors)
+    one = notebook.open_study("01_gap.ipynb", **{**kw, "participants": ["P07"]})
+    assert one.participants == ["P07"] and set(one.anchors.participant) == {"P07"}
+    # another profile's run, or a horizon the table lacks: computed, not passed off as this one's
+    monkeypatch.undo()
+    other = notebook.open_study("01_gap.ipynb", **{**kw, "horizons": [10, 20]})
+    assert other.anchors_source.startswith("computed") and "no horizons [20]" in other.anchors_source

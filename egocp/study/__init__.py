@@ -12,5 +12,13 @@ Needs ``pip install 'egocp[study]'``. Imports point down the layers:
 - the report, :mod:`egocp.study.report`: CSV and LaTeX writers, ``numbers.tex``;
 - the run, :mod:`egocp.study.run`: profiles, the pipeline of stages, the papermill runner,
   the site and :func:`egocp.study.run.reproduce.reproduce_study` (``egocp reproduce``);
-  :mod:`egocp.study.notebook` is what every notebook calls to set itself up.
+  :mod:`egocp.study.notebook` is what every notebook calls to set itself up, and
+  :mod:`egocp.study.run.adaptive` the adaptive stage (models, every method's regions,
+  Table 3) that ``egocp reproduce`` stores and notebook 03 reads.
 """
+
+import warnings as _warnings
+
+# The study runs in papermill kernels, which lack ipywidgets: tqdm's notebook bars then fall
+# back to plain ones with this warning on stderr, where it would sit on every executed page.
+_warnings.filterwarnings("ignore", message="IProgress not found")

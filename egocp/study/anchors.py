@@ -22,7 +22,8 @@ from egocp.geometry import SCORE_KINDS, rotation_angle
 from egocp.geometry import score as score_fn
 
 __all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
-           "anchor_refs", "score_column", "score_values", "balanced_weight", "prediction_digest", "write_anchor_table", "read_anchor_table"]
+           "anchor_refs", "score_column", "score_values", "balanced_weight", "prediction_digest", "write_anchor_table", "read_anchor_table",
+           "fallback_overview"]
 
 #: The columns of :func:`anchor_table`, in order (``activity`` only where labels are known).
 ANCHOR_COLUMNS = ("participant", "video", "predictor", "backend", "k", "anchor", "order", "role",
@@ -382,3 +383,48 @@ def read_anchor_table(path, participants: dict, predictions: dict, ks=None, meta
     keep = (table["participant"].isin(list(participants)) & table["predictor"].isin(list(predictions))
             & (table["k"].isin(sorted(wanted_ks)) if wanted_ks is not None else True))
     return _in_table_order(table[keep], predictions, participants)
+
+
+def fallback_overview(anchors: pd.DataFrame, ks=None, by_participant: bool = False) -> pd.DataFrame:
+    """What ran, from the per-anchor table: one row per (predictor, k), or per (predictor,
+    participant, k), with the fallback rate in all and by cause.
+
+    Parameters
+    ----------
+    anchors : pandas.DataFrame
+        :func:`anchor_table` (``results/anchors.parquet``).
+    ks : iterable of int, optional
+        The horizons to show (default every one the table holds); one without anchors gets a
+        row of zeros.
+    by_participant : bool
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``predictor, backend, [participant,] k, anchors, fallback`` and one column per cause of
+        :data:`~egocp.predictors.FALLBACK_CAUSES`: fractions of ``anchors`` (the causes add up
+        to ``fallback``), as :func:`egocp.study.notebook.prediction_overview` gives them from
+        the predictions.
+    """
+    from egocp.predictors import FALLBACK_CAUSES
+
+    ks = sorted(int(k) for k in pd.unique(anchors["k"])) if ks is None else [int(k) for k in ks]
+    rows = anchors[anchors["k"].isin(ks)]
+    causes = pd.get_dummies(rows["fallback_cause"].where(rows["fallback"], "")).reindex(
+        columns=list(FALLBACK_CAUSES), fill_value=False).astype(np.int64)
+    counted = pd.concat([rows[["predictor", "participant", "k"]], causes], axis=1).assign(
+        anchors=1, fallback=rows["fallback"].to_numpy(np.int64))
+    keys = ["predictor", "participant", "k"] if by_participant else ["predictor", "k"]
+    rates = ["fallback", *FALLBACK_CAUSES]
+    table = counted.groupby(keys, sort=False)[["anchors", *rates]].sum()
+    names = [str(p) for p in pd.unique(anchors["predictor"])]
+    if not by_participant:   # every (predictor, k) asked for, with 0 anchors where none
+        table = table.reindex(pd.MultiIndex.from_product([names, ks], names=keys), fill_value=0)
+    table = table.reset_index()
+    backends = {n: ", ".join(sorted(set(g))) for n, g in anchors.groupby("predictor", sort=False)["backend"]}
+    table.insert(1, "backend", table["predictor"].map(backends))
+    table[rates] = table[rates].astype(float).div(table["anchors"].clip(lower=1), axis=0)
+    if by_participant:
+        table = table.sort_values(["predictor", "participant", "k"], key=lambda c: c.map(
+            {n: i for i, n in enumerate(names)}) if c.name == "predictor" else c, kind="stable")
+    return table.reset_index(drop=True)

@@ -94,13 +94,18 @@ def chronological_scores(participant, predictor, k: int, w_rot: float = 1.0,
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def motion_groups(participants: dict, k: int = 10, threshold: float = 50.0) -> pd.DataFrame:
+def motion_groups(participants, k: int = 10, threshold: float = 50.0,
+                  anchors: pd.DataFrame | None = None) -> pd.DataFrame:
     """The paper's motion-group rule: High if the median const-vel score (horizon ``k``)
     over the calibration half (first 50% of frames) exceeds ``threshold``.
 
     Parameters
     ----------
-    participants : dict of str to Participant
+    participants : dict of str to Participant, or iterable of str
+        The participants (their ids, where ``anchors`` holds their scores).
+    anchors : pandas.DataFrame, optional
+        The per-anchor table: the const-vel scores are read from it (its rows are in
+        chronological order) instead of being predicted again.
     k : int
         Horizon in frames (10 in the paper).
     threshold : float
@@ -112,8 +117,12 @@ def motion_groups(participants: dict, k: int = 10, threshold: float = 50.0) -> p
         One row per participant: ``participant, n_scores, median_calibration_score, group``.
     """
     rows = []
-    for pid, part in participants.items():
-        s = chronological_scores(part, "const-vel", k)
+    if anchors is not None:
+        cv = anchors[(anchors["predictor"] == "const-vel") & (anchors["k"] == int(k))]
+        by_pid = {pid: g["score_geodesic"].to_numpy(float) for pid, g in cv.groupby("participant", sort=False)}
+    for pid in participants:
+        s = by_pid.get(pid, np.zeros(0)) if anchors is not None else chronological_scores(participants[pid],
+                                                                                           "const-vel", k)
         med = float(np.median(s[: len(s) // 2])) if len(s) >= 2 else float("nan")
         rows.append({"participant": pid, "n_scores": len(s), "median_calibration_score": med,
                      "group": "High" if med > threshold else "Low"})
@@ -146,6 +155,22 @@ METHOD_LABELS = {
     "oracle": "normalized CP with sigma = the true score (an upper bound, not a method)",
     "leaky": "ABLATION: the kinematic model on features that see poses up to i+k (leaks the target)",
 }
+
+
+def _backends(predictions, anchors: pd.DataFrame) -> dict:
+    """``{(predictor, k): backend}`` from the predictions (the first one's at that k), or from
+    the anchor table's ``backend`` column where ``predictions`` holds names only."""
+    if isinstance(predictions, dict) and all(isinstance(p, dict) for p in predictions.values()):
+        return {(name, int(kk)): p.backend for name, preds in predictions.items()
+                for (vid, kk), p in reversed(list(preds.items()))}
+    return {(name, int(k)): ", ".join(sorted(set(g))) for (name, k), g in
+            anchors.groupby(["predictor", "k"], sort=False)["backend"]}
+
+
+def _names(values, anchors: pd.DataFrame, column: str) -> list:
+    """The keys of ``values`` (a dict or a list), or every value of the anchor table's column in
+    its order where ``values`` is None."""
+    return [str(v) for v in pd.unique(anchors[column])] if values is None else list(values)
 
 
 def _unusable(n_cal: int, n_test: int) -> str:
@@ -584,9 +609,13 @@ def summarise_regions(regions: pd.DataFrame, method: str | None = None) -> dict:
 _GAP_METRICS = ("threshold", "coverage", "q4_own", "q4_identity", "q4_displacement", "radius_trans")
 
 
-def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
+def gap_table(participants, predictions, ks=(10, 20, 30), alpha: float = 0.1,
               progress: bool = True, anchors: pd.DataFrame | None = None) -> pd.DataFrame:
     """Within-participant standard CP: one row per (participant, predictor, k).
+
+    ``participants`` and ``predictions`` may be names only (or ``None``: every one the table
+    holds) where ``anchors`` is given: the table then is a group-by over the stored spine,
+    the backends read from its ``backend`` column.
 
     Each participant's anchors in chronological order (videos in id order); the first half
     calibrates, the second half tests (DESIGN §5), with the test anchors within ``k`` frames
@@ -612,9 +641,11 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
     """
     from egocp.conformal import SplitCP, q4_identity, region_size, stratified_coverage
 
-    cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
+    anchors = anchor_table(participants, predictions, ks) if anchors is None else anchors
+    cells, backends = anchor_cells(anchors), _backends(predictions, anchors)
     rows = []
-    jobs = [(pid, name, int(k)) for pid in participants for name in predictions for k in ks]
+    names = _names(predictions, anchors, "predictor")
+    jobs = [(pid, name, int(k)) for pid in _names(participants, anchors, "participant") for name in names for k in ks]
     for pid, name, k in tqdm(jobs, desc="gap table", disable=not progress):
         cell = anchor_cell(cells, pid, name, k)
         is_cal = (cell["role"] == "calibration").to_numpy()
@@ -624,7 +655,7 @@ def gap_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: flo
         fb = cell["fallback"].to_numpy(bool)
         n_fallback = int(fb.sum())
         cal, test = s[is_cal], s[is_test]
-        backend = next(p.backend for (vid, kk), p in predictions[name].items() if kk == k)
+        backend = backends.get((name, k))
         why = _unusable(len(cal), len(test))
         if why:
             rows.append(_nan_row(_GAP_METRICS, participant=pid, predictor=name, backend=backend, k=k,
@@ -789,7 +820,9 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
                            scores=GEO_SCORES) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Geodesic against chordal and raw-vector scores on a cross-participant split.
 
-    ``anchors``: the anchor table (:func:`anchor_table`) when the caller has it. ``scores``:
+    ``anchors``: the anchor table (:func:`anchor_table`) when the caller has it; then
+    ``participants`` and ``predictions`` may be names only (``predictions=None``: every
+    predictor it holds), and the table is a group-by over the stored spine. ``scores``:
     a subset of :data:`GEO_SCORES`; ``balanced`` is the geodesic score with the rotation
     weight fitted on the calibration participant's rows (:func:`egocp.study.anchors.balanced_weight`).
 
@@ -816,9 +849,10 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
     kinds = tuple(scores)
     if not set(kinds) <= set(GEO_SCORES) or "geodesic" not in kinds:
         raise ValueError(f"scores: expected 'geodesic' and others of {GEO_SCORES}, got {kinds}")
-    cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
+    anchors = anchor_table(participants, predictions, ks) if anchors is None else anchors
+    cells = anchor_cells(anchors)
     rows, qrows = [], []
-    jobs = [(name, int(k)) for name in predictions for k in ks]
+    jobs = [(name, int(k)) for name in _names(predictions, anchors, "predictor") for k in ks]
     for name, k in tqdm(jobs, desc="geodesic vs euclidean", disable=not progress):
         cal_rows = anchor_cell(cells, cal_pid, name, k)
         test_rows = anchor_cell(cells, list(test_pids), name, k)

@@ -34,7 +34,8 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
-           "run_predictors", "prediction_overview", "predictor_labels", "study_anchors", "study_inputs"]
+           "run_predictors", "prediction_overview", "predictor_labels", "study_anchors", "study_inputs", "StudyPage", "open_study",
+           "open_adaptive"]
 
 
 def as_list(value, cast=str):
@@ -508,3 +509,208 @@ def study_inputs(data: str, synthetic_root, participants, frames: int, seed: int
         write_anchor_table(anchors, stored, predictions)
     return {"dataset": dataset, "predictions": predictions, "anchors": anchors, "cache": cache, "root": root,
             "meta": meta, "skipped": failed}
+
+
+@dataclass
+class StudyPage:
+    """What a study page reads: the stored spine and the facts every caption needs.
+
+    Attributes
+    ----------
+    setup : NotebookSetup
+        Profile, folders and figure saving (its ``show``, ``written``, ``resolve``, ``results``,
+        ``tables``, ``figures``, ``horizons`` are also attributes of the page).
+    anchors : pandas.DataFrame
+        The per-anchor table (``results/anchors.parquet``) of the page's participants,
+        predictors and horizons.
+    anchors_source : str
+        ``"read from <path>"``, or ``"computed (...)"`` where the stored table did not hold
+        what the page asked for (then it was rebuilt and stored).
+    root : str
+        Where the data lives.
+    meta : dict or None
+        The synthetic set's metadata (None for EPIC-Fields data).
+    participants, predictors : list of str
+        Those the table holds, in its order.
+    labels, backends : dict of str to str
+        Per predictor: its label for figures (naming a stand-in backend) and its backends.
+    skipped : dict of str to str
+        Predictors asked for that did not run, with why.
+    """
+
+    setup: NotebookSetup
+    anchors: pd.DataFrame
+    anchors_source: str
+    root: str
+    meta: dict | None
+    participants: list
+    predictors: list
+    labels: dict
+    backends: dict
+    skipped: dict
+
+    def __getattr__(self, name):
+        if name in ("show", "written", "resolve", "results", "tables", "figures", "horizons", "cache", "profile"):
+            return getattr(self.setup, name)
+        raise AttributeError(name)
+
+    @property
+    def synthetic(self) -> bool:
+        return self.meta is not None
+
+    @property
+    def unit_mm(self) -> float | None:
+        """Millimetres per scene unit on the synthetic set (1 before generator 2.0); None on
+        EPIC-Fields, whose COLMAP units have no scale."""
+        return float(self.meta.get("score_unit_mm", 1.0)) if self.synthetic else None
+
+    @property
+    def score_unit(self) -> str:
+        """The unit of scores, centres and radii, as the captions name it."""
+        return f"scene units of {self.unit_mm:g} mm" if self.synthetic else "COLMAP units"
+
+    @property
+    def length(self) -> tuple:
+        """``(scale, unit)``: scene units times ``scale`` are ``unit`` (metres on the synthetic set)."""
+        return (self.unit_mm * 1e-3, "m") if self.synthetic else (1.0, "COLMAP units")
+
+    @property
+    def data_label(self) -> str:
+        return ("the synthetic egocentric kitchens (not EPIC-Fields)" if self.synthetic
+                else f"EPIC-Fields data from {self.root}")
+
+    def describe(self) -> str:
+        """Two lines: the data and the unit, then where the per-anchor table came from."""
+        return (f"{len(self.participants)} participant(s) from {self.root}: {', '.join(self.participants)}; lengths "
+                f"and scores in {self.score_unit}" + (" (score_unit_mm in the set's metadata)" if self.synthetic
+                                                      else "")
+                + f"\nper-anchor table: {len(self.anchors)} rows, {self.anchors_source}")
+
+
+def _stored_run(results) -> dict:
+    import json
+
+    try:
+        return json.loads((Path(results) / "run.json").read_text())
+    except (OSError, ValueError, TypeError):
+        return {}
+
+
+def _covers(table: pd.DataFrame, participants, predictors, horizons) -> str:
+    """Why the stored table cannot serve the page ('' where it can)."""
+    have = {c: set(map(str, pd.unique(table[c]))) for c in ("participant", "predictor")}
+    missing = {"participants": sorted(set(participants or []) - have["participant"]),
+               "predictors": sorted(set(predictors) - have["predictor"]),
+               "horizons": sorted(set(map(int, horizons)) - set(map(int, pd.unique(table["k"]))))}
+    return "; ".join(f"no {what} {vals}" for what, vals in missing.items() if vals)
+
+
+def open_study(notebook_name: str, *, data: str = "synthetic", synthetic_root=None, participants=None, frames=None,
+               seed: int = 0, profile: str = "default", predictors=None, predictor_configs=None, horizons=None,
+               cache_dir=None, results_dir=None, tables_dir=None, figures_dir=None, workers=None) -> StudyPage:
+    """A study page's set-up, data facts, units and labels in one call, from the stored spine.
+
+    The per-anchor table ``results/anchors.parquet`` and ``results/run.json`` that ``egocp
+    reproduce`` wrote are read; nothing is predicted. Only where they do not hold what the
+    page asks for (other participants, predictors, horizons, profile or data, or no run at
+    all) are the data and predictions loaded through the cache (:func:`study_inputs`, which
+    stores the table it computes).
+
+    Parameters
+    ----------
+    notebook_name : str
+        As :func:`setup`.
+    data, synthetic_root, participants, frames, seed, profile, predictors, predictor_configs, horizons
+        The page's parameters (``None``: the profile's; ``participants`` None: every one).
+    cache_dir, results_dir, tables_dir, figures_dir, workers
+        As :func:`setup` (relative to ``notebooks/``) and the prediction processes of a rebuild.
+
+    Returns
+    -------
+    StudyPage
+    """
+    from egocp.data.synthetic import METADATA_NAME, read_metadata
+    from egocp.study.report.writers import predictor_label
+
+    S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, cache_dir,
+              results_dir, tables_dir, figures_dir)
+    wanted = as_list(participants)
+    root = S.resolve(S.synthetic_root) if data == "synthetic" else S.resolve(data)
+    run = _stored_run(S.results) if S.results is not None else {}
+    stored = None if S.results is None else S.results / "anchors.parquet"
+    skipped = {n: p["error"] for n, p in run.get("predictors", {}).items() if "error" in p and n in S.predictors}
+    ran = [p for p in S.predictors if p not in skipped]
+    why = ("no results folder" if stored is None else "absent" if not stored.is_file() else
+           "no run.json beside it" if not run else
+           f"it is profile {run.get('profile')!r}'s" if run.get("profile") != S.profile.name else
+           f"it is of the data at {run.get('data', {}).get('root')}"
+           if Path(run.get("data", {}).get("root", "")).resolve() != Path(root).resolve() else "")
+    table = None
+    if not why:
+        table = pd.read_parquet(stored)
+        why = _covers(table, wanted, ran, S.horizons)
+    if why:
+        inputs = study_inputs("synthetic" if data == "synthetic" else root, root, wanted, S.frames, seed, S.profile,
+                              S.predictors, S.predictor_configs, S.horizons, S.cache, S.results, workers)
+        table, skipped, root, meta = inputs["anchors"], inputs["skipped"], inputs["root"], inputs["meta"]
+        source = f"computed ({stored}: {why})"
+    else:
+        meta = read_metadata(root) if (Path(root) / METADATA_NAME).is_file() else None
+        source = f"read from {stored}"
+    keep = (table["predictor"].isin(ran if not why else S.predictors) & table["k"].isin(list(map(int, S.horizons)))
+            & (table["participant"].isin(wanted) if wanted else True))
+    table = table[keep].reset_index(drop=True)
+    names = [str(p) for p in pd.unique(table["predictor"])]
+    backends = {n: sorted(set(g)) for n, g in table.groupby("predictor", sort=False)["backend"]}
+    return StudyPage(S, table, source, str(root), meta, [str(p) for p in pd.unique(table["participant"])], names,
+                     {n: predictor_label(n, set(b)) for n, b in backends.items()},
+                     {n: ", ".join(b) for n, b in backends.items()}, skipped)
+
+
+def open_adaptive(notebook_name: str, *, data: str = "synthetic", synthetic_root=None, frames=None, seed: int = 0,
+                  profile: str = "default", predictors=None, predictor_configs=None, horizons=None, cache_dir=None,
+                  results_dir=None, tables_dir=None, figures_dir=None, workers=None, dinov2=None,
+                  pooled_sources=None, **settings):
+    """Section 03's set-up in one call: the folders and the stored adaptive stage.
+
+    Reads what ``egocp reproduce`` stored (:func:`egocp.study.run.adaptive.load_adaptive`);
+    where nothing was stored with these settings, the data and the cached predictions are
+    loaded once (:func:`study_inputs`) and the stage is computed and stored by the same
+    function ``egocp reproduce`` uses (:func:`egocp.study.run.adaptive.build_adaptive`).
+
+    Parameters
+    ----------
+    notebook_name, data, synthetic_root, frames, seed, profile, predictors, predictor_configs, horizons
+        As :func:`open_study`.
+    cache_dir, results_dir, tables_dir, figures_dir, workers
+        As :func:`open_study`.
+    dinov2 : str, optional
+        A local DINOv2 folder (relative to ``notebooks/``).
+    pooled_sources : str or list of str, optional
+        Papermill's ``"P02,P03"`` or a list.
+    **settings
+        The other fields of :class:`~egocp.study.run.adaptive.AdaptiveSettings` (``alpha``,
+        ``backbone``, ``stage1_stride``, ``stage1_eval_stride``, ``train_batch_size``,
+        ``source``, ``own_sigma``).
+
+    Returns
+    -------
+    setup : NotebookSetup
+    results : egocp.study.run.adaptive.AdaptiveResults
+    """
+    from egocp.study.run.adaptive import AdaptiveSettings, adaptive_results
+    from egocp.study.run.site import PAPER_PARTICIPANTS
+
+    S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, cache_dir,
+              results_dir, tables_dir, figures_dir)
+    chosen = AdaptiveSettings(horizons=S.horizons, dinov2=str(S.resolve(dinov2)) if dinov2 else None,
+                              pooled_sources=as_list(pooled_sources), **settings)
+
+    def rebuild():
+        wanted = chosen.participants()
+        pooled = [p for p in (chosen.pooled_sources or PAPER_PARTICIPANTS) if p not in wanted]
+        return study_inputs("synthetic" if data == "synthetic" else S.resolve(data), S.resolve(S.synthetic_root),
+                            wanted + pooled, S.frames, seed, S.profile, S.predictors, S.predictor_configs, S.horizons,
+                            S.cache, S.results, workers)
+
+    return S, adaptive_results(S.results, chosen, rebuild=rebuild)

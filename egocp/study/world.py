@@ -162,13 +162,15 @@ def ordering_checks(rule: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["check", "subject", "value", "target", "ok"])
 
 
-def predictor_accuracy(predictions: dict) -> pd.DataFrame:
+def predictor_accuracy(predictions) -> pd.DataFrame:
     """Fallback rate and accuracy of every predictor at every horizon, over all its anchors.
 
     Parameters
     ----------
-    predictions : dict
-        ``{predictor: {(video id, k): Prediction}}``.
+    predictions : dict or pandas.DataFrame
+        ``{predictor: {(video id, k): Prediction}}``, or the per-anchor table that summarises
+        them (``results/anchors.parquet``: its ``rot_err_deg``, ``centre_err`` and
+        ``fallback`` columns), which gives the same numbers without the predictions.
 
     Returns
     -------
@@ -177,6 +179,8 @@ def predictor_accuracy(predictions: dict) -> pd.DataFrame:
         ``centre_median`` (scene units) over the non-fallback anchors, ``rot_median_all_deg``
         over all anchors.
     """
+    if isinstance(predictions, pd.DataFrame):
+        return _accuracy_of_anchors(predictions)
     rows = []
     for name, preds in predictions.items():
         by_k: dict = {}
@@ -194,6 +198,20 @@ def predictor_accuracy(predictions: dict) -> pd.DataFrame:
                          "rot_median_deg": float(np.median(rot[ok])) if ok.any() else float("nan"),
                          "centre_median": float(np.median(cen[ok])) if ok.any() else float("nan"),
                          "rot_median_all_deg": float(np.median(rot)) if len(rot) else float("nan")})
+    return pd.DataFrame(rows, columns=["predictor", "backend", "k", "anchors", "fallback", "rot_median_deg",
+                                       "centre_median", "rot_median_all_deg"])
+
+
+def _accuracy_of_anchors(anchors: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (name, k), g in anchors.groupby(["predictor", "k"], sort=False):
+        fb = g["fallback"].to_numpy(bool)
+        rot, cen, ok = g["rot_err_deg"].to_numpy(float), g["centre_err"].to_numpy(float), ~fb
+        rows.append({"predictor": name, "backend": ", ".join(sorted(set(g["backend"]))), "k": int(k),
+                     "anchors": int(len(fb)), "fallback": float(fb.mean()) if len(fb) else float("nan"),
+                     "rot_median_deg": float(np.median(rot[ok])) if ok.any() else float("nan"),
+                     "centre_median": float(np.median(cen[ok])) if ok.any() else float("nan"),
+                     "rot_median_all_deg": float(np.median(rot)) if len(rot) else float("nan")})
     return pd.DataFrame(rows, columns=["predictor", "backend", "k", "anchors", "fallback", "rot_median_deg",
                                        "centre_median", "rot_median_all_deg"])
 
@@ -303,14 +321,15 @@ def displacement_coverage_table(sources: dict, horizons=(10, 30), alpha: float =
     return pd.DataFrame(rows, columns=["source", "k", "marginal", "n_anchors", "Q1", "Q2", "Q3", "Q4"])
 
 
-def fallback_by_activity(predictions: dict, meta: dict, k: int = 10) -> pd.DataFrame:
+def fallback_by_activity(predictions, meta: dict | None, k: int = 10) -> pd.DataFrame:
     """Where the visual predictors fall back, by the synthetic frames' activity label.
 
     Parameters
     ----------
-    predictions : dict
-        ``{predictor: {(video id, k): Prediction}}``.
-    meta : dict
+    predictions : dict or pandas.DataFrame
+        ``{predictor: {(video id, k): Prediction}}``, or the per-anchor table (its
+        ``activity`` column; ``meta`` is then not read).
+    meta : dict or None
         The synthetic metadata (activity labels: for analysis only, never a model input).
     k : int
         Horizon.
@@ -323,18 +342,24 @@ def fallback_by_activity(predictions: dict, meta: dict, k: int = 10) -> pd.DataF
     """
     from egocp.data.synthetic import activity_labels
 
+    if isinstance(predictions, pd.DataFrame):
+        rows_k = predictions[predictions["k"] == int(k)]
+        per_predictor = [(name, g["activity"].to_numpy(), g["fallback"].to_numpy(bool))
+                         for name, g in rows_k.groupby("predictor", sort=False)]
+    else:
+        per_predictor = []
+        for name, preds in predictions.items():
+            labels, fb = [], []
+            for (vid, kk), p in preds.items():
+                if int(kk) == int(k) and len(p):
+                    labels.append(activity_labels(meta, vid, p.anchors))
+                    fb.append(p.fallback)
+            if labels:
+                per_predictor.append((name, np.concatenate(labels), np.concatenate(fb)))
     rows = []
-    for name, preds in predictions.items():
+    for name, lab, f in per_predictor:
         if name == "const-vel":
             continue
-        labels, fb = [], []
-        for (vid, kk), p in preds.items():
-            if int(kk) == int(k) and len(p):
-                labels.append(activity_labels(meta, vid, p.anchors))
-                fb.append(p.fallback)
-        if not labels:
-            continue
-        lab, f = np.concatenate(labels), np.concatenate(fb)
         total = max(int(f.sum()), 1)
         for a in sorted(set(lab)):
             m = lab == a

@@ -32,6 +32,9 @@ function                      what it gives
 :func:`training_note`         what the page prints after training
 :func:`method_pivots`         every split and predictor of Table 3 as methods x horizons text
 :func:`table3_caption`        the LaTeX caption of Table 3
+:func:`table3_captioner`      that caption for any predictors, from the stored stage
+:func:`stored_note`           what the page prints about the stored stage
+:func:`tube`                  the tube figure's video, path and per-anchor regions
 :func:`sigma_ranks`           Spearman correlation of each method's sigma with the test scores
 :func:`stored_streams`        the calibration and test streams of a split with the Bridge's sigma,
                               from the stored regions (nothing recomputed)
@@ -60,7 +63,7 @@ from egocp.conformal.online import AdaptiveCI, aci_error_bound, rolling_coverage
 __all__ = ["focus_cell", "require_participants", "data_description", "data_note", "backbone_text",
            "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
            "training_note", "TRAINING_COLUMNS", "training_history", "histories", "training_facts",
-           "stored_streams", "video_paths", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks",
+           "stored_streams", "video_paths", "table3_captioner", "stored_note", "tube", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks",
            "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
@@ -420,7 +423,7 @@ def method_pivot(adaptive: pd.DataFrame, split: str, predictor: str, methods) ->
 
 
 def table3_caption(alpha: float, data_label: str, frames, registered, source: str, backbone: str,
-                   backends: dict, stage1_stride: int, skipped=()) -> str:
+                   backends: dict, stage1_stride: int, skipped=(), pooled=()) -> str:
     """The caption of Table 3 (LaTeX; ``$...$`` is math).
 
     Parameters
@@ -443,20 +446,88 @@ def table3_caption(alpha: float, data_label: str, frames, registered, source: st
         The Stage 1 rows use every ``stage1_stride``-th anchor.
     skipped : sequence of str
         Predictors that could not be built.
+    pooled : sequence of str
+        The participants that ``pooled``, ``quantile`` and ``weighted`` also learnt from.
 
     Returns
     -------
     str
     """
     counts = list(registered.values()) if registered else []
+    trained = (f"Difficulty models trained on {source} only" if not pooled else
+               f"Difficulty models trained on {source} (pooled, quantile and weighted: {source} and "
+               f"{', '.join(pooled)})")
     return (rf"Adaptive CP across participants ($\alpha={alpha:g}$) on {data_label}, "
             rf"{frames} frames per participant"
             + (f" ({min(counts)}--{max(counts)} registered)" if registered else "")
-            + rf". Difficulty models trained on {source} only; Stage 1 backbone: {backbone}. "
+            + rf". {trained}; Stage 1 backbone: {backbone}. "
             + "Backends: " + "; ".join(f"{n} = {b}" for n, b in backends.items()) + ". "
-            + f"The Stage 1 rows use every {stage1_stride}th anchor. "
+            + f"The Stage 1 rows use the anchors at every {stage1_stride}th frame. "
             + _CAPTION_GUIDE
             + (f" Skipped predictors: {', '.join(skipped)}." if skipped else ""))
+
+
+def table3_captioner(results, alpha: float, frames, source: str, backbone: str, stage1_stride: int):
+    """The caption of Table 3 for a subset of predictors, from the stored adaptive stage.
+
+    Parameters
+    ----------
+    results : egocp.study.run.adaptive.AdaptiveResults
+        Its ``data``, ``labels``, ``backends``, ``skipped`` and the pooled participants.
+    alpha, frames, source, backbone, stage1_stride
+        As :func:`table3_caption` (``frames`` as generated; ``"all"`` is used on EPIC-Fields).
+
+    Returns
+    -------
+    callable
+        ``caption(predictors) -> str``.
+    """
+    data = results.data
+
+    def caption(predictors):
+        return table3_caption(alpha, data["label"], frames if data["synthetic"] else "all",
+                              data["frames_of"] if data["synthetic"] else None, source, backbone,
+                              {results.labels.get(n, n): results.backends[n] for n in predictors}, stage1_stride,
+                              results.skipped, results.record.get("pooled", ()))
+
+    return caption
+
+
+def stored_note(results) -> str:
+    """What the page prints about the stored stage: the data, the unit, where it was read and
+    how long each of its steps took when it was computed."""
+    d = results.data
+    return (data_note(d["root"], d["frames_of"], d["unit"], d["synthetic"])
+            + f"\nstored adaptive stage: {len(results.regions)} region rows; computed in "
+            + ", ".join(f"{k} {v:.0f} s" for k, v in results.record["seconds"].items()))
+
+
+def tube(anchors: pd.DataFrame, cal: dict, stream: dict, participant: str, alpha: float) -> dict:
+    """The tube figure's inputs: the stream video that travels furthest and the
+    Bridge-normalized region of each of its anchors.
+
+    Parameters
+    ----------
+    anchors : pandas.DataFrame
+        The per-anchor table (the videos' paths, :func:`video_paths`).
+    cal, stream : dict
+        :func:`stored_streams`.
+    participant : str
+        The stream's participant.
+    alpha : float
+
+    Returns
+    -------
+    dict
+        ``video`` (id), ``path`` (N, 3), ``pred`` and ``true`` (M, 3) centres of frame i + k,
+        ``radius`` (M,) translation radii and ``covered`` (M,); scene units.
+    """
+    paths = video_paths(anchors, participant)
+    video = tube_video(paths, stream["vid"])
+    m = stream["vid"] == video
+    radius, covered = tube_regions(cal["score"], cal["sigma"], stream["score"][m], stream["sigma"][m], alpha)
+    return {"video": video, "path": paths[video], "pred": stream["pred_c"][m], "true": stream["true_c"][m],
+            "radius": radius, "covered": covered}
 
 
 def sigma_ranks(regions: pd.DataFrame, methods=RANKED_METHODS) -> pd.DataFrame:
@@ -731,7 +802,9 @@ def rotation_extents(adaptive: pd.DataFrame) -> str:
 
 def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStream, *, data_label: str,
                   source: str, splits: dict, backends: dict, horizons, skipped, backbone: str, backbone_note,
-                  focus: tuple, unit: str, stream_participant: str, training: pd.DataFrame | None = None) -> list:
+                  focus: tuple, unit: str, stream_participant: str, training: pd.DataFrame | None = None,
+                  quality: pd.DataFrame | None = None, transfer: pd.DataFrame | None = None,
+                  alpha: float = 0.1) -> list:
     """The bullet points of the page's summary; the sentences about the leak, the Bridge's ranking
     and the training are chosen from the numbers.
 
@@ -764,6 +837,10 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
     training : pandas.DataFrame, optional
         :func:`training_table` of the difficulty regressors; those whose early stopping never
         triggered (:func:`undertrained`) are named.
+    quality, transfer : pandas.DataFrame, optional
+        Stage 1 per backbone and the transfer checks: their sentences close the summary
+        (:func:`egocp.study.backbone_quality.quality_sentence`,
+        :func:`egocp.study.transfer.transfer_sentences` at ``alpha``); an empty table adds none.
 
     Returns
     -------
@@ -807,4 +884,12 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
         lines.append("- Early stopping never triggered (validation loss still improving) for: "
                      f"{', '.join(late)} (see the training curves; `train_batch_size` sets the "
                      "mini-batch size).")
+    if quality is not None and len(quality):
+        from egocp.study.backbone_quality import quality_sentence
+
+        lines.append(quality_sentence(quality))
+    if transfer is not None and len(transfer):
+        from egocp.study.transfer import transfer_sentences
+
+        lines += transfer_sentences(transfer, alpha)
     return lines

@@ -42,12 +42,56 @@ from egocp.data.synthetic import FPS
 from egocp.study.pages import GROUP_COLOURS
 
 __all__ = [
-    "SOURCE_COLOURS", "GROUP_BANDS", "overview_table", "source_sentence", "first_video_paths", "draw_kitchen",
+    "SOURCE_COLOURS", "GROUP_BANDS", "world_facts", "fallback_summary", "overview_table", "source_sentence", "first_video_paths", "draw_kitchen",
     "trajectories_figure", "speeds_figure", "real_motion_figure", "displacement_coverage_figure",
     "fallback_causes_figure", "checks_sentence", "checks_view", "motion_group_table", "motion_groups_figure",
     "agreement_sentence", "frame_grid_figure", "sharpness_figure", "depth_figure", "gaps_per_participant",
     "gaps_figure", "summary_markdown",
 ]
+
+def world_facts(meta: Mapping | None, participants) -> tuple:
+    """The data's motion groups, video lengths and kitchen, as the page draws them.
+
+    Parameters
+    ----------
+    meta : dict or None
+        The synthetic set's metadata; None for EPIC-Fields data (groups then by the paper's
+        :data:`~egocp.data.synthetic.HIGH_GROUP`, no lengths, no kitchen).
+    participants : iterable of str
+
+    Returns
+    -------
+    tuple
+        ``(groups, lengths, kitchen)``: ``{participant: "High" | "Low"}``, ``{video: frames}``
+        or None, a :class:`~egocp.data.synthetic.Kitchen` or None.
+    """
+    from egocp.data.synthetic import HIGH_GROUP, Kitchen
+
+    if meta is None:
+        return {pid: ("High" if pid in HIGH_GROUP else "Low") for pid in participants}, None, None
+    return ({pid: info["group"] for pid, info in meta["participants"].items()}, summary.synthetic_lengths(meta),
+            Kitchen.from_json(meta["scene"]))
+
+
+def fallback_summary(anchors: pd.DataFrame, horizons) -> tuple:
+    """The visual predictors' accuracy and fallbacks, from the per-anchor table.
+
+    Returns
+    -------
+    tuple of pandas.DataFrame
+        ``(accuracy, by_cause, causes)``: :func:`egocp.study.world.predictor_accuracy` per
+        (predictor, k); the fallback fraction by cause per (predictor, k) over all
+        participants (causes that never occur left out); and the fractions per (predictor,
+        participant, k) (:func:`egocp.study.anchors.fallback_overview`).
+    """
+    from egocp.predictors import FALLBACK_CAUSES
+    from egocp.study.anchors import fallback_overview
+    from egocp.study.world import predictor_accuracy
+
+    by_cause = fallback_overview(anchors, horizons).set_index(["predictor", "k"])[["fallback", *FALLBACK_CAUSES]]
+    return (predictor_accuracy(anchors), by_cause.loc[:, (by_cause != 0).any()],
+            fallback_overview(anchors, horizons, by_participant=True))
+
 
 #: Colour of each row group of the motion tables: the motion groups, and black for real trajectories.
 SOURCE_COLOURS = {**GROUP_COLOURS, "real": "k"}

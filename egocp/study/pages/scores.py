@@ -76,7 +76,7 @@ def anatomy_summary(anatomy: pd.DataFrame, rounded: bool = True) -> pd.DataFrame
     return out.round(_ANATOMY_DIGITS) if rounded else out
 
 
-def with_split_and_backend(geo: pd.DataFrame, predictions: Mapping, split_cal: str,
+def with_split_and_backend(geo: pd.DataFrame, anchors: pd.DataFrame, split_cal: str,
                            split_test: Sequence) -> pd.DataFrame:
     """The cross-split table with the split (first column) and each row's backend (third).
 
@@ -84,8 +84,8 @@ def with_split_and_backend(geo: pd.DataFrame, predictions: Mapping, split_cal: s
     ----------
     geo : pandas.DataFrame
         The summary of :func:`egocp.study.experiments.geo_vs_euclidean_table`: ``predictor, k, ...``.
-    predictions : dict
-        ``{predictor: {(video, k): Prediction}}`` as run (:func:`egocp.study.notebook.run_predictors`).
+    anchors : pandas.DataFrame
+        The per-anchor table (``predictor, k, backend``; ``results/anchors.parquet``).
     split_cal : str
         The calibration participant.
     split_test : sequence of str
@@ -97,8 +97,8 @@ def with_split_and_backend(geo: pd.DataFrame, predictions: Mapping, split_cal: s
         A copy of ``geo`` with ``split`` (``"cal=P06 test=P07+P08"``) and ``backend`` (the
         backends that made the predictor's predictions at that k, comma-separated).
     """
-    backend_of = {(name, k): ", ".join(sorted({p.backend for (vid, kk), p in preds.items() if kk == k}))
-                  for name, preds in predictions.items() for k in set(geo.k)}
+    backend_of = {(name, int(k)): ", ".join(sorted(set(g)))
+                  for (name, k), g in anchors.groupby(["predictor", "k"], sort=False)["backend"]}
     out = geo.copy()
     out.insert(1, "backend", [backend_of.get((n, k), "") for n, k in zip(out.predictor, out.k)])
     out.insert(0, "split", f"cal={split_cal} test={'+'.join(split_test)}")

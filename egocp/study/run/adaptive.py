@@ -133,6 +133,35 @@ class AdaptiveResults:
     training: pd.DataFrame
     history: pd.DataFrame
     record: dict
+    #: The per-anchor table the regions came from (``results/anchors.parquet``), where read.
+    anchors: pd.DataFrame | None = None
+
+    @property
+    def data(self) -> dict:
+        """``root, synthetic, label, unit_mm, unit, frames_of`` of the data."""
+        return self.record["data"]
+
+    @property
+    def backbone(self) -> str:
+        return self.record["backbone"]
+
+    @property
+    def labels(self) -> dict:
+        """Per predictor, its label for figures (naming a stand-in backend)."""
+        return self.record["labels"]
+
+    @property
+    def backends(self) -> dict:
+        return self.record["backends"]
+
+    @property
+    def skipped(self) -> dict:
+        """Predictors that could not run, with why."""
+        return self.record["skipped"]
+
+    @property
+    def splits(self) -> dict:
+        return {s: (c, tuple(t)) for s, (c, t) in self.record["settings"]["splits"].items()}
 
 
 def _digest(path: Path) -> str | None:
@@ -275,7 +304,7 @@ def load_adaptive(results: Path, settings: AdaptiveSettings | None = None) -> Ad
         return None
     frames = {name: (pd.read_parquet(results / f) if f.endswith(".parquet") else _read_csv(results / f))
               for name, f in ADAPTIVE_FILES.items()}
-    return AdaptiveResults(record=record, **frames)
+    return AdaptiveResults(record=record, anchors=pd.read_parquet(results / "anchors.parquet"), **frames)
 
 
 def _read_csv(path: Path) -> pd.DataFrame:

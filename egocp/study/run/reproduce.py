@@ -230,6 +230,10 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     manifest["adaptive"] = _adaptive_stage(layout, settings, dataset, ran, root, meta, manifest["predictors"])
     stages["adaptive"] = time.perf_counter() - t0
     del ran
+    # the notebooks read the run's record (which predictors ran, on which data and profile)
+    manifest["wall_seconds"] = time.time() - t_start
+    manifest["runs"] = _run_history(layout, manifest)
+    atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
 
     failed = []
     if notebooks:
