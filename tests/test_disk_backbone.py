@@ -87,7 +87,7 @@ def test_the_installed_checkpoint_loads_and_textured_frames_have_more_detections
 
 def test_auto_takes_dinov2_then_disk_then_image_statistics(monkeypatch, tmp_path):
     from egocp.difficulty import registry
-    from egocp.study.notebook import make_backbone
+    from egocp.study.run.adaptive import make_backbone
 
     def missing(**kw):
         raise MissingWeightsError("weights not here; more")

@@ -137,6 +137,6 @@ def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_s
     # the page read the stored stage: it trained, embedded and predicted nothing
     nb = nbformat.read(quick_study["pages"] / "03_adaptive.ipynb", as_version=4)
     printed = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-    assert "stored results:" in printed and "no stored adaptive results" not in printed
+    assert "stored adaptive stage:" in printed and "no stored adaptive results" not in printed
     prov = regions[regions.method == "pooled"].provenance.iloc[0]
     assert '"trained_on": ["P01"' in prov and "training_rows" in prov

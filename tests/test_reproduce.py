@@ -98,10 +98,15 @@ def test_the_per_anchor_table_holds_every_prediction_and_gives_table1(quick_stud
         assert covered.mean() == pytest.approx(gap.loc[key, "coverage"])
         assert int(cell.fallback.sum()) == gap.loc[key, "n_fallback"]
     # the sections read this table instead of computing it again (it describes their predictions)
-    for name in ["01_gap", "02_geo_vs_euclidean", "03_adaptive", "gap/P07"]:
+    for name in ["00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "gap/P07"]:
         nb = nbformat.read(quick_study["pages"] / f"{name}.ipynb", as_version=4)
         said = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-        assert "per-anchor table:" in said and "rows, read from" in said, name
+        if name == "03_adaptive":    # the adaptive stage's files, stored beside the table by the run
+            assert "stored adaptive stage:" in said and "no stored adaptive results" not in said
+        elif name != "00_data":
+            assert "per-anchor table:" in said and "rows, read from" in said, name
+        if name != "03_adaptive":
+            assert "computed (" not in said, name
 
 
 @pytest.mark.slow
@@ -328,6 +333,7 @@ def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
     assert states["01_gap (P05)"] is False and states["index"] is False    # the index always reruns
     assert all(reused for name, reused in states.items() if name not in ("01_gap (P05)", "index")), states
     assert run["stages"]["predictions"] < 60                  # every prediction came from the cache
+    assert run["adaptive"]["reused"] is True                  # and the adaptive stage from results/
     assert done.is_file()
 
 

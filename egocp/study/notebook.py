@@ -9,8 +9,6 @@ each section reads as the science it reports:
 * :func:`notebook_resolver` makes relative paths relative to ``notebooks/``;
 * :func:`load_study_data` loads the synthetic set (generating what is missing with
   :func:`ensure_synthetic`, as ``egocp reproduce`` does) or an EPIC-Fields root;
-* :func:`make_backbone` picks Stage 1's image backbone (DINOv2 where its weights are offline,
-  else DISK, else image statistics);
 * :func:`run_predictors` runs every requested predictor through the prediction cache,
   skipping (and reporting) one that cannot be built;
 * :func:`study_anchors` reads the per-anchor table that ``egocp reproduce`` stored, where it
@@ -33,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data", "make_backbone",
+__all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data",
            "run_predictors", "prediction_overview", "predictor_labels", "study_anchors", "study_inputs", "StudyPage", "open_study",
            "open_adaptive"]
 
@@ -285,56 +283,6 @@ def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 
               f"participant for {off}, not {sorted(set(frames_of(p) for p in off))}; it is used as it is "
               f"(choose another synthetic_root or delete it to regenerate)")
     return root, load_epic_fields(root, participants=wanted, progress=False), meta
-
-
-def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str | None = None):
-    """The Stage-1 image backbone: DINOv2 where its weights are on this machine, else DISK
-    (the LightGlue checkpoints), else the handcrafted image statistics.
-
-    Parameters
-    ----------
-    choice : str
-        ``"auto"`` (DINOv2 if its weights are offline, else ``disk`` if its checkpoint is
-        installed, else ``image-stats``), ``"disk"``, ``"image-stats"`` or a DINOv2 name such
-        as ``"dinov2-vits14"`` (a named backbone whose weights are missing is an error).
-    dinov2 : str or Path, optional
-        A local DINOv2 folder (``save_pretrained`` layout); default the Hugging Face cache.
-    cache_dir : Path, optional
-        The embedding cache.
-    device : str, optional
-        Default ``"cuda"`` where available, else ``"cpu"``.
-
-    Returns
-    -------
-    backbone : Backbone
-    note : str or None
-        Why ``auto`` did not get DINOv2 (and, where it fell back to ``image-stats``, why not
-        DISK either); ``None`` when it did not fall back.
-    """
-    from egocp.difficulty import MissingWeightsError, get_backbone
-
-    if choice == "image-stats":
-        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), None
-    if device is None:
-        import torch
-
-        device = "cuda" if torch.cuda.is_available() else "cpu"
-    if choice == "disk":
-        return get_backbone("disk", cache_dir=cache_dir, progress=False, device=device), None
-    name = "dinov2-vits14" if choice == "auto" else choice
-    kw = {"cache_dir": cache_dir, "progress": False, "device": device}
-    if dinov2:
-        kw["path_or_name"] = str(dinov2)
-    try:
-        return get_backbone(name, **kw), None
-    except MissingWeightsError as exc:
-        if choice != "auto":
-            raise
-        note = str(exc).split(";")[0]
-    try:
-        return get_backbone("disk", cache_dir=cache_dir, progress=False, device=device), note
-    except MissingWeightsError as exc:
-        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), f"{note}; {exc}"
 
 
 _BAR = re.compile(r"\d+%\|")   # a tqdm progress-bar line

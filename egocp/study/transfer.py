@@ -8,8 +8,9 @@ The targets (egocp issue 12, on the default synthetic data, const-vel, both spli
   radius at most :data:`RADIUS_RATIO` times standard CP's;
 * Mondrian CP covers at least :data:`QUARTILE_LOW` in every quartile of the Bridge's sigma.
 
-:func:`transfer_checks` computes every method's numbers from the per-frame regions
-(:func:`egocp.study.experiments.adaptive_regions`) and :func:`transfer_sentences` says, from them,
+:func:`transfer_table` computes every method's numbers as a group-by over the stored per-frame
+regions (``results/regions.parquet``; :func:`transfer_checks` computes those regions first,
+:func:`egocp.study.experiments.adaptive_regions`) and :func:`transfer_sentences` says, from them,
 which targets were met, by how much the others were missed, and the reason the numbers give.
 """
 
@@ -18,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["transfer_checks", "best_causal", "transfer_sentences", "CAUSAL_METHODS", "OVERALL", "QUARTILE_LOW",
+__all__ = ["transfer_checks", "transfer_table", "best_causal", "transfer_sentences", "CAUSAL_METHODS", "OVERALL", "QUARTILE_LOW",
            "QUARTILE_HIGH", "RADIUS_RATIO"]
 
 OVERALL = 0.88
@@ -70,27 +71,64 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
         have = available_methods(models if not isinstance(models, dict) else models.get(predictor, models))
         methods = ("std-cp", "mondrian", *[m for m in CAUSAL_METHODS if m in have])
     methods = tuple(dict.fromkeys(("std-cp", *methods)))
-    rows = []
+    parts = []
     for split, (cal, tests) in splits.items():
         for k in ks:
             reg = adaptive_regions(participants, predictions, models, (cal, tests), predictor, int(k), methods=methods,
                                    alpha=alpha, anchors=anchors, score=score, backbone=backbone)
-            std = reg[reg.method == "std-cp"]
-            std_radius = float(np.mean(std.radius[np.isfinite(std.radius)])) if len(std) else np.nan
-            for method, g in reg.groupby("method", sort=False):
-                covered = g.covered.to_numpy(bool)
-                strata = g.bridge_sigma if method in ("std-cp", "mondrian") else g.sigma
-                q = _quartiles(covered, strata.to_numpy(float))
-                finite = np.isfinite(g.radius.to_numpy(float))
-                ratio = float(np.mean(g.radius[finite]) / std_radius) if finite.any() and std_radius > 0 else np.nan
-                row = {"split": split, "k": int(k), "method": method, "coverage": float(covered.mean()),
-                       **{f"q{i + 1}": float(v) for i, v in enumerate(q)}, "q_min": float(np.nanmin(q)),
-                       "q_max": float(np.nanmax(q)), "radius_ratio": ratio,
-                       "std_coverage": float(std.covered.mean())}
-                row["shortfall"] = _shortfall(row)
-                row["coverage_shortfall"] = _shortfall({**row, "radius_ratio": 0.0})
-                row["meets"] = row["shortfall"] == 0.0
-                rows.append(row)
+            parts.append(reg.assign(split=split, predictor=predictor, k=int(k)))
+    return transfer_table(pd.concat(parts, ignore_index=True), predictor, score, methods)
+
+
+def transfer_table(regions: pd.DataFrame, predictor: str = "const-vel", score: str = "geodesic",
+                   methods=None) -> pd.DataFrame:
+    """:func:`transfer_checks`' table as a group-by over stored regions.
+
+    Parameters
+    ----------
+    regions : pandas.DataFrame
+        :func:`egocp.study.experiments.adaptive_study`'s regions (``results/regions.parquet``):
+        its test rows of ``predictor`` and ``score`` are used.
+    predictor, score : str
+    methods : iterable of str, optional
+        Default: standard CP, Mondrian and the causal methods the regions hold.
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`transfer_checks` (rows per split and k in the regions' order, methods in
+        ``methods``' order).
+    """
+    keep = (regions["predictor"] == predictor) & (regions["score"] == score)
+    if "role" in regions:
+        keep &= regions["role"] == "test"
+    rows_all = regions[keep]
+    if methods is None:
+        have = set(rows_all["method"])
+        methods = ("std-cp", "mondrian", *[m for m in CAUSAL_METHODS if m in have])
+    methods = tuple(dict.fromkeys(("std-cp", *methods)))
+    rows = []
+    for (split, k), reg in rows_all.groupby(["split", "k"], sort=False):
+        by_method = dict(tuple(reg.groupby("method", sort=False)))
+        std = by_method.get("std-cp", reg.iloc[:0])
+        std_radius = float(np.mean(std.radius[np.isfinite(std.radius)])) if len(std) else np.nan
+        for method in methods:
+            if method not in by_method:
+                continue
+            g = by_method[method]
+            covered = g.covered.to_numpy(bool)
+            strata = g.bridge_sigma if method in ("std-cp", "mondrian") else g.sigma
+            q = _quartiles(covered, strata.to_numpy(float))
+            finite = np.isfinite(g.radius.to_numpy(float))
+            ratio = float(np.mean(g.radius[finite]) / std_radius) if finite.any() and std_radius > 0 else np.nan
+            row = {"split": split, "k": int(k), "method": method, "coverage": float(covered.mean()),
+                   **{f"q{i + 1}": float(v) for i, v in enumerate(q)}, "q_min": float(np.nanmin(q)),
+                   "q_max": float(np.nanmax(q)), "radius_ratio": ratio,
+                   "std_coverage": float(std.covered.to_numpy(bool).mean())}
+            row["shortfall"] = _shortfall(row)
+            row["coverage_shortfall"] = _shortfall({**row, "radius_ratio": 0.0})
+            row["meets"] = row["shortfall"] == 0.0
+            rows.append(row)
     return pd.DataFrame(rows)
 
 

@@ -58,7 +58,7 @@ import numpy as np
 import pandas as pd
 
 from egocp.conformal import SplitCP, region_size
-from egocp.conformal.online import AdaptiveCI, aci_error_bound, rolling_coverage
+from egocp.conformal.online import aci_error_bound, rolling_coverage
 
 __all__ = ["focus_cell", "require_participants", "data_description", "data_note", "backbone_text",
            "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
@@ -173,7 +173,7 @@ def backbone_report(name: str, note=None) -> str:
     name : str
         The backbone's name.
     note : str, optional
-        Why the backbone asked for could not be built (:func:`egocp.study.notebook.make_backbone`).
+        Why the backbone asked for could not be built (:func:`egocp.study.run.adaptive.make_backbone`).
     """
     return ((f"note: {note}; Stage 1 uses the {name} backbone instead\n" if note else "")
             + f"Stage 1 backbone: {name} ({backbone_text(name)})")
@@ -616,9 +616,11 @@ class OnlineStream:
         (Bridge, gamma=...)"``.
     fixed_threshold : numpy.ndarray, shape (T,)
         Split CP's radius (score units), the same for every frame.
-    aci, aci_normalized : egocp.conformal.online.ACIResult
+    aci, aci_normalized : egocp.study.streams.StreamRun
         ACI on the raw scores and on the Bridge-normalized ones (radii ``threshold``, score units;
         infinite where the working level asks for more than the buffer holds).
+    runs : dict of str to egocp.study.streams.StreamRun
+        Every method's run by its label (``covered`` is their covered flags).
     alpha, gamma : float
         Target miscoverage and ACI step size.
     window : int
@@ -635,6 +637,7 @@ class OnlineStream:
     gamma: float
     window: int
     bound: float
+    runs: dict = dataclasses.field(default_factory=dict)
 
     @property
     def T(self) -> int:
@@ -684,20 +687,19 @@ def online_stream(cal_scores, cal_sigma, scores, sigma, alpha: float, gamma: flo
     -------
     OnlineStream
     """
+    from egocp.study.streams import STREAM_METHODS, get_stream_method
+
     cal_scores, cal_sigma = np.asarray(cal_scores, float), np.asarray(cal_sigma, float)
     scores, sigma = np.asarray(scores, float), np.asarray(sigma, float)
     T = len(scores)
-    covered = {
-        "fixed split CP": SplitCP(alpha).calibrate(cal_scores).covers(scores),
-        "fixed normalized CP (Bridge)": SplitCP(alpha).calibrate(cal_scores, sigma=cal_sigma).covers(
-            scores, sigma=sigma),
-    }
-    aci = AdaptiveCI(alpha, gamma=gamma).calibrate(cal_scores).run(scores)
-    aci_n = AdaptiveCI(alpha, gamma=gamma).calibrate(cal_scores / cal_sigma).run(scores, sigma=sigma)
-    covered[f"ACI (gamma={gamma:g})"] = aci.covered
-    covered[f"ACI normalized (Bridge, gamma={gamma:g})"] = aci_n.covered
-    return OnlineStream(covered, SplitCP(alpha).calibrate(cal_scores).threshold(n=T), aci, aci_n, alpha, gamma,
-                        int(min(window, T)), aci_error_bound(alpha, gamma, T))
+    runs = {}
+    for name in STREAM_METHODS:   # each registered online method (egocp.study.streams), one pass each
+        method = get_stream_method(name, alpha, gamma).calibrate(cal_scores, cal_sigma)
+        runs[name] = (method.label, method.run(scores, sigma))
+    labelled = {label: run for label, run in runs.values()}
+    return OnlineStream({label: run.covered for label, run in labelled.items()}, runs["fixed"][1].threshold,
+                        runs["aci"][1], runs["aci-normalized"][1], alpha, gamma, int(min(window, T)),
+                        aci_error_bound(alpha, gamma, T), labelled)
 
 
 def tube_video(paths: dict, videos, min_anchors: int = 50) -> str:

@@ -33,8 +33,8 @@ import pandas as pd
 
 from egocp._io import atomic_write_text
 
-__all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "build_adaptive", "load_adaptive",
-           "adaptive_results"]
+__all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "make_backbone", "build_adaptive",
+           "load_adaptive", "adaptive_results"]
 
 #: What :func:`build_adaptive` writes under ``results/``, by the name :class:`AdaptiveResults` gives it.
 ADAPTIVE_FILES = {"regions": "regions.parquet", "table": "adaptive.csv", "balanced": "adaptive_balanced.csv",
@@ -171,6 +171,57 @@ def _digest(path: Path) -> str | None:
         return None
 
 
+def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str | None = None):
+    """The Stage-1 image backbone: DINOv2 where its weights are on this machine, else DISK
+    (the LightGlue checkpoints), else the handcrafted image statistics.
+
+    Parameters
+    ----------
+    choice : str
+        ``"auto"`` (DINOv2 if its weights are offline, else ``disk`` if its checkpoint is
+        installed, else ``image-stats``), ``"disk"``, ``"image-stats"`` or a DINOv2 name such
+        as ``"dinov2-vits14"`` (a named backbone whose weights are missing is an error).
+    dinov2 : str or Path, optional
+        A local DINOv2 folder (``save_pretrained`` layout); default the Hugging Face cache.
+    cache_dir : Path, optional
+        The embedding cache.
+    device : str, optional
+        Default ``"cuda"`` where available, else ``"cpu"``.
+
+    Returns
+    -------
+    backbone : Backbone
+    note : str or None
+        Why ``auto`` did not get DINOv2 (and, where it fell back to ``image-stats``, why not
+        DISK either); ``None`` when it did not fall back.
+    """
+    from egocp.difficulty import MissingWeightsError, get_backbone
+
+    if choice == "image-stats":
+        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), None
+    if device is None:
+        import torch
+
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if choice == "disk":
+        return get_backbone("disk", cache_dir=cache_dir, progress=False, device=device), None
+    name = "dinov2-vits14" if choice == "auto" else choice
+    kw = {"cache_dir": cache_dir, "progress": False, "device": device}
+    if dinov2:
+        kw["path_or_name"] = str(dinov2)
+    try:
+        return get_backbone(name, **kw), None
+    except MissingWeightsError as exc:
+        if choice != "auto":
+            raise
+        note = str(exc).split(";")[0]
+    try:
+        return get_backbone("disk", cache_dir=cache_dir, progress=False, device=device), note
+    except MissingWeightsError as exc:
+        return get_backbone("image-stats", cache_dir=cache_dir, progress=False), f"{note}; {exc}"
+
+
+
 def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, settings: AdaptiveSettings,
                    results: Path, cache: Path | None = None, *, root=None, meta: dict | None = None,
                    skipped: dict | None = None, log=print, extra: dict | None = None) -> dict:
@@ -209,11 +260,10 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.difficulty import fit_models_by_predictor
     from egocp.study.backbone_quality import fit_other_backbones, stage1_quality
     from egocp.study.experiments import adaptive_study
-    from egocp.study.notebook import make_backbone
     from egocp.study.pages import adaptive_summary as summary
     from egocp.study.report.writers import write_csv, write_parquet
     from egocp.study.run.site import PAPER_PARTICIPANTS
-    from egocp.study.transfer import transfer_checks
+    from egocp.study.transfer import transfer_table
 
     results = Path(results)
     results.mkdir(parents=True, exist_ok=True)
@@ -261,10 +311,8 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     log(f"  adaptive regions: {len(table) + len(balanced)} evaluations, "
         f"{len(regions) + len(regions_b)} region rows in {seconds['regions']:.0f} s")
 
-    t0 = time.perf_counter()
-    transfer = (transfer_checks(dataset, predictions, models, s.splits, list(s.horizons), anchors=anchors,
-                                alpha=s.alpha) if "const-vel" in predictions else pd.DataFrame())
-    seconds["transfer"] = time.perf_counter() - t0
+    # a group-by over the regions just computed (const-vel, the paper's Table 3 predictor)
+    transfer = transfer_table(regions) if "const-vel" in predictions else pd.DataFrame()
 
     files = ADAPTIVE_FILES
     write_parquet([regions, regions_b], results / files["regions"])

@@ -131,9 +131,9 @@ def ensure_lightglue(install: bool = True) -> dict:
 
 
 def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
-    """Which Stage-1 backbone the adaptive section will use (:func:`egocp.study.notebook.make_backbone`)."""
+    """Which Stage-1 backbone the adaptive section will use (:func:`egocp.study.run.adaptive.make_backbone`)."""
     from egocp.difficulty import MissingWeightsError
-    from egocp.study.notebook import make_backbone
+    from egocp.study.run.adaptive import make_backbone
 
     if choice == "image-stats":
         return {"backbone": "image-stats", "note": "chosen"}

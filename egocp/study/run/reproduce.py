@@ -73,7 +73,9 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
 
     def run(name, out, **extra):
         source = src / f"{name}.ipynb"
-        return NotebookRun(name, source, out, declared({**common, **extra}, source), context=dict(context or {}))
+        # only the adaptive page reads the adaptive stage's files: a recomputed stage reruns it alone
+        ctx = {k: v for k, v in (context or {}).items() if k != "adaptive" or name == "03_adaptive"}
+        return NotebookRun(name, source, out, declared({**common, **extra}, source), context=ctx)
 
     first = [run("00_data", ex / "00_data.ipynb"), run("01_gap", ex / "01_gap.ipynb")]
     pages = [run("01_gap", ex / "gap" / f"{pid}.ipynb", participant=pid) for pid in dataset]
