@@ -160,6 +160,10 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
         return results
     bar = tqdm(total=len(jobs), desc=f"{name} predictions", unit="video", disable=not progress)
     cache = None if cache_dir is None else str(Path(cache_dir))
+    if scheduler is not None or (workers if workers is not None else os.cpu_count() or 1) > 1:
+        # in parallel, longest videos first: the workers then finish together instead of one
+        # waiting on a long video submitted last (results are keyed by video: nothing else changes)
+        jobs = sorted(jobs, key=lambda job: -len(job[0].frames))
     if scheduler is not None:
         from distributed import Client
         from distributed import as_completed as dask_completed
