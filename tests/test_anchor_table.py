@@ -390,8 +390,9 @@ def test_stage1_quality_ranks_sigma_against_the_realised_score_and_the_activity(
     assert q.loc["oracle", "rho_score"] == pytest.approx(1.0) and q.loc["reversed", "rho_score"] == pytest.approx(-1.0)
     assert q.loc["oracle", "rho_activity"] > 0.3 and q.loc["oracle", "n_activities"] == 3
     assert -1 <= q.loc["image-stats", "rho_score"] <= 1
-    n = len(cv[cv.participant.isin(tests)])
-    assert (q.n == (n + 1) // 2).all()
+    # the anchors on the frame grid that the stage1 method embeds at test time (even frames here)
+    n = int((cv[cv.participant.isin(tests)].anchor % 2 == 0).sum())
+    assert (q.n == n).all() and n > 0
     # the Bridge and kinematic columns are the same models on the same rows
     assert q.loc["oracle", "rho_kinematic"] == q.loc["image-stats", "rho_kinematic"]
     with pytest.raises(ValueError, match="no anchors"):

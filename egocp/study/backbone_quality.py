@@ -57,7 +57,10 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
     k : int
         Horizon (frames).
     stride : int
-        Every ``stride``-th of the test anchors is embedded (images cost time).
+        The test anchors whose frame number is a multiple of ``stride`` are embedded (images
+        cost time): the frames the ``stage1`` method embeds at test time
+        (:class:`egocp.study.methods.Stage1CP`), so each is rendered and embedded once a run;
+        where no anchor sits on that grid, every ``stride``-th anchor instead.
 
     Returns
     -------
@@ -72,7 +75,9 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
     if int(stride) != stride or stride < 1:
         raise ValueError(f"stride: must be a positive integer, got {stride!r}")
     rows = anchors[(anchors.predictor == predictor) & (anchors.k == int(k))
-                   & anchors.participant.isin(list(test_participants))].iloc[:: int(stride)]
+                   & anchors.participant.isin(list(test_participants))]
+    grid = rows[rows["anchor"].to_numpy(np.int64) % int(stride) == 0]
+    rows = grid if len(grid) else rows.iloc[:: int(stride)]
     if not len(rows):
         raise ValueError(f"no anchors of {predictor} at k={k} for participants {list(test_participants)}")
     score = rows["score_geodesic"].to_numpy(float)
