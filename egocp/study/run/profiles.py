@@ -85,17 +85,17 @@ PROFILES = {
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
         budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
-               "frame (at least 20 calibration anchors in every within-participant cell); about 8 minutes "
-               "on 2 cores (measured 2026-12-21: 7.8 min alone with the weights installed, 8.4 min "
-               "inside the test suite with their install)"),
+               "frame (at least 20 calibration anchors in every within-participant cell); about 6 minutes "
+               "on 2 cores (measured 2026-12-21 inside the test suite: 6.4 min; predictions 2.4 min, "
+               "adaptive stage 1 min, notebooks 2.4 min)"),
     "default": Profile(
         "default", frames=3000,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 5, "scale_stride": 5}},
         budget="`make reproduce`: 3000 frames per participant, LightGlue on every 10th frame and "
-               "MonoDepth2 on every 5th; about 30 minutes on 2 cores (measured 2026-12-21 from a fresh clone "
-               "with nothing else running: 27.8 min, 29 min with the install; predictions 12 min, "
-               "notebooks 15.6 min of which the adaptive notebook 12.8 min)"),
+               "MonoDepth2 on every 5th; about 17 minutes on 2 cores (measured 2026-12-21 from a fresh clone "
+               "with nothing else running, the weights installed: predictions 11.4 min of which LightGlue "
+               "7.7, the adaptive stage 3.7 min, the notebooks 1.9 min)"),
     "full": Profile(
         "full", frames=20000, frames_overrides={"P01": 56000},
         predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},
