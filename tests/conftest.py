@@ -1,12 +1,6 @@
 """Shared fixtures: the real trajectories in ../shared, one torch thread, hypothesis settings."""
 
-import os
 from pathlib import Path
-
-if os.environ.get("PYTEST_XDIST_WORKER"):
-    # `make test` runs two workers on a machine of about two cores: one thread each (set before
-    # numpy and torch load their thread pools), or they contend for the same cores
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 import pytest
@@ -48,14 +42,6 @@ def one_torch_thread():
 
 
 PROJECT = Path(__file__).resolve().parents[1]
-
-
-def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``--dist loadgroup``) every test that reads the quick reproduction
-    runs in one worker, so its session fixture is built once; the other tests go beside it."""
-    for item in items:
-        if "quick_study" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("quick_study"))
 
 
 @pytest.fixture(scope="session")
