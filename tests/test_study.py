@@ -129,3 +129,22 @@ def test_a_page_reads_the_stored_spine_where_a_run_describes_it(spine, monkeypat
     monkeypatch.undo()
     other = notebook.open_study("01_gap.ipynb", **{**kw, "horizons": [10, 20]})
     assert other.anchors_source.startswith("computed") and "no horizons [20]" in other.anchors_source
+
+
+def test_the_adaptive_stage_knows_its_anchor_table_again_after_a_rerun_from_the_cache(tmp_path):
+    """A rerun loads the predictions from the cache and writes the per-anchor table again: the
+    adaptive stage must still recognise it (it is reused only where the table is the same)."""
+    from egocp.predictors import predict_dataset
+    from egocp.study.anchors import anchor_table, write_anchor_table
+    from egocp.study.run.adaptive import _digest
+
+    _, dataset, meta = load_study_data("synthetic", tmp_path / "synthetic", ["P02"], 300, seed=0)
+    digests = []
+    for attempt in range(2):   # computed, then read back from the cache
+        preds = {"const-vel": predict_dataset(dataset, "const-vel", [10], cache_dir=tmp_path / "cache", workers=1,
+                                              progress=False)}
+        path = write_anchor_table(anchor_table(dataset, preds, ks=[10], meta=meta), tmp_path / f"a{attempt}.parquet",
+                                  preds)
+        digests.append(_digest(path))
+    assert digests[0] == digests[1] and digests[0] is not None
+    assert _digest(tmp_path / "missing.parquet") is None

@@ -165,8 +165,21 @@ class AdaptiveResults:
 
 
 def _digest(path: Path) -> str | None:
+    """What the per-anchor table at ``path`` was computed from: a hash of the provenance that
+    :func:`egocp.study.anchors.write_anchor_table` stores (the digest of every prediction and
+    the guard), not of the file's bytes, which a rerun from cached predictions need not
+    reproduce; the bytes where the file has no provenance. None where there is no file."""
+    from egocp.study.anchors import PROVENANCE_KEY
+
+    path = Path(path)
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        import pyarrow.parquet as pq
+
+        stored = (pq.read_schema(path).metadata or {}).get(PROVENANCE_KEY)
+    except Exception:  # not a parquet file, or unreadable: fall back to the bytes
+        stored = None
+    try:
+        return hashlib.sha256(stored if stored is not None else path.read_bytes()).hexdigest()
     except OSError:
         return None
 
