@@ -43,36 +43,122 @@ def one_torch_thread():
 
 PROJECT = Path(__file__).resolve().parents[1]
 
+#: The background quick reproduction of this session (see :func:`pytest_collection_modifyitems`).
+_QUICK: dict = {}
 
-@pytest.fixture(scope="session")
-def quick_study(tmp_path_factory):
-    """``egocp reproduce --profile quick`` once per test session, into a scratch project.
 
-    The scratch folder gets copies of ``_quarto.yml``, ``index.qmd`` and ``paper/main.tex``
-    so that the site check and the paper build see exactly what a clone would. LightGlue
-    weights come from the default torch hub (installed there by the run when absent, as
-    ``make reproduce`` does).
+def _uses_quick_study(item) -> bool:
+    return "quick_study" in getattr(item, "fixturenames", ())
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Start ``egocp reproduce --profile quick`` as soon as the tests are collected, in the
+    background, and run the modules that read it last.
+
+    The reproduction keeps about one core busy for five minutes while the other tests need
+    about one core: started first it overlaps them instead of running before its readers.
+    Modules keep their order, and the order of their tests.
     """
-    pytest.importorskip("papermill")
+    if not any(_uses_quick_study(it) for it in items) or _QUICK:
+        return
+    modules = {it.module.__name__ for it in items if _uses_quick_study(it) and getattr(it, "module", None)}
+    items.sort(key=lambda it: getattr(getattr(it, "module", None), "__name__", "") in modules)   # stable
+    _start_quick_study()
+    _one_thread_each()
+
+
+def _one_thread_each() -> None:
+    """One BLAS/OpenMP thread in this process while the reproduction runs beside it.
+
+    Two processes on two cores that each start a thread per core wait for each other's
+    threads (measured: the suite took 633 s instead of about 400); one thread each shares the
+    cores without waiting.
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:   # pragma: no cover - torch is a test dependency
+        pass
+
+
+def _start_quick_study() -> None:
+    import os
     import shutil
     import subprocess
     import sys
+    import tempfile
     import time
 
-    out = tmp_path_factory.mktemp("quick_study")
+    try:
+        import papermill  # noqa: F401
+    except ImportError:
+        return
+    out = Path(tempfile.mkdtemp(prefix="egocp-quick-study-"))
     for name in ("_quarto.yml", "index.qmd"):
         shutil.copy(PROJECT / name, out / name)
     (out / "paper").mkdir()
     shutil.copy(PROJECT / "paper" / "main.tex", out / "paper" / "main.tex")
     cmd = [sys.executable, "-m", "egocp.cli", "reproduce", "--profile", "quick", "--project", str(PROJECT),
-           "--output", str(out),
-           "--no-site", "--resplits", "200"]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
-    seconds = time.perf_counter() - t0
+           "--output", str(out), "--no-site", "--resplits", "200"]
+    log = open(out / "reproduce.log", "w+")
+    # one thread per process (its prediction workers already use one): see _one_thread_each
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    _QUICK.update(root=out, cmd=cmd, log=log, t0=time.perf_counter(),
+                  proc=subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True, env=env))
+
+
+def pytest_unconfigure(config):
+    """Stop a reproduction nobody waited for (a run stopped early) and remove its folder."""
+    import shutil
+
+    proc = _QUICK.get("proc")
+    if proc is None:
+        return
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except Exception:
+            proc.kill()
+    _QUICK["log"].close()
+    shutil.rmtree(_QUICK["root"], ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def quick_study():
+    """``egocp reproduce --profile quick`` once per test session, into a scratch project.
+
+    Started in the background right after collection (:func:`pytest_collection_modifyitems`);
+    this waits for it. The scratch folder gets copies of ``_quarto.yml``, ``index.qmd`` and
+    ``paper/main.tex`` so that the site check and the paper build see exactly what a clone
+    would. LightGlue weights come from the default torch hub (installed there by the run when
+    absent, as ``make reproduce`` does).
+    """
+    pytest.importorskip("papermill")
+    import subprocess
+    import time
+
+    if not _QUICK:   # collected without the hook (a plugin reordering or filtering late)
+        _start_quick_study()
+    proc = _QUICK["proc"]
+    try:
+        proc.wait(timeout=1800)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("egocp reproduce --profile quick ran for more than 30 minutes")
+    seconds = time.perf_counter() - _QUICK["t0"]
+    log = _QUICK["log"]
+    log.flush()
+    log.seek(0)
+    output = log.read()
     if proc.returncode != 0:
-        pytest.fail(f"egocp reproduce --profile quick exited {proc.returncode}:\n{proc.stdout[-4000:]}\n"
-                    f"{proc.stderr[-4000:]}")
+        pytest.fail(f"egocp reproduce --profile quick exited {proc.returncode}:\n{output[-8000:]}")
+    out = _QUICK["root"]
+    # stdout and stderr go to one log: the tests that read the run's messages read both
     return {"root": out, "results": out / "results", "tables": out / "paper" / "tables",
             "figures": out / "paper" / "figures", "pages": out / "results" / "notebooks",
-            "stdout": proc.stdout, "stderr": proc.stderr, "seconds": seconds, "cmd": cmd}
+            "stdout": output, "stderr": output, "seconds": seconds, "cmd": _QUICK["cmd"]}

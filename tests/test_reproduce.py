@@ -331,11 +331,11 @@ def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
     run = json.loads((quick_study["results"] / "run.json").read_text())
     states = {r["name"]: r["reused"] for r in run["notebooks"]}
     assert states["01_gap (P05)"] is False and states["index"] is False    # the index always reruns
-    assert all(reused for name, reused in states.items() if name not in ("01_gap (P05)", "index", "03_adaptive")), \
-        states
+    assert all(reused for name, reused in states.items() if name not in ("01_gap (P05)", "index")), states
     assert run["stages"]["predictions"] < 60                  # every prediction came from the cache
-    # the adaptive page reruns exactly when the adaptive stage was computed again (its only input)
-    assert states["03_adaptive"] is run["adaptive"]["reused"], run["adaptive"]
+    # nothing the adaptive stage reads changed: it is reused, and so is its page
+    assert run["adaptive"]["reused"] is True, run["adaptive"]
+    assert states["03_adaptive"] is True
     assert done.is_file()
 
 

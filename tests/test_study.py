@@ -148,3 +148,8 @@ def test_the_adaptive_stage_knows_its_anchor_table_again_after_a_rerun_from_the_
         digests.append(_digest(path))
     assert digests[0] == digests[1] and digests[0] is not None
     assert _digest(tmp_path / "missing.parquet") is None
+    # a parallel run collects the predictions in the order its workers finish: same digest
+    table = anchor_table(dataset, preds, ks=[10], meta=meta)
+    backwards = {"const-vel": dict(reversed(list(preds["const-vel"].items())))}
+    assert list(backwards["const-vel"]) != list(preds["const-vel"])
+    assert _digest(write_anchor_table(table, tmp_path / "b.parquet", backwards)) == digests[0]

@@ -337,7 +337,7 @@ def write_anchor_table(table: pd.DataFrame, path, predictions: dict, guard: bool
 
     arrow = pa.Table.from_pandas(table, preserve_index=False)
     info = _provenance(predictions, guard, bool((table["activity"] != "").any()) if len(table) else False)
-    arrow = arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), PROVENANCE_KEY: json.dumps(info).encode()})
+    arrow = arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), PROVENANCE_KEY: json.dumps(info, sort_keys=True).encode()})
     return atomic_write(path, lambda tmp: pq.write_table(arrow, tmp), suffix=".parquet.tmp")
 
 

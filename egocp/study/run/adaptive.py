@@ -168,7 +168,8 @@ def _digest(path: Path) -> str | None:
     """What the per-anchor table at ``path`` was computed from: a hash of the provenance that
     :func:`egocp.study.anchors.write_anchor_table` stores (the digest of every prediction and
     the guard), not of the file's bytes, which a rerun from cached predictions need not
-    reproduce; the bytes where the file has no provenance. None where there is no file."""
+    reproduce, in a canonical key order; the bytes where the file has no provenance. None where
+    there is no file."""
     from egocp.study.anchors import PROVENANCE_KEY
 
     path = Path(path)
@@ -176,6 +177,8 @@ def _digest(path: Path) -> str | None:
         import pyarrow.parquet as pq
 
         stored = (pq.read_schema(path).metadata or {}).get(PROVENANCE_KEY)
+        # canonical: the predictions arrive in completion order, the dictionary's order
+        stored = json.dumps(json.loads(stored), sort_keys=True).encode() if stored is not None else None
     except Exception:  # not a parquet file, or unreadable: fall back to the bytes
         stored = None
     try:
@@ -349,20 +352,38 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     return record
 
 
-def load_adaptive(results: Path, settings: AdaptiveSettings | None = None) -> AdaptiveResults | None:
-    """The stored adaptive stage, or ``None`` where a file is missing, or where ``settings``
-    (when given) differ from those it was made with, or the per-anchor table changed since."""
+def stale_reason(results: Path, settings: AdaptiveSettings | None = None) -> str | None:
+    """Why the adaptive stage stored under ``results`` cannot be reused, or ``None`` where it can.
+
+    It cannot where a file is missing, where ``settings`` (when given) differ from those it was
+    made with, or where the per-anchor table's provenance changed since.
+    """
     results = Path(results)
     try:
         record = json.loads((results / RECORD).read_text())
-    except (OSError, ValueError):
-        return None
-    if settings is not None and record.get("settings") != json.loads(json.dumps(settings.to_json())):
-        return None
+    except (OSError, ValueError) as err:
+        return f"{results / RECORD} unreadable ({err.__class__.__name__})"
+    if settings is not None:
+        want = json.loads(json.dumps(settings.to_json()))
+        have = record.get("settings") or {}
+        changed = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
+        if changed:
+            return f"settings changed: {', '.join(changed)}"
     if record.get("anchors_digest") != _digest(results / "anchors.parquet"):
+        return "the per-anchor table changed since"
+    missing = [f for f in ADAPTIVE_FILES.values() if not (results / f).is_file()]
+    if missing:
+        return f"missing {', '.join(missing)}"
+    return None
+
+
+def load_adaptive(results: Path, settings: AdaptiveSettings | None = None) -> AdaptiveResults | None:
+    """The stored adaptive stage, or ``None`` where :func:`stale_reason` finds a reason not to
+    reuse it (a file missing, other ``settings``, a changed per-anchor table)."""
+    results = Path(results)
+    if stale_reason(results, settings) is not None:
         return None
-    if not all((results / f).is_file() for f in ADAPTIVE_FILES.values()):
-        return None
+    record = json.loads((results / RECORD).read_text())
     frames = {name: (pd.read_parquet(results / f) if f.endswith(".parquet") else _read_csv(results / f))
               for name, f in ADAPTIVE_FILES.items()}
     return AdaptiveResults(record=record, anchors=pd.read_parquet(results / "anchors.parquet"), **frames)

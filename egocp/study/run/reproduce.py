@@ -294,7 +294,7 @@ def _adaptive_stage(layout: Layout, settings, dataset: dict, ran: dict, root: Pa
     """Difficulty models, every method's regions and the adaptive tables, stored under
     ``results/`` (:func:`egocp.study.run.adaptive.build_adaptive`); reused where the stored ones
     were made with the same settings, per-anchor table and library."""
-    from egocp.study.run.adaptive import build_adaptive, load_adaptive
+    from egocp.study.run.adaptive import build_adaptive, load_adaptive, stale_reason
 
     anchors = ran.pop("__anchors__", None)
     missing = [p for p in settings.participants() if p not in dataset]
@@ -302,15 +302,19 @@ def _adaptive_stage(layout: Layout, settings, dataset: dict, ran: dict, root: Pa
         why = (f"the data lack participant(s) {missing} of its splits" if missing else "no predictor ran")
         _log(f"[4/6] adaptive stage skipped: {why}")
         return {"skipped": why}
-    stored = load_adaptive(layout.results, settings)
-    if stored is not None and stored.record.get("library") == library_fingerprint():
-        _log(f"[4/6] adaptive stage: reused {layout.results / 'adaptive.json'}")
-        return {"reused": True, "seconds": stored.record["seconds"]}
+    why = stale_reason(layout.results, settings)
+    stored = load_adaptive(layout.results, settings) if why is None else None
+    if stored is not None:
+        if stored.record.get("library") == library_fingerprint():
+            _log(f"[4/6] adaptive stage: reused {layout.results / 'adaptive.json'}")
+            return {"reused": True, "seconds": stored.record["seconds"]}
+        why = "the library changed since"
     skipped = {n: p["error"] for n, p in predictors.items() if "error" in p}
-    _log("[4/6] adaptive stage: difficulty models, every method's regions, Table 3")
+    _log("[4/6] adaptive stage: difficulty models, every method's regions, Table 3"
+         + (f" (stored stage not reused: {why})" if (layout.results / "adaptive.json").exists() else ""))
     record = build_adaptive(dataset, ran, anchors, settings, layout.results, layout.cache, root=root, meta=meta,
                             skipped=skipped, log=_log, extra={"library": library_fingerprint()})
-    return {"reused": False, "seconds": record["seconds"]}
+    return {"reused": False, "seconds": record["seconds"], "recomputed_because": why}
 
 
 def _site_config_for(layout: Layout, waves: list) -> dict:
