@@ -36,8 +36,11 @@ def assert_same_table(new: pd.DataFrame, name: str):
     # ones keep their order
     assert [c for c in new.columns if c in set(old.columns)] == list(old.columns)
     extra = set(new.columns) - set(old.columns)
-    assert extra <= {"fallback_rate", "coverage_no_fallback", "n_guard", "score", "threshold", "radius_deg",
-                     "radius_trans", "w_rot", "sigma_from"}, extra
+    intervals = {c for c in extra if c.endswith(("_lo", "_hi")) or c.startswith(("q4c_", "vs_std_"))} | {"block_frames"}
+    assert extra - intervals <= {"fallback_rate", "coverage_no_fallback", "n_guard", "score", "threshold",
+                                 "radius_deg", "radius_trans", "w_rot", "sigma_from"}, extra
+    if "method" in old:   # methods added since (baselines) have rows of their own; the old ones keep theirs
+        new = new[new["method"].isin(set(old["method"]))].reset_index(drop=True)
     assert len(new) == len(old)
     for col in old.columns:
         a, b = new[col].reset_index(drop=True), old[col]
@@ -438,8 +441,22 @@ def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(in
         cell = regions[(regions.split == row.split) & (regions.predictor == row.predictor) & (regions.k == row.k)
                        & (regions.method == row.method)]
         again = summarise_regions(cell)
-        for metric in ("n_cal", "n_test", "coverage", "q4_own", "q4_sigma", "radius_median"):
+        # the intervals too: the same resamples from the same rows (and the calibration rows' edge)
+        for metric in ("n_cal", "n_test", "coverage", "q4_own", "q4_sigma", "radius_median", "coverage_lo",
+                       "coverage_hi", "q4_own_lo", "q4_displacement_hi", "q4c_displacement", "q4c_displacement_lo",
+                       "radius_median_hi"):
             assert again[metric] == pytest.approx(row[metric], nan_ok=True), (row.split, row.method, metric)
+        assert row.coverage_lo <= row.coverage <= row.coverage_hi and row.block_frames == 100
+    # each method against standard CP on the same frames: the difference of the table's own numbers
+    std = table[table.method == "std-cp"].set_index(["split", "predictor", "k", "score"])
+    for _, row in table[table.method != "stage1"].iterrows():
+        ref = std.loc[(row.split, row.predictor, row.k, row.score)]
+        for stat in ("coverage", "q4_own", "q4_displacement", "q4c_displacement"):
+            assert row[f"vs_std_{stat}"] == pytest.approx(row[stat] - ref[stat], abs=1e-12), (row.method, stat)
+            assert row[f"vs_std_{stat}_lo"] <= row[f"vs_std_{stat}"] <= row[f"vs_std_{stat}_hi"], (row.method, stat)
+    assert (std.vs_std_coverage_lo == 0).all() and (std.vs_std_q4_own_hi == 0).all()
+    stage1 = table[table.method == "stage1"]
+    assert stage1.vs_std_coverage.notna().all()          # on its strided frames, standard CP's regions there
     one = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "const-vel", 10, backbone=backbone,
                            stage1_stride=4)
     stored = cell_regions(regions, "cal-P06", "const-vel", 10)

@@ -1,4 +1,4 @@
-"""The moving-block bootstrap: resamples that keep blocks inside series, intervals as wide as
+"""The circular block bootstrap: resamples that keep blocks inside series, intervals as wide as
 autocorrelated frames need, paired differences and the word a sentence is built from."""
 
 import numpy as np
@@ -29,11 +29,24 @@ def test_indices_rebuild_each_series_from_its_own_contiguous_blocks():
         assert part.min() >= a and part.max() < b            # no block leaves its series
     first = idx[:, :250]
     steps = np.diff(first, axis=1)
-    # inside a block the rows are consecutive: only block starts (every 50th position) jump
-    jumps = np.argwhere(steps != 1)[:, 1]
+    # inside a block the rows are consecutive around the series' circle (249 -> 0 is a step):
+    # only block starts (every 50th position) jump
+    jumps = np.argwhere((steps != 1) & (steps != -249))[:, 1]
     assert set(((jumps + 1) % 50).tolist()) <= {0}
-    # the short series (7 rows < block) is resampled whole
-    assert (idx[:, 250:257] == np.arange(250, 257)).all()
+    # the short series (7 rows < block) is one block: itself, read from a random start
+    assert (np.sort(idx[:, 250:257], axis=1) == np.arange(250, 257)).all()
+
+
+def test_every_row_is_drawn_equally_often_so_the_resampled_mean_is_centred():
+    """A coverage that drifts along the video (covered at its start, missed at its end): the
+    circular blocks keep the resampled mean on the mean, where moving blocks would under-draw
+    both ends of the series."""
+    covered = np.r_[np.ones(150, bool), np.zeros(150, bool)]
+    idx = block_bootstrap_indices(300, 100, 4000, seed=0)
+    counts = np.bincount(idx.ravel(), minlength=300) / idx.size
+    assert counts.min() > 0.8 / 300 and counts.max() < 1.2 / 300
+    iv = coverage_interval(covered, block=100, n_resamples=2000, seed=1)
+    assert abs(covered[idx].mean() - 0.5) < 0.005 and iv.lo < 0.5 < iv.hi
 
 
 def test_same_seed_same_resamples_and_block_one_is_the_ordinary_bootstrap():

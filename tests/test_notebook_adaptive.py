@@ -119,12 +119,28 @@ def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_s
     for method in ADAPTIVE_METHODS:
         row = table[(table.split == "cal-P06") & (table.predictor == "const-vel") & (table.k == 10)
                     & (table.method == method)].iloc[0]
-        cell = geodesic[(geodesic.split == "cal-P06") & (geodesic.predictor == "const-vel") & (geodesic.k == 10)
-                        & (geodesic.method == method)]
-        again = summarise_regions(cell)
+        cell = regions[(regions.score == "geodesic") & (regions.split == "cal-P06")
+                       & (regions.predictor == "const-vel") & (regions.k == 10) & (regions.method == method)]
+        again = summarise_regions(cell)     # test rows, and the calibration rows for the calibration edge
         assert again["n_cal"] == row.n_cal and again["n_test"] == row.n_test, method
-        for metric in ("coverage", "q4_sigma", "q4_displacement", "radius_median", "fallback_rate"):
+        for metric in ("coverage", "q4_sigma", "q4_displacement", "radius_median", "fallback_rate", "coverage_lo",
+                       "coverage_hi", "q4_own_lo", "q4_own_hi", "q4c_displacement", "q4c_displacement_hi"):
             assert again[metric] == pytest.approx(row[metric], rel=1e-9, nan_ok=True), (method, metric)
+    # the sigma ranks with their intervals: one group-by over the same rows
+    from scipy.stats import spearmanr
+
+    from egocp.study.uncertainty import SIGMA_RANK_COLUMNS, sigma_rank_table
+
+    ranks = pd.read_csv(results / "adaptive_sigma_ranks.csv")
+    assert list(ranks.columns) == SIGMA_RANK_COLUMNS
+    pd.testing.assert_frame_equal(ranks, sigma_rank_table(regions).astype(ranks.dtypes.to_dict()), rtol=1e-9)
+    assert {"speed", "bridge", "kinematic", "leaky", "oracle"} <= set(ranks.method) and "std-cp" not in set(ranks.method)
+    one = ranks[(ranks.split == "cal-P06") & (ranks.predictor == "const-vel") & (ranks.k == 10)
+                & (ranks.method == "speed")].iloc[0]
+    cell = geodesic[(geodesic.split == "cal-P06") & (geodesic.predictor == "const-vel") & (geodesic.k == 10)
+                    & (geodesic.method == "speed")]
+    assert one.spearman == pytest.approx(spearmanr(cell.sigma, cell.score_value).statistic, rel=1e-9)
+    assert one.spearman_lo < one.spearman < one.spearman_hi and one.n == len(cell)
     assert len(geodesic.groupby(["split", "predictor", "k", "method"])) == len(table)
     # the page's sigma-quartile coverages, from the same rows
     quart = pd.read_csv(results / "adaptive_sigma_quartiles.csv")

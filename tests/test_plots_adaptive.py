@@ -285,12 +285,32 @@ def test_the_captioner_and_the_note_read_the_stored_stage():
     assert note[-1] == "stored adaptive stage: 7 region rows; computed in models 12 s, regions 3 s"
 
 
-def test_sigma_ranks_is_one_for_the_oracle():
-    ranks = summary.sigma_ranks(regions_rows())
-    assert list(ranks["sigma from"]) == list(summary.RANKED_METHODS)
+def _rank_table():
+    from egocp.study.uncertainty import sigma_rank_table
+
+    rows = regions_rows(400).assign(split="cal-P06", predictor="const-vel", k=10, score="geodesic", role="test",
+                                    video="v", anchor=lambda d: d.groupby("method").cumcount())
+    rows["score_value"] = rows["score_geodesic"]
+    rng = np.random.default_rng(5)
+    speed = rows[rows.method == "oracle"].assign(method="speed")
+    speed["sigma"] = speed["score_value"] * rng.uniform(0.2, 5.0, len(speed))
+    cal = rows.assign(role="calibration")
+    return sigma_rank_table(pd.concat([rows, speed, cal], ignore_index=True))
+
+
+def test_sigma_ranks_read_the_stored_table_and_the_sentences_follow_its_intervals():
+    table = _rank_table()
+    ranks = summary.sigma_ranks(table, ("cal-P06", "const-vel", 10))
+    assert list(ranks["sigma from"]) == [m for m in summary.RANKED_METHODS if m in set(table.method)]
     rho = ranks.set_index("sigma from")["spearman with test score"]
     assert rho["oracle"] == pytest.approx(1.0) and rho["leaky"] > rho["bridge"]
-    assert (ranks.frames == 40).all()
+    assert (ranks.frames == 400).all() and ranks["95% interval"].str.startswith("[").all()
+    lines = summary.rank_sentences(table, ("cal-P06", "const-vel", 10))
+    # the bridge's sigma (score times a factor in 0.5-2) ranks better than speed's (0.2-5)
+    assert "bridge (rho" in lines[0] and "ranks them better than it" in lines[0]
+    leak = lines[1]
+    assert "best causal sigma on the calibration frames (" in leak and "ranks them better, as a model" in leak
+    assert summary.rank_sentences(table[table.method != "speed"], ("cal-P06", "const-vel", 10)) == []
 
 
 def test_online_stream_runs_every_method_and_caps_the_window():
@@ -379,7 +399,7 @@ def test_summary_says_what_the_leak_bought_and_whether_the_bridge_ranks():
     assert leak[0].startswith("- Data: synthetic; source P01; splits cal-P06 (test P07+P08)")
     assert leak[0].endswith("horizons [10, 20]. Skipped: sift.")
     assert leak[1] == "- Stage 1 backbone: image-stats."
-    assert "rho = 0.80 against 0.50 for the best causal sigma (bridge); the leak shows as a better ranking" in text
+    assert "leakage ablation" not in text            # without the stored rank table no comparison is claimed
     assert "hardly ranks" not in text and "Early stopping" not in text
     assert sum(line.startswith("- cal-") for line in leak) == len(SPLITS) * len(HORIZONS)
     assert "- cal-P10, const-vel, k=20 (coverage/q4_own/q4_sigma, median radius scene units): std-cp " \
@@ -388,6 +408,5 @@ def test_summary_says_what_the_leak_bought_and_whether_the_bridge_ranks():
 
     no_leak = "\n".join(summary_text({"stage1": 0.2, "bridge": 0.1, "kinematic": 0.25, "oracle": 1.0, "leaky": 0.2},
                                      rows=[model_row("Bridge", 60)]))
-    assert "for the best causal sigma (kinematic); it does not rank them better here" in no_leak
     assert "The Bridge's sigma hardly ranks the test errors (rho = 0.10)" in no_leak
     assert "Early stopping never triggered (validation loss still improving) for: Bridge" in no_leak

@@ -153,3 +153,26 @@ def test_the_adaptive_stage_knows_its_anchor_table_again_after_a_rerun_from_the_
     backwards = {"const-vel": dict(reversed(list(preds["const-vel"].items())))}
     assert list(backwards["const-vel"]) != list(preds["const-vel"])
     assert _digest(write_anchor_table(table, tmp_path / "b.parquet", backwards)) == digests[0]
+
+
+def test_a_missing_adaptive_stage_is_rebuilt_from_the_study_inputs(tmp_path, monkeypatch):
+    """A notebook run alone without a stored adaptive stage rebuilds it from ``study_inputs``'
+    dict (the data stage), with the data's root and metadata."""
+    from egocp.study.run import adaptive as A
+
+    calls = {}
+    monkeypatch.setattr(A, "build_adaptive", lambda *args, **kw: calls.update(args=args, kw=kw))
+    done = object()
+    answers = iter([None, done])
+    monkeypatch.setattr(A, "load_adaptive", lambda results, settings: next(answers))
+    inputs = {"dataset": {"P01": 1}, "predictions": {"const-vel": {}}, "anchors": "ANCHORS", "cache": tmp_path,
+              "root": tmp_path / "data", "meta": {"m": 1}, "skipped": {}}
+    logged = []
+    got = A.adaptive_results(tmp_path, A.AdaptiveSettings(), rebuild=lambda: inputs, log=logged.append)
+    assert got is done
+    assert calls["args"][:3] == ({"P01": 1}, {"const-vel": {}}, "ANCHORS") and calls["args"][5] == tmp_path
+    assert calls["kw"]["root"] == tmp_path / "data" and calls["kw"]["meta"] == {"m": 1}
+    assert "adaptive.json unreadable" in logged[0]                  # why it was not reused
+    with pytest.raises(FileNotFoundError, match="run egocp reproduce"):
+        monkeypatch.setattr(A, "load_adaptive", lambda results, settings: None)
+        A.adaptive_results(tmp_path, A.AdaptiveSettings())

@@ -1,9 +1,10 @@
-"""Intervals that respect autocorrelated frames: the moving-block bootstrap.
+"""Intervals that respect autocorrelated frames: the block bootstrap.
 
 Consecutive frames of a video share their motion, so a frame's coverage says much about its
 neighbours'. A binomial interval on a coverage treats every frame as independent and comes
-out several times too narrow. The moving-block bootstrap (Kunsch 1989) resamples contiguous
-blocks of rows instead, which keeps the dependence inside a block:
+out several times too narrow. A block bootstrap (Kunsch 1989; here its circular form, Politis
+and Romano 1992) resamples contiguous blocks of rows instead, which keeps the dependence
+inside a block:
 
 - :func:`block_bootstrap_indices`: the row indices of each resample, blocks drawn within each
   series (video) so that no block spans two;
@@ -29,7 +30,8 @@ import numpy as np
 from egocp.geometry.validation import check_int
 
 __all__ = ["BootstrapInterval", "block_bootstrap_indices", "bootstrap_interval", "coverage_interval",
-           "spearman_interval", "difference_interval", "direction", "DEFAULT_BLOCK", "DEFAULT_RESAMPLES"]
+           "spearman_interval", "spearman_rows", "difference_interval", "direction", "DEFAULT_BLOCK",
+           "DEFAULT_RESAMPLES"]
 
 #: Rows per block where none is given (100 frames of a video at every anchor).
 DEFAULT_BLOCK = 100
@@ -93,13 +95,16 @@ def _series_slices(n: int, groups) -> list[tuple[int, int]]:
 
 def block_bootstrap_indices(n: int, block: int = DEFAULT_BLOCK, n_resamples: int = DEFAULT_RESAMPLES,
                             groups=None, seed=0) -> np.ndarray:
-    """Row indices of moving-block bootstrap resamples.
+    """Row indices of circular block-bootstrap resamples.
 
-    Each series (a run of equal ``groups`` labels, for example one video's rows in time order)
-    of ``m`` rows is rebuilt from ``ceil(m / b)`` blocks of ``b = min(block, m)`` consecutive
-    rows whose starts are drawn uniformly from its ``m - b + 1`` possible ones, cut to ``m``
+    The circular block bootstrap (Politis and Romano 1992): each series (a run of equal
+    ``groups`` labels, for example one video's rows in time order) of ``m`` rows is rebuilt
+    from ``ceil(m / b)`` blocks of ``b = min(block, m)`` consecutive rows, read around the
+    series as a circle, whose starts are drawn uniformly from its ``m`` rows, cut to ``m``
     rows; the series are concatenated, so every resample has ``n`` rows and each series keeps
-    its length.
+    its length. On the circle every row is equally likely to be drawn, so the resampled mean
+    is centred on the mean (the moving-block bootstrap under-draws the first and last
+    ``b - 1`` rows of a series, which biases it where the rows drift along the video).
 
     Parameters
     ----------
@@ -126,8 +131,8 @@ def block_bootstrap_indices(n: int, block: int = DEFAULT_BLOCK, n_resamples: int
         m = b - a
         size = min(block, m)
         count = -(-m // size)
-        starts = rng.integers(0, m - size + 1, size=(n_resamples, count))
-        rows = (starts[:, :, None] + np.arange(size)).reshape(n_resamples, count * size)[:, :m]
+        starts = rng.integers(0, m, size=(n_resamples, count))
+        rows = ((starts[:, :, None] + np.arange(size)) % m).reshape(n_resamples, count * size)[:, :m]
         parts.append(rows + a)
     if not parts:
         return np.empty((n_resamples, 0), dtype=np.int64)
@@ -222,7 +227,18 @@ def _rank_rows(x: np.ndarray) -> np.ndarray:
     return rankdata(x, axis=-1)
 
 
-def _spearman_rows(x, y):
+def spearman_rows(x, y) -> np.ndarray:
+    """Spearman's rank correlation of each row of ``x`` with the same row of ``y``.
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray of float, shape (R, N)
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (R,)
+        NaN for a row where either is constant.
+    """
     rx, ry = _rank_rows(x), _rank_rows(y)
     rx = rx - rx.mean(axis=-1, keepdims=True)
     ry = ry - ry.mean(axis=-1, keepdims=True)
@@ -244,7 +260,7 @@ def spearman_interval(x, y, **kwargs) -> BootstrapInterval:
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         raise ValueError("spearman_interval: x and y must be finite")
-    return bootstrap_interval(_spearman_rows, x, y, vectorized=True, **kwargs)
+    return bootstrap_interval(spearman_rows, x, y, vectorized=True, **kwargs)
 
 
 def _mean_difference(a, b):

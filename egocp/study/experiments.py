@@ -136,12 +136,14 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
                    "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
 
 #: Methods of the adaptive table, in display order.
-ADAPTIVE_METHODS = ("std-cp", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
+ADAPTIVE_METHODS = ("std-cp", "speed", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
                     "leaky")
 
 #: What each method is, for captions and the index page.
 METHOD_LABELS = {
     "std-cp": "standard split CP (one threshold)",
+    "speed": "normalized CP, sigma = the camera's speed over the last step (one causal feature, no training: "
+             "the baseline)",
     "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
     "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
     "pooled": "normalized CP, the kinematic sigma trained on the source and the participants no split uses",
@@ -396,8 +398,12 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
                           score)[0].assign(sigma_from=getattr(m, "predictor", "const-vel"))
 
 
-def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
-    """One adaptive-table row from one method's per-frame regions."""
+def _summary_row(method: str, regions: pd.DataFrame, n_cal: int, cal_displacement=None, resamples=None) -> dict:
+    """One adaptive-table row from one method's per-frame regions (test rows, in time order
+    within each video), with the block-bootstrap interval of each coverage metric and of the
+    median radius (:class:`egocp.study.uncertainty.CellResamples`; ``resamples`` shares one
+    cell's resamples between its methods) and the calibration-edged displacement Q4
+    (``q4c_displacement``: frames above the 75th percentile of ``cal_displacement``)."""
     from egocp.conformal import q4_identity, stratified_coverage
 
     covered = regions["covered"].to_numpy(bool)
@@ -407,13 +413,58 @@ def _summary_row(method: str, regions: pd.DataFrame, n_cal: int) -> dict:
     def top(col):
         return float(stratified_coverage(covered, regions[col].to_numpy(float)).coverage.iloc[-1])
 
-    return {"method": method, "score": kind, "n_cal": int(n_cal), "n_test": len(regions), "coverage": cov,
-            "q4_own": top("score_value"), "q4_identity": q4_identity(cov), "q4_sigma": top("bridge_sigma"),
-            "q4_displacement": top("displacement"), "radius_median": float(regions["radius"].median()),
-            "radius_deg_median": float(regions["radius_deg"].median()),
-            "radius_trans_median": float(regions["radius_trans"].median()),
-            "fallback_rate": float(regions["fallback"].mean()),
-            "coverage_no_fallback": _no_fallback_coverage(covered, regions["fallback"])}
+    row = {"method": method, "score": kind, "n_cal": int(n_cal), "n_test": len(regions), "coverage": cov,
+           "q4_own": top("score_value"), "q4_identity": q4_identity(cov), "q4_sigma": top("bridge_sigma"),
+           "q4_displacement": top("displacement"), "radius_median": float(regions["radius"].median()),
+           "radius_deg_median": float(regions["radius_deg"].median()),
+           "radius_trans_median": float(regions["radius_trans"].median()),
+           "fallback_rate": float(regions["fallback"].mean()),
+           "coverage_no_fallback": _no_fallback_coverage(covered, regions["fallback"])}
+    if resamples is None:
+        resamples = region_resamples(regions, cal_displacement)
+    row.update(resamples.intervals(covered, regions["radius"].to_numpy(float)))
+    for col in ("q4c_displacement", "q4c_displacement_lo", "q4c_displacement_hi"):
+        row.setdefault(col, float("nan"))       # no calibration rows given: no calibration edge
+    row["block_frames"] = resamples.block_frames
+    return row
+
+
+#: The statistics compared with standard CP on the same frames (``vs_std_<stat>`` columns).
+VERSUS_STANDARD = ("coverage", "q4_own", "q4_sigma", "q4_displacement", "q4c_displacement")
+
+
+def _covered_by_frame(rows: pd.DataFrame) -> pd.Series:
+    """Covered flags indexed by (video, anchor)."""
+    return pd.Series(rows["covered"].to_numpy(bool), index=pd.MultiIndex.from_arrays(
+        [rows["video"].to_numpy(), rows["anchor"].to_numpy()]))
+
+
+def _versus_standard(group: pd.DataFrame, standard: pd.Series, resamples) -> dict:
+    """``vs_std_<stat>`` with ``_lo``/``_hi``: one method's statistic minus standard CP's on the
+    same test frames (Stage 1: its strided subset), the paired interval from the same
+    resamples; NaN where standard CP has no region for one of the frames."""
+    keys = pd.MultiIndex.from_arrays([group["video"].to_numpy(), group["anchor"].to_numpy()])
+    out = {f"vs_std_{stat}{end}": float("nan") for stat in VERSUS_STANDARD for end in ("", "_lo", "_hi")}
+    if len(standard) == 0 or not keys.isin(standard.index).all():
+        return out
+    diffs = resamples.differences(group["covered"].to_numpy(bool), standard.reindex(keys).to_numpy(bool))
+    out.update({f"vs_std_{k}": v for k, v in diffs.items() if f"vs_std_{k}" in out})
+    return out
+
+
+def region_resamples(regions: pd.DataFrame, cal_displacement=None):
+    """The :class:`~egocp.study.uncertainty.CellResamples` of one cell's test rows (those of
+    one method): stratifiers ``own`` (``score_value``), ``sigma`` (``bridge_sigma``) and
+    ``displacement``, the latter also edged by the calibration frames' 75th percentile."""
+    from egocp.study.uncertainty import CellResamples
+
+    edges = {}
+    if cal_displacement is not None and len(cal_displacement):
+        edges["displacement"] = float(np.quantile(np.asarray(cal_displacement, float), 0.75))
+    return CellResamples(regions["anchor"].to_numpy(), regions["video"].to_numpy(),
+                         {"own": regions["score_value"].to_numpy(float),
+                          "sigma": regions["bridge_sigma"].to_numpy(float),
+                          "displacement": regions["displacement"].to_numpy(float)}, edges)
 
 
 #: Frames of a resampling block of the stored regions: ``(video, anchor // REGION_BLOCK_FRAMES)``.
@@ -490,6 +541,14 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
         left empty by tied sigmas (at most 4; missing for the other methods).
         ``fallback_rate`` is the fraction of the test frames where the predictor fell back to
         const-vel, ``coverage_no_fallback`` the coverage over the others.
+        ``<metric>_lo``/``<metric>_hi``: the 95% block-bootstrap interval of ``coverage``,
+        ``q4_own``, ``q4_sigma``, ``q4_displacement`` and ``radius_median`` (blocks of
+        ``block_frames`` video frames of the test rows, within each video, the calibration
+        fixed; every method of a cell on the same resamples); ``q4c_displacement`` the
+        coverage above the calibration frames' 75th percentile of displacement, with its
+        interval. ``vs_std_<stat>`` (``coverage, q4_own, q4_sigma, q4_displacement,
+        q4c_displacement``) with ``_lo``/``_hi``: the method's statistic minus standard CP's on
+        the same test frames, with the paired interval (the same resamples).
     regions : pandas.DataFrame
         One row per (split, predictor, k, score, method, role, anchor): the test rows of
         :func:`adaptive_regions` and the calibration rows each method used (``role``
@@ -539,9 +598,18 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
                 block=regions["anchor"].to_numpy(np.int64) // REGION_BLOCK_FRAMES,
                 provenance=per_method.map({mm: json.dumps(f["provenance"], sort_keys=True)
                                            for mm, f in facts.items()})))
-            for method, group in regions[regions["role"] == "test"].groupby("method", sort=False):
+            shared = {}   # methods on the same test rows share one cell's resamples
+            is_cal = regions["role"] == "calibration"
+            is_test = regions["role"] == "test"
+            standard = _covered_by_frame(regions[is_test & (regions["method"] == "std-cp")])
+            for method, group in regions[is_test].groupby("method", sort=False):
                 fact = facts[method]
-                row = _summary_row(method, group, fact["n_cal"])
+                cal_disp = regions.loc[is_cal & (regions["method"] == method), "displacement"].to_numpy(float)
+                same = (len(group), group["anchor"].to_numpy().tobytes(), len(cal_disp), cal_disp.tobytes())
+                if same not in shared:
+                    shared[same] = region_resamples(group, cal_disp)
+                row = _summary_row(method, group, fact["n_cal"], resamples=shared[same])
+                row.update(_versus_standard(group, standard, shared[same]))
                 if "mondrian_bins" in fact:
                     row["mondrian_bins"] = fact["mondrian_bins"]
                 rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
@@ -598,10 +666,12 @@ def summarise_regions(regions: pd.DataFrame, method: str | None = None) -> dict:
         q4_displacement, radius_median, radius_deg_median, radius_trans_median,
         fallback_rate, coverage_no_fallback``.
     """
+    cal_disp = None
     if "role" in regions:
+        cal_disp = regions.loc[regions["role"] == "calibration", "displacement"].to_numpy(float)
         regions = regions[regions["role"] == "test"]
     method = str(regions["method"].iloc[0]) if method is None else method
-    return _summary_row(method, regions, int(regions["n_cal"].iloc[0]))
+    return _summary_row(method, regions, int(regions["n_cal"].iloc[0]), cal_disp)
 
 
 # -- the coverage gap (within participant) and geodesic vs Euclidean scores ------------
@@ -637,9 +707,15 @@ def gap_table(participants, predictions, ks=(10, 20, 30), alpha: float = 0.1,
         that the threshold is infinite (a coverage of 1 that means nothing).
         ``fallback_rate`` is the fraction of the cell's anchors where the predictor fell back
         to const-vel, ``coverage_no_fallback`` the test coverage over the frames where it did
-        not (what the predictor's own estimates achieve).
+        not (what the predictor's own estimates achieve). ``<metric>_lo``/``<metric>_hi``:
+        the 95% block-bootstrap interval of ``coverage``, ``q4_own`` and ``q4_displacement``
+        (blocks of ``block_frames`` video frames of the test half, the calibration fixed:
+        :mod:`egocp.study.uncertainty`); ``q4c_displacement`` the coverage of the test frames
+        above the calibration frames' 75th percentile of displacement (edges known before any
+        test outcome), with its interval.
     """
     from egocp.conformal import SplitCP, q4_identity, region_size, stratified_coverage
+    from egocp.study.uncertainty import CellResamples
 
     anchors = anchor_table(participants, predictions, ks) if anchors is None else anchors
     cells, backends = anchor_cells(anchors), _backends(predictions, anchors)
@@ -666,6 +742,9 @@ def gap_table(participants, predictions, ks=(10, 20, 30), alpha: float = 0.1,
         cp = _calibrate(SplitCP(alpha), cal)
         covered = cp.covers(test)
         cov = float(covered.mean())
+        spread = CellResamples(cell["anchor"].to_numpy()[is_test], cell["video"].to_numpy()[is_test],
+                               {"own": test, "displacement": disp[is_test]},
+                               {"displacement": float(np.quantile(disp[is_cal], 0.75))})
         rows.append({
             "participant": pid, "predictor": name, "backend": backend, "k": k, "n_cal": len(cal),
             "n_test": len(test), "n_fallback": n_fallback, "threshold": cp.q_hat_,
@@ -678,6 +757,7 @@ def gap_table(participants, predictions, ks=(10, 20, 30), alpha: float = 0.1,
             "coverage_no_fallback": _no_fallback_coverage(covered, fb[is_test]),
             "n_guard": int((~is_cal & ~is_test).sum()),
             "radius_deg": float(region_size(cp.q_hat_).rotation_deg),
+            **spread.intervals(covered), "block_frames": spread.block_frames,
         })
     table = pd.DataFrame(rows)
     if "radius_deg" not in table:

@@ -27,6 +27,7 @@ leakage ablation's features, ``rows`` the anchor-table rows (for the images of S
 name           sigma and calibration
 =============  ==================================================================
 ``std-cp``     none: one threshold (split CP)
+``speed``      the last step's centre speed, untrained (a baseline); normalized CP
 ``bridge``     the Bridge (kinematics -> Stage 1's image target); normalized CP
 ``kinematic``  the kinematic model (kinematics -> log score); normalized CP
 ``pooled``     the kinematic model on the source and the pooled participants
@@ -48,6 +49,7 @@ from typing import ClassVar
 import numpy as np
 
 from egocp.conformal import SplitCP
+from egocp.difficulty.features import FEATURE_NAMES
 
 __all__ = ["Region", "AdaptiveMethod", "METHODS", "register", "get_method", "calibrate_quietly"]
 
@@ -201,6 +203,31 @@ class NormalizedCP(AdaptiveMethod):
     def predict(self, test):
         sig = self.sigma(test)
         return Region(np.arange(len(test["score"])), self.cp.threshold(sigma=sig), sig, self.cp, self.n_cal)
+
+
+@register
+class SpeedCP(NormalizedCP):
+    """Normalized CP with one raw causal feature as sigma, no training: the camera centre's
+    speed over the last step, ``||c_i - c_{i-1}||`` per frame (the baseline a learned sigma has
+    to beat). Speeds are floored at the 5th percentile of the calibration frames' positive
+    speeds, so that a still camera gets a small region, not an empty one."""
+
+    name, inputs = "speed", "one causal feature: the last step's centre speed (no training)"
+
+    #: Column of the kinematic features (:data:`egocp.difficulty.FEATURE_NAMES`).
+    column: ClassVar[int] = FEATURE_NAMES.index("trans_vel")
+
+    def calibrate(self, cal):
+        v = np.asarray(cal["feat"][:, self.column], dtype=float)
+        positive = v[v > 0]
+        self.floor = float(np.quantile(positive, 0.05)) if positive.size else 1.0
+        return super().calibrate(cal)
+
+    def sigma(self, rows):
+        return np.maximum(np.asarray(rows["feat"][:, self.column], dtype=float), self.floor)
+
+    def _trained(self):
+        return False
 
 
 @register

@@ -63,12 +63,12 @@ from egocp.conformal.online import aci_error_bound, rolling_coverage
 __all__ = ["focus_cell", "require_participants", "data_description", "data_note", "backbone_text",
            "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
            "training_note", "TRAINING_COLUMNS", "training_history", "histories", "training_facts",
-           "stored_streams", "video_paths", "table3_captioner", "stored_note", "tube", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks",
+           "stored_streams", "video_paths", "table3_captioner", "stored_note", "tube", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks", "rank_sentences",
            "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
 #: The methods with a sigma of their own, in the order :func:`sigma_ranks` lists them.
-RANKED_METHODS = ("stage1", "bridge", "kinematic", "oracle", "leaky")
+RANKED_METHODS = ("speed", "stage1", "bridge", "kinematic", "pooled", "quantile", "oracle", "leaky")
 
 #: The methods the summary quotes for every split and horizon.
 SUMMARY_METHODS = ("std-cp", "bridge", "mondrian", "oracle", "leaky")
@@ -530,27 +530,102 @@ def tube(anchors: pd.DataFrame, cal: dict, stream: dict, participant: str, alpha
             "radius": radius, "covered": covered}
 
 
-def sigma_ranks(regions: pd.DataFrame, methods=RANKED_METHODS) -> pd.DataFrame:
-    """How well each method's sigma ranks the realised test scores.
+def sigma_ranks(ranks: pd.DataFrame, cell: tuple, methods=RANKED_METHODS) -> pd.DataFrame:
+    """How well each method's sigma ranks the realised test scores in one cell: the stored
+    ``results/adaptive_sigma_ranks.csv`` (:func:`egocp.study.uncertainty.sigma_rank_table`).
 
     Parameters
     ----------
-    regions : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_regions` (``method``, ``sigma``, ``score_geodesic``).
+    ranks : pandas.DataFrame
+        The stored rank table.
+    cell : tuple of (str, str, int)
+        ``(split, predictor, k)``.
     methods : sequence of str
-        Methods with a sigma of their own.
+        Methods with a sigma of their own, in display order (those that ran).
 
     Returns
     -------
     pandas.DataFrame
-        ``sigma from, spearman with test score, frames``, one row per method.
+        ``sigma from, spearman with test score, 95% interval, minus speed, its 95% interval,
+        on calibration, frames``, one row per method: the interval over block-bootstrap
+        resamples of the test frames, the paired difference from the untrained speed
+        baseline on the same resamples, and the same correlation on the calibration frames.
     """
-    from scipy.stats import spearmanr
+    split, pred, k = cell
+    here = ranks[(ranks["split"] == split) & (ranks["predictor"] == pred) & (ranks["k"] == int(k))]
+    here = here.set_index("method")
+    rows = []
+    for m in [m for m in methods if m in here.index]:
+        r = here.loc[m]
+        rows.append({"sigma from": m, "spearman with test score": float(r.spearman),
+                     "95% interval": _interval_text(r.spearman_lo, r.spearman_hi),
+                     "minus speed": float(r.vs_baseline),
+                     "its 95% interval": _interval_text(r.vs_baseline_lo, r.vs_baseline_hi),
+                     "on calibration": float(r.spearman_cal), "frames": int(r.n)})
+    return pd.DataFrame(rows)
 
-    by_method = dict(tuple(regions.groupby("method")))
-    return pd.DataFrame([{"sigma from": m, "spearman with test score":
-                          float(spearmanr(by_method[m].sigma, by_method[m].score_geodesic).statistic),
-                          "frames": len(by_method[m])} for m in methods])
+
+def _interval_text(lo, hi, digits: int = 2) -> str:
+    return "" if not (np.isfinite(lo) and np.isfinite(hi)) else f"[{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def rank_sentences(ranks: pd.DataFrame, cell: tuple, causal=("bridge", "kinematic", "pooled", "quantile")) -> list:
+    """What the stored rank table says about the focus cell, each claim chosen by an interval:
+    every learned causal sigma against the untrained speed baseline (paired difference on the
+    same resamples), and the leakage ablation against the causal sigma that ranks the
+    calibration frames best (chosen without test outcomes).
+
+    Parameters
+    ----------
+    ranks : pandas.DataFrame
+        The stored rank table (:func:`egocp.study.uncertainty.sigma_rank_table`).
+    cell : tuple of (str, str, int)
+    causal : sequence of str
+        The learned causal methods.
+
+    Returns
+    -------
+    list of str
+        Markdown bullet lines (none where the cell has no speed row).
+    """
+    from egocp.conformal.intervals import direction
+
+    split, pred, k = cell
+    here = ranks[(ranks["split"] == split) & (ranks["predictor"] == pred) & (ranks["k"] == int(k))].set_index("method")
+    if "speed" not in here.index:
+        return []
+    speed = here.loc["speed"]
+    lines = []
+    words = {"higher": "ranks them better than", "lower": "ranks them worse than",
+             "no difference": "cannot be told apart from"}
+    parts = []
+    for m in [m for m in causal if m in here.index]:
+        r = here.loc[m]
+        said = direction(_Interval(r.vs_baseline_lo, r.vs_baseline_hi))
+        parts.append(f"{m} (rho {r.spearman:.2f}) {words[said]} it (difference {r.vs_baseline:+.2f}, 95% interval "
+                     f"{_interval_text(r.vs_baseline_lo, r.vs_baseline_hi)})")
+    lines.append(f"- Against one raw causal feature ({split}, {pred}, k={k}): the camera's speed over the last step "
+                 f"ranks the test scores with rho = {speed.spearman:.2f} "
+                 f"{_interval_text(speed.spearman_lo, speed.spearman_hi)}, untrained; " + "; ".join(parts) + ".")
+    best = here.loc["leaky"].best_causal if "leaky" in here.index else ""
+    if isinstance(best, str) and best in here.index:
+        r = here.loc["leaky"]
+        said = direction(_Interval(r.vs_best_causal_lo, r.vs_best_causal_hi))
+        verdict = {"higher": "ranks them better, as a model that sees the future must",
+                   "lower": "ranks them worse, so the ablation does not show what a leak buys here",
+                   "no difference": "cannot be told apart from it, so the ablation does not show a leak here"}[said]
+        lines.append(f"- The leakage ablation against the best causal sigma on the calibration frames ({best}, "
+                     f"rho {here.loc[best].spearman_cal:.2f} there): leaky rho {r.spearman:.2f} vs "
+                     f"{here.loc[best].spearman:.2f} on the test frames; it {verdict} (paired difference "
+                     f"{r.vs_best_causal:+.2f}, 95% interval {_interval_text(r.vs_best_causal_lo, r.vs_best_causal_hi)}).")
+    return lines
+
+
+class _Interval:
+    """The two ends :func:`~egocp.conformal.intervals.direction` reads."""
+
+    def __init__(self, lo, hi):
+        self.lo, self.hi = float(lo), float(hi)
 
 
 def stored_streams(regions: pd.DataFrame, anchors: pd.DataFrame, splits: dict, cell: tuple, participant: str,
@@ -806,7 +881,7 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
                   source: str, splits: dict, backends: dict, horizons, skipped, backbone: str, backbone_note,
                   focus: tuple, unit: str, stream_participant: str, training: pd.DataFrame | None = None,
                   quality: pd.DataFrame | None = None, transfer: pd.DataFrame | None = None,
-                  alpha: float = 0.1) -> list:
+                  alpha: float = 0.1, rank_table: pd.DataFrame | None = None) -> list:
     """The bullet points of the page's summary; the sentences about the leak, the Bridge's ranking
     and the training are chosen from the numbers.
 
@@ -816,6 +891,10 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
         :func:`egocp.study.experiments.adaptive_table`.
     ranks : pandas.DataFrame
         :func:`sigma_ranks` on the focus cell (at least the bridge, kinematic and leaky rows).
+    rank_table : pandas.DataFrame, optional
+        The stored rank table with its intervals: where given, the comparisons with the speed
+        baseline and the leakage ablation are chosen from its paired intervals
+        (:func:`rank_sentences`).
     online : OnlineStream
         The stream of :func:`online_stream`.
     data_label, source : str
@@ -871,12 +950,8 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
     rho = ranks.set_index("sigma from")["spearman with test score"]
     lines.append(f"- How well sigma ranks the test errors ({split_f}, {pred_f}, k={k_f}; Spearman): "
                  + ", ".join(f"{m} {v:.2f}" for m, v in rho.items()) + ".")
-    best_causal = max(("bridge", "kinematic"), key=lambda m: rho[m])
-    lines.append(f"- The leakage ablation: leaky sigma ranks the test scores with rho = {rho['leaky']:.2f} against "
-                 f"{rho[best_causal]:.2f} for the best causal sigma ({best_causal}); "
-                 + ("the leak shows as a better ranking, which no deployed system can have."
-                    if rho["leaky"] > rho[best_causal] else
-                    "it does not rank them better here, so this run cannot show what a leak would buy."))
+    if rank_table is not None:
+        lines += rank_sentences(rank_table, focus)
     if rho["bridge"] < 0.3:
         lines.append(f"- The Bridge's sigma hardly ranks the test errors (rho = {rho['bridge']:.2f}): normalized CP "
                      "then moves coverage between sigma quartiles (the top quartile gains what the bottom one loses) "

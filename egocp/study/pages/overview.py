@@ -476,8 +476,21 @@ def _summary_row(r) -> str:
     return f"| {_SUMMARY_ROWS[table]}{metric}{extra} | {r.computed}/{r.cells} | {pct(r.paper_mean)} | {pct(r.here_mean)} |"
 
 
+#: What each verdict of :func:`egocp.study.report.paper_text.finding_sentences` is about.
+FINDING_TITLES = {"EgoGapVerdict": "Table 1, the coverage gap of one threshold",
+                  "EgoAdaptiveVerdict": "Table 3, adaptive CP against standard CP"}
+
+
+def _finding_lines(findings: Mapping | None) -> list:
+    shown = [(FINDING_TITLES.get(k, k), v) for k, v in (findings or {}).items() if v and v != "n/a"]
+    if not shown:
+        return []
+    return (["**Which findings hold on this run** (each cell judged by its 95% block-bootstrap interval):", ""]
+            + [f"- {title}: {text[0].upper() + text[1:]}." for title, text in shown] + [""])
+
+
 def summary_markdown(run: Mapping, by_table: pd.DataFrame, warnings: Sequence[str], pages, base,
-                     labels: Mapping | None = None) -> str:
+                     labels: Mapping | None = None, findings: Mapping | None = None) -> str:
     """The landing page's summary: the run in a sentence, reported vs reproduced, warnings, pages.
 
     Parameters
@@ -492,6 +505,9 @@ def summary_markdown(run: Mapping, by_table: pd.DataFrame, warnings: Sequence[st
         See :func:`page_link`: the links of the last line start from ``base``.
     labels : dict, optional
         See the module docstring.
+    findings : dict, optional
+        :func:`egocp.study.report.paper_text.finding_sentences`: the verdicts counted from the
+        cells' intervals, listed under the run's sentence (``"n/a"`` ones are left out).
 
     Returns
     -------
@@ -509,6 +525,7 @@ def summary_markdown(run: Mapping, by_table: pd.DataFrame, warnings: Sequence[st
         f"`{bb.get('backbone')}`; predictors " + ", ".join(
             f"{_label(labels, n)} ({p.get('backend', 'skipped')})" for n, p in run["predictors"].items()) + ".",
         "",
+        *_finding_lines(findings),
         "| | cells | paper mean | this run mean |",
         "|---|---:|---:|---:|",
         *[_summary_row(r) for _, r in by_table.iterrows()],

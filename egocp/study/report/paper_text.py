@@ -70,6 +70,48 @@ def _transfer_sentence(transfer: pd.DataFrame | None) -> str:
             f"{worst.radius_ratio:.2f} times standard CP's).")
 
 
+def _counts(verdicts: pd.DataFrame) -> tuple[int, int, int, int]:
+    """Cells that hold, show no difference and invert, and all cells."""
+    c = verdicts["verdict"].value_counts()
+    return int(c.get("holds", 0)), int(c.get("no difference", 0)), int(c.get("inverts", 0)), len(verdicts)
+
+
+def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
+    """The verdicts the abstract and the reported-vs-reproduced section state, each counted
+    from the cells' 95% intervals (:mod:`egocp.study.findings`).
+
+    Returns
+    -------
+    dict
+        ``EgoGapVerdict`` (Table 1: the coverage of the frames above the calibration frames'
+        displacement quartile against the target) and ``EgoAdaptiveVerdict`` (Table 3: the
+        Bridge's own-score Q4 coverage minus standard CP's on the same frames, const-vel,
+        every split and k), LaTeX text; ``"n/a"`` where the run has no such table or no
+        intervals.
+    """
+    from egocp.study.findings import adaptive_verdicts, gap_verdicts
+
+    results = Path(results_dir)
+    out = {"EgoGapVerdict": "n/a", "EgoAdaptiveVerdict": "n/a"}
+    gap = _read(results / "gap.csv")
+    if gap is not None and "q4c_displacement_lo" in gap:
+        h, nd, inv, n = _counts(gap_verdicts(gap, alpha))
+        out["EgoGapVerdict"] = (
+            f"one threshold under-covers the test frames above the calibration frames' displacement quartile "
+            f"(the 95% interval of their coverage below {1 - alpha:g}) in {h} of {n} within-participant cells, "
+            f"cannot be told from the target in {nd} and over-covers them in {inv}")
+    adaptive = _read(results / "adaptive.csv")
+    if adaptive is not None and "vs_std_q4_own_lo" in adaptive:
+        v = adaptive_verdicts(adaptive[adaptive["predictor"] == "const-vel"], "bridge", "q4_own")
+        if len(v):
+            h, nd, inv, n = _counts(v)
+            out["EgoAdaptiveVerdict"] = (
+                f"the Bridge raises the Q4 coverage of standard CP on the same test frames (the paired 95% interval "
+                f"of the difference above 0) in {h} of {n} const-vel cells, makes no difference in {nd} and lowers "
+                f"it in {inv}")
+    return out
+
+
 def _read(path: Path) -> pd.DataFrame | None:
     return pd.read_csv(path) if path.is_file() else None
 
@@ -89,7 +131,8 @@ def run_sentences(results_dir, run: dict) -> dict:
     -------
     dict
         ``EgoBridgeName, EgoBackboneLimitation, EgoDepthSource, EgoRotShare,
-        EgoBalancedRotBound, EgoOverlapBalanced, EgoTransferLimitation`` (text, LaTeX).
+        EgoBalancedRotBound, EgoOverlapBalanced, EgoTransferLimitation`` and the verdicts of
+        :func:`finding_sentences` (text, LaTeX).
     """
     results = Path(results_dir)
     backbone = str(run.get("backbone", {}).get("backbone", "image-stats"))
@@ -110,4 +153,5 @@ def run_sentences(results_dir, run: dict) -> dict:
             out["EgoBalancedRotBound"] = f"{bal.radius_deg.min():.1f}--{bal.radius_deg.max():.1f}$^\\circ$"
             out["EgoOverlapBalanced"] = (f"{bal.overlap_with_geodesic.min():.2f}--"
                                          f"{bal.overlap_with_geodesic.max():.2f}")
+    out.update(finding_sentences(results, float(run.get("alpha", 0.1))))
     return out

@@ -30,7 +30,8 @@ from egocp.study.labels import PREDICTOR_LABELS, SCORE_LABELS
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
            "table3_frame", "table3_latex", "save_figure", "write_csv", "write_parquet", "write_text", "reported_vs_reproduced",
-           "latex_macros", "write_table3s", "predictor_label", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX"]
+           "latex_macros", "write_table3s", "predictor_label", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX",
+           "Tex", "with_interval", "interval_frame"]
 
 _SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
             "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
@@ -80,7 +81,42 @@ def write_parquet(df, path) -> Path:
     return atomic_write(path, lambda tmp: df.to_parquet(tmp, index=False), suffix=".parquet")
 
 
+class Tex(str):
+    """A table cell that is LaTeX already (written as it is, not escaped)."""
+
+
+def with_interval(value: float, lo: float, hi: float, float_format: str = "%.3f", end_format: str = "%.2f") -> Tex:
+    """A number with its interval as one compact table cell, ``$0.912_{0.88}^{0.94}$``
+    (``--`` where the value is NaN; the number alone where the interval is)."""
+    if value is None or not np.isfinite(value):
+        return Tex("--")
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return Tex(float_format % value)
+    return Tex(f"${float_format % value}_{{{end_format % lo}}}^{{{end_format % hi}}}$")
+
+
+def interval_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
+    """:func:`table1_frame` of ``value`` with each cell's interval (``<value>_lo``,
+    ``<value>_hi``) as :class:`Tex` cells; the ``Mean`` row's interval is the normal
+    approximation from the cells' intervals (each half-width / 1.96 as a standard error, the
+    participants' test frames resampled independently)."""
+    mid = table1_frame(gap_df, value)
+    lo, hi = table1_frame(gap_df, f"{value}_lo"), table1_frame(gap_df, f"{value}_hi")
+    body = mid.index != "Mean"
+    se = ((hi[body] - lo[body]) / (2 * 1.96)) ** 2
+    n = mid[body].notna().sum(axis=0)
+    half = 1.96 * np.sqrt(se.sum(axis=0, min_count=1)) / n.where(n > 0)
+    lo.loc["Mean"], hi.loc["Mean"] = mid.loc["Mean"] - half, mid.loc["Mean"] + half
+    out = mid.astype(object)
+    for r in mid.index:
+        for c in mid.columns:
+            out.loc[r, c] = with_interval(mid.loc[r, c], lo.loc[r, c], hi.loc[r, c])
+    return out
+
+
 def _cell(value, float_format: str) -> str:
+    if isinstance(value, Tex):
+        return str(value)
     if value is None:
         return "--"
     if isinstance(value, (bool, np.bool_)):
@@ -386,7 +422,8 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
         Shrink the table to this width where it is wider (see :func:`latex_table`).
     """
     shown, vacuous = _without_vacuous(gap_df, ("q4_own", "coverage", "q4_displacement"))
-    table = table1_frame(shown, "q4_own")
+    has_intervals = {"q4_own_lo", "q4_own_hi"} <= set(shown.columns)
+    table = interval_frame(shown, "q4_own") if has_intervals else table1_frame(shown, "q4_own")
     labels = _labels(gap_df)
     table.columns = pd.MultiIndex.from_tuples(
         [(f"$k={k}$", labels.get(p, p)) for k, p in table.columns])
@@ -399,8 +436,14 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
               f"calibration and {int(gap_df.n_test.min())}--{int(gap_df.n_test.max())} test anchor frames "
               f"({int(gap_df.n_test.sum())} test frames over all {len(gap_df)} evaluations)."
               if {"n_cal", "n_test"} <= set(gap_df.columns) else "")
-    full = " ".join(t for t in (caption.strip(), _backend_text(gap_df), counts, _fallback_text(gap_df), vacuous,
-                                region_text(gap_df)) if t)
+    spread = ""
+    if has_intervals:
+        block = int(gap_df["block_frames"].dropna().iloc[0]) if "block_frames" in gap_df else 100
+        spread = (f"Sub- and superscripts: the 95% interval of a block bootstrap of the test frames (blocks of "
+                  f"{block} video frames within each video, the calibration fixed); the Mean row's from the "
+                  "cells' intervals (normal approximation).")
+    full = " ".join(t for t in (caption.strip(), spread, _backend_text(gap_df), counts, _fallback_text(gap_df),
+                                vacuous, region_text(gap_df)) if t)
     return latex_table(table, path, full, label, float_format=float_format, midrules=[len(table) - 1],
                        max_width=max_width)
 
@@ -485,7 +528,7 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
 # -- figures -----------------------------------------------------------------------------
 
 #: The methods of Table 3 as its rows name them.
-METHOD_TEX = {"std-cp": "Std CP", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
+METHOD_TEX = {"std-cp": "Std CP", "speed": r"Speed $\sigma$ (untrained baseline)", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
               "pooled": "Kinematic, pooled sources",
               "quantile": "Quantile regression", "weighted": "Weighted (covariate shift)",
               "stage1": "Stage 1 (images at test)", "mondrian": r"Mondrian on Bridge $\sigma$",

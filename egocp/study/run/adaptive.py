@@ -39,7 +39,8 @@ __all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "make_backbo
 #: What :func:`build_adaptive` writes under ``results/``, by the name :class:`AdaptiveResults` gives it.
 ADAPTIVE_FILES = {"regions": "regions.parquet", "table": "adaptive.csv", "balanced": "adaptive_balanced.csv",
                   "quality": "stage1_quality.csv", "transfer": "adaptive_transfer.csv",
-                  "training": "adaptive_training.csv", "history": "adaptive_training_history.csv"}
+                  "training": "adaptive_training.csv", "history": "adaptive_training_history.csv",
+                  "sigma_ranks": "adaptive_sigma_ranks.csv"}
 RECORD = "adaptive.json"
 
 
@@ -118,6 +119,9 @@ class AdaptiveResults:
         The per-frame regions (:func:`egocp.study.experiments.adaptive_study`).
     quality, transfer, training, history : pandas.DataFrame
         Stage 1 per backbone, the transfer checks, the regressors and their losses.
+    sigma_ranks : pandas.DataFrame
+        Every sigma method's Spearman with the held-out scores, with its block-bootstrap
+        interval (:func:`egocp.study.uncertainty.sigma_rank_table`).
     record : dict
         ``settings``, ``data`` (``root, synthetic, label, unit_mm, unit, frames_of``),
         ``backends`` and ``labels`` per predictor, ``skipped`` predictors, ``backbone,
@@ -132,6 +136,7 @@ class AdaptiveResults:
     transfer: pd.DataFrame
     training: pd.DataFrame
     history: pd.DataFrame
+    sigma_ranks: pd.DataFrame
     record: dict
     #: The per-anchor table the regions came from (``results/anchors.parquet``), where read.
     anchors: pd.DataFrame | None = None
@@ -280,6 +285,7 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.study.report.writers import write_csv, write_parquet
     from egocp.study.run.site import PAPER_PARTICIPANTS
     from egocp.study.transfer import transfer_table
+    from egocp.study.uncertainty import sigma_rank_table
 
     results = Path(results)
     results.mkdir(parents=True, exist_ok=True)
@@ -327,13 +333,17 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     log(f"  adaptive regions: {len(table) + len(balanced)} evaluations, "
         f"{len(regions) + len(regions_b)} region rows in {seconds['regions']:.0f} s")
 
-    # a group-by over the regions just computed (const-vel, the paper's Table 3 predictor)
+    # group-bys over the regions just computed (const-vel, the paper's Table 3 predictor)
     transfer = transfer_table(regions) if "const-vel" in predictions else pd.DataFrame()
+    t0 = time.perf_counter()
+    sigma_ranks = sigma_rank_table(regions)
+    seconds["sigma_ranks"] = time.perf_counter() - t0
 
     files = ADAPTIVE_FILES
     write_parquet([regions, regions_b], results / files["regions"])
     for name, frame in (("table", table), ("balanced", balanced), ("quality", quality), ("transfer", transfer),
-                        ("training", summary.training_table(rows)), ("history", summary.training_history(rows))):
+                        ("training", summary.training_table(rows)), ("history", summary.training_history(rows)),
+                        ("sigma_ranks", sigma_ranks)):
         write_csv(frame, results / files[name])
     from egocp.study.report.writers import predictor_label
 
@@ -398,7 +408,8 @@ def _read_csv(path: Path) -> pd.DataFrame:
 
 def adaptive_results(results: Path, settings: AdaptiveSettings, rebuild=None, log=print) -> AdaptiveResults:
     """The stored adaptive stage made with ``settings``; where there is none, ``rebuild()`` is
-    called (it returns ``(dataset, predictions, anchors, cache)``: the study's data stage) and
+    called (it returns :func:`egocp.study.notebook.study_inputs`' dict: ``dataset``,
+    ``predictions``, ``anchors``, ``cache`` and optionally ``root``, ``meta``, ``skipped``) and
     :func:`build_adaptive` writes it first.
 
     Raises
@@ -412,9 +423,11 @@ def adaptive_results(results: Path, settings: AdaptiveSettings, rebuild=None, lo
     if rebuild is None:
         raise FileNotFoundError(f"{results}: no adaptive results made with these settings "
                                 "(run egocp reproduce, or pass rebuild)")
-    log(f"no stored adaptive results in {results} for these settings: computing them")
-    dataset, predictions, anchors, cache = rebuild()
-    build_adaptive(dataset, predictions, anchors, settings, results, cache, log=log)
+    log(f"no stored adaptive results in {results} for these settings ({stale_reason(results, settings)}): "
+        "computing them")
+    inputs = rebuild()
+    build_adaptive(inputs["dataset"], inputs["predictions"], inputs["anchors"], settings, results, inputs["cache"],
+                   root=inputs.get("root"), meta=inputs.get("meta"), skipped=inputs.get("skipped"), log=log)
     out = load_adaptive(results, settings)
     if out is None:   # pragma: no cover - build_adaptive wrote every file
         raise RuntimeError(f"{results}: the adaptive results just written cannot be read back")

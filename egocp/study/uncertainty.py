@@ -1,0 +1,316 @@
+"""Intervals on the study's numbers: block-bootstrap resamples of each cell's test frames.
+
+A cell's test frames are consecutive frames of a few videos, so their coverages are
+autocorrelated. Every interval here comes from the circular block bootstrap of
+:mod:`egocp.conformal.intervals`: blocks of :data:`BLOCK_FRAMES` video frames (fewer rows
+where a predictor ran on every n-th frame only), drawn within each video, the calibration
+held fixed. One set of resamples per cell serves every statistic and every method of that
+cell, so the interval of a difference between two methods is the paired one.
+
+- :func:`block_rows`: rows per block for a cell's frame spacing;
+- :func:`cell_resamples`: the resampled row indices of one cell;
+- :func:`top_quartile_coverage`: the paper's Q4 (test-edged) of resampled rows;
+- :func:`sigma_rank_table`: every sigma method's Spearman with the held-out scores
+  (``results/adaptive_sigma_ranks.csv``);
+- :class:`CellResamples`: one cell's resamples and stratifier quartiles, shared by its
+  methods; its :meth:`~CellResamples.intervals` gives ``<metric>_lo`` and ``<metric>_hi`` of
+  the coverage metrics of one method.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from egocp.conformal import quantile_bins
+from egocp.conformal.intervals import DEFAULT_RESAMPLES, block_bootstrap_indices, spearman_rows
+
+__all__ = ["BLOCK_FRAMES", "RESAMPLES", "LEVEL", "block_rows", "cell_resamples", "top_quartile_coverage",
+           "interval_of", "sigma_rank_table", "CellResamples", "SIGMA_RANK_COLUMNS", "RANK_BASELINE"]
+
+#: Video frames per resampling block.
+BLOCK_FRAMES = 100
+#: Resamples per cell.
+RESAMPLES = DEFAULT_RESAMPLES
+#: Interval level.
+LEVEL = 0.95
+
+SIGMA_RANK_COLUMNS = ["split", "predictor", "k", "method", "spearman", "spearman_lo", "spearman_hi", "n",
+                      "block_frames", "block_rows", "vs_baseline", "vs_baseline_lo", "vs_baseline_hi",
+                      "spearman_cal", "best_causal", "vs_best_causal", "vs_best_causal_lo", "vs_best_causal_hi"]
+
+
+def block_rows(anchors, videos=None, block_frames: int = BLOCK_FRAMES) -> int:
+    """Rows of a block of ``block_frames`` video frames: ``block_frames`` over the median
+    spacing of consecutive anchors of a video (10 rows for a predictor run on every 10th
+    frame), at least 1.
+
+    Parameters
+    ----------
+    anchors : array_like of int, shape (N,)
+        Anchor frame numbers, in time order within each video.
+    videos : array_like, shape (N,), optional
+        Video of each row.
+    """
+    a = np.asarray(anchors, dtype=np.int64)
+    if len(a) < 2:
+        return 1
+    step = np.diff(a)
+    if videos is not None:
+        v = np.asarray(videos)
+        step = step[v[1:] == v[:-1]]
+    step = step[step > 0]
+    spacing = float(np.median(step)) if len(step) else 1.0
+    return max(1, int(round(block_frames / spacing)))
+
+
+def cell_resamples(anchors, videos, block_frames: int = BLOCK_FRAMES, n_resamples: int = RESAMPLES,
+                   seed: int = 0) -> tuple[np.ndarray, int]:
+    """Resampled row indices of one cell's test rows, and the rows per block.
+
+    Returns
+    -------
+    idx : numpy.ndarray of int64, shape (n_resamples, N)
+    rows : int
+    """
+    rows = block_rows(anchors, videos, block_frames)
+    return block_bootstrap_indices(len(anchors), rows, n_resamples, groups=np.asarray(videos), seed=seed), rows
+
+
+def top_quartile_coverage(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:
+    """Coverage of the top quartile of ``strata`` (ranked with ties in row order, as
+    :func:`egocp.conformal.quantile_bins`), per row of resampled arrays.
+
+    Parameters
+    ----------
+    covered : numpy.ndarray of bool, shape (R, N)
+    strata : numpy.ndarray of float, shape (R, N)
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (R,)
+    """
+    covered, strata = np.atleast_2d(covered), np.atleast_2d(strata)
+    n = strata.shape[-1]
+    order = np.argsort(strata, axis=-1, kind="stable")
+    rank = np.empty_like(order)
+    np.put_along_axis(rank, order, np.broadcast_to(np.arange(n), order.shape), axis=-1)
+    top = (rank * 4) // n == 3
+    return (covered & top).sum(axis=-1) / np.maximum(top.sum(axis=-1), 1)
+
+
+def interval_of(replicates: np.ndarray, level: float = LEVEL) -> tuple[float, float]:
+    """The percentile interval of bootstrap replicates (NaN where none is finite)."""
+    r = np.asarray(replicates, dtype=float)
+    r = r[np.isfinite(r)]
+    if r.size == 0:
+        return float("nan"), float("nan")
+    lo, hi = np.quantile(r, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
+
+
+#: The baseline every sigma's ranking is compared with (:class:`egocp.study.methods.SpeedCP`).
+RANK_BASELINE = "speed"
+#: The learned causal sigmas, among which the best is chosen on the calibration frames.
+LEARNED_CAUSAL = ("bridge", "kinematic", "pooled", "quantile")
+
+
+def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frames: int = BLOCK_FRAMES,
+                     n_resamples: int = RESAMPLES, seed: int = 0, baseline: str = RANK_BASELINE) -> pd.DataFrame:
+    """Every sigma method's Spearman rank correlation with the held-out scores, per split,
+    predictor and k, with its block-bootstrap interval and its paired difference from the
+    untrained ``baseline``: a group-by over the stored regions.
+
+    Parameters
+    ----------
+    regions : pandas.DataFrame
+        ``results/regions.parquet``. Test rows are ranked; methods without a sigma (standard
+        CP) have no row. Where the calibration rows are there too, ``spearman_cal`` is the
+        same correlation on them (data no model was trained on and no test outcome: what a
+        choice between methods may use).
+    score : str
+        The score kind whose cells are ranked.
+    baseline : str
+        The method the others are compared with.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :data:`SIGMA_RANK_COLUMNS`: ``spearman`` of sigma with ``score_value`` on the test
+        rows, ``spearman_lo``/``spearman_hi`` its 95% interval over ``n_resamples`` resamples
+        of blocks of ``block_frames`` frames (``block_rows`` rows), every method of a cell on
+        the same resamples; ``vs_baseline`` with ``vs_baseline_lo``/``vs_baseline_hi`` the
+        paired difference ``spearman - spearman(baseline)`` (NaN where the method ranks other
+        rows, as Stage 1's strided subset); ``spearman_cal`` on the calibration rows;
+        ``best_causal`` the learned causal sigma (:data:`LEARNED_CAUSAL`) with the highest
+        ``spearman_cal`` (chosen without a test outcome) and ``vs_best_causal`` (with its
+        interval) each method's paired difference from it.
+    """
+    keep = (regions["score"] == score) & regions["sigma"].notna()
+    test = regions[keep & (regions["role"] == "test")]
+    cal = regions[keep & (regions["role"] == "calibration")] if "role" in regions else regions.iloc[:0]
+    cal_rho = {key: _rho(g) for key, g in cal.groupby(["split", "predictor", "k", "method"], sort=False)}
+    out = []
+    for (split, pred, k), cell in test.groupby(["split", "predictor", "k"], sort=False):
+        resamples, reps, rows_of = {}, {}, {}
+        for method, g in cell.groupby("method", sort=False):
+            g = g.sort_values(["video", "anchor"], kind="stable")
+            same = (len(g), g["anchor"].to_numpy().tobytes(), g["video"].to_numpy().astype(str).tobytes())
+            if same not in resamples:
+                resamples[same] = cell_resamples(g["anchor"].to_numpy(), g["video"].to_numpy(), block_frames,
+                                                 n_resamples, seed)
+            idx, rows = resamples[same]
+            s, v = g["sigma"].to_numpy(float), g["score_value"].to_numpy(float)
+            reps[method] = spearman_rows(s[idx], v[idx]) if len(g) > 1 else np.full(n_resamples, np.nan)
+            rows_of[method] = same
+            lo, hi = interval_of(reps[method])
+            out.append({"split": split, "predictor": pred, "k": int(k), "method": method, "spearman": _rho(g),
+                        "spearman_lo": lo, "spearman_hi": hi, "n": len(g), "block_frames": int(block_frames),
+                        "block_rows": int(rows), "spearman_cal": cal_rho.get((split, pred, k, method), np.nan)})
+        base = {r["method"]: r for r in out[-len(reps):]}
+        learned = [m for m in LEARNED_CAUSAL if m in base and np.isfinite(base[m]["spearman_cal"])]
+        best = max(learned, key=lambda m: base[m]["spearman_cal"]) if learned else None
+        for m, row in base.items():
+            for prefix, ref in (("vs_baseline", baseline), ("vs_best_causal", best)):
+                paired = ref in reps and rows_of[m] == rows_of[ref]
+                row[prefix] = row["spearman"] - base[ref]["spearman"] if paired else np.nan
+                row[f"{prefix}_lo"], row[f"{prefix}_hi"] = interval_of(reps[m] - reps[ref] if paired else [])
+            row["best_causal"] = best or ""
+    return pd.DataFrame(out, columns=SIGMA_RANK_COLUMNS)
+
+
+def _rho(rows: pd.DataFrame) -> float:
+    """Spearman of ``sigma`` with ``score_value`` (NaN for fewer than two rows or a constant)."""
+    if len(rows) < 2:
+        return float("nan")
+    return float(spearman_rows(rows["sigma"].to_numpy(float)[None, :], rows["score_value"].to_numpy(float)[None, :])[0])
+
+
+def _top_masks(strata: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Top-quartile membership of each resampled row, exactly as :func:`top_quartile_coverage`
+    ranks them (ties in the resample's row order), without sorting every resample: each row's
+    key is its value's rank among the distinct values times N plus its position, and the top
+    quarter of keys is found by a partition."""
+    n = idx.shape[-1]
+    if n == 0:
+        return np.zeros(idx.shape, dtype=bool)
+    dense = np.unique(strata, return_inverse=True)[1].astype(np.int64).reshape(-1)
+    key = dense[idx] * n + np.arange(n)
+    first_top = -(-3 * n // 4)            # rows ranked ceil(3N/4) .. N-1 are the top quartile
+    if first_top >= n:
+        return np.zeros(idx.shape, dtype=bool)
+    kth = np.partition(key, first_top, axis=-1)[:, first_top:first_top + 1]
+    return key >= kth
+
+
+def _resampled_medians(values: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``np.median(values[idx], axis=1)`` by partitioning integer rank keys instead of the
+    floats (several times faster on long cells; infinite values sort last, as in numpy)."""
+    n = idx.shape[-1]
+    order = np.argsort(values, kind="stable")
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    key = rank[idx]
+    mid = n // 2
+    kths = [mid - 1, mid] if n % 2 == 0 else [mid]
+    part = np.partition(key, kths, axis=-1)
+    picked = values[order[part[:, kths]]]
+    with np.errstate(invalid="ignore"):
+        return picked.mean(axis=1)
+
+
+class CellResamples:
+    """The block-bootstrap resamples of one cell's test rows, shared by every method of the
+    cell (so that their intervals come from the same resamples), with each stratifier's
+    top-quartile membership per resample computed once.
+
+    Parameters
+    ----------
+    anchors, videos : array_like, shape (N,)
+        The test rows' anchor frames and videos, in time order within each video.
+    strata : dict of str to array_like, shape (N,)
+        Stratifiers of the test rows (``own``: the score; ``displacement``; ...).
+    cal_edges : dict of str to float, optional
+        Where given for a stratifier: the calibration frames' 75th percentile, for the
+        calibration-edged top quartile (``q4c_<name>``).
+    block_frames, n_resamples, seed
+        As in :func:`cell_resamples`.
+    """
+
+    def __init__(self, anchors, videos, strata: dict, cal_edges: dict | None = None,
+                 block_frames: int = BLOCK_FRAMES, n_resamples: int = RESAMPLES, seed: int = 0):
+        self.idx, self.block_rows = cell_resamples(anchors, videos, block_frames, n_resamples, seed)
+        self.block_frames = int(block_frames)
+        self.n = len(np.asarray(anchors))
+        self._strata = {name: np.asarray(v, dtype=float) for name, v in strata.items()}
+        self._top = {name: _top_masks(v, self.idx) for name, v in self._strata.items()}
+        self._above = {name: np.asarray(strata[name], dtype=float) > edge
+                       for name, edge in (cal_edges or {}).items() if name in strata}
+
+    def replicates(self, covered) -> dict:
+        """The resampled statistics behind :meth:`intervals` (without the radius):
+        ``coverage``, ``q4_<name>`` and ``q4c_<name>``, each of shape (R,) (NaN where a
+        resample has no frame in the stratum).
+
+        Parameters
+        ----------
+        covered : array_like of bool, shape (N,)
+        """
+        c = np.asarray(covered, dtype=bool)
+        if c.shape != (self.n,):
+            raise ValueError(f"covered: expected shape ({self.n},), got {c.shape}")
+        ci = c[self.idx]
+        out = {"coverage": ci.mean(axis=1)}
+        with np.errstate(invalid="ignore", divide="ignore"):
+            for name, top in self._top.items():
+                out[f"q4_{name}"] = (ci & top).sum(axis=1) / top.sum(axis=1)
+            for name, above in self._above.items():
+                ai = above[self.idx]
+                out[f"q4c_{name}"] = (ci & ai).sum(axis=1) / ai.sum(axis=1)
+        return out
+
+    def differences(self, covered, reference) -> dict:
+        """Paired differences of each statistic of :meth:`replicates` between two methods on
+        these test rows (``covered`` minus ``reference``, the same resamples): the estimate as
+        ``<stat>`` and its interval as ``<stat>_lo``/``<stat>_hi``.
+
+        Parameters
+        ----------
+        covered, reference : array_like of bool, shape (N,)
+        """
+        a, b = self.replicates(covered), self.replicates(reference)
+        ca, cb = np.asarray(covered, dtype=bool), np.asarray(reference, dtype=bool)
+        point = {"coverage": float(ca.mean() - cb.mean())}
+        for name, values in self._strata.items():
+            top = quantile_bins(values) == 3
+            point[f"q4_{name}"] = float(ca[top].mean() - cb[top].mean()) if top.any() else float("nan")
+        for name, above in self._above.items():
+            point[f"q4c_{name}"] = float(ca[above].mean() - cb[above].mean()) if above.any() else float("nan")
+        out = {}
+        for stat, diff in ((k, a[k] - b[k]) for k in a):
+            out[stat] = point[stat]
+            out[f"{stat}_lo"], out[f"{stat}_hi"] = interval_of(diff)
+        return out
+
+    def intervals(self, covered, radius=None) -> dict:
+        """``coverage_lo/hi``, ``q4_<name>_lo/hi`` per stratifier (test-edged top quartile),
+        ``q4c_<name>`` and ``q4c_<name>_lo/hi`` where a calibration edge was given, and
+        ``radius_median_lo/hi`` where ``radius`` (shape (N,)) is given.
+
+        Parameters
+        ----------
+        covered : array_like of bool, shape (N,)
+        """
+        c = np.asarray(covered, dtype=bool)
+        out = {}
+        for stat, reps in self.replicates(c).items():
+            out[f"{stat}_lo"], out[f"{stat}_hi"] = interval_of(reps)
+        for name, above in self._above.items():
+            out[f"q4c_{name}"] = float(c[above].mean()) if above.any() else float("nan")
+        if radius is not None:
+            r = np.asarray(radius, dtype=float)
+            if r.size and (r == r[0]).all():          # one threshold for every frame
+                out["radius_median_lo"] = out["radius_median_hi"] = float(r[0])
+            else:
+                out["radius_median_lo"], out["radius_median_hi"] = interval_of(_resampled_medians(r, self.idx))
+        return out
