@@ -124,3 +124,26 @@ def test_stage1_embeds_the_same_frames_at_every_horizon_and_never_loses_a_split(
     assert frames(k10) == [0, 4, 8] and frames(k20) == [4, 8]
     off_grid = {"score": np.ones(5), "rows": pd.DataFrame({"anchor": [1, 5, 9, 13, 17]})}
     assert method.subset(off_grid).tolist() == [0, 4]
+
+
+@pytest.mark.parametrize("name", ["speed", "knn", "loglinear", "leaky-loglinear"])
+def test_the_baselines_cover_exchangeable_rows_and_the_trained_ones_learn_on_the_source_rows(name):
+    """The speed baseline reads the last step's speed column; knn and loglinear fit their own
+    model on the source rows they are given (``train``), and refuse to run without them."""
+    from egocp.difficulty import FEATURE_NAMES
+
+    speed = FEATURE_NAMES.index("trans_vel")
+    cal, test, train = rows(3000, 1), rows(3000, 2), rows(2000, 3)
+    for r in (cal, test, train):   # the difficulty column as a (positive) speed
+        r["feat"][:, speed] = np.exp(r["feat"][:, 0])
+        r["leaky"] = np.c_[r["feat"], r["feat"], r["feat"][:, :14]]
+    obj = get_method(name, alpha=0.1).fit(fake_models(), k=10, train=train)
+    region = obj.calibrate(cal).predict(test)
+    covered = test["score"][region.positions] <= region.radius
+    assert 0.87 <= covered.mean() <= 0.93, covered.mean()
+    hard = test["feat"][:, 0] > np.quantile(test["feat"][:, 0], 0.75)
+    assert np.median(region.radius[hard]) > 2 * np.median(region.radius[~hard])     # it tracks the difficulty
+    if name != "speed":
+        assert obj.provenance["training_rows"] == 2000
+        with pytest.raises(ValueError, match="source participant's rows"):
+            get_method(name).fit(fake_models(), k=10)

@@ -46,7 +46,9 @@ def test_notebook_ran_and_wrote_table3(quick_study):
     assert not notebook_errors(nb)
 
     table = pd.read_csv(dirs["results"] / "adaptive.csv")
-    assert list(table.columns) == COLUMNS
+    assert list(table.columns)[:len(COLUMNS)] == COLUMNS        # then the intervals and paired differences
+    rest = list(table.columns)[len(COLUMNS):]
+    assert {"coverage_lo", "coverage_hi", "q4_own_lo", "q4c_displacement", "vs_std_q4_own_hi", "block_frames"} <= set(rest)
     assert len(table) == len(ADAPTIVE_SPLITS) * len(PREDICTORS) * len(HORIZONS) * len(ADAPTIVE_METHODS)
     assert set(table.split) == set(ADAPTIVE_SPLITS)
     assert sorted(table.k.unique()) == HORIZONS and sorted(table.predictor.unique()) == PREDICTORS

@@ -136,7 +136,7 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
                    "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
 
 #: Methods of the adaptive table, in display order.
-ADAPTIVE_METHODS = ("std-cp", "speed", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
+ADAPTIVE_METHODS = ("std-cp", "speed", "knn", "loglinear", "leaky-loglinear", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
                     "leaky")
 
 #: What each method is, for captions and the index page.
@@ -144,6 +144,11 @@ METHOD_LABELS = {
     "std-cp": "standard split CP (one threshold)",
     "speed": "normalized CP, sigma = the camera's speed over the last step (one causal feature, no training: "
              "the baseline)",
+    "knn": "normalized CP, sigma = the mean log score of the 25 nearest source anchors in the causal features "
+           "(a nearest-neighbour difficulty estimate, as crepes' DifficultyEstimator), this predictor and k",
+    "loglinear": "normalized CP, sigma = a power law in the causal features, non-decreasing in the speeds, fitted on "
+                 "every source anchor of this predictor and k (extrapolates monotonically)",
+    "leaky-loglinear": "ABLATION: the log-linear model on features that see poses up to i+k, fitted on the same rows",
     "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
     "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
     "pooled": "normalized CP, the kinematic sigma trained on the source and the participants no split uses",
@@ -305,8 +310,21 @@ def _calibration_rows(method: str, kind: str, w_rot: float, cal: dict, obj, brid
         "radius_trans": nan, "covered": pd.array([pd.NA] * len(idx), dtype="boolean")})
 
 
+def _source_rows(participants: dict, cells: dict, models, predictor: str, k: int) -> dict | None:
+    """The source participant's rows of one predictor and horizon (what the methods that fit
+    their own sigma model train on), or None where the data do not hold it."""
+    source = getattr(models, "source", None)
+    if source is None or source not in participants:
+        return None
+    try:
+        rows = _split_arrays(participants, cells, [source], predictor, k)
+    except (KeyError, ValueError):
+        return None
+    return rows if len(rows["score"]) else None
+
+
 def _split_regions(participants, cal, test, models, backbone, methods, alpha, stage1_stride, k, kind="geodesic",
-                   calibration: bool = False):
+                   calibration: bool = False, train: dict | None = None):
     """Every method's per-frame regions on one split, as one DataFrame (``role`` ``"test"``;
     with ``calibration`` also the calibration rows each method used, ``role``
     ``"calibration"``), and per-method facts."""
@@ -319,7 +337,7 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
     parts, facts = [], {}
     for method in methods:
         obj = get_method(method, alpha).fit(models, k=k, participants=participants, backbone=backbone,
-                                            stage1_stride=stage1_stride)
+                                            stage1_stride=stage1_stride, train=train)
         region = obj.calibrate(cal).predict(test)
         idx, sigma, cp, extra = region.positions, region.sigma, region.cp, region.extra
         radius = np.broadcast_to(np.asarray(region.radius, float), idx.shape)
@@ -394,8 +412,9 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     if why:
         raise ValueError(f"split {split}, {predictor} k={k}: {why}")
     m = _models_for(models, predictor)
+    train = _source_rows(participants, cells, m, predictor, int(k))
     return _split_regions(participants, cal, test, m, backbone, methods, alpha, stage1_stride, int(k),
-                          score)[0].assign(sigma_from=getattr(m, "predictor", "const-vel"))
+                          score, train=train)[0].assign(sigma_from=getattr(m, "predictor", "const-vel"))
 
 
 def _summary_row(method: str, regions: pd.DataFrame, n_cal: int, cal_displacement=None, resamples=None) -> dict:
@@ -568,7 +587,7 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
     methods = available_methods(models) if methods is None else tuple(methods)
     _check_methods(methods, backbone)
     cells = anchor_cells(anchor_table(participants, predictions, ks) if anchors is None else anchors)
-    rows, stored = [], []
+    rows, stored, source_rows = [], [], {}
     jobs = [(s, p, int(k)) for s in splits for p in predictions for k in ks]
     for split, pname, k in tqdm(jobs, desc="adaptive table", disable=not progress):
         cal_pid, test_pids = splits[split]
@@ -588,8 +607,10 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
                          for m in methods]
                 continue
             m = _models_for(models, pname)
+            if (pname, k) not in source_rows:   # the same source rows for every split and score
+                source_rows[(pname, k)] = _source_rows(participants, cells, m, pname, k)
             regions, facts = _split_regions(participants, cal, test, m, backbone, methods, alpha,
-                                            stage1_stride, k, kind, calibration=True)
+                                            stage1_stride, k, kind, calibration=True, train=source_rows[(pname, k)])
             per_method = regions["method"]
             stored.append(regions.assign(
                 split=split, predictor=pname, backend=backend, k=k,
@@ -623,7 +644,9 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
             table[col] = np.nan
     first = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", *_CP_METRICS, "note"]
     last = ["w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
-    table = table[first + [c for c in table.columns if c not in first + last] + last]
+    spread = [c for c in table.columns if c.endswith(("_lo", "_hi")) or c.startswith(("q4c_", "vs_std_"))
+              or c == "block_frames"]      # the intervals and paired differences, after the numbers
+    table = table[first + [c for c in table.columns if c not in first + last + spread] + last + spread]
     lead = ["split", "predictor", "backend", "k", "score", "method", "role", "participant", "video", "anchor", "block"]
     regions = pd.concat(stored, ignore_index=True) if stored else pd.DataFrame(columns=lead)
     return table, regions[lead + [c for c in regions.columns if c not in lead]]

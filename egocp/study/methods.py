@@ -28,6 +28,9 @@ name           sigma and calibration
 =============  ==================================================================
 ``std-cp``     none: one threshold (split CP)
 ``speed``      the last step's centre speed, untrained (a baseline); normalized CP
+``knn``        the 25 nearest source anchors' log score (crepes-style); normalized CP
+``loglinear``  a power law in the features, non-decreasing in the speeds; normalized CP
+``leaky-loglinear``  the same on features that see the future (its ablation)
 ``bridge``     the Bridge (kinematics -> Stage 1's image target); normalized CP
 ``kinematic``  the kinematic model (kinematics -> log score); normalized CP
 ``pooled``     the kinematic model on the source and the pooled participants
@@ -131,9 +134,12 @@ class AdaptiveMethod:
         self.calibration_positions: np.ndarray | None = None
         self.calibration_sigma: np.ndarray | None = None
 
-    def fit(self, models, k: int | None = None, participants=None, backbone=None, stage1_stride: int = 1):
+    def fit(self, models, k: int | None = None, participants=None, backbone=None, stage1_stride: int = 1,
+            train: dict | None = None):
         """Take the difficulty models trained on the training rows (and what else the method
-        needs: the horizon, the data and backbone for images); returns ``self``."""
+        needs: the horizon, the data and backbone for images, and ``train``, the source
+        participant's rows of this predictor and horizon, for the methods that fit their own
+        model); returns ``self``."""
         self.models, self.k = models, k
         self.participants, self.backbone, self.stage1_stride = participants, backbone, int(stage1_stride)
         return self
@@ -228,6 +234,83 @@ class SpeedCP(NormalizedCP):
 
     def _trained(self):
         return False
+
+
+class TrainedOnSourceCP(NormalizedCP):
+    """Normalized CP with a sigma model fitted by the method itself on every source anchor of
+    the predictor and horizon it runs on (``train``: the source participant's rows, none of
+    which calibrates or tests)."""
+
+    def make_model(self):
+        """An unfitted model with ``fit(X, scores)`` and ``sigma(X)``."""
+        raise NotImplementedError
+
+    def fit(self, models, k=None, participants=None, backbone=None, stage1_stride=1, train=None):
+        super().fit(models, k=k, participants=participants, backbone=backbone, stage1_stride=stage1_stride)
+        if train is None or not len(train.get("score", ())):
+            raise ValueError(f"the {self.name} method needs the source participant's rows (train=)")
+        self.train_rows = len(train["score"])
+        self.source = str(train["rows"]["participant"].iloc[0]) if "rows" in train else getattr(models, "source", "")
+        self.fitted = self.make_model().fit(train["feat"], train["score"])
+        return self
+
+    def sigma(self, rows):
+        return self.fitted.sigma(rows["feat"])
+
+    @property
+    def provenance(self):
+        return {"method": self.name, "inputs": self.inputs, "trained_on": [self.source],
+                "training_rows": int(self.train_rows), "predictor": "own scores at this k"}
+
+
+@register
+class LogLinearCP(TrainedOnSourceCP):
+    """Sigma from a power law in the causal kinematic features, non-decreasing in the speeds
+    (:class:`egocp.difficulty.simple.LogLinearDifficulty`), fitted on every source anchor of
+    this predictor and horizon."""
+
+    name, inputs = "loglinear", "20 causal kinematic features, log-linear, non-decreasing in the speeds"
+
+    def make_model(self):
+        from egocp.difficulty.simple import LogLinearDifficulty
+
+        return LogLinearDifficulty()
+
+
+@register
+class NeighbourCP(TrainedOnSourceCP):
+    """Sigma from the 25 nearest source anchors in the causal kinematic features
+    (:class:`egocp.difficulty.simple.NeighbourDifficulty`, as crepes' ``DifficultyEstimator``)."""
+
+    name, inputs = "knn", "20 causal kinematic features, 25 nearest source anchors"
+
+    def make_model(self):
+        from egocp.difficulty.simple import NeighbourDifficulty
+
+        return NeighbourDifficulty()
+
+
+@register
+class LeakyLogLinearCP(TrainedOnSourceCP):
+    """The leakage ablation of ``loglinear``: the same model class and source rows, on the
+    features that see poses up to ``i + k`` (no sign constraint: what peeking buys)."""
+
+    name, inputs = "leaky-loglinear", "54 features that see the future, log-linear (an ablation)"
+    feature = "leaky"
+
+    def make_model(self):
+        from egocp.difficulty.simple import LogLinearDifficulty
+
+        return LogLinearDifficulty(monotone=())
+
+    def fit(self, models, k=None, participants=None, backbone=None, stage1_stride=1, train=None):
+        if train is not None and "leaky" in train:
+            train = {**train, "feat": train["leaky"]}
+        return super().fit(models, k=k, participants=participants, backbone=backbone, stage1_stride=stage1_stride,
+                           train=train)
+
+    def sigma(self, rows):
+        return self.fitted.sigma(rows["leaky"])
 
 
 @register

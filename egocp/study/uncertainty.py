@@ -37,7 +37,8 @@ LEVEL = 0.95
 
 SIGMA_RANK_COLUMNS = ["split", "predictor", "k", "method", "spearman", "spearman_lo", "spearman_hi", "n",
                       "block_frames", "block_rows", "vs_baseline", "vs_baseline_lo", "vs_baseline_hi",
-                      "spearman_cal", "best_causal", "vs_best_causal", "vs_best_causal_lo", "vs_best_causal_hi"]
+                      "spearman_cal", "best_causal", "vs_best_causal", "vs_best_causal_lo", "vs_best_causal_hi",
+                      "spearman_displacement"]
 
 
 def block_rows(anchors, videos=None, block_frames: int = BLOCK_FRAMES) -> int:
@@ -112,7 +113,7 @@ def interval_of(replicates: np.ndarray, level: float = LEVEL) -> tuple[float, fl
 #: The baseline every sigma's ranking is compared with (:class:`egocp.study.methods.SpeedCP`).
 RANK_BASELINE = "speed"
 #: The learned causal sigmas, among which the best is chosen on the calibration frames.
-LEARNED_CAUSAL = ("bridge", "kinematic", "pooled", "quantile")
+LEARNED_CAUSAL = ("knn", "loglinear", "bridge", "kinematic", "pooled", "quantile")
 
 
 def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frames: int = BLOCK_FRAMES,
@@ -144,7 +145,9 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
         rows, as Stage 1's strided subset); ``spearman_cal`` on the calibration rows;
         ``best_causal`` the learned causal sigma (:data:`LEARNED_CAUSAL`) with the highest
         ``spearman_cal`` (chosen without a test outcome) and ``vs_best_causal`` (with its
-        interval) each method's paired difference from it.
+        interval) each method's paired difference from it; ``spearman_displacement`` sigma's
+        rank correlation with the test frames' true camera displacement (does sigma grow with
+        the speed of the head?).
     """
     keep = (regions["score"] == score) & regions["sigma"].notna()
     test = regions[keep & (regions["role"] == "test")]
@@ -166,7 +169,8 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
             lo, hi = interval_of(reps[method])
             out.append({"split": split, "predictor": pred, "k": int(k), "method": method, "spearman": _rho(g),
                         "spearman_lo": lo, "spearman_hi": hi, "n": len(g), "block_frames": int(block_frames),
-                        "block_rows": int(rows), "spearman_cal": cal_rho.get((split, pred, k, method), np.nan)})
+                        "block_rows": int(rows), "spearman_cal": cal_rho.get((split, pred, k, method), np.nan),
+                        "spearman_displacement": _rho(g, "displacement") if "displacement" in g else np.nan})
         base = {r["method"]: r for r in out[-len(reps):]}
         learned = [m for m in LEARNED_CAUSAL if m in base and np.isfinite(base[m]["spearman_cal"])]
         best = max(learned, key=lambda m: base[m]["spearman_cal"]) if learned else None
@@ -179,11 +183,11 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
     return pd.DataFrame(out, columns=SIGMA_RANK_COLUMNS)
 
 
-def _rho(rows: pd.DataFrame) -> float:
-    """Spearman of ``sigma`` with ``score_value`` (NaN for fewer than two rows or a constant)."""
+def _rho(rows: pd.DataFrame, against: str = "score_value") -> float:
+    """Spearman of ``sigma`` with ``against`` (NaN for fewer than two rows or a constant)."""
     if len(rows) < 2:
         return float("nan")
-    return float(spearman_rows(rows["sigma"].to_numpy(float)[None, :], rows["score_value"].to_numpy(float)[None, :])[0])
+    return float(spearman_rows(rows["sigma"].to_numpy(float)[None, :], rows[against].to_numpy(float)[None, :])[0])
 
 
 def _top_masks(strata: np.ndarray, idx: np.ndarray) -> np.ndarray:

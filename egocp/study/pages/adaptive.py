@@ -21,7 +21,8 @@ __all__ = ["METHOD_COLOURS", "ONLINE_COLOURS", "QUARTILE_LABELS", "method_label"
            "sigma_quartile_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure", "reported_figure"]
 
 #: Colour of each adaptive method (Table 3's rows).
-METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "quantile": "gold",
+METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "knn": "tab:gray", "loglinear": "darkgoldenrod",
+                  "leaky-loglinear": "sienna", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "quantile": "gold",
                   "weighted": "tab:cyan",
                   "stage1": "tab:purple",
                   "mondrian": "tab:blue", "oracle": "tab:green", "leaky": "tab:brown"}
@@ -38,7 +39,8 @@ QUARTILE_LABELS = ["Q1 (easy)", "Q2", "Q3", "Q4 (hard)"]
 def method_label(method: str) -> str:
     """A method's legend entry: the oracle marked as an upper bound, the leaky row as an ablation,
     the untrained speed sigma as the baseline."""
-    return method + {"oracle": " (upper bound)", "leaky": " (ablation)", "speed": " (baseline)"}.get(method, "")
+    return method + {"oracle": " (upper bound)", "leaky": " (ablation)", "leaky-loglinear": " (ablation)",
+                     "speed": " (baseline)"}.get(method, "")
 
 
 def training_figure(histories: dict, title: str):

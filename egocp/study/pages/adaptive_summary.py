@@ -68,7 +68,7 @@ __all__ = ["focus_cell", "require_participants", "data_description", "data_note"
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
 #: The methods with a sigma of their own, in the order :func:`sigma_ranks` lists them.
-RANKED_METHODS = ("speed", "stage1", "bridge", "kinematic", "pooled", "quantile", "oracle", "leaky")
+RANKED_METHODS = ("speed", "knn", "loglinear", "leaky-loglinear", "stage1", "bridge", "kinematic", "pooled", "quantile", "oracle", "leaky")
 
 #: The methods the summary quotes for every split and horizon.
 SUMMARY_METHODS = ("std-cp", "bridge", "mondrian", "oracle", "leaky")
@@ -569,7 +569,8 @@ def _interval_text(lo, hi, digits: int = 2) -> str:
     return "" if not (np.isfinite(lo) and np.isfinite(hi)) else f"[{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def rank_sentences(ranks: pd.DataFrame, cell: tuple, causal=("bridge", "kinematic", "pooled", "quantile")) -> list:
+def rank_sentences(ranks: pd.DataFrame, cell: tuple,
+                   causal=("knn", "loglinear", "bridge", "kinematic", "pooled", "quantile")) -> list:
     """What the stored rank table says about the focus cell, each claim chosen by an interval:
     every learned causal sigma against the untrained speed baseline (paired difference on the
     same resamples), and the leakage ablation against the causal sigma that ranks the
@@ -604,18 +605,28 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple, causal=("bridge", "kinemati
         said = direction(_Interval(r.vs_baseline_lo, r.vs_baseline_hi))
         parts.append(f"{m} (rho {r.spearman:.2f}) {words[said]} it (difference {r.vs_baseline:+.2f}, 95% interval "
                      f"{_interval_text(r.vs_baseline_lo, r.vs_baseline_hi)})")
+    inverted = [m for m in causal if m in here.index and "spearman_displacement" in here
+                and here.loc[m].spearman_displacement < 0]
+    if inverted:
+        lines.append("- Why a learned sigma can rank below zero: on these test frames it falls as the camera moves "
+                     "faster (rank correlation with the true displacement: " + ", ".join(
+                         f"{m} {here.loc[m].spearman_displacement:.2f}" for m in inverted)
+                     + "), where the score grows with it: the model extrapolates the source participant's relation "
+                       "the wrong way to motion the source did not show.")
     lines.append(f"- Against one raw causal feature ({split}, {pred}, k={k}): the camera's speed over the last step "
                  f"ranks the test scores with rho = {speed.spearman:.2f} "
                  f"{_interval_text(speed.spearman_lo, speed.spearman_hi)}, untrained; " + "; ".join(parts) + ".")
-    best = here.loc["leaky"].best_causal if "leaky" in here.index else ""
+    # the like-for-like ablation where it ran (the same model class on the leaky features)
+    leak = next((m for m in ("leaky-loglinear", "leaky") if m in here.index), None)
+    best = here.loc[leak].best_causal if leak else ""
     if isinstance(best, str) and best in here.index:
-        r = here.loc["leaky"]
+        r = here.loc[leak]
         said = direction(_Interval(r.vs_best_causal_lo, r.vs_best_causal_hi))
         verdict = {"higher": "ranks them better, as a model that sees the future must",
                    "lower": "ranks them worse, so the ablation does not show what a leak buys here",
                    "no difference": "cannot be told apart from it, so the ablation does not show a leak here"}[said]
         lines.append(f"- The leakage ablation against the best causal sigma on the calibration frames ({best}, "
-                     f"rho {here.loc[best].spearman_cal:.2f} there): leaky rho {r.spearman:.2f} vs "
+                     f"rho {here.loc[best].spearman_cal:.2f} there): {leak} rho {r.spearman:.2f} vs "
                      f"{here.loc[best].spearman:.2f} on the test frames; it {verdict} (paired difference "
                      f"{r.vs_best_causal:+.2f}, 95% interval {_interval_text(r.vs_best_causal_lo, r.vs_best_causal_hi)}).")
     return lines
