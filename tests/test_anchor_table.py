@@ -12,7 +12,7 @@ import pytest
 
 import reference_tables as ref
 from egocp.study.anchors import ANCHOR_COLUMNS, anchor_cells, anchor_features, anchor_table
-from egocp.study.experiments import adaptive_table, gap_table, geo_vs_euclidean_table
+from egocp.study.experiments import ADAPTIVE_METHODS, adaptive_table, gap_table, geo_vs_euclidean_table
 from egocp.geometry import geodesic_score
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -164,7 +164,10 @@ def test_geo_vs_euclidean_tables_keep_their_numbers(inputs):
 
 def test_adaptive_table_keeps_its_numbers(inputs):
     data, predictions, backbone, models = inputs
-    table = adaptive_table(data, predictions, models, backbone, ks=ref.KS, stage1_stride=4, progress=False)
+    # the methods the reference holds (those added since are tested on their own)
+    stored = pd.read_csv(ref.REFERENCE / "adaptive.csv").method.unique()
+    table = adaptive_table(data, predictions, models, backbone, ks=ref.KS, stage1_stride=4, progress=False,
+                           methods=[m for m in ADAPTIVE_METHODS if m in set(stored)])
     assert_same_table(table, "adaptive")
 
 

@@ -39,3 +39,13 @@ def test_the_pose_level_example_runs_and_prints_what_it_says():
     lines = out.getvalue().strip().splitlines()
     assert "rotation_deg=1.3" in lines[0]             # the README's comment: 1.39 deg, 0.040 m
     assert abs(float(lines[1]) - 0.906) < 1e-3        # and its coverage
+
+
+def test_the_interval_example_prints_what_it_says():
+    code = _python_block("### Intervals and verdicts")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md", "exec"), {})
+    lines = out.getvalue().strip().splitlines()
+    said = re.findall(r"print\(.*\)\s+# (.*)", code)
+    assert lines == said, (lines, said)                  # the comments are the printed values

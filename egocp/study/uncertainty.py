@@ -163,8 +163,13 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
                 resamples[same] = cell_resamples(g["anchor"].to_numpy(), g["video"].to_numpy(), block_frames,
                                                  n_resamples, seed)
             idx, rows = resamples[same]
-            s, v = g["sigma"].to_numpy(float), g["score_value"].to_numpy(float)
-            reps[method] = spearman_rows(s[idx], v[idx]) if len(g) > 1 else np.full(n_resamples, np.nan)
+            if len(g) > 1:
+                if ("score", same) not in resamples:      # the scores' ranks: the same for every method
+                    resamples[("score", same)] = resampled_ranks(g["score_value"].to_numpy(float), idx)
+                reps[method] = _pearson_rows(resampled_ranks(g["sigma"].to_numpy(float), idx),
+                                             resamples[("score", same)])
+            else:
+                reps[method] = np.full(n_resamples, np.nan)
             rows_of[method] = same
             lo, hi = interval_of(reps[method])
             out.append({"split": split, "predictor": pred, "k": int(k), "method": method, "spearman": _rho(g),
@@ -181,6 +186,39 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
                 row[f"{prefix}_lo"], row[f"{prefix}_hi"] = interval_of(reps[m] - reps[ref] if paired else [])
             row["best_causal"] = best or ""
     return pd.DataFrame(out, columns=SIGMA_RANK_COLUMNS)
+
+
+def resampled_ranks(values, idx: np.ndarray) -> np.ndarray:
+    """Average ranks (1-based, ties averaged, as ``scipy.stats.rankdata``) of each resample
+    ``values[idx[r]]``, without sorting every resample: the values' distinct levels are
+    counted per resample, and a value's rank is the count below its level plus the mean
+    position within it.
+
+    Parameters
+    ----------
+    values : array_like, shape (N,)
+    idx : numpy.ndarray of int, shape (R, N)
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (R, N)
+    """
+    codes = np.unique(np.asarray(values), return_inverse=True)[1].reshape(-1)
+    r, n = idx.shape
+    levels = int(codes.max()) + 1 if codes.size else 0
+    c = codes[idx]
+    rows = np.arange(r)[:, None]
+    counts = np.bincount((rows * levels + c).ravel(), minlength=r * levels).reshape(r, levels)
+    below = np.cumsum(counts, axis=1) - counts
+    return below[rows, c] + (counts[rows, c] + 1) / 2.0
+
+
+def _pearson_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a = a - a.mean(axis=-1, keepdims=True)
+    b = b - b.mean(axis=-1, keepdims=True)
+    den = np.sqrt((a * a).sum(axis=-1) * (b * b).sum(axis=-1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, (a * b).sum(axis=-1) / np.where(den > 0, den, 1.0), np.nan)
 
 
 def _rho(rows: pd.DataFrame, against: str = "score_value") -> float:
