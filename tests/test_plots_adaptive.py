@@ -280,6 +280,12 @@ def test_the_captioner_and_the_note_read_the_stored_stage():
     cap = summary.table3_captioner(stored, 0.1, 600, "P01", "DISK", 8)(["monodepth2", "const-vel"])
     assert "MonoDepth2 (simulated depth) = simulated; const-vel = cv" in cap and "(590--598 registered)" in cap
     assert "P01 and P02" in cap and cap.endswith("Skipped predictors: lightglue.")
+    assert "whole space" not in cap                       # no stored table: nothing to say about it
+    stored.table = pd.DataFrame({"predictor": ["const-vel"] * 3 + ["lightglue"], "method": ["weighted", "weighted",
+                                 "std-cp", "weighted"], "unbounded_fraction": [0.005, 0.12, 0.0, 0.6]})
+    cap = summary.table3_captioner(stored, 0.1, 600, "P01", "DISK", 8)(["monodepth2", "const-vel"])
+    assert ("weighted's region is the whole space for 0.5--12.0% of the test frames (counted as covered, and as "
+            "infinite in its median radius).") in cap and "std-cp's" not in cap      # lightglue's 60% is not shown
     note = summary.stored_note(stored).splitlines()
     assert note[0] == "2 participant(s) from /d; registered frames: P06 590, P07 598"
     assert note[-1] == "stored adaptive stage: 7 region rows; computed in models 12 s, regions 3 s"
@@ -319,12 +325,15 @@ def test_online_stream_runs_every_method_and_caps_the_window():
     on = summary.online_stream(cal, np.ones(300), stream, np.ones(200), 0.1, 0.01, 500)
     assert on.T == 200 and on.window == 200
     assert list(on.covered) == ["fixed split CP", "fixed normalized CP (Bridge)", "ACI (gamma=0.01)",
-                                "ACI normalized (Bridge, gamma=0.01)"]
+                                "ACI normalized (Bridge, gamma=0.01)", "conformal PID (lr=0.1)"]
     assert np.array_equal(on.covered["fixed split CP"], on.covered["fixed normalized CP (Bridge)"])  # sigma = 1
     assert np.array_equal(on.covered["fixed split CP"], stream <= on.fixed_threshold)
     assert on.bound == pytest.approx((0.9 + 0.01) / (0.01 * 200))
     table = on.table()
-    assert list(table.columns) == ["method", "long-run coverage", "min rolling coverage (200 frames)"]
+    assert list(table.columns) == ["method", "long-run coverage", "min rolling coverage (200 frames)", "mean radius",
+                                   "unbounded frames"]
+    pid = table.set_index("method").loc["conformal PID (lr=0.1)"]
+    assert pid["unbounded frames"] == 0 and pid["mean radius"] > 0
     report = on.report("P07, 200 anchors").splitlines()
     assert report[0].startswith("stream: P07, 200 anchors; Gibbs-Candes bound") and len(report) == 3
     assert report[1].endswith(": True") or report[1].endswith(": False")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from egocp.conformal import SplitCP
-from egocp.conformal.online import AdaptiveCI
+from egocp.conformal.online import AdaptiveCI, ConformalPID
 from egocp.study.streams import STREAM_METHODS, StreamMethod, get_stream_method, register_stream, StreamRun
 
 
@@ -15,11 +15,11 @@ def stream():
     return rng.gamma(2, 1, 400) * cal_sigma, cal_sigma, rng.gamma(2, 1, 300) * sigma * 1.3, sigma
 
 
-def test_the_registry_holds_the_four_methods_of_the_page():
-    assert list(STREAM_METHODS) == ["fixed", "fixed-normalized", "aci", "aci-normalized"]
+def test_the_registry_holds_the_five_methods_of_the_page():
+    assert list(STREAM_METHODS) == ["fixed", "fixed-normalized", "aci", "aci-normalized", "pid"]
     labels = [get_stream_method(n, 0.1, 0.01).label for n in STREAM_METHODS]
     assert labels == ["fixed split CP", "fixed normalized CP (Bridge)", "ACI (gamma=0.01)",
-                      "ACI normalized (Bridge, gamma=0.01)"]
+                      "ACI normalized (Bridge, gamma=0.01)", "conformal PID (lr=0.1)"]
     with pytest.raises(ValueError, match="unknown method 'nope'.*fixed, fixed-normalized"):
         get_stream_method("nope")
 
@@ -37,6 +37,8 @@ def test_every_method_sets_each_radius_before_the_score_and_reports_what_it_cove
         assert np.allclose(run.threshold, SplitCP(0.1).calibrate(cal, sigma=cal_sigma).threshold(sigma=sigma))
     elif name == "aci":
         assert np.array_equal(run.threshold, AdaptiveCI(0.1, gamma=0.01).calibrate(cal).run(s).threshold)
+    elif name == "pid":
+        assert np.array_equal(run.threshold, ConformalPID(0.1).calibrate(cal).run(s).threshold)
     else:
         ref = AdaptiveCI(0.1, gamma=0.01).calibrate(cal / cal_sigma).run(s, sigma=sigma).threshold
         assert np.array_equal(run.threshold, ref)

@@ -23,7 +23,7 @@ import numpy as np
 
 from egocp.geometry.validation import as_scores, as_sigma, check_alpha, check_int, check_real, normalized_scores
 
-__all__ = ["AdaptiveCI", "ACIResult", "rolling_coverage", "aci_error_bound"]
+__all__ = ["AdaptiveCI", "ACIResult", "ConformalPID", "PIDResult", "rolling_coverage", "aci_error_bound"]
 
 
 class ACIResult(NamedTuple):
@@ -188,6 +188,136 @@ class AdaptiveCI:
             thr[t] = self.threshold() * sig[t]
             cov[t] = self._step(float(ratio[t]))
         return ACIResult(thr, cov, lev)
+
+
+class PIDResult(NamedTuple):
+    """Per-frame output of :meth:`ConformalPID.run` (all shape (T,))."""
+
+    threshold: np.ndarray   #: radius used for the frame (score units), set before seeing it
+    covered: np.ndarray     #: whether the frame's score was inside
+    tracked: np.ndarray     #: the quantile tracker's part of the radius (P)
+    integral: np.ndarray    #: the saturated error integral's part (I)
+
+
+class ConformalPID:
+    """Conformal PID control (Angelopoulos, Candes and Tibshirani 2023) without a scorecaster:
+    a quantile tracker plus a saturated integrator of the coverage errors.
+
+    The radius of frame ``t`` is ``q_t = p_t + r_t(E_{t-1})``: the tracker ``p`` moves by
+    ``eta_t (err_t - alpha)`` after each frame (``err_t = 1`` where the frame was missed) with
+    ``eta_t = lr`` times the range of the last ``window`` scores, and ``E_t`` is the running
+    sum of ``err_i - alpha``, read through the saturation function
+    ``r_t(x) = K_I tan(x log t / (t C_sat))`` (infinite once its argument reaches pi / 2), which
+    bounds the long-run miss rate's distance from ``alpha`` whatever the scores do.
+
+    Parameters
+    ----------
+    alpha : float
+        Target long-run miscoverage in (0, 1).
+    lr : float
+        Step size of the tracker, relative to the recent range of the scores (> 0).
+    window : int
+        Scores in that range (>= 2).
+    integrate : bool
+        Add the integrator (``False``: the quantile tracker alone, the P controller).
+    k_i : float, optional
+        Integrator gain (score units); default the largest calibration score.
+    c_sat : float, optional
+        Saturation constant; default ``2 / pi * (ceil(log(T) * delta) - 1 / log(T))`` with
+        ``T`` the stream's length, as the paper's code.
+    delta : float
+        See ``c_sat``.
+
+    Examples
+    --------
+    >>> pid = ConformalPID(alpha=0.1).calibrate(np.arange(1.0, 101.0))
+    >>> pid.run(np.arange(1.0, 51.0) * 3).covered.shape
+    (50,)
+    """
+
+    def __init__(self, alpha: float = 0.1, lr: float = 0.1, window: int = 100, integrate: bool = True,
+                 k_i: float | None = None, c_sat: float | None = None, delta: float = 0.01):
+        a = check_real(alpha, "alpha")
+        check_alpha(a)
+        lr = check_real(lr, "lr")
+        if not lr > 0:
+            raise ValueError(f"lr: must be finite and > 0, got {lr!r}")
+        self.alpha, self.lr = a, lr
+        self.window = check_int(window, "window", minimum=2)
+        self.integrate = bool(integrate)
+        if k_i is not None and not check_real(k_i, "k_i") > 0:
+            raise ValueError(f"k_i: must be finite and > 0, got {k_i!r}")
+        if c_sat is not None and not check_real(c_sat, "c_sat") > 0:
+            raise ValueError(f"c_sat: must be finite and > 0, got {c_sat!r}")
+        self.k_i, self.c_sat, self.delta = k_i, c_sat, check_real(delta, "delta")
+
+    def calibrate(self, scores) -> "ConformalPID":
+        """Start from calibration scores (shape (n,), finite, n >= 1): the tracker at their
+        split-CP quantile (their maximum where they are too few for a finite one: the tracker
+        must start somewhere it can move from), the integrator's gain at their maximum and the
+        score range from their last ``window``."""
+        from egocp.conformal.split import conformal_quantile
+
+        import warnings
+
+        s = as_scores(scores, "scores")
+        with warnings.catch_warnings():   # too few scores for a finite quantile: start at the largest
+            warnings.simplefilter("ignore", UserWarning)
+            q = float(conformal_quantile(s, self.alpha))
+        self._start = q if math.isfinite(q) else float(np.max(s))
+        self._recent = deque(s[-self.window:].tolist(), maxlen=self.window)
+        self._gain = float(np.max(np.abs(s))) if self.k_i is None else float(self.k_i)
+        return self
+
+    def _saturation(self, x: float, t: int, c_sat: float) -> float:
+        if t < 2 or x == 0:
+            return 0.0
+        arg = x * math.log(t) / (t * c_sat)
+        if abs(arg) >= math.pi / 2:
+            return math.copysign(math.inf, arg)
+        return self._gain * math.tan(arg)
+
+    def run(self, scores, sigma=None) -> PIDResult:
+        """Run over a whole stream in order.
+
+        Parameters
+        ----------
+        scores : array_like, shape (T,)
+            Realised scores in time order.
+        sigma : array_like, shape (T,), optional
+            Per-frame difficulty scales (finite, > 0): the controller then runs on
+            ``score / sigma`` and the radii are ``q_t * sigma_t``.
+
+        Returns
+        -------
+        PIDResult
+        """
+        if not hasattr(self, "_start"):
+            raise RuntimeError("ConformalPID: call calibrate() before run()")
+        s = as_scores(scores, "scores")
+        sig = np.ones(len(s)) if sigma is None else as_sigma(sigma, len(s), "sigma")
+        ratio = normalized_scores(s, sig, "sigma")
+        n = len(s)
+        c_sat = self.c_sat
+        if c_sat is None:
+            big = max(n, 3)
+            c_sat = 2 / math.pi * (math.ceil(math.log(big) * self.delta) - 1 / math.log(big))
+        p, errors = self._start, 0.0
+        recent = deque(self._recent, maxlen=self.window)
+        thr, cov = np.empty(n), np.empty(n, dtype=bool)
+        tracked, integral = np.empty(n), np.empty(n)
+        for t in range(n):
+            tracked[t] = p
+            integral[t] = self._saturation(errors, t + 1, c_sat) if self.integrate else 0.0
+            q = p + integral[t]
+            thr[t] = q * sig[t] if np.isfinite(q) else q
+            cov[t] = ratio[t] <= q
+            err = 0.0 if cov[t] else 1.0
+            recent.append(float(ratio[t]))
+            step = self.lr * ((max(recent) - min(recent)) if len(recent) > 1 else abs(float(ratio[t])))
+            p += step * (err - self.alpha)
+            errors += err - self.alpha
+        return PIDResult(thr, cov, tracked, integral)
 
 
 def _scalar(x, name: str) -> float:

@@ -438,7 +438,9 @@ def _summary_row(method: str, regions: pd.DataFrame, n_cal: int, cal_displacemen
            "radius_deg_median": float(regions["radius_deg"].median()),
            "radius_trans_median": float(regions["radius_trans"].median()),
            "fallback_rate": float(regions["fallback"].mean()),
-           "coverage_no_fallback": _no_fallback_coverage(covered, regions["fallback"])}
+           "coverage_no_fallback": _no_fallback_coverage(covered, regions["fallback"]),
+           # regions that are the whole space: covered, and infinite in the radius median
+           "unbounded_fraction": float(np.isinf(regions["radius"].to_numpy(float)).mean())}
     if resamples is None:
         resamples = region_resamples(regions, cal_displacement)
     row.update(resamples.intervals(covered, regions["radius"].to_numpy(float)))
@@ -560,6 +562,9 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
         left empty by tied sigmas (at most 4; missing for the other methods).
         ``fallback_rate`` is the fraction of the test frames where the predictor fell back to
         const-vel, ``coverage_no_fallback`` the coverage over the others.
+        ``unbounded_fraction`` the share of test frames whose region is the whole space
+        (weighted CP's per-frame thresholds can be infinite): they count as covered in
+        ``coverage`` and as infinite in ``radius_median``, included in both.
         ``<metric>_lo``/``<metric>_hi``: the 95% block-bootstrap interval of ``coverage``,
         ``q4_own``, ``q4_sigma``, ``q4_displacement`` and ``radius_median`` (blocks of
         ``block_frames`` video frames of the test rows, within each video, the calibration
@@ -639,11 +644,11 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
     table = pd.DataFrame(rows)
     if "mondrian_bins" not in table:            # one column set and order whichever methods ran
         table["mondrian_bins"] = np.nan
-    for col in ("w_rot", "sigma_from", "fallback_rate", "coverage_no_fallback"):
+    for col in ("w_rot", "sigma_from", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"):
         if col not in table:
             table[col] = np.nan
     first = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", *_CP_METRICS, "note"]
-    last = ["w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback"]
+    last = ["w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"]
     spread = [c for c in table.columns if c.endswith(("_lo", "_hi")) or c.startswith(("q4c_", "vs_std_"))
               or c == "block_frames"]      # the intervals and paired differences, after the numbers
     table = table[first + [c for c in table.columns if c not in first + last + spread] + last + spread]

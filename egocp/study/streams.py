@@ -19,6 +19,8 @@ name                   radius of frame t
 ``fixed-normalized``   normalized split CP: ``q * sigma_t``
 ``aci``                adaptive conformal inference (Gibbs and Candes 2021) on the scores
 ``aci-normalized``     ACI on ``score / sigma``: ``q_t * sigma_t``
+``pid``                conformal PID control (Angelopoulos, Candes and Tibshirani 2023):
+                       a quantile tracker plus a saturated error integrator
 =====================  =========================================================
 """
 
@@ -30,7 +32,7 @@ from typing import ClassVar
 import numpy as np
 
 from egocp.conformal import SplitCP
-from egocp.conformal.online import AdaptiveCI
+from egocp.conformal.online import AdaptiveCI, ConformalPID
 
 __all__ = ["StreamRun", "StreamMethod", "STREAM_METHODS", "register_stream", "get_stream_method"]
 
@@ -178,4 +180,24 @@ class NormalizedACI(StreamMethod):
 
     def run(self, scores, sigma=None):
         out = self.aci.run(np.asarray(scores, float), sigma=np.asarray(sigma, float))
+        return StreamRun(out.threshold, out.covered)
+
+
+@register_stream
+class PID(StreamMethod):
+    """Conformal PID control on the raw scores (:class:`egocp.conformal.online.ConformalPID`:
+    the quantile tracker with step 0.1 of the last 100 scores' range, plus the integrator)."""
+
+    name = "pid"
+
+    @property
+    def label(self):
+        return "conformal PID (lr=0.1)"
+
+    def calibrate(self, scores, sigma=None):
+        self.pid = ConformalPID(self.alpha).calibrate(np.asarray(scores, float))
+        return self
+
+    def run(self, scores, sigma=None):
+        out = self.pid.run(np.asarray(scores, float))
         return StreamRun(out.threshold, out.covered)

@@ -29,8 +29,8 @@ METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "knn": "tab:gray", "log
 
 #: Colours of the online stream's methods, in the order of :attr:`OnlineStream.covered
 #: <egocp.study.pages.adaptive_summary.OnlineStream.covered>` (fixed split CP, fixed normalized CP, ACI,
-#: ACI normalized).
-ONLINE_COLOURS = ["0.45", "tab:red", "tab:blue", "tab:purple"]
+#: ACI normalized, conformal PID).
+ONLINE_COLOURS = ["0.45", "tab:red", "tab:blue", "tab:purple", "tab:olive"]
 
 #: Tick labels of the four sigma quartiles.
 QUARTILE_LABELS = ["Q1 (easy)", "Q2", "Q3", "Q4 (hard)"]

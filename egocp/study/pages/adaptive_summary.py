@@ -423,7 +423,7 @@ def method_pivot(adaptive: pd.DataFrame, split: str, predictor: str, methods) ->
 
 
 def table3_caption(alpha: float, data_label: str, frames, registered, source: str, backbone: str,
-                   backends: dict, stage1_stride: int, skipped=(), pooled=()) -> str:
+                   backends: dict, stage1_stride: int, skipped=(), pooled=(), unbounded: dict | None = None) -> str:
     """The caption of Table 3 (LaTeX; ``$...$`` is math).
 
     Parameters
@@ -448,12 +448,18 @@ def table3_caption(alpha: float, data_label: str, frames, registered, source: st
         Predictors that could not be built.
     pooled : sequence of str
         The participants that ``pooled``, ``quantile`` and ``weighted`` also learnt from.
+    unbounded : dict of str to (float, float), optional
+        ``{method: (smallest, largest fraction)}`` of test frames whose region is the whole
+        space, for the methods that had any.
 
     Returns
     -------
     str
     """
     counts = list(registered.values()) if registered else []
+    whole = "".join(f" {m}'s region is the whole space for {100 * lo:.1f}--{100 * hi:.1f}% of the test frames "
+                    "(counted as covered, and as infinite in its median radius)."
+                    for m, (lo, hi) in (unbounded or {}).items())
     trained = (f"Difficulty models trained on {source} only" if not pooled else
                f"Difficulty models trained on {source} (pooled, quantile and weighted: {source} and "
                f"{', '.join(pooled)})")
@@ -462,7 +468,7 @@ def table3_caption(alpha: float, data_label: str, frames, registered, source: st
             + (f" ({min(counts)}--{max(counts)} registered)" if registered else "")
             + rf". {trained}; Stage 1 backbone: {backbone}. "
             + "Backends: " + "; ".join(f"{n} = {b}" for n, b in backends.items()) + ". "
-            + f"The Stage 1 rows use the anchors at every {stage1_stride}th frame. "
+            + f"The Stage 1 rows use the anchors at every {stage1_stride}th frame." + whole + " "
             + _CAPTION_GUIDE
             + (f" Skipped predictors: {', '.join(skipped)}." if skipped else ""))
 
@@ -485,10 +491,18 @@ def table3_captioner(results, alpha: float, frames, source: str, backbone: str, 
     data = results.data
 
     def caption(predictors):
+        table = getattr(results, "table", None)
+        shown = table[table["predictor"].isin(list(predictors))] if table is not None and len(table) else None
+        unbounded = {}
+        if shown is not None and "unbounded_fraction" in shown:
+            for m, g in shown.groupby("method", sort=False):
+                f = g["unbounded_fraction"].dropna()
+                if len(f) and f.max() > 0:
+                    unbounded[m] = (float(f.min()), float(f.max()))
         return table3_caption(alpha, data["label"], frames if data["synthetic"] else "all",
                               data["frames_of"] if data["synthetic"] else None, source, backbone,
                               {results.labels.get(n, n): results.backends[n] for n in predictors}, stage1_stride,
-                              results.skipped, results.record.get("pooled", ()))
+                              results.skipped, results.record.get("pooled", ()), unbounded)
 
     return caption
 
@@ -731,11 +745,21 @@ class OnlineStream:
         return len(self.fixed_threshold)
 
     def table(self) -> pd.DataFrame:
-        """``method, long-run coverage, min rolling coverage (<window> frames)``, one row per method."""
+        """``method, long-run coverage, min rolling coverage (<window> frames)``, one row per
+        method, and where the runs are kept ``mean radius`` (over the bounded frames) and
+        ``unbounded frames`` (regions that were the whole space)."""
         w = self.window
-        return pd.DataFrame([{"method": m, "long-run coverage": float(c.mean()),
-                              f"min rolling coverage ({w} frames)": float(rolling_coverage(c, w)[w - 1:].min())}
-                             for m, c in self.covered.items()])
+        rows = []
+        for m, c in self.covered.items():
+            row = {"method": m, "long-run coverage": float(c.mean()),
+                   f"min rolling coverage ({w} frames)": float(rolling_coverage(c, w)[w - 1:].min())}
+            run = self.runs.get(m)
+            if run is not None:
+                bounded = np.isfinite(run.threshold)
+                row["mean radius"] = float(run.threshold[bounded].mean()) if bounded.any() else float("nan")
+                row["unbounded frames"] = int((~bounded).sum())
+            rows.append(row)
+        return pd.DataFrame(rows)
 
     def report(self, heading: str) -> str:
         """The stream and the Gibbs-Candes bound, then one line per ACI variant: its ``|miss rate -
