@@ -467,3 +467,28 @@ def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(in
     assert (stored.block == stored.anchor // 100).all() and set(stored.role) == {"test"}
     with pytest.raises(ValueError, match="no rows for split cal-P06, const-vel, k=30"):
         cell_regions(regions, "cal-P06", "const-vel", 30)
+
+
+def test_the_learning_curve_fits_on_the_first_source_anchors_and_ranks_the_test_ones(inputs):
+    from scipy.stats import spearmanr
+
+    from egocp.difficulty.simple import LogLinearDifficulty
+    from egocp.study.anchors import anchor_cell, anchor_cells, anchor_features
+    from egocp.study.experiments import ADAPTIVE_SPLITS
+    from egocp.study.learning_curve import LEARNING_COLUMNS, learning_curve
+
+    data, predictions, _, _ = inputs
+    anchors = anchor_table(data, {"const-vel": predictions["const-vel"]})
+    splits = {"cal-P06": ADAPTIVE_SPLITS["cal-P06"]}
+    curve = learning_curve(data, anchors, "P01", splits, "const-vel", 10, sizes=(5, 50, 100, None))
+    assert list(curve.columns) == LEARNING_COLUMNS
+    ll = curve[curve.model == "loglinear"]
+    n_source = int(((anchors.participant == "P01") & (anchors.predictor == "const-vel") & (anchors.k == 10)).sum())
+    assert list(ll.train_rows) == [50, 100, n_source]          # 5 rows are too few to fit
+    assert curve[curve.model == "speed"].train_rows.tolist() == [0]
+    assert (ll.spearman_lo <= ll.spearman).all() and (ll.spearman <= ll.spearman_hi).all()
+    # the last point is the loglinear sigma fitted on every source anchor, ranked on the test ones
+    cells = anchor_cells(anchors)
+    src, test = anchor_cell(cells, ["P01"], "const-vel", 10), anchor_cell(cells, list(splits["cal-P06"][1]), "const-vel", 10)
+    sigma = LogLinearDifficulty().fit(anchor_features(data, src), src.score_geodesic).sigma(anchor_features(data, test))
+    assert ll.spearman.iloc[-1] == pytest.approx(spearmanr(sigma, test.score_geodesic).statistic)

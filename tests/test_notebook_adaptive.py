@@ -21,7 +21,7 @@ PARAMETERS = ("data", "synthetic_root", "frames", "predictors", "predictor_confi
 COLUMNS = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", "coverage", "q4_own",
            "q4_identity", "q4_sigma", "q4_displacement", "radius_median", "radius_deg_median", "radius_trans_median",
            "note", "w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"]
-FIGURES = ("adaptive_training", "adaptive_sigma_quartiles", "adaptive_region_sizes", "adaptive_aci_stream",
+FIGURES = ("adaptive_training", "adaptive_sigma_quartiles", "adaptive_sigma_ranks", "adaptive_region_sizes", "adaptive_aci_stream",
            "adaptive_tube")
 
 

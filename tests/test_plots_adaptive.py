@@ -419,3 +419,18 @@ def test_summary_says_what_the_leak_bought_and_whether_the_bridge_ranks():
                                      rows=[model_row("Bridge", 60)]))
     assert "The Bridge's sigma hardly ranks the test errors (rho = 0.10)" in no_leak
     assert "Early stopping never triggered (validation loss still improving) for: Bridge" in no_leak
+
+
+def test_the_rank_figure_shows_every_sigma_with_intervals_and_the_learning_curve():
+    table = _rank_table()
+    learning = pd.DataFrame({"split": "cal-P06", "predictor": "const-vel", "k": 10,
+                             "model": ["speed", "loglinear", "loglinear"], "train_rows": [0, 50, 500],
+                             "spearman": [0.6, 0.3, 0.62], "spearman_lo": [0.55, 0.2, 0.58],
+                             "spearman_hi": [0.65, 0.4, 0.66], "n_test": 400, "block_frames": 100})
+    fig = plots.rank_figure(table, learning, "const-vel", summary.RANKED_METHODS)
+    left, right = fig.axes[:2]
+    shown = [t.get_text() for t in left.get_yticklabels()]
+    assert shown == [plots.method_label(m) for m in summary.RANKED_METHODS if m in set(table.method)]   # top down
+    assert right.get_xscale() == "log" and len(right.patches) == 1           # the speed band
+    assert len(plots.rank_figure(table, pd.DataFrame(), "const-vel").axes) == 1
+    plt.close("all")

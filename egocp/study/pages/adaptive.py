@@ -18,7 +18,8 @@ from matplotlib.patches import Circle
 from egocp.conformal import quantile_bins
 
 __all__ = ["METHOD_COLOURS", "ONLINE_COLOURS", "QUARTILE_LABELS", "method_label", "training_figure",
-           "sigma_quartile_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure", "reported_figure"]
+           "sigma_quartile_figure", "rank_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure",
+           "reported_figure"]
 
 #: Colour of each adaptive method (Table 3's rows).
 METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "knn": "tab:gray", "loglinear": "darkgoldenrod",
@@ -112,6 +113,65 @@ def sigma_quartile_figure(quart, methods, alpha: float, title: str):
     ax.set_ylim(0, 1.05)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def rank_figure(ranks, learning, predictor: str = "const-vel", methods=None):
+    """How well each sigma ranks the held-out scores, with intervals, and how many source rows
+    the log-linear sigma needs.
+
+    Parameters
+    ----------
+    ranks : pandas.DataFrame
+        The stored rank table (:func:`egocp.study.uncertainty.sigma_rank_table`).
+    learning : pandas.DataFrame
+        The stored learning curve (:func:`egocp.study.learning_curve.learning_curve`); may be
+        empty (one panel then).
+    predictor : str
+        Whose cells are shown.
+    methods : sequence of str, optional
+        Rows of the left panel, top to bottom (default every method the table ranks).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: Spearman's rho of each method (one marker per split and k, 95% block-bootstrap
+        interval as a bar). Right: rho of the log-linear sigma against its training rows per
+        split, the untrained speed sigma's interval as a band.
+    """
+    mine = ranks[ranks["predictor"] == predictor]
+    methods = list(dict.fromkeys(mine["method"])) if methods is None else [m for m in methods if m in set(mine.method)]
+    panels = 2 if learning is not None and len(learning) else 1
+    fig, axes = plt.subplots(1, panels, figsize=(11, 0.32 * len(methods) + 1.6), squeeze=False)
+    ax = axes[0, 0]
+    cells = list(mine.groupby(["split", "k"], sort=True).groups)
+    offsets = np.linspace(-0.3, 0.3, len(cells)) if len(cells) > 1 else [0.0]
+    for (split, k), dy in zip(cells, offsets):
+        d = mine[(mine.split == split) & (mine.k == k)].set_index("method").reindex(methods)
+        y = np.arange(len(methods))[::-1] + dy
+        ax.errorbar(d.spearman, y, xerr=[d.spearman - d.spearman_lo, d.spearman_hi - d.spearman], fmt="o", ms=3,
+                    lw=0.8, capsize=0, label=f"{split}, k={k}")
+    ax.set_yticks(np.arange(len(methods))[::-1], [method_label(m) for m in methods], fontsize=7)
+    ax.axvline(0, color="k", lw=0.6)
+    ax.set_xlabel("Spearman's rho of sigma with the held-out score (95% interval)")
+    ax.set_title(f"{predictor}: every sigma, every split and horizon", fontsize=9)
+    ax.legend(fontsize=6, loc="lower right")
+    if panels == 2:
+        ax = axes[0, 1]
+        for split, g in learning.groupby("split", sort=True):
+            ll, sp = g[g.model == "loglinear"], g[g.model == "speed"]
+            line = ax.errorbar(ll.train_rows, ll.spearman, yerr=[ll.spearman - ll.spearman_lo,
+                                                                 ll.spearman_hi - ll.spearman],
+                               fmt="o-", ms=3, lw=1, capsize=2, label=f"log-linear, {split}")
+            if len(sp):
+                ax.axhspan(float(sp.spearman_lo.iloc[0]), float(sp.spearman_hi.iloc[0]), color=line[0].get_color(),
+                           alpha=0.15, label=f"speed (no training), {split}")
+        ax.set_xscale("log")
+        ax.set_xlabel("source anchors the sigma is fitted on (first n in time order)")
+        ax.set_ylabel("rho with the held-out score")
+        ax.set_title(f"learning curve ({predictor}, k={int(learning.k.iloc[0])})", fontsize=9)
+        ax.legend(fontsize=6)
     fig.tight_layout()
     return fig
 

@@ -40,7 +40,7 @@ __all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "make_backbo
 ADAPTIVE_FILES = {"regions": "regions.parquet", "table": "adaptive.csv", "balanced": "adaptive_balanced.csv",
                   "quality": "stage1_quality.csv", "transfer": "adaptive_transfer.csv",
                   "training": "adaptive_training.csv", "history": "adaptive_training_history.csv",
-                  "sigma_ranks": "adaptive_sigma_ranks.csv"}
+                  "sigma_ranks": "adaptive_sigma_ranks.csv", "learning": "adaptive_learning_curve.csv"}
 RECORD = "adaptive.json"
 
 
@@ -122,6 +122,9 @@ class AdaptiveResults:
     sigma_ranks : pandas.DataFrame
         Every sigma method's Spearman with the held-out scores, with its block-bootstrap
         interval (:func:`egocp.study.uncertainty.sigma_rank_table`).
+    learning : pandas.DataFrame
+        The log-linear sigma's rank against its training rows
+        (:func:`egocp.study.learning_curve.learning_curve`; empty without const-vel).
     record : dict
         ``settings``, ``data`` (``root, synthetic, label, unit_mm, unit, frames_of``),
         ``backends`` and ``labels`` per predictor, ``skipped`` predictors, ``backbone,
@@ -137,6 +140,7 @@ class AdaptiveResults:
     training: pd.DataFrame
     history: pd.DataFrame
     sigma_ranks: pd.DataFrame
+    learning: pd.DataFrame
     record: dict
     #: The per-anchor table the regions came from (``results/anchors.parquet``), where read.
     anchors: pd.DataFrame | None = None
@@ -285,6 +289,7 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.study.report.writers import write_csv, write_parquet
     from egocp.study.run.site import PAPER_PARTICIPANTS
     from egocp.study.transfer import transfer_table
+    from egocp.study.learning_curve import learning_curve
     from egocp.study.uncertainty import sigma_rank_table
 
     results = Path(results)
@@ -338,12 +343,16 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     t0 = time.perf_counter()
     sigma_ranks = sigma_rank_table(regions)
     seconds["sigma_ranks"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    learning = (learning_curve(dataset, anchors, s.source, s.splits, "const-vel", min(s.horizons))
+                if "const-vel" in predictions else pd.DataFrame())
+    seconds["learning_curve"] = time.perf_counter() - t0
 
     files = ADAPTIVE_FILES
     write_parquet([regions, regions_b], results / files["regions"])
     for name, frame in (("table", table), ("balanced", balanced), ("quality", quality), ("transfer", transfer),
                         ("training", summary.training_table(rows)), ("history", summary.training_history(rows)),
-                        ("sigma_ranks", sigma_ranks)):
+                        ("sigma_ranks", sigma_ranks), ("learning", learning)):
         write_csv(frame, results / files[name])
     from egocp.study.report.writers import predictor_label
 
