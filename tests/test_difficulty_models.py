@@ -218,3 +218,22 @@ def test_a_shortfall_adds_the_amounts_by_which_each_target_is_missed():
     assert _shortfall({**row, "coverage": 0.9, "q_min": 0.9, "q_max": 0.95, "radius_ratio": 0.8}) == 0.0
     assert _shortfall({**row, "method": "mondrian"}) == pytest.approx(0.05)
     assert _shortfall({**row, "method": "std-cp"}) == 0.0
+
+
+def test_the_best_causal_method_is_chosen_on_the_calibration_frames_not_on_the_test_outcome():
+    import pandas as pd
+
+    from egocp.study.transfer import best_causal, transfer_sentences
+
+    checks = pd.DataFrame({"split": "cal-P06", "k": 10, "method": ["std-cp", "kinematic", "loglinear"],
+                           "coverage": [0.9, 0.95, 0.86], "q1": 0.9, "q2": 0.9, "q3": 0.9, "q4": 0.9,
+                           "q_min": 0.9, "q_max": 0.9, "radius_ratio": [1.0, 0.8, 0.8], "std_coverage": 0.9,
+                           "spearman_cal": [np.nan, 0.2, 0.6]})
+    checks["shortfall"] = [0.0, 0.0, 0.02]
+    checks["coverage_shortfall"] = [0.0, 0.0, 0.02]
+    checks["meets"] = checks.shortfall == 0
+    assert best_causal(checks).method.tolist() == ["loglinear"]          # better ranked, though it covers less
+    assert "chosen by its sigma's rank on the calibration frames" in transfer_sentences(checks)[0]
+    hindsight = checks.drop(columns="spearman_cal")
+    assert best_causal(hindsight).method.tolist() == ["kinematic"]
+    assert "with hindsight" in transfer_sentences(hindsight)[0]

@@ -2,8 +2,9 @@
 
 The targets (egocp issue 12, on the default synthetic data, const-vel, both splits, every k):
 
-* the best causal method (``bridge``, ``kinematic``, ``pooled``, ``quantile`` or ``weighted``: no images,
-  nothing from the future, no test score) covers at least :data:`OVERALL` of the test frames, at least :data:`QUARTILE_LOW`
+* the best causal method (one of :data:`CAUSAL_METHODS`: no images, nothing from the future, no
+  test score; chosen by how well its sigma ranks the *calibration* frames' scores, never by a
+  test outcome) covers at least :data:`OVERALL` of the test frames, at least :data:`QUARTILE_LOW`
   and at most :data:`QUARTILE_HIGH` in every quartile of its own sigma, with a mean region
   radius at most :data:`RADIUS_RATIO` times standard CP's;
 * Mondrian CP covers at least :data:`QUARTILE_LOW` in every quartile of the Bridge's sigma.
@@ -27,7 +28,7 @@ QUARTILE_LOW = 0.85
 QUARTILE_HIGH = 0.97
 RADIUS_RATIO = 0.85
 #: Methods that need neither images at test time nor the future.
-CAUSAL_METHODS = ("bridge", "kinematic", "pooled", "quantile", "weighted")
+CAUSAL_METHODS = ("speed", "knn", "loglinear", "bridge", "kinematic", "pooled", "quantile", "weighted")
 
 
 def _quartiles(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:
@@ -100,7 +101,15 @@ def transfer_table(regions: pd.DataFrame, predictor: str = "const-vel", score: s
         ``methods``' order).
     """
     keep = (regions["predictor"] == predictor) & (regions["score"] == score)
+    cal_rho = {}
     if "role" in regions:
+        from egocp.conformal.intervals import spearman_rows
+
+        cal = regions[keep & (regions["role"] == "calibration") & regions["sigma"].notna()]
+        for (split, k, method), g in cal.groupby(["split", "k", "method"], sort=False):
+            if len(g) > 1:
+                cal_rho[(split, int(k), method)] = float(spearman_rows(g["sigma"].to_numpy(float)[None, :],
+                                                                       g["score_value"].to_numpy(float)[None, :])[0])
         keep &= regions["role"] == "test"
     rows_all = regions[keep]
     if methods is None:
@@ -125,6 +134,7 @@ def transfer_table(regions: pd.DataFrame, predictor: str = "const-vel", score: s
                    **{f"q{i + 1}": float(v) for i, v in enumerate(q)}, "q_min": float(np.nanmin(q)),
                    "q_max": float(np.nanmax(q)), "radius_ratio": ratio,
                    "std_coverage": float(std.covered.to_numpy(bool).mean())}
+            row["spearman_cal"] = cal_rho.get((split, int(k), method), np.nan)
             row["shortfall"] = _shortfall(row)
             row["coverage_shortfall"] = _shortfall({**row, "radius_ratio": 0.0})
             row["meets"] = row["shortfall"] == 0.0
@@ -143,9 +153,16 @@ def _shortfall(row: dict) -> float:
 
 
 def best_causal(checks: pd.DataFrame) -> pd.DataFrame:
-    """Per (split, k), the causal method that covers best: the smallest coverage shortfall, then
-    the smallest total shortfall (the radius target counts only between methods that cover)."""
+    """Per (split, k), the causal method chosen without looking at a test outcome: the one whose
+    sigma ranks the calibration frames' scores best (``spearman_cal``, from the stored
+    calibration rows). Where no method has that rank (checks computed without calibration
+    rows), the old rule: the smallest coverage shortfall, then the smallest total shortfall
+    on the test frames (which picks with hindsight; the sentences say so)."""
     causal = checks[checks.method.isin(CAUSAL_METHODS)]
+    if "spearman_cal" in causal and causal["spearman_cal"].notna().any():
+        order = causal.assign(_rank=causal["spearman_cal"].fillna(-np.inf)).sort_values(
+            ["split", "k", "_rank"], ascending=[True, True, False], kind="stable")
+        return order.groupby(["split", "k"], sort=False).head(1).drop(columns="_rank").reset_index(drop=True)
     first = "coverage_shortfall" if "coverage_shortfall" in causal else "shortfall"
     order = causal.sort_values(["split", "k", first, "shortfall"], ascending=True)
     return order.groupby(["split", "k"], sort=False).head(1).reset_index(drop=True)
@@ -170,7 +187,9 @@ def transfer_sentences(checks: pd.DataFrame, alpha: float = 0.1) -> list[str]:
     best = best_causal(checks)
     lines = []
     met = int(best.meets.sum())
-    lines.append(f"- **Transfer targets (best causal method per split and horizon):** met in {met} of {len(best)} "
+    how = ("chosen by its sigma's rank on the calibration frames" if "spearman_cal" in best
+           and best["spearman_cal"].notna().any() else "chosen on the test frames, with hindsight")
+    lines.append(f"- **Transfer targets (best causal method per split and horizon, {how}):** met in {met} of {len(best)} "
                  f"cells (coverage >= {OVERALL}, every sigma quartile in [{QUARTILE_LOW}, {QUARTILE_HIGH}], mean "
                  f"radius <= {RADIUS_RATIO}x standard CP's).")
     for r in best.itertuples():
