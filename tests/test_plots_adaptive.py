@@ -434,3 +434,19 @@ def test_the_rank_figure_shows_every_sigma_with_intervals_and_the_learning_curve
     assert right.get_xscale() == "log" and len(right.patches) == 1           # the speed band
     assert len(plots.rank_figure(table, pd.DataFrame(), "const-vel").axes) == 1
     plt.close("all")
+
+
+def test_the_method_table_is_read_from_the_stored_provenance():
+    import json
+
+    prov = {"std-cp": [{"inputs": "none", "trained_on": [], "training_rows": 0}],
+            "pooled": [{"inputs": "kin", "trained_on": ["P01", "P01", "P02"], "training_rows": 900},
+                       {"inputs": "kin", "trained_on": ["P01", "P02"], "training_rows": 300}],
+            "loglinear": [{"inputs": "power law", "trained_on": ["P01"], "training_rows": 532}]}
+    regions = pd.DataFrame([{"method": m, "provenance": json.dumps(d)} for m, ds in prov.items() for d in ds for _ in range(2)])
+    table = summary.method_table(regions)
+    assert list(table.method) == ["std-cp", "loglinear", "pooled"]                  # the table's order
+    row = table.set_index("method")
+    assert row.loc["pooled", "trained on"] == "P01, P02" and row.loc["pooled", "training rows"] == "300-900"
+    assert row.loc["std-cp", "trained on"] == "nothing (no training)" and row.loc["loglinear", "training rows"] == "532"
+    assert row.loc["loglinear", "what it is"].startswith("normalized CP, sigma = a power law")

@@ -63,7 +63,7 @@ from egocp.conformal.online import aci_error_bound, rolling_coverage
 __all__ = ["focus_cell", "require_participants", "data_description", "data_note", "backbone_text",
            "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
            "training_note", "TRAINING_COLUMNS", "training_history", "histories", "training_facts",
-           "stored_streams", "video_paths", "table3_captioner", "stored_note", "tube", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks", "rank_sentences",
+           "stored_streams", "video_paths", "table3_captioner", "stored_note", "tube", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks", "rank_sentences", "method_table",
            "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
@@ -542,6 +542,38 @@ def tube(anchors: pd.DataFrame, cal: dict, stream: dict, participant: str, alpha
     radius, covered = tube_regions(cal["score"], cal["sigma"], stream["score"][m], stream["sigma"][m], alpha)
     return {"video": video, "path": paths[video], "pred": stream["pred_c"][m], "true": stream["true_c"][m],
             "radius": radius, "covered": covered}
+
+
+def method_table(regions: pd.DataFrame) -> pd.DataFrame:
+    """Every method that ran, what it is and what its sigma was trained on: read from the
+    stored regions' provenance (``results/regions.parquet``), not typed in.
+
+    Parameters
+    ----------
+    regions : pandas.DataFrame
+        The stored regions (a ``provenance`` JSON per row).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``method, what it is, sigma from, trained on, training rows`` (the range over the
+        cells: the methods that fit their own model train on each predictor's and horizon's
+        source anchors), in :data:`egocp.study.experiments.ADAPTIVE_METHODS` order.
+    """
+    import json
+
+    from egocp.study.experiments import ADAPTIVE_METHODS, METHOD_LABELS
+
+    rows = []
+    have = regions.drop_duplicates(["method", "provenance"])[["method", "provenance"]]
+    for m in [m for m in ADAPTIVE_METHODS if m in set(have["method"])] + sorted(set(have["method"]) - set(ADAPTIVE_METHODS)):
+        prov = [json.loads(p) for p in have.loc[have["method"] == m, "provenance"]]
+        trained = list(dict.fromkeys(p for d in prov for p in d.get("trained_on", [])))
+        n = sorted({int(d.get("training_rows", 0)) for d in prov})
+        rows.append({"method": m, "what it is": METHOD_LABELS.get(m, ""), "sigma from": prov[0].get("inputs", ""),
+                     "trained on": ", ".join(trained) or "nothing (no training)",
+                     "training rows": (f"{n[0]}" if len(n) == 1 else f"{n[0]}-{n[-1]}") if n != [0] else "0"})
+    return pd.DataFrame(rows)
 
 
 def sigma_ranks(ranks: pd.DataFrame, cell: tuple, methods=RANKED_METHODS) -> pd.DataFrame:
