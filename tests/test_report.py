@@ -343,3 +343,26 @@ def test_table2_gives_the_bounds_and_explains_the_balanced_score(tmp_path):
     assert body[0].rstrip(" \\").endswith("180.0 & 250.0") and "33.3 & 250.0" in body[1]
     assert body[3].rstrip(" \\").endswith("-- & 250.0")                # the raw vector has no rotation bound
     assert "Rot." in tex and "Trans." in tex and r"$\ell$ = 200--200" in tex
+
+
+def test_tables_1_and_3_print_each_cell_with_its_interval(tmp_path):
+    splits = {"cal-P06": ("P06", ("P07",))}
+    rows = [{"split": "cal-P06", "predictor": "const-vel", "k": 10, "method": m, "score": "geodesic", "n_cal": 40,
+             "n_test": 800, "coverage": 0.9, "q4_own": 0.6, "q4_sigma": 0.7, "coverage_lo": 0.88, "coverage_hi": 0.92,
+             "q4_own_lo": 0.5, "q4_own_hi": 0.7, "q4_sigma_lo": 0.61, "q4_sigma_hi": 0.79, "block_frames": 100,
+             "radius_deg_median": 10.0, "radius_trans_median": 100.0, "fallback_rate": 0.0, "note": ""}
+            for m in ("std-cp", "bridge")]
+    tex = report.table3_latex(pd.DataFrame(rows), tmp_path / "t3.tex", "Adaptive.", "tab:t3", splits, ["const-vel"],
+                              [10], ["std-cp", "bridge"]).read_text()
+    assert tex.count("$0.900_{0.88}^{0.92}$") == 2 and "$0.600_{0.50}^{0.70}$" in tex
+    assert "95\\% interval of a block bootstrap of the test frames (blocks of 100 video frames" in tex
+    gap = pd.DataFrame([{"participant": p, "predictor": "const-vel", "k": 10, "n_cal": 100, "n_test": 100,
+                         "coverage": 0.9, "q4_own": q, "q4_own_lo": q - 0.1, "q4_own_hi": q + 0.1,
+                         "q4_displacement": 0.8, "threshold": 1.0, "radius_trans": 1.0, "radius_deg": 5.0,
+                         "fallback_rate": 0.0, "block_frames": 100, "note": "", "backend": "const-vel"}
+                        for p, q in (("P01", 0.6), ("P02", 0.8))])
+    t1 = report.table1_latex(gap, tmp_path / "t1.tex").read_text()
+    assert "$0.600_{0.50}^{0.70}$" in t1 and "$0.800_{0.70}^{0.90}$" in t1
+    # the mean's interval from the cells' (normal approximation): half-width 1.96 * sqrt(2 * se^2) / 2
+    half = 1.96 * np.sqrt(2 * (0.2 / (2 * 1.96)) ** 2) / 2
+    assert f"$0.700_{{{0.7 - half:.2f}}}^{{{0.7 + half:.2f}}}$" in t1

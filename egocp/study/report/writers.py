@@ -592,6 +592,15 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     adaptive_df = _of_score(adaptive_df, score)
     shown, _ = _without_vacuous(adaptive_df, list(_T3_METRICS))
     tex = table3_frame(shown, splits, predictors, horizons, methods, score)
+    has_intervals = all({f"{m}_lo", f"{m}_hi"} <= set(shown.columns) for m in _T3_METRICS)
+    if has_intervals:   # each cell with its block-bootstrap interval
+        ends = [table3_frame(shown.assign(**{m: shown[f"{m}_{end}"] for m in _T3_METRICS}), splits, predictors,
+                             horizons, methods, score) for end in ("lo", "hi")]
+        cells = tex.astype(object)
+        for i in range(tex.shape[0]):
+            for j in range(tex.shape[1]):
+                cells.iat[i, j] = with_interval(tex.iat[i, j], ends[0].iat[i, j], ends[1].iat[i, j], float_format)
+        tex = cells
     tex.columns = pd.MultiIndex.from_tuples([(f"$k={k}$", _T3_METRICS[m]) for k, m in tex.columns])
     labels = _labels(adaptive_df)
     tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", labels.get(p, p), METHOD_TEX.get(m, m))
@@ -604,7 +613,10 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
         for (cal, tests), d in ((splits[s], std[std.split == s]) for s in splits) if len(d))
     notes = rows["note"].fillna("").astype(str) if "note" in rows else pd.Series([], dtype=str)
     infinite = int(notes.str.contains("infinite threshold").sum())
-    full = " ".join(t for t in (caption.strip(), f"Anchors per horizon: {counts}." if counts else "",
+    spread = ("Sub- and superscripts: the 95% interval of a block bootstrap of the test frames (blocks of "
+              f"{int(shown['block_frames'].dropna().iloc[0]) if 'block_frames' in shown and shown['block_frames'].notna().any() else 100} "
+              "video frames within each video, the calibration fixed)." if has_intervals else "")
+    full = " ".join(t for t in (caption.strip(), spread, f"Anchors per horizon: {counts}." if counts else "",
                                 _test_fallback_text(std),
                                 (f"-- marks the {infinite} of {len(rows)} cells that have an infinite threshold (too "
                                  "few calibration scores): their coverage of 1 would be vacuous." if infinite else ""),
