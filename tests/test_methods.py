@@ -126,7 +126,7 @@ def test_stage1_embeds_the_same_frames_at_every_horizon_and_never_loses_a_split(
     assert method.subset(off_grid).tolist() == [0, 4]
 
 
-@pytest.mark.parametrize("name", ["speed", "knn", "loglinear", "leaky-loglinear"])
+@pytest.mark.parametrize("name", ["speed", "knn", "loglinear", "leaky-loglinear", "conditional"])
 def test_the_baselines_cover_exchangeable_rows_and_the_trained_ones_learn_on_the_source_rows(name):
     """The speed baseline reads the last step's speed column; knn and loglinear fit their own
     model on the source rows they are given (``train``), and refuse to run without them."""
@@ -143,7 +143,9 @@ def test_the_baselines_cover_exchangeable_rows_and_the_trained_ones_learn_on_the
     assert 0.87 <= covered.mean() <= 0.93, covered.mean()
     hard = test["feat"][:, 0] > np.quantile(test["feat"][:, 0], 0.75)
     assert np.median(region.radius[hard]) > 2 * np.median(region.radius[~hard])     # it tracks the difficulty
-    if name != "speed":
+    if name == "conditional":        # calibrated, never trained: the slack of its guarantee is a fact of the table
+        assert obj.provenance["training_rows"] == 0 and region.extra["conditional_slack"] == pytest.approx(3 / 3001)
+    elif name != "speed":
         assert obj.provenance["training_rows"] == 2000
         with pytest.raises(ValueError, match="source participant's rows"):
             get_method(name).fit(fake_models(), k=10)

@@ -136,7 +136,7 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
                    "cal-P10": ("P10", ("P06", "P07", "P08", "P12"))}
 
 #: Methods of the adaptive table, in display order.
-ADAPTIVE_METHODS = ("std-cp", "speed", "knn", "loglinear", "leaky-loglinear", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
+ADAPTIVE_METHODS = ("std-cp", "speed", "knn", "loglinear", "leaky-loglinear", "conditional", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
                     "leaky")
 
 #: What each method is, for captions and the index page.
@@ -149,6 +149,8 @@ METHOD_LABELS = {
     "loglinear": "normalized CP, sigma = a power law in the causal features, non-decreasing in the speeds, fitted on "
                  "every source anchor of this predictor and k (extrapolates monotonically)",
     "leaky-loglinear": "ABLATION: the log-linear model on features that see poses up to i+k, fitted on the same rows",
+    "conditional": "conditional calibration (Gibbs, Cherian and Candes 2023) over (1, log centre speed, log rotation "
+                   "speed): each frame's threshold is the calibration scores' 0.9-quantile regression on them",
     "bridge": "normalized CP, sigma from the Bridge (kinematics only at test time)",
     "kinematic": "normalized CP, sigma regressed on source scores from kinematics (no images)",
     "pooled": "normalized CP, the kinematic sigma trained on the source and the participants no split uses",

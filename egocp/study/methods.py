@@ -31,6 +31,7 @@ name           sigma and calibration
 ``knn``        the 25 nearest source anchors' log score (crepes-style); normalized CP
 ``loglinear``  a power law in the features, non-decreasing in the speeds; normalized CP
 ``leaky-loglinear``  the same on features that see the future (its ablation)
+``conditional`` conditional calibration over (1, log speeds): the calibration quantile regression
 ``bridge``     the Bridge (kinematics -> Stage 1's image target); normalized CP
 ``kinematic``  the kinematic model (kinematics -> log score); normalized CP
 ``pooled``     the kinematic model on the source and the pooled participants
@@ -311,6 +312,44 @@ class LeakyLogLinearCP(TrainedOnSourceCP):
 
     def sigma(self, rows):
         return self.fitted.sigma(rows["leaky"])
+
+
+@register
+class ConditionalMethod(AdaptiveMethod):
+    """Conditional calibration (Gibbs, Cherian and Candes 2023) over the class spanned by an
+    intercept and the logs of the last step's centre and rotation speeds
+    (:class:`egocp.conformal.conditional.ConditionalCP`): the calibration scores' 1 - alpha
+    quantile regression on those features is each test frame's threshold, no training."""
+
+    name, inputs = "conditional", "intercept, log centre and rotation speed of the last step (quantile regression)"
+
+    #: Feature columns of the class, besides the intercept.
+    columns: ClassVar[tuple] = (FEATURE_NAMES.index("trans_vel"), FEATURE_NAMES.index("rot_vel"))
+
+    def _phi(self, feat) -> np.ndarray:
+        f = np.asarray(feat, dtype=float)[:, list(self.columns)]
+        return np.c_[np.ones(len(f)), np.log(np.maximum(f, 0.0) + self.offsets)]
+
+    def calibrate(self, cal):
+        from egocp.conformal.conditional import ConditionalCP
+
+        f = np.asarray(cal["feat"], dtype=float)[:, list(self.columns)]
+        # a tenth of each speed's median positive value keeps the log finite for a still camera
+        self.offsets = np.array([0.1 * float(np.median(c[c > 0])) if (c > 0).any() else 1.0 for c in f.T])
+        self.cp = calibrate_quietly(SplitCP(self.alpha), cal["score"])   # for the table's infinite-threshold note
+        self.conditional = ConditionalCP(self.alpha).calibrate(self._phi(cal["feat"]), cal["score"])
+        self.n_cal = len(cal["score"])
+        self.calibration_positions = np.arange(self.n_cal)
+        self.calibration_sigma = self.conditional.threshold(self._phi(cal["feat"]))
+        return self
+
+    def predict(self, test):
+        radius = self.conditional.threshold(self._phi(test["feat"]))
+        return Region(np.arange(len(test["score"])), radius, radius, self.cp, self.n_cal,
+                      {"conditional_slack": self.conditional.slack})
+
+    def _trained(self):
+        return False
 
 
 @register

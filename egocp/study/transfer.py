@@ -28,7 +28,7 @@ QUARTILE_LOW = 0.85
 QUARTILE_HIGH = 0.97
 RADIUS_RATIO = 0.85
 #: Methods that need neither images at test time nor the future.
-CAUSAL_METHODS = ("speed", "knn", "loglinear", "bridge", "kinematic", "pooled", "quantile", "weighted")
+CAUSAL_METHODS = ("speed", "knn", "loglinear", "conditional", "bridge", "kinematic", "pooled", "quantile", "weighted")
 
 
 def _quartiles(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:

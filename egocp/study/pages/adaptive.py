@@ -23,7 +23,7 @@ __all__ = ["METHOD_COLOURS", "ONLINE_COLOURS", "QUARTILE_LABELS", "method_label"
 
 #: Colour of each adaptive method (Table 3's rows).
 METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "knn": "tab:gray", "loglinear": "darkgoldenrod",
-                  "leaky-loglinear": "sienna", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "quantile": "gold",
+                  "leaky-loglinear": "sienna", "conditional": "teal", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "quantile": "gold",
                   "weighted": "tab:cyan",
                   "stage1": "tab:purple",
                   "mondrian": "tab:blue", "oracle": "tab:green", "leaky": "tab:brown"}

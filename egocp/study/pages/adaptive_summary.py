@@ -68,7 +68,7 @@ __all__ = ["focus_cell", "require_participants", "data_description", "data_note"
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
 #: The methods with a sigma of their own, in the order :func:`sigma_ranks` lists them.
-RANKED_METHODS = ("speed", "knn", "loglinear", "leaky-loglinear", "stage1", "bridge", "kinematic", "pooled", "quantile", "oracle", "leaky")
+RANKED_METHODS = ("speed", "knn", "loglinear", "leaky-loglinear", "conditional", "stage1", "bridge", "kinematic", "pooled", "quantile", "oracle", "leaky")
 
 #: The methods the summary quotes for every split and horizon.
 SUMMARY_METHODS = ("std-cp", "bridge", "mondrian", "oracle", "leaky")

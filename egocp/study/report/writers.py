@@ -529,7 +529,8 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
 
 #: The methods of Table 3 as its rows name them.
 METHOD_TEX = {"std-cp": "Std CP", "speed": r"Speed $\sigma$ (untrained baseline)", "knn": "Nearest neighbours",
-              "loglinear": "Log-linear, monotone", "leaky-loglinear": "Log-linear, leaky (ablation)", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
+              "loglinear": "Log-linear, monotone", "leaky-loglinear": "Log-linear, leaky (ablation)",
+              "conditional": "Conditional (Gibbs et al.)", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
               "pooled": "Kinematic, pooled sources",
               "quantile": "Quantile regression", "weighted": "Weighted (covariate shift)",
               "stage1": "Stage 1 (images at test)", "mondrian": r"Mondrian on Bridge $\sigma$",
