@@ -30,7 +30,7 @@ import numpy as np
 from egocp.geometry.validation import check_int
 
 __all__ = ["BootstrapInterval", "block_bootstrap_indices", "bootstrap_interval", "coverage_interval",
-           "spearman_interval", "spearman_rows", "difference_interval", "direction", "DEFAULT_BLOCK",
+           "spearman_interval", "spearman_rows", "pearson_rows", "percentile_interval", "difference_interval", "direction", "DEFAULT_BLOCK",
            "DEFAULT_RESAMPLES"]
 
 #: Rows per block where none is given (100 frames of a video at every anchor).
@@ -187,13 +187,21 @@ def bootstrap_interval(statistic: Callable, *arrays, block: int = DEFAULT_BLOCK,
         reps = np.asarray(statistic(*[a[idx] for a in data]), dtype=float)
     else:
         reps = np.array([statistic(*[a[row] for a in data]) for row in idx], dtype=float)
+    lo, hi = percentile_interval(reps, level)
     reps = reps[np.isfinite(reps)]
-    if reps.size == 0:
-        lo = hi = se = float("nan")
-    else:
-        lo, hi = np.quantile(reps, [(1 - level) / 2, (1 + level) / 2])
-        se = float(reps.std(ddof=1)) if reps.size > 1 else 0.0
-    return BootstrapInterval(estimate, float(lo), float(hi), se, int(block), int(n_resamples), float(level), n)
+    se = float(reps.std(ddof=1)) if reps.size > 1 else (0.0 if reps.size else float("nan"))
+    return BootstrapInterval(estimate, lo, hi, se, int(block), int(n_resamples), float(level), n)
+
+
+def percentile_interval(replicates, level: float = 0.95) -> tuple[float, float]:
+    """The ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles of bootstrap replicates,
+    non-finite ones left out (NaN, NaN where none is finite)."""
+    r = np.asarray(replicates, dtype=float)
+    r = r[np.isfinite(r)]
+    if r.size == 0:
+        return float("nan"), float("nan")
+    lo, hi = np.quantile(r, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
 
 
 def _as_bool(covered, name: str) -> np.ndarray:
@@ -227,8 +235,28 @@ def _rank_rows(x: np.ndarray) -> np.ndarray:
     return rankdata(x, axis=-1)
 
 
+def pearson_rows(a, b) -> np.ndarray:
+    """Pearson's correlation of each row of ``a`` with the same row of ``b``.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray of float, shape (R, N)
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (R,)
+        NaN for a row where either is constant.
+    """
+    a = a - a.mean(axis=-1, keepdims=True)
+    b = b - b.mean(axis=-1, keepdims=True)
+    den = np.sqrt((a * a).sum(axis=-1) * (b * b).sum(axis=-1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, (a * b).sum(axis=-1) / np.where(den > 0, den, 1.0), np.nan)
+
+
 def spearman_rows(x, y) -> np.ndarray:
-    """Spearman's rank correlation of each row of ``x`` with the same row of ``y``.
+    """Spearman's rank correlation of each row of ``x`` with the same row of ``y``: Pearson's of
+    their average ranks.
 
     Parameters
     ----------
@@ -239,12 +267,7 @@ def spearman_rows(x, y) -> np.ndarray:
     numpy.ndarray of float, shape (R,)
         NaN for a row where either is constant.
     """
-    rx, ry = _rank_rows(x), _rank_rows(y)
-    rx = rx - rx.mean(axis=-1, keepdims=True)
-    ry = ry - ry.mean(axis=-1, keepdims=True)
-    den = np.sqrt((rx * rx).sum(axis=-1) * (ry * ry).sum(axis=-1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, (rx * ry).sum(axis=-1) / np.where(den > 0, den, 1.0), np.nan)
+    return pearson_rows(_rank_rows(x), _rank_rows(y))
 
 
 def spearman_interval(x, y, **kwargs) -> BootstrapInterval:

@@ -25,7 +25,7 @@ import numpy as np
 
 from egocp.difficulty.features import FEATURE_NAMES
 
-__all__ = ["LogLinearDifficulty", "NeighbourDifficulty", "SPEED_FEATURES", "MIN_ROWS"]
+__all__ = ["LogLinearDifficulty", "NeighbourDifficulty", "SPEED_FEATURES", "MIN_ROWS", "log_offsets"]
 
 #: Fewest training rows either model accepts.
 MIN_ROWS = 10
@@ -55,9 +55,10 @@ def _log_features(X: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return np.log(np.maximum(X, 0.0) + offsets)
 
 
-def _offsets(X: np.ndarray) -> np.ndarray:
-    """A per-feature offset that keeps ``log(x + e)`` finite at 0: a tenth of the feature's
-    median positive value (1 where it has none)."""
+def log_offsets(X) -> np.ndarray:
+    """A per-feature offset (D,) that keeps ``log(x + e)`` finite at 0 for rows ``X`` (N, D): a
+    tenth of the feature's median positive value (1 where it has none)."""
+    X = np.asarray(X, dtype=float)
     out = np.ones(X.shape[1])
     for j in range(X.shape[1]):
         pos = X[:, j][X[:, j] > 0]
@@ -92,7 +93,7 @@ class LogLinearDifficulty:
             raise ValueError(f"X: {len(X)} training rows, at least {MIN_ROWS} are needed")
         self.floor = max(float(np.quantile(s[s > 0], self.floor_quantile)) if (s > 0).any() else 1e-9, 1e-12)
         y = np.log(np.maximum(s, self.floor))
-        self.offsets = _offsets(X)
+        self.offsets = log_offsets(X)
         L = _log_features(X, self.offsets)
         self.mean, self.std = L.mean(axis=0), L.std(axis=0)
         self.std[self.std == 0] = 1.0
@@ -136,7 +137,7 @@ class NeighbourDifficulty:
         if len(X) < MIN_ROWS:
             raise ValueError(f"X: {len(X)} training rows, at least {MIN_ROWS} are needed")
         self.floor = max(float(np.quantile(s[s > 0], self.floor_quantile)) if (s > 0).any() else 1e-9, 1e-12)
-        self.offsets = _offsets(X)
+        self.offsets = log_offsets(X)
         L = _log_features(X, self.offsets)
         self.mean, self.std = L.mean(axis=0), L.std(axis=0)
         self.std[self.std == 0] = 1.0

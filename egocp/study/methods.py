@@ -332,10 +332,10 @@ class ConditionalMethod(AdaptiveMethod):
 
     def calibrate(self, cal):
         from egocp.conformal.conditional import ConditionalCP
+        from egocp.difficulty.simple import log_offsets
 
-        f = np.asarray(cal["feat"], dtype=float)[:, list(self.columns)]
-        # a tenth of each speed's median positive value keeps the log finite for a still camera
-        self.offsets = np.array([0.1 * float(np.median(c[c > 0])) if (c > 0).any() else 1.0 for c in f.T])
+        # keeps the log finite for a still camera
+        self.offsets = log_offsets(np.asarray(cal["feat"], dtype=float)[:, list(self.columns)])
         self.cp = calibrate_quietly(SplitCP(self.alpha), cal["score"])   # for the table's infinite-threshold note
         self.conditional = ConditionalCP(self.alpha).calibrate(self._phi(cal["feat"]), cal["score"])
         self.n_cal = len(cal["score"])

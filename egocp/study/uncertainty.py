@@ -23,7 +23,8 @@ import numpy as np
 import pandas as pd
 
 from egocp.conformal import quantile_bins
-from egocp.conformal.intervals import DEFAULT_RESAMPLES, block_bootstrap_indices, spearman_rows
+from egocp.conformal.intervals import (DEFAULT_RESAMPLES, block_bootstrap_indices, pearson_rows,
+                                       percentile_interval, spearman_rows)
 
 __all__ = ["BLOCK_FRAMES", "RESAMPLES", "LEVEL", "block_rows", "cell_resamples", "top_quartile_coverage",
            "interval_of", "sigma_rank_table", "CellResamples", "SIGMA_RANK_COLUMNS", "RANK_BASELINE"]
@@ -101,13 +102,9 @@ def top_quartile_coverage(covered: np.ndarray, strata: np.ndarray) -> np.ndarray
 
 
 def interval_of(replicates: np.ndarray, level: float = LEVEL) -> tuple[float, float]:
-    """The percentile interval of bootstrap replicates (NaN where none is finite)."""
-    r = np.asarray(replicates, dtype=float)
-    r = r[np.isfinite(r)]
-    if r.size == 0:
-        return float("nan"), float("nan")
-    lo, hi = np.quantile(r, [(1 - level) / 2, (1 + level) / 2])
-    return float(lo), float(hi)
+    """The percentile interval of bootstrap replicates (NaN where none is finite):
+    :func:`egocp.conformal.intervals.percentile_interval` at :data:`LEVEL`."""
+    return percentile_interval(replicates, level)
 
 
 #: The baseline every sigma's ranking is compared with (:class:`egocp.study.methods.SpeedCP`).
@@ -166,7 +163,7 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
             if len(g) > 1:
                 if ("score", same) not in resamples:      # the scores' ranks: the same for every method
                     resamples[("score", same)] = resampled_ranks(g["score_value"].to_numpy(float), idx)
-                reps[method] = _pearson_rows(resampled_ranks(g["sigma"].to_numpy(float), idx),
+                reps[method] = pearson_rows(resampled_ranks(g["sigma"].to_numpy(float), idx),
                                              resamples[("score", same)])
             else:
                 reps[method] = np.full(n_resamples, np.nan)
@@ -211,14 +208,6 @@ def resampled_ranks(values, idx: np.ndarray) -> np.ndarray:
     counts = np.bincount((rows * levels + c).ravel(), minlength=r * levels).reshape(r, levels)
     below = np.cumsum(counts, axis=1) - counts
     return below[rows, c] + (counts[rows, c] + 1) / 2.0
-
-
-def _pearson_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a = a - a.mean(axis=-1, keepdims=True)
-    b = b - b.mean(axis=-1, keepdims=True)
-    den = np.sqrt((a * a).sum(axis=-1) * (b * b).sum(axis=-1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, (a * b).sum(axis=-1) / np.where(den > 0, den, 1.0), np.nan)
 
 
 def _rho(rows: pd.DataFrame, against: str = "score_value") -> float:

@@ -635,7 +635,7 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple,
     list of str
         Markdown bullet lines (none where the cell has no speed row).
     """
-    from egocp.conformal.intervals import direction
+    from egocp.study.findings import verdict
 
     split, pred, k = cell
     here = ranks[(ranks["split"] == split) & (ranks["predictor"] == pred) & (ranks["k"] == int(k))].set_index("method")
@@ -643,12 +643,12 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple,
         return []
     speed = here.loc["speed"]
     lines = []
-    words = {"higher": "ranks them better than", "lower": "ranks them worse than",
+    words = {"holds": "ranks them better than", "inverts": "ranks them worse than",
              "no difference": "cannot be told apart from"}
     parts = []
     for m in [m for m in causal if m in here.index]:
         r = here.loc[m]
-        said = direction(_Interval(r.vs_baseline_lo, r.vs_baseline_hi))
+        said = verdict(r.vs_baseline_lo, r.vs_baseline_hi, 0.0, holds_below=False)
         parts.append(f"{m} (rho {r.spearman:.2f}) {words[said]} it (difference {r.vs_baseline:+.2f}, 95% interval "
                      f"{_interval_text(r.vs_baseline_lo, r.vs_baseline_hi)})")
     inverted = [m for m in causal if m in here.index and "spearman_displacement" in here
@@ -667,22 +667,15 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple,
     best = here.loc[leak].best_causal if leak else ""
     if isinstance(best, str) and best in here.index:
         r = here.loc[leak]
-        said = direction(_Interval(r.vs_best_causal_lo, r.vs_best_causal_hi))
-        verdict = {"higher": "ranks them better, as a model that sees the future must",
-                   "lower": "ranks them worse, so the ablation does not show what a leak buys here",
-                   "no difference": "cannot be told apart from it, so the ablation does not show a leak here"}[said]
+        said = verdict(r.vs_best_causal_lo, r.vs_best_causal_hi, 0.0, holds_below=False)
+        verdict_text = {"holds": "ranks them better, as a model that sees the future must",
+                        "inverts": "ranks them worse, so the ablation does not show what a leak buys here",
+                        "no difference": "cannot be told apart from it, so the ablation does not show a leak here"}[said]
         lines.append(f"- The leakage ablation against the best causal sigma on the calibration frames ({best}, "
                      f"rho {here.loc[best].spearman_cal:.2f} there): {leak} rho {r.spearman:.2f} vs "
-                     f"{here.loc[best].spearman:.2f} on the test frames; it {verdict} (paired difference "
+                     f"{here.loc[best].spearman:.2f} on the test frames; it {verdict_text} (paired difference "
                      f"{r.vs_best_causal:+.2f}, 95% interval {_interval_text(r.vs_best_causal_lo, r.vs_best_causal_hi)}).")
     return lines
-
-
-class _Interval:
-    """The two ends :func:`~egocp.conformal.intervals.direction` reads."""
-
-    def __init__(self, lo, hi):
-        self.lo, self.hi = float(lo), float(hi)
 
 
 def stored_streams(regions: pd.DataFrame, anchors: pd.DataFrame, splits: dict, cell: tuple, participant: str,
