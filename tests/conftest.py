@@ -51,20 +51,52 @@ def _uses_quick_study(item) -> bool:
     return "quick_study" in getattr(item, "fixturenames", ())
 
 
+#: The modules whose tests read the quick reproduction (a new one that is not listed still
+#: gets it, started after collection instead of before).
+QUICK_STUDY_MODULES = ("test_notebook_adaptive.py", "test_notebook_data.py", "test_notebooks_study.py",
+                       "test_reproduce.py")
+
+
+def _may_read_quick_study(config) -> bool:
+    """Whether this invocation collects a module that reads the quick reproduction: no
+    arguments (the whole suite), a folder, or one of :data:`QUICK_STUDY_MODULES`."""
+    if config.option.collectonly:
+        return False
+    args = [a.split("::")[0] for a in config.args] or ["."]
+    return any(Path(a).is_dir() or Path(a).name in QUICK_STUDY_MODULES for a in args)
+
+
+def pytest_configure(config):
+    """Start ``egocp reproduce --profile quick`` before collection (about 20 s of imports)
+    where this invocation may need it; :func:`pytest_collection_finish` stops it where no
+    collected test does."""
+    if _may_read_quick_study(config) and not _QUICK:
+        _start_quick_study()
+        _one_thread_each()
+
+
 def pytest_collection_modifyitems(session, config, items):
-    """Start ``egocp reproduce --profile quick`` as soon as the tests are collected, in the
-    background, and run the modules that read it last.
+    """Run the modules that read the quick reproduction last (started in the background by
+    :func:`pytest_configure`, or here where it was not).
 
     The reproduction keeps about one core busy for five minutes while the other tests need
     about one core: started first it overlaps them instead of running before its readers.
     Modules keep their order, and the order of their tests.
     """
-    if not any(_uses_quick_study(it) for it in items) or _QUICK:
+    if not any(_uses_quick_study(it) for it in items):
         return
     modules = {it.module.__name__ for it in items if _uses_quick_study(it) and getattr(it, "module", None)}
     items.sort(key=lambda it: getattr(getattr(it, "module", None), "__name__", "") in modules)   # stable
-    _start_quick_study()
-    _one_thread_each()
+    if not _QUICK:
+        _start_quick_study()
+        _one_thread_each()
+
+
+def pytest_collection_finish(session):
+    """Stop a reproduction started before collection that no selected test reads (``-k``,
+    ``-m`` or a module list without its readers)."""
+    if _QUICK and not any(_uses_quick_study(it) for it in session.items):
+        _stop_quick_study()
 
 
 def _one_thread_each() -> None:
@@ -113,6 +145,10 @@ def _start_quick_study() -> None:
 
 def pytest_unconfigure(config):
     """Stop a reproduction nobody waited for (a run stopped early) and remove its folder."""
+    _stop_quick_study()
+
+
+def _stop_quick_study() -> None:
     import shutil
 
     proc = _QUICK.get("proc")
@@ -126,6 +162,7 @@ def pytest_unconfigure(config):
             proc.kill()
     _QUICK["log"].close()
     shutil.rmtree(_QUICK["root"], ignore_errors=True)
+    _QUICK.clear()
 
 
 @pytest.fixture(scope="session")

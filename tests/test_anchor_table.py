@@ -38,7 +38,7 @@ def assert_same_table(new: pd.DataFrame, name: str):
     extra = set(new.columns) - set(old.columns)
     intervals = {c for c in extra if c.endswith(("_lo", "_hi")) or c.startswith(("q4c_", "vs_std_"))} | {"block_frames"}
     assert extra - intervals <= {"fallback_rate", "coverage_no_fallback", "unbounded_fraction", "n_guard", "score", "threshold",
-                                 "radius_deg", "radius_trans", "w_rot", "sigma_from"}, extra
+                                 "radius_deg", "radius_trans", "w_rot", "sigma_from", "geodesic_displacement_ratio"}, extra
     if "method" in old:   # methods added since (baselines) have rows of their own; the old ones keep theirs
         new = new[new["method"].isin(set(old["method"]))].reset_index(drop=True)
     assert len(new) == len(old)
@@ -452,7 +452,8 @@ def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(in
         assert row.coverage_lo <= row.coverage <= row.coverage_hi and row.block_frames == 100
     # each method against standard CP on the same frames: the difference of the table's own numbers
     std = table[table.method == "std-cp"].set_index(["split", "predictor", "k", "score"])
-    for _, row in table[table.method != "stage1"].iterrows():
+    # (Stage 1 and the oracle calibration have regions for a subset of the frames only)
+    for _, row in table[~table.method.isin(["stage1", "oracle-calibration"])].iterrows():
         ref = std.loc[(row.split, row.predictor, row.k, row.score)]
         for stat in ("coverage", "q4_own", "q4_displacement", "q4c_displacement"):
             assert row[f"vs_std_{stat}"] == pytest.approx(row[stat] - ref[stat], abs=1e-12), (row.method, stat)

@@ -132,3 +132,22 @@ def test_too_few_test_anchors_for_a_quartile_are_computed_and_noted(data):
     assert guarded.loc["P02", "n_guard"] == 3 and guarded.loc["P02", "note"] == "no test anchors"
     assert row.coverage == 1.0 and np.isinf(row.threshold) and np.isnan(row.q4_own)
     assert (g.drop(index="P02").note == "").all()
+
+
+def test_table2_has_block_bootstrap_intervals_and_the_geodesic_ratio_and_prints_them(data, tmp_path):
+    from egocp.study.report.writers import table2_latex
+
+    parts, preds = data
+    summary, _ = geo_vs_euclidean_table(parts, preds, ks=[10], progress=False)
+    for m in ("coverage", "q4_own", "q4_displacement", "q4c_displacement", "overlap_with_geodesic",
+              "q4_mean_displacement", "geodesic_displacement_ratio"):
+        lo, hi = summary[f"{m}_lo"], summary[f"{m}_hi"]
+        assert ((lo <= summary[m] + 1e-9) & (summary[m] <= hi + 1e-9)).all(), m
+    geo = summary.set_index("score").loc["geodesic"]
+    assert geo.geodesic_displacement_ratio == geo.geodesic_displacement_ratio_lo == 1.0   # against itself
+    vec = summary.set_index("score").loc["vector"]
+    assert vec.geodesic_displacement_ratio == pytest.approx(geo.q4_mean_displacement / vec.q4_mean_displacement)
+    assert vec.coverage_hi > vec.coverage_lo          # an interval, not a point
+    text = table2_latex(summary, tmp_path / "t2.tex").read_text()
+    assert f"${vec.coverage:.3f}_{{{vec.coverage_lo:.2f}}}^{{{vec.coverage_hi:.2f}}}$" in text
+    assert "95\\% interval of a block bootstrap" in text

@@ -37,3 +37,26 @@ def test_adaptive_verdicts_read_the_paired_difference_from_standard_cp():
     assert list(got.split) == ["cal-P06", "cal-P10"] and list(got.verdict) == ["holds", "no difference"]
     assert finding_summary(got) == "no difference"                     # one of two cells is not a majority
     assert finding_summary(got.iloc[:1]) == "holds"
+
+
+def test_the_papers_sentences_count_the_score_verdicts_and_explain_the_shift_from_the_stored_tables(tmp_path):
+    from egocp.study.report.paper_text import finding_sentences
+
+    pd.DataFrame({"predictor": "const-vel", "k": [10, 10, 20], "score": ["geodesic", "vector", "vector"],
+                  "geodesic_displacement_ratio": [1.0, 1.5, 1.02],
+                  "geodesic_displacement_ratio_lo": [1.0, 1.3, 0.95],
+                  "geodesic_displacement_ratio_hi": [1.0, 1.7, 1.1]}).to_csv(tmp_path / "geo_vs_euclidean.csv")
+    pd.DataFrame({"split": "cal-P10", "predictor": "const-vel", "k": 10, "score": "geodesic",
+                  "role": ["calibration", "test", "test"], "participant": ["P10", "P06", "P12"], "n": 100,
+                  "threshold": [150.0, 270.0, 140.0], "displacement_median": [8.8, 15.0, 8.4],
+                  "std_coverage": [np.nan, 0.56, 0.92], "std_coverage_lo": [np.nan, 0.51, 0.88],
+                  "std_coverage_hi": [np.nan, 0.61, 0.95], "oracle_coverage": [np.nan, 0.95, 0.90],
+                  "oracle_coverage_lo": [np.nan, 0.91, 0.84], "oracle_coverage_hi": [np.nan, 0.98, 0.95],
+                  "block_frames": 100}).to_csv(tmp_path / "adaptive_shift.csv")
+    said = finding_sentences(tmp_path)
+    assert "in 1 of 2 cross-participant cells, cannot be told apart in 1 and moves slower in 0" in said["EgoGeoVerdict"]
+    shift = said["EgoShiftSentence"]
+    assert shift.startswith("At $k=10$ (const-vel): Calibrated on P10")
+    assert "above the own threshold of 1 of the 2 test participants" in shift
+    assert "over-covers 0 of them and under-covers 1" in shift
+    assert said["EgoGapVerdict"] == said["EgoAdaptiveVerdict"] == "n/a"     # their tables are absent

@@ -137,7 +137,7 @@ ADAPTIVE_SPLITS = {"cal-P06": ("P06", ("P07", "P08", "P10", "P12")),
 
 #: Methods of the adaptive table, in display order.
 ADAPTIVE_METHODS = ("std-cp", "speed", "knn", "loglinear", "leaky-loglinear", "conditional", "bridge", "kinematic", "pooled", "quantile", "weighted", "stage1", "mondrian", "oracle",
-                    "leaky")
+                    "oracle-calibration", "leaky")
 
 #: What each method is, for captions and the index page.
 METHOD_LABELS = {
@@ -162,6 +162,8 @@ METHOD_LABELS = {
     "mondrian": "Mondrian CP on Bridge-sigma quartiles (per-quartile coverage guaranteed only where calibration "
                 "and test frames are exchangeable, not across participants)",
     "oracle": "normalized CP with sigma = the true score (an upper bound, not a method)",
+    "oracle-calibration": "REFERENCE: standard CP calibrated on the first half of each test participant's own "
+                          "frames, evaluated on the second halves (no shift between participants)",
     "leaky": "ABLATION: the kinematic model on features that see poses up to i+k (leaks the target)",
 }
 
@@ -356,7 +358,7 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
             "radius": radius, "radius_deg": np.broadcast_to(size.rotation_deg, idx.shape).astype(float),
             "radius_trans": np.broadcast_to(size.translation, idx.shape).astype(float),
             "covered": pd.array(test["score"][idx] <= radius, dtype="boolean")}))
-        if calibration:
+        if calibration and len(obj.calibration_positions):   # the oracle calibration uses none of them
             parts.append(_calibration_rows(method, kind, w_rot, cal, obj, bridge_cal))
         n_cal = region.n_cal
         note = _infinite_note(cp, alpha)
@@ -924,6 +926,37 @@ def _extent(threshold: float, kind: str, w_rot: float) -> tuple[float, float, st
     return float(deg), float(trans), ""
 
 
+def _geo_intervals(test_rows: pd.DataFrame, cal_rows: pd.DataFrame, test: dict, kinds):
+    """The intervals of one Table 2 cell: a function ``(kind, covered) -> dict`` of the
+    block-bootstrap intervals of that score's row, every score on the same resamples."""
+    from egocp.study.uncertainty import CellResamples, interval_of
+
+    disp = test["displacement"]
+    res = CellResamples(test_rows["anchor"].to_numpy(), test_rows["video"].to_numpy(),
+                        {**{f"own_{kind}": test[kind] for kind in kinds}, "displacement": disp},
+                        {"displacement": float(np.quantile(cal_rows["displacement"].to_numpy(float), 0.75))})
+    geo_top, geo_mean = res.top("own_geodesic"), res.top_means("own_geodesic", disp)
+
+    def spread(kind: str, covered) -> dict:
+        ci = res.intervals(covered)
+        out = {"coverage_lo": ci["coverage_lo"], "coverage_hi": ci["coverage_hi"],
+               "q4_own_lo": ci[f"q4_own_{kind}_lo"], "q4_own_hi": ci[f"q4_own_{kind}_hi"],
+               "q4_displacement_lo": ci["q4_displacement_lo"], "q4_displacement_hi": ci["q4_displacement_hi"],
+               "q4c_displacement": ci["q4c_displacement"], "q4c_displacement_lo": ci["q4c_displacement_lo"],
+               "q4c_displacement_hi": ci["q4c_displacement_hi"]}
+        mine = res.top(f"own_{kind}")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            overlap = (mine & geo_top).sum(axis=1) / geo_top.sum(axis=1)
+            ratio = geo_mean / res.top_means(f"own_{kind}", disp)
+        out["overlap_with_geodesic_lo"], out["overlap_with_geodesic_hi"] = interval_of(overlap)
+        out["q4_mean_displacement_lo"], out["q4_mean_displacement_hi"] = interval_of(res.top_means(f"own_{kind}", disp))
+        out["geodesic_displacement_ratio_lo"], out["geodesic_displacement_ratio_hi"] = interval_of(ratio)
+        out["block_frames"] = res.block_frames
+        return out
+
+    return spread
+
+
 def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30), alpha: float = 0.1,
                            split=GEO_SPLIT, progress: bool = True,
                            anchors: pd.DataFrame | None = None,
@@ -943,12 +976,20 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         q4_displacement, overlap_with_geodesic`` (``|A ∩ G| / |G|`` of the top-quartile frame
         sets by this score and by the geodesic score on the test frames) and
         ``q4_mean_displacement`` (mean true displacement of this score's top quartile),
+        ``geodesic_displacement_ratio`` (the geodesic top quartile's mean displacement over
+        this score's: the paper's "2-3x"),
         ``note`` (why values are NaN, e.g. ``"no test anchors"``, or that the threshold is
         infinite; else empty), ``fallback_rate`` (test frames where the predictor fell back),
         ``coverage_no_fallback``, and the region: ``threshold`` (score units), ``radius_deg``
         (its rotation bound in degrees at an exact centre; 180 where rotation is unbounded;
         NaN for ``vector``, whose translation part moves with rotation), ``radius_trans`` (its
         translation bound in scene units at an exact rotation) and ``w_rot``.
+        ``<metric>_lo``/``<metric>_hi``: 95% block-bootstrap intervals (blocks of
+        ``block_frames`` video frames of the test rows within each video, the calibration
+        fixed, every score of a cell on the same resamples) of ``coverage, q4_own,
+        q4_displacement, q4c_displacement`` (frames above the calibration frames' 75th
+        percentile of displacement), ``overlap_with_geodesic``, ``q4_mean_displacement`` and
+        ``geodesic_displacement_ratio`` (the ratio within each resample: paired).
     quartiles : pandas.DataFrame
         Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
         mean_displacement, n``.
@@ -981,6 +1022,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         test = {kind: score_values(test_rows, kind, weights[kind]) for kind in kinds}
         test["displacement"] = test_rows["displacement"].to_numpy(float)
         top = {kind: quantile_bins(test[kind], 4) == 3 for kind in kinds}
+        spread = _geo_intervals(test_rows, cal_rows, test, kinds)
         for kind in kinds:
             cp = _calibrate(SplitCP(alpha), cal[kind])
             covered = cp.covers(test[kind])
@@ -996,10 +1038,14 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
                                           if top["geodesic"].any() else float("nan")),
                 "q4_mean_displacement": (float(test["displacement"][top[kind]].mean())
                                          if top[kind].any() else float("nan")),
+                "geodesic_displacement_ratio": (float(test["displacement"][top["geodesic"]].mean()
+                                                      / test["displacement"][top[kind]].mean())
+                                                if top[kind].any() and top["geodesic"].any() else float("nan")),
                 "note": _notes(_infinite_note(cp, alpha), _quartile_note(len(test[kind])), extent_note),
                 "fallback_rate": float(test_rows["fallback"].to_numpy(bool).mean()),
                 "coverage_no_fallback": _no_fallback_coverage(covered, test_rows["fallback"].to_numpy(bool)),
                 "threshold": threshold, "radius_deg": deg, "radius_trans": trans, "w_rot": weights[kind],
+                **spread(kind, covered),
             })
             bins = quantile_bins(test[kind], 4)
             for q in range(4):

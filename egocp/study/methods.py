@@ -40,6 +40,7 @@ name           sigma and calibration
 ``stage1``     Stage 1 on images at test time (anchors at every stride-th frame number)
 ``mondrian``   one threshold per quartile of the Bridge's sigma (calibration edges)
 ``oracle``     the realised score itself (a reference, not a method)
+``oracle-calibration``  one threshold per test participant from its own first half (a reference)
 ``leaky``      the kinematic model on features that see the future (an ablation)
 =============  ==================================================================
 """
@@ -429,6 +430,83 @@ class OracleCP(NormalizedCP):
 
     def sigma(self, rows):
         return np.maximum(rows["score"], self.models.sigma_floor)
+
+    def _trained(self):
+        return False
+
+
+def first_halves(rows, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split each participant's rows in time into a first half and a guarded second half.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame, shape (N, ...)
+        Anchor rows with ``participant``, ``video`` and ``anchor``, in time order within each
+        video (the order of the anchor table).
+    k : int
+        Horizon in frames: second-half rows of the video where the first half ends, up to
+        the first half's last target frame (its last anchor + ``k``), are left out, as the
+        anchor table's within-participant guard does (no first-half target frame is a
+        second-half anchor).
+
+    Returns
+    -------
+    first, second : numpy.ndarray of int
+        Positions into ``rows``: the first ``n // 2`` rows of each participant, and the rows
+        after them beyond the guard.
+    """
+    participant = rows["participant"].to_numpy()
+    video = rows["video"].to_numpy()
+    anchor = rows["anchor"].to_numpy(np.int64)
+    first, second = [], []
+    for pid in dict.fromkeys(participant):
+        pos = np.flatnonzero(participant == pid)
+        if len(pos) < 2:
+            continue
+        head, tail = pos[: len(pos) // 2], pos[len(pos) // 2:]
+        last = head[-1]
+        guard = (video[tail] == video[last]) & (anchor[tail] <= anchor[last] + int(k))
+        first.append(head)
+        second.append(tail[~guard])
+    empty = np.zeros(0, np.int64)
+    return (np.concatenate(first) if first else empty), (np.concatenate(second) if second else empty)
+
+
+@register
+class OracleCalibrationCP(AdaptiveMethod):
+    """A reference, not a method: standard split CP calibrated on the first half (in time) of
+    each test participant's own frames, one threshold per participant, with regions for the
+    guarded second halves only (:func:`first_halves`).
+
+    It shows what one threshold would do without the shift between participants: the
+    calibration participant is replaced by earlier frames of the same person. Every method
+    is compared with it on the same second halves
+    (:func:`egocp.study.halves.second_half_table`). The split's calibration participant is
+    not used; its calibration rows are the first halves, which are test frames, so it stores
+    no calibration rows.
+    """
+
+    name, inputs = "oracle-calibration", "none (one threshold per test participant, from its first half)"
+
+    def calibrate(self, cal):
+        self.n_cal = 0
+        self.calibration_positions = np.zeros(0, np.int64)
+        return self
+
+    def predict(self, test):
+        first, second = first_halves(test["rows"], self.k)
+        participant = test["rows"]["participant"].to_numpy()
+        radius = np.empty(len(second))
+        cps = []
+        for pid in dict.fromkeys(participant[second]):
+            cp = _calibrate(SplitCP(self.alpha), test["score"][first[participant[first] == pid]])
+            at = participant[second] == pid
+            radius[at] = cp.threshold(n=int(at.sum()))
+            cps.append(cp)
+        self.n_cal = len(first)
+        # the notes report an infinite threshold (a participant with too short a first half)
+        shown = next((c for c in cps if np.isinf(c.q_hat_)), cps[0] if cps else SplitCP(self.alpha))
+        return Region(second, radius, None, shown, self.n_cal)
 
     def _trained(self):
         return False

@@ -278,6 +278,20 @@ class CellResamples:
         self._above = {name: np.asarray(strata[name], dtype=float) > edge
                        for name, edge in (cal_edges or {}).items() if name in strata}
 
+    def top(self, name: str) -> np.ndarray:
+        """The top-quartile membership of stratifier ``name`` in each resample, shape (R, N):
+        row ``r`` marks the resampled rows ``idx[r]`` that fall in resample ``r``'s own top
+        quartile (ranked as :func:`egocp.conformal.quantile_bins` ranks them)."""
+        return self._top[name]
+
+    def top_means(self, name: str, values) -> np.ndarray:
+        """Mean of ``values`` (shape (N,)) over each resample's top quartile of stratifier
+        ``name``, shape (R,) (NaN where a resample's top quartile is empty)."""
+        v = np.asarray(values, dtype=float)[self.idx]
+        top = self._top[name]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(top, v, 0.0).sum(axis=1) / top.sum(axis=1)
+
     def replicates(self, covered) -> dict:
         """The resampled statistics behind :meth:`intervals` (without the radius):
         ``coverage``, ``q4_<name>`` and ``q4c_<name>``, each of shape (R,) (NaN where a

@@ -18,7 +18,7 @@ from matplotlib.patches import Circle
 from egocp.conformal import quantile_bins
 
 __all__ = ["METHOD_COLOURS", "ONLINE_COLOURS", "QUARTILE_LABELS", "method_label", "training_figure",
-           "sigma_quartile_figure", "rank_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure",
+           "sigma_quartile_figure", "rank_figure", "shift_figure", "region_sizes_figure", "aci_stream_figure", "tube_figure",
            "reported_figure"]
 
 #: Colour of each adaptive method (Table 3's rows).
@@ -26,7 +26,8 @@ METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "knn": "tab:gray", "log
                   "leaky-loglinear": "sienna", "conditional": "teal", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "quantile": "gold",
                   "weighted": "tab:cyan",
                   "stage1": "tab:purple",
-                  "mondrian": "tab:blue", "oracle": "tab:green", "leaky": "tab:brown"}
+                  "mondrian": "tab:blue", "oracle": "tab:green", "oracle-calibration": "darkgreen",
+                  "leaky": "tab:brown"}
 
 #: Colours of the online stream's methods, in the order of :attr:`OnlineStream.covered
 #: <egocp.study.pages.adaptive_summary.OnlineStream.covered>` (fixed split CP, fixed normalized CP, ACI,
@@ -41,7 +42,7 @@ def method_label(method: str) -> str:
     """A method's legend entry: the oracle marked as an upper bound, the leaky row as an ablation,
     the untrained speed sigma as the baseline."""
     return method + {"oracle": " (upper bound)", "leaky": " (ablation)", "leaky-loglinear": " (ablation)",
-                     "speed": " (baseline)"}.get(method, "")
+                     "speed": " (baseline)", "oracle-calibration": " (reference)"}.get(method, "")
 
 
 def training_figure(histories: dict, title: str):
@@ -172,6 +173,74 @@ def rank_figure(ranks, learning, predictor: str = "const-vel", methods=None):
         ax.set_ylabel("rho with the held-out score")
         ax.set_title(f"learning curve ({predictor}, k={int(learning.k.iloc[0])})", fontsize=9)
         ax.legend(fontsize=6)
+    fig.tight_layout()
+    return fig
+
+
+def shift_figure(shift, halves, predictor: str, k: int, alpha: float, methods=None):
+    """Why the calibration participant decides standard CP's coverage, and every method on the
+    oracle calibration's second halves.
+
+    Parameters
+    ----------
+    shift : pandas.DataFrame
+        :func:`egocp.study.halves.shift_table`.
+    halves : pandas.DataFrame
+        :func:`egocp.study.halves.second_half_table`.
+    predictor : str
+    k : int
+        The cell shown.
+    alpha : float
+    methods : sequence of str, optional
+        Rows of the right panel (default every method of ``halves``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: per split and test participant, standard CP's coverage (calibrated on the
+        split's participant) and the oracle calibration's (its own first half), 95% intervals,
+        each participant's own threshold over the calibration one as the x position. Right:
+        each method's coverage minus the oracle calibration's on the same second halves, with
+        the paired interval, per split.
+    """
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.2))
+    cell = shift[(shift["predictor"] == predictor) & (shift["k"] == int(k))]
+    for (split, d), marker in zip(cell.groupby("split", sort=True), "os^v"):
+        cal = d[d["role"] == "calibration"]
+        test = d[d["role"] == "test"]
+        if cal.empty or test.empty:
+            continue
+        x = test["threshold"].to_numpy(float) / float(cal["threshold"].iloc[0])
+        for col, colour, name in (("std_coverage", METHOD_COLOURS["std-cp"], "std-cp"),
+                                  ("oracle_coverage", METHOD_COLOURS["oracle-calibration"], "oracle-calibration")):
+            y = test[col].to_numpy(float)
+            err = np.clip(np.vstack([y - test[f"{col}_lo"].to_numpy(float), test[f"{col}_hi"].to_numpy(float) - y]), 0, None)
+            left.errorbar(x, y, yerr=err, fmt=marker, color=colour, capsize=2, ms=5,
+                          label=f"{name}, {split}")
+        for xi, yi, pid in zip(x, test["std_coverage"], test["participant"]):
+            left.annotate(pid, (xi, yi), fontsize=7, xytext=(4, 2), textcoords="offset points")
+    left.axhline(1 - alpha, color="k", ls="--", lw=0.8)
+    left.axvline(1, color="k", lw=0.5)
+    left.set_xlabel("test participant's own threshold / the calibration participant's")
+    left.set_ylabel("coverage of the test participant (95% interval)")
+    left.set_title(f"{predictor}, k = {k}: one threshold from another participant", fontsize=9)
+    left.legend(fontsize=6)
+    rows = halves[(halves["predictor"] == predictor) & (halves["k"] == int(k))]
+    rows = rows[rows["method"] != "oracle-calibration"]
+    methods = list(dict.fromkeys(rows["method"])) if methods is None else [m for m in methods if m in set(rows.method)]
+    splits = sorted(set(rows["split"]))
+    offsets = np.linspace(-0.2, 0.2, len(splits)) if len(splits) > 1 else [0.0]
+    for split, dy in zip(splits, offsets):
+        d = rows[rows["split"] == split].set_index("method").reindex(methods)
+        y = np.arange(len(methods))[::-1] + dy
+        v = d["vs_reference_coverage"]
+        right.errorbar(v, y, xerr=np.clip([v - d["vs_reference_coverage_lo"], d["vs_reference_coverage_hi"] - v], 0, None),
+                       fmt="o", ms=3, lw=0.8, label=split)
+    right.set_yticks(np.arange(len(methods))[::-1], [method_label(m) for m in methods], fontsize=7)
+    right.axvline(0, color="k", lw=0.6)
+    right.set_xlabel("coverage minus the oracle calibration's, same second halves (95% interval)")
+    right.set_title("every method against calibrating on the test participant's own past", fontsize=9)
+    right.legend(fontsize=7)
     fig.tight_layout()
     return fig
 

@@ -64,6 +64,7 @@ __all__ = ["focus_cell", "require_participants", "data_description", "data_note"
            "backbone_report", "training_configs", "ModelRow", "model_rows", "training_table", "undertrained",
            "training_note", "TRAINING_COLUMNS", "training_history", "histories", "training_facts",
            "stored_streams", "video_paths", "table3_captioner", "stored_note", "tube", "method_pivots", "method_pivot", "table3_caption", "sigma_ranks", "rank_sentences", "method_table",
+           "shift_markdown", "transfer_pivot",
            "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
@@ -935,6 +936,61 @@ def reported_comparison(paper: pd.DataFrame, adaptive: pd.DataFrame, splits, hor
 def rotation_extents(adaptive: pd.DataFrame) -> str:
     """The distinct rotation extents of the median regions (degrees, one decimal), e.g. ``"180"``."""
     return ", ".join(f"{d:g}" for d in sorted(adaptive.radius_deg_median.round(1).unique()))
+
+
+def shift_markdown(shift: pd.DataFrame, halves: pd.DataFrame, splits, predictor: str, k: int, alpha: float,
+                   unit: str) -> str:
+    """The page's account of the two splits' asymmetry: one sentence per split from the
+    shift table (:func:`egocp.study.findings.shift_sentence`) and, for each split, the
+    methods whose coverage on the oracle calibration's second halves is below, level with
+    and above the oracle's (paired 95% intervals).
+
+    Parameters
+    ----------
+    shift, halves : pandas.DataFrame
+        ``results/adaptive_shift.csv`` and ``results/adaptive_second_halves.csv``.
+    splits : iterable of str
+    predictor : str
+    k : int
+    alpha : float
+    unit : str
+        The length unit of the camera steps.
+
+    Returns
+    -------
+    str
+        Markdown; a note where the tables are empty (a run before they existed).
+    """
+    from egocp.study.findings import shift_sentence, verdict
+
+    if shift is None or shift.empty:
+        return "*No shift table in this run's results (rerun `egocp reproduce`).*"
+    lines = []
+    for split in splits:
+        text = shift_sentence(shift, split, predictor, k, alpha, unit)
+        if not text:
+            continue
+        lines.append(f"- **{split}**: {text}")
+        d = halves[(halves["split"] == split) & (halves["predictor"] == predictor) & (halves["k"] == int(k))
+                   & (halves["method"] != "oracle-calibration")]
+        if len(d):
+            said = {v: [] for v in ("holds", "no difference", "inverts")}
+            for r in d.itertuples():
+                said[verdict(r.vs_reference_coverage_lo, r.vs_reference_coverage_hi, 0.0, holds_below=True)].append(
+                    f"`{r.method}`")
+            lines.append(f"  On the same second halves, below the oracle calibration: {', '.join(said['holds']) or 'none'}; "
+                         f"level with it: {', '.join(said['no difference']) or 'none'}; above it: "
+                         f"{', '.join(said['inverts']) or 'none'}.")
+    return "\n".join(lines)
+
+
+def transfer_pivot(transfer: pd.DataFrame) -> pd.DataFrame | None:
+    """The transfer checks per method, split and horizon (coverage, lowest sigma-quartile
+    coverage, radius ratio to standard CP); None where the run has none (no const-vel)."""
+    if transfer is None or not len(transfer):
+        return None
+    return transfer.pivot_table(index="method", columns=["split", "k"], values=["coverage", "q_min", "radius_ratio"],
+                                sort=False).round(3)
 
 
 def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStream, *, data_label: str,

@@ -12,6 +12,7 @@ name          what                                                              
 ``geo``       (predictor, k, score): ``coverage, q4_own, overlap_with_geodesic ...``  ``results/geo_vs_euclidean.csv``
 ``compare``   reported value: ``table, metric, predictor, here_score, paper, here``   ``report.reported_vs_reproduced``
 ``by_table``  (table, metric, here_score): ``cells, computed, paper_mean, ...``       :func:`compare_summary`
+``headline``  (split, k, method, quartile): ``coverage, coverage_lo, coverage_hi``    ``results/adaptive_headline.csv``
 ============  ======================================================================  ==================================
 
 A result table that a run did not write is passed as ``None``. Units: coverages are fractions
@@ -36,7 +37,7 @@ from egocp.study.labels import PREDICTOR_LABELS
 __all__ = ["PAGE_TITLES", "SUMMARY_PAGES", "minutes", "mean_of", "read_result", "run_warnings", "what_ran_table",
            "predictors_table", "versions_table", "page_links", "pages_table", "compare_summary",
            "reported_figure", "identity_check", "paper_numbers", "page_link", "pages_sentence", "pct",
-           "summary_markdown"]
+           "summary_markdown", "headline_figure", "headline_markdown"]
 
 #: Link text of each section page (by notebook stem); a participant page of 01 is named after its id.
 PAGE_TITLES = {"00_data": "00 · The data", "01_gap": "01 · The conditional coverage gap",
@@ -478,7 +479,9 @@ def _summary_row(r) -> str:
 
 #: What each verdict of :func:`egocp.study.report.paper_text.finding_sentences` is about.
 FINDING_TITLES = {"EgoGapVerdict": "Table 1, the coverage gap of one threshold",
-                  "EgoAdaptiveVerdict": "Table 3, adaptive CP against standard CP"}
+                  "EgoGeoVerdict": "Table 2, geodesic against Euclidean scores",
+                  "EgoAdaptiveVerdict": "Table 3, adaptive CP against standard CP",
+                  "EgoShiftSentence": "Why the calibration participant decides standard CP's coverage"}
 
 
 def _finding_lines(findings: Mapping | None) -> list:
@@ -486,7 +489,7 @@ def _finding_lines(findings: Mapping | None) -> list:
     if not shown:
         return []
     return (["**Which findings hold on this run** (each cell judged by its 95% block-bootstrap interval):", ""]
-            + [f"- {title}: {text[0].upper() + text[1:]}." for title, text in shown] + [""])
+            + [f"- {title}: {text[0].upper() + text[1:].rstrip('.')}." for title, text in shown] + [""])
 
 
 def summary_markdown(run: Mapping, by_table: pd.DataFrame, warnings: Sequence[str], pages, base,
@@ -533,3 +536,89 @@ def summary_markdown(run: Mapping, by_table: pd.DataFrame, warnings: Sequence[st
         *[f"**Warning:** {w}." for w in warnings],
     ]
     return "\n".join(lines + ["", pages_sentence(pages, base)])
+
+
+def _headline_k(headline: pd.DataFrame) -> int:
+    return 10 if (headline["k"] == 10).any() else int(headline["k"].min())
+
+
+def headline_figure(headline: pd.DataFrame, alpha: float, title: str) -> Figure:
+    """Coverage by calibration-edged difficulty quartile: one threshold against the best causal
+    σ, one panel per split, at k = 10 (else the smallest horizon), with 95% intervals.
+
+    Parameters
+    ----------
+    headline : pandas.DataFrame
+        :func:`egocp.study.headline.headline_table` (``results/adaptive_headline.csv``).
+    alpha : float
+        The target ``1 - alpha`` is drawn as a line.
+    title : str
+        The figure's title (the data and the predictor).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis per split: x the quartile of the true camera step (edges from the
+        calibration frames), y coverage, error bars the intervals.
+    """
+    k = _headline_k(headline)
+    rows = headline[headline["k"] == k]
+    splits = list(dict.fromkeys(rows["split"]))
+    fig, axes = plt.subplots(1, max(1, len(splits)), figsize=(5.2 * max(1, len(splits)), 3.8), sharey=True,
+                             squeeze=False)
+    styles = {"one threshold": ("0.35", "o", -0.08), "best causal sigma": ("tab:red", "s", 0.08)}
+    for ax, split in zip(axes[0], splits):
+        for role, d in rows[rows["split"] == split].groupby("role", sort=False):
+            colour, marker, dx = styles.get(role, ("tab:blue", "^", 0.0))
+            x = d["quartile"].to_numpy(float) + dx
+            y = d["coverage"].to_numpy(float)
+            err = np.vstack([y - d["coverage_lo"].to_numpy(float), d["coverage_hi"].to_numpy(float) - y])
+            ax.errorbar(x, y, yerr=np.clip(err, 0, None), color=colour, marker=marker, capsize=3, lw=1.2,
+                        label=f"{role} ({d['method'].iloc[0]})")
+        ax.axhline(1 - alpha, color="k", ls="--", lw=0.8)
+        ax.set_xticks([1, 2, 3, 4], ["Q1 (slow)", "Q2", "Q3", "Q4 (fast)"])
+        ax.set_title(f"{split}, k = {k}", fontsize=10)
+        ax.set_xlabel("quartile of the camera step (calibration edges)")
+        ax.legend(fontsize=8, loc="lower left")
+    axes[0][0].set_ylabel("test coverage (95% interval)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def headline_markdown(headline: pd.DataFrame, image, alpha: float, relative_to=None) -> str:
+    """The front page's opening: the headline figure and one sentence read from its numbers.
+
+    Parameters
+    ----------
+    headline : pandas.DataFrame
+        As :func:`headline_figure`.
+    image : str or Path
+        The figure's path.
+    alpha : float
+    relative_to : str or Path, optional
+        The folder of the page that includes the text: the image is linked relative to it.
+
+    Returns
+    -------
+    str
+        Markdown (``""`` where ``headline`` is empty).
+    """
+    if headline is None or headline.empty:
+        return ""
+    if relative_to is not None:
+        image = Path(os.path.relpath(image, relative_to)).as_posix()
+    k = _headline_k(headline)
+    q4 = headline[(headline["k"] == k) & (headline["quartile"] == 4)]
+    parts = []
+    for split, d in q4.groupby("split", sort=False):
+        one = d[d["role"] == "one threshold"].iloc[0]
+        best = d[d["role"] == "best causal sigma"].iloc[0]
+        parts.append(f"{split}: {one.coverage:.3f} [{one.coverage_lo:.3f}, {one.coverage_hi:.3f}] with one "
+                     f"threshold, {best.coverage:.3f} [{best.coverage_lo:.3f}, {best.coverage_hi:.3f}] with "
+                     f"`{best.method}`")
+    return "\n".join([
+        f"![Coverage of the test frames by quartile of the true camera step (edges from the calibration frames), "
+        f"one threshold against the best causal sigma (chosen by its rank on the calibration frames), "
+        f"k = {k}, with 95% block-bootstrap intervals.]({image})", "",
+        f"**The fastest quarter of frames** (target {1 - alpha:g}): " + "; ".join(parts) + ".", ""])

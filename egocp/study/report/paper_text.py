@@ -84,15 +84,17 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
     -------
     dict
         ``EgoGapVerdict`` (Table 1: the coverage of the frames above the calibration frames'
-        displacement quartile against the target) and ``EgoAdaptiveVerdict`` (Table 3: the
-        Bridge's own-score Q4 coverage minus standard CP's on the same frames, const-vel,
-        every split and k), LaTeX text; ``"n/a"`` where the run has no such table or no
-        intervals.
+        displacement quartile against the target), ``EgoGeoVerdict`` (Table 2: the mean
+        camera step of the geodesic score's top quartile over the raw-vector score's),
+        ``EgoAdaptiveVerdict`` (Table 3: the Bridge's own-score Q4 coverage minus standard
+        CP's on the same frames, const-vel, every split and k) and ``EgoShiftSentence`` (why
+        standard CP's coverage depends on the calibration participant, k = 10), text;
+        ``"n/a"`` where the run has no such table or no intervals.
     """
-    from egocp.study.findings import adaptive_verdicts, gap_verdicts
+    from egocp.study.findings import adaptive_verdicts, gap_verdicts, geo_verdicts, shift_sentence
 
     results = Path(results_dir)
-    out = {"EgoGapVerdict": "n/a", "EgoAdaptiveVerdict": "n/a"}
+    out = {"EgoGapVerdict": "n/a", "EgoGeoVerdict": "n/a", "EgoAdaptiveVerdict": "n/a", "EgoShiftSentence": "n/a"}
     gap = _read(results / "gap.csv")
     if gap is not None and "q4c_displacement_lo" in gap:
         h, nd, inv, n = _counts(gap_verdicts(gap, alpha))
@@ -100,6 +102,16 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
             f"one threshold under-covers the test frames above the calibration frames' displacement quartile "
             f"(the 95% interval of their coverage below {1 - alpha:g}) in {h} of {n} within-participant cells, "
             f"cannot be told from the target in {nd} and over-covers them in {inv}")
+    geo = _read(results / "geo_vs_euclidean.csv")
+    if geo is not None and "geodesic_displacement_ratio_lo" in geo:
+        v = geo_verdicts(geo)
+        if len(v):
+            h, nd, inv, n = _counts(v)
+            out["EgoGeoVerdict"] = (
+                f"the geodesic score's top quartile moves faster than the raw-vector score's (the 95% interval of "
+                f"the ratio of their mean camera steps above 1) in {h} of {n} cross-participant cells, cannot be "
+                f"told apart in {nd} and moves slower in {inv} (ratios {v.estimate.min():.2f}-{v.estimate.max():.2f}; "
+                f"the paper: 2-3)")
     adaptive = _read(results / "adaptive.csv")
     if adaptive is not None and "vs_std_q4_own_lo" in adaptive:
         v = adaptive_verdicts(adaptive[adaptive["predictor"] == "const-vel"], "bridge", "q4_own")
@@ -109,6 +121,13 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
                 f"the Bridge raises the Q4 coverage of standard CP on the same test frames (the paired 95% interval "
                 f"of the difference above 0) in {h} of {n} const-vel cells, makes no difference in {nd} and lowers "
                 f"it in {inv}")
+    shift = _read(results / "adaptive_shift.csv")
+    if shift is not None and len(shift):
+        k = 10 if (shift["k"] == 10).any() else int(shift["k"].min())
+        said = [shift_sentence(shift, split, "const-vel", k, alpha) for split in dict.fromkeys(shift["split"])]
+        said = [t for t in said if t]
+        if said:
+            out["EgoShiftSentence"] = f"At $k={k}$ (const-vel): " + " ".join(said)
     return out
 
 

@@ -478,6 +478,11 @@ _METRIC_LABELS = {"coverage": "Cov.", "q4_own": "Q4", "overlap_with_geodesic": "
                   "q4_displacement": "Q4 disp.", "q4_mean_displacement": "Q4 mean disp."}
 
 
+def _renamed(frame: pd.DataFrame, metrics, end: str) -> pd.DataFrame:
+    """``frame`` with each ``<metric><end>`` column in place of ``<metric>``."""
+    return frame.drop(columns=list(metrics)).rename(columns={f"{m}{end}": m for m in metrics})
+
+
 def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, label: str = "tab:geo",
                  metrics=None, float_format: str = "%.3f",
                  max_width: str | None = r"\linewidth") -> Path:
@@ -496,6 +501,12 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
     shown, vacuous = _without_vacuous(summary_df, ("coverage", "q4_own", "q4_identity", "q4_displacement",
                                                    "radius_deg", "radius_trans"))
     table = table2_frame(shown, metrics).astype(object)
+    with_ci = [m for m in metrics if {f"{m}_lo", f"{m}_hi"} <= set(shown.columns)]
+    if with_ci:   # each number with its block-bootstrap interval
+        lo = table2_frame(_renamed(shown, with_ci, "_lo"), metrics)
+        hi = table2_frame(_renamed(shown, with_ci, "_hi"), metrics)
+        for col in [c for c in table.columns if c[1] in with_ci]:
+            table[col] = [with_interval(v, a, b) for v, a, b in zip(table[col], lo[col], hi[col])]
     for col in [c for c in table.columns if c[1] in ("radius_deg", "radius_trans")]:
         table[col] = [None if pd.isna(v) else f"{float(v):.1f}" for v in table[col]]
     table.columns = pd.MultiIndex.from_tuples(
@@ -510,6 +521,11 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
                   f"{int(summary_df.n_test.min())}--{int(summary_df.n_test.max())} anchor frames per horizon.")
     explain = ("Cov.: overall test coverage; Q4: coverage of the top quarter of test frames by the score's "
                "own value; Overlap: share of the geodesic top quarter that the score's top quarter contains.")
+    if with_ci:
+        blocks = (f" of {int(summary_df['block_frames'].dropna().iloc[0])} video frames"
+                  if "block_frames" in summary_df and summary_df["block_frames"].notna().any() else "")
+        explain += (" Sub- and superscripts: the 95% interval of a block bootstrap (blocks" + blocks
+                    + " of the test frames within each video, the calibration fixed).")
     if "radius_deg" in metrics:
         explain += (" Rot., Trans.: the region's rotation bound (deg, at an exact centre; 180 is no bound) and "
                     "translation bound (scene units, at an exact rotation); the raw-vector score has no rotation "
@@ -534,7 +550,9 @@ METHOD_TEX = {"std-cp": "Std CP", "speed": r"Speed $\sigma$ (untrained baseline)
               "pooled": "Kinematic, pooled sources",
               "quantile": "Quantile regression", "weighted": "Weighted (covariate shift)",
               "stage1": "Stage 1 (images at test)", "mondrian": r"Mondrian on Bridge $\sigma$",
-              "oracle": r"Oracle $\sigma=s$ (upper bound)", "leaky": "Kinematic, leaky (ablation)"}
+              "oracle": r"Oracle $\sigma=s$ (upper bound)",
+              "oracle-calibration": "Oracle calibration (own first half; reference)",
+              "leaky": "Kinematic, leaky (ablation)"}
 
 _T3_METRICS = {"coverage": "Cov.", "q4_own": "Q4 own", "q4_sigma": r"Q4 $\sigma$"}
 

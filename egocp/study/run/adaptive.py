@@ -17,6 +17,11 @@ Files (under ``results/``):
 ``adaptive_transfer.csv``           the transfer targets per split and horizon
 ``adaptive_training.csv``           the difficulty regressors (rows, epochs, losses)
 ``adaptive_training_history.csv``   their per-epoch losses
+``adaptive_sigma_ranks.csv``         every sigma's Spearman with the held-out scores
+``adaptive_learning_curve.csv``      the log-linear sigma's rank against its training rows
+``adaptive_second_halves.csv``       every method against the oracle calibration, second halves
+``adaptive_shift.csv``               each participant's own threshold and coverage per split
+``adaptive_headline.csv``            coverage by calibration-edged step quartile (the site's figure)
 ``adaptive.json``                   the settings, the backbone, the training facts, seconds
 ==================================  ===========================================================
 """
@@ -40,7 +45,9 @@ __all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "make_backbo
 ADAPTIVE_FILES = {"regions": "regions.parquet", "table": "adaptive.csv", "balanced": "adaptive_balanced.csv",
                   "quality": "stage1_quality.csv", "transfer": "adaptive_transfer.csv",
                   "training": "adaptive_training.csv", "history": "adaptive_training_history.csv",
-                  "sigma_ranks": "adaptive_sigma_ranks.csv", "learning": "adaptive_learning_curve.csv"}
+                  "sigma_ranks": "adaptive_sigma_ranks.csv", "learning": "adaptive_learning_curve.csv",
+                  "halves": "adaptive_second_halves.csv", "shift": "adaptive_shift.csv",
+                  "headline": "adaptive_headline.csv"}
 RECORD = "adaptive.json"
 
 
@@ -125,6 +132,15 @@ class AdaptiveResults:
     learning : pandas.DataFrame
         The log-linear sigma's rank against its training rows
         (:func:`egocp.study.learning_curve.learning_curve`; empty without const-vel).
+    halves : pandas.DataFrame
+        Every method against the oracle calibration on the same second halves of the test
+        participants (:func:`egocp.study.halves.second_half_table`).
+    shift : pandas.DataFrame
+        Each participant's own threshold beside the calibration participant's
+        (:func:`egocp.study.halves.shift_table`).
+    headline : pandas.DataFrame
+        Coverage by calibration-edged quartile of the camera step, standard CP against the
+        best causal sigma (:func:`egocp.study.headline.headline_table`; empty without const-vel).
     record : dict
         ``settings``, ``data`` (``root, synthetic, label, unit_mm, unit, frames_of``),
         ``backends`` and ``labels`` per predictor, ``skipped`` predictors, ``backbone,
@@ -141,6 +157,9 @@ class AdaptiveResults:
     history: pd.DataFrame
     sigma_ranks: pd.DataFrame
     learning: pd.DataFrame
+    halves: pd.DataFrame
+    shift: pd.DataFrame
+    headline: pd.DataFrame
     record: dict
     #: The per-anchor table the regions came from (``results/anchors.parquet``), where read.
     anchors: pd.DataFrame | None = None
@@ -291,6 +310,8 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.study.transfer import transfer_table
     from egocp.study.learning_curve import learning_curve
     from egocp.study.uncertainty import sigma_rank_table
+    from egocp.study.halves import second_half_table, shift_table
+    from egocp.study.headline import headline_table
 
     results = Path(results)
     results.mkdir(parents=True, exist_ok=True)
@@ -347,12 +368,17 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     learning = (learning_curve(dataset, anchors, s.source, s.splits, "const-vel", min(s.horizons))
                 if "const-vel" in predictions else pd.DataFrame())
     seconds["learning_curve"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    halves, shift = second_half_table(regions), shift_table(regions, s.alpha)
+    headline = headline_table(regions, sigma_ranks) if "const-vel" in predictions else pd.DataFrame()
+    seconds["halves"] = time.perf_counter() - t0
 
     files = ADAPTIVE_FILES
     write_parquet([regions, regions_b], results / files["regions"])
     for name, frame in (("table", table), ("balanced", balanced), ("quality", quality), ("transfer", transfer),
                         ("training", summary.training_table(rows)), ("history", summary.training_history(rows)),
-                        ("sigma_ranks", sigma_ranks), ("learning", learning)):
+                        ("sigma_ranks", sigma_ranks), ("learning", learning), ("halves", halves),
+                        ("shift", shift), ("headline", headline)):
         write_csv(frame, results / files[name])
     from egocp.study.report.writers import predictor_label
 

@@ -164,7 +164,26 @@ def build_static_site(project, out=None) -> list:
         target = out / html_path(page)
         atomic_write_text(target, doc)
         written.append(target)
+        if src.suffix == ".qmd":
+            _copy_images(body, project, base, out)
     return written
+
+
+_LOCAL_IMAGE = re.compile(r'<img[^>]*\ssrc="(?![a-z]+:|/|data:)([^"]+)"')
+
+
+def _copy_images(body: str, project: Path, base: Path, out: Path) -> None:
+    """Copy the local images a Markdown page links (the front page's headline figure) into the
+    site, at the same place relative to the page, as Quarto does; a missing one is left as a
+    broken link for the page check to report."""
+    import shutil
+
+    for rel in _LOCAL_IMAGE.findall(body):
+        src = project / base / rel
+        if src.is_file():
+            dest = out / base / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dest)
 
 
 def main(argv=None) -> int:
