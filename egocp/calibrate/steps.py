@@ -20,7 +20,7 @@ from egocp.data.formats import FORMATS, detect_format, read_trajectory
 from egocp.data.trajectories import Trajectory
 from egocp.geometry import Poses, rotation_angle, score
 from egocp.geometry.align import ALIGN_METHODS, align, alignment_hint
-from egocp.pairing import pair_indices
+from egocp.pairing import match_poses
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
            "CalibrationResult", "read_input", "pair_poses", "split_pairs", "align_estimates",
@@ -175,6 +175,9 @@ class PosePairs:
     n_matched : int
         Pairs the source file gave (``n_estimate - n_matched`` estimate poses found no
         ground truth); a subset made by :meth:`take` keeps the source's counts.
+    notes : tuple of str
+        What the pairing must tell the user (estimate poses that competed for one
+        ground-truth pose, :meth:`egocp.pairing.Pairing.note`).
     """
 
     est: Poses
@@ -183,6 +186,7 @@ class PosePairs:
     source: str
     n_estimate: int
     n_matched: int
+    notes: tuple = ()
 
     def __len__(self) -> int:
         return len(self.est)
@@ -206,22 +210,26 @@ class PosePairs:
 
 def pair_poses(est: Trajectory, gt: Trajectory, fmt: str = "tum", max_diff: float | None = 0.02,
                name: str = "estimate") -> PosePairs:
-    """Pair an estimated trajectory with its ground truth.
+    """Pair an estimated trajectory with its ground truth, one-to-one.
 
     Parameters
     ----------
     est, gt : Trajectory
     fmt : str
         The files' format: KITTI pairs by index (equal lengths required), EPIC-Fields by
-        equal frame number; otherwise nearest timestamp within ``max_diff``.
+        equal frame number; otherwise nearest timestamp within ``max_diff``, each
+        ground-truth pose used at most once (:func:`egocp.pairing.match_poses`, as evo).
     max_diff : float or None
         Time tolerance in seconds (TUM).
     name : str
         The estimate's label in error messages.
     """
     tol = _FORMAT_MAX_DIFF.get(fmt, max_diff)
-    ia, ib = pair_indices(est, gt, max_diff=tol, name=name)
-    return PosePairs(est.poses[ia], gt.poses[ib], est.timestamps[ia].copy(), str(name), len(est), len(ia))
+    m = match_poses(est, gt, max_diff=tol, name=name)
+    ia, ib = m.est_index, m.gt_index
+    note = m.note(name)
+    return PosePairs(est.poses[ia], gt.poses[ib], est.timestamps[ia].copy(), str(name), len(est), len(ia),
+                     () if note is None else (note,))
 
 
 # --- 3. split ---------------------------------------------------------------------------
@@ -560,10 +568,13 @@ def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto
         if note is not None and note not in notes:
             notes.append(note)
         dup = len(est) - len(np.unique(est.timestamps)) if how == "tum" else 0
+        pairs = pair_poses(est, gt, how, max_diff, name=f"{est_option} {est_path}")
         if dup:
-            notes.append(f"{est_path}: {dup} estimate poses repeat an earlier timestamp; each is paired and scored "
-                         "(a repeated pose can fall in both the calibration and the test set)")
-        return pair_poses(est, gt, how, max_diff, name=str(est_path))
+            notes.append(f"{est_path}: {dup} estimate poses repeat an earlier timestamp; a ground-truth pose is "
+                         "paired once, so only one pose of each repeated time is paired and scored")
+        if pairs.notes and not (dup and pairs.n_estimate <= len(gt)):   # repeats alone: said above
+            notes.extend(pairs.notes)
+        return pairs
 
     cal_pairs = pair("--cal-est", "--cal-gt", cal_est, cal_gt)
     if test_est is not None:

@@ -242,33 +242,21 @@ def write_kitti(path, traj: Trajectory) -> None:
     atomic_write_text(path, _rows_text(T))
 
 
-def associate(times_a, times_b, max_diff: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
-    """Pair each time in ``a`` with the nearest time in ``b`` within ``max_diff``.
+def _times(values, name: str) -> np.ndarray:
+    """A 1-D float array of timestamps; NaN or infinite entries are refused with their count."""
+    t = np.asarray(values, dtype=np.float64)
+    if t.ndim != 1:
+        raise ValueError(f"{name}: expected a 1-D array of timestamps, got shape {t.shape}")
+    bad = ~np.isfinite(t)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name}: {int(bad.sum())} of {len(t)} timestamps are not finite (first at index "
+                         f"{first}: {t[first]}); drop or fix those poses before pairing (they would never pair)")
+    return t
 
-    As evo's ``matching_time_indices``: every ``a`` entry takes its nearest ``b`` entry
-    (of equally near ones, the first in ``b``'s order; unlike evo's ``argmin`` over
-    rounded differences, "nearest" is decided exactly, which differs only for times of
-    wildly different magnitude); entries with no partner within ``max_diff`` are left out
-    of the pairing (their count is ``len(times_a) - len(ia)``).
 
-    Parameters
-    ----------
-    times_a, times_b : array_like, shape (Na,), (Nb,)
-        Timestamps (seconds), for example estimate and ground truth.
-    max_diff : float
-        Largest accepted time difference (seconds).
-
-    Returns
-    -------
-    ia, ib : numpy.ndarray of int
-        Indices into ``a`` and ``b`` of the matched pairs, in ``a``'s order.
-    """
-    a = np.asarray(times_a, dtype=np.float64)
-    b = np.asarray(times_b, dtype=np.float64)
-    if a.ndim != 1 or b.ndim != 1:
-        raise ValueError("times_a, times_b: expected 1-D arrays")
-    if len(b) == 0 or len(a) == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+def _nearest(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """For each ``a`` entry the index into ``b`` of its nearest entry (ties: first in ``b``'s order)."""
     order = np.argsort(b, kind="stable")
     bs = b[order]
     pos = np.searchsorted(bs, a)
@@ -277,7 +265,85 @@ def associate(times_a, times_b, max_diff: float = 0.02) -> tuple[np.ndarray, np.
     right = np.searchsorted(bs, bs[np.clip(pos, 0, len(bs) - 1)], side="left")
     dl, dr = np.abs(a - bs[left]), np.abs(bs[right] - a)
     tie_right_first = (dr == dl) & (order[right] < order[left])
-    pick = np.where((dr < dl) | tie_right_first, right, left)
-    d = np.abs(a - bs[pick])
-    keep = d <= max_diff
-    return np.flatnonzero(keep), order[pick[keep]]
+    return order[np.where((dr < dl) | tie_right_first, right, left)]
+
+
+def _first_per_key(key: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Positions that keep, for each distinct ``key``, the entry of least ``dist`` (ties: the first)."""
+    pos = np.arange(len(key))
+    order = np.lexsort((pos, dist, key))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    return np.sort(order[first])
+
+
+def associate(times_a, times_b, max_diff: float = 0.02, one_to_one: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Pair each time in ``a`` with the nearest time in ``b`` within ``max_diff``.
+
+    With ``one_to_one=False`` (the default), as evo's ``matching_time_indices``: every ``a``
+    entry takes its nearest ``b`` entry (of equally near ones, the first in ``b``'s order;
+    unlike evo's ``argmin`` over rounded differences, "nearest" is decided exactly, which
+    differs only for times of wildly different magnitude), so one ``b`` entry can serve
+    several ``a`` entries; entries with no partner within ``max_diff`` are left out of the
+    pairing (their count is ``len(times_a) - len(ia)``).
+
+    With ``one_to_one=True``, as evo's ``associate_trajectories`` (what ``evo_ape`` and
+    ``egocp calibrate`` pair with): the shorter of the two sequences is matched against the
+    longer one, and each entry on either side is used at most once (where two entries want
+    the same partner, the nearer keeps it, ties the first). The pairs are then the same
+    whichever file is called ``a``: on TUM fr2/desk with ORB-SLAM, 2174 pairs at
+    ``max_diff = 0.01`` both ways, where the many-to-one rule pairs every one of the
+    ground truth's 20 000 poses when it is passed as ``a``.
+
+    Parameters
+    ----------
+    times_a, times_b : array_like, shape (Na,), (Nb,)
+        Timestamps (seconds), for example estimate and ground truth; NaN and infinite
+        timestamps are refused (with their count), never dropped silently.
+    max_diff : float
+        Largest accepted time difference (seconds, >= 0; ``inf`` accepts any nearest).
+        evo's default is 0.01 s, the TUM benchmark's ``associate.py`` uses 0.02 s.
+    one_to_one : bool
+        Use each entry of ``b`` (and of ``a``) at most once, see above.
+
+    Returns
+    -------
+    ia, ib : numpy.ndarray of int
+        Indices into ``a`` and ``b`` of the matched pairs, in ``a``'s order.
+
+    Raises
+    ------
+    ValueError
+        Naming ``max_diff`` where it is negative or NaN, ``times_a``/``times_b`` where they
+        are not 1-D or hold non-finite values.
+
+    Examples
+    --------
+    >>> associate([0.0, 0.004, 1.0], [0.0, 1.0], max_diff=0.01)[1].tolist()
+    [0, 0, 1]
+    >>> associate([0.0, 0.004, 1.0], [0.0, 1.0], max_diff=0.01, one_to_one=True)[1].tolist()
+    [0, 1]
+    """
+    try:
+        tol = float(max_diff)
+    except (TypeError, ValueError):
+        raise ValueError(f"max_diff: expected a number of seconds >= 0, got {max_diff!r}") from None
+    if not tol >= 0:
+        raise ValueError(f"max_diff: must be >= 0 seconds, got {max_diff!r} (a negative tolerance pairs nothing)")
+    a, b = _times(times_a, "times_a"), _times(times_b, "times_b")
+    empty = np.zeros(0, dtype=np.int64)
+    if len(b) == 0 or len(a) == 0:
+        return empty, empty.copy()
+    if one_to_one and len(b) < len(a):
+        ib, ia = associate(b, a, tol)                 # the shorter side looks for partners
+        keep = _first_per_key(ia, np.abs(a[ia] - b[ib]))
+        ia, ib = ia[keep], ib[keep]
+        order = np.argsort(ia, kind="stable")
+        return ia[order], ib[order]
+    pick = _nearest(a, b)
+    keep = np.abs(a - b[pick]) <= tol
+    ia, ib = np.flatnonzero(keep), pick[keep]
+    if one_to_one:
+        keep = _first_per_key(ib, np.abs(a[ia] - b[ib]))
+        ia, ib = ia[keep], ib[keep]
+    return ia, ib
