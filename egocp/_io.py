@@ -15,7 +15,12 @@ itself survives a crash. The temporary file is removed if anything fails.
   (the temporary file is made beside the link's final target).
 - A process killed between ``mkstemp`` and the rename leaves its temporary file behind;
   :func:`clean_stale_temps` removes such orphans once they are old enough that no live
-  writer can still own them.
+  writer can still own them. (The command line turns SIGTERM into an exception, so that
+  a terminated run removes its temporary files too.)
+- Several outputs of one run (a summary and the files it describes) are written as one set
+  with :class:`OutputSet`: every content goes to its temporary file first, and only when all
+  are written are they renamed, one after another; an error or an interruption before that
+  removes every temporary file and leaves every destination as it was.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import time
 import warnings
 from pathlib import Path
 
-__all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "STALE_TEMP_AGE_S", "NEW_FILE_MODE"]
+__all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "OutputSet", "STALE_TEMP_AGE_S", "NEW_FILE_MODE"]
 
 #: Permission bits of a file that :func:`atomic_write` creates, before the umask.
 NEW_FILE_MODE = 0o666
@@ -84,6 +89,40 @@ def _destination(path: Path) -> Path:
     return path
 
 
+def _check_destination(path: Path) -> tuple[Path, os.stat_result | None]:
+    """The file to replace and its current status; refuses what :func:`atomic_write` must not replace."""
+    dest = _destination(path)
+    try:
+        st = os.stat(dest)
+    except FileNotFoundError:
+        st = None
+    if st is not None:
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(f"{path}: is a folder, not a file")
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError(f"{path}: not a regular file (a device, pipe or socket); refusing to replace it")
+        if not os.access(dest, os.W_OK):
+            raise PermissionError(f"{path}: the file is read-only; refusing to replace it")
+    return dest, st
+
+
+def _write_temp(dest: Path, st, write, suffix: str) -> str:
+    """Write a destination's content to its temporary file (synced, with the final mode); returns its path."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    mode = stat.S_IMODE(st.st_mode) if st is not None else NEW_FILE_MODE & ~_umask()
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name[:_TEMP_NAME_MAX]}.", suffix=suffix, dir=dest.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        _fsync_file(tmp)
+        os.chmod(tmp, mode)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return tmp
+
+
 def atomic_write(path, write, suffix: str = ".tmp") -> Path:
     """Call ``write(tmp_path)`` and rename the temporary file to ``path``.
 
@@ -117,26 +156,9 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
         read-only for this process (nothing is written then).
     """
     path = Path(path)
-    dest = _destination(path)
+    dest, st = _check_destination(path)
+    tmp = _write_temp(dest, st, write, suffix)
     try:
-        st = os.stat(dest)
-    except FileNotFoundError:
-        st = None
-    if st is not None:
-        if stat.S_ISDIR(st.st_mode):
-            raise IsADirectoryError(f"{path}: is a folder, not a file")
-        if not stat.S_ISREG(st.st_mode):
-            raise OSError(f"{path}: not a regular file (a device, pipe or socket); refusing to replace it")
-        if not os.access(dest, os.W_OK):
-            raise PermissionError(f"{path}: the file is read-only; refusing to replace it")
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    mode = stat.S_IMODE(st.st_mode) if st is not None else NEW_FILE_MODE & ~_umask()
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name[:_TEMP_NAME_MAX]}.", suffix=suffix, dir=dest.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        _fsync_file(tmp)
-        os.chmod(tmp, mode)
         os.replace(tmp, dest)
     except BaseException:
         if os.path.exists(tmp):
@@ -144,6 +166,73 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
         raise
     _fsync_dir(dest.parent)
     return path
+
+
+class OutputSet:
+    """Files written as one set: all to temporary files first, then all renamed.
+
+    Use it as a context manager: :meth:`add` writes one file's content to its temporary file
+    at once (so a later file, such as a summary, can describe the earlier ones through
+    :meth:`temporary`); leaving the block without an exception renames every temporary file
+    over its destination, in the order added; an exception (``KeyboardInterrupt`` and
+    ``SystemExit`` included) removes every temporary file and replaces nothing.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with OutputSet() as out:
+    ...     _ = out.add(d / "a.txt", lambda tmp: tmp.write_text("a"))
+    ...     _ = out.add(d / "b.txt", lambda tmp: tmp.write_text("b"))
+    >>> sorted(p.name for p in d.iterdir())
+    ['a.txt', 'b.txt']
+    """
+
+    def __init__(self):
+        self._items: list[tuple[Path, Path, str]] = []
+
+    def __enter__(self) -> "OutputSet":
+        return self
+
+    def add(self, path, write, suffix: str = ".tmp") -> Path:
+        """Write ``path``'s content (``write(tmp_path)``) to its temporary file; returns that file's path.
+
+        Raises
+        ------
+        OSError
+            As :func:`atomic_write`, for a destination that must not be replaced.
+        """
+        path = Path(path)
+        dest, st = _check_destination(path)
+        tmp = Path(_write_temp(dest, st, write, suffix))
+        self._items.append((path, dest, str(tmp)))
+        return tmp
+
+    def temporary(self, path) -> Path:
+        """The temporary file holding ``path``'s new content (before the set is renamed)."""
+        for p, _, tmp in self._items:
+            if p == Path(path):
+                return Path(tmp)
+        raise KeyError(f"{path}: not in this output set")
+
+    def _discard(self) -> None:
+        for _, _, tmp in self._items:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is not None:
+            self._discard()
+            return False
+        try:
+            for _, dest, tmp in self._items:
+                os.replace(tmp, dest)
+        except BaseException:
+            self._discard()
+            raise
+        for folder in {dest.parent for _, dest, _ in self._items}:
+            _fsync_dir(folder)
+        return False
 
 
 def atomic_write_text(path, text: str) -> Path:

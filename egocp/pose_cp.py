@@ -38,7 +38,47 @@ from egocp.conformal import RegionSize, SplitCP, alpha_fraction
 from egocp.geometry import SCORE_KINDS, Poses, balanced_rotation_weight, rotation_angle, score
 from egocp.geometry.validation import check_alpha
 
-__all__ = ["PoseCP", "min_calibration_size"]
+__all__ = ["PoseCP", "min_calibration_size", "balanced_weight"]
+
+
+def balanced_weight(true: Poses, pred: Poses, kind: str = "geodesic", w_trans: float = 1.0) -> tuple[float, float]:
+    """The balanced rotation weight of a score, fitted on calibration pose pairs.
+
+    ``w_rot = w_trans * l^2`` with ``l`` = median translation part / median rotation part
+    of the pairs' errors (:func:`egocp.geometry.balanced_rotation_weight`): for ``geodesic``
+    the centre distance and the rotation angle (radians), for ``chordal`` and ``vector`` the
+    score's own two parts. Give it the calibration pairs only: test pairs must not choose the
+    score.
+
+    Parameters
+    ----------
+    true, pred : Poses, length N
+        Calibration pairs (ground truth, estimate).
+    kind : {"geodesic", "chordal", "vector"}
+    w_trans : float
+        The translation weight the score uses (> 0).
+
+    Returns
+    -------
+    w_rot, length_scale : float, float
+        The weight and ``l`` (translation units per radian for ``geodesic``).
+
+    Raises
+    ------
+    ValueError
+        ``w_rot='balanced': cannot fit ...`` where a median part is 0 or an input is bad.
+    """
+    if kind == "geodesic":
+        rot = rotation_angle(true.R, pred.R, check=False)
+        trans = np.linalg.norm(true.c - pred.c, axis=1)
+    else:  # the score's own parts: ||R - R_hat||_F or ||q - q_hat||, and its translation part
+        rot = score(true, pred, kind, w_rot=1.0, w_trans=0.0)
+        trans = score(true, pred, kind, w_rot=0.0, w_trans=1.0)
+    try:
+        l2 = balanced_rotation_weight(rot, trans)
+    except ValueError as exc:
+        raise ValueError(f"w_rot='balanced': cannot fit the weight on the calibration pairs: {exc}") from None
+    return w_trans * l2, math.sqrt(l2)
 
 
 def min_calibration_size(alpha) -> int:
@@ -214,17 +254,7 @@ class PoseCP:
 
     # calibration --------------------------------------------------------------------
     def _balanced_weight(self, true: Poses, pred: Poses, w_trans: float) -> tuple[float, float]:
-        if self.score == "geodesic":
-            rot = rotation_angle(true.R, pred.R, check=False)
-            trans = np.linalg.norm(true.c - pred.c, axis=1)
-        else:  # the score's own parts: ||R - R_hat||_F or ||q - q_hat||, and its translation part
-            rot = score(true, pred, self.score, w_rot=1.0, w_trans=0.0)
-            trans = score(true, pred, self.score, w_rot=0.0, w_trans=1.0)
-        try:
-            l2 = balanced_rotation_weight(rot, trans)
-        except ValueError as exc:
-            raise ValueError(f"w_rot='balanced': cannot fit the weight on the calibration pairs: {exc}") from None
-        return w_trans * l2, math.sqrt(l2)
+        return balanced_weight(true, pred, self.score, w_trans)
 
     def calibrate(self, true, pred, sigma=None, bins=None) -> "PoseCP":
         """Fit the weights (if balanced) and the threshold(s) on calibration pose pairs.

@@ -206,19 +206,32 @@ def test_console_script_reports_the_version():
 
 
 def test_synth_and_calibrate_on_epic_fields_files(tmp_path, capsys):
+    import shutil
+
     root = tmp_path / "syn"
     assert main(["synth", "--root", str(root), "--participants", "P02", "--frames", "400", "--no-render"]) == 0
     files = sorted(root.glob("P02_*.json"))
     assert len(files) >= 3
+    capsys.readouterr()
+    # the same file as estimate and ground truth is refused: every score would be 0
+    code = main(["calibrate", "--format", "epic", "--cal-est", str(files[0]), "--cal-gt", str(files[0])])
+    err = capsys.readouterr().err
+    assert code == 2 and "--cal-est and --cal-gt" in err and "its own ground truth" in err
+    # copies of the ground truth as the estimates: zero threshold, everything covered, and a warning
+    est0, est1 = tmp_path / "est0.json", tmp_path / "est1.json"
+    shutil.copy(files[0], est0)
+    shutil.copy(files[1], est1)
     out = tmp_path / "region.json"
-    code = main(["calibrate", "--format", "epic", "--cal-est", str(files[0]), "--cal-gt", str(files[0]),
-                 "--test-est", str(files[1]), "--test-gt", str(files[1]), "--json", str(out)])
+    code = main(["calibrate", "--format", "epic", "--cal-est", str(est0), "--cal-gt", str(files[0]),
+                 "--test-est", str(est1), "--test-gt", str(files[1]), "--json", str(out)])
     assert code == 0
     summary = json.loads(out.read_text())
-    # an estimate equal to the truth: zero threshold, everything covered, all frames paired
     assert summary["threshold"] == 0.0 and summary["test_coverage"] == 1.0
     assert summary["n_cal_unmatched"] == 0
-    assert "test coverage: 1.0000" in capsys.readouterr().out
+    cap = capsys.readouterr()
+    assert "test coverage: 1.0000" in cap.out
+    assert [w for w in summary["warnings"] if "every calibration score is 0" in w]
+    assert "every calibration score is 0" in cap.err and "every test score is 0" in cap.err
 
 
 # --- splits of one pair of files ----------------------------------------------------------
@@ -453,12 +466,12 @@ def test_an_unwritable_folder_exits_1(tmp_path, capsys):
 
 
 def test_a_write_failure_exits_1_naming_the_option_and_path(tmp_path, capsys, monkeypatch):
-    import egocp.cli.calibrate as cli
+    import egocp._io as io
 
-    def fail(path, text):
+    def fail(self, path, write, suffix=".tmp"):
         raise PermissionError(13, "Permission denied", str(Path(path).parent / ".tmp123"))
 
-    monkeypatch.setattr(cli, "atomic_write_text", fail)
+    monkeypatch.setattr(io.OutputSet, "add", fail)
     target = tmp_path / "s.json"
     assert main(_real_args("--json", str(target))) == 1
     _one_line_error(capsys, "--json", str(target), "Permission denied")

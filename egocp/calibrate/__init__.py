@@ -21,8 +21,13 @@ step  function                    what it does
                                   with ``none``, a warning where the pairs look like two frames
 5     :func:`score_pairs`         non-conformity scores of the (aligned) pairs
 6     :func:`run_calibrate`       split CP on the calibration scores: threshold, region size,
-                                  coverage of the test pairs, one row per pair
+                                  coverage of the test pairs, one row per pair, the error
+                                  statistics (:mod:`egocp.calibrate.stats`) and the checks
+                                  (:mod:`egocp.calibrate.checks`); :mod:`egocp.calibrate.run`
 ====  ==========================  ==============================================================
+
+:mod:`egocp.calibrate.compare` reads saved JSON summaries back (checking their
+``schema_version``) and tabulates them side by side (``egocp compare``).
 
 Why the split matters: split CP's guarantee needs calibration and test pairs that are
 exchangeable. A ``random`` split makes them so. A ``time`` split (first part calibrates,
@@ -64,7 +69,12 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "score_pairs": "egocp.calibrate.steps",
         "units": "egocp.calibrate.steps",
         "min_calibration_pairs": "egocp.calibrate.steps",
-        "run_calibrate": "egocp.calibrate.steps",
+        "run_calibrate": "egocp.calibrate.run",
+        "SCHEMA_VERSION": "egocp.calibrate.run",
+        "ReadOptions": "egocp.calibrate.run",
+        "check_input_path": "egocp.calibrate.steps",
+        "statistics_table": "egocp.calibrate.stats",
+        "pair_error_statistics": "egocp.calibrate.stats",
         "is_timed": "egocp.calibrate.steps",
         "pairing_format": "egocp.calibrate.steps",
         "cal_blocks": "egocp.calibrate.steps",
@@ -74,5 +84,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "calibration_figure": "egocp.calibrate.outputs",
         "trailing_mean": "egocp.calibrate.outputs",
         "FrameTable": "egocp.calibrate.frames",
+        "read_summary": "egocp.calibrate.compare",
+        "compare_table": "egocp.calibrate.compare",
     },
 )

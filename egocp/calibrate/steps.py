@@ -6,16 +6,17 @@ of numpy columns, written to CSV and drawn by :mod:`egocp.calibrate.outputs`.
 
 from __future__ import annotations
 
+import errno
 import math
-import warnings
+import os
+import stat
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from egocp import __version__
 from egocp.calibrate.frames import FrameTable
-from egocp.conformal import SplitCP, alpha_fraction, conformal_rank, coverage
+from egocp.conformal import alpha_fraction, conformal_rank
 from egocp.data.formats import FORMATS, detect_format, read_trajectory
 from egocp.data.trajectories import Trajectory
 from egocp.geometry import Poses, rotation_angle, score
@@ -24,7 +25,7 @@ from egocp.pairing import match_poses
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
            "CalibrationResult", "read_input", "pair_poses", "split_pairs", "align_estimates",
-           "score_pairs", "units", "min_calibration_pairs", "run_calibrate"]
+           "score_pairs", "units", "min_calibration_pairs", "check_input_path", "errors"]
 
 
 #: Translation unit of each format: (short name for printed lines, description for JSON).
@@ -48,12 +49,13 @@ PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_
 _FORMAT_MAX_DIFF = {"kitti": None, "epic": 0.0}
 
 
-def pairing_format(est_fmt: str, gt_fmt: str, columns=None) -> tuple[str, str | None]:
+def pairing_format(est_fmt: str, gt_fmt: str, columns=None, gt_columns=None) -> tuple[str, str | None]:
     """How an (estimate, ground truth) pair of files is paired, and a note where that is not
     by time.
 
     Returns ``("kitti", note)`` (by row index, equal lengths required) where either file has
-    no times (KITTI, a ``csv`` without a ``t`` column), ``("epic", None)`` (equal frame
+    no times (KITTI, a ``csv`` without a ``t`` column; ``columns`` the estimate's, ``gt_columns``
+    the ground truth's where they differ), ``("epic", None)`` (equal frame
     numbers) where both are EPIC-Fields, else ``("tum", None)`` (nearest timestamp).
 
     Raises
@@ -66,7 +68,7 @@ def pairing_format(est_fmt: str, gt_fmt: str, columns=None) -> tuple[str, str | 
     if "epic" in (est_fmt, gt_fmt):
         raise ValueError(f"--format: an EPIC-Fields file is paired by frame number, so its partner must be one "
                          f"too (here a {est_fmt} estimate and a {gt_fmt} ground truth)")
-    timed = (is_timed(est_fmt, columns), is_timed(gt_fmt, columns))
+    timed = (is_timed(est_fmt, columns), is_timed(gt_fmt, columns if gt_columns is None else gt_columns))
     if not all(timed):
         note = None
         if any(timed):
@@ -118,17 +120,13 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
 
     if fmt not in FORMATS:
         raise ValueError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
-    p = Path(path)
-    if p.is_dir():
-        raise ValueError(f"{option} {path}: is a folder, not a trajectory file")
-    if not p.is_file():
-        raise ValueError(f"{option} {path}: no such file")
+    p = check_input_path(path, option)
     if fmt == "auto":
         try:
             resolved = detect_format(p)
-        except ValueError:
+        except ValueError as exc:
             if columns is None:
-                raise
+                raise ValueError(_time_unit_hint(str(exc), option)) from None
             resolved = "csv"     # a header of its own: the columns the user named
     else:
         resolved = fmt
@@ -140,6 +138,51 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
     if resolved == "tum" and time_unit not in (None, "s"):
         traj = Trajectory(traj.timestamps / 10.0 ** TIME_UNITS[time_unit], traj.poses)
     return traj, resolved
+
+
+def check_input_path(path, option: str = "file") -> Path:
+    """``path`` as a :class:`~pathlib.Path` where it names a regular file, else a ``ValueError``
+    that names ``option`` and the real cause.
+
+    The causes told apart: an empty name (``''`` would otherwise be read as the current
+    folder), no such file, a symbolic link to nothing, a symbolic-link loop, a folder, a
+    device, pipe or socket (``/dev/null``, a FIFO that would block the read forever), and a
+    path that cannot be looked at (permissions).
+    """
+    text = str(path)
+    if text == "":
+        raise ValueError(f"{option}: an empty file name; give the path of a trajectory file")
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        if os.path.islink(p):
+            raise ValueError(f"{option} {path}: a symbolic link to {os.readlink(p)}, which does not exist") from None
+        raise ValueError(f"{option} {path}: no such file") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise ValueError(f"{option} {path}: a symbolic-link loop (the links point at each other, never at "
+                             "a file)") from None
+        raise ValueError(f"{option} {path}: cannot look at the file ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"{option} {path}: is a folder, not a trajectory file")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a character device" if stat.S_ISCHR(st.st_mode) else "a block device" if stat.S_ISBLK(st.st_mode)
+                else "a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                else "not a regular file")
+        raise ValueError(f"{option} {path}: is {kind}, not a regular trajectory file")
+    return p
+
+
+def _time_unit_hint(message: str, option: str) -> str:
+    """The format detector's nanosecond hint in the words of ``option``: the ground truth's unit is
+    ``--gt-time-unit``, and ``--time-unit`` also applies to a ground truth that has no unit of its own."""
+    if "--time-unit ns" not in message:
+        return message
+    if option.endswith("-gt"):
+        return message.replace("--time-unit ns", "--gt-time-unit ns")
+    return (message + "; --time-unit applies to the ground truth too, so where its times are in seconds also "
+            "pass --gt-time-unit s")
 
 
 def is_timed(fmt: str, columns=None) -> bool:
@@ -259,7 +302,8 @@ class Split:
             return (f"time (the first {self.cal_fraction:g} of the pairs in time calibrate, the rest test; "
                     "not exchangeable: may under-cover)")
         return (f"sequence ({self.segments} contiguous blocks, {cal_blocks(self.cal_fraction, self.segments)} of "
-                f"them chosen at random calibrate; seed {self.seed}; whole stretches are left out)")
+                f"them chosen at random calibrate; seed {self.seed}; whole stretches are left out; not exchangeable "
+                "pair by pair: may under-cover)")
 
     def to_json(self) -> dict:
         """The JSON summary's ``"split"`` object: the method, its parameters and a description."""
@@ -438,7 +482,7 @@ def score_pairs(pairs: PosePairs, kind: str = "geodesic", w_rot: float = 1.0,
     return score(pairs.gt, pairs.est, kind=kind, w_rot=w_rot, w_trans=w_trans)
 
 
-def _errors(pairs: PosePairs) -> tuple[np.ndarray, np.ndarray]:
+def errors(pairs: PosePairs) -> tuple[np.ndarray, np.ndarray]:
     """Rotation error (degrees) and centre error (the files' units) of each pair."""
     rot = np.degrees(rotation_angle(pairs.gt.R, pairs.est.R, check=False))
     return np.atleast_1d(rot), np.linalg.norm(pairs.est.c - pairs.gt.c, axis=1)
@@ -493,156 +537,3 @@ class CalibrationResult:
     summary: dict
     frames: FrameTable
     warnings: list = field(default_factory=list)
-
-
-def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> FrameTable:
-    rot, centre = _errors(pairs)
-    return FrameTable({
-        "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
-        "centre_error": centre, "radius": np.full(len(scores), float(radius)), "covered": (scores <= radius).astype(int),
-        "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2],
-    })
-
-
-def run_calibrate(cal_est, cal_gt, test_est=None, test_gt=None, fmt: str = "auto", kind: str = "geodesic",
-                  alpha: float = 0.1, w_rot: float = 1.0, w_trans: float = 1.0, max_diff: float = 0.02,
-                  split: str | None = None, cal_fraction: float = 0.5, seed: int = 0,
-                  segments: int = 10, alignment: str = "none", n_to_align: int | None = None,
-                  columns=None, time_unit: str | None = None, gt_format: str | None = None,
-                  gt_time_unit: str | None = None, graph_uid: str | None = None) -> CalibrationResult:
-    """Calibrate a conformal region on (estimate, ground truth) files.
-
-    Parameters
-    ----------
-    cal_est, cal_gt : str or Path
-        Estimate and ground-truth files (calibration; also the test set where
-        ``test_est`` is None and ``split`` is not ``"none"``).
-    test_est, test_gt : str or Path, optional
-        Separate test files (give both or neither); ``split`` must then be None.
-    fmt : str
-        One of :data:`~egocp.data.formats.FORMATS` for the estimate files (``auto``: detected
-        per file), and the ground-truth files unless ``gt_format`` is given.
-    gt_format, gt_time_unit : str, optional
-        The ground-truth files' format and time unit where they differ from ``fmt`` and
-        ``time_unit`` (a TUM estimate in nanoseconds against a TUM, Aria or EuRoC ground
-        truth).
-    graph_uid : str, optional
-        The world frame to keep from Aria MPS files with several (:func:`read_input`).
-    kind : {"geodesic", "chordal", "vector"}
-    alpha : float
-        Miscoverage level in (0, 1).
-    w_rot, w_trans : float
-        Fixed score weights.
-    max_diff : float
-        Pairing tolerance, seconds (TUM).
-    split : {"random", "time", "sequence", "none"} or None
-        How the one pair of files is split where no test files are given (None:
-        ``"random"``); must be None with test files. See :func:`split_pairs`.
-    cal_fraction, seed, segments
-        See :func:`split_pairs`; used only without test files.
-
-    alignment : {"none", "origin", "se3", "sim3"}
-        See :func:`align_estimates`; ``n_to_align`` its ``n``.
-    columns, time_unit
-        The ``csv`` format's column mapping and time unit (:func:`read_input`).
-
-    Returns
-    -------
-    CalibrationResult
-    """
-    if (test_est is None) != (test_gt is None):
-        raise ValueError("--test-est and --test-gt: give both or neither")
-    # 1-2: read the files and pair their poses
-    read, notes = {}, []
-
-    def load(option, path):
-        gt = option.endswith("-gt")
-        f = gt_format if gt and gt_format is not None else fmt
-        unit = gt_time_unit if gt and gt_time_unit is not None else time_unit
-        traj, read[option] = read_input(path, f, columns, unit, option=option, graph_uid=graph_uid)
-        return traj
-
-    def pair(est_option, gt_option, est_path, gt_path):
-        est, gt = load(est_option, est_path), load(gt_option, gt_path)
-        how, note = pairing_format(read[est_option], read[gt_option], columns)
-        if note is not None and note not in notes:
-            notes.append(note)
-        dup = len(est) - len(np.unique(est.timestamps)) if how == "tum" else 0
-        pairs = pair_poses(est, gt, how, max_diff, name=f"{est_option} {est_path}")
-        if dup:
-            notes.append(f"{est_path}: {dup} estimate poses repeat an earlier timestamp; a ground-truth pose is "
-                         "paired once, so only one pose of each repeated time is paired and scored")
-        if pairs.notes and not (dup and pairs.n_estimate <= len(gt)):   # repeats alone: said above
-            notes.extend(pairs.notes)
-        return pairs
-
-    cal_pairs = pair("--cal-est", "--cal-gt", cal_est, cal_gt)
-    if test_est is not None:
-        if split is not None:
-            raise ValueError(f"--split {split}: not with --test-est/--test-gt (the files define the split)")
-        test_pairs = pair("--test-est", "--test-gt", test_est, test_gt)
-        cal, test, how = cal_pairs, test_pairs, Split("files")
-    else:
-        # 3: split one set of pairs
-        cal, test, how = split_pairs(cal_pairs, split or "random", cal_fraction, seed, segments)
-
-    # 4: alignment (fitted on the calibration pairs only; applied to every estimate pose)
-    cal, test, alignment_info, hint = align_estimates(cal, test, alignment, n_to_align)
-    unit_format = read["--cal-gt"]
-
-    # 5: scores
-    weights = {"w_rot": float(w_rot), "w_trans": float(w_trans)}
-    cal_scores = score_pairs(cal, kind, **weights)
-    test_scores = None if test is None else score_pairs(test, kind, **weights)
-
-    # 6: split CP
-    with warnings.catch_warnings():  # too few pairs: said below, once, in the CLI's words
-        warnings.filterwarnings("ignore", message="conformal_quantile: .* too few", category=UserWarning)
-        cp = SplitCP(alpha=alpha).calibrate(cal_scores)
-    radius = float(cp.threshold())
-    summary = {
-        "egocp_version": __version__,
-        "alpha": alpha,
-        "score": kind,
-        **weights,
-        "format": unit_format,
-        "formats": {option.lstrip("-").replace("-", "_"): f for option, f in read.items()},
-        "units": units(unit_format, kind),
-        "files": {"cal_est": str(cal_est), "cal_gt": str(cal_gt),
-                  **({"test_est": str(test_est), "test_gt": str(test_gt)} if test_est is not None else {})},
-        "split": how.to_json(),
-        "alignment": alignment_info,
-        "n_pairs": len(cal_pairs) + (len(test_pairs) if how.method == "files" else 0),
-        "n_cal": len(cal),
-    }
-    if how.method == "files":
-        summary["n_cal_unmatched"] = cal_pairs.n_unmatched
-    else:
-        summary["n_unmatched"] = cal_pairs.n_unmatched
-        if how.method == "none":
-            summary["n_cal_unmatched"] = cal_pairs.n_unmatched
-    summary["threshold"] = radius
-    summary["threshold_infinite"] = math.isinf(radius)
-    summary["n_cal_min"] = min_calibration_pairs(alpha)
-    if kind in ("geodesic", "chordal"):
-        size = cp.region_size(kind=kind, **weights)
-        summary["region_rotation_deg"] = float(size.rotation_deg)
-        summary["region_translation"] = float(size.translation)
-    frames = [_frame_rows("cal", cal, cal_scores, radius)]
-    summary["cal_coverage"] = coverage(cal_scores <= radius)
-    if test is not None:
-        summary["n_test"] = len(test)
-        if how.method == "files":
-            summary["n_test_unmatched"] = test.n_unmatched
-        summary["test_coverage"] = coverage(cp.covers(test_scores))
-        frames.append(_frame_rows("test", test, test_scores, radius))
-    notes += [] if hint is None else [hint]
-    if how.method == "files":
-        gap = frame_gap_note(test)
-        notes += [] if gap is None else [gap]
-    if math.isinf(radius):
-        notes.append(f"n_cal = {len(cal)} calibration pairs are too few for alpha = {alpha}: the threshold is "
-                     f"infinite (the region is the whole space); a finite one needs at least "
-                     f"{summary['n_cal_min']} pairs")
-    summary["warnings"] = notes
-    return CalibrationResult(summary, FrameTable.concat(frames), notes)

@@ -9,17 +9,24 @@ Exit codes: 0 success; 1 an operating-system error (a path that cannot be read o
 the one-line message names it); 2 a usage error (a bad option value, a malformed or missing
 input file; the message names the option or the file and line); a missing optional
 dependency is a usage error whose message names the extra to install.
+
+An option that takes values may be given once: a second ``--columns`` would otherwise
+silently replace the first, so every value-taking option refuses a repeat, naming it
+(:class:`StoreOnce`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
+import threading
 
 from egocp import __version__
 
-__all__ = ["main", "build_parser", "COMMANDS", "HelpFormatter", "DESCRIPTION"]
+__all__ = ["main", "build_parser", "COMMANDS", "HelpFormatter", "DESCRIPTION", "StoreOnce", "terminate_as_exit"]
 
 #: ``egocp --help``'s description (plain text: argparse prints it as it is).
 DESCRIPTION = ("egocp: conformal prediction regions for camera poses on SE(3). Give it an estimator's poses and "
@@ -27,7 +34,7 @@ DESCRIPTION = ("egocp: conformal prediction regions for camera poses on SE(3). G
 
 #: The subcommands in ``--help`` order, each a module of this package with ``add_parser(sub)``
 #: and ``run(args) -> int``.
-COMMANDS = ("calibrate", "synth", "weights", "reproduce")
+COMMANDS = ("calibrate", "compare", "synth", "weights", "reproduce")
 
 
 class HelpFormatter(argparse.HelpFormatter):
@@ -47,6 +54,51 @@ class HelpFormatter(argparse.HelpFormatter):
         return f"{text} (default: %(default)s)"
 
 
+class StoreOnce(argparse._StoreAction):
+    """``store``, but a second occurrence of the option is a usage error naming it.
+
+    argparse keeps the last of repeated values silently (``--columns A --columns B`` reads
+    with ``B``); a command line that names one option twice is almost always a mistake
+    (two roles meant for two options, such as ``--columns`` and ``--gt-columns``).
+    """
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        seen = namespace.__dict__.setdefault("_given", {})
+        if self.dest in seen:
+            first = seen[self.dest]
+            parser.error(f"argument {option_string}: given twice ({first[0]} {first[1]!r}, then {option_string} "
+                         f"{values!r}); give it once")
+        seen[self.dest] = (option_string, values)
+        super().__call__(parser, namespace, values, option_string)
+
+
+class Terminated(SystemExit):
+    """SIGTERM received: exits with status 143 (128 + 15) after the cleanup that an exception runs."""
+
+
+@contextlib.contextmanager
+def terminate_as_exit():
+    """Within the block, SIGTERM raises :class:`Terminated` instead of killing the process at once.
+
+    Python's default SIGTERM handling ends the process without unwinding, so a temporary
+    file that an atomic write had open stays behind; as an exception, every ``except
+    BaseException``/``finally`` cleanup runs first (:mod:`egocp._io` removes its temporary
+    files). Outside the main thread (where signal handlers cannot be set) the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _parsers(p: argparse.ArgumentParser):
     """``p`` and every parser below it (subcommands, and theirs)."""
     yield p
@@ -63,8 +115,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, title="commands")
     for name in COMMANDS:
         importlib.import_module(f"egocp.cli.{name}").add_parser(sub)
-    for parser in _parsers(p):  # one help style everywhere
+    for parser in _parsers(p):  # one help style everywhere; a value-taking option at most once
         parser.formatter_class = HelpFormatter
+        for action in parser._actions:
+            if type(action) is argparse._StoreAction and action.option_strings:
+                action.__class__ = StoreOnce
     return p
 
 
@@ -79,6 +134,7 @@ def _os_message(exc: OSError) -> str:
 def main(argv=None) -> int:
     """Parse ``argv`` (default ``sys.argv[1:]``), run the subcommand, return its exit status."""
     args = build_parser().parse_args(argv)
+    vars(args).pop("_given", None)
     try:
         return importlib.import_module(f"egocp.cli.{args.command}").run(args)
     except ValueError as exc:

@@ -269,8 +269,9 @@ def alignment_hint(est: Poses, gt: Poses, threshold: float = 10.0) -> str | None
     Returns
     -------
     str or None
-        One line quoting both RMS values (gt units) and naming ``--align sim3`` (or
-        ``--align se3`` where the fitted scale is within 1% of 1); None where the alignment
+        One line quoting both RMS values (gt units) and naming ``--align sim3`` (as the
+        README does; where the fitted scale is within 1% of 1 it adds that ``--align se3``
+        gives nearly the same); None where the alignment
         would not help that much, or where no sim3 fit is possible (fewer than 3 pairs,
         collinear centres).
     """
@@ -290,7 +291,8 @@ def alignment_hint(est: Poses, gt: Poses, threshold: float = 10.0) -> str | None
     after = _rms(fit.apply(est).c, gt.c)
     if before == 0.0 or before < thr * after:
         return None
-    method = "se3" if abs(fit.s - 1.0) <= 0.01 else "sim3"
+    rigid = (f"; the fitted scale is within 1% of 1, so --align se3 (rigid) gives nearly the same"
+             if abs(fit.s - 1.0) <= 0.01 else "")
     return (f"est and gt look like they are in different frames: the RMS camera-centre "
             f"distance is {before:.6g} unaligned but {after:.6g} after a Sim(3) fit "
-            f"(scale {fit.s:.6g}); pass --align {method} to align the estimate first")
+            f"(scale {fit.s:.6g}); pass --align sim3 to align the estimate first{rigid}")

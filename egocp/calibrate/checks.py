@@ -1,0 +1,105 @@
+"""What ``egocp calibrate`` refuses or warns of before it trusts a result.
+
+Each function returns a warning (one line, for stdout/stderr and the JSON ``warnings``
+list) or None, or raises ``ValueError`` naming the options; the README says what each
+means for the guarantee:
+
+======================================  ========  ============================================
+case                                    outcome   why
+======================================  ========  ============================================
+estimate and ground truth the same      refused   every score is 0: threshold 0, a region of
+file, read with the same columns                  one pose, coverage 1 (:func:`same_input`)
+every calibration (or test) score 0     warning   the estimate equals the ground truth: two
+                                                  copies of one file, or columns mixed up
+                                                  (:func:`zero_scores`)
+test files = calibration files          warning   the test coverage is the calibration
+                                                  coverage, >= 1 - alpha by construction: no
+                                                  evidence about new data
+                                                  (:func:`same_test_files`)
+``--split time`` or ``sequence``        warning   calibration and test pairs are not
+                                                  exchangeable: the guarantee does not hold
+                                                  (time) or holds for blocks only (sequence)
+                                                  (:func:`split_warning`)
+======================================  ========  ============================================
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["same_path", "same_input", "zero_scores", "same_test_files", "split_warning", "SPLIT_WARNINGS"]
+
+#: The warning of each split that is not exchangeable (``random``, ``none`` and separate
+#: files have none).
+SPLIT_WARNINGS = {
+    "time": ("--split time: calibration pairs (the first part in time) and test pairs (the rest) are not "
+             "exchangeable, so the coverage guarantee does not hold: where the error drifts along the trajectory "
+             "the test pairs can be covered less than 1 - alpha (on TUM fr1/xyz at alpha 0.1: 0.865, against 0.902 "
+             "on average over random splits); use --split random for the guarantee"),
+    "sequence": ("--split sequence: whole contiguous blocks calibrate or test, so calibration and test pairs are "
+                 "exchangeable as blocks, not as pairs: the guarantee holds only roughly, and with few blocks a "
+                 "single run can cover well under 1 - alpha (neighbouring frames share their errors); use --split "
+                 "random for the guarantee, or compare several --seed values"),
+}
+
+
+def same_path(a, b) -> bool:
+    """Whether two paths name one file (links followed; a path that cannot be resolved is not the same)."""
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        try:
+            return Path(a).resolve() == Path(b).resolve()
+        except (OSError, RuntimeError):
+            return False
+
+
+def same_input(est_option: str, gt_option: str, path, est_columns, gt_columns) -> None:
+    """Refuse an estimate that is its own ground truth (one file, the same columns).
+
+    Parameters
+    ----------
+    est_option, gt_option : str
+        The options that named the file (``--cal-est``, ``--cal-gt``).
+    path : str or Path
+        The one file.
+    est_columns, gt_columns : dict or None
+        The parsed column mappings used for each role (None: not a ``csv`` read).
+
+    Raises
+    ------
+    ValueError
+        Where the two roles would read the same poses.
+    """
+    if est_columns is not None and gt_columns is not None and est_columns != gt_columns:
+        return
+    raise ValueError(f"{est_option} and {gt_option}: both read {path} with the same columns, so the estimate would be "
+                     "its own ground truth (every score 0, a region of one pose, coverage 1); for one file holding "
+                     "both, name the estimate's columns with --columns and the ground truth's with --gt-columns")
+
+
+def zero_scores(scores: np.ndarray, which: str, est_option: str, gt_option: str) -> str | None:
+    """A warning where every score of a set is 0 (the estimate equals the ground truth)."""
+    s = np.asarray(scores)
+    if len(s) == 0 or np.any(s != 0):
+        return None
+    return (f"every {which} score is 0: the estimate poses equal the ground-truth poses ({est_option} and "
+            f"{gt_option} hold the same poses: two copies of one file, or the same columns?), so the threshold is "
+            "0 and the region a single pose; this says nothing about an estimator's error")
+
+
+def same_test_files(cal_est, cal_gt, test_est, test_gt) -> str | None:
+    """A warning where the test files are the calibration files."""
+    if not (same_path(cal_est, test_est) and same_path(cal_gt, test_gt)):
+        return None
+    return ("--test-est/--test-gt are the calibration files: the test pairs are the calibration pairs, so the "
+            "test coverage is at least 1 - alpha by construction and says nothing about new data; give other "
+            "test files, or one pair of files with --split random")
+
+
+def split_warning(method: str) -> str | None:
+    """The warning of a split that is not exchangeable (:data:`SPLIT_WARNINGS`), else None."""
+    return SPLIT_WARNINGS.get(method)
