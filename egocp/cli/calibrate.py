@@ -206,7 +206,7 @@ def write_outputs(args, result) -> None:
     that leaves every earlier output as it was and no temporary file behind.
     """
     from egocp._io import OutputSet
-    from egocp.calibrate import calibration_figure, per_frame_table, summary_json
+    from egocp.calibrate.outputs import calibration_figure, per_frame_table, summary_json
 
     with OutputSet() as out:
         written = {}
