@@ -242,7 +242,7 @@ def test_the_trajectory_panel_shows_the_plane_the_camera_moved_in(tmp_path):
     write_kitti(tmp_path / "gt.txt", Trajectory(np.arange(n), Poses(R, c)))
     write_kitti(tmp_path / "est.txt", Trajectory(np.arange(n), Poses(R, c + rng.normal(0, 0.5, (n, 3)))))
     result = run_calibrate(tmp_path / "est.txt", tmp_path / "gt.txt")
-    ax = calibration_figure(result).axes[1]
+    ax = calibration_figure(result).axes[2]
     assert ax.get_xlabel().startswith("x") and ax.get_ylabel().startswith("z")   # a car's ground plane
 
 

@@ -15,7 +15,7 @@ from egocp._extras import require
 from egocp.calibrate.frames import FrameTable
 from egocp.calibrate.steps import PER_FRAME_COLUMNS, TRANSLATION_UNITS, CalibrationResult
 
-__all__ = ["per_frame_table", "summary_json", "calibration_figure", "trailing_mean"]
+__all__ = ["per_frame_table", "summary_json", "calibration_figure", "trailing_mean", "marker_size"]
 
 
 def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
@@ -69,8 +69,56 @@ def summary_json(summary: dict) -> str:
 # --- figure -----------------------------------------------------------------------------
 
 
+def marker_size(n: int) -> float:
+    """Scatter marker area (points^2) for ``n`` points: 12 for a few hundred, shrinking as ``1/n``
+    to 0.5 at tens of thousands, so that a dense trajectory shows its points, not their outlines.
+
+    >>> marker_size(100), marker_size(6000), marker_size(10**6)
+    (12.0, 2.0, 0.5)
+    """
+    return float(np.clip(12000.0 / max(int(n), 1), 0.5, 12.0))
+
+
+def _alignment_title(s: dict) -> str:
+    a = s.get("alignment", {"method": "none"})
+    if a["method"] == "none":
+        return "no alignment"
+    return f"aligned {a['method']} (scale {a['scale']:.4g}, fitted on {a['fitted_on']})"
+
+
+def _legend_below(ax, ncol: int = 2, markerscale: float = 1.0) -> None:
+    """A legend under the axes (outside them), so that it never hides the data."""
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=ncol, frameon=False,
+              markerscale=markerscale)
+
+
+def _error_histogram(ax, cal, test, column: str, bound, xlabel: str, bound_label: str) -> None:
+    values = np.concatenate([cal[column], test[column]]).astype(float)
+    top = float(np.max(values)) if len(values) else 1.0
+    if bound is not None and math.isfinite(bound):
+        top = max(top, float(bound))
+    bins = np.linspace(0.0, top * 1.02 if top > 0 else 1.0, min(50, max(5, len(values) // 10)) + 1)
+    ax.hist(cal[column], bins=bins, alpha=0.6, label=f"calibration ({len(cal)})", color="tab:blue")
+    if len(test):
+        ax.hist(test[column], bins=bins, alpha=0.6, label=f"test ({len(test)})", color="tab:orange")
+    if bound is not None and math.isfinite(bound):
+        ax.axvline(bound, color="k", ls="--", label=bound_label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("pairs")
+    _legend_below(ax, ncol=3)
+
+
 def calibration_figure(result: CalibrationResult, window: int = 50):
-    """Three panels: scores with the threshold, the trajectory by coverage, rolling coverage.
+    """Four panels: the rotation and centre errors with the region's bounds, the trajectory by
+    coverage, the rolling test coverage.
+
+    Made to read at any frame rate: the error histograms are in degrees and the files'
+    translation unit (with the region's bound on each: the largest rotation error covered
+    with an exact centre, the largest centre error covered with an exact rotation); the
+    trajectory's markers shrink with the number of frames and covered and missed test frames
+    are drawn at one size, missed on top, so that each colour's share of the ink is its share
+    of the frames (a 90%-covered run does not look red); every legend sits below its panel; the
+    title names the score, the split and the alignment.
 
     Parameters
     ----------
@@ -86,40 +134,40 @@ def calibration_figure(result: CalibrationResult, window: int = 50):
     Figure = require("matplotlib.figure", "plot", "the calibration figure (--plot)").Figure
 
     s, f = result.summary, result.frames
-    alpha, radius = float(s["alpha"]), float(s["threshold"])
+    alpha = float(s["alpha"])
     unit = TRANSLATION_UNITS.get(s["format"], ("file units",))[0]
     cal, test = f.rows(f["set"] == "cal"), f.rows(f["set"] == "test")
-    fig = Figure(figsize=(15, 4.5), layout="constrained")
-    ax_h, ax_t, ax_c = fig.subplots(1, 3)
+    fig = Figure(figsize=(13, 9.5), layout="constrained")
+    (ax_r, ax_d), (ax_t, ax_c) = fig.subplots(2, 2)
 
-    finite = f["score"]
-    bins = np.histogram_bin_edges(finite, bins=min(50, max(5, len(finite) // 10)))
-    ax_h.hist(cal["score"], bins=bins, alpha=0.6, label=f"calibration ({len(cal)})", color="tab:blue")
-    if len(test):
-        ax_h.hist(test["score"], bins=bins, alpha=0.6, label=f"test ({len(test)})", color="tab:orange")
-    if math.isfinite(radius):
-        ax_h.axvline(radius, color="k", ls="--", label=f"threshold {radius:.4g}")
-    else:
-        ax_h.set_title("threshold infinite (too few calibration pairs)", fontsize=9)
-    ax_h.set_xlabel(f"{s['score']} score (score units)")
-    ax_h.set_ylabel("pairs")
-    ax_h.legend(fontsize=8)
+    rot_bound, trans_bound = s.get("region_rotation_deg"), s.get("region_translation")
+    _error_histogram(ax_r, cal, test, "rotation_error_deg", rot_bound, "rotation error (deg)",
+                     f"region: {rot_bound:.3g} deg with an exact centre" if rot_bound is not None else "")
+    _error_histogram(ax_d, cal, test, "centre_error", trans_bound, f"camera-centre error ({unit})",
+                     f"region: {trans_bound:.3g} {unit} with an exact rotation" if trans_bound is not None else "")
+    if s.get("threshold_infinite"):
+        ax_r.set_title("threshold infinite (too few calibration pairs)", fontsize=9)
 
     # the plane of the two axes along which the camera moved most (x-z for a KITTI car)
     spread = np.stack([f["gt_x"], f["gt_y"], f["gt_z"]], axis=1).astype(float).std(axis=0)
     a, b = (f"gt_{'xyz'[i]}" for i in sorted(np.argsort(-spread, kind="stable")[:2]))
     in_time = np.argsort(f["timestamp"], kind="stable")
-    ax_t.plot(f[a][in_time], f[b][in_time], color="0.8", lw=0.8, zorder=0)
-    ax_t.scatter(cal[a], cal[b], s=6, color="0.6", label="calibration")
+    size = marker_size(len(f))
+    ax_t.plot(f[a][in_time], f[b][in_time], color="0.85", lw=0.6, zorder=0)
+    ax_t.scatter(cal[a], cal[b], s=size, color="0.6", lw=0, label=f"calibration ({len(cal)})", zorder=1,
+                 rasterized=True)
     if len(test):
         hit, miss = test.rows(test["covered"] == 1), test.rows(test["covered"] == 0)
-        ax_t.scatter(hit[a], hit[b], s=8, color="tab:green", label=f"test covered ({len(hit)})")
-        ax_t.scatter(miss[a], miss[b], s=14, color="tab:red", label=f"test missed ({len(miss)})")
+        share = 100.0 * len(miss) / len(test)
+        ax_t.scatter(hit[a], hit[b], s=size, color="tab:green", lw=0, zorder=2, rasterized=True,
+                     label=f"test covered ({len(hit)}, {100 - share:.1f}%)")
+        ax_t.scatter(miss[a], miss[b], s=size, color="tab:red", lw=0, zorder=3, rasterized=True,
+                     label=f"test missed ({len(miss)}, {share:.1f}%)")
     ax_t.set_xlabel(f"{a[-1]} ({unit})")
     ax_t.set_ylabel(f"{b[-1]} ({unit})")
     ax_t.set_aspect("equal", adjustable="datalim")
     ax_t.set_title("ground-truth camera centres", fontsize=9)
-    ax_t.legend(fontsize=8)
+    _legend_below(ax_t, ncol=3, markerscale=max(1.0, math.sqrt(30.0 / size)))
 
     if len(test):
         w = max(1, min(int(window), len(test)))
@@ -132,9 +180,10 @@ def calibration_figure(result: CalibrationResult, window: int = 50):
                      label=f"test coverage {float(s['test_coverage']):.3f}")
         ax_c.set_ylim(min(0.5, float(np.nanmin(cov)) - 0.05) if np.isfinite(cov).any() else 0.5, 1.02)
         ax_c.set_xlabel("test frame (time order)")
-        ax_c.legend(fontsize=8, loc="lower left")
+        _legend_below(ax_c, ncol=3)
     else:
         ax_c.text(0.5, 0.5, "no test set (--split none)", ha="center", va="center", transform=ax_c.transAxes)
     ax_c.set_ylabel("coverage")
-    fig.suptitle(f"egocp calibrate: {s['score']} score, alpha = {alpha:g}, split {s['split']['method']}")
+    fig.suptitle(f"egocp calibrate: {s['score']} score, alpha = {alpha:g}, split {s['split']['method']}, "
+                 f"{_alignment_title(s)}")
     return fig

@@ -147,30 +147,31 @@ def check_input_path(path, option: str = "file") -> Path:
     The causes told apart: an empty name (``''`` would otherwise be read as the current
     folder), no such file, a symbolic link to nothing, a symbolic-link loop, a folder, a
     device, pipe or socket (``/dev/null``, a FIFO that would block the read forever), and a
-    path that cannot be looked at (permissions).
+    path that cannot be looked at (permissions). ``option`` empty: the message starts with the path.
     """
     text = str(path)
     if text == "":
-        raise ValueError(f"{option}: an empty file name; give the path of a trajectory file")
+        raise ValueError(f"{option or 'file'}: an empty file name; give the path of a trajectory file")
+    where = f"{option} {path}" if option else text
     p = Path(path)
     try:
         st = os.stat(p)
     except FileNotFoundError:
         if os.path.islink(p):
-            raise ValueError(f"{option} {path}: a symbolic link to {os.readlink(p)}, which does not exist") from None
-        raise ValueError(f"{option} {path}: no such file") from None
+            raise ValueError(f"{where}: a symbolic link to {os.readlink(p)}, which does not exist") from None
+        raise ValueError(f"{where}: no such file") from None
     except OSError as exc:
         if exc.errno == errno.ELOOP:
-            raise ValueError(f"{option} {path}: a symbolic-link loop (the links point at each other, never at "
+            raise ValueError(f"{where}: a symbolic-link loop (the links point at each other, never at "
                              "a file)") from None
-        raise ValueError(f"{option} {path}: cannot look at the file ({exc.strerror or exc})") from None
+        raise ValueError(f"{where}: cannot look at the file ({exc.strerror or exc})") from None
     if stat.S_ISDIR(st.st_mode):
-        raise ValueError(f"{option} {path}: is a folder, not a trajectory file")
+        raise ValueError(f"{where}: is a folder, not a trajectory file")
     if not stat.S_ISREG(st.st_mode):
         kind = ("a character device" if stat.S_ISCHR(st.st_mode) else "a block device" if stat.S_ISBLK(st.st_mode)
                 else "a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
                 else "not a regular file")
-        raise ValueError(f"{option} {path}: is {kind}, not a regular trajectory file")
+        raise ValueError(f"{where}: is {kind}, not a regular trajectory file")
     return p
 
 

@@ -27,7 +27,7 @@ def run(args) -> int:
         raise ValueError(f"{seen[0]}: given twice; give each run once")
     summaries = {}
     for label, path in zip(labels(args.files), args.files):
-        check_input_path(path, "egocp compare:")
+        check_input_path(path, "")
         summaries[label] = read_summary(path)
     for line in compare_table(summaries):
         print(line)
