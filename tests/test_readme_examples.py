@@ -49,3 +49,37 @@ def test_the_interval_example_prints_what_it_says():
     lines = out.getvalue().strip().splitlines()
     said = re.findall(r"print\(.*\)\s+# (.*)", code)
     assert lines == said, (lines, said)                  # the comments are the printed values
+
+
+def _own_estimator_output(gt, est) -> list[str]:
+    code = _python_block("## Use it on your own estimator")
+    code = code.replace('"groundtruth.txt"', repr(str(gt))).replace('"estimate.txt"', repr(str(est)))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md", "exec"), {})
+    return out.getvalue().strip().splitlines()
+
+
+def test_the_own_estimator_example_aligns_an_orb_slam_estimate_and_says_its_tolerance():
+    from helpers import TUM_FR2_EST, TUM_FR2_GT
+
+    code = _python_block("## Use it on your own estimator")
+    assert "align(pred[cal], true[cal]" in code and "one_to_one=True" in code     # fitted on calibration pairs
+    lines = _own_estimator_output(need(TUM_FR2_GT), need(TUM_FR2_EST))
+    assert "rotation_deg=1.32" in lines[0] and abs(float(lines[1]) - 0.893) < 1e-3   # as the README says
+    text = README.read_text()
+    section = text[text.index("## Use it on your own estimator"):text.index("## Pose-level API")]
+    assert "evo's is 0.01 s" in section and "0.02 s" in section
+    for number in ("2174", "2223", "2225", "785", "786"):
+        assert number in section
+
+
+def test_the_readme_says_what_each_calibrate_warning_means_for_the_guarantee():
+    from egocp.calibrate.checks import SPLIT_WARNINGS
+
+    text = README.read_text()
+    section = text[text.index("What each warning means for the guarantee"):text.index("## Pose-level API")]
+    for split in SPLIT_WARNINGS:
+        assert f"`--split {split}`" in section
+    for case in ("test files equal to the calibration files", "every score 0", "competing", "swapped"):
+        assert case in section
