@@ -82,6 +82,7 @@ def test_swapped_fr2_desk_files_pair_as_evo_and_warn_with_the_counts(tmp_path, c
     warning = [w for w in swapped["warnings"] if "swapped" in w]
     assert len(warning) == 1 and "20957 poses" in warning[0] and "2893 ground-truth poses" in warning[0]
     assert "swapped" in cap_s.err
+    assert swapped["pairing"]["n_competing"]["cal"] == 12341 - 2174 and right["pairing"]["n_competing"]["cal"] == 0
 
 
 def test_pairing_one_to_one_on_real_fr2_desk_equals_evo_at_its_tolerance():

@@ -100,8 +100,16 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
     return pairs
 
 
-def _pairing_info(read: dict, same_file: bool, opts: ReadOptions, max_diff: float) -> dict:
-    """The JSON summary's ``"pairing"`` object: how estimate and ground-truth poses were paired."""
+def _pairing_info(read: dict, same_file: bool, opts: ReadOptions, max_diff: float, sets: dict) -> dict:
+    """The JSON summary's ``"pairing"`` object: how estimate and ground-truth poses were paired, and for
+    each pair of files (``sets``: ``{"cal": PosePairs, "test": ...}``) the estimate poses that lost
+    their ground-truth pose to a nearer one (``n_competing``)."""
+    info = _pairing_method(read, same_file, opts, max_diff)
+    info["n_competing"] = {k: int(p.n_competing) for k, p in sets.items() if p is not None}
+    return info
+
+
+def _pairing_method(read: dict, same_file: bool, opts: ReadOptions, max_diff: float) -> dict:
     if same_file:
         return {"method": "row", "description": "one file: each row's estimate and ground-truth columns"}
     how, _ = pairing_format(read["--cal-est"], read["--cal-gt"], opts.for_role(False)[1], opts.for_role(True)[1])
@@ -266,7 +274,7 @@ def run_calibrate(cal_est, cal_gt=None, test_est=None, test_gt=None, fmt: str = 
         "units": units(unit_format, kind),
         "files": {"cal_est": str(cal_est), "cal_gt": str(cal_gt),
                   **({"test_est": str(test_est), "test_gt": str(test_gt)} if test_est is not None else {})},
-        "pairing": _pairing_info(read, same_file, opts, max_diff),
+        "pairing": _pairing_info(read, same_file, opts, max_diff, {"cal": cal_pairs, "test": test_pairs}),
         "split": how.to_json(),
         "alignment": alignment_info,
         "n_pairs": len(cal_pairs) + (len(test_pairs) if how.method == "files" else 0),

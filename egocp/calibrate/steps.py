@@ -222,6 +222,9 @@ class PosePairs:
     notes : tuple of str
         What the pairing must tell the user (estimate poses that competed for one
         ground-truth pose, :meth:`egocp.pairing.Pairing.note`).
+    n_competing : int
+        Estimate poses within the tolerance of a ground-truth pose that a nearer estimate
+        pose took (:attr:`egocp.pairing.Pairing.n_competing`).
     """
 
     est: Poses
@@ -231,6 +234,7 @@ class PosePairs:
     n_estimate: int
     n_matched: int
     notes: tuple = ()
+    n_competing: int = 0
 
     def __len__(self) -> int:
         return len(self.est)
@@ -273,7 +277,7 @@ def pair_poses(est: Trajectory, gt: Trajectory, fmt: str = "tum", max_diff: floa
     ia, ib = m.est_index, m.gt_index
     note = m.note(name)
     return PosePairs(est.poses[ia], gt.poses[ib], est.timestamps[ia].copy(), str(name), len(est), len(ia),
-                     () if note is None else (note,))
+                     () if note is None else (note,), m.n_competing)
 
 
 # --- 3. split ---------------------------------------------------------------------------
