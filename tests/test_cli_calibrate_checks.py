@@ -87,6 +87,17 @@ def test_any_value_option_given_twice_is_refused_naming_it(capsys, argv):
     assert exc.value.code == 2 and f"argument {argv[0]}: given twice" in capsys.readouterr().err
 
 
+def test_other_commands_refuse_a_repeated_option_too(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["synth", "--root", "a", "--frames", "200", "--frames", "400"])
+    assert exc.value.code == 2 and "argument --frames: given twice" in capsys.readouterr().err
+
+
+def test_gt_columns_only_for_a_ground_truth_read_as_csv(capsys):
+    err = _fails(capsys, "--cal-est", "e.csv", "--cal-gt", "g.txt", "--gt-format", "tum", "--gt-columns", GT_COLS)
+    assert "--gt-columns: only for ground-truth files read as csv (here tum)" in err
+
+
 def test_the_same_file_with_the_same_columns_is_refused(tmp_path, capsys):
     f = tmp_path / "results.csv"
     _apr_csv(f)
