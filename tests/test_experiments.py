@@ -28,6 +28,11 @@ def test_gap_table_one_row_per_participant_predictor_horizon(data):
     np.testing.assert_allclose(g.q4_own, g.q4_identity, atol=0.01)
     # halves of equal size; the test half starts k frames after the last calibration anchor
     assert ((g.n_cal - g.n_test - g.n_guard).abs() <= 1).all()
+    # the spread over repeated block resplits brackets its own mean, and the resplits are many
+    assert (g.n_resplits == 200).all()
+    for stat in ("coverage_resplit", "q4c_displacement_resplit"):
+        assert ((g[f"{stat}_lo"] <= g[f"{stat}_mean"]) & (g[f"{stat}_mean"] <= g[f"{stat}_hi"])).all()
+    assert (g.coverage_resplit_hi > g.coverage_resplit_lo).all()
     assert ((g.n_guard > 0) & (g.n_guard <= g.k)).all()
     # thresholds grow with the horizon for every participant
     for _, rows in g.groupby("participant"):

@@ -85,3 +85,35 @@ def test_sigma_ranks_are_a_group_by_with_intervals():
     assert (speed.vs_baseline == 0).all() and (speed.vs_baseline_lo == 0).all() and (speed.vs_baseline_hi == 0).all()
     np.testing.assert_allclose(good.vs_baseline.to_numpy(), good.spearman.to_numpy() - speed.spearman.to_numpy())
     assert table.spearman_cal.isna().all()                  # calibration rows here have a constant sigma
+
+
+def test_block_resplits_give_disjoint_halves_of_whole_blocks_with_a_guard_at_each_boundary():
+    from egocp.study.uncertainty import block_resplits
+
+    anchors = np.r_[np.arange(0, 1000, 2), np.arange(0, 600, 2)]
+    videos = np.r_[np.full(500, "a"), np.full(300, "b")]
+    cal, test = block_resplits(anchors, videos, k=10, block_frames=100, n_resplits=50, seed=3)
+    assert cal.shape == test.shape == (50, 800) and not (cal & test).any()
+    blocks = [f"{v}{a // 100}" for v, a in zip(videos, anchors)]
+    for c, t in zip(cal, test):
+        # each block is on one side; only its first k frames after a change of side are left out
+        for b in set(blocks):
+            rows = np.array(blocks) == b
+            assert not (c[rows].any() and t[rows].any())
+        out = ~c & ~t
+        assert ((anchors[out] % 100) <= 10).all()
+        assert len({b for b, ci in zip(blocks, c) if ci}) == 8      # half of the 16 blocks
+    again, _ = block_resplits(anchors, videos, k=10, block_frames=100, n_resplits=50, seed=3)
+    assert (again == cal).all()
+
+
+def test_resplit_spread_of_exchangeable_scores_is_centred_on_the_guarantee():
+    from egocp.study.uncertainty import resplit_spread
+
+    rng = np.random.default_rng(0)
+    n = 6000
+    out = resplit_spread(rng.exponential(size=n), rng.exponential(size=n), np.arange(n) * 2, np.repeat(["a", "b"], n // 2),
+                         k=10, alpha=0.1, n_resplits=200)
+    assert 0.895 <= out["coverage_resplit_mean"] <= 0.91
+    assert out["coverage_resplit_lo"] < 0.9 < out["coverage_resplit_hi"] and out["n_resplits"] == 200
+    assert out["coverage_resplit_hi"] - out["coverage_resplit_lo"] < 0.04

@@ -744,10 +744,15 @@ def gap_table(participants, predictions, ks=(10, 20, 30), alpha: float = 0.1,
         (blocks of ``block_frames`` video frames of the test half, the calibration fixed:
         :mod:`egocp.study.uncertainty`); ``q4c_displacement`` the coverage of the test frames
         above the calibration frames' 75th percentile of displacement (edges known before any
-        test outcome), with its interval.
+        test outcome), with its interval. ``coverage_resplit_mean/_lo/_hi`` and
+        ``q4c_displacement_resplit_mean/_lo/_hi``: the mean and the central 95% of the same
+        statistics over ``n_resplits`` random halves made of whole blocks of video frames
+        (:func:`egocp.study.uncertainty.block_resplits`, a ``k``-frame guard at every
+        boundary between the halves): how much the one chronological split's numbers depend
+        on where the halves fall.
     """
     from egocp.conformal import SplitCP, q4_identity, region_size, stratified_coverage
-    from egocp.study.uncertainty import CellResamples
+    from egocp.study.uncertainty import CellResamples, resplit_spread
 
     anchors = anchor_table(participants, predictions, ks) if anchors is None else anchors
     cells, backends = anchor_cells(anchors), _backends(predictions, anchors)
@@ -790,6 +795,7 @@ def gap_table(participants, predictions, ks=(10, 20, 30), alpha: float = 0.1,
             "n_guard": int((~is_cal & ~is_test).sum()),
             "radius_deg": float(region_size(cp.q_hat_).rotation_deg),
             **spread.intervals(covered), "block_frames": spread.block_frames,
+            **resplit_spread(s, disp, cell["anchor"].to_numpy(), cell["video"].to_numpy(), k, alpha),
         })
     table = pd.DataFrame(rows)
     if "radius_deg" not in table:

@@ -27,7 +27,8 @@ from egocp.conformal.intervals import (DEFAULT_RESAMPLES, block_bootstrap_indice
                                        percentile_interval, spearman_rows)
 
 __all__ = ["BLOCK_FRAMES", "RESAMPLES", "LEVEL", "block_rows", "cell_resamples", "top_quartile_coverage",
-           "interval_of", "sigma_rank_table", "CellResamples", "SIGMA_RANK_COLUMNS", "RANK_BASELINE"]
+           "interval_of", "sigma_rank_table", "CellResamples", "SIGMA_RANK_COLUMNS", "RANK_BASELINE",
+           "RESPLITS", "block_resplits", "resplit_spread"]
 
 #: Video frames per resampling block.
 BLOCK_FRAMES = 100
@@ -359,3 +360,104 @@ class CellResamples:
             else:
                 out["radius_median_lo"], out["radius_median_hi"] = interval_of(_resampled_medians(r, self.idx))
         return out
+
+
+#: Repeated block resplits per within-participant cell.
+RESPLITS = 200
+
+
+def block_resplits(anchors, videos, k: int, block_frames: int = BLOCK_FRAMES, n_resplits: int = RESPLITS,
+                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Random halves of one participant's anchors made of whole blocks of video frames.
+
+    Each resplit gives half of the blocks (``(video, anchor // block_frames)``, drawn at
+    random) to calibration and the rest to test; where a block follows a block of the other
+    role in the same video, its anchors up to ``k`` frames after the boundary are in neither
+    half (the guard of the chronological split: no target frame of one half is an anchor of
+    the other).
+
+    Parameters
+    ----------
+    anchors, videos : array_like, shape (N,)
+        Anchor frames and videos, in time order within each video.
+    k : int
+        Horizon in frames.
+    block_frames, n_resplits, seed
+        Block length in video frames, resplits, random seed.
+
+    Returns
+    -------
+    cal, test : numpy.ndarray of bool, shape (n_resplits, N)
+    """
+    a = np.asarray(anchors, dtype=np.int64)
+    v = np.asarray(videos)
+    _, vid = np.unique(v, return_inverse=True)
+    block_of = a // int(block_frames)
+    keys = vid.astype(np.int64) * (int(block_of.max()) + 2 if len(a) else 1) + block_of
+    blocks, row_block = np.unique(keys, return_inverse=True)
+    rng = np.random.default_rng(seed)
+    n_blocks = len(blocks)
+    order = rng.random((int(n_resplits), n_blocks)).argsort(axis=1)
+    is_cal_block = np.zeros((int(n_resplits), n_blocks), dtype=bool)
+    np.put_along_axis(is_cal_block, order[:, : n_blocks // 2], True, axis=1)
+    # the block before each block in time, within its video (-1 at a video's first block)
+    block_video = blocks // (int(block_of.max()) + 2 if len(a) else 1)
+    previous = np.r_[-1, np.arange(n_blocks - 1)]
+    previous[np.r_[True, block_video[1:] != block_video[:-1]]] = -1
+    role = is_cal_block[:, row_block]                                  # (R, N)
+    prev_block = previous[row_block]
+    has_prev = prev_block >= 0
+    prev_role = np.where(has_prev, is_cal_block[:, np.maximum(prev_block, 0)], role)
+    start = (block_of * int(block_frames))
+    near = (a - start) <= int(k)
+    guard = has_prev & near & (prev_role != role)
+    return role & ~guard, ~role & ~guard
+
+
+def resplit_spread(scores, displacement, anchors, videos, k: int, alpha: float,
+                   block_frames: int = BLOCK_FRAMES, n_resplits: int = RESPLITS, seed: int = 0,
+                   level: float = LEVEL) -> dict:
+    """The spread of one within-participant cell's coverage over repeated block resplits
+    (:func:`block_resplits`): standard split CP calibrated on each resplit's calibration half.
+
+    Parameters
+    ----------
+    scores, displacement : array_like, shape (N,)
+        The cell's scores and true camera steps.
+    anchors, videos : array_like, shape (N,)
+    k : int
+    alpha : float
+
+    Returns
+    -------
+    dict
+        ``coverage_resplit_mean``, ``coverage_resplit_lo``/``_hi`` (the ``(1 - level) / 2``
+        and ``(1 + level) / 2`` percentiles over resplits), the same for
+        ``q4c_displacement_resplit`` (test frames above the resplit's calibration 75th
+        percentile of displacement), and ``n_resplits``.
+    """
+    from egocp.conformal import conformal_rank
+
+    s = np.asarray(scores, dtype=float)
+    d = np.asarray(displacement, dtype=float)
+    cal, test = block_resplits(anchors, videos, k, block_frames, n_resplits, seed)
+    n_cal = cal.sum(axis=1)
+    # per resplit: the conformal rank of its calibration scores (inf where too few)
+    cal_s = np.where(cal, s, np.inf)
+    ranks = np.array([conformal_rank(int(n), alpha) if n else 1 for n in n_cal])
+    sorted_s = np.sort(cal_s, axis=1)
+    thr = np.where(ranks <= n_cal, sorted_s[np.arange(len(ranks)), np.minimum(ranks, s.size) - 1], np.inf)
+    covered = s[None, :] <= thr[:, None]
+    edge = np.array([np.quantile(d[c], 0.75) if c.any() else np.inf for c in cal])
+    hard = test & (d[None, :] > edge[:, None])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cov = (covered & test).sum(axis=1) / test.sum(axis=1)
+        q4c = (covered & hard).sum(axis=1) / hard.sum(axis=1)
+    lo, hi = (1 - level) / 2 * 100, (1 + level) / 2 * 100
+    out = {"n_resplits": int(n_resplits)}
+    for name, values in (("coverage_resplit", cov), ("q4c_displacement_resplit", q4c)):
+        ok = values[np.isfinite(values)]
+        out[f"{name}_mean"] = float(ok.mean()) if ok.size else float("nan")
+        out[f"{name}_lo"], out[f"{name}_hi"] = ((float(np.percentile(ok, lo)), float(np.percentile(ok, hi)))
+                                                if ok.size else (float("nan"), float("nan")))
+    return out

@@ -442,6 +442,12 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
         spread = (f"Sub- and superscripts: the 95% interval of a block bootstrap of the test frames (blocks of "
                   f"{block} video frames within each video, the calibration fixed); the Mean row's from the "
                   "cells' intervals (normal approximation).")
+        if {"coverage_resplit_lo", "coverage_resplit_hi"} <= set(gap_df.columns) and gap_df.coverage_resplit_lo.notna().any():
+            n = int(gap_df["n_resplits"].dropna().iloc[0]) if "n_resplits" in gap_df else 0
+            spread += (f" Over {n} random halves made of whole {block}-frame blocks ($k$-frame guards at their "
+                       f"boundaries) a cell's coverage spans {gap_df.coverage_resplit_lo.median():.2f}--"
+                       f"{gap_df.coverage_resplit_hi.median():.2f} (the central 95%, median over cells): the "
+                       "chronological split is one draw of these.")
     full = " ".join(t for t in (caption.strip(), spread, _backend_text(gap_df), counts, _fallback_text(gap_df),
                                 vacuous, region_text(gap_df)) if t)
     return latex_table(table, path, full, label, float_format=float_format, midrules=[len(table) - 1],
