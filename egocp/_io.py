@@ -12,7 +12,9 @@ itself survives a crash. The temporary file is removed if anything fails.
   socket (``/dev/null``, ``/dev/stdout``) is refused, since renaming over it would put an
   ordinary file in its place; so is an existing file the process may not write (read-only).
 - A destination that is a symbolic link stays a link: the file it points to is replaced
-  (the temporary file is made beside the link's final target).
+  (the temporary file is made beside the link's final target). With
+  ``follow_symlinks=False`` (the prediction cache, whose entries egocp owns) the link itself
+  is replaced by a regular file and the file it pointed to is left untouched.
 - A process killed between ``mkstemp`` and the rename leaves its temporary file behind;
   :func:`clean_stale_temps` removes such orphans once they are old enough that no live
   writer can still own them.
@@ -77,14 +79,15 @@ def _umask() -> int:
     return mask
 
 
-def _destination(path: Path) -> Path:
-    """The file to replace: ``path`` itself, or the final target of a symbolic link."""
-    if path.is_symlink():
+def _destination(path: Path, follow_symlinks: bool = True) -> Path:
+    """The file to replace: ``path`` itself, or (``follow_symlinks``) the final target of a
+    symbolic link."""
+    if follow_symlinks and path.is_symlink():
         return Path(os.path.realpath(path))
     return path
 
 
-def atomic_write(path, write, suffix: str = ".tmp") -> Path:
+def atomic_write(path, write, suffix: str = ".tmp", follow_symlinks: bool = True) -> Path:
     """Call ``write(tmp_path)`` and rename the temporary file to ``path``.
 
     Parameters
@@ -96,6 +99,11 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
         Writes the content to the temporary path it is given.
     suffix : str
         Suffix of the temporary name (some writers, such as ``numpy.savez``, need theirs).
+    follow_symlinks : bool
+        ``True`` (default): a destination that is a symbolic link keeps being one and the
+        file it resolves to is replaced. ``False``: the link itself is replaced by the new
+        regular file (the link's target is never written; the new file gets
+        ``NEW_FILE_MODE`` less the umask).
 
     Returns
     -------
@@ -117,10 +125,12 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
         read-only for this process (nothing is written then).
     """
     path = Path(path)
-    dest = _destination(path)
+    dest = _destination(path, follow_symlinks)
     try:
-        st = os.stat(dest)
+        st = os.stat(dest, follow_symlinks=follow_symlinks)
     except FileNotFoundError:
+        st = None
+    if st is not None and stat.S_ISLNK(st.st_mode):  # replaced, never followed
         st = None
     if st is not None:
         if stat.S_ISDIR(st.st_mode):

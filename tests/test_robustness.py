@@ -1,8 +1,10 @@
 """Every bad input is refused cleanly: the reviewer's probes, one test per probe class.
 
 - the prediction cache: a bad entry (truncated, empty, garbage, a missing key, another
-  video's, another k's or configuration's, inconsistent) is named, recomputed and
-  overwritten, never returned as if it were right and never a crash of every later run;
+  video's, another k's or configuration's, inconsistent, rotations that are not rotations,
+  a symbolic link to another entry, a FIFO) is named, recomputed and overwritten (a link
+  replaced, never written through), never returned as if it were right and never a crash
+  of every later run;
 - atomic writes: fsync, the destination's mode kept, a symlink kept, orphan temps cleaned;
 - :meth:`AdaptiveCI.update` and its constructor check their arguments (state unchanged);
 - ``chunk`` of the geodesic score;
@@ -20,6 +22,7 @@ import warnings
 
 import numpy as np
 import pytest
+from no_hang import no_hang
 
 from egocp import _io
 from egocp._io import atomic_write, atomic_write_text, clean_stale_temps
@@ -127,6 +130,30 @@ def _single_array(path, ctx):
         np.save(f, np.arange(3))
 
 
+def _link_to_other_entry(path, ctx):
+    path.unlink()
+    path.symlink_to(os.path.relpath(ctx["other_video_path"], path.parent))
+
+
+def _dangling_link(path, ctx):
+    path.unlink()
+    path.symlink_to(path.parent / "nowhere.npz")
+
+
+def _fifo(path, ctx):
+    path.unlink()
+    os.mkfifo(path)          # opening it with no writer would block forever: never opened
+
+
+def _rotations(change):
+    def corrupt(path, ctx):
+        with np.load(path) as z:
+            R = z["pred_R"].copy()
+        R[2] = change(R[2])
+        _rewrite(path, pred_R=R)
+    return corrupt
+
+
 PROBES = {"truncated": (_truncate, "unreadable"), "zero-length": (_empty, "unreadable"),
           "garbage": (_garbage, "unreadable"), "missing key": (_missing_key, r"missing key\(s\) \['true_c'\]"),
           "other video": (_other_video, "holds video"),
@@ -134,7 +161,13 @@ PROBES = {"truncated": (_truncate, "unreadable"), "zero-length": (_empty, "unrea
           "other k": (_other_k, "holds horizon k=20, expected k=10"),
           "wrong config": (_wrong_config, "configuration"), "short fallback": (_short_fallback, "fallback has shape"),
           "nan pose": (_nan_pose, "pred_c: non-finite pose at anchor index 3"),
-          "single array": (_single_array, "not an .npz archive")}
+          "single array": (_single_array, "not an .npz archive"),
+          "link to another entry": (_link_to_other_entry, r"is a symbolic link \(to \.\./P02_02/k10-"),
+          "dangling link": (_dangling_link, "is a symbolic link"),
+          "fifo": (_fifo, "is a FIFO, not a regular file"),
+          "all-ones rotation": (_rotations(np.ones_like), "pred_R: matrix at index 2 is not a rotation"),
+          "reflection": (_rotations(lambda R: -R), r"pred_R: matrix at index 2 is not a rotation .*det = -1 <= 0"),
+          "non-orthonormal": (_rotations(lambda R: 1.01 * R), "pred_R: matrix at index 2 is not a rotation")}
 
 
 @pytest.mark.parametrize("probe", list(PROBES))
@@ -149,16 +182,17 @@ def test_a_bad_cache_entry_is_named_recomputed_and_overwritten(dataset, tmp_path
     path = cache_path(tmp_path, video, cfg, 10)
     ctx = {"video": video, "other_video_path": cache_path(tmp_path, other, cfg, 10),
            "other_k_path": cache_path(tmp_path, video, cfg, 20)}
+    others = {p: p.read_bytes() for p in tmp_path.rglob("*.npz") if p != path}
     corrupt(path, ctx)
 
     # the reader names the file and what is wrong
-    with pytest.raises(CacheEntryError, match=reason) as err:
+    with no_hang(10, "reading a FIFO entry"), pytest.raises(CacheEntryError, match=reason) as err:
         load_prediction(path, video=video, k=10, config=cfg)
     assert err.value.path == path and str(path) in str(err.value)
     assert isinstance(err.value, ValueError)
 
     # the cached path warns, recomputes and overwrites
-    with pytest.warns(CacheEntryWarning) as record:
+    with no_hang(60, "predict_dataset"), pytest.warns(CacheEntryWarning) as record:
         again = predict_dataset(dataset, "const-vel", ks=[10, 20], cache_dir=tmp_path, workers=1, progress=False)
     assert len(record) == 1 and str(path) in str(record[0].message)
     assert "recomputing" in str(record[0].message)
@@ -166,6 +200,8 @@ def test_a_bad_cache_entry_is_named_recomputed_and_overwritten(dataset, tmp_path
     for key in fresh:
         _same(again[key], fresh[key])
     _same(load_prediction(path, video=video, k=10, config=cfg), fresh[(video.id, 10)])
+    assert path.is_file() and not path.is_symlink()        # a link is replaced, never written through
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*.npz") if p != path} == others
     with warnings.catch_warnings():
         warnings.simplefilter("error")      # the entry is good again: no warning on the next run
         predict_dataset(dataset, "const-vel", ks=[10], cache_dir=tmp_path, workers=1, progress=False)
@@ -247,6 +283,17 @@ def test_atomic_write_through_a_symlink_updates_its_target(tmp_path):
     assert target.read_text() == "new" and stat.S_IMODE(target.stat().st_mode) == 0o640
     assert sorted(p.name for p in link.parent.iterdir()) == ["table.csv"]      # no temp beside the link
     assert sorted(p.name for p in target_dir.iterdir()) == ["real.csv"]
+
+
+def test_atomic_write_without_following_replaces_the_link_and_keeps_its_target(tmp_path):
+    target = tmp_path / "other-entry.npz"
+    target.write_text("the other entry")
+    link = tmp_path / "entry.npz"
+    link.symlink_to(target.name)
+    atomic_write(link, lambda tmp: tmp.write_text("this entry"), suffix=".npz", follow_symlinks=False)
+    assert not link.is_symlink() and link.read_text() == "this entry"
+    assert target.read_text() == "the other entry"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["entry.npz", "other-entry.npz"]
 
 
 def test_atomic_write_fsyncs_the_file_and_its_folder(tmp_path, monkeypatch):

@@ -14,11 +14,16 @@ Layout: ``<cache_dir>/<predictor name>/<video id>/k<k>-<key[:16]>.npz``.
 
 Entries are checked when read (:func:`load_prediction`): a truncated, empty or garbage
 file, a missing key, an entry of another video, horizon or configuration (a file copied or
-swapped by hand), inconsistent array lengths, anchors that are not frames of the video or
-non-finite poses raise :class:`CacheEntryError`, which names the file and what is wrong.
+swapped by hand), inconsistent array lengths, anchors that are not frames of the video,
+non-finite poses, rotation matrices that are not rotations (all ones, a reflection,
+columns not orthonormal), or an entry that is not a regular file (a symbolic link, e.g. to
+another video's entry, a FIFO or a device: never opened, so a pipe cannot block the run)
+raise :class:`CacheEntryError`, which names the file and what is wrong.
 :func:`egocp.predictors.predict_dataset` then warns (:class:`CacheEntryWarning`, naming
 the file and the reason), recomputes the prediction and overwrites the entry; a bad entry
-never crashes later runs and is never returned as if it were right. Orphan temporary files
+never crashes later runs and is never returned as if it were right. Writes never follow a
+symbolic link (:func:`save_prediction`): a link in the cache is replaced by a regular file,
+and the entry it pointed to is left as it was. Orphan temporary files
 of writers killed before their rename are removed when a video's folder is opened
 (:func:`clean_video_folder`, files older than :data:`egocp._io.STALE_TEMP_AGE_S`).
 """
@@ -27,6 +32,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +42,7 @@ from egocp._io import STALE_TEMP_AGE_S, atomic_write, clean_stale_temps
 from egocp.data.identity import video_content_hash
 from egocp.data.model import Video
 from egocp.geometry import Poses
+from egocp.geometry.validation import check_rotations
 from egocp.predictors.base import CAUSE_DTYPE, Prediction, check_horizon
 
 __all__ = ["CACHE_VERSION", "CacheEntryError", "CacheEntryWarning", "video_fingerprint", "cache_key", "cache_path",
@@ -116,18 +124,49 @@ def clean_video_folder(cache_dir, video: Video, config: dict, older_than_s: floa
 
 
 def save_prediction(path: Path, pred: Prediction, config: dict) -> None:
-    """Write one entry atomically (temporary file in the same folder, then rename)."""
+    """Write one entry atomically (temporary file in the same folder, then rename).
+
+    A symbolic link at ``path`` is replaced by the new regular file; the file it pointed to
+    (another entry, say) is never written (:func:`egocp._io.atomic_write` with
+    ``follow_symlinks=False``). A FIFO, socket or device node at ``path`` (a name inside the
+    cache, which egocp owns) is removed first; a folder there is refused (``IsADirectoryError``).
+    """
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        st = None
+    if st is not None and not (stat.S_ISREG(st.st_mode) or stat.S_ISLNK(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+        os.unlink(path)     # only the cache's name of it: the pipe or device itself is untouched
     atomic_write(path, lambda tmp: np.savez(
         tmp, anchors=pred.anchors, pred_R=pred.pred.R, pred_c=pred.pred.c, true_R=pred.true.R,
         true_c=pred.true.c, fallback=pred.fallback,
         fallback_cause=np.asarray(pred.fallback_cause, dtype=CAUSE_DTYPE), backend=np.array(pred.backend),
         video_id=np.array(pred.video_id), k=np.array(pred.k),
-        config=np.array(config_text(config))), suffix=".npz")
+        config=np.array(config_text(config))), suffix=".npz", follow_symlinks=False)
+
+
+def _check_regular(path: Path) -> None:
+    """Refuse, without opening it, an entry that is not a regular file: a symbolic link (a
+    link to another entry would be read as that entry and, once found wrong, rewritten
+    through), a FIFO (opening one with no writer blocks forever), a device or a folder."""
+    try:
+        st = os.lstat(path)
+    except OSError as exc:
+        raise CacheEntryError(path, f"cannot be opened ({exc})") from exc
+    if stat.S_ISLNK(st.st_mode):
+        raise CacheEntryError(path, f"is a symbolic link (to {os.readlink(path)}), not a regular file: cache "
+                                    "entries are never links")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                else "a socket" if stat.S_ISSOCK(st.st_mode) else "a device")
+        raise CacheEntryError(path, f"is {kind}, not a regular file")
 
 
 def _read(path: Path) -> dict:
-    """Every array of the entry, or :class:`CacheEntryError` (any low-level error of the
-    file: empty, truncated, not an archive, a member that does not decompress)."""
+    """Every array of the entry, or :class:`CacheEntryError` (not a regular file, or any
+    low-level error of the file: empty, truncated, not an archive, a member that does not
+    decompress)."""
+    _check_regular(path)
     try:
         f = open(path, "rb")  # our own handle: numpy leaks its own when the archive is bad
     except OSError as exc:
@@ -178,6 +217,11 @@ def _check_arrays(path: Path, arrays: dict) -> int:
         bad = ~np.isfinite(a.reshape(n, -1)).all(axis=1)
         if bad.any():
             raise CacheEntryError(path, f"{key}: non-finite pose at anchor index {int(np.flatnonzero(bad)[0])}")
+    for key in ("pred_R", "true_R"):
+        try:
+            check_rotations(arrays[key].astype(np.float64), key)
+        except ValueError as exc:       # all ones, a reflection, columns not orthonormal
+            raise CacheEntryError(path, str(exc)) from None
     if n and arrays["fallback"].dtype != bool:
         raise CacheEntryError(path, f"fallback must be booleans, got dtype {arrays['fallback'].dtype}")
     if n and arrays["fallback_cause"].dtype.kind != "U":
@@ -230,8 +274,9 @@ def load_prediction(path: Path, video: Video | str | None = None, k: int | None 
     Raises
     ------
     CacheEntryError
-        Naming the file and the problem: unreadable (empty, truncated, not an ``.npz``), a
-        missing key, inconsistent lengths or dtypes, non-finite poses, causes that do not
+        Naming the file and the problem: not a regular file (a symbolic link, a FIFO, a
+        device), unreadable (empty, truncated, not an ``.npz``), a missing key, inconsistent
+        lengths or dtypes, non-finite poses, matrices that are not rotations, causes that do not
         match the fallback flags, or another video, horizon or configuration than expected.
     """
     path = Path(path)

@@ -10,7 +10,8 @@ Cache entries are checked on read (:func:`egocp.predictors.cache.load_prediction
 expected video, horizon and configuration). A bad entry (truncated, empty, garbage, another
 video's, another k's or configuration's) is reported with a
 :class:`~egocp.predictors.cache.CacheEntryWarning` naming the file and the reason, and is
-recomputed and overwritten like a missing one. Opening a video's cache folder removes the
+recomputed and overwritten like a missing one; an entry that is a symbolic link (to another
+entry, say) is replaced by a regular file, never written through. Opening a video's cache folder removes the
 orphan temporary files of writers killed more than an hour ago
 (:func:`~egocp.predictors.cache.clean_video_folder`).
 """
@@ -146,7 +147,7 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
         missing = []
         for k in ks:
             path = cache_path(cache_dir, video, full_config, k, fp) if cache_dir is not None else None
-            if path is not None and path.is_file():
+            if path is not None and os.path.lexists(path):  # a link or a FIFO too: checked, never followed
                 try:
                     results[(video.id, k)] = load_prediction(path, video=video, k=k, config=full_config)
                     continue
