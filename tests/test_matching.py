@@ -533,3 +533,29 @@ def test_anchor_stride_thins_anchors_by_frame_number_and_keeps_their_predictions
     for bad in (2.5, None, "x", True):
         with pytest.raises(ValueError, match="anchor_stride"):
             SiftPredictor(anchor_stride=bad)
+
+
+def test_a_recomputed_lightglue_cache_entry_equals_the_original(lightglue_weights, monkeypatch, p02, tmp_path):
+    # the clean run as a pool worker makes it (one torch thread), then the truncated entry
+    # recomputed in a process with two threads (a lone missing job runs in-process): the
+    # entry must come back equal, not 84 of 86 centres moved by up to 228 units as before
+    from egocp.predictors import predict_dataset
+    from egocp.predictors.cache import CacheEntryWarning, cache_path
+
+    monkeypatch.setenv("TORCH_HOME", str(lightglue_weights))
+    videos = textured_subvideos(p02, k=10, per_video=4)[:2]
+    cfg = LightGluePredictor(progress=False).config()
+    torch.set_num_threads(1)
+    clean = predict_dataset(videos, "lightglue", ks=[10], cache_dir=tmp_path, workers=1, progress=False)
+    assert sum(len(p) - p.n_fallback for p in clean.values()) >= 4         # real matches, not fallbacks
+    entry = cache_path(tmp_path, videos[0], cfg, 10)
+    entry.write_bytes(entry.read_bytes()[:200])
+    torch.set_num_threads(2)
+    with pytest.warns(CacheEntryWarning, match="unreadable"):
+        again = predict_dataset(videos, "lightglue", ks=[10], cache_dir=tmp_path, workers=1, progress=False)
+    assert torch.get_num_threads() == 2
+    key = (videos[0].id, 10)
+    np.testing.assert_array_equal(again[key].anchors, clean[key].anchors)
+    np.testing.assert_allclose(again[key].pred.c, clean[key].pred.c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(again[key].pred.R, clean[key].pred.R, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(again[key].fallback, clean[key].fallback)

@@ -1,13 +1,17 @@
 """Cached, resumable, parallel prediction runs."""
 
+import re
+
 import numpy as np
 import pytest
 
 import egocp.predictors as predictors
+import egocp.predictors.run as run_module
 from egocp.data import load_epic_fields, make_synthetic
 from egocp.geometry import Poses
 from egocp.predictors import ConstantVelocity, predict_dataset
 from egocp.predictors.cache import cache_path, video_fingerprint
+from egocp.predictors.scheduler import SchedulerError
 
 
 @pytest.fixture(scope="module")
@@ -105,3 +109,58 @@ def test_runs_on_a_dask_cluster(dataset, tmp_path):
     for key in serial:
         assert_same(serial[key], dist[key])
     assert len(list(tmp_path.rglob("*.npz"))) == len(serial)
+
+
+@pytest.mark.parametrize("workers", [0, -1, -2, 2.5, True, "2"])
+def test_workers_must_be_a_positive_integer(dataset, tmp_path, workers):
+    with pytest.raises(ValueError, match=r"^workers: must be"):
+        predict_dataset(dataset, "const-vel", ks=[10], cache_dir=tmp_path, workers=workers, progress=False)
+    assert not any(tmp_path.iterdir())          # refused before any work
+
+
+@pytest.mark.parametrize("address, why", [("notanaddress", "not a Dask scheduler address"),
+                                          ("foo://10.0.0.5:8786", "unknown protocol 'foo'"),
+                                          ("tcp://10.0.0.5:99999", "port 99999 outside 1-65535"),
+                                          ("tcp://10.0.0.5", "not a Dask scheduler address")])
+def test_a_malformed_scheduler_address_is_refused_before_any_work(dataset, tmp_path, address, why):
+    with pytest.raises(ValueError, match=f"^scheduler '{re.escape(address)}': {why}"):
+        predict_dataset(dataset, "const-vel", ks=[10], cache_dir=tmp_path, scheduler=address, progress=False)
+    assert not any(tmp_path.iterdir())
+
+
+def test_an_unreachable_scheduler_is_an_error_naming_it(dataset, tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(run_module, "CONNECT_TIMEOUT_S", 1.0)
+    with pytest.raises(SchedulerError, match=r"^scheduler tcp://127\.0\.0\.1:1: cannot connect"):
+        predict_dataset(dataset, "const-vel", ks=[10], cache_dir=tmp_path, scheduler="tcp://127.0.0.1:1",
+                        progress=False)
+
+
+class ThreadsSeen(ConstantVelocity):
+    seen: list = []
+
+    def predict_many(self, video, ks):
+        import cv2
+        import torch
+
+        ThreadsSeen.seen.append((torch.get_num_threads(), cv2.getNumThreads()))
+        return super().predict_many(video, ks)
+
+
+def test_a_job_in_this_process_computes_on_the_pool_workers_thread_count(dataset, monkeypatch):
+    # a lone missing entry runs here, the others ran in pool workers (one thread each): the
+    # same arithmetic, or a recomputed LightGlue entry differs from the original
+    torch = pytest.importorskip("torch")
+    cv2 = pytest.importorskip("cv2")
+    monkeypatch.setitem(predictors.registry.REGISTRY, "const-vel", ThreadsSeen)
+    ThreadsSeen.seen = []
+    before = torch.get_num_threads(), cv2.getNumThreads()
+    torch.set_num_threads(2)
+    cv2.setNumThreads(2)
+    try:
+        predict_dataset(dataset["P02"].videos[:1], "const-vel", ks=[10], cache_dir=None, workers=1, progress=False)
+        assert ThreadsSeen.seen == [(run_module.JOB_THREADS, run_module.JOB_THREADS)]
+        assert (torch.get_num_threads(), cv2.getNumThreads()) == (2, 2)      # restored afterwards
+    finally:
+        torch.set_num_threads(before[0])
+        cv2.setNumThreads(before[1])

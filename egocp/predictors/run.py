@@ -14,13 +14,26 @@ recomputed and overwritten like a missing one; an entry that is a symbolic link 
 entry, say) is replaced by a regular file, never written through. Opening a video's cache folder removes the
 orphan temporary files of writers killed more than an hour ago
 (:func:`~egocp.predictors.cache.clean_video_folder`).
+
+Determinism: every job runs its predictor on :data:`JOB_THREADS` torch and OpenCV thread(s),
+wherever it runs (a pool worker, a Dask worker or this process), so a recomputed entry is
+bitwise the entry first written. A float reduction split over another number of threads
+sums in another order; LightGlue's keypoint scores and matches then differ in their last
+bits, RANSAC draws other samples and the poses move: on a 99-frame synthetic P07 video
+(k = 10, 86 anchors) one torch thread against two changed 84 of 86 predicted centres, by up
+to 228 scene units, where the pool's workers (one thread) and a lone missing job run in this
+process (the machine's thread count) used to differ. With the same thread count the
+predictions are equal to the bit (OpenCV's own thread count changed nothing there).
+Results on CUDA are not covered: its kernels may be nondeterministic whatever the threads.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import os
+import sys
 import threading
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -33,8 +46,47 @@ from egocp.predictors.base import Prediction, check_horizon
 from egocp.predictors.cache import (CacheEntryError, CacheEntryWarning, cache_path, clean_video_folder, load_prediction,
                     save_prediction, video_fingerprint)
 from egocp.predictors.registry import get_predictor
+from egocp.predictors.scheduler import SchedulerError, check_scheduler, check_workers
 
-__all__ = ["predict_dataset", "run_video_job"]
+__all__ = ["predict_dataset", "run_video_job", "JOB_THREADS", "job_threads"]
+
+#: Seconds ``predict_dataset`` waits for a Dask scheduler to accept its connection.
+CONNECT_TIMEOUT_S = 30.0
+
+#: torch and OpenCV threads of every prediction job (see the module docstring): one, which is
+#: also the fastest with one job per core.
+JOB_THREADS = 1
+
+
+@contextlib.contextmanager
+def job_threads(restore: bool = True):
+    """Run the block on :data:`JOB_THREADS` torch and OpenCV threads.
+
+    Only libraries already imported are touched (a const-vel job imports neither torch nor
+    OpenCV; the core-only install has neither).
+
+    Parameters
+    ----------
+    restore : bool
+        Set the previous thread counts back afterwards (this process). A worker that runs
+        several jobs at once in threads (Dask) passes ``False``: one job restoring the count
+        while another runs would change that one's arithmetic.
+    """
+    saved = []
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        saved.append((torch.set_num_threads, torch.get_num_threads()))
+        torch.set_num_threads(JOB_THREADS)
+    cv2 = sys.modules.get("cv2")
+    if cv2 is not None:
+        saved.append((cv2.setNumThreads, cv2.getNumThreads()))
+        cv2.setNumThreads(JOB_THREADS)
+    try:
+        yield
+    finally:
+        if restore:
+            for setter, n in saved:
+                setter(n)
 
 
 def _make(name: str, config: dict):
@@ -75,7 +127,8 @@ def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, in
         which shows one bar over videos; ``progress`` is not part of a cache key).
     reuse_predictor : bool
         Keep the built predictor in this process for the next job with the same
-        configuration (pool and Dask workers: a network's weights load once per worker).
+        configuration (pool and Dask workers: a network's weights load once per worker);
+        the job's thread count (:func:`job_threads`) is then left set.
 
     Returns
     -------
@@ -84,7 +137,8 @@ def run_video_job(video: Video, name: str, config: dict, ks: list, cache_dir, in
     predictor = _built(name, config) if reuse_predictor else _make(name, config)
     if hasattr(predictor, "progress"):
         predictor.progress = bool(inner_progress)
-    out = predictor.predict_many(video, ks)
+    with job_threads(restore=not reuse_predictor):   # the same arithmetic wherever the job runs
+        out = predictor.predict_many(video, ks)
     if cache_dir is not None:
         fp = video_fingerprint(video)
         for k, pred in out.items():
@@ -118,16 +172,25 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
     cache_dir : str or Path or None
         Cache root (``None`` disables caching).
     workers : int, optional
-        Local processes (default: CPU count, at most the number of jobs); 1 runs in this
-        process.
+        Local processes, >= 1 (default: CPU count, at most the number of jobs); 1 runs in
+        this process. 0, negative counts and non-integers are refused.
     scheduler : str, optional
-        Dask scheduler address; jobs then run on that cluster.
+        Dask scheduler address (``tcp://HOST:PORT``; see
+        :func:`egocp.predictors.scheduler.check_scheduler`); jobs then run on that cluster.
     progress : bool
         Show a progress bar over videos.
 
     Returns
     -------
     dict of (video id, k) to Prediction
+
+    Raises
+    ------
+    ValueError
+        A bad ``ks``, ``workers`` or ``scheduler`` (before any work), naming it.
+    SchedulerError
+        The scheduler cannot be reached or fails during the run (its address and the cause
+        in the message); entries written before the failure are kept.
 
     Warns
     -----
@@ -136,6 +199,8 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
         prediction is recomputed and the entry overwritten.
     """
     ks = [check_horizon(k, "ks") for k in ks]
+    workers = check_workers(workers)
+    scheduler = check_scheduler(scheduler)
     full_config = _make(name, config or {}).config()
     results: dict = {}
     jobs = []
@@ -169,11 +234,20 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
         from distributed import Client
         from distributed import as_completed as dask_completed
 
-        with Client(scheduler) as client:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise SchedulerError(f"scheduler {scheduler}: cannot connect ({exc})") from exc
+        with client:
             futures = {client.submit(run_video_job, v, name, full_config, ks_, cache, False, True, pure=False): v
                        for v, ks_ in jobs}
             for fut in dask_completed(futures):
-                _collect(results, futures[fut], fut.result())
+                try:
+                    out = fut.result()
+                except (OSError, TimeoutError) as exc:   # the scheduler or a worker went away
+                    raise SchedulerError(f"scheduler {scheduler}: the job of video {futures[fut].id} failed "
+                                         f"({type(exc).__name__}: {exc})") from exc
+                _collect(results, futures[fut], out)
                 bar.update(1)
     else:
         n = workers if workers is not None else min(os.cpu_count() or 1, len(jobs))
@@ -196,13 +270,14 @@ def predict_dataset(participants, name: str, ks=(10, 20, 30), config: dict | Non
 
 
 def _one_thread_per_worker() -> None:
-    """Each pool worker uses one torch/OpenCV thread: with one worker per core, more
-    threads only contend (LightGlue ran up to 4x slower with 2 threads per worker)."""
+    """Each pool worker uses :data:`JOB_THREADS` torch/OpenCV thread(s) from its start: with
+    one worker per core, more threads only contend (LightGlue ran up to 4x slower with 2
+    threads per worker), and every job computes as it would anywhere else."""
     import cv2
     import torch
 
-    torch.set_num_threads(1)
-    cv2.setNumThreads(1)
+    torch.set_num_threads(JOB_THREADS)
+    cv2.setNumThreads(JOB_THREADS)
 
 
 def _collect(results: dict, video: Video, out: dict) -> None:
