@@ -18,7 +18,7 @@ from egocp.study.run.profiles import Profile
 from egocp.study.run.site import PAPER_PARTICIPANTS
 
 __all__ = ["Layout", "PROJECT_FILES", "check_project", "STUDY_PARTICIPANTS", "ensure_lightglue", "resolve_backbone", "prepare_data",
-           "run_predictions", "write_anchor_table", "world_report"]
+           "predictor_unavailable", "run_predictions", "write_anchor_table", "world_report"]
 
 #: What a project folder holds for ``egocp reproduce`` (the repository's layout): the notebooks
 #: are required; the rest is used where present.
@@ -131,12 +131,23 @@ def ensure_lightglue(install: bool = True) -> dict:
 
 
 def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
-    """Which Stage-1 backbone the adaptive section will use (:func:`egocp.study.run.adaptive.make_backbone`)."""
+    """Which Stage-1 backbone the adaptive section will use (:func:`egocp.study.run.adaptive.make_backbone`).
+
+    ``auto`` falls back from DINOv2 to DISK to image statistics where weights are absent,
+    except with a ``dinov2`` folder: its weights then load or this is a ``ValueError``
+    naming ``--dinov2``.
+    """
     from egocp.difficulty import MissingWeightsError
     from egocp.study.run.adaptive import make_backbone
 
     if choice == "image-stats":
         return {"backbone": "image-stats", "note": "chosen"}
+    if dinov2 and choice == "auto":   # a folder given is meant: its weights or an error, never DISK
+        try:
+            backbone, note = make_backbone("dinov2-vits14", dinov2)
+        except MissingWeightsError as exc:
+            raise ValueError(f"--dinov2 {dinov2}: {exc}") from None
+        return {"backbone": backbone.name, "note": f"weights from {dinov2}"}
     try:
         backbone, note = make_backbone(choice, dinov2)
     except MissingWeightsError as exc:
@@ -166,6 +177,21 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
     return root, load_epic_fields(root)
 
 
+def predictor_unavailable(name: str, config: dict) -> str | None:
+    """Why predictor ``name`` cannot be built on this machine (its weights or an optional
+    package absent: ``FileNotFoundError``, :class:`~egocp.difficulty.MissingWeightsError` or
+    ``ImportError`` when it is constructed), or ``None`` where it can. Any other error of
+    the construction is not absence and propagates."""
+    from egocp.difficulty import MissingWeightsError
+    from egocp.predictors import get_predictor
+
+    try:
+        get_predictor(name, **config)
+    except (FileNotFoundError, MissingWeightsError, ImportError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
 def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, scheduler,
                     anchors: bool = False, meta: dict | None = None, keep: dict | None = None) -> dict:
     """Every predictor of the profile into the cache; returns what ran per predictor.
@@ -173,6 +199,10 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     With ``anchors``, the per-anchor table of every predictor that ran
     (:func:`egocp.study.anchors.anchor_table`, activity labels from the synthetic ``meta``) is
     written to ``results/anchors.parquet`` (:func:`write_anchor_table`).
+
+    A predictor whose weights or packages are absent (:func:`predictor_unavailable`) is
+    skipped with ``error`` (the reason); one that fails while it runs (the scheduler, a
+    worker, the predictor itself) gets ``error`` and ``failed: True``, and the next one runs.
 
     Per predictor: ``config, backend, predictions`` (anchors over all horizons), ``fallback``
     (a fraction), ``fallback_by_cause`` (records ``{participant, k, anchors, fallback,
@@ -190,12 +220,18 @@ def run_predictions(dataset: dict, profile: Profile, layout: Layout, workers, sc
     out, tables, ran = {}, [], {}
     for name, config in profile.predictor_configs.items():
         t0 = time.perf_counter()
+        why = predictor_unavailable(name, config)
+        if why is not None:  # weights or packages absent: the notebooks skip it too
+            out[name] = {"error": why, "seconds": time.perf_counter() - t0}
+            _log(f"predictor {name} skipped: {why}")
+            continue
         try:
             preds = predict_dataset(dataset, name, profile.horizons, config, cache_dir=layout.cache,
                                     workers=workers, scheduler=scheduler, progress=True)
-        except Exception as exc:  # weights or packages missing: the notebooks skip it too
-            out[name] = {"error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0}
-            _log(f"predictor {name} skipped: {out[name]['error']}")
+        except Exception as exc:  # the scheduler, a worker or the predictor failed: the run fails
+            out[name] = {"error": f"{type(exc).__name__}: {exc}", "failed": True,
+                         "seconds": time.perf_counter() - t0}
+            _log(f"predictor {name} FAILED: {out[name]['error']}")
             continue
         n = sum(len(p) for p in preds.values())
         table = fallback_table(preds, name=name).drop(columns="predictor")

@@ -42,6 +42,7 @@ from egocp.study.run.pipeline import (Layout, check_project, ensure_lightglue, p
                        world_report)
 from egocp.study.run.profiles import Profile, get_profile
 from egocp.study.run.adaptive import AdaptiveSettings
+from egocp.study.run.options import check_options
 from egocp.study.run.runner import NotebookRun, declared, execute, library_fingerprint
 from egocp.study.run.site import render_site, site_config_for_runs
 
@@ -147,7 +148,15 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
                     workers: int | None = None, seed: int = 0, alpha: float = 0.1, backbone: str = "auto",
                     dinov2=None, install_weights: bool = True, notebooks: bool = True, site: bool = True,
                     real_data=None, resplits: int = 1000, project=".") -> int:
-    """Run the study; returns the exit status (0: everything ran, 1: a notebook failed).
+    """Run the study; returns the exit status (0: everything ran, 1: a predictor or a
+    notebook failed).
+
+    Every option is checked first (:func:`egocp.study.run.options.check_options`: a bad one
+    is a ``ValueError`` naming it, before anything is generated or written). A predictor
+    whose weights or packages are absent is skipped and reported; one that fails while it
+    runs (the scheduler unreachable or lost, an error inside the predictor) stops the run
+    after the predictions stage with status 1, the record (``results/run.json``,
+    ``failed``) and the summary naming it.
 
     Parameters
     ----------
@@ -163,17 +172,28 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
         Folder to write ``results/``, ``paper/tables``, ``paper/figures`` and
         ``data/synthetic`` into (default: ``project``).
     scheduler : str, optional
-        Dask scheduler address for the predictions.
+        Dask scheduler address for the predictions (``tcp://HOST:PORT``; a scheduler must
+        answer there when the run starts).
     workers : int, optional
-        Local prediction processes (default one per core).
+        Local prediction processes, >= 1 (default one per core).
+    alpha : float
+        Miscoverage level, in (0, 1).
+    resplits : int
+        Resplits of the real-estimator check, >= 1.
     backbone, dinov2
-        Stage-1 backbone choice and a local DINOv2 folder.
+        Stage-1 backbone choice and a local DINOv2 folder (it must exist and hold
+        ``config.json``; weights there that do not load are an error, not a fall back).
     real_data : str or Path, optional
         Folder with the TUM fr1/xyz trajectories for the real-estimator resplits (default:
         ``shared/data/real`` beside the project folder, the workplace's layout; skipped
         where absent).
     """
     t_start = time.time()
+    opts = check_options(data=data, profile=profile, scheduler=scheduler, workers=workers, alpha=alpha,
+                         resplits=resplits, seed=seed, backbone=backbone, dinov2=dinov2, real_data=real_data,
+                         output=output)
+    scheduler, workers, alpha, resplits, seed = opts.scheduler, opts.workers, opts.alpha, opts.resplits, opts.seed
+    backbone, dinov2, real_data = opts.backbone, opts.dinov2, opts.real_data
     prof = get_profile(profile)
     project = check_project(project) if notebooks else Path(project).expanduser().resolve()
     if real_data is None:
@@ -186,15 +206,12 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
                 "alpha": alpha, "seed": seed, "horizons": list(prof.horizons), "scheduler": scheduler,
                 "versions": versions(), "stages": stages}
 
-    if data != "synthetic" and not Path(data).expanduser().is_dir():
-        raise ValueError(f"--data {data}: no such folder (give an EPIC-Fields root or 'synthetic')")
     _copy_project_files(layout)
     _log(f"egocp reproduce --profile {prof.name}: {prof.budget}")
     t0 = time.perf_counter()
     if "lightglue" in prof.predictor_configs:
         manifest["lightglue_weights"] = ensure_lightglue(install_weights)
-    dinov2 = str(Path(dinov2).expanduser().resolve()) if dinov2 else None   # the notebooks run in notebooks/
-    manifest["backbone"] = resolve_backbone(backbone, dinov2)
+    manifest["backbone"] = resolve_backbone(backbone, dinov2)   # dinov2: absolute (the notebooks run in notebooks/)
     stages["models"] = time.perf_counter() - t0
     _log(f"[1/6] models: LightGlue weights {'present' if manifest.get('lightglue_weights', {}).get('available') else 'absent'}, "
          f"Stage-1 backbone {manifest['backbone']['backbone']} ({manifest['backbone']['note']})")
@@ -221,6 +238,9 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
                                              keep=ran)
     manifest["anchors"] = str(layout.anchors)
     stages["predictions"] = time.perf_counter() - t0
+    broken = {n: p["error"] for n, p in manifest["predictors"].items() if p.get("failed")}
+    if broken:   # never "done" after a predictor failed: stop here, say what failed, exit 1
+        return _stop(layout, manifest, t_start, [f"predictor {n}: {why}" for n, why in broken.items()])
     if data == "synthetic":
         manifest["world"] = world_report(root, dataset, manifest["predictors"])
     _real_resplits(manifest, layout, real_data, alpha, resplits, seed)
@@ -288,6 +308,22 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
     _summary(layout, manifest, failed)
     return 1 if failed else 0
+
+
+def _stop(layout: Layout, manifest: dict, t_start: float, failures: list) -> int:
+    """End a run whose predictions stage failed: the record says what failed (``failed``),
+    the summary names it, and the exit status is 1 (the cached predictions stay for a rerun)."""
+    manifest["failed"] = failures
+    manifest["wall_seconds"] = time.time() - t_start
+    manifest["finished"] = time.strftime("%Y-%m-%d %H:%M:%S")
+    manifest["runs"] = _run_history(layout, manifest)
+    atomic_write_text(layout.manifest, json.dumps(manifest, indent=1, default=str))
+    lines = ["", f"egocp reproduce --profile {manifest['profile']}: FAILED in {manifest['wall_seconds']:.0f} s "
+                 "(stopped after the predictions; nothing later ran)"]
+    lines += [f"  FAILED {f}" for f in failures]
+    lines.append(f"  record: {layout.manifest}")
+    print("\n".join(lines))
+    return 1
 
 
 def _adaptive_stage(layout: Layout, settings, dataset: dict, ran: dict, root: Path, meta, predictors: dict) -> dict:
