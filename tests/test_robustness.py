@@ -484,3 +484,31 @@ def test_a_tiny_sigma_is_named_not_blamed_on_the_score():
     with pytest.raises(ValueError, match=r"^sigma: too small at index 2"):
         aci.run([1.0, 1.0, 1e10], sigma=[1.0, 1.0, 1e-320])
     assert aci.alpha_t == 0.1
+
+
+# -- 7. non-real input to the conformal API ---------------------------------------------------
+
+
+NON_REAL = {"booleans": ([True, False, True] * 10, r"got a boolean \(True\) at index 0"),
+            "boolean array": (np.ones(30, dtype=bool), r"got booleans \(dtype bool\)"),
+            "strings of digits": ([str(i) for i in range(30)], r"got a string \('0'\) at index 0"),
+            "string array": (np.arange(30).astype(str), r"got strings \(dtype <U"),
+            "complex": (np.arange(30) + 1j, r"got complex numbers \(dtype complex128\)"),
+            "one complex in a list": ([1.0] * 29 + [2 + 3j], r"got a complex number \(\(2\+3j\)\) at index 29"),
+            "a boolean among floats": ([1.0] * 29 + [True], r"got a boolean \(True\) at index 29")}
+
+
+@pytest.mark.parametrize("probe", list(NON_REAL))
+def test_split_cp_refuses_non_real_scores_and_sigma_by_name(probe):
+    bad, message = NON_REAL[probe]
+    cp = SplitCP(0.1)
+    with pytest.raises(ValueError, match=r"^scores: must be real numbers, " + message):
+        cp.calibrate(bad)
+    assert not hasattr(cp, "mode_")
+    with pytest.raises(ValueError, match=r"^sigma: must be real numbers, " + message):
+        cp.calibrate(np.arange(1.0, 31.0), sigma=bad)
+    ok = SplitCP(0.1).calibrate(np.arange(1.0, 31.0))
+    with pytest.raises(ValueError, match=r"^scores: must be real numbers"):
+        ok.covers(bad)
+    # real numbers of any numeric type are the same scores
+    assert SplitCP(0.1).calibrate(list(range(1, 31))).q_hat_ == ok.q_hat_

@@ -67,19 +67,80 @@ def as_finite_array(x, name: str, tail: tuple[int, ...] | None = None,
     return arr
 
 
+def _not_real(value) -> str | None:
+    """What kind of non-real value ``value`` is (booleans, strings, complex numbers), else None."""
+    if isinstance(value, (bool, np.bool_)):
+        return "a boolean"
+    if isinstance(value, (str, bytes, np.str_, np.bytes_)):
+        return "a string"
+    if isinstance(value, (complex, np.complexfloating)):
+        return "a complex number"
+    return None
+
+
+def as_real_array(x, name: str) -> np.ndarray:
+    """``x`` as a float64 array, refusing what only looks numeric.
+
+    ``numpy.asarray(x, dtype=float)`` turns ``True`` into 1.0 and ``"3"`` into 3.0, and drops
+    the imaginary part of a complex number with a warning at most: a boolean mask or a
+    column read as text then calibrates silently. Refused here, naming ``name``, the kind
+    and the first index: boolean, string, complex and other non-numeric arrays, and lists
+    holding such items (``[1.0, True]``).
+
+    Parameters
+    ----------
+    x : array_like
+        The input (any shape).
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, the shape of ``x`` (not yet checked for finiteness).
+
+    Examples
+    --------
+    >>> as_real_array([0.5, True], "scores")
+    Traceback (most recent call last):
+    ...
+    ValueError: scores: must be real numbers, got a boolean (True) at index 1
+    """
+    kind = {"b": "booleans", "U": "strings", "S": "strings", "c": "complex numbers"}
+    if isinstance(x, np.ndarray) or hasattr(x, "dtype"):
+        arr = np.asarray(x)
+        if arr.dtype.kind in kind:
+            raise ValueError(f"{name}: must be real numbers, got {kind[arr.dtype.kind]} (dtype {arr.dtype})")
+        if arr.dtype.kind != "O":
+            return arr.astype(np.float64, copy=False)
+    what = _not_real(x)
+    if what is not None:
+        raise ValueError(f"{name}: must be real numbers, got {what} ({x!r})")
+    if isinstance(x, (list, tuple)) or (isinstance(x, np.ndarray) and x.dtype.kind == "O"):
+        for i, v in enumerate(np.asarray(x, dtype=object).ravel()):
+            what = _not_real(v)
+            if what is not None:
+                raise ValueError(f"{name}: must be real numbers, got {what} ({v!r}) at index {i}")
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: must be real numbers ({exc})") from None
+
+
 def as_scores(x, name: str = "scores", allow_empty: bool = False) -> np.ndarray:
     """Validate a 1-D array of finite scores.
 
     Parameters
     ----------
     x : array_like, shape (N,)
-        Non-conformity scores.
+        Non-conformity scores: real numbers (booleans, strings and complex numbers are
+        refused by name, see :func:`as_real_array`).
     name : str
         Argument name used in error messages.
     allow_empty : bool
         Whether ``N = 0`` is acceptable.
     """
-    arr = np.asarray(x, dtype=np.float64)
+    arr = as_real_array(x, name)
     if arr.ndim == 0:
         arr = arr[None]
     if arr.ndim != 1:
@@ -94,8 +155,9 @@ def as_scores(x, name: str = "scores", allow_empty: bool = False) -> np.ndarray:
 
 
 def as_sigma(x, n: int, name: str = "sigma") -> np.ndarray:
-    """Validate per-frame difficulty scales: finite and strictly positive, length ``n``."""
-    arr = np.asarray(x, dtype=np.float64)
+    """Validate per-frame difficulty scales: real (:func:`as_real_array`), finite and
+    strictly positive, length ``n``."""
+    arr = as_real_array(x, name)
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
