@@ -198,6 +198,36 @@ def test_bad_input_names_the_argument(call, message):
         call(est, gt)
 
 
+def _scaled(p: Poses, factor: float) -> Poses:
+    return Poses(p.R, p.c * factor)
+
+
+@pytest.mark.parametrize("method", ["se3", "sim3"])
+@pytest.mark.parametrize("which, factor, message", [
+    ("est", 1e-300, r"^est: the 10 camera centres used for the fit spread over [0-9.e+-]+ units, too small"),
+    ("gt", 1e-300, r"^gt: the 10 camera centres used for the fit spread over [0-9.e+-]+ units, too small"),
+    ("both", 1e-300, r"^est: .* too small for an se3/sim3 fit in float64"),
+    ("est", 1e299, r"^est: .* too large for an se3/sim3 fit in float64"),
+    ("both", 1e-200, r"^est: .* too small"),
+])
+def test_centres_whose_squares_leave_float64_are_refused_in_one_line(method, which, factor, message):
+    # centres near 1e-300 made the sim3 scale a ZeroDivisionError (their variance underflows to 0)
+    est, gt, _ = _estimate_and_truth(24, n=10)
+    est = _scaled(est, factor) if which in ("est", "both") else est
+    gt = _scaled(gt, factor) if which in ("gt", "both") else gt
+    with pytest.raises(ValueError, match=message) as err:
+        align(est, gt, method)
+    assert "\n" not in str(err.value) and "rescale" in str(err.value)
+    assert alignment_hint(est, gt) is None          # no hint possible, and no traceback either
+
+
+def test_centres_at_the_edge_of_the_allowed_spread_still_align_exactly():
+    est, gt, _ = _estimate_and_truth(25, n=10)
+    for factor in (1e-140, 1e140):
+        a = align(_scaled(est, factor), _scaled(gt, factor), "sim3")
+        np.testing.assert_allclose(a.apply(_scaled(est, factor)).c / factor, gt.c, atol=1e-9)
+
+
 def test_n_is_ignored_by_none_and_origin_but_still_checked():
     est, gt, _ = _estimate_and_truth(21, n=10)
     assert align(est, gt, "origin", n=1).n_pairs == 1

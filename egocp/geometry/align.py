@@ -34,6 +34,11 @@ Numerical notes
   far from the origin (UTM coordinates, ECEF) keep their digits.
 * Degeneracy is judged on the singular values of each centred cloud: the second largest
   must exceed ``1e-9`` times the largest (a relative test, independent of units).
+* The fit squares distances (covariance, variance): a cloud whose spread (largest singular
+  value of the centred centres) lies outside ``[1e-150, 1e150]`` would underflow to zero
+  (a ``ZeroDivisionError`` in the scale) or overflow to infinity, and is refused in one
+  line naming ``est`` or ``gt`` and the spread; rescale such a trajectory (to metres, say).
+  Centres that are not finite are refused by :class:`~egocp.geometry.Poses` already.
 """
 
 from __future__ import annotations
@@ -54,6 +59,10 @@ ALIGN_METHODS = ("none", "origin", "se3", "sim3")
 #: Relative size of the second singular value of a centred cloud below which its points
 #: count as collinear (the rotation about their line is then undetermined).
 _DEGENERATE_RTOL = 1e-9
+
+#: Spread (largest singular value of a centred cloud) allowed for an se3/sim3 fit: squares of
+#: values outside it underflow or overflow float64.
+_SPREAD_RANGE = (1e-150, 1e150)
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,9 +159,21 @@ def _check_n(n, n_total: int) -> int:
 
 
 def _check_spread(c: np.ndarray, name: str) -> None:
-    """Refuse centres that do not span a plane (collinear or identical)."""
+    """Refuse centres that do not span a plane (collinear or identical), or whose spread
+    squared would underflow or overflow float64 (module notes)."""
     centred = c - c.mean(axis=0)
+    if not np.isfinite(centred).all():
+        raise ValueError(f"{name}: the {len(c)} camera centres used for the fit are too far apart for float64 "
+                         "(their differences overflow); rescale the trajectory before aligning")
     sv = np.linalg.svd(centred, compute_uv=False)
+    low, high = _SPREAD_RANGE
+    if sv[0] != 0.0 and not low <= sv[0] <= high:
+        size = "small" if sv[0] < low else "large"
+        raise ValueError(
+            f"{name}: the {len(c)} camera centres used for the fit spread over {sv[0]:.3g} units, too {size} "
+            f"for an se3/sim3 fit in float64 (it squares distances; the spread must lie in [{low:g}, {high:g}]); "
+            "rescale the trajectory (to metres, say) before aligning"
+        )
     if sv[0] == 0.0 or sv[1] <= _DEGENERATE_RTOL * sv[0]:
         what = "all identical" if sv[0] == 0.0 else "collinear"
         raise ValueError(
@@ -174,6 +195,8 @@ def _umeyama(x: np.ndarray, y: np.ndarray, with_scale: bool) -> tuple[np.ndarray
     R = (U * S) @ Vt
     if with_scale:
         var_x = float(np.einsum("ij,ij->", xc, xc)) / n
+        if not (math.isfinite(var_x) and var_x > 0):   # refused by _check_spread before; never a ZeroDivisionError
+            raise ValueError(f"est: the variance of the camera centres is {var_x!r}; the sim3 scale is undetermined")
         s = float(np.dot(D, S)) / var_x
     else:
         s = 1.0
@@ -209,7 +232,8 @@ def align(est: Poses, gt: Poses, method: str = "se3", n: int | None = None) -> A
         Naming the argument: an unknown ``method``; ``est``/``gt`` not :class:`Poses` or of
         different lengths; ``n`` not a positive integer or more than ``N``; fewer than 3
         pairs for ``se3``/``sim3`` (1 for ``origin``); centres that are collinear or all
-        identical for ``se3``/``sim3``.
+        identical for ``se3``/``sim3``, or spread over less than 1e-150 or more than 1e150
+        units (their squares leave float64).
 
     Examples
     --------
