@@ -1,4 +1,13 @@
-"""Atomic file writes: nothing is ever left half-written.
+"""Safe file I/O: atomic writes (nothing is ever left half-written) and reads that refuse
+anything but a regular file (a FIFO with no writer would block forever).
+
+Reading: :func:`open_regular` opens without blocking (``O_NONBLOCK``) and checks, on the
+open descriptor (no race with a swapped file), that the path is a regular file; a FIFO, a
+socket, a character or block device (``/dev/null``, ``/dev/stdin``, a terminal) or a folder
+is refused with :class:`NotRegularFileError` (an ``OSError`` naming the path and what it is).
+Every trajectory and EPIC-Fields reader opens its files through it.
+
+Writing:
 
 Every writer in egocp goes through :func:`atomic_write`: the content is written to a
 temporary file in the destination folder (``.<name>.<8 random characters><suffix>``, from
@@ -22,6 +31,7 @@ itself survives a crash. The temporary file is removed if anything fails.
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 import stat
@@ -30,7 +40,8 @@ import time
 import warnings
 from pathlib import Path
 
-__all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "STALE_TEMP_AGE_S", "NEW_FILE_MODE"]
+__all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "STALE_TEMP_AGE_S", "NEW_FILE_MODE",
+           "open_regular", "NotRegularFileError", "file_kind"]
 
 #: Permission bits of a file that :func:`atomic_write` creates, before the umask.
 NEW_FILE_MODE = 0o666
@@ -42,6 +53,70 @@ _TEMP_NAME_MAX = 200
 #: Age (seconds since the last modification) from which :func:`clean_stale_temps` treats a
 #: temporary file as an orphan: far longer than any single write of egocp takes.
 STALE_TEMP_AGE_S = 3600.0
+
+
+class NotRegularFileError(OSError):
+    """A path to read is not a regular file (a FIFO, socket, device or folder); ``filename``
+    is the path, ``strerror`` says what it is."""
+
+    def __str__(self) -> str:
+        return f"{self.filename}: {self.strerror}"
+
+
+def file_kind(mode: int) -> str:
+    """What an ``st_mode`` is, in words (``"a FIFO"``, ``"a character device"``, ...)."""
+    for test, name in ((stat.S_ISREG, "a regular file"), (stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISLNK, "a symbolic link")):
+        if test(mode):
+            return name
+    return "not a regular file"  # pragma: no cover - every POSIX type is named above
+
+
+def open_regular(path, mode: str = "rb", **kwargs):
+    """Open a regular file for reading, refusing FIFOs, sockets, devices and folders.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (a symbolic link to a regular file is fine).
+    mode : {"rb", "r"}
+        Binary or text reading.
+    **kwargs
+        Passed to :func:`open` on the descriptor (``encoding``, ``buffering``, ...).
+
+    Returns
+    -------
+    file object
+
+    Raises
+    ------
+    FileNotFoundError, PermissionError
+        As :func:`open` raises them.
+    NotRegularFileError
+        Where ``path`` is not a regular file; nothing was read (the non-blocking open of a
+        FIFO returns at once, and the descriptor is closed).
+    """
+    if mode not in ("rb", "r"):
+        raise ValueError(f"mode: open_regular reads only ('rb' or 'r'), got {mode!r}")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(path, flags)
+    except IsADirectoryError:      # Windows; POSIX opens a folder and fstat tells below
+        raise NotRegularFileError(errno.EISDIR, "is a folder, not a file", str(path)) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = file_kind(st.st_mode)
+            code = errno.EISDIR if stat.S_ISDIR(st.st_mode) else errno.EINVAL
+            raise NotRegularFileError(code, f"is {kind}, not a regular file (egocp reads files only: a pipe or "
+                                            "device could block or never end)", str(path))
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return open(fd, mode, **kwargs)
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 def _fsync_file(path: str) -> None:

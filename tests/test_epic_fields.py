@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 import egocp.data.epic_fields as epic_fields
 from egocp.data.epic_fields import frame_number, read_epic_video, write_epic_fields
 from egocp.data.loader import _frame_source, load_epic_fields
+from egocp.data.formats import read_epic, read_trajectory
 from egocp.data.model import Camera, JpegFrames, Participant, Video, frame_name
 from egocp.geometry import Poses
 
@@ -419,3 +420,34 @@ def test_frames_root_is_separate_from_the_poses_root(tmp_path):
     assert video.images == JpegFrames(tmp_path / "jpg")
     with pytest.raises(FileNotFoundError, match="jpg"):
         video.image(int(video.frames[0]))
+
+
+# --- probes: a list at the top level, no images, a centre of 1e300 -----------------------------
+
+
+@pytest.mark.parametrize("doc", [[{"images": {}}], [[1, 0, 0, 0, 0, 0, 0, "frame_0000000001.jpg"]], []],
+                         ids=["list of objects", "list of entries", "empty list"])
+def test_probe_a_json_list_at_the_top_level_is_called_one(tmp_path, doc):
+    path = tmp_path / "P01_01.json"
+    _write_json(path, json.dumps(doc, indent=1))
+    for read in (read_epic_video, read_trajectory):
+        with pytest.raises(ValueError, match=r"top level is a JSON list|a JSON list at the top level") as err:
+            read(path)
+        assert str(path) in str(err.value) and "Aria" not in str(err.value) and "EuRoC" not in str(err.value)
+
+
+@pytest.mark.parametrize("doc", [{"images": {}, "points": []}, {"images": []}, {"camera": None, "images": {}}],
+                         ids=["empty dict", "empty list", "camera but no images"])
+def test_probe_a_file_with_no_images_says_so(tmp_path, doc):
+    path = tmp_path / "P01_01.json"
+    _write_json(path, doc)
+    for read in (read_epic, read_trajectory):
+        with pytest.raises(ValueError, match=rf"^{path}: no images: its 'images' holds no registered frame"):
+            read(path)
+
+
+def test_probe_an_epic_centre_of_1e300_names_the_file_and_frame(tmp_path):
+    path = tmp_path / "P01_01.json"
+    _write_json(path, {"images": dict([_entry(1), _entry(2, t=(0.0, 1e300, 0.0))])})
+    with pytest.raises(ValueError, match=rf"^{path}: frame frame_0000000002.jpg: camera centre coordinate y"):
+        read_trajectory(path)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import re
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,7 +29,9 @@ from egocp.data import (
 from egocp.data.formats import parse_columns, read_epic
 from egocp.geometry import Poses
 
+from egocp._io import NotRegularFileError
 from helpers import TUM_FR2_GT, need
+from no_hang import no_hang
 
 #: The 28 columns of an Aria MPS closed_loop_trajectory.csv, in the order MPS writes them.
 ARIA_COLUMNS = (
@@ -463,3 +468,63 @@ def test_row_of_wrong_width_and_non_finite_value_name_the_line(tmp_path, name):
     path.write_text(header + row + "\n" + row + "\n" + ",".join(parts) + "\n")
     with pytest.raises(ValueError, match=rf"{path}:4: non-finite value 'nan' in column"):
         reader(path)
+
+
+# --- probes: paths that are not files, centres whose squares overflow ---------------------------
+
+_NOT_FILES = {"fifo with no writer": ("fifo", r"is a FIFO, not a regular file"),
+              "/dev/null": ("/dev/null", r"is a character device, not a regular file"),
+              "a folder": ("folder", r"is a folder, not a regular file")}
+
+
+@pytest.mark.parametrize("name", READER_IDS + ["epic"])
+@pytest.mark.parametrize("probe", list(_NOT_FILES))
+def test_probe_a_fifo_device_or_folder_is_refused_without_blocking(tmp_path, name, probe):
+    where, message = _NOT_FILES[probe]
+    if where == "fifo":
+        path = tmp_path / "pipe.txt"
+        os.mkfifo(path)                 # nobody writes: a blocking open would wait forever
+    elif where == "folder":
+        path = tmp_path
+    else:
+        path = Path(where)
+        if not path.exists():
+            pytest.skip(f"{where} is absent on this system")
+    reader = read_epic if name == "epic" else _READERS[name][0]
+    with no_hang(10, f"{name} reader on a {probe}"), pytest.raises(NotRegularFileError, match=message) as err:
+        reader(path)
+    assert str(err.value).startswith(f"{path}: ") and isinstance(err.value, OSError)
+
+
+#: The field of each reader's good row that holds the centre's x coordinate.
+_CENTRE_FIELD = {"tum": 1, "kitti": 3, "euroc": 1, "aria": 2, "csv": 1, "auto": 1}
+
+
+@pytest.mark.parametrize("name", READER_IDS)
+@pytest.mark.parametrize("value", ["1e300", "-3.5e200", "1e151"])
+def test_probe_a_centre_whose_square_overflows_names_the_file_and_line(tmp_path, name, value):
+    reader, header, row = _READERS[name]
+    sep = "," if "," in row else " "
+    cells = row.split(sep)
+    cells[_CENTRE_FIELD[name]] = value
+    path = tmp_path / "huge.txt"
+    path.write_text(header + row + "\n" + sep.join(cells) + "\n")
+    line = header.count("\n") + 2
+    with pytest.raises(ValueError, match=rf"^{path}:{line}: camera centre coordinate x = {re.escape(f'{float(value):.6g}')} "
+                                         r"is beyond \+-1e\+150"):
+        reader(path)
+    cells[_CENTRE_FIELD[name]] = "1e149"           # large but squarable: read
+    path.write_text(header + row + "\n" + sep.join(cells) + "\n")
+    assert reader(path).poses.c[1, 0] == 1e149
+
+
+def test_probe_real_tum_file_with_one_centre_of_1e300_names_its_line(tmp_path):
+    lines = need(TUM_FR2_GT).read_text().splitlines(keepends=True)
+    no = next(i for i, ln in enumerate(lines) if ln.strip() and not ln.startswith("#")) + 10
+    cells = lines[no].split()
+    cells[2] = "1e300"
+    lines[no] = " ".join(cells) + "\n"
+    path = tmp_path / "fr2_desk_1e300.txt"
+    path.write_text("".join(lines))
+    with pytest.raises(ValueError, match=rf"^{path}:{no + 1}: camera centre coordinate y = 1e\+300"):
+        read_tum(path)

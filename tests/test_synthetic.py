@@ -211,3 +211,21 @@ def test_a_folder_of_another_seed_is_refused_and_left_as_it_was(tmp_path):
     assert {p.name: p.read_bytes() for p in root.iterdir()} == before
     make_synthetic(root, participants=["P03"], frames=300, seed=0, render=False, progress=False)   # same seed: adds
     assert set(read_metadata(root)["participants"]) == {"P02", "P03"}
+
+
+@pytest.mark.parametrize("size, shown", [(("0", "0"), "got 0 x 0"), (("-5", "10"), "got -5 x 10"),
+                                         (("16", "128"), "got 16 x 128"), (("228", "5000"), "got 228 x 5000")])
+def test_synth_refuses_a_frame_size_naming_the_size_option(tmp_path, capsys, size, shown):
+    from egocp.cli import main
+
+    root = tmp_path / "syn"
+    assert main(["synth", "--root", str(root), "--size", *size, "--participants", "P02", "--frames", "200",
+                 "--no-render"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [f"egocp synth: error: --size: width and height must each lie in [32, 4096] "
+                                f"pixels, {shown}"]
+    assert not root.exists()            # refused before anything is written
+    with pytest.raises(ValueError, match=r"^image_size: expected \(width, height\)"):
+        make_synthetic(root, participants=["P02"], frames=200, image_size=(228,), render=False)
+    with pytest.raises(ValueError, match=r"^image_size: width and height must be whole numbers"):
+        make_synthetic(root, participants=["P02"], frames=200, image_size=(228.5, 128), render=False)

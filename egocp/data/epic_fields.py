@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from egocp.geometry import Poses
-from egocp._io import atomic_write
+from egocp._io import atomic_write, open_regular
 from egocp.data.json_stream import CHUNK_SIZE, VIDEO_FILE, _parse_images, _Stream, frame_number
 from egocp.data.model import Camera, FrameSource, Video, frame_name
 
@@ -67,7 +67,10 @@ def read_epic_video(path, images: FrameSource | None = None) -> Video:
         Naming the file (``path:line:``) and, where there is one, the frame: malformed or
         truncated JSON, a missing ``images`` key, a frame name that is not
         ``frame_%010d.jpg``, an entry without 7 values, a non-finite value, a quaternion
-        norm outside ``1 +- 1e-3`` (normalised within it), a frame registered twice.
+        norm outside ``1 +- 1e-3`` (normalised within it), a frame registered twice, a top
+        level that is a JSON list rather than an object.
+    egocp._io.NotRegularFileError
+        Where ``path`` is a FIFO, socket, device or folder (refused before anything is read).
 
     Notes
     -----
@@ -76,7 +79,7 @@ def read_epic_video(path, images: FrameSource | None = None) -> Video:
     memory plus a few chunks, whatever the file's size.
     """
     path = Path(path)
-    with open(path, "rb", buffering=0) as fh:
+    with open_regular(path, "rb", buffering=0) as fh:   # a FIFO or device is refused, never read
         s = _Stream(path, fh, CHUNK_SIZE)
         s.fill()
         if s.buf.startswith(b"\xef\xbb\xbf"):
@@ -84,6 +87,10 @@ def read_epic_video(path, images: FrameSource | None = None) -> Video:
         first = s.skip_ws()
         if first is None:
             raise ValueError(f"{path}: empty file (expected an EPIC-Fields JSON object)")
+        if first == ord("["):
+            raise s.error("expected a JSON object {'camera', 'images', 'points'}, got a JSON list at the top level "
+                          "(an EPIC-Fields file is one object; a list of [qw, qx, qy, qz, tx, ty, tz, name] entries "
+                          "goes under its 'images' key)")
         if first != ord("{"):
             raise s.error(f"expected a JSON object {{'camera', 'images', 'points'}}, got {s.snippet()}")
         s.pos += 1

@@ -62,11 +62,14 @@ from pathlib import Path
 
 import numpy as np
 
+from egocp._io import open_regular
 from egocp.geometry import Poses
 from egocp.data.epic_fields import read_epic_video
+from egocp.data.model import frame_name
 from egocp.data.trajectories import (
     _NUMBER,
     Trajectory,
+    _check_centres,
     _no_poses,
     _text_lines,
     _unit_quat_rotations,
@@ -232,6 +235,7 @@ def _trajectory(cols, names, lines, path: Path, power: int | None) -> Trajectory
     vals = {r: _floats(cols[r], names[r], path, lines) for r in _POSE_ROLES}
     q_wxyz = np.column_stack([vals["qw"], vals["qx"], vals["qy"], vals["qz"]])
     c = np.column_stack([vals["x"], vals["y"], vals["z"]])
+    _check_centres(c, path, lines)
     R = _unit_quat_rotations(q_wxyz, path, lines)
     if "t" in cols:
         ts = _seconds(cols["t"], power or 0, names["t"], path, lines)
@@ -446,8 +450,18 @@ def read_epic(path) -> Trajectory:
     Trajectory
         Timestamps: the registered frame numbers (float, gaps kept); camera-to-world poses
         in the reconstruction's COLMAP units.
+
+    Raises
+    ------
+    ValueError
+        The reader's errors (:func:`~egocp.data.read_epic_video`); a file whose ``images``
+        is empty ("no images"); a camera centre beyond ``MAX_COORDINATE`` (naming the frame).
     """
     video = read_epic_video(path)
+    if len(video.frames) == 0:
+        raise ValueError(f"{path}: no images: its 'images' holds no registered frame, so there is no pose "
+                         "to read (a video whose reconstruction registered nothing)")
+    _check_centres(video.poses.c, path, [f"frame {frame_name(f)}" for f in video.frames])
     return Trajectory(video.frames.astype(np.float64), video.poses)
 
 
@@ -473,6 +487,7 @@ def detect_format(path) -> str:
     Rules, on the first non-blank line (``#`` comment lines skipped, except a EuRoC header):
 
     * the file starts with ``{`` (after a BOM and whitespace): ``epic`` (EPIC-Fields JSON);
+      one that starts with ``[`` (a JSON list) is refused as such;
     * a header naming ``tracking_timestamp_us`` or a ``*_world_device`` column: ``aria``;
     * a header naming ``p_RS_R_x`` or ``q_RS_w`` (EuRoC writes it as a ``#`` line):
       ``euroc``;
@@ -496,12 +511,16 @@ def detect_format(path) -> str:
         pass ``--format``), where the file holds no pose or is not UTF-8 text.
     """
     path = Path(path)
-    with open(path, "rb") as fh:
+    with open_regular(path, "rb") as fh:
         head = fh.read(4096)
     if head.startswith(b"\xef\xbb\xbf"):
         head = head[3:]
     if head.lstrip().startswith(b"{"):
         return "epic"
+    if head.lstrip().startswith(b"["):
+        raise ValueError(f"{path}: a JSON list at the top level; an EPIC-Fields file is one JSON object "
+                         "{\"camera\": ..., \"images\": ..., \"points\": ...} (a list of [qw, qx, qy, qz, tx, ty, "
+                         "tz, name] entries goes under its \"images\" key)")
     choices = "pass --format with one of tum, kitti, euroc, aria, csv, epic"
     for no, line in _text_lines(path):
         text = line.strip()

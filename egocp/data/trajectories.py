@@ -13,8 +13,11 @@ Readers refuse malformed lines with the file and line number, normalise quaterni
 start is accepted; undecodable bytes are refused with the file and line); numbers must be
 plain decimal or scientific (``1.5``, ``-2e-3``): Python's ``float`` also takes ``1_0`` and
 non-ASCII digits, which no trajectory tool writes, so those are refused with file and line;
-``nan``/``inf`` are refused as non-finite. A file without a single pose (empty, or only
-comments) is refused, naming the file. The other formats (EuRoC, Aria MPS, generic CSV) are
+``nan``/``inf`` are refused as non-finite, and so is a centre coordinate beyond
+:data:`MAX_COORDINATE` (``1e300`` parses, but every score and alignment squares it to
+``inf``), both with file and line. A file without a single pose (empty, or only
+comments) is refused, naming the file; so is a path that is not a regular file (a FIFO, a
+device, a folder), before anything is read (:func:`egocp._io.open_regular`). The other formats (EuRoC, Aria MPS, generic CSV) are
 in :mod:`egocp.data.formats`, built on the same helpers. Writers write to a temporary file and
 rename, so an interrupted write never leaves half a file.
 """
@@ -27,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from egocp._io import atomic_write_text
+from egocp._io import atomic_write_text, open_regular
 from egocp.geometry import Poses
 from egocp.geometry.so3 import _unit_quat_to_matrix
 from egocp.geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
@@ -92,9 +95,11 @@ def _text_lines(path: Path):
     ------
     ValueError
         Naming the file and line where the bytes are not UTF-8.
+    egocp._io.NotRegularFileError
+        Where ``path`` is a FIFO, socket, device or folder (never opened for a blocking read).
     """
     try:
-        with open(path, encoding="utf-8-sig") as fh:
+        with open_regular(path, "r", encoding="utf-8-sig") as fh:
             yield from enumerate(fh, start=1)
     except UnicodeDecodeError as exc:
         raise _decode_error(path, exc) from None
@@ -145,6 +150,24 @@ def _numeric_lines(path: Path, width: int) -> tuple[np.ndarray, np.ndarray]:
     return arr, lines
 
 
+#: Largest camera-centre coordinate (magnitude, in the file's units) a reader accepts: the
+#: square of a larger one overflows float64 (about 1.8e308) in the scores and alignments.
+MAX_COORDINATE = 1e150
+
+
+def _check_centres(c: np.ndarray, path: Path, lines) -> None:
+    """Refuse a camera centre with a coordinate beyond :data:`MAX_COORDINATE`, naming the
+    file and line (``lines``: 1-based line numbers, or names such as a frame's, per row)."""
+    big = np.abs(c) > MAX_COORDINATE
+    if big.any():
+        i, j = (int(v) for v in np.argwhere(big)[0])
+        row = lines[i]
+        where = f"{path}:{row}" if isinstance(row, (int, np.integer)) else f"{path}: {row}"
+        raise ValueError(f"{where}: camera centre coordinate {'xyz'[j]} = {c[i, j]:.6g} is beyond "
+                         f"+-{MAX_COORDINATE:g}: its square overflows float64 and every score would be inf "
+                         "(check the file's units)")
+
+
 def _unit_quat_rotations(q_wxyz: np.ndarray, path: Path, lines: np.ndarray) -> np.ndarray:
     """Rotation matrices (N, 3, 3) from w-first quaternions read from ``path``.
 
@@ -174,11 +197,15 @@ def read_tum(path) -> Trajectory:
     ------
     ValueError
         Naming the file and line of a malformed row (wrong width, not a plain number,
-        non-finite) or a quaternion whose norm is outside ``1 +- 1e-3``; naming the file of
-        text that is not UTF-8 or holds no pose.
+        non-finite, a centre coordinate beyond :data:`MAX_COORDINATE`) or a quaternion whose
+        norm is outside ``1 +- 1e-3``; naming the file of text that is not UTF-8 or holds no
+        pose.
+    egocp._io.NotRegularFileError
+        Where ``path`` is a FIFO, socket, device or folder.
     """
     path = Path(path)
     arr, lines = _numeric_lines(path, 8)
+    _check_centres(arr[:, 1:4], path, lines)
     q_wxyz = np.roll(arr[:, 4:8], 1, axis=1)
     return Trajectory(arr[:, 0], Poses(_unit_quat_rotations(q_wxyz, path, lines), arr[:, 1:4], validate=False))
 
@@ -213,12 +240,15 @@ def read_kitti(path, timestamps=None) -> Trajectory:
     ------
     ValueError
         Naming the file and line of a malformed row (wrong width, not a plain number,
-        non-finite) or a matrix that is not a rotation; naming the file of text that is not
-        UTF-8 or holds no pose.
+        non-finite, a centre coordinate beyond :data:`MAX_COORDINATE`) or a matrix that is
+        not a rotation; naming the file of text that is not UTF-8 or holds no pose.
+    egocp._io.NotRegularFileError
+        Where ``path`` is a FIFO, socket, device or folder.
     """
     path = Path(path)
     arr, lines = _numeric_lines(path, 12)
     T = arr.reshape(-1, 3, 4)
+    _check_centres(T[:, :, 3], path, lines)
     R = _project_to_so3(T[:, :, :3], path, lines)
     ts = np.arange(len(arr), dtype=np.float64) if timestamps is None else np.asarray(timestamps, float)
     return Trajectory(ts, Poses(R, T[:, :, 3], validate=False))

@@ -28,7 +28,7 @@ from egocp.data.synthetic.motion import FPS, HIGH_GROUP, STYLES, simulate_video
 from egocp.data.synthetic.render import KitchenRenderer, RenderSettings
 from egocp.data.synthetic.scene import Kitchen, default_kitchen
 
-__all__ = ["make_synthetic", "SyntheticFrames", "METADATA_NAME", "GENERATOR_VERSION", "read_metadata",
+__all__ = ["make_synthetic", "check_image_size", "MIN_IMAGE_SIDE", "MAX_IMAGE_SIDE", "SyntheticFrames", "METADATA_NAME", "GENERATOR_VERSION", "read_metadata",
            "registration_gaps", "activity_labels", "SCORE_UNIT_MM", "check_existing_set", "remove_stale_set"]
 
 METADATA_NAME = "egocp_synthetic.json"
@@ -78,6 +78,29 @@ def registration_gaps(n: int, angular_speed: np.ndarray, rate: float, rng) -> np
     return np.flatnonzero(removed)
 
 
+#: Smallest and largest frame side (pixels) :func:`make_synthetic` renders: below 32 no feature
+#: detector finds enough structure; above 4096 one frame holds more than 16 million pixels.
+MIN_IMAGE_SIDE, MAX_IMAGE_SIDE = 32, 4096
+
+
+def check_image_size(image_size) -> tuple[int, int]:
+    """``image_size`` as ``(width, height)`` integers within [:data:`MIN_IMAGE_SIDE`,
+    :data:`MAX_IMAGE_SIDE`], or a ``ValueError`` naming ``image_size`` (``egocp synth`` says
+    ``--size``)."""
+    try:
+        w, h = image_size
+    except (TypeError, ValueError):
+        raise ValueError(f"image_size: expected (width, height) in pixels, got {image_size!r}") from None
+    try:
+        w, h = check_int(w, "image_size"), check_int(h, "image_size")
+    except ValueError:
+        raise ValueError(f"image_size: width and height must be whole numbers of pixels, got {image_size!r}") from None
+    if not (MIN_IMAGE_SIDE <= w <= MAX_IMAGE_SIDE and MIN_IMAGE_SIDE <= h <= MAX_IMAGE_SIDE):
+        raise ValueError(f"image_size: width and height must each lie in [{MIN_IMAGE_SIDE}, {MAX_IMAGE_SIDE}] pixels, "
+                         f"got {w} x {h}")
+    return w, h
+
+
 def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228, 128), seed: int = 0,
                    render: bool = True, settings: RenderSettings = RenderSettings(),
                    progress: bool = True) -> Path:
@@ -92,7 +115,8 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
     frames : int
         Frames per participant (before gaps), split over its 3-5 videos.
     image_size : (int, int)
-        Width and height of the frames in pixels.
+        Width and height of the frames in pixels, each in [:data:`MIN_IMAGE_SIDE`,
+        :data:`MAX_IMAGE_SIDE`] (:func:`check_image_size`).
     seed : int
         Everything (motion, gaps, textures, noise) is deterministic given the seed.
     render : bool
@@ -114,6 +138,7 @@ def make_synthetic(root, participants=None, frames: int = 20000, image_size=(228
     if frames < 200:
         raise ValueError(f"frames: need at least 200 frames per participant, got {frames}")
     seed = check_int(seed, "seed", minimum=0)
+    image_size = check_image_size(image_size)
     root.mkdir(parents=True, exist_ok=True)
     from egocp.data.epic_fields import write_epic_fields
 
