@@ -1,13 +1,4 @@
-"""Safe file I/O: atomic writes (nothing is ever left half-written) and reads that refuse
-anything but a regular file (a FIFO with no writer would block forever).
-
-Reading: :func:`open_regular` opens without blocking (``O_NONBLOCK``) and checks, on the
-open descriptor (no race with a swapped file), that the path is a regular file; a FIFO, a
-socket, a character or block device (``/dev/null``, ``/dev/stdin``, a terminal) or a folder
-is refused with :class:`NotRegularFileError` (an ``OSError`` naming the path and what it is).
-Every trajectory and EPIC-Fields reader opens its files through it.
-
-Writing:
+"""Atomic file writes: nothing is ever left half-written.
 
 Every writer in egocp goes through :func:`atomic_write`: the content is written to a
 temporary file in the destination folder (``.<name>.<8 random characters><suffix>``, from
@@ -21,9 +12,7 @@ itself survives a crash. The temporary file is removed if anything fails.
   socket (``/dev/null``, ``/dev/stdout``) is refused, since renaming over it would put an
   ordinary file in its place; so is an existing file the process may not write (read-only).
 - A destination that is a symbolic link stays a link: the file it points to is replaced
-  (the temporary file is made beside the link's final target). With
-  ``follow_symlinks=False`` (the prediction cache, whose entries egocp owns) the link itself
-  is replaced by a regular file and the file it pointed to is left untouched.
+  (the temporary file is made beside the link's final target).
 - A process killed between ``mkstemp`` and the rename leaves its temporary file behind;
   :func:`clean_stale_temps` removes such orphans once they are old enough that no live
   writer can still own them.
@@ -31,7 +20,6 @@ itself survives a crash. The temporary file is removed if anything fails.
 
 from __future__ import annotations
 
-import errno
 import os
 import re
 import stat
@@ -40,8 +28,7 @@ import time
 import warnings
 from pathlib import Path
 
-__all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "STALE_TEMP_AGE_S", "NEW_FILE_MODE",
-           "open_regular", "NotRegularFileError", "file_kind"]
+__all__ = ["atomic_write", "atomic_write_text", "clean_stale_temps", "STALE_TEMP_AGE_S", "NEW_FILE_MODE"]
 
 #: Permission bits of a file that :func:`atomic_write` creates, before the umask.
 NEW_FILE_MODE = 0o666
@@ -53,70 +40,6 @@ _TEMP_NAME_MAX = 200
 #: Age (seconds since the last modification) from which :func:`clean_stale_temps` treats a
 #: temporary file as an orphan: far longer than any single write of egocp takes.
 STALE_TEMP_AGE_S = 3600.0
-
-
-class NotRegularFileError(OSError):
-    """A path to read is not a regular file (a FIFO, socket, device or folder); ``filename``
-    is the path, ``strerror`` says what it is."""
-
-    def __str__(self) -> str:
-        return f"{self.filename}: {self.strerror}"
-
-
-def file_kind(mode: int) -> str:
-    """What an ``st_mode`` is, in words (``"a FIFO"``, ``"a character device"``, ...)."""
-    for test, name in ((stat.S_ISREG, "a regular file"), (stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"),
-                       (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
-                       (stat.S_ISBLK, "a block device"), (stat.S_ISLNK, "a symbolic link")):
-        if test(mode):
-            return name
-    return "not a regular file"  # pragma: no cover - every POSIX type is named above
-
-
-def open_regular(path, mode: str = "rb", **kwargs):
-    """Open a regular file for reading, refusing FIFOs, sockets, devices and folders.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file (a symbolic link to a regular file is fine).
-    mode : {"rb", "r"}
-        Binary or text reading.
-    **kwargs
-        Passed to :func:`open` on the descriptor (``encoding``, ``buffering``, ...).
-
-    Returns
-    -------
-    file object
-
-    Raises
-    ------
-    FileNotFoundError, PermissionError
-        As :func:`open` raises them.
-    NotRegularFileError
-        Where ``path`` is not a regular file; nothing was read (the non-blocking open of a
-        FIFO returns at once, and the descriptor is closed).
-    """
-    if mode not in ("rb", "r"):
-        raise ValueError(f"mode: open_regular reads only ('rb' or 'r'), got {mode!r}")
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
-    try:
-        fd = os.open(path, flags)
-    except IsADirectoryError:      # Windows; POSIX opens a folder and fstat tells below
-        raise NotRegularFileError(errno.EISDIR, "is a folder, not a file", str(path)) from None
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            kind = file_kind(st.st_mode)
-            code = errno.EISDIR if stat.S_ISDIR(st.st_mode) else errno.EINVAL
-            raise NotRegularFileError(code, f"is {kind}, not a regular file (egocp reads files only: a pipe or "
-                                            "device could block or never end)", str(path))
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        return open(fd, mode, **kwargs)
-    except BaseException:
-        os.close(fd)
-        raise
 
 
 def _fsync_file(path: str) -> None:
@@ -154,15 +77,14 @@ def _umask() -> int:
     return mask
 
 
-def _destination(path: Path, follow_symlinks: bool = True) -> Path:
-    """The file to replace: ``path`` itself, or (``follow_symlinks``) the final target of a
-    symbolic link."""
-    if follow_symlinks and path.is_symlink():
+def _destination(path: Path) -> Path:
+    """The file to replace: ``path`` itself, or the final target of a symbolic link."""
+    if path.is_symlink():
         return Path(os.path.realpath(path))
     return path
 
 
-def atomic_write(path, write, suffix: str = ".tmp", follow_symlinks: bool = True) -> Path:
+def atomic_write(path, write, suffix: str = ".tmp") -> Path:
     """Call ``write(tmp_path)`` and rename the temporary file to ``path``.
 
     Parameters
@@ -174,11 +96,6 @@ def atomic_write(path, write, suffix: str = ".tmp", follow_symlinks: bool = True
         Writes the content to the temporary path it is given.
     suffix : str
         Suffix of the temporary name (some writers, such as ``numpy.savez``, need theirs).
-    follow_symlinks : bool
-        ``True`` (default): a destination that is a symbolic link keeps being one and the
-        file it resolves to is replaced. ``False``: the link itself is replaced by the new
-        regular file (the link's target is never written; the new file gets
-        ``NEW_FILE_MODE`` less the umask).
 
     Returns
     -------
@@ -200,12 +117,10 @@ def atomic_write(path, write, suffix: str = ".tmp", follow_symlinks: bool = True
         read-only for this process (nothing is written then).
     """
     path = Path(path)
-    dest = _destination(path, follow_symlinks)
+    dest = _destination(path)
     try:
-        st = os.stat(dest, follow_symlinks=follow_symlinks)
+        st = os.stat(dest)
     except FileNotFoundError:
-        st = None
-    if st is not None and stat.S_ISLNK(st.st_mode):  # replaced, never followed
         st = None
     if st is not None:
         if stat.S_ISDIR(st.st_mode):

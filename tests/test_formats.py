@@ -29,7 +29,7 @@ from egocp.data import (
 from egocp.data.formats import parse_columns, read_epic
 from egocp.geometry import Poses
 
-from egocp._io import NotRegularFileError
+from egocp._read import NotRegularFileError
 from helpers import TUM_FR2_GT, need
 from no_hang import no_hang
 

@@ -285,17 +285,6 @@ def test_atomic_write_through_a_symlink_updates_its_target(tmp_path):
     assert sorted(p.name for p in target_dir.iterdir()) == ["real.csv"]
 
 
-def test_atomic_write_without_following_replaces_the_link_and_keeps_its_target(tmp_path):
-    target = tmp_path / "other-entry.npz"
-    target.write_text("the other entry")
-    link = tmp_path / "entry.npz"
-    link.symlink_to(target.name)
-    atomic_write(link, lambda tmp: tmp.write_text("this entry"), suffix=".npz", follow_symlinks=False)
-    assert not link.is_symlink() and link.read_text() == "this entry"
-    assert target.read_text() == "the other entry"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["entry.npz", "other-entry.npz"]
-
-
 def test_atomic_write_fsyncs_the_file_and_its_folder(tmp_path, monkeypatch):
     synced = []
     real_fsync = os.fsync

@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from egocp.geometry import Poses
-from egocp._io import atomic_write, open_regular
+from egocp._io import atomic_write
+from egocp._read import open_regular
 from egocp.data.json_stream import CHUNK_SIZE, VIDEO_FILE, _parse_images, _Stream, frame_number
 from egocp.data.model import Camera, FrameSource, Video, frame_name
 
@@ -69,7 +70,7 @@ def read_epic_video(path, images: FrameSource | None = None) -> Video:
         ``frame_%010d.jpg``, an entry without 7 values, a non-finite value, a quaternion
         norm outside ``1 +- 1e-3`` (normalised within it), a frame registered twice, a top
         level that is a JSON list rather than an object.
-    egocp._io.NotRegularFileError
+    egocp._read.NotRegularFileError
         Where ``path`` is a FIFO, socket, device or folder (refused before anything is read).
 
     Notes

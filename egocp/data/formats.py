@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from egocp._io import open_regular
+from egocp._read import open_regular
 from egocp.geometry import Poses
 from egocp.data.epic_fields import read_epic_video
 from egocp.data.model import frame_name

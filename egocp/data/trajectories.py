@@ -17,8 +17,9 @@ non-ASCII digits, which no trajectory tool writes, so those are refused with fil
 :data:`MAX_COORDINATE` (``1e300`` parses, but every score and alignment squares it to
 ``inf``), both with file and line. A file without a single pose (empty, or only
 comments) is refused, naming the file; so is a path that is not a regular file (a FIFO, a
-device, a folder), before anything is read (:func:`egocp._io.open_regular`). The other formats (EuRoC, Aria MPS, generic CSV) are
-in :mod:`egocp.data.formats`, built on the same helpers. Writers write to a temporary file and
+device, a folder), before anything is read (:func:`egocp._read.open_regular`). The other
+formats (EuRoC, Aria MPS, generic CSV) are in :mod:`egocp.data.formats`, built on the same
+helpers. Writers write to a temporary file and
 rename, so an interrupted write never leaves half a file.
 """
 
@@ -30,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from egocp._io import atomic_write_text, open_regular
+from egocp._io import atomic_write_text
+from egocp._read import open_regular
 from egocp.geometry import Poses
 from egocp.geometry.so3 import _unit_quat_to_matrix
 from egocp.geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
@@ -95,7 +97,7 @@ def _text_lines(path: Path):
     ------
     ValueError
         Naming the file and line where the bytes are not UTF-8.
-    egocp._io.NotRegularFileError
+    egocp._read.NotRegularFileError
         Where ``path`` is a FIFO, socket, device or folder (never opened for a blocking read).
     """
     try:
@@ -200,7 +202,7 @@ def read_tum(path) -> Trajectory:
         non-finite, a centre coordinate beyond :data:`MAX_COORDINATE`) or a quaternion whose
         norm is outside ``1 +- 1e-3``; naming the file of text that is not UTF-8 or holds no
         pose.
-    egocp._io.NotRegularFileError
+    egocp._read.NotRegularFileError
         Where ``path`` is a FIFO, socket, device or folder.
     """
     path = Path(path)
@@ -242,7 +244,7 @@ def read_kitti(path, timestamps=None) -> Trajectory:
         Naming the file and line of a malformed row (wrong width, not a plain number,
         non-finite, a centre coordinate beyond :data:`MAX_COORDINATE`) or a matrix that is
         not a rotation; naming the file of text that is not UTF-8 or holds no pose.
-    egocp._io.NotRegularFileError
+    egocp._read.NotRegularFileError
         Where ``path`` is a FIFO, socket, device or folder.
     """
     path = Path(path)

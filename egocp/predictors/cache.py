@@ -126,23 +126,24 @@ def clean_video_folder(cache_dir, video: Video, config: dict, older_than_s: floa
 def save_prediction(path: Path, pred: Prediction, config: dict) -> None:
     """Write one entry atomically (temporary file in the same folder, then rename).
 
-    A symbolic link at ``path`` is replaced by the new regular file; the file it pointed to
-    (another entry, say) is never written (:func:`egocp._io.atomic_write` with
-    ``follow_symlinks=False``). A FIFO, socket or device node at ``path`` (a name inside the
-    cache, which egocp owns) is removed first; a folder there is refused (``IsADirectoryError``).
+    Writes never follow a symbolic link: a link at ``path`` (to another entry, say) is
+    removed and the entry written as a regular file in its place, so the file it pointed to is
+    never written (:func:`egocp._io.atomic_write` alone would keep the link and replace its
+    target). So is a FIFO, socket or device node there (only the cache's name of it is
+    removed); a folder there is refused (``IsADirectoryError``).
     """
     try:
         st = os.lstat(path)
     except FileNotFoundError:
         st = None
-    if st is not None and not (stat.S_ISREG(st.st_mode) or stat.S_ISLNK(st.st_mode) or stat.S_ISDIR(st.st_mode)):
-        os.unlink(path)     # only the cache's name of it: the pipe or device itself is untouched
+    if st is not None and not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+        os.unlink(path)     # the link itself (or the pipe's name), never what it points to
     atomic_write(path, lambda tmp: np.savez(
         tmp, anchors=pred.anchors, pred_R=pred.pred.R, pred_c=pred.pred.c, true_R=pred.true.R,
         true_c=pred.true.c, fallback=pred.fallback,
         fallback_cause=np.asarray(pred.fallback_cause, dtype=CAUSE_DTYPE), backend=np.array(pred.backend),
         video_id=np.array(pred.video_id), k=np.array(pred.k),
-        config=np.array(config_text(config))), suffix=".npz", follow_symlinks=False)
+        config=np.array(config_text(config))), suffix=".npz")
 
 
 def _check_regular(path: Path) -> None:
