@@ -93,6 +93,8 @@ def test_a_predictor_without_its_weights_is_skipped_not_failed(monkeypatch):
     assert "egocp weights install lightglue" in P.predictor_unavailable("lightglue", {})
     monkeypatch.undo()
     assert P.predictor_unavailable("const-vel", {}) is None
+    # a configuration that cannot be built is a failure of the run, not an absence
+    assert P.predictor_unavailable("const-vel", {"window": -3}) is None
 
 
 def test_dinov2_weights_that_do_not_load_are_an_error_not_a_fall_back(tmp_path):
@@ -102,3 +104,14 @@ def test_dinov2_weights_that_do_not_load_are_an_error_not_a_fall_back(tmp_path):
     (folder / "config.json").write_text("{}")        # a folder given, without loadable weights
     with pytest.raises(ValueError, match=r"^--dinov2 .*dinov2: DINOv2 weights not found offline"):
         P.resolve_backbone("auto", str(folder))
+
+
+def test_a_predictor_that_raises_is_recorded_as_failed_and_the_next_one_runs(tmp_path):
+    root = tmp_path / "syn"
+    make_synthetic(root, participants=["P02"], frames=300, render=False, progress=False)
+    profile = dataclasses.replace(get_profile("quick"), predictor_configs={"const-vel": {"window": -3},
+                                                                           "sift": {"anchor_stride": 25}},
+                                  horizons=(10,))
+    out = P.run_predictions(load_epic_fields(root), profile, P.Layout(tmp_path / "out"), workers=1, scheduler=None)
+    assert out["const-vel"]["failed"] is True and "window" in out["const-vel"]["error"]
+    assert "failed" not in out["sift"] and out["sift"]["predictions"] > 0

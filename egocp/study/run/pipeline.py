@@ -181,7 +181,8 @@ def predictor_unavailable(name: str, config: dict) -> str | None:
     """Why predictor ``name`` cannot be built on this machine (its weights or an optional
     package absent: ``FileNotFoundError``, :class:`~egocp.difficulty.MissingWeightsError` or
     ``ImportError`` when it is constructed), or ``None`` where it can. Any other error of
-    the construction is not absence and propagates."""
+    the construction is not absence: ``None`` too, so that the run itself meets the error
+    and records the predictor as failed."""
     from egocp.difficulty import MissingWeightsError
     from egocp.predictors import get_predictor
 
@@ -189,6 +190,8 @@ def predictor_unavailable(name: str, config: dict) -> str | None:
         get_predictor(name, **config)
     except (FileNotFoundError, MissingWeightsError, ImportError) as exc:
         return f"{type(exc).__name__}: {exc}"
+    except Exception:   # a failure, not an absence: predict_dataset raises it again, recorded as failed
+        return None
     return None
 
 
