@@ -127,6 +127,7 @@ def test_participant_page_writes_its_own_files(study):
     assert [r[0] for r in _body_rows((study["tables"] / "table1_gap_P07.tex").read_text())] == ["P07", "Mean"]
     for name in ("gap_P07_quartiles", "gap_P07_scores", "gap_P07_trajectory", "gap_coverage_P07"):
         assert (study["figures"] / f"{name}.png").is_file(), name
+        assert not (study["figures"] / f"{name}.pdf").exists(), name     # the paper takes the full study's
     # the pages ran after the full study and left its outputs alone: nothing without a
     # participant suffix changed after the full 01_gap finished
     assert sorted(full.participant.unique()) == PIDS

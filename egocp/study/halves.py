@@ -31,8 +31,10 @@ HALVES_COLUMNS = ("split", "predictor", "k", "score", "method", "n_test", "cover
 _CELL = ["split", "predictor", "k", "score"]
 
 
-def _keys(rows: pd.DataFrame) -> pd.MultiIndex:
-    return pd.MultiIndex.from_arrays([rows["video"].to_numpy(), rows["anchor"].to_numpy()])
+def _frame_keys(videos: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """One int64 per (video, anchor) of one cell's rows."""
+    codes = pd.factorize(videos)[0].astype(np.int64)
+    return codes * (int(anchors.max()) + 1 if len(anchors) else 1) + anchors.astype(np.int64)
 
 
 def second_half_table(regions: pd.DataFrame) -> pd.DataFrame:
@@ -62,33 +64,37 @@ def second_half_table(regions: pd.DataFrame) -> pd.DataFrame:
     cal_displacement = {c: g["displacement"].to_numpy(float) for c, g in cal.groupby(_CELL, sort=False)}
     out = []
     for cell, rows in test.groupby(_CELL, sort=False):
-        ref = rows[rows["method"] == REFERENCE]
-        if ref.empty:
+        method = rows["method"].to_numpy()
+        if not (method == REFERENCE).any():
             continue
-        ref_covered = pd.Series(ref["covered"].to_numpy(bool), index=_keys(ref))
+        video, anchor = rows["video"].to_numpy(), rows["anchor"].to_numpy(np.int64)
+        keys = _frame_keys(video, anchor)
+        covered_all = rows["covered"].to_numpy(bool)
+        disp, radius = rows["displacement"].to_numpy(float), rows["radius"].to_numpy(float)
+        is_ref = method == REFERENCE
+        order = np.argsort(keys[is_ref], kind="stable")
+        ref_keys, ref_covered = keys[is_ref][order], covered_all[is_ref][order]
         cal_disp = cal_displacement.get(cell)
+        edges = {} if cal_disp is None or not len(cal_disp) else {"displacement": float(np.quantile(cal_disp, 0.75))}
         shared = {}
-        for method, group in rows.groupby("method", sort=False):
-            group = group[_keys(group).isin(ref_covered.index)]
-            if group.empty:
+        for name, pos in rows.groupby("method", sort=False).indices.items():
+            pos = pos[np.isin(keys[pos], ref_keys)]
+            if not len(pos):
                 continue
-            keys = _keys(group)
-            key = group["anchor"].to_numpy().tobytes() + group["video"].astype(str).str.cat().encode()
+            key = keys[pos].tobytes()
             if key not in shared:
-                edges = {} if cal_disp is None or not len(cal_disp) else {
-                    "displacement": float(np.quantile(cal_disp, 0.75))}
-                shared[key] = CellResamples(group["anchor"].to_numpy(), group["video"].to_numpy(),
-                                            {"displacement": group["displacement"].to_numpy(float)}, edges)
+                shared[key] = CellResamples(anchor[pos], video[pos], {"displacement": disp[pos]}, edges)
             res = shared[key]
-            covered = group["covered"].to_numpy(bool)
+            covered = covered_all[pos]
+            reference = ref_covered[np.searchsorted(ref_keys, keys[pos])]
             ci = res.intervals(covered)
-            diff = res.differences(covered, ref_covered.reindex(keys).to_numpy(bool))
-            out.append({**dict(zip(_CELL, cell)), "method": method, "n_test": len(group),
+            diff = res.differences(covered, reference)
+            out.append({**dict(zip(_CELL, cell)), "method": name, "n_test": len(pos),
                         "coverage": float(covered.mean()), "coverage_lo": ci["coverage_lo"],
                         "coverage_hi": ci["coverage_hi"],
                         **{f"q4c_displacement{e}": ci.get(f"q4c_displacement{e}", float("nan"))
                            for e in ("", "_lo", "_hi")},
-                        "radius_median": float(group["radius"].median()),
+                        "radius_median": float(np.median(radius[pos])),
                         **{f"vs_reference_{stat}{e}": diff.get(f"{stat}{e}", float("nan"))
                            for stat in ("coverage", "q4c_displacement") for e in ("", "_lo", "_hi")},
                         "block_frames": res.block_frames})

@@ -88,6 +88,8 @@ class NotebookSetup:
         The prediction cache and the output folders (created; ``None`` where not given).
     written : list of Path
         Every file the notebook writes (:meth:`show` appends its figures).
+    figure_formats : tuple of str
+        The formats :meth:`show` writes (PNG for the pages, PDF for the paper).
     """
 
     profile: object
@@ -102,15 +104,17 @@ class NotebookSetup:
     tables: Path | None
     figures: Path | None
     written: list = field(default_factory=list)
+    figure_formats: tuple = ("png", "pdf")
 
     def show(self, fig, name: str) -> None:
-        """Show a figure and write it as ``figures/<name>.png`` and ``.pdf`` (where figures is set)."""
+        """Show a figure and write it as ``figures/<name>.<format>`` for each of
+        :attr:`figure_formats` (where figures is set)."""
         import matplotlib.pyplot as plt
 
         from egocp.study.report.writers import save_figure
 
         if self.figures is not None:
-            self.written.extend(save_figure(fig, self.figures / name))
+            self.written.extend(save_figure(fig, self.figures / name, formats=self.figure_formats))
         plt.show()
 
 
@@ -555,7 +559,8 @@ def _covers(table: pd.DataFrame, participants, predictors, horizons) -> str:
 
 def open_study(notebook_name: str, *, data: str = "synthetic", synthetic_root=None, participants=None, frames=None,
                seed: int = 0, profile: str = "default", predictors=None, predictor_configs=None, horizons=None,
-               cache_dir=None, results_dir=None, tables_dir=None, figures_dir=None, workers=None) -> StudyPage:
+               cache_dir=None, results_dir=None, tables_dir=None, figures_dir=None, workers=None,
+               figure_formats=None) -> StudyPage:
     """A study page's set-up, data facts, units and labels in one call, from the stored spine.
 
     The per-anchor table ``results/anchors.parquet`` and ``results/run.json`` that ``egocp
@@ -572,6 +577,9 @@ def open_study(notebook_name: str, *, data: str = "synthetic", synthetic_root=No
         The page's parameters (``None``: the profile's; ``participants`` None: every one).
     cache_dir, results_dir, tables_dir, figures_dir, workers
         As :func:`setup` (relative to ``notebooks/``) and the prediction processes of a rebuild.
+    figure_formats : sequence of str, optional
+        The formats the page's figures are written in; default PNG and PDF (a participant
+        page, whose figures the paper does not include, needs PNG only).
 
     Returns
     -------
@@ -582,6 +590,8 @@ def open_study(notebook_name: str, *, data: str = "synthetic", synthetic_root=No
 
     S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, cache_dir,
               results_dir, tables_dir, figures_dir)
+    if figure_formats is not None:
+        S.figure_formats = tuple(figure_formats)
     wanted = as_list(participants)
     root = S.resolve(S.synthetic_root) if data == "synthetic" else S.resolve(data)
     run = _stored_run(S.results) if S.results is not None else {}
