@@ -621,4 +621,6 @@ def headline_markdown(headline: pd.DataFrame, image, alpha: float, relative_to=N
         f"![Coverage of the test frames by quartile of the true camera step (edges from the calibration frames), "
         f"one threshold against the best causal sigma (chosen by its rank on the calibration frames), "
         f"k = {k}, with 95% block-bootstrap intervals.]({image})", "",
-        f"**The fastest quarter of frames** (target {1 - alpha:g}): " + "; ".join(parts) + ".", ""])
+        f"**The fastest quarter of frames** (target {1 - alpha:g}): " + "; ".join(parts) + ". The camera step "
+        "is known at the anchor (it is the untrained `speed` baseline's sigma), so these strata are fixed before "
+        "any outcome, and a sigma built from the speeds aims at them.", ""])
