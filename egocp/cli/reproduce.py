@@ -37,8 +37,9 @@ def add_parser(sub) -> None:
     r.add_argument("--skip-notebooks", action="store_true", help="data and predictions only")
     r.add_argument("--no-site", action="store_true", help="do not run quarto render even where it is installed")
     r.add_argument("--real-data", metavar="DIR",
-                   help="folder with the TUM fr1/xyz trajectories for the real-estimator resplits (default: "
-                        "shared/data/real beside the project folder; skipped if absent)")
+                   help="folder with the real trajectories: the TUM fr1/xyz estimate for the real-estimator resplits "
+                        "and the TUM/KITTI ground truths for the real-data sigma ranks (default: "
+                        "shared/data/real beside the project folder; skipped with a note if absent)")
     r.add_argument("--alpha", type=float, default=0.1, help="miscoverage level of every table")
     r.add_argument("--resplits", type=int, default=1000,
                    help="random calibration/test resplits of the real-estimator check")

@@ -17,6 +17,10 @@ Stages (each reuses what an earlier, possibly interrupted, run finished):
    the adaptive stage's files;
 6. the Quarto site, where ``quarto`` is on PATH.
 
+Beside the predictions, where the real-data folder exists: the real estimator's resplits
+(``results/real_tum_resplits.csv``) and the sigma methods on the real trajectories
+(``results/adaptive_sigma_ranks_real.csv``, :mod:`egocp.study.run.real_ranks`).
+
 ``results/run.json`` records what ran: profile, data, backends, versions and wall times.
 The stages themselves live in :mod:`egocp.study.run.pipeline` (shared with the notebooks), the papermill
 runner in :mod:`egocp.study.run.runner`, the site in :mod:`egocp.study.run.site`; this module plans the notebook
@@ -169,9 +173,11 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     backbone, dinov2
         Stage-1 backbone choice and a local DINOv2 folder.
     real_data : str or Path, optional
-        Folder with the TUM fr1/xyz trajectories for the real-estimator resplits (default:
-        ``shared/data/real`` beside the project folder, the workplace's layout; skipped
-        where absent).
+        Folder with the real trajectories (default: ``shared/data/real`` beside the project
+        folder, the workplace's layout): the TUM fr1/xyz estimate for the real-estimator
+        resplits, and the TUM/KITTI ground truths for the real-data rank table
+        (``results/adaptive_sigma_ranks_real.csv``); each is skipped with a note in
+        ``run.json`` where absent.
     """
     t_start = time.time()
     prof = get_profile(profile)
@@ -224,6 +230,7 @@ def reproduce_study(data: str = "synthetic", profile: str = "default", output=No
     if data == "synthetic":
         manifest["world"] = world_report(root, dataset, manifest["predictors"])
     _real_resplits(manifest, layout, real_data, alpha, resplits, seed)
+    manifest["real_ranks"] = _real_ranks(layout, real_data, dataset, meta, prof.horizons, alpha, seed)
 
     t0 = time.perf_counter()
     settings = AdaptiveSettings(alpha=alpha, horizons=prof.horizons, backbone=manifest["backbone"]["backbone"],
@@ -380,6 +387,15 @@ def _real_resplits(manifest: dict, layout: Layout, real_data, alpha: float, resp
                             "expected_coverage": float(table.expected_coverage.iloc[0]), "csv": str(path)}
     _log(f"  real estimator (TUM fr1/xyz RGBD-SLAM): {len(pairs.scores)} pairs, {len(table)} resplits, mean "
          f"coverage {table.coverage.mean():.4f} (exact expectation {table.expected_coverage.iloc[0]:.4f})")
+
+
+def _real_ranks(layout: Layout, real_data, dataset: dict, meta, horizons, alpha: float, seed: int) -> dict:
+    """The sigma methods on the real trajectories (``results/adaptive_sigma_ranks_real.csv``),
+    or a note where the folder is absent (:func:`egocp.study.run.real_ranks.real_rank_stage`)."""
+    from egocp.study.run.real_ranks import real_rank_stage
+
+    return real_rank_stage(layout.results, real_data, dataset, meta, horizons=horizons, alpha=alpha, seed=seed,
+                           log=_log)
 
 
 def _summary(layout: Layout, manifest: dict, failed: list) -> None:

@@ -1,0 +1,149 @@
+"""Coverage per quartile of a method's sigma, quartile edges from the calibration frames.
+
+A sigma earns its name where the frames it calls hard get regions wide enough: coverage of the
+test frames within each quartile of the method's own sigma should stay near ``1 - alpha``,
+where one threshold (standard CP) under-covers the top quartile and over-covers the bottom.
+The quartile edges come from the sigma the method gave its calibration frames (known before
+any test outcome), so a test quartile may hold more or fewer than a quarter of the frames.
+
+:func:`sigma_quartile_table` is a group-by over stored regions (``results/regions.parquet``
+or :func:`egocp.study.real_ranks.real_regions`): per cell (split, predictor, k) and sigma
+method, the method's coverage and the reference's (standard CP's) on the same frames, in each
+quartile and over all test frames, with block-bootstrap intervals
+(:func:`egocp.study.uncertainty.cell_resamples`, one set of resamples per cell, so that the
+difference from the reference is paired).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from egocp.conformal import assign_bins, fit_bin_edges
+from egocp.study.uncertainty import BLOCK_FRAMES, RESAMPLES, cell_resamples, interval_of
+
+__all__ = ["QUARTILE_COLUMNS", "QUARTILE_LABELS", "sigma_quartile_table", "quartile_replicates"]
+
+#: Quartile labels, lowest sigma first, and the row over every test frame.
+QUARTILE_LABELS = ("Q1", "Q2", "Q3", "Q4", "all")
+
+#: Columns of :func:`sigma_quartile_table`.
+QUARTILE_COLUMNS = ["split", "predictor", "k", "stratifier", "method", "quartile", "n", "coverage", "coverage_lo",
+                    "coverage_hi", "vs_reference", "vs_reference_lo", "vs_reference_hi", "sigma_from", "sigma_to",
+                    "block_frames", "block_rows"]
+
+
+def quartile_replicates(covered, bins, idx: np.ndarray, n_bins: int = 4) -> np.ndarray:
+    """Coverage within each bin of each resample.
+
+    Parameters
+    ----------
+    covered : array_like of bool, shape (N,)
+    bins : array_like of int, shape (N,)
+        Bin of each row, ``0 .. n_bins - 1``.
+    idx : numpy.ndarray of int, shape (R, N)
+        Resampled row indices.
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (R, n_bins + 1)
+        Column ``q`` the coverage of bin ``q`` (NaN where a resample has no row in it), the
+        last column the coverage of every row.
+    """
+    c = np.asarray(covered, dtype=bool)
+    b = np.asarray(bins, dtype=np.int64)
+    if c.shape != b.shape or c.ndim != 1:
+        raise ValueError(f"covered, bins: expected two arrays of shape (N,), got {c.shape} and {b.shape}")
+    if b.size and (b.min() < 0 or b.max() >= n_bins):
+        raise ValueError(f"bins: expected values in 0..{n_bins - 1}")
+    r = idx.shape[0]
+    # one pass: per resample, the count of rows and of covered rows in each bin
+    flat = (np.arange(r)[:, None] * n_bins + b[idx]).ravel()
+    rows = np.bincount(flat, minlength=r * n_bins).reshape(r, n_bins)
+    hits = np.bincount(flat, weights=c[idx].ravel().astype(float), minlength=r * n_bins).reshape(r, n_bins)
+    out = np.empty((r, n_bins + 1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[:, :n_bins] = hits / rows
+        out[:, n_bins] = hits.sum(axis=1) / np.maximum(rows.sum(axis=1), 1)
+    return out
+
+
+def _point(covered: np.ndarray, bins: np.ndarray, n_bins: int) -> np.ndarray:
+    return quartile_replicates(covered, bins, np.arange(len(covered))[None, :], n_bins)[0]
+
+
+def sigma_quartile_table(regions: pd.DataFrame, reference: str = "std-cp", score: str = "geodesic",
+                         block_frames: int = BLOCK_FRAMES, n_resamples: int = RESAMPLES, seed: int = 0) -> pd.DataFrame:
+    """Coverage per calibration-edged quartile of each method's sigma, with intervals.
+
+    Parameters
+    ----------
+    regions : pandas.DataFrame
+        Stored regions: ``split, predictor, k, score, video, anchor, role, method, sigma,
+        covered``. A method needs test rows (``role == "test"``, ``covered`` known) and
+        calibration rows with its sigma (the quartile edges); methods without a sigma (the
+        reference) are only compared.
+    reference : str
+        The method compared on the same frames and quartiles (standard CP).
+    score : str
+        The score kind of the cells.
+    block_frames, n_resamples, seed
+        The block bootstrap of :func:`egocp.study.uncertainty.cell_resamples`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :data:`QUARTILE_COLUMNS`, per cell, ``stratifier`` (the sigma method whose quartiles
+        stratify), ``method`` (the stratifier itself, or ``reference`` on its quartiles) and
+        ``quartile`` (:data:`QUARTILE_LABELS`): ``n`` test frames, ``coverage`` and its 95%
+        interval over resampled blocks of ``block_frames`` frames (``block_rows`` rows),
+        ``vs_reference`` the paired difference from ``reference`` (NaN for the reference's
+        own rows), ``sigma_from``/``sigma_to`` the quartile's calibration edges in sigma's unit
+        (``-inf``/``inf`` at the ends).
+    """
+    need = {"split", "predictor", "k", "score", "video", "anchor", "role", "method", "sigma", "covered"}
+    missing = sorted(need - set(regions.columns))
+    if missing:
+        raise ValueError(f"regions: missing column(s) {missing}")
+    keep = regions[regions["score"] == score]
+    out = []
+    for (split, pred, k), cell in keep.groupby(["split", "predictor", "k"], sort=False):
+        test = cell[cell["role"] == "test"]
+        cal = cell[cell["role"] == "calibration"]
+        ref = test[test["method"] == reference].set_index(["video", "anchor"])
+        resamples = {}
+        for method, g in test.groupby("method", sort=False):
+            sig_cal = cal.loc[cal["method"] == method, "sigma"].to_numpy(float)
+            if method == reference or not g["sigma"].notna().all() or not len(sig_cal) \
+                    or not np.isfinite(sig_cal).all():
+                continue
+            g = g.sort_values(["video", "anchor"], kind="stable")
+            key = (len(g), g["anchor"].to_numpy().tobytes(), g["video"].to_numpy().astype(str).tobytes())
+            if key not in resamples:
+                resamples[key] = cell_resamples(g["anchor"].to_numpy(), g["video"].to_numpy(), block_frames,
+                                                n_resamples, seed)
+            idx, rows = resamples[key]
+            edges = fit_bin_edges(sig_cal, 4)
+            bins = assign_bins(g["sigma"].to_numpy(float), edges)
+            counts = np.r_[np.bincount(bins, minlength=4), len(bins)]
+            bounds = np.r_[-np.inf, edges, np.inf]
+            covered = {method: g["covered"].to_numpy(bool)}
+            at = pd.MultiIndex.from_frame(g[["video", "anchor"]])
+            if len(ref) and at.isin(ref.index).all():
+                covered[reference] = ref.loc[at, "covered"].to_numpy(bool)
+            reps = {m: quartile_replicates(c, bins, idx) for m, c in covered.items()}
+            points = {m: _point(c, bins, 4) for m, c in covered.items()}
+            for m in covered:
+                for q, label in enumerate(QUARTILE_LABELS):
+                    lo, hi = interval_of(reps[m][:, q])
+                    paired = m != reference and reference in reps
+                    d_lo, d_hi = interval_of(reps[m][:, q] - reps[reference][:, q]) if paired else (np.nan, np.nan)
+                    out.append({"split": split, "predictor": pred, "k": int(k), "stratifier": method, "method": m,
+                                "quartile": label, "n": int(counts[q]), "coverage": float(points[m][q]),
+                                "coverage_lo": lo, "coverage_hi": hi,
+                                "vs_reference": float(points[m][q] - points[reference][q]) if paired else np.nan,
+                                "vs_reference_lo": d_lo, "vs_reference_hi": d_hi,
+                                "sigma_from": float(bounds[q]) if q < 4 else -np.inf,
+                                "sigma_to": float(bounds[q + 1]) if q < 4 else np.inf,
+                                "block_frames": int(block_frames), "block_rows": int(rows)})
+    return pd.DataFrame(out, columns=QUARTILE_COLUMNS)
