@@ -303,6 +303,9 @@ def real_regions(real: dict, source=None, source_unit_mm: float | None = None, h
             if len(cell) < 8:
                 raise ValueError(f"real sequence {sid}: {len(cell)} anchors at k={k}, too few to split")
             own, cal_pos, test_pos = time_parts(cell["anchor"].to_numpy(), k, bounds)
+            if len(cal_pos) < 2 or len(test_pos) < 2:
+                raise ValueError(f"real sequence {sid}: {len(cell)} anchors at k={k} leave {len(cal_pos)} calibration "
+                                 f"and {len(test_pos)} test anchors after the {k}-frame guards: too short to split")
             cal, test = _arrays(seqs, cell.iloc[cal_pos]), _arrays(seqs, cell.iloc[test_pos])
             trainings = {"trained-first-quarter": _arrays(seqs, cell.iloc[own])}
             if src_rows is not None:
