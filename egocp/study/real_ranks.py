@@ -290,42 +290,52 @@ def real_regions(real: dict, source=None, source_unit_mm: float | None = None, h
         raise ValueError("real: no real sequences given (is the real-data folder empty?)")
     if source is not None and source_unit_mm is None:
         raise ValueError("source_unit_mm: needed with source (the synthetic metadata's score_unit_mm)")
+    ks = [int(x) for x in horizons]
     seqs = {sid: Participant(sid, [video]) for sid, video in real.items()}
-    rows = anchor_rows(seqs, horizons, predictor)
-    src_rows, src = None, None
+    rows = anchor_rows(seqs, ks, predictor)
+    source_rows = {}
     if source is not None:
         src = {source.id: in_metres(source, source_unit_mm)}
-        src_rows = anchor_rows(src, horizons, predictor)
+        src_rows = anchor_rows(src, ks, predictor)
+        source_rows = {k: _arrays(src, src_rows[src_rows["k"] == k]) for k in ks}
     blocks = []
     for sid in seqs:
-        for k in (int(x) for x in horizons):
+        for k in ks:
             cell = rows[(rows["participant"] == sid) & (rows["k"] == k)].reset_index(drop=True)
-            if len(cell) < 8:
-                raise ValueError(f"real sequence {sid}: {len(cell)} anchors at k={k}, too few to split")
-            own, cal_pos, test_pos = time_parts(cell["anchor"].to_numpy(), k, bounds)
-            if len(cal_pos) < 2 or len(test_pos) < 2:
-                raise ValueError(f"real sequence {sid}: {len(cell)} anchors at k={k} leave {len(cal_pos)} calibration "
-                                 f"and {len(test_pos)} test anchors after the {k}-frame guards: too short to split")
-            cal, test = _arrays(seqs, cell.iloc[cal_pos]), _arrays(seqs, cell.iloc[test_pos])
-            trainings = {"trained-first-quarter": _arrays(seqs, cell.iloc[own])}
-            if src_rows is not None:
-                trainings = {f"trained-{source.id}": _arrays(src, src_rows[src_rows["k"] == k]), **trainings}
-            untrained = _cell(methods, alpha, k, None, cal, test, learned=False)   # the same in both trainings
-            for training, train in trainings.items():
-                if len(train["score"]) < MIN_TRAIN_ROWS:
-                    raise ValueError(f"real sequence {sid}, {training}: {len(train['score'])} training anchors at "
-                                     f"k={k}, at least {MIN_TRAIN_ROWS} are needed")
-                block = pd.concat([untrained, _cell(methods, alpha, k, train, cal, test, learned=True)],
-                                  ignore_index=True)
-                order = {m: i for i, m in enumerate(methods)}
-                block = block.sort_values("method", key=lambda m: m.map(order), kind="stable", ignore_index=True)
-                block.insert(0, "split", f"real:{sid}/{training}")
-                block["sequence"], block["training"], block["predictor"], block["k"] = sid, training, predictor, k
-                block["score"] = "geodesic"
-                blocks.append(block)
+            trainings = {f"trained-{source.id}": source_rows[k]} if source is not None else {}
+            blocks += _sequence_cell(seqs, sid, cell, k, trainings, methods, alpha, bounds, predictor)
     out = pd.concat(blocks, ignore_index=True)
     out["covered"] = out["covered"].astype("boolean")
     return out[REGION_COLUMNS]
+
+
+def _sequence_cell(seqs: dict, sid: str, cell: pd.DataFrame, k: int, trainings: dict, methods, alpha: float,
+                   bounds, predictor: str) -> list[pd.DataFrame]:
+    """The regions of one sequence and horizon: its anchors ``cell`` cut by :func:`time_parts`,
+    the untrained methods once, the learned ones per training (``trainings``: the source's
+    rows by split suffix; the sequence's own first part is added)."""
+    if len(cell) < 8:
+        raise ValueError(f"real sequence {sid}: {len(cell)} anchors at k={k}, too few to split")
+    own, cal_pos, test_pos = time_parts(cell["anchor"].to_numpy(), k, bounds)
+    if len(cal_pos) < 2 or len(test_pos) < 2:
+        raise ValueError(f"real sequence {sid}: {len(cell)} anchors at k={k} leave {len(cal_pos)} calibration "
+                         f"and {len(test_pos)} test anchors after the {k}-frame guards: too short to split")
+    cal, test = _arrays(seqs, cell.iloc[cal_pos]), _arrays(seqs, cell.iloc[test_pos])
+    trainings = {**trainings, "trained-first-quarter": _arrays(seqs, cell.iloc[own])}
+    untrained = _cell(methods, alpha, k, None, cal, test, learned=False)   # the same in both trainings
+    order = {m: i for i, m in enumerate(methods)}
+    out = []
+    for training, train in trainings.items():
+        if len(train["score"]) < MIN_TRAIN_ROWS:
+            raise ValueError(f"real sequence {sid}, {training}: {len(train['score'])} training anchors at "
+                             f"k={k}, at least {MIN_TRAIN_ROWS} are needed")
+        block = pd.concat([untrained, _cell(methods, alpha, k, train, cal, test, learned=True)], ignore_index=True)
+        block = block.sort_values("method", key=lambda m: m.map(order), kind="stable", ignore_index=True)
+        block.insert(0, "split", f"real:{sid}/{training}")
+        block["sequence"], block["training"], block["predictor"], block["k"] = sid, training, predictor, k
+        block["score"] = "geodesic"
+        out.append(block)
+    return out
 
 
 def real_rank_tables(regions: pd.DataFrame, block_frames: int | None = None, n_resamples: int | None = None,
