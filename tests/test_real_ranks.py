@@ -229,3 +229,17 @@ def test_the_page_text_names_the_best_sigma_from_paired_intervals():
     assert "tied with knn" in leader_sentence(tie) and "above speed" in leader_sentence(tie)
     with pytest.raises(ValueError, match="missing"):
         real_rank_markdown(ranks.drop(columns=["leader"]))
+
+
+def test_the_page_section_reads_the_run_or_says_why_there_is_no_row(tmp_path):
+    import json
+
+    from egocp.study.pages.real_ranks import real_rank_section
+    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+
+    (tmp_path / "run.json").write_text(json.dumps({"real_ranks": {"skipped": "real-data folder /x not found"}}))
+    assert real_rank_section(tmp_path) == f"No real-data rank table in {tmp_path}: real-data folder /x not found."
+    ranks, quartiles = real_rank_tables(_regions(), n_resamples=200)
+    ranks.to_csv(tmp_path / RANKS_CSV, index=False)
+    quartiles.to_csv(tmp_path / QUARTILES_CSV, index=False)
+    assert "best loglinear" in real_rank_section(tmp_path)

@@ -49,7 +49,7 @@ import pandas as pd
 
 __all__ = ["REAL_METHODS", "PARTS", "PREDICTOR", "HORIZONS", "TRAININGS", "SOURCE", "sequence_id",
            "real_sequences", "in_metres", "anchor_rows", "time_parts", "real_regions", "real_rank_tables",
-           "REGION_COLUMNS", "RANK_EXTRA_COLUMNS"]
+           "REGION_COLUMNS", "RANK_EXTRA_COLUMNS", "RANKS_CSV", "QUARTILES_CSV"]
 
 #: The sigma methods that need no images, in table order.
 REAL_METHODS = ("std-cp", "speed", "knn", "loglinear", "leaky-loglinear", "conditional")
@@ -64,6 +64,10 @@ SOURCE = "P01"
 #: The two trainings: split suffix -> what the learned methods fit on.
 TRAININGS = {f"trained-{SOURCE}": f"every anchor of synthetic {SOURCE} (in metres)",
              "trained-first-quarter": "the sequence's own first quarter"}
+
+#: File names of the two tables under a run's ``results/``.
+RANKS_CSV = "adaptive_sigma_ranks_real.csv"
+QUARTILES_CSV = "adaptive_sigma_quartiles_real.csv"
 
 #: Columns of :func:`real_regions` (a subset of ``results/regions.parquet``'s, plus ``sequence``).
 REGION_COLUMNS = ["split", "sequence", "training", "predictor", "k", "score", "participant", "video", "anchor",

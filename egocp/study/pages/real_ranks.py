@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["real_rank_markdown", "real_rank_pivot", "leader_sentence"]
+__all__ = ["real_rank_markdown", "real_rank_pivot", "leader_sentence", "real_rank_section"]
 
 #: Methods in the table's order (those present are shown).
 _ORDER = ("speed", "knn", "loglinear", "conditional", "leaky-loglinear")
@@ -179,3 +179,34 @@ def real_rank_markdown(table: pd.DataFrame, quartiles: pd.DataFrame | None = Non
             parts.append(text)
         lines.append(f"- {seq}, {training}: " + ". ".join(parts) + ".")
     return "\n".join(lines)
+
+
+def real_rank_section(results) -> str:
+    """The real-data row of a run, ready for a page: :func:`real_rank_markdown` of the run's
+    ``adaptive_sigma_ranks_real.csv`` and ``adaptive_sigma_quartiles_real.csv``, or the note
+    that ``run.json`` records where the stage was skipped.
+
+    Parameters
+    ----------
+    results : str or Path
+        The run's ``results/`` folder.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
+    import json
+    from pathlib import Path
+
+    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+
+    results = Path(results)
+    ranks, quartiles = results / RANKS_CSV, results / QUARTILES_CSV
+    if ranks.is_file():
+        return real_rank_markdown(pd.read_csv(ranks), pd.read_csv(quartiles) if quartiles.is_file() else None)
+    try:
+        why = json.loads((results / "run.json").read_text()).get("real_ranks", {}).get("skipped")
+    except (OSError, ValueError):
+        why = None
+    return f"No real-data rank table in {results}" + (f": {why}." if why else " (the real trajectories were not found).")

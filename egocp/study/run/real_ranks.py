@@ -19,11 +19,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-__all__ = ["RANKS_CSV", "QUARTILES_CSV", "real_rank_stage"]
+from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
 
-#: File names under ``results/``.
-RANKS_CSV = "adaptive_sigma_ranks_real.csv"
-QUARTILES_CSV = "adaptive_sigma_quartiles_real.csv"
+__all__ = ["RANKS_CSV", "QUARTILES_CSV", "real_rank_stage"]
 
 
 def real_rank_stage(results, real_data, dataset: dict | None = None, meta: dict | None = None,
