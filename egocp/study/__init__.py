@@ -7,7 +7,9 @@ Needs ``pip install 'egocp[study]'``. Imports point down the layers:
 - the protocols and tables, group-bys over the spine: :mod:`egocp.study.experiments`
   (roles, splits, Tables 1-3, adaptive regions), :mod:`egocp.study.transfer`,
   :mod:`egocp.study.backbone_quality`, :mod:`egocp.study.world` (synthetic vs real
-  motion), :mod:`egocp.study.dataset` (lengths, speeds, sharpness and registration gaps);
+  motion), :mod:`egocp.study.dataset` (lengths, speeds, sharpness and registration gaps),
+  :mod:`egocp.study.real_ranks` (the sigma methods on real trajectories) and
+  :mod:`egocp.study.sigma_quartiles` (coverage per calibration-edged sigma quartile);
 - the pages, :mod:`egocp.study.pages`: each page's figures and run-dependent sentences;
 - the report, :mod:`egocp.study.report`: CSV and LaTeX writers, ``numbers.tex``;
 - the run, :mod:`egocp.study.run`: profiles, the pipeline of stages, the papermill runner,

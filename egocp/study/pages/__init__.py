@@ -17,7 +17,8 @@ thing. The modules, one per page:
   score quartile, Table 2's caption, reported vs reproduced and the summary;
 - :mod:`egocp.study.pages.adaptive` (page 03): training curves, coverage and region radius by sigma
   quartile, the online (ACI) stream, the uncertainty tube, Table 3 against the paper; its
-  analyses and text are in :mod:`egocp.study.pages.adaptive_summary`;
+  analyses and text are in :mod:`egocp.study.pages.adaptive_summary`, the real-data row's text in
+  :mod:`egocp.study.pages.real_ranks`;
 - :mod:`egocp.study.pages.overview` (the index page): what ran, reported vs reproduced, the macros of
   ``paper/tables/numbers.tex`` (:func:`~egocp.study.pages.overview.paper_numbers`) and the landing-page
   summary.
