@@ -47,11 +47,12 @@ def test_no_statistic_spans_a_registration_gap():
     assert s["angular_median"] == pytest.approx(30.0)
 
 
-def test_resampling_interpolates_and_leaves_long_holes_unregistered():
+@pytest.mark.parametrize("t0", [0.0, 1311868164.36])                  # TUM stamps are Unix time
+def test_resampling_interpolates_and_leaves_long_holes_unregistered(t0):
     t = np.concatenate([np.arange(0, 2, 0.01), np.arange(3, 4, 0.01)])   # a 1 s hole of the mocap
     angle = np.radians(20.0) * t
     R = so3_exp(np.column_stack([np.zeros_like(t), np.zeros_like(t), angle]))
-    traj = Trajectory(t, Poses(R, np.column_stack([t, 2 * t, np.zeros_like(t)])))
+    traj = Trajectory(t + t0, Poses(R, np.column_stack([t, 2 * t, np.zeros_like(t)])))
     v = resample_trajectory(traj, fps=30.0, max_gap=0.1)
     times = (v.frames - 1) / 30.0
     assert not np.any((times > 2.0) & (times < 3.0))

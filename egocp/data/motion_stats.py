@@ -94,7 +94,10 @@ def resample_trajectory(traj: Trajectory, fps: float = DEFAULT_FPS, max_gap: flo
     times = t[0] + np.arange(n) / fps
     j = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 2)
     ok = (t[j + 1] - t[j]) <= max_gap
-    ok |= np.isclose(times, t[j])  # a frame exactly on a source pose needs no bracket
+    # a frame exactly on a source pose needs no bracket; "exactly" within a microsecond, absolute:
+    # np.isclose's relative tolerance (1e-5) is hours at Unix-epoch time stamps (TUM's 1.3e9 s),
+    # which registered every frame of a 12 s motion-capture hole
+    ok |= np.abs(times - t[j]) <= 1e-6
     frames = np.flatnonzero(ok)
     tt = np.clip(times[frames], t[0], t[-1])
     rot = Slerp(t, Rotation.from_matrix(R))(tt).as_matrix()
