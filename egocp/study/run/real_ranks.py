@@ -82,9 +82,14 @@ def real_rank_stage(results, real_data, dataset: dict | None = None, meta: dict 
         note = f"{SOURCE}'s length unit is unknown (not a synthetic set): trained on each sequence's first quarter only"
     else:
         source, unit = dataset[SOURCE], float(meta["score_unit_mm"])
+    from threadpoolctl import threadpool_limits
+
     try:
-        regions = real_regions(real, source, unit, horizons=horizons, alpha=alpha)
-        ranks, quartiles = real_rank_tables(regions, n_resamples=n_resamples, seed=seed)
+        # small least-squares and neighbour problems: one BLAS/OpenMP thread is about twice as
+        # fast as two on two busy cores (measured on the quick profile: 9.5 s against 18 s)
+        with threadpool_limits(1):
+            regions = real_regions(real, source, unit, horizons=horizons, alpha=alpha)
+            ranks, quartiles = real_rank_tables(regions, n_resamples=n_resamples, seed=seed)
     except ValueError as exc:            # data too short to split or to train on: a note, not a failed run
         return skip(str(exc))
     write_csv(ranks, paths[0])
