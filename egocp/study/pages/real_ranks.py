@@ -116,7 +116,7 @@ def _versus(r, prefix: str) -> str:
 def _quartile_text(quartiles: pd.DataFrame, split: str, k: int, method: str) -> str:
     q = quartiles[(quartiles["split"] == split) & (quartiles["k"] == k) & (quartiles["stratifier"] == method)
                   & (quartiles["quartile"] == "Q4")].set_index("method")
-    if method not in q.index or "std-cp" not in q.index:
+    if method not in q.index or "std-cp" not in q.index or not q.loc[method, "n"]:
         return ""
     own, ref = q.loc[method], q.loc["std-cp"]
     return (f"; in the top quartile of {method}'s sigma (calibration edges, {int(own.n)} test frames) it covers "
