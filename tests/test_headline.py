@@ -67,7 +67,9 @@ def test_the_front_page_opens_with_the_headline_figure_and_its_numbers(tmp_path)
     assert overview.headline_markdown(table.iloc[:0], "x.png", 0.1) == ""
 
 
-def test_the_static_site_copies_the_images_the_front_page_links(tmp_path):
+def test_the_static_site_embeds_the_images_the_front_page_links(tmp_path):
+    import base64
+
     from egocp.study.run.static_site import build_static_site
 
     (tmp_path / "results" / "notebooks").mkdir(parents=True)
@@ -78,5 +80,6 @@ def test_the_static_site_copies_the_images_the_front_page_links(tmp_path):
     (tmp_path / "_quarto.yml").write_text("project:\n  type: website\n  render: [index.qmd]\n"
                                           "website:\n  title: t\n  navbar:\n    left: []\n")
     pages = build_static_site(tmp_path, tmp_path / "_site")
-    assert 'src="paper/figures/index_headline.png"' in pages[0].read_text()
-    assert (tmp_path / "_site" / "paper" / "figures" / "index_headline.png").read_bytes() == b"\x89PNG fake"
+    text = pages[0].read_text()
+    data = text.split('src="data:image/png;base64,', 1)[1].split('"', 1)[0]
+    assert base64.b64decode(data) == b"\x89PNG fake" and "paper/figures/index_headline.png" not in text

@@ -82,7 +82,8 @@ def test_notebook_ran_and_wrote_table3(quick_study):
     assert "upper bound" in tex and "ablation" in tex
     assert "image-stats" in tex or "DINOv2" in tex or "DISK" in tex   # the caption names the backbone that ran
     body = tex[tex.index(r"\midrule"): tex.index(r"\bottomrule")]
-    assert body.count("Oracle") == len(ADAPTIVE_SPLITS) and body.count("Kinematic, leaky") == len(ADAPTIVE_SPLITS)
+    assert body.count(r"Oracle $\sigma=s$") == len(ADAPTIVE_SPLITS) and body.count("Kinematic, leaky") == len(ADAPTIVE_SPLITS)
+    assert body.count("Oracle calibration") == len(ADAPTIVE_SPLITS)      # the reference on second halves
     assert body.count("Log-linear, leaky") == body.count("Speed $") == len(ADAPTIVE_SPLITS)   # the baselines too
 
     for name in FIGURES:

@@ -28,8 +28,9 @@ TABLES = ["table1_gap.tex", "table2_geo_vs_euclidean.tex", "table3_adaptive.tex"
 FIGURES = ["gap_coverage", "gap_q4_identity", "gap_motion_groups", "gap_displacement_quartiles",
            "gap_reported_vs_reproduced", "geo_overlap", "geo_displacement_quartiles", "adaptive_training",
            "adaptive_sigma_quartiles", "adaptive_region_sizes", "adaptive_aci_stream", "adaptive_tube",
-           "index_reported_vs_reproduced"] + [f"gap_{p}_{kind}" for p in PIDS for kind in ("quartiles", "scores",
-                                                                                          "trajectory")]
+           "adaptive_sigma_ranks", "adaptive_shift", "index_reported_vs_reproduced", "index_headline"]
+#: The participant pages' figures: PNG only (the paper takes the full study's PDFs).
+PAGE_FIGURES = [f"gap_{p}_{kind}" for p in PIDS for kind in ("quartiles", "scores", "trajectory")]
 
 
 def _body_rows(tex: str) -> list[list[str]]:
@@ -68,6 +69,8 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
     for name in FIGURES:
         assert (quick_study["figures"] / f"{name}.png").is_file(), name
         assert (quick_study["figures"] / f"{name}.pdf").is_file(), name
+    for name in PAGE_FIGURES:
+        assert (quick_study["figures"] / f"{name}.png").is_file(), name
 
     run = json.loads((quick_study["results"] / "run.json").read_text())
     assert run["profile"] == "quick" and run["data"]["kind"] == "synthetic"

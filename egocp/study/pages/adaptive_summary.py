@@ -81,7 +81,7 @@ _CAPTION_GUIDE = (
     r"largest Bridge $\sigma$ (known before the outcome). The oracle row ($\sigma$ = the true score) is an "
     r"upper bound, not a method; the leaky row is an ablation whose features see poses after the anchor; the "
     r"oracle-calibration row is a reference calibrated on the first half of each test participant's own frames, "
-    r"its numbers over the second halves only.")
+    r"its numbers are those of the second halves.")
 
 
 def focus_cell(splits, predictors, horizons, adaptive: pd.DataFrame | None = None) -> tuple:

@@ -109,7 +109,7 @@ def _qmd_body(path: Path, project: Path) -> tuple[str, str]:
     title = str(meta.get("title", path.stem))
     head = f"<h1>{html.escape(title)}</h1>" + (f"<p><em>{html.escape(str(meta['subtitle']))}</em></p>"
                                                 if meta.get("subtitle") else "")
-    return title, head + mistune.html(text)
+    return title, head + _embed_images(mistune.html(text), path.parent)
 
 
 def build_static_site(project, out=None) -> list:
@@ -164,26 +164,25 @@ def build_static_site(project, out=None) -> list:
         target = out / html_path(page)
         atomic_write_text(target, doc)
         written.append(target)
-        if src.suffix == ".qmd":
-            _copy_images(body, project, base, out)
     return written
 
 
-_LOCAL_IMAGE = re.compile(r'<img[^>]*\ssrc="(?![a-z]+:|/|data:)([^"]+)"')
+_LOCAL_IMAGE = re.compile(r'(<img[^>]*\ssrc=")((?![a-z]+:|/)[^"]+\.png)(")')
 
 
-def _copy_images(body: str, project: Path, base: Path, out: Path) -> None:
-    """Copy the local images a Markdown page links (the front page's headline figure) into the
-    site, at the same place relative to the page, as Quarto does; a missing one is left as a
-    broken link for the page check to report."""
-    import shutil
+def _embed_images(body: str, folder: Path) -> str:
+    """``body`` with each local PNG it links (the front page's headline figure, relative to
+    ``folder``) embedded as a data URI, as the notebooks' figures are, so that every page
+    stands alone; a missing file is left as it is (a broken image the page check reports)."""
+    import base64
 
-    for rel in _LOCAL_IMAGE.findall(body):
-        src = project / base / rel
-        if src.is_file():
-            dest = out / base / rel
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src, dest)
+    def embed(m):
+        path = folder / m.group(2)
+        if not path.is_file():
+            return m.group(0)
+        return f"{m.group(1)}data:image/png;base64,{base64.b64encode(path.read_bytes()).decode()}{m.group(3)}"
+
+    return _LOCAL_IMAGE.sub(embed, body)
 
 
 def main(argv=None) -> int:
