@@ -481,7 +481,8 @@ def _summary_row(r) -> str:
 FINDING_TITLES = {"EgoGapVerdict": "Table 1, the coverage gap of one threshold",
                   "EgoGeoVerdict": "Table 2, geodesic against Euclidean scores",
                   "EgoAdaptiveVerdict": "Table 3, adaptive CP against standard CP",
-                  "EgoShiftSentence": "Why the calibration participant decides standard CP's coverage"}
+                  "EgoShiftSentence": "Why the calibration participant decides standard CP's coverage",
+                  "EgoRealRanks": "Real trajectories, the learned sigma against the speed baseline"}
 
 
 def _finding_lines(findings: Mapping | None) -> list:

@@ -88,13 +88,16 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
         camera step of the geodesic score's top quartile over the raw-vector score's),
         ``EgoAdaptiveVerdict`` (Table 3: the Bridge's own-score Q4 coverage minus standard
         CP's on the same frames, const-vel, every split and k) and ``EgoShiftSentence`` (why
-        standard CP's coverage depends on the calibration participant, k = 10), text;
+        standard CP's coverage depends on the calibration participant, k = 10) and
+        ``EgoRealRanks`` (the sigma methods on the real trajectories: the best learned causal
+        sigma against the speed baseline and the leaky ablation against it), text;
         ``"n/a"`` where the run has no such table or no intervals.
     """
     from egocp.study.findings import adaptive_verdicts, gap_verdicts, geo_verdicts, shift_sentence
 
     results = Path(results_dir)
-    out = {"EgoGapVerdict": "n/a", "EgoGeoVerdict": "n/a", "EgoAdaptiveVerdict": "n/a", "EgoShiftSentence": "n/a"}
+    out = {"EgoGapVerdict": "n/a", "EgoGeoVerdict": "n/a", "EgoAdaptiveVerdict": "n/a", "EgoShiftSentence": "n/a",
+           "EgoRealRanks": "this run found no real trajectories, so it has no real-data row"}
     gap = _read(results / "gap.csv")
     if gap is not None and "q4c_displacement_lo" in gap:
         h, nd, inv, n = _counts(gap_verdicts(gap, alpha))
@@ -121,6 +124,9 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
                 f"the Bridge raises the Q4 coverage of standard CP on the same test frames (the paired 95% interval "
                 f"of the difference above 0) in {h} of {n} const-vel cells, makes no difference in {nd} and lowers "
                 f"it in {inv}")
+    real = _read(results / "adaptive_sigma_ranks_real.csv")
+    if real is not None and len(real) and "vs_baseline_lo" in real:
+        out["EgoRealRanks"] = _real_sentence(real)
     shift = _read(results / "adaptive_shift.csv")
     if shift is not None and len(shift):
         k = 10 if (shift["k"] == 10).any() else int(shift["k"].min())
@@ -129,6 +135,26 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
         if said:
             out["EgoShiftSentence"] = f"At $k={k}$ (const-vel): " + " ".join(said)
     return out
+
+
+def _real_sentence(real: pd.DataFrame) -> str:
+    """The real-data row in one sentence: per (sequence, training, k) cell, the best learned
+    causal sigma (chosen on the calibration rows) against ``speed`` and the leaky ablation
+    against the best causal one, each counted from its paired interval."""
+    from egocp.study.findings import verdict
+
+    best = real[real["method"] == real["best_causal"]]
+    leak = real[real["method"] == "leaky-loglinear"]
+    n = len(best)
+    above = sum(verdict(lo, hi, 0.0, holds_below=False) == "holds" for lo, hi in zip(best.vs_baseline_lo, best.vs_baseline_hi))
+    below = sum(verdict(lo, hi, 0.0, holds_below=False) == "inverts" for lo, hi in zip(best.vs_baseline_lo, best.vs_baseline_hi))
+    leak_above = sum(verdict(lo, hi, 0.0, holds_below=False) == "holds"
+                     for lo, hi in zip(leak.vs_best_causal_lo, leak.vs_best_causal_hi))
+    sequences = ", ".join(dict.fromkeys(real["sequence"].astype(str))) if "sequence" in real else "the real sequences"
+    return (f"on the real trajectories ({sequences}; const-vel, metres), the best learned causal sigma, chosen on the "
+            f"calibration frames, ranks the held-out scores above the speed baseline in {above} of {n} cells and below "
+            f"it in {below} (paired 95% intervals; rho from {best.spearman.min():.2f} to {best.spearman.max():.2f}), and the "
+            f"leaky ablation ranks above the best causal sigma in {leak_above} of {len(leak)}")
 
 
 def _read(path: Path) -> pd.DataFrame | None:
