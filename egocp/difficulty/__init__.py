@@ -6,6 +6,8 @@
   (DINOv2 ViT-S/14 through ``transformers``, offline) and :class:`ImageStatsBackbone`
   (handcrafted image statistics, the baseline); :mod:`egocp.difficulty.disk`:
   :class:`DiskBackbone` (DISK's pooled dense descriptors, pretrained and offline);
+  :mod:`egocp.difficulty.small_cnn`: :class:`SmallCnnBackbone` (a small CNN trained from
+  scratch on the source participant's frames, the baseline) and :class:`ThumbnailBackbone`;
   :mod:`egocp.difficulty.registry`: :func:`get_backbone` by name.
 - :mod:`egocp.difficulty.models`: the Stage-1 and Bridge regressors (training, sigma with
   its floor, safetensors save/load).
@@ -29,6 +31,10 @@ __getattr__, __dir__, __all__ = lazy_exports(
         'MissingWeightsError': 'egocp.difficulty.backbones',
         'get_backbone': 'egocp.difficulty.registry',
         'BACKBONES': 'egocp.difficulty.registry',
+        'TRAINED_BACKBONES': 'egocp.difficulty.registry',
+        'SmallCnnBackbone': 'egocp.difficulty.small_cnn',
+        'ThumbnailBackbone': 'egocp.difficulty.small_cnn',
+        'stage1_targets': 'egocp.difficulty.pipeline',
         'BridgeModel': 'egocp.difficulty.models',
         'Stage1Model': 'egocp.difficulty.models',
         'DifficultyRegressor': 'egocp.difficulty.models',

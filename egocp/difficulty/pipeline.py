@@ -40,7 +40,8 @@ from egocp.predictors import ConstantVelocity
 from egocp.difficulty.features import kinematic_features, leaky_features
 from egocp.difficulty.models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig
 
-__all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor", "prepare_embeddings"]
+__all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor", "prepare_embeddings",
+           "stage1_targets"]
 
 
 def prepare_embeddings(emb: np.ndarray, backbone_name: str) -> np.ndarray:
@@ -127,6 +128,40 @@ def _source_arrays(participant: Participant, k: int, predictions: dict | None = 
     return np.concatenate(scores), np.concatenate(feats), np.concatenate(leaky), refs
 
 
+def _log_targets(scores: np.ndarray) -> tuple[np.ndarray, float]:
+    """``log`` of the scores floored at :data:`SIGMA_FLOOR_FRACTION` of their median, and that floor."""
+    floor = float(SIGMA_FLOOR_FRACTION * np.median(scores))
+    return np.log(np.maximum(scores, floor)), floor
+
+
+def stage1_targets(participant: Participant, k: int = 10, stage1_stride: int = 1,
+                   predictions: dict | None = None) -> tuple[list, np.ndarray, float]:
+    """The rows and the target Stage 1 trains on (:func:`fit_difficulty_models`).
+
+    Parameters
+    ----------
+    participant : Participant
+        The source participant.
+    k, stage1_stride, predictions
+        As :func:`fit_difficulty_models`.
+
+    Returns
+    -------
+    refs : list of (Video, int)
+        The (video, anchor frame) of every ``stage1_stride``-th source anchor, in time order.
+    log_scores : numpy.ndarray, shape (len(refs),)
+        ``log`` of their scores at ``k`` (score units before the log), floored at ``floor``.
+    floor : float
+        :data:`SIGMA_FLOOR_FRACTION` of the median score of every source anchor at ``k``.
+    """
+    if int(stage1_stride) != stage1_stride or stage1_stride < 1:
+        raise ValueError(f"stage1_stride: must be a positive integer, got {stage1_stride!r}")
+    scores, _, _, refs = _source_arrays(participant, k, predictions)
+    log_s, floor = _log_targets(scores)
+    sub = np.arange(0, len(scores), int(stage1_stride))
+    return [refs[i] for i in sub], log_s[sub], floor
+
+
 def _embed(backbone, refs) -> np.ndarray:
     """Embeddings of (video, frame) references, grouped by video, in the given order."""
     out = []
@@ -190,8 +225,7 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
         raise ValueError("predictions and predictor: give both (another predictor's targets) or neither (const-vel)")
     source = _source_arrays(participant, k, predictions)
     scores, feats, _, refs = source
-    floor = float(SIGMA_FLOOR_FRACTION * np.median(scores))
-    log_s = np.log(np.maximum(scores, floor))
+    log_s, floor = _log_targets(scores)
     sub = np.arange(0, len(scores), int(stage1_stride))
     emb = prepare_embeddings(_embed(backbone, [refs[i] for i in sub]), backbone.name)
     stage1 = Stage1Model.fit(emb, log_s[sub], stage1_config, sigma_floor=floor, progress=progress)

@@ -20,11 +20,16 @@ import pandas as pd
 
 from egocp.study.anchors import anchor_features, anchor_refs
 
-__all__ = ["stage1_quality", "fit_other_backbones", "quality_sentence", "QUALITY_COLUMNS"]
+__all__ = ["stage1_quality", "fit_other_backbones", "held_out_rows", "quality_sentence", "QUALITY_COLUMNS",
+           "OTHER_BACKBONES"]
 
 #: Columns of :func:`stage1_quality`.
 QUALITY_COLUMNS = ("backbone", "predictor", "k", "n", "rho_score", "rho_activity", "rho_bridge", "rho_kinematic",
-                   "n_activities")
+                   "n_activities", "rho_score_lo", "rho_score_hi", "block_rows")
+
+#: The backbones :func:`fit_other_backbones` adds by default: the handcrafted statistics, DISK
+#: (pretrained) and the small CNN trained from scratch on the source's frames (the baseline).
+OTHER_BACKBONES = ("image-stats", "disk", "small-cnn")
 
 
 def _spearman(a, b) -> float:
@@ -34,6 +39,38 @@ def _spearman(a, b) -> float:
     if len(a) < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
         return float("nan")
     return float(spearmanr(a, b).statistic)
+
+
+def held_out_rows(anchors: pd.DataFrame, test_participants, predictor: str = "const-vel", k: int = 10,
+                  stride: int = 8) -> pd.DataFrame:
+    """The held-out anchors :func:`stage1_quality` and the probe evaluate (``stride`` below).
+
+    Parameters
+    ----------
+    anchors : pandas.DataFrame
+        The per-anchor table.
+    test_participants : iterable of str
+    predictor : str
+    k : int
+    stride : int
+        The anchors whose frame number is a multiple of ``stride`` (the frames the ``stage1``
+        method embeds at test time, :class:`egocp.study.methods.Stage1CP`); where no anchor
+        sits on that grid, every ``stride``-th anchor instead.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``stride``, or where no anchor is left.
+    """
+    if int(stride) != stride or stride < 1:
+        raise ValueError(f"stride: must be a positive integer, got {stride!r}")
+    rows = anchors[(anchors.predictor == predictor) & (anchors.k == int(k))
+                   & anchors.participant.isin(list(test_participants))]
+    grid = rows[rows["anchor"].to_numpy(np.int64) % int(stride) == 0]
+    rows = grid if len(grid) else rows.iloc[:: int(stride)]
+    if not len(rows):
+        raise ValueError(f"no anchors of {predictor} at k={k} for participants {list(test_participants)}")
+    return rows
 
 
 def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test_participants, predictor: str = "const-vel",
@@ -68,18 +105,18 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
         One row per backbone, columns :data:`QUALITY_COLUMNS`: ``n`` anchors evaluated,
         ``rho_score`` and ``rho_activity`` (module docstring; NaN without activity labels),
         ``rho_bridge`` and ``rho_kinematic`` (the same rank correlation with the score for the
-        Bridge trained on that backbone's Stage 1 and for the kinematic model), ``n_activities``.
+        Bridge trained on that backbone's Stage 1 and for the kinematic model), ``n_activities``,
+        and the block-bootstrap 95% interval of ``rho_score`` (``rho_score_lo``, ``rho_score_hi``;
+        blocks of ``block_rows`` rows, :data:`egocp.study.uncertainty.BLOCK_FRAMES` frames, within
+        each video).
     """
+    from egocp.conformal.intervals import spearman_interval
     from egocp.difficulty.pipeline import _embed, prepare_embeddings
+    from egocp.study.uncertainty import RESAMPLES, block_rows
 
-    if int(stride) != stride or stride < 1:
-        raise ValueError(f"stride: must be a positive integer, got {stride!r}")
-    rows = anchors[(anchors.predictor == predictor) & (anchors.k == int(k))
-                   & anchors.participant.isin(list(test_participants))]
-    grid = rows[rows["anchor"].to_numpy(np.int64) % int(stride) == 0]
-    rows = grid if len(grid) else rows.iloc[:: int(stride)]
-    if not len(rows):
-        raise ValueError(f"no anchors of {predictor} at k={k} for participants {list(test_participants)}")
+    rows = held_out_rows(anchors, test_participants, predictor, k, stride)
+    videos = rows["video"].to_numpy()
+    block = block_rows(rows["anchor"].to_numpy(), videos)
     score = rows["score_geodesic"].to_numpy(float)
     labels = rows["activity"].astype(str).to_numpy() if "activity" in rows else np.full(len(rows), "")
     has_labels = bool((labels != "").all())
@@ -90,8 +127,10 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
     out = []
     for label, (models, backbone) in fitted.items():
         sigma = models.stage1.sigma(prepare_embeddings(_embed(backbone, refs), backbone.name))
+        ci = spearman_interval(sigma, score, block=block, n_resamples=RESAMPLES, groups=videos, seed=0)
         out.append({"backbone": label, "predictor": predictor, "k": int(k), "n": len(rows),
-                    "rho_score": _spearman(sigma, score),
+                    "rho_score": _spearman(sigma, score), "rho_score_lo": ci.lo, "rho_score_hi": ci.hi,
+                    "block_rows": int(block),
                     "rho_activity": _spearman(sigma, activity_score) if has_labels else float("nan"),
                     "rho_bridge": _spearman(models.bridge.sigma(feat), score),
                     "rho_kinematic": _spearman(models.kinematic.sigma(feat), score),
@@ -99,8 +138,8 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
     return pd.DataFrame(out, columns=list(QUALITY_COLUMNS))
 
 
-def fit_other_backbones(participant, fitted: dict, names=("image-stats", "disk"), cache_dir=None,
-                        **fit_kwargs) -> tuple[dict, dict]:
+def fit_other_backbones(participant, fitted: dict, names=OTHER_BACKBONES, cache_dir=None,
+                        backbone_kwargs: dict | None = None, **fit_kwargs) -> tuple[dict, dict]:
     """Difficulty models for further backbones beside the one that ran, for :func:`stage1_quality`.
 
     Parameters
@@ -111,12 +150,18 @@ def fit_other_backbones(participant, fitted: dict, names=("image-stats", "disk")
         ``{backbone name: (DifficultyModels, Backbone)}`` already trained (the study's own).
     names : iterable of str
         Backbones to add (:func:`egocp.difficulty.get_backbone` names); one whose weights are
-        not on this machine is skipped and reported.
+        not on this machine is skipped and reported. A trained backbone
+        (:data:`egocp.difficulty.TRAINED_BACKBONES`: the small CNN) learns from ``participant``
+        with the rows and target of Stage 1 (``k``, ``stage1_stride`` of ``fit_kwargs``).
     cache_dir : Path, optional
         The embedding cache.
+    backbone_kwargs : dict, optional
+        ``{name: keyword arguments}`` for :func:`egocp.difficulty.get_backbone` (the small
+        CNN's ``config``, for example).
     **fit_kwargs
         Passed to :func:`egocp.difficulty.fit_difficulty_models` (``k``, ``stage1_stride``,
-        configs); the leakage ablation is not trained again.
+        configs); the leakage ablation and the quantile model (which
+        :func:`stage1_quality` does not read) are not trained again.
 
     Returns
     -------
@@ -125,18 +170,22 @@ def fit_other_backbones(participant, fitted: dict, names=("image-stats", "disk")
     skipped : dict
         ``{name: why}`` for the backbones that could not be built.
     """
-    from egocp.difficulty import MissingWeightsError, fit_difficulty_models, get_backbone
+    from egocp.difficulty import TRAINED_BACKBONES, MissingWeightsError, fit_difficulty_models, get_backbone
 
     out, skipped = dict(fitted), {}
     for name in names:
         if name in out:
             continue
+        trained = ({"source": participant, "k": fit_kwargs.get("k", 10),
+                    "stage1_stride": fit_kwargs.get("stage1_stride", 1)} if name in TRAINED_BACKBONES else {})
         try:
-            backbone = get_backbone(name, cache_dir=cache_dir, progress=False)
+            backbone = get_backbone(name, **{"cache_dir": cache_dir, "progress": False, **trained,
+                                             **(backbone_kwargs or {}).get(name, {})})
         except MissingWeightsError as exc:
             skipped[name] = str(exc).split(";")[0]
             continue
-        models = fit_difficulty_models(participant, backbone, leaky_ks=(), **fit_kwargs)
+        models = fit_difficulty_models(participant, backbone, **{"leaky_ks": (), "quantile_level": None,
+                                                                  **fit_kwargs})
         out[name] = (models, backbone)
     return out, skipped
 

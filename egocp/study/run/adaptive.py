@@ -14,6 +14,7 @@ Files (under ``results/``):
 ``adaptive.csv``                    Table 3 (geodesic score), a group-by over the regions
 ``adaptive_balanced.csv``           Table 3 with the balanced score (const-vel)
 ``stage1_quality.csv``              Stage 1 per backbone on held-out participants
+``stage1_probe.csv``                a linear probe of each backbone for the activity label
 ``adaptive_transfer.csv``           the transfer targets per split and horizon
 ``adaptive_training.csv``           the difficulty regressors (rows, epochs, losses)
 ``adaptive_training_history.csv``   their per-epoch losses
@@ -43,7 +44,7 @@ __all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "make_backbo
 
 #: What :func:`build_adaptive` writes under ``results/``, by the name :class:`AdaptiveResults` gives it.
 ADAPTIVE_FILES = {"regions": "regions.parquet", "table": "adaptive.csv", "balanced": "adaptive_balanced.csv",
-                  "quality": "stage1_quality.csv", "transfer": "adaptive_transfer.csv",
+                  "quality": "stage1_quality.csv", "probe": "stage1_probe.csv", "transfer": "adaptive_transfer.csv",
                   "training": "adaptive_training.csv", "history": "adaptive_training_history.csv",
                   "sigma_ranks": "adaptive_sigma_ranks.csv", "learning": "adaptive_learning_curve.csv",
                   "halves": "adaptive_second_halves.csv", "shift": "adaptive_shift.csv",
@@ -126,6 +127,9 @@ class AdaptiveResults:
         The per-frame regions (:func:`egocp.study.experiments.adaptive_study`).
     quality, transfer, training, history : pandas.DataFrame
         Stage 1 per backbone, the transfer checks, the regressors and their losses.
+    probe : pandas.DataFrame
+        The linear probe of each backbone for the activity label on held-out participants
+        (:func:`egocp.study.probe.probe_table`; empty without activity labels).
     sigma_ranks : pandas.DataFrame
         Every sigma method's Spearman with the held-out scores, with its block-bootstrap
         interval (:func:`egocp.study.uncertainty.sigma_rank_table`).
@@ -152,6 +156,7 @@ class AdaptiveResults:
     balanced: pd.DataFrame
     regions: pd.DataFrame
     quality: pd.DataFrame
+    probe: pd.DataFrame
     transfer: pd.DataFrame
     training: pd.DataFrame
     history: pd.DataFrame
@@ -303,6 +308,7 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     """
     from egocp.difficulty import fit_models_by_predictor
     from egocp.study.backbone_quality import fit_other_backbones, stage1_quality
+    from egocp.study.probe import probe_backbones, probe_table
     from egocp.study.experiments import adaptive_study
     from egocp.study.pages import adaptive_summary as summary
     from egocp.study.report.writers import write_csv, write_parquet
@@ -343,6 +349,12 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     tests = sorted({p for c, t in s.splits.values() for p in (c, *t)})
     quality = stage1_quality(dataset, anchors, fitted, tests, stride=s.stage1_eval_stride)
     seconds["stage1_quality"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    probe = probe_table(dataset, anchors, probe_backbones(fitted, embeddings), s.source, tests,
+                        train_stride=s.stage1_stride, test_stride=s.stage1_eval_stride)
+    seconds["probe"] = time.perf_counter() - t0
+    log(f"  Stage 1 quality and the activity probe: {len(quality)} backbone(s) in "
+        f"{seconds['stage1_quality'] + seconds['probe']:.0f} s")
 
     t0 = time.perf_counter()
     table, regions = adaptive_study(dataset, predictions, models, backbone=bb, splits=s.splits, ks=s.horizons,
@@ -375,7 +387,8 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
 
     files = ADAPTIVE_FILES
     write_parquet([regions, regions_b], results / files["regions"])
-    for name, frame in (("table", table), ("balanced", balanced), ("quality", quality), ("transfer", transfer),
+    for name, frame in (("table", table), ("balanced", balanced), ("quality", quality), ("probe", probe),
+                        ("transfer", transfer),
                         ("training", summary.training_table(rows)), ("history", summary.training_history(rows)),
                         ("sigma_ranks", sigma_ranks), ("learning", learning), ("halves", halves),
                         ("shift", shift), ("headline", headline)):
