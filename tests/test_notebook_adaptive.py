@@ -70,6 +70,13 @@ def test_notebook_ran_and_wrote_table3(quick_study):
     # Stage 1's quality for every backbone this machine has, on participants it never saw
     quality = pd.read_csv(dirs["results"] / "stage1_quality.csv")
     assert "image-stats" in set(quality.backbone) and quality.rho_score.between(-1, 1).all()
+    assert "small-cnn" in set(quality.backbone) and (quality.rho_score_lo <= quality.rho_score).all()
+    # the linear probe of every backbone for the activity label, against chance
+    from egocp.study.probe import PROBE_COLUMNS
+
+    probe = pd.read_csv(dirs["results"] / "stage1_probe.csv")
+    assert tuple(probe.columns) == PROBE_COLUMNS and {"small-cnn", "thumbnail"} <= set(probe.backbone)
+    assert probe.accuracy.between(0, 1).all() and (probe.chance_uniform == 1 / probe.n_classes).all()
     # the transfer targets, checked per split and horizon, and said on the page
     transfer = pd.read_csv(dirs["results"] / "adaptive_transfer.csv")
     assert set(transfer.split) == set(ADAPTIVE_SPLITS) and "pooled" in set(transfer.method)

@@ -159,6 +159,11 @@ def test_the_small_cnn_gets_a_stage1_row_and_a_probe_row(world, tmp_path):
     assert tuple(q.reset_index().columns) == QUALITY_COLUMNS
     assert q.loc["small-cnn", "rho_score_lo"] <= q.loc["small-cnn", "rho_score"] <= q.loc["small-cnn", "rho_score_hi"]
     assert q.rho_score.between(-1, 1).all() and (q.block_rows >= 1).all()
+    # the held-out anchors of an activity P01 shows, and Stage 1's rank on them alone
+    held = anchors[(anchors.predictor == "const-vel") & (anchors.participant == "P06") & (anchors.anchor % 8 == 0)]
+    p01 = set(anchors[(anchors.predictor == "const-vel") & (anchors.participant == "P01")].activity)
+    assert q.loc["small-cnn", "n_seen"] == int(held.activity.isin(p01).sum()) > 0
+    assert -1 <= q.loc["small-cnn", "rho_seen"] <= 1
     backbones = probe_backbones(fitted, tmp_path)
     assert list(backbones) == ["small-cnn", "thumbnail"] and backbones["thumbnail"] is cnn.thumbnail
     table = probe_table(data, anchors, backbones, "P01", ["P06"], train_stride=4, test_stride=8)

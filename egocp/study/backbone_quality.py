@@ -25,7 +25,7 @@ __all__ = ["stage1_quality", "fit_other_backbones", "held_out_rows", "quality_se
 
 #: Columns of :func:`stage1_quality`.
 QUALITY_COLUMNS = ("backbone", "predictor", "k", "n", "rho_score", "rho_activity", "rho_bridge", "rho_kinematic",
-                   "n_activities", "rho_score_lo", "rho_score_hi", "block_rows")
+                   "n_activities", "rho_score_lo", "rho_score_hi", "block_rows", "rho_seen", "n_seen")
 
 #: The backbones :func:`fit_other_backbones` adds by default: the handcrafted statistics, DISK
 #: (pretrained) and the small CNN trained from scratch on the source's frames (the baseline).
@@ -108,7 +108,9 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
         Bridge trained on that backbone's Stage 1 and for the kinematic model), ``n_activities``,
         and the block-bootstrap 95% interval of ``rho_score`` (``rho_score_lo``, ``rho_score_hi``;
         blocks of ``block_rows`` rows, :data:`egocp.study.uncertainty.BLOCK_FRAMES` frames, within
-        each video).
+        each video); ``rho_seen``, ``rho_score`` on the ``n_seen`` anchors whose activity the
+        source participant (``DifficultyModels.source``) shows too: Stage 1 never saw the others'
+        stations, so a gap between the two says how much of its ranking fails by extrapolation.
     """
     from egocp.conformal.intervals import spearman_interval
     from egocp.difficulty.pipeline import _embed, prepare_embeddings
@@ -126,6 +128,7 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
     refs = anchor_refs(participants, rows)
     out = []
     for label, (models, backbone) in fitted.items():
+        seen = _seen_activities(anchors, getattr(models, "source", None), predictor, k, labels, has_labels)
         sigma = models.stage1.sigma(prepare_embeddings(_embed(backbone, refs), backbone.name))
         ci = spearman_interval(sigma, score, block=block, n_resamples=RESAMPLES, groups=videos, seed=0)
         out.append({"backbone": label, "predictor": predictor, "k": int(k), "n": len(rows),
@@ -134,8 +137,20 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
                     "rho_activity": _spearman(sigma, activity_score) if has_labels else float("nan"),
                     "rho_bridge": _spearman(models.bridge.sigma(feat), score),
                     "rho_kinematic": _spearman(models.kinematic.sigma(feat), score),
-                    "n_activities": int(len(set(labels))) if has_labels else 0})
+                    "n_activities": int(len(set(labels))) if has_labels else 0,
+                    "rho_seen": _spearman(sigma[seen], score[seen]) if seen is not None else float("nan"),
+                    "n_seen": int(seen.sum()) if seen is not None else 0})
     return pd.DataFrame(out, columns=list(QUALITY_COLUMNS))
+
+
+def _seen_activities(anchors: pd.DataFrame, source, predictor: str, k: int, labels: np.ndarray,
+                     has_labels: bool) -> np.ndarray | None:
+    """Which of the held-out rows (``labels``) show an activity the source's anchors show too
+    (None without labels or without a known source)."""
+    if not has_labels or source is None:
+        return None
+    src = anchors[(anchors.participant == source) & (anchors.predictor == predictor) & (anchors.k == int(k))]
+    return np.isin(labels, src["activity"].astype(str).unique())
 
 
 def fit_other_backbones(participant, fitted: dict, names=OTHER_BACKBONES, cache_dir=None,

@@ -148,8 +148,8 @@ class AdaptiveResults:
     record : dict
         ``settings``, ``data`` (``root, synthetic, label, unit_mm, unit, frames_of``),
         ``backends`` and ``labels`` per predictor, ``skipped`` predictors, ``backbone,
-        backbone_note, no_weights, pooled, training`` (facts), ``sigma_from``, ``seconds`` (per
-        step), ``anchors_digest``.
+        backbone_note, no_weights, pooled, training`` (facts), ``small_cnn`` (its training facts, None
+        where it did not run), ``sigma_from``, ``seconds`` (per step), ``anchors_digest``.
     """
 
     table: pd.DataFrame
@@ -404,10 +404,22 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
               "labels": {n: predictor_label(n, set(b)) for n, b in backends.items()},
               "skipped": dict(skipped or {}), "backbone": bb.name, "backbone_note": backbone_note,
               "no_weights": dict(no_weights), "pooled": pooled, "training": facts,
+              "small_cnn": _cnn_facts(fitted),
               "sigma_from": {name: getattr(m, "predictor", "const-vel") for name, m in models.items()},
               "seconds": seconds, "anchors_digest": _digest(results / "anchors.parquet"), **(extra or {})}
     atomic_write_text(results / RECORD, json.dumps(record, indent=1, default=str))
     return record
+
+
+def _cnn_facts(fitted: dict) -> dict | None:
+    """The small CNN's training facts for the record (None where it did not run)."""
+    cnn = next((b for _, b in fitted.values() if getattr(b, "name", "") == "small-cnn"), None)
+    if cnn is None:
+        return None
+    h = cnn.history
+    return {"identity": cnn.identity(), "rows": h.get("n_rows"), "train_rows": h.get("n_train"),
+            "val_rows": h.get("n_val"), "epochs": len(h.get("val_loss", [])), "best_epoch": h.get("best_epoch"),
+            "best_val_loss": min(h["val_loss"]) if h.get("val_loss") else None}
 
 
 def stale_reason(results: Path, settings: AdaptiveSettings | None = None) -> str | None:
