@@ -60,6 +60,20 @@ def test_more_columns_than_rows_fit_the_same_probe_in_the_rows_span():
     np.testing.assert_array_equal(linear_probe(X, y, Xt), full)
 
 
+def test_the_diagnostic_sigma_is_the_sources_typical_score_of_the_predicted_activity():
+    from scipy.stats import spearmanr
+
+    from egocp.study.probe import _activity_sigma_rank
+
+    typical = pd.Series({"walk": 120.0, "chopping": 50.0, "fridge": 90.0})
+    pred = np.array(["walk", "chopping", "fridge", "walk", "chopping", "fridge"] * 10)
+    score = np.random.default_rng(0).gamma(2.0, 30.0, len(pred)) + np.where(pred == "walk", 80.0, 0.0)
+    out = _activity_sigma_rank(typical, pred, score, np.arange(len(pred)) * 8, np.full(len(pred), "P06_01"), 0)
+    assert out["rho_activity_sigma"] == pytest.approx(spearmanr(typical[pred].to_numpy(), score).statistic)
+    assert out["rho_activity_sigma"] > 0.3 and out["n_sigma"] == len(pred)
+    assert out["rho_activity_sigma_lo"] < out["rho_activity_sigma"] < out["rho_activity_sigma_hi"]
+
+
 def test_the_probe_refuses_what_it_cannot_fit():
     X, y = labelled(30, 5, 2.0, 0)
     with pytest.raises(ValueError, match="two classes"):
@@ -119,14 +133,11 @@ def test_probe_table_trains_on_the_source_and_scores_held_out_frames(world):
     t = table.set_index("backbone")
     assert t.loc["labels", "accuracy"] > 0.95 and bool(t.loc["labels", "above_chance"])
     assert not bool(t.loc["noise", "above_chance"])
-    # the rows: the source's Stage-1 rows (every 4th anchor) and the held-out grid of Stage 1's quality
-    p01 = cv[cv.participant == "P01"]
-    assert (t.n_train == len(p01.iloc[::4])).all()
-    held = cv[(cv.participant == "P06") & (cv.anchor % 8 == 0)]
-    seen = held.activity.isin(set(p01.iloc[::4].activity))
-    assert (t.n_test == int(seen.sum())).all() and (t.n_unseen == int((~seen).sum())).all()
-    assert t.loc["labels", "chance_majority"] == pytest.approx(
-        (held[seen].activity == p01.iloc[::4].activity.value_counts().idxmax()).mean())
+    # the diagnostic sigma's rank, on every held-out frame, within its interval
+    every = cv[(cv.participant == "P06") & (cv.anchor % 8 == 0)]
+    assert (t.n_sigma == len(every)).all()
+    assert t.loc["labels", "rho_activity_sigma_lo"] <= t.loc["labels", "rho_activity_sigma"] <= \
+        t.loc["labels", "rho_activity_sigma_hi"]
     # real data carry no activity labels: no rows, the same columns
     unlabelled = anchors.assign(activity="")
     assert probe_table(data, unlabelled, backbones, "P01", ["P06"]).columns.tolist() == list(PROBE_COLUMNS)

@@ -38,7 +38,19 @@ Columns of :func:`probe_table` (:data:`PROBE_COLUMNS`):
 ``majority_class``     the source's most frequent activity
 ``above_chance``       ``accuracy_lo`` exceeds both chance levels
 ``block_rows``         rows per bootstrap block; ``n_resamples`` resamples
+``rho_activity_sigma`` Spearman's rho of the held-out scores with the source's median score
+                       (its training rows) of each frame's *predicted* activity, over all
+                       ``n_sigma`` held-out frames (unseen activities included: they get the
+                       activity the probe picks), with ``_lo``/``_hi``, its block-bootstrap 95%
+                       interval
 =====================  ====================================================================
+
+``rho_activity_sigma`` is a diagnostic, never a sigma method: it needs the activity labels of
+the source to train the probe, and the labels are for analysis only (DESIGN §6). It says how
+well the held-out frames would be ranked by a difficulty read off the image through the
+activity alone; beside Stage 1's ``rho_score``
+(:func:`egocp.study.backbone_quality.stage1_quality`) on the same frames it separates "the
+image does not show it" from "Stage 1's regression does not extract it".
 """
 
 from __future__ import annotations
@@ -51,7 +63,8 @@ __all__ = ["linear_probe", "probe_scores", "probe_table", "probe_backbones", "PR
 #: Columns of :func:`probe_table`.
 PROBE_COLUMNS = ("backbone", "source", "n_train", "n_test", "n_unseen", "n_classes", "classes", "accuracy",
                  "accuracy_lo", "accuracy_hi", "balanced_accuracy", "chance_majority", "chance_uniform",
-                 "majority_class", "above_chance", "block_rows", "n_resamples")
+                 "majority_class", "above_chance", "block_rows", "n_resamples", "rho_activity_sigma",
+                 "rho_activity_sigma_lo", "rho_activity_sigma_hi", "n_sigma")
 
 #: Inverse L2 strength of the probe (scikit-learn's default), fixed before any evaluation.
 PROBE_C = 1.0
@@ -231,19 +244,33 @@ def probe_table(participants: dict, anchors: pd.DataFrame, backbones: dict, sour
     y_train = train["activity"].astype(str).to_numpy()
     y_all = test["activity"].astype(str).to_numpy()
     seen = np.isin(y_all, np.unique(y_train)) & (y_all != "")
-    test = test[seen]
-    y_test = y_all[seen]
     refs_train, refs_test = anchor_refs(participants, train), anchor_refs(participants, test)
+    # the source's typical difficulty of each activity (median score of its training rows)
+    typical = train.groupby(train["activity"].astype(str))["score_geodesic"].median()
+    score = test["score_geodesic"].to_numpy(float)
+    anchor, video = test["anchor"].to_numpy(), test["video"].to_numpy()
     out = []
     for label, backbone in backbones.items():
         X_train = prepare_embeddings(_embed(backbone, refs_train), backbone.name)
-        X_test = (prepare_embeddings(_embed(backbone, refs_test), backbone.name) if len(refs_test)
-                  else np.zeros((0, X_train.shape[1])))
+        X_test = prepare_embeddings(_embed(backbone, refs_test), backbone.name)
         pred = linear_probe(X_train, y_train, X_test, C=C, seed=seed)
-        scores = probe_scores(y_test, pred, y_train, test["anchor"].to_numpy(), test["video"].to_numpy(), seed=seed)
+        scores = probe_scores(y_all[seen], pred[seen], y_train, anchor[seen], video[seen], seed=seed)
         out.append({"backbone": label, "source": source, "n_train": len(train), "n_unseen": int((~seen).sum()),
-                    **scores})
+                    **scores, **_activity_sigma_rank(typical, pred, score, anchor, video, seed)})
     return pd.DataFrame(out, columns=list(PROBE_COLUMNS))
+
+
+def _activity_sigma_rank(typical: pd.Series, pred: np.ndarray, score: np.ndarray, anchor, video, seed: int) -> dict:
+    """Spearman's rho (with its block-bootstrap interval) of the held-out scores with the
+    source's typical score of each frame's predicted activity (``rho_activity_sigma`` columns)."""
+    from egocp.conformal.intervals import spearman_interval
+    from egocp.study.uncertainty import RESAMPLES, block_rows
+
+    sigma = typical.reindex(pred).to_numpy(float)
+    ci = spearman_interval(sigma, score, block=block_rows(anchor, video), n_resamples=RESAMPLES, groups=video,
+                           seed=seed)
+    return {"rho_activity_sigma": ci.estimate, "rho_activity_sigma_lo": ci.lo, "rho_activity_sigma_hi": ci.hi,
+            "n_sigma": int(len(score))}
 
 
 def probe_backbones(fitted: dict, cache_dir=None) -> dict:
