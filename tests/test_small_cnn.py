@@ -109,3 +109,24 @@ def test_the_registry_trains_it_and_says_what_it_needs():
     with pytest.raises(ValueError, match="source"):
         get_backbone("small-cnn")
     assert isinstance(get_backbone("thumbnail", progress=False), ThumbnailBackbone)
+
+
+def test_backbones_embedding_the_same_frames_render_each_once(tmp_path):
+    from egocp.data import load_epic_fields, make_synthetic
+    from egocp.difficulty.pipeline import _embed, embed_shared
+
+    make_synthetic(tmp_path, participants=["P02"], frames=200, seed=0, render=False, progress=False)
+    video = load_epic_fields(tmp_path, progress=False)["P02"].videos[0]
+    reads = []
+    source = video.images
+    video.images = type("Counting", (), {"read": lambda self, vid, f: reads.append(f) or source.read(vid, f)})()
+    refs = [(video, int(f)) for f in video.frames[:12]]
+    backbones = {"stats": get_backbone("image-stats", progress=False), "thumb": ThumbnailBackbone(progress=False)}
+    shared = embed_shared(backbones, refs, chunk=5)
+    assert sorted(reads) == sorted(f for _, f in refs)               # once each, for both backbones
+    for label, backbone in backbones.items():
+        assert shared[label].shape == (12, backbone.dim)
+        fresh = type(backbone)(progress=False)
+        np.testing.assert_array_equal(shared[label], _embed(fresh, refs))   # the same as alone, in order
+    with pytest.raises(ValueError, match="chunk"):
+        embed_shared(backbones, refs, chunk=0)

@@ -112,7 +112,7 @@ class Backbone:
         """Embeddings of RGB uint8 images (each (H, W, 3)), shape (B, dim) float32."""
         raise NotImplementedError
 
-    def embed(self, video: Video, frames=None, progress: bool | None = None) -> np.ndarray:
+    def embed(self, video: Video, frames=None, progress: bool | None = None, image=None) -> np.ndarray:
         """Embeddings of frames of a video, shape (N, dim) float32, in the order asked.
 
         Parameters
@@ -123,7 +123,12 @@ class Backbone:
             Video frame numbers (repeats allowed); default every registered frame.
         progress : bool, optional
             Override the instance's progress setting.
+        image : callable, optional
+            ``image(frame) -> RGB uint8 (H, W, 3)`` for the frames not cached; default
+            ``video.image`` (a shared memo lets several backbones render a frame once:
+            :func:`egocp.difficulty.pipeline.embed_shared`).
         """
+        image = video.image if image is None else image
         frames = video.frames if frames is None else np.asarray(frames)
         if frames.ndim != 1 or (frames.size and not np.issubdtype(frames.dtype, np.integer)):
             raise ValueError(f"frames: expected a 1-D integer array of frame numbers, got {frames.dtype} "
@@ -144,7 +149,7 @@ class Backbone:
                       disable=not show) as bar:
                 for start in range(0, len(missing), self.batch_size):
                     chunk = missing[start:start + self.batch_size]
-                    emb = np.asarray(self.embed_images([video.image(f) for f in chunk]), dtype=np.float32)
+                    emb = np.asarray(self.embed_images([image(f) for f in chunk]), dtype=np.float32)
                     if emb.shape != (len(chunk), self.dim):
                         raise RuntimeError(f"{self.name}: embed_images returned {emb.shape}, expected "
                                            f"({len(chunk)}, {self.dim})")

@@ -41,7 +41,7 @@ from egocp.difficulty.features import kinematic_features, leaky_features
 from egocp.difficulty.models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig
 
 __all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor", "prepare_embeddings",
-           "stage1_targets"]
+           "stage1_targets", "embed_shared"]
 
 
 def prepare_embeddings(emb: np.ndarray, backbone_name: str) -> np.ndarray:
@@ -162,20 +162,77 @@ def stage1_targets(participant: Participant, k: int = 10, stage1_stride: int = 1
     return [refs[i] for i in sub], log_s[sub], floor
 
 
-def _embed(backbone, refs) -> np.ndarray:
-    """Embeddings of (video, frame) references, grouped by video, in the given order."""
+def _embed(backbone, refs, image=None) -> np.ndarray:
+    """Embeddings of (video, frame) references, grouped by video, in the given order
+    (``image(video, frame) -> RGB`` for the frames a backbone has not cached; default
+    ``video.image``)."""
     out = []
     by_video: dict[str, tuple[Video, list]] = {}
     order = []
     for video, frame in refs:
         by_video.setdefault(video.id, (video, []))[1].append(frame)
         order.append(video.id)
-    blocks = {vid: backbone.embed(v, np.asarray(frames)) for vid, (v, frames) in by_video.items()}
+    if image is None or not _takes_image(backbone):
+        blocks = {vid: backbone.embed(v, np.asarray(frames)) for vid, (v, frames) in by_video.items()}
+    else:
+        blocks = {vid: backbone.embed(v, np.asarray(frames), image=lambda f, v=v: image(v, f))
+                  for vid, (v, frames) in by_video.items()}
     pos = {vid: 0 for vid in blocks}
     for vid in order:
         out.append(blocks[vid][pos[vid]])
         pos[vid] += 1
     return np.stack(out) if out else np.zeros((0, 0))
+
+
+def _takes_image(backbone) -> bool:
+    """Whether ``backbone.embed`` accepts ``image=`` (a duck-typed backbone may not)."""
+    import inspect
+
+    try:
+        params = inspect.signature(backbone.embed).parameters
+    except (TypeError, ValueError):
+        return False
+    return "image" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
+def embed_shared(backbones: dict, refs, chunk: int = 256) -> dict:
+    """Embeddings of the same frames by several backbones, each frame rendered (or read) once.
+
+    Every backbone embeds the frames it has not cached from one shared image per frame, held
+    only while a chunk of ``chunk`` references is embedded (so memory stays at ``chunk``
+    images, about 22 MB for 256 frames of 228 x 128): on the synthetic world, where a frame
+    costs about 10 ms to render, three backbones that each render the 1761 held-out frames of
+    the default profile spend about 35 s less.
+
+    Parameters
+    ----------
+    backbones : dict of str to Backbone
+    refs : list of (Video, int)
+        (video, frame) references.
+    chunk : int
+        References per chunk (>= 1).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``{label: (len(refs), dim) float32}``, rows in the order of ``refs``.
+    """
+    if int(chunk) != chunk or chunk < 1:
+        raise ValueError(f"chunk: must be a positive integer, got {chunk!r}")
+    parts: dict = {label: [] for label in backbones}
+    for start in range(0, len(refs), int(chunk)):
+        part, memo = refs[start: start + int(chunk)], {}
+
+        def image(video, frame):
+            key = (video.id, int(frame))
+            if key not in memo:
+                memo[key] = video.image(int(frame))
+            return memo[key]
+
+        for label, backbone in backbones.items():
+            parts[label].append(_embed(backbone, part, image))
+    return {label: (np.concatenate(p) if p else np.zeros((0, getattr(backbones[label], "dim", 0)), np.float32))
+            for label, p in parts.items()}
 
 
 def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage1_stride: int = 1,

@@ -358,9 +358,10 @@ class SmallCnnBackbone(Backbone):
         """Penultimate-layer features (B, feature_dim) float32 of RGB uint8 images."""
         return self._features(self.thumbnail.thumbnails(list(images)))
 
-    def embed(self, video, frames=None, progress: bool | None = None) -> np.ndarray:
-        """Features (N, feature_dim) float32 of frames of a video, from cached thumbnails."""
-        thumbs = self.thumbnail.embed(video, frames, progress=progress)
+    def embed(self, video, frames=None, progress: bool | None = None, image=None) -> np.ndarray:
+        """Features (N, feature_dim) float32 of frames of a video, from cached thumbnails
+        (``image`` as :meth:`~egocp.difficulty.backbones.Backbone.embed`)."""
+        thumbs = self.thumbnail.embed(video, frames, progress=progress, image=image)
         return self._features(thumbs) if len(thumbs) else np.zeros((0, self.dim), dtype=np.float32)
 
     def predict_log(self, thumbs) -> np.ndarray:

@@ -113,7 +113,7 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
         stations, so a gap between the two says how much of its ranking fails by extrapolation.
     """
     from egocp.conformal.intervals import spearman_interval
-    from egocp.difficulty.pipeline import _embed, prepare_embeddings
+    from egocp.difficulty.pipeline import embed_shared, prepare_embeddings
     from egocp.study.uncertainty import RESAMPLES, block_rows
 
     rows = held_out_rows(anchors, test_participants, predictor, k, stride)
@@ -126,10 +126,12 @@ def stage1_quality(participants: dict, anchors: pd.DataFrame, fitted: dict, test
                       if has_labels else None)
     feat = anchor_features(participants, rows)
     refs = anchor_refs(participants, rows)
+    # every backbone's embeddings of the held-out frames, each frame rendered once for all of them
+    embedded = embed_shared({label: backbone for label, (_, backbone) in fitted.items()}, refs)
     out = []
     for label, (models, backbone) in fitted.items():
         seen = _seen_activities(anchors, getattr(models, "source", None), predictor, k, labels, has_labels)
-        sigma = models.stage1.sigma(prepare_embeddings(_embed(backbone, refs), backbone.name))
+        sigma = models.stage1.sigma(prepare_embeddings(embedded[label], backbone.name))
         ci = spearman_interval(sigma, score, block=block, n_resamples=RESAMPLES, groups=videos, seed=0)
         out.append({"backbone": label, "predictor": predictor, "k": int(k), "n": len(rows),
                     "rho_score": _spearman(sigma, score), "rho_score_lo": ci.lo, "rho_score_hi": ci.hi,

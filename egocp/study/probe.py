@@ -227,7 +227,7 @@ def probe_table(participants: dict, anchors: pd.DataFrame, backbones: dict, sour
     ValueError
         Where the source has no anchors of ``predictor`` at ``k``, or fewer than two activities.
     """
-    from egocp.difficulty.pipeline import _embed, prepare_embeddings
+    from egocp.difficulty.pipeline import embed_shared, prepare_embeddings
     from egocp.study.anchors import anchor_refs
     from egocp.study.backbone_quality import held_out_rows
 
@@ -249,10 +249,11 @@ def probe_table(participants: dict, anchors: pd.DataFrame, backbones: dict, sour
     typical = train.groupby(train["activity"].astype(str))["score_geodesic"].median()
     score = test["score_geodesic"].to_numpy(float)
     anchor, video = test["anchor"].to_numpy(), test["video"].to_numpy()
+    train_emb, test_emb = embed_shared(backbones, refs_train), embed_shared(backbones, refs_test)
     out = []
     for label, backbone in backbones.items():
-        X_train = prepare_embeddings(_embed(backbone, refs_train), backbone.name)
-        X_test = prepare_embeddings(_embed(backbone, refs_test), backbone.name)
+        X_train = prepare_embeddings(train_emb[label], backbone.name)
+        X_test = prepare_embeddings(test_emb[label], backbone.name)
         pred = linear_probe(X_train, y_train, X_test, C=C, seed=seed)
         scores = probe_scores(y_all[seen], pred[seen], y_train, anchor[seen], video[seen], seed=seed)
         out.append({"backbone": label, "source": source, "n_train": len(train), "n_unseen": int((~seen).sum()),
