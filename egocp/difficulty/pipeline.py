@@ -40,7 +40,8 @@ from egocp.predictors import ConstantVelocity
 from egocp.difficulty.features import kinematic_features, leaky_features
 from egocp.difficulty.models import SIGMA_FLOOR_FRACTION, BridgeModel, DifficultyRegressor, Stage1Model, TrainConfig
 
-__all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor", "prepare_embeddings"]
+__all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor", "prepare_embeddings",
+           "stage1_targets", "embed_shared"]
 
 
 def prepare_embeddings(emb: np.ndarray, backbone_name: str) -> np.ndarray:
@@ -127,20 +128,111 @@ def _source_arrays(participant: Participant, k: int, predictions: dict | None = 
     return np.concatenate(scores), np.concatenate(feats), np.concatenate(leaky), refs
 
 
-def _embed(backbone, refs) -> np.ndarray:
-    """Embeddings of (video, frame) references, grouped by video, in the given order."""
+def _log_targets(scores: np.ndarray) -> tuple[np.ndarray, float]:
+    """``log`` of the scores floored at :data:`SIGMA_FLOOR_FRACTION` of their median, and that floor."""
+    floor = float(SIGMA_FLOOR_FRACTION * np.median(scores))
+    return np.log(np.maximum(scores, floor)), floor
+
+
+def stage1_targets(participant: Participant, k: int = 10, stage1_stride: int = 1,
+                   predictions: dict | None = None) -> tuple[list, np.ndarray, float]:
+    """The rows and the target Stage 1 trains on (:func:`fit_difficulty_models`).
+
+    Parameters
+    ----------
+    participant : Participant
+        The source participant.
+    k, stage1_stride, predictions
+        As :func:`fit_difficulty_models`.
+
+    Returns
+    -------
+    refs : list of (Video, int)
+        The (video, anchor frame) of every ``stage1_stride``-th source anchor, in time order.
+    log_scores : numpy.ndarray, shape (len(refs),)
+        ``log`` of their scores at ``k`` (score units before the log), floored at ``floor``.
+    floor : float
+        :data:`SIGMA_FLOOR_FRACTION` of the median score of every source anchor at ``k``.
+    """
+    if int(stage1_stride) != stage1_stride or stage1_stride < 1:
+        raise ValueError(f"stage1_stride: must be a positive integer, got {stage1_stride!r}")
+    scores, _, _, refs = _source_arrays(participant, k, predictions)
+    log_s, floor = _log_targets(scores)
+    sub = np.arange(0, len(scores), int(stage1_stride))
+    return [refs[i] for i in sub], log_s[sub], floor
+
+
+def _embed(backbone, refs, image=None) -> np.ndarray:
+    """Embeddings of (video, frame) references, grouped by video, in the given order
+    (``image(video, frame) -> RGB`` for the frames a backbone has not cached; default
+    ``video.image``)."""
     out = []
     by_video: dict[str, tuple[Video, list]] = {}
     order = []
     for video, frame in refs:
         by_video.setdefault(video.id, (video, []))[1].append(frame)
         order.append(video.id)
-    blocks = {vid: backbone.embed(v, np.asarray(frames)) for vid, (v, frames) in by_video.items()}
+    if image is None or not _takes_image(backbone):
+        blocks = {vid: backbone.embed(v, np.asarray(frames)) for vid, (v, frames) in by_video.items()}
+    else:
+        blocks = {vid: backbone.embed(v, np.asarray(frames), image=lambda f, v=v: image(v, f))
+                  for vid, (v, frames) in by_video.items()}
     pos = {vid: 0 for vid in blocks}
     for vid in order:
         out.append(blocks[vid][pos[vid]])
         pos[vid] += 1
     return np.stack(out) if out else np.zeros((0, 0))
+
+
+def _takes_image(backbone) -> bool:
+    """Whether ``backbone.embed`` accepts ``image=`` (a duck-typed backbone may not)."""
+    import inspect
+
+    try:
+        params = inspect.signature(backbone.embed).parameters
+    except (TypeError, ValueError):
+        return False
+    return "image" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
+def embed_shared(backbones: dict, refs, chunk: int = 256) -> dict:
+    """Embeddings of the same frames by several backbones, each frame rendered (or read) once.
+
+    Every backbone embeds the frames it has not cached from one shared image per frame, held
+    only while a chunk of ``chunk`` references is embedded (so memory stays at ``chunk``
+    images, about 22 MB for 256 frames of 228 x 128): on the synthetic world, where a frame
+    costs about 10 ms to render, three backbones that each render the 1761 held-out frames of
+    the default profile spend about 35 s less.
+
+    Parameters
+    ----------
+    backbones : dict of str to Backbone
+    refs : list of (Video, int)
+        (video, frame) references.
+    chunk : int
+        References per chunk (>= 1).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``{label: (len(refs), dim) float32}``, rows in the order of ``refs``.
+    """
+    if int(chunk) != chunk or chunk < 1:
+        raise ValueError(f"chunk: must be a positive integer, got {chunk!r}")
+    parts: dict = {label: [] for label in backbones}
+    for start in range(0, len(refs), int(chunk)):
+        part, memo = refs[start: start + int(chunk)], {}
+
+        def image(video, frame):
+            key = (video.id, int(frame))
+            if key not in memo:
+                memo[key] = video.image(int(frame))
+            return memo[key]
+
+        for label, backbone in backbones.items():
+            parts[label].append(_embed(backbone, part, image))
+    return {label: (np.concatenate(p) if p else np.zeros((0, getattr(backbones[label], "dim", 0)), np.float32))
+            for label, p in parts.items()}
 
 
 def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage1_stride: int = 1,
@@ -190,8 +282,7 @@ def fit_difficulty_models(participant: Participant, backbone, k: int = 10, stage
         raise ValueError("predictions and predictor: give both (another predictor's targets) or neither (const-vel)")
     source = _source_arrays(participant, k, predictions)
     scores, feats, _, refs = source
-    floor = float(SIGMA_FLOOR_FRACTION * np.median(scores))
-    log_s = np.log(np.maximum(scores, floor))
+    log_s, floor = _log_targets(scores)
     sub = np.arange(0, len(scores), int(stage1_stride))
     emb = prepare_embeddings(_embed(backbone, [refs[i] for i in sub]), backbone.name)
     stage1 = Stage1Model.fit(emb, log_s[sub], stage1_config, sigma_floor=floor, progress=progress)
