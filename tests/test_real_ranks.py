@@ -181,7 +181,8 @@ def test_too_short_a_sequence_is_refused_by_name(sequences):
 # --- the reproduce stage -------------------------------------------------------------------------
 
 def test_the_stage_skips_with_a_note_and_removes_a_stale_table_where_the_folder_is_missing(tmp_path):
-    from egocp.study.run.real_ranks import QUARTILES_CSV, RANKS_CSV, real_rank_stage
+    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+    from egocp.study.run.stages.real import real_rank_stage
     from egocp.study.run.pipeline import Layout
     from egocp.study.run.reproduce import _real_ranks
 
@@ -200,7 +201,8 @@ def test_the_stage_skips_with_a_note_and_removes_a_stale_table_where_the_folder_
 
 
 def test_the_stage_writes_both_tables_from_the_shared_folder(real_data, tmp_path):
-    from egocp.study.run.real_ranks import QUARTILES_CSV, RANKS_CSV, real_rank_stage
+    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+    from egocp.study.run.stages.real import real_rank_stage
 
     folder = tmp_path / "real"
     folder.mkdir()

@@ -10,7 +10,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub) -> None:
     """Add ``reproduce`` to the ``egocp`` parser's subcommands."""
-    r = sub.add_parser("reproduce", help="run the study: data, predictions, notebooks, tables, figures, site",
+    r = sub.add_parser("reproduce", help="run the study: data, predictions, tables, figures, notebooks, site, paper",
                        description="Run the study: data, predictions, notebooks, tables, figures and the site.",
                        formatter_class=HelpFormatter)
     r.add_argument("--data", default="synthetic", help="'synthetic' or the path of an EPIC-Fields root")
@@ -35,7 +35,9 @@ def add_parser(sub) -> None:
     r.add_argument("--no-weights-install", action="store_true",
                    help="do not install the LightGlue weights when they are absent (LightGlue is then skipped)")
     r.add_argument("--skip-notebooks", action="store_true", help="data and predictions only")
-    r.add_argument("--no-site", action="store_true", help="do not run quarto render even where it is installed")
+    r.add_argument("--no-site", action="store_true",
+                   help="do not build the site (Quarto where it is on PATH, else static HTML under _site/)")
+    r.add_argument("--no-paper", action="store_true", help="do not build paper/main.pdf even where latexmk is installed")
     r.add_argument("--real-data", metavar="DIR",
                    help="folder with the real trajectories: the TUM fr1/xyz estimate for the real-estimator resplits "
                         "and the TUM/KITTI ground truths for the real-data sigma ranks (default: "
@@ -48,10 +50,12 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     """Run ``egocp reproduce`` (the study: data, predictions, notebooks, tables, figures, site)."""
+    from egocp.study.run.options import ReproduceOptions
     from egocp.study.run.reproduce import reproduce_study
 
-    return reproduce_study(data=args.data, profile=args.profile, output=args.output, scheduler=args.scheduler,
-                           workers=args.workers, seed=args.seed, alpha=args.alpha, backbone=args.backbone,
-                           dinov2=args.dinov2, install_weights=not args.no_weights_install,
-                           notebooks=not args.skip_notebooks, site=not args.no_site,
-                           real_data=args.real_data, resplits=args.resplits, project=args.project)
+    options = ReproduceOptions(data=args.data, profile=args.profile, output=args.output, scheduler=args.scheduler,
+                               workers=args.workers, seed=args.seed, alpha=args.alpha, backbone=args.backbone,
+                               dinov2=args.dinov2, install_weights=not args.no_weights_install,
+                               notebooks=not args.skip_notebooks, site=not args.no_site, paper=not args.no_paper,
+                               real_data=args.real_data, resplits=args.resplits, project=args.project)
+    return reproduce_study(options).status

@@ -1,7 +1,7 @@
 """Summaries of what the predictors did: fallback rates by cause.
 
 :func:`fallback_table` is pure (predictions in, a small table out) and serves both the
-study notebooks (:func:`egocp.study.notebook.prediction_overview`) and ``results/run.json``
+study notebooks (:func:`egocp.study.anchors.prediction_overview`) and ``results/run.json``
 (:func:`egocp.study.run.reproduce.run_predictions`).
 """
 
@@ -34,8 +34,7 @@ def fallback_table(predictions: dict, name: str | None = None, participants=None
     Parameters
     ----------
     predictions : dict
-        ``{predictor name: {(video id, k): Prediction}}`` (as :func:`egocp.study.notebook.run_predictors`
-        returns), or one predictor's ``{(video id, k): Prediction}`` (as
+        ``{predictor name: {(video id, k): Prediction}}``, or one predictor's ``{(video id, k): Prediction}`` (as
         :func:`~egocp.predictors.predict_dataset` returns; ``name`` labels it).
     name : str, optional
         The predictor's name for the second form (default: its backends).

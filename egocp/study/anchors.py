@@ -23,7 +23,7 @@ from egocp.geometry import score as score_fn
 
 __all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
            "anchor_refs", "score_column", "score_values", "balanced_weight", "prediction_digest", "write_anchor_table", "read_anchor_table",
-           "fallback_overview"]
+           "fallback_overview", "prediction_overview"]
 
 #: The columns of :func:`anchor_table`, in order (``activity`` only where labels are known).
 ANCHOR_COLUMNS = ("participant", "video", "predictor", "backend", "k", "anchor", "order", "role",
@@ -403,7 +403,7 @@ def fallback_overview(anchors: pd.DataFrame, ks=None, by_participant: bool = Fal
     pandas.DataFrame
         ``predictor, backend, [participant,] k, anchors, fallback`` and one column per cause of
         :data:`~egocp.predictors.FALLBACK_CAUSES`: fractions of ``anchors`` (the causes add up
-        to ``fallback``), as :func:`egocp.study.notebook.prediction_overview` gives them from
+        to ``fallback``), as :func:`prediction_overview` gives them from
         the predictions.
     """
     from egocp.predictors import FALLBACK_CAUSES
@@ -428,3 +428,39 @@ def fallback_overview(anchors: pd.DataFrame, ks=None, by_participant: bool = Fal
         table = table.sort_values(["predictor", "participant", "k"], key=lambda c: c.map(
             {n: i for i, n in enumerate(names)}) if c.name == "predictor" else c, kind="stable")
     return table.reset_index(drop=True)
+
+
+def prediction_overview(predictions: dict, horizons, participants=None, by_participant: bool = False) -> pd.DataFrame:
+    """What ran: one row per (predictor, k), or per (predictor, participant, k).
+
+    Parameters
+    ----------
+    predictions : dict of str to dict
+        ``{name: {(video id, k): Prediction}}`` (:func:`egocp.predictors.predict_dataset` per predictor).
+    horizons : list of int
+    participants : list of str, optional
+        Restrict the counts to those participants' videos.
+    by_participant : bool
+        One row per participant too (:func:`egocp.predictors.fallback_table`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``predictor, backend, [participant,] k, anchors, fallback`` and one column per
+        fallback cause (:data:`~egocp.predictors.FALLBACK_CAUSES`); ``fallback`` and the
+        causes are fractions of ``anchors`` and the causes add up to ``fallback``.
+    """
+    from egocp.predictors import FALLBACK_CAUSES, fallback_table
+
+    rates = ["fallback", *FALLBACK_CAUSES]
+    ks = [int(k) for k in horizons]
+    table = fallback_table(predictions, participants=participants, fractions=False)
+    table = table[table.k.isin(ks)]
+    if not by_participant:  # every (predictor, k) asked for, with 0 anchors where none
+        cells = pd.MultiIndex.from_product([list(predictions), ks], names=["predictor", "k"])
+        table = table.groupby(["predictor", "k"])[["anchors", *rates]].sum().reindex(cells, fill_value=0).reset_index()
+    backends = {name: ", ".join(sorted({p.backend for p in preds.values()})) for name, preds in predictions.items()}
+    table = table.assign(backend=table.predictor.map(backends)).astype({"anchors": np.int64})
+    table[rates] = table[rates].astype(float).div(table.anchors.clip(lower=1), axis=0)
+    keys = ["predictor", "backend", "participant", "k"] if by_participant else ["predictor", "backend", "k"]
+    return table[keys + ["anchors", *rates]].reset_index(drop=True)

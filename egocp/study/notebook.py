@@ -1,39 +1,28 @@
-"""What every study notebook does before its own section: parameters, data and predictions.
+"""What every study notebook does before its own section: parameters, and the stages it reads.
 
-The notebooks hold narrative, parameters and plots; the plumbing they share lives here so that
-each section reads as the science it reports:
+The notebooks hold narrative, parameters and plots; they display what the study's stages
+stored and write nothing but their own executed copy. The plumbing they share lives here:
 
-* :func:`setup` is a notebook's setup cell in one call (profile, folders, figure saving);
-* :func:`reported_numbers` finds the paper's numbers for the comparison sections;
+* :func:`setup` is a notebook's setup cell in one call (profile, folders);
+* :func:`open_study` and :func:`open_adaptive` ask the study's graph
+  (:func:`egocp.study.run.graph.ensure`) for the stages a page reads, which runs a stage only
+  where its stored outputs are not current for the page's parameters (with the same stage
+  functions, cache and rules as ``egocp reproduce``), and return what the page shows;
+* :func:`reported_numbers` reads the paper's numbers for the comparison sections;
 * :func:`as_list` turns papermill's ``-p`` strings (``"P01,P07"``) into lists;
-* :func:`notebook_resolver` makes relative paths relative to ``notebooks/``;
-* :func:`load_study_data` loads the synthetic set (generating what is missing with
-  :func:`ensure_synthetic`, as ``egocp reproduce`` does) or an EPIC-Fields root;
-* :func:`run_predictors` runs every requested predictor through the prediction cache,
-  skipping (and reporting) one that cannot be built;
-* :func:`study_anchors` reads the per-anchor table that ``egocp reproduce`` stored, where it
-  describes the same predictions, or computes it;
-* :func:`prediction_overview` summarises what ran: backends, anchors, fallback rates (in
-  all and by cause).
+* :func:`notebook_resolver` makes relative paths relative to ``notebooks/``.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import os
-import re
-import sys
-import tempfile
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-__all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver", "ensure_synthetic", "load_study_data",
-           "run_predictors", "prediction_overview", "predictor_labels", "study_anchors", "study_inputs", "StudyPage", "open_study",
-           "open_adaptive"]
+__all__ = ["setup", "NotebookSetup", "reported_numbers", "as_list", "apply_profile", "notebook_resolver",
+           "notebook_run", "StudyPage", "open_study", "open_adaptive"]
 
 
 def as_list(value, cast=str):
@@ -84,12 +73,8 @@ class NotebookSetup:
         The parameters, those left as ``None`` filled from the profile (:func:`apply_profile`).
     resolve : callable
         Paths relative to ``notebooks/`` made absolute (:func:`notebook_resolver`).
-    cache, results, tables, figures : Path or None
-        The prediction cache and the output folders (created; ``None`` where not given).
-    written : list of Path
-        Every file the notebook writes (:meth:`show` appends its figures).
-    figure_formats : tuple of str
-        The formats :meth:`show` writes (PNG for the pages, PDF for the paper).
+    results : Path
+        The results folder the stages wrote (``results_dir``).
     """
 
     profile: object
@@ -99,29 +84,19 @@ class NotebookSetup:
     synthetic_root: str
     horizons: list
     resolve: object
-    cache: Path | None
-    results: Path | None
-    tables: Path | None
-    figures: Path | None
-    written: list = field(default_factory=list)
-    figure_formats: tuple = ("png", "pdf")
+    results: Path
 
-    def show(self, fig, name: str) -> None:
-        """Show a figure and write it as ``figures/<name>.<format>`` for each of
-        :attr:`figure_formats` (where figures is set)."""
+    @staticmethod
+    def show(fig, name: str | None = None) -> None:
+        """Show a figure inline (the figures stage writes the paper's; a notebook writes none)."""
         import matplotlib.pyplot as plt
 
-        from egocp.study.report.writers import save_figure
-
-        if self.figures is not None:
-            self.written.extend(save_figure(fig, self.figures / name, formats=self.figure_formats))
         plt.show()
 
 
 def setup(notebook_name: str, profile: str = "default", frames=None, predictors=None, predictor_configs=None,
-          synthetic_root=None, horizons=None, cache_dir=None, results_dir=None, tables_dir=None,
-          figures_dir=None) -> NotebookSetup:
-    """The setup of a study notebook in one call: profile, parameters, folders, figure saving.
+          synthetic_root=None, horizons=None, results_dir="../results") -> NotebookSetup:
+    """The setup of a study notebook in one call: profile, parameters, folders.
 
     Parameters
     ----------
@@ -131,8 +106,8 @@ def setup(notebook_name: str, profile: str = "default", frames=None, predictors=
         As :func:`apply_profile` (``predictors`` may be papermill's ``"a,b"`` string).
     horizons : str, int or list, optional
         Horizons in frames; default the profile's.
-    cache_dir, results_dir, tables_dir, figures_dir : str, optional
-        Relative to ``notebooks/``; the output folders are created.
+    results_dir : str
+        Relative to ``notebooks/``: where the stages stored their results.
 
     Returns
     -------
@@ -141,14 +116,9 @@ def setup(notebook_name: str, profile: str = "default", frames=None, predictors=
     resolve = notebook_resolver(notebook_name)
     prof, frames, predictors, predictor_configs, synthetic_root = apply_profile(
         profile, frames, as_list(predictors), predictor_configs, synthetic_root)
-    folders = {name: resolve(value) if value else None
-               for name, value in (("results", results_dir), ("tables", tables_dir), ("figures", figures_dir))}
-    for folder in folders.values():
-        if folder is not None:
-            folder.mkdir(parents=True, exist_ok=True)
     return NotebookSetup(prof, frames, predictors, predictor_configs, synthetic_root,
                          as_list(horizons, int) if horizons is not None else list(prof.horizons), resolve,
-                         resolve(cache_dir) if cache_dir else None, **folders)
+                         resolve(results_dir))
 
 
 def reported_numbers(reported_csv, resolve):
@@ -157,7 +127,7 @@ def reported_numbers(reported_csv, resolve):
     Parameters
     ----------
     reported_csv : str or None
-        The file given as a parameter; ``None``: ``../data/paper_reported.csv`` or the shared copy.
+        The file given as a parameter; ``None``: the project's ``data/paper_reported.csv``.
     resolve : callable
         :func:`notebook_resolver` of the notebook.
 
@@ -167,11 +137,9 @@ def reported_numbers(reported_csv, resolve):
         ``None`` (and a printed note naming where it looked) when no file is found.
     path : Path or None
     """
-    candidates = ([resolve(reported_csv)] if reported_csv else
-                  [resolve("../data/paper_reported.csv"), resolve("../../shared/reference/paper_reported.csv")])
-    path = next((p for p in candidates if p.is_file()), None)
-    if path is None:
-        print("no paper_reported.csv found (looked at: " + ", ".join(map(str, candidates)) + "): comparison skipped")
+    path = resolve(reported_csv) if reported_csv else resolve("../data/paper_reported.csv")
+    if not path.is_file():
+        print(f"no paper_reported.csv found (looked at {path}): comparison skipped")
         return None, None
     return pd.read_csv(path), path
 
@@ -193,274 +161,41 @@ def notebook_resolver(notebook_name: str):
     return resolve
 
 
-def ensure_synthetic(root, participants, frames_of, seed: int = 0, log=print, progress: bool = False) -> Path:
-    """The synthetic set under ``root`` with every participant asked for, generating what is missing.
+def notebook_run(S: NotebookSetup, *, data: str = "synthetic", seed: int = 0, alpha: float = 0.1,
+                 workers=None, backbone: str = "auto", dinov2=None, real_data=None, overrides=None):
+    """The study run a notebook's parameters describe (:class:`egocp.study.run.graph.StudyRun`):
+    the same options, profile and folders ``egocp reproduce`` used when it passed them, with the
+    stored run record (so that :func:`egocp.study.run.graph.ensure` finds its stages current).
 
-    A set written by an older generator (another world) is removed first; one of another seed
-    is refused (:func:`egocp.data.synthetic.check_existing_set`).
-
-    Parameters
-    ----------
-    root : Path
-    participants : iterable of str
-    frames_of : callable
-        Frames of a participant (:meth:`egocp.study.run.profiles.Profile.frames_of`), or an int for all.
-    seed : int
-    log : callable
-        Where the messages go (``print`` in a notebook, the progress log in ``egocp reproduce``).
-    progress : bool
-        The generator's progress bar.
-
-    Returns
-    -------
-    Path
-        ``root``.
+    The profile's frames, predictors and horizons are replaced where the page asks for others
+    (their stages are then not current and run again into the same results folder).
     """
-    from egocp.data import make_synthetic
-    from egocp.data.synthetic import check_existing_set, remove_stale_set
+    from egocp.study.run.options import ReproduceOptions
+    from egocp.study.run.record import RunRecord
+    from egocp.study.run.reproduce import study_run
 
-    root = Path(root)
-    if not callable(frames_of):
-        frames_of = (lambda n: (lambda pid: int(n)))(frames_of)
-    if remove_stale_set(root):
-        log(f"removed the synthetic set of an older generator under {root} (another world)")
-    existing = check_existing_set(root, seed)
-    have = set(existing["participants"]) if existing else set()
-    by_length: dict = {}
-    for pid in participants:
-        if pid not in have:
-            by_length.setdefault(frames_of(pid), []).append(pid)
-    for frames, pids in by_length.items():
-        log(f"generating synthetic participants {', '.join(pids)} ({frames} frames each, seed {seed}) under {root}")
-        make_synthetic(root, participants=pids, frames=frames, seed=seed, render=False, progress=progress)
-    return root
-
-
-def load_study_data(data: str, synthetic_root, wanted, frames: int, seed: int = 0, profile=None):
-    """The study's dataset.
-
-    Parameters
-    ----------
-    data : str or Path
-        ``"synthetic"`` or the path of an EPIC-Fields root (absolute).
-    synthetic_root : Path
-        Where the synthetic set lives; participants that are missing are generated (poses
-        only, frames rendered on demand).
-    wanted : list of str or None
-        Participants to load (``None``: the study's twelve).
-    frames : int
-        Frames per participant when generating.
-    seed : int
-        Generator seed.
-    profile : Profile, optional
-        The run profile ``frames`` came from: its per-participant lengths
-        (:meth:`~egocp.study.run.profiles.Profile.frames_of`) apply where ``frames`` is its default, so
-        that a notebook makes the same set as ``egocp reproduce``.
-
-    Returns
-    -------
-    root : Path
-    dataset : dict of str to Participant
-    meta : dict or None
-        The synthetic metadata (``None`` for EPIC-Fields data without it).
-    """
-    from egocp.data import load_epic_fields
-    from egocp.study import dataset as summary
-    from egocp.data.synthetic import METADATA_NAME, read_metadata
-    from egocp.study.run.site import PAPER_PARTICIPANTS
-
-    if data != "synthetic":
-        root = Path(data)
-        # a synthetic set given by its path is still synthetic (units, metadata)
-        meta = read_metadata(root) if (root / METADATA_NAME).is_file() else None
-        return root, load_epic_fields(root, participants=wanted, progress=False), meta
-    frames_of = profile.frames_of if profile is not None and int(frames) == profile.frames else (lambda pid: int(frames))
-    root = ensure_synthetic(synthetic_root, wanted or PAPER_PARTICIPANTS, frames_of, seed)
-    meta = read_metadata(root)
-    lengths = summary.synthetic_lengths(meta)
-    per_participant = {pid: sum(lengths[v] for v in info["videos"]) for pid, info in meta["participants"].items()}
-    # the generator splits the frames over 3-5 videos, so totals differ from `frames` by a few percent
-    off = sorted(pid for pid, n in per_participant.items()
-                 if (wanted is None or pid in wanted) and abs(n - frames_of(pid)) > 0.1 * frames_of(pid))
-    if off:
-        print(f"note: the existing set at {root} has {sorted(set(per_participant[p] for p in off))} frames per "
-              f"participant for {off}, not {sorted(set(frames_of(p) for p in off))}; it is used as it is "
-              f"(choose another synthetic_root or delete it to regenerate)")
-    return root, load_epic_fields(root, participants=wanted, progress=False), meta
-
-
-_BAR = re.compile(r"\d+%\|")   # a tqdm progress-bar line
-
-
-@contextlib.contextmanager
-def _without_progress_bars():
-    """Swallow tqdm bars of this process and of worker processes it starts meanwhile.
-
-    ``predict_dataset(progress=False)`` silences its own bar, but pool workers rebuild the
-    predictor and may draw per-video bars (MonoDepth2). ``sys.stderr`` and file descriptor 2,
-    which child processes inherit, are redirected; any line that is not a bar is replayed.
-    """
-    buf = io.StringIO()
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            with contextlib.redirect_stderr(buf):
-                yield
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            text = buf.getvalue() + tmp.read().decode(errors="replace")
-            rest = [ln for ln in text.replace("\r", "\n").splitlines() if ln.strip() and not _BAR.search(ln)]
-            if rest:
-                print("\n".join(rest), file=sys.stderr)
-
-
-def run_predictors(dataset: dict, predictors, predictor_configs: dict | None, horizons, cache_dir=None,
-                   workers: int | None = None) -> tuple[dict, dict]:
-    """Every predictor over every video and horizon, through the prediction cache.
-
-    Parameters
-    ----------
-    dataset : dict of str to Participant
-    predictors : list of str
-    predictor_configs : dict of str to dict, optional
-        Keyword arguments per predictor.
-    horizons : list of int
-    cache_dir : Path, optional
-    workers : int, optional
-        Local processes for what is not cached.
-
-    Returns
-    -------
-    predictions : dict of str to dict
-        ``{name: {(video id, k): Prediction}}`` for the predictors that ran.
-    failed : dict of str to str
-        ``{name: reason}`` for a predictor that could not be built (weights, packages): it is
-        skipped and reported, never replaced by another.
-    """
-    from egocp.predictors import predict_dataset
-
-    predictions, failed = {}, {}
-    for name in predictors:
-        config = dict((predictor_configs or {}).get(name, {}))
-        try:
-            with _without_progress_bars():
-                predictions[name] = predict_dataset(dataset, name, horizons, config, cache_dir=cache_dir,
-                                                    workers=workers, progress=False)
-        except Exception as exc:  # noqa: BLE001 - reported and skipped, as the docstring says
-            failed[name] = f"{type(exc).__name__}: {exc}"
-            print(f"predictor {name!r} skipped: {failed[name]}")
-    if not predictions:
-        raise RuntimeError(f"no predictor could run: {failed}")
-    return predictions, failed
-
-
-def predictor_labels(predictions: dict) -> dict:
-    """``{name: label}`` for figures and tables, naming a stand-in backend where one ran
-    (``"MonoDepth2 (simulated depth)"``; :func:`egocp.study.report.writers.predictor_label`)."""
-    from egocp.study.report.writers import predictor_label
-
-    return {name: predictor_label(name, {p.backend for p in preds.values()}) for name, preds in predictions.items()}
-
-
-def prediction_overview(predictions: dict, horizons, participants=None, by_participant: bool = False) -> pd.DataFrame:
-    """What ran: one row per (predictor, k), or per (predictor, participant, k).
-
-    Parameters
-    ----------
-    predictions : dict of str to dict
-        ``{name: {(video id, k): Prediction}}`` (:func:`run_predictors`).
-    horizons : list of int
-    participants : list of str, optional
-        Restrict the counts to those participants' videos.
-    by_participant : bool
-        One row per participant too (:func:`egocp.predictors.fallback_table`).
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``predictor, backend, [participant,] k, anchors, fallback`` and one column per
-        fallback cause (:data:`~egocp.predictors.FALLBACK_CAUSES`); ``fallback`` and the
-        causes are fractions of ``anchors`` and the causes add up to ``fallback``.
-    """
-    from egocp.predictors import FALLBACK_CAUSES, fallback_table
-
-    rates = ["fallback", *FALLBACK_CAUSES]
-    ks = [int(k) for k in horizons]
-    table = fallback_table(predictions, participants=participants, fractions=False)
-    table = table[table.k.isin(ks)]
-    if not by_participant:  # every (predictor, k) asked for, with 0 anchors where none
-        cells = pd.MultiIndex.from_product([list(predictions), ks], names=["predictor", "k"])
-        table = table.groupby(["predictor", "k"])[["anchors", *rates]].sum().reindex(cells, fill_value=0).reset_index()
-    backends = {name: ", ".join(sorted({p.backend for p in preds.values()})) for name, preds in predictions.items()}
-    table = table.assign(backend=table.predictor.map(backends)).astype({"anchors": np.int64})
-    table[rates] = table[rates].astype(float).div(table.anchors.clip(lower=1), axis=0)
-    keys = ["predictor", "backend", "participant", "k"] if by_participant else ["predictor", "backend", "k"]
-    return table[keys + ["anchors", *rates]].reset_index(drop=True)
-
-
-def study_anchors(dataset: dict, predictions: dict, horizons, meta: dict | None = None,
-                  stored=None) -> tuple[pd.DataFrame, str]:
-    """The per-anchor table of a notebook: read from ``egocp reproduce``'s
-    ``results/anchors.parquet`` where it describes these predictions, else computed.
-
-    Parameters
-    ----------
-    dataset : dict of str to Participant
-    predictions : dict
-        ``{name: {(video id, k): Prediction}}`` (:func:`run_predictors`).
-    horizons : list of int
-    meta : dict, optional
-        The synthetic metadata (activity labels).
-    stored : str or Path, optional
-        The stored table (:func:`egocp.study.anchors.write_anchor_table`); it is used only where
-        every digest matches (:func:`egocp.study.anchors.read_anchor_table`).
-
-    Returns
-    -------
-    anchors : pandas.DataFrame
-        :func:`egocp.study.anchors.anchor_table` of ``dataset``, ``predictions`` and ``horizons``.
-    source : str
-        ``"read from <path>"`` or ``"computed"`` (with why the stored table was not used).
-    """
-    from egocp.study.anchors import anchor_table, read_anchor_table
-
-    if stored is not None:
-        table = read_anchor_table(stored, dataset, predictions, ks=horizons, meta=meta)
-        if table is not None:
-            return table, f"read from {stored}"
-        why = "absent" if not Path(stored).is_file() else "computed from other predictions"
-        return anchor_table(dataset, predictions, ks=horizons, meta=meta), f"computed ({stored}: {why})"
-    return anchor_table(dataset, predictions, ks=horizons, meta=meta), "computed"
-
-
-def study_inputs(data: str, synthetic_root, participants, frames: int, seed: int, profile, predictors,
-                 predictor_configs, horizons, cache, results, workers=None) -> dict:
-    """The data and prediction stages for a notebook that must rebuild a stored result: the
-    data (:func:`load_study_data`), the predictions through the cache (:func:`run_predictors`)
-    and their per-anchor table, which is written to ``results/anchors.parquet`` where it was
-    computed here, so the spine on disk describes what the rebuilt results came from.
-
-    Returns
-    -------
-    dict
-        ``dataset, predictions, anchors, cache, root, meta, skipped``: the keyword arguments
-        of :func:`egocp.study.run.adaptive.build_adaptive` (``skipped``: the predictors that
-        could not run, with why).
-    """
-    from egocp.study.anchors import write_anchor_table
-
-    root, dataset, meta = load_study_data(data, synthetic_root, participants, frames, seed, profile=profile)
-    predictions, failed = run_predictors(dataset, predictors, predictor_configs, horizons, cache, workers)
-    stored = None if results is None else Path(results) / "anchors.parquet"
-    anchors, source = study_anchors(dataset, predictions, horizons, meta, stored=stored)
-    if stored is not None and not source.startswith("read"):
-        write_anchor_table(anchors, stored, predictions)
-    return {"dataset": dataset, "predictions": predictions, "anchors": anchors, "cache": cache, "root": root,
-            "meta": meta, "skipped": failed}
+    prof = S.profile
+    chosen = dataclasses.replace(prof, frames=int(S.frames), horizons=tuple(int(k) for k in S.horizons),
+                                 predictor_configs={n: dict((S.predictor_configs or {}).get(n, {}))
+                                                    for n in S.predictors})
+    if chosen.frames != prof.frames:   # one length for every participant, as the page asks
+        chosen = dataclasses.replace(chosen, frames_overrides={})
+    if (chosen.frames, chosen.horizons, chosen.predictor_configs) == (prof.frames, prof.horizons,
+                                                                      prof.predictor_configs):
+        chosen = prof
+    options = ReproduceOptions(data="synthetic" if data == "synthetic" else str(S.resolve(data)),
+                               profile=prof.name, workers=workers, alpha=alpha, seed=seed, backbone=backbone,
+                               dinov2=str(S.resolve(dinov2)) if dinov2 else None,
+                               real_data=str(S.resolve(real_data)) if real_data else None,
+                               output=str(S.results.parent), project=str(S.resolve(".."))).checked(connect=False)
+    run = study_run(options, profile=chosen, log=print)
+    stored = run.stored_record()
+    if stored.get("profile") == prof.name and "graph" in stored:
+        run.record = RunRecord.from_json(stored)
+    if data == "synthetic" and S.synthetic_root is not None:
+        run.overrides["synthetic_root"] = str(S.resolve(S.synthetic_root))
+    run.overrides.update(overrides or {})
+    return run
 
 
 @dataclass
@@ -470,66 +205,54 @@ class StudyPage:
     Attributes
     ----------
     setup : NotebookSetup
-        Profile, folders and figure saving (its ``show``, ``written``, ``resolve``, ``results``,
-        ``tables``, ``figures``, ``horizons`` are also attributes of the page).
-    anchors : pandas.DataFrame
-        The per-anchor table (``results/anchors.parquet``) of the page's participants,
-        predictors and horizons.
-    anchors_source : str
-        ``"read from <path>"``, or ``"computed (...)"`` where the stored table did not hold
-        what the page asked for (then it was rebuilt and stored).
-    root : str
-        Where the data lives.
-    meta : dict or None
-        The synthetic set's metadata (None for EPIC-Fields data).
-    participants, predictors : list of str
-        Those the table holds, in its order.
-    labels, backends : dict of str to str
-        Per predictor: its label for figures (naming a stand-in backend) and its backends.
-    skipped : dict of str to str
-        Predictors asked for that did not run, with why.
+        Profile and folders (its ``show``, ``resolve``, ``results``, ``horizons``, ``profile`` are
+        also attributes of the page).
+    run : egocp.study.run.graph.StudyRun
+        The study run of the page's parameters (what :meth:`dataset` reads through).
+    facts : egocp.study.facts.StudyFacts
+        The per-anchor table of the page's participants, predictors and horizons, and the
+        units, labels and backends of the data (also attributes of the page: ``anchors``,
+        ``root``, ``meta``, ``participants``, ``predictors``, ``labels``, ``backends``,
+        ``skipped``, ``synthetic``, ``unit_mm``, ``score_unit``, ``length``, ``data_label``).
+    ran : list of str
+        The stages that were not current and ran for this page (empty: everything was read).
+    wanted : list of str or None
+        The participants asked for (None: all).
     """
 
     setup: NotebookSetup
-    anchors: pd.DataFrame
-    anchors_source: str
-    root: str
-    meta: dict | None
-    participants: list
-    predictors: list
-    labels: dict
-    backends: dict
-    skipped: dict
+    run: object
+    facts: object
+    ran: list
+    wanted: list | None = None
 
     def __getattr__(self, name):
-        if name in ("show", "written", "resolve", "results", "tables", "figures", "horizons", "cache", "profile"):
+        if name in ("show", "resolve", "results", "horizons", "profile"):
             return getattr(self.setup, name)
+        if name in ("anchors", "root", "meta", "participants", "predictors", "labels", "backends", "skipped",
+                    "synthetic", "unit_mm", "score_unit", "length", "data_label"):
+            return getattr(self.facts, name)
         raise AttributeError(name)
 
     @property
-    def synthetic(self) -> bool:
-        return self.meta is not None
+    def dataset(self) -> dict:
+        """The participants' videos and poses (read by the data stage; the synthetic set is
+        made only where it is missing), those asked for."""
+        data = self.run.need("dataset")
+        return {p: v for p, v in data.items() if not self.wanted or p in self.wanted}
+
+    def table(self, name: str) -> pd.DataFrame:
+        """A stored result table of ``results/`` (``"gap.csv"``), kept to the page's
+        participants where it has a ``participant`` column."""
+        frame = pd.read_csv(self.results / name)
+        if self.wanted and "participant" in frame.columns:
+            frame = frame[frame["participant"].isin(self.wanted)].reset_index(drop=True)
+        return frame
 
     @property
-    def unit_mm(self) -> float | None:
-        """Millimetres per scene unit on the synthetic set (1 before generator 2.0); None on
-        EPIC-Fields, whose COLMAP units have no scale."""
-        return float(self.meta.get("score_unit_mm", 1.0)) if self.synthetic else None
-
-    @property
-    def score_unit(self) -> str:
-        """The unit of scores, centres and radii, as the captions name it."""
-        return f"scene units of {self.unit_mm:g} mm" if self.synthetic else "COLMAP units"
-
-    @property
-    def length(self) -> tuple:
-        """``(scale, unit)``: scene units times ``scale`` are ``unit`` (metres on the synthetic set)."""
-        return (self.unit_mm * 1e-3, "m") if self.synthetic else (1.0, "COLMAP units")
-
-    @property
-    def data_label(self) -> str:
-        return ("the synthetic egocentric kitchens (not EPIC-Fields)" if self.synthetic
-                else f"EPIC-Fields data from {self.root}")
+    def anchors_source(self) -> str:
+        return (f"read from {self.run.layout.anchors}" if not self.ran
+                else f"computed now ({', '.join(self.ran)} not current) and stored in {self.run.layout.anchors}")
 
     def describe(self) -> str:
         """Two lines: the data and the unit, then where the per-anchor table came from."""
@@ -539,136 +262,89 @@ class StudyPage:
                 + f"\nper-anchor table: {len(self.anchors)} rows, {self.anchors_source}")
 
 
-def _stored_run(results) -> dict:
-    import json
+def open_study(notebook_name: str, *, needs=("predictions",), data: str = "synthetic", synthetic_root=None,
+               participants=None, frames=None, seed: int = 0, profile: str = "default", predictors=None,
+               predictor_configs=None, horizons=None, results_dir="../results", workers=None, alpha: float = 0.1,
+               real_data=None) -> StudyPage:
+    """A study page's set-up, the stages it reads, data facts, units and labels in one call.
 
-    try:
-        return json.loads((Path(results) / "run.json").read_text())
-    except (OSError, ValueError, TypeError):
-        return {}
-
-
-def _covers(table: pd.DataFrame, participants, predictors, horizons) -> str:
-    """Why the stored table cannot serve the page ('' where it can)."""
-    have = {c: set(map(str, pd.unique(table[c]))) for c in ("participant", "predictor")}
-    missing = {"participants": sorted(set(participants or []) - have["participant"]),
-               "predictors": sorted(set(predictors) - have["predictor"]),
-               "horizons": sorted(set(map(int, horizons)) - set(map(int, pd.unique(table["k"]))))}
-    return "; ".join(f"no {what} {vals}" for what, vals in missing.items() if vals)
-
-
-def open_study(notebook_name: str, *, data: str = "synthetic", synthetic_root=None, participants=None, frames=None,
-               seed: int = 0, profile: str = "default", predictors=None, predictor_configs=None, horizons=None,
-               cache_dir=None, results_dir=None, tables_dir=None, figures_dir=None, workers=None,
-               figure_formats=None) -> StudyPage:
-    """A study page's set-up, data facts, units and labels in one call, from the stored spine.
-
-    The per-anchor table ``results/anchors.parquet`` and ``results/run.json`` that ``egocp
-    reproduce`` wrote are read; nothing is predicted. Only where they do not hold what the
-    page asks for (other participants, predictors, horizons, profile or data, or no run at
-    all) are the data and predictions loaded through the cache (:func:`study_inputs`, which
-    stores the table it computes).
+    The stages ``needs`` are asked for (:func:`egocp.study.run.graph.ensure`): where
+    ``egocp reproduce`` stored them for these parameters they are read and nothing is written;
+    where not, they run (a predictor whose weights or packages are absent is skipped with its
+    reason; one that fails while it runs raises :class:`~egocp.study.run.graph.StageFailure`
+    naming it).
 
     Parameters
     ----------
     notebook_name : str
         As :func:`setup`.
+    needs : sequence of str
+        The stages the page reads (``"predictions"``, ``"table1"``, ``"table2"``).
     data, synthetic_root, participants, frames, seed, profile, predictors, predictor_configs, horizons
         The page's parameters (``None``: the profile's; ``participants`` None: every one).
-    cache_dir, results_dir, tables_dir, figures_dir, workers
-        As :func:`setup` (relative to ``notebooks/``) and the prediction processes of a rebuild.
-    figure_formats : sequence of str, optional
-        The formats the page's figures are written in; default PNG and PDF (a participant
-        page, whose figures the paper does not include, needs PNG only).
+    results_dir, workers, alpha, real_data
+        The results folder (relative to ``notebooks/``), the prediction processes of a stage
+        that must run, the miscoverage level and the real-data folder.
 
     Returns
     -------
     StudyPage
     """
-    from egocp.data.synthetic import METADATA_NAME, read_metadata
-    from egocp.study.report.writers import predictor_label
+    from egocp.study.run.graph import ensure
+    from egocp.study.run.stages.tables import run_facts
 
-    S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, cache_dir,
-              results_dir, tables_dir, figures_dir)
-    if figure_formats is not None:
-        S.figure_formats = tuple(figure_formats)
+    S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, results_dir)
+    run = notebook_run(S, data=data, seed=seed, alpha=alpha, workers=workers, real_data=real_data)
+    ran = ensure(run, list(needs))
     wanted = as_list(participants)
-    root = S.resolve(S.synthetic_root) if data == "synthetic" else S.resolve(data)
-    run = _stored_run(S.results) if S.results is not None else {}
-    stored = None if S.results is None else S.results / "anchors.parquet"
-    skipped = {n: p["error"] for n, p in run.get("predictors", {}).items() if "error" in p and n in S.predictors}
-    ran = [p for p in S.predictors if p not in skipped]
-    why = ("no results folder" if stored is None else "absent" if not stored.is_file() else
-           "no run.json beside it" if not run else
-           f"it is profile {run.get('profile')!r}'s" if run.get("profile") != S.profile.name else
-           f"it is of the data at {run.get('data', {}).get('root')}"
-           if Path(run.get("data", {}).get("root", "")).resolve() != Path(root).resolve() else "")
-    table = None
-    if not why:
-        table = pd.read_parquet(stored)
-        why = _covers(table, wanted, ran, S.horizons)
-    if why:
-        inputs = study_inputs("synthetic" if data == "synthetic" else root, root, wanted, S.frames, seed, S.profile,
-                              S.predictors, S.predictor_configs, S.horizons, S.cache, S.results, workers)
-        table, skipped, root, meta = inputs["anchors"], inputs["skipped"], inputs["root"], inputs["meta"]
-        source = f"computed ({stored}: {why})"
-    else:
-        meta = read_metadata(root) if (Path(root) / METADATA_NAME).is_file() else None
-        source = f"read from {stored}"
-    keep = (table["predictor"].isin(ran if not why else S.predictors) & table["k"].isin(list(map(int, S.horizons)))
-            & (table["participant"].isin(wanted) if wanted else True))
-    table = table[keep].reset_index(drop=True)
-    names = [str(p) for p in pd.unique(table["predictor"])]
-    backends = {n: sorted(set(g)) for n, g in table.groupby("predictor", sort=False)["backend"]}
-    return StudyPage(S, table, source, str(root), meta, [str(p) for p in pd.unique(table["participant"])], names,
-                     {n: predictor_label(n, set(b)) for n, b in backends.items()},
-                     {n: ", ".join(b) for n, b in backends.items()}, skipped)
+    return StudyPage(S, run, run_facts(run, participants=wanted), ran, wanted)
 
 
 def open_adaptive(notebook_name: str, *, data: str = "synthetic", synthetic_root=None, frames=None, seed: int = 0,
-                  profile: str = "default", predictors=None, predictor_configs=None, horizons=None, cache_dir=None,
-                  results_dir=None, tables_dir=None, figures_dir=None, workers=None, dinov2=None,
-                  pooled_sources=None, **settings):
-    """Section 03's set-up in one call: the folders and the stored adaptive stage.
+                  profile: str = "default", predictors=None, predictor_configs=None, horizons=None,
+                  results_dir="../results", workers=None, dinov2=None, pooled_sources=None, backbone: str = "auto",
+                  **settings):
+    """Section 03's set-up in one call: the folders and the stored adaptive stage with Table 3.
 
-    Reads what ``egocp reproduce`` stored (:func:`egocp.study.run.adaptive.load_adaptive`);
-    where nothing was stored with these settings, the data and the cached predictions are
-    loaded once (:func:`study_inputs`) and the stage is computed and stored by the same
-    function ``egocp reproduce`` uses (:func:`egocp.study.run.adaptive.build_adaptive`).
+    Asks the graph for the ``table3`` stage (and so the adaptive stage before it); where they
+    were stored with these settings they are read (:func:`egocp.study.run.adaptive.load_adaptive`),
+    else they run as in ``egocp reproduce``.
 
     Parameters
     ----------
     notebook_name, data, synthetic_root, frames, seed, profile, predictors, predictor_configs, horizons
         As :func:`open_study`.
-    cache_dir, results_dir, tables_dir, figures_dir, workers
+    results_dir, workers
         As :func:`open_study`.
     dinov2 : str, optional
         A local DINOv2 folder (relative to ``notebooks/``).
+    backbone : str
+        The Stage-1 backbone choice (``"auto"``: as the run's models stage resolved it).
     pooled_sources : str or list of str, optional
         Papermill's ``"P02,P03"`` or a list.
     **settings
         The other fields of :class:`~egocp.study.run.adaptive.AdaptiveSettings` (``alpha``,
-        ``backbone``, ``stage1_stride``, ``stage1_eval_stride``, ``train_batch_size``,
-        ``source``, ``own_sigma``).
+        ``stage1_stride``, ``stage1_eval_stride``, ``train_batch_size``, ``source``,
+        ``own_sigma``); where they equal the run's, the run's stored stage is the page's.
 
     Returns
     -------
     setup : NotebookSetup
     results : egocp.study.run.adaptive.AdaptiveResults
     """
-    from egocp.study.run.adaptive import AdaptiveSettings, adaptive_results
-    from egocp.study.run.site import PAPER_PARTICIPANTS
+    from egocp.study.run.graph import ensure
+    from egocp.study.run.stages.adaptive import adaptive_settings
+    from egocp.study.run.stages.tables import stored_adaptive
 
-    S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, cache_dir,
-              results_dir, tables_dir, figures_dir)
-    chosen = AdaptiveSettings(horizons=S.horizons, dinov2=str(S.resolve(dinov2)) if dinov2 else None,
-                              pooled_sources=as_list(pooled_sources), **settings)
-
-    def rebuild():
-        wanted = chosen.participants()
-        pooled = [p for p in (chosen.pooled_sources or PAPER_PARTICIPANTS) if p not in wanted]
-        return study_inputs("synthetic" if data == "synthetic" else S.resolve(data), S.resolve(S.synthetic_root),
-                            wanted + pooled, S.frames, seed, S.profile, S.predictors, S.predictor_configs, S.horizons,
-                            S.cache, S.results, workers)
-
-    return S, adaptive_results(S.results, chosen, rebuild=rebuild)
+    S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, results_dir)
+    run = notebook_run(S, data=data, seed=seed, alpha=settings.get("alpha", 0.1), workers=workers,
+                       backbone=backbone, dinov2=dinov2)
+    base = adaptive_settings(run)
+    fields = {**settings, "pooled_sources": as_list(pooled_sources)}
+    if backbone != "auto":
+        fields["backbone"] = backbone
+    chosen = dataclasses.replace(base, **{k: v for k, v in fields.items() if v is not None or k == "pooled_sources"})
+    if chosen != base:
+        run.overrides["adaptive"] = chosen
+    ensure(run, ["table3"])
+    return S, stored_adaptive(run)

@@ -16,7 +16,7 @@ name           one row per                                                      
 Units: overlaps, coverages and shares are fractions in [0, 1]; rotation errors in degrees;
 centre errors, scores and displacements in the data's length unit (scene units on the
 synthetic set, COLMAP units on EPIC-Fields); horizons ``k`` in video frames. ``labels``
-(``{predictor: label}``, :func:`egocp.study.notebook.predictor_labels`) names the predictors (a name
+(``{predictor: label}``, :attr:`egocp.study.facts.StudyFacts.labels`) names the predictors (a name
 without one is shown as it is).
 """
 

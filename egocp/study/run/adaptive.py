@@ -1,10 +1,9 @@
 """The adaptive stage of the study: difficulty models, every method's regions, Table 3 and the
 checks over them, computed once and stored beside the spine.
 
-``egocp reproduce`` runs :func:`build_adaptive` after the predictions; notebook 03 reads what
-it wrote (:func:`load_adaptive`) and rebuilds it (:func:`adaptive_results`) only where the
-stored files are missing or were made with other settings. Nothing else trains a model or
-embeds an image.
+The adaptive stage of the study's graph (:mod:`egocp.study.run.stages.adaptive`) runs
+:func:`build_adaptive` after the predictions; notebook 03 reads what it wrote
+(:func:`load_adaptive`). Nothing else trains a model or embeds an image.
 
 Files (under ``results/``):
 
@@ -39,8 +38,8 @@ import pandas as pd
 
 from egocp._io import atomic_write_text
 
-__all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "make_backbone", "build_adaptive",
-           "load_adaptive", "adaptive_results"]
+__all__ = ["AdaptiveSettings", "AdaptiveResults", "ADAPTIVE_FILES", "RECORD", "make_backbone", "build_adaptive",
+           "load_adaptive", "stale_reason"]
 
 #: What :func:`build_adaptive` writes under ``results/``, by the name :class:`AdaptiveResults` gives it.
 ADAPTIVE_FILES = {"regions": "regions.parquet", "table": "adaptive.csv", "balanced": "adaptive_balanced.csv",
@@ -464,31 +463,3 @@ def _read_csv(path: Path) -> pd.DataFrame:
         return pd.read_csv(path)
     except pd.errors.EmptyDataError:   # a table with no rows (no const-vel: no transfer checks)
         return pd.DataFrame()
-
-
-def adaptive_results(results: Path, settings: AdaptiveSettings, rebuild=None, log=print) -> AdaptiveResults:
-    """The stored adaptive stage made with ``settings``; where there is none, ``rebuild()`` is
-    called (it returns :func:`egocp.study.notebook.study_inputs`' dict: ``dataset``,
-    ``predictions``, ``anchors``, ``cache`` and optionally ``root``, ``meta``, ``skipped``) and
-    :func:`build_adaptive` writes it first.
-
-    Raises
-    ------
-    FileNotFoundError
-        Where nothing matching is stored and no ``rebuild`` is given.
-    """
-    stored = load_adaptive(results, settings)
-    if stored is not None:
-        return stored
-    if rebuild is None:
-        raise FileNotFoundError(f"{results}: no adaptive results made with these settings "
-                                "(run egocp reproduce, or pass rebuild)")
-    log(f"no stored adaptive results in {results} for these settings ({stale_reason(results, settings)}): "
-        "computing them")
-    inputs = rebuild()
-    build_adaptive(inputs["dataset"], inputs["predictions"], inputs["anchors"], settings, results, inputs["cache"],
-                   root=inputs.get("root"), meta=inputs.get("meta"), skipped=inputs.get("skipped"), log=log)
-    out = load_adaptive(results, settings)
-    if out is None:   # pragma: no cover - build_adaptive wrote every file
-        raise RuntimeError(f"{results}: the adaptive results just written cannot be read back")
-    return out

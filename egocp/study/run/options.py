@@ -17,7 +17,11 @@ option          accepted
                 error, never a silent fall back to DISK
 ``--real-data`` where given, an existing folder
 ``--output``    a folder (created) or absent, not a file
+``--project``   a checkout of the repository (its ``notebooks/``; checked where notebooks run)
 ==============  ================================================================================
+
+The switches ``--no-weights-install``, ``--skip-notebooks``, ``--no-site`` and ``--no-paper``
+are the booleans ``install_weights``, ``notebooks``, ``site`` and ``paper``.
 
 Each refusal is one ``ValueError`` line that names the option and the value, which the
 command line prints with exit status 2.
@@ -27,7 +31,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 from egocp.geometry.validation import check_int
@@ -41,20 +45,34 @@ BACKBONE_CHOICES = ("auto", "disk", "image-stats")
 
 @dataclass(frozen=True)
 class ReproduceOptions:
-    """The checked options (types normalised: ``workers`` an int or None, ``alpha`` a float,
-    ``dinov2`` an absolute path string or None)."""
+    """Every option of a study run (the table of the module docstring).
 
-    data: str
-    profile: str
-    scheduler: str | None
-    workers: int | None
-    alpha: float
-    resplits: int
-    seed: int
-    backbone: str
-    dinov2: str | None
-    real_data: str | None
-    output: str | None
+    Built directly (``ReproduceOptions(profile="quick")``) the values are as given;
+    :meth:`checked` (or :func:`check_options`) returns them checked and normalised
+    (``workers`` an int or None, ``alpha`` a float, ``dinov2`` and ``real_data`` absolute path
+    strings or None).
+    """
+
+    data: str = "synthetic"
+    profile: str = "default"
+    scheduler: str | None = None
+    workers: int | None = None
+    alpha: float = 0.1
+    resplits: int = 1000
+    seed: int = 0
+    backbone: str = "auto"
+    dinov2: str | None = None
+    real_data: str | None = None
+    output: str | None = None
+    project: str = "."
+    install_weights: bool = True
+    notebooks: bool = True
+    site: bool = True
+    paper: bool = True
+
+    def checked(self, connect: bool = True) -> "ReproduceOptions":
+        """These options checked (:func:`check_options`); ``ValueError`` names the first bad one."""
+        return check_options(**{f.name: getattr(self, f.name) for f in fields(self)}, connect=connect)
 
 
 def _alpha(alpha) -> float:
@@ -103,13 +121,16 @@ def _backbone(backbone: str, dinov2) -> tuple[str, str | None]:
 
 def check_options(data: str = "synthetic", profile: str = "default", scheduler=None, workers=None, alpha=0.1,
                   resplits=1000, seed=0, backbone: str = "auto", dinov2=None, real_data=None,
-                  output=None, connect: bool = True) -> ReproduceOptions:
+                  output=None, project=".", install_weights: bool = True, notebooks: bool = True,
+                  site: bool = True, paper: bool = True, connect: bool = True) -> ReproduceOptions:
     """Check every option of ``egocp reproduce`` (the table of the module docstring).
 
     Parameters
     ----------
-    data, profile, scheduler, workers, alpha, resplits, seed, backbone, dinov2, real_data, output
-        As :func:`egocp.study.run.reproduce.reproduce_study` takes them.
+    data, profile, scheduler, workers, alpha, resplits, seed, backbone, dinov2, real_data, output, project
+        The options of the module docstring's table.
+    install_weights, notebooks, site, paper : bool
+        Install absent LightGlue weights; run the notebooks; build the site; build the paper.
     connect : bool
         Also check that a ``tcp`` scheduler accepts a connection (5 s at most).
 
@@ -138,5 +159,9 @@ def check_options(data: str = "synthetic", profile: str = "default", scheduler=N
         real_data = str(_folder(real_data, "--real-data", "the TUM fr1/xyz trajectories"))
     if output is not None and Path(output).expanduser().exists() and not Path(output).expanduser().is_dir():
         raise ValueError(f"--output {output}: is a file, not a folder")
+    for name, value in (("install_weights", install_weights), ("notebooks", notebooks), ("site", site),
+                        ("paper", paper)):
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} {value!r}: must be True or False")
     return ReproduceOptions(data, profile, scheduler, workers, alpha, resplits, seed, backbone, dinov2, real_data,
-                            output)
+                            output, str(project), install_weights, notebooks, site, paper)

@@ -5,6 +5,7 @@ with their per-anchor table, and the report of how the synthetic world meets its
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -17,8 +18,8 @@ from egocp.study.anchors import anchor_table, write_anchor_table
 from egocp.study.run.profiles import Profile
 from egocp.study.run.site import PAPER_PARTICIPANTS
 
-__all__ = ["Layout", "PROJECT_FILES", "check_project", "STUDY_PARTICIPANTS", "ensure_lightglue", "resolve_backbone", "prepare_data",
-           "predictor_unavailable", "run_predictions", "write_anchor_table", "world_report"]
+__all__ = ["Layout", "PROJECT_FILES", "check_project", "STUDY_PARTICIPANTS", "ensure_lightglue", "resolve_backbone", "prepare_data", "ensure_synthetic",
+           "predictor_unavailable", "run_predictions", "write_anchor_table", "world_report", "data_digest"]
 
 #: What a project folder holds for ``egocp reproduce`` (the repository's layout): the notebooks
 #: are required; the rest is used where present.
@@ -158,11 +159,23 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
     return {"backbone": backbone.name, "note": f"weights from {source}"}
 
 
-def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tuple[Path, dict]:
+def prepare_data(data: str, layout: Layout, profile: Profile, seed: int, root=None, log=None) -> tuple[Path, dict]:
     """The dataset root and what it holds; the synthetic set is generated where missing
-    (:func:`egocp.study.notebook.ensure_synthetic`, as the notebooks do)."""
+    (:func:`ensure_synthetic`).
+
+    Parameters
+    ----------
+    data : str
+        ``"synthetic"`` or an EPIC-Fields root.
+    layout : Layout
+    profile : Profile
+    seed : int
+    root : Path, optional
+        The synthetic set's folder (default ``layout.synthetic_root(profile)``).
+    log : callable, optional
+        Progress lines (default: tqdm's).
+    """
     from egocp.data import load_epic_fields
-    from egocp.study.notebook import ensure_synthetic
 
     if data != "synthetic":
         root = Path(data).expanduser().resolve()
@@ -172,9 +185,52 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int) -> tupl
         if not dataset:
             raise ValueError(f"--data {data}: no EPIC-Fields video files (P01_01.json, ...) found")
         return root, dataset
-    root = ensure_synthetic(layout.synthetic_root(profile), STUDY_PARTICIPANTS, profile.frames_of, seed,
-                            log=_log, progress=True)
+    root = ensure_synthetic(root or layout.synthetic_root(profile), STUDY_PARTICIPANTS, profile.frames_of, seed,
+                            log=log or _log, progress=True)
     return root, load_epic_fields(root)
+
+
+def ensure_synthetic(root, participants, frames_of, seed: int = 0, log=print, progress: bool = False) -> Path:
+    """The synthetic set under ``root`` with every participant asked for, generating what is missing.
+
+    A set written by an older generator (another world) is removed first; one of another seed
+    is refused (:func:`egocp.data.synthetic.check_existing_set`).
+
+    Parameters
+    ----------
+    root : Path
+    participants : iterable of str
+    frames_of : callable
+        Frames of a participant (:meth:`egocp.study.run.profiles.Profile.frames_of`), or an int for all.
+    seed : int
+    log : callable
+        Where the messages go (``print`` in a notebook, the progress log in ``egocp reproduce``).
+    progress : bool
+        The generator's progress bar.
+
+    Returns
+    -------
+    Path
+        ``root``.
+    """
+    from egocp.data import make_synthetic
+    from egocp.data.synthetic import check_existing_set, remove_stale_set
+
+    root = Path(root)
+    if not callable(frames_of):
+        frames_of = (lambda n: (lambda pid: int(n)))(frames_of)
+    if remove_stale_set(root):
+        log(f"removed the synthetic set of an older generator under {root} (another world)")
+    existing = check_existing_set(root, seed)
+    have = set(existing["participants"]) if existing else set()
+    by_length: dict = {}
+    for pid in participants:
+        if pid not in have:
+            by_length.setdefault(frames_of(pid), []).append(pid)
+    for frames, pids in by_length.items():
+        log(f"generating synthetic participants {', '.join(pids)} ({frames} frames each, seed {seed}) under {root}")
+        make_synthetic(root, participants=pids, frames=frames, seed=seed, render=False, progress=progress)
+    return root
 
 
 def predictor_unavailable(name: str, config: dict) -> str | None:
@@ -293,3 +349,13 @@ def world_report(root: Path, dataset: dict, predictors: dict) -> dict:
     why = "; ".join(f"{r['check']} for {r['subject']} ({r['value']:.3g}, target {r['target']})" for r in out["failed"])
     _log(f"  world: {out['n_passed']} of {out['n_checks']} targets met" + (f"; not met: {why}" if why else ""))
     return out
+
+
+def data_digest(root: Path) -> str:
+    """Names, sizes and modification times of the pose files under ``root`` (not their
+    content: a changed or added video changes the digest without reading gigabytes)."""
+    h = hashlib.sha256()
+    for path in sorted(Path(root).rglob("*.json")):
+        st = path.stat()
+        h.update(f"{path.relative_to(root)}:{st.st_size}:{st.st_mtime_ns}".encode())
+    return h.hexdigest()

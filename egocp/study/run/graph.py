@@ -1,0 +1,287 @@
+"""The study as one graph of stages: what each stage reads and writes, and the order they run in.
+
+Every step of the study (data, predictions with the per-anchor table, the real-data checks,
+the adaptive stage, Tables 1-3 with ``numbers.tex``, the paper's figures, the notebooks, the
+site and the paper) is one :class:`Stage`, registered with :func:`stage`. A stage declares
+
+- ``after``: the stages it needs (run before it, in the same process);
+- ``reads`` and ``writes``: the files under the output folder it reads and writes, relative
+  to it (``results/gap.csv``, ``paper/tables/numbers.tex``; a trailing ``/`` is a folder;
+  ``*`` in a name is a pattern).
+
+``egocp reproduce`` runs every stage (:func:`run_stages`); a notebook asks for the stages it
+reads from (:func:`ensure`), which runs a stage only where its outputs are not current for
+the run's options. Both paths call the same stage functions with the same cache and the same
+rules: a predictor whose weights or packages are absent is skipped with its reason; one that
+fails while it runs raises :class:`StageFailure` naming it.
+
+A stage function takes the :class:`StudyRun` (options, profile, folders, the run record and
+what earlier stages left in memory) and returns its entry of ``results/run.json`` (a dict, or
+None for none). After each stage the run record is written atomically, with the stage's
+seconds from one timer and the key its outputs were made with (:attr:`Stage.key`): a later
+:func:`ensure` compares that key to decide whether the stored outputs are current.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from tqdm.auto import tqdm
+
+__all__ = ["Stage", "STAGES", "stage", "StageFailure", "StudyRun", "plan", "run_stages", "ensure", "stale_reason"]
+
+
+class StageFailure(RuntimeError):
+    """A stage could not finish (a predictor failed while it ran, a notebook failed): the run
+    stops, exits with status 1 and names what failed (:attr:`failures`)."""
+
+    def __init__(self, stage: str, failures: list):
+        self.stage = stage
+        self.failures = list(failures)
+        super().__init__(f"stage {stage} failed: " + "; ".join(self.failures))
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One registered stage of the study.
+
+    Attributes
+    ----------
+    name : str
+        The stage's name (``"predictions"``), also its entry in ``run.json``'s ``graph``.
+    run : callable
+        ``run(study_run) -> None``: does the work, keeps its facts in the run record
+        (``study_run.record.entries``) and what later stages compute from in
+        ``study_run.memory``.
+    after : tuple of str
+        The stages it needs.
+    reads, writes : tuple of str
+        Files under the output folder (``folder/`` for a folder's files, ``*`` patterns, and a
+        trailing ``?`` for an output the stage writes only where its inputs exist).
+    key : callable or None
+        ``key(study_run) -> dict``: the options its outputs depend on; default: none.
+    provides : tuple of str
+        The :attr:`StudyRun.memory` entries it leaves (:meth:`StudyRun.need` runs it for them).
+    doc : str
+        The first line of the stage function's docstring.
+    """
+
+    name: str
+    run: Callable
+    after: tuple = ()
+    reads: tuple = ()
+    writes: tuple = ()
+    key: Callable | None = None
+    provides: tuple = ()
+    doc: str = ""
+
+
+#: ``{name: Stage}`` in registration (and dependency) order.
+STAGES: dict[str, Stage] = {}
+
+
+def stage(name: str, *, after=(), reads=(), writes=(), key=None, provides=()):
+    """Decorator: register a function as the stage ``name`` (see :class:`Stage`).
+
+    A stage that needs one not registered yet is refused: stages are registered in an order
+    their dependencies allow, so the graph has no cycle by construction.
+    """
+    unknown = [a for a in after if a not in STAGES]
+    if unknown:
+        raise ValueError(f"stage {name!r}: after {unknown} are not registered stages (known: {', '.join(STAGES)})")
+
+    def register(func):
+        STAGES[name] = Stage(name, func, tuple(after), tuple(reads), tuple(writes), key, tuple(provides),
+                             (func.__doc__ or "").strip().split("\n")[0])
+        return func
+
+    return register
+
+
+def plan(targets=None) -> list:
+    """The stages to run for ``targets`` (names; None: every stage), with every stage they
+    need, in dependency order."""
+    _load()
+    if targets is None:
+        return list(STAGES.values())
+    unknown = [t for t in targets if t not in STAGES]
+    if unknown:
+        raise ValueError(f"stages {unknown}: not registered (known: {', '.join(STAGES)})")
+    need: set = set()
+
+    def visit(name):
+        if name not in need:
+            need.add(name)
+            for a in STAGES[name].after:
+                visit(a)
+
+    for t in targets:
+        visit(t)
+    return [s for n, s in STAGES.items() if n in need]
+
+
+def _load() -> None:
+    """Import the modules that register the study's stages (once)."""
+    import egocp.study.run.stages  # noqa: F401
+
+
+@dataclass
+class StudyRun:
+    """One run of the graph: its checked options, profile and folders, the record written to
+    ``results/run.json``, and what the stages leave in memory for the stages after them.
+
+    Attributes
+    ----------
+    options : egocp.study.run.options.ReproduceOptions
+    profile : egocp.study.run.profiles.Profile
+    layout : egocp.study.run.pipeline.Layout
+    record : egocp.study.run.record.RunRecord
+    memory : dict
+        In-memory products: ``root`` (the data folder), ``dataset`` (participants), ``meta``
+        (the synthetic metadata or None), ``predictions`` (``{name: {(video, k): Prediction}}``),
+        ``anchors`` (the per-anchor table).
+    overrides : dict
+        Settings a notebook chose for one stage where they differ from the run's (``adaptive``:
+        an :class:`~egocp.study.run.adaptive.AdaptiveSettings`); they enter that stage's key.
+    log : callable
+        Progress lines.
+    """
+
+    options: object
+    profile: object
+    layout: object
+    record: object
+    memory: dict = field(default_factory=dict)
+    overrides: dict = field(default_factory=dict)
+    log: Callable = tqdm.write
+
+    def stored_record(self) -> dict:
+        """The run record stored under ``results/run.json`` ({} where none is readable)."""
+        try:
+            out = json.loads(self.layout.manifest.read_text())
+        except (OSError, ValueError):
+            return {}
+        return out if isinstance(out, dict) else {}
+
+    def need(self, name: str):
+        """The in-memory product ``name`` (see :attr:`memory`), running the stage that provides
+        it where no earlier stage left it. A stage whose outputs are current runs without being
+        recorded again (the data are read, predictions come from their cache); one that is not
+        current runs as in :func:`run_stages`."""
+        if name not in self.memory:
+            _load()
+            provider = next((s for s in STAGES.values() if name in s.provides), None)
+            if provider is None:
+                raise KeyError(f"no stage provides {name!r}")
+            for dep in plan([provider.name]):
+                if dep is not provider and (not dep.provides or all(p in self.memory for p in dep.provides)):
+                    continue
+                if stale_reason(dep, self) is None:
+                    dep.run(self)
+                else:
+                    _run_one(dep, self)
+        return self.memory[name]
+
+
+def _files(folder: Path, pattern: str) -> list:
+    pattern = pattern.rstrip("?")
+    if pattern.endswith("/"):
+        base = folder / pattern.rstrip("/")
+        return sorted(p for p in base.rglob("*") if p.is_file() and ".done" not in p.parts) if base.is_dir() else []
+    if "*" in pattern:
+        return sorted(folder.glob(pattern))
+    return [folder / pattern]
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def stage_key(s: Stage, run: StudyRun) -> str:
+    """A digest of what ``s``'s outputs depend on: its options (:attr:`Stage.key`) and the
+    content of the files it reads (a file rewritten with the same bytes changes nothing)."""
+    h = hashlib.sha256(json.dumps(s.key(run) if s.key else {}, sort_keys=True, default=str).encode())
+    for pattern in s.reads:
+        for path in _files(run.layout.output, pattern):
+            rel = path.relative_to(run.layout.output)
+            h.update(f"{rel}:{_digest(path) if path.is_file() else 'absent'}".encode())
+    return h.hexdigest()
+
+
+def stale_reason(s: Stage, run: StudyRun) -> str | None:
+    """Why the stored outputs of ``s`` are not current for ``run`` (None where they are)."""
+    done = run.stored_record().get("graph", {}).get(s.name)
+    if not isinstance(done, dict):
+        return f"{run.layout.manifest} records no finished {s.name} stage"
+    missing = [w for w in s.writes if not w.endswith(("?", "/")) and "*" not in w
+               and not (run.layout.output / w).exists()]
+    if missing:
+        return f"missing {', '.join(missing)}"
+    if done.get("key") != stage_key(s, run):
+        return f"its inputs or options changed since it finished ({done.get('finished', '?')})"
+    return None
+
+
+def _run_one(s: Stage, run: StudyRun) -> None:
+    t0 = time.perf_counter()
+    s.run(run)
+    seconds = time.perf_counter() - t0
+    run.record.finish_stage(s.name, seconds, stage_key(s, run))
+    run.record.save(run.layout.manifest)
+
+
+def run_stages(run: StudyRun, targets=None, skip=()) -> None:
+    """Run ``targets`` (None: every stage) and what they need, in order; the record is written
+    after every stage.
+
+    Parameters
+    ----------
+    skip : iterable of str
+        Stages left out (``--skip-notebooks``, ``--no-site``).
+
+    Raises
+    ------
+    StageFailure
+        From the stage that failed; the record, written first, names it under ``failed``.
+    """
+    for s in plan(targets):
+        if s.name in skip:
+            continue
+        try:
+            _run_one(s, run)
+        except StageFailure as exc:
+            run.record.failed.extend(exc.failures)
+            run.record.save(run.layout.manifest)
+            raise
+
+
+def ensure(run: StudyRun, targets) -> list:
+    """What a notebook asks for: the outputs of the stages ``targets`` current for ``run``.
+
+    A stage whose outputs are current (:func:`stale_reason`) is not run; one that is not runs,
+    after what it needs. Returns the names of the stages that ran: empty where everything was
+    current, and then nothing is written.
+    """
+    ran = []
+    for s in plan(targets):
+        why = stale_reason(s, run)
+        if why is None:
+            continue
+        run.log(f"stage {s.name}: {why}; running it")
+        try:
+            _run_one(s, run)
+        except StageFailure as exc:
+            run.record.failed.extend(exc.failures)
+            run.record.save(run.layout.manifest)
+            raise
+        ran.append(s.name)
+    return ran

@@ -1,0 +1,211 @@
+"""The stages of the paper's tables: Tables 1-3 (CSV and LaTeX), the comparisons with the
+paper's reported numbers and the numbers its prose quotes (``paper/tables/numbers.tex``).
+
+Every table is a group-by over the stored spine (``results/anchors.parquet``,
+``results/regions.parquet``); the notebooks show these files and write none.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from egocp.study.run.graph import stage
+from egocp.study.run.stages.adaptive import adaptive_settings
+from egocp.study.run.stages.inputs import data_root
+
+__all__ = ["run_facts", "reported_table", "table1_stage", "table2_stage", "table3_stage", "report_stage",
+           "TABLE1_FILES", "TABLE2_FILES", "TABLE3_FILES", "REPORT_FILES", "geo_split", "focus_of"]
+
+TABLE1_FILES = ("results/gap.csv", "results/gap_strata.csv", "results/gap_vs_reported.csv?",
+                "paper/tables/table1_gap.tex")
+TABLE2_FILES = ("results/geo_overlap.csv", "results/geo_vs_euclidean.csv", "results/geo_vs_euclidean_quartiles.csv",
+                "paper/tables/table2_geo_vs_euclidean.tex")
+TABLE3_FILES = ("paper/tables/table3_adaptive.tex", "paper/tables/table3_adaptive_all.tex",
+                "paper/tables/table3_adaptive_balanced.tex?", "results/adaptive_sigma_quartiles.csv",
+                "results/adaptive_vs_reported.csv?")
+REPORT_FILES = ("results/reported_vs_reproduced.csv", "paper/tables/numbers.tex")
+
+
+def run_facts(run, participants=None):
+    """:class:`~egocp.study.facts.StudyFacts` of the run's stored per-anchor table (the profile's
+    predictors that ran, its horizons)."""
+    from egocp.data.synthetic import METADATA_NAME, read_metadata
+    from egocp.study.facts import StudyFacts
+
+    anchors = run.memory.get("anchors")
+    if anchors is None:
+        anchors = pd.read_parquet(run.layout.anchors)
+    root = data_root(run)
+    meta = run.memory["meta"] if "meta" in run.memory else (
+        read_metadata(root) if (root / METADATA_NAME).is_file() else None)
+    predictors = run.record.entries.get("predictors", {})
+    skipped = {n: p["error"] for n, p in predictors.items() if "error" in p}
+    ran = [p for p in run.profile.predictors if p not in skipped]
+    return StudyFacts.from_anchors(anchors, root, meta, skipped, predictors=ran, horizons=run.profile.horizons,
+                                   participants=participants)
+
+
+def reported_table(run) -> pd.DataFrame | None:
+    """The paper's reported numbers (the project's ``data/paper_reported.csv``), None where absent."""
+    path = run.layout.reported_csv
+    return pd.read_csv(path) if path.is_file() else None
+
+
+def _key(run) -> dict:
+    return {"alpha": run.options.alpha, "horizons": list(run.profile.horizons), "predictors": run.profile.predictors,
+            "reported": str(run.layout.reported_csv) if run.layout.reported_csv.is_file() else None}
+
+
+@stage("table1", after=("predictions",), reads=("results/anchors.parquet",), writes=TABLE1_FILES, key=_key)
+def table1_stage(run) -> None:
+    """Table 1: within-participant standard CP per participant, predictor and horizon, its
+    quartile coverages (own score and true displacement) and the paper's numbers beside it."""
+    from egocp.study.experiments import gap_table, quartile_coverage, within_participant_regions
+    from egocp.study.pages import gap as page
+    from egocp.study.report import writers as report
+
+    f, alpha, out = run_facts(run), run.options.alpha, run.layout
+    gap = gap_table(f.participants, f.predictors, ks=run.profile.horizons, alpha=alpha, progress=False,
+                    anchors=f.anchors)
+    report.write_csv(gap, out.results / "gap.csv")
+    report.table1_latex(gap, out.tables / "table1_gap.tex", caption=page.table1_caption(alpha, f.data_label))
+    regions = within_participant_regions(f.anchors, alpha)
+    strata = quartile_coverage(regions[regions.role == "test"],
+                               {"own score": "score_geodesic", "displacement": "displacement"})
+    report.write_csv(strata, out.results / "gap_strata.csv")
+    paper = reported_table(run)
+    reported = None if paper is None else page.reported_table1(paper, f.participants, run.profile.horizons)
+    if reported is not None:
+        both, _ = page.compare_reported(reported, gap)
+        report.write_csv(both, out.results / "gap_vs_reported.csv")
+    else:
+        (out.results / "gap_vs_reported.csv").unlink(missing_ok=True)
+    run.log(f"  Table 1: {len(gap)} cells -> {out.results / 'gap.csv'}")
+
+
+def geo_split(run) -> tuple:
+    """The cross split of Table 2: (calibration participant, test participants)."""
+    from egocp.study.experiments import GEO_SPLIT
+
+    return GEO_SPLIT[0], tuple(GEO_SPLIT[1])
+
+
+@stage("table2", after=("predictions",), reads=("results/anchors.parquet",), writes=TABLE2_FILES, key=_key)
+def table2_stage(run) -> None:
+    """Table 2: the geodesic score against the chordal and raw-vector ones on the cross split,
+    with the score anatomy (which frames each score calls hard)."""
+    from egocp.study.experiments import geo_vs_euclidean_table, score_anatomy
+    from egocp.study.pages import scores as page
+    from egocp.study.report import writers as report
+
+    f, alpha, out = run_facts(run), run.options.alpha, run.layout
+    cal, tests = geo_split(run)
+    missing = [p for p in (cal, *tests) if p not in f.participants]
+    if missing:
+        run.record.entries["table2"] = {"skipped": f"the data lack participant(s) {missing} of its split"}
+        return
+    report.write_csv(score_anatomy(f.anchors), out.results / "geo_overlap.csv")
+    geo, quartiles = geo_vs_euclidean_table(f.participants, f.predictors, ks=run.profile.horizons, alpha=alpha,
+                                            split=(cal, tests), progress=False, anchors=f.anchors)
+    geo = page.with_split_and_backend(geo, f.anchors, cal, list(tests))
+    report.write_csv(geo, out.results / "geo_vs_euclidean.csv")
+    report.write_csv(quartiles, out.results / "geo_vs_euclidean_quartiles.csv")
+    report.table2_latex(geo, out.tables / "table2_geo_vs_euclidean.tex",
+                        caption=page.table2_caption(alpha, cal, list(tests), f.data_label))
+    run.record.entries.pop("table2", None)
+    run.log(f"  Table 2: {len(geo)} rows -> {out.results / 'geo_vs_euclidean.csv'}")
+
+
+def focus_of(adaptive_results, horizons) -> tuple:
+    """The cell of Table 3 the figures zoom into (cal-P06, const-vel, k = 10 where they ran)."""
+    from egocp.study.pages import adaptive_summary as summary
+
+    return summary.focus_cell(adaptive_results.splits, list(adaptive_results.backends), list(horizons),
+                              adaptive_results.table)
+
+
+def stored_adaptive(run):
+    """The adaptive stage's stored results for the run's settings."""
+    from egocp.study.run.adaptive import load_adaptive, stale_reason
+
+    settings = adaptive_settings(run)
+    stored = load_adaptive(run.layout.results, settings)
+    if stored is None:
+        raise FileNotFoundError(f"{run.layout.results}: the adaptive stage's files are not current "
+                                f"({stale_reason(run.layout.results, settings)})")
+    return stored
+
+
+def _table3_key(run) -> dict:
+    return {**_key(run), "settings": adaptive_settings(run).to_json(), "frames": run.profile.frames}
+
+
+@stage("table3", after=("adaptive",), key=_table3_key, writes=TABLE3_FILES,
+       reads=("results/adaptive.csv", "results/adaptive_balanced.csv", "results/regions.parquet",
+              "results/adaptive.json"))
+def table3_stage(run) -> None:
+    """Table 3 in LaTeX (const-vel, every predictor, the balanced score), the sigma quartiles of
+    its focus cell and the paper's Table 3 beside this run's."""
+    from egocp.study.experiments import ADAPTIVE_METHODS, cell_regions, quartile_coverage
+    from egocp.study.pages import adaptive_summary as summary
+    from egocp.study.report import writers as report
+
+    if "skipped" in (run.record.entries.get("adaptive") or {}):
+        run.record.entries["table3"] = {"skipped": run.record.entries["adaptive"]["skipped"]}
+        return
+    A, s, out = stored_adaptive(run), adaptive_settings(run), run.layout
+    methods = list(ADAPTIVE_METHODS)   # the table's order (table3_frame keeps the methods that ran)
+    caption_of = summary.table3_captioner(A, s.alpha, run.profile.frames, s.source,
+                                          summary.backbone_text(A.backbone), s.stage1_eval_stride)
+    report.write_table3s(A.table, A.balanced, out.tables, caption_of, A.splits, list(s.horizons), methods)
+    split, pred, k = focus_of(A, s.horizons)
+    regions = cell_regions(A.regions, split, pred, k)
+    quart = quartile_coverage(regions, {"bridge sigma": "bridge_sigma"}, by=("method",)).drop(columns="stratifier")
+    report.write_csv(quart.assign(split=split, predictor=pred, k=k), out.results / "adaptive_sigma_quartiles.csv")
+    paper = reported_table(run)
+    compare = None if paper is None else summary.reported_comparison(paper, A.table, A.splits, list(s.horizons))
+    if compare is not None:
+        report.write_csv(compare, out.results / "adaptive_vs_reported.csv")
+    else:
+        (out.results / "adaptive_vs_reported.csv").unlink(missing_ok=True)
+    run.record.entries.pop("table3", None)
+
+
+@stage("report", after=("table1", "table2", "table3", "real-estimator", "real-ranks"), writes=REPORT_FILES,
+       reads=("results/gap.csv", "results/geo_vs_euclidean.csv?", "results/adaptive.csv?",
+              "results/adaptive_sigma_ranks.csv?", "results/adaptive_sigma_ranks_real.csv?",
+              "results/adaptive_headline.csv?", "results/adaptive_second_halves.csv?"), key=_key)
+def report_stage(run) -> None:
+    """Every number the paper reports beside this run's (``results/reported_vs_reproduced.csv``)
+    and the numbers and run-dependent sentences its prose quotes (``paper/tables/numbers.tex``)."""
+    from egocp.study.report import writers as report
+
+    out = run.layout
+    compare, numbers = report_numbers(out.results, run.record.to_json(), reported_table(run))
+    if compare is not None:
+        report.write_csv(compare, out.results / "reported_vs_reproduced.csv")
+    report.latex_macros(numbers, out.tables / "numbers.tex")
+    run.log(f"  paper numbers: {len(numbers)} macros -> {out.tables / 'numbers.tex'}")
+
+
+def report_numbers(results, record: dict, paper: pd.DataFrame | None) -> tuple:
+    """The comparison with the paper and the macros of ``numbers.tex``, from the stored tables.
+
+    Returns
+    -------
+    compare : pandas.DataFrame or None
+        :func:`egocp.study.report.writers.reported_vs_reproduced` (None without the paper's numbers).
+    numbers : dict of str to object
+        ``{macro: value}`` (:func:`egocp.study.pages.overview.paper_numbers` and the
+        run-dependent sentences of :func:`egocp.study.report.paper_text.run_sentences`).
+    """
+    from egocp.study.pages import overview
+    from egocp.study.report import writers as report
+    from egocp.study.report.paper_text import run_sentences
+
+    gap, geo, adaptive = (overview.read_result(results / name)
+                          for name in ("gap.csv", "geo_vs_euclidean.csv", "adaptive.csv"))
+    compare = None if paper is None else report.reported_vs_reproduced(paper, gap, geo, adaptive)
+    numbers = overview.paper_numbers(record, gap, geo)
+    numbers.update(run_sentences(results, record))
+    return compare, numbers
