@@ -1,9 +1,8 @@
-"""The figures of section 03 (egocp.study.pages.adaptive) and its analyses and sentences
-(egocp.study.pages.adaptive_summary), on small hand-made data."""
+"""The figures of section 03 (egocp.study.pages.adaptive) and its findings, notes and sentences
+(egocp.study.pages.adaptive_summary, .adaptive_notes, .table3_text), on small hand-made data."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from types import SimpleNamespace
 
 import io
@@ -18,8 +17,10 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 
-from egocp.study.pages import adaptive_summary as summary  # noqa: E402
 from egocp.study.pages import adaptive as plots  # noqa: E402
+from egocp.study.pages import adaptive_notes as notes, adaptive_summary as summary, table3_text as table3  # noqa: E402
+from egocp.study.streams import online_stream  # noqa: E402
+from egocp.study.training_record import ModelRow, training_table  # noqa: E402
 
 METHODS = ["std-cp", "bridge", "kinematic", "stage1", "mondrian", "oracle", "leaky"]
 SPLITS = {"cal-P06": ("P06", ("P07", "P08")), "cal-P10": ("P10", ("P06", "P07"))}
@@ -70,7 +71,7 @@ def history(epochs=12, best=7) -> dict:
 def model_row(label, epochs, max_epochs=60, rows=1000, batch=64, loss="mse"):
     reg = SimpleNamespace(history=history(epochs, best=epochs - 2),
                           config=SimpleNamespace(max_epochs=max_epochs, val_fraction=0.2, batch_size=batch, loss=loss))
-    return summary.ModelRow(label.lower(), label, "features", "log score", rows, reg)
+    return ModelRow(label.lower(), label, "features", "log score", rows, reg)
 
 
 # ----------------------------------------------------------------------------- figures
@@ -191,65 +192,32 @@ def test_focus_cell_prefers_the_papers_cell_and_refuses_an_empty_one():
         summary.focus_cell(SPLITS, ["const-vel"], HORIZONS, a)
 
 
-def test_data_description_and_backbone_names():
-    assert summary.data_description({"score_unit_mm": 0.5}, "/d") == (
-        "the synthetic egocentric kitchens (not EPIC-Fields)", 0.5, "scene units of 0.5 mm")
-    assert summary.data_description(None, "/d") == ("EPIC-Fields data from /d", None, "COLMAP units")
-    assert summary.backbone_text("image-stats") == "handcrafted image statistics, image-stats (not DINOv2)"
-    assert summary.backbone_text("dinov2-vits14") == "DINOv2 ViT-S/14 embeddings"
-    assert summary.backbone_report("image-stats", "no weights").startswith("note: no weights; ")
-    assert summary.backbone_report("x") == "Stage 1 backbone: x (x)"
-    note = summary.data_note("/d", {"P01": 10, "P06": 12}, "COLMAP units", False)
+def test_the_data_and_backbone_notes():
+    assert notes.backbone_text("image-stats") == "handcrafted image statistics, image-stats (not DINOv2)"
+    assert notes.backbone_text("dinov2-vits14") == "DINOv2 ViT-S/14 embeddings"
+    assert notes.backbone_report("image-stats", "no weights").startswith("note: no weights; ")
+    assert notes.backbone_report("x") == "Stage 1 backbone: x (x)"
+    note = notes.data_note("/d", {"P01": 10, "P06": 12}, "COLMAP units", False)
     assert note == "2 participant(s) from /d; registered frames: P01 10, P06 12\nlengths, scores and radii in COLMAP units"
-    with pytest.raises(ValueError, match=r"\['P07'\]"):
-        summary.require_participants({"P06": None}, ["P06", "P07"], "/d")
 
 
-@dataclass(frozen=True)
-class Config:                      # the fields of egocp.difficulty.models.TrainConfig that matter here
-    hidden: tuple = (128, 64)
-    lr: float = 1e-3
-    batch_size: int = 1024
-
-
-def fit(participant, backbone, k=10, stage1_config=Config(), bridge_config=Config(hidden=(64, 32)), progress=False):
-    """Stands in for fit_difficulty_models (whose module imports torch)."""
-
-
-def test_training_configs_override_only_the_batch_size():
-    default = summary.training_configs(fit=fit)
-    assert default == {"stage1_config": Config(), "bridge_config": Config(hidden=(64, 32))}
-    small = summary.training_configs(32, fit=fit)
-    assert set(default) == {"stage1_config", "bridge_config"}
-    for key in default:
-        assert small[key].batch_size == 32
-        assert small[key].hidden == default[key].hidden and small[key].lr == default[key].lr
-
-
-def test_training_table_and_the_undertrained_warning():
-    rows = [model_row("Stage 1", 60), model_row("Bridge", 20), model_row("Quantile", 20, loss="pinball")]
-    table = summary.training_table(rows)
-    assert list(table.columns) == ["model", "input", "target", "rows", "epochs", "best_epoch", "loss",
-                                   "best_val_loss", "max_epochs", "batch_size", "val_fraction"]
-    assert list(table.loss) == ["mse", "mse", "pinball"]
-    assert list(table.epochs) == [60, 20, 20] and list(table.best_epoch) == [58, 18, 18]
+def test_the_undertrained_warning_and_the_training_note():
+    rows = [model_row("Stage 1", 60), model_row("Bridge", 20)]
     # the stored table (CSV) gives the same warnings as the in-memory one
-    stored = pd.read_csv(io.StringIO(table.to_csv(index=False))).iloc[:2]
-    late = summary.undertrained(stored)
+    stored = pd.read_csv(io.StringIO(training_table(rows).to_csv(index=False)))
+    late = notes.undertrained(stored)
     assert list(late) == ["Stage 1"]                                 # only the one that ran max_epochs
     assert "about 780 gradient steps on 1000 rows, batch 64" in late["Stage 1"]   # 60 * ceil(800 / 64)
-    models = SimpleNamespace(source="P01", n_source=2000, k=10, n_stage1=1000, sigma_floor=1.234)
-    configs = {"stage1_config": SimpleNamespace(batch_size=64), "bridge_config": SimpleNamespace(batch_size=128)}
-    facts = summary.training_facts(models, configs, 12.3)
-    assert json.loads(json.dumps(facts)) == facts                  # stored in results/adaptive.json
-    note = summary.training_note(facts, stored, "scene units").splitlines()
+    facts = {"source": "P01", "n_source": 2000, "k": 10, "n_stage1": 1000, "sigma_floor": 1.234, "seconds": 12.3,
+             "stage1_batch_size": 64, "bridge_batch_size": 128}
+    note = notes.training_note(facts, stored, "scene units").splitlines()
     assert note[0].startswith("source P01: 2000 const-vel anchors at k=10, 1000 with embeddings; sigma floor 1.23")
     assert "Bridge 128" in note[0] and note[1].startswith("warning: Stage 1: validation loss") and len(note) == 2
 
 
 def test_method_pivots_show_every_split_and_predictor_as_text_cells():
     a = adaptive_rows()
-    out = list(summary.method_pivots(a, SPLITS, {"const-vel": "const-vel", "lightglue": "kornia"}, METHODS))
+    out = list(table3.method_pivots(a, SPLITS, {"const-vel": "const-vel", "lightglue": "kornia"}, METHODS))
     assert len(out) == 4
     heading, pivot = out[1]
     assert heading == "**cal-P06** (calibration P06, test P07, P08), lightglue [kornia]: coverage / q4_own / q4_sigma"
@@ -258,13 +226,13 @@ def test_method_pivots_show_every_split_and_predictor_as_text_cells():
 
 
 def test_table3_caption_names_the_setting():
-    cap = summary.table3_caption(0.1, "the synthetic kitchens", 600, {"P06": 590, "P07": 598}, "P01",
+    cap = table3.table3_caption(0.1, "the synthetic kitchens", 600, {"P06": 590, "P07": 598}, "P01",
                                  "image-stats", {"Const-vel": "const-vel"}, 8, ["lightglue"])
     assert cap.startswith(r"Adaptive CP across participants ($\alpha=0.1$) on the synthetic kitchens, 600 frames")
     assert "(590--598 registered)" in cap and "every 8th frame" in cap and "Const-vel = const-vel" in cap
     assert "upper bound" in cap and "ablation" in cap and cap.endswith("Skipped predictors: lightglue.")
     assert "trained on P01 only" in cap                              # no pooled participants
-    epic = summary.table3_caption(0.1, "EPIC", "all", None, "P01", "DINOv2", {}, 8, pooled=["P02", "P03"])
+    epic = table3.table3_caption(0.1, "EPIC", "all", None, "P01", "DINOv2", {}, 8, pooled=["P02", "P03"])
     assert "all frames per participant. Difficulty" in epic and "Skipped" not in epic
     # the pooled, quantile and weighted rows learnt from more than the source: the caption says so
     assert "only" not in epic and "(pooled, quantile and weighted: P01 and P02, P03)" in epic
@@ -277,16 +245,16 @@ def test_the_captioner_and_the_note_read_the_stored_stage():
         labels={"monodepth2": "MonoDepth2 (simulated depth)"}, backends={"monodepth2": "simulated", "const-vel": "cv"},
         skipped={"lightglue": "no weights"}, record={"pooled": ["P02"], "seconds": {"models": 12.4, "regions": 3.0}},
         regions=pd.DataFrame({"x": range(7)}))
-    cap = summary.table3_captioner(stored, 0.1, 600, "P01", "DISK", 8)(["monodepth2", "const-vel"])
+    cap = table3.table3_captioner(stored, 0.1, 600, "P01", "DISK", 8)(["monodepth2", "const-vel"])
     assert "MonoDepth2 (simulated depth) = simulated; const-vel = cv" in cap and "(590--598 registered)" in cap
     assert "P01 and P02" in cap and cap.endswith("Skipped predictors: lightglue.")
     assert "whole space" not in cap                       # no stored table: nothing to say about it
     stored.table = pd.DataFrame({"predictor": ["const-vel"] * 3 + ["lightglue"], "method": ["weighted", "weighted",
                                  "std-cp", "weighted"], "unbounded_fraction": [0.005, 0.12, 0.0, 0.6]})
-    cap = summary.table3_captioner(stored, 0.1, 600, "P01", "DISK", 8)(["monodepth2", "const-vel"])
+    cap = table3.table3_captioner(stored, 0.1, 600, "P01", "DISK", 8)(["monodepth2", "const-vel"])
     assert ("weighted's region is the whole space for 0.5--12.0% of the test frames (counted as covered, and as "
             "infinite in its median radius).") in cap and "std-cp's" not in cap      # lightglue's 60% is not shown
-    note = summary.stored_note(stored).splitlines()
+    note = notes.stored_note(stored).splitlines()
     assert note[0] == "2 participant(s) from /d; registered frames: P06 590, P07 598"
     assert note[-1] == "stored adaptive stage: 7 region rows; computed in models 12 s, regions 3 s"
 
@@ -319,87 +287,32 @@ def test_sigma_ranks_read_the_stored_table_and_the_sentences_follow_its_interval
     assert summary.rank_sentences(table[table.method != "speed"], ("cal-P06", "const-vel", 10)) == []
 
 
-def test_online_stream_runs_every_method_and_caps_the_window():
-    rng = np.random.default_rng(0)
-    cal, stream = rng.gamma(2, 1, 300), rng.gamma(2, 1.5, 200)
-    on = summary.online_stream(cal, np.ones(300), stream, np.ones(200), 0.1, 0.01, 500)
-    assert on.T == 200 and on.window == 200
-    assert list(on.covered) == ["fixed split CP", "fixed normalized CP (Bridge)", "ACI (gamma=0.01)",
-                                "ACI normalized (Bridge, gamma=0.01)", "conformal PID (lr=0.1)"]
-    assert np.array_equal(on.covered["fixed split CP"], on.covered["fixed normalized CP (Bridge)"])  # sigma = 1
-    assert np.array_equal(on.covered["fixed split CP"], stream <= on.fixed_threshold)
-    assert on.bound == pytest.approx((0.9 + 0.01) / (0.01 * 200))
-    table = on.table()
-    assert list(table.columns) == ["method", "long-run coverage", "min rolling coverage (200 frames)", "mean radius",
-                                   "unbounded frames"]
-    pid = table.set_index("method").loc["conformal PID (lr=0.1)"]
-    assert pid["unbounded frames"] == 0 and pid["mean radius"] > 0
-    report = on.report("P07, 200 anchors").splitlines()
-    assert report[0].startswith("stream: P07, 200 anchors; Gibbs-Candes bound") and len(report) == 3
-    assert report[1].endswith(": True") or report[1].endswith(": False")
+def _anchors():
+    return pd.DataFrame({"participant": "P07", "video": ["v1"] * 3 + ["v2"] * 2, "predictor": "const-vel",
+                         "k": 10, "anchor": [2, 0, 1, 0, 1], "true_cx": [2.0, 0.0, 1.0, 5.0, 6.0],
+                         "true_cy": 0.0, "true_cz": 0.0, "pred_cx": 9.0, "pred_cy": 0.0, "pred_cz": 0.0})
 
 
-def test_tube_video_takes_the_longest_path_among_videos_with_enough_anchors():
-    def path(length):
-        c = np.zeros((5, 3))
-        c[:, 0] = np.linspace(0, length, 5)
-        return c
-
-    paths = {"a": path(1.0), "b": path(9.0), "c": path(5.0)}
-    vids = np.array(["a"] * 60 + ["b"] * 10 + ["c"] * 50)
-    assert summary.tube_video(paths, vids) == "c"                   # b travels further but has 10 anchors
-    assert summary.tube_video(paths, vids, min_anchors=5) == "b"
-
-
-def test_video_paths_and_stored_streams_read_the_spine_and_the_regions():
-    anchors = pd.DataFrame({"participant": "P07", "video": ["v1"] * 3 + ["v2"] * 2, "predictor": "const-vel",
-                            "k": 10, "anchor": [2, 0, 1, 0, 1], "true_cx": [2.0, 0.0, 1.0, 5.0, 6.0],
-                            "true_cy": 0.0, "true_cz": 0.0, "pred_cx": 9.0, "pred_cy": 0.0, "pred_cz": 0.0})
-    paths = summary.video_paths(anchors, "P07")
-    assert list(paths) == ["v1", "v2"] and paths["v1"][:, 0].tolist() == [0.0, 1.0, 2.0]   # time order
-    cal = anchors.assign(participant="P06")
-    both = pd.concat([anchors, cal], ignore_index=True)
-    regions = pd.DataFrame({"split": "cal-P06", "predictor": "const-vel", "k": 10, "score": "geodesic",
-                            "method": "bridge", "role": ["test"] * 5 + ["calibration"] * 5,
-                            "participant": ["P07"] * 5 + ["P06"] * 5, "video": list(both.video),
-                            "anchor": list(both.anchor), "score_geodesic": np.arange(10.0), "sigma": 1.0 + np.arange(10)})
-    c, st = summary.stored_streams(regions, both, SPLITS, ("cal-P06", "const-vel", 10), "P07")
-    assert c["score"].tolist() == [5.0, 6.0, 7.0, 8.0, 9.0] and st["sigma"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
-    assert st["true_c"][:, 0].tolist() == [2.0, 0.0, 1.0, 5.0, 6.0] and (st["pred_c"][:, 0] == 9.0).all()
-    with pytest.raises(ValueError, match="P10 is not a test participant of cal-P06"):
-        summary.stored_streams(regions, both, SPLITS, ("cal-P06", "const-vel", 10), "P10")
-
-
-def test_tube_regions_scale_with_sigma():
-    radius, covered = summary.tube_regions(np.arange(1.0, 101.0), np.ones(100), [10.0, 500.0], [1.0, 2.0], 0.1)
-    assert radius[1] == pytest.approx(2 * radius[0]) and list(covered) == [True, False]
-
-
-def test_reported_comparison_applies_the_identity_to_standard_cp_only():
-    paper = pd.DataFrame([
-        {"table": 3, "setting": "cal=P06 test=P07", "predictor": "const-vel", "k": 10, "method": m, "metric": metric,
-         "value": v} for m in ("std-cp", "bridge")
-        for metric, v in (("overall_coverage", 0.938), ("q4_coverage_by_own_score", 0.751))]
-        + [{"table": 3, "setting": "cal=P06 test=P07", "predictor": "const-vel", "k": 99, "method": "std-cp",
-            "metric": "overall_coverage", "value": 0.9},
-           {"table": 2, "setting": "x", "predictor": "const-vel", "k": 10, "method": "std-cp",
-            "metric": "overall_coverage", "value": 0.5}])
-    out = summary.reported_comparison(paper, adaptive_rows(), SPLITS, HORIZONS)
-    assert len(out) == 2 and set(out.method) == {"std-cp", "bridge"}
-    std = out[out.method == "std-cp"].iloc[0]
-    assert std.paper_q4_identity == pytest.approx(0.752) and std.here_coverage == 0.9
-    assert np.isnan(out[out.method == "bridge"].paper_q4_identity.iloc[0])
+def test_the_tube_is_the_furthest_video_with_the_region_of_each_of_its_anchors():
+    stream = {"vid": np.array(["v1", "v1", "v1", "v2", "v2"]), "score": np.array([1.0, 2.0, 500.0, 1.0, 1.0]),
+              "sigma": np.array([1.0, 2.0, 1.0, 1.0, 1.0]), "pred_c": np.arange(15.0).reshape(5, 3),
+              "true_c": -np.arange(15.0).reshape(5, 3)}
+    cal = {"score": np.arange(1.0, 101.0), "sigma": np.ones(100)}
+    t = summary.tube(_anchors(), cal, stream, "P07", 0.1)
+    assert t["video"] == "v1"                                   # 2 units of path against v2's 1
+    assert t["path"][:, 0].tolist() == [0.0, 1.0, 2.0] and t["pred"].tolist() == stream["pred_c"][:3].tolist()
+    assert t["radius"][1] == pytest.approx(2 * t["radius"][0]) and t["covered"].tolist() == [True, True, False]
 
 
 def summary_text(rho: dict, rows=()):
     ranks = pd.DataFrame({"sigma from": list(rho), "spearman with test score": list(rho.values()), "frames": 10})
     rng = np.random.default_rng(0)
-    on = summary.online_stream(rng.gamma(2, 1, 100), np.ones(100), rng.gamma(2, 1, 50), np.ones(50), 0.1, 0.01, 20)
+    on = online_stream(rng.gamma(2, 1, 100), np.ones(100), rng.gamma(2, 1, 50), np.ones(50), 0.1, 0.01, 20)
     return summary.summary_lines(adaptive_rows(), ranks, on, data_label="synthetic", source="P01", splits=SPLITS,
                                  backends={"const-vel": "const-vel"}, horizons=HORIZONS, skipped=["sift"],
                                  backbone="image-stats", backbone_note=None, focus=("cal-P06", "const-vel", 10),
                                  unit="scene units", stream_participant="P07",
-                                 training=summary.training_table(list(rows)))
+                                 training=training_table(list(rows)))
 
 
 def test_summary_says_what_the_leak_bought_and_whether_the_bridge_ranks():

@@ -1,11 +1,16 @@
-"""egocp.study.streams: the online methods as objects, one interface, registered by name."""
+"""egocp.study.streams: the online methods as objects, one interface, registered by name; page 03's
+stored streams and every method over one of them."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from egocp.conformal import SplitCP
 from egocp.conformal.online import AdaptiveCI, ConformalPID
-from egocp.study.streams import STREAM_METHODS, StreamMethod, get_stream_method, register_stream, StreamRun
+from egocp.study.streams import (STREAM_METHODS, StreamMethod, StreamRun, get_stream_method, online_stream,
+                                 register_stream, stored_streams)
+
+SPLITS = {"cal-P06": ("P06", ("P07", "P08"))}
 
 
 @pytest.fixture
@@ -71,3 +76,40 @@ def test_a_new_online_method_is_one_registered_class(stream):
         assert run.covered.all()
     finally:
         del STREAM_METHODS["everything"]
+
+
+def test_online_stream_runs_every_method_and_caps_the_window():
+    rng = np.random.default_rng(0)
+    cal, stream = rng.gamma(2, 1, 300), rng.gamma(2, 1.5, 200)
+    on = online_stream(cal, np.ones(300), stream, np.ones(200), 0.1, 0.01, 500)
+    assert on.T == 200 and on.window == 200
+    assert list(on.covered) == ["fixed split CP", "fixed normalized CP (Bridge)", "ACI (gamma=0.01)",
+                                "ACI normalized (Bridge, gamma=0.01)", "conformal PID (lr=0.1)"]
+    assert np.array_equal(on.covered["fixed split CP"], on.covered["fixed normalized CP (Bridge)"])  # sigma = 1
+    assert np.array_equal(on.covered["fixed split CP"], stream <= on.fixed_threshold)
+    assert on.bound == pytest.approx((0.9 + 0.01) / (0.01 * 200))
+    table = on.table()
+    assert list(table.columns) == ["method", "long-run coverage", "min rolling coverage (200 frames)", "mean radius",
+                                   "unbounded frames"]
+    pid = table.set_index("method").loc["conformal PID (lr=0.1)"]
+    assert pid["unbounded frames"] == 0 and pid["mean radius"] > 0
+    report = on.report("P07, 200 anchors").splitlines()
+    assert report[0].startswith("stream: P07, 200 anchors; Gibbs-Candes bound") and len(report) == 3
+    assert report[1].endswith(": True") or report[1].endswith(": False")
+
+
+def test_stored_streams_read_the_spine_and_the_regions():
+    anchors = pd.DataFrame({"participant": "P07", "video": ["v1"] * 3 + ["v2"] * 2, "predictor": "const-vel",
+                            "k": 10, "anchor": [2, 0, 1, 0, 1], "true_cx": [2.0, 0.0, 1.0, 5.0, 6.0],
+                            "true_cy": 0.0, "true_cz": 0.0, "pred_cx": 9.0, "pred_cy": 0.0, "pred_cz": 0.0})
+    cal = anchors.assign(participant="P06")
+    both = pd.concat([anchors, cal], ignore_index=True)
+    regions = pd.DataFrame({"split": "cal-P06", "predictor": "const-vel", "k": 10, "score": "geodesic",
+                            "method": "bridge", "role": ["test"] * 5 + ["calibration"] * 5,
+                            "participant": ["P07"] * 5 + ["P06"] * 5, "video": list(both.video),
+                            "anchor": list(both.anchor), "score_geodesic": np.arange(10.0), "sigma": 1.0 + np.arange(10)})
+    c, st = stored_streams(regions, both, SPLITS, ("cal-P06", "const-vel", 10), "P07")
+    assert c["score"].tolist() == [5.0, 6.0, 7.0, 8.0, 9.0] and st["sigma"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert st["true_c"][:, 0].tolist() == [2.0, 0.0, 1.0, 5.0, 6.0] and (st["pred_c"][:, 0] == 9.0).all()
+    with pytest.raises(ValueError, match="P10 is not a test participant of cal-P06"):
+        stored_streams(regions, both, SPLITS, ("cal-P06", "const-vel", 10), "P10")

@@ -1,8 +1,10 @@
-"""Descriptive statistics of a loaded dataset: speeds, gaps, image sharpness.
+"""Facts and descriptive statistics of a loaded dataset: its label, unit, groups and video
+lengths, the first videos' paths, speeds, gaps, image sharpness.
 
 These are the computations behind ``notebooks/00_data.ipynb`` (the notebook only plots
-them; the motion-group rule is :func:`egocp.study.experiments.motion_groups`). Everything works on :class:`~egocp.data.Video` / :class:`~egocp.data.Participant`
-objects, real or synthetic.
+them; the motion-group rule is :func:`egocp.study.experiments.motion_groups`);
+:func:`data_description` also names the data on page 03. Everything works on
+:class:`~egocp.data.Video` / :class:`~egocp.data.Participant` objects, real or synthetic.
 
 Units: lengths in the data's units (millimetres for the synthetic kitchens; arbitrary per
 video for COLMAP reconstructions), angles in radians inside, reported speeds in m/s and
@@ -27,7 +29,7 @@ from egocp.data.model import Participant, Video
 __all__ = [
     "adjacent_steps", "step_speeds", "frame_angular_speed", "missing_frames", "run_lengths",
     "synthetic_lengths", "video_length", "gap_table", "hole_table",
-    "laplacian_sharpness", "sharpness_table",
+    "laplacian_sharpness", "sharpness_table", "data_description", "world_facts", "first_video_paths",
 ]
 
 #: Frame rate of EPIC-KITCHENS and of the synthetic kitchens.
@@ -252,3 +254,77 @@ def sharpness_table(videos: Iterable[Video], n_samples: int = 120, fps: float = 
                      "angular_deg_s": float(w)})
     df = pd.DataFrame(rows, columns=["video", "frame", "sharpness", "angular_deg_s"])
     return df.sort_values("sharpness", ignore_index=True)
+
+
+# -- what the data are -----------------------------------------------------------------------
+
+def data_description(meta: dict | None, root) -> tuple:
+    """How the pages and captions name the data and its length unit.
+
+    Parameters
+    ----------
+    meta : dict or None
+        The synthetic set's metadata (its ``score_unit_mm``: millimetres per scene unit;
+        1 mm before generator 2.0); None for EPIC-Fields data.
+    root : path-like
+        Where the data was loaded from.
+
+    Returns
+    -------
+    tuple of (str, float or None, str)
+        ``(label, unit_mm, unit)``: the data's label for captions, millimetres per scene unit
+        (None on EPIC-Fields, whose COLMAP units have no scale) and the unit's name.
+    """
+    if meta is None:
+        return f"EPIC-Fields data from {root}", None, "COLMAP units"
+    unit_mm = float(meta.get("score_unit_mm", 1.0))
+    return "the synthetic egocentric kitchens (not EPIC-Fields)", unit_mm, f"scene units of {unit_mm:g} mm"
+
+
+def world_facts(meta: Mapping | None, participants) -> tuple:
+    """The data's motion groups, video lengths and kitchen, as the data page draws them.
+
+    Parameters
+    ----------
+    meta : dict or None
+        The synthetic set's metadata; None for EPIC-Fields data (groups then by the paper's
+        :data:`~egocp.data.synthetic.HIGH_GROUP`, no lengths, no kitchen).
+    participants : iterable of str
+
+    Returns
+    -------
+    tuple
+        ``(groups, lengths, kitchen)``: ``{participant: "High" | "Low"}``, ``{video: frames}``
+        or None, a :class:`~egocp.data.synthetic.Kitchen` or None.
+    """
+    from egocp.data.synthetic import HIGH_GROUP, Kitchen
+
+    if meta is None:
+        return {pid: ("High" if pid in HIGH_GROUP else "Low") for pid in participants}, None, None
+    return ({pid: info["group"] for pid, info in meta["participants"].items()}, synthetic_lengths(meta),
+            Kitchen.from_json(meta["scene"]))
+
+
+def first_video_paths(dataset: Mapping, length_scale: float = 1e-3) -> pd.DataFrame:
+    """The camera centres of each participant's first video, one row per registered frame.
+
+    Parameters
+    ----------
+    dataset : dict of str to Participant
+    length_scale : float
+        Plot units per data unit (``1e-3`` for millimetres to metres).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``participant, video, frame, x, y``: the camera centre's x and y (camera-to-world) in
+        plot units, participants in the order of ``dataset``.
+    """
+    parts = []
+    for pid, p in dataset.items():
+        v = p.videos[0]
+        xy = v.poses.c[:, :2] * length_scale
+        parts.append(pd.DataFrame({"participant": pid, "video": v.id, "frame": np.asarray(v.frames),
+                                   "x": xy[:, 0], "y": xy[:, 1]}))
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
+        columns=["participant", "video", "frame", "x", "y"])

@@ -22,19 +22,29 @@ name                   radius of frame t
 ``pid``                conformal PID control (Angelopoulos, Candes and Tibshirani 2023):
                        a quantile tracker plus a saturated error integrator
 =====================  =========================================================
+
+Page 03's stream: :func:`stored_streams` reads the calibration participant's anchors and one
+test participant's, in time order, with the Bridge's sigma from the stored regions (nothing
+recomputed); :func:`online_stream` runs every registered method over that stream and returns
+an :class:`OnlineStream` (per-frame coverage and radii, the rolling-coverage window, the
+Gibbs-Candes bound, and the table and lines the page prints). Scores, sigmas and radii are in
+the data's score unit.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+import pandas as pd
 
 from egocp.conformal import SplitCP
-from egocp.conformal.online import AdaptiveCI, ConformalPID
+from egocp.conformal.online import AdaptiveCI, ConformalPID, aci_error_bound, rolling_coverage
 
-__all__ = ["StreamRun", "StreamMethod", "STREAM_METHODS", "register_stream", "get_stream_method"]
+__all__ = ["StreamRun", "StreamMethod", "STREAM_METHODS", "register_stream", "get_stream_method",
+           "stored_streams", "OnlineStream", "online_stream"]
 
 
 @dataclass(frozen=True)
@@ -201,3 +211,162 @@ class PID(StreamMethod):
     def run(self, scores, sigma=None):
         out = self.pid.run(np.asarray(scores, float))
         return StreamRun(out.threshold, out.covered)
+
+
+# -- page 03's stream: the stored calibration and test streams, every method over them ----------
+
+def stored_streams(regions: pd.DataFrame, anchors: pd.DataFrame, splits: dict, cell: tuple, participant: str,
+                   method: str = "bridge") -> tuple:
+    """The calibration participant's anchors and one test participant's, with a method's sigma,
+    from the stored regions (``results/regions.parquet``): nothing is recomputed.
+
+    Parameters
+    ----------
+    regions : pandas.DataFrame
+        :func:`egocp.study.experiments.adaptive_study`'s regions (calibration and test rows).
+    anchors : pandas.DataFrame
+        The per-anchor table (the predicted and true centres of frame i + k).
+    splits : dict of str to (str, sequence of str)
+    cell : tuple of (str, str, int)
+        ``(split, predictor, k)``.
+    participant : str
+        The stream's participant, one of the split's test participants.
+    method : str
+        Whose sigma (default the Bridge's).
+
+    Returns
+    -------
+    tuple of dict
+        ``(calibration, stream)``, each ``score`` (N,) geodesic scores, ``sigma`` (N,) score
+        units, ``vid`` (N,), ``pred_c`` and ``true_c`` (N, 3) scene units, in time order.
+
+    Raises
+    ------
+    ValueError
+        Where ``participant`` is not a test participant of the split, or the regions hold no
+        rows of that cell.
+    """
+    split, predictor, k = cell
+    cal, tests = splits[split]
+    if participant not in tests:
+        raise ValueError(f"stream_participant: {participant} is not a test participant of {split}")
+    keys = ["participant", "video", "anchor"]
+    cells = anchors[(anchors.predictor == predictor) & (anchors.k == int(k))].set_index(keys)
+    out = []
+    for role, pid in (("calibration", cal), ("test", participant)):
+        rows = regions[(regions.split == split) & (regions.predictor == predictor) & (regions.k == int(k))
+                       & (regions.score == "geodesic") & (regions.method == method) & (regions.role == role)
+                       & (regions.participant == pid)]
+        if rows.empty:
+            raise ValueError(f"regions: no {role} rows of {method} for {pid} in {split}, {predictor}, k={k}")
+        at = cells.loc[pd.MultiIndex.from_frame(rows[keys])]
+        out.append({"score": rows.score_geodesic.to_numpy(float), "sigma": rows.sigma.to_numpy(float),
+                    "vid": rows.video.to_numpy(), "pred_c": at[["pred_cx", "pred_cy", "pred_cz"]].to_numpy(),
+                    "true_c": at[["true_cx", "true_cy", "true_cz"]].to_numpy()})
+    return tuple(out)
+
+
+@dataclass
+class OnlineStream:
+    """Fixed and adaptive conformal prediction on one stream (:func:`online_stream`).
+
+    Attributes
+    ----------
+    covered : dict of str to numpy.ndarray of bool, each shape (T,)
+        Per frame, whether each method's region held the realised score; keys ``"fixed split
+        CP"``, ``"fixed normalized CP (Bridge)"``, ``"ACI (gamma=...)"``, ``"ACI normalized
+        (Bridge, gamma=...)"``.
+    fixed_threshold : numpy.ndarray, shape (T,)
+        Split CP's radius (score units), the same for every frame.
+    aci, aci_normalized : egocp.study.streams.StreamRun
+        ACI on the raw scores and on the Bridge-normalized ones (radii ``threshold``, score units;
+        infinite where the working level asks for more than the buffer holds).
+    runs : dict of str to egocp.study.streams.StreamRun
+        Every method's run by its label (``covered`` is their covered flags).
+    alpha, gamma : float
+        Target miscoverage and ACI step size.
+    window : int
+        Frames of the rolling coverage (at most T).
+    bound : float
+        Gibbs-Candes bound on ``|miss rate - alpha|`` after T frames.
+    """
+
+    covered: dict
+    fixed_threshold: np.ndarray
+    aci: object
+    aci_normalized: object
+    alpha: float
+    gamma: float
+    window: int
+    bound: float
+    runs: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def T(self) -> int:
+        """Frames in the stream."""
+        return len(self.fixed_threshold)
+
+    def table(self) -> pd.DataFrame:
+        """``method, long-run coverage, min rolling coverage (<window> frames)``, one row per
+        method, and where the runs are kept ``mean radius`` (over the bounded frames) and
+        ``unbounded frames`` (regions that were the whole space)."""
+        w = self.window
+        rows = []
+        for m, c in self.covered.items():
+            row = {"method": m, "long-run coverage": float(c.mean()),
+                   f"min rolling coverage ({w} frames)": float(rolling_coverage(c, w)[w - 1:].min())}
+            run = self.runs.get(m)
+            if run is not None:
+                bounded = np.isfinite(run.threshold)
+                row["mean radius"] = float(run.threshold[bounded].mean()) if bounded.any() else float("nan")
+                row["unbounded frames"] = int((~bounded).sum())
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def report(self, heading: str) -> str:
+        """The stream and the Gibbs-Candes bound, then one line per ACI variant: its ``|miss rate -
+        alpha|`` against :attr:`bound`.
+
+        Parameters
+        ----------
+        heading : str
+            What the stream is (``"P07, 1200 anchors (cal P06, const-vel, k=10)"``).
+        """
+        out = [f"stream: {heading}; Gibbs-Candes bound on |miss rate - alpha| after T frames: {self.bound:.4f}"]
+        for m in (f"ACI (gamma={self.gamma:g})", f"ACI normalized (Bridge, gamma={self.gamma:g})"):
+            gap = abs(1 - self.covered[m].mean() - self.alpha)
+            out.append(f"  {m}: |miss rate - alpha| = {gap:.4f} <= {self.bound:.4f}: {gap <= self.bound}")
+        return "\n".join(out)
+
+
+def online_stream(cal_scores, cal_sigma, scores, sigma, alpha: float, gamma: float, window: int) -> OnlineStream:
+    """Run fixed split CP, fixed normalized CP and ACI (raw and normalized) over one stream.
+
+    Parameters
+    ----------
+    cal_scores, cal_sigma : array_like, shape (n,)
+        Calibration scores and their sigma (score units).
+    scores, sigma : array_like, shape (T,)
+        The stream's realised scores and sigma, in time order.
+    alpha : float
+        Target miscoverage.
+    gamma : float
+        ACI step size.
+    window : int
+        Frames of the rolling coverage; capped at T.
+
+    Returns
+    -------
+    OnlineStream
+    """
+    cal_scores, cal_sigma = np.asarray(cal_scores, float), np.asarray(cal_sigma, float)
+    scores, sigma = np.asarray(scores, float), np.asarray(sigma, float)
+    T = len(scores)
+    runs = {}
+    for name in STREAM_METHODS:   # each registered online method (egocp.study.streams), one pass each
+        method = get_stream_method(name, alpha, gamma).calibrate(cal_scores, cal_sigma)
+        runs[name] = (method.label, method.run(scores, sigma))
+    labelled = {label: run for label, run in runs.values()}
+    return OnlineStream({label: run.covered for label, run in labelled.items()}, runs["fixed"][1].threshold,
+                        runs["aci"][1], runs["aci-normalized"][1], alpha, gamma, int(min(window, T)),
+                        aci_error_bound(alpha, gamma, T), labelled)

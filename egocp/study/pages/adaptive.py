@@ -4,8 +4,9 @@ quartile, the online stream, the uncertainty tube and Table 3 against the paper.
 Each function takes the data it draws and returns the :class:`matplotlib.figure.Figure`
 (made with :mod:`matplotlib.pyplot`, so that a notebook's inline backend shows it). Scores,
 thresholds and radii are in the data's scene unit (named by the ``unit`` argument);
-coverages are fractions in [0, 1]. The analyses behind them are in
-:mod:`egocp.study.pages.adaptive_summary`.
+coverages are fractions in [0, 1]. The page's findings and sentences are in
+:mod:`egocp.study.pages.adaptive_summary`, the stream and the tube they draw in
+:mod:`egocp.study.streams` and :mod:`egocp.study.tube`.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "knn": "tab:gray", "log
                   "leaky": "tab:brown"}
 
 #: Colours of the online stream's methods, in the order of :attr:`OnlineStream.covered
-#: <egocp.study.pages.adaptive_summary.OnlineStream.covered>` (fixed split CP, fixed normalized CP, ACI,
+#: <egocp.study.streams.OnlineStream.covered>` (fixed split CP, fixed normalized CP, ACI,
 #: ACI normalized, conformal PID).
 ONLINE_COLOURS = ["0.45", "tab:red", "tab:blue", "tab:purple", "tab:olive"]
 
@@ -436,7 +437,7 @@ def reported_figure(compare, alpha: float, title: str):
     Parameters
     ----------
     compare : pandas.DataFrame
-        :func:`egocp.study.pages.adaptive_summary.reported_comparison`: ``split, method, k`` and
+        :func:`egocp.study.reported.reported_comparison`: ``split, method, k`` and
         ``paper_coverage, here_coverage, paper_q4_own, here_q4_own``.
     alpha : float
         Target miscoverage (the dashed line at 1 - alpha).

@@ -310,7 +310,8 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.study.backbone_quality import fit_other_backbones, stage1_quality
     from egocp.study.probe import probe_backbones, probe_table
     from egocp.study.experiments import adaptive_study
-    from egocp.study.pages import adaptive_summary as summary
+    from egocp.study import training_record as training
+    from egocp.study.dataset import data_description
     from egocp.study.report.writers import write_csv, write_parquet
     from egocp.study.run.site import PAPER_PARTICIPANTS
     from egocp.study.transfer import transfer_table
@@ -332,14 +333,14 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
 
     t0 = time.perf_counter()
     bb, backbone_note = make_backbone(s.backbone, dinov2=s.dinov2, cache_dir=embeddings)
-    configs = summary.training_configs(s.train_batch_size)
+    configs = training.training_configs(s.train_batch_size)
     models = fit_models_by_predictor(dataset[s.source], bb, predictions, s.own_sigma, k=10,
                                      stage1_stride=s.stage1_stride, pooled_sources=[dataset[p] for p in pooled],
                                      quantile_level=1 - s.alpha, **configs)
     seconds["models"] = time.perf_counter() - t0
     shown = models.get("const-vel", next(iter(models.values())))   # the paper's: const-vel's scores
-    rows = summary.model_rows(shown, bb.name)
-    facts = summary.training_facts(shown, configs, seconds["models"])
+    rows = training.model_rows(shown, bb.name)
+    facts = training.training_facts(shown, configs, seconds["models"])
     log(f"  difficulty models: {len(models)} set(s) trained on {s.source} in {seconds['models']:.0f} s "
         f"(Stage 1 backbone {bb.name})")
 
@@ -389,13 +390,13 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     write_parquet([regions, regions_b], results / files["regions"])
     for name, frame in (("table", table), ("balanced", balanced), ("quality", quality), ("probe", probe),
                         ("transfer", transfer),
-                        ("training", summary.training_table(rows)), ("history", summary.training_history(rows)),
+                        ("training", training.training_table(rows)), ("history", training.training_history(rows)),
                         ("sigma_ranks", sigma_ranks), ("learning", learning), ("halves", halves),
                         ("shift", shift), ("headline", headline)):
         write_csv(frame, results / files[name])
     from egocp.study.report.writers import predictor_label
 
-    label, unit_mm, unit = summary.data_description(meta, root)
+    label, unit_mm, unit = data_description(meta, root)
     backends = {n: sorted({p.backend for p in preds.values()}) for n, preds in predictions.items()}
     record = {"settings": s.to_json(),
               "data": {"root": str(root), "synthetic": meta is not None, "label": label, "unit_mm": unit_mm,
