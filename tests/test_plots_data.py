@@ -13,7 +13,9 @@ from egocp.data import Participant, Video  # noqa: E402
 from egocp.data.synthetic import default_kitchen  # noqa: E402
 from egocp.geometry import Poses, so3_exp  # noqa: E402
 from egocp.study.pages import GROUP_COLOURS  # noqa: E402
+from egocp.study.dataset import first_video_paths  # noqa: E402
 from egocp.study.pages import data as plots  # noqa: E402
+from egocp.study.pages import data_frames as F, data_motion as M  # noqa: E402
 
 GROUPS = {"P01": "High", "P02": "Low", "P03": "High"}
 
@@ -57,18 +59,9 @@ def test_overview_and_source_sentence():
     assert plots.source_sentence("/d", None).startswith("EPIC-Fields data from /d; lengths in COLMAP units")
 
 
-def test_first_video_paths_are_scaled_centres_of_the_first_video():
-    paths = plots.first_video_paths(_dataset(), length_scale=1e-3)
-    assert set(paths.video) == {"P01_01", "P02_01", "P03_01"}
-    p1 = paths[paths.participant == "P01"]
-    assert len(p1) == 30
-    np.testing.assert_allclose(p1.x, np.arange(1, 31) * 0.01)        # 10 mm a frame, in metres
-    np.testing.assert_allclose(p1.y, 2 * p1.x)
-
-
 def test_trajectories_figure_one_panel_per_participant_over_the_kitchen():
-    paths = plots.first_video_paths(_dataset(), length_scale=1e-3)
-    fig = plots.trajectories_figure(paths, GROUPS, default_kitchen(), "m", fps=30.0)
+    paths = first_video_paths(_dataset(), length_scale=1e-3)
+    fig = M.trajectories_figure(paths, GROUPS, default_kitchen(), "m", fps=30.0)
     panels = [ax for ax in fig.axes if ax.axison]
     assert len(fig.axes) == 3 and len(panels) == 3                   # one row of three, none hidden
     assert [ax.get_title() for ax in panels] == ["P01_01 (High, 1 s)", "P02_01 (Low, 2 s)", "P03_01 (High, 3 s)"]
@@ -82,7 +75,7 @@ def test_trajectories_figure_one_panel_per_participant_over_the_kitchen():
 
 def test_trajectories_figure_without_a_kitchen_hides_unused_panels():
     data = {f"P{i:02d}": Participant(f"P{i:02d}", [_video(f"P{i:02d}_01", 5)]) for i in range(1, 6)}
-    fig = plots.trajectories_figure(plots.first_video_paths(data), {}, None, "COLMAP units", share=False)
+    fig = M.trajectories_figure(first_video_paths(data), {}, None, "COLMAP units", share=False)
     assert len(fig.axes) == 8 and sum(ax.axison for ax in fig.axes) == 5
     assert not fig.axes[0].patches
     assert _legend_labels(fig.legends[0]) == ["High group", "Low group", "start"]
@@ -95,7 +88,7 @@ def test_speeds_figure_boxes_follow_the_participant_order_and_groups():
     speeds = pd.DataFrame({"participant": ["P01"] * 5 + ["P02"] * 5,
                            "speed_m_s": np.r_[np.full(5, 1.0), np.full(5, 0.2)],
                            "angular_deg_s": np.r_[np.arange(5.0) * 100, np.arange(5.0)]})
-    fig = plots.speeds_figure(speeds, ["P02", "P01"], GROUPS, speed_unit="m/s")
+    fig = M.speeds_figure(speeds, ["P02", "P01"], GROUPS, speed_unit="m/s")
     top, bottom = fig.axes
     assert top.get_ylabel() == "translational speed [m/s]" and bottom.get_ylabel() == "angular speed [deg/s]"
     assert [t.get_text() for t in bottom.get_xticklabels()] == ["P02", "P01"]
@@ -118,7 +111,7 @@ def _motion(real=True):
 
 
 def test_real_motion_figure_bars_and_horizon_lines():
-    fig = plots.real_motion_figure(_motion(), [10, 20])
+    fig = M.real_motion_figure(_motion(), [10, 20])
     bars, lines = fig.axes
     heights = [p.get_height() for c in bars.containers for p in c]
     assert heights == [60.0, 20.0, 40.0, 30.0, 8.0, 20.0]             # p90 then median, per source
@@ -126,14 +119,14 @@ def test_real_motion_figure_bars_and_horizon_lines():
     assert [ln.get_ydata().tolist() for ln in lines.lines] == [[2.0, 5.0], [0.5, 1.0], [1.0, 3.0]]
     assert [ln.get_linewidth() for ln in lines.lines] == [0.8, 0.8, 1.5]
     assert _legend_labels(lines.get_legend()) == ["TUM fr1/xyz (handheld)"]
-    assert plots.real_motion_figure(_motion(real=False), [10, 20]).axes[1].get_legend() is None
+    assert M.real_motion_figure(_motion(real=False), [10, 20]).axes[1].get_legend() is None
 
 
 def test_displacement_coverage_figure_one_panel_per_horizon():
     cov = pd.DataFrame([{"source": s, "k": k, "marginal": 0.9, "n_anchors": 100,
                          "Q1": 0.95, "Q2": 0.93, "Q3": 0.9, "Q4": q4}
                         for s, q4 in [("synthetic High", 0.8), ("fr1/xyz", 0.85)] for k in (10, 30)])
-    fig = plots.displacement_coverage_figure(cov, horizons=(10, 30))
+    fig = M.displacement_coverage_figure(cov, horizons=(10, 30))
     assert [ax.get_title() for ax in fig.axes] == ["k = 10", "k = 30"]
     high, real = fig.axes[0].lines[:2]
     assert to_rgba(high.get_color()) == to_rgba(GROUP_COLOURS["High"]) and high.get_linestyle() == "-"
@@ -203,7 +196,7 @@ def _sharp():
 
 def test_frame_grid_figure_titles_each_frame_with_speed_and_sharpness():
     images = [np.zeros((8, 12, 3), np.uint8), np.full((8, 12, 3), 255, np.uint8)]
-    fig = plots.frame_grid_figure(_sharp(), images, "P01: two frames")
+    fig = F.frame_grid_figure(_sharp(), images, "P01: two frames")
     assert len(fig.axes) == 2
     assert fig.axes[0].get_title() == "P01_01 frame 5\n12 deg/s, sharpness 800"
     assert fig.axes[1].images[0].get_array().shape == (8, 12, 3)
@@ -211,11 +204,11 @@ def test_frame_grid_figure_titles_each_frame_with_speed_and_sharpness():
 
 
 def test_sharpness_and_depth_figures():
-    fig = plots.sharpness_figure(_sharp(), "P01", "High")
+    fig = F.sharpness_figure(_sharp(), "P01", "High")
     ax = fig.axes[0]
     assert ax.get_yscale() == "log" and ax.get_title() == "P01: image sharpness vs head rotation speed"
     np.testing.assert_allclose(ax.collections[0].get_offsets(), [[12.4, 800.0], [250.0, 20.0]])
-    fig = plots.depth_figure(np.zeros((4, 6, 3), np.uint8), np.linspace(0.5, 4.0, 24).reshape(4, 6), "P01_01 frame 5")
+    fig = F.depth_figure(np.zeros((4, 6, 3), np.uint8), np.linspace(0.5, 4.0, 24).reshape(4, 6), "P01_01 frame 5")
     rgb, depth, bar = fig.axes
     assert rgb.get_title() == "P01_01 frame 5: RGB" and depth.get_title() == "P01_01 frame 5: z-depth"
     assert bar.get_ylabel() == "depth [m]"
@@ -227,11 +220,11 @@ def test_sharpness_and_depth_figures():
 def test_gaps_per_participant_and_figure():
     gaps = pd.DataFrame({"participant": ["P02", "P02", "P01"], "video": ["P02_01", "P02_02", "P01_01"],
                          "n_frames": [100, 100, 50], "n_missing": [10, 30, 5], "n_holes": [2, 3, 1]})
-    per = plots.gaps_per_participant(gaps)
+    per = F.gaps_per_participant(gaps)
     assert per.index.tolist() == ["P02", "P01"]                       # order of appearance
     np.testing.assert_allclose(per.missing_fraction, [0.2, 0.1])
     holes = pd.DataFrame({"participant": ["P02", "P02", "P01"], "length": [3, 7, 5]})
-    fig = plots.gaps_figure(per, holes, GROUPS, nominal={"P01": 0.05, "P02": 0.15})
+    fig = F.gaps_figure(per, holes, GROUPS, nominal={"P01": 0.05, "P02": 0.15})
     bars, hist = fig.axes
     assert [p.get_height() for p in bars.patches] == pytest.approx([20.0, 10.0])
     assert bars.lines[0].get_ydata().tolist() == pytest.approx([15.0, 5.0])
@@ -239,7 +232,7 @@ def test_gaps_per_participant_and_figure():
     assert _legend_labels(hist.get_legend()) == ["High group", "Low group"]
     assert sum(p.get_height() for p in hist.patches) == 3              # every hole counted once
     assert hist.get_xlabel() == "hole length [frames] (30 frames = 1 s)"
-    plain = plots.gaps_figure(per, holes.iloc[:0], GROUPS)
+    plain = F.gaps_figure(per, holes.iloc[:0], GROUPS)
     assert not plain.axes[0].lines and plain.axes[1].get_legend() is None
 
 

@@ -1,5 +1,5 @@
-"""The figures, tables and sentences of pages 01 and 02 (egocp.study.pages.gap, egocp.study.pages.scores),
-drawn from small hand-made tables."""
+"""The figures, tables and sentences of pages 01 and 02 (egocp.study.pages.gap, .gap_participant,
+.scores) and the paper's Table 1 beside this run's (egocp.study.reported), drawn from small hand-made tables."""
 
 
 import matplotlib
@@ -11,7 +11,9 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from egocp.study.pages import GROUP_COLOURS, gap as G, scores as S  # noqa: E402
+from egocp.study.pages import GROUP_COLOURS, predictor_colours  # noqa: E402
+from egocp.study.pages import gap as G, gap_participant as GP, scores as S  # noqa: E402
+from egocp.study.reported import compare_reported, reported_table1  # noqa: E402
 
 LABELS = {"const-vel": "Const-vel", "monodepth2": "MonoDepth2 (simulated depth)"}
 NAMES = ["const-vel", "monodepth2"]
@@ -74,7 +76,7 @@ def _legend(ax):
 # -- page 01 ---------------------------------------------------------------------------------
 
 def test_predictor_colours_follow_the_run_order():
-    assert G.predictor_colours(["b", "a", "c"]) == {"b": "C0", "a": "C1", "c": "C2"}
+    assert predictor_colours(["b", "a", "c"]) == {"b": "C0", "a": "C1", "c": "C2"}
 
 
 def test_coverage_summary_counts_misses_of_the_target_and_converts_the_radius(gap):
@@ -165,15 +167,15 @@ def paper():
 
 
 def test_reported_table1_keeps_the_participants_and_horizons_here(paper, gap):
-    rep = G.reported_table1(paper, ["P01", "P02", "P03"], [10, 20])
+    rep = reported_table1(paper, ["P01", "P02", "P03"], [10, 20])
     assert list(rep.participant) == ["P01", "P02"]
     assert list(rep.implied_coverage) == pytest.approx([0.85, 0.95])
-    both, compare = G.compare_reported(rep, gap)
+    both, compare = compare_reported(rep, gap)
     assert len(both) == len(gap)                          # every reported cell is also here
     row = compare[(compare.predictor == "const-vel") & (compare.k == 10)].iloc[0]
     assert row.reported_q4 == pytest.approx(0.6) and row.implied_coverage_max == pytest.approx(0.95)
     assert row.reproduced_coverage == pytest.approx(gap[(gap.predictor == "const-vel") & (gap.k == 10)].coverage.mean())
-    fig = G.reported_figure(rep, gap, 0.1, LABELS, G.predictor_colours(NAMES))
+    fig = G.reported_figure(rep, gap, 0.1, LABELS, predictor_colours(NAMES))
     left, right = fig.axes
     assert _legend(left) == ["Const-vel"] and len(left.collections[0].get_offsets()) == 2
     assert [t.get_text() for t in right.get_xticklabels()] == ["Const-vel", "MonoDepth2 (simulated depth)"]
@@ -181,7 +183,7 @@ def test_reported_table1_keeps_the_participants_and_horizons_here(paper, gap):
 
 
 def test_page_quartiles_figure_one_bar_per_predictor_and_quartile(strata):
-    fig = G.page_quartiles_figure(strata, "P02", 20, 0.1, NAMES, LABELS)
+    fig = GP.page_quartiles_figure(strata, "P02", 20, 0.1, NAMES, LABELS)
     own, disp = fig.axes
     assert len(own.patches) == len(disp.patches) == 8
     assert own.get_title() == "quartiles of the own score" and disp.get_title() == "quartiles of camera displacement"
@@ -190,23 +192,23 @@ def test_page_quartiles_figure_one_bar_per_predictor_and_quartile(strata):
 
 
 def test_page_scores_figure_marks_the_threshold_and_the_test_coverage(cell):
-    fig = G.page_scores_figure(cell, unit_mm=0.5, score_unit="scene units of 0.5 mm", labels=LABELS)
+    fig = GP.page_scores_figure(cell, unit_mm=0.5, score_unit="scene units of 0.5 mm", labels=LABELS)
     (ax,) = fig.axes
     assert ax.get_xscale() == "log" and "scene units of 0.5 mm" in ax.get_xlabel()
     assert _legend(ax) == ["calibration (6 frames)", "test (6 frames)", "CP threshold 6 (≈ 3 mm)"]
     assert ax.get_legend().get_title().get_text() == "test coverage 0.667"
     assert ax.get_title() == "P07, Const-vel, k = 10: scores and the CP threshold"
-    plain = G.page_scores_figure(cell).axes[0]
+    plain = GP.page_scores_figure(cell).axes[0]
     assert _legend(plain)[-1] == "CP threshold 6"
 
 
 def test_page_trajectory_figure_one_panel_per_world_frame(cell):
-    fig = G.page_trajectory_figure(cell, length_scale=1e-3, length_unit="m", shared_frame=True)
+    fig = GP.page_trajectory_figure(cell, length_scale=1e-3, length_unit="m", shared_frame=True)
     (ax,) = fig.axes
     assert ax.get_title() == "v1, v2: 2 of 6 missed" and ax.get_xlabel() == "x [m]"
     missed = ax.collections[1].get_offsets()
     np.testing.assert_allclose(missed, [[0.8, 0.4], [1.0, 0.5]])    # scaled to metres
-    per_video = G.page_trajectory_figure(cell, shared_frame=False)
+    per_video = GP.page_trajectory_figure(cell, shared_frame=False)
     assert [a.get_title() for a in per_video.axes] == ["v1: 1 of 3 missed", "v2: 1 of 3 missed"]
     assert per_video.axes[0].get_xlabel() == "x [COLMAP units]"
 
@@ -219,7 +221,7 @@ def test_summary_markdown_says_what_the_numbers_say(gap, paper):
     assert "by at most 0.0100" in text and "(`score_unit_mm` in the set's metadata)." in text
     below = int((gap.q4_displacement < 0.9).sum())
     assert f"{below} of 12 evaluations below 0.90" in text
-    rep = G.reported_table1(paper, ["P01", "P02"], [10])
+    rep = reported_table1(paper, ["P01", "P02"], [10])
     text = G.summary_markdown(gap, 0.1, [10, 20], "EPIC", "COLMAP units", failed=["lightglue"], reported=rep)
     assert "Skipped: lightglue." in text and "in COLMAP units." in text
     assert text.splitlines()[-1].endswith("imply test coverages of 0.850–0.950 under the identity.")

@@ -216,7 +216,7 @@ def test_the_stage_writes_both_tables_from_the_shared_folder(real_data, tmp_path
 # --- the page text -------------------------------------------------------------------------------
 
 def test_the_page_text_names_the_best_sigma_from_paired_intervals():
-    from egocp.study.pages.real_ranks import leader_sentence, real_rank_markdown
+    from egocp.study.pages.real_data import leader_sentence, real_rank_markdown
 
     ranks, quartiles = real_rank_tables(_regions(), n_resamples=200)
     text = real_rank_markdown(ranks, quartiles)
@@ -234,7 +234,7 @@ def test_the_page_text_names_the_best_sigma_from_paired_intervals():
 def test_the_page_section_reads_the_run_or_says_why_there_is_no_row(tmp_path):
     import json
 
-    from egocp.study.pages.real_ranks import real_rank_section
+    from egocp.study.pages.real_data import real_rank_section
     from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
 
     (tmp_path / "run.json").write_text(json.dumps({"real_ranks": {"skipped": "real-data folder /x not found"}}))

@@ -1,32 +1,41 @@
-"""The figures of the study pages, one module per page.
+"""The figures and sentences of the study pages, by page and section.
 
 The notebooks hold narrative, parameters and the calls that draw; every function here takes
 the data it draws (rows of the per-anchor table, a result table, arrays) and returns a
-:class:`matplotlib.figure.Figure` (or the text it builds), so that a figure can be redrawn
-from ``results/`` without running a notebook.
+:class:`matplotlib.figure.Figure`, the text it builds or a small table the page displays, so
+that a figure can be redrawn from ``results/`` without running a notebook. What a page shows
+but does not draw or word (the study's tables, streams, training record, the paper's numbers
+beside this run's) is computed in the study's own modules.
 
 Shared here: the page style (:func:`use_style`) and the colours every page uses for the same
-thing. The modules, one per page:
+thing (:data:`GROUP_COLOURS`, :data:`SCORE_COLOURS`, :func:`predictor_colours`,
+:func:`group_colours`, :func:`group_legend`). The modules:
 
-- :mod:`egocp.study.pages.data`: the data page (``00_data``): trajectories over the kitchen, head
-  speeds, synthetic vs real motion, coverage by displacement, fallback causes, the motion-group
-  rule, easy/hard frames, sharpness, depth, registration gaps, and the page's summary sentences;
-- :mod:`egocp.study.pages.gap` (page 01): coverage, the Q4 identity, motion groups, displacement
-  quartiles, reported vs reproduced, the participant page and its summary;
-- :mod:`egocp.study.pages.scores` (page 02): score anatomy, top-quartile overlap, displacement per
-  score quartile, Table 2's caption, reported vs reproduced and the summary;
-- :mod:`egocp.study.pages.adaptive` (page 03): training curves, coverage and region radius by sigma
-  quartile, the online (ACI) stream, the uncertainty tube, Table 3 against the paper; its
-  analyses and text are in :mod:`egocp.study.pages.adaptive_summary`, the real-data row's text in
-  :mod:`egocp.study.pages.real_ranks`;
-- :mod:`egocp.study.pages.overview` (the index page): what ran, reported vs reproduced, the macros of
-  ``paper/tables/numbers.tex`` (:func:`~egocp.study.pages.overview.paper_numbers`) and the landing-page
-  summary.
+- the data page (``00_data``): :mod:`~egocp.study.pages.data` (its tables, fallback causes, the
+  world's checks, the motion-group rule and the summary sentences),
+  :mod:`~egocp.study.pages.data_motion` (trajectories over the kitchen, head speeds, synthetic
+  vs real motion, coverage by displacement) and :mod:`~egocp.study.pages.data_frames` (easy and
+  hard frames, sharpness, depth, registration gaps);
+- page 01: :mod:`~egocp.study.pages.gap` (coverage, the Q4 identity, motion groups, displacement
+  quartiles, reported vs reproduced, the summary) and :mod:`~egocp.study.pages.gap_participant`
+  (the participant page);
+- page 02: :mod:`~egocp.study.pages.scores` (score anatomy, top-quartile overlap, displacement per
+  score quartile, Table 2's caption, reported vs reproduced and the summary);
+- page 03: :mod:`~egocp.study.pages.adaptive` (its figures: training curves, coverage and region
+  radius by sigma quartile, the online (ACI) stream, the uncertainty tube, Table 3 against the
+  paper), :mod:`~egocp.study.pages.adaptive_summary` (its findings and summary),
+  :mod:`~egocp.study.pages.adaptive_notes` (what it prints about the run),
+  :mod:`~egocp.study.pages.table3_text` (Table 3's pivots and caption) and
+  :mod:`~egocp.study.pages.real_data` (the real-data row);
+- the index page: :mod:`~egocp.study.pages.overview` (what ran, reported vs reproduced, the macros
+  of ``paper/tables/numbers.tex`` (:func:`~egocp.study.pages.overview.paper_numbers`) and the
+  landing-page summary).
 """
 
 from __future__ import annotations
 
-__all__ = ["STYLE", "GROUP_COLOURS", "SCORE_COLOURS", "use_style"]
+__all__ = ["STYLE", "GROUP_COLOURS", "SCORE_COLOURS", "use_style", "predictor_colours", "group_colours",
+           "group_legend"]
 
 #: Matplotlib settings of every page.
 STYLE = {"figure.dpi": 100, "axes.grid": True, "grid.alpha": 0.3}
@@ -43,3 +52,41 @@ def use_style() -> None:
     import matplotlib.pyplot as plt
 
     plt.rcParams.update(STYLE)
+
+
+def predictor_colours(names) -> dict:
+    """``{predictor: "C<i>"}``: matplotlib's colour cycle in the order the predictors ran.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Predictor names (the keys of the page's ``predictions``), in order.
+
+    Returns
+    -------
+    dict of str to str
+    """
+    return {name: f"C{i}" for i, name in enumerate(names)}
+
+
+def group_colours(keys, groups, default: str = "0.6") -> list:
+    """The :data:`GROUP_COLOURS` colour of each of ``keys`` (participants) under ``groups``
+    (``{participant: "High" | "Low"}``); ``default`` where a participant has no group."""
+    return [GROUP_COLOURS.get(groups.get(k), default) for k in keys]
+
+
+def group_legend(alpha: float | None = None, suffix: str = "") -> list:
+    """One legend patch per motion group (``"High<suffix>"``, ``"Low<suffix>"``) in its colour."""
+    from matplotlib.patches import Patch
+
+    return [Patch(color=c, alpha=alpha, label=f"{g}{suffix}") for g, c in GROUP_COLOURS.items()]
+
+
+def __getattr__(name: str):
+    # ``from egocp.study.pages import real_ranks``: the old name of :mod:`egocp.study.pages.real_data`,
+    # kept until notebook 03 imports the new one
+    if name == "real_ranks":
+        import importlib
+
+        return importlib.import_module("egocp.study.pages.real_data")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,5 +1,9 @@
 """Figures, summary tables and sentences of page 01 (the conditional coverage gap).
 
+The participant page's figures are in :mod:`egocp.study.pages.gap_participant`, the paper's
+Table 1 beside this run's in :mod:`egocp.study.reported`; the notebook reaches those names
+here too.
+
 Every function takes the rows it draws or summarises and returns a
 :class:`matplotlib.figure.Figure`, a :class:`pandas.DataFrame` or the text it builds; none of
 them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables
@@ -12,7 +16,7 @@ name          one row per                                                       
 ``strata``    (participant, predictor, k, stratifier, quartile): ``n, coverage``      ``experiments.quartile_coverage``
 ``regions``   anchor, with ``role``, ``threshold`` and ``covered``                    ``experiments.within_participant_regions``
 ``rule``      participant: ``median_calibration_score, group``                        ``experiments.motion_groups``
-``reported``  (participant, predictor, k) of the paper: ``reported_q4, implied_...``  :func:`reported_table1`
+``reported``  (participant, predictor, k) of the paper: ``reported_q4, implied_...``  ``reported.reported_table1``
 ============  ======================================================================  ==========================================
 
 Units: coverages are fractions in [0, 1]; scores, thresholds and radii are in the data's length
@@ -21,7 +25,7 @@ EPIC-Fields); horizons ``k`` in video frames.
 
 ``labels`` (``{predictor: label}``, :func:`egocp.study.notebook.predictor_labels`) names the predictors
 (a name without one is shown as it is); ``colours`` (``{predictor: colour}``,
-:func:`predictor_colours`) colours them. ``rng`` draws the horizontal jitter of dot plots;
+:func:`egocp.study.pages.predictor_colours`) colours them. ``rng`` draws the horizontal jitter of dot plots;
 pass one generator through the page's figures to draw them exactly as the page did.
 """
 
@@ -36,12 +40,17 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from egocp.conformal import q4_identity
-from egocp.study.pages import GROUP_COLOURS
+from egocp.study.pages import GROUP_COLOURS, predictor_colours
+from egocp.study.reported import merge_reported
 
-__all__ = ["predictor_colours", "table1_caption", "coverage_summary", "coverage_figure", "identity_note",
-           "q4_identity_figure", "group_summary", "motion_groups_figure", "quartile_coverage_figure",
-           "reported_table1", "compare_reported", "reported_figure", "page_quartiles_figure",
-           "page_scores_figure", "page_trajectory_figure", "summary_markdown"]
+# re-exported for the notebooks (01_gap calls them as plots.<name>)
+from egocp.study.pages.gap_participant import (page_quartiles_figure, page_scores_figure,  # noqa: F401
+                                               page_trajectory_figure)
+from egocp.study.reported import compare_reported, reported_table1  # noqa: F401
+
+__all__ = ["table1_caption", "coverage_summary", "coverage_figure", "identity_note", "q4_identity_figure",
+           "group_summary", "motion_groups_figure", "quartile_coverage_figure", "reported_figure",
+           "summary_markdown"]
 
 _QUARTILES = ([1, 2, 3, 4], ["Q1", "Q2", "Q3", "Q4"])
 
@@ -56,21 +65,6 @@ def _rng(rng) -> np.random.Generator:
 
 def _colours(colours: Mapping | None, names) -> dict:
     return dict(colours) if colours is not None else predictor_colours(names)
-
-
-def predictor_colours(names) -> dict:
-    """``{predictor: "C<i>"}``: matplotlib's colour cycle in the order the predictors ran.
-
-    Parameters
-    ----------
-    names : iterable of str
-        Predictor names (the keys of the page's ``predictions``), in order.
-
-    Returns
-    -------
-    dict of str to str
-    """
-    return {name: f"C{i}" for i, name in enumerate(names)}
 
 
 def table1_caption(alpha: float, data_label: str) -> str:
@@ -333,62 +327,6 @@ def quartile_coverage_figure(strata: pd.DataFrame, predictor: str, k: int, alpha
     return fig
 
 
-def reported_table1(paper: pd.DataFrame, participants, horizons) -> pd.DataFrame:
-    """The paper's Table 1 (Q4 by own score) for the participants and horizons at hand.
-
-    Parameters
-    ----------
-    paper : pandas.DataFrame
-        The paper's numbers (:func:`egocp.study.notebook.reported_numbers`): ``table, metric, participant,
-        predictor, k, value``.
-    participants : iterable of str
-        Participant ids loaded here.
-    horizons : iterable of int
-        Horizons in frames.
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``participant, predictor, k, reported_q4, implied_coverage`` (``0.75 + 0.25 Q4``, the test
-        coverage that the Q4 identity implies).
-    """
-    reported = paper[(paper["table"].astype(str) == "1") & (paper.metric == "q4_coverage_by_own_score")]
-    reported = reported[["participant", "predictor", "k", "value"]].rename(columns={"value": "reported_q4"})
-    reported = reported[reported.participant.isin(list(participants)) & reported.k.isin(list(horizons))]
-    return reported.assign(implied_coverage=0.75 + 0.25 * reported.reported_q4)
-
-
-def _merge_reported(reported: pd.DataFrame, gap: pd.DataFrame) -> pd.DataFrame:
-    return reported.merge(gap[["participant", "predictor", "k", "coverage", "q4_own"]],
-                          on=["participant", "predictor", "k"], how="outer")
-
-
-def compare_reported(reported: pd.DataFrame, gap: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The paper's Table 1 next to this run's.
-
-    Parameters
-    ----------
-    reported : pandas.DataFrame
-        :func:`reported_table1`.
-    gap : pandas.DataFrame
-        The gap table: ``participant, predictor, k, coverage, q4_own``.
-
-    Returns
-    -------
-    both : pandas.DataFrame
-        Outer join on ``participant, predictor, k``: ``reported_q4, implied_coverage, coverage, q4_own``.
-    compare : pandas.DataFrame
-        One row per (predictor, k): ``participants, reported_q4, reproduced_q4`` (means),
-        ``implied_coverage_min, implied_coverage_max, reproduced_coverage`` (mean).
-    """
-    both = _merge_reported(reported, gap)
-    compare = (both.groupby(["predictor", "k"]).agg(
-        participants=("participant", "nunique"), reported_q4=("reported_q4", "mean"),
-        reproduced_q4=("q4_own", "mean"), implied_coverage_min=("implied_coverage", "min"),
-        implied_coverage_max=("implied_coverage", "max"), reproduced_coverage=("coverage", "mean")).reset_index())
-    return both, compare
-
-
 def reported_figure(reported: pd.DataFrame, gap: pd.DataFrame, alpha: float, labels: Mapping | None = None,
                     colours: Mapping | None = None, rng: np.random.Generator | None = None) -> Figure:
     """The paper's Q4 against this run's (left); implied against observed test coverage (right).
@@ -396,7 +334,7 @@ def reported_figure(reported: pd.DataFrame, gap: pd.DataFrame, alpha: float, lab
     Parameters
     ----------
     reported : pandas.DataFrame
-        :func:`reported_table1`.
+        :func:`egocp.study.reported.reported_table1`.
     gap : pandas.DataFrame
         The gap table.
     alpha : float
@@ -413,7 +351,7 @@ def reported_figure(reported: pd.DataFrame, gap: pd.DataFrame, alpha: float, lab
     colours, rng = _colours(colours, dict.fromkeys(gap.predictor)), _rng(rng)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     ax = axes[0]
-    shared = _merge_reported(reported, gap).dropna(subset=["reported_q4", "q4_own"])
+    shared = merge_reported(reported, gap).dropna(subset=["reported_q4", "q4_own"])
     for name, dd in shared.groupby("predictor", sort=False):
         ax.scatter(dd.reported_q4, dd.q4_own, s=18, alpha=0.8, color=colours.get(name, "k"),
                    label=_label(labels, name))
@@ -443,146 +381,6 @@ def reported_figure(reported: pd.DataFrame, gap: pd.DataFrame, alpha: float, lab
     return fig
 
 
-def page_quartiles_figure(strata: pd.DataFrame, participant: str, k: int, alpha: float,
-                          predictors: Sequence | None = None, labels: Mapping | None = None,
-                          colours: Mapping | None = None) -> Figure:
-    """One participant's coverage per quartile of its own score (left) and of the displacement (right).
-
-    Parameters
-    ----------
-    strata : pandas.DataFrame
-        As :func:`quartile_coverage_figure`.
-    participant : str
-    k : int
-        Horizon in frames.
-    alpha : float
-        Target miscoverage (dashed line at 1 - alpha).
-    predictors : sequence of str, optional
-        The bars in each quartile, in order; default those of ``strata``.
-    labels, colours
-        See the module docstring.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        Two axes (shared y), one bar per predictor at each quartile 1-4.
-    """
-    predictors = list(dict.fromkeys(strata.predictor)) if predictors is None else list(predictors)
-    colours = _colours(colours, predictors)
-    d = strata[(strata.participant == participant) & (strata.k == k)]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
-    width = 0.8 / len(predictors)
-    for ax, stratifier in zip(axes, ["own score", "displacement"]):
-        for j, name in enumerate(predictors):
-            s = d[(d.stratifier == stratifier) & (d.predictor == name)]
-            ax.bar(s.quartile - 0.4 + (j + 0.5) * width, s.coverage, width, color=colours[name], alpha=0.8,
-                   label=_label(labels, name))
-        ax.axhline(1 - alpha, color="k", ls="--", lw=1)
-        ax.set_xticks(*_QUARTILES)
-        ax.set_ylim(0, 1.05)
-        ax.set_title(f"quartiles of {'the own score' if stratifier == 'own score' else 'camera displacement'}")
-    axes[0].set_ylabel("test coverage")
-    axes[1].legend(fontsize=8, loc="lower left")
-    fig.suptitle(f"{participant}, k = {k}: coverage per quartile", fontsize=10)
-    fig.tight_layout()
-    return fig
-
-
-def _cell_name(rows: pd.DataFrame, labels: Mapping | None) -> str:
-    """``"<participant>, <predictor label>, k = <k>"`` of one evaluation's rows."""
-    return f"{rows.participant.iloc[0]}, {_label(labels, rows.predictor.iloc[0])}, k = {int(rows.k.iloc[0])}"
-
-
-def page_scores_figure(rows: pd.DataFrame, unit_mm: float | None = None, score_unit: str = "scene units",
-                       labels: Mapping | None = None) -> Figure:
-    """Histograms of one evaluation's calibration and test scores with its CP threshold.
-
-    Parameters
-    ----------
-    rows : pandas.DataFrame
-        The anchors of one (participant, predictor, k) from
-        :func:`egocp.study.experiments.within_participant_regions`: ``role, score_geodesic,
-        threshold, covered``.
-    unit_mm : float, optional
-        Millimetres per scene unit: the threshold's legend entry then gives it in mm too.
-    score_unit : str
-        The score's unit for the x label (e.g. ``"scene units of 0.5 mm"``).
-    labels
-        See the module docstring.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        One axes, log-scaled x: two step histograms (calibration, test) over 60 geometric bins
-        and the threshold as a dashed vertical line; the legend's title is the test coverage.
-    """
-    q_hat = float(rows.threshold.iloc[0])
-    score = rows.score_geodesic
-    bins = np.geomspace(max(score[score > 0].min(), 1e-3), score.max() * 1.01, 60)
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    for split, colour in (("calibration", "0.5"), ("test", "tab:orange")):
-        ax.hist(score[rows.role == split].clip(lower=bins[0]), bins=bins, histtype="step", lw=1.5, color=colour,
-                label=f"{split} ({int((rows.role == split).sum())} frames)")
-    ax.axvline(q_hat, color="k", ls="--", lw=1.2, label=f"CP threshold {q_hat:.0f}"
-               + (f" (≈ {q_hat * unit_mm:.0f} mm)" if unit_mm is not None else ""))
-    ax.set_xscale("log")
-    ax.set_xlabel(f"geodesic score (≈ centre error in {score_unit})")
-    ax.set_ylabel("frames")
-    ax.set_title(f"{_cell_name(rows, labels)}: scores and the CP threshold", fontsize=10)
-    test = rows[rows.role == "test"]
-    ax.legend(fontsize=8, loc="upper left", title=f"test coverage {test.covered.mean():.3f}", title_fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
-def page_trajectory_figure(rows: pd.DataFrame, length_scale: float = 1.0, length_unit: str = "COLMAP units",
-                           shared_frame: bool = False, labels: Mapping | None = None) -> Figure:
-    """Top view of one evaluation's test-half camera centres, missed frames marked.
-
-    Parameters
-    ----------
-    rows : pandas.DataFrame
-        As :func:`page_scores_figure` (only ``role == "test"`` rows are drawn), with
-        ``video, true_cx, true_cy`` (the target frame's camera centre, data units).
-    length_scale : float
-        Data units to ``length_unit`` (e.g. ``unit_mm * 1e-3`` for metres).
-    length_unit : str
-        The axes' unit.
-    shared_frame : bool
-        True where every video shares one world frame (the synthetic kitchen): one panel.
-        Otherwise (EPIC-Fields: a COLMAP frame and scale per video) one panel per video.
-    labels
-        See the module docstring.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        One row of axes (equal aspect), each with the path in grey, covered frames in blue and
-        missed ones in red, titled ``"<videos>: <missed> of <n> missed"``.
-    """
-    test = rows[rows.role == "test"]
-    videos = list(dict.fromkeys(test.video))
-    panels = [videos] if shared_frame else [[v] for v in videos]
-    fig, axes = plt.subplots(1, len(panels), figsize=(max(5.5, 4.2 * len(panels)), 4.6), squeeze=False)
-    for ax, group in zip(axes[0], panels):
-        for vid in group:
-            xy = test.loc[test.video == vid, ["true_cx", "true_cy"]].to_numpy() * length_scale
-            ax.plot(xy[:, 0], xy[:, 1], "-", lw=0.5, color="0.75", zorder=1)
-        v = test[test.video.isin(group)]
-        xy, ok = v[["true_cx", "true_cy"]].to_numpy() * length_scale, v.covered.to_numpy(bool)
-        ax.scatter(xy[ok, 0], xy[ok, 1], s=3, color="tab:blue", label="covered", zorder=2)
-        ax.scatter(xy[~ok, 0], xy[~ok, 1], s=14, color="tab:red", label="missed", zorder=3)
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"{', '.join(group)}: {int((~ok).sum())} of {len(v)} missed", fontsize=9)
-        ax.set_xlabel(f"x [{length_unit}]")
-        ax.set_ylabel(f"y [{length_unit}]")
-    axes[0, 0].legend(fontsize=8, markerscale=2)
-    fig.suptitle(f"{_cell_name(rows, labels)}: test-half camera centres (target frames i + k), top view",
-                 fontsize=10)
-    fig.tight_layout()
-    return fig
-
-
 def summary_markdown(gap: pd.DataFrame, alpha: float, horizons, data_label: str, score_unit: str,
                      synthetic: bool = False, failed=(), reported: pd.DataFrame | None = None) -> str:
     """The page's summary: a Markdown bullet list of what the numbers say.
@@ -604,7 +402,7 @@ def summary_markdown(gap: pd.DataFrame, alpha: float, horizons, data_label: str,
     failed : sequence of str
         Predictors that could not be built (skipped).
     reported : pandas.DataFrame, optional
-        :func:`reported_table1`; adds the coverages implied by the paper's values where non-empty.
+        :func:`egocp.study.reported.reported_table1`; adds the coverages implied by the paper's values where non-empty.
 
     Returns
     -------

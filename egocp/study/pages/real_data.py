@@ -1,4 +1,4 @@
-"""Page text of the real-data row: the sigma methods' rank correlations on real trajectories.
+"""The real-data row of page 03: the sigma methods' rank correlations on real trajectories, as text.
 
 :func:`real_rank_markdown` turns ``results/adaptive_sigma_ranks_real.csv``
 (:func:`egocp.study.real_ranks.real_rank_tables`) and, where given, its sigma-quartile
