@@ -248,3 +248,69 @@ def test_the_study_layer_check_finds_a_page_that_imports_the_report():
     graph = {"egocp.study.pages.gap": {"egocp.study.report.writers", "egocp.study.anchors"},
              "egocp.study.run.reproduce": {"egocp.study.pages.gap"}, "egocp.study.anchors": set()}
     assert upward_study_imports(graph) == [("egocp.study.pages.gap", "egocp.study.report.writers")]
+
+
+# --- module size and the notebooks' page calls ----------------------------------------------
+
+#: The most lines a module of the study may have (a longer one holds more than one role).
+MAX_STUDY_MODULE_LINES = 600
+
+
+def long_modules(package: Path = PACKAGE / "study", limit: int = MAX_STUDY_MODULE_LINES) -> dict:
+    """``{path relative to package's parent: lines}`` of every module under ``package`` longer
+    than ``limit`` lines."""
+    out = {}
+    for path in sorted(package.rglob("*.py")):
+        n = len(path.read_text(encoding="utf-8").splitlines())
+        if n > limit:
+            out[path.relative_to(package.parent).as_posix()] = n
+    return out
+
+
+def test_no_study_module_is_longer_than_600_lines():
+    offenders = long_modules()
+    assert not offenders, (f"study modules above {MAX_STUDY_MODULE_LINES} lines (split each by role): "
+                           + ", ".join(f"{p} ({n})" for p, n in sorted(offenders.items(), key=lambda x: -x[1])))
+
+
+def test_the_size_check_finds_a_long_module(tmp_path):
+    study = tmp_path / "study"
+    (study / "pages").mkdir(parents=True)
+    (study / "short.py").write_text("x = 1\n" * 600)
+    (study / "pages" / "long.py").write_text("x = 1\n" * 601)
+    assert long_modules(study) == {"study/pages/long.py": 601}
+
+
+NOTEBOOKS = PACKAGE.parent / "notebooks"
+
+
+def notebook_page_calls(notebook: Path) -> dict:
+    """``{(module, name): found}``: every ``alias.name`` a notebook's code reads from a page
+    module it imports (``from egocp.study.pages import gap as plots`` ... ``plots.coverage_figure``),
+    and whether that module has it. The modules are imported as the notebook's line imports them."""
+    import json
+    from types import ModuleType
+
+    cells = json.loads(notebook.read_text(encoding="utf-8"))["cells"]
+    code = "\n".join(line for c in cells if c["cell_type"] == "code"
+                     for line in "".join(c["source"]).splitlines() if not line.lstrip().startswith(("%", "!")))
+    tree = ast.parse(code, str(notebook))
+    aliases = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module == "egocp.study.pages":
+            names = [a.name for a in node.names]
+            scope = {}
+            exec(f"from egocp.study.pages import {', '.join(names)}", scope)   # as the notebook does
+            for a in node.names:
+                if isinstance(scope[a.name], ModuleType):
+                    aliases[a.asname or a.name] = scope[a.name]
+    return {(aliases[n.value.id].__name__, n.attr): hasattr(aliases[n.value.id], n.attr) for n in ast.walk(tree)
+            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id in aliases}
+
+
+def test_every_page_name_the_notebooks_call_exists():
+    calls = {nb.name: notebook_page_calls(nb) for nb in sorted(NOTEBOOKS.glob("*.ipynb"))}
+    assert sum(map(len, calls.values())) > 50, calls          # the pages' figures and sentences are called
+    missing = sorted(f"{nb}: {mod}.{name}" for nb, found in calls.items()
+                     for (mod, name), ok in found.items() if not ok)
+    assert not missing, missing
