@@ -1,12 +1,14 @@
 """egocp.study.notebook: the plumbing the study notebooks share (lists from papermill strings, paths,
-data loading, predictor runs that skip and report what cannot be built)."""
+pages that ask the study's graph for what they read and write nothing where it is current)."""
 
 from pathlib import Path
 
 import pytest
 
 from egocp.data.synthetic import read_metadata
-from egocp.study.notebook import as_list, load_study_data, notebook_resolver, prediction_overview, run_predictors
+from egocp.study.anchors import prediction_overview
+from egocp.study.notebook import as_list, notebook_resolver
+from egocp.study.run.pipeline import ensure_synthetic
 
 
 def test_as_list_accepts_papermill_strings_and_lists():
@@ -28,32 +30,34 @@ def test_relative_paths_are_taken_from_the_notebooks_folder(tmp_path, monkeypatc
 
 @pytest.fixture(scope="module")
 def small(tmp_path_factory):
-    root = tmp_path_factory.mktemp("study") / "synthetic"
-    return load_study_data("synthetic", root, ["P02", "P07"], 400, seed=0)
+    from egocp.data import load_epic_fields
+
+    root = ensure_synthetic(tmp_path_factory.mktemp("study") / "synthetic", ["P02", "P07"], 400, seed=0)
+    return root, load_epic_fields(root, progress=False)
 
 
-def test_missing_participants_are_generated_and_the_rest_reused(small, capsys):
-    root, dataset, meta = small
-    assert sorted(dataset) == ["P02", "P07"] and meta is not None
-    root2, more, _ = load_study_data("synthetic", root, ["P07", "P10"], 400, seed=0)
-    assert "generating synthetic participants P10 (400 frames each" in capsys.readouterr().out
-    assert sorted(more) == ["P07", "P10"] and sorted(read_metadata(root)["participants"]) == ["P02", "P07", "P10"]
-    _, again, _ = load_study_data("synthetic", root, ["P02"], 3000, seed=0)   # another length: said, not redone
-    assert "not [3000]" in capsys.readouterr().out and again["P02"].n_frames == dataset["P02"].n_frames
+def test_missing_participants_are_generated_and_the_rest_reused(small):
+    root, dataset = small
+    assert sorted(dataset) == ["P02", "P07"]
+    said = []
+    ensure_synthetic(root, ["P07", "P10"], 400, seed=0, log=said.append)
+    assert said == [f"generating synthetic participants P10 (400 frames each, seed 0) under {root}"]
+    assert sorted(read_metadata(root)["participants"]) == ["P02", "P07", "P10"]
+    said.clear()
+    ensure_synthetic(root, ["P02", "P07", "P10"], 400, seed=0, log=said.append)
+    assert said == []                                   # nothing missing: nothing made
 
 
-def test_a_predictor_that_cannot_be_built_is_skipped_and_reported(small, tmp_path, capsys):
-    _, dataset, _ = small
-    predictions, failed = run_predictors(dataset, ["const-vel", "no-such-predictor"], None, [10, 20],
-                                         cache_dir=tmp_path, workers=1)
-    assert list(predictions) == ["const-vel"] and list(failed) == ["no-such-predictor"]
-    assert "predictor 'no-such-predictor' skipped" in capsys.readouterr().out
+def test_prediction_overview_counts_the_anchors_of_the_participants_asked_for(small, tmp_path):
+    from egocp.predictors import predict_dataset
+
+    _, dataset = small
+    predictions = {"const-vel": predict_dataset(dataset, "const-vel", [10, 20], cache_dir=tmp_path, workers=1,
+                                                progress=False)}
     overview = prediction_overview(predictions, [10, 20], participants=["P07"])
     assert list(overview.k) == [10, 20] and (overview.backend == "const-vel").all()
     n07 = sum(len(p) for (vid, k), p in predictions["const-vel"].items() if vid.startswith("P07") and k == 10)
     assert overview.anchors.iloc[0] == n07 and (overview.fallback == 0).all()
-    with pytest.raises(RuntimeError, match="no predictor could run"):
-        run_predictors(dataset, ["no-such-predictor"], None, [10], cache_dir=None, workers=1)
 
 
 # --- the pages read the stored spine ------------------------------------------------------
@@ -63,6 +67,11 @@ NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 COMPUTES = ("run_predictors", "predict_dataset", "get_predictor", "study_anchors", "anchor_table(", "study_inputs",
             "fit_models_by_predictor", "fit_difficulty_models", "fit_other_backbones", "make_backbone",
             "adaptive_study", "adaptive_regions", "transfer_checks", "stage1_quality", "import torch")
+
+
+#: What writes a file: a notebook calls none of these (the stages write; a page displays).
+WRITES = ("write_csv", "to_csv", "to_parquet", "savefig", "save_figure", "latex_macros", "write_text", "table1_latex",
+          "table2_latex", "write_table3s", "atomic_write", "open(", ".write(")
 
 
 def _code(path: Path) -> str:
@@ -76,59 +85,70 @@ def _code(path: Path) -> str:
 def test_no_notebook_predicts_trains_or_embeds_and_each_is_short(name):
     code = _code(NOTEBOOKS / f"{name}.ipynb")
     assert [c for c in COMPUTES if c in code] == []
-    if name != "00_data":            # the data page loads the poses it plots; the others only results/
-        assert "load_study_data" not in code
+    writes = [w for w in WRITES if w in code]
+    assert writes == [], f"{name} writes files ({writes}): every file comes from a stage"
     lines = [ln for ln in code.splitlines() if ln.strip() and not ln.strip().startswith(("#", "%"))]
     assert len(lines) <= 120, f"{name}: {len(lines)} code lines"
 
 
-@pytest.fixture(scope="module")
-def spine(tmp_path_factory):
-    """A two-participant synthetic set with const-vel only, opened once without a stored run."""
+@pytest.fixture
+def tiny_profile(monkeypatch):
+    """The quick profile cut to const-vel at k = 10 on P02 and P07 (the data stage makes only those)."""
+    import dataclasses
+
+    from egocp.study.run import pipeline, profiles
+
+    tiny = dataclasses.replace(profiles.PROFILES["quick"], frames=400, predictor_configs={"const-vel": {}},
+                               horizons=(10,))
+    monkeypatch.setitem(profiles.PROFILES, "quick", tiny)
+    monkeypatch.setattr(pipeline, "STUDY_PARTICIPANTS", ("P02", "P07"))
+    return tiny
+
+
+def _page_kw(base):
+    return dict(data="synthetic", participants=["P02", "P07"], profile="quick", results_dir=str(base / "results"),
+                workers=1)
+
+
+def test_a_page_without_a_stored_run_asks_the_graph_which_stores_the_spine(tiny_profile, tmp_path):
     from egocp.study.notebook import open_study
 
-    base = tmp_path_factory.mktemp("spine")
-    kw = dict(data="synthetic", synthetic_root=str(base / "synthetic"), participants=["P02", "P07"], frames=400,
-              profile="quick", predictors=["const-vel"], predictor_configs={"const-vel": {}}, horizons=[10],
-              cache_dir=str(base / "cache"), results_dir=str(base / "results"))
-    return kw, open_study("01_gap.ipynb", **kw)
-
-
-def test_a_page_without_a_stored_run_computes_the_spine_once_and_stores_it(spine):
-    kw, page = spine
-    assert page.anchors_source.startswith("computed") and "absent" in page.anchors_source
-    assert (Path(kw["results_dir"]) / "anchors.parquet").is_file()
+    page = open_study("01_gap.ipynb", **_page_kw(tmp_path))
+    assert page.ran == ["models", "data", "predictions"] and "computed now" in page.anchors_source
+    assert (tmp_path / "results" / "anchors.parquet").is_file()
     assert page.participants == ["P02", "P07"] and page.predictors == ["const-vel"]
     assert page.synthetic and page.unit_mm == 0.5 and page.score_unit == "scene units of 0.5 mm"
     assert page.length == (0.5e-3, "m") and page.labels == {"const-vel": "Const-vel"}
     assert set(page.anchors.k) == {10} and page.describe().splitlines()[1].startswith("per-anchor table: ")
+    assert sorted(page.dataset) == ["P02", "P07"]
 
 
-def test_a_page_reads_the_stored_spine_where_a_run_describes_it(spine, monkeypatch):
-    import json
-
-    from egocp.study import notebook
-
-    kw, first = spine
-    results = Path(kw["results_dir"])
-    (results / "run.json").write_text(json.dumps({"profile": "quick", "data": {"root": kw["synthetic_root"]},
-                                                  "predictors": {"const-vel": {"backend": "const-vel"}}}))
-
-    def no_predictions(*args, **kwargs):
-        raise AssertionError("the page predicted although the stored table holds what it shows")
-
-    monkeypatch.setattr(notebook, "study_inputs", no_predictions)
-    again = notebook.open_study("01_gap.ipynb", **kw)
-    assert again.anchors_source == f"read from {results / 'anchors.parquet'}"
+def test_a_page_reads_the_stored_stages_and_writes_nothing_where_they_are_current(tiny_profile, tmp_path, monkeypatch):
     import pandas as pd
 
+    from egocp import predictors
+    from egocp.study import notebook
+
+    kw = _page_kw(tmp_path)
+    first = notebook.open_study("01_gap.ipynb", needs=("table1",), **kw)
+    assert first.ran == ["models", "data", "predictions", "table1"]
+    files = {p: p.stat().st_mtime_ns for p in (tmp_path / "results").rglob("*") if p.is_file()}
+
+    def no_predictions(*args, **kwargs):
+        raise AssertionError("the page predicted although the stored stages hold what it shows")
+
+    monkeypatch.setattr(predictors, "predict_dataset", no_predictions)
+    again = notebook.open_study("01_gap.ipynb", needs=("table1",), **kw)
+    assert again.ran == [] and again.anchors_source == f"read from {tmp_path / 'results' / 'anchors.parquet'}"
     pd.testing.assert_frame_equal(again.anchors, first.anchors)
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "results").rglob("*") if p.is_file()} == files
     one = notebook.open_study("01_gap.ipynb", **{**kw, "participants": ["P07"]})
     assert one.participants == ["P07"] and set(one.anchors.participant) == {"P07"}
-    # another profile's run, or a horizon the table lacks: computed, not passed off as this one's
+    assert set(one.table("gap.csv").participant) == {"P07"}
+    # a horizon the stored stages lack: they are not current, and run again
     monkeypatch.undo()
     other = notebook.open_study("01_gap.ipynb", **{**kw, "horizons": [10, 20]})
-    assert other.anchors_source.startswith("computed") and "no horizons [20]" in other.anchors_source
+    assert other.ran == ["predictions"] and set(other.anchors.k) == {10, 20}
 
 
 def test_the_adaptive_stage_knows_its_anchor_table_again_after_a_rerun_from_the_cache(tmp_path):
@@ -138,7 +158,10 @@ def test_the_adaptive_stage_knows_its_anchor_table_again_after_a_rerun_from_the_
     from egocp.study.anchors import anchor_table, write_anchor_table
     from egocp.study.run.adaptive import _digest
 
-    _, dataset, meta = load_study_data("synthetic", tmp_path / "synthetic", ["P02"], 300, seed=0)
+    from egocp.data import load_epic_fields
+
+    root = ensure_synthetic(tmp_path / "synthetic", ["P02"], 300, seed=0)
+    dataset, meta = load_epic_fields(root, progress=False), read_metadata(root)
     digests = []
     for attempt in range(2):   # computed, then read back from the cache
         preds = {"const-vel": predict_dataset(dataset, "const-vel", [10], cache_dir=tmp_path / "cache", workers=1,
@@ -153,26 +176,3 @@ def test_the_adaptive_stage_knows_its_anchor_table_again_after_a_rerun_from_the_
     backwards = {"const-vel": dict(reversed(list(preds["const-vel"].items())))}
     assert list(backwards["const-vel"]) != list(preds["const-vel"])
     assert _digest(write_anchor_table(table, tmp_path / "b.parquet", backwards)) == digests[0]
-
-
-def test_a_missing_adaptive_stage_is_rebuilt_from_the_study_inputs(tmp_path, monkeypatch):
-    """A notebook run alone without a stored adaptive stage rebuilds it from ``study_inputs``'
-    dict (the data stage), with the data's root and metadata."""
-    from egocp.study.run import adaptive as A
-
-    calls = {}
-    monkeypatch.setattr(A, "build_adaptive", lambda *args, **kw: calls.update(args=args, kw=kw))
-    done = object()
-    answers = iter([None, done])
-    monkeypatch.setattr(A, "load_adaptive", lambda results, settings: next(answers))
-    inputs = {"dataset": {"P01": 1}, "predictions": {"const-vel": {}}, "anchors": "ANCHORS", "cache": tmp_path,
-              "root": tmp_path / "data", "meta": {"m": 1}, "skipped": {}}
-    logged = []
-    got = A.adaptive_results(tmp_path, A.AdaptiveSettings(), rebuild=lambda: inputs, log=logged.append)
-    assert got is done
-    assert calls["args"][:3] == ({"P01": 1}, {"const-vel": {}}, "ANCHORS") and calls["args"][5] == tmp_path
-    assert calls["kw"]["root"] == tmp_path / "data" and calls["kw"]["meta"] == {"m": 1}
-    assert "adaptive.json unreadable" in logged[0]                  # why it was not reused
-    with pytest.raises(FileNotFoundError, match="run egocp reproduce"):
-        monkeypatch.setattr(A, "load_adaptive", lambda results, settings: None)
-        A.adaptive_results(tmp_path, A.AdaptiveSettings())

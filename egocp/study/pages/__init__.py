@@ -80,13 +80,3 @@ def group_legend(alpha: float | None = None, suffix: str = "") -> list:
     from matplotlib.patches import Patch
 
     return [Patch(color=c, alpha=alpha, label=f"{g}{suffix}") for g, c in GROUP_COLOURS.items()]
-
-
-def __getattr__(name: str):
-    # ``from egocp.study.pages import real_ranks``: the old name of :mod:`egocp.study.pages.real_data`,
-    # kept until notebook 03 imports the new one
-    if name == "real_ranks":
-        import importlib
-
-        return importlib.import_module("egocp.study.pages.real_data")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -49,6 +49,7 @@ def _geo_figures(run) -> dict:
 def _adaptive_figures(run) -> dict:
     from egocp.study.experiments import ADAPTIVE_METHODS, cell_regions, quartile_coverage
     from egocp.study.pages import adaptive as page, adaptive_summary as summary
+    from egocp.study.streams import online_stream, stored_streams
 
     if "skipped" in (run.record.entries.get("adaptive") or {}):
         return {}
@@ -67,8 +68,8 @@ def _adaptive_figures(run) -> dict:
 
     def aci_stream():
         who = STREAM["participant"]
-        cal_s, stream = summary.stored_streams(A.regions, A.anchors, A.splits, (split, pred, k), who)
-        online = summary.online_stream(cal_s["score"], cal_s["sigma"], stream["score"], stream["sigma"], alpha,
+        cal_s, stream = stored_streams(A.regions, A.anchors, A.splits, (split, pred, k), who)
+        online = online_stream(cal_s["score"], cal_s["sigma"], stream["score"], stream["sigma"], alpha,
                                STREAM["gamma"], STREAM["window"])
         return page.aci_stream_figure(online.covered, stream["score"], online.fixed_threshold, online.aci.threshold,
                                       online.aci_normalized.threshold, stream["vid"], alpha, online.window, unit,

@@ -63,6 +63,7 @@ def table1_stage(run) -> None:
     from egocp.study.experiments import gap_table, quartile_coverage, within_participant_regions
     from egocp.study.pages import gap as page
     from egocp.study.report import writers as report
+    from egocp.study.reported import compare_reported, reported_table1
 
     f, alpha, out = run_facts(run), run.options.alpha, run.layout
     gap = gap_table(f.participants, f.predictors, ks=run.profile.horizons, alpha=alpha, progress=False,
@@ -74,9 +75,9 @@ def table1_stage(run) -> None:
                                {"own score": "score_geodesic", "displacement": "displacement"})
     report.write_csv(strata, out.results / "gap_strata.csv")
     paper = reported_table(run)
-    reported = None if paper is None else page.reported_table1(paper, f.participants, run.profile.horizons)
+    reported = None if paper is None else reported_table1(paper, f.participants, run.profile.horizons)
     if reported is not None:
-        both, _ = page.compare_reported(reported, gap)
+        both, _ = compare_reported(reported, gap)
         report.write_csv(both, out.results / "gap_vs_reported.csv")
     else:
         (out.results / "gap_vs_reported.csv").unlink(missing_ok=True)
@@ -147,23 +148,25 @@ def table3_stage(run) -> None:
     """Table 3 in LaTeX (const-vel, every predictor, the balanced score), the sigma quartiles of
     its focus cell and the paper's Table 3 beside this run's."""
     from egocp.study.experiments import ADAPTIVE_METHODS, cell_regions, quartile_coverage
-    from egocp.study.pages import adaptive_summary as summary
+    from egocp.study.pages.adaptive_notes import backbone_text
+    from egocp.study.pages.table3_text import table3_captioner
     from egocp.study.report import writers as report
+    from egocp.study.reported import reported_comparison
 
     if "skipped" in (run.record.entries.get("adaptive") or {}):
         run.record.entries["table3"] = {"skipped": run.record.entries["adaptive"]["skipped"]}
         return
     A, s, out = stored_adaptive(run), adaptive_settings(run), run.layout
     methods = list(ADAPTIVE_METHODS)   # the table's order (table3_frame keeps the methods that ran)
-    caption_of = summary.table3_captioner(A, s.alpha, run.profile.frames, s.source,
-                                          summary.backbone_text(A.backbone), s.stage1_eval_stride)
+    caption_of = table3_captioner(A, s.alpha, run.profile.frames, s.source,
+                                          backbone_text(A.backbone), s.stage1_eval_stride)
     report.write_table3s(A.table, A.balanced, out.tables, caption_of, A.splits, list(s.horizons), methods)
     split, pred, k = focus_of(A, s.horizons)
     regions = cell_regions(A.regions, split, pred, k)
     quart = quartile_coverage(regions, {"bridge sigma": "bridge_sigma"}, by=("method",)).drop(columns="stratifier")
     report.write_csv(quart.assign(split=split, predictor=pred, k=k), out.results / "adaptive_sigma_quartiles.csv")
     paper = reported_table(run)
-    compare = None if paper is None else summary.reported_comparison(paper, A.table, A.splits, list(s.horizons))
+    compare = None if paper is None else reported_comparison(paper, A.table, A.splits, list(s.horizons))
     if compare is not None:
         report.write_csv(compare, out.results / "adaptive_vs_reported.csv")
     else:
