@@ -2,7 +2,7 @@
 
 ``python tests/reference_tables.py`` writes ``tests/data/reference_tables/*.csv`` from the code
 as it stands; ``tests/test_anchor_table.py`` recomputes the same tables and compares. ``gap``,
-``geo`` and ``geo_quartiles`` were written by the code before :func:`egocp.study.experiments.anchor_table`
+``geo`` and ``geo_quartiles`` were written by the code before :func:`egocp.study.anchors.anchor_table`
 existed (commit ``11023a2``), so the test checks that the group-bys over the anchor table give
 the numbers the hand-written loops gave. ``adaptive.csv`` was written again when the difficulty
 models changed on purpose (one training set for every regressor, the leakage ablation as the
@@ -74,7 +74,9 @@ def study_inputs(root: Path):
 
 def tables(data, predictions, backbone, models) -> dict:
     """The four study tables of the reference set, by file stem."""
-    from egocp.study.experiments import adaptive_table, gap_table, geo_vs_euclidean_table
+    from egocp.study.tables.adaptive import adaptive_table
+    from egocp.study.tables.gap import gap_table
+    from egocp.study.tables.scores import geo_vs_euclidean_table
 
     geo, quartiles = geo_vs_euclidean_table(data, predictions, ks=KS, progress=False)
     from egocp.study.anchors import anchor_table

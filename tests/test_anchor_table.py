@@ -12,7 +12,10 @@ import pytest
 
 import reference_tables as ref
 from egocp.study.anchors import ANCHOR_COLUMNS, anchor_cells, anchor_features, anchor_table
-from egocp.study.experiments import ADAPTIVE_METHODS, adaptive_table, gap_table, geo_vs_euclidean_table
+from egocp.study.methods import ADAPTIVE_METHODS
+from egocp.study.tables.adaptive import adaptive_table
+from egocp.study.tables.gap import gap_table
+from egocp.study.tables.scores import geo_vs_euclidean_table
 from egocp.geometry import geodesic_score
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -180,7 +183,8 @@ def test_tables_accept_a_precomputed_anchor_table(inputs):
 
 
 def test_within_participant_regions_give_the_gap_tables_coverage(inputs):
-    from egocp.study.experiments import quartile_coverage, within_participant_regions
+    from egocp.study.quartiles import quartile_coverage
+    from egocp.study.tables.gap import within_participant_regions
 
     data, predictions, _, _ = inputs
     regions = within_participant_regions(anchor_table(data, predictions), alpha=0.1)
@@ -217,7 +221,8 @@ def test_an_infinite_threshold_is_a_note_not_a_warning(inputs):
 
 
 def test_adaptive_regions_are_the_rows_the_table_summarises(inputs):
-    from egocp.study.experiments import ADAPTIVE_SPLITS, adaptive_regions
+    from egocp.study.protocol import ADAPTIVE_SPLITS
+    from egocp.study.tables.adaptive import adaptive_regions
 
     data, predictions, backbone, models = inputs
     regions = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "strided", 20,
@@ -235,7 +240,7 @@ def test_adaptive_regions_are_the_rows_the_table_summarises(inputs):
 
 
 def test_score_anatomy_splits_each_score_into_its_parts(inputs):
-    from egocp.study.experiments import score_anatomy
+    from egocp.study.tables.scores import score_anatomy
     from egocp.geometry import euclidean_score
 
     data, predictions, _, _ = inputs
@@ -259,7 +264,7 @@ def test_every_table_carries_the_fallback_rate_and_the_coverage_without_fallback
     assert (const.fallback_rate == 0).all() and np.allclose(const.coverage_no_fallback, const.coverage)
     assert np.allclose(strided.fallback_rate, strided.n_fallback / (strided.n_cal + strided.n_test + strided.n_guard))
     assert strided.fallback_rate.between(0.15, 0.25).all()        # every 5th kept anchor falls back
-    from egocp.study.experiments import within_participant_regions
+    from egocp.study.tables.gap import within_participant_regions
 
     regions = within_participant_regions(anchor_table(data, predictions, ks=[10]))
     test = regions[(regions.role == "test") & (regions.predictor == "strided") & (regions.participant == "P07")]
@@ -296,7 +301,8 @@ def test_the_leakage_ablation_shows_a_leak_on_held_out_participants(inputs):
     from scipy.stats import spearmanr
 
     from egocp.difficulty import fit_difficulty_models
-    from egocp.study.experiments import ADAPTIVE_SPLITS, adaptive_regions
+    from egocp.study.protocol import ADAPTIVE_SPLITS
+    from egocp.study.tables.adaptive import adaptive_regions
 
     data, predictions, backbone, _ = inputs
     models = fit_difficulty_models(data["P01"], backbone, stage1_stride=2, leaky_ks=(10, 20))
@@ -341,7 +347,8 @@ def test_a_stored_table_is_read_only_where_it_describes_the_same_predictions(inp
 
 
 def test_the_adaptive_table_bounds_rotation_with_the_balanced_score(inputs):
-    from egocp.study.experiments import ADAPTIVE_SPLITS, adaptive_regions
+    from egocp.study.protocol import ADAPTIVE_SPLITS
+    from egocp.study.tables.adaptive import adaptive_regions
 
     data, predictions, backbone, models = inputs
     table = adaptive_table(data, predictions, models, backbone, ks=[10], methods=("std-cp", "kinematic"),
@@ -408,7 +415,7 @@ def test_stage1_quality_ranks_sigma_against_the_realised_score_and_the_activity(
 
 def test_each_predictor_can_have_difficulty_models_trained_on_its_own_scores(inputs):
     from egocp.difficulty import fit_difficulty_models
-    from egocp.study.experiments import ADAPTIVE_SPLITS
+    from egocp.study.protocol import ADAPTIVE_SPLITS
 
     data, predictions, backbone, models = inputs
     source = {key: p for key, p in predictions["strided"].items() if key[0].startswith("P01_")}
@@ -435,8 +442,8 @@ def test_each_predictor_can_have_difficulty_models_trained_on_its_own_scores(inp
 
 
 def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(inputs):
-    from egocp.study.experiments import (ADAPTIVE_SPLITS, adaptive_regions, adaptive_study, cell_regions,
-                                         summarise_regions)
+    from egocp.study.protocol import ADAPTIVE_SPLITS
+    from egocp.study.tables.adaptive import adaptive_regions, adaptive_study, cell_regions, summarise_regions
 
     data, predictions, backbone, models = inputs
     table, regions = adaptive_study(data, predictions, models, backbone, ks=[10], stage1_stride=4, progress=False)
@@ -476,7 +483,7 @@ def test_the_learning_curve_fits_on_the_first_source_anchors_and_ranks_the_test_
 
     from egocp.difficulty.simple import LogLinearDifficulty
     from egocp.study.anchors import anchor_cell, anchor_cells, anchor_features
-    from egocp.study.experiments import ADAPTIVE_SPLITS
+    from egocp.study.protocol import ADAPTIVE_SPLITS
     from egocp.study.learning_curve import LEARNING_COLUMNS, learning_curve
 
     data, predictions, _, _ = inputs

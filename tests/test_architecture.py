@@ -146,7 +146,7 @@ def test_the_layer_check_finds_a_library_module_that_imports_the_study():
 def test_the_layers_are_folders():
     graph = import_graph()
     study = {m for m in graph if in_package(m, "egocp.study")}
-    assert {"egocp.study.anchors", "egocp.study.experiments", "egocp.study.pages", "egocp.study.report",
+    assert {"egocp.study.anchors", "egocp.study.tables.gap", "egocp.study.pages", "egocp.study.report",
             "egocp.study.run.reproduce"} <= study
     assert all(modules()[m][0].is_relative_to(PACKAGE / "study") for m in study)
 

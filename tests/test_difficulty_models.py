@@ -13,7 +13,8 @@ from egocp.difficulty import (
     get_backbone,
     train_regressor,
 )
-from egocp.study.experiments import ADAPTIVE_METHODS, adaptive_table
+from egocp.study.tables.adaptive import adaptive_table
+from egocp.study.methods import ADAPTIVE_METHODS
 from egocp.predictors import predict_dataset
 
 FAST = TrainConfig(hidden=(16,), max_epochs=25, patience=5, batch_size=512)
@@ -126,7 +127,7 @@ def study(tmp_path_factory):
 
 def test_the_pooled_model_learns_from_participants_outside_the_splits(study):
     from egocp.study.anchors import anchor_features, anchor_table
-    from egocp.study.experiments import available_methods
+    from egocp.study.tables.adaptive import available_methods
 
     data, preds, backbone, models = study
     assert models.pooled_from == ("P01", "P02") and models.pooled.kind == "pooled"
@@ -192,7 +193,10 @@ def test_a_split_without_calibration_anchors_keeps_a_nan_row_per_method(study):
 
 
 def test_transfer_checks_measure_every_target_and_say_what_was_missed(study):
-    from egocp.study.transfer import CAUSAL_METHODS, best_causal, transfer_checks, transfer_sentences
+    from egocp.study.methods import method_names
+    from egocp.study.transfer import best_causal, transfer_checks, transfer_sentences
+
+    CAUSAL_METHODS = method_names(causal=True)
 
     data, preds, backbone, models = study
     splits = {"cal-P06": ("P06", ("P07", "P10"))}

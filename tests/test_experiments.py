@@ -5,7 +5,9 @@ import pytest
 
 from egocp.data import load_epic_fields, make_synthetic
 from egocp.study.anchors import anchor_table
-from egocp.study.experiments import gap_table, geo_vs_euclidean_table, motion_groups
+from egocp.study.protocol import motion_groups
+from egocp.study.tables.gap import gap_table
+from egocp.study.tables.scores import geo_vs_euclidean_table
 from egocp.predictors import predict_dataset
 
 

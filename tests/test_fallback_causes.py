@@ -352,7 +352,8 @@ def test_run_json_records_fallback_rates_by_cause(tiny, tmp_path, monkeypatch):
 
 
 def test_the_anchor_table_carries_the_causes_and_the_gap_table_counts_them(tiny):
-    from egocp.study.experiments import anchor_table, gap_table
+    from egocp.study.anchors import anchor_table
+    from egocp.study.tables.gap import gap_table
 
     _, dataset = tiny
     preds = {"half": {(v.id, 10): HalfFallback().predict(v, 10) for p in dataset.values() for v in p.videos}}

@@ -9,7 +9,7 @@ import pytest
 
 from egocp.study.findings import geo_verdicts, shift_sentence
 from egocp.study.halves import HALVES_COLUMNS, SHIFT_COLUMNS, second_half_table, shift_table
-from egocp.study.methods import first_halves, get_method
+from egocp.study.methods import SplitRows, first_halves, get_method
 
 
 def anchor_rows(scales: dict, n: int = 600, stride: int = 2, seed: int = 0) -> tuple[pd.DataFrame, np.ndarray]:
@@ -39,8 +39,8 @@ def test_first_halves_split_each_participant_in_time_and_guard_the_horizon():
 def test_the_oracle_calibration_covers_each_participant_from_its_own_first_half():
     # participant Q's scores are four times P's: one threshold from P would under-cover Q
     rows, score = anchor_rows({"P": 1.0, "Q": 4.0}, n=4000)
-    region = get_method("oracle-calibration", alpha=0.1).fit(None, k=10).calibrate({}).predict(
-        {"rows": rows, "score": score})
+    region = get_method("oracle-calibration", alpha=0.1).fit(None, k=10).calibrate(SplitRows(np.zeros(0))).predict(
+        SplitRows(score, rows=rows))
     first, second = first_halves(rows, 10)
     np.testing.assert_array_equal(region.positions, second)
     pid = rows["participant"].to_numpy()[second]
@@ -69,8 +69,8 @@ def stored_regions(seed: int = 0) -> pd.DataFrame:
         out["covered"] = pd.array(np.where(role == "test", score <= radius, False), dtype="boolean")
         return out
 
-    oracle = get_method("oracle-calibration").fit(None, k=10).calibrate({}).predict(
-        {"rows": test_rows, "score": test_score})
+    oracle = get_method("oracle-calibration").fit(None, k=10).calibrate(SplitRows(np.zeros(0))).predict(
+        SplitRows(test_score, rows=test_rows))
     sub = test_rows.iloc[oracle.positions].reset_index(drop=True)
     return pd.concat([frame(cal_rows, cal_score, "std-cp", "calibration", np.nan),
                       frame(test_rows, test_score, "std-cp", "test", np.full(len(test_score), q)),

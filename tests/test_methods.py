@@ -8,8 +8,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from egocp.study.experiments import ADAPTIVE_METHODS, _check_methods
-from egocp.study.methods import METHODS, AdaptiveMethod, NormalizedCP, Region, get_method, register
+from egocp.study.tables.adaptive import _check_methods
+from egocp.study.methods import ADAPTIVE_METHODS
+from egocp.study.methods import (METHODS, AdaptiveMethod, NormalizedCP, Region, SplitRows, get_method, method_names,
+                                 register, unregister)
 
 
 class SpeedSigma:
@@ -29,17 +31,61 @@ def fake_models(k: int = 10):
                            predictor="const-vel")
 
 
-def rows(n: int, seed: int) -> dict:
-    """Heteroscedastic scores whose scale is exp(feature 0): exchangeable across seeds."""
+def rows(n: int, seed: int, speed_column: int | None = None) -> SplitRows:
+    """Heteroscedastic scores whose scale is exp(feature 0): exchangeable across seeds. With
+    ``speed_column``, that feature column holds the difficulty as a (positive) speed."""
     rng = np.random.default_rng(seed)
     feat = rng.normal(scale=0.7, size=(n, 20))
     score = np.exp(feat[:, 0]) * rng.exponential(size=n)
-    return {"score": score, "feat": feat, "leaky": np.c_[feat, feat, feat[:, :14]]}
+    if speed_column is not None:
+        feat[:, speed_column] = np.exp(feat[:, 0])
+    return SplitRows(score, feat, np.c_[feat, feat, feat[:, :14]])
 
 
-def test_every_method_of_the_table_is_registered_and_nothing_else():
-    assert set(METHODS) == set(ADAPTIVE_METHODS)
+#: Table 3's rows as the paper prints them: the registry's order must keep them.
+TABLE3_ORDER = ("std-cp", "speed", "knn", "loglinear", "leaky-loglinear", "conditional", "bridge", "kinematic", "pooled",
+                "quantile", "weighted", "stage1", "mondrian", "oracle", "oracle-calibration", "leaky")
+
+
+def test_the_registry_gives_the_table_order_and_every_set_the_tables_use():
+    assert ADAPTIVE_METHODS == TABLE3_ORDER
     assert all(issubclass(cls, AdaptiveMethod) and cls.name == name for name, cls in METHODS.items())
+    assert all(METHODS[m].label and METHODS[m].tex for m in METHODS)
+    # the candidates of "the best causal sigma" (transfer), of the real-data leader, of the
+    # learned best chosen on the calibration frames, and the sigma-rank table's rows
+    assert method_names(causal=True) == ("speed", "knn", "loglinear", "conditional", "bridge", "kinematic", "pooled",
+                                         "quantile", "weighted")
+    assert method_names(causal=True, ranked=True) == ("speed", "knn", "loglinear", "conditional", "bridge",
+                                                      "kinematic", "pooled", "quantile")
+    assert method_names(causal=True, learned=True, ranked=True) == ("knn", "loglinear", "bridge", "kinematic",
+                                                                    "pooled", "quantile")
+    assert method_names(ranked=True, order="ranks") == ("speed", "knn", "loglinear", "leaky-loglinear", "conditional",
+                                                        "stage1", "bridge", "kinematic", "pooled", "quantile",
+                                                        "oracle", "leaky")
+    # nothing that sees the future, the outcome or the images is causal
+    assert not {"leaky", "leaky-loglinear", "oracle", "oracle-calibration", "stage1"} & set(method_names(causal=True))
+    assert method_names(kind="reference") == ("oracle", "oracle-calibration")
+    assert method_names(kind="ablation") == ("leaky-loglinear", "leaky")
+
+
+def test_registering_refuses_a_class_without_its_label_or_tex_and_unregistering_an_unknown_name():
+    class Bare(NormalizedCP):
+        name = "bare"
+
+    with pytest.raises(ValueError, match="needs a label and a tex name"):
+        register(Bare)
+    assert "bare" not in METHODS
+    with pytest.raises(KeyError, match="no method 'bare'"):
+        unregister("bare")
+
+
+def test_split_rows_check_their_shapes():
+    with pytest.raises(ValueError, match=r"feat: expected shape \(3, F\)"):
+        SplitRows(np.ones(3), feat=np.ones((2, 20)))
+    with pytest.raises(ValueError, match="score: expected shape"):
+        SplitRows(np.ones((3, 1)))
+    r = SplitRows(np.ones(3), feat=np.zeros((3, 20)))
+    assert len(r) == 3 and (r.with_score(np.zeros(3)).score == 0).all() and (r.score == 1).all()
 
 
 def test_an_unknown_method_is_refused_naming_the_known_ones():
@@ -55,7 +101,7 @@ def test_each_method_covers_exchangeable_rows(name):
     assert isinstance(region, Region)
     assert region.radius.shape == region.positions.shape == (3000,)
     assert region.n_cal == 3000
-    covered = test["score"][region.positions] <= region.radius
+    covered = test.score[region.positions] <= region.radius
     assert 0.87 <= covered.mean() <= 0.93, covered.mean()
     if name in ("std-cp", "mondrian"):
         assert region.sigma is None
@@ -66,14 +112,14 @@ def test_each_method_covers_exchangeable_rows(name):
 def test_the_oracle_scales_by_the_realised_score_so_it_covers_every_frame_above_the_floor():
     cal, test = rows(3000, 1), rows(3000, 2)
     region = get_method("oracle").fit(fake_models(), k=10).calibrate(cal).predict(test)
-    np.testing.assert_array_equal(region.sigma, np.maximum(test["score"], 0.05))
-    assert (test["score"] <= region.radius).all()    # a reference, not a method: it sees the outcome
+    np.testing.assert_array_equal(region.sigma, np.maximum(test.score, 0.05))
+    assert (test.score <= region.radius).all()    # a reference, not a method: it sees the outcome
 
 
 def test_a_sigma_that_tracks_difficulty_gives_wider_regions_where_scores_are_larger():
     cal, test = rows(3000, 1), rows(3000, 2)
     region = get_method("kinematic").fit(fake_models(), k=10).calibrate(cal).predict(test)
-    hard = test["feat"][:, 0] > np.quantile(test["feat"][:, 0], 0.75)
+    hard = test.feat[:, 0] > np.quantile(test.feat[:, 0], 0.75)
     assert np.median(region.radius[hard]) > 2 * np.median(region.radius[~hard])
 
 
@@ -100,16 +146,19 @@ def test_adding_a_method_is_one_class():
     @register
     class FirstFeature(NormalizedCP):
         name, inputs = "first-feature", "the first kinematic feature, untrained"
+        label, tex = "normalized CP, sigma = exp of the first kinematic feature", "First feature"
 
         def sigma(self, rows):
-            return np.exp(rows["feat"][:, 0])
+            return np.exp(rows.feat[:, 0])
 
     try:
         _check_methods(["std-cp", "first-feature"], backbone=None)   # the tables accept it
+        assert method_names()[-1] == "first-feature" and "first-feature" in method_names(ranked=True)
         region = get_method("first-feature").fit(fake_models()).calibrate(rows(2000, 1)).predict(rows(2000, 2))
         assert region.radius.shape == (2000,)
     finally:
-        del METHODS["first-feature"]
+        unregister("first-feature")
+    assert "first-feature" not in method_names()
 
 
 def test_stage1_embeds_the_same_frames_at_every_horizon_and_never_loses_a_split():
@@ -118,11 +167,11 @@ def test_stage1_embeds_the_same_frames_at_every_horizon_and_never_loses_a_split(
     from egocp.study.methods import Stage1CP
 
     method = Stage1CP().fit(fake_models(), stage1_stride=4)
-    k10 = {"score": np.ones(9), "rows": pd.DataFrame({"anchor": [0, 1, 2, 3, 4, 5, 6, 7, 8]})}
-    k20 = {"score": np.ones(7), "rows": pd.DataFrame({"anchor": [1, 2, 3, 4, 5, 7, 8]})}
-    frames = lambda rows: rows["rows"]["anchor"].to_numpy()[method.subset(rows)].tolist()  # noqa: E731
+    k10 = SplitRows(np.ones(9), rows=pd.DataFrame({"anchor": [0, 1, 2, 3, 4, 5, 6, 7, 8]}))
+    k20 = SplitRows(np.ones(7), rows=pd.DataFrame({"anchor": [1, 2, 3, 4, 5, 7, 8]}))
+    frames = lambda rows: rows.rows["anchor"].to_numpy()[method.subset(rows)].tolist()  # noqa: E731
     assert frames(k10) == [0, 4, 8] and frames(k20) == [4, 8]
-    off_grid = {"score": np.ones(5), "rows": pd.DataFrame({"anchor": [1, 5, 9, 13, 17]})}
+    off_grid = SplitRows(np.ones(5), rows=pd.DataFrame({"anchor": [1, 5, 9, 13, 17]}))
     assert method.subset(off_grid).tolist() == [0, 4]
 
 
@@ -133,15 +182,12 @@ def test_the_baselines_cover_exchangeable_rows_and_the_trained_ones_learn_on_the
     from egocp.difficulty import FEATURE_NAMES
 
     speed = FEATURE_NAMES.index("trans_vel")
-    cal, test, train = rows(3000, 1), rows(3000, 2), rows(2000, 3)
-    for r in (cal, test, train):   # the difficulty column as a (positive) speed
-        r["feat"][:, speed] = np.exp(r["feat"][:, 0])
-        r["leaky"] = np.c_[r["feat"], r["feat"], r["feat"][:, :14]]
+    cal, test, train = rows(3000, 1, speed), rows(3000, 2, speed), rows(2000, 3, speed)
     obj = get_method(name, alpha=0.1).fit(fake_models(), k=10, train=train)
     region = obj.calibrate(cal).predict(test)
-    covered = test["score"][region.positions] <= region.radius
+    covered = test.score[region.positions] <= region.radius
     assert 0.87 <= covered.mean() <= 0.93, covered.mean()
-    hard = test["feat"][:, 0] > np.quantile(test["feat"][:, 0], 0.75)
+    hard = test.feat[:, 0] > np.quantile(test.feat[:, 0], 0.75)
     assert np.median(region.radius[hard]) > 2 * np.median(region.radius[~hard])     # it tracks the difficulty
     if name == "conditional":        # calibrated, never trained: the slack of its guarantee is a fact of the table
         assert obj.provenance["training_rows"] == 0 and region.extra["conditional_slack"] == pytest.approx(3 / 3001)

@@ -7,7 +7,8 @@ import nbformat
 import pandas as pd
 import pytest
 
-from egocp.study.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
+from egocp.study.methods import ADAPTIVE_METHODS
+from egocp.study.protocol import ADAPTIVE_SPLITS
 
 from helpers import notebook_errors, stored_parameters_source
 
@@ -17,7 +18,7 @@ PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 PARAMETERS = ("data", "synthetic_root", "frames", "predictors", "predictor_configs", "horizons", "alpha", "seed",
               "profile", "backbone", "dinov2", "stage1_stride", "stage1_eval_stride", "cache_dir", "results_dir",
               "tables_dir", "figures_dir")
-#: The columns of egocp.study.experiments.adaptive_table.
+#: The columns of egocp.study.tables.adaptive.adaptive_table.
 COLUMNS = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", "coverage", "q4_own",
            "q4_identity", "q4_sigma", "q4_displacement", "radius_median", "radius_deg_median", "radius_trans_median",
            "note", "w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"]
@@ -105,7 +106,8 @@ def test_notebook_ran_and_wrote_table3(quick_study):
 
 
 def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_stored_regions(quick_study):
-    from egocp.study.experiments import quartile_coverage, summarise_regions
+    from egocp.study.quartiles import quartile_coverage
+    from egocp.study.tables.adaptive import summarise_regions
 
     results = quick_study["results"]
     regions = pd.read_parquet(results / "regions.parquet")

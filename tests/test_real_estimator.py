@@ -5,7 +5,7 @@ import pytest
 
 from egocp.conformal import expected_coverage
 from egocp.data import read_tum
-from egocp.study.experiments import resplit_coverage
+from egocp.study.protocol import resplit_coverage
 from egocp.conformal.online import AdaptiveCI, aci_error_bound
 from egocp.pairing import paired_scores
 

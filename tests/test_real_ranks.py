@@ -10,9 +10,9 @@ import pytest
 
 from egocp.data import Participant, Video
 from egocp.geometry import Poses
-from egocp.study.real_ranks import (RANK_EXTRA_COLUMNS, REGION_COLUMNS, in_metres, real_rank_tables, real_regions,
+from egocp.study.real_sigma import (RANK_EXTRA_COLUMNS, REGION_COLUMNS, in_metres, real_rank_tables, real_regions,
                                     real_sequences, sequence_id, time_parts)
-from egocp.study.sigma_quartiles import QUARTILE_COLUMNS, quartile_replicates, sigma_quartile_table
+from egocp.study.quartiles import QUARTILE_COLUMNS, quartile_replicates, sigma_quartile_table
 from egocp.study.uncertainty import SIGMA_RANK_COLUMNS
 
 
@@ -235,7 +235,7 @@ def test_the_page_section_reads_the_run_or_says_why_there_is_no_row(tmp_path):
     import json
 
     from egocp.study.pages.real_ranks import real_rank_section
-    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+    from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV
 
     (tmp_path / "run.json").write_text(json.dumps({"real_ranks": {"skipped": "real-data folder /x not found"}}))
     assert real_rank_section(tmp_path) == f"No real-data rank table in {tmp_path}: real-data folder /x not found."

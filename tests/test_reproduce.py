@@ -15,7 +15,8 @@ import yaml
 
 from egocp.study.run import reproduce as R
 from egocp.study.run import runner as RUN
-from egocp.study.experiments import ADAPTIVE_METHODS, ADAPTIVE_SPLITS
+from egocp.study.methods import ADAPTIVE_METHODS
+from egocp.study.protocol import ADAPTIVE_SPLITS
 from egocp.study.run.profiles import PROFILES, get_profile
 from egocp.study.run.site import site_config, site_config_text, write_site_config
 

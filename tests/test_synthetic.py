@@ -166,7 +166,7 @@ def test_motion_groups_match_the_paper(tmp_path):
     # at the full profile's length: the paper's groups, its three hardest participants in its
     # order, and medians on its scale (High 70.9-141.1, Low 8.0-34.5 in its units)
     from egocp.study import world
-    from egocp.study.experiments import motion_groups
+    from egocp.study.protocol import motion_groups
 
     make_synthetic(tmp_path, frames=20000, render=False, progress=False)
     data = load_epic_fields(tmp_path)

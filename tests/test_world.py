@@ -25,7 +25,7 @@ from egocp.data.synthetic import (
     simulate_video,
 )
 from egocp.data.synthetic.motion import GLANCE, WALK
-from egocp.study.experiments import motion_groups
+from egocp.study.protocol import motion_groups
 from egocp.predictors import FALLBACK_CAUSES, get_predictor
 
 from helpers import REAL

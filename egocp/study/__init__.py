@@ -4,12 +4,14 @@ Needs ``pip install 'egocp[study]'``. Imports point down the layers:
 
 - the spine, :mod:`egocp.study.anchors`: one row per (participant, video, predictor, k,
   anchor), stored as ``results/anchors.parquet``;
-- the protocols and tables, group-bys over the spine: :mod:`egocp.study.experiments`
-  (roles, splits, Tables 1-3, adaptive regions), :mod:`egocp.study.transfer`,
+- the protocol, :mod:`egocp.study.protocol` (participants, splits, horizons, strata, the
+  k-frame guard), and the adaptive methods, :mod:`egocp.study.methods` (one class each);
+- the tables, group-bys over the spine: :mod:`egocp.study.tables` (Tables 1-3 and the
+  adaptive regions), :mod:`egocp.study.transfer`,
   :mod:`egocp.study.backbone_quality`, :mod:`egocp.study.world` (synthetic vs real
   motion), :mod:`egocp.study.dataset` (lengths, speeds, sharpness and registration gaps),
-  :mod:`egocp.study.real_ranks` (the sigma methods on real trajectories) and
-  :mod:`egocp.study.sigma_quartiles` (coverage per calibration-edged sigma quartile);
+  :mod:`egocp.study.real_sigma` (the sigma methods on real trajectories) and
+  :mod:`egocp.study.quartiles` (coverage per quartile, edges from test or calibration frames);
 - the pages, :mod:`egocp.study.pages`: each page's figures and run-dependent sentences;
 - the report, :mod:`egocp.study.report`: CSV and LaTeX writers, ``numbers.tex``;
 - the run, :mod:`egocp.study.run`: profiles, the pipeline of stages, the papermill runner,

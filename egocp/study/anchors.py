@@ -1,7 +1,7 @@
 """The per-anchor table: one row per (participant, video, predictor, k, anchor).
 
 Every result of the study is a summary of prediction errors at anchors. This module computes
-them once, as a tidy :class:`pandas.DataFrame`, and the tables of :mod:`egocp.study.experiments`,
+them once, as a tidy :class:`pandas.DataFrame`, and the tables of :mod:`egocp.study.tables`,
 the notebooks and ``results/anchors.parquet`` are group-bys and filters over it:
 
 >>> anchors = anchor_table(dataset, predictions)                       # doctest: +SKIP
@@ -20,6 +20,7 @@ import pandas as pd
 
 from egocp.geometry import SCORE_KINDS, rotation_angle
 from egocp.geometry import score as score_fn
+from egocp.study.protocol import guard_after
 
 __all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
            "anchor_refs", "score_column", "score_values", "balanced_weight", "prediction_digest", "write_anchor_table", "read_anchor_table",
@@ -193,9 +194,9 @@ def _guard_roles(table: pd.DataFrame) -> np.ndarray:
     cal = table[table["role"] == "calibration"]
     last = cal.groupby(["participant", "predictor", "k"], sort=False).tail(1)
     for r in last.itertuples():
-        near = ((table["participant"] == r.participant) & (table["predictor"] == r.predictor) & (table["k"] == r.k)
-                & (table["video"] == r.video) & (table["role"] == "test") & (table["anchor"] <= r.anchor + r.k))
-        role[near.to_numpy()] = "guard"
+        same = ((table["participant"] == r.participant) & (table["predictor"] == r.predictor) & (table["k"] == r.k)
+                & (table["video"] == r.video) & (table["role"] == "test")).to_numpy()
+        role[guard_after(table["anchor"].to_numpy(), r.anchor, r.k, where=same)] = "guard"
     return role
 
 

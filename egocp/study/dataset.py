@@ -1,7 +1,7 @@
 """Descriptive statistics of a loaded dataset: speeds, gaps, image sharpness.
 
 These are the computations behind ``notebooks/00_data.ipynb`` (the notebook only plots
-them; the motion-group rule is :func:`egocp.study.experiments.motion_groups`). Everything works on :class:`~egocp.data.Video` / :class:`~egocp.data.Participant`
+them; the motion-group rule is :func:`egocp.study.protocol.motion_groups`). Everything works on :class:`~egocp.data.Video` / :class:`~egocp.data.Participant`
 objects, real or synthetic.
 
 Units: lengths in the data's units (millimetres for the synthetic kitchens; arbitrary per

@@ -43,7 +43,7 @@ def second_half_table(regions: pd.DataFrame) -> pd.DataFrame:
     Parameters
     ----------
     regions : pandas.DataFrame
-        The stored regions (:func:`egocp.study.experiments.adaptive_study`), with the
+        The stored regions (:func:`egocp.study.tables.adaptive.adaptive_study`), with the
         ``oracle-calibration`` method's test rows; cells without them are left out.
 
     Returns
@@ -114,7 +114,7 @@ def shift_table(regions: pd.DataFrame, alpha: float = 0.1) -> pd.DataFrame:
     Parameters
     ----------
     regions : pandas.DataFrame
-        The stored regions (:func:`egocp.study.experiments.adaptive_study`) with standard CP
+        The stored regions (:func:`egocp.study.tables.adaptive.adaptive_study`) with standard CP
         (``std-cp``) rows; the ``oracle-calibration`` rows where present.
     alpha : float
         The miscoverage of the thresholds.

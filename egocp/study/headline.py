@@ -34,7 +34,7 @@ def headline_table(regions: pd.DataFrame, sigma_ranks: pd.DataFrame, predictor: 
     Parameters
     ----------
     regions : pandas.DataFrame
-        The stored regions (:func:`egocp.study.experiments.adaptive_study`).
+        The stored regions (:func:`egocp.study.tables.adaptive.adaptive_study`).
     sigma_ranks : pandas.DataFrame
         :func:`egocp.study.uncertainty.sigma_rank_table` (its ``best_causal`` per cell,
         chosen on the calibration rows).

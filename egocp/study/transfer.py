@@ -2,8 +2,8 @@
 
 The targets (egocp issue 12, on the default synthetic data, const-vel, both splits, every k):
 
-* the best causal method (one of :data:`CAUSAL_METHODS`: no images, nothing from the future, no
-  test score; chosen by how well its sigma ranks the *calibration* frames' scores, never by a
+* the best causal method (one of ``method_names(causal=True)`` of :mod:`egocp.study.methods`:
+  no images, nothing from the future, no test score; chosen by how well its sigma ranks the *calibration* frames' scores, never by a
   test outcome) covers at least :data:`OVERALL` of the test frames, at least :data:`QUARTILE_LOW`
   and at most :data:`QUARTILE_HIGH` in every quartile of its own sigma, with a mean region
   radius at most :data:`RADIUS_RATIO` times standard CP's;
@@ -11,7 +11,7 @@ The targets (egocp issue 12, on the default synthetic data, const-vel, both spli
 
 :func:`transfer_table` computes every method's numbers as a group-by over the stored per-frame
 regions (``results/regions.parquet``; :func:`transfer_checks` computes those regions first,
-:func:`egocp.study.experiments.adaptive_regions`) and :func:`transfer_sentences` says, from them,
+:func:`egocp.study.tables.adaptive.adaptive_regions`) and :func:`transfer_sentences` says, from them,
 which targets were met, by how much the others were missed, and the reason the numbers give.
 """
 
@@ -20,15 +20,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["transfer_checks", "transfer_table", "best_causal", "transfer_sentences", "CAUSAL_METHODS", "OVERALL", "QUARTILE_LOW",
+from egocp.study.methods import method_names
+
+__all__ = ["transfer_checks", "transfer_table", "best_causal", "transfer_sentences", "OVERALL", "QUARTILE_LOW",
            "QUARTILE_HIGH", "RADIUS_RATIO"]
 
 OVERALL = 0.88
 QUARTILE_LOW = 0.85
 QUARTILE_HIGH = 0.97
 RADIUS_RATIO = 0.85
-#: Methods that need neither images at test time nor the future.
-CAUSAL_METHODS = ("speed", "knn", "loglinear", "conditional", "bridge", "kinematic", "pooled", "quantile", "weighted")
 
 
 def _quartiles(covered: np.ndarray, strata: np.ndarray) -> np.ndarray:
@@ -46,7 +46,7 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
     Parameters
     ----------
     participants, predictions, models, anchors, alpha
-        As :func:`egocp.study.experiments.adaptive_regions`.
+        As :func:`egocp.study.tables.adaptive.adaptive_regions`.
     splits : dict
         ``{name: (calibration participant, test participants)}``.
     ks : iterable of int
@@ -66,11 +66,11 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
         amounts by which the method misses its targets; 0 where it meets them all),
         ``coverage_shortfall`` (the same without the radius target) and ``meets`` (bool).
     """
-    from egocp.study.experiments import adaptive_regions, available_methods
+    from egocp.study.tables.adaptive import adaptive_regions, available_methods
 
     if methods is None:
         have = available_methods(models if not isinstance(models, dict) else models.get(predictor, models))
-        methods = ("std-cp", "mondrian", *[m for m in CAUSAL_METHODS if m in have])
+        methods = ("std-cp", "mondrian", *[m for m in method_names(causal=True) if m in have])
     methods = tuple(dict.fromkeys(("std-cp", *methods)))
     parts = []
     for split, (cal, tests) in splits.items():
@@ -88,7 +88,7 @@ def transfer_table(regions: pd.DataFrame, predictor: str = "const-vel", score: s
     Parameters
     ----------
     regions : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_study`'s regions (``results/regions.parquet``):
+        :func:`egocp.study.tables.adaptive.adaptive_study`'s regions (``results/regions.parquet``):
         its test rows of ``predictor`` and ``score`` are used.
     predictor, score : str
     methods : iterable of str, optional
@@ -114,7 +114,7 @@ def transfer_table(regions: pd.DataFrame, predictor: str = "const-vel", score: s
     rows_all = regions[keep]
     if methods is None:
         have = set(rows_all["method"])
-        methods = ("std-cp", "mondrian", *[m for m in CAUSAL_METHODS if m in have])
+        methods = ("std-cp", "mondrian", *[m for m in method_names(causal=True) if m in have])
     methods = tuple(dict.fromkeys(("std-cp", *methods)))
     rows = []
     for (split, k), reg in rows_all.groupby(["split", "k"], sort=False):
@@ -145,7 +145,7 @@ def transfer_table(regions: pd.DataFrame, predictor: str = "const-vel", score: s
 def _shortfall(row: dict) -> float:
     if row["method"] == "mondrian":
         return max(0.0, QUARTILE_LOW - row["q_min"])
-    if row["method"] not in CAUSAL_METHODS:
+    if row["method"] not in method_names(causal=True):
         return 0.0
     ratio = row["radius_ratio"] if np.isfinite(row["radius_ratio"]) else np.inf
     return float(max(0.0, OVERALL - row["coverage"]) + max(0.0, QUARTILE_LOW - row["q_min"])
@@ -158,7 +158,7 @@ def best_causal(checks: pd.DataFrame) -> pd.DataFrame:
     calibration rows). Where no method has that rank (checks computed without calibration
     rows), the old rule: the smallest coverage shortfall, then the smallest total shortfall
     on the test frames (which picks with hindsight; the sentences say so)."""
-    causal = checks[checks.method.isin(CAUSAL_METHODS)]
+    causal = checks[checks.method.isin(method_names(causal=True))]
     if "spearman_cal" in causal and causal["spearman_cal"].notna().any():
         order = causal.assign(_rank=causal["spearman_cal"].fillna(-np.inf)).sort_values(
             ["split", "k", "_rank"], ascending=[True, True, False], kind="stable")

@@ -25,6 +25,8 @@ import pandas as pd
 from egocp.conformal import quantile_bins
 from egocp.conformal.intervals import (DEFAULT_RESAMPLES, block_bootstrap_indices, pearson_rows,
                                        percentile_interval, spearman_rows)
+from egocp.study.methods import method_names
+from egocp.study.protocol import guard_after
 
 __all__ = ["BLOCK_FRAMES", "RESAMPLES", "LEVEL", "block_rows", "cell_resamples", "top_quartile_coverage",
            "interval_of", "sigma_rank_table", "CellResamples", "SIGMA_RANK_COLUMNS", "RANK_BASELINE",
@@ -110,8 +112,6 @@ def interval_of(replicates: np.ndarray, level: float = LEVEL) -> tuple[float, fl
 
 #: The baseline every sigma's ranking is compared with (:class:`egocp.study.methods.SpeedCP`).
 RANK_BASELINE = "speed"
-#: The learned causal sigmas, among which the best is chosen on the calibration frames.
-LEARNED_CAUSAL = ("knn", "loglinear", "bridge", "kinematic", "pooled", "quantile")
 
 
 def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frames: int = BLOCK_FRAMES,
@@ -141,7 +141,8 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
         the same resamples; ``vs_baseline`` with ``vs_baseline_lo``/``vs_baseline_hi`` the
         paired difference ``spearman - spearman(baseline)`` (NaN where the method ranks other
         rows, as Stage 1's strided subset); ``spearman_cal`` on the calibration rows;
-        ``best_causal`` the learned causal sigma (:data:`LEARNED_CAUSAL`) with the highest
+        ``best_causal`` the learned causal ranked sigma (``method_names(causal=True, learned=True,
+        ranked=True)`` of :mod:`egocp.study.methods`) with the highest
         ``spearman_cal`` (chosen without a test outcome) and ``vs_best_causal`` (with its
         interval) each method's paired difference from it; ``spearman_displacement`` sigma's
         rank correlation with the test frames' true camera displacement (does sigma grow with
@@ -175,7 +176,8 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
                         "block_rows": int(rows), "spearman_cal": cal_rho.get((split, pred, k, method), np.nan),
                         "spearman_displacement": _rho(g, "displacement") if "displacement" in g else np.nan})
         base = {r["method"]: r for r in out[-len(reps):]}
-        learned = [m for m in LEARNED_CAUSAL if m in base and np.isfinite(base[m]["spearman_cal"])]
+        learned = [m for m in method_names(causal=True, learned=True, ranked=True)
+                   if m in base and np.isfinite(base[m]["spearman_cal"])]
         best = max(learned, key=lambda m: base[m]["spearman_cal"]) if learned else None
         for m, row in base.items():
             for prefix, ref in (("vs_baseline", baseline), ("vs_best_causal", best)):
@@ -408,9 +410,8 @@ def block_resplits(anchors, videos, k: int, block_frames: int = BLOCK_FRAMES, n_
     prev_block = previous[row_block]
     has_prev = prev_block >= 0
     prev_role = np.where(has_prev, is_cal_block[:, np.maximum(prev_block, 0)], role)
-    start = (block_of * int(block_frames))
-    near = (a - start) <= int(k)
-    guard = has_prev & near & (prev_role != role)
+    start = block_of * int(block_frames)            # a block's first frame: where its part begins
+    guard = guard_after(a, start, k, where=has_prev & (prev_role != role))
     return role & ~guard, ~role & ~guard
 
 

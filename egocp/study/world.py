@@ -140,7 +140,7 @@ def ordering_checks(rule: pd.DataFrame) -> pd.DataFrame:
     Parameters
     ----------
     rule : pandas.DataFrame
-        :func:`egocp.study.experiments.motion_groups` (``participant, median_calibration_score, group``).
+        :func:`egocp.study.protocol.motion_groups` (``participant, median_calibration_score, group``).
     """
     med = rule.set_index("participant").median_calibration_score.astype(float)
     rows = []

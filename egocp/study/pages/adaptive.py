@@ -88,7 +88,7 @@ def sigma_quartile_figure(quart, methods, alpha: float, title: str):
     Parameters
     ----------
     quart : pandas.DataFrame
-        ``method, quartile`` (1-4), ``coverage``: :func:`egocp.study.experiments.quartile_coverage`
+        ``method, quartile`` (1-4), ``coverage``: :func:`egocp.study.quartiles.quartile_coverage`
         of the focus cell's regions by ``method``.
     methods : sequence of str
         The bars of each quartile, in order (colours from :data:`METHOD_COLOURS`).
@@ -251,10 +251,10 @@ def region_sizes_figure(sizes, regions, methods, cells, unit: str, predictor: st
     Parameters
     ----------
     sizes : pandas.DataFrame
-        Rows of :func:`egocp.study.experiments.adaptive_table` for one predictor: ``split, k, method,
+        Rows of :func:`egocp.study.tables.adaptive.adaptive_table` for one predictor: ``split, k, method,
         radius_trans_median`` (scene units).
     regions : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_regions` of the focus cell: ``method, bridge_sigma,
+        :func:`egocp.study.tables.adaptive.adaptive_regions` of the focus cell: ``method, bridge_sigma,
         radius_trans`` (scene units), one row per (method, test frame).
     methods : sequence of str
         The methods drawn, in order; each must have a row per cell in ``sizes`` and rows in

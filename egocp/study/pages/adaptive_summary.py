@@ -68,8 +68,17 @@ __all__ = ["focus_cell", "require_participants", "data_description", "data_note"
            "OnlineStream", "online_stream", "tube_video", "tube_regions", "reported_comparison",
            "rotation_extents", "summary_lines", "RANKED_METHODS", "SUMMARY_METHODS"]
 
-#: The methods with a sigma of their own, in the order :func:`sigma_ranks` lists them.
-RANKED_METHODS = ("speed", "knn", "loglinear", "leaky-loglinear", "conditional", "stage1", "bridge", "kinematic", "pooled", "quantile", "oracle", "leaky")
+
+
+def __getattr__(name: str):
+    # RANKED_METHODS: the methods with a sigma of their own, in the order :func:`sigma_ranks` lists them
+    # (read from the registry when looked up, so a method registered later is among them)
+    if name == "RANKED_METHODS":
+        from egocp.study.methods import method_names
+
+        return method_names(ranked=True, order="ranks")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: The methods the summary quotes for every split and horizon.
 SUMMARY_METHODS = ("std-cp", "bridge", "mondrian", "oracle", "leaky")
@@ -561,11 +570,13 @@ def method_table(regions: pd.DataFrame) -> pd.DataFrame:
     pandas.DataFrame
         ``method, what it is, sigma from, trained on, training rows`` (the range over the
         cells: the methods that fit their own model train on each predictor's and horizon's
-        source anchors), in :data:`egocp.study.experiments.ADAPTIVE_METHODS` order.
+        source anchors), in the registry's table order (:func:`egocp.study.methods.method_names`).
     """
     import json
 
-    from egocp.study.experiments import ADAPTIVE_METHODS, METHOD_LABELS
+    from egocp.study.methods import method_labels, method_names
+
+    ADAPTIVE_METHODS, METHOD_LABELS = method_names(), method_labels()
 
     rows = []
     have = regions.drop_duplicates(["method", "provenance"])[["method", "provenance"]]
@@ -579,7 +590,7 @@ def method_table(regions: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def sigma_ranks(ranks: pd.DataFrame, cell: tuple, methods=RANKED_METHODS) -> pd.DataFrame:
+def sigma_ranks(ranks: pd.DataFrame, cell: tuple, methods=None) -> pd.DataFrame:
     """How well each method's sigma ranks the realised test scores in one cell: the stored
     ``results/adaptive_sigma_ranks.csv`` (:func:`egocp.study.uncertainty.sigma_rank_table`).
 
@@ -589,8 +600,9 @@ def sigma_ranks(ranks: pd.DataFrame, cell: tuple, methods=RANKED_METHODS) -> pd.
         The stored rank table.
     cell : tuple of (str, str, int)
         ``(split, predictor, k)``.
-    methods : sequence of str
-        Methods with a sigma of their own, in display order (those that ran).
+    methods : sequence of str, optional
+        Methods with a sigma of their own, in display order (those that ran); default the
+        registry's ranked methods in rank order (``RANKED_METHODS``).
 
     Returns
     -------
@@ -600,6 +612,9 @@ def sigma_ranks(ranks: pd.DataFrame, cell: tuple, methods=RANKED_METHODS) -> pd.
         resamples of the test frames, the paired difference from the untrained speed
         baseline on the same resamples, and the same correlation on the calibration frames.
     """
+    from egocp.study.methods import method_names
+
+    methods = method_names(ranked=True, order="ranks") if methods is None else methods
     split, pred, k = cell
     here = ranks[(ranks["split"] == split) & (ranks["predictor"] == pred) & (ranks["k"] == int(k))]
     here = here.set_index("method")
@@ -618,8 +633,7 @@ def _interval_text(lo, hi, digits: int = 2) -> str:
     return "" if not (np.isfinite(lo) and np.isfinite(hi)) else f"[{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def rank_sentences(ranks: pd.DataFrame, cell: tuple,
-                   causal=("knn", "loglinear", "bridge", "kinematic", "pooled", "quantile")) -> list:
+def rank_sentences(ranks: pd.DataFrame, cell: tuple, causal=None) -> list:
     """What the stored rank table says about the focus cell, each claim chosen by an interval:
     every learned causal sigma against the untrained speed baseline (paired difference on the
     same resamples), and the leakage ablation against the causal sigma that ranks the
@@ -630,8 +644,8 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple,
     ranks : pandas.DataFrame
         The stored rank table (:func:`egocp.study.uncertainty.sigma_rank_table`).
     cell : tuple of (str, str, int)
-    causal : sequence of str
-        The learned causal methods.
+    causal : sequence of str, optional
+        The learned causal methods (default the registry's causal, learned, ranked ones).
 
     Returns
     -------
@@ -639,7 +653,9 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple,
         Markdown bullet lines (none where the cell has no speed row).
     """
     from egocp.study.findings import verdict
+    from egocp.study.methods import method_names
 
+    causal = method_names(causal=True, learned=True, ranked=True) if causal is None else causal
     split, pred, k = cell
     here = ranks[(ranks["split"] == split) & (ranks["predictor"] == pred) & (ranks["k"] == int(k))].set_index("method")
     if "speed" not in here.index:

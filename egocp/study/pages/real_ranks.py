@@ -147,7 +147,7 @@ def real_rank_markdown(table: pd.DataFrame, quartiles: pd.DataFrame | None = Non
     _check(table)
     if table.empty:
         return "No real-data rank table: the real trajectories were not found."
-    from egocp.study.real_ranks import PARTS
+    from egocp.study.real_sigma import PARTS
 
     seqs = list(dict.fromkeys(table["sequence"]))
     ks = sorted(int(k) for k in table["k"].unique())
@@ -199,7 +199,7 @@ def real_rank_section(results) -> str:
     import json
     from pathlib import Path
 
-    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+    from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV
 
     results = Path(results)
     ranks, quartiles = results / RANKS_CSV, results / QUARTILES_CSV

@@ -3,7 +3,7 @@
 Every function takes the rows it draws or summarises and returns a
 :class:`matplotlib.figure.Figure`, a :class:`pandas.DataFrame` or the text it builds; none of
 them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables
-(``experiments``: :mod:`egocp.study.experiments`):
+(``experiments``: :mod:`egocp.study.tables`):
 
 =============  ===================================================================  ======================================
 name           one row per                                                          made by
@@ -53,7 +53,7 @@ def anatomy_summary(anatomy: pd.DataFrame, rounded: bool = True) -> pd.DataFrame
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.study.experiments.score_anatomy`.
+        :func:`egocp.study.tables.scores.score_anatomy`.
     rounded : bool
         Round for display (degrees to 0.01, centre errors to 0.1 length units, rank
         correlations and overlaps to 3-4 decimals).
@@ -83,7 +83,7 @@ def with_split_and_backend(geo: pd.DataFrame, anchors: pd.DataFrame, split_cal: 
     Parameters
     ----------
     geo : pandas.DataFrame
-        The summary of :func:`egocp.study.experiments.geo_vs_euclidean_table`: ``predictor, k, ...``.
+        The summary of :func:`egocp.study.tables.scores.geo_vs_euclidean_table`: ``predictor, k, ...``.
     anchors : pandas.DataFrame
         The per-anchor table (``predictor, k, backend``; ``results/anchors.parquet``).
     split_cal : str
@@ -135,7 +135,7 @@ def overlap_figure(anatomy: pd.DataFrame, participants: Sequence | None = None, 
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.study.experiments.score_anatomy`: ``participant, predictor, k, overlap_chordal,
+        :func:`egocp.study.tables.scores.score_anatomy`: ``participant, predictor, k, overlap_chordal,
         overlap_vector``.
     participants, predictors, horizons : sequence, optional
         x positions, panels (one row each) and colours, in order; default those of ``anatomy``.
@@ -184,7 +184,7 @@ def quartile_displacement_figure(quartiles: pd.DataFrame, k: int, split_cal: str
     Parameters
     ----------
     quartiles : pandas.DataFrame
-        The quartile table of :func:`egocp.study.experiments.geo_vs_euclidean_table`: ``predictor, k,
+        The quartile table of :func:`egocp.study.tables.scores.geo_vs_euclidean_table`: ``predictor, k,
         score, quartile, mean_displacement``.
     k : int
         Horizon in frames.
@@ -280,7 +280,7 @@ def summary_markdown(anatomy: pd.DataFrame, geo: pd.DataFrame, data_label: str, 
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.study.experiments.score_anatomy`.
+        :func:`egocp.study.tables.scores.score_anatomy`.
     geo : pandas.DataFrame
         The cross-split table: ``score, coverage``.
     data_label : str
@@ -326,10 +326,10 @@ def balanced_lines(anatomy: pd.DataFrame, geo: pd.DataFrame, split_cal: str) -> 
     Parameters
     ----------
     anatomy : pandas.DataFrame
-        :func:`egocp.study.experiments.score_anatomy` (``rot_share_median``).
+        :func:`egocp.study.tables.scores.score_anatomy` (``rot_share_median``).
     geo : pandas.DataFrame
         The cross-split table with ``score, coverage, radius_deg, overlap_with_geodesic, w_rot``
-        (:func:`egocp.study.experiments.geo_vs_euclidean_table`); empty list without a balanced row.
+        (:func:`egocp.study.tables.scores.geo_vs_euclidean_table`); empty list without a balanced row.
     split_cal : str
         The calibration participant the weight was fitted on.
     """

@@ -27,6 +27,7 @@ import pandas as pd
 
 from egocp._io import atomic_write, atomic_write_text
 from egocp.study.labels import PREDICTOR_LABELS, SCORE_LABELS
+from egocp.study.methods import method_names, method_tex
 
 __all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
            "table3_frame", "table3_latex", "save_figure", "write_csv", "write_parquet", "write_text", "reported_vs_reproduced",
@@ -258,7 +259,7 @@ def table1_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
     Parameters
     ----------
     gap_df : pandas.DataFrame
-        :func:`egocp.study.experiments.gap_table` output (one row per participant, predictor, k).
+        :func:`egocp.study.tables.gap.gap_table` output (one row per participant, predictor, k).
     value : str
         The column shown (``q4_own``: Q4 coverage by own score, the paper's metric).
 
@@ -413,7 +414,7 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
     Parameters
     ----------
     gap_df : pandas.DataFrame
-        :func:`egocp.study.experiments.gap_table` output.
+        :func:`egocp.study.tables.gap.gap_table` output.
     path : str or Path
     caption : str, optional
         Leading caption text; default a description of the table.
@@ -460,7 +461,7 @@ def table2_frame(summary_df: pd.DataFrame, metrics=("coverage", "q4_own", "overl
     Parameters
     ----------
     summary_df : pandas.DataFrame
-        The first output of :func:`egocp.study.experiments.geo_vs_euclidean_table`.
+        The first output of :func:`egocp.study.tables.scores.geo_vs_euclidean_table`.
     metrics : sequence of str
         Columns of ``summary_df`` shown for each k.
     """
@@ -549,16 +550,12 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
 
 # -- figures -----------------------------------------------------------------------------
 
-#: The methods of Table 3 as its rows name them.
-METHOD_TEX = {"std-cp": "Std CP", "speed": r"Speed $\sigma$ (untrained baseline)", "knn": "Nearest neighbours",
-              "loglinear": "Log-linear, monotone", "leaky-loglinear": "Log-linear, leaky (ablation)",
-              "conditional": "Conditional (Gibbs et al.)", "bridge": "Bridge", "kinematic": "Kinematic (no images)",
-              "pooled": "Kinematic, pooled sources",
-              "quantile": "Quantile regression", "weighted": "Weighted (covariate shift)",
-              "stage1": "Stage 1 (images at test)", "mondrian": r"Mondrian on Bridge $\sigma$",
-              "oracle": r"Oracle $\sigma=s$ (upper bound)",
-              "oracle-calibration": "Oracle calibration (own first half; reference)",
-              "leaky": "Kinematic, leaky (ablation)"}
+def __getattr__(name: str):
+    # METHOD_TEX: the methods of Table 3 as its rows name them, read from the registry when looked up
+    if name == "METHOD_TEX":
+        return method_tex()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 _T3_METRICS = {"coverage": "Cov.", "q4_own": "Q4 own", "q4_sigma": r"Q4 $\sigma$"}
 
@@ -570,20 +567,22 @@ def _of_score(adaptive_df: pd.DataFrame, score: str) -> pd.DataFrame:
     return adaptive_df[adaptive_df.score == score]
 
 
-def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, methods,
+def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, methods=None,
                  score: str = "geodesic") -> pd.DataFrame:
     """Table 3 as a frame: rows (split, predictor, method), columns (k, metric), of one score
-    kind (``score``: the ``score`` column of :func:`egocp.study.experiments.adaptive_table`).
+    kind (``score``: the ``score`` column of :func:`egocp.study.tables.adaptive.adaptive_table`).
 
     Parameters
     ----------
     adaptive_df : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_table` output.
+        :func:`egocp.study.tables.adaptive.adaptive_table` output.
     splits : dict
         ``{name: (calibration participant, test participants)}`` in row order.
     predictors, horizons, methods : sequence
-        Which rows and columns, in order.
+        Which rows and columns, in order; ``methods`` default every registered method in
+        table order (:func:`egocp.study.methods.method_names`).
     """
+    methods = method_names() if methods is None else methods
     rows = _of_score(adaptive_df, score)
     rows = rows[rows.predictor.isin(list(predictors))]
     tex = rows.pivot_table(index=["split", "predictor", "method"], columns="k", values=list(_T3_METRICS),
@@ -595,7 +594,7 @@ def table3_frame(adaptive_df: pd.DataFrame, splits: dict, predictors, horizons, 
 
 
 def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, splits: dict, predictors, horizons,
-                 methods, float_format: str = "%.3f", score: str = "geodesic") -> Path:
+                 methods=None, float_format: str = "%.3f", score: str = "geodesic") -> Path:
     """Write Table 3 (adaptive CP across participants) as LaTeX.
 
     The caption is ``caption`` followed by the anchor counts of each split (standard CP's
@@ -605,15 +604,17 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     Parameters
     ----------
     adaptive_df : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_table` output.
+        :func:`egocp.study.tables.adaptive.adaptive_table` output.
     path : str or Path
     caption, label : str
     splits : dict
         ``{name: (calibration participant, test participants)}``.
     predictors, horizons, methods : sequence
+        ``methods`` default every registered method in table order.
     score : str
         The score kind whose rows are shown (``"geodesic"`` or ``"balanced"``).
     """
+    methods = method_names() if methods is None else list(methods)
     adaptive_df = _of_score(adaptive_df, score)
     shown, _ = _without_vacuous(adaptive_df, list(_T3_METRICS))
     tex = table3_frame(shown, splits, predictors, horizons, methods, score)
@@ -627,8 +628,8 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
                 cells.iat[i, j] = with_interval(tex.iat[i, j], ends[0].iat[i, j], ends[1].iat[i, j], float_format)
         tex = cells
     tex.columns = pd.MultiIndex.from_tuples([(f"$k={k}$", _T3_METRICS[m]) for k, m in tex.columns])
-    labels = _labels(adaptive_df)
-    tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", labels.get(p, p), METHOD_TEX.get(m, m))
+    labels, tex_names = _labels(adaptive_df), method_tex()
+    tex.index = pd.MultiIndex.from_tuples([(f"cal {splits[s][0]}", labels.get(p, p), tex_names.get(m, m))
                                            for s, p, m in tex.index], names=["Split", "Predictor", "Method"])
     rows = adaptive_df[adaptive_df.predictor.isin(list(predictors))]
     std = rows[rows.method == "std-cp"]
@@ -764,7 +765,7 @@ def latex_macros(values: dict, path) -> Path:
 
 
 def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, caption_of, splits: dict, horizons,
-                  methods) -> list:
+                  methods=None) -> list:
     """Write the LaTeX versions of Table 3: const-vel in the paper's layout
     (``table3_adaptive.tex``), every predictor (``table3_adaptive_all.tex``) and, where
     ``balanced`` has rows, const-vel with the balanced score (``table3_adaptive_balanced.tex``).
@@ -772,13 +773,14 @@ def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, ca
     Parameters
     ----------
     adaptive, balanced : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_table` with the geodesic and the balanced score.
+        :func:`egocp.study.tables.adaptive.adaptive_table` with the geodesic and the balanced score.
     tables_dir : Path
     caption_of : callable
         ``caption_of(predictors) -> str``, the caption of a table of those predictors
         (:func:`egocp.study.pages.adaptive_summary.table3_caption`).
     splits : dict
     horizons, methods : sequence
+        ``methods`` default every registered method in table order.
 
     Returns
     -------

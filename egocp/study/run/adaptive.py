@@ -95,7 +95,7 @@ class AdaptiveSettings:
     splits: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        from egocp.study.experiments import ADAPTIVE_SPLITS
+        from egocp.study.protocol import ADAPTIVE_SPLITS
 
         object.__setattr__(self, "horizons", tuple(int(k) for k in self.horizons))
         if self.pooled_sources is not None:
@@ -309,7 +309,7 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.difficulty import fit_models_by_predictor
     from egocp.study.backbone_quality import fit_other_backbones, stage1_quality
     from egocp.study.probe import probe_backbones, probe_table
-    from egocp.study.experiments import adaptive_study
+    from egocp.study.tables.adaptive import adaptive_study
     from egocp.study.pages import adaptive_summary as summary
     from egocp.study.report.writers import write_csv, write_parquet
     from egocp.study.run.site import PAPER_PARTICIPANTS

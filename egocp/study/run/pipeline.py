@@ -277,7 +277,7 @@ def world_report(root: Path, dataset: dict, predictors: dict) -> dict:
     import pandas as pd
 
     from egocp.data.synthetic import read_metadata
-    from egocp.study.experiments import motion_groups
+    from egocp.study.protocol import motion_groups
     from egocp.study.world import checks_summary, participant_motion, world_checks
 
     meta = read_metadata(root)

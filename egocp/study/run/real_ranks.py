@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV
 
 __all__ = ["RANKS_CSV", "QUARTILES_CSV", "real_rank_stage"]
 
@@ -53,7 +53,7 @@ def real_rank_stage(results, real_data, dataset: dict | None = None, meta: dict 
         ``quartiles_csv``, ``sequences``, ``splits``, ``rows``, ``seconds`` and ``note``
         (why ``trained-P01`` is absent, where it is).
     """
-    from egocp.study.real_ranks import SOURCE, real_rank_tables, real_regions, real_sequences
+    from egocp.study.real_sigma import SOURCE, real_rank_tables, real_regions, real_sequences
     from egocp.study.report.writers import write_csv
 
     results = Path(results)

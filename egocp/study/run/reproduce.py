@@ -61,7 +61,7 @@ def notebook_runs(layout: Layout, profile: Profile, data: str, root: Path, datas
                   workers, backbone: str, dinov2, context: dict | None = None, real_data=None) -> tuple[list, dict]:
     """The notebook executions, in waves (runs of one wave are independent of each other),
     and the sections skipped because the data lack the participants of their splits."""
-    from egocp.study.experiments import ADAPTIVE_SPLITS, GEO_SPLIT
+    from egocp.study.protocol import ADAPTIVE_SPLITS, GEO_SPLIT
     src = layout.notebooks_src
     common = {**profile.notebook_parameters(), "alpha": alpha, "seed": seed, "workers": workers,
               "cache_dir": str(layout.cache), "results_dir": str(layout.results),
@@ -406,7 +406,7 @@ def _real_resplits(manifest: dict, layout: Layout, real_data, alpha: float, resp
     if real_data is None:
         return
     from egocp.data.trajectories import read_tum
-    from egocp.study.experiments import resplit_coverage
+    from egocp.study.protocol import resplit_coverage
     from egocp.pairing import paired_scores
 
     real = Path(real_data)

@@ -1,4 +1,10 @@
-"""Coverage per quartile of a method's sigma, quartile edges from the calibration frames.
+"""Coverage per quartile of a stratifier, the quartile edges from the test or the calibration frames.
+
+:func:`quartile_coverage` is the one quartile-coverage function of the study: the coverage of
+each quartile of a column (the own score, the displacement, a sigma), per group of rows, with
+the edges from the test frames themselves (the paper's Q4: ranks with ties in row order) or
+from the calibration frames (known before any test outcome). :func:`quartile_bins` is its
+binning, which :func:`sigma_quartile_table` shares.
 
 A sigma earns its name where the frames it calls hard get regions wide enough: coverage of the
 test frames within each quartile of the method's own sigma should stay near ``1 - alpha``,
@@ -7,7 +13,7 @@ The quartile edges come from the sigma the method gave its calibration frames (k
 any test outcome), so a test quartile may hold more or fewer than a quarter of the frames.
 
 :func:`sigma_quartile_table` is a group-by over stored regions (``results/regions.parquet``
-or :func:`egocp.study.real_ranks.real_regions`): per cell (split, predictor, k) and sigma
+or :func:`egocp.study.real_sigma.real_regions`): per cell (split, predictor, k) and sigma
 method, the method's coverage and the reference's (standard CP's) on the same frames, in each
 quartile and over all test frames, with block-bootstrap intervals
 (:func:`egocp.study.uncertainty.cell_resamples`, one set of resamples per cell, so that the
@@ -19,10 +25,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from egocp.conformal import assign_bins, fit_bin_edges
+from egocp.conformal import assign_bins, fit_bin_edges, quantile_bins
 from egocp.study.uncertainty import BLOCK_FRAMES, RESAMPLES, cell_resamples, interval_of
 
-__all__ = ["QUARTILE_COLUMNS", "QUARTILE_LABELS", "sigma_quartile_table", "quartile_replicates"]
+__all__ = ["QUARTILE_COLUMNS", "QUARTILE_LABELS", "EDGES", "quartile_bins", "quartile_coverage", "sigma_quartile_table",
+           "quartile_replicates"]
+
+#: Where quartile edges may come from.
+EDGES = ("test", "calibration")
 
 #: Quartile labels, lowest sigma first, and the row over every test frame.
 QUARTILE_LABELS = ("Q1", "Q2", "Q3", "Q4", "all")
@@ -31,6 +41,82 @@ QUARTILE_LABELS = ("Q1", "Q2", "Q3", "Q4", "all")
 QUARTILE_COLUMNS = ["split", "predictor", "k", "stratifier", "method", "quartile", "n", "coverage", "coverage_lo",
                     "coverage_hi", "vs_reference", "vs_reference_lo", "vs_reference_hi", "sigma_from", "sigma_to",
                     "block_frames", "block_rows"]
+
+
+def quartile_bins(values, calibration=None, n_bins: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """The quartile of each value, with edges from the values themselves or from calibration values.
+
+    Parameters
+    ----------
+    values : array_like of float, shape (N,)
+        The stratifier of the frames to bin (test frames).
+    calibration : array_like of float, shape (M,), optional
+        The same stratifier on the calibration frames: the edges are their quartiles
+        (:func:`egocp.conformal.fit_bin_edges`), so a bin may hold more or fewer than a quarter
+        of ``values``. None: the edges are the values' own ranks, ties in row order
+        (:func:`egocp.conformal.quantile_bins`: every bin a quarter).
+    n_bins : int
+
+    Returns
+    -------
+    bins : numpy.ndarray of int, shape (N,)
+        ``0 .. n_bins - 1``.
+    bounds : numpy.ndarray of float, shape (n_bins + 1,)
+        The edges with ``-inf`` and ``inf`` at the ends (NaN inside where they are the values'
+        ranks).
+    """
+    v = np.asarray(values, dtype=float)
+    if calibration is None:
+        return quantile_bins(v, n_bins), np.r_[-np.inf, np.full(n_bins - 1, np.nan), np.inf]
+    edges = fit_bin_edges(np.asarray(calibration, dtype=float), n_bins)
+    return assign_bins(v, edges), np.r_[-np.inf, edges, np.inf]
+
+
+def quartile_coverage(rows: pd.DataFrame, stratifiers: dict, by=("participant", "predictor", "k"),
+                      edges: str = "test", calibration: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Coverage per quartile of each stratifier, per group of rows.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        Test rows with a boolean ``covered`` column (e.g. the test rows of
+        :func:`egocp.study.tables.gap.within_participant_regions`).
+    stratifiers : dict of str to str
+        ``{label: column}``, e.g. :data:`egocp.study.protocol.STRATA`.
+    by : sequence of str
+        The grouping columns.
+    edges : {"test", "calibration"}
+        Where the quartile edges come from (:func:`quartile_bins`): the group's test rows
+        themselves, or the group's rows of ``calibration``.
+    calibration : pandas.DataFrame, optional
+        The calibration rows (the same ``by`` and stratifier columns); needed with
+        ``edges="calibration"``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``*by, stratifier, quartile (1-4), n, coverage``.
+    """
+    if edges not in EDGES:
+        raise ValueError(f"edges: expected one of {EDGES}, got {edges!r}")
+    if edges == "calibration" and calibration is None:
+        raise ValueError("calibration: the calibration rows are needed with edges='calibration'")
+    by = list(by)
+    cal_groups = dict(tuple(calibration.groupby(by, sort=False))) if edges == "calibration" else {}
+    out = []
+    for key, g in rows.groupby(by, sort=False):
+        cal = cal_groups.get(key) if edges == "calibration" else None
+        key = key if isinstance(key, tuple) else (key,)
+        covered = g["covered"].to_numpy(bool)
+        for label, col in stratifiers.items():
+            if edges == "calibration" and (cal is None or not len(cal)):
+                continue                                  # no calibration rows: no edges
+            bins, _ = quartile_bins(g[col].to_numpy(float), None if cal is None else cal[col].to_numpy(float))
+            for q in range(4):
+                m = bins == q
+                out.append({**dict(zip(by, key)), "stratifier": label, "quartile": q + 1, "n": int(m.sum()),
+                            "coverage": float(covered[m].mean()) if m.any() else float("nan")})
+    return pd.DataFrame(out, columns=[*by, "stratifier", "quartile", "n", "coverage"])
 
 
 def quartile_replicates(covered, bins, idx: np.ndarray, n_bins: int = 4) -> np.ndarray:
@@ -123,10 +209,8 @@ def sigma_quartile_table(regions: pd.DataFrame, reference: str = "std-cp", score
                 resamples[key] = cell_resamples(g["anchor"].to_numpy(), g["video"].to_numpy(), block_frames,
                                                 n_resamples, seed)
             idx, rows = resamples[key]
-            edges = fit_bin_edges(sig_cal, 4)
-            bins = assign_bins(g["sigma"].to_numpy(float), edges)
+            bins, bounds = quartile_bins(g["sigma"].to_numpy(float), calibration=sig_cal)
             counts = np.r_[np.bincount(bins, minlength=4), len(bins)]
-            bounds = np.r_[-np.inf, edges, np.inf]
             covered = {method: g["covered"].to_numpy(bool)}
             at = pd.MultiIndex.from_frame(g[["video", "anchor"]])
             if len(ref) and at.isin(ref.index).all():

@@ -47,6 +47,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from egocp.study.protocol import guard_after
+
 __all__ = ["REAL_METHODS", "PARTS", "PREDICTOR", "HORIZONS", "TRAININGS", "SOURCE", "sequence_id",
            "real_sequences", "in_metres", "anchor_rows", "time_parts", "real_regions", "real_rank_tables",
            "REGION_COLUMNS", "RANK_EXTRA_COLUMNS", "RANKS_CSV", "QUARTILES_CSV"]
@@ -76,8 +78,6 @@ REGION_COLUMNS = ["split", "sequence", "training", "predictor", "k", "score", "p
 #: Columns :func:`real_rank_tables` adds to :data:`egocp.study.uncertainty.SIGMA_RANK_COLUMNS`.
 RANK_EXTRA_COLUMNS = ["sequence", "training", "trained_on", "training_rows", "n_cal", "leader", "vs_leader",
                       "vs_leader_lo", "vs_leader_hi"]
-#: The causal sigmas a leader is chosen from (the leaky ablation sees the future: never a leader).
-CAUSAL = ("speed", "knn", "loglinear", "conditional", "bridge", "kinematic", "pooled", "quantile")
 
 _SUFFIX = "_groundtruth.txt"
 
@@ -204,44 +204,42 @@ def time_parts(anchors, k: int, bounds=PARTS) -> tuple[np.ndarray, ...]:
     out = [parts[0]]
     for prev, part in zip(parts[:-1], parts[1:]):
         if len(prev):
-            part = part[a[part] > a[prev[-1]] + int(k)]
+            part = part[~guard_after(a[part], a[prev[-1]], k)]
         out.append(part)
     return tuple(out)
 
 
-def _arrays(participants: dict, rows: pd.DataFrame) -> dict:
-    """The method objects' rows (as :func:`egocp.study.experiments._split_arrays` builds them):
-    ``rows``, ``score`` (geodesic), ``disp``, ``feat`` (N, 20) and ``leaky`` (N, 54)."""
-    from egocp.study.anchors import anchor_features
+def _arrays(participants: dict, rows: pd.DataFrame):
+    """The method objects' rows: a :class:`egocp.study.methods.SplitRows` of ``rows``
+    (renumbered from 0), with ``feat`` (N, 20) and ``leaky`` (N, 54)."""
+    from egocp.study.methods import SplitRows
 
-    rows = rows.reset_index(drop=True)
-    return {"rows": rows, "score": rows["score_geodesic"].to_numpy(float), "disp": rows["displacement"].to_numpy(float),
-            "feat": anchor_features(participants, rows), "leaky": anchor_features(participants, rows, leaky=True)}
+    return SplitRows.from_anchors(participants, rows.reset_index(drop=True))
 
 
-def _method_rows(method, region, cal: dict, test: dict) -> list[pd.DataFrame]:
+def _method_rows(method, region, cal, test) -> list[pd.DataFrame]:
     """One method's test rows (with their regions) and calibration rows (with their sigma)."""
     pos = region.positions
-    t = test["rows"].iloc[pos]
+    t = test.rows.iloc[pos]
     sigma = np.full(len(pos), np.nan) if region.sigma is None else np.asarray(region.sigma, float)
     radius = np.asarray(region.radius, float)
     out = [pd.DataFrame({"participant": t["participant"].to_numpy(), "video": t["video"].to_numpy(),
                          "anchor": t["anchor"].to_numpy(), "role": "test", "method": method.name, "sigma": sigma,
-                         "radius": radius, "covered": test["score"][pos] <= radius,
-                         "score_value": test["score"][pos], "displacement": test["disp"][pos]})]
+                         "radius": radius, "covered": test.score[pos] <= radius,
+                         "score_value": test.score[pos], "displacement": test.disp[pos]})]
     ci = method.calibration_positions
     if ci is not None and len(ci):
-        c = cal["rows"].iloc[ci]
+        c = cal.rows.iloc[ci]
         cs = method.calibration_sigma
         out.append(pd.DataFrame({"participant": c["participant"].to_numpy(), "video": c["video"].to_numpy(),
                                  "anchor": c["anchor"].to_numpy(), "role": "calibration", "method": method.name,
                                  "sigma": np.full(len(ci), np.nan) if cs is None else np.asarray(cs, float),
-                                 "radius": np.nan, "covered": pd.NA, "score_value": cal["score"][ci],
-                                 "displacement": cal["disp"][ci]}))
+                                 "radius": np.nan, "covered": pd.NA, "score_value": cal.score[ci],
+                                 "displacement": cal.disp[ci]}))
     return out
 
 
-def _cell(methods, alpha: float, k: int, train: dict | None, cal: dict, test: dict, learned: bool) -> pd.DataFrame:
+def _cell(methods, alpha: float, k: int, train: dict | None, cal, test, learned: bool) -> pd.DataFrame:
     """The rows of the methods for one sequence and horizon: with ``learned`` the methods that
     fit a sigma model on ``train`` (:class:`egocp.study.methods.TrainedOnSourceCP`), else the
     untrained ones (``train`` unused)."""
@@ -330,7 +328,7 @@ def _sequence_cell(seqs: dict, sid: str, cell: pd.DataFrame, k: int, trainings: 
     order = {m: i for i, m in enumerate(methods)}
     out = []
     for training, train in trainings.items():
-        if len(train["score"]) < MIN_TRAIN_ROWS:
+        if len(train.score) < MIN_TRAIN_ROWS:
             raise ValueError(f"real sequence {sid}, {training}: {len(train['score'])} training anchors at "
                              f"k={k}, at least {MIN_TRAIN_ROWS} are needed")
         block = pd.concat([untrained, _cell(methods, alpha, k, train, cal, test, learned=True)], ignore_index=True)
@@ -362,11 +360,11 @@ def real_rank_tables(regions: pd.DataFrame, block_frames: int | None = None, n_r
         learned causal sigma chosen on the calibration rows) and :data:`RANK_EXTRA_COLUMNS`
         (``n_cal``: calibration rows).
     quartiles : pandas.DataFrame
-        :func:`egocp.study.sigma_quartiles.sigma_quartile_table` (coverage per
+        :func:`egocp.study.quartiles.sigma_quartile_table` (coverage per
         calibration-edged quartile of each method's sigma, and standard CP's on the same
         quartiles, with intervals).
     """
-    from egocp.study.sigma_quartiles import sigma_quartile_table
+    from egocp.study.quartiles import sigma_quartile_table
     from egocp.study.uncertainty import BLOCK_FRAMES, RESAMPLES, SIGMA_RANK_COLUMNS, sigma_rank_table
 
     bf = BLOCK_FRAMES if block_frames is None else int(block_frames)
@@ -385,12 +383,14 @@ def real_rank_tables(regions: pd.DataFrame, block_frames: int | None = None, n_r
 
 def _with_leader(regions: pd.DataFrame, ranks: pd.DataFrame, block_frames: int, n_resamples: int,
                  seed: int) -> pd.DataFrame:
-    """``ranks`` with each cell's ``leader`` (the causal sigma of :data:`CAUSAL` with the
-    highest test Spearman: a description of the test outcome, never used to choose a method)
+    """``ranks`` with each cell's ``leader`` (the causal ranked sigma, ``method_names(causal=True,
+    ranked=True)`` of :mod:`egocp.study.methods`, with the highest test Spearman; the leaky
+    ablation sees the future and is never a leader: a description of the test outcome, never used to choose a method)
     and each method's paired difference from it, ``vs_leader`` with its interval, on the
     resamples :func:`egocp.study.uncertainty.sigma_rank_table` used (the same seed, rows
     and blocks), so that a sentence can say whether the leader ranks above the others."""
     from egocp.conformal.intervals import pearson_rows
+    from egocp.study.methods import method_names
     from egocp.study.uncertainty import cell_resamples, interval_of, resampled_ranks
 
     ranks = ranks.copy()
@@ -400,7 +400,7 @@ def _with_leader(regions: pd.DataFrame, ranks: pd.DataFrame, block_frames: int, 
     test = regions[(regions["role"] == "test") & regions["sigma"].notna()]
     for (split, k), at in ranks.groupby(["split", "k"], sort=False).groups.items():
         cell = ranks.loc[at]
-        causal = cell[cell["method"].isin(CAUSAL) & np.isfinite(cell["spearman"])]
+        causal = cell[cell["method"].isin(method_names(causal=True, ranked=True)) & np.isfinite(cell["spearman"])]
         if causal.empty:
             continue
         leader = str(causal.loc[causal["spearman"].idxmax(), "method"])
