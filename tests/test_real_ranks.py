@@ -10,9 +10,9 @@ import pytest
 
 from egocp.data import Participant, Video
 from egocp.geometry import Poses
-from egocp.study.real_ranks import (RANK_EXTRA_COLUMNS, REGION_COLUMNS, in_metres, real_rank_tables, real_regions,
+from egocp.study.real_sigma import (RANK_EXTRA_COLUMNS, REGION_COLUMNS, in_metres, real_rank_tables, real_regions,
                                     real_sequences, sequence_id, time_parts)
-from egocp.study.sigma_quartiles import QUARTILE_COLUMNS, quartile_replicates, sigma_quartile_table
+from egocp.study.quartiles import QUARTILE_COLUMNS, quartile_replicates, sigma_quartile_table
 from egocp.study.uncertainty import SIGMA_RANK_COLUMNS
 
 
@@ -181,7 +181,7 @@ def test_too_short_a_sequence_is_refused_by_name(sequences):
 # --- the reproduce stage -------------------------------------------------------------------------
 
 def test_the_stage_skips_with_a_note_and_removes_a_stale_table_where_the_folder_is_missing(tmp_path):
-    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+    from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV
     from egocp.study.run.stages.real import real_rank_stage
     from egocp.study.run.pipeline import Layout
     from egocp.study.run.reproduce import _real_ranks
@@ -201,7 +201,7 @@ def test_the_stage_skips_with_a_note_and_removes_a_stale_table_where_the_folder_
 
 
 def test_the_stage_writes_both_tables_from_the_shared_folder(real_data, tmp_path):
-    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+    from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV
     from egocp.study.run.stages.real import real_rank_stage
 
     folder = tmp_path / "real"
@@ -237,7 +237,7 @@ def test_the_page_section_reads_the_run_or_says_why_there_is_no_row(tmp_path):
     import json
 
     from egocp.study.pages.real_data import real_rank_section
-    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV
+    from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV
 
     (tmp_path / "run.json").write_text(json.dumps({"real_ranks": {"skipped": "real-data folder /x not found"}}))
     assert real_rank_section(tmp_path) == f"No real-data rank table in {tmp_path}: real-data folder /x not found."

@@ -2,7 +2,7 @@
 lengths, the first videos' paths, speeds, gaps, image sharpness.
 
 These are the computations behind ``notebooks/00_data.ipynb`` (the notebook only plots
-them; the motion-group rule is :func:`egocp.study.experiments.motion_groups`);
+them; the motion-group rule is :func:`egocp.study.protocol.motion_groups`);
 :func:`data_description` also names the data on page 03. Everything works on
 :class:`~egocp.data.Video` / :class:`~egocp.data.Participant` objects, real or synthetic.
 

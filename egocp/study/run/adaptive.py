@@ -94,7 +94,7 @@ class AdaptiveSettings:
     splits: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        from egocp.study.experiments import ADAPTIVE_SPLITS
+        from egocp.study.protocol import ADAPTIVE_SPLITS
 
         object.__setattr__(self, "horizons", tuple(int(k) for k in self.horizons))
         if self.pooled_sources is not None:
@@ -123,7 +123,7 @@ class AdaptiveResults:
     table, balanced : pandas.DataFrame
         Table 3 with the geodesic and with the balanced score.
     regions : pandas.DataFrame
-        The per-frame regions (:func:`egocp.study.experiments.adaptive_study`).
+        The per-frame regions (:func:`egocp.study.tables.adaptive.adaptive_study`).
     quality, transfer, training, history : pandas.DataFrame
         Stage 1 per backbone, the transfer checks, the regressors and their losses.
     probe : pandas.DataFrame
@@ -308,7 +308,7 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.difficulty import fit_models_by_predictor
     from egocp.study.backbone_quality import fit_other_backbones, stage1_quality
     from egocp.study.probe import probe_backbones, probe_table
-    from egocp.study.experiments import adaptive_study
+    from egocp.study.tables.adaptive import adaptive_study
     from egocp.study import training_record as training
     from egocp.study.dataset import data_description
     from egocp.study.report.writers import write_csv, write_parquet
