@@ -116,6 +116,7 @@ def test_a_page_without_a_stored_run_asks_the_graph_which_stores_the_spine(tiny_
     page = open_study("01_gap.ipynb", **_page_kw(tmp_path))
     assert page.ran == ["models", "data", "predictions"] and "computed now" in page.anchors_source
     assert (tmp_path / "results" / "anchors.parquet").is_file()
+    assert page.root == str(tmp_path / "data" / "synthetic" / "quick")    # beside the results, as reproduce makes it
     assert page.participants == ["P02", "P07"] and page.predictors == ["const-vel"]
     assert page.synthetic and page.unit_mm == 0.5 and page.score_unit == "scene units of 0.5 mm"
     assert page.length == (0.5e-3, "m") and page.labels == {"const-vel": "Const-vel"}
@@ -137,16 +138,16 @@ def test_a_page_reads_the_stored_stages_and_writes_nothing_where_they_are_curren
     def no_predictions(*args, **kwargs):
         raise AssertionError("the page predicted although the stored stages hold what it shows")
 
-    monkeypatch.setattr(predictors, "predict_dataset", no_predictions)
-    again = notebook.open_study("01_gap.ipynb", needs=("table1",), **kw)
-    assert again.ran == [] and again.anchors_source == f"read from {tmp_path / 'results' / 'anchors.parquet'}"
-    pd.testing.assert_frame_equal(again.anchors, first.anchors)
-    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "results").rglob("*") if p.is_file()} == files
-    one = notebook.open_study("01_gap.ipynb", **{**kw, "participants": ["P07"]})
-    assert one.participants == ["P07"] and set(one.anchors.participant) == {"P07"}
-    assert set(one.table("gap.csv").participant) == {"P07"}
+    with monkeypatch.context() as m:
+        m.setattr(predictors, "predict_dataset", no_predictions)
+        again = notebook.open_study("01_gap.ipynb", needs=("table1",), **kw)
+        assert again.ran == [] and again.anchors_source == f"read from {tmp_path / 'results' / 'anchors.parquet'}"
+        pd.testing.assert_frame_equal(again.anchors, first.anchors)
+        assert {p: p.stat().st_mtime_ns for p in (tmp_path / "results").rglob("*") if p.is_file()} == files
+        one = notebook.open_study("01_gap.ipynb", **{**kw, "participants": ["P07"]})
+        assert one.participants == ["P07"] and set(one.anchors.participant) == {"P07"}
+        assert set(one.table("gap.csv").participant) == {"P07"}
     # a horizon the stored stages lack: they are not current, and run again
-    monkeypatch.undo()
     other = notebook.open_study("01_gap.ipynb", **{**kw, "horizons": [10, 20]})
     assert other.ran == ["predictions"] and set(other.anchors.k) == {10, 20}
 

@@ -161,14 +161,16 @@ def notebook_resolver(notebook_name: str):
     return resolve
 
 
-def notebook_run(S: NotebookSetup, *, data: str = "synthetic", seed: int = 0, alpha: float = 0.1,
+def notebook_run(S: NotebookSetup, *, data: str = "synthetic", synthetic_root=None, seed: int = 0, alpha: float = 0.1,
                  workers=None, backbone: str = "auto", dinov2=None, real_data=None, overrides=None):
     """The study run a notebook's parameters describe (:class:`egocp.study.run.graph.StudyRun`):
     the same options, profile and folders ``egocp reproduce`` used when it passed them, with the
     stored run record (so that :func:`egocp.study.run.graph.ensure` finds its stages current).
 
     The profile's frames, predictors and horizons are replaced where the page asks for others
-    (their stages are then not current and run again into the same results folder).
+    (their stages are then not current and run again into the same results folder). The
+    synthetic set is ``synthetic_root`` where given, else ``data/synthetic/<profile>`` beside the
+    results folder (where ``egocp reproduce`` makes it).
     """
     from egocp.study.run.options import ReproduceOptions
     from egocp.study.run.record import RunRecord
@@ -192,8 +194,8 @@ def notebook_run(S: NotebookSetup, *, data: str = "synthetic", seed: int = 0, al
     stored = run.stored_record()
     if stored.get("profile") == prof.name and "graph" in stored:
         run.record = RunRecord.from_json(stored)
-    if data == "synthetic" and S.synthetic_root is not None:
-        run.overrides["synthetic_root"] = str(S.resolve(S.synthetic_root))
+    if data == "synthetic" and synthetic_root is not None:
+        run.overrides["synthetic_root"] = str(S.resolve(synthetic_root))
     run.overrides.update(overrides or {})
     return run
 
@@ -294,7 +296,8 @@ def open_study(notebook_name: str, *, needs=("predictions",), data: str = "synth
     from egocp.study.run.stages.tables import run_facts
 
     S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, results_dir)
-    run = notebook_run(S, data=data, seed=seed, alpha=alpha, workers=workers, real_data=real_data)
+    run = notebook_run(S, data=data, synthetic_root=synthetic_root, seed=seed, alpha=alpha, workers=workers,
+                       real_data=real_data)
     ran = ensure(run, list(needs))
     wanted = as_list(participants)
     return StudyPage(S, run, run_facts(run, participants=wanted), ran, wanted)
@@ -337,8 +340,8 @@ def open_adaptive(notebook_name: str, *, data: str = "synthetic", synthetic_root
     from egocp.study.run.stages.tables import stored_adaptive
 
     S = setup(notebook_name, profile, frames, predictors, predictor_configs, synthetic_root, horizons, results_dir)
-    run = notebook_run(S, data=data, seed=seed, alpha=settings.get("alpha", 0.1), workers=workers,
-                       backbone=backbone, dinov2=dinov2)
+    run = notebook_run(S, data=data, synthetic_root=synthetic_root, seed=seed, alpha=settings.get("alpha", 0.1),
+                       workers=workers, backbone=backbone, dinov2=dinov2)
     base = adaptive_settings(run)
     fields = {**settings, "pooled_sources": as_list(pooled_sources)}
     if backbone != "auto":

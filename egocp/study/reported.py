@@ -92,7 +92,7 @@ def reported_comparison(paper: pd.DataFrame, adaptive: pd.DataFrame, splits, hor
         The reported numbers (:func:`egocp.study.notebook.reported_numbers`): ``table, setting``
         (``"cal=P06 ..."``), ``predictor, k, method, metric, value``.
     adaptive : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_table`.
+        :func:`egocp.study.tables.adaptive.adaptive_table`.
     splits : iterable of str
         The splits of this run; reported cells of other splits or horizons are left out.
     horizons : sequence of int

@@ -223,7 +223,7 @@ def stored_streams(regions: pd.DataFrame, anchors: pd.DataFrame, splits: dict, c
     Parameters
     ----------
     regions : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_study`'s regions (calibration and test rows).
+        :func:`egocp.study.tables.adaptive.adaptive_study`'s regions (calibration and test rows).
     anchors : pandas.DataFrame
         The per-anchor table (the predicted and true centres of frame i + k).
     splits : dict of str to (str, sequence of str)

@@ -1,7 +1,7 @@
 """The findings and the summary of section 03 (adaptive CP), beside its figures (:mod:`egocp.study.pages.adaptive`).
 
 Everything here takes what the adaptive stage stored (:mod:`egocp.study.run.adaptive`: the
-result table of :func:`egocp.study.experiments.adaptive_study`, its per-frame regions, the
+result table of :func:`egocp.study.tables.adaptive.adaptive_study`, its per-frame regions, the
 rank, shift and transfer tables) and returns a small display table or the sentences of the
 page. What the page prints about its run is in :mod:`egocp.study.pages.adaptive_notes`, Table
 3's pivots and caption in :mod:`egocp.study.pages.table3_text`; the stream, the tube's regions
@@ -75,7 +75,7 @@ def focus_cell(splits, predictors, horizons, adaptive: pd.DataFrame | None = Non
     horizons : sequence of int
         The horizons k of the run (frames).
     adaptive : pandas.DataFrame, optional
-        :func:`egocp.study.experiments.adaptive_table`; where given, the cell must have been evaluated.
+        :func:`egocp.study.tables.adaptive.adaptive_table`; where given, the cell must have been evaluated.
 
     Returns
     -------
@@ -345,7 +345,7 @@ def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStr
     Parameters
     ----------
     adaptive : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_table`.
+        :func:`egocp.study.tables.adaptive.adaptive_table`.
     ranks : pandas.DataFrame
         :func:`sigma_ranks` on the focus cell (at least the bridge, kinematic and leaky rows).
     rank_table : pandas.DataFrame, optional

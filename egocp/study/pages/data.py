@@ -15,7 +15,7 @@ the sentences (plain text or Markdown) that the page chooses from its numbers.
 The statistics come from elsewhere: speeds, gaps and sharpness from
 :mod:`egocp.study.dataset`, motion statistics, coverage by displacement, predictor accuracy
 and the world's checks from :mod:`egocp.study.world`, the motion-group rule from
-:func:`egocp.study.experiments.motion_groups`.
+:func:`egocp.study.protocol.motion_groups`.
 
 Units, as on the page: median scores in score units (≈ mm at k = 10), fallbacks as
 fractions of anchors, horizons in video frames.
@@ -176,7 +176,7 @@ def motion_group_table(rule: pd.DataFrame, groups: Mapping) -> pd.DataFrame:
     Parameters
     ----------
     rule : pandas.DataFrame
-        :func:`egocp.study.experiments.motion_groups`: ``participant, median_calibration_score, group``.
+        :func:`egocp.study.protocol.motion_groups`: ``participant, median_calibration_score, group``.
     groups : dict of str to str
         Participant -> group recorded in the metadata.
 

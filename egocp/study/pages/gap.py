@@ -7,15 +7,15 @@ here too.
 Every function takes the rows it draws or summarises and returns a
 :class:`matplotlib.figure.Figure`, a :class:`pandas.DataFrame` or the text it builds; none of
 them saves or shows anything (the notebook's ``show`` does). The inputs are the study's tables
-(``experiments``: :mod:`egocp.study.experiments`):
+(``tables``: :mod:`egocp.study.tables`):
 
 ============  ======================================================================  ==========================================
 name          one row per                                                             made by
 ============  ======================================================================  ==========================================
-``gap``       (participant, predictor, k): ``coverage, q4_own, q4_identity, ...``     ``experiments.gap_table``
-``strata``    (participant, predictor, k, stratifier, quartile): ``n, coverage``      ``experiments.quartile_coverage``
-``regions``   anchor, with ``role``, ``threshold`` and ``covered``                    ``experiments.within_participant_regions``
-``rule``      participant: ``median_calibration_score, group``                        ``experiments.motion_groups``
+``gap``       (participant, predictor, k): ``coverage, q4_own, q4_identity, ...``     ``tables.gap.gap_table``
+``strata``    (participant, predictor, k, stratifier, quartile): ``n, coverage``      ``quartiles.quartile_coverage``
+``regions``   anchor, with ``role``, ``threshold`` and ``covered``                    ``tables.gap.within_participant_regions``
+``rule``      participant: ``median_calibration_score, group``                        ``protocol.motion_groups``
 ``reported``  (participant, predictor, k) of the paper: ``reported_q4, implied_...``  ``reported.reported_table1``
 ============  ======================================================================  ==========================================
 
@@ -93,7 +93,7 @@ def coverage_summary(gap: pd.DataFrame, alpha: float, unit_mm: float | None = No
     Parameters
     ----------
     gap : pandas.DataFrame
-        The gap table (:func:`egocp.study.experiments.gap_table`).
+        The gap table (:func:`egocp.study.tables.gap.gap_table`).
     alpha : float
         Target miscoverage: ``below_target`` counts participants with coverage < 1 - alpha.
     unit_mm : float, optional
@@ -221,7 +221,7 @@ def group_summary(gap: pd.DataFrame, rule: pd.DataFrame) -> pd.DataFrame:
     gap : pandas.DataFrame
         The gap table: ``participant, predictor, k, coverage, q4_own, q4_displacement``.
     rule : pandas.DataFrame
-        The motion groups (:func:`egocp.study.experiments.motion_groups`): ``participant, group``.
+        The motion groups (:func:`egocp.study.protocol.motion_groups`): ``participant, group``.
 
     Returns
     -------
@@ -290,7 +290,7 @@ def quartile_coverage_figure(strata: pd.DataFrame, predictor: str, k: int, alpha
     Parameters
     ----------
     strata : pandas.DataFrame
-        :func:`egocp.study.experiments.quartile_coverage` with stratifiers ``"own score"`` and
+        :func:`egocp.study.quartiles.quartile_coverage` with stratifiers ``"own score"`` and
         ``"displacement"``: ``participant, predictor, k, stratifier, quartile, coverage``.
     predictor : str
     k : int

@@ -9,8 +9,8 @@ figure (page label)            function
 ``fig-page-trajectory``        :func:`page_trajectory_figure`
 =============================  ============================================================
 
-Every function takes the rows it draws (``strata``: :func:`egocp.study.experiments.quartile_coverage`;
-``rows``: one evaluation's anchors from :func:`egocp.study.experiments.within_participant_regions`)
+Every function takes the rows it draws (``strata``: :func:`egocp.study.quartiles.quartile_coverage`;
+``rows``: one evaluation's anchors from :func:`egocp.study.tables.gap.within_participant_regions`)
 and returns a :class:`matplotlib.figure.Figure`; none saves or shows it. Coverages are fractions
 in [0, 1]; scores and thresholds in the data's length unit; horizons ``k`` in video frames.
 ``labels`` (``{predictor: label}``) names the predictors, ``colours`` (``{predictor: colour}``,
@@ -99,7 +99,7 @@ def page_scores_figure(rows: pd.DataFrame, unit_mm: float | None = None, score_u
     ----------
     rows : pandas.DataFrame
         The anchors of one (participant, predictor, k) from
-        :func:`egocp.study.experiments.within_participant_regions`: ``role, score_geodesic,
+        :func:`egocp.study.tables.gap.within_participant_regions`: ``role, score_geodesic,
         threshold, covered``.
     unit_mm : float, optional
         Millimetres per scene unit: the threshold's legend entry then gives it in mm too.

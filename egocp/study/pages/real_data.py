@@ -1,7 +1,7 @@
 """The real-data row of page 03: the sigma methods' rank correlations on real trajectories, as text.
 
 :func:`real_rank_markdown` turns ``results/adaptive_sigma_ranks_real.csv``
-(:func:`egocp.study.real_ranks.real_rank_tables`) and, where given, its sigma-quartile
+(:func:`egocp.study.real_sigma.real_rank_tables`) and, where given, its sigma-quartile
 coverages into Markdown for page 03: a table of every method's Spearman with its interval per
 sequence, training and horizon, and per sequence and training the sentences that the paired
 intervals support (which causal sigma ranks best, whether the best learned causal sigma ranks
@@ -130,7 +130,7 @@ def real_rank_markdown(table: pd.DataFrame, quartiles: pd.DataFrame | None = Non
     Parameters
     ----------
     table : pandas.DataFrame
-        ``results/adaptive_sigma_ranks_real.csv`` (:func:`egocp.study.real_ranks.real_rank_tables`).
+        ``results/adaptive_sigma_ranks_real.csv`` (:func:`egocp.study.real_sigma.real_rank_tables`).
     quartiles : pandas.DataFrame, optional
         ``results/adaptive_sigma_quartiles_real.csv``: adds the top-quartile coverages of the
         best learned causal sigma against one threshold.

@@ -10,7 +10,7 @@ function                       what it gives
 :func:`table3_captioner`       that caption for any predictors, from the stored stage
 =============================  ==============================================================
 
-The input is the result table of :func:`egocp.study.experiments.adaptive_table` (coverages as
+The input is the result table of :func:`egocp.study.tables.adaptive.adaptive_table` (coverages as
 fractions in [0, 1]); the caption names the run's settings (data, frames, source, backbone,
 backends, the Stage 1 stride).
 """
@@ -37,7 +37,7 @@ def method_pivots(adaptive: pd.DataFrame, splits: dict, backends: dict, methods)
     Parameters
     ----------
     adaptive : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_table`.
+        :func:`egocp.study.tables.adaptive.adaptive_table`.
     splits : dict of str to (str, sequence of str)
         ``{split: (calibration participant, test participants)}``.
     backends : dict of str to str
@@ -61,7 +61,7 @@ def method_pivot(adaptive: pd.DataFrame, split: str, predictor: str, methods) ->
     Parameters
     ----------
     adaptive : pandas.DataFrame
-        :func:`egocp.study.experiments.adaptive_table`.
+        :func:`egocp.study.tables.adaptive.adaptive_table`.
     split, predictor : str
     methods : sequence of str
         The rows, in order.

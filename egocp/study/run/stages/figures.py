@@ -47,14 +47,16 @@ def _geo_figures(run) -> dict:
 
 
 def _adaptive_figures(run) -> dict:
-    from egocp.study.experiments import ADAPTIVE_METHODS, cell_regions, quartile_coverage
+    from egocp.study.methods import RANKED_METHODS, method_names
+    from egocp.study.quartiles import quartile_coverage
+    from egocp.study.tables.adaptive import cell_regions
     from egocp.study.pages import adaptive as page, adaptive_summary as summary
     from egocp.study.streams import online_stream, stored_streams
 
     if "skipped" in (run.record.entries.get("adaptive") or {}):
         return {}
     A, s = stored_adaptive(run), adaptive_settings(run)
-    methods, alpha = list(ADAPTIVE_METHODS), s.alpha
+    methods, alpha = method_names(), s.alpha
     split, pred, k = focus_of(A, s.horizons)
     cal_pid, test_pids = A.splits[split]
     unit = A.data["unit"]
@@ -78,7 +80,7 @@ def _adaptive_figures(run) -> dict:
                                       f"Online coverage; Bridge sigma from models trained on {s.source} "
                                       f"(Stage 1: {A.backbone})")
 
-    out = {"adaptive_sigma_ranks": lambda: page.rank_figure(A.sigma_ranks, A.learning, pred, summary.RANKED_METHODS),
+    out = {"adaptive_sigma_ranks": lambda: page.rank_figure(A.sigma_ranks, A.learning, pred, RANKED_METHODS),
            "adaptive_sigma_quartiles": sigma_quartiles,
            "adaptive_shift": lambda: page.shift_figure(A.shift, A.halves, pred, k, alpha, methods)}
     if STREAM["participant"] in test_pids:

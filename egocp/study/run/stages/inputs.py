@@ -28,8 +28,9 @@ def models_stage(run) -> None:
         entries["lightglue_weights"] = ensure_lightglue(run.options.install_weights)
     entries["backbone"] = resolve_backbone(run.options.backbone, run.options.dinov2)
     run.memory["backbone"] = entries["backbone"]["backbone"]
-    weights = entries.get("lightglue_weights", {})
-    run.log(f"models: LightGlue weights {'present' if weights.get('available') else 'absent'}, Stage-1 backbone "
+    weights = entries.get("lightglue_weights")
+    state = "not needed" if weights is None else "present" if weights.get("available") else "absent"
+    run.log(f"models: LightGlue weights {state}, Stage-1 backbone "
             f"{entries['backbone']['backbone']} ({entries['backbone']['note']})")
 
 

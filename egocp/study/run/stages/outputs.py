@@ -29,7 +29,7 @@ __all__ = ["notebook_runs", "run_context", "notebooks_stage", "site_stage", "pap
 
 def section_needs() -> dict:
     """The participants each section's splits need (the section is skipped where the data lack one)."""
-    from egocp.study.experiments import ADAPTIVE_SPLITS, GEO_SPLIT
+    from egocp.study.protocol import ADAPTIVE_SPLITS, GEO_SPLIT
 
     return {"02_geo_vs_euclidean": [GEO_SPLIT[0], *GEO_SPLIT[1]],
             "03_adaptive": ["P01"] + [p for cal, tests in ADAPTIVE_SPLITS.values() for p in (cal, *tests)]}

@@ -39,7 +39,7 @@ def real_estimator_stage(run) -> None:
     """Random resplits of a real estimator's errors (TUM fr1/xyz RGBD-SLAM), where the files exist."""
     from egocp.data.trajectories import read_tum
     from egocp.pairing import paired_scores
-    from egocp.study.experiments import resplit_coverage
+    from egocp.study.protocol import resplit_coverage
     from egocp.study.report.writers import write_csv
 
     path = run.layout.results / RESPLITS_CSV
@@ -76,7 +76,7 @@ def real_rank_stage(results, real_data, dataset: dict | None = None, meta: dict 
     """Compute and write the real-data rank table, or say why not.
 
     Where ``real_data`` holds the ground-truth trajectories of
-    :data:`egocp.study.world.REAL_TRAJECTORIES`, :func:`egocp.study.real_ranks.real_regions` (trained on
+    :data:`egocp.study.world.REAL_TRAJECTORIES`, :func:`egocp.study.real_sigma.real_regions` (trained on
     the run's own synthetic ``P01``, its unit converted to metres, and on each sequence's first
     quarter) gives ``results/adaptive_sigma_ranks_real.csv`` (one row per split, k and sigma
     method) and ``results/adaptive_sigma_quartiles_real.csv`` (its sigma-quartile coverages).
@@ -107,7 +107,7 @@ def real_rank_stage(results, real_data, dataset: dict | None = None, meta: dict 
     """
     from threadpoolctl import threadpool_limits
 
-    from egocp.study.real_ranks import QUARTILES_CSV, RANKS_CSV, SOURCE, real_rank_tables, real_regions, real_sequences
+    from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV, SOURCE, real_rank_tables, real_regions, real_sequences
     from egocp.study.report.writers import write_csv
 
     results = Path(results)

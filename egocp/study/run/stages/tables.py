@@ -60,7 +60,8 @@ def _key(run) -> dict:
 def table1_stage(run) -> None:
     """Table 1: within-participant standard CP per participant, predictor and horizon, its
     quartile coverages (own score and true displacement) and the paper's numbers beside it."""
-    from egocp.study.experiments import gap_table, quartile_coverage, within_participant_regions
+    from egocp.study.quartiles import quartile_coverage
+    from egocp.study.tables.gap import gap_table, within_participant_regions
     from egocp.study.pages import gap as page
     from egocp.study.report import writers as report
     from egocp.study.reported import compare_reported, reported_table1
@@ -86,7 +87,7 @@ def table1_stage(run) -> None:
 
 def geo_split(run) -> tuple:
     """The cross split of Table 2: (calibration participant, test participants)."""
-    from egocp.study.experiments import GEO_SPLIT
+    from egocp.study.protocol import GEO_SPLIT
 
     return GEO_SPLIT[0], tuple(GEO_SPLIT[1])
 
@@ -95,7 +96,7 @@ def geo_split(run) -> tuple:
 def table2_stage(run) -> None:
     """Table 2: the geodesic score against the chordal and raw-vector ones on the cross split,
     with the score anatomy (which frames each score calls hard)."""
-    from egocp.study.experiments import geo_vs_euclidean_table, score_anatomy
+    from egocp.study.tables.scores import geo_vs_euclidean_table, score_anatomy
     from egocp.study.pages import scores as page
     from egocp.study.report import writers as report
 
@@ -147,7 +148,9 @@ def _table3_key(run) -> dict:
 def table3_stage(run) -> None:
     """Table 3 in LaTeX (const-vel, every predictor, the balanced score), the sigma quartiles of
     its focus cell and the paper's Table 3 beside this run's."""
-    from egocp.study.experiments import ADAPTIVE_METHODS, cell_regions, quartile_coverage
+    from egocp.study.methods import method_names
+    from egocp.study.quartiles import quartile_coverage
+    from egocp.study.tables.adaptive import cell_regions
     from egocp.study.pages.adaptive_notes import backbone_text
     from egocp.study.pages.table3_text import table3_captioner
     from egocp.study.report import writers as report
@@ -157,7 +160,7 @@ def table3_stage(run) -> None:
         run.record.entries["table3"] = {"skipped": run.record.entries["adaptive"]["skipped"]}
         return
     A, s, out = stored_adaptive(run), adaptive_settings(run), run.layout
-    methods = list(ADAPTIVE_METHODS)   # the table's order (table3_frame keeps the methods that ran)
+    methods = method_names()   # the registry's table order, read now (a method registered later is in it)
     caption_of = table3_captioner(A, s.alpha, run.profile.frames, s.source,
                                           backbone_text(A.backbone), s.stage1_eval_stride)
     report.write_table3s(A.table, A.balanced, out.tables, caption_of, A.splits, list(s.horizons), methods)
