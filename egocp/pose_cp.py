@@ -30,15 +30,14 @@ from __future__ import annotations
 
 import math
 import warnings
-from fractions import Fraction
 
 import numpy as np
 
-from egocp.conformal import RegionSize, SplitCP, alpha_fraction
+from egocp.conformal import RegionSize, SplitCP, min_calibration_size
 from egocp.geometry import SCORE_KINDS, Poses, balanced_rotation_weight, rotation_angle, score
 from egocp.geometry.validation import check_alpha
 
-__all__ = ["PoseCP", "min_calibration_size", "balanced_weight"]
+__all__ = ["PoseCP", "balanced_weight"]
 
 
 def balanced_weight(true: Poses, pred: Poses, kind: str = "geodesic", w_trans: float = 1.0) -> tuple[float, float]:
@@ -79,32 +78,6 @@ def balanced_weight(true: Poses, pred: Poses, kind: str = "geodesic", w_trans: f
     except ValueError as exc:
         raise ValueError(f"w_rot='balanced': cannot fit the weight on the calibration pairs: {exc}") from None
     return w_trans * l2, math.sqrt(l2)
-
-
-def min_calibration_size(alpha) -> int:
-    """Fewest calibration pairs for which split CP at level ``alpha`` has a finite threshold.
-
-    The rank ``k = ceil((n + 1)(1 - alpha))`` is at most ``n`` exactly when
-    ``n >= 1 / alpha - 1``, so the answer is ``ceil(1 / alpha) - 1``, computed from the
-    decimal the user wrote (:func:`egocp.conformal.alpha_fraction`), never in floats.
-
-    Parameters
-    ----------
-    alpha : float
-        Miscoverage level in (0, 1).
-
-    Returns
-    -------
-    int
-        For example 9 for ``alpha = 0.1``, 19 for 0.05, 3 for 0.3.
-
-    Examples
-    --------
-    >>> min_calibration_size(0.1), min_calibration_size(0.05), min_calibration_size(0.3)
-    (9, 19, 3)
-    """
-    a = alpha_fraction(alpha)
-    return math.ceil(Fraction(1) / a) - 1
 
 
 def _check_weight(w, name: str) -> float:

@@ -55,7 +55,8 @@ def test_geodesic_vs_euclidean_summary_and_quartiles(data):
 def test_table2_gives_each_region_a_rotation_and_a_translation_bound(data):
     """With the paper's weights the rotation bound is empty (180 deg); the balanced weight,
     fitted on the calibration participant alone, gives a finite one."""
-    from egocp.study.anchors import balanced_weight
+    from egocp.geometry import balanced_rotation_weight
+    from egocp.study.anchors import anchor_errors
 
     parts, preds = data
     anchors = anchor_table(parts, preds, ks=[10, 30])
@@ -66,7 +67,7 @@ def test_table2_gives_each_region_a_rotation_and_a_translation_bound(data):
         assert geo.radius_deg == 180.0 and geo.radius_trans == pytest.approx(geo.threshold)
         assert 0 < bal.radius_deg < 170 and np.isfinite(bal.radius_trans) and bal.radius_trans == bal.threshold
         cal = anchors[(anchors.participant == "P06") & (anchors.k == k)]
-        assert bal.w_rot == pytest.approx(balanced_weight(cal)) and geo.w_rot == 1.0
+        assert bal.w_rot == pytest.approx(balanced_rotation_weight(*anchor_errors(cal))) and geo.w_rot == 1.0
         # the balanced score ranks frames differently: rotation now counts
         assert bal.overlap_with_geodesic < 0.95
         vec = by.loc[("vector", k)]

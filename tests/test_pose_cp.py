@@ -25,7 +25,7 @@ from scipy.stats import norm
 from egocp import PoseCP
 from egocp.conformal import SplitCP, conformal_quantile, expected_coverage, region_size
 from egocp.geometry import SCORE_KINDS, Poses, balanced_rotation_weight, rotation_angle, score
-from egocp.pose_cp import min_calibration_size
+from egocp.conformal import min_calibration_size
 from helpers import REAL, TUM_EST, TUM_GT, need
 from strategies import rotations
 

@@ -13,7 +13,7 @@ Names are imported on first use, so ``import egocp.conformal`` costs numpy only.
 
 from egocp._lazy import lazy_exports
 
-_SPLIT = ["alpha_fraction", "conformal_rank", "conformal_quantile", "expected_coverage", "SplitCP"]
+_SPLIT = ["alpha_fraction", "conformal_rank", "min_calibration_size", "conformal_quantile", "expected_coverage", "SplitCP"]
 _METRICS = ["coverage", "quantile_bins", "fit_bin_edges", "assign_bins", "stratified_coverage", "q4_identity",
             "RegionSize", "region_size"]
 

@@ -26,7 +26,8 @@ import numpy as np
 from egocp.conformal.metrics import RegionSize, region_size
 from egocp.geometry.validation import as_scores, as_sigma, check_alpha, check_int, normalized_scores
 
-__all__ = ["alpha_fraction", "conformal_rank", "conformal_quantile", "expected_coverage", "SplitCP"]
+__all__ = ["alpha_fraction", "conformal_rank", "min_calibration_size", "conformal_quantile", "expected_coverage",
+           "SplitCP"]
 
 
 def alpha_fraction(alpha) -> Fraction:
@@ -77,6 +78,32 @@ def conformal_rank(n: int, alpha) -> int:
     a = alpha_fraction(alpha)
     num = (n + 1) * (a.denominator - a.numerator)
     return -(-num // a.denominator)
+
+
+def min_calibration_size(alpha) -> int:
+    """Fewest calibration scores for which split CP at level ``alpha`` has a finite threshold.
+
+    The rank ``k = ceil((n + 1)(1 - alpha))`` (:func:`conformal_rank`) is at most ``n``
+    exactly when ``n >= 1 / alpha - 1``, so the answer is ``ceil(1 / alpha) - 1``, computed
+    from the decimal the user wrote (:func:`alpha_fraction`), never in floats.
+
+    Parameters
+    ----------
+    alpha : float
+        Miscoverage level in (0, 1).
+
+    Returns
+    -------
+    int
+        For example 9 for ``alpha = 0.1``, 19 for 0.05, 3 for 0.3 (>= 1 for every ``alpha``).
+
+    Examples
+    --------
+    >>> min_calibration_size(0.1), min_calibration_size(0.05), min_calibration_size(0.3)
+    (9, 19, 3)
+    """
+    a = alpha_fraction(alpha)
+    return math.ceil(Fraction(1) / a) - 1
 
 
 def expected_coverage(n: int, alpha) -> float:

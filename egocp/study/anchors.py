@@ -22,7 +22,7 @@ from egocp.geometry import SCORE_KINDS, rotation_angle
 from egocp.geometry import score as score_fn
 
 __all__ = ["anchor_table", "ANCHOR_COLUMNS", "anchor_cell", "anchor_cells", "anchor_features",
-           "anchor_refs", "score_column", "score_values", "balanced_weight", "prediction_digest", "write_anchor_table", "read_anchor_table",
+           "anchor_refs", "score_column", "score_values", "anchor_errors", "prediction_digest", "write_anchor_table", "read_anchor_table",
            "fallback_overview"]
 
 #: The columns of :func:`anchor_table`, in order (``activity`` only where labels are known).
@@ -39,12 +39,11 @@ def score_column(kind: str) -> str:
     return f"score_{kind}"
 
 
-def balanced_weight(rows: pd.DataFrame) -> float:
-    """The balanced rotation weight ``w_rot`` fitted on ``rows`` (calibration rows only)
-    (:func:`egocp.geometry.balanced_rotation_weight` of their rotation and centre errors)."""
-    from egocp.geometry import balanced_rotation_weight
-
-    return balanced_rotation_weight(np.radians(rows["rot_err_deg"].to_numpy(float)), rows["centre_err"].to_numpy(float))
+def anchor_errors(rows: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation error (radians) and camera-centre error (scene units) of ``rows``, each of shape
+    (len(rows),): the two parts of the geodesic score, and what
+    :func:`egocp.geometry.balanced_rotation_weight` balances (fit it on calibration rows only)."""
+    return np.radians(rows["rot_err_deg"].to_numpy(float)), rows["centre_err"].to_numpy(float)
 
 
 def score_values(rows: pd.DataFrame, kind: str, w_rot: float = 1.0) -> np.ndarray:
@@ -57,7 +56,8 @@ def score_values(rows: pd.DataFrame, kind: str, w_rot: float = 1.0) -> np.ndarra
     kind : str
         One of :data:`~egocp.geometry.SCORE_KINDS` (the stored scores, ``w_rot = w_trans = 1``)
         or ``"balanced"``: ``sqrt(w_rot theta^2 + ||c - c_hat||^2)`` from ``rot_err_deg`` and
-        ``centre_err`` (``w_rot`` from :func:`balanced_weight` on the calibration rows).
+        ``centre_err`` (``w_rot`` from :func:`egocp.geometry.balanced_rotation_weight` of the
+        calibration rows' :func:`anchor_errors`).
     w_rot : float
         The rotation weight of ``"balanced"`` (for the stored kinds it must be 1).
 
@@ -66,8 +66,8 @@ def score_values(rows: pd.DataFrame, kind: str, w_rot: float = 1.0) -> np.ndarra
     numpy.ndarray, shape (len(rows),)
     """
     if kind == "balanced":
-        theta = np.radians(rows["rot_err_deg"].to_numpy(float))
-        return np.sqrt(float(w_rot) * theta ** 2 + rows["centre_err"].to_numpy(float) ** 2)
+        theta, centre = anchor_errors(rows)
+        return np.sqrt(float(w_rot) * theta ** 2 + centre ** 2)
     if w_rot != 1.0:
         raise ValueError(f"w_rot: the stored {kind!r} scores have w_rot = 1; use kind='balanced' for another weight")
     return rows[score_column(kind)].to_numpy(float)

@@ -13,10 +13,10 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from egocp.study.anchors import (anchor_cell, anchor_cells, anchor_features, anchor_table, balanced_weight,
+from egocp.study.anchors import (anchor_cell, anchor_cells, anchor_errors, anchor_features, anchor_table,
                       score_values)
 from egocp.conformal import SplitCP, coverage, expected_coverage
-from egocp.geometry import geodesic_score
+from egocp.geometry import balanced_rotation_weight, geodesic_score
 from egocp.geometry.validation import as_scores
 from egocp.predictors import get_predictor
 from egocp.study.methods import calibrate_quietly, get_method
@@ -286,13 +286,13 @@ def _check_methods(methods, backbone):
 
 def _with_score(cal: dict, test: dict, kind: str) -> tuple[dict, dict, float]:
     """``cal`` and ``test`` of :func:`_split_arrays` with ``score`` of the given kind, and its
-    ``w_rot``: 1 for the geodesic score, :func:`egocp.study.anchors.balanced_weight` fitted on the
+    ``w_rot``: 1 for the geodesic score, :func:`egocp.geometry.balanced_rotation_weight` fitted on the
     calibration rows for ``"balanced"``."""
     if kind == "geodesic":
         return cal, test, 1.0
     if kind != "balanced":
         raise ValueError(f"scores: the adaptive methods take 'geodesic' or 'balanced', got {kind!r}")
-    w = balanced_weight(cal["rows"])
+    w = balanced_rotation_weight(*anchor_errors(cal["rows"]))
     return ({**cal, "score": score_values(cal["rows"], kind, w)},
             {**test, "score": score_values(test["rows"], kind, w)}, w)
 
@@ -385,7 +385,7 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     score : {"geodesic", "balanced"}
         The score the regions bound: the geodesic score with the paper's weights, or with the
         balanced rotation weight fitted on the calibration participant's rows
-        (:func:`egocp.study.anchors.balanced_weight`).
+        (:func:`egocp.geometry.balanced_rotation_weight`).
 
     Returns
     -------
@@ -607,7 +607,7 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
             why = _unusable(len(cal["score"]), len(test["score"]))
             if not why and kind == "balanced":
                 try:
-                    balanced_weight(cal["rows"])
+                    balanced_rotation_weight(*anchor_errors(cal["rows"]))
                 except ValueError as exc:
                     why = str(exc)
             if why:
@@ -973,7 +973,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
     ``participants`` and ``predictions`` may be names only (``predictions=None``: every
     predictor it holds), and the table is a group-by over the stored spine. ``scores``:
     a subset of :data:`GEO_SCORES`; ``balanced`` is the geodesic score with the rotation
-    weight fitted on the calibration participant's rows (:func:`egocp.study.anchors.balanced_weight`).
+    weight fitted on the calibration participant's rows (:func:`egocp.geometry.balanced_rotation_weight`).
 
     Returns
     -------
@@ -1017,7 +1017,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=(10, 20, 30
         weights = {kind: 1.0 for kind in kinds}
         if not why and "balanced" in kinds:
             try:
-                weights["balanced"] = balanced_weight(cal_rows)
+                weights["balanced"] = balanced_rotation_weight(*anchor_errors(cal_rows))
             except ValueError as exc:
                 why = str(exc)
         if why:
