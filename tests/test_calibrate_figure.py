@@ -28,10 +28,10 @@ def _files(tmp_path, n: int, rate: float = 1000.0):
 
 @pytest.fixture(scope="module")
 def dense_figure(tmp_path_factory):
-    from egocp.calibrate import calibration_figure, run_calibrate
+    from egocp.calibrate import CalibrateOptions, calibration_figure, run_calibrate
 
     est, gt = _files(tmp_path_factory.mktemp("dense"), 6000)
-    result = run_calibrate(est, gt, alignment="sim3", max_diff=0.0004)
+    result = run_calibrate(CalibrateOptions(cal_est=est, cal_gt=gt, alignment="sim3", max_diff=0.0004))
     fig = calibration_figure(result)
     fig.draw_without_rendering()
     return result, fig
@@ -46,7 +46,7 @@ def test_covered_and_missed_frames_are_drawn_alike_with_missed_on_top(dense_figu
     assert missed.get_zorder() > covered.get_zorder()
     # one marker size for both, shrunk for 6000 frames: each colour's ink is its share of the frames
     assert covered.get_sizes().tolist() == missed.get_sizes().tolist() and covered.get_sizes()[0] <= 2.0
-    n_test = result.summary["n_test"]
+    n_test = result.n_test
     share = 100.0 * len(missed.get_offsets()) / n_test
     assert f"{share:.1f}%" in missed.get_label() and len(covered.get_offsets()) + len(missed.get_offsets()) == n_test
 
@@ -57,13 +57,13 @@ def test_histograms_are_in_degrees_and_metres_with_the_region_bounds(dense_figur
     assert "rotation error (deg)" in labels and "camera-centre error (metres)" in labels
     rot_ax = fig.axes[labels.index("rotation error (deg)")]
     lines = [ln for ln in rot_ax.get_lines() if ln.get_label().startswith("region")]
-    assert len(lines) == 1 and lines[0].get_xdata()[0] == pytest.approx(result.summary["region_rotation_deg"])
+    assert len(lines) == 1 and lines[0].get_xdata()[0] == pytest.approx(result.region_rotation_deg)
 
 
 def test_the_title_names_the_alignment(dense_figure):
     result, fig = dense_figure
     title = fig.get_suptitle()
-    assert "aligned sim3" in title and f"{result.summary['alignment']['scale']:.4g}" in title
+    assert "aligned sim3" in title and f"{result.alignment['scale']:.4g}" in title
 
 
 def test_no_legend_covers_its_panel(dense_figure):

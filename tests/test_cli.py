@@ -270,9 +270,10 @@ def test_default_split_is_random_seeded_and_reproducible(tmp_path, capsys):
 
 
 def test_random_splits_of_fr1_xyz_cover_near_the_target_on_average():
-    from egocp.calibrate import run_calibrate
+    from egocp.calibrate import CalibrateOptions, run_calibrate
 
-    cov = [run_calibrate(need(TUM_EST), need(TUM_GT), seed=seed).summary["test_coverage"] for seed in range(20)]
+    cov = [run_calibrate(CalibrateOptions(cal_est=need(TUM_EST), cal_gt=need(TUM_GT), seed=seed)).test_coverage
+           for seed in range(20)]
     # 1000 resplits average 0.902 (exact expectation 355/394 = 0.901); sd of one split ~0.022
     assert 0.885 <= float(np.mean(cov)) <= 0.92
 

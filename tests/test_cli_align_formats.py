@@ -230,7 +230,7 @@ def test_aria_graph_uid_option_chooses_a_world_frame(tmp_path, capsys):
 
 
 def test_the_trajectory_panel_shows_the_plane_the_camera_moved_in(tmp_path):
-    from egocp.calibrate import calibration_figure, run_calibrate
+    from egocp.calibrate import CalibrateOptions, calibration_figure, run_calibrate
     from egocp.data import write_kitti
     from egocp.data.trajectories import Trajectory
     from egocp.geometry import Poses
@@ -241,7 +241,7 @@ def test_the_trajectory_panel_shows_the_plane_the_camera_moved_in(tmp_path):
     R = np.repeat(np.eye(3)[None], n, axis=0)
     write_kitti(tmp_path / "gt.txt", Trajectory(np.arange(n), Poses(R, c)))
     write_kitti(tmp_path / "est.txt", Trajectory(np.arange(n), Poses(R, c + rng.normal(0, 0.5, (n, 3)))))
-    result = run_calibrate(tmp_path / "est.txt", tmp_path / "gt.txt")
+    result = run_calibrate(CalibrateOptions(cal_est=tmp_path / "est.txt", cal_gt=tmp_path / "gt.txt"))
     ax = calibration_figure(result).axes[2]
     assert ax.get_xlabel().startswith("x") and ax.get_ylabel().startswith("z")   # a car's ground plane
 

@@ -1,8 +1,11 @@
 """The computation behind ``egocp calibrate``: a conformal region for a user's own estimator.
 
-The steps, one function each in :mod:`egocp.calibrate.steps` (:func:`run_calibrate` chains
-them); :mod:`egocp.calibrate.outputs` writes the JSON, the per-pair CSV and the figure from
-the :class:`CalibrationResult`:
+:func:`run_calibrate` takes one :class:`CalibrateOptions` record (:mod:`egocp.calibrate.options`:
+the files, score, split and alignment, with a :class:`ReadOptions` for how the files are
+read; checked when made, errors naming the field) and chains the steps, one function each in
+:mod:`egocp.calibrate.steps`, into a :class:`CalibrationResult` of named fields
+(:mod:`egocp.calibrate.result`); :mod:`egocp.calibrate.outputs` writes its JSON
+(:meth:`CalibrationResult.to_json`), the per-pair CSV and the figure:
 
 ====  ==========================  ==============================================================
 step  function                    what it does
@@ -61,17 +64,17 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "PER_FRAME_COLUMNS": "egocp.calibrate.steps",
         "PosePairs": "egocp.calibrate.steps",
         "Split": "egocp.calibrate.steps",
-        "CalibrationResult": "egocp.calibrate.steps",
+        "CalibrationResult": "egocp.calibrate.result",
         "read_input": "egocp.calibrate.steps",
         "pair_poses": "egocp.calibrate.steps",
         "split_pairs": "egocp.calibrate.steps",
         "align_estimates": "egocp.calibrate.steps",
         "score_pairs": "egocp.calibrate.steps",
         "units": "egocp.calibrate.steps",
-        "min_calibration_pairs": "egocp.calibrate.steps",
         "run_calibrate": "egocp.calibrate.run",
-        "SCHEMA_VERSION": "egocp.calibrate.run",
-        "ReadOptions": "egocp.calibrate.run",
+        "CalibrateOptions": "egocp.calibrate.options",
+        "ReadOptions": "egocp.calibrate.options",
+        "SCHEMA_VERSION": "egocp.calibrate.result",
         "check_input_path": "egocp.calibrate.steps",
         "statistics_table": "egocp.calibrate.stats",
         "pair_error_statistics": "egocp.calibrate.stats",

@@ -1,7 +1,7 @@
 """What ``egocp calibrate`` refuses or warns of before it trusts a result.
 
 Each function returns a warning (one line, for stdout/stderr and the JSON ``warnings``
-list) or None, or raises ``ValueError`` naming the options; the README says what each
+list) or None, or raises ``ValueError`` naming the parameters; the README says what each
 means for the guarantee:
 
 ======================================  ========  ============================================
@@ -63,7 +63,7 @@ def same_input(est_option: str, gt_option: str, path, est_columns, gt_columns) -
     Parameters
     ----------
     est_option, gt_option : str
-        The options that named the file (``--cal-est``, ``--cal-gt``).
+        The parameters that named the file (``cal_est``, ``cal_gt``).
     path : str or Path
         The one file.
     est_columns, gt_columns : dict or None
@@ -78,7 +78,7 @@ def same_input(est_option: str, gt_option: str, path, est_columns, gt_columns) -
         return
     raise ValueError(f"{est_option} and {gt_option}: both read {path} with the same columns, so the estimate would be "
                      "its own ground truth (every score 0, a region of one pose, coverage 1); for one file holding "
-                     "both, name the estimate's columns with --columns and the ground truth's with --gt-columns")
+                     "both, name the estimate's columns with read.columns and the ground truth's with read.gt_columns")
 
 
 def zero_scores(scores: np.ndarray, which: str, est_option: str, gt_option: str) -> str | None:

@@ -3,7 +3,7 @@
 As evo's ``evo_res`` does for ``--save_results`` archives: each file is one run; the table
 has one column per run and one row per quantity (:data:`ROWS`). Files are checked before
 anything is shown: valid JSON, a calibrate summary, and the ``schema_version`` this egocp
-writes (:data:`egocp.calibrate.run.SCHEMA_VERSION`); a file of another version is refused,
+writes (:data:`egocp.calibrate.result.SCHEMA_VERSION`); a file of another version is refused,
 naming it and both versions.
 
 Standard library only.
@@ -85,7 +85,7 @@ def read_summary(path, schema_version: int | None = None) -> dict:
         Where the file cannot be read.
     """
     if schema_version is None:
-        from egocp.calibrate.run import SCHEMA_VERSION as schema_version
+        from egocp.calibrate.result import SCHEMA_VERSION as schema_version
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")

@@ -13,7 +13,8 @@ import numpy as np
 
 from egocp._extras import require
 from egocp.calibrate.frames import FrameTable
-from egocp.calibrate.steps import PER_FRAME_COLUMNS, TRANSLATION_UNITS, CalibrationResult
+from egocp.calibrate.result import CalibrationResult
+from egocp.calibrate.steps import PER_FRAME_COLUMNS, TRANSLATION_UNITS
 
 __all__ = ["per_frame_table", "summary_json", "calibration_figure", "trailing_mean", "marker_size"]
 
@@ -51,7 +52,8 @@ def per_frame_table(result: CalibrationResult) -> FrameTable:
 
 
 def summary_json(summary: dict) -> str:
-    """The summary as strict JSON: an infinite number becomes ``null`` plus ``"<key>_infinite": true``.
+    """The summary (:meth:`CalibrationResult.to_json`) as strict JSON: an infinite number becomes
+    ``null`` plus ``"<key>_infinite": true``.
 
     ``json.dumps(..., allow_nan=False)`` guarantees that no ``Infinity``/``NaN`` (not JSON)
     is ever written.
@@ -79,8 +81,8 @@ def marker_size(n: int) -> float:
     return float(np.clip(12000.0 / max(int(n), 1), 0.5, 12.0))
 
 
-def _alignment_title(s: dict) -> str:
-    a = s.get("alignment", {"method": "none"})
+def _alignment_title(result: CalibrationResult) -> str:
+    a = result.alignment
     if a["method"] == "none":
         return "no alignment"
     return f"aligned {a['method']} (scale {a['scale']:.4g}, fitted on {a['fitted_on']})"
@@ -133,19 +135,19 @@ def calibration_figure(result: CalibrationResult, window: int = 50):
     """
     Figure = require("matplotlib.figure", "plot", "the calibration figure (--plot)").Figure
 
-    s, f = result.summary, result.frames
-    alpha = float(s["alpha"])
-    unit = TRANSLATION_UNITS.get(s["format"], ("file units",))[0]
+    r, f = result, result.frames
+    alpha = float(r.alpha)
+    unit = TRANSLATION_UNITS.get(r.format, ("file units",))[0]
     cal, test = f.rows(f["set"] == "cal"), f.rows(f["set"] == "test")
     fig = Figure(figsize=(13, 9.5), layout="constrained")
     (ax_r, ax_d), (ax_t, ax_c) = fig.subplots(2, 2)
 
-    rot_bound, trans_bound = s.get("region_rotation_deg"), s.get("region_translation")
+    rot_bound, trans_bound = r.region_rotation_deg, r.region_translation
     _error_histogram(ax_r, cal, test, "rotation_error_deg", rot_bound, "rotation error (deg)",
                      f"region: {rot_bound:.3g} deg with an exact centre" if rot_bound is not None else "")
     _error_histogram(ax_d, cal, test, "centre_error", trans_bound, f"camera-centre error ({unit})",
                      f"region: {trans_bound:.3g} {unit} with an exact rotation" if trans_bound is not None else "")
-    if s.get("threshold_infinite"):
+    if r.threshold_infinite:
         ax_r.set_title("threshold infinite (too few calibration pairs)", fontsize=9)
 
     # the plane of the two axes along which the camera moved most (x-z for a KITTI car)
@@ -176,14 +178,14 @@ def calibration_figure(result: CalibrationResult, window: int = 50):
         ax_c.plot(np.arange(len(test)), cov, color="tab:orange", marker="o" if few else None,
                   label=f"rolling coverage ({w} test frames)")
         ax_c.axhline(1 - alpha, color="k", ls="--", label=f"1 - alpha = {1 - alpha:g}")
-        ax_c.axhline(float(s["test_coverage"]), color="tab:orange", ls=":",
-                     label=f"test coverage {float(s['test_coverage']):.3f}")
+        ax_c.axhline(float(r.test_coverage), color="tab:orange", ls=":",
+                     label=f"test coverage {float(r.test_coverage):.3f}")
         ax_c.set_ylim(min(0.5, float(np.nanmin(cov)) - 0.05) if np.isfinite(cov).any() else 0.5, 1.02)
         ax_c.set_xlabel("test frame (time order)")
         _legend_below(ax_c, ncol=3)
     else:
         ax_c.text(0.5, 0.5, "no test set (--split none)", ha="center", va="center", transform=ax_c.transAxes)
     ax_c.set_ylabel("coverage")
-    fig.suptitle(f"egocp calibrate: {s['score']} score, alpha = {alpha:g}, split {s['split']['method']}, "
-                 f"{_alignment_title(s)}")
+    fig.suptitle(f"egocp calibrate: {r.kind} score, alpha = {alpha:g}, split {r.split.method}, "
+                 f"{_alignment_title(r)}")
     return fig

@@ -10,13 +10,11 @@ import errno
 import math
 import os
 import stat
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from egocp.calibrate.frames import FrameTable
-from egocp.conformal import alpha_fraction, conformal_rank
 from egocp.data.formats import FORMATS, detect_format, read_trajectory
 from egocp.data.trajectories import Trajectory
 from egocp.geometry import Poses, rotation_angle, score
@@ -24,8 +22,8 @@ from egocp.geometry.align import ALIGN_METHODS, align, alignment_hint
 from egocp.pairing import match_poses
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
-           "CalibrationResult", "read_input", "pair_poses", "split_pairs", "align_estimates",
-           "score_pairs", "units", "min_calibration_pairs", "check_input_path", "errors"]
+           "read_input", "pair_poses", "split_pairs", "align_estimates", "score_pairs", "units", "check_input_path",
+           "errors"]
 
 
 #: Translation unit of each format: (short name for printed lines, description for JSON).
@@ -38,10 +36,10 @@ TRANSLATION_UNITS = {
     "epic": ("scene units", "scene units (EPIC-Fields/COLMAP: arbitrary scale per video)"),
 }
 
-#: ``--split`` choices (``files`` is what runs when test files are given).
+#: ``split`` choices (``files`` is what runs when test files are given).
 SPLITS = ("random", "time", "sequence", "none")
 
-#: Columns of the ``--per-frame`` CSV.
+#: Columns of the per-pair CSV (``egocp calibrate --per-frame``).
 PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_error", "radius", "covered")
 
 #: Pairing tolerance by format: KITTI has no times (pair by index), EPIC-Fields pairs
@@ -66,7 +64,7 @@ def pairing_format(est_fmt: str, gt_fmt: str, columns=None, gt_columns=None) -> 
     if est_fmt == gt_fmt == "epic":
         return "epic", None
     if "epic" in (est_fmt, gt_fmt):
-        raise ValueError(f"--format: an EPIC-Fields file is paired by frame number, so its partner must be one "
+        raise ValueError(f"read.fmt: an EPIC-Fields file is paired by frame number, so its partner must be one "
                          f"too (here a {est_fmt} estimate and a {gt_fmt} ground truth)")
     timed = (is_timed(est_fmt, columns), is_timed(gt_fmt, columns if gt_columns is None else gt_columns))
     if not all(timed):
@@ -101,7 +99,8 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
         Unit of the time column of a ``csv`` or ``tum`` file (ORB-SLAM3 writes TUM lines
         with nanosecond times); default seconds.
     option : str
-        The option that named the file, for messages (``--cal-est``).
+        The name of the file's parameter, for messages (``cal_est``; a name ending in ``gt``
+        marks a ground truth).
     graph_uid : str, optional
         The world frame to keep from an Aria MPS file whose rows carry several.
 
@@ -119,7 +118,7 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
     from egocp.data.formats import TIME_UNITS, read_aria
 
     if fmt not in FORMATS:
-        raise ValueError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+        raise ValueError(f"fmt: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     p = check_input_path(path, option)
     if fmt == "auto":
         try:
@@ -176,14 +175,15 @@ def check_input_path(path, option: str = "file") -> Path:
 
 
 def _time_unit_hint(message: str, option: str) -> str:
-    """The format detector's nanosecond hint in the words of ``option``: the ground truth's unit is
-    ``--gt-time-unit``, and ``--time-unit`` also applies to a ground truth that has no unit of its own."""
+    """The format detector's nanosecond hint (``--time-unit ns``) for the file of ``option``: a
+    ground truth's unit is ``read.gt_time_unit``, and ``read.time_unit`` also applies to a ground
+    truth that has no unit of its own."""
     if "--time-unit ns" not in message:
         return message
-    if option.endswith("-gt"):
-        return message.replace("--time-unit ns", "--gt-time-unit ns")
-    return (message + "; --time-unit applies to the ground truth too, so where its times are in seconds also "
-            "pass --gt-time-unit s")
+    if option.endswith("gt"):
+        return message.replace("--time-unit ns", "read.gt_time_unit ns")
+    return (message + "; read.time_unit applies to the ground truth too, so where its times are in seconds also "
+            "give read.gt_time_unit s")
 
 
 def is_timed(fmt: str, columns=None) -> bool:
@@ -326,14 +326,14 @@ def cal_blocks(cal_fraction: float, segments: int) -> int:
     return int(math.floor(float(cal_fraction) * int(segments) + 0.5))
 
 
-def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 0.5, seed: int = 0,
+def split_pairs(pairs: PosePairs, split: str = "random", cal_fraction: float = 0.5, seed: int = 0,
                 segments: int = 10) -> tuple[PosePairs, PosePairs | None, Split]:
     """Split one set of pairs into calibration and test pairs.
 
     Parameters
     ----------
     pairs : PosePairs
-    method : {"random", "time", "sequence", "none"}
+    split : {"random", "time", "sequence", "none"}
         ``random``: a seeded random permutation (exchangeable: split CP's guarantee holds);
         ``time``: the first ``cal_fraction`` of the pairs in time calibrates, the rest tests
         (can under-cover where the errors drift along the trajectory); ``sequence``: the
@@ -350,57 +350,58 @@ def split_pairs(pairs: PosePairs, method: str = "random", cal_fraction: float = 
 
     Returns
     -------
-    cal, test, split : PosePairs, PosePairs or None, Split
+    cal, test, how : PosePairs, PosePairs or None, Split
         Each set in time order; ``test`` is None for ``none``.
 
     Raises
     ------
     ValueError
-        Naming ``--cal-fraction`` (or ``--segments``) where a set would be empty.
+        Naming ``cal_fraction`` (or ``segments``) where a set would be empty.
     """
     n = len(pairs)
     order = np.argsort(pairs.timestamps, kind="stable")
+    method = split
     if method == "none":
         return pairs.take(order), None, Split("none")
     if method not in SPLITS:
-        raise ValueError(f"--split: expected one of {list(SPLITS)}, got {method!r}")
+        raise ValueError(f"split: expected one of {', '.join(SPLITS)}, got {method!r}")
     f = float(cal_fraction)
     if not 0.0 < f < 1.0:
-        raise ValueError(f"--cal-fraction: must be in the open interval (0, 1), got {cal_fraction}")
+        raise ValueError(f"cal_fraction: must be in the open interval (0, 1), got {cal_fraction}")
     in_cal = np.zeros(n, dtype=bool)
     if method == "sequence":
         segments = int(segments)
         if not 2 <= segments <= n:
-            raise ValueError(f"--segments: the sequence split needs 2 to {n} blocks (the number of pairs), "
+            raise ValueError(f"segments: the sequence split needs 2 to {n} blocks (the number of pairs), "
                              f"got {segments}")
         n_blocks = cal_blocks(f, segments)
         if not 1 <= n_blocks < segments:
-            raise ValueError(f"--cal-fraction {cal_fraction} with --segments {segments}: {n_blocks} of "
+            raise ValueError(f"cal_fraction {cal_fraction} with segments {segments}: {n_blocks} of "
                              f"{segments} blocks would calibrate; calibration and test need at least one each")
         blocks = np.array_split(order, segments)
         for b in np.random.default_rng(seed).permutation(segments)[:n_blocks]:
             in_cal[blocks[b]] = True
-        split = Split("sequence", f, int(seed), segments)
+        how = Split("sequence", f, int(seed), segments)
     else:
         n_cal = int(round(f * n))
         if not 1 <= n_cal < n:
-            raise ValueError(f"--cal-fraction {cal_fraction}: the {method} split of {n} pairs leaves {n_cal} "
+            raise ValueError(f"cal_fraction {cal_fraction}: the {method} split of {n} pairs leaves {n_cal} "
                              f"calibration and {n - n_cal} test pairs; each needs at least one")
         if method == "random":
             # positions in time order, so that the split does not depend on the files' row order
             in_cal[order[np.random.default_rng(seed).permutation(n)[:n_cal]]] = True
-            split = Split("random", f, int(seed))
+            how = Split("random", f, int(seed))
         else:
             in_cal[order[:n_cal]] = True
-            split = Split("time", f)
-    return pairs.take(order[in_cal[order]]), pairs.take(order[~in_cal[order]]), split
+            how = Split("time", f)
+    return pairs.take(order[in_cal[order]]), pairs.take(order[~in_cal[order]]), how
 
 
 # --- 4. alignment -------------------------------------------------------------------------
 
 
-def align_estimates(cal: PosePairs, test: PosePairs | None, method: str = "none",
-                    n: int | None = None) -> tuple[PosePairs, PosePairs | None, dict, str | None]:
+def align_estimates(cal: PosePairs, test: PosePairs | None, alignment: str = "none",
+                    n_to_align: int | None = None) -> tuple[PosePairs, PosePairs | None, dict, str | None]:
     """Fit an alignment on the calibration pairs only and apply it to every estimate pose.
 
     An estimator that works in its own world frame (SLAM, visual odometry) must be aligned
@@ -412,30 +413,31 @@ def align_estimates(cal: PosePairs, test: PosePairs | None, method: str = "none"
     Parameters
     ----------
     cal, test : PosePairs, PosePairs or None
-    method : {"none", "origin", "se3", "sim3"}
+    alignment : {"none", "origin", "se3", "sim3"}
         See :func:`egocp.geometry.align`.
-    n : int, optional
-        Fit on the first ``n`` calibration pairs in time only (evo's ``--n_to_align``).
+    n_to_align : int, optional
+        Fit on the first ``n_to_align`` calibration pairs in time only (evo's ``--n_to_align``).
 
     Returns
     -------
     cal, test, info, hint : PosePairs, PosePairs or None, dict, str or None
         ``info`` is the JSON summary's ``"alignment"`` object (the fitted transform, the pairs
         it used and the RMS centre error of the calibration pairs before and after);
-        ``hint`` a warning where ``method`` is ``none`` and a Sim(3) fit would cut that RMS
+        ``hint`` a warning where ``alignment`` is ``none`` and a Sim(3) fit would cut that RMS
         tenfold or more (the two files look like two frames), else None.
     """
+    method, n = alignment, n_to_align
     if method not in ALIGN_METHODS:
-        raise ValueError(f"--align: expected one of {', '.join(ALIGN_METHODS)}, got {method!r}")
+        raise ValueError(f"alignment: expected one of {', '.join(ALIGN_METHODS)}, got {method!r}")
     if method == "none":
         if n is not None:
-            raise ValueError("--n-to-align: only with --align origin, se3 or sim3")
+            raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
         hint = alignment_hint(cal.est, cal.gt)
         return cal, test, {"method": "none"}, hint
     try:
         fit = align(cal.est, cal.gt, method, n)
     except ValueError as exc:
-        raise ValueError(f"--align {method}" + (f" --n-to-align {n}" if n is not None else "")
+        raise ValueError(f"alignment {method}" + (f" with n_to_align {n}" if n is not None else "")
                          + f": cannot fit on the {len(cal)} calibration pairs ({exc})") from None
     cal_aligned = cal.with_estimate(fit.apply(cal.est))
     test_aligned = None if test is None else test.with_estimate(fit.apply(test.est))
@@ -502,43 +504,3 @@ def units(fmt: str, kind: str) -> dict:
         "vector": f"L2 distance of the stored 7-vectors [q_wxyz, t] (unit quaternion mixed with {short})",
     }[kind]
     return {"translation": long, "rotation": "deg", "score": f"score units: {formula}"}
-
-
-def min_calibration_pairs(alpha) -> int:
-    """Fewest calibration pairs that give a finite threshold at level ``alpha``.
-
-    The threshold is the ``k``-th smallest of ``n`` scores, ``k = ceil((n + 1)(1 - alpha))``;
-    it is finite where ``k <= n``, that is ``n >= (1 - alpha) / alpha`` (exactly, in fractions).
-
-    >>> min_calibration_pairs(0.1), min_calibration_pairs(0.05)
-    (9, 19)
-    """
-    a = alpha_fraction(alpha)
-    n = max(1, math.ceil((1 - a) / a))
-    assert conformal_rank(n, alpha) <= n and (n == 1 or conformal_rank(n - 1, alpha) > n - 1)
-    return n
-
-
-# --- 6. split CP ------------------------------------------------------------------------
-
-
-@dataclass(eq=False)
-class CalibrationResult:
-    """What :func:`run_calibrate` computed.
-
-    Attributes
-    ----------
-    summary : dict
-        The summary (``threshold`` and the region bounds may be ``inf``; :func:`summary_json`
-        writes those as ``null`` with a ``<key>_infinite: true`` flag).
-    frames : FrameTable
-        One row per pair, calibration rows first (each set in time order): the columns of
-        :data:`PER_FRAME_COLUMNS` plus ``gt_x, gt_y, gt_z`` (ground-truth centre); numpy
-        columns (``frames["score"]``), ``frames.to_pandas()`` where pandas is installed.
-    warnings : list of str
-        Things the user must know (for example an infinite threshold).
-    """
-
-    summary: dict
-    frames: FrameTable
-    warnings: list = field(default_factory=list)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -17,7 +18,8 @@ import argparse
 
 from egocp.cli import HelpFormatter
 
-__all__ = ["add_parser", "run", "calibrate", "check_calibrate_args", "check_outputs", "TIME_SPLIT_NOTE"]
+__all__ = ["add_parser", "run", "calibrate", "check_calibrate_args", "check_outputs", "calibrate_options",
+           "flag_message", "FLAGS", "TIME_SPLIT_NOTE"]
 
 #: ``--format`` / ``--gt-format`` choices (:data:`egocp.data.formats.FORMATS`).
 FORMATS = ("auto", "tum", "kitti", "euroc", "aria", "csv", "epic")
@@ -32,6 +34,25 @@ TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts 
                    "random splits 0.902 on average)")
 
 
+#: The flag that sets each field of :class:`egocp.calibrate.CalibrateOptions` (``read.<name>``: a
+#: field of its :class:`~egocp.calibrate.ReadOptions`). One table for both directions:
+#: :func:`calibrate_options` reads each field from its flag's value, :func:`flag_message`
+#: turns the fields an error names back into these flags.
+FLAGS = {
+    "cal_est": "--cal-est", "cal_gt": "--cal-gt", "test_est": "--test-est", "test_gt": "--test-gt",
+    "kind": "--score", "alpha": "--alpha", "w_rot": "--w-rot", "w_trans": "--w-trans", "max_diff": "--max-diff",
+    "split": "--split", "cal_fraction": "--cal-fraction", "seed": "--seed", "segments": "--segments",
+    "alignment": "--align", "n_to_align": "--n-to-align",
+    "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
+    "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
+    "read.graph_uid": "--graph-uid",
+}
+
+# a field's name as a whole word (not part of a path, a flag or a longer name)
+_FIELD = re.compile(r"(?<![\w./-])(" + "|".join(sorted(map(re.escape, FLAGS), key=len, reverse=True)) + r")(?![\w/-]|\.\w)")
+# where a plain one-word field name is a name, not prose: at the start, or after ", ", " and ", " with "
+_NAME_SLOT = re.compile(r"(?:^|, | and | with )$")
+
 #: The output options of ``calibrate`` and the input options they must never overwrite.
 OUTPUTS = ("json", "per_frame", "plot")
 INPUTS = ("cal_est", "cal_gt", "test_est", "test_gt")
@@ -41,8 +62,51 @@ def _opt(dest: str) -> str:
     return "--" + dest.replace("_", "-")
 
 
-def _finite(value: float) -> bool:
-    return isinstance(value, (int, float)) and math.isfinite(value)
+def _dest(flag: str) -> str:
+    """The argparse attribute of a flag (``--n-to-align`` -> ``n_to_align``)."""
+    return flag[2:].replace("-", "_")
+
+
+def flag_message(message: str) -> str:
+    """A library message with the fields it names shown as their flags (:data:`FLAGS`).
+
+    A field is named at the start of the message, after ``", "``, ``" and "`` or ``" with "``,
+    or anywhere where its name holds ``_`` or ``.`` (the library's messages write them so):
+
+    >>> flag_message("cal_fraction 0.9 with segments 3: 3 of 3 blocks would calibrate")
+    '--cal-fraction 0.9 with --segments 3: 3 of 3 blocks would calibrate'
+    >>> flag_message("split: the time split is not random; see read.fmt")
+    '--split: the time split is not random; see --format'
+    """
+    def flag(m: re.Match) -> str:
+        name = m.group(1)
+        if "_" in name or "." in name or _NAME_SLOT.search(message[:m.start()]):
+            return FLAGS[name]
+        return name
+
+    return _FIELD.sub(flag, message)
+
+
+def calibrate_options(args):
+    """The :class:`~egocp.calibrate.CalibrateOptions` of parsed ``calibrate`` arguments: each field
+    from its flag (:data:`FLAGS`), a flag not given leaving the field's default.
+
+    Raises
+    ------
+    ValueError
+        The options' own checks, naming the flags (:func:`flag_message`).
+    """
+    from egocp.calibrate import CalibrateOptions, ReadOptions
+
+    top, read = {}, {}
+    for name, flag in FLAGS.items():
+        value = getattr(args, _dest(flag))
+        if value is not None:
+            (read if name.startswith("read.") else top)[name.removeprefix("read.")] = value
+    try:
+        return CalibrateOptions(**top, read=ReadOptions(**read))
+    except ValueError as exc:
+        raise ValueError(flag_message(str(exc))) from None
 
 
 def weight(text: str):
@@ -56,64 +120,22 @@ def weight(text: str):
 
 
 def check_calibrate_args(args) -> None:
-    """Refuse option values that make no sense, naming the option (``ValueError``)."""
-    if args.cal_gt is None and args.gt_columns is None:
-        raise ValueError("--cal-gt: required, unless --gt-columns names the ground-truth columns of the --cal-est "
-                         "CSV (one file holding both)")
-    if args.test_gt and not args.test_est:
-        raise ValueError("--test-est and --test-gt: give both or neither")
-    if args.test_est and not args.test_gt and args.gt_columns is None:
-        raise ValueError("--test-est and --test-gt: give both or neither (or --gt-columns where the --test-est CSV "
-                         "holds the ground truth too)")
-    if not (_finite(args.alpha) and 0.0 < args.alpha < 1.0):
-        raise ValueError(f"--alpha: must be in the open interval (0, 1), got {args.alpha}")
-    for name in ("w_rot", "w_trans"):
-        w = getattr(args, name)
-        if name == "w_rot" and w == "balanced":
-            continue
-        if not (_finite(w) and w >= 0):
-            raise ValueError(f"{_opt(name)}: must be a finite number >= 0, got {w}")
-    if args.w_rot == "balanced" and args.w_trans == 0:
-        raise ValueError("--w-rot balanced: balances rotation against --w-trans, which is 0; give --w-trans > 0")
-    if args.w_rot == 0 and args.w_trans == 0:
-        raise ValueError("--w-rot and --w-trans: both are 0, so every score would be 0; give at least one > 0")
-    if math.isnan(args.max_diff) or args.max_diff < 0:
-        raise ValueError(f"--max-diff: must be >= 0 seconds, got {args.max_diff}")
-    formats = {args.format, args.gt_format or args.format}
-    if args.gt_columns is not None and (args.gt_format or args.format) not in ("auto", "csv"):
-        raise ValueError(f"--gt-columns: only for ground-truth files read as csv (here "
-                         f"{args.gt_format or args.format})")
-    if args.columns is not None and not formats & {"auto", "csv"}:
-        raise ValueError(f"--columns: only for files read as csv (--format/--gt-format csv or auto; here "
-                         f"{' and '.join(sorted(formats))})")
-    for option, unit in (("--time-unit", args.time_unit), ("--gt-time-unit", args.gt_time_unit)):
-        if unit is not None and not formats & {"auto", "csv", "tum"}:
-            raise ValueError(f"{option}: only for csv or tum files (here {' and '.join(sorted(formats))}: they fix "
-                             "their own time unit)")
-    if args.graph_uid is not None and not formats & {"auto", "aria"}:
-        raise ValueError("--graph-uid: only for Aria MPS files (--format aria or auto)")
-    if args.n_to_align is not None:
-        if args.align == "none":
-            raise ValueError("--n-to-align: only with --align origin, se3 or sim3")
-        if args.n_to_align < 1:
-            raise ValueError(f"--n-to-align: must be a positive number of pairs, got {args.n_to_align}")
-    if args.test_est:
+    """Refuse flags given together that make no sense, naming them (``ValueError``).
+
+    These depend on which flags were typed (a ``--seed`` with a split that is not random);
+    the values themselves are checked by :class:`~egocp.calibrate.CalibrateOptions`
+    (:func:`calibrate_options`).
+    """
+    if args.test_est or args.test_gt:
         given = [_opt(d) for d in ("split", "cal_fraction", "seed", "segments") if getattr(args, d) is not None]
         if given:
             raise ValueError(f"{', '.join(given)}: not with --test-est/--test-gt (the test files define the split)")
         return
     split = args.split or "random"
-    if args.cal_fraction is not None:
-        if split == "none":
-            raise ValueError("--cal-fraction: not with --split none (every pair calibrates)")
-        if not (_finite(args.cal_fraction) and 0.0 < args.cal_fraction < 1.0):
-            raise ValueError(f"--cal-fraction: must be in the open interval (0, 1), got {args.cal_fraction}")
+    if args.cal_fraction is not None and split == "none":
+        raise ValueError("--cal-fraction: not with --split none (every pair calibrates)")
     if args.segments is not None and split != "sequence":
         raise ValueError(f"--segments: only with --split sequence (the split is {split})")
-    if args.segments is not None and args.segments < 2:
-        raise ValueError(f"--segments: need at least 2 blocks, got {args.segments}")
-    if args.seed is not None and args.seed < 0:
-        raise ValueError(f"--seed: must be a non-negative integer, got {args.seed}")
     if args.seed is not None and split in ("time", "none"):
         raise ValueError(f"--seed: the {split} split is not random")
 
@@ -197,13 +219,14 @@ def _sha256(path) -> str:
     return h.hexdigest()
 
 
-def write_outputs(args, result) -> None:
+def write_outputs(args, result) -> dict:
     """Write ``--per-frame``, ``--plot`` and ``--json`` as one set (:class:`egocp._io.OutputSet`).
 
     Every file is written to its temporary file first, the JSON last, recording the
     SHA-256 of the CSV and the image it goes with (``"outputs"``), so a reader can check that
     the three come from one run; then all are renamed. An error, Ctrl-C or SIGTERM before
-    that leaves every earlier output as it was and no temporary file behind.
+    that leaves every earlier output as it was and no temporary file behind. Returns the
+    summary (:meth:`~egocp.calibrate.CalibrationResult.to_json` with its ``"outputs"``).
     """
     from egocp._io import OutputSet
     from egocp.calibrate.outputs import calibration_figure, per_frame_table, summary_json
@@ -220,77 +243,76 @@ def write_outputs(args, result) -> None:
             tmp = _add(out, "--plot", args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
                        suffix=f".{fmt}")
             written["plot"] = {"path": str(args.plot), "sha256": _sha256(tmp)}
-        result.summary["outputs"] = written
+        summary = result.to_json(outputs=written)
         if args.json:
-            text = summary_json(result.summary)
+            text = summary_json(summary)
             _add(out, "--json", args.json, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return summary
 
 
-def calibrate(args) -> dict:
-    """Run ``egocp calibrate`` (checks, computation, outputs) and return its summary."""
+def calibrate(args):
+    """Run ``egocp calibrate`` (checks, computation, outputs) and return its
+    :class:`~egocp.calibrate.CalibrationResult`."""
     check_calibrate_args(args)
+    options = calibrate_options(args)
     check_outputs(args)
     from egocp.calibrate import run_calibrate
     from egocp.cli import terminate_as_exit
 
-    split = None if args.test_est else (args.split or "random")
     with terminate_as_exit():
-        result = run_calibrate(
-            args.cal_est, args.cal_gt, args.test_est, args.test_gt, fmt=args.format, kind=args.score,
-            alpha=args.alpha, alignment=args.align, n_to_align=args.n_to_align, columns=args.columns,
-            time_unit=args.time_unit, gt_format=args.gt_format, gt_time_unit=args.gt_time_unit,
-            graph_uid=args.graph_uid, gt_columns=args.gt_columns, w_rot=args.w_rot, w_trans=args.w_trans,
-            max_diff=args.max_diff, split=split, cal_fraction=0.5 if args.cal_fraction is None else args.cal_fraction,
-            seed=0 if args.seed is None else args.seed, segments=10 if args.segments is None else args.segments)
+        try:
+            result = run_calibrate(options)
+        except ValueError as exc:
+            raise ValueError(flag_message(str(exc))) from None
         for w in result.warnings:
             print(f"egocp calibrate: warning: {w}", file=sys.stderr)
         write_outputs(args, result)
-    return result.summary
+    return result
 
 
-def _print_summary(s: dict) -> None:
+def _print_summary(r) -> None:
     from egocp.calibrate import TRANSLATION_UNITS, statistics_table
 
-    unit = TRANSLATION_UNITS.get(s["format"], ("file units",))[0]
-    split = s["split"]["method"]
+    unit = TRANSLATION_UNITS.get(r.format, ("file units",))[0]
+    split = r.split.method
     if split == "files":
-        print(f"calibration pairs: {s['n_cal']} ({s['n_cal_unmatched']} estimate poses unmatched)")
+        print(f"calibration pairs: {r.n_cal} ({r.n_cal_unmatched} estimate poses unmatched)")
     else:
-        print(f"pairs: {s['n_pairs']} ({s['n_unmatched']} estimate poses unmatched)")
-    print(f"pairing: {s['pairing']['description']}")
-    print(f"split: {s['split']['description']}")
-    a = s["alignment"]
+        print(f"pairs: {r.n_pairs} ({r.n_cal_unmatched} estimate poses unmatched)")
+    print(f"pairing: {r.pairing['description']}")
+    print(f"split: {r.split.describe()}")
+    a = r.alignment
     if a["method"] != "none":
         print(f"alignment: {a['method']} fitted on {a['n_pairs']} {a['fitted_on']} (scale {a['scale']:.6g}); RMS "
               f"centre error {a['rms_centre_error_before']:.4g} -> {a['rms_centre_error_after']:.4g} {unit}, median "
               f"rotation error {a['median_rotation_error_deg_before']:.3g} -> "
               f"{a['median_rotation_error_deg_after']:.3g} deg")
-    for line in statistics_table(s["error_statistics"]):
+    for line in statistics_table(r.error_statistics):
         print(line)
-    if s["w_rot_method"] == "balanced":
-        print(f"weights: w_rot = {s['w_rot']:.6g} (balanced on the calibration pairs: l = "
-              f"{s['balanced_length_scale']:.4g} {unit} per radian), w_trans = {s['w_trans']:g}")
+    if r.w_rot_method == "balanced":
+        print(f"weights: w_rot = {r.w_rot:.6g} (balanced on the calibration pairs: l = "
+              f"{r.balanced_length_scale:.4g} {unit} per radian), w_trans = {r.w_trans:g}")
     if split not in ("files", "none"):
-        print(f"calibration pairs: {s['n_cal']}, test pairs: {s['n_test']}")
-    if s["threshold_infinite"]:
-        print(f"threshold ({s['score']}, alpha={s['alpha']}): inf (too few calibration pairs: "
-              f"{s['n_cal']} < {s['n_cal_min']})")
+        print(f"calibration pairs: {r.n_cal}, test pairs: {r.n_test}")
+    if r.threshold_infinite:
+        print(f"threshold ({r.kind}, alpha={r.alpha}): inf (too few calibration pairs: "
+              f"{r.n_cal} < {r.n_cal_min})")
     else:
-        print(f"threshold ({s['score']}, alpha={s['alpha']}): {s['threshold']:.6g}")
-    if "region_rotation_deg" in s:
-        if s["threshold_infinite"]:
+        print(f"threshold ({r.kind}, alpha={r.alpha}): {r.threshold:.6g}")
+    if r.region_rotation_deg is not None:
+        if r.threshold_infinite:
             print("region: the whole space of poses")
         else:
-            trans = s["region_translation"]
+            trans = r.region_translation
             trans = "any amount" if math.isinf(trans) else f"{trans:.4g} {unit}"
-            print(f"region: up to {s['region_rotation_deg']:.4g} deg of rotation with an exact "
+            print(f"region: up to {r.region_rotation_deg:.4g} deg of rotation with an exact "
                   f"centre, or {trans} of centre error with an exact rotation")
-    if "test_coverage" in s:
-        unmatched = f" ({s['n_test_unmatched']} unmatched)" if "n_test_unmatched" in s else ""
-        print(f"test coverage: {s['test_coverage']:.4f} on {s['n_test']} pairs{unmatched}; "
-              f"target >= {1 - s['alpha']:.6g}")
-    if s["warnings"]:
-        print(f"warnings: {len(s['warnings'])}, on standard error and in --json's \"warnings\"")
+    if r.test_coverage is not None:
+        unmatched = f" ({r.n_test_unmatched} unmatched)" if r.n_test_unmatched is not None else ""
+        print(f"test coverage: {r.test_coverage:.4f} on {r.n_test} pairs{unmatched}; "
+              f"target >= {1 - r.alpha:.6g}")
+    if r.warnings:
+        print(f"warnings: {len(r.warnings)}, on standard error and in --json's \"warnings\"")
 
 
 def run(args) -> int:

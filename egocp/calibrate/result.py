@@ -1,0 +1,204 @@
+"""What :func:`~egocp.calibrate.run.run_calibrate` computed, as named fields, and its JSON summary.
+
+:class:`CalibrationResult` is shaped after evo's ``Result``: the numbers and the per-pair
+arrays in one record, written by separate tools (:mod:`egocp.calibrate.outputs`) and
+compared by another (:mod:`egocp.calibrate.compare`). :meth:`CalibrationResult.to_json` is
+the summary that ``egocp calibrate --json`` writes, in the layout of :data:`SCHEMA_VERSION`.
+
+Standard library only (the per-pair table holds numpy columns).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from egocp.calibrate.frames import FrameTable
+from egocp.calibrate.steps import Split, units
+
+__all__ = ["CalibrationResult", "SCHEMA_VERSION"]
+
+#: Version of the JSON summary's layout; ``egocp compare`` refuses files of another version.
+#: 1: ``schema_version``, ``pairing``, ``weights``, ``error_statistics`` and ``outputs`` added
+#: (files without a ``schema_version`` come from before).
+SCHEMA_VERSION = 1
+
+
+@dataclass(eq=False)
+class CalibrationResult:
+    """A conformal region calibrated on (estimate, ground truth) pairs, and how it was made.
+
+    Translations (the region's bound, centre errors) are in the ground truth's units
+    (:attr:`units`); rotations in degrees; the threshold in score units.
+
+    Attributes
+    ----------
+    alpha : float
+        Miscoverage level, as given.
+    kind : str
+        The score (``geodesic``, ``chordal``, ``vector``); the JSON's ``"score"``.
+    w_rot, w_trans : float
+        The score's weights (``w_rot`` fitted where :attr:`w_rot_method` is ``"balanced"``).
+    w_rot_method : {"fixed", "balanced"}
+    balanced_length_scale : float or None
+        ``l`` of a balanced weight (``w_rot = w_trans * l^2``; translation units per radian
+        for ``geodesic``); None for a fixed weight.
+    format : str
+        The calibration ground truth's format (it fixes the translation unit).
+    formats : dict
+        ``{"cal_est": format, "cal_gt": ..., "test_est": ..., "test_gt": ...}``: the format
+        each file was read as (test files only where given).
+    files : dict
+        ``{"cal_est": path, "cal_gt": path[, "test_est": ..., "test_gt": ...]}`` as strings
+        (``cal_gt`` is ``cal_est`` for one file holding both).
+    pairing : dict
+        How the poses were paired: ``method`` (``time``, ``index``, ``frame``, ``row``),
+        ``description``, ``max_diff_s`` (by time) and ``n_competing`` (per pair of files,
+        estimate poses that lost their ground-truth pose to a nearer one).
+    split : Split
+        Which calibration/test split ran (``method`` ``files`` for separate test files).
+    alignment : dict
+        ``{"method": "none"}``, or the fitted transform, the pairs it used and the RMS centre
+        and median rotation errors of the calibration pairs before and after it
+        (:func:`~egocp.calibrate.steps.align_estimates`).
+    n_pairs : int
+        Pairs made from the files (calibration and test files together where separate).
+    n_cal, n_test : int, int or None
+        Calibration and test pairs (``n_test`` None without a test set).
+    n_cal_unmatched : int
+        Estimate poses of the calibration files without a ground-truth partner.
+    n_test_unmatched : int or None
+        The same of separate test files (None for a split).
+    threshold : float
+        The split-CP radius ``q_hat`` in score units (``inf`` with too few calibration pairs).
+    region_rotation_deg, region_translation : float or None
+        The region's bounds: the largest rotation error covered with an exact centre
+        (degrees) and the largest centre error covered with an exact rotation; None for the
+        ``vector`` score, which has no such bounds.
+    cal_coverage : float
+        Share of calibration pairs inside their region.
+    test_coverage : float or None
+        Share of test pairs inside their region (None without a test set).
+    error_statistics : dict
+        RMSE, mean, median, std, min and max of the centre and rotation errors of all pairs,
+        before and after the alignment (:func:`~egocp.calibrate.stats.pair_error_statistics`).
+    warnings : list of str
+        What the user must know (a split that is not exchangeable, an infinite threshold).
+    frames : FrameTable
+        One row per pair, calibration rows first (each set in time order): the columns of
+        :data:`~egocp.calibrate.steps.PER_FRAME_COLUMNS` plus ``gt_x, gt_y, gt_z``
+        (ground-truth centre); ``frames["score"]`` is a numpy column,
+        ``frames.to_pandas()`` a DataFrame where pandas is installed.
+    egocp_version : str
+        The egocp that computed it.
+    """
+
+    alpha: float
+    kind: str
+    w_rot: float
+    w_trans: float
+    w_rot_method: str
+    format: str
+    formats: dict
+    files: dict
+    pairing: dict
+    split: Split
+    alignment: dict
+    n_pairs: int
+    n_cal: int
+    n_cal_unmatched: int
+    threshold: float
+    cal_coverage: float
+    error_statistics: dict
+    frames: FrameTable
+    egocp_version: str
+    balanced_length_scale: float | None = None
+    n_test: int | None = None
+    n_test_unmatched: int | None = None
+    region_rotation_deg: float | None = None
+    region_translation: float | None = None
+    test_coverage: float | None = None
+    warnings: list = field(default_factory=list)
+
+    @property
+    def threshold_infinite(self) -> bool:
+        """Whether the threshold is infinite (too few calibration pairs for ``alpha``)."""
+        return math.isinf(self.threshold)
+
+    @property
+    def n_cal_min(self) -> int:
+        """Fewest calibration pairs that give a finite threshold at :attr:`alpha`."""
+        from egocp.conformal import min_calibration_size
+
+        return min_calibration_size(self.alpha)
+
+    @property
+    def units(self) -> dict:
+        """``{"translation": ..., "rotation": "deg", "score": ...}``: the units of the numbers."""
+        return units(self.format, self.kind)
+
+    def to_json(self, outputs: dict | None = None) -> dict:
+        """The JSON summary (schema :data:`SCHEMA_VERSION`), as ``egocp calibrate --json`` writes it.
+
+        Parameters
+        ----------
+        outputs : dict, optional
+            ``{"per_frame": {"path", "sha256"}, "plot": ...}``: the files written with it,
+            added as ``"outputs"`` (the command line's ``--per-frame`` and ``--plot``).
+
+        Returns
+        -------
+        dict
+            Plain JSON types; the threshold and the region bounds may be ``inf``
+            (:func:`~egocp.calibrate.outputs.summary_json` writes those as ``null`` with a
+            ``<key>_infinite: true`` flag).
+        """
+        weights = {"w_rot": self.w_rot, "w_trans": self.w_trans, "w_rot_method": self.w_rot_method}
+        if self.balanced_length_scale is not None:
+            weights["balanced_length_scale"] = self.balanced_length_scale
+        out = {
+            "schema_version": SCHEMA_VERSION,
+            "egocp_version": self.egocp_version,
+            "alpha": self.alpha,
+            "score": self.kind,
+            **weights,
+            "format": self.format,
+            "formats": dict(self.formats),
+            "units": self.units,
+            "files": dict(self.files),
+            "pairing": self.pairing,
+            "split": self.split.to_json(),
+            "alignment": self.alignment,
+            "n_pairs": self.n_pairs,
+            "n_cal": self.n_cal,
+        }
+        method = self.split.method
+        if method == "files":
+            out["n_cal_unmatched"] = self.n_cal_unmatched
+        else:
+            out["n_unmatched"] = self.n_cal_unmatched
+            if method == "none":
+                out["n_cal_unmatched"] = self.n_cal_unmatched
+        out["threshold"] = self.threshold
+        out["threshold_infinite"] = self.threshold_infinite
+        out["n_cal_min"] = self.n_cal_min
+        if self.region_rotation_deg is not None:
+            out["region_rotation_deg"] = self.region_rotation_deg
+            out["region_translation"] = self.region_translation
+        out["cal_coverage"] = self.cal_coverage
+        if self.n_test is not None:
+            out["n_test"] = self.n_test
+            if self.n_test_unmatched is not None:
+                out["n_test_unmatched"] = self.n_test_unmatched
+            out["test_coverage"] = self.test_coverage
+        out["error_statistics"] = self.error_statistics
+        out["warnings"] = list(self.warnings)
+        if outputs is not None:
+            out["outputs"] = outputs
+        return out
+
+    @property
+    def summary(self) -> dict:
+        """:meth:`to_json` (deprecated: read the fields, or call :meth:`to_json`; kept for one
+        release, then removed)."""
+        return self.to_json()
