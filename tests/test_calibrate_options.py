@@ -89,9 +89,11 @@ def test_a_bad_field_is_named_by_the_library_and_its_flag_by_the_command_line(ca
 
 @pytest.mark.parametrize("fields, said, argv, flagged", [
     ({"cal_fraction": 0.0001}, "cal_fraction 0.0001: the random split of 786 pairs leaves 0 calibration",
-     ["--cal-gt", str(TUM_GT), "--cal-fraction", "0.0001"], "--cal-fraction 0.0001: the random split of 786 pairs leaves 0 calibration"),
+     ["--cal-gt", str(TUM_GT), "--cal-fraction", "0.0001"],
+     "--cal-fraction 0.0001: the random split of 786 pairs leaves 0 calibration"),
     ({"split": "sequence", "segments": 5000}, "segments: the sequence split needs 2 to 786 blocks",
-     ["--cal-gt", str(TUM_GT), "--split", "sequence", "--segments", "5000"], "--segments: the sequence split needs 2 to 786 blocks"),
+     ["--cal-gt", str(TUM_GT), "--split", "sequence", "--segments", "5000"],
+     "--segments: the sequence split needs 2 to 786 blocks"),
     ({"cal_gt": "/no/such/cal_gt.txt"}, "cal_gt /no/such/cal_gt.txt: no such file",
      ["--cal-gt", "/no/such/cal_gt.txt"], "--cal-gt /no/such/cal_gt.txt: no such file"),
     ({"cal_gt": TUM_EST}, "cal_est and cal_gt: both read",

@@ -83,3 +83,22 @@ def test_the_readme_says_what_each_calibrate_warning_means_for_the_guarantee():
         assert f"`--split {split}`" in section
     for case in ("test files equal to the calibration files", "every score 0", "competing", "swapped"):
         assert case in section
+
+
+def test_the_calibrate_example_runs_and_writes_what_egocp_compare_reads(tmp_path, monkeypatch, capsys):
+    from egocp.cli import main
+
+    text = README.read_text()
+    section = text[text.index("## Use it on your own estimator"):text.index("## Pose-level API")]
+    code = next(b for b in re.findall(r"```python\n(.*?)```", section, re.S) if "run_calibrate" in b)
+    code = code.replace('"est.txt"', repr(str(need(TUM_EST)))).replace('"gt.txt"', repr(str(need(TUM_GT))))
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    n_cal, n_test, rotation, _, coverage = capsys.readouterr().out.split()
+    assert int(n_cal) + int(n_test) == 786 and 0.85 <= float(coverage) <= 0.95 and float(rotation) > 0
+    assert main(["compare", "region.json", "region.json"]) == 2            # each run once
+    capsys.readouterr()
+    (tmp_path / "other.json").write_text((tmp_path / "region.json").read_text())
+    assert main(["compare", "region.json", "other.json"]) == 0
+    assert "test coverage" in capsys.readouterr().out
+

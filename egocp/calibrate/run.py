@@ -170,7 +170,7 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     Examples
     --------
     >>> from egocp.calibrate import CalibrateOptions, run_calibrate           # doctest: +SKIP
-    >>> r = run_calibrate(CalibrateOptions(cal_est="est.txt", cal_gt="gt.txt", alignment="sim3"))
+    >>> r = run_calibrate(CalibrateOptions(cal_est="est.txt", cal_gt="gt.txt"))  # doctest: +SKIP
     >>> r.threshold, r.region_rotation_deg, r.test_coverage                    # doctest: +SKIP
     """
     if not isinstance(options, CalibrateOptions):

@@ -49,7 +49,8 @@ FLAGS = {
 }
 
 # a field's name as a whole word (not part of a path, a flag or a longer name)
-_FIELD = re.compile(r"(?<![\w./-])(" + "|".join(sorted(map(re.escape, FLAGS), key=len, reverse=True)) + r")(?![\w/-]|\.\w)")
+_FIELD = re.compile(r"(?<![\w./-])(" + "|".join(sorted(map(re.escape, FLAGS), key=len, reverse=True))
+                    + r")(?![\w/-]|\.\w)")
 # where a plain one-word field name is a name, not prose: at the start, or after ", ", " and ", " with "
 _NAME_SLOT = re.compile(r"(?:^|, | and | with )$")
 
