@@ -16,7 +16,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from egocp.study.anchors import anchor_cell, anchor_cells, anchor_table, balanced_weight, score_values
+from egocp.geometry import balanced_rotation_weight
+from egocp.study.anchors import anchor_cell, anchor_cells, anchor_errors, anchor_table, score_values
 from egocp.study.methods import SplitRows, get_method, method_names
 from egocp.study.protocol import ADAPTIVE_SPLITS, ALPHA, HORIZONS
 from egocp.study.tables.common import (calibrate_quietly, infinite_note, nan_row,
@@ -67,13 +68,13 @@ def _check_methods(methods, backbone):
 
 def _with_score(cal: SplitRows, test: SplitRows, kind: str) -> tuple[SplitRows, SplitRows, float]:
     """``cal`` and ``test`` of :func:`_split_arrays` with ``score`` of the given kind, and its
-    ``w_rot``: 1 for the geodesic score, :func:`egocp.study.anchors.balanced_weight` fitted on the
+    ``w_rot``: 1 for the geodesic score, :func:`egocp.geometry.balanced_rotation_weight` fitted on the
     calibration rows for ``"balanced"``."""
     if kind == "geodesic":
         return cal, test, 1.0
     if kind != "balanced":
         raise ValueError(f"scores: the adaptive methods take 'geodesic' or 'balanced', got {kind!r}")
-    w = balanced_weight(cal.rows)
+    w = balanced_rotation_weight(*anchor_errors(cal.rows))
     return cal.with_score(score_values(cal.rows, kind, w)), test.with_score(score_values(test.rows, kind, w)), w
 
 
@@ -165,7 +166,7 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     score : {"geodesic", "balanced"}
         The score the regions bound: the geodesic score with the paper's weights, or with the
         balanced rotation weight fitted on the calibration participant's rows
-        (:func:`egocp.study.anchors.balanced_weight`).
+        (:func:`egocp.geometry.balanced_rotation_weight`).
 
     Returns
     -------
@@ -387,7 +388,7 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
             why = unusable(len(cal.score), len(test.score))
             if not why and kind == "balanced":
                 try:
-                    balanced_weight(cal.rows)
+                    balanced_rotation_weight(*anchor_errors(cal.rows))
                 except ValueError as exc:
                     why = str(exc)
             if why:

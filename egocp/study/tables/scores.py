@@ -14,7 +14,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from egocp.study.anchors import anchor_cell, anchor_cells, anchor_table, balanced_weight, score_values
+from egocp.geometry import balanced_rotation_weight
+from egocp.study.anchors import anchor_cell, anchor_cells, anchor_errors, anchor_table, score_values
 from egocp.study.protocol import ALPHA, GEO_SCORES, GEO_SPLIT, HORIZONS
 from egocp.study.tables.common import (calibrate_quietly, infinite_note, names_in, nan_row,
                                         no_fallback_coverage, join_notes, quartile_note, unusable)
@@ -130,7 +131,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=HORIZONS, a
     ``participants`` and ``predictions`` may be names only (``predictions=None``: every
     predictor it holds), and the table is a group-by over the stored spine. ``scores``:
     a subset of :data:`GEO_SCORES`; ``balanced`` is the geodesic score with the rotation
-    weight fitted on the calibration participant's rows (:func:`egocp.study.anchors.balanced_weight`).
+    weight fitted on the calibration participant's rows (:func:`egocp.geometry.balanced_rotation_weight`).
 
     Returns
     -------
@@ -174,7 +175,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=HORIZONS, a
         weights = {kind: 1.0 for kind in kinds}
         if not why and "balanced" in kinds:
             try:
-                weights["balanced"] = balanced_weight(cal_rows)
+                weights["balanced"] = balanced_rotation_weight(*anchor_errors(cal_rows))
             except ValueError as exc:
                 why = str(exc)
         if why:
