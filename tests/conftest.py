@@ -135,7 +135,7 @@ def _start_quick_study() -> None:
     (out / "paper").mkdir()
     shutil.copy(PROJECT / "paper" / "main.tex", out / "paper" / "main.tex")
     cmd = [sys.executable, "-m", "egocp.cli", "reproduce", "--profile", "quick", "--project", str(PROJECT),
-           "--output", str(out), "--no-site", "--resplits", "200"]
+           "--output", str(out), "--resplits", "200"]
     log = open(out / "reproduce.log", "w+")
     # one thread per process (its prediction workers already use one): see _one_thread_each
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}

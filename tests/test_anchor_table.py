@@ -319,7 +319,6 @@ def test_a_stored_table_is_read_only_where_it_describes_the_same_predictions(inp
     import pyarrow.parquet as pq
 
     from egocp.study.anchors import read_anchor_table, write_anchor_table
-    from egocp.study.notebook import study_anchors
 
     data, predictions, _, _ = inputs
     path = write_anchor_table(anchor_table(data, predictions), tmp_path / "anchors.parquet", predictions)
@@ -328,17 +327,14 @@ def test_a_stored_table_is_read_only_where_it_describes_the_same_predictions(inp
     some = {p: data[p] for p in list(data)[1:3]}
     one = {"const-vel": predictions["const-vel"]}
     pd.testing.assert_frame_equal(read_anchor_table(path, some, one, ks=[10]), anchor_table(some, one, ks=[10]))
-    table, source = study_anchors(data, predictions, None, stored=path)
-    assert source == f"read from {path}"
-    pd.testing.assert_frame_equal(table, anchor_table(data, predictions))
+    pd.testing.assert_frame_equal(read_anchor_table(path, data, predictions), anchor_table(data, predictions))
     # one prediction changed: the stored rows no longer describe it, so they are not used
     key = next(iter(predictions["const-vel"]))
     pred = predictions["const-vel"][key]
     moved = dataclasses.replace(pred, pred=dataclasses.replace(pred.pred, c=pred.pred.c + 1.0))
     changed = {**predictions, "const-vel": {**predictions["const-vel"], key: moved}}
     assert read_anchor_table(path, data, changed) is None
-    table, source = study_anchors(data, changed, None, stored=path)
-    assert source.startswith("computed") and not np.allclose(table.pred_cx, anchor_table(data, predictions).pred_cx)
+    assert not np.allclose(anchor_table(data, changed).pred_cx, anchor_table(data, predictions).pred_cx)
     # the guard is part of what the table was computed with; a file without provenance is not read
     assert read_anchor_table(path, data, predictions, guard=False) is None
     pq.write_table(pq.read_table(path).replace_schema_metadata({}), tmp_path / "bare.parquet")

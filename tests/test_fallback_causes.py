@@ -298,7 +298,7 @@ def test_fallback_table_of_one_predictor_and_of_some_participants(table_input):
 
 
 def test_prediction_overview_reports_causes(table_input):
-    from egocp.study.notebook import prediction_overview
+    from egocp.study.anchors import prediction_overview
 
     ov = prediction_overview(table_input, [10, 20])
     assert list(zip(ov.predictor, ov.k)) == [("sift", 10), ("sift", 20), ("monodepth2", 10), ("monodepth2", 20)]

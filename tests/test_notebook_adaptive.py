@@ -1,5 +1,6 @@
 """notebooks/03_adaptive.ipynb: stored clean and parametrised, runs under papermill on a small
-synthetic set and writes Table 3 (CSV + LaTeX) and its figures."""
+synthetic set and shows Table 3, which the adaptive and table3 stages wrote (CSV + LaTeX), with the
+paper's figures the figures stage drew."""
 
 from pathlib import Path
 
@@ -16,14 +17,15 @@ NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "03_adaptive.ipyn
 HORIZONS = [10, 20, 30]
 PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 PARAMETERS = ("data", "synthetic_root", "frames", "predictors", "predictor_configs", "horizons", "alpha", "seed",
-              "profile", "backbone", "dinov2", "stage1_stride", "stage1_eval_stride", "cache_dir", "results_dir",
-              "tables_dir", "figures_dir")
+              "profile", "backbone", "dinov2", "stage1_stride", "stage1_eval_stride", "results_dir")
 #: The columns of egocp.study.tables.adaptive.adaptive_table.
 COLUMNS = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", "coverage", "q4_own",
            "q4_identity", "q4_sigma", "q4_displacement", "radius_median", "radius_deg_median", "radius_trans_median",
            "note", "w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"]
-FIGURES = ("adaptive_training", "adaptive_sigma_quartiles", "adaptive_sigma_ranks", "adaptive_region_sizes", "adaptive_aci_stream",
-           "adaptive_tube")
+#: The page's figures the paper includes (the figures stage writes them; the page shows every figure inline).
+FIGURES = ("adaptive_sigma_quartiles", "adaptive_sigma_ranks", "adaptive_aci_stream", "adaptive_shift")
+#: The page's own figures (inline only).
+PAGE_FIGURES = 6
 
 
 def test_stored_notebook_is_clean_and_parametrised():
@@ -41,7 +43,7 @@ def test_papermill_reads_every_parameter():
 
 
 @pytest.mark.slow
-def test_notebook_ran_and_wrote_table3(quick_study):
+def test_notebook_ran_and_showed_table3(quick_study):
     dirs = {"results": quick_study["results"], "tables": quick_study["tables"], "figures": quick_study["figures"]}
     nb = nbformat.read(quick_study["pages"] / "03_adaptive.ipynb", as_version=4)
     assert not notebook_errors(nb)
@@ -96,13 +98,13 @@ def test_notebook_ran_and_wrote_table3(quick_study):
 
     for name in FIGURES:
         assert (dirs["figures"] / f"{name}.png").is_file(), name
+    assert not (dirs["figures"] / "adaptive_tube.png").exists()          # a page figure: inline only
     if (NOTEBOOK.parents[1] / "data" / "paper_reported.csv").is_file():
-        assert (dirs["figures"] / "adaptive_reported_vs_reproduced.png").is_file()
         reported = pd.read_csv(dirs["results"] / "adaptive_vs_reported.csv")
         assert set(reported.method) == {"std-cp", "bridge"} and reported.here_coverage.notna().all()
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
-    assert len(images) >= len(FIGURES)
+    assert len(images) >= PAGE_FIGURES + len(FIGURES)
 
 
 def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_stored_regions(quick_study):

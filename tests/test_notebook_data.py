@@ -17,7 +17,7 @@ NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "00_data.ipynb"
 
 def test_stored_notebook_is_clean_and_parametrised():
     source = stored_parameters_source(NOTEBOOK)
-    for name in ("data", "synthetic_root", "participants", "frames", "seed", "sample_frames", "figures_dir"):
+    for name in ("data", "synthetic_root", "participants", "frames", "seed", "sample_frames", "results_dir"):
         assert f"{name} =" in source
 
 
@@ -38,9 +38,9 @@ def test_notebook_ran_on_the_quick_synthetic_set(quick_study):
         assert line.split()[2] == group and "True" in line  # metadata group, rule agrees
 
     images = [o for o in outputs if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
-    assert len(images) >= 5
+    assert len(images) >= 5                     # shown inline; the data page writes no figure file
     for name in ("trajectories", "speeds", "motion_groups", "gaps"):
-        assert (quick_study["figures"] / f"{name}.png").is_file(), name
+        assert not (quick_study["figures"] / f"{name}.png").exists(), name
 
 
 # -- the helpers in egocp.study.dataset ------------------------------------------------------

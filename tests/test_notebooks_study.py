@@ -1,6 +1,6 @@
 """The study notebooks 01_gap and 02_geo_vs_euclidean: stored clean and parametrised; as the quick
-reproduction executed them, they wrote their tables and figures (and participant pages that
-leave the full-study outputs alone)."""
+reproduction executed them, they showed the tables and figures of the stages they read, and wrote
+none (participant pages included)."""
 
 import re
 from pathlib import Path
@@ -17,7 +17,7 @@ PIDS = [f"P{i:02d}" for i in range(1, 13)]
 PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 HORIZONS = [10, 20, 30]
 COMMON = ("data", "synthetic_root", "frames", "participants", "predictors", "predictor_configs", "horizons",
-          "alpha", "seed", "profile", "cache_dir", "results_dir", "tables_dir", "figures_dir")
+          "alpha", "seed", "profile", "results_dir")
 
 
 @pytest.mark.parametrize("path", [GAP, GEO], ids=lambda p: p.name)
@@ -59,7 +59,7 @@ def study(quick_study):
 
 
 @pytest.mark.slow
-def test_gap_notebook_runs_and_writes_table1(study):
+def test_gap_notebook_shows_table1_as_its_stage_wrote_it(study):
     nb = study["nb"]["gap"]
     assert not notebook_errors(nb)
     gap = pd.read_csv(study["results"] / "gap.csv")
@@ -80,12 +80,11 @@ def test_gap_notebook_runs_and_writes_table1(study):
     assert all(pid in text for pid in PIDS) and "Mean" in text
 
     figures = {p.stem for p in study["figures"].glob("*.png")}
-    for name in ("gap_coverage", "gap_q4_identity", "gap_motion_groups", "gap_displacement_quartiles",
-                 "gap_example_P07_quartiles", "gap_example_P07_scores", "gap_example_P07_trajectory"):
+    for name in ("gap_q4_identity", "gap_displacement_quartiles"):        # the paper's, from the figures stage
         assert name in figures, name
         assert (study["figures"] / f"{name}.pdf").is_file()
+    assert not figures & {"gap_coverage", "gap_motion_groups", "gap_example_P07_scores"}   # page figures: inline
     if (NOTEBOOKS.parent / "data" / "paper_reported.csv").is_file():
-        assert "gap_reported_vs_reproduced" in figures
         assert (study["results"] / "gap_vs_reported.csv").is_file()
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
@@ -93,7 +92,7 @@ def test_gap_notebook_runs_and_writes_table1(study):
 
 
 @pytest.mark.slow
-def test_geo_notebook_runs_and_writes_table2(study):
+def test_geo_notebook_shows_table2_as_its_stage_wrote_it(study):
     nb = study["nb"]["geo"]
     assert not notebook_errors(nb)
     geo = pd.read_csv(study["results"] / "geo_vs_euclidean.csv")
@@ -111,29 +110,18 @@ def test_geo_notebook_runs_and_writes_table2(study):
     rows = _body_rows((study["tables"] / "table2_geo_vs_euclidean.tex").read_text())
     assert [r[1] for r in rows] == ["Geodesic", "Geodesic, balanced", "Chordal", "Raw vector"] * len(PREDICTORS)
     assert all(len(r) == 2 + 5 * len(HORIZONS) for r in rows)     # Cov., Q4, Overlap, Rot., Trans. per k
-    for name in ("geo_overlap", "geo_displacement_quartiles"):
-        assert (study["figures"] / f"{name}.png").is_file() and (study["figures"] / f"{name}.pdf").is_file()
+    assert (study["figures"] / "geo_overlap.png").is_file() and (study["figures"] / "geo_overlap.pdf").is_file()
 
 
 @pytest.mark.slow
-def test_participant_page_writes_its_own_files(study):
+def test_a_participant_page_shows_its_rows_of_table1_and_writes_nothing(study):
     nb = study["nb"]["page"]
     assert not notebook_errors(nb)
-    page = pd.read_csv(study["results"] / "gap_P07.csv")
-    assert set(page.participant) == {"P07"} and len(page) == len(PREDICTORS) * len(HORIZONS)
+    text = _tagged_text(nb, "table1")
+    assert "P07" in text and "Mean" in text and not [p for p in PIDS if p != "P07" and p in text]
     full = pd.read_csv(study["results"] / "gap.csv")
-    pd.testing.assert_frame_equal(page.reset_index(drop=True),
-                                  full[full.participant == "P07"].reset_index(drop=True))
-    assert [r[0] for r in _body_rows((study["tables"] / "table1_gap_P07.tex").read_text())] == ["P07", "Mean"]
-    for name in ("gap_P07_quartiles", "gap_P07_scores", "gap_P07_trajectory", "gap_coverage_P07"):
-        assert (study["figures"] / f"{name}.png").is_file(), name
-        assert not (study["figures"] / f"{name}.pdf").exists(), name     # the paper takes the full study's
-    # the pages ran after the full study and left its outputs alone: nothing without a
-    # participant suffix changed after the full 01_gap finished
     assert sorted(full.participant.unique()) == PIDS
-    assert [r[0] for r in _body_rows((study["tables"] / "table1_gap.tex").read_text())] == PIDS + ["Mean"]
-    finished = (study["pages"] / ".done" / "01_gap.json").stat().st_mtime
-    shared = [f for folder in ("results", "tables", "figures") for f in study[folder].iterdir()
-              if re.match(r"(gap[._]|table1_gap)", f.name) and not re.search(r"P\d\d", f.name)]
-    assert shared and all(f.stat().st_mtime <= finished for f in shared), \
-        [f.name for f in shared if f.stat().st_mtime > finished]
+    # nothing of a participant's own: every file under results/ and paper/ is a stage's
+    own = [f.name for folder in ("results", "tables", "figures") for f in study[folder].iterdir()
+           if re.search(r"P\d\d", f.name)]
+    assert own == []

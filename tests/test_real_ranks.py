@@ -183,8 +183,6 @@ def test_too_short_a_sequence_is_refused_by_name(sequences):
 def test_the_stage_skips_with_a_note_and_removes_a_stale_table_where_the_folder_is_missing(tmp_path):
     from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV
     from egocp.study.run.stages.real import real_rank_stage
-    from egocp.study.run.pipeline import Layout
-    from egocp.study.run.reproduce import _real_ranks
 
     results = tmp_path / "results"
     results.mkdir()
@@ -196,8 +194,6 @@ def test_the_stage_skips_with_a_note_and_removes_a_stale_table_where_the_folder_
     empty.mkdir()
     assert "no real ground-truth trajectory" in real_rank_stage(results, empty)["skipped"]
     assert "no real-data folder" in real_rank_stage(results, None)["skipped"]
-    # what reproduce records in run.json
-    assert "skipped" in _real_ranks(Layout(tmp_path), tmp_path / "absent", {}, None, (10,), 0.1, 0)
 
 
 def test_the_stage_writes_both_tables_from_the_shared_folder(real_data, tmp_path):

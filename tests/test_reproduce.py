@@ -1,5 +1,6 @@
 """``egocp reproduce --profile quick`` end to end: results, tables, figures, executed notebooks,
-the Quarto site's pages, the paper PDF, reuse on a rerun, and the participant-page command."""
+the site (static HTML without Quarto) and the paper PDF that the run ends with, reuse on a rerun,
+and every notebook executed again against the finished results without writing a file."""
 
 import json
 import os
@@ -13,25 +14,24 @@ import pandas as pd
 import pytest
 import yaml
 
-from egocp.study.run import reproduce as R
+from egocp.study.run import pipeline as P
 from egocp.study.run import runner as RUN
 from egocp.study.methods import ADAPTIVE_METHODS
 from egocp.study.protocol import ADAPTIVE_SPLITS
 from egocp.study.run.profiles import PROFILES, get_profile
 from egocp.study.run.site import site_config, site_config_text, write_site_config
+from egocp.study.run.stages.outputs import notebook_runs
 
 PROJECT = Path(__file__).resolve().parents[1]
 PIDS = [f"P{i:02d}" for i in range(1, 13)]
 PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 HORIZONS = [10, 20, 30]
 TABLES = ["table1_gap.tex", "table2_geo_vs_euclidean.tex", "table3_adaptive.tex", "table3_adaptive_all.tex",
-          "numbers.tex"] + [f"table1_gap_{p}.tex" for p in PIDS]
-FIGURES = ["gap_coverage", "gap_q4_identity", "gap_motion_groups", "gap_displacement_quartiles",
-           "gap_reported_vs_reproduced", "geo_overlap", "geo_displacement_quartiles", "adaptive_training",
-           "adaptive_sigma_quartiles", "adaptive_region_sizes", "adaptive_aci_stream", "adaptive_tube",
-           "adaptive_sigma_ranks", "adaptive_shift", "index_reported_vs_reproduced", "index_headline"]
-#: The participant pages' figures: PNG only (the paper takes the full study's PDFs).
-PAGE_FIGURES = [f"gap_{p}_{kind}" for p in PIDS for kind in ("quartiles", "scores", "trajectory")]
+          "table3_adaptive_balanced.tex", "numbers.tex"]
+#: The figures stage's: the paper's figures and the front page's headline.
+FIGURES = ["gap_q4_identity", "gap_displacement_quartiles", "geo_overlap", "adaptive_sigma_quartiles",
+           "adaptive_aci_stream", "adaptive_sigma_ranks", "adaptive_shift", "index_reported_vs_reproduced",
+           "index_headline"]
 
 
 def _body_rows(tex: str) -> list[list[str]]:
@@ -67,11 +67,10 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
     for name in TABLES:
         tex = (quick_study["tables"] / name).read_text()
         assert name == "numbers.tex" or (r"\toprule" in tex and r"\caption{" in tex), name
+    assert sorted(p.stem for p in quick_study["figures"].glob("*.png")) == sorted(FIGURES)
     for name in FIGURES:
-        assert (quick_study["figures"] / f"{name}.png").is_file(), name
         assert (quick_study["figures"] / f"{name}.pdf").is_file(), name
-    for name in PAGE_FIGURES:
-        assert (quick_study["figures"] / f"{name}.png").is_file(), name
+    assert sorted(p.name for p in quick_study["tables"].glob("*.tex")) == sorted(TABLES)
 
     run = json.loads((quick_study["results"] / "run.json").read_text())
     assert run["profile"] == "quick" and run["data"]["kind"] == "synthetic"
@@ -79,9 +78,18 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
     assert set(run["predictors"]) == set(PREDICTORS) and all("backend" in p for p in run["predictors"].values())
     assert run["versions"]["torch"].split("+")[0] == "2.13.0" and run["wall_seconds"] > 0
     assert run["backbone"]["backbone"] in ("image-stats", "disk", "dinov2-vits14")
+    # one record of the graph: every stage finished, with its seconds from one timer
+    from egocp.study.run.graph import plan
+
+    assert list(run["graph"]) == [s.name for s in plan()] and set(run["stages"]) == set(run["graph"])
+    # the run ends with what to open: the site's front page (static HTML without Quarto) and the paper
+    tail = out.rstrip().splitlines()[-2:]
+    site = next(ln.split("site:", 1)[1].strip() for ln in tail if "site:" in ln)
+    assert site.endswith("index.html") and Path(site).is_file() and Path(site) == quick_study["root"] / "_site" / "index.html"
+    if shutil.which("latexmk"):
+        assert tail[-1].strip() == f"paper: {quick_study['root'] / 'paper' / 'main.pdf'}"
 
 
-@pytest.mark.slow
 @pytest.mark.slow
 def test_the_per_anchor_table_holds_every_prediction_and_gives_table1(quick_study):
     from egocp.conformal import SplitCP
@@ -106,11 +114,10 @@ def test_the_per_anchor_table_holds_every_prediction_and_gives_table1(quick_stud
         nb = nbformat.read(quick_study["pages"] / f"{name}.ipynb", as_version=4)
         said = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
         if name == "03_adaptive":    # the adaptive stage's files, stored beside the table by the run
-            assert "stored adaptive stage:" in said and "no stored adaptive results" not in said
+            assert "stored adaptive stage:" in said
         elif name != "00_data":
             assert "per-anchor table:" in said and "rows, read from" in said, name
-        if name != "03_adaptive":
-            assert "computed (" not in said, name
+        assert "running it" not in said and "computed now" not in said, name   # every stage was current
 
 
 @pytest.mark.slow
@@ -127,12 +134,15 @@ def test_executed_pages_carry_no_stderr(quick_study):
 
 
 @pytest.fixture(scope="module")
-def static_site(quick_study, tmp_path_factory):
-    """The quick run's site as static HTML (what `make site` builds where Quarto is absent)."""
-    from egocp.study.run.static_site import build_static_site
+def static_site(quick_study):
+    """The quick run's site as its site stage built it (static HTML where Quarto is absent)."""
+    from egocp.study.run.static_site import html_path
 
-    out = tmp_path_factory.mktemp("static_site")
-    return out, build_static_site(quick_study["root"], out)
+    if shutil.which("quarto"):
+        pytest.skip("quarto is on PATH: the run rendered the Quarto site, not the static one")
+    root = quick_study["root"]
+    config = yaml.safe_load((root / "_quarto.yml").read_text())
+    return root / "_site", [root / "_site" / html_path(p) for p in config["project"]["render"]]
 
 
 @pytest.mark.slow
@@ -145,6 +155,7 @@ def test_the_static_site_has_every_page_with_its_navbar_and_embedded_figures(qui
     out, pages = static_site
     config = yaml.safe_load((quick_study["root"] / "_quarto.yml").read_text())
     assert [p.relative_to(out).as_posix() for p in pages] == [html_path(p) for p in config["project"]["render"]]
+    assert all(p.is_file() for p in pages)
     figures = 0
     for page in pages:
         text = page.read_text()
@@ -250,6 +261,16 @@ def test_quarto_options_are_spelled_as_quarto_documents_them():
     assert (PROJECT / "_quarto.yml").read_text() == site_config_text()
 
 
+def _run_of(tmp_path, participants):
+    """A study run into ``tmp_path`` whose data stage found ``participants``."""
+    from egocp.study.run.options import ReproduceOptions
+    from egocp.study.run.reproduce import study_run
+
+    run = study_run(ReproduceOptions(profile="quick", output=str(tmp_path), project=str(PROJECT)))
+    run.record.entries["data"] = {"participants": {p: 100 for p in participants}}
+    return run
+
+
 def test_the_site_lists_the_participants_and_sections_a_run_made(tmp_path):
     cfg = site_config(["P03", "P22"], ["00_data", "01_gap"])
     render = cfg["project"]["render"]
@@ -261,13 +282,14 @@ def test_the_site_lists_the_participants_and_sections_a_run_made(tmp_path):
     with pytest.raises(ValueError, match="sections: unknown"):
         site_config(["P01"], ["04_extra"])
     # a run writes the configuration for its own pages, and leaves an identical file alone
-    layout = R.Layout(tmp_path, PROJECT)
-    waves, _ = R.notebook_runs(layout, get_profile("quick"), "synthetic", tmp_path, {"P03": None, "P22": None},
-                               0, 0.1, None, "image-stats", None)
-    got = R._site_config_for(layout, waves)
+    from egocp.study.run.site import site_config_for_runs
+
+    waves, _ = notebook_runs(_run_of(tmp_path, ["P03", "P22"]))
+    runs = [r for wave in waves for r in wave]
+    got = site_config_for_runs(tmp_path / "_quarto.yml", runs)
     assert got["participants"] == ["P03", "P22"] and got["rewritten"]
     assert yaml.safe_load((tmp_path / "_quarto.yml").read_text()) == cfg
-    assert not R._site_config_for(layout, waves)["rewritten"]
+    assert not site_config_for_runs(tmp_path / "_quarto.yml", runs)["rewritten"]
     assert write_site_config(tmp_path / "_quarto.yml") and "gap/P12.ipynb" in (tmp_path / "_quarto.yml").read_text()
 
 
@@ -315,10 +337,9 @@ def test_paper_builds_from_the_generated_tables_and_figures(quick_study):
     if latexmk is None:
         assert not os.environ.get("EGOCP_REQUIRE_LATEX"), "EGOCP_REQUIRE_LATEX is set (CI) but latexmk is missing"
         pytest.skip("latexmk is not installed (CI installs latexmk texlive-latex-recommended texlive-latex-extra)")
-    paper = quick_study["root"] / "paper"
-    proc = subprocess.run([latexmk, "-pdf", "-interaction=nonstopmode", "-halt-on-error", "main.tex"], cwd=paper,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout[-3000:]
+    paper = quick_study["root"] / "paper"          # the run's paper stage built it
+    run = json.loads((quick_study["results"] / "run.json").read_text())
+    assert run["paper"]["built"] is True and run["paper"]["pdf"] == str(paper / "main.pdf")
     assert (paper / "main.pdf").stat().st_size > 50_000
     log = (paper / "main.log").read_text(errors="replace")
     assert "Undefined control sequence" not in log and "There were undefined references" not in log
@@ -343,25 +364,53 @@ def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
     assert done.is_file()
 
 
+def _snapshot(root: Path) -> dict:
+    """Every file under ``root``'s results/, paper/ and data/: its size and content digest."""
+    import hashlib
+
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for folder in ("results", "paper", "data") for p in sorted((root / folder).rglob("*")) if p.is_file()}
+
+
 @pytest.mark.slow
-def test_papermill_command_renders_one_participant_page(quick_study, tmp_path):
+def test_every_notebook_runs_against_the_finished_results_made_read_only(quick_study, tmp_path):
+    """Each notebook (and a participant page) executed again by papermill, with the run's own
+    parameters, against the finished results folder made read-only: it passes and writes nothing."""
+    from concurrent.futures import ThreadPoolExecutor
+
     root = quick_study["root"]
-    out = tmp_path / "out.ipynb"
-    cmd = [sys.executable, "-m", "papermill", str(PROJECT / "notebooks" / "01_gap.ipynb"), str(out),
-           "-p", "participant", "P07", "-p", "profile", "quick",
-           "-p", "synthetic_root", str(root / "data" / "synthetic" / "quick"),
-           "-p", "cache_dir", str(root / "results" / "cache"), "-p", "results_dir", str(tmp_path / "results"),
-           "-p", "tables_dir", str(tmp_path / "tables"), "-p", "figures_dir", str(tmp_path / "figures"),
-           "--cwd", str(PROJECT / "notebooks")]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    page = pd.read_csv(tmp_path / "results" / "gap_P07.csv")
-    assert set(page.participant) == {"P07"} and len(page) == len(PREDICTORS) * len(HORIZONS)
-    full = pd.read_csv(quick_study["results"] / "gap.csv")
-    pd.testing.assert_frame_equal(page.reset_index(drop=True),
-                                  full[full.participant == "P07"].reset_index(drop=True))
-    for kind in ("quartiles", "scores", "trajectory"):
-        assert (tmp_path / "figures" / f"gap_P07_{kind}.png").is_file(), kind
+    recorded = json.loads((quick_study["results"] / "run.json").read_text())["notebooks"]
+    wanted = {"00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index", "01_gap (P07)"}
+    runs = []
+    for r in recorded:
+        if r["name"] in wanted:
+            params = root / Path(r["output"]).parent / ".done" / f"{Path(r['output']).stem}.parameters.json"
+            source = PROJECT / "notebooks" / f"{r['name'].split()[0]}.ipynb"
+            runs.append((r["name"], source, params, tmp_path / f"{r['name'].replace(' ', '_')}.ipynb"))
+    assert {name for name, *_ in runs} == wanted
+    before = _snapshot(root)
+    modes = {p: p.stat().st_mode for folder in ("results", "paper", "data") for p in (root / folder).rglob("*")}
+    try:
+        for p in modes:
+            p.chmod(p.stat().st_mode & ~0o222)            # read-only (a root user passes over it: see below)
+
+        def execute(item):
+            name, source, params, out = item
+            cmd = [sys.executable, "-m", "papermill", str(source), str(out), "-f", str(params), "--cwd",
+                   str(source.parent), "--no-progress-bar"]
+            return name, subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            done = list(pool.map(execute, runs))
+    finally:
+        for p, mode in modes.items():
+            p.chmod(mode)
+    for name, proc in done:
+        assert proc.returncode == 0, (name, proc.stderr[-3000:])
+    assert _snapshot(root) == before                     # nothing written, changed or removed, even as root
+    page = nbformat.read(tmp_path / "01_gap_(P07).ipynb", as_version=4)
+    said = "".join(o.get("text", "") for c in page.cells if c.cell_type == "code" for o in c.outputs)
+    assert "rows, read from" in said and "running it" not in said
 
 
 # -- pieces ---------------------------------------------------------------------------------------
@@ -386,9 +435,9 @@ def test_lightglue_weights_are_installed_when_absent(monkeypatch):
         state["installed"] = True
 
     monkeypatch.setattr(W, "install_lightglue", install)
-    got = R.ensure_lightglue(install=True)
+    got = P.ensure_lightglue(install=True)
     assert got["available"] and got["installed_now"]
-    assert R.ensure_lightglue(install=True)["installed_now"] is False     # present: nothing to do
+    assert P.ensure_lightglue(install=True)["installed_now"] is False     # present: nothing to do
 
     state["installed"] = False
 
@@ -396,25 +445,25 @@ def test_lightglue_weights_are_installed_when_absent(monkeypatch):
         raise OSError("no network")
 
     monkeypatch.setattr(W, "install_lightglue", offline)
-    got = R.ensure_lightglue(install=True)
+    got = P.ensure_lightglue(install=True)
     assert not got["available"] and "no network" in got["reason"]
-    assert "egocp weights install lightglue" in R.ensure_lightglue(install=False)["reason"]
+    assert "egocp weights install lightglue" in P.ensure_lightglue(install=False)["reason"]
 
 
 def test_a_notebook_is_reused_only_when_source_parameters_and_code_are_unchanged(tmp_path):
     src = tmp_path / "nb.ipynb"
     src.write_text("{}")
-    run = R.NotebookRun("nb", src, tmp_path / "out" / "nb.ipynb", {"alpha": 0.1})
+    run = RUN.NotebookRun("nb", src, tmp_path / "out" / "nb.ipynb", {"alpha": 0.1})
     assert not run.is_done()
     run.output.parent.mkdir()
     run.output.write_text("{}")
     run.marker.parent.mkdir()
     run.marker.write_text(json.dumps({"fingerprint": run.fingerprint()}))
     assert run.is_done()
-    assert not R.NotebookRun("nb", src, run.output, {"alpha": 0.05}).is_done()   # other parameters
+    assert not RUN.NotebookRun("nb", src, run.output, {"alpha": 0.05}).is_done()   # other parameters
     src.write_text('{"cells": []}')
     assert not run.is_done()                                                   # edited notebook
-    always = R.NotebookRun("nb", src, run.output, {"alpha": 0.1}, always=True)
+    always = RUN.NotebookRun("nb", src, run.output, {"alpha": 0.1}, always=True)
     assert not always.is_done()
 
 
@@ -423,16 +472,16 @@ def test_reuse_also_depends_on_what_ran_and_on_the_code(tmp_path, monkeypatch):
     src.write_text("{}")
     out = tmp_path / "out" / "nb.ipynb"
     ctx = {"predictors": {"lightglue": "skipped: FileNotFoundError"}, "data": "d1"}
-    run = R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ctx)
+    run = RUN.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ctx)
     out.parent.mkdir()
     out.write_text("{}")
     run.marker.parent.mkdir()
     run.marker.write_text(json.dumps({"fingerprint": run.fingerprint()}))
     assert run.is_done()
-    assert R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 2}, context=ctx).is_done()  # same numbers
+    assert RUN.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 2}, context=ctx).is_done()  # same numbers
     ran = {**ctx, "predictors": {"lightglue": "lightglue-disk"}}              # the weights arrived since
-    assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ran).is_done()
-    assert not R.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context={**ctx, "data": "d2"}).is_done()
+    assert not RUN.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context=ran).is_done()
+    assert not RUN.NotebookRun("nb", src, out, {"alpha": 0.1, "workers": 1}, context={**ctx, "data": "d2"}).is_done()
     from egocp.study.run import runner
 
     monkeypatch.setattr(runner, "library_fingerprint", lambda: "edited egocp")
@@ -440,9 +489,7 @@ def test_reuse_also_depends_on_what_ran_and_on_the_code(tmp_path, monkeypatch):
 
 
 def test_sections_whose_split_participants_are_missing_are_skipped_not_failed(tmp_path):
-    layout = R.Layout(tmp_path, PROJECT)
-    waves, skipped = R.notebook_runs(layout, get_profile("quick"), "synthetic", tmp_path, {"P01": None, "P02": None},
-                                     0, 0.1, None, "image-stats", None)
+    waves, skipped = notebook_runs(_run_of(tmp_path, ["P01", "P02"]))
     assert set(skipped) == {"02_geo_vs_euclidean", "03_adaptive"} and "P06" in skipped["02_geo_vs_euclidean"]
     names = [r.name for wave in waves for r in wave]
     assert names == ["00_data", "01_gap", "01_gap (P01)", "01_gap (P02)", "index"]
@@ -459,7 +506,7 @@ def test_reproduce_refuses_a_missing_data_folder(tmp_path, capsys):
 
 
 def _fake_papermill(monkeypatch, outcomes):
-    """``subprocess.run`` in egocp.study.run.reproduce answers with ``outcomes`` in turn: (returncode,
+    """``subprocess.run`` in egocp.study.run.runner answers with ``outcomes`` in turn: (returncode,
     stderr, cells or None); cells are written as the output notebook."""
     calls = []
 
@@ -489,7 +536,7 @@ RAN = [{"cell_type": "code", "execution_count": 1, "source": "x = 1"}]
 
 def test_a_kernel_that_dies_at_start_is_started_again(tmp_path, monkeypatch):
     calls = _fake_papermill(monkeypatch, [(1, DIED, None), (1, DIED, UNRUN), (0, "", RAN)])
-    run = R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}))
+    run = RUN.execute(RUN.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}))
     assert len(calls) == 3 and run.attempts == 3 and run.error is None
     assert json.loads(run.marker.read_text())["attempts"] == 3 and run.is_done()
 
@@ -497,17 +544,17 @@ def test_a_kernel_that_dies_at_start_is_started_again(tmp_path, monkeypatch):
 def test_a_failure_inside_the_notebook_is_not_retried_and_its_log_is_kept(tmp_path, monkeypatch):
     err = "papermill.exceptions.PapermillExecutionError: ValueError: bad alpha\n"
     calls = _fake_papermill(monkeypatch, [(1, err, RAN)])
-    run = R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}))
+    run = RUN.execute(RUN.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}))
     assert len(calls) == 1 and "bad alpha" in run.error and not run.marker.exists()
     assert run.marker.with_suffix(".log").read_text() == err and "full log" in run.error
     # a kernel that died after running cells is a real failure too (the notebook may have written files)
     calls = _fake_papermill(monkeypatch, [(1, DIED, RAN)])
-    assert R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "o2" / "nb.ipynb", {})).attempts == 1
+    assert RUN.execute(RUN.NotebookRun("nb", _source(tmp_path), tmp_path / "o2" / "nb.ipynb", {})).attempts == 1
 
 
 def test_kernel_start_failures_give_up_after_the_last_attempt(tmp_path, monkeypatch):
     calls = _fake_papermill(monkeypatch, [(1, DIED, None)] * 3)
-    run = R.execute(R.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}), start_attempts=3)
+    run = RUN.execute(RUN.NotebookRun("nb", _source(tmp_path), tmp_path / "out" / "nb.ipynb", {}), start_attempts=3)
     assert len(calls) == 3 and "Kernel died" in run.error and not run.marker.exists()
 
 
@@ -534,7 +581,7 @@ def test_a_real_kernel_that_dies_at_its_first_start_is_started_again(tmp_path, m
     nb.metadata.kernelspec = {"name": "flaky", "display_name": "flaky", "language": "python"}
     src = tmp_path / "nb.ipynb"
     nbformat.write(nb, src)
-    run = R.execute(R.NotebookRun("nb", src, tmp_path / "out" / "nb.ipynb", {}), start_timeout=60)
+    run = RUN.execute(RUN.NotebookRun("nb", src, tmp_path / "out" / "nb.ipynb", {}), start_timeout=60)
     assert run.error is None and run.attempts == 2 and starts.read_text() == "2"
     out = nbformat.read(run.output, as_version=4)
     assert out.cells[0].outputs[0]["text"].strip() == "42"
@@ -545,16 +592,16 @@ def test_an_earlier_runs_notebook_does_not_hide_a_kernel_that_died_at_start(tmp_
     out.parent.mkdir()
     out.write_text(json.dumps({"cells": RAN}))              # left by an earlier, finished execution
     calls = _fake_papermill(monkeypatch, [(1, DIED, None), (0, "", RAN)])
-    run = R.execute(R.NotebookRun("nb", _source(tmp_path), out, {}))
+    run = RUN.execute(RUN.NotebookRun("nb", _source(tmp_path), out, {}))
     assert len(calls) == 2 and run.error is None and run.attempts == 2
 
 
 def test_the_existing_synthetic_set_must_have_the_seed_asked_for(tmp_path):
     from egocp.data import make_synthetic
 
-    layout = R.Layout(tmp_path, PROJECT)
+    layout = P.Layout(tmp_path, PROJECT)
     prof = get_profile("quick")
     make_synthetic(layout.synthetic_root(prof), participants=["P01"], frames=300, seed=0, render=False,
                    progress=False)
     with pytest.raises(ValueError, match="made with seed 0, not 3"):
-        R.prepare_data("synthetic", layout, prof, seed=3)
+        P.prepare_data("synthetic", layout, prof, seed=3)

@@ -69,7 +69,9 @@ def notebook_runs(run) -> tuple[list, dict]:
     skipped = {name: f"the data lack participant(s) {sorted(set(p for p in pids if p not in participants))} of "
                      "its splits"
                for name, pids in section_needs().items() if any(p not in participants for p in pids)}
-    rest = [make(name, ex / f"{name}.ipynb") for name in ("02_geo_vs_euclidean", "03_adaptive") if name not in skipped]
+    extra = {"03_adaptive": {"stage1_stride": prof.stage1_stride, "stage1_eval_stride": prof.stage1_eval_stride}}
+    rest = [make(name, ex / f"{name}.ipynb", **extra.get(name, {}))
+            for name in ("02_geo_vs_euclidean", "03_adaptive") if name not in skipped]
     index = NotebookRun("index", src / "index.ipynb", ex / "index.ipynb",
                         declared({"results_dir": str(layout.results), "tables_dir": str(layout.tables),
                                   "figures_dir": str(layout.figures), "manifest": str(layout.manifest),
