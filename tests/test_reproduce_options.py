@@ -63,7 +63,12 @@ def tiny_run(tmp_path, monkeypatch):
     make_synthetic(root, participants=["P02"], frames=300, render=False, progress=False)
     profile = dataclasses.replace(get_profile("quick"), predictor_configs={"const-vel": {}})
     monkeypatch.setattr(R, "get_profile", lambda name: profile)
-    monkeypatch.setattr(R, "prepare_data", lambda data, layout, prof, seed: (root, load_epic_fields(root)))
+    made = root
+
+    def prepare(data, layout, prof, seed, root=None, log=None):
+        return made, load_epic_fields(made)
+
+    monkeypatch.setattr(P, "prepare_data", prepare)
     return tmp_path / "out"
 
 
@@ -73,16 +78,18 @@ def test_a_predictor_that_fails_mid_run_fails_the_run_and_is_named(tiny_run, mon
                              "(CommClosedError: in <TCP (closed)>: Stream is closed)")
 
     monkeypatch.setattr(predictors, "predict_dataset", lost)
-    code = R.reproduce_study(output=tiny_run, notebooks=False, site=False, install_weights=False,
-                             backbone="image-stats", real_data=None)
+    from egocp.study.run.options import ReproduceOptions
+
+    record = R.reproduce_study(ReproduceOptions(output=str(tiny_run), notebooks=False, site=False, paper=False,
+                                                install_weights=False, backbone="image-stats"))
     out = capsys.readouterr().out
-    assert code == 1
+    assert record.status == 1 and len(record.failed) == 1
     assert "FAILED predictor const-vel: SchedulerError: scheduler tcp://10.0.0.5:8786" in out
     assert "done" not in out
     record = json.loads((tiny_run / "results" / "run.json").read_text())
     assert record["predictors"]["const-vel"]["failed"] is True
     assert record["failed"] == [f"predictor const-vel: {record['predictors']['const-vel']['error']}"]
-    assert "adaptive" not in record              # stopped after the predictions stage
+    assert "adaptive" not in record and "predictions" not in record["graph"]   # stopped in the predictions stage
 
 
 def test_a_predictor_without_its_weights_is_skipped_not_failed(monkeypatch):

@@ -16,6 +16,7 @@ stored and write nothing but their own executed copy. The plumbing they share li
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -168,7 +169,9 @@ def notebook_run(S: NotebookSetup, *, data: str = "synthetic", synthetic_root=No
     stored run record (so that :func:`egocp.study.run.graph.ensure` finds its stages current).
 
     The profile's frames, predictors and horizons are replaced where the page asks for others
-    (their stages are then not current and run again into the same results folder). The
+    (their stages are then not current and run again into the same results folder). Options the
+    page leaves open (``backbone="auto"``, no ``dinov2`` or ``real_data``) are the stored run's
+    (``run.json``'s ``options``), so that its stages' keys match. The
     synthetic set is ``synthetic_root`` where given, else ``data/synthetic/<profile>`` beside the
     results folder (where ``egocp reproduce`` makes it).
     """
@@ -185,14 +188,24 @@ def notebook_run(S: NotebookSetup, *, data: str = "synthetic", synthetic_root=No
     if (chosen.frames, chosen.horizons, chosen.predictor_configs) == (prof.frames, prof.horizons,
                                                                       prof.predictor_configs):
         chosen = prof
-    options = ReproduceOptions(data="synthetic" if data == "synthetic" else str(S.resolve(data)),
-                               profile=prof.name, workers=workers, alpha=alpha, seed=seed, backbone=backbone,
-                               dinov2=str(S.resolve(dinov2)) if dinov2 else None,
-                               real_data=str(S.resolve(real_data)) if real_data else None,
-                               output=str(S.results.parent), project=str(S.resolve(".."))).checked(connect=False)
+    # the stored run's options where the page leaves them open (the backbone it chose, the real data)
+    try:
+        stored = json.loads((S.results / "run.json").read_text())
+    except (OSError, ValueError):
+        stored = {}
+    stored = stored if isinstance(stored, dict) else {}
+    before = stored.get("options") if stored.get("profile") == prof.name else None
+    before = before if isinstance(before, dict) else {}
+    options = ReproduceOptions(
+        data="synthetic" if data == "synthetic" else str(S.resolve(data)), profile=prof.name, workers=workers,
+        alpha=alpha, seed=seed,
+        backbone=backbone if backbone != "auto" else before.get("backbone", "auto"),
+        dinov2=str(S.resolve(dinov2)) if dinov2 else before.get("dinov2"),
+        real_data=str(S.resolve(real_data)) if real_data else before.get("real_data"),
+        resplits=before.get("resplits", 1000), install_weights=before.get("install_weights", True),
+        output=str(S.results.parent), project=str(S.resolve(".."))).checked(connect=False)
     run = study_run(options, profile=chosen, log=print)
-    stored = run.stored_record()
-    if stored.get("profile") == prof.name and "graph" in stored:
+    if "graph" in stored and stored.get("profile") == prof.name:
         run.record = RunRecord.from_json(stored)
     if data == "synthetic" and synthetic_root is not None:
         run.overrides["synthetic_root"] = str(S.resolve(synthetic_root))

@@ -14,6 +14,7 @@ key                   what
 ``graph``             per stage that finished: ``seconds``, ``finished`` and ``key`` (what its
                       outputs were made from, :func:`egocp.study.run.graph.stage_key`)
 ``failed``            what failed (a predictor, a notebook), where something did
+``options``           the run's checked options (a notebook's page takes those it leaves open)
 ``wall_seconds``      seconds since the run started; ``runs`` the invocations on the same profile
                       and data whose cached work this one reused, and this one
 (stage entries)       ``data``, ``predictors``, ``anchors``, ``world``, ``real_tum``, ``real_ranks``,

@@ -12,6 +12,7 @@ installed, ``paper/main.pdf``.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import shutil
@@ -94,6 +95,7 @@ def reproduce_study(options: ReproduceOptions) -> RunRecord:
     for folder in (layout.results, layout.tables, layout.figures, layout.executed):
         folder.mkdir(parents=True, exist_ok=True)
     run.record.adopt_history(run.stored_record())
+    run.record.entries["options"] = dataclasses.asdict(options)
     _copy_project_files(layout)
     run.log(f"egocp reproduce --profile {run.profile.name}: {run.profile.budget}")
     skip = [name for name, on in (("notebooks", options.notebooks), ("site", options.site and options.notebooks),
