@@ -245,9 +245,9 @@ def test_inside_the_study_imports_point_down():
 
 
 def test_the_study_layer_check_finds_a_page_that_imports_the_report():
-    graph = {"egocp.study.pages.gap": {"egocp.study.report.writers", "egocp.study.anchors"},
+    graph = {"egocp.study.pages.gap": {"egocp.study.report.latex", "egocp.study.anchors"},
              "egocp.study.run.reproduce": {"egocp.study.pages.gap"}, "egocp.study.anchors": set()}
-    assert upward_study_imports(graph) == [("egocp.study.pages.gap", "egocp.study.report.writers")]
+    assert upward_study_imports(graph) == [("egocp.study.pages.gap", "egocp.study.report.latex")]
 
 
 # --- module size and the notebooks' page calls ----------------------------------------------

@@ -143,7 +143,7 @@ def test_too_few_test_anchors_for_a_quartile_are_computed_and_noted(data):
 
 
 def test_table2_has_block_bootstrap_intervals_and_the_geodesic_ratio_and_prints_them(data, tmp_path):
-    from egocp.study.report.writers import table2_latex
+    from egocp.study.report.paper_tables import table2_latex
 
     parts, preds = data
     summary, _ = geo_vs_euclidean_table(parts, preds, ks=[10], progress=False)

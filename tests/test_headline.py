@@ -54,17 +54,17 @@ def test_the_front_page_opens_with_the_headline_figure_and_its_numbers(tmp_path)
     import matplotlib
 
     matplotlib.use("Agg")
-    from egocp.study.pages import overview
+    from egocp.study.pages import overview, overview_text
 
     regions, ranks, _ = regions_and_ranks()
     table = headline_table(regions, ranks)
     fig = overview.headline_figure(table, 0.1, "test data")
     assert len(fig.axes) == 1 and "cal-P, k = 10" in fig.axes[0].get_title()
-    md = overview.headline_markdown(table, tmp_path / "paper" / "figures" / "index_headline.png", 0.1, tmp_path)
+    md = overview_text.headline_markdown(table, tmp_path / "paper" / "figures" / "index_headline.png", 0.1, tmp_path)
     assert md.startswith("![") and "](paper/figures/index_headline.png)" in md
     q4 = table[table.quartile == 4].set_index("method").coverage
     assert f"{q4['std-cp']:.3f}" in md and f"{q4['loglinear']:.3f}" in md and "`loglinear`" in md
-    assert overview.headline_markdown(table.iloc[:0], "x.png", 0.1) == ""
+    assert overview_text.headline_markdown(table.iloc[:0], "x.png", 0.1) == ""
 
 
 def test_the_static_site_embeds_the_images_the_front_page_links(tmp_path):

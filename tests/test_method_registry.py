@@ -72,7 +72,7 @@ def new_method(tmp_path):
 def test_a_method_registered_in_its_own_module_is_in_table3_the_ranks_and_the_latex(study, new_method, tmp_path):
     from egocp.study import methods
     from egocp.study.pages.adaptive_summary import sigma_ranks
-    from egocp.study.report.writers import table3_latex
+    from egocp.study.report.paper_tables import table3_latex
     from egocp.study.tables.adaptive import adaptive_study
     from egocp.study.uncertainty import sigma_rank_table
 

@@ -1,4 +1,4 @@
-"""The figure, tables and text of the index page (egocp.study.pages.overview), from a small
+"""The figures, tables and text of the index page (egocp.study.pages.overview, overview_text), from a small
 hand-made run manifest and result tables."""
 
 from __future__ import annotations
@@ -15,8 +15,9 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from egocp.study.report import writers as report  # noqa: E402
+from egocp.study.report.latex import latex_macros  # noqa: E402
 from egocp.study.pages import overview as O  # noqa: E402
+from egocp.study.pages import overview_text as T  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -84,7 +85,7 @@ def compare():
 
 def test_minutes_and_pct():
     assert O.minutes(89) == "89 s" and O.minutes(90) == "1.5 min" and O.minutes(600) == "10.0 min"
-    assert O.pct(0.12345) == "0.123" and O.pct(None) == "n/a" and O.pct(float("nan")) == "n/a"
+    assert T.pct(0.12345) == "0.123" and T.pct(None) == "n/a" and T.pct(float("nan")) == "n/a"
 
 
 def test_mean_of(gap):
@@ -102,10 +103,10 @@ def test_read_result(tmp_path, gap):
 
 
 def test_run_warnings():
-    assert O.run_warnings(make_run()) == [
+    assert T.run_warnings(make_run()) == [
         "notebook 01_gap (P01) FAILED in this run: numbers from its section may be stale",
         "section 03_adaptive skipped: too few participants"]
-    assert O.run_warnings(make_run(notebooks=[], skipped_sections={})) == []
+    assert T.run_warnings(make_run(notebooks=[], skipped_sections={})) == []
 
 
 def test_what_ran_table():
@@ -134,7 +135,7 @@ def test_predictors_and_versions_tables():
     t = O.predictors_table(make_run())
     assert list(t.columns) == ["predictor", "backend", "anchors", "predictions", "fallback", "time",
                                "skipped because"]
-    assert list(t.predictor) == ["Const-vel", "LightGlue", "MonoDepth2"]   # report.PREDICTOR_LABELS
+    assert list(t.predictor) == ["Const-vel", "LightGlue", "MonoDepth2"]   # egocp.study.labels.PREDICTOR_LABELS
     assert list(t.anchors) == ["every frame", "every 3th frame", "every frame"]
     assert list(t.fallback) == ["0.0%", "12.5%", "-"]
     assert list(t.backend)[2] == "-" and list(t["skipped because"]) == ["", "", "no weights"]
@@ -145,7 +146,7 @@ def test_predictors_and_versions_tables():
 
 def test_pages(tmp_path):
     pages = tmp_path / "results" / "notebooks"
-    links = O.page_links(make_run(), tmp_path, pages)
+    links = T.page_links(make_run(), tmp_path, pages)
     assert links == ("[00 · The data](00_data.ipynb) · [01 · participant P01](gap/P01.ipynb) · "
                      "[index](index.ipynb)")
     t = O.pages_table(make_run())
@@ -155,13 +156,13 @@ def test_pages(tmp_path):
 
 def test_page_link_and_sentence(tmp_path):
     pages = tmp_path / "results" / "notebooks"
-    assert O.page_link("01_gap.ipynb", pages, tmp_path) == "results/notebooks/01_gap.ipynb"
-    assert O.page_link("01_gap.ipynb", pages, pages) == "01_gap.ipynb"
-    assert O.page_link("01_gap.ipynb", pages, pages / "gap") == "../01_gap.ipynb"
-    s = O.pages_sentence(pages, pages)
+    assert T.page_link("01_gap.ipynb", pages, tmp_path) == "results/notebooks/01_gap.ipynb"
+    assert T.page_link("01_gap.ipynb", pages, pages) == "01_gap.ipynb"
+    assert T.page_link("01_gap.ipynb", pages, pages / "gap") == "../01_gap.ipynb"
+    s = T.pages_sentence(pages, pages)
     assert s == ("Pages: [the run](index.ipynb), [data](00_data.ipynb), [coverage gap](01_gap.ipynb), "
                  "[geodesic vs Euclidean](02_geo_vs_euclidean.ipynb), [adaptive CP](03_adaptive.ipynb).")
-    assert O.pages_sentence(pages, tmp_path).count("](results/notebooks/") == 5
+    assert T.pages_sentence(pages, tmp_path).count("](results/notebooks/") == 5
 
 
 def test_compare_summary(compare):
@@ -190,8 +191,8 @@ def test_reported_figure(compare):
 
 
 def test_identity_check(gap):
-    assert O.identity_check(None) == "results/gap.csv is missing: section 01 did not run"
-    assert O.identity_check(gap) == ("Table 1 here: 4 evaluations; max |Q4 - (c - 0.75)/0.25| = 0.0100 "
+    assert T.identity_check(None) == "results/gap.csv is missing: section 01 did not run"
+    assert T.identity_check(gap) == ("Table 1 here: 4 evaluations; max |Q4 - (c - 0.75)/0.25| = 0.0100 "
                                      "(quartile rounding only); mean coverage 0.910")
 
 
@@ -201,7 +202,7 @@ def test_paper_numbers(tmp_path, gap, geo):
     gap.to_csv(tmp_path / "gap.csv", index=False)
     geo.to_csv(tmp_path / "geo_vs_euclidean.csv", index=False)
     run = json.loads((tmp_path / "run.json").read_text())
-    n = O.paper_numbers(run, O.read_result(tmp_path / "gap.csv"), O.read_result(tmp_path / "geo_vs_euclidean.csv"))
+    n = T.paper_numbers(run, O.read_result(tmp_path / "gap.csv"), O.read_result(tmp_path / "geo_vs_euclidean.csv"))
     assert list(n) == ["EgoProfile", "EgoRunDate", "EgoAlpha", "EgoDataText", "EgoParticipants", "EgoFrames",
                        "EgoBackends", "EgoBackbone", "EgoGapEvaluations", "EgoGapCoverage", "EgoGapQFour",
                        "EgoGapQFourDisplacement", "EgoIdentityMaxDev", "EgoIdentityMaxDevConstVel",
@@ -219,14 +220,14 @@ def test_paper_numbers(tmp_path, gap, geo):
     assert n["EgoConstVelTestFrames"] == 110 and n["EgoLightGlueTestFrames"] == 110
     assert isinstance(n["EgoConstVelTestFrames"], int)
     assert n["EgoOverlapVector"] == pytest.approx(0.6) and n["EgoOverlapChordal"] == pytest.approx(0.85)
-    tex = report.latex_macros(n, tmp_path / "numbers.tex").read_text()
+    tex = latex_macros(n, tmp_path / "numbers.tex").read_text()
     assert r"\newcommand{\EgoGapCoverage}{0.910}" in tex and r"\newcommand{\EgoFrames}{800}" in tex
 
 
 def test_paper_numbers_without_results():
     run = make_run(data={"kind": "epic-fields", "root": "/epic", "videos": 1, "participants": {"P01": 10}},
                    backbone={"backbone": "dinov2-vits14"})
-    n = O.paper_numbers(run, None, None, labels={})
+    n = T.paper_numbers(run, None, None, labels={})
     assert n["EgoDataText"] == "EPIC-Fields camera trajectories" and n["EgoBackbone"] == "DINOv2 ViT-S/14"
     assert n["EgoBackends"] == "const-vel (const-vel), lightglue (sift-fallback); skipped: monodepth2"
     assert n["EgoGapEvaluations"] == 0 and n["EgoConstVelTestFrames"] == 0
@@ -239,7 +240,7 @@ def test_summary_markdown(tmp_path, compare):
     pages = tmp_path / "results" / "notebooks"
     by_table = O.compare_summary(compare)
     run = make_run()
-    text = O.summary_markdown(run, by_table, O.run_warnings(run), pages, tmp_path)
+    text = T.summary_markdown(run, by_table, T.run_warnings(run), pages, tmp_path)
     lines = text.split("\n")
     assert lines[0] == ("**Last run:** profile `quick` on the synthetic data (2 participants, 800 registered frames), "
                         "2.5 min on cpu; Stage-1 backbone `image-stats`; predictors Const-vel (const-vel), "
@@ -252,9 +253,9 @@ def test_summary_markdown(tmp_path, compare):
                            "| Table 3, coverage | 1/1 | 0.900 | 0.880 |",
                            "| Table 3, Q4 | 1/1 | 0.600 | 0.500 |"]
     assert lines[11].startswith("**Warning:** notebook 01_gap (P01) FAILED") and lines[11].endswith(".")
-    assert lines[-1] == O.pages_sentence(pages, tmp_path) and lines[-2] == ""
+    assert lines[-1] == T.pages_sentence(pages, tmp_path) and lines[-2] == ""
     assert "results/notebooks/index.ipynb" in lines[-1]
     history = [{"started": "A", "wall_seconds": 60.0, "stages": {}}, {"started": "B", "wall_seconds": 120.0,
                                                                      "stages": {}}]
-    first = O.summary_markdown(make_run(runs=history), by_table, [], pages, pages).split("\n")[0]
+    first = T.summary_markdown(make_run(runs=history), by_table, [], pages, pages).split("\n")[0]
     assert "2.5 min on cpu (all runs since A: 3.0 min); Stage-1" in first

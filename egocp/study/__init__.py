@@ -13,7 +13,8 @@ Needs ``pip install 'egocp[study]'``. Imports point down the layers:
   :mod:`egocp.study.real_sigma` (the sigma methods on real trajectories) and
   :mod:`egocp.study.quartiles` (coverage per quartile, edges from test or calibration frames);
 - the pages, :mod:`egocp.study.pages`: each page's figures and run-dependent sentences;
-- the report, :mod:`egocp.study.report`: CSV and LaTeX writers, ``numbers.tex``;
+- the report, :mod:`egocp.study.report`: atomic CSV, Parquet and figure writers, LaTeX
+  tables (Tables 1-3) and ``numbers.tex``;
 - the run, :mod:`egocp.study.run`: profiles, the pipeline of stages, the papermill runner,
   the site and :func:`egocp.study.run.reproduce.reproduce_study` (``egocp reproduce``);
   :mod:`egocp.study.notebook` is what every notebook calls to set itself up, and

@@ -49,7 +49,7 @@ class StudyFacts:
                      predictors=None, horizons=None, participants=None) -> "StudyFacts":
         """The facts of ``anchors`` kept to ``predictors``, ``horizons`` and ``participants``
         (each None: all of the table's)."""
-        from egocp.study.report.writers import predictor_label
+        from egocp.study.labels import predictor_label
 
         keep = pd.Series(True, index=anchors.index)
         if predictors is not None:

@@ -1,4 +1,5 @@
-"""The paper's reported numbers beside this run's: Table 1 (page 01) and Table 3 (page 03).
+"""The paper's reported numbers beside this run's: Table 1 (page 01), Table 3 (page 03) and
+every number of Tables 1-3 (the report stage's ``results/reported_vs_reproduced.csv``).
 
 The reported numbers are those :func:`egocp.study.notebook.reported_numbers` reads (one row per
 ``table, setting, participant, predictor, k, method, metric, value``; the paper's EPIC-Fields
@@ -13,6 +14,7 @@ function                        what it gives
 :func:`merge_reported`          that beside the gap table, per (participant, predictor, k)
 :func:`compare_reported`        the merge and its means per (predictor, k)
 :func:`reported_comparison`     the paper's Table 3 beside the adaptive table's cells
+:func:`reported_vs_reproduced`  every number of Tables 1-3 beside the same cell of this run
 ==============================  ==============================================================
 
 Coverages are fractions in [0, 1].
@@ -20,9 +22,13 @@ Coverages are fractions in [0, 1].
 
 from __future__ import annotations
 
+import re
+
+import numpy as np
 import pandas as pd
 
-__all__ = ["reported_table1", "merge_reported", "compare_reported", "reported_comparison"]
+__all__ = ["reported_table1", "merge_reported", "compare_reported", "reported_comparison",
+           "reported_vs_reproduced", "EUCLIDEAN_STAND_INS"]
 
 
 def reported_table1(paper: pd.DataFrame, participants, horizons) -> pd.DataFrame:
@@ -114,3 +120,59 @@ def reported_comparison(paper: pd.DataFrame, adaptive: pd.DataFrame, splits, hor
     ours = adaptive.set_index(["split", "predictor", "k", "method"])[["coverage", "q4_own", "q4_sigma"]]
     ours.columns = ["here_coverage", "here_q4_own", "here_q4_sigma"]
     return rep.join(ours, how="left").reset_index()
+
+
+#: Which score of ours stands for the paper's "Euclidean" score in Table 2.
+EUCLIDEAN_STAND_INS = ("vector", "chordal")
+
+
+def reported_vs_reproduced(reported: pd.DataFrame, gap: pd.DataFrame | None = None,
+                           geo: pd.DataFrame | None = None, adaptive: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Every number of the paper's Tables 1-3 next to the same cell computed here.
+
+    Parameters
+    ----------
+    reported : pandas.DataFrame
+        ``data/paper_reported.csv``: ``table, setting, participant, predictor, k, method,
+        metric, value``.
+    gap, geo, adaptive : pandas.DataFrame, optional
+        ``results/gap.csv``, ``results/geo_vs_euclidean.csv``, ``results/adaptive.csv``;
+        a table that is missing leaves its ``here`` values NaN.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per reported value (Table 2's Euclidean rows once per stand-in score,
+        ``vector`` and ``chordal``): ``table, setting, participant, predictor, k, method,
+        metric, here_score, paper, here, difference`` (here - paper). A cell the run did
+        not compute (a predictor that was skipped) has ``here`` NaN, never a made-up value.
+    """
+    rows = []
+    metric_col = {"q4_coverage_by_own_score": "q4_own", "overall_coverage": "coverage"}
+
+    def lookup(df, where: dict, col: str) -> float:
+        if df is None or col not in df:
+            return float("nan")
+        m = np.ones(len(df), bool)
+        for key, value in where.items():
+            m &= (df[key].astype(str) == str(value)).to_numpy()
+        return float(df.loc[m, col].iloc[0]) if m.any() else float("nan")
+
+    for r in reported.itertuples(index=False):
+        base = {"table": int(r.table), "setting": r.setting, "participant": r.participant, "predictor": r.predictor,
+                "k": int(r.k), "method": r.method, "metric": r.metric, "paper": float(r.value)}
+        col = metric_col.get(r.metric)
+        if int(r.table) == 1:
+            here = [("geodesic", lookup(gap, {"participant": r.participant, "predictor": r.predictor, "k": r.k}, col))]
+        elif int(r.table) == 2:
+            score = str(r.method).split("/")[-1]
+            kinds = ("geodesic",) if score == "geodesic" else EUCLIDEAN_STAND_INS
+            here = [(kind, lookup(geo, {"predictor": r.predictor, "k": r.k, "score": kind}, col)) for kind in kinds]
+        else:
+            cal = re.search(r"cal=(P\d+)", str(r.setting))
+            split = f"cal-{cal.group(1)}" if cal else str(r.setting)
+            here = [("geodesic", lookup(adaptive, {"split": split, "predictor": r.predictor, "k": r.k,
+                                                   "method": r.method}, col))]
+        for kind, value in here:
+            rows.append({**base, "here_score": kind, "here": value, "difference": value - base["paper"]})
+    return pd.DataFrame(rows)

@@ -27,9 +27,10 @@ thing (:data:`GROUP_COLOURS`, :data:`SCORE_COLOURS`, :func:`predictor_colours`,
   :mod:`~egocp.study.pages.adaptive_notes` (what it prints about the run),
   :mod:`~egocp.study.pages.table3_text` (Table 3's pivots and caption) and
   :mod:`~egocp.study.pages.real_data` (the real-data row);
-- the index page: :mod:`~egocp.study.pages.overview` (what ran, reported vs reproduced, the macros
-  of ``paper/tables/numbers.tex`` (:func:`~egocp.study.pages.overview.paper_numbers`) and the
-  landing-page summary).
+- the index page: :mod:`~egocp.study.pages.overview` (its tables and figures: what ran, reported
+  vs reproduced, the headline figure) and :mod:`~egocp.study.pages.overview_text` (its text: the
+  macros of ``paper/tables/numbers.tex`` (:func:`~egocp.study.pages.overview_text.paper_numbers`),
+  the landing-page summary, the headline sentence and the links to the pages).
 """
 
 from __future__ import annotations

@@ -1,2 +1,4 @@
-"""The study's writers: tables as CSV and LaTeX (:mod:`egocp.study.report.writers`) and the
-run-dependent sentences and macros of the paper (:mod:`egocp.study.report.paper_text`)."""
+"""The study's writers: atomic files (:mod:`egocp.study.report.files`: text, CSV, Parquet,
+figures), LaTeX (:mod:`egocp.study.report.latex`: escaping, booktabs tables, the paper's macros),
+the paper's Tables 1-3 (:mod:`egocp.study.report.paper_tables`) and the run-dependent sentences
+and macros of the paper (:mod:`egocp.study.report.paper_text`)."""

@@ -311,7 +311,7 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     from egocp.study.tables.adaptive import adaptive_study
     from egocp.study import training_record as training
     from egocp.study.dataset import data_description
-    from egocp.study.report.writers import write_csv, write_parquet
+    from egocp.study.report.files import write_csv, write_parquet
     from egocp.study.run.site import PAPER_PARTICIPANTS
     from egocp.study.transfer import transfer_table
     from egocp.study.learning_curve import learning_curve
@@ -393,7 +393,7 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
                         ("sigma_ranks", sigma_ranks), ("learning", learning), ("halves", halves),
                         ("shift", shift), ("headline", headline)):
         write_csv(frame, results / files[name])
-    from egocp.study.report.writers import predictor_label
+    from egocp.study.labels import predictor_label
 
     label, unit_mm, unit = data_description(meta, root)
     backends = {n: sorted({p.backend for p in preds.values()}) for n, preds in predictions.items()}

@@ -135,7 +135,7 @@ def figures_stage(run) -> None:
     import matplotlib.pyplot as plt
 
     from egocp.study.pages import use_style
-    from egocp.study.report.writers import save_figure
+    from egocp.study.report.files import save_figure
 
     use_style()
     written = []

@@ -148,7 +148,7 @@ def site_texts(run) -> dict:
     """The front page's texts: ``results/site_headline.md`` (the headline figure and its
     sentence) and ``results/site_index.md`` (what ran, the paper's numbers against this run's,
     the findings), from the stored tables and the run record."""
-    from egocp.study.pages import overview
+    from egocp.study.pages import overview, overview_text
     from egocp.study.report.paper_text import finding_sentences
 
     results, figures = run.layout.results, run.layout.figures
@@ -157,11 +157,11 @@ def site_texts(run) -> dict:
     headline = overview.read_result(results / "adaptive_headline.csv")
     compare = overview.read_result(results / "reported_vs_reproduced.csv")
     by_table = overview.compare_summary(compare) if compare is not None else None
-    warnings = overview.run_warnings(record)
-    summary = overview.summary_markdown(record, by_table, warnings, run.layout.executed, run.layout.output,
-                                        findings=finding_sentences(results, alpha))
-    return {"site_headline.md": overview.headline_markdown(headline, figures / "index_headline.png", alpha,
-                                                           run.layout.output) + "\n",
+    warnings = overview_text.run_warnings(record)
+    summary = overview_text.summary_markdown(record, by_table, warnings, run.layout.executed, run.layout.output,
+                                             findings=finding_sentences(results, alpha))
+    return {"site_headline.md": overview_text.headline_markdown(headline, figures / "index_headline.png", alpha,
+                                                                run.layout.output) + "\n",
             "site_index.md": summary + "\n"}
 
 
@@ -170,7 +170,7 @@ def site_texts(run) -> dict:
 def site_stage(run) -> None:
     """The front page's texts, then the site: ``quarto render`` where Quarto is on PATH, else the
     static HTML site (``_site/index.html``)."""
-    from egocp.study.report.writers import write_text
+    from egocp.study.report.files import write_text
     from egocp.study.run.site import render_site
     from egocp.study.run.static_site import build_static_site
 

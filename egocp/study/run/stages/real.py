@@ -40,7 +40,7 @@ def real_estimator_stage(run) -> None:
     from egocp.data.trajectories import read_tum
     from egocp.pairing import paired_scores
     from egocp.study.protocol import resplit_coverage
-    from egocp.study.report.writers import write_csv
+    from egocp.study.report.files import write_csv
 
     path = run.layout.results / RESPLITS_CSV
     folder = real_folder(run)
@@ -108,7 +108,7 @@ def real_rank_stage(results, real_data, dataset: dict | None = None, meta: dict 
     from threadpoolctl import threadpool_limits
 
     from egocp.study.real_sigma import QUARTILES_CSV, RANKS_CSV, SOURCE, real_rank_tables, real_regions, real_sequences
-    from egocp.study.report.writers import write_csv
+    from egocp.study.report.files import write_csv
 
     results = Path(results)
     paths = results / RANKS_CSV, results / QUARTILES_CSV

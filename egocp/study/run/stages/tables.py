@@ -63,23 +63,24 @@ def table1_stage(run) -> None:
     from egocp.study.quartiles import quartile_coverage
     from egocp.study.tables.gap import gap_table, within_participant_regions
     from egocp.study.pages import gap as page
-    from egocp.study.report import writers as report
+    from egocp.study.report.files import write_csv
+    from egocp.study.report.paper_tables import table1_latex
     from egocp.study.reported import compare_reported, reported_table1
 
     f, alpha, out = run_facts(run), run.options.alpha, run.layout
     gap = gap_table(f.participants, f.predictors, ks=run.profile.horizons, alpha=alpha, progress=False,
                     anchors=f.anchors)
-    report.write_csv(gap, out.results / "gap.csv")
-    report.table1_latex(gap, out.tables / "table1_gap.tex", caption=page.table1_caption(alpha, f.data_label))
+    write_csv(gap, out.results / "gap.csv")
+    table1_latex(gap, out.tables / "table1_gap.tex", caption=page.table1_caption(alpha, f.data_label))
     regions = within_participant_regions(f.anchors, alpha)
     strata = quartile_coverage(regions[regions.role == "test"],
                                {"own score": "score_geodesic", "displacement": "displacement"})
-    report.write_csv(strata, out.results / "gap_strata.csv")
+    write_csv(strata, out.results / "gap_strata.csv")
     paper = reported_table(run)
     reported = None if paper is None else reported_table1(paper, f.participants, run.profile.horizons)
     if reported is not None:
         both, _ = compare_reported(reported, gap)
-        report.write_csv(both, out.results / "gap_vs_reported.csv")
+        write_csv(both, out.results / "gap_vs_reported.csv")
     else:
         (out.results / "gap_vs_reported.csv").unlink(missing_ok=True)
     run.log(f"  Table 1: {len(gap)} cells -> {out.results / 'gap.csv'}")
@@ -98,7 +99,8 @@ def table2_stage(run) -> None:
     with the score anatomy (which frames each score calls hard)."""
     from egocp.study.tables.scores import geo_vs_euclidean_table, score_anatomy
     from egocp.study.pages import scores as page
-    from egocp.study.report import writers as report
+    from egocp.study.report.files import write_csv
+    from egocp.study.report.paper_tables import table2_latex
 
     f, alpha, out = run_facts(run), run.options.alpha, run.layout
     cal, tests = geo_split(run)
@@ -106,14 +108,14 @@ def table2_stage(run) -> None:
     if missing:
         run.record.entries["table2"] = {"skipped": f"the data lack participant(s) {missing} of its split"}
         return
-    report.write_csv(score_anatomy(f.anchors), out.results / "geo_overlap.csv")
+    write_csv(score_anatomy(f.anchors), out.results / "geo_overlap.csv")
     geo, quartiles = geo_vs_euclidean_table(f.participants, f.predictors, ks=run.profile.horizons, alpha=alpha,
                                             split=(cal, tests), progress=False, anchors=f.anchors)
     geo = page.with_split_and_backend(geo, f.anchors, cal, list(tests))
-    report.write_csv(geo, out.results / "geo_vs_euclidean.csv")
-    report.write_csv(quartiles, out.results / "geo_vs_euclidean_quartiles.csv")
-    report.table2_latex(geo, out.tables / "table2_geo_vs_euclidean.tex",
-                        caption=page.table2_caption(alpha, cal, list(tests), f.data_label))
+    write_csv(geo, out.results / "geo_vs_euclidean.csv")
+    write_csv(quartiles, out.results / "geo_vs_euclidean_quartiles.csv")
+    table2_latex(geo, out.tables / "table2_geo_vs_euclidean.tex",
+                 caption=page.table2_caption(alpha, cal, list(tests), f.data_label))
     run.record.entries.pop("table2", None)
     run.log(f"  Table 2: {len(geo)} rows -> {out.results / 'geo_vs_euclidean.csv'}")
 
@@ -153,7 +155,8 @@ def table3_stage(run) -> None:
     from egocp.study.tables.adaptive import cell_regions
     from egocp.study.pages.adaptive_notes import backbone_text
     from egocp.study.pages.table3_text import table3_captioner
-    from egocp.study.report import writers as report
+    from egocp.study.report.files import write_csv
+    from egocp.study.report.paper_tables import write_table3s
     from egocp.study.reported import reported_comparison
 
     if "skipped" in (run.record.entries.get("adaptive") or {}):
@@ -163,15 +166,15 @@ def table3_stage(run) -> None:
     methods = method_names()   # the registry's table order, read now (a method registered later is in it)
     caption_of = table3_captioner(A, s.alpha, run.profile.frames, s.source,
                                           backbone_text(A.backbone), s.stage1_eval_stride)
-    report.write_table3s(A.table, A.balanced, out.tables, caption_of, A.splits, list(s.horizons), methods)
+    write_table3s(A.table, A.balanced, out.tables, caption_of, A.splits, list(s.horizons), methods)
     split, pred, k = focus_of(A, s.horizons)
     regions = cell_regions(A.regions, split, pred, k)
     quart = quartile_coverage(regions, {"bridge sigma": "bridge_sigma"}, by=("method",)).drop(columns="stratifier")
-    report.write_csv(quart.assign(split=split, predictor=pred, k=k), out.results / "adaptive_sigma_quartiles.csv")
+    write_csv(quart.assign(split=split, predictor=pred, k=k), out.results / "adaptive_sigma_quartiles.csv")
     paper = reported_table(run)
     compare = None if paper is None else reported_comparison(paper, A.table, A.splits, list(s.horizons))
     if compare is not None:
-        report.write_csv(compare, out.results / "adaptive_vs_reported.csv")
+        write_csv(compare, out.results / "adaptive_vs_reported.csv")
     else:
         (out.results / "adaptive_vs_reported.csv").unlink(missing_ok=True)
     run.record.entries.pop("table3", None)
@@ -184,13 +187,14 @@ def table3_stage(run) -> None:
 def report_stage(run) -> None:
     """Every number the paper reports beside this run's (``results/reported_vs_reproduced.csv``)
     and the numbers and run-dependent sentences its prose quotes (``paper/tables/numbers.tex``)."""
-    from egocp.study.report import writers as report
+    from egocp.study.report.files import write_csv
+    from egocp.study.report.latex import latex_macros
 
     out = run.layout
     compare, numbers = report_numbers(out.results, run.record.to_json(), reported_table(run))
     if compare is not None:
-        report.write_csv(compare, out.results / "reported_vs_reproduced.csv")
-    report.latex_macros(numbers, out.tables / "numbers.tex")
+        write_csv(compare, out.results / "reported_vs_reproduced.csv")
+    latex_macros(numbers, out.tables / "numbers.tex")
     run.log(f"  paper numbers: {len(numbers)} macros -> {out.tables / 'numbers.tex'}")
 
 
@@ -200,18 +204,19 @@ def report_numbers(results, record: dict, paper: pd.DataFrame | None) -> tuple:
     Returns
     -------
     compare : pandas.DataFrame or None
-        :func:`egocp.study.report.writers.reported_vs_reproduced` (None without the paper's numbers).
+        :func:`egocp.study.reported.reported_vs_reproduced` (None without the paper's numbers).
     numbers : dict of str to object
-        ``{macro: value}`` (:func:`egocp.study.pages.overview.paper_numbers` and the
+        ``{macro: value}`` (:func:`egocp.study.pages.overview_text.paper_numbers` and the
         run-dependent sentences of :func:`egocp.study.report.paper_text.run_sentences`).
     """
-    from egocp.study.pages import overview
-    from egocp.study.report import writers as report
+    from egocp.study.pages.overview import read_result
+    from egocp.study.pages.overview_text import paper_numbers
     from egocp.study.report.paper_text import run_sentences
+    from egocp.study.reported import reported_vs_reproduced
 
-    gap, geo, adaptive = (overview.read_result(results / name)
+    gap, geo, adaptive = (read_result(results / name)
                           for name in ("gap.csv", "geo_vs_euclidean.csv", "adaptive.csv"))
-    compare = None if paper is None else report.reported_vs_reproduced(paper, gap, geo, adaptive)
-    numbers = overview.paper_numbers(record, gap, geo)
+    compare = None if paper is None else reported_vs_reproduced(paper, gap, geo, adaptive)
+    numbers = paper_numbers(record, gap, geo)
     numbers.update(run_sentences(results, record))
     return compare, numbers

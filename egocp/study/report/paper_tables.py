@@ -1,244 +1,27 @@
-"""Writers of the study's tables and figures: LaTeX (booktabs), CSV, PNG and PDF.
+"""The paper's Tables 1-3 as DataFrames and as LaTeX, with the captions that say what ran.
 
-Every writer is atomic: the content goes to a temporary file in the destination folder,
-which is then renamed over the destination (:func:`os.replace`), so an interrupted run
-never leaves a half-written table that a later ``latexmk`` would pick up.
-
-The LaTeX is written here rather than by :meth:`pandas.DataFrame.to_latex`, which needs
-jinja2 (not a dependency of egocp) and does not escape math or emit ``\\cmidrule``
-under grouped headers. The output needs ``\\usepackage{booktabs}`` (and ``adjustbox``
-for tables written with ``max_width``, as the study's tables are: wide ones shrink to the
-line width).
-
-Text in cells, headers and captions is escaped (``\\ & % $ # _ { } ~ ^``) except inside
-``$...$`` math, which is kept as written where the text has an even number of
-unescaped dollar signs (``"$k=10$"`` stays math, ``"cost $5"`` becomes ``cost \\$5``).
+Table 1 (:func:`table1_frame`, :func:`table1_latex`): within-participant Q4 coverage by own
+score; Table 2 (:func:`table2_frame`, :func:`table2_latex`): geodesic against chordal and
+raw-vector scores; Table 3 (:func:`table3_frame`, :func:`table3_latex`, :func:`write_table3s`):
+adaptive CP across participants. Coverages are fractions in [0, 1]; the LaTeX is written by
+:func:`egocp.study.report.latex.latex_table`.
 """
 
 from __future__ import annotations
 
-import math
-import numbers
 import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from egocp._io import atomic_write, atomic_write_text
-from egocp.study.labels import PREDICTOR_LABELS, SCORE_LABELS
+from egocp.study.labels import PREDICTOR_LABELS, SCORE_LABELS, predictor_label
 from egocp.study.methods import method_names, method_tex
+from egocp.study.report.latex import latex_table, with_interval
 
-__all__ = ["latex_escape", "latex_table", "table1_frame", "table1_latex", "table2_frame", "table2_latex",
-           "table3_frame", "table3_latex", "save_figure", "write_csv", "write_parquet", "write_text", "reported_vs_reproduced",
-           "latex_macros", "write_table3s", "predictor_label", "PREDICTOR_LABELS", "SCORE_LABELS", "METHOD_TEX",
-           "Tex", "with_interval", "interval_frame"]
+__all__ = ["interval_frame", "table1_frame", "table1_latex", "table2_frame", "table2_latex", "table3_frame",
+           "table3_latex", "write_table3s", "region_text"]
 
-_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-            "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
-_SPECIAL_RE = re.compile(r"[\\&%$#_{}~^]")
-_DOLLAR_RE = re.compile(r"(?<!\\)\$")
-
-
-def _escape_plain(text: str) -> str:
-    return _SPECIAL_RE.sub(lambda m: _SPECIAL[m.group(0)], text)
-
-
-def latex_escape(text) -> str:
-    """Escape LaTeX's special characters in ``text``, keeping ``$...$`` math as written.
-
-    Math is recognised only where the text has an even, non-zero number of unescaped
-    ``$``; otherwise every ``$`` is escaped too.
-
-    Examples
-    --------
-    >>> latex_escape("q4_own & 90% target")
-    'q4\\\\_own \\\\& 90\\\\% target'
-    >>> latex_escape("$k=10$, n_test")
-    '$k=10$, n\\\\_test'
-    """
-    text = str(text)
-    if len(_DOLLAR_RE.findall(text)) % 2 == 1 or "$" not in text:
-        return _escape_plain(text)
-    parts = _DOLLAR_RE.split(text)  # even indices: text, odd indices: math
-    return "".join(_escape_plain(p) if i % 2 == 0 else f"${p}$" for i, p in enumerate(parts))
-
-
-def write_text(text: str, path) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
-    return atomic_write_text(path, text)
-
-
-def write_csv(df: pd.DataFrame, path, index: bool = False) -> Path:
-    """Write a DataFrame as CSV atomically (tidy results: ``index=False``)."""
-    return atomic_write(path, lambda tmp: df.to_csv(tmp, index=index))
-
-
-def write_parquet(df, path) -> Path:
-    """Write a DataFrame (or the rows of several, one after another) as Parquet atomically
-    (no index; pyarrow)."""
-    if not isinstance(df, pd.DataFrame):
-        df = pd.concat(list(df), ignore_index=True)
-    return atomic_write(path, lambda tmp: df.to_parquet(tmp, index=False), suffix=".parquet")
-
-
-class Tex(str):
-    """A table cell that is LaTeX already (written as it is, not escaped)."""
-
-
-def with_interval(value: float, lo: float, hi: float, float_format: str = "%.3f", end_format: str = "%.2f") -> Tex:
-    """A number with its interval as one compact table cell, ``$0.912_{0.88}^{0.94}$``
-    (``--`` where the value is NaN; the number alone where the interval is)."""
-    if value is None or not np.isfinite(value):
-        return Tex("--")
-    if not (np.isfinite(lo) and np.isfinite(hi)):
-        return Tex(float_format % value)
-    return Tex(f"${float_format % value}_{{{end_format % lo}}}^{{{end_format % hi}}}$")
-
-
-def interval_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
-    """:func:`table1_frame` of ``value`` with each cell's interval (``<value>_lo``,
-    ``<value>_hi``) as :class:`Tex` cells; the ``Mean`` row's interval is the normal
-    approximation from the cells' intervals (each half-width / 1.96 as a standard error, the
-    participants' test frames resampled independently)."""
-    mid = table1_frame(gap_df, value)
-    lo, hi = table1_frame(gap_df, f"{value}_lo"), table1_frame(gap_df, f"{value}_hi")
-    body = mid.index != "Mean"
-    se = ((hi[body] - lo[body]) / (2 * 1.96)) ** 2
-    n = mid[body].notna().sum(axis=0)
-    half = 1.96 * np.sqrt(se.sum(axis=0, min_count=1)) / n.where(n > 0)
-    lo.loc["Mean"], hi.loc["Mean"] = mid.loc["Mean"] - half, mid.loc["Mean"] + half
-    out = mid.astype(object)
-    for r in mid.index:
-        for c in mid.columns:
-            out.loc[r, c] = with_interval(mid.loc[r, c], lo.loc[r, c], hi.loc[r, c])
-    return out
-
-
-def _cell(value, float_format: str) -> str:
-    if isinstance(value, Tex):
-        return str(value)
-    if value is None:
-        return "--"
-    if isinstance(value, (bool, np.bool_)):
-        return "yes" if value else "no"
-    if isinstance(value, numbers.Integral):
-        return str(int(value))
-    if isinstance(value, numbers.Real):
-        v = float(value)
-        if math.isnan(v):
-            return "--"
-        if math.isinf(v):
-            return r"$\infty$" if v > 0 else r"$-\infty$"
-        return float_format % v
-    try:
-        if pd.isna(value):
-            return "--"
-    except (TypeError, ValueError):
-        pass
-    return latex_escape(value)
-
-
-def _header_rows(columns: pd.Index, n_lead: int, lead_names) -> list[str]:
-    """Header lines: grouped levels as \\multicolumn with \\cmidrule, the last level plain."""
-    levels = columns.nlevels
-    tuples = list(columns) if levels > 1 else [(c,) for c in columns]
-    lines = []
-    for lev in range(levels):
-        if lev == levels - 1:
-            lead = [latex_escape(n) if n is not None else "" for n in lead_names]
-            lines.append(" & ".join(lead + [latex_escape(t[lev]) for t in tuples]) + r" \\")
-            continue
-        cells, rules = [""] * n_lead, []
-        j = 0
-        while j < len(tuples):
-            # a group: consecutive columns that agree on this level and every level above it
-            key = tuples[j][: lev + 1]
-            span = 1
-            while j + span < len(tuples) and tuples[j + span][: lev + 1] == key:
-                span += 1
-            label = latex_escape(tuples[j][lev])
-            if span == 1:
-                cells.append(label)
-            else:
-                cells.append(rf"\multicolumn{{{span}}}{{c}}{{{label}}}")
-                a = n_lead + j + 1
-                rules.append(rf"\cmidrule(lr){{{a}-{a + span - 1}}}")
-            j += span
-        lines.append(" & ".join(cells) + r" \\")
-        if rules:
-            lines.append(" ".join(rules))
-    return lines
-
-
-def latex_table(df: pd.DataFrame, path, caption: str, label: str, column_format: str | None = None,
-                float_format: str = "%.3f", midrules=(), placement: str = "t", index: bool | None = None,
-                max_width: str | None = None) -> Path:
-    """Write a DataFrame as a booktabs LaTeX table (``table`` float) atomically.
-
-    Parameters
-    ----------
-    df : pandas.DataFrame
-        Columns may be a MultiIndex (upper levels become ``\\multicolumn`` groups with a
-        ``\\cmidrule`` under each). A named or non-default index is written as the leading
-        column(s), repeated labels of a MultiIndex index left blank.
-    path : str or Path
-        Destination ``.tex`` (parent folders are created).
-    caption : str
-        Caption text (escaped; ``$...$`` math kept).
-    label : str
-        ``\\label`` key, for example ``"tab:gap"`` (used verbatim).
-    column_format : str, optional
-        The tabular column spec; default ``l`` per index level and ``r`` per column.
-    float_format : str
-        %-format of float cells; NaN is written as ``--``.
-    midrules : iterable of int
-        Body row positions before which a ``\\midrule`` goes (for example a Mean row).
-    placement : str
-        Float placement.
-    index : bool, optional
-        Write the index; default: unless it is an unnamed ``RangeIndex``.
-    max_width : str, optional
-        A LaTeX length (``r"\\linewidth"``): the tabular is shrunk to it where it is wider
-        (``adjustbox`` environment; the document then needs ``\\usepackage{adjustbox}``).
-
-    Returns
-    -------
-    Path
-        The written file. The table compiles with ``\\usepackage{booktabs}`` (and
-        ``adjustbox`` with ``max_width``).
-    """
-    if index is None:
-        index = not (isinstance(df.index, pd.RangeIndex) and all(n is None for n in df.index.names))
-    n_lead = df.index.nlevels if index else 0
-    lead_names = list(df.index.names) if index else []
-    if column_format is None:
-        column_format = "l" * n_lead + "r" * df.shape[1]
-    lines = [rf"\begin{{table}}[{placement}]", r"\centering",
-             rf"\caption{{{latex_escape(caption)}}}", rf"\label{{{label}}}",
-             *([rf"\begin{{adjustbox}}{{max width={max_width}}}"] if max_width else []),
-             rf"\begin{{tabular}}{{{column_format}}}", r"\toprule"]
-    lines += _header_rows(df.columns, n_lead, lead_names)
-    lines.append(r"\midrule")
-    rules = set(int(r) for r in midrules)
-    previous = None
-    for pos, (key, row) in enumerate(zip(df.index, df.itertuples(index=False, name=None))):
-        if pos in rules:
-            lines.append(r"\midrule")
-            previous = None
-        lead = []
-        if index:
-            key = key if isinstance(key, tuple) else (key,)
-            for lev, value in enumerate(key):
-                same = previous is not None and tuple(previous[: lev + 1]) == tuple(key[: lev + 1])
-                lead.append("" if same and lev < len(key) - 1 else _cell(value, float_format))
-            previous = key
-        lines.append(" & ".join(lead + [_cell(v, float_format) for v in row]) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}", *([r"\end{adjustbox}"] if max_width else []), r"\end{table}", ""]
-    return write_text("\n".join(lines), path)
-
-
-# -- the study's tables ------------------------------------------------------------------
 
 def _participant_order(pids) -> list:
     def key(p):
@@ -286,18 +69,23 @@ def table1_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
     return wide
 
 
-#: What a backend adds to its predictor's name, so that no table passes off a stand-in as the
-#: real thing (MonoDepth2's network against the synthetic world's simulated depth).
-BACKEND_QUALIFIERS = {"simulated-depth": "simulated depth", "exact-depth": "renderer depth"}
-
-
-def predictor_label(name: str, backends=()) -> str:
-    """A predictor's name for tables and figures, qualified by what ran where that matters
-    (``predictor_label("monodepth2", ["monodepth2-simulated-depth"])`` is
-    ``"MonoDepth2 (simulated depth)"``)."""
-    label = PREDICTOR_LABELS.get(name, name)
-    quals = sorted({q for b in backends for key, q in BACKEND_QUALIFIERS.items() if key in str(b)})
-    return f"{label} ({', '.join(quals)})" if quals else label
+def interval_frame(gap_df: pd.DataFrame, value: str = "q4_own") -> pd.DataFrame:
+    """:func:`table1_frame` of ``value`` with each cell's interval (``<value>_lo``,
+    ``<value>_hi``) as :class:`~egocp.study.report.latex.Tex` cells; the ``Mean`` row's interval is the normal
+    approximation from the cells' intervals (each half-width / 1.96 as a standard error, the
+    participants' test frames resampled independently)."""
+    mid = table1_frame(gap_df, value)
+    lo, hi = table1_frame(gap_df, f"{value}_lo"), table1_frame(gap_df, f"{value}_hi")
+    body = mid.index != "Mean"
+    se = ((hi[body] - lo[body]) / (2 * 1.96)) ** 2
+    n = mid[body].notna().sum(axis=0)
+    half = 1.96 * np.sqrt(se.sum(axis=0, min_count=1)) / n.where(n > 0)
+    lo.loc["Mean"], hi.loc["Mean"] = mid.loc["Mean"] - half, mid.loc["Mean"] + half
+    out = mid.astype(object)
+    for r in mid.index:
+        for c in mid.columns:
+            out.loc[r, c] = with_interval(mid.loc[r, c], lo.loc[r, c], hi.loc[r, c])
+    return out
 
 
 def _labels(df: pd.DataFrame) -> dict:
@@ -420,7 +208,7 @@ def table1_latex(gap_df: pd.DataFrame, path, caption: str | None = None, label: 
         Leading caption text; default a description of the table.
     label : str
     max_width : str or None
-        Shrink the table to this width where it is wider (see :func:`latex_table`).
+        Shrink the table to this width where it is wider (see :func:`~egocp.study.report.latex.latex_table`).
     """
     shown, vacuous = _without_vacuous(gap_df, ("q4_own", "coverage", "q4_displacement"))
     has_intervals = {"q4_own_lo", "q4_own_hi"} <= set(shown.columns)
@@ -500,7 +288,7 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
     geodesic one and, where the table has them, the region's rotation bound (degrees, at an
     exact centre) and translation bound (scene units, at an exact rotation), one decimal.
     Frame counts are appended to the caption; ``max_width`` shrinks the table to that width
-    where it is wider (:func:`latex_table`).
+    where it is wider (:func:`~egocp.study.report.latex.latex_table`).
     """
     if metrics is None:
         metrics = ("coverage", "q4_own", "overlap_with_geodesic") + tuple(
@@ -546,15 +334,6 @@ def table2_latex(summary_df: pd.DataFrame, path, caption: str | None = None, lab
     full = " ".join(t for t in (caption.strip(), explain, _backend_text(summary_df), counts,
                                 _test_fallback_text(summary_df), vacuous) if t)
     return latex_table(table, path, full, label, float_format=float_format, max_width=max_width)
-
-
-# -- figures -----------------------------------------------------------------------------
-
-def __getattr__(name: str):
-    # METHOD_TEX: the methods of Table 3 as its rows name them, read from the registry when looked up
-    if name == "METHOD_TEX":
-        return method_tex()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 _T3_METRICS = {"coverage": "Cov.", "q4_own": "Q4 own", "q4_sigma": r"Q4 $\sigma$"}
@@ -652,116 +431,6 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
     groups = len(splits) * len(list(predictors))
     return latex_table(tex, path, full, label, float_format=float_format,
                        midrules=[len(methods) * g for g in range(1, groups)], max_width=r"\linewidth")
-
-
-def save_figure(fig, path, dpi: int = 150, formats=("png", "pdf"), **savefig_kw) -> list[Path]:
-    """Save a matplotlib figure as PNG and PDF next to each other, each atomically.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-    path : str or Path
-        Destination without suffix, or with one of ``formats`` (which is replaced).
-    dpi : int
-        Resolution of the raster formats.
-    formats : sequence of str
-
-    Returns
-    -------
-    list of Path
-        The written files, in the order of ``formats``.
-    """
-    path = Path(path)
-    if path.suffix.lstrip(".").lower() in formats:
-        path = path.with_suffix("")
-    kw = {"bbox_inches": "tight", **savefig_kw}
-    out = []
-    for fmt in formats:
-        dest = path.with_name(f"{path.name}.{fmt}")
-        out.append(atomic_write(dest, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, dpi=dpi, **kw)))
-    return out
-
-
-#: Which score of ours stands for the paper's "Euclidean" score in Table 2.
-EUCLIDEAN_STAND_INS = ("vector", "chordal")
-
-
-def reported_vs_reproduced(reported: pd.DataFrame, gap: pd.DataFrame | None = None,
-                           geo: pd.DataFrame | None = None, adaptive: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Every number of the paper's Tables 1-3 next to the same cell computed here.
-
-    Parameters
-    ----------
-    reported : pandas.DataFrame
-        ``data/paper_reported.csv``: ``table, setting, participant, predictor, k, method,
-        metric, value``.
-    gap, geo, adaptive : pandas.DataFrame, optional
-        ``results/gap.csv``, ``results/geo_vs_euclidean.csv``, ``results/adaptive.csv``;
-        a table that is missing leaves its ``here`` values NaN.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per reported value (Table 2's Euclidean rows once per stand-in score,
-        ``vector`` and ``chordal``): ``table, setting, participant, predictor, k, method,
-        metric, here_score, paper, here, difference`` (here - paper). A cell the run did
-        not compute (a predictor that was skipped) has ``here`` NaN, never a made-up value.
-    """
-    rows = []
-    metric_col = {"q4_coverage_by_own_score": "q4_own", "overall_coverage": "coverage"}
-
-    def lookup(df, where: dict, col: str) -> float:
-        if df is None or col not in df:
-            return float("nan")
-        m = np.ones(len(df), bool)
-        for key, value in where.items():
-            m &= (df[key].astype(str) == str(value)).to_numpy()
-        return float(df.loc[m, col].iloc[0]) if m.any() else float("nan")
-
-    for r in reported.itertuples(index=False):
-        base = {"table": int(r.table), "setting": r.setting, "participant": r.participant, "predictor": r.predictor,
-                "k": int(r.k), "method": r.method, "metric": r.metric, "paper": float(r.value)}
-        col = metric_col.get(r.metric)
-        if int(r.table) == 1:
-            here = [("geodesic", lookup(gap, {"participant": r.participant, "predictor": r.predictor, "k": r.k}, col))]
-        elif int(r.table) == 2:
-            score = str(r.method).split("/")[-1]
-            kinds = ("geodesic",) if score == "geodesic" else EUCLIDEAN_STAND_INS
-            here = [(kind, lookup(geo, {"predictor": r.predictor, "k": r.k, "score": kind}, col)) for kind in kinds]
-        else:
-            cal = re.search(r"cal=(P\d+)", str(r.setting))
-            split = f"cal-{cal.group(1)}" if cal else str(r.setting)
-            here = [("geodesic", lookup(adaptive, {"split": split, "predictor": r.predictor, "k": r.k,
-                                                   "method": r.method}, col))]
-        for kind, value in here:
-            rows.append({**base, "here_score": kind, "here": value, "difference": value - base["paper"]})
-    return pd.DataFrame(rows)
-
-
-def latex_macros(values: dict, path) -> Path:
-    """Write ``\\newcommand`` definitions for numbers quoted in the paper's prose.
-
-    Parameters
-    ----------
-    values : dict of str to object
-        Macro name (letters only, without the backslash) to its text; floats are written
-        with three decimals, NaN as ``n/a``; text is escaped (``$...$`` math kept).
-    path : str or Path
-
-    Returns
-    -------
-    Path
-    """
-    lines = ["% Generated by egocp (the index notebook of `egocp reproduce`); do not edit."]
-    for name, value in values.items():
-        if not re.fullmatch(r"[A-Za-z]+", str(name)):
-            raise ValueError(f"values: macro name {name!r} must consist of letters only")
-        if isinstance(value, numbers.Real) and not isinstance(value, (bool, numbers.Integral)):
-            text = "n/a" if not math.isfinite(float(value)) else f"{float(value):.3f}"
-        else:
-            text = latex_escape(str(value))
-        lines.append(rf"\newcommand{{\{name}}}{{{text}}}")
-    return write_text("\n".join(lines) + "\n", path)
 
 
 def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, caption_of, splits: dict, horizons,
