@@ -7,7 +7,7 @@ import json
 import pytest
 
 import egocp.study.run.stages  # noqa: F401  (the study's stages registered before a test swaps the registry)
-from egocp.study.run import graph
+from egocp.study.run import graph, registry
 from egocp.study.run.options import ReproduceOptions
 from egocp.study.run.reproduce import study_run
 
@@ -40,7 +40,7 @@ def test_a_stage_needing_an_unregistered_one_is_refused():
 @pytest.fixture
 def toy(tmp_path, monkeypatch):
     """Two file stages, ``a`` -> ``b``, in a registry of their own; ``calls`` counts their runs."""
-    monkeypatch.setattr(graph, "STAGES", {})
+    monkeypatch.setattr(registry, "STAGES", {})
     calls = {"a": 0, "b": 0}
 
     @graph.stage("a", writes=("results/a.txt",), key=lambda run: {"seed": run.options.seed}, provides=("a_text",))
@@ -85,9 +85,9 @@ def test_an_input_rewritten_with_the_same_bytes_leaves_the_next_stage_current(to
     make, calls = toy
     graph.run_stages(make())
     (tmp_path / "results" / "a.txt").write_text("a0")        # same content, new modification time
-    assert graph.stale_reason(graph.STAGES["b"], make()) is None
+    assert graph.stale_reason(registry.STAGES["b"], make()) is None
     (tmp_path / "results" / "a.txt").write_text("changed")
-    assert "changed since" in graph.stale_reason(graph.STAGES["b"], make())
+    assert "changed since" in graph.stale_reason(registry.STAGES["b"], make())
 
 
 def test_a_failing_stage_stops_the_run_and_the_record_names_it(toy, tmp_path):

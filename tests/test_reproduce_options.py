@@ -65,7 +65,7 @@ def tiny_run(tmp_path, monkeypatch):
     monkeypatch.setattr(R, "get_profile", lambda name: profile)
     made = root
 
-    def prepare(data, layout, prof, seed, root=None, log=None):
+    def prepare(data, layout, prof, seed, root=None, log=None, progress=True):
         return made, load_epic_fields(made)
 
     monkeypatch.setattr(P, "prepare_data", prepare)

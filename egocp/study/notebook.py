@@ -205,6 +205,7 @@ def notebook_run(S: NotebookSetup, *, data: str = "synthetic", synthetic_root=No
         resplits=before.get("resplits", 1000), install_weights=before.get("install_weights", True),
         output=str(S.results.parent), project=str(S.resolve(".."))).checked(connect=False)
     run = study_run(options, profile=chosen, log=print)
+    run.progress = False
     if "graph" in stored and stored.get("profile") == prof.name:
         run.record = RunRecord.from_json(stored)
     if data == "synthetic" and synthetic_root is not None:
@@ -260,6 +261,8 @@ class StudyPage:
         """A stored result table of ``results/`` (``"gap.csv"``), kept to the page's
         participants where it has a ``participant`` column."""
         frame = pd.read_csv(self.results / name)
+        if "note" in frame.columns:   # empty notes read back as NaN: text, as the stage wrote them
+            frame["note"] = frame["note"].astype(object).where(frame["note"].notna(), "").astype(str)
         if self.wanted and "participant" in frame.columns:
             frame = frame[frame["participant"].isin(self.wanted)].reset_index(drop=True)
         return frame

@@ -33,74 +33,10 @@ from typing import Callable
 
 from tqdm.auto import tqdm
 
-__all__ = ["Stage", "STAGES", "stage", "StageFailure", "StudyRun", "plan", "run_stages", "ensure", "stale_reason"]
+from egocp.study.run import registry
+from egocp.study.run.registry import Stage, StageFailure, stage
 
-
-class StageFailure(RuntimeError):
-    """A stage could not finish (a predictor failed while it ran, a notebook failed): the run
-    stops, exits with status 1 and names what failed (:attr:`failures`)."""
-
-    def __init__(self, stage: str, failures: list):
-        self.stage = stage
-        self.failures = list(failures)
-        super().__init__(f"stage {stage} failed: " + "; ".join(self.failures))
-
-
-@dataclass(frozen=True)
-class Stage:
-    """One registered stage of the study.
-
-    Attributes
-    ----------
-    name : str
-        The stage's name (``"predictions"``), also its entry in ``run.json``'s ``graph``.
-    run : callable
-        ``run(study_run) -> None``: does the work, keeps its facts in the run record
-        (``study_run.record.entries``) and what later stages compute from in
-        ``study_run.memory``.
-    after : tuple of str
-        The stages it needs.
-    reads, writes : tuple of str
-        Files under the output folder (``folder/`` for a folder's files, ``*`` patterns, and a
-        trailing ``?`` for an output the stage writes only where its inputs exist).
-    key : callable or None
-        ``key(study_run) -> dict``: the options its outputs depend on; default: none.
-    provides : tuple of str
-        The :attr:`StudyRun.memory` entries it leaves (:meth:`StudyRun.need` runs it for them).
-    doc : str
-        The first line of the stage function's docstring.
-    """
-
-    name: str
-    run: Callable
-    after: tuple = ()
-    reads: tuple = ()
-    writes: tuple = ()
-    key: Callable | None = None
-    provides: tuple = ()
-    doc: str = ""
-
-
-#: ``{name: Stage}`` in registration (and dependency) order.
-STAGES: dict[str, Stage] = {}
-
-
-def stage(name: str, *, after=(), reads=(), writes=(), key=None, provides=()):
-    """Decorator: register a function as the stage ``name`` (see :class:`Stage`).
-
-    A stage that needs one not registered yet is refused: stages are registered in an order
-    their dependencies allow, so the graph has no cycle by construction.
-    """
-    unknown = [a for a in after if a not in STAGES]
-    if unknown:
-        raise ValueError(f"stage {name!r}: after {unknown} are not registered stages (known: {', '.join(STAGES)})")
-
-    def register(func):
-        STAGES[name] = Stage(name, func, tuple(after), tuple(reads), tuple(writes), key, tuple(provides),
-                             (func.__doc__ or "").strip().split("\n")[0])
-        return func
-
-    return register
+__all__ = ["Stage", "stage", "StageFailure", "StudyRun", "plan", "run_stages", "ensure", "stale_reason"]
 
 
 def plan(targets=None) -> list:
@@ -108,26 +44,29 @@ def plan(targets=None) -> list:
     need, in dependency order."""
     _load()
     if targets is None:
-        return list(STAGES.values())
-    unknown = [t for t in targets if t not in STAGES]
+        return list(registry.STAGES.values())
+    unknown = [t for t in targets if t not in registry.STAGES]
     if unknown:
-        raise ValueError(f"stages {unknown}: not registered (known: {', '.join(STAGES)})")
+        raise ValueError(f"stages {unknown}: not registered (known: {', '.join(registry.STAGES)})")
     need: set = set()
 
     def visit(name):
         if name not in need:
             need.add(name)
-            for a in STAGES[name].after:
+            for a in registry.STAGES[name].after:
                 visit(a)
 
     for t in targets:
         visit(t)
-    return [s for n, s in STAGES.items() if n in need]
+    return [s for n, s in registry.STAGES.items() if n in need]
 
 
 def _load() -> None:
-    """Import the modules that register the study's stages (once)."""
-    import egocp.study.run.stages  # noqa: F401
+    """Import the modules that register the study's stages (once; by name, so that the stage
+    modules, which import the registry, are not imported back from here)."""
+    import importlib
+
+    importlib.import_module("egocp.study.run.stages")
 
 
 @dataclass
@@ -150,6 +89,8 @@ class StudyRun:
         an :class:`~egocp.study.run.adaptive.AdaptiveSettings`); they enter that stage's key.
     log : callable
         Progress lines.
+    progress : bool
+        Progress bars of the long steps (off in a notebook, whose page would keep them).
     """
 
     options: object
@@ -159,6 +100,7 @@ class StudyRun:
     memory: dict = field(default_factory=dict)
     overrides: dict = field(default_factory=dict)
     log: Callable = tqdm.write
+    progress: bool = True
 
     def stored_record(self) -> dict:
         """The run record stored under ``results/run.json`` ({} where none is readable)."""
@@ -175,7 +117,7 @@ class StudyRun:
         current runs as in :func:`run_stages`."""
         if name not in self.memory:
             _load()
-            provider = next((s for s in STAGES.values() if name in s.provides), None)
+            provider = next((s for s in registry.STAGES.values() if name in s.provides), None)
             if provider is None:
                 raise KeyError(f"no stage provides {name!r}")
             for dep in plan([provider.name]):

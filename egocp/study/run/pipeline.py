@@ -159,7 +159,8 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
     return {"backbone": backbone.name, "note": f"weights from {source}"}
 
 
-def prepare_data(data: str, layout: Layout, profile: Profile, seed: int, root=None, log=None) -> tuple[Path, dict]:
+def prepare_data(data: str, layout: Layout, profile: Profile, seed: int, root=None, log=None,
+                 progress: bool = True) -> tuple[Path, dict]:
     """The dataset root and what it holds; the synthetic set is generated where missing
     (:func:`ensure_synthetic`).
 
@@ -174,6 +175,8 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int, root=No
         The synthetic set's folder (default ``layout.synthetic_root(profile)``).
     log : callable, optional
         Progress lines (default: tqdm's).
+    progress : bool
+        Progress bars of the generator and the reader.
     """
     from egocp.data import load_epic_fields
 
@@ -181,13 +184,13 @@ def prepare_data(data: str, layout: Layout, profile: Profile, seed: int, root=No
         root = Path(data).expanduser().resolve()
         if not root.is_dir():
             raise ValueError(f"--data {data}: no such folder (give an EPIC-Fields root or 'synthetic')")
-        dataset = load_epic_fields(root)
+        dataset = load_epic_fields(root, progress=progress)
         if not dataset:
             raise ValueError(f"--data {data}: no EPIC-Fields video files (P01_01.json, ...) found")
         return root, dataset
     root = ensure_synthetic(root or layout.synthetic_root(profile), STUDY_PARTICIPANTS, profile.frames_of, seed,
-                            log=log or _log, progress=True)
-    return root, load_epic_fields(root)
+                            log=log or _log, progress=progress)
+    return root, load_epic_fields(root, progress=progress)
 
 
 def ensure_synthetic(root, participants, frames_of, seed: int = 0, log=print, progress: bool = False) -> Path:

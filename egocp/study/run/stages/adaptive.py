@@ -8,7 +8,7 @@ run stored with the same settings, per-anchor table and library
 from __future__ import annotations
 
 from egocp.study.run.adaptive import ADAPTIVE_FILES, RECORD, AdaptiveSettings
-from egocp.study.run.graph import stage
+from egocp.study.run.registry import stage
 
 __all__ = ["adaptive_settings", "adaptive_stage"]
 

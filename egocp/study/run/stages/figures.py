@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from egocp.study.run.graph import stage
+from egocp.study.run.registry import stage
 from egocp.study.run.stages.adaptive import adaptive_settings
 from egocp.study.run.stages.tables import focus_of, run_facts, stored_adaptive
 

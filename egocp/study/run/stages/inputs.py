@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from egocp.study.run.graph import StageFailure, stage
+from egocp.study.run.registry import StageFailure, stage
 
 __all__ = ["models_stage", "data_stage", "predictions_stage", "world_stage", "data_root"]
 
@@ -56,7 +56,7 @@ def data_stage(run) -> None:
     from egocp.study.run.pipeline import prepare_data
 
     root, dataset = prepare_data(run.options.data, run.layout, run.profile, run.options.seed, root=data_root(run),
-                                 log=run.log)
+                                 log=run.log, progress=run.progress)
     meta = None
     if run.options.data == "synthetic" or (Path(root) / "egocp_synthetic.json").is_file():
         from egocp.data.synthetic import read_metadata

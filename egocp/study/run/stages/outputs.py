@@ -19,7 +19,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from egocp.study.run.graph import StageFailure, stage
+from egocp.study.run.registry import StageFailure, stage
 from egocp.study.run.pipeline import data_digest
 from egocp.study.run.stages.adaptive import adaptive_settings
 from egocp.study.run.stages.inputs import data_root

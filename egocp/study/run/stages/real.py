@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from egocp.study.run.graph import stage
+from egocp.study.run.registry import stage
 
 __all__ = ["real_folder", "real_estimator_stage", "real_ranks_stage", "real_rank_stage"]
 
