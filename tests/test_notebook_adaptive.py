@@ -24,8 +24,9 @@ COLUMNS = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_
            "note", "w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"]
 #: The page's figures the paper includes (the figures stage writes them; the page shows every figure inline).
 FIGURES = ("adaptive_sigma_quartiles", "adaptive_sigma_ranks", "adaptive_aci_stream", "adaptive_shift")
-#: The page's own figures (inline only).
-PAGE_FIGURES = 6
+#: The figures the page shows inline: training, sigma quartiles, ranks, shift, region sizes, ACI stream, tube,
+#: reported vs reproduced.
+PAGE_FIGURES = 8
 
 
 def test_stored_notebook_is_clean_and_parametrised():
@@ -104,7 +105,7 @@ def test_notebook_ran_and_showed_table3(quick_study):
         assert set(reported.method) == {"std-cp", "bridge"} and reported.here_coverage.notna().all()
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
-    assert len(images) >= PAGE_FIGURES + len(FIGURES)
+    assert len(images) >= PAGE_FIGURES
 
 
 def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_stored_regions(quick_study):

@@ -386,7 +386,7 @@ def test_every_notebook_runs_against_the_finished_results_made_read_only(quick_s
         if r["name"] in wanted:
             params = root / Path(r["output"]).parent / ".done" / f"{Path(r['output']).stem}.parameters.json"
             source = PROJECT / "notebooks" / f"{r['name'].split()[0]}.ipynb"
-            runs.append((r["name"], source, params, tmp_path / f"{r['name'].replace(' ', '_')}.ipynb"))
+            runs.append((r["name"], source, params, tmp_path / r["name"].replace(" ", "_") / "page.ipynb"))
     assert {name for name, *_ in runs} == wanted
     before = _snapshot(root)
     modes = {p: p.stat().st_mode for folder in ("results", "paper", "data") for p in (root / folder).rglob("*")}
@@ -394,21 +394,19 @@ def test_every_notebook_runs_against_the_finished_results_made_read_only(quick_s
         for p in modes:
             p.chmod(p.stat().st_mode & ~0o222)            # read-only (a root user passes over it: see below)
 
-        def execute(item):
+        def execute(item):   # the run's runner: it starts a kernel again where one died at its start
             name, source, params, out = item
-            cmd = [sys.executable, "-m", "papermill", str(source), str(out), "-f", str(params), "--cwd",
-                   str(source.parent), "--no-progress-bar"]
-            return name, subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+            return RUN.execute(RUN.NotebookRun(name, source, out, json.loads(params.read_text())))
 
         with ThreadPoolExecutor(max_workers=2) as pool:
             done = list(pool.map(execute, runs))
     finally:
         for p, mode in modes.items():
             p.chmod(mode)
-    for name, proc in done:
-        assert proc.returncode == 0, (name, proc.stderr[-3000:])
+    for nb in done:
+        assert nb.error is None, (nb.name, nb.error)
     assert _snapshot(root) == before                     # nothing written, changed or removed, even as root
-    page = nbformat.read(tmp_path / "01_gap_(P07).ipynb", as_version=4)
+    page = nbformat.read(tmp_path / "01_gap_(P07)" / "page.ipynb", as_version=4)
     said = "".join(o.get("text", "") for c in page.cells if c.cell_type == "code" for o in c.outputs)
     assert "rows, read from" in said and "running it" not in said
 

@@ -15,11 +15,13 @@ Needs ``pip install 'egocp[study]'``. Imports point down the layers:
 - the pages, :mod:`egocp.study.pages`: each page's figures and run-dependent sentences;
 - the report, :mod:`egocp.study.report`: atomic CSV, Parquet and figure writers, LaTeX
   tables (Tables 1-3) and ``numbers.tex``;
-- the run, :mod:`egocp.study.run`: profiles, the pipeline of stages, the papermill runner,
-  the site and :func:`egocp.study.run.reproduce.reproduce_study` (``egocp reproduce``);
-  :mod:`egocp.study.notebook` is what every notebook calls to set itself up, and
-  :mod:`egocp.study.run.adaptive` the adaptive stage (models, every method's regions,
-  Table 3) that ``egocp reproduce`` stores and notebook 03 reads.
+- the run, :mod:`egocp.study.run`: the study as one graph of stages
+  (:mod:`egocp.study.run.graph`, :mod:`egocp.study.run.stages`: data, predictions, the real-data
+  checks, the adaptive stage, Tables 1-3, the paper's figures, notebooks, site and paper), the
+  run record, profiles, the papermill runner, the site and
+  :func:`egocp.study.run.reproduce.reproduce_study` (``egocp reproduce``);
+  :mod:`egocp.study.notebook` is what every notebook calls to set itself up: it asks the graph
+  for the stages a page reads, and the page only displays them.
 """
 
 import warnings as _warnings

@@ -1,4 +1,5 @@
-"""The study's stages, registered in dependency order (:mod:`egocp.study.run.graph`).
+"""The study's stages, registered in dependency order (:mod:`egocp.study.run.registry`; run by
+:mod:`egocp.study.run.graph`).
 
 ============================  ==================================================================
 stage                         what it makes
