@@ -333,7 +333,7 @@ def tiny(tmp_path_factory):
 
 
 def test_run_json_records_fallback_rates_by_cause(tiny, tmp_path, monkeypatch):
-    from egocp.study.run import reproduce as R
+    from egocp.study.run import pipeline as R
     from egocp.study.run.profiles import Profile
 
     monkeypatch.setitem(predictors.registry.REGISTRY, "half", HalfFallback)

@@ -107,3 +107,18 @@ def test_a_failing_stage_stops_the_run_and_the_record_names_it(toy, tmp_path):
     record = json.loads((tmp_path / "results" / "run.json").read_text())
     assert record["failed"] == ["predictor x: it broke"] and "c" not in record["graph"]
     assert run.record.status == 1
+
+
+def test_a_second_run_runs_only_what_is_not_current_and_what_always_runs(toy, tmp_path):
+    make, calls = toy
+    seen = []
+
+    @graph.stage("pages", after=("b",), always=True)
+    def pages(run):
+        seen.append(run.options.seed)
+
+    assert graph.run_stages(make()) == [] and calls == {"a": 1, "b": 1} and seen == [0]
+    again = make()
+    again.record.adopt(again.stored_record(), {})
+    assert graph.run_stages(again) == ["a", "b"] and calls == {"a": 1, "b": 1} and seen == [0, 0]
+    assert graph.run_stages(make(seed=2)) == [] and calls == {"a": 2, "b": 2}   # another option: stale

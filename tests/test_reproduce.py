@@ -357,10 +357,13 @@ def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
     states = {r["name"]: r["reused"] for r in run["notebooks"]}
     assert states["01_gap (P05)"] is False and states["index"] is False    # the index always reruns
     assert all(reused for name, reused in states.items() if name not in ("01_gap (P05)", "index")), states
-    assert run["stages"]["predictions"] < 60                  # every prediction came from the cache
-    # nothing the adaptive stage reads changed: it is reused, and so is its page
-    assert run["adaptive"]["reused"] is True, run["adaptive"]
-    assert states["03_adaptive"] is True
+    # every stage before the notebooks was current: none ran again (the site follows the new pages)
+    from egocp.study.run.graph import plan
+
+    before = [s.name for s in plan()][:[s.name for s in plan()].index("notebooks")]
+    assert not set(run["stages"]) & set(before), run["stages"]
+    assert f"current, not run: {', '.join(before)}" in proc.stdout
+    assert set(run["graph"]) == {s.name for s in plan()} and states["03_adaptive"] is True
     assert done.is_file()
 
 

@@ -9,9 +9,9 @@ site and the paper) is one :class:`Stage`, registered with :func:`stage`. A stag
   to it (``results/gap.csv``, ``paper/tables/numbers.tex``; a trailing ``/`` is a folder;
   ``*`` in a name is a pattern).
 
-``egocp reproduce`` runs every stage (:func:`run_stages`); a notebook asks for the stages it
-reads from (:func:`ensure`), which runs a stage only where its outputs are not current for
-the run's options. Both paths call the same stage functions with the same cache and the same
+``egocp reproduce`` runs every stage whose outputs are not current (:func:`run_stages`); a
+notebook asks for the stages it reads from (:func:`ensure`), which does the same for those and
+what they need. Both paths call the same stage functions with the same cache and the same
 rules: a predictor whose weights or packages are absent is skipped with its reason; one that
 fails while it runs raises :class:`StageFailure` naming it.
 
@@ -149,9 +149,13 @@ def _digest(path: Path) -> str:
 
 
 def stage_key(s: Stage, run: StudyRun) -> str:
-    """A digest of what ``s``'s outputs depend on: its options (:attr:`Stage.key`) and the
-    content of the files it reads (a file rewritten with the same bytes changes nothing)."""
-    h = hashlib.sha256(json.dumps(s.key(run) if s.key else {}, sort_keys=True, default=str).encode())
+    """A digest of what ``s``'s outputs depend on: its options (:attr:`Stage.key`), the content
+    of the files it reads (a file rewritten with the same bytes changes nothing) and egocp's own
+    code (an edited library makes every stage stale; the caches below the stages still hold)."""
+    from egocp.study.run.runner import library_fingerprint
+
+    h = hashlib.sha256(json.dumps({"key": s.key(run) if s.key else {}, "library": library_fingerprint()},
+                                  sort_keys=True, default=str).encode())
     for pattern in s.reads:
         for path in _files(run.layout.output, pattern):
             rel = path.relative_to(run.layout.output)
@@ -181,22 +185,33 @@ def _run_one(s: Stage, run: StudyRun) -> None:
     run.record.save(run.layout.manifest)
 
 
-def run_stages(run: StudyRun, targets=None, skip=()) -> None:
-    """Run ``targets`` (None: every stage) and what they need, in order; the record is written
-    after every stage.
+def run_stages(run: StudyRun, targets=None, skip=()) -> list:
+    """Run ``targets`` (None: every stage) and what they need, in order, each where its stored
+    outputs are not current (:func:`stale_reason`; a stage marked ``always`` runs every time);
+    the record is written after every stage that ran.
 
     Parameters
     ----------
     skip : iterable of str
         Stages left out (``--skip-notebooks``, ``--no-site``).
 
+    Returns
+    -------
+    list of str
+        The stages found current and not run (their record entries are the stored ones).
+
     Raises
     ------
     StageFailure
         From the stage that failed; the record, written first, names it under ``failed``.
     """
+    current = []
     for s in plan(targets):
         if s.name in skip:
+            continue
+        if not s.always and stale_reason(s, run) is None:
+            run.log(f"stage {s.name}: current (outputs of {run.record.graph[s.name].get('finished', '?')}), not run")
+            current.append(s.name)
             continue
         try:
             _run_one(s, run)
@@ -204,6 +219,7 @@ def run_stages(run: StudyRun, targets=None, skip=()) -> None:
             run.record.failed.extend(exc.failures)
             run.record.save(run.layout.manifest)
             raise
+    return current
 
 
 def ensure(run: StudyRun, targets) -> list:

@@ -125,11 +125,18 @@ class RunRecord:
         """Write the record to ``path`` atomically (a reader never sees half a file)."""
         return atomic_write_text(Path(path), json.dumps(self.to_json(), indent=1, default=str))
 
-    def adopt_history(self, stored: dict) -> None:
-        """Keep the earlier invocations of ``stored`` (the previous ``run.json``) where it was a
-        run of the same profile and data, so the index can state the whole cost."""
-        if stored.get("profile") == self.profile and \
-                (stored.get("data") or {}).get("root") == (self.entries.get("data") or {}).get("root"):
-            self.earlier = [r for r in stored.get("runs", []) if r.get("started") != self.started]
-            # the stages an earlier invocation finished stay current where their keys still match
-            self.graph = {**(stored.get("graph") or {}), **self.graph}
+    def adopt(self, stored: dict, options: dict) -> None:
+        """Continue the stored record ``stored`` (the previous ``run.json``) where it is a run
+        with the same ``options`` but for the switches and the workers: its earlier invocations
+        (so the index can state the whole cost), the stages it finished (which stay current
+        where their keys still match) and their entries."""
+        def same(a):
+            drop = ("workers", "notebooks", "site", "paper", "install_weights", "scheduler")
+            return {k: v for k, v in (a or {}).items() if k not in drop}
+
+        if stored.get("profile") != self.profile or same(stored.get("options")) != same(options):
+            return
+        self.earlier = [r for r in stored.get("runs", []) if r.get("started") != self.started]
+        self.graph = {**(stored.get("graph") or {}), **self.graph}
+        known = {"stages", "graph", "failed", "finished", "wall_seconds", "runs", *_FIXED}
+        self.entries = {**{k: v for k, v in stored.items() if k not in known}, **self.entries}

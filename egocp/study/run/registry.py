@@ -43,6 +43,8 @@ class Stage:
         ``key(study_run) -> dict``: the options its outputs depend on; default: none.
     provides : tuple of str
         The :attr:`StudyRun.memory` entries it leaves (:meth:`StudyRun.need` runs it for them).
+    always : bool
+        Run every time (a stage whose own bookkeeping decides what to redo: the notebooks).
     doc : str
         The first line of the stage function's docstring.
     """
@@ -55,13 +57,14 @@ class Stage:
     key: Callable | None = None
     provides: tuple = ()
     doc: str = ""
+    always: bool = False
 
 
 #: ``{name: Stage}`` in registration (and dependency) order.
 STAGES: dict[str, Stage] = {}
 
 
-def stage(name: str, *, after=(), reads=(), writes=(), key=None, provides=()):
+def stage(name: str, *, after=(), reads=(), writes=(), key=None, provides=(), always: bool = False):
     """Decorator: register a function as the stage ``name`` (see :class:`Stage`).
 
     A stage that needs one not registered yet is refused: stages are registered in an order
@@ -73,7 +76,7 @@ def stage(name: str, *, after=(), reads=(), writes=(), key=None, provides=()):
 
     def register(func):
         STAGES[name] = Stage(name, func, tuple(after), tuple(reads), tuple(writes), key, tuple(provides),
-                             (func.__doc__ or "").strip().split("\n")[0])
+                             (func.__doc__ or "").strip().split("\n")[0], always)
         return func
 
     return register

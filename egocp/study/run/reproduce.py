@@ -2,8 +2,10 @@
 
 :func:`reproduce_study` runs every stage of the study's graph (:mod:`egocp.study.run.graph`;
 the stages and what each reads and writes: :mod:`egocp.study.run.stages`) in dependency order.
-Each stage reuses what an earlier, possibly interrupted, run finished (the prediction and
-embedding caches, the stored adaptive stage, notebooks whose inputs did not change).
+A stage whose stored outputs are current for the options, its inputs and egocp's code is not
+run again; one that runs reuses what an earlier, possibly interrupted, run finished (the
+prediction and embedding caches, the stored adaptive stage, notebooks whose inputs did not
+change).
 ``results/run.json`` (:class:`~egocp.study.run.record.RunRecord`) records what ran: profile,
 data, backends, versions and the seconds of every stage, written atomically after each stage.
 The last lines printed name what to open: the site's ``index.html`` and, where ``latexmk`` is
@@ -94,20 +96,20 @@ def reproduce_study(options: ReproduceOptions) -> RunRecord:
     layout = run.layout
     for folder in (layout.results, layout.tables, layout.figures, layout.executed):
         folder.mkdir(parents=True, exist_ok=True)
-    run.record.adopt_history(run.stored_record())
     run.record.entries["options"] = dataclasses.asdict(options)
+    run.record.adopt(run.stored_record(), run.record.entries["options"])
     _copy_project_files(layout)
     run.log(f"egocp reproduce --profile {run.profile.name}: {run.profile.budget}")
     skip = [name for name, on in (("notebooks", options.notebooks), ("site", options.site and options.notebooks),
                                   ("paper", options.paper)) if not on]
     try:
-        run_stages(run, skip=skip)
+        current = run_stages(run, skip=skip)
     except StageFailure as exc:
         _finish(run)
         _summary(run, stopped_after=exc.stage)
         return run.record
     _finish(run)
-    _summary(run)
+    _summary(run, current=current)
     return run.record
 
 
@@ -128,7 +130,7 @@ def _copy_project_files(layout: Layout) -> None:
             atomic_write(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))
 
 
-def _summary(run: StudyRun, stopped_after: str | None = None) -> None:
+def _summary(run: StudyRun, stopped_after: str | None = None, current=()) -> None:
     """What the run made, the seconds of each stage, and last the paths to open."""
     rel = lambda p: os.path.relpath(p, Path.cwd())  # noqa: E731
     layout, rec = run.layout, run.record
@@ -147,6 +149,8 @@ def _summary(run: StudyRun, stopped_after: str | None = None) -> None:
     lines.append(f"  {rel(layout.figures)}/: {len(list(layout.figures.glob('*.png')))} figures (PNG + PDF)")
     lines.append(f"  {rel(layout.executed)}/: {len(list(layout.executed.rglob('*.ipynb')))} executed notebooks")
     lines += [f"  stage {k}: {v:.0f} s" for k, v in rec.stages.items()]
+    if current:
+        lines.append(f"  current, not run: {', '.join(current)}")
     site, paper = rec.entries.get("site"), rec.entries.get("paper")
     lines.append("open:")
     if site and site.get("index"):

@@ -106,7 +106,8 @@ def predictions_stage(run) -> None:
     run.memory["predictions"] = ran
 
 
-@stage("world", after=("predictions",), key=lambda run: {"data": str(data_root(run))})
+@stage("world", after=("predictions",), key=lambda run: {"data": str(data_root(run))},
+       reads=("results/anchors.parquet",))
 def world_stage(run) -> None:
     """How the synthetic world meets its targets (``run.json``'s ``world``; synthetic data only)."""
     from egocp.study.run.pipeline import world_report

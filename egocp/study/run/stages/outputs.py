@@ -105,8 +105,7 @@ def _notebooks_key(run) -> dict:
             "settings": adaptive_settings(run).to_json()}
 
 
-@stage("notebooks", after=("figures",), key=_notebooks_key, writes=("results/notebooks/index.ipynb",),
-       reads=("results/run.json",))
+@stage("notebooks", after=("figures",), key=_notebooks_key, writes=("results/notebooks/index.ipynb",), always=True)
 def notebooks_stage(run) -> None:
     """Every study notebook executed by papermill into ``results/notebooks`` (the site's pages)."""
     from egocp.study.run.runner import execute
