@@ -76,17 +76,16 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(session, config, items):
-    """Run the modules that read the quick reproduction last (started in the background by
+    """Run the tests that read the quick reproduction last (started in the background by
     :func:`pytest_configure`, or here where it was not).
 
     The reproduction keeps about one core busy for five minutes while the other tests need
-    about one core: started first it overlaps them instead of running before its readers.
-    Modules keep their order, and the order of their tests.
+    about one core: started first it overlaps them instead of running before its readers. The
+    other tests of a reader's module run with the rest; every group keeps its order.
     """
     if not any(_uses_quick_study(it) for it in items):
         return
-    modules = {it.module.__name__ for it in items if _uses_quick_study(it) and getattr(it, "module", None)}
-    items.sort(key=lambda it: getattr(getattr(it, "module", None), "__name__", "") in modules)   # stable
+    items.sort(key=_uses_quick_study)   # stable: the other tests of a reader's module run first, beside it
     if not _QUICK:
         _start_quick_study()
         _one_thread_each()

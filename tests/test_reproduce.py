@@ -178,11 +178,22 @@ def test_every_page_of_the_static_site_loads_in_chromium(static_site):
     browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
     if browser is None:
         pytest.skip("no Chromium on PATH (Debian: apt-get install chromium)")
+    from concurrent.futures import ThreadPoolExecutor
+
     out, pages = static_site
-    for page in pages:
-        proc = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-                               "--enable-logging=stderr", "--v=0", "--virtual-time-budget=10000", "--dump-dom",
-                               page.as_uri()], capture_output=True, text=True, timeout=120)
+
+    def load(page):
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="egocp-chromium-") as profile:
+            return page, subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
+                                         "--disable-dev-shm-usage", "--enable-logging=stderr", "--v=0",
+                                         "--virtual-time-budget=10000", "--dump-dom", f"--user-data-dir={profile}",
+                                         page.as_uri()], capture_output=True, text=True, timeout=120)
+
+    with ThreadPoolExecutor(max_workers=2) as pool:     # two browsers at a time, each with its own profile
+        loaded = list(pool.map(load, pages))
+    for page, proc in loaded:
         assert proc.returncode == 0, (page, proc.stderr[-2000:])
         dom = proc.stdout
         assert "<nav>" in dom and re.search(r"<title>[^<]+</title>", dom), page
@@ -383,7 +394,7 @@ def test_every_notebook_runs_against_the_finished_results_made_read_only(quick_s
 
     root = quick_study["root"]
     recorded = json.loads((quick_study["results"] / "run.json").read_text())["notebooks"]
-    wanted = {"00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index", "01_gap (P07)"}
+    wanted = {"00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index", "01_gap (P07)"}   # every notebook
     runs = []
     for r in recorded:
         if r["name"] in wanted:
