@@ -204,10 +204,9 @@ def notebook_run(S: NotebookSetup, *, data: str = "synthetic", synthetic_root=No
         real_data=str(S.resolve(real_data)) if real_data else before.get("real_data"),
         resplits=before.get("resplits", 1000), install_weights=before.get("install_weights", True),
         output=str(S.results.parent), project=str(S.resolve(".."))).checked(connect=False)
-    run = study_run(options, profile=chosen, log=print)
+    continued = RunRecord.from_json(stored) if "graph" in stored and stored.get("profile") == prof.name else None
+    run = study_run(options, profile=chosen, log=print, record=continued)
     run.progress = False
-    if "graph" in stored and stored.get("profile") == prof.name:
-        run.record = RunRecord.from_json(stored)
     if data == "synthetic" and synthetic_root is not None:
         run.overrides["synthetic_root"] = str(S.resolve(synthetic_root))
     run.overrides.update(overrides or {})

@@ -54,15 +54,17 @@ def versions() -> dict:
     return out
 
 
-def study_run(options: ReproduceOptions, profile=None, log=tqdm.write) -> StudyRun:
-    """The :class:`~egocp.study.run.graph.StudyRun` of checked ``options``: profile, folders and a
-    new run record (``profile`` replaces the named one: a notebook's own frames or horizons)."""
+def study_run(options: ReproduceOptions, profile=None, log=tqdm.write, record: RunRecord | None = None) -> StudyRun:
+    """The :class:`~egocp.study.run.graph.StudyRun` of checked ``options``: profile, folders and
+    the run record (``record``, else a new one; ``profile`` replaces the named one: a notebook's
+    own frames or horizons)."""
     prof = profile or get_profile(options.profile)
     project = Path(options.project).expanduser().resolve()
     layout = Layout(Path(options.output).expanduser().resolve() if options.output else project, project)
-    record = RunRecord(profile=prof.name, profile_budget=prof.budget, started=time.strftime("%Y-%m-%d %H:%M:%S"),
-                       alpha=options.alpha, seed=options.seed, horizons=list(prof.horizons),
-                       scheduler=options.scheduler, versions=versions())
+    if record is None:
+        record = RunRecord(profile=prof.name, profile_budget=prof.budget, started=time.strftime("%Y-%m-%d %H:%M:%S"),
+                           alpha=options.alpha, seed=options.seed, horizons=list(prof.horizons),
+                           scheduler=options.scheduler, versions=versions())
     return StudyRun(options, prof, layout, record, log=log)
 
 

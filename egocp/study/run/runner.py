@@ -73,8 +73,10 @@ class NotebookRun:
 
 
 @functools.lru_cache(maxsize=None)
+@functools.lru_cache(maxsize=1)
 def library_fingerprint() -> str:
-    """Hash of egocp's own source files: an edited library reruns the notebooks."""
+    """Hash of egocp's own source files: an edited library reruns the notebooks (once per
+    process: the code a process runs does not change under it)."""
     h = hashlib.sha256(__version__.encode())
     import egocp
 
