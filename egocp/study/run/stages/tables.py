@@ -23,7 +23,7 @@ TABLE2_FILES = ("results/geo_overlap.csv", "results/geo_vs_euclidean.csv", "resu
 TABLE3_FILES = ("paper/tables/table3_adaptive.tex", "paper/tables/table3_adaptive_all.tex",
                 "paper/tables/table3_adaptive_balanced.tex?", "results/adaptive_sigma_quartiles.csv",
                 "results/adaptive_vs_reported.csv?")
-REPORT_FILES = ("results/reported_vs_reproduced.csv", "paper/tables/numbers.tex")
+REPORT_FILES = ("results/reported_vs_reproduced.csv?", "paper/tables/numbers.tex")
 
 
 def run_facts(run, participants=None):
@@ -194,6 +194,8 @@ def report_stage(run) -> None:
     compare, numbers = report_numbers(out.results, run.record.to_json(), reported_table(run))
     if compare is not None:
         write_csv(compare, out.results / "reported_vs_reproduced.csv")
+    else:   # no paper numbers in this project: no comparison left over from another run
+        (out.results / "reported_vs_reproduced.csv").unlink(missing_ok=True)
     latex_macros(numbers, out.tables / "numbers.tex")
     run.log(f"  paper numbers: {len(numbers)} macros -> {out.tables / 'numbers.tex'}")
 
