@@ -204,7 +204,10 @@ def test_every_page_of_the_static_site_loads_in_chromium(static_site):
 
 def test_every_notebook_executed_without_errors_and_shows_figures(quick_study):
     pages = quick_study["pages"]
-    expected = ["00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index"] + [f"gap/{p}" for p in PIDS]
+    own = get_profile("quick").participant_pages            # the quick profile's participant pages
+    assert set(own) & {"P01", "P06", "P07", "P08", "P10", "P12"} and set(own) - {"P01", "P06", "P07", "P08", "P10", "P12"}
+    expected = ["00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index"] + [f"gap/{p}" for p in own]
+    assert sorted(p.relative_to(pages).with_suffix("").as_posix() for p in pages.rglob("*.ipynb")) == sorted(expected)
     for name in expected:
         nb = nbformat.read(pages / f"{name}.ipynb", as_version=4)
         outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
@@ -273,11 +276,14 @@ def test_quarto_options_are_spelled_as_quarto_documents_them():
 
 
 def _run_of(tmp_path, participants):
-    """A study run into ``tmp_path`` whose data stage found ``participants``."""
+    """A study run into ``tmp_path`` whose data stage found ``participants`` (each with a page)."""
     from egocp.study.run.options import ReproduceOptions
     from egocp.study.run.reproduce import study_run
 
-    run = study_run(ReproduceOptions(profile="quick", output=str(tmp_path), project=str(PROJECT)))
+    import dataclasses
+
+    every_page = dataclasses.replace(get_profile("quick"), participant_pages=None)
+    run = study_run(ReproduceOptions(profile="quick", output=str(tmp_path), project=str(PROJECT)), profile=every_page)
     run.record.entries["data"] = {"participants": {p: 100 for p in participants}}
     return run
 

@@ -39,6 +39,9 @@ class Profile:
     stage1_stride, stage1_eval_stride : int
         Every n-th source anchor trains Stage 1 / the Bridge; the calibration/test anchors at
         every n-th frame number are embedded for the ``stage1`` row of the adaptive table.
+    participant_pages : tuple of str or None
+        The participants that get a ``01_gap`` page of their own (None: every participant of
+        the data); the tables cover every participant either way.
     budget : str
         What the profile is for and how long it takes on 2 CPU cores.
     """
@@ -50,6 +53,7 @@ class Profile:
     horizons: tuple = (10, 20, 30)
     stage1_stride: int = 4
     stage1_eval_stride: int = 8
+    participant_pages: tuple | None = None
     budget: str = ""
 
     @property
@@ -84,10 +88,11 @@ PROFILES = {
         "quick", frames=600,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
+        participant_pages=("P01", "P02", "P05", "P07"),
         budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
-               "frame (at least 20 calibration anchors in every within-participant cell); about 6 minutes "
-               "on 2 cores (measured 2026-12-21 inside the test suite: 6.4 min; predictions 2.4 min, "
-               "adaptive stage 1 min, notebooks 2.4 min)"),
+               "frame (at least 20 calibration anchors in every within-participant cell); a page of its own "
+               "for two High and two Low participants (P01, P07; P02, P05); about 6 minutes on 2 cores "
+               "(measured 2026-12-23 alone: 344 s with every page)"),
     "default": Profile(
         "default", frames=3000,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},

@@ -63,7 +63,8 @@ def notebook_runs(run) -> tuple[list, dict]:
         return NotebookRun(name, source, out, declared({**common, **extra}, source), context=ctx)
 
     first = [make("00_data", ex / "00_data.ipynb"), make("01_gap", ex / "01_gap.ipynb")]
-    pages = [make("01_gap", ex / "gap" / f"{pid}.ipynb", participant=pid) for pid in participants]
+    own = [p for p in participants if prof.participant_pages is None or p in prof.participant_pages]
+    pages = [make("01_gap", ex / "gap" / f"{pid}.ipynb", participant=pid) for pid in own]
     for p in pages:
         p.name = f"01_gap ({p.parameters['participant']})"
     skipped = {name: f"the data lack participant(s) {sorted(set(p for p in pids if p not in participants))} of "
