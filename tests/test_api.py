@@ -1,4 +1,4 @@
-"""Every geometry and conformal name of DESIGN §4 exists, with a docstring."""
+"""Every geometry and conformal name of the public API (docs/conventions.md, "Public names") exists, with a docstring."""
 
 import inspect
 
@@ -10,7 +10,7 @@ import egocp.geometry as geometry
 import egocp.geometry.torch as gtorch
 import egocp.conformal.online as online
 
-DESIGN_NAMES = {
+PUBLIC_NAMES = {
     geometry: ["Poses", "quat_wxyz_to_matrix", "matrix_to_quat_wxyz", "so3_log", "so3_exp",
                "rotation_angle", "geodesic_score", "euclidean_score"],
     conformal: ["conformal_quantile", "SplitCP", "coverage", "stratified_coverage", "q4_identity",
@@ -21,7 +21,7 @@ DESIGN_NAMES = {
 }
 
 
-@pytest.mark.parametrize("module, name", [(m, n) for m, names in DESIGN_NAMES.items() for n in names])
+@pytest.mark.parametrize("module, name", [(m, n) for m, names in PUBLIC_NAMES.items() for n in names])
 def test_name_exists_with_docstring(module, name):
     obj = getattr(module, name)
     doc = inspect.getdoc(obj)

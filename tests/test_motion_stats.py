@@ -65,7 +65,7 @@ def test_resampling_interpolates_and_leaves_long_holes_unregistered(t0):
 
 
 def test_a_tum_file_gives_the_published_handheld_numbers():
-    # TUM fr1/xyz: median 15 deg/s; const-vel at k=10 errs 4.5 deg and 27 mm (DESIGN §6)
+    # TUM fr1/xyz: median 15 deg/s; const-vel at k=10 errs 4.5 deg and 27 mm (docs/data.md)
     s = motion_statistics(need(TUM_GT))
     assert 14.0 < s["angular_median"] < 17.0 and 25.0 < s["angular_p90"] < 36.0
     assert 4.0 < s["cv_rot_median_10"] < 5.0 and 24.0 < s["cv_centre_median_10"] < 30.0

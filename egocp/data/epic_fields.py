@@ -1,6 +1,6 @@
 """EPIC-Fields camera files: a streaming reader, a folder loader and a writer.
 
-Format (DESIGN §6), one JSON file per video, ``P01_01.json``::
+Format (docs/data.md), one JSON file per video, ``P01_01.json``::
 
     {"camera": {"model": "OPENCV", "width": 456, "height": 256,
                 "params": [fx, fy, cx, cy, k1, k2, p1, p2]},

@@ -1,7 +1,7 @@
 """Head-motion statistics in physical units, for any video or trajectory.
 
 These numbers say whether a recording moves like real egocentric or handheld video, and
-they are what the synthetic kitchens are calibrated against (DESIGN §6). They work on a
+they are what the synthetic kitchens are calibrated against (docs/data.md). They work on a
 :class:`~egocp.data.Video` (synthetic or EPIC-Fields), a :class:`~egocp.data.Participant`,
 a list of videos, a :class:`~egocp.data.Trajectory` or the path of a TUM file.
 

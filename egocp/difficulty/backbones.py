@@ -8,7 +8,7 @@ and :mod:`egocp.difficulty.registry` names them all (:func:`get_backbone`):
   ``Dinov2Model``, loaded from a local directory or the Hugging Face cache and never
   downloaded. The embedding is the CLS token concatenated with the mean patch token
   (``2 * hidden`` values, 768 for ViT-S/14). ``timm`` is deliberately not used: installing it
-  replaces the pinned torch (DESIGN §7). No wheel ships DINOv2 weights; offline tests use a
+  replaces the pinned torch (docs/environment.md). No wheel ships DINOv2 weights; offline tests use a
   randomly initialised model of the real architecture (:meth:`Dinov2Backbone.from_config`).
 - :class:`ImageStatsBackbone`: a dozen documented handcrafted image statistics (sharpness,
   gradient energy, keypoint density, exposure, ...), the fallback where no DINOv2 weights

@@ -1,7 +1,7 @@
 """Causal kinematic features of a camera trajectory: the Bridge's 20-dimensional input.
 
 The feature vector of an anchor frame ``i`` uses only the poses of registered frames of
-the same video with frame number ``<= i`` (strictly causal, DESIGN §5). It describes how
+the same video with frame number ``<= i`` (strictly causal, docs/protocol.md). It describes how
 the head has been moving up to ``i``: the difficulty signal that the Stage-2 Bridge maps to
 the predicted log nonconformity score, without images.
 

@@ -1,6 +1,6 @@
 """Camera poses on SE(3): the validated :class:`Poses` container and the group operations.
 
-Convention (DESIGN §3): a pose is camera-to-world, a rotation ``R_wc`` (N, 3, 3) and a
+Convention (docs/conventions.md): a pose is camera-to-world, a rotation ``R_wc`` (N, 3, 3) and a
 camera centre ``c`` (N, 3) in world units, float64. EPIC-Fields/COLMAP files store
 world-to-camera ``[qw, qx, qy, qz, tx, ty, tz]`` with ``R_wc = R_cw^T`` and
 ``c = -R_cw^T t_cw``; :meth:`Poses.from_w2c` and :meth:`Poses.to_w2c` convert.

@@ -7,7 +7,7 @@ the notebooks and ``results/anchors.parquet`` are group-bys and filters over it:
 >>> anchors = anchor_table(dataset, predictions)                       # doctest: +SKIP
 >>> anchors[(anchors.predictor == "lightglue") & anchors.fallback]     # doctest: +SKIP
 
-Row order is the study's chronological order (DESIGN §5): participants as given, then
+Row order is the study's chronological order (docs/protocol.md): participants as given, then
 predictor, horizon, videos in id order and anchors in frame order, so that within one
 (participant, predictor, k) the first half of the rows is the within-participant calibration
 set. Features of a model join on ``(video, anchor)`` (:func:`anchor_features`).

@@ -46,7 +46,7 @@ Columns of :func:`probe_table` (:data:`PROBE_COLUMNS`):
 =====================  ====================================================================
 
 ``rho_activity_sigma`` is a diagnostic, never a sigma method: it needs the activity labels of
-the source to train the probe, and the labels are for analysis only (DESIGN §6). It says how
+the source to train the probe, and the labels are for analysis only (docs/data.md). It says how
 well the held-out frames would be ranked by a difficulty read off the image through the
 activity alone; beside Stage 1's ``rho_score``
 (:func:`egocp.study.backbone_quality.stage1_quality`) on the same frames it separates "the

@@ -1,7 +1,7 @@
 """Is the synthetic world a fair stand-in for real video? Its statistics against measured targets.
 
 A synthetic kitchen is only worth studying where it moves and looks like real egocentric
-video. This module holds the targets, measured on real recordings at 30 frames/s (DESIGN §6),
+video. This module holds the targets, measured on real recordings at 30 frames/s (docs/data.md),
 and the checks that ``egocp reproduce`` writes into ``results/run.json`` and that
 ``notebooks/00_data.ipynb`` shows:
 

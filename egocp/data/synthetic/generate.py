@@ -32,7 +32,7 @@ __all__ = ["make_synthetic", "check_image_size", "MIN_IMAGE_SIDE", "MAX_IMAGE_SI
            "registration_gaps", "activity_labels", "SCORE_UNIT_MM", "check_existing_set", "remove_stale_set"]
 
 METADATA_NAME = "egocp_synthetic.json"
-#: 2.0: head motion calibrated to real recordings (DESIGN §6), activities and their labels.
+#: 2.0: head motion calibrated to real recordings (docs/data.md), activities and their labels.
 GENERATOR_VERSION = "2.0"
 #: Length of one scene unit in millimetres: the poses (camera centres), depths and scores of the
 #: synthetic set are in this unit. EPIC-Fields' COLMAP scale is arbitrary; here it is fixed and

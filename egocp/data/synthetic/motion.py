@@ -16,7 +16,7 @@ Every frame carries an activity label (the station activity's name, ``walk`` or
 ``glance``): metadata for analysis only, never an input of a model.
 
 Each participant has a :class:`MotionStyle`. The styles are calibrated in physical units
-against real recordings (DESIGN §6, measured with :func:`egocp.data.motion_stats.motion_statistics`
+against real recordings (docs/data.md, measured with :func:`egocp.data.motion_stats.motion_statistics`
 at 30 frames/s): High participants move their heads at a median 15-45 deg/s (p90 40-130,
 p99 <= 300), Low ones at 4-20 deg/s (p90 15-70), and the participants' constant-velocity
 difficulty is ordered as in the paper (P06 hardest, then P08, then P07). A recording's second

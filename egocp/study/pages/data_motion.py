@@ -215,7 +215,7 @@ def real_motion_figure(motion: pd.DataFrame, horizons: Sequence[int]):
     ax.set_xlabel("horizon k [frames]")
     ax.set_ylabel("const-vel rotation error, median [deg]")
     ax.set_title("Constant-velocity error grows with the horizon")
-    if (motion.group == "real").any():   # the real trajectories, where ../shared has them
+    if (motion.group == "real").any():   # the real trajectories, where the real-data folder has them
         ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     return fig
