@@ -178,8 +178,15 @@ def stale_reason(s: Stage, run: StudyRun) -> str | None:
 
 
 def _run_one(s: Stage, run: StudyRun) -> None:
+    """Run stage ``s`` and record it; a :class:`StageFailure` is recorded under ``failed`` (the
+    record written first) and raised again."""
     t0 = time.perf_counter()
-    s.run(run)
+    try:
+        s.run(run)
+    except StageFailure as exc:
+        run.record.failed.extend(exc.failures)
+        run.record.save(run.layout.manifest)
+        raise
     seconds = time.perf_counter() - t0
     run.record.finish_stage(s.name, seconds, stage_key(s, run))
     run.record.save(run.layout.manifest)
@@ -213,12 +220,7 @@ def run_stages(run: StudyRun, targets=None, skip=()) -> list:
             run.log(f"stage {s.name}: current (outputs of {run.record.graph[s.name].get('finished', '?')}), not run")
             current.append(s.name)
             continue
-        try:
-            _run_one(s, run)
-        except StageFailure as exc:
-            run.record.failed.extend(exc.failures)
-            run.record.save(run.layout.manifest)
-            raise
+        _run_one(s, run)
     return current
 
 
@@ -235,11 +237,6 @@ def ensure(run: StudyRun, targets) -> list:
         if why is None:
             continue
         run.log(f"stage {s.name}: {why}; running it")
-        try:
-            _run_one(s, run)
-        except StageFailure as exc:
-            run.record.failed.extend(exc.failures)
-            run.record.save(run.layout.manifest)
-            raise
+        _run_one(s, run)
         ran.append(s.name)
     return ran
