@@ -10,8 +10,9 @@ import errno
 import math
 import os
 import stat
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -225,6 +226,9 @@ class PosePairs:
     n_competing : int
         Estimate poses within the tolerance of a ground-truth pose that a nearer estimate
         pose took (:attr:`egocp.pairing.Pairing.n_competing`).
+    columns : mapping of str to numpy.ndarray, optional
+        Further per-pair values, each of shape (N,) (a CSV's group column, a causal
+        difficulty), carried along by :meth:`take` and :meth:`with_columns`.
     """
 
     est: Poses
@@ -235,6 +239,12 @@ class PosePairs:
     n_matched: int
     notes: tuple = ()
     n_competing: int = 0
+    columns: Mapping = field(default_factory=dict)
+
+    def __post_init__(self):
+        for key, values in self.columns.items():
+            if np.shape(values) != (len(self.est),):
+                raise ValueError(f"columns[{key!r}]: expected shape ({len(self.est)},), got {np.shape(values)}")
 
     def __len__(self) -> int:
         return len(self.est)
@@ -247,7 +257,12 @@ class PosePairs:
     def take(self, index) -> "PosePairs":
         """The pairs at ``index`` (an integer array), in that order."""
         idx = np.asarray(index, dtype=np.int64)
-        return replace(self, est=self.est[idx], gt=self.gt[idx], timestamps=self.timestamps[idx])
+        return replace(self, est=self.est[idx], gt=self.gt[idx], timestamps=self.timestamps[idx],
+                       columns={k: np.asarray(v)[idx] for k, v in self.columns.items()})
+
+    def with_columns(self, **columns) -> "PosePairs":
+        """The same pairs with further per-pair columns (each of shape (N,)) added or replaced."""
+        return replace(self, columns={**self.columns, **{k: np.asarray(v) for k, v in columns.items()}})
 
     def with_estimate(self, est: Poses) -> "PosePairs":
         """The same pairs with other estimate poses (for example aligned ones)."""
