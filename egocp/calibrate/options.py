@@ -180,6 +180,16 @@ class CalibrateOptions:
         Fitted on the calibration pairs only (:func:`~egocp.calibrate.steps.align_estimates`).
     n_to_align : int, optional
         Fit the alignment on the first ``n_to_align`` calibration pairs in time only.
+    groups : str, optional
+        The column of the estimate CSV naming each pair's group (any values: 7-Scenes'
+        ``seq``); with it the default split is ``"group"``, which holds out whole groups.
+    relation : {"absolute", "relative"}
+        Score each pair's poses, or the relative motion over ``delta`` (evo's relative pose
+        error, :mod:`egocp.calibrate.relative`).
+    delta : int or float, optional
+        The span of a relative pair: frames (an integer >= 1, default 1) or seconds (> 0).
+    delta_unit : {"f", "s"}, optional
+        ``delta`` in frames (the default) or seconds.
     read : ReadOptions
         How the files are read.
 
@@ -205,6 +215,10 @@ class CalibrateOptions:
     segments: int = 10
     alignment: str = "none"
     n_to_align: int | None = None
+    groups: str | None = None
+    relation: str = "absolute"
+    delta: float | None = None
+    delta_unit: str | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
 
     def __post_init__(self):
@@ -254,6 +268,47 @@ class CalibrateOptions:
             if self.alignment == "none":
                 raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
             _integer("n_to_align", self.n_to_align, 1, "a positive number of pairs")
+        self._check_groups()
+        self._check_relation()
+
+    @property
+    def split_method(self) -> str:
+        """The split that runs on one pair of files: ``split``, else ``group`` with ``groups``,
+        else ``random``."""
+        return self.split or ("group" if self.groups is not None else "random")
+
+    def _check_groups(self) -> None:
+        if self.split == "group" and self.groups is None:
+            raise ValueError("split group: needs groups (the CSV column naming each pair's group)")
+        if self.groups is None:
+            return
+        if not isinstance(self.groups, str) or not self.groups.strip():
+            raise ValueError(f"groups: expected the name of a CSV column, got {self.groups!r}")
+        if self.test_est is not None:
+            raise ValueError("groups: not with test_est (the test files define the split)")
+        if self.split is not None and self.split != "group":
+            raise ValueError(f"groups with split {self.split}: the groups are for split group (whole groups held "
+                             "out); give split group or leave split out")
+        if self.read.fmt not in ("auto", "csv"):
+            raise ValueError(f"groups: only for csv input (a column of the estimate CSV), not read.fmt {self.read.fmt}")
+
+    def _check_relation(self) -> None:
+        from egocp.calibrate.relative import DELTA_UNITS, RELATIONS
+
+        _choice("relation", self.relation, RELATIONS)
+        if self.delta_unit is not None:
+            _choice("delta_unit", self.delta_unit, DELTA_UNITS)
+        if self.relation == "absolute":
+            for name in ("delta", "delta_unit"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name}: only with relation relative (the motion over delta is scored)")
+            return
+        if self.delta is None:
+            return
+        if (self.delta_unit or "f") == "f":
+            _integer("delta", self.delta, 1, "a whole number of frames >= 1 (or give delta_unit s for seconds)")
+        elif _real("delta", self.delta) <= 0:
+            raise ValueError(f"delta: must be > 0 seconds, got {self.delta!r}")
 
 
 #: Every field a message may name: those of :class:`CalibrateOptions`, and ``read.<name>``

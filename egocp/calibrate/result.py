@@ -82,6 +82,14 @@ class CalibrationResult:
     error_statistics : dict
         RMSE, mean, median, std, min and max of the centre and rotation errors of all pairs,
         before and after the alignment (:func:`~egocp.calibrate.stats.pair_error_statistics`).
+    relation : dict
+        What each pair scores: ``{"kind": "absolute"}``, or for relative pose errors the
+        ``delta`` and ``delta_unit``, the relative pairs of each set (``n_relative_pairs``)
+        and those dropped for straddling a cut (``n_dropped_straddling``)
+        (:mod:`egocp.calibrate.relative`); the JSON's ``"relation"``.
+    block_split_coverage : dict or None
+        For a random split, the test coverage of the block split rerun over 20 seeds (mean,
+        min, max, each seed's) (:mod:`egocp.calibrate.exchangeability`); None otherwise.
     warnings : list of str
         What the user must know (a split that is not exchangeable, an infinite threshold).
     frames : FrameTable
@@ -118,6 +126,8 @@ class CalibrationResult:
     region_rotation_deg: float | None = None
     region_translation: float | None = None
     test_coverage: float | None = None
+    relation: dict = field(default_factory=lambda: {"kind": "absolute"})
+    block_split_coverage: dict | None = None
     warnings: list = field(default_factory=list)
 
     @property
@@ -191,6 +201,9 @@ class CalibrationResult:
             if self.n_test_unmatched is not None:
                 out["n_test_unmatched"] = self.n_test_unmatched
             out["test_coverage"] = self.test_coverage
+        out["relation"] = dict(self.relation)
+        if self.block_split_coverage is not None:
+            out["block_split_coverage"] = dict(self.block_split_coverage)
         out["error_statistics"] = self.error_statistics
         out["warnings"] = list(self.warnings)
         if outputs is not None:

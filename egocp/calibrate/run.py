@@ -8,14 +8,16 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from egocp import __version__
 from egocp.calibrate import checks
 from egocp.calibrate.frames import FrameTable
+from egocp.calibrate.exchangeability import block_split_coverage, exchangeability_warning
 from egocp.calibrate.options import CalibrateOptions, ReadOptions
+from egocp.calibrate.relative import drift_warning
 from egocp.calibrate.result import SCHEMA_VERSION, CalibrationResult
 from egocp.calibrate.stats import pair_error_statistics
 from egocp.calibrate.steps import (
@@ -27,6 +29,7 @@ from egocp.calibrate.steps import (
     frame_gap_note,
     pair_poses,
     pairing_format,
+    read_group_input,
     read_input,
     score_pairs,
     split_pairs,
@@ -47,14 +50,18 @@ def _parsed(columns):
 
 
 def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOptions, max_diff: float,
-                read: dict, notes: list) -> PosePairs:
+                read: dict, notes: list, groups: str | None = None) -> PosePairs:
     """Read one (estimate, ground truth) pair of files and pair their poses (steps 1-2).
 
     ``est_option``, ``gt_option``: the files' parameters (``cal_est``, ``cal_gt``), which errors
-    name; ``read`` receives the format each file was read as, ``notes`` the warnings."""
-    loaded = {}
+    name; ``read`` receives the format each file was read as, ``notes`` the warnings; ``groups``
+    a column of the estimate CSV that the pairs carry as ``columns["group"]``."""
+    loaded, extra = {}, {}
     for option, path, gt in ((est_option, est_path, False), (gt_option, gt_path, True)):
         f, cols, unit = opts.for_role(gt)
+        if groups is not None and not gt:
+            loaded[option], read[option], extra["group"] = read_group_input(path, f, cols, unit, option, groups)
+            continue
         loaded[option], read[option] = read_input(path, f, cols, unit, option=option, graph_uid=opts.graph_uid)
     est, gt = loaded[est_option], loaded[gt_option]
     est_cols, gt_cols = opts.for_role(False)[1], opts.for_role(True)[1]
@@ -63,14 +70,14 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
         checks.same_input(est_option, gt_option, est_path, _parsed(est_cols) if csv_both else None,
                           _parsed(gt_cols) if csv_both else None)
         # one file holding both (absolute-pose-regression results): each row is a pair
-        return _with_warning_names(pair_poses(est, gt, "kitti", None, name=f"{est_option} {est_path}"),
-                                   est_option, est_path)
+        return _with_warning_names(pair_poses(est, gt, "kitti", None, name=f"{est_option} {est_path}",
+                                              columns=extra), est_option, est_path)
     how, note = pairing_format(read[est_option], read[gt_option], est_cols, gt_cols)
     if note is not None and note not in notes:
         notes.append(note)
     dup = len(est) - len(np.unique(est.timestamps)) if how == "tum" else 0
-    pairs = _with_warning_names(pair_poses(est, gt, how, max_diff, name=f"{est_option} {est_path}"),
-                                est_option, est_path)
+    pairs = _with_warning_names(pair_poses(est, gt, how, max_diff, name=f"{est_option} {est_path}",
+                                           columns=extra), est_option, est_path)
     if dup:
         notes.append(f"{est_path}: {dup} estimate poses repeat an earlier timestamp; a ground-truth pose is "
                      "paired once, so only one pose of each repeated time is paired and scored")
@@ -125,11 +132,107 @@ def _weights(w_rot, w_trans: float, kind: str, cal: PosePairs) -> dict:
 
 def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> FrameTable:
     rot, centre = errors(pairs)
+    # relative pairs carry the later frame's ground-truth centre (their own gt is a motion)
+    gt_c = [pairs.columns.get(f"gt_{a}", pairs.gt.c[:, k]) for k, a in enumerate("xyz")]
+    extra = {"group": pairs.columns["group"]} if "group" in pairs.columns else {}
     return FrameTable({
         "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
         "centre_error": centre, "radius": np.full(len(scores), float(radius)), "covered": (scores <= radius).astype(int),
-        "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2],
+        "gt_x": gt_c[0], "gt_y": gt_c[1], "gt_z": gt_c[2], **extra,
     })
+
+
+@dataclass(frozen=True, eq=False)
+class _Fitted:
+    """Steps 3-6 of one run: the sets, the alignment, the weights, the scores and split CP."""
+
+    cal: PosePairs
+    test: PosePairs | None
+    how: Split
+    raw: list
+    alignment: dict
+    hint: str | None
+    weights: dict
+    cal_scores: np.ndarray
+    test_scores: np.ndarray | None
+    cp: SplitCP
+    relation: dict
+
+    @property
+    def radius(self) -> float:
+        return float(self.cp.threshold())
+
+    @property
+    def test_coverage(self) -> float | None:
+        return None if self.test is None else coverage(self.cp.covers(self.test_scores))
+
+
+def _fit(pairs: PosePairs, test_pairs: PosePairs | None, o: CalibrateOptions, split: str, seed: int) -> _Fitted:
+    """Split (unless ``test_pairs`` are separate files), align on the calibration pairs, form the
+    relative pairs (``relation relative``), fit the weights, score and calibrate split CP: what
+    every run does, and what the block-split check repeats for each of its seeds."""
+    if o.relation == "relative":
+        cal, test, how, raw, alignment_info, hint, relation = _relative_sets(pairs, test_pairs, o, split, seed)
+    else:
+        if test_pairs is not None:
+            cal, test, how = pairs, test_pairs, Split("files")
+        else:
+            cal, test, how = split_pairs(pairs, split, o.cal_fraction, seed, o.segments)
+        raw = [cal, test]
+        cal, test, alignment_info, hint = align_estimates(cal, test, o.alignment, o.n_to_align)
+        relation = {"kind": "absolute"}
+    weights = _weights(o.w_rot, o.w_trans, o.kind, cal)
+    fixed = {"w_rot": weights["w_rot"], "w_trans": weights["w_trans"]}
+    cal_scores = score_pairs(cal, o.kind, **fixed)
+    test_scores = None if test is None else score_pairs(test, o.kind, **fixed)
+    with warnings.catch_warnings():  # too few pairs: said by run_calibrate, once
+        warnings.filterwarnings("ignore", message="conformal_quantile: .* too few", category=UserWarning)
+        cp = SplitCP(alpha=o.alpha).calibrate(cal_scores)
+    return _Fitted(cal, test, how, raw, alignment_info, hint, weights, cal_scores, test_scores, cp, relation)
+
+
+def _relative_sets(pairs: PosePairs, test_pairs: PosePairs | None, o: CalibrateOptions, split: str, seed: int):
+    """The calibration and test relative pairs (:mod:`egocp.calibrate.relative`): split, the
+    alignment fitted on the frames of the calibration relative pairs and applied to every
+    estimate pose, then the relative motions."""
+    from egocp.calibrate.relative import relative_pairs, relative_split
+
+    delta, unit = o.delta if o.delta is not None else 1, o.delta_unit or "f"
+    if test_pairs is not None:
+        cal_split, _ = relative_split(pairs, "none", o.cal_fraction, seed, o.segments, delta, unit)
+        test_split, _ = relative_split(test_pairs, "none", o.cal_fraction, seed, o.segments, delta, unit)
+        sources, how = [(pairs, cal_split, cal_split.cal), (test_pairs, test_split, test_split.cal)], Split("files")
+        dropped = 0
+    else:
+        rs, how = relative_split(pairs, split, o.cal_fraction, seed, o.segments, delta, unit)
+        sources, dropped = [(pairs, rs, rs.cal), (pairs, rs, rs.test)], rs.n_dropped
+        if how.method == "none":
+            sources[1] = None
+    # the alignment, fitted on the frames of the calibration relative pairs, applied to every estimate pose
+    fit_on = pairs.take(sources[0][1].fit_index())
+    _, aligned, alignment_info, hint = align_estimates(fit_on, pairs, o.alignment, o.n_to_align)
+    aligned_other = None if test_pairs is None else align_estimates(fit_on, test_pairs, o.alignment,
+                                                                    o.n_to_align)[1]
+    sets, raw = [], []
+    for k, entry in enumerate(sources):
+        if entry is None:
+            sets.append(None)
+            raw.append(None)
+            continue
+        src, rs_k, (i, j) = entry
+        src_aligned = aligned if (k == 0 or test_pairs is None) else aligned_other
+        centres = {f"gt_{a}": src.gt.c[rs_k.order[j], n] for n, a in enumerate("xyz")}
+        sets.append(relative_pairs(src_aligned, rs_k.order, i, j).with_columns(**centres))
+        raw.append(relative_pairs(src, rs_k.order, i, j))
+    relation = {"kind": "relative", "delta": delta, "delta_unit": unit,
+                "n_relative_pairs": {"cal": len(sets[0]), **({"test": len(sets[1])} if sets[1] is not None else {})},
+                "n_dropped_straddling": dropped,
+                "pairs": "consecutive (evo_rpe without --all_pairs): each relative pair starts where the previous "
+                         "one ends; scored at the later frame",
+                "description": f"relative pose error over {delta} {'frames' if unit == 'f' else 'seconds'}: "
+                               "E_est = est_i^-1 est_j against E_gt = gt_i^-1 gt_j (evo_rpe); rotation part = evo's "
+                               "angle_deg, centre part = evo's trans_part"}
+    return sets[0], sets[1], how, raw, alignment_info, hint, relation
 
 
 def _error_statistics(raw: list, aligned: list, method: str, unit_format: str) -> dict:
@@ -139,6 +242,19 @@ def _error_statistics(raw: list, aligned: list, method: str, unit_format: str) -
 
     unit = TRANSLATION_UNITS.get(unit_format, ("file units",))[0]
     return pair_error_statistics(both(raw), None if method == "none" else both(aligned), method, unit)
+
+
+def _check_relation_input(o: CalibrateOptions, read: dict) -> None:
+    """Refuse ``delta_unit s`` where an estimate file carries no times (KITTI, EPIC-Fields frame
+    numbers, a csv without a ``t`` column): its "seconds" would be frame indices."""
+    if o.relation != "relative" or (o.delta_unit or "f") != "s":
+        return
+    from egocp.calibrate.steps import is_timed
+
+    for option in ("cal_est", "test_est"):
+        if option in read and (read[option] == "epic" or not is_timed(read[option], o.read.for_role(False)[1])):
+            raise ValueError(f"delta_unit s: {option} is read as {read[option]}, which carries no times (its poses "
+                             "are timed by frame number or row index); give delta in frames (delta_unit f)")
 
 
 def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
@@ -180,39 +296,30 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     test_est, test_gt = o.test_est, o.test_est if o.test_gt is None else o.test_gt
     read, notes = {}, []
     # 1-2: read the files and pair their poses
-    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes)
+    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes, o.groups)
     test_pairs = None
     if test_est is not None:
         test_pairs = _pair_files("test_est", "test_gt", test_est, test_gt, o.read, o.max_diff, read, notes)
-        cal, test, how = cal_pairs, test_pairs, Split("files")
         same = checks.same_test_files(cal_est, cal_gt, test_est, test_gt)
         notes += [] if same is None else [same]
-    else:
-        # 3: split one set of pairs
-        cal, test, how = split_pairs(cal_pairs, o.split or "random", o.cal_fraction, o.seed, o.segments)
+    _check_relation_input(o, read)
+    # 3-6: split one set of pairs (or take the test files), align on the calibration pairs only,
+    # score (a balanced rotation weight is fitted on the calibration pairs only) and split CP
+    fit = _fit(cal_pairs, test_pairs, o, o.split_method, o.seed)
+    cal, test, how, raw = fit.cal, fit.test, fit.how, fit.raw
+    if how.method == "group":
+        how = replace(how, group_column=o.groups)
+    alignment_info, hint, weights = fit.alignment, fit.hint, fit.weights
+    cal_scores, test_scores, cp = fit.cal_scores, fit.test_scores, fit.cp
     split_note = checks.split_warning(how.method)
     notes += [] if split_note is None else [split_note]
-
-    # 4: alignment (fitted on the calibration pairs only; applied to every estimate pose)
-    raw = [cal, test]
-    cal, test, alignment_info, hint = align_estimates(cal, test, o.alignment, o.n_to_align)
     unit_format = read["cal_gt"]
-
-    # 5: scores (a balanced rotation weight is fitted on the calibration pairs only)
-    weights = _weights(o.w_rot, o.w_trans, o.kind, cal)
     fixed = {"w_rot": weights["w_rot"], "w_trans": weights["w_trans"]}
-    cal_scores = score_pairs(cal, o.kind, **fixed)
-    test_scores = None if test is None else score_pairs(test, o.kind, **fixed)
     for which, s, role in (("calibration", cal_scores, "cal"), ("test", test_scores, "test")):
         zero = None if s is None else checks.zero_scores(s, which, _WARNING_NAMES[f"{role}_est"],
                                                          _WARNING_NAMES[f"{role}_gt"])
         notes += [] if zero is None else [zero]
-
-    # 6: split CP
-    with warnings.catch_warnings():  # too few pairs: said below, once
-        warnings.filterwarnings("ignore", message="conformal_quantile: .* too few", category=UserWarning)
-        cp = SplitCP(alpha=o.alpha).calibrate(cal_scores)
-    radius = float(cp.threshold())
+    radius = fit.radius
     region = {}
     if o.kind in ("geodesic", "chordal"):
         size = cp.region_size(kind=o.kind, **fixed)
@@ -220,9 +327,17 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     frames = [_frame_rows("cal", cal, cal_scores, radius)]
     tested = {}
     if test is not None:
-        tested = {"n_test": len(test), "test_coverage": coverage(cp.covers(test_scores)),
+        tested = {"n_test": len(test), "test_coverage": fit.test_coverage,
                   "n_test_unmatched": test.n_unmatched if how.method == "files" else None}
         frames.append(_frame_rows("test", test, test_scores, radius))
+        drift = drift_warning(how.method, fit.test_coverage, test_scores, radius, o.alpha, o.relation)
+        notes += [] if drift is None else [drift]
+    block = None
+    if how.method == "random":
+        block = block_split_coverage(lambda seed: _fit(cal_pairs, None, o, "sequence", seed).test_coverage,
+                                     o.segments, o.cal_fraction)
+        honest = exchangeability_warning(block, o.alpha)
+        notes += [] if honest is None else [honest]
     error_statistics = _error_statistics(raw, [cal, test], alignment_info["method"], unit_format)
     notes += [] if hint is None else [hint]
     if how.method == "files":
@@ -242,4 +357,4 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         n_pairs=len(cal_pairs) + (len(test_pairs) if how.method == "files" else 0), n_cal=len(cal),
         n_cal_unmatched=cal_pairs.n_unmatched, threshold=radius, cal_coverage=coverage(cal_scores <= radius),
         error_statistics=error_statistics, frames=FrameTable.concat(frames), egocp_version=__version__,
-        **region, **tested, warnings=notes)
+        **region, **tested, relation=fit.relation, block_split_coverage=block, warnings=notes)

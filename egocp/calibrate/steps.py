@@ -7,7 +7,6 @@ of numpy columns, written to CSV and drawn by :mod:`egocp.calibrate.outputs`.
 from __future__ import annotations
 
 import errno
-import math
 import os
 import stat
 from dataclasses import dataclass, field, replace
@@ -20,11 +19,12 @@ from egocp.data.formats import FORMATS, detect_format, read_trajectory
 from egocp.data.trajectories import Trajectory
 from egocp.geometry import Poses, rotation_angle, score
 from egocp.geometry.align import ALIGN_METHODS, align, alignment_hint
+from egocp.calibrate.splits import SPLITS, Split, cal_blocks, split_mask, split_pairs
 from egocp.pairing import match_poses
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
-           "read_input", "pair_poses", "split_pairs", "align_estimates", "score_pairs", "units", "check_input_path",
-           "errors"]
+           "read_input", "read_group_input", "pair_poses", "split_pairs", "split_mask", "align_estimates",
+           "score_pairs", "units", "check_input_path", "errors", "cal_blocks"]
 
 
 #: Translation unit of each format: (short name for printed lines, description for JSON).
@@ -37,8 +37,6 @@ TRANSLATION_UNITS = {
     "epic": ("scene units", "scene units (EPIC-Fields/COLMAP: arbitrary scale per video)"),
 }
 
-#: ``split`` choices (``files`` is what runs when test files are given).
-SPLITS = ("random", "time", "sequence", "none")
 
 #: Columns of the per-pair CSV (``egocp calibrate --per-frame``).
 PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_error", "radius", "covered")
@@ -138,6 +136,50 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
     if resolved == "tum" and time_unit not in (None, "s"):
         traj = Trajectory(traj.timestamps / 10.0 ** TIME_UNITS[time_unit], traj.poses)
     return traj, resolved
+
+
+def read_group_input(path, fmt: str, columns, time_unit: str | None, option: str,
+                     column: str) -> tuple[Trajectory, str, np.ndarray]:
+    """Read a CSV trajectory file and, from the same rows, its group column.
+
+    Parameters
+    ----------
+    path, fmt, columns, time_unit, option
+        As :func:`read_input`; the file must be read as ``csv`` (``fmt`` ``csv``, or ``auto``
+        with ``columns`` given).
+    column : str
+        The header name of the group column (any values: strings or integers, kept as text).
+
+    Returns
+    -------
+    trajectory, fmt, groups : Trajectory, str, numpy.ndarray of str, shape (N,)
+        ``groups[i]`` the group of pose ``i``.
+
+    Raises
+    ------
+    ValueError
+        Naming ``groups``: a file not read as csv, a header without ``column`` (the file and
+        its columns named).
+    """
+    from egocp.data.formats import read_csv_columns
+
+    p = check_input_path(path, option)
+    resolved = fmt
+    if fmt == "auto":
+        try:
+            resolved = detect_format(p)
+        except ValueError:
+            resolved = "csv" if columns is not None else "unknown"
+    if resolved != "csv" or columns is None:
+        raise ValueError(f"groups: only for csv input read with read.columns; {option} {path} is read as "
+                         f"{resolved}, which has no group column")
+    try:
+        traj, values = read_csv_columns(p, columns, (column,), time_unit or "s")
+    except ValueError as exc:
+        if f"no column {column!r}" in str(exc):
+            raise ValueError(f"groups {column}: {exc}") from None
+        raise
+    return traj, "csv", values[column]
 
 
 def check_input_path(path, option: str = "file") -> Path:
@@ -272,7 +314,7 @@ class PosePairs:
 
 
 def pair_poses(est: Trajectory, gt: Trajectory, fmt: str = "tum", max_diff: float | None = 0.02,
-               name: str = "estimate") -> PosePairs:
+               name: str = "estimate", columns: Mapping | None = None) -> PosePairs:
     """Pair an estimated trajectory with its ground truth, one-to-one.
 
     Parameters
@@ -286,130 +328,20 @@ def pair_poses(est: Trajectory, gt: Trajectory, fmt: str = "tum", max_diff: floa
         Time tolerance in seconds (TUM).
     name : str
         The estimate's label in error messages.
+    columns : mapping of str to numpy.ndarray, optional
+        Per-estimate-pose values, each of shape (len(est),) (a CSV's group column): the pairs
+        carry each at their estimate pose (:attr:`PosePairs.columns`).
     """
     tol = _FORMAT_MAX_DIFF.get(fmt, max_diff)
     m = match_poses(est, gt, max_diff=tol, name=name)
     ia, ib = m.est_index, m.gt_index
     note = m.note(name)
     return PosePairs(est.poses[ia], gt.poses[ib], est.timestamps[ia].copy(), str(name), len(est), len(ia),
-                     () if note is None else (note,), m.n_competing)
+                     () if note is None else (note,), m.n_competing,
+                     {k: np.asarray(v)[ia] for k, v in (columns or {}).items()})
 
 
-# --- 3. split ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Split:
-    """Which calibration/test split ran.
-
-    ``method`` is one of :data:`SPLITS` or ``"files"`` (separate test files).
-    """
-
-    method: str
-    cal_fraction: float | None = None
-    seed: int | None = None
-    segments: int | None = None
-
-    def describe(self) -> str:
-        """One line for the printed summary."""
-        if self.method == "files":
-            return "the files (calibration from --cal-est/--cal-gt, test from --test-est/--test-gt)"
-        if self.method == "none":
-            return "none (every pair calibrates; no test set, so no test coverage)"
-        if self.method == "random":
-            return f"random (exchangeable; seed {self.seed}; {self.cal_fraction:g} of the pairs calibrate)"
-        if self.method == "time":
-            return (f"time (the first {self.cal_fraction:g} of the pairs in time calibrate, the rest test; "
-                    "not exchangeable: may under-cover)")
-        return (f"sequence ({self.segments} contiguous blocks, {cal_blocks(self.cal_fraction, self.segments)} of "
-                f"them chosen at random calibrate; seed {self.seed}; whole stretches are left out; not exchangeable "
-                "pair by pair: may under-cover)")
-
-    def to_json(self) -> dict:
-        """The JSON summary's ``"split"`` object: the method, its parameters and a description."""
-        out = {"method": self.method}
-        for key in ("cal_fraction", "seed", "segments"):
-            if getattr(self, key) is not None:
-                out[key] = getattr(self, key)
-        out["description"] = self.describe()
-        return out
-
-
-def cal_blocks(cal_fraction: float, segments: int) -> int:
-    """Blocks of the sequence split that calibrate: ``cal_fraction * segments`` rounded half up
-    (2.5 -> 3, not Python's round-half-even 2)."""
-    return int(math.floor(float(cal_fraction) * int(segments) + 0.5))
-
-
-def split_pairs(pairs: PosePairs, split: str = "random", cal_fraction: float = 0.5, seed: int = 0,
-                segments: int = 10) -> tuple[PosePairs, PosePairs | None, Split]:
-    """Split one set of pairs into calibration and test pairs.
-
-    Parameters
-    ----------
-    pairs : PosePairs
-    split : {"random", "time", "sequence", "none"}
-        ``random``: a seeded random permutation (exchangeable: split CP's guarantee holds);
-        ``time``: the first ``cal_fraction`` of the pairs in time calibrates, the rest tests
-        (can under-cover where the errors drift along the trajectory); ``sequence``: the
-        time-ordered pairs cut into ``segments`` contiguous blocks, :func:`cal_blocks` of them
-        chosen at random calibrate (leaves whole stretches out);
-        ``none``: every pair calibrates and there is no test set.
-    cal_fraction : float
-        Share of the pairs (``random``, ``time``) or blocks (``sequence``) that calibrates,
-        in (0, 1).
-    seed : int
-        Seed of ``random`` and ``sequence``.
-    segments : int
-        Number of blocks of ``sequence`` (>= 2, at most the number of pairs).
-
-    Returns
-    -------
-    cal, test, how : PosePairs, PosePairs or None, Split
-        Each set in time order; ``test`` is None for ``none``.
-
-    Raises
-    ------
-    ValueError
-        Naming ``cal_fraction`` (or ``segments``) where a set would be empty.
-    """
-    n = len(pairs)
-    order = np.argsort(pairs.timestamps, kind="stable")
-    method = split
-    if method == "none":
-        return pairs.take(order), None, Split("none")
-    if method not in SPLITS:
-        raise ValueError(f"split: expected one of {', '.join(SPLITS)}, got {method!r}")
-    f = float(cal_fraction)
-    if not 0.0 < f < 1.0:
-        raise ValueError(f"cal_fraction: must be in the open interval (0, 1), got {cal_fraction}")
-    in_cal = np.zeros(n, dtype=bool)
-    if method == "sequence":
-        segments = int(segments)
-        if not 2 <= segments <= n:
-            raise ValueError(f"segments: the sequence split needs 2 to {n} blocks (the number of pairs), "
-                             f"got {segments}")
-        n_blocks = cal_blocks(f, segments)
-        if not 1 <= n_blocks < segments:
-            raise ValueError(f"cal_fraction {cal_fraction} with segments {segments}: {n_blocks} of "
-                             f"{segments} blocks would calibrate; calibration and test need at least one each")
-        blocks = np.array_split(order, segments)
-        for b in np.random.default_rng(seed).permutation(segments)[:n_blocks]:
-            in_cal[blocks[b]] = True
-        how = Split("sequence", f, int(seed), segments)
-    else:
-        n_cal = int(round(f * n))
-        if not 1 <= n_cal < n:
-            raise ValueError(f"cal_fraction {cal_fraction}: the {method} split of {n} pairs leaves {n_cal} "
-                             f"calibration and {n - n_cal} test pairs; each needs at least one")
-        if method == "random":
-            # positions in time order, so that the split does not depend on the files' row order
-            in_cal[order[np.random.default_rng(seed).permutation(n)[:n_cal]]] = True
-            how = Split("random", f, int(seed))
-        else:
-            in_cal[order[:n_cal]] = True
-            how = Split("time", f)
-    return pairs.take(order[in_cal[order]]), pairs.take(order[~in_cal[order]]), how
+# --- 3. split: egocp.calibrate.splits (split_pairs, split_mask, Split) ------------------
 
 
 # --- 4. alignment -------------------------------------------------------------------------

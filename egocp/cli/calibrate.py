@@ -26,7 +26,10 @@ FORMATS = ("auto", "tum", "kitti", "euroc", "aria", "csv", "epic")
 #: ``--align`` choices (:data:`egocp.geometry.align.ALIGN_METHODS`).
 ALIGN_METHODS = ("none", "origin", "se3", "sim3")
 #: ``--split`` choices (:data:`egocp.calibrate.SPLITS`).
-SPLITS = ("random", "time", "sequence", "none")
+SPLITS = ("random", "time", "sequence", "group", "none")
+#: ``--relation`` and ``--delta-unit`` choices (:data:`egocp.calibrate.relative.RELATIONS`, ``DELTA_UNITS``).
+RELATIONS = ("absolute", "relative")
+DELTA_UNITS = ("f", "s")
 
 #: Why a time split can under-cover (help text and README say the same).
 TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts along a trajectory, so its first "
@@ -43,6 +46,7 @@ FLAGS = {
     "kind": "--score", "alpha": "--alpha", "w_rot": "--w-rot", "w_trans": "--w-trans", "max_diff": "--max-diff",
     "split": "--split", "cal_fraction": "--cal-fraction", "seed": "--seed", "segments": "--segments",
     "alignment": "--align", "n_to_align": "--n-to-align",
+    "groups": "--groups", "relation": "--relation", "delta": "--delta", "delta_unit": "--delta-unit",
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
     "read.graph_uid": "--graph-uid",
@@ -120,6 +124,18 @@ def weight(text: str):
         raise argparse.ArgumentTypeError(f"expected a number >= 0 or 'balanced', got {text!r}") from None
 
 
+def delta(text: str):
+    """``--delta``'s value: a whole number (frames) or a decimal (seconds) (argparse type)."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of frames or seconds, got {text!r}") from None
+
+
 def check_calibrate_args(args) -> None:
     """Refuse flags given together that make no sense, naming them (``ValueError``).
 
@@ -132,7 +148,7 @@ def check_calibrate_args(args) -> None:
         if given:
             raise ValueError(f"{', '.join(given)}: not with --test-est/--test-gt (the test files define the split)")
         return
-    split = args.split or "random"
+    split = args.split or ("group" if getattr(args, "groups", None) else "random")
     if args.cal_fraction is not None and split == "none":
         raise ValueError("--cal-fraction: not with --split none (every pair calibrates)")
     if args.segments is not None and split != "sequence":
@@ -282,6 +298,12 @@ def _print_summary(r) -> None:
         print(f"pairs: {r.n_pairs} ({r.n_cal_unmatched} estimate poses unmatched)")
     print(f"pairing: {r.pairing['description']}")
     print(f"split: {r.split.describe()}")
+    if r.relation.get("kind") == "relative":
+        rel = r.relation
+        counts = ", ".join(f"{n} {k}" for k, n in rel["n_relative_pairs"].items())
+        print(f"relation: relative pose error over {rel['delta']} {'frames' if rel['delta_unit'] == 'f' else 's'} "
+              f"(evo_rpe's consecutive pairs): {counts} relative pairs, {rel['n_dropped_straddling']} dropped "
+              "for straddling a cut")
     a = r.alignment
     if a["method"] != "none":
         print(f"alignment: {a['method']} fitted on {a['n_pairs']} {a['fitted_on']} (scale {a['scale']:.6g}); RMS "
@@ -312,6 +334,11 @@ def _print_summary(r) -> None:
         unmatched = f" ({r.n_test_unmatched} unmatched)" if r.n_test_unmatched is not None else ""
         print(f"test coverage: {r.test_coverage:.4f} on {r.n_test} pairs{unmatched}; "
               f"target >= {1 - r.alpha:.6g}")
+    from egocp.calibrate.exchangeability import describe
+
+    block = describe(r.block_split_coverage)
+    if block is not None:
+        print(block)
     if r.warnings:
         print(f"warnings: {len(r.warnings)}, on standard error and in --json's \"warnings\"")
 
@@ -345,7 +372,8 @@ def add_parser(sub) -> None:
                         "(detected from each file's header or first line), tum "
                         "(timestamp tx ty tz qx qy qz qw; metres), kitti (3x4 matrices, paired by index; metres), "
                         "euroc (ground-truth CSV, ns, w-first quaternion; metres), aria (Aria MPS "
-                        "closed_loop_trajectory.csv, device-to-world; metres), csv (a header and --columns), epic "
+                        "closed_loop_trajectory.csv, device-to-world, or open_loop_trajectory.csv, device-to-"
+                        "odometry; metres), csv (a header and --columns), epic "
                         "(EPIC-Fields JSON, paired by frame; scene units)")
     c.add_argument("--gt-format", choices=list(FORMATS),
                    help="file format of the ground-truth files where it differs from --format (a TUM estimate "
@@ -381,11 +409,29 @@ def add_parser(sub) -> None:
                         "a seeded random permutation of the pairs (exchangeable: the guarantee holds); time = the "
                         "first --cal-fraction in time calibrates, the rest tests; " + TIME_SPLIT_NOTE.replace("%", "%%") +
                         "; sequence = the trajectory cut into --segments contiguous blocks, whole "
-                        "blocks assigned at random (leaves whole stretches out); none = every pair calibrates "
-                        "(threshold only, no test coverage). Not with --test-est/--test-gt")
+                        "blocks assigned at random (leaves whole stretches out: what a new stretch of the same "
+                        "video sees); group = whole groups of the --groups column, --cal-fraction of the groups "
+                        "(rounded half up, at least one each side) chosen at random calibrate (what a new "
+                        "sequence or scene sees; the default with --groups); none = every pair calibrates "
+                        "(threshold only, no test coverage). A random split also reports the block split's "
+                        "test coverage over 20 seeds and warns where it falls short. Not with --test-est/--test-gt")
     c.add_argument("--cal-fraction", type=float, metavar="F",
-                   help="share of the pairs (random, time) or blocks (sequence) that calibrates, in (0, 1) "
-                        "(default: 0.5)")
+                   help="share of the pairs (random, time), blocks (sequence) or groups (group) that calibrates, "
+                        "in (0, 1) (default: 0.5)")
+    c.add_argument("--groups", metavar="COLUMN",
+                   help="a column of the estimate CSV naming each pair's group (any values, e.g. 7-Scenes' seq): "
+                        "--split group then holds out whole groups (csv input only; default: none)")
+    c.add_argument("--relation", choices=list(RELATIONS),
+                   help="absolute = score each pair's poses; relative = score the relative motion over --delta "
+                        "as evo_rpe does (E_est = est_i^-1 est_j against E_gt = gt_i^-1 gt_j, evo's consecutive "
+                        "pairs; rotation part = evo's angle_deg, centre part = evo's trans_part), for odometry "
+                        "that drifts; a random split splits the relative pairs, other splits drop (and count) "
+                        "those straddling a cut (default: absolute)")
+    c.add_argument("--delta", type=delta, metavar="N",
+                   help="span of a relative pair: N frames, or N seconds with --delta-unit s (default: 1 frame)")
+    c.add_argument("--delta-unit", choices=list(DELTA_UNITS),
+                   help="unit of --delta: f = frames (pairs), s = seconds: each relative pair ends at the first "
+                        "pair at least --delta seconds after its start (default: f)")
     c.add_argument("--seed", type=int, help="seed of the random and sequence splits (default: 0)")
     c.add_argument("--segments", type=int, metavar="N",
                    help="contiguous blocks of the sequence split (default: 10)")

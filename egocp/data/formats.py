@@ -19,7 +19,8 @@ format     layout                      pose direction      units         quatern
            8 (pose only)
 ``aria``   Project Aria MPS            device-to-world     metres        x, y, z, w  ``tracking_timestamp_us``,
            ``closed_loop_trajectory``  ``T_world_device``                            device clock, µs (read
-           ``.csv``, 28 named columns                                                as seconds)
+           ``.csv``, 28 named columns  (open loop:                                   as seconds)
+           (or ``open_loop_``)         ``T_odometry_device``)
 ``csv``    any delimited table with a  camera-to-world     the file's    chosen      chosen column and
            header; columns chosen by                                     columns     ``time_unit``, or
            name (read_csv_poses)                                                     frame index
@@ -41,6 +42,11 @@ Notes per format:
   ``graph_uid`` (a string) names the world frame a row is expressed in: a file mixing
   several is refused unless one is chosen (``read_aria(path, graph_uid=...)``). The other
   columns (UTC time, velocities, gravity, ``quality_score``, ECEF pose) are read past.
+* Aria MPS ``open_loop_trajectory.csv`` (the visual-inertial odometry, IMU rate): the same
+  layout in the *odometry* frame, ``{tx,ty,tz,qx,qy,qz,qw}_odometry_device`` with
+  ``session_uid`` naming the odometry frame instead of ``graph_uid``. It is accurate over short
+  spans and drifts over long ones: score it against the closed loop with a relative pose error
+  (``egocp calibrate --relation relative``). The reader tells the two from the header.
 * Timestamps given in integer nanoseconds or microseconds are converted to seconds exactly
   rounded (``1403636579763555584`` ns becomes the float nearest ``1403636579.763555584``),
   never through a float of the raw count (which loses up to 128 ns).
@@ -68,7 +74,7 @@ from egocp.data.tables import _UNIT, _header_names, _read_table, _trajectory
 from egocp.data.trajectories import _NUMBER, Trajectory, _check_centres, _no_poses, _text_lines, read_kitti, read_tum
 
 __all__ = ["FORMATS", "TIME_UNITS", "CSV_ROLES", "read_trajectory", "detect_format", "read_euroc",
-           "read_aria", "read_csv_poses", "read_epic", "parse_columns"]
+           "read_aria", "read_csv_poses", "read_csv_columns", "read_epic", "parse_columns"]
 
 #: The formats :func:`read_trajectory` knows ("auto": :func:`detect_format`).
 FORMATS = ("auto", "tum", "kitti", "euroc", "aria", "csv", "epic")
@@ -87,6 +93,12 @@ _EUROC_COLUMNS = {"t": "timestamp", "x": "p_RS_R_x", "y": "p_RS_R_y", "z": "p_RS
 _ARIA_COLUMNS = {"t": "tracking_timestamp_us", "x": "tx_world_device", "y": "ty_world_device",
                  "z": "tz_world_device", "qw": "qw_world_device", "qx": "qx_world_device",
                  "qy": "qy_world_device", "qz": "qz_world_device"}
+
+#: Aria MPS open-loop (odometry) trajectory column names for each role, and of each kind of
+#: Aria file the column naming its frame.
+_ARIA_OPEN_COLUMNS = {"t": "tracking_timestamp_us", **{r: c.replace("_world_", "_odometry_")
+                                                         for r, c in _ARIA_COLUMNS.items() if r != "t"}}
+_ARIA_FRAME_COLUMN = {"closed": "graph_uid", "open": "session_uid"}
 
 # --- the readers ----------------------------------------------------------------------------
 
@@ -120,37 +132,54 @@ def read_euroc(path) -> Trajectory:
     return _trajectory(cols, names, lines, path, TIME_UNITS["ns"])
 
 
-def read_aria(path, graph_uid: str | None = None) -> Trajectory:
-    """Read a Project Aria MPS ``closed_loop_trajectory.csv``.
+def _aria_kind(path: Path) -> str:
+    """``open`` where the header of an Aria MPS file names ``*_odometry_device`` columns (an
+    ``open_loop_trajectory.csv``) and none of the world frame's, else ``closed``."""
+    for _, line in _text_lines(path):
+        if line.strip():
+            plain = {_UNIT.sub("", n) for n in _header_names(line.strip())[0]}
+            odometry = any(n.endswith("_odometry_device") for n in plain)
+            return "open" if odometry and not any(n.endswith("_world_device") for n in plain) else "closed"
+    return "closed"
 
-    Columns are found by name, in any order: ``tracking_timestamp_us``,
+
+def read_aria(path, graph_uid: str | None = None) -> Trajectory:
+    """Read a Project Aria MPS ``closed_loop_trajectory.csv`` or ``open_loop_trajectory.csv``.
+
+    Columns are found by name, in any order: ``tracking_timestamp_us``, and
     ``tx_world_device``, ``ty_world_device``, ``tz_world_device``, ``qx_world_device``,
     ``qy_world_device``, ``qz_world_device``, ``qw_world_device`` and (where present)
-    ``graph_uid``; the others of the 28 are read past.
+    ``graph_uid`` in a closed-loop file, ``{tx,ty,tz,qx,qy,qz,qw}_odometry_device`` and
+    ``session_uid`` in an open-loop file (told apart by the header); the other columns
+    (UTC time, velocities, gravity, quality) are read past.
 
     Parameters
     ----------
     path : str or Path
     graph_uid : str, optional
-        Keep only the rows of this world frame. Default: all rows, which must then share one
-        ``graph_uid`` (poses of different world frames cannot be compared).
+        Keep only the rows of this frame: a ``graph_uid`` of a closed-loop file, a
+        ``session_uid`` of an open-loop one. Default: all rows, which must then share one
+        (poses of different frames cannot be compared).
 
     Returns
     -------
     Trajectory
         Timestamps in seconds of the device clock (from ``tracking_timestamp_us``, correctly
-        rounded); device-to-world poses ``T_world_device`` (centre in metres).
+        rounded); device-to-world poses ``T_world_device`` (closed loop) or device-to-odometry
+        poses ``T_odometry_device`` (open loop), centres in metres.
 
     Raises
     ------
     ValueError
         ``path:line:`` for a missing column, a row of the wrong width, a value that is not a
         plain number or not finite, a quaternion norm outside ``1 +- 1e-3``, rows of more
-        than one ``graph_uid`` without a choice (the values and their counts are listed);
+        than one frame without a choice (the values and their counts are listed);
         ``path:`` for text that is not UTF-8, holds no pose, or no row of ``graph_uid``.
     """
     path = Path(path)
-    wanted = {**_ARIA_COLUMNS, "graph": "graph_uid"}
+    kind = _aria_kind(path)
+    frame = _ARIA_FRAME_COLUMN[kind]
+    wanted = {**(_ARIA_OPEN_COLUMNS if kind == "open" else _ARIA_COLUMNS), "graph": frame}
     cols, names, lines = _read_table(path, wanted, "Aria MPS", text_roles=("graph",),
                                      optional=("graph",))
     if "graph" in cols:
@@ -160,7 +189,7 @@ def read_aria(path, graph_uid: str | None = None) -> Trajectory:
             keep = np.flatnonzero(uids == graph_uid)
             if len(keep) == 0:
                 seen = ", ".join(sorted(set(uids))[:5])
-                raise ValueError(f"{path}: no row has graph_uid {graph_uid!r} (the file has: {seen})")
+                raise ValueError(f"{path}: no row has {frame} {graph_uid!r} (the file has: {seen})")
             cols = {r: [v[i] for i in keep] for r, v in cols.items()}
             lines = lines[keep]
         else:
@@ -168,11 +197,12 @@ def read_aria(path, graph_uid: str | None = None) -> Trajectory:
             if len(values) > 1:
                 order = np.argsort(first)
                 desc = ", ".join(f"{values[i]!r} ({counts[i]} rows)" for i in order[:5])
+                what = "world" if kind == "closed" else "odometry"
                 raise ValueError(
-                    f"{path}:{lines[first[order[1]]]}: the rows are in {len(values)} world frames "
-                    f"(graph_uid {desc}); choose one (--graph-uid, or read_aria(path, graph_uid=...))")
+                    f"{path}:{lines[first[order[1]]]}: the rows are in {len(values)} {what} frames "
+                    f"({frame} {desc}); choose one (--graph-uid, or read_aria(path, graph_uid=...))")
     elif graph_uid is not None:
-        raise ValueError(f"graph_uid: {path} has no graph_uid column to select {graph_uid!r} by")
+        raise ValueError(f"graph_uid: {path} has no {frame} column to select {graph_uid!r} by")
     return _trajectory(cols, names, lines, path, TIME_UNITS["us"])
 
 
@@ -273,12 +303,45 @@ def read_csv_poses(path, columns, time_unit: str = "s") -> Trajectory:
         a quaternion norm outside ``1 +- 1e-3``; ``path:`` for text that is not UTF-8 or
         holds no pose.
     """
+    return read_csv_columns(path, columns, (), time_unit)[0]
+
+
+def read_csv_columns(path, columns, extra, time_unit: str = "s") -> tuple[Trajectory, dict[str, np.ndarray]]:
+    """Read poses as :func:`read_csv_poses` does and, from the same rows in the same read, further
+    columns as text (a group column such as 7-Scenes' ``seq``).
+
+    Parameters
+    ----------
+    path : str or Path
+    columns : mapping or str
+        The pose columns (:func:`parse_columns`).
+    extra : sequence of str
+        Names of further header columns, kept as the text of their cells (strings, integers:
+        any values).
+    time_unit : {"s", "ms", "us", "ns"}
+
+    Returns
+    -------
+    trajectory, values : Trajectory, dict of str to numpy.ndarray
+        The poses of :func:`read_csv_poses`, and for each name of ``extra`` its cells, shape
+        (N,), one per pose and in the same order.
+
+    Raises
+    ------
+    ValueError
+        As :func:`read_csv_poses`; a column of ``extra`` absent from the header is refused as
+        ``path:line: the CSV header has no column ...`` with the header's columns listed.
+    """
     path = Path(path)
     spec = parse_columns(columns)
     if time_unit not in TIME_UNITS:
         raise ValueError(f"time_unit: expected one of {', '.join(TIME_UNITS)}, got {time_unit!r}")
-    cols, names, lines = _read_table(path, spec, "CSV")
-    return _trajectory(cols, names, lines, path, TIME_UNITS[time_unit])
+    roles = {f"extra:{name}": str(name) for name in extra}
+    cols, names, lines = _read_table(path, {**spec, **roles}, "CSV", text_roles=tuple(roles))
+    values = {roles[r]: np.array(cols.pop(r), dtype=str) for r in roles}
+    for r in roles:
+        names.pop(r)
+    return _trajectory(cols, names, lines, path, TIME_UNITS[time_unit]), values
 
 
 def read_epic(path) -> Trajectory:
@@ -318,7 +381,7 @@ def _header_kind(names: list[str]) -> str | None:
     """``aria``/``euroc`` for a header naming their columns (even some: the reader then says
     which column is missing), else None."""
     plain = {_UNIT.sub("", n) for n in names}
-    if plain & _ARIA_MARKERS or any(n.endswith("_world_device") for n in plain):
+    if plain & _ARIA_MARKERS or any(n.endswith(("_world_device", "_odometry_device")) for n in plain):
         return "aria"
     if "p_RS_R_x" in plain or "q_RS_w" in plain:
         return "euroc"
@@ -332,7 +395,8 @@ def detect_format(path) -> str:
 
     * the file starts with ``{`` (after a BOM and whitespace): ``epic`` (EPIC-Fields JSON);
       one that starts with ``[`` (a JSON list) is refused as such;
-    * a header naming ``tracking_timestamp_us`` or a ``*_world_device`` column: ``aria``;
+    * a header naming ``tracking_timestamp_us`` or a ``*_world_device`` or ``*_odometry_device``
+      column: ``aria`` (closed- or open-loop);
     * a header naming ``p_RS_R_x`` or ``q_RS_w`` (EuRoC writes it as a ``#`` line):
       ``euroc``;
     * 8 plain numbers: ``tum``; 12 plain numbers: ``kitti``.
