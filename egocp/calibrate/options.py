@@ -279,7 +279,8 @@ class CalibrateOptions:
 
     def _check_groups(self) -> None:
         if self.split == "group" and self.groups is None:
-            raise ValueError("split group: needs groups (the CSV column naming each pair's group)")
+            raise ValueError("split group: needs a group column, given with groups (the CSV column naming each "
+                             "pair's group)")
         if self.groups is None:
             return
         if not isinstance(self.groups, str) or not self.groups.strip():

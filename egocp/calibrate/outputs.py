@@ -46,9 +46,16 @@ def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
     return out
 
 
+#: Per-frame CSV columns written after :data:`PER_FRAME_COLUMNS` where the run has them
+#: (``group``: the ``--groups`` column of each pair).
+OPTIONAL_PER_FRAME_COLUMNS = ("group",)
+
+
 def per_frame_table(result: CalibrationResult) -> FrameTable:
-    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`) of ``result.frames``."""
-    return result.frames.select(PER_FRAME_COLUMNS)
+    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`, then those of
+    :data:`OPTIONAL_PER_FRAME_COLUMNS` the run has) of ``result.frames``."""
+    extra = tuple(c for c in OPTIONAL_PER_FRAME_COLUMNS if c in result.frames.columns)
+    return result.frames.select(PER_FRAME_COLUMNS + extra)
 
 
 def summary_json(summary: dict) -> str:

@@ -137,8 +137,8 @@ def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) 
     extra = {"group": pairs.columns["group"]} if "group" in pairs.columns else {}
     return FrameTable({
         "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
-        "centre_error": centre, "radius": np.full(len(scores), float(radius)), "covered": (scores <= radius).astype(int),
-        "gt_x": gt_c[0], "gt_y": gt_c[1], "gt_z": gt_c[2], **extra,
+        "centre_error": centre, "radius": np.full(len(scores), float(radius)),
+        "covered": (scores <= radius).astype(int), "gt_x": gt_c[0], "gt_y": gt_c[1], "gt_z": gt_c[2], **extra,
     })
 
 

@@ -183,13 +183,13 @@ def _group_mask(pairs: PosePairs, order: np.ndarray, f: float, seed: int) -> tup
     """The ``group`` split: :func:`cal_blocks` of the groups (in order of first appearance in time),
     chosen by a seeded permutation, calibrate."""
     if "group" not in pairs.columns:
-        raise ValueError("split group: needs a group column (groups, a CSV column naming each pair's group)")
+        raise ValueError("split group: needs a group column, given with groups (a CSV column naming each pair's group)")
     labels = np.asarray(pairs.columns["group"]).astype(str)
     names, first, sizes = np.unique(labels[order], return_index=True, return_counts=True)
     by_time = np.argsort(first, kind="stable")
     names, sizes = names[by_time], sizes[by_time]
     if len(names) < 2:
-        raise ValueError(f"groups: the group column holds a single group ({names[0]!r}) among the {len(labels)} "
+        raise ValueError(f"groups: the group column holds a single group ({str(names[0])!r}) among the {len(labels)} "
                          "pairs; the group split needs at least two")
     n_cal = cal_blocks(f, len(names))
     if not 1 <= n_cal < len(names):
