@@ -9,12 +9,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from egocp.calibrate.steps import PosePairs
 
 __all__ = ["SPLITS", "Split", "cal_blocks", "split_pairs", "split_mask"]
 
