@@ -229,8 +229,8 @@ def _relative_sets(pairs: PosePairs, test_pairs: PosePairs | None, o: CalibrateO
                 "n_dropped_straddling": dropped,
                 "pairs": "consecutive (evo_rpe without --all_pairs): each relative pair starts where the previous "
                          "one ends; scored at the later frame",
-                "description": f"relative pose error over {delta} {'frames' if unit == 'f' else 'seconds'}: "
-                               "E_est = est_i^-1 est_j against E_gt = gt_i^-1 gt_j (evo_rpe); rotation part = evo's "
+                "description": f"relative pose error over {delta} {'frames' if unit == 'f' else 'seconds'} (evo_rpe): "
+                               "E_est = est_i^-1 est_j against E_gt = gt_i^-1 gt_j; rotation part = evo's "
                                "angle_deg, centre part = evo's trans_part"}
     return sets[0], sets[1], how, raw, alignment_info, hint, relation
 
