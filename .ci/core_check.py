@@ -66,6 +66,49 @@ def calibrate(est: Path, gt: Path, folder: Path) -> dict:
     return summary
 
 
+def run_json(folder: Path, name: str, *args) -> dict:
+    out = folder / f"{name}.json"
+    proc = subprocess.run([str(EGOCP), "calibrate", *args, "--json", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, f"egocp calibrate {' '.join(args)}: exit {proc.returncode}\n{proc.stderr}"
+    return json.loads(out.read_text())
+
+
+def group_split(est: Path, gt: Path, folder: Path) -> None:
+    """--groups seq --split group on a one-file CSV (estimate and ground truth on each row, 4 stretches)."""
+    from egocp.data import read_tum
+
+    e, g = read_tum(est), read_tum(gt)
+    seq = np.repeat(["a", "b", "c", "d"], len(e) // 4 + 1)[:len(e)]
+    qe, qg = (np.roll(Rotation.from_matrix(p.R).as_quat(), 1, axis=1) for p in (e.poses, g.poses))   # w first
+    path = folder / "groups.csv"
+    path.write_text("t,seq,ex,ey,ez,eqw,eqx,eqy,eqz,gx,gy,gz,gqw,gqx,gqy,gqz\n" + "".join(
+        ",".join([repr(float(e.timestamps[k])), seq[k], *(repr(float(v)) for v in (*e.poses.c[k], *qe[k],
+                                                                                  *g.poses.c[k], *qg[k]))]) + "\n"
+        for k in range(len(e))))
+    summary = run_json(folder, "groups", "--cal-est", str(path), "--format", "csv", "--columns",
+                       "t=t,x=ex,y=ey,z=ez,qw=eqw,qx=eqx,qy=eqy,qz=eqz", "--gt-columns",
+                       "t=t,x=gx,y=gy,z=gz,qw=gqw,qx=gqx,qy=gqy,qz=gqz", "--groups", "seq", "--split", "group")
+    split = summary["split"]
+    assert split["method"] == "group" and len(split["cal_groups"]) == 2, split
+    assert summary["n_cal"] == sum(x["n_pairs"] for x in split["groups"] if x["set"] == "cal"), split
+    print(f"  egocp calibrate --groups seq --split group: calibrating groups {split['cal_groups']}, "
+          f"test coverage {summary['test_coverage']:.3f}")
+
+
+def relative_and_block_check(est: Path, gt: Path, folder: Path) -> None:
+    """--relation relative on a time split (one relative pair straddles the cut), and the block-split
+    check every random split reports."""
+    rel = run_json(folder, "relative", "--cal-est", str(est), "--cal-gt", str(gt), "--relation", "relative",
+                   "--split", "time")
+    r = rel["relation"]
+    assert r["kind"] == "relative" and r["n_dropped_straddling"] == 1, r
+    assert rel["n_cal"] + rel["n_test"] == rel["n_pairs"] - 2, rel
+    block = run_json(folder, "random", "--cal-est", str(est), "--cal-gt", str(gt))["block_split_coverage"]
+    assert block["seeds"] == 20 and len(block["coverages"]) == 20 and block["min"] <= block["mean"] <= block["max"]
+    print(f"  egocp calibrate --relation relative --split time: {r['n_relative_pairs']}; block-split check mean "
+          f"{block['mean']:.3f}")
+
+
 def readme_pose_example(est: Path, gt: Path) -> list[str]:
     text = (ROOT / "README.md").read_text()
     code = re.search(r"```python\n(.*?)```", text[text.index("## Pose-level API"):], re.S).group(1)
@@ -83,6 +126,8 @@ with tempfile.TemporaryDirectory() as tmp:
     folder = Path(tmp)
     est, gt = write_pair(folder)
     calibrate(est, gt, folder)
+    group_split(est, gt, folder)
+    relative_and_block_check(est, gt, folder)
     readme_pose_example(est, gt)
     if (REAL / "tum_fr1_xyz_groundtruth.txt").is_file():
         est, gt = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt", REAL / "tum_fr1_xyz_groundtruth.txt"

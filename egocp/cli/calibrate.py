@@ -301,7 +301,8 @@ def _print_summary(r) -> None:
     if r.relation.get("kind") == "relative":
         rel = r.relation
         counts = ", ".join(f"{n} {k}" for k, n in rel["n_relative_pairs"].items())
-        span = f"{rel['delta']} frame{'s' if rel['delta'] != 1 else ''}" if rel["delta_unit"] == "f" else f"{rel['delta']} s"
+        d = rel["delta"]
+        span = f"{d} frame{'s' if d != 1 else ''}" if rel["delta_unit"] == "f" else f"{d} s"
         print(f"relation: relative pose error over {span} "
               f"(evo_rpe's consecutive pairs): {counts} relative pairs, {rel['n_dropped_straddling']} dropped "
               "for straddling a cut")
