@@ -11,7 +11,7 @@ import pytest
 from egocp.calibrate import CalibrateOptions, run_calibrate
 from egocp.calibrate.relative import chain_pairs, drift_warning
 from egocp.cli import main
-from egocp.data import associate, read_tum
+from egocp.data import associate
 
 from helpers import TUM_EST, TUM_GT, need
 

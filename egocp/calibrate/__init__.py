@@ -17,7 +17,12 @@ step  function                    what it does
                                   for KITTI, equal frame number for EPIC-Fields); keeps the
                                   paired :class:`~egocp.geometry.Poses`, not only their scores
 3     :func:`split_pairs`         calibration/test pairs: from separate files, or one pair of
-                                  files split ``random`` | ``time`` | ``sequence`` | ``none``
+                                  files split ``random`` | ``time`` | ``sequence`` | ``group``
+                                  | ``none`` (:mod:`egocp.calibrate.splits`); with
+                                  ``relation="relative"`` the relative pose pairs of
+                                  :mod:`egocp.calibrate.relative` instead; a random split is
+                                  checked against block splits
+                                  (:mod:`egocp.calibrate.exchangeability`)
 4     :func:`align_estimates`     the alignment (``none`` | ``origin`` | ``se3`` | ``sim3``,
                                   :func:`egocp.geometry.align`) fitted on the calibration pairs
                                   only, applied to every estimate pose (calibration and test);
@@ -82,6 +87,12 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "pairing_format": "egocp.calibrate.steps",
         "cal_blocks": "egocp.calibrate.steps",
         "frame_gap_note": "egocp.calibrate.steps",
+        "split_mask": "egocp.calibrate.splits",
+        "read_group_input": "egocp.calibrate.steps",
+        "RELATIONS": "egocp.calibrate.relative",
+        "relative_split": "egocp.calibrate.relative",
+        "relative_pairs": "egocp.calibrate.relative",
+        "block_split_coverage": "egocp.calibrate.exchangeability",
         "per_frame_table": "egocp.calibrate.outputs",
         "summary_json": "egocp.calibrate.outputs",
         "calibration_figure": "egocp.calibrate.outputs",

@@ -213,6 +213,9 @@ def _relative_sets(pairs: PosePairs, test_pairs: PosePairs | None, o: CalibrateO
     _, aligned, alignment_info, hint = align_estimates(fit_on, pairs, o.alignment, o.n_to_align)
     aligned_other = None if test_pairs is None else align_estimates(fit_on, test_pairs, o.alignment,
                                                                     o.n_to_align)[1]
+    if "fitted_on" in alignment_info:
+        alignment_info = {**alignment_info, "fitted_on": alignment_info["fitted_on"].replace(
+            "calibration pairs", "frames of the calibration relative pairs", 1)}
     sets, raw = [], []
     for k, entry in enumerate(sources):
         if entry is None:

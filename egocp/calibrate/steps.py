@@ -15,11 +15,11 @@ from typing import Mapping
 
 import numpy as np
 
+from egocp.calibrate.splits import SPLITS, Split, cal_blocks, split_mask, split_pairs
 from egocp.data.formats import FORMATS, detect_format, read_trajectory
 from egocp.data.trajectories import Trajectory
 from egocp.geometry import Poses, rotation_angle, score
 from egocp.geometry.align import ALIGN_METHODS, align, alignment_hint
-from egocp.calibrate.splits import SPLITS, Split, cal_blocks, split_mask, split_pairs
 from egocp.pairing import match_poses
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
