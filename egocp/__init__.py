@@ -4,7 +4,7 @@ The package turns any camera-pose estimator into one that reports a region with 
 finite-sample coverage guarantee. Two layers:
 
 - **the library** (``pip install egocp``: numpy and scipy): :mod:`egocp.geometry`,
-  :mod:`egocp.conformal`, :class:`egocp.PoseCP`, trajectory formats, association and
+  :mod:`egocp.conformal`, :class:`egocp.PoseCP` (and :class:`egocp.BoxCP`, joint rotation and centre bounds), trajectory formats, association and
   alignment, :mod:`egocp.calibrate`; with extras, the video data model and the synthetic
   world (:mod:`egocp.data`), :mod:`egocp.predictors` and :mod:`egocp.difficulty`;
 - **the study** (:mod:`egocp.study`, ``egocp[study]``): the paper's protocols, tables,
@@ -17,5 +17,5 @@ from egocp._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
-__getattr__, __dir__, __all__ = lazy_exports(__name__, {"PoseCP": "egocp.pose_cp"})
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {"PoseCP": "egocp.pose_cp", "BoxCP": "egocp.conformal.box"})
 __all__ = [*__all__, "__version__"]

@@ -24,6 +24,12 @@ the stored world-to-camera quaternion and translation (see :mod:`egocp.geometry.
 
 The balanced weight (``w_rot="balanced"``) is fitted in :meth:`PoseCP.calibrate` on the
 calibration pairs only; test pairs never choose the score.
+
+A ball bounds one mixed score, so its extents in :meth:`PoseCP.region_size` are each for an
+exact other part ("this rotation with an exact centre, or this centre error with an exact
+rotation"). For two bounds that hold together, "rotation <= X deg and centre <= Y units", as
+``evo_ape`` users read errors, use :class:`egocp.BoxCP` (:mod:`egocp.conformal.box`): one
+threshold on ``max(theta / m_rot, ||c - c_hat|| / m_trans)`` with the calibration medians.
 """
 
 from __future__ import annotations
@@ -151,6 +157,10 @@ class PoseCP:
         is too small for ``alpha``.
     split_cp_ : egocp.conformal.SplitCP
         The score-level conformal predictor underneath.
+
+    See Also
+    --------
+    egocp.BoxCP : rotation and centre bounds that hold jointly (the box region).
 
     Notes
     -----

@@ -6,7 +6,9 @@
   paper's Q4 identity, region sizes in degrees and translation units;
 - :mod:`egocp.conformal.weighted`: weighted split CP under covariate shift (likelihood
   ratios from a classifier; needs ``egocp[learn]``);
-- :mod:`egocp.conformal.online`: adaptive conformal inference for streams.
+- :mod:`egocp.conformal.online`: adaptive conformal inference for streams;
+- :mod:`egocp.conformal.box`: :class:`BoxCP`, rotation and centre bounds that hold jointly
+  (one threshold on a max-normalised score).
 
 Names are imported on first use, so ``import egocp.conformal`` costs numpy only.
 """
@@ -19,5 +21,6 @@ _METRICS = ["coverage", "quantile_bins", "fit_bin_edges", "assign_bins", "strati
 
 __getattr__, __dir__, __all__ = lazy_exports(
     __name__,
-    {**{n: "egocp.conformal.split" for n in _SPLIT}, **{n: "egocp.conformal.metrics" for n in _METRICS}},
+    {**{n: "egocp.conformal.split" for n in _SPLIT}, **{n: "egocp.conformal.metrics" for n in _METRICS},
+     **{n: "egocp.conformal.box" for n in ("BoxCP", "BoxRegion")}},
 )
