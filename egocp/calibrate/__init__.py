@@ -74,6 +74,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "run_calibrate": "egocp.calibrate.run",
         "CalibrateOptions": "egocp.calibrate.options",
         "ReadOptions": "egocp.calibrate.options",
+        "REGIONS": "egocp.calibrate.options",
         "SCHEMA_VERSION": "egocp.calibrate.result",
         "check_input_path": "egocp.calibrate.steps",
         "statistics_table": "egocp.calibrate.stats",

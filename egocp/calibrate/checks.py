@@ -20,6 +20,10 @@ test files = calibration files          warning   the test coverage is the calib
                                                   exchangeable: the guarantee does not hold
                                                   (time) or holds for blocks only (sequence)
                                                   (:func:`split_warning`)
+a fixed ``w_rot`` whose ball allows     warning   the rotation bound follows the length unit,
+over 10x the largest calibration                  not the rotation errors: the region is
+rotation error                                    valid but says little about rotation
+                                                  (:func:`rotation_weight_warning`)
 ======================================  ========  ============================================
 """
 
@@ -30,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["same_path", "same_input", "zero_scores", "same_test_files", "split_warning", "SPLIT_WARNINGS"]
+__all__ = ["same_path", "same_input", "zero_scores", "same_test_files", "split_warning", "SPLIT_WARNINGS",
+           "rotation_weight_warning", "ROTATION_BOUND_FACTOR"]
 
 #: The warning of each split that is not exchangeable (``random``, ``none`` and separate
 #: files have none).
@@ -44,6 +49,11 @@ SPLIT_WARNINGS = {
                  "single run can cover well under 1 - alpha (neighbouring frames share their errors); use --split "
                  "random for the guarantee, or compare several --seed values"),
 }
+
+
+#: How many times the largest calibration rotation error a fixed ``w_rot``'s rotation bound may
+#: reach before :func:`rotation_weight_warning` warns.
+ROTATION_BOUND_FACTOR = 10.0
 
 
 def same_path(a, b) -> bool:
@@ -103,3 +113,42 @@ def same_test_files(cal_est, cal_gt, test_est, test_gt) -> str | None:
 def split_warning(method: str) -> str | None:
     """The warning of a split that is not exchangeable (:data:`SPLIT_WARNINGS`), else None."""
     return SPLIT_WARNINGS.get(method)
+
+
+def rotation_weight_warning(w_rot_method: str, w_rot: float, rotation_bound_deg, cal_rotation_deg) -> str | None:
+    """A warning where a fixed rotation weight lets the ball's rotation bound dwarf the rotation errors.
+
+    With a fixed ``w_rot`` (per rad^2) the score adds ``w_rot * theta^2`` to a squared centre
+    error in the files' unit, so the ball's rotation bound (the largest rotation covered with an
+    exact centre, ``threshold / sqrt(w_rot)``) depends on that unit: a centre error of metres
+    on a car lets tens of degrees in. On a copy of KITTI 00 (metres) with 0.5 deg and 0.3 m of
+    noise per axis, ``w_rot = 1`` allows 42.8 deg where the largest calibration rotation error
+    is 2.3 deg (the box region: 1.39 deg and 0.84 m jointly).
+
+    Parameters
+    ----------
+    w_rot_method : {"fixed", "balanced"}
+    w_rot : float
+        The rotation weight used (``0`` ignores rotation on purpose: no warning).
+    rotation_bound_deg : float or None
+        The ball's rotation bound (degrees); None for the ``vector`` score (no bound).
+    cal_rotation_deg : numpy.ndarray, shape (n_cal,)
+        The calibration pairs' rotation errors (degrees, after the alignment).
+
+    Returns
+    -------
+    str or None
+        The warning, naming ``--w-rot balanced``, where the bound exceeds
+        :data:`ROTATION_BOUND_FACTOR` times the largest calibration rotation error.
+    """
+    errors = np.asarray(cal_rotation_deg, dtype=float)
+    if w_rot_method != "fixed" or not w_rot > 0 or rotation_bound_deg is None or len(errors) == 0:
+        return None
+    largest = float(np.max(errors))
+    if not rotation_bound_deg > ROTATION_BOUND_FACTOR * largest:
+        return None
+    return (f"--w-rot {w_rot:g}: the region allows up to {rotation_bound_deg:.3g} deg of rotation (with an exact "
+            f"centre), over {ROTATION_BOUND_FACTOR:g}x the largest calibration rotation error ({largest:.3g} deg): "
+            "with a fixed weight per rad^2 the rotation bound follows the translation unit, not the rotation errors; "
+            "--w-rot balanced weighs a median rotation error as much as a median centre error (or --region box for "
+            "joint rotation and centre bounds)")

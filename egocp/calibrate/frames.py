@@ -77,9 +77,13 @@ class FrameTable:
         """Write a header line and one line per row (floats in Python's shortest round-trip
         form, as pandas writes them; booleans as ``True``/``False``)."""
         with open(path, "w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh, lineterminator="\n")
-            writer.writerow(self.columns)
-            writer.writerows(zip(*(v.tolist() for v in self._data.values())))
+            self.write_csv(fh)
+
+    def write_csv(self, fh) -> None:
+        """:meth:`to_csv` into an open text file (``newline=""``) or an ``io.StringIO``."""
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(self.columns)
+        writer.writerows(zip(*(v.tolist() for v in self._data.values())))
 
     def to_pandas(self):
         """The table as a ``pandas.DataFrame`` (needs pandas: ``egocp[study]``)."""

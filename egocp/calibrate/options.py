@@ -27,9 +27,13 @@ import math
 import os
 from dataclasses import dataclass, field, fields
 
-__all__ = ["CalibrateOptions", "ReadOptions", "FIELDS"]
+__all__ = ["CalibrateOptions", "ReadOptions", "FIELDS", "REGIONS"]
 
 _TIME_UNITS = ("s", "ms", "us", "ns")
+
+#: The regions ``run_calibrate`` reports: ``ball`` (the score's ball alone) or ``box`` (also the
+#: joint rotation and centre bounds of :class:`egocp.BoxCP`, beside the ball).
+REGIONS = ("ball", "box")
 
 
 def _formats() -> tuple:
@@ -180,6 +184,10 @@ class CalibrateOptions:
         Fitted on the calibration pairs only (:func:`~egocp.calibrate.steps.align_estimates`).
     n_to_align : int, optional
         Fit the alignment on the first ``n_to_align`` calibration pairs in time only.
+    region : {"ball", "box"}
+        ``ball``: the score's ball (threshold, its extents, its coverage). ``box``: also
+        "rotation <= X deg and centre <= Y units, jointly" from :class:`egocp.BoxCP`,
+        calibrated on the same (aligned) calibration pairs and reported beside the ball.
     read : ReadOptions
         How the files are read.
 
@@ -205,6 +213,7 @@ class CalibrateOptions:
     segments: int = 10
     alignment: str = "none"
     n_to_align: int | None = None
+    region: str = "ball"
     read: ReadOptions = field(default_factory=ReadOptions)
 
     def __post_init__(self):
@@ -254,6 +263,7 @@ class CalibrateOptions:
             if self.alignment == "none":
                 raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
             _integer("n_to_align", self.n_to_align, 1, "a positive number of pairs")
+        _choice("region", self.region, REGIONS)
 
 
 #: Every field a message may name: those of :class:`CalibrateOptions`, and ``read.<name>``

@@ -16,7 +16,7 @@ from egocp.calibrate.frames import FrameTable
 from egocp.calibrate.result import CalibrationResult
 from egocp.calibrate.steps import PER_FRAME_COLUMNS, TRANSLATION_UNITS
 
-__all__ = ["per_frame_table", "summary_json", "calibration_figure", "trailing_mean", "marker_size"]
+__all__ = ["per_frame_table", "aligned_estimate_tum", "results_archive", "ARCHIVE_MEMBERS", "summary_json", "calibration_figure", "trailing_mean", "marker_size"]
 
 
 def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
@@ -47,8 +47,55 @@ def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def per_frame_table(result: CalibrationResult) -> FrameTable:
-    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`) of ``result.frames``."""
-    return result.frames.select(PER_FRAME_COLUMNS)
+    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`) of ``result.frames``, then the box's
+    (``box_score``, ``box_covered``) where ``result.region`` is ``box``; ``radius`` and ``covered`` are
+    the ball's in every run."""
+    from egocp.calibrate.box_region import BOX_COLUMNS
+
+    extra = tuple(c for c in BOX_COLUMNS if c in result.frames.columns)
+    return result.frames.select(PER_FRAME_COLUMNS + extra)
+
+
+def aligned_estimate_tum(result: CalibrationResult) -> str:
+    """The paired estimate poses after the alignment, as TUM text (``timestamp tx ty tz qx qy qz qw``).
+
+    One line per pair (calibration and test), in time order; the timestamps are the estimate's
+    (seconds for timed formats, the frame index for KITTI and one-file CSVs, the frame number for
+    EPIC-Fields); centres in the ground truth's units, camera-to-world as TUM stores them.
+    """
+    f = result.frames
+    order = np.argsort(f["timestamp"], kind="stable")
+    cols = [f[c][order].astype(float) for c in ("timestamp", "est_x", "est_y", "est_z", "est_qx", "est_qy", "est_qz",
+                                                "est_qw")]
+    lines = ["# timestamp tx ty tz qx qy qz qw (egocp calibrate: the paired estimate poses after the alignment)"]
+    lines += [" ".join(repr(float(v)) for v in row) for row in zip(*cols)]
+    return "\n".join(lines) + "\n"
+
+
+#: The members of ``--save_results``'s zip archive, in order.
+ARCHIVE_MEMBERS = ("summary.json", "per_frame.csv", "estimate_aligned.txt")
+
+
+def results_archive(path, summary_text: str, result: CalibrationResult) -> None:
+    """Write egocp's results archive (``--save_results FILE.zip``) to ``path``.
+
+    A zip (deflated, with fixed member dates, so one run's archive has the same bytes every
+    time) of :data:`ARCHIVE_MEMBERS`: the JSON summary (``summary_text``, as ``--json``
+    writes it), the per-frame CSV (:func:`per_frame_table`) and the paired estimate poses after
+    the alignment in TUM format (:func:`aligned_estimate_tum`).
+    """
+    import io
+    import zipfile
+
+    csv_text = io.StringIO()
+    per_frame_table(result).write_csv(csv_text)
+    texts = dict(zip(ARCHIVE_MEMBERS, (summary_text, csv_text.getvalue(), aligned_estimate_tum(result))))
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, text in texts.items():
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, text.encode("utf-8"))
 
 
 def summary_json(summary: dict) -> str:

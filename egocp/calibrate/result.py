@@ -91,6 +91,16 @@ class CalibrationResult:
         ``frames.to_pandas()`` a DataFrame where pandas is installed.
     egocp_version : str
         The egocp that computed it.
+    region : {"ball", "box"}
+        The regions reported: the score's ball alone, or also the box (:attr:`box`). The
+        top-level ``threshold``, bounds and ``test_coverage`` and the per-frame ``radius`` and
+        ``covered`` are always the ball's.
+    box : dict or None
+        With ``region="box"``: the joint rotation and centre bounds
+        (:func:`~egocp.calibrate.box_region.box_region`: ``m_rot_deg``, ``m_trans``,
+        ``threshold``, ``rotation_deg``, ``translation``, ``cal_coverage``, ``test_coverage``,
+        the ball's numbers beside them and which per-frame columns belong to which region);
+        the frames then hold ``box_score`` and ``box_covered``.
     """
 
     alpha: float
@@ -119,6 +129,8 @@ class CalibrationResult:
     region_translation: float | None = None
     test_coverage: float | None = None
     warnings: list = field(default_factory=list)
+    region: str = "ball"
+    box: dict | None = None
 
     @property
     def threshold_infinite(self) -> bool:
@@ -191,6 +203,9 @@ class CalibrationResult:
             if self.n_test_unmatched is not None:
                 out["n_test_unmatched"] = self.n_test_unmatched
             out["test_coverage"] = self.test_coverage
+        out["region"] = self.region
+        if self.box is not None:
+            out["box"] = _finite_or_flagged(self.box)
         out["error_statistics"] = self.error_statistics
         out["warnings"] = list(self.warnings)
         if outputs is not None:
@@ -202,3 +217,17 @@ class CalibrationResult:
         """:meth:`to_json` (deprecated: read the fields, or call :meth:`to_json`; kept for one
         release, then removed)."""
         return self.to_json()
+
+
+def _finite_or_flagged(block: dict) -> dict:
+    """``block`` (and the dicts inside it) with each infinite number as None plus ``<key>_infinite: true``,
+    as :func:`~egocp.calibrate.outputs.summary_json` writes the top level's (strict JSON has no ``inf``)."""
+    out = {}
+    for key, value in block.items():
+        if isinstance(value, dict):
+            out[key] = _finite_or_flagged(value)
+        elif isinstance(value, float) and math.isinf(value):
+            out[key], out[f"{key}_infinite"] = None, True
+        else:
+            out[key] = value
+    return out

@@ -124,11 +124,16 @@ def _weights(w_rot, w_trans: float, kind: str, cal: PosePairs) -> dict:
 
 
 def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> FrameTable:
+    from egocp.geometry import matrix_to_quat_wxyz
+
     rot, centre = errors(pairs)
+    q = matrix_to_quat_wxyz(pairs.est.R).reshape(-1, 4)      # the (aligned) estimate, for --save_results
     return FrameTable({
         "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
         "centre_error": centre, "radius": np.full(len(scores), float(radius)), "covered": (scores <= radius).astype(int),
         "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2],
+        "est_x": pairs.est.c[:, 0], "est_y": pairs.est.c[:, 1], "est_z": pairs.est.c[:, 2],
+        "est_qw": q[:, 0], "est_qx": q[:, 1], "est_qy": q[:, 2], "est_qz": q[:, 3],
     })
 
 
@@ -224,6 +229,19 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
                   "n_test_unmatched": test.n_unmatched if how.method == "files" else None}
         frames.append(_frame_rows("test", test, test_scores, radius))
     error_statistics = _error_statistics(raw, [cal, test], alignment_info["method"], unit_format)
+    frames = FrameTable.concat(frames)
+    if not math.isinf(radius):
+        weight_note = checks.rotation_weight_warning(weights["w_rot_method"], weights["w_rot"],
+                                                     region.get("region_rotation_deg"), errors(cal)[0])
+        notes += [] if weight_note is None else [weight_note]
+    box = None
+    if o.region == "box":
+        from egocp.calibrate.box_region import box_region
+
+        ball = {"score": o.kind, "threshold": radius, "rotation_deg": region.get("region_rotation_deg"),
+                "translation": region.get("region_translation"), "test_coverage": tested.get("test_coverage")}
+        box, columns = box_region(cal, test, o.alpha, ball)
+        frames = FrameTable({**{c: frames[c] for c in frames.columns}, **columns})
     notes += [] if hint is None else [hint]
     if how.method == "files":
         gap = frame_gap_note(test)
@@ -241,5 +259,5 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         split=how, alignment=alignment_info,
         n_pairs=len(cal_pairs) + (len(test_pairs) if how.method == "files" else 0), n_cal=len(cal),
         n_cal_unmatched=cal_pairs.n_unmatched, threshold=radius, cal_coverage=coverage(cal_scores <= radius),
-        error_statistics=error_statistics, frames=FrameTable.concat(frames), egocp_version=__version__,
-        **region, **tested, warnings=notes)
+        error_statistics=error_statistics, frames=frames, egocp_version=__version__,
+        **region, **tested, warnings=notes, region=o.region, box=box)

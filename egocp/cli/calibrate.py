@@ -17,6 +17,7 @@ from pathlib import Path
 import argparse
 
 from egocp.cli import HelpFormatter
+from egocp.cli.evo import POSE_RELATION_HINT, EvoParser, Refuse, StoreConstOnce, resolve_evo_spellings
 
 __all__ = ["add_parser", "run", "calibrate", "check_calibrate_args", "check_outputs", "calibrate_options",
            "flag_message", "FLAGS", "TIME_SPLIT_NOTE"]
@@ -27,6 +28,8 @@ FORMATS = ("auto", "tum", "kitti", "euroc", "aria", "csv", "epic")
 ALIGN_METHODS = ("none", "origin", "se3", "sim3")
 #: ``--split`` choices (:data:`egocp.calibrate.SPLITS`).
 SPLITS = ("random", "time", "sequence", "none")
+#: ``--region`` choices (:data:`egocp.calibrate.REGIONS`).
+REGIONS = ("ball", "box")
 
 #: Why a time split can under-cover (help text and README say the same).
 TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts along a trajectory, so its first "
@@ -42,7 +45,7 @@ FLAGS = {
     "cal_est": "--cal-est", "cal_gt": "--cal-gt", "test_est": "--test-est", "test_gt": "--test-gt",
     "kind": "--score", "alpha": "--alpha", "w_rot": "--w-rot", "w_trans": "--w-trans", "max_diff": "--max-diff",
     "split": "--split", "cal_fraction": "--cal-fraction", "seed": "--seed", "segments": "--segments",
-    "alignment": "--align", "n_to_align": "--n-to-align",
+    "alignment": "--align", "n_to_align": "--n-to-align", "region": "--region",
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
     "read.graph_uid": "--graph-uid",
@@ -55,12 +58,16 @@ _FIELD = re.compile(r"(?<![\w./-])(" + "|".join(sorted(map(re.escape, FLAGS), ke
 _NAME_SLOT = re.compile(r"(?:^|, | and | with )$")
 
 #: The output options of ``calibrate`` and the input options they must never overwrite.
-OUTPUTS = ("json", "per_frame", "plot")
+OUTPUTS = ("json", "per_frame", "plot", "save_results")
 INPUTS = ("cal_est", "cal_gt", "test_est", "test_gt")
 
 
+#: Options whose flag is not their attribute with ``-`` for ``_`` (evo's spelling comes first).
+_SPELLED = {"save_results": "--save_results"}
+
+
 def _opt(dest: str) -> str:
-    return "--" + dest.replace("_", "-")
+    return _SPELLED.get(dest) or "--" + dest.replace("_", "-")
 
 
 def _dest(flag: str) -> str:
@@ -180,6 +187,9 @@ def check_outputs(args, outputs=OUTPUTS, inputs=INPUTS) -> None:
             if _same_file(_opt(d2), path2, _opt(d), path):
                 raise ValueError(f"{_opt(d2)} {path2} and {_opt(d)} {path}: the same file; give two outputs "
                                  "different paths")
+        if d == "save_results" and not path.lower().endswith(".zip"):
+            raise ValueError(f"--save_results {path}: the archive's name must end in .zip (it is a zip of the JSON "
+                             "summary, the per-frame CSV and the aligned estimate poses)")
         if d == "plot":
             from egocp._extras import require
 
@@ -221,7 +231,7 @@ def _sha256(path) -> str:
 
 
 def write_outputs(args, result) -> dict:
-    """Write ``--per-frame``, ``--plot`` and ``--json`` as one set (:class:`egocp._io.OutputSet`).
+    """Write ``--per-frame``, ``--plot``, ``--save_results`` and ``--json`` as one set (:class:`egocp._io.OutputSet`).
 
     Every file is written to its temporary file first, the JSON last, recording the
     SHA-256 of the CSV and the image it goes with (``"outputs"``), so a reader can check that
@@ -244,6 +254,13 @@ def write_outputs(args, result) -> dict:
             tmp = _add(out, "--plot", args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
                        suffix=f".{fmt}")
             written["plot"] = {"path": str(args.plot), "sha256": _sha256(tmp)}
+        if getattr(args, "save_results", None):
+            from egocp.calibrate.outputs import results_archive
+
+            inner = summary_json(result.to_json(outputs=dict(written)))
+            tmp = _add(out, "--save_results", args.save_results, lambda tmp: results_archive(tmp, inner, result),
+                       suffix=".zip")
+            written["save_results"] = {"path": str(args.save_results), "sha256": _sha256(tmp)}
         summary = result.to_json(outputs=written)
         if args.json:
             text = summary_json(summary)
@@ -254,6 +271,7 @@ def write_outputs(args, result) -> dict:
 def calibrate(args):
     """Run ``egocp calibrate`` (checks, computation, outputs) and return its
     :class:`~egocp.calibrate.CalibrationResult`."""
+    resolve_evo_spellings(args)
     check_calibrate_args(args)
     options = calibrate_options(args)
     check_outputs(args)
@@ -269,6 +287,11 @@ def calibrate(args):
             print(f"egocp calibrate: warning: {w}", file=sys.stderr)
         write_outputs(args, result)
     return result
+
+
+#: ``egocp calibrate --help``'s closing lines: evo's spellings.
+EVO_EPILOG = ("evo users: -a, -as, --align_origin, --n_to_align, --t_max_diff, --save_results and -v are accepted "
+              "with evo's meaning; -s alone, -r and a bare -p/--plot are refused with egocp's option named.")
 
 
 def _print_summary(r) -> None:
@@ -312,8 +335,26 @@ def _print_summary(r) -> None:
         unmatched = f" ({r.n_test_unmatched} unmatched)" if r.n_test_unmatched is not None else ""
         print(f"test coverage: {r.test_coverage:.4f} on {r.n_test} pairs{unmatched}; "
               f"target >= {1 - r.alpha:.6g}")
+    if r.box is not None:
+        _print_box(r.box, unit)
     if r.warnings:
         print(f"warnings: {len(r.warnings)}, on standard error and in --json's \"warnings\"")
+
+
+def _print_box(box: dict, unit: str) -> None:
+    """The box region's lines, beside the ball's (``--region box``)."""
+    q = box["threshold"]
+    if math.isinf(q):
+        print("box region: the whole space of poses (too few calibration pairs)")
+    else:
+        print(f"box region: rotation <= {box['rotation_deg']:.4g} deg and centre <= {box['translation']:.4g} {unit}, "
+              f"jointly (threshold {q:.4g} x the calibration medians {box['m_rot_deg']:.3g} deg and "
+              f"{box['m_trans']:.4g} {unit})")
+    ball = box["ball"]
+    if box["test_coverage"] is not None:
+        beside = "" if ball["test_coverage"] is None else f"; the {ball['score']} ball's: {ball['test_coverage']:.4f}"
+        print(f"box test coverage: {box['test_coverage']:.4f} (both bounds at once){beside}")
+    print("per-frame columns: radius and covered are the ball's, box_score and box_covered the box's")
 
 
 def run(args) -> int:
@@ -325,12 +366,13 @@ def run(args) -> int:
 def add_parser(sub) -> None:
     """Add ``calibrate`` to the ``egocp`` parser's subcommands."""
     c = sub.add_parser(
-        "calibrate", help="conformal region for your own estimator's poses",
+        "calibrate", help="conformal region for your own estimator's poses", epilog=EVO_EPILOG,
         description="Calibrate a conformal region on (estimate, ground truth) pose pairs and report its threshold, "
                     "its size in degrees and the files' translation unit, and the coverage of test pairs. Test "
                     "pairs come from --test-est/--test-gt, or else from a split of the one pair of files (--split). "
                     f"Note that {TIME_SPLIT_NOTE}.",
         formatter_class=HelpFormatter)
+    c.__class__ = EvoParser         # an unknown option gets egocp's spelling, not a bare "unrecognized arguments"
     c.add_argument("--cal-est", required=True, metavar="FILE", help="estimated trajectory (calibration; required)")
     c.add_argument("--cal-gt", metavar="FILE",
                    help="ground-truth trajectory (calibration); default: none, which needs --gt-columns: the ground "
@@ -368,12 +410,12 @@ def add_parser(sub) -> None:
     c.add_argument("--graph-uid", metavar="UID",
                    help="the world frame to keep from an Aria MPS file whose rows carry several graph_uid values; "
                         "default: the file must hold one")
-    c.add_argument("--align", choices=list(ALIGN_METHODS), default="none",
+    c.add_argument("--align", choices=list(ALIGN_METHODS), default="none", nargs="?", const="se3",
                    help="align the estimate to the ground truth first, fitted on the calibration pairs only: "
                         "none, origin (first poses coincide), se3 (Umeyama, rigid), sim3 (Umeyama with scale, for "
                         "monocular or SLAM estimates in their own frame); with none, a warning where the files "
-                        "look like two frames")
-    c.add_argument("--n-to-align", type=int, metavar="N",
+                        "look like two frames; a bare --align is se3, as evo's")
+    c.add_argument("--n-to-align", "--n_to_align", type=int, metavar="N",
                    help="fit the alignment on the first N calibration pairs in time only (evo's --n_to_align; "
                         "default: all)")
     c.add_argument("--split", choices=list(SPLITS),
@@ -399,7 +441,7 @@ def add_parser(sub) -> None:
                         "the test pairs), printed and written to --json")
     c.add_argument("--w-trans", type=float, default=1.0,
                    help="translation weight of the score (>= 0, per squared file unit)")
-    c.add_argument("--max-diff", type=float, default=0.02,
+    c.add_argument("--max-diff", "--t_max_diff", type=float, default=0.02,
                    help="largest timestamp difference for pairing, seconds (every timed format; >= 0); each "
                         "ground-truth pose pairs with at most one estimate pose, the nearest in time, as evo. "
                         "0.02 s is the TUM benchmark's associate.py tolerance; evo's is 0.01 s (pass --max-diff "
@@ -411,7 +453,27 @@ def add_parser(sub) -> None:
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per pair (set, timestamp, score, rotation_error_deg, centre_error, "
                         "radius, covered) to this CSV file; default: none")
-    c.add_argument("--plot", metavar="FILE.png",
+    c.add_argument("--plot", "-p", metavar="FILE.png", nargs="?", const="",
                    help="also draw the rotation and centre errors (degrees, the files' unit) with the region's "
                         "bounds, the trajectory by covered/missed test frames and the rolling test coverage into "
                         "this image (needs egocp[plot]); default: none")
+    c.add_argument("--region", choices=list(REGIONS), default="ball",
+                   help="ball: the --score's region alone; box: also 'rotation <= X deg and centre <= Y, jointly' "
+                        "from one threshold on max(theta / m_rot, |c - c_hat| / m_trans), m_rot and m_trans the "
+                        "medians of the calibration pairs, printed and written to --json (\"box\") beside the "
+                        "ball, with box_score and box_covered in --per-frame (radius and covered stay the ball's)")
+    c.add_argument("--save_results", "--save-results", metavar="FILE.zip",
+                   help="also write egocp's archive (as evo's --save_results): a zip of the JSON summary "
+                        "(summary.json), the per-frame CSV (per_frame.csv) and the paired estimate poses after the "
+                        "alignment in TUM format (estimate_aligned.txt); default: none")
+    evo = c.add_argument_group("evo's spellings", "accepted where egocp means the same (also --n_to_align, "
+                               "--t_max_diff, --save_results and a bare --align above)")
+    evo.add_argument("-a", dest="align", action=StoreConstOnce, const="se3", help="--align se3")
+    evo.add_argument("-s", "--correct_scale", dest="correct_scale", action="store_true",
+                     help="with -a (-as, -a -s) or --align se3: --align sim3; alone refused (egocp has no scale-only "
+                          "alignment)")
+    evo.add_argument("--align_origin", dest="align", action=StoreConstOnce, const="origin", help="--align origin")
+    evo.add_argument("-v", "--verbose", action="store_true",
+                     help="accepted and ignored: egocp always prints its full summary")
+    evo.add_argument("-r", "--pose_relation", action=Refuse, hint=POSE_RELATION_HINT, metavar="RELATION",
+                     help="refused: " + POSE_RELATION_HINT.replace("%", "%%"))
