@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import importlib
 
-__all__ = ["MissingExtraError", "EXTRA_OF", "require"]
+__all__ = ["MissingExtraError", "EXTRA_OF", "require", "missing_extra_message"]
 
 #: The extra that installs each optional top-level module.
 EXTRA_OF = {
@@ -34,8 +34,24 @@ EXTRA_OF = {
 _PIP_NAME = {"cv2": "opencv-python-headless", "sklearn": "scikit-learn", "yaml": "pyyaml"}
 
 
-class MissingExtraError(ImportError):
-    """An optional dependency is absent; the message names the extra that installs it."""
+class MissingExtraError(ModuleNotFoundError):
+    """An optional dependency is absent; the message names the extra that installs it.
+
+    A :class:`ModuleNotFoundError` (so an ``except ImportError`` or ``except
+    ModuleNotFoundError`` still catches it), whose message is one line ending in ``pip install
+    'egocp[<extra>]'``.
+    """
+
+
+def missing_extra_message(module: str, extra: str | None = None, what: str | None = None) -> str:
+    """The one-line message of an absent optional module (``module`` its import name).
+
+    >>> missing_extra_message("numba", what="egocp.predictors")
+    "egocp.predictors needs numba, which is not installed: pip install 'egocp[vision]'"
+    """
+    top = module.split(".")[0]
+    extra = extra or EXTRA_OF.get(top, "study")
+    return f"{what or module} needs {_PIP_NAME.get(top, top)}, which is not installed: pip install 'egocp[{extra}]'"
 
 
 def require(module: str, extra: str | None = None, what: str | None = None):
@@ -65,8 +81,4 @@ def require(module: str, extra: str | None = None, what: str | None = None):
     except ImportError as exc:
         if exc.name not in (module, module.split(".")[0]):
             raise                                   # installed, but broken inside: show that
-        extra = extra or EXTRA_OF.get(module.split(".")[0], "study")
-        pip_name = _PIP_NAME.get(module.split(".")[0], module.split(".")[0])
-        raise MissingExtraError(
-            f"{what or module} needs {pip_name}, which is not installed: pip install 'egocp[{extra}]'"
-        ) from None
+        raise MissingExtraError(missing_extra_message(module, extra, what), name=module.split(".")[0]) from None

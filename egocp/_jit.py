@@ -4,11 +4,18 @@
 available") where neither the package folder nor the user's cache folder is writable (a
 read-only install run by a user without a writable home). egocp's kernels then compile in
 memory on first use instead: slower to start, the same results.
+
+numba is an extra (``egocp[vision]``): where it is absent, importing a module that compiles
+kernels (:mod:`egocp.predictors` and :mod:`egocp.difficulty.features` through
+:mod:`egocp.geometry.kernels`) raises :class:`egocp._extras.MissingExtraError` in one line
+naming the extra, not a bare ``ModuleNotFoundError``.
 """
 
 from __future__ import annotations
 
-import numba
+from egocp._extras import require
+
+numba = require("numba", "vision", "egocp's compiled pose kernels (egocp.predictors, egocp.difficulty)")
 
 __all__ = ["njit"]
 

@@ -55,6 +55,11 @@ def test_match_poses_counts_estimate_poses_that_compete_for_one_ground_truth_pos
     est, gt = _traj(np.arange(100) / 1000), _traj([0.0, 0.05, 0.099])
     m = match_poses(est, gt, max_diff=0.0105, name="--cal-est est.txt")
     assert len(m.est_index) == 3 and m.n_in_range == 11 + 21 + 11 and m.n_competing == 40
+    # a denser estimate over the ground truth's own time extent competes as its rate implies: no note
+    assert not m.looks_swapped() and m.note("--cal-est est.txt") is None
+    # the same estimate running on 2 s past a ground truth that ends at 0.099 s: the files look swapped
+    longer = _traj(np.concatenate([np.arange(100) / 1000, 0.2 + np.arange(2000) / 1000]))
+    m = match_poses(longer, gt, max_diff=0.0105, name="--cal-est est.txt")
     note = m.note("--cal-est est.txt")
     assert "--cal-est est.txt" in note and "40 estimate poses" in note and "3 pairs" in note
     assert "swapped" in note
