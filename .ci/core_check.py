@@ -11,6 +11,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +67,33 @@ def calibrate(est: Path, gt: Path, folder: Path) -> dict:
     return summary
 
 
+def box_and_evo_spellings(est: Path, gt: Path, folder: Path) -> None:
+    """`--region box` (the JSON box block, the per-frame box columns) and evo's `-as --t_max_diff` with
+    `--save_results`, in the core venv."""
+    out, frames = folder / "box.json", folder / "box.csv"
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--region", "box",
+                           "--json", str(out), "--per-frame", str(frames)], capture_output=True, text=True)
+    assert proc.returncode == 0, f"--region box: exit {proc.returncode}\n{proc.stderr}"
+    box = json.loads(out.read_text())["box"]
+    assert "deg and centre <=" in proc.stdout and "jointly" in proc.stdout, proc.stdout
+    assert frames.read_text().splitlines()[0].endswith(",covered,box_score,box_covered")
+    assert 0.8 <= box["test_coverage"] <= 1.0 and box["ball"]["test_coverage"] is not None, box
+    print(f"  --region box: rotation <= {box['rotation_deg']:.3g} deg and centre <= {box['translation']:.3g} m, "
+          f"test coverage {box['test_coverage']:.3f}")
+    out, archive = folder / "evo.json", folder / "evo.zip"
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "-as", "--t_max_diff",
+                           "0.01", "--json", str(out), "--save_results", str(archive)], capture_output=True, text=True)
+    assert proc.returncode == 0, f"-as --t_max_diff: exit {proc.returncode}\n{proc.stderr}"
+    summary = json.loads(out.read_text())
+    assert summary["alignment"]["method"] == "sim3" and summary["pairing"]["max_diff_s"] == 0.01, summary["alignment"]
+    with zipfile.ZipFile(archive) as zf:
+        assert zf.namelist() == ["summary.json", "per_frame.csv", "estimate_aligned.txt"], zf.namelist()
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "-s"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--align sim3" in proc.stderr, (proc.returncode, proc.stderr)
+    print("  evo's -as --t_max_diff 0.01 --save_results: sim3, 0.01 s, archive of 3 files; -s alone refused")
+
+
 def readme_pose_example(est: Path, gt: Path) -> list[str]:
     text = (ROOT / "README.md").read_text()
     code = re.search(r"```python\n(.*?)```", text[text.index("## Pose-level API"):], re.S).group(1)
@@ -83,6 +111,7 @@ with tempfile.TemporaryDirectory() as tmp:
     folder = Path(tmp)
     est, gt = write_pair(folder)
     calibrate(est, gt, folder)
+    box_and_evo_spellings(est, gt, folder)
     readme_pose_example(est, gt)
     if (REAL / "tum_fr1_xyz_groundtruth.txt").is_file():
         est, gt = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt", REAL / "tum_fr1_xyz_groundtruth.txt"

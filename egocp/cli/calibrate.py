@@ -468,12 +468,12 @@ def add_parser(sub) -> None:
                         "alignment in TUM format (estimate_aligned.txt); default: none")
     evo = c.add_argument_group("evo's spellings", "accepted where egocp means the same (also --n_to_align, "
                                "--t_max_diff, --save_results and a bare --align above)")
-    evo.add_argument("-a", dest="align", action=StoreConstOnce, const="se3", help="--align se3")
+    evo.add_argument("-a", dest="align", action=StoreConstOnce, const="se3", help="--align se3 (default: off)")
     evo.add_argument("-s", "--correct_scale", dest="correct_scale", action="store_true",
                      help="with -a (-as, -a -s) or --align se3: --align sim3; alone refused (egocp has no scale-only "
                           "alignment)")
-    evo.add_argument("--align_origin", dest="align", action=StoreConstOnce, const="origin", help="--align origin")
+    evo.add_argument("--align_origin", dest="align", action=StoreConstOnce, const="origin", help="--align origin (default: off)")
     evo.add_argument("-v", "--verbose", action="store_true",
                      help="accepted and ignored: egocp always prints its full summary")
     evo.add_argument("-r", "--pose_relation", action=Refuse, hint=POSE_RELATION_HINT, metavar="RELATION",
-                     help="refused: " + POSE_RELATION_HINT.replace("%", "%%"))
+                     help="refused, no default: " + POSE_RELATION_HINT.replace("%", "%%"))

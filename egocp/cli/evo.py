@@ -83,7 +83,7 @@ class Refuse(argparse.Action):
 
     def __init__(self, option_strings, dest, hint: str, nargs="?", **kwargs):
         self.hint = hint
-        super().__init__(option_strings, dest, nargs=nargs, default=argparse.SUPPRESS, **kwargs)
+        super().__init__(option_strings, dest, nargs=nargs, default=None, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
         parser.error(f"argument {option_string}: {self.hint}")
