@@ -179,7 +179,10 @@ def test_an_infinite_box_threshold_is_written_as_strict_json(tmp_path, capsys):
 
 
 def test_region_is_validated_before_any_work(tmp_path, capsys):
-    from egocp.calibrate import CalibrateOptions
+    from egocp.calibrate import REGIONS, CalibrateOptions
+    from egocp.cli import calibrate as cli_calibrate
+
+    assert tuple(cli_calibrate.REGIONS) == tuple(REGIONS)          # spelled out for --help, kept equal
 
     with pytest.raises(ValueError, match="^region: expected one of ball, box, got 'cube'"):
         CalibrateOptions(cal_est="e.txt", cal_gt="g.txt", region="cube")

@@ -22,6 +22,10 @@ evo                        egocp calibrate
 ``-p`` / ``--plot``        ``--plot FILE.png`` (a file; a bare ``-p`` is refused)
 =========================  ==========================================================
 
+``-a`` and ``-s`` are both on/off flags here, so argparse reads evo's ``-as`` (and ``-sa``,
+``-va``) as the flags one after another, exactly as evo's own parser does; ``-s`` then turns
+an SE(3) alignment into Sim(3) after parsing (:func:`resolve_evo_spellings`).
+
 Standard library only: the parser is built without importing numpy.
 """
 
