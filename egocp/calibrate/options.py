@@ -27,9 +27,13 @@ import math
 import os
 from dataclasses import dataclass, field, fields
 
-__all__ = ["CalibrateOptions", "ReadOptions", "FIELDS"]
+__all__ = ["CalibrateOptions", "ReadOptions", "FIELDS", "REGIONS"]
 
 _TIME_UNITS = ("s", "ms", "us", "ns")
+
+#: The regions ``run_calibrate`` reports: ``ball`` (the score's ball alone) or ``box`` (also the
+#: joint rotation and centre bounds of :class:`egocp.BoxCP`, beside the ball).
+REGIONS = ("ball", "box")
 
 
 def _formats() -> tuple:
@@ -190,6 +194,10 @@ class CalibrateOptions:
         The span of a relative pair: frames (an integer >= 1, default 1) or seconds (> 0).
     delta_unit : {"f", "s"}, optional
         ``delta`` in frames (the default) or seconds.
+    region : {"ball", "box"}
+        ``ball``: the score's ball (threshold, its extents, its coverage). ``box``: also
+        "rotation <= X deg and centre <= Y units, jointly" from :class:`egocp.BoxCP`,
+        calibrated on the same (aligned) calibration pairs and reported beside the ball.
     read : ReadOptions
         How the files are read.
 
@@ -219,6 +227,7 @@ class CalibrateOptions:
     relation: str = "absolute"
     delta: float | None = None
     delta_unit: str | None = None
+    region: str = "ball"
     read: ReadOptions = field(default_factory=ReadOptions)
 
     def __post_init__(self):
@@ -268,6 +277,7 @@ class CalibrateOptions:
             if self.alignment == "none":
                 raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
             _integer("n_to_align", self.n_to_align, 1, "a positive number of pairs")
+        _choice("region", self.region, REGIONS)
         self._check_groups()
         self._check_relation()
 

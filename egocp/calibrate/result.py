@@ -99,6 +99,16 @@ class CalibrationResult:
         ``frames.to_pandas()`` a DataFrame where pandas is installed.
     egocp_version : str
         The egocp that computed it.
+    region : {"ball", "box"}
+        The regions reported: the score's ball alone, or also the box (:attr:`box`). The
+        top-level ``threshold``, bounds and ``test_coverage`` and the per-frame ``radius`` and
+        ``covered`` are always the ball's.
+    box : dict or None
+        With ``region="box"``: the joint rotation and centre bounds
+        (:func:`~egocp.calibrate.box_region.box_region`: ``m_rot_deg``, ``m_trans``,
+        ``threshold``, ``rotation_deg``, ``translation``, ``cal_coverage``, ``test_coverage``,
+        the ball's numbers beside them and which per-frame columns belong to which region);
+        the frames then hold ``box_score`` and ``box_covered``.
     """
 
     alpha: float
@@ -129,6 +139,8 @@ class CalibrationResult:
     relation: dict = field(default_factory=lambda: {"kind": "absolute"})
     block_split_coverage: dict | None = None
     warnings: list = field(default_factory=list)
+    region: str = "ball"
+    box: dict | None = None
 
     @property
     def threshold_infinite(self) -> bool:
@@ -204,6 +216,9 @@ class CalibrationResult:
         out["relation"] = dict(self.relation)
         if self.block_split_coverage is not None:
             out["block_split_coverage"] = dict(self.block_split_coverage)
+        out["region"] = self.region
+        if self.box is not None:
+            out["box"] = _finite_or_flagged(self.box)
         out["error_statistics"] = self.error_statistics
         out["warnings"] = list(self.warnings)
         if outputs is not None:
@@ -215,3 +230,17 @@ class CalibrationResult:
         """:meth:`to_json` (deprecated: read the fields, or call :meth:`to_json`; kept for one
         release, then removed)."""
         return self.to_json()
+
+
+def _finite_or_flagged(block: dict) -> dict:
+    """``block`` (and the dicts inside it) with each infinite number as None plus ``<key>_infinite: true``,
+    as :func:`~egocp.calibrate.outputs.summary_json` writes the top level's (strict JSON has no ``inf``)."""
+    out = {}
+    for key, value in block.items():
+        if isinstance(value, dict):
+            out[key] = _finite_or_flagged(value)
+        elif isinstance(value, float) and math.isinf(value):
+            out[key], out[f"{key}_infinite"] = None, True
+        else:
+            out[key] = value
+    return out
