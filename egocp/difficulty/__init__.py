@@ -1,5 +1,8 @@
 """Per-frame difficulty: causal kinematic features and image backbones.
 
+- :mod:`egocp.difficulty.causal`: :class:`CausalSpeed`, the estimate's own recent angular or
+  linear speed from its poses and timestamps (numpy only): the difficulty ``egocp calibrate``
+  stratifies and adapts by.
 - :mod:`egocp.difficulty.features`: :func:`kinematic_features`, the 20 causal pose-history
   features (the Stage-2 Bridge's input), :data:`FEATURE_NAMES`.
 - :mod:`egocp.difficulty.backbones`: frame embeddings for Stage 1, :class:`Dinov2Backbone`
@@ -19,6 +22,10 @@ from egocp._lazy import lazy_exports
 __getattr__, __dir__, __all__ = lazy_exports(
     __name__,
     {
+        'CausalSpeed': 'egocp.difficulty.causal',
+        'causal_speed': 'egocp.difficulty.causal',
+        'DIFFICULTY_KINDS': 'egocp.difficulty.causal',
+        'DEFAULT_WINDOW_S': 'egocp.difficulty.causal',
         'kinematic_features': 'egocp.difficulty.features',
         'leaky_features': 'egocp.difficulty.features',
         'FEATURE_NAMES': 'egocp.difficulty.features',
