@@ -90,6 +90,10 @@ class ReadOptions:
         both, each row a pair).
     graph_uid : str, optional
         The world frame to keep from an Aria MPS file whose rows carry several.
+    fps : float, optional
+        Frame rate (> 0) of a file without times (KITTI, a CSV without a ``t`` column): its
+        times become ``row / fps`` seconds, so that the motion statistics and a causal
+        difficulty are per second. Refused where both files carry times.
 
     Raises
     ------
@@ -105,9 +109,13 @@ class ReadOptions:
     gt_columns: object = None
     gt_time_unit: str | None = None
     graph_uid: str | None = None
+    fps: float | None = None
 
     def __post_init__(self):
         formats = _formats()
+        if self.fps is not None and (isinstance(self.fps, bool) or not isinstance(self.fps, (int, float))
+                                     or not math.isfinite(self.fps) or self.fps <= 0):
+            raise ValueError(f"read.fps: must be a finite number of frames per second > 0, got {self.fps!r}")
         _choice("read.fmt", self.fmt, formats)
         if self.gt_format is not None:
             _choice("read.gt_format", self.gt_format, formats)
@@ -254,6 +262,16 @@ class CalibrateOptions:
             if self.alignment == "none":
                 raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
             _integer("n_to_align", self.n_to_align, 1, "a positive number of pairs")
+        if self.read.fps is not None:
+            timed = ("tum", "euroc", "aria")
+            if self.read.for_role(False)[0] in timed and self.read.for_role(True)[0] in timed:
+                raise ValueError(fps_timed_message())
+
+
+def fps_timed_message() -> str:
+    """The refusal of ``read.fps`` where both files carry their own times."""
+    return ("read.fps: only for files without times (KITTI, a CSV without a t column); here both files carry "
+            "times, which the pairing uses")
 
 
 #: Every field a message may name: those of :class:`CalibrateOptions`, and ``read.<name>``

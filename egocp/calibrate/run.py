@@ -56,8 +56,10 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
     for option, path, gt in ((est_option, est_path, False), (gt_option, gt_path, True)):
         f, cols, unit = opts.for_role(gt)
         loaded[option], read[option] = read_input(path, f, cols, unit, option=option, graph_uid=opts.graph_uid)
-    est, gt = loaded[est_option], loaded[gt_option]
     est_cols, gt_cols = opts.for_role(False)[1], opts.for_role(True)[1]
+    if opts.fps is not None:
+        loaded = _timed_by_fps(loaded, read, {est_option: est_cols, gt_option: gt_cols}, opts.fps)
+    est, gt = loaded[est_option], loaded[gt_option]
     if checks.same_path(est_path, gt_path):
         csv_both = read[est_option] == read[gt_option] == "csv"
         checks.same_input(est_option, gt_option, est_path, _parsed(est_cols) if csv_both else None,
@@ -77,6 +79,20 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
     if pairs.notes and not (dup and pairs.n_estimate <= len(gt)):   # repeats alone: said above
         notes.extend(pairs.notes)
     return pairs
+
+
+def _timed_by_fps(loaded: dict, read: dict, columns: dict, fps: float) -> dict:
+    """The files without times (KITTI, a CSV without ``t``) timed ``row / fps`` seconds; refused
+    (naming ``read.fps``) where every file carries its own times."""
+    from egocp.calibrate.options import fps_timed_message
+    from egocp.calibrate.steps import is_timed
+    from egocp.data.trajectories import Trajectory
+
+    untimed = [o for o in loaded if not is_timed(read[o], columns[o])]
+    if not untimed:
+        raise ValueError(fps_timed_message())
+    return {o: Trajectory(np.arange(len(t), dtype=np.float64) / fps, t.poses) if o in untimed else t
+            for o, t in loaded.items()}
 
 
 def _with_warning_names(pairs: PosePairs, option: str, path) -> PosePairs:

@@ -45,7 +45,7 @@ FLAGS = {
     "alignment": "--align", "n_to_align": "--n-to-align",
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
-    "read.graph_uid": "--graph-uid",
+    "read.graph_uid": "--graph-uid", "read.fps": "--fps",
 }
 
 # a field's name as a whole word (not part of a path, a flag or a longer name)
@@ -368,6 +368,11 @@ def add_parser(sub) -> None:
     c.add_argument("--graph-uid", metavar="UID",
                    help="the world frame to keep from an Aria MPS file whose rows carry several graph_uid values; "
                         "default: the file must hold one")
+    c.add_argument("--fps", type=float, metavar="F",
+                   help="frame rate of a file without times (KITTI, a CSV without a t column): its times become "
+                        "row index / F seconds, so that speeds and a causal difficulty are per second (pairs are "
+                        "still made by row index); refused where both files carry times; default: none (times are "
+                        "row indices)")
     c.add_argument("--align", choices=list(ALIGN_METHODS), default="none",
                    help="align the estimate to the ground truth first, fitted on the calibration pairs only: "
                         "none, origin (first poses coincide), se3 (Umeyama, rigid), sim3 (Umeyama with scale, for "

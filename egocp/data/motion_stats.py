@@ -47,7 +47,7 @@ from egocp.data.trajectories import Trajectory, read_tum
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["resample_trajectory", "as_videos", "motion_statistics", "motion_statistics_table",
+__all__ = ["resample_trajectory", "as_videos", "const_vel_pairs", "motion_statistics", "motion_statistics_table",
            "displacement_coverage", "METRES"]
 
 #: ``length_unit_mm`` of a trajectory in metres (TUM, KITTI, Aria).
@@ -135,8 +135,26 @@ def as_videos(source, fps: float = DEFAULT_FPS, length_unit_mm: float | None = N
     return videos, unit
 
 
-def _const_vel_pairs(video: Video, k: int):
-    """Anchor positions with ``i - 1`` and ``i + k`` registered, and const-vel's prediction."""
+def const_vel_pairs(video: Video, k: int):
+    """Constant-velocity forecasts at horizon ``k`` frames, and their targets.
+
+    Parameters
+    ----------
+    video : Video
+        Registered frames (sorted frame numbers) and their camera-to-world poses.
+    k : int
+        Horizon in frames (>= 1).
+
+    Returns
+    -------
+    idx, pred, true : numpy.ndarray (A,), Poses or None, Poses or None
+        Positions (into ``video.frames``) of the anchors ``i`` whose frames ``i - 1`` and
+        ``i + k`` are registered; const-vel's forecast of frame ``i + k`` from frames ``i - 1``
+        and ``i`` (``T_i exp(k log(T_{i-1}^{-1} T_i))``), and the pose of frame ``i + k``. ``pred``
+        and ``true`` are None where no anchor exists. A forecast uses the poses up to its
+        anchor only.
+    """
+    k = check_int(k, "k", minimum=1)
     f = video.frames
     idx = np.flatnonzero(np.isin(f - 1, f) & np.isin(f + int(k), f))
     if idx.size == 0:
@@ -190,7 +208,7 @@ def motion_statistics(source, fps: float = DEFAULT_FPS, horizons=(10, 20, 30),
     for k in ks:
         rot, cen = [], []
         for v in videos:
-            idx, pred, true = _const_vel_pairs(v, k)
+            idx, pred, true = const_vel_pairs(v, k)
             if idx.size:
                 rot.append(np.degrees(rotation_angle(true.R, pred.R, check=False)))
                 cen.append(np.linalg.norm(true.c - pred.c, axis=1) * unit)
@@ -247,7 +265,7 @@ def displacement_coverage(source, k: int = 10, alpha: float = 0.1, n_splits: int
     videos, unit = as_videos(source, fps, length_unit_mm)
     scores, disp = [], []
     for v in videos:
-        idx, pred, true = _const_vel_pairs(v, k)
+        idx, pred, true = const_vel_pairs(v, k)
         if idx.size:
             mm = lambda p: Poses(p.R, p.c * unit, validate=False)  # noqa: E731
             scores.append(geodesic_score(mm(true), mm(pred)))
