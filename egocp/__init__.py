@@ -17,5 +17,6 @@ from egocp._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
-__getattr__, __dir__, __all__ = lazy_exports(__name__, {"PoseCP": "egocp.pose_cp"})
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {"PoseCP": "egocp.pose_cp",
+                                                      "OnlinePoseCP": "egocp.forecast.online_pose"})
 __all__ = [*__all__, "__version__"]

@@ -1,4 +1,4 @@
-"""Command line: ``egocp calibrate`` (a user's own estimator), ``synth``, ``weights``, ``reproduce``.
+"""Command line: ``egocp calibrate`` (a user's own estimator), ``forecast`` (a lone trajectory), ``synth``, ``weights``, ``reproduce``.
 
 The entry point sits above the library and the study: each subcommand is a module here that
 defines its options (argparse only) and a ``run(args)`` that imports what the command
@@ -34,7 +34,7 @@ DESCRIPTION = ("egocp: conformal prediction regions for camera poses on SE(3). G
 
 #: The subcommands in ``--help`` order, each a module of this package with ``add_parser(sub)``
 #: and ``run(args) -> int``.
-COMMANDS = ("calibrate", "compare", "synth", "weights", "reproduce")
+COMMANDS = ("calibrate", "forecast", "compare", "synth", "weights", "reproduce")
 
 
 class HelpFormatter(argparse.HelpFormatter):

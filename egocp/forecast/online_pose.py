@@ -31,7 +31,7 @@ ONLINE_METHODS = ("aci", "pid")
 class OnlineRegion(NamedTuple):
     """The region of one forecast: its radius and what it allows."""
 
-    radius: float          #: score units (``inf``: everything; ``-inf``: empty)
+    radius: float          #: score units (``inf``: everything; negative, ``-inf`` included: empty)
     rotation_deg: float    #: largest rotation error with an exact centre (degrees, <= 180)
     translation: float     #: largest centre error with an exact rotation (scene units)
 
@@ -146,7 +146,9 @@ class OnlinePoseCP:
         return score(_poses(true, "true"), _poses(pred, "pred"), "geodesic", w_rot=self.w_rot_, w_trans=self.w_trans_)
 
     def _region(self, radius) -> tuple:
-        size = region_size(radius, "geodesic", self.w_rot_, self.w_trans_)
+        """Extents of radii; a negative radius (an empty region: PID's tracker can go below 0,
+        ACI's level above 1) allows nothing, extents 0."""
+        size = region_size(np.maximum(np.asarray(radius, dtype=float), 0.0), "geodesic", self.w_rot_, self.w_trans_)
         return np.asarray(size.rotation_deg, dtype=float), np.asarray(size.translation, dtype=float)
 
     def predict_region(self, pred) -> OnlineRegion:
