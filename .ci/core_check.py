@@ -1,7 +1,7 @@
 """Run inside a venv that holds `pip install .` alone (the core): no extra is installed, and
-the library's promises hold there: `egocp calibrate` (JSON and per-frame CSV) and the README's
-PoseCP example, on a pair of TUM files this script writes itself and on TUM fr1/xyz where
-../shared is present. Called by .ci/core_only; exits non-zero on the first broken promise."""
+the library's promises hold there: `egocp calibrate` (JSON and per-frame CSV), the README's
+PoseCP example and `egocp forecast --online aci`, on a pair of TUM files this script writes
+itself and on TUM fr1/xyz where ../shared is present. Called by .ci/core_only; exits non-zero on the first broken promise."""
 
 from __future__ import annotations
 
@@ -66,6 +66,24 @@ def calibrate(est: Path, gt: Path, folder: Path) -> dict:
     return summary
 
 
+def forecast(traj: Path, folder: Path) -> dict:
+    """`egocp forecast` with --online aci on one trajectory: the region, the coverage per quartile
+    of the causal speed and the online stream's long-run coverage within its bound."""
+    out, frames = folder / f"{traj.stem}.forecast.json", folder / f"{traj.stem}.forecast.csv"
+    proc = subprocess.run([str(EGOCP), "forecast", str(traj), "--horizon", "10", "--online", "aci", "--json",
+                           str(out), "--per-frame", str(frames)], capture_output=True, text=True)
+    assert proc.returncode == 0, f"egocp forecast on {traj}: exit {proc.returncode}\n{proc.stderr}"
+    s = json.loads(out.read_text())
+    assert s["command"] == "forecast" and 0.8 <= s["test_coverage"] <= 1.0, s
+    assert len(s["conditional_coverage"]["strata"]) == 4 and "online aci" in proc.stdout, proc.stdout
+    online = s["online"]
+    assert abs((1 - online["coverage"]) - s["alpha"]) <= online["miscoverage_bound"], online
+    assert frames.read_text().splitlines()[0].startswith("set,frame,timestamp,target_timestamp,score"), frames
+    print(f"  egocp forecast {traj.name} --horizon 10 --online aci: region {s['region_rotation_deg']:.3g} deg, test "
+          f"coverage {s['test_coverage']:.3f}, online {online['coverage']:.3f}")
+    return s
+
+
 def readme_pose_example(est: Path, gt: Path) -> list[str]:
     text = (ROOT / "README.md").read_text()
     code = re.search(r"```python\n(.*?)```", text[text.index("## Pose-level API"):], re.S).group(1)
@@ -84,11 +102,14 @@ with tempfile.TemporaryDirectory() as tmp:
     est, gt = write_pair(folder)
     calibrate(est, gt, folder)
     readme_pose_example(est, gt)
+    forecast(gt, folder)
     if (REAL / "tum_fr1_xyz_groundtruth.txt").is_file():
         est, gt = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt", REAL / "tum_fr1_xyz_groundtruth.txt"
         calibrate(est, gt, folder)
         lines = readme_pose_example(est, gt)
         assert abs(float(lines[1]) - 0.906) < 1e-3, lines      # the README's comment
+        s = forecast(gt, folder)
+        assert abs(s["test_coverage"] - 0.9073) < 1e-3, s       # the README's example output
     else:
         print(f"  {REAL} absent: the fr1/xyz checks are skipped")
 print(f"core-only install OK on Python {sys.version.split()[0]}")

@@ -177,7 +177,7 @@ def test_the_command_line_imports_no_subcommand_to_build_its_parser():
     assert proc.returncode == 0, proc.stderr
     loaded = eval(proc.stdout)
     assert set(loaded) <= {"egocp", "egocp._lazy", "egocp._io", "egocp.cli", "egocp.cli.calibrate", "egocp.cli.compare",
-                           "egocp.cli.synth", "egocp.cli.weights", "egocp.cli.reproduce"}, loaded
+                           "egocp.cli.forecast", "egocp.cli.synth", "egocp.cli.weights", "egocp.cli.reproduce"}, loaded
 
 
 def test_the_core_library_runs_without_any_extra(tmp_path):

@@ -1,4 +1,5 @@
-"""Command line: ``egocp calibrate`` (a user's own estimator), ``forecast`` (a lone trajectory), ``synth``, ``weights``, ``reproduce``.
+"""Command line: ``egocp calibrate`` (a user's own estimator), ``forecast`` (a lone trajectory),
+``synth``, ``weights``, ``reproduce``.
 
 The entry point sits above the library and the study: each subcommand is a module here that
 defines its options (argparse only) and a ``run(args)`` that imports what the command
