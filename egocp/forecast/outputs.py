@@ -45,14 +45,14 @@ def forecast_figure(result: ForecastResult, window: int = 100):
     test = f.rows(f["set"] == "test")
     fig = Figure(figsize=(13, 8.5), layout="constrained")
     ax_s, ax_c, ax_q = fig.subplot_mosaic([["s", "s"], ["c", "q"]]).values()
-    t = test["timestamp"].astype(float)
+    t = test["timestamp"].astype(float) - float(np.min(f["timestamp"]))
     ax_s.plot(t, test["score"], lw=0.6, color="0.4", label="test score")
     ax_s.axhline(r.threshold, color="tab:blue", ls="--", label=f"split CP radius {r.threshold:.3g}")
     if r.online is not None:
         rad = test["online_radius"].astype(float)
         ax_s.plot(t, np.where(np.isfinite(rad), rad, np.nan), color="tab:orange", lw=0.9,
                   label=f"online ({r.online.method}) radius")
-    ax_s.set_xlabel("anchor time (s)")
+    ax_s.set_xlabel("anchor time since the trajectory's first forecast (s)")
     ax_s.set_ylabel("geodesic score")
     ax_s.legend(fontsize=8, loc="upper right")
     w = max(1, min(int(window), len(test)))
