@@ -3,6 +3,9 @@
 - :mod:`egocp.difficulty.causal`: :class:`CausalSpeed`, the estimate's own recent angular or
   linear speed from its poses and timestamps (numpy only): the difficulty ``egocp calibrate``
   stratifies and adapts by.
+- :mod:`egocp.difficulty.adaptive`: the difficulty objects that :class:`egocp.PoseCP` takes
+  (``fit`` on the fitting pairs, then ``apply``): :class:`AffineSpeedSigma`,
+  :class:`KinematicModelSigma` (scikit-learn) and :class:`MondrianBins` (numpy only otherwise).
 - :mod:`egocp.difficulty.features`: :func:`kinematic_features`, the 20 causal pose-history
   features (the Stage-2 Bridge's input), :data:`FEATURE_NAMES`.
 - :mod:`egocp.difficulty.backbones`: frame embeddings for Stage 1, :class:`Dinov2Backbone`
@@ -26,6 +29,11 @@ __getattr__, __dir__, __all__ = lazy_exports(
         'causal_speed': 'egocp.difficulty.causal',
         'DIFFICULTY_KINDS': 'egocp.difficulty.causal',
         'DEFAULT_WINDOW_S': 'egocp.difficulty.causal',
+        'AffineSpeedSigma': 'egocp.difficulty.adaptive',
+        'KinematicModelSigma': 'egocp.difficulty.adaptive',
+        'MondrianBins': 'egocp.difficulty.adaptive',
+        'causal_kinematic_features': 'egocp.difficulty.adaptive',
+        'fitting_split': 'egocp.difficulty.adaptive',
         'kinematic_features': 'egocp.difficulty.features',
         'leaky_features': 'egocp.difficulty.features',
         'FEATURE_NAMES': 'egocp.difficulty.features',
