@@ -24,6 +24,12 @@ the stored world-to-camera quaternion and translation (see :mod:`egocp.geometry.
 
 The balanced weight (``w_rot="balanced"``) is fitted in :meth:`PoseCP.calibrate` on the
 calibration pairs only; test pairs never choose the score.
+
+Adaptive regions: ``PoseCP(difficulty=...)`` takes a difficulty object of
+:mod:`egocp.difficulty.adaptive` (as crepes' ``WrapRegressor.calibrate`` takes a
+``DifficultyEstimator`` or a ``MondrianCategorizer``), fits it on the first ``fit_fraction`` of
+the calibration pairs in time and calibrates on the rest, so that a user passes the frames'
+difficulty inputs instead of sigma or bins.
 """
 
 from __future__ import annotations
@@ -32,6 +38,8 @@ import math
 import warnings
 
 import numpy as np
+
+import copy
 
 from egocp.conformal import RegionSize, SplitCP, min_calibration_size
 from egocp.geometry import SCORE_KINDS, Poses, balanced_rotation_weight, rotation_angle, score
@@ -128,6 +136,20 @@ class PoseCP:
     w_trans : float >= 0, default 1.0
         Weight of the squared translation part (camera centres, scene units^2; for
         ``vector`` the world-to-camera translations).
+    difficulty : difficulty object, optional
+        An adaptive region (:mod:`egocp.difficulty.adaptive`): :class:`AffineSpeedSigma`
+        (normalized CP, sigma affine in the causal speed), :class:`KinematicModelSigma`
+        (sigma from a regression on causal kinematic features; scikit-learn) or
+        :class:`MondrianBins` (Mondrian CP on speed bins), or any object with ``fit(inputs,
+        scores)``, ``apply(inputs)`` and ``output`` ``"sigma"`` or ``"bins"``. A copy is fitted
+        in :meth:`calibrate` on the fitting part of the calibration pairs (``difficulty_``);
+        then every method takes ``difficulty_inputs=`` (the frames' inputs,
+        ``difficulty.inputs(est_times, est_poses, at=pair_times)``) in place of ``sigma`` or
+        ``bins``. None: standard CP (or ``sigma=`` / ``bins=`` given by hand).
+    fit_fraction : float in (0, 1), default 0.5
+        With ``difficulty``: the share of the calibration pairs, the first in time, that fits
+        it; only the rest (the calibrating part) sets the threshold, so it stays exchangeable
+        with the test pairs (:func:`egocp.difficulty.adaptive.fitting_split`).
 
     Attributes
     ----------
@@ -139,9 +161,15 @@ class PoseCP:
         ``l`` of the balanced weight (scene units per radian for ``geodesic``); None for a
         fixed ``w_rot``.
     n_cal_ : int
-        Number of calibration pairs.
+        Number of calibration pairs that set the threshold (with ``difficulty``: the
+        calibrating part only).
     calibration_scores_ : numpy.ndarray, shape (n_cal,)
-        Calibration scores in score units (before any division by ``sigma``).
+        Their scores in score units (before any division by ``sigma``).
+    difficulty_ : difficulty object or None
+        The fitted copy of ``difficulty``.
+    fit_index_, cal_index_ : numpy.ndarray of int
+        With ``difficulty``: which calibration pairs (indices into ``true, pred``) fitted it
+        and which calibrated; ``n_fit_`` how many fitted. Without: ``fit_index_`` is empty.
     mode_ : str
         ``"standard"``, ``"normalized"``, ``"mondrian"`` or ``"mondrian-normalized"``.
     threshold_ : float or dict
@@ -178,13 +206,30 @@ class PoseCP:
     (9.4, 0.32)
     >>> float(pcp.covers(true[500:], pred[500:]).mean())
     0.916
+
+    An adaptive region: the difficulty inputs are the estimate's causal speed at each pair's
+    time (from the estimate's poses and timestamps only); the first half of the calibration
+    pairs in time fits sigma, the second half calibrates.
+
+    >>> from egocp.difficulty.adaptive import AffineSpeedSigma
+    >>> times = np.arange(1000) / 30.0
+    >>> d = AffineSpeedSigma()
+    >>> speed = d.inputs(times, pred)                       # (1000,) rad/s, NaN at the first pose
+    >>> acp = PoseCP(alpha=0.1, difficulty=d).calibrate(true[:500], pred[:500], difficulty_inputs=speed[:500])
+    >>> acp.n_fit_, acp.n_cal_
+    (250, 250)
+    >>> acp.region_size(difficulty_inputs=speed[500:]).rotation_deg.shape   # one region per frame
+    (500,)
     """
 
-    def __init__(self, alpha=0.1, score: str = "geodesic", w_rot=1.0, w_trans=1.0):
+    def __init__(self, alpha=0.1, score: str = "geodesic", w_rot=1.0, w_trans=1.0, difficulty=None,
+                 fit_fraction=0.5):
         self.alpha = alpha
         self.score = score
         self.w_rot = w_rot
         self.w_trans = w_trans
+        self.difficulty = difficulty
+        self.fit_fraction = fit_fraction
         self._check_params()
 
     # parameters ---------------------------------------------------------------------
@@ -204,11 +249,22 @@ class PoseCP:
             why = ("w_rot='balanced' balances rotation against the translation weight, which is 0"
                    if w_rot is None else "both are 0, so every score would be 0")
             raise ValueError(f"w_rot, w_trans: need a positive weight ({why})")
+        if self.difficulty is not None:
+            d = self.difficulty
+            if not (callable(getattr(d, "fit", None)) and callable(getattr(d, "apply", None))
+                    and getattr(d, "output", None) in ("sigma", "bins")):
+                raise ValueError(f"difficulty: expected a difficulty object (fit, apply, output 'sigma' or "
+                                 f"'bins'; egocp.difficulty.adaptive), got {type(d).__name__}")
+            from egocp.difficulty.adaptive import _fraction
+
+            _fraction(self.fit_fraction)
         return w_rot, w_trans
 
     def __repr__(self) -> str:
         params = (f"alpha={self.alpha!r}, score={self.score!r}, w_rot={self.w_rot!r}, "
                   f"w_trans={self.w_trans!r}")
+        if self.difficulty is not None:
+            params += f", difficulty={type(self.difficulty).__name__}, fit_fraction={self.fit_fraction!r}"
         if not self._fitted():
             return f"PoseCP({params}; not calibrated)"
         if isinstance(self.threshold_, dict):
@@ -229,7 +285,28 @@ class PoseCP:
     def _balanced_weight(self, true: Poses, pred: Poses, w_trans: float) -> tuple[float, float]:
         return balanced_weight(true, pred, self.score, w_trans)
 
-    def calibrate(self, true, pred, sigma=None, bins=None) -> "PoseCP":
+    def _resolve(self, sigma, bins, difficulty_inputs, fitted: bool = True):
+        """``(sigma, bins)`` from the arguments, or from the difficulty object and its inputs
+        (``fitted`` False: only check the arguments against the unfitted ``difficulty``)."""
+        difficulty = self.difficulty_ if fitted else self.difficulty
+        if difficulty is None:
+            if difficulty_inputs is not None:
+                raise ValueError("difficulty_inputs: given, but this PoseCP has no difficulty object "
+                                 "(PoseCP(difficulty=...))")
+            return sigma, bins
+        if sigma is not None or bins is not None:
+            raise ValueError("sigma, bins: this PoseCP computes them from its difficulty object; pass "
+                             "difficulty_inputs= instead")
+        if difficulty_inputs is None:
+            raise ValueError("difficulty_inputs: required: this PoseCP has a difficulty object "
+                             f"({type(difficulty).__name__}); pass the frames' inputs, "
+                             "difficulty.inputs(est_times, est_poses, at=pair_times)")
+        if not fitted:
+            return None, None
+        out = difficulty.apply(difficulty_inputs)
+        return (out, None) if difficulty.output == "sigma" else (None, out)
+
+    def calibrate(self, true, pred, sigma=None, bins=None, difficulty_inputs=None, times=None) -> "PoseCP":
         """Fit the weights (if balanced) and the threshold(s) on calibration pose pairs.
 
         Parameters
@@ -244,6 +321,15 @@ class PoseCP:
         bins : array_like, shape (N,), optional
             Per-pair bin labels (for example difficulty quartiles), for Mondrian CP: one
             threshold per label, each with the ``1 - alpha`` guarantee inside its bin.
+        difficulty_inputs : array_like, shape (N,) or (N, F), optional
+            With ``PoseCP(difficulty=...)`` (required then, and ``sigma``, ``bins`` not
+            given): the pairs' difficulty inputs, ``difficulty.inputs(est_times, est_poses,
+            at=pair_times)``. A copy of the difficulty object is fitted on the first
+            ``fit_fraction`` of the pairs in time (their inputs and scores); the threshold
+            comes from the others only.
+        times : array_like, shape (N,), optional
+            The pairs' times, which order them for the fitting part; default: the pairs are
+            in time order.
 
         Returns
         -------
@@ -274,17 +360,30 @@ class PoseCP:
         if w_rot is None:
             w_rot, length_scale = self._balanced_weight(true, pred, w_trans)
         s = score(true, pred, self.score, w_rot=w_rot, w_trans=w_trans)
+        self.difficulty_ = None
+        fit_idx, cal_idx = np.arange(0), np.arange(len(s))
+        if self.difficulty is not None:
+            self._resolve(sigma, bins, difficulty_inputs, fitted=False)   # checks the arguments
+            from egocp.difficulty.adaptive import fitting_split
+
+            x = np.asarray(difficulty_inputs)
+            if len(x) != len(s):
+                raise ValueError(f"difficulty_inputs: {len(x)} rows for {len(s)} calibration pairs")
+            fit_idx, cal_idx = fitting_split(len(s), self.fit_fraction, times)
+            self.difficulty_ = copy.deepcopy(self.difficulty).fit(x[fit_idx], s[fit_idx])
+            sigma, bins = self._resolve(None, None, x[cal_idx])
         cp = SplitCP(self.alpha)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            cp.calibrate(s, sigma=sigma, bins=bins)
+            cp.calibrate(s[cal_idx], sigma=sigma, bins=bins)
         for w in caught:  # the infinite-threshold notes are re-issued below, at the caller
             if "infinite" not in str(w.message):
                 warnings.warn(w.message, w.category, stacklevel=2)
 
         self.w_rot_, self.w_trans_, self.length_scale_ = float(w_rot), float(w_trans), length_scale
-        self.n_cal_ = len(s)
-        self.calibration_scores_ = s
+        self.n_cal_ = len(cal_idx)
+        self.calibration_scores_ = s[cal_idx]
+        self.fit_index_, self.cal_index_, self.n_fit_ = fit_idx, cal_idx, len(fit_idx)
         self.mode_ = cp.mode_
         self.threshold_ = dict(cp.q_by_bin_) if cp.q_by_bin_ is not None else float(cp.q_hat_)
         self.split_cp_ = cp
@@ -328,7 +427,7 @@ class PoseCP:
             raise ValueError(f"true, pred: mismatched lengths: true={len(true)}, pred={len(pred)}")
         return score(true, pred, self.score, w_rot=self.w_rot_, w_trans=self.w_trans_)
 
-    def threshold(self, sigma=None, bins=None) -> np.ndarray:
+    def threshold(self, sigma=None, bins=None, difficulty_inputs=None) -> np.ndarray:
         """Region radius in score units, per frame.
 
         Parameters
@@ -337,6 +436,8 @@ class PoseCP:
             Required exactly when calibrated with ``sigma``.
         bins : array_like, shape (N,), optional
             Required exactly when calibrated with ``bins`` (labels seen in calibration).
+        difficulty_inputs : array_like, shape (N,) or (N, F), optional
+            With a difficulty object: the frames' inputs (in place of ``sigma``, ``bins``).
 
         Returns
         -------
@@ -345,9 +446,10 @@ class PoseCP:
             calibration set (or bin) was too small for ``alpha``.
         """
         self._check_fitted("threshold")
+        sigma, bins = self._resolve(sigma, bins, difficulty_inputs)
         return self.split_cp_.threshold(sigma=sigma, bins=bins)
 
-    def covers(self, true, pred, sigma=None, bins=None) -> np.ndarray:
+    def covers(self, true, pred, sigma=None, bins=None, difficulty_inputs=None) -> np.ndarray:
         """Whether each true pose lies in the region around its predicted pose.
 
         Parameters
@@ -356,6 +458,8 @@ class PoseCP:
             Test ground-truth and predicted camera-to-world poses, paired by index.
         sigma, bins : array_like, shape (N,), optional
             The test frames' difficulty scales / bin labels, as in :meth:`calibrate`.
+        difficulty_inputs : array_like, shape (N,) or (N, F), optional
+            With a difficulty object: the test frames' inputs (in place of ``sigma``, ``bins``).
 
         Returns
         -------
@@ -363,9 +467,10 @@ class PoseCP:
             ``score(true[i], pred[i]) <= radius[i]``.
         """
         self._check_fitted("covers")
+        sigma, bins = self._resolve(sigma, bins, difficulty_inputs)
         return self.split_cp_.covers(self.scores(true, pred), sigma=sigma, bins=bins)
 
-    def contains(self, pred, candidates, sigma=None, bins=None) -> np.ndarray:
+    def contains(self, pred, candidates, sigma=None, bins=None, difficulty_inputs=None) -> np.ndarray:
         """Whether candidate poses lie in the region(s) centred at predicted pose(s).
 
         Shape rules (``N = len(pred)``, ``M = len(candidates)``):
@@ -387,12 +492,15 @@ class PoseCP:
             Difficulty scale of each prediction (normalized CP).
         bins : label or array_like, shape (N,), optional
             Bin label of each prediction (Mondrian CP).
+        difficulty_inputs : array_like, shape (N,) or (N, F), optional
+            With a difficulty object: each prediction's inputs (in place of ``sigma``, ``bins``).
 
         Returns
         -------
         numpy.ndarray of bool, shape (M,)
         """
         self._check_fitted("contains")
+        sigma, bins = self._resolve(sigma, bins, difficulty_inputs)
         pred, candidates = _as_poses(pred, "pred"), _as_poses(candidates, "candidates")
         n, m = len(pred), len(candidates)
         if n != 1:
@@ -401,7 +509,7 @@ class PoseCP:
                     f"pred, candidates: expected one predicted pose (len(pred) == 1, tested against "
                     f"every candidate) or paired poses (len(pred) == len(candidates)); got "
                     f"len(pred)={n}, len(candidates)={m}")
-            return self.covers(candidates, pred, sigma=sigma, bins=bins)
+            return self.split_cp_.covers(self.scores(candidates, pred), sigma=sigma, bins=bins)
 
         def one(x, name):
             if x is None:
@@ -413,14 +521,17 @@ class PoseCP:
             return np.repeat(a.reshape(1), m)
 
         centre = Poses(np.repeat(pred.R, m, axis=0), np.repeat(pred.c, m, axis=0), validate=False)
-        return self.covers(candidates, centre, sigma=one(sigma, "sigma"), bins=one(bins, "bins"))
+        return self.split_cp_.covers(self.scores(candidates, centre), sigma=one(sigma, "sigma"),
+                                     bins=one(bins, "bins"))
 
-    def region_size(self, sigma=None, bins=None) -> RegionSize:
+    def region_size(self, sigma=None, bins=None, difficulty_inputs=None) -> RegionSize:
         """The region's extents in degrees and scene units, with the fitted score and weights.
 
         Parameters
         ----------
         sigma, bins : array_like, shape (N,), optional
+            As in :meth:`threshold`.
+        difficulty_inputs : array_like, shape (N,) or (N, F), optional
             As in :meth:`threshold`.
 
         Returns
@@ -447,5 +558,6 @@ class PoseCP:
                 "compares world-to-camera translations t = -R^T c, which change with the rotation, so "
                 "its radius bounds neither part alone (use score='geodesic' or 'chordal' for extents; "
                 "covers() and contains() work for every score)")
+        sigma, bins = self._resolve(sigma, bins, difficulty_inputs)
         return self.split_cp_.region_size(kind=self.score, sigma=sigma, bins=bins,
                                           w_rot=self.w_rot_, w_trans=self.w_trans_)
