@@ -182,6 +182,15 @@ class CalibrateOptions:
         Fit the alignment on the first ``n_to_align`` calibration pairs in time only.
     read : ReadOptions
         How the files are read.
+    adaptive : {"none", "speed", "model", "mondrian"}
+        An adaptive region beside the standard one (:mod:`egocp.calibrate.adaptive`):
+        normalized CP with sigma affine in the causal speed (``speed``), sigma from a ridge
+        regression of the log score on causal kinematic features (``model``, needs
+        scikit-learn: ``egocp[learn]``), or Mondrian CP on quartiles of the causal speed
+        (``mondrian``); ``none``: the standard region only.
+    fit_fraction : float, optional
+        With ``adaptive``: the share in (0, 1) of the calibration pairs, the first in time,
+        that fits the difficulty object (None: 0.5); the rest calibrates.
 
     Raises
     ------
@@ -206,6 +215,8 @@ class CalibrateOptions:
     alignment: str = "none"
     n_to_align: int | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
+    adaptive: str = "none"
+    fit_fraction: float | None = None
 
     def __post_init__(self):
         from egocp.calibrate.steps import ALIGN_METHODS, SPLITS
@@ -254,6 +265,23 @@ class CalibrateOptions:
             if self.alignment == "none":
                 raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
             _integer("n_to_align", self.n_to_align, 1, "a positive number of pairs")
+        self._check_adaptive()
+
+    def _check_adaptive(self) -> None:
+        from egocp.calibrate.adaptive import ADAPTIVE_CHOICES
+
+        _choice("adaptive", self.adaptive, ADAPTIVE_CHOICES)
+        if self.fit_fraction is not None:
+            if self.adaptive == "none":
+                raise ValueError("fit_fraction: only with adaptive speed, model or mondrian (the share of the "
+                                 "calibration pairs that fits the adaptive region)")
+            from egocp.difficulty.adaptive import _fraction
+
+            _fraction(self.fit_fraction)
+        if self.adaptive == "model":
+            from egocp._extras import require
+
+            require("sklearn", "learn", "--adaptive model")
 
 
 #: Every field a message may name: those of :class:`CalibrateOptions`, and ``read.<name>``

@@ -47,8 +47,14 @@ def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def per_frame_table(result: CalibrationResult) -> FrameTable:
-    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`) of ``result.frames``."""
-    return result.frames.select(PER_FRAME_COLUMNS)
+    """The ``--per-frame`` CSV's columns (:data:`PER_FRAME_COLUMNS`) of ``result.frames``; with an
+    adaptive region also :data:`~egocp.calibrate.adaptive.ADAPTIVE_FRAME_COLUMNS` (those it has)."""
+    names = PER_FRAME_COLUMNS
+    if getattr(result, "adaptive", None) is not None:
+        from egocp.calibrate.adaptive import ADAPTIVE_FRAME_COLUMNS
+
+        names += tuple(c for c in ADAPTIVE_FRAME_COLUMNS if c in result.frames.columns)
+    return result.frames.select(names)
 
 
 def summary_json(summary: dict) -> str:

@@ -91,6 +91,11 @@ class CalibrationResult:
         ``frames.to_pandas()`` a DataFrame where pandas is installed.
     egocp_version : str
         The egocp that computed it.
+    adaptive : AdaptiveRegion or None
+        The adaptive region beside the standard one (``CalibrateOptions(adaptive=...)``):
+        its fitting and calibrating parts, threshold, per-pair radii and the conditional
+        coverage of both regions (:class:`egocp.calibrate.adaptive.AdaptiveRegion`); None
+        without ``adaptive``. The JSON's ``"adaptive"``.
     """
 
     alpha: float
@@ -119,6 +124,7 @@ class CalibrationResult:
     region_translation: float | None = None
     test_coverage: float | None = None
     warnings: list = field(default_factory=list)
+    adaptive: object = None
 
     @property
     def threshold_infinite(self) -> bool:
@@ -192,6 +198,8 @@ class CalibrationResult:
                 out["n_test_unmatched"] = self.n_test_unmatched
             out["test_coverage"] = self.test_coverage
         out["error_statistics"] = self.error_statistics
+        if self.adaptive is not None:
+            out["adaptive"] = self.adaptive.to_json()
         out["warnings"] = list(self.warnings)
         if outputs is not None:
             out["outputs"] = outputs

@@ -47,7 +47,7 @@ def _parsed(columns):
 
 
 def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOptions, max_diff: float,
-                read: dict, notes: list) -> PosePairs:
+                read: dict, notes: list, estimates: dict | None = None) -> PosePairs:
     """Read one (estimate, ground truth) pair of files and pair their poses (steps 1-2).
 
     ``est_option``, ``gt_option``: the files' parameters (``cal_est``, ``cal_gt``), which errors
@@ -57,6 +57,8 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
         f, cols, unit = opts.for_role(gt)
         loaded[option], read[option] = read_input(path, f, cols, unit, option=option, graph_uid=opts.graph_uid)
     est, gt = loaded[est_option], loaded[gt_option]
+    if estimates is not None:         # the whole estimate trajectory, for causal difficulty inputs
+        estimates[est_option] = est
     est_cols, gt_cols = opts.for_role(False)[1], opts.for_role(True)[1]
     if checks.same_path(est_path, gt_path):
         csv_both = read[est_option] == read[gt_option] == "csv"
@@ -141,6 +143,43 @@ def _error_statistics(raw: list, aligned: list, method: str, unit_format: str) -
     return pair_error_statistics(both(raw), None if method == "none" else both(aligned), method, unit)
 
 
+def _fit_fraction(o: CalibrateOptions) -> float:
+    from egocp.difficulty.adaptive import DEFAULT_FIT_FRACTION
+
+    return DEFAULT_FIT_FRACTION if o.fit_fraction is None else float(o.fit_fraction)
+
+
+def _adaptive_setup(o: CalibrateOptions):
+    """``(difficulty object, stratifying speed)`` of ``o.adaptive``, or None for ``none``."""
+    if o.adaptive == "none":
+        return None
+    from egocp.difficulty.adaptive import make_difficulty
+    from egocp.difficulty.causal import CausalSpeed
+
+    speed = CausalSpeed()
+    return make_difficulty(o.adaptive, speed), speed
+
+
+def _with_inputs(pairs: PosePairs, est, difficulty, speed) -> PosePairs:
+    from egocp.calibrate.adaptive import attach_inputs
+
+    return attach_inputs(pairs, est.timestamps, est.poses, difficulty, speed)
+
+
+def _adaptive_notes(region, alpha) -> list:
+    """A note where the adaptive threshold (or a Mondrian bin's) is infinite."""
+    from egocp.conformal import min_calibration_size
+
+    thr = region.threshold
+    infinite = [k for k, v in thr.items() if math.isinf(v)] if isinstance(thr, dict) else (
+        ["all"] if math.isinf(thr) else [])
+    if not infinite:
+        return []
+    return [f"adaptive {region.method}: the calibrating part ({region.n_calibrating} pairs) is too small for alpha = "
+            f"{alpha}{' in bin(s) ' + ', '.join(map(str, infinite)) if isinstance(thr, dict) else ''}: the adaptive "
+            f"threshold is infinite (each needs at least {min_calibration_size(alpha)} pairs); lower fit_fraction"]
+
+
 def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     """Calibrate a conformal region on (estimate, ground truth) files.
 
@@ -178,12 +217,18 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     o = options
     cal_est, cal_gt = o.cal_est, o.cal_est if o.cal_gt is None else o.cal_gt   # None: one file holding both
     test_est, test_gt = o.test_est, o.test_est if o.test_gt is None else o.test_gt
-    read, notes = {}, []
+    read, notes, estimates = {}, [], {}
     # 1-2: read the files and pair their poses
-    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes)
+    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes, estimates)
     test_pairs = None
+    adaptive = _adaptive_setup(o)
+    if adaptive is not None:          # the difficulty inputs, from the estimate file's own poses and times
+        cal_pairs = _with_inputs(cal_pairs, estimates["cal_est"], *adaptive)
     if test_est is not None:
-        test_pairs = _pair_files("test_est", "test_gt", test_est, test_gt, o.read, o.max_diff, read, notes)
+        test_pairs = _pair_files("test_est", "test_gt", test_est, test_gt, o.read, o.max_diff, read, notes,
+                                 estimates)
+        if adaptive is not None:
+            test_pairs = _with_inputs(test_pairs, estimates["test_est"], *adaptive)
         cal, test, how = cal_pairs, test_pairs, Split("files")
         same = checks.same_test_files(cal_est, cal_gt, test_est, test_gt)
         notes += [] if same is None else [same]
@@ -223,6 +268,17 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         tested = {"n_test": len(test), "test_coverage": coverage(cp.covers(test_scores)),
                   "n_test_unmatched": test.n_unmatched if how.method == "files" else None}
         frames.append(_frame_rows("test", test, test_scores, radius))
+    frame_table = FrameTable.concat(frames)
+    region_adaptive = None
+    if adaptive is not None:
+        from egocp.calibrate.adaptive import adaptive_region
+
+        region_adaptive = adaptive_region(o.adaptive, adaptive[0], _fit_fraction(o), o.alpha, o.kind,
+                                          fixed["w_rot"], fixed["w_trans"], cal, test, cal_scores, test_scores,
+                                          radius, adaptive[1])
+        frame_table = FrameTable({**{c: frame_table[c] for c in frame_table.columns},
+                                  **region_adaptive.frame_columns})
+        notes += _adaptive_notes(region_adaptive, o.alpha)
     error_statistics = _error_statistics(raw, [cal, test], alignment_info["method"], unit_format)
     notes += [] if hint is None else [hint]
     if how.method == "files":
@@ -241,5 +297,5 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         split=how, alignment=alignment_info,
         n_pairs=len(cal_pairs) + (len(test_pairs) if how.method == "files" else 0), n_cal=len(cal),
         n_cal_unmatched=cal_pairs.n_unmatched, threshold=radius, cal_coverage=coverage(cal_scores <= radius),
-        error_statistics=error_statistics, frames=FrameTable.concat(frames), egocp_version=__version__,
-        **region, **tested, warnings=notes)
+        error_statistics=error_statistics, frames=frame_table, egocp_version=__version__,
+        **region, **tested, adaptive=region_adaptive, warnings=notes)

@@ -46,6 +46,7 @@ FLAGS = {
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
     "read.graph_uid": "--graph-uid",
+    "adaptive": "--adaptive", "fit_fraction": "--fit-fraction",
 }
 
 # a field's name as a whole word (not part of a path, a flag or a longer name)
@@ -312,8 +313,43 @@ def _print_summary(r) -> None:
         unmatched = f" ({r.n_test_unmatched} unmatched)" if r.n_test_unmatched is not None else ""
         print(f"test coverage: {r.test_coverage:.4f} on {r.n_test} pairs{unmatched}; "
               f"target >= {1 - r.alpha:.6g}")
+    if getattr(r, "adaptive", None) is not None:
+        _print_adaptive(r.adaptive, unit)
     if r.warnings:
         print(f"warnings: {len(r.warnings)}, on standard error and in --json's \"warnings\"")
+
+
+def _print_adaptive(a, unit: str) -> None:
+    """The adaptive region's lines: its parts, threshold, radius distribution and the side-by-side
+    conditional-coverage table."""
+    print(f"adaptive region ({a.method}): fitted on the first {a.n_fit} calibration pairs in time "
+          f"(--fit-fraction {a.fit_fraction:g}), calibrated on the other {a.n_calibrating}")
+    thr = a.threshold
+    if isinstance(thr, dict):
+        print("adaptive threshold per bin: " + ", ".join(f"{k}: {v:.6g}" for k, v in thr.items()))
+    else:
+        print(f"adaptive threshold: {thr:.6g} (score / sigma)")
+    rs = a.radius_summary()
+    if "rotation_deg" in rs:
+        r, t = rs["rotation_deg"], rs["translation"]
+
+        def f(x, fmt):
+            return "inf" if x is None else format(x, fmt)
+
+        print(f"adaptive radius over the test pairs: median {f(r['median'], '.4g')} deg (10-90%: "
+              f"{f(r['p10'], '.4g')}-{f(r['p90'], '.4g')}), median {f(t['median'], '.4g')} {unit} (10-90%: "
+              f"{f(t['p10'], '.4g')}-{f(t['p90'], '.4g')})")
+    if rs.get("mean_relative_to_standard") is not None:
+        print(f"adaptive mean radius: {rs['mean_relative_to_standard']:.3f} x the standard region's")
+    if a.test_coverage is not None:
+        print(f"adaptive test coverage: {a.test_coverage:.4f}")
+        std = a.conditional["standard"]
+        d = std.definition
+        print(f"test coverage per calibration-edged quartile of the causal {d.get('kind', '')} speed "
+              f"({d.get('window', 0):g} {d.get('window_unit', '')} window; 95% block-bootstrap intervals, "
+              f"block {std.block}):")
+        for line in a.table():
+            print("  " + line)
 
 
 def run(args) -> int:
@@ -404,13 +440,25 @@ def add_parser(sub) -> None:
                         "ground-truth pose pairs with at most one estimate pose, the nearest in time, as evo. "
                         "0.02 s is the TUM benchmark's associate.py tolerance; evo's is 0.01 s (pass --max-diff "
                         "0.01 for evo_ape's pairs)")
+    c.add_argument("--adaptive", choices=["none", "speed", "model", "mondrian"],
+                   help="also calibrate an adaptive region, reported beside the standard one: speed = normalized "
+                        "CP with sigma = a + b * the estimate's causal angular speed (0.5 s), fitted by least "
+                        "squares; model = sigma from a ridge regression of the log score on causal kinematic "
+                        "features (needs egocp[learn]); mondrian = one threshold per quartile bin of the causal "
+                        "speed. The first --fit-fraction of the calibration pairs in time fits sigma or the bin "
+                        "edges and never calibrates; the rest calibrates (default: none)")
+    c.add_argument("--fit-fraction", type=float, metavar="F",
+                   help="with --adaptive: the share in (0, 1) of the calibration pairs, the first in time, that "
+                        "fits the adaptive region (default: 0.5)")
     c.add_argument("--json", metavar="FILE",
                    help="also write the summary (units, pairing, split, alignment, weights, error statistics, "
                         "bounds, warnings; a schema_version that egocp compare checks) to this JSON file; default: "
                         "none")
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per pair (set, timestamp, score, rotation_error_deg, centre_error, "
-                        "radius, covered) to this CSV file; default: none")
+                        "radius, covered; with --adaptive also adaptive_role (fit, calibrate, test), difficulty, "
+                        "adaptive_radius, radius_rotation_deg, radius_translation, adaptive_covered) to this CSV "
+                        "file; default: none")
     c.add_argument("--plot", metavar="FILE.png",
                    help="also draw the rotation and centre errors (degrees, the files' unit) with the region's "
                         "bounds, the trajectory by covered/missed test frames and the rolling test coverage into "
