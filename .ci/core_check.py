@@ -56,7 +56,7 @@ def calibrate(est: Path, gt: Path, folder: Path) -> dict:
     assert proc.returncode == 0, f"egocp calibrate on {est}: exit {proc.returncode}\n{proc.stderr}"
     summary = json.loads(out.read_text())
     header = frames.read_text().splitlines()[0]
-    assert header == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered", header
+    assert header == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered,difficulty,quartile", header
     assert 0.8 <= summary["test_coverage"] <= 1.0, summary
     print(f"  egocp calibrate {est.name}: {summary['n_pairs']} pairs, threshold {summary['threshold']:.4g}, "
           f"test coverage {summary['test_coverage']:.3f}")

@@ -205,7 +205,7 @@ rc = main(["calibrate", "--cal-est", str(root / "est.txt"), "--cal-gt", str(root
            "--json", str(root / "s.json"), "--per-frame", str(root / "f.csv")])
 assert rc == 0, rc
 assert json.loads((root / "s.json").read_text())["n_pairs"] == n
-assert (root / "f.csv").read_text().splitlines()[0] == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered"
+assert (root / "f.csv").read_text().splitlines()[0] == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered,difficulty,quartile"
 rc = main(["calibrate", "--cal-est", str(root / "est.txt"), "--cal-gt", str(root / "gt.txt"),
            "--plot", str(root / "p.png")])
 assert rc == 2 and not (root / "p.png").exists()

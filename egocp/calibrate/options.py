@@ -27,6 +27,8 @@ import math
 import os
 from dataclasses import dataclass, field, fields
 
+from egocp.difficulty.causal import DEFAULT_WINDOW_S, DIFFICULTY_KINDS
+
 __all__ = ["CalibrateOptions", "ReadOptions", "FIELDS"]
 
 _TIME_UNITS = ("s", "ms", "us", "ns")
@@ -180,6 +182,15 @@ class CalibrateOptions:
         Fitted on the calibration pairs only (:func:`~egocp.calibrate.steps.align_estimates`).
     n_to_align : int, optional
         Fit the alignment on the first ``n_to_align`` calibration pairs in time only.
+    difficulty : {"angular", "linear"}
+        The causal difficulty the conditional coverage is reported by: the estimate's own
+        mean angular (rad/s) or linear (length unit/s) speed over the ``difficulty_window``
+        before each frame (:class:`egocp.difficulty.causal.CausalSpeed`), from the estimate
+        file's poses and timestamps, never the ground truth.
+    difficulty_window : float
+        Its window in seconds (> 0; default
+        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.5 s); in frames for a file without
+        times (KITTI, a CSV without ``t``, one file holding both), whose speed is per frame.
     read : ReadOptions
         How the files are read.
 
@@ -206,6 +217,8 @@ class CalibrateOptions:
     alignment: str = "none"
     n_to_align: int | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
+    difficulty: str = "angular"
+    difficulty_window: float = DEFAULT_WINDOW_S
 
     def __post_init__(self):
         from egocp.calibrate.steps import ALIGN_METHODS, SPLITS
@@ -254,6 +267,11 @@ class CalibrateOptions:
             if self.alignment == "none":
                 raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
             _integer("n_to_align", self.n_to_align, 1, "a positive number of pairs")
+        _choice("difficulty", self.difficulty, DIFFICULTY_KINDS)
+        w = self.difficulty_window
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
+            raise ValueError(f"difficulty_window: must be a number of seconds > 0 (frames for a file without "
+                             f"times), got {w!r}")
 
 
 #: Every field a message may name: those of :class:`CalibrateOptions`, and ``read.<name>``

@@ -91,6 +91,19 @@ class CalibrationResult:
         ``frames.to_pandas()`` a DataFrame where pandas is installed.
     egocp_version : str
         The egocp that computed it.
+    difficulty : dict
+        The causal difficulty the frames are stratified by
+        (:meth:`egocp.difficulty.causal.CausalSpeed.definition`, with the clock it ran on);
+        each pair's value and quartile are the ``difficulty`` and ``quartile`` columns of
+        :attr:`frames` (quartile 0: no difficulty).
+    difficulty_edges : tuple of float or None
+        The interior quartile edges, fitted on the calibration pairs' difficulty alone (None
+        where none could be: :attr:`conditional_note`).
+    conditional_coverage : dict of str to ConditionalCoverage
+        Region name (``"standard"`` first) to its test coverage per quartile with
+        block-bootstrap intervals (:mod:`egocp.calibrate.conditional`); empty without a test set.
+    conditional_note : str or None
+        Why there is no report, where there is none.
     """
 
     alpha: float
@@ -119,6 +132,10 @@ class CalibrationResult:
     region_translation: float | None = None
     test_coverage: float | None = None
     warnings: list = field(default_factory=list)
+    difficulty: dict = field(default_factory=dict)
+    difficulty_edges: tuple | None = None
+    conditional_coverage: dict = field(default_factory=dict)
+    conditional_note: str | None = None
 
     @property
     def threshold_infinite(self) -> bool:
@@ -191,6 +208,10 @@ class CalibrationResult:
             if self.n_test_unmatched is not None:
                 out["n_test_unmatched"] = self.n_test_unmatched
             out["test_coverage"] = self.test_coverage
+        if self.difficulty:
+            from egocp.calibrate.conditional import conditional_json
+
+            out["conditional_coverage"] = conditional_json(self)
         out["error_statistics"] = self.error_statistics
         out["warnings"] = list(self.warnings)
         if outputs is not None:

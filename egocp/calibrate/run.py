@@ -32,6 +32,17 @@ from egocp.calibrate.steps import (
     split_pairs,
 )
 from egocp.conformal import SplitCP, coverage, min_calibration_size
+from egocp.calibrate.conditional import (
+    STANDARD,
+    causal_difficulty,
+    conditional_reports,
+    difficulty_clock,
+    difficulty_definition,
+    difficulty_edges,
+    strata_of,
+    under_coverage_note,
+)
+from egocp.difficulty.causal import DEFAULT_WINDOW_S, CausalSpeed
 
 __all__ = ["run_calibrate", "SCHEMA_VERSION", "ReadOptions", "CalibrateOptions"]
 
@@ -47,24 +58,37 @@ def _parsed(columns):
 
 
 def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOptions, max_diff: float,
-                read: dict, notes: list) -> PosePairs:
+                read: dict, notes: list, difficulty: tuple = ("angular", DEFAULT_WINDOW_S)) -> PosePairs:
     """Read one (estimate, ground truth) pair of files and pair their poses (steps 1-2).
 
     ``est_option``, ``gt_option``: the files' parameters (``cal_est``, ``cal_gt``), which errors
-    name; ``read`` receives the format each file was read as, ``notes`` the warnings."""
+    name; ``read`` receives the format each file was read as, ``notes`` the warnings.
+    ``difficulty``: ``(kind, window)`` of the causal speed each pair gets as
+    ``columns["difficulty"]``, from the whole estimate trajectory as read (before pairing and
+    alignment; :mod:`egocp.calibrate.conditional`)."""
+    pairs, est, clock = _paired(est_option, gt_option, est_path, gt_path, opts, max_diff, read, notes)
+    speed = CausalSpeed(*difficulty, timed=clock == "seconds")
+    return pairs.with_columns(difficulty=causal_difficulty(est.timestamps, est.poses, pairs.timestamps, speed, clock))
+
+
+def _paired(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOptions, max_diff: float,
+            read: dict, notes: list) -> tuple:
+    """:func:`_pair_files`' reading and pairing: ``(pairs, estimate trajectory, clock)``, the clock
+    what the estimate's times are (:func:`~egocp.calibrate.conditional.difficulty_clock`)."""
     loaded = {}
     for option, path, gt in ((est_option, est_path, False), (gt_option, gt_path, True)):
         f, cols, unit = opts.for_role(gt)
         loaded[option], read[option] = read_input(path, f, cols, unit, option=option, graph_uid=opts.graph_uid)
     est, gt = loaded[est_option], loaded[gt_option]
     est_cols, gt_cols = opts.for_role(False)[1], opts.for_role(True)[1]
+    clock = _clock(read, est_option, est_path, gt_path, opts)
     if checks.same_path(est_path, gt_path):
         csv_both = read[est_option] == read[gt_option] == "csv"
         checks.same_input(est_option, gt_option, est_path, _parsed(est_cols) if csv_both else None,
                           _parsed(gt_cols) if csv_both else None)
         # one file holding both (absolute-pose-regression results): each row is a pair
-        return _with_warning_names(pair_poses(est, gt, "kitti", None, name=f"{est_option} {est_path}"),
-                                   est_option, est_path)
+        return (_with_warning_names(pair_poses(est, gt, "kitti", None, name=f"{est_option} {est_path}"),
+                                    est_option, est_path), est, clock)
     how, note = pairing_format(read[est_option], read[gt_option], est_cols, gt_cols)
     if note is not None and note not in notes:
         notes.append(note)
@@ -76,7 +100,13 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
                      "paired once, so only one pose of each repeated time is paired and scored")
     if pairs.notes and not (dup and pairs.n_estimate <= len(gt)):   # repeats alone: said above
         notes.extend(pairs.notes)
-    return pairs
+    return pairs, est, clock
+
+
+def _clock(read: dict, est_option: str, est_path, gt_path, opts: ReadOptions) -> str:
+    """What the estimate file's times are, for its causal difficulty: ``seconds``, ``row index``
+    (no times, or one file holding both) or ``frame number`` (EPIC-Fields)."""
+    return difficulty_clock(read[est_option], opts.for_role(False)[1], checks.same_path(est_path, gt_path))
 
 
 def _with_warning_names(pairs: PosePairs, option: str, path) -> PosePairs:
@@ -123,11 +153,13 @@ def _weights(w_rot, w_trans: float, kind: str, cal: PosePairs) -> dict:
             "balanced_length_scale": float(length)}
 
 
-def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> FrameTable:
+def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float, edges=None) -> FrameTable:
     rot, centre = errors(pairs)
+    difficulty = np.asarray(pairs.columns["difficulty"], dtype=np.float64)
     return FrameTable({
         "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
         "centre_error": centre, "radius": np.full(len(scores), float(radius)), "covered": (scores <= radius).astype(int),
+        "difficulty": difficulty, "quartile": strata_of(difficulty, edges),
         "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2],
     })
 
@@ -180,10 +212,11 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     test_est, test_gt = o.test_est, o.test_est if o.test_gt is None else o.test_gt
     read, notes = {}, []
     # 1-2: read the files and pair their poses
-    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes)
+    speed = (o.difficulty, o.difficulty_window)
+    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes, speed)
     test_pairs = None
     if test_est is not None:
-        test_pairs = _pair_files("test_est", "test_gt", test_est, test_gt, o.read, o.max_diff, read, notes)
+        test_pairs = _pair_files("test_est", "test_gt", test_est, test_gt, o.read, o.max_diff, read, notes, speed)
         cal, test, how = cal_pairs, test_pairs, Split("files")
         same = checks.same_test_files(cal_est, cal_gt, test_est, test_gt)
         notes += [] if same is None else [same]
@@ -217,12 +250,27 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     if o.kind in ("geodesic", "chordal"):
         size = cp.region_size(kind=o.kind, **fixed)
         region = {"region_rotation_deg": float(size.rotation_deg), "region_translation": float(size.translation)}
-    frames = [_frame_rows("cal", cal, cal_scores, radius)]
-    tested = {}
+    # 7: the causal difficulty's quartiles, edged on the calibration pairs alone
+    clocks = [_clock(read, "cal_est", cal_est, cal_gt, o.read)]
+    clocks += [] if test_est is None else [_clock(read, "test_est", test_est, test_gt, o.read)]
+    definition = difficulty_definition(CausalSpeed(*speed, timed=clocks[0] == "seconds"), clocks[0],
+                                       TRANSLATION_UNITS.get(read["cal_est"], ("file units",))[0])
+    edges, cond_note = difficulty_edges(cal.columns["difficulty"], clocks)
+    notes += [] if cond_note is None else [f"conditional coverage: {cond_note}"]
+    frames = [_frame_rows("cal", cal, cal_scores, radius, edges)]
+    tested, reports = {}, {}
     if test is not None:
         tested = {"n_test": len(test), "test_coverage": coverage(cp.covers(test_scores)),
                   "n_test_unmatched": test.n_unmatched if how.method == "files" else None}
-        frames.append(_frame_rows("test", test, test_scores, radius))
+        frames.append(_frame_rows("test", test, test_scores, radius, edges))
+        if edges is not None:
+            reports = conditional_reports({STANDARD: cp.covers(test_scores)}, test.columns["difficulty"],
+                                          test.timestamps, edges, definition)
+            low = under_coverage_note(reports[STANDARD], o.alpha)
+            notes += [] if low is None else [low]
+    elif cond_note is None:
+        cond_note = ("no test set (split none): no conditional coverage; the per-frame rows still carry each "
+                     "calibration pair's difficulty and quartile")
     error_statistics = _error_statistics(raw, [cal, test], alignment_info["method"], unit_format)
     notes += [] if hint is None else [hint]
     if how.method == "files":
@@ -242,4 +290,6 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         n_pairs=len(cal_pairs) + (len(test_pairs) if how.method == "files" else 0), n_cal=len(cal),
         n_cal_unmatched=cal_pairs.n_unmatched, threshold=radius, cal_coverage=coverage(cal_scores <= radius),
         error_statistics=error_statistics, frames=FrameTable.concat(frames), egocp_version=__version__,
-        **region, **tested, warnings=notes)
+        **region, **tested, warnings=notes, difficulty=definition,
+        difficulty_edges=None if edges is None else tuple(float(e) for e in edges),
+        conditional_coverage=reports, conditional_note=cond_note)

@@ -41,7 +41,8 @@ TRANSLATION_UNITS = {
 SPLITS = ("random", "time", "sequence", "none")
 
 #: Columns of the per-pair CSV (``egocp calibrate --per-frame``).
-PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_error", "radius", "covered")
+PER_FRAME_COLUMNS = ("set", "timestamp", "score", "rotation_error_deg", "centre_error", "radius", "covered",
+                     "difficulty", "quartile")
 
 #: Pairing tolerance by format: KITTI has no times (pair by index), EPIC-Fields pairs
 #: equal frame numbers exactly; other formats use the ``max_diff`` given.

@@ -27,6 +27,10 @@ FORMATS = ("auto", "tum", "kitti", "euroc", "aria", "csv", "epic")
 ALIGN_METHODS = ("none", "origin", "se3", "sim3")
 #: ``--split`` choices (:data:`egocp.calibrate.SPLITS`).
 SPLITS = ("random", "time", "sequence", "none")
+#: ``--difficulty`` choices (:data:`egocp.difficulty.causal.DIFFICULTY_KINDS`).
+DIFFICULTY_KINDS = ("angular", "linear")
+#: ``--difficulty-window``'s default, seconds (:data:`egocp.difficulty.causal.DEFAULT_WINDOW_S`).
+DEFAULT_WINDOW_S = 0.5
 
 #: Why a time split can under-cover (help text and README say the same).
 TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts along a trajectory, so its first "
@@ -43,6 +47,7 @@ FLAGS = {
     "kind": "--score", "alpha": "--alpha", "w_rot": "--w-rot", "w_trans": "--w-trans", "max_diff": "--max-diff",
     "split": "--split", "cal_fraction": "--cal-fraction", "seed": "--seed", "segments": "--segments",
     "alignment": "--align", "n_to_align": "--n-to-align",
+    "difficulty": "--difficulty", "difficulty_window": "--difficulty-window",
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
     "read.graph_uid": "--graph-uid",
@@ -312,6 +317,10 @@ def _print_summary(r) -> None:
         unmatched = f" ({r.n_test_unmatched} unmatched)" if r.n_test_unmatched is not None else ""
         print(f"test coverage: {r.test_coverage:.4f} on {r.n_test} pairs{unmatched}; "
               f"target >= {1 - r.alpha:.6g}")
+    from egocp.calibrate.conditional import conditional_lines
+
+    for line in conditional_lines(r):
+        print(line)
     if r.warnings:
         print(f"warnings: {len(r.warnings)}, on standard error and in --json's \"warnings\"")
 
@@ -404,14 +413,26 @@ def add_parser(sub) -> None:
                         "ground-truth pose pairs with at most one estimate pose, the nearest in time, as evo. "
                         "0.02 s is the TUM benchmark's associate.py tolerance; evo's is 0.01 s (pass --max-diff "
                         "0.01 for evo_ape's pairs)")
+    c.add_argument("--difficulty", choices=list(DIFFICULTY_KINDS), default="angular",
+                   help="the causal difficulty every run reports the test coverage by (per quartile, the edges "
+                        "fitted on the calibration pairs, each with a block-bootstrap interval): the estimate's own "
+                        "mean angular (rad/s) or linear (file unit/s) speed over the --difficulty-window before each "
+                        "frame, from the estimate file's poses and timestamps only, never the ground truth, so the "
+                        "quartiles are known before the outcome (default: angular)")
+    c.add_argument("--difficulty-window", type=float, default=DEFAULT_WINDOW_S, metavar="SECONDS",
+                   help="the window of --difficulty, seconds (> 0); frames for a file without times (KITTI, a csv "
+                        "without t, one file holding both), whose speed is then per frame "
+                        f"(default: {DEFAULT_WINDOW_S:g} s)")
     c.add_argument("--json", metavar="FILE",
                    help="also write the summary (units, pairing, split, alignment, weights, error statistics, "
-                        "bounds, warnings; a schema_version that egocp compare checks) to this JSON file; default: "
-                        "none")
+                        "bounds, the conditional coverage per quartile of --difficulty, warnings; a schema_version "
+                        "that egocp compare checks) to this JSON file; default: none")
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per pair (set, timestamp, score, rotation_error_deg, centre_error, "
-                        "radius, covered) to this CSV file; default: none")
+                        "radius, covered, difficulty, quartile: 1-4 by the calibration edges, 0 without a "
+                        "difficulty) to this CSV file; default: none")
     c.add_argument("--plot", metavar="FILE.png",
                    help="also draw the rotation and centre errors (degrees, the files' unit) with the region's "
-                        "bounds, the trajectory by covered/missed test frames and the rolling test coverage into "
-                        "this image (needs egocp[plot]); default: none")
+                        "bounds, the trajectory by covered/missed test frames, the rolling test coverage and the "
+                        "test coverage per quartile of --difficulty with its intervals into this image (needs "
+                        "egocp[plot]); default: none")

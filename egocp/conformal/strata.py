@@ -33,7 +33,7 @@ from egocp.conformal.block_length import automatic_block_length
 from egocp.conformal.intervals import DEFAULT_RESAMPLES, block_bootstrap_indices, percentile_interval
 from egocp.geometry.validation import check_int
 
-__all__ = ["ConditionalCoverage", "StratumCoverage", "conditional_coverage", "calibration_edges"]
+__all__ = ["ConditionalCoverage", "StratumCoverage", "conditional_coverage", "calibration_edges", "coverage_table"]
 
 
 @dataclass(frozen=True)
@@ -132,6 +132,54 @@ class ConditionalCoverage:
             name = "none" if s.stratum == 0 else f"Q{s.stratum}"
             lines.append(f"{name:<8} {rng:>24} {s.n:>6} {cov:>9} {iv:>17}")
         return lines
+
+
+def coverage_table(reports) -> list[str]:
+    """Lines of one table with a coverage column (and its interval) per region, side by side.
+
+    Parameters
+    ----------
+    reports : mapping of str to ConditionalCoverage
+        Region name to its report, all on the same test frames and edges (the first region's
+        strata give the rows: quartile, difficulty range, n).
+
+    Raises
+    ------
+    ValueError
+        Naming ``reports`` where it is empty or its reports differ in edges or stratum sizes.
+    """
+    items = list(reports.items())
+    if not items:
+        raise ValueError("reports: no region to tabulate")
+    first = items[0][1]
+    for name, rep in items[1:]:
+        if not np.array_equal(rep.edges, first.edges) or [s.n for s in rep.strata] != [s.n for s in first.strata]:
+            raise ValueError(f"reports: region {name!r} is not on the same test frames and edges as {items[0][0]!r}")
+    unit = first.definition.get("unit", "")
+    width = 22
+    head = f"{'quartile':<9} {'difficulty (' + unit + ')':>26} {'n':>6}" + "".join(
+        f"  {name:>{width}}" for name, _ in items)
+    lines = [head]
+    rows = list(first.strata) + ([first.undefined] if first.undefined is not None else [])
+    for i, s in enumerate(rows):
+        rng = "undefined" if s.stratum == 0 else f"{_edge(s.lo)} .. {_edge(s.hi)}"
+        name = "none" if s.stratum == 0 else f"Q{s.stratum}"
+        cells = []
+        for _, rep in items:
+            r = rep.undefined if s.stratum == 0 else rep.strata[i]
+            cells.append(_cell(r))
+        lines.append(f"{name:<9} {rng:>26} {s.n:>6}" + "".join(f"  {c:>{width}}" for c in cells))
+    lines.append(f"{'all':<9} {'':>26} {sum(s.n for s in rows):>6}" + "".join(
+        f"  {rep.coverage:>{width}.3f}" for _, rep in items))
+    return lines
+
+
+def _cell(s) -> str:
+    if s is None or math.isnan(s.coverage):
+        return "-"
+    if math.isnan(s.interval[0]):
+        return f"{s.coverage:.3f}"
+    return f"{s.coverage:.3f} [{s.interval[0]:.3f}, {s.interval[1]:.3f}]"
 
 
 def _edge(x: float) -> str:

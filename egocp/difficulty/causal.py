@@ -8,8 +8,9 @@ window of ``window`` seconds that ends at the frame,
     speed(t) = (L(j) - L(i)) / (t_j - t_i),
 
 ``j`` the latest estimate pose at or before ``t``, ``i`` the latest at or before
-``t - window`` (the first pose where the window reaches past the start, ``j - 1`` where the
-window is shorter than one frame interval), and ``L`` the path length of the estimate along
+``t - window`` (the first pose where the window reaches past the start, the latest pose of an
+earlier timestamp than ``t_j`` where the window is shorter than one frame interval, so that a
+window of 0.5 frames is the step from the previous frame), and ``L`` the path length of the estimate along
 its poses: the summed rotation angles of consecutive poses (``angular``, rad/s) or the summed
 camera-centre distances (``linear``, the file's length unit per second). Path length rather than
 the displacement from ``i`` to ``j``, so that a head that turns and comes back within the window
@@ -106,16 +107,17 @@ def causal_speed(times, poses: Poses, kind: str = "angular", window: float = DEF
     order = np.argsort(t, kind="stable")
     t, poses = t[order], poses[order]
     length = path_length(poses, kind)
-    j = np.searchsorted(t, q, side="right") - 1                       # latest pose at or before q
-    i = np.searchsorted(t, q - w, side="right") - 1                   # latest at or before q - window
-    i = np.clip(i, 0, None)
-    i = np.where((i >= j) & (j >= 1), j - 1, i)                      # window shorter than a frame interval
     out = np.full(len(q), np.nan)
-    ok = j >= 1
-    jj, ii = j[ok], i[ok]
-    dt = t[jj] - t[ii]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out[ok] = np.where(dt > 0, (length[jj] - length[ii]) / np.where(dt > 0, dt, 1.0), np.nan)
+    if len(t) == 0:
+        return out
+    j = np.searchsorted(t, q, side="right") - 1                       # latest pose at or before q
+    i = np.clip(np.searchsorted(t, q - w, side="right") - 1, 0, None)  # latest at or before q - window
+    jj = np.clip(j, 0, None)
+    before = np.searchsorted(t, t[jj], side="left") - 1               # latest pose of an earlier time than t_j
+    ok = (j >= 1) & (before >= 0)
+    ii = np.minimum(i, before)[ok]                                    # a window shorter than a frame interval
+    jj = jj[ok]
+    out[ok] = (length[jj] - length[ii]) / (t[jj] - t[ii])             # t[ii] <= t[before] < t[jj]
     return out
 
 
