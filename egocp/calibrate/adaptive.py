@@ -5,11 +5,14 @@ The standard region (one threshold from every calibration pair) is always comput
 :mod:`egocp.difficulty.adaptive` is fitted on the first ``fit_fraction`` of the calibration
 pairs in time (the *fitting part*), the adaptive threshold is calibrated on the rest (the
 *calibrating part*), and both regions' test coverage is reported per calibration-edged
-quartile of the estimate's causal angular speed, side by side.
+quartile of the run's causal difficulty, side by side (:mod:`egocp.calibrate.conditional`,
+the adaptive region under its method's name beside ``standard``).
 
 The difficulty inputs come from the estimate's own poses and timestamps up to each pair's time
 (the whole estimate file, paired or not), never the ground truth; :func:`attach_inputs` puts
 them on the pairs as per-pair columns before the split, so the split carries them along.
+``speed`` and ``mondrian`` use the run's difficulty (``--difficulty``, ``--difficulty-window``),
+``model`` features at multiples of its window.
 
 numpy only (``model``: scikit-learn, ``egocp[learn]``).
 """
@@ -24,8 +27,6 @@ import numpy as np
 
 from egocp.calibrate.steps import PosePairs
 from egocp.conformal.metrics import region_size
-from egocp.conformal.strata import conditional_coverage
-from egocp.difficulty.causal import CausalSpeed
 
 __all__ = ["ADAPTIVE_CHOICES", "AdaptiveRegion", "attach_inputs", "adaptive_region", "ADAPTIVE_FRAME_COLUMNS"]
 
@@ -33,27 +34,28 @@ __all__ = ["ADAPTIVE_CHOICES", "AdaptiveRegion", "attach_inputs", "adaptive_regi
 ADAPTIVE_CHOICES = ("none", "speed", "model", "mondrian")
 
 #: The per-pair CSV's further columns with ``--adaptive`` (after :data:`PER_FRAME_COLUMNS`).
-ADAPTIVE_FRAME_COLUMNS = ("adaptive_role", "difficulty", "adaptive_radius", "radius_rotation_deg",
-                          "radius_translation", "adaptive_covered")
+ADAPTIVE_FRAME_COLUMNS = ("adaptive_role", "adaptive_radius", "radius_rotation_deg", "radius_translation",
+                          "adaptive_covered")
 
 _INPUT = "adaptive_input"
-_SPEED = "adaptive_speed"
 
 
-def attach_inputs(pairs: PosePairs, times, poses, difficulty, speed: CausalSpeed) -> PosePairs:
-    """``pairs`` with the difficulty object's inputs and the stratifying speed as per-pair columns.
+def attach_inputs(pairs: PosePairs, times, poses, at, difficulty) -> PosePairs:
+    """``pairs`` with the difficulty object's inputs as per-pair columns (``adaptive_input...``).
 
     Parameters
     ----------
-    pairs : PosePairs
-    times, poses : the estimate file's timestamps (M,) and poses (all of them, paired or not)
+    pairs : PosePairs, length N
+    times, poses : the estimate file's timestamps (M,) and poses (all of them, paired or not; row
+        indices for a file without times)
+    at : array_like, shape (N,) or None
+        Each pair's time on that clock (None: the pairs are the file's rows, in order)
     difficulty : a difficulty object of :mod:`egocp.difficulty.adaptive`
-    speed : CausalSpeed
-        The difficulty whose calibration-edged quartiles stratify the coverage report.
     """
-    x = np.asarray(difficulty.inputs(times, poses, at=pairs.timestamps), dtype=np.float64)
+    x = np.asarray(difficulty.inputs(times, poses, at=at), dtype=np.float64)
+    if len(x) != len(pairs):
+        raise ValueError(f"adaptive: {len(x)} difficulty inputs for {len(pairs)} pairs")
     cols = {_INPUT: x} if x.ndim == 1 else {f"{_INPUT}_{k}": x[:, k] for k in range(x.shape[1])}
-    cols[_SPEED] = speed.values(times, poses, at=pairs.timestamps)
     return pairs.with_columns(**cols)
 
 
@@ -86,9 +88,8 @@ class AdaptiveRegion:
         The test pairs' region extents (None for the ``vector`` score).
     standard_radius : float
     test_coverage : float or None
-    conditional : dict
-        ``{"standard": ConditionalCoverage, "adaptive": ConditionalCoverage}`` (empty without
-        a test set).
+    test_covered : numpy.ndarray of bool or None
+        Whether each test pair lies in its adaptive region.
     frame_columns : dict
         The per-pair CSV's further columns (:data:`ADAPTIVE_FRAME_COLUMNS`), calibration rows
         first.
@@ -108,7 +109,7 @@ class AdaptiveRegion:
     translation: np.ndarray | None
     standard_radius: float
     test_coverage: float | None
-    conditional: dict
+    test_covered: np.ndarray | None
     frame_columns: dict
 
     def radius_summary(self) -> dict:
@@ -146,25 +147,8 @@ class AdaptiveRegion:
             "difficulty": self.difficulty, "threshold": thr,
             "threshold_units": "score" if self.method == "mondrian" else "score / sigma",
             "radius": self.radius_summary(), "test_coverage": self.test_coverage,
-            "conditional_coverage": {k: v.to_json() for k, v in self.conditional.items()},
+            "conditional_coverage": f"conditional_coverage.regions.{self.method}, beside standard",
         }
-
-    def table(self) -> list[str]:
-        """Lines of the side-by-side conditional-coverage table (standard, adaptive)."""
-        if not self.conditional:
-            return []
-        std, ada = self.conditional["standard"], self.conditional["adaptive"]
-        unit = std.definition.get("unit", "")
-        lines = [f"{'stratum':<8} {'difficulty (' + unit + ')':>22} {'n':>6} {'standard':>9} {'interval':>15} "
-                 f"{self.method:>9} {'interval':>15}"]
-        extra = ((std.undefined, ada.undefined),) if std.undefined is not None else ()
-        for s, a in tuple(zip(std.strata, ada.strata)) + extra:
-            rng = "undefined" if s.stratum == 0 else f"{_edge(s.lo)} .. {_edge(s.hi)}"
-            name = "none" if s.stratum == 0 else f"Q{s.stratum}"
-            lines.append(f"{name:<8} {rng:>22} {s.n:>6} {_cov(s)} {_cov(a)}")
-        lines.append(f"{'all':<8} {'':>22} {sum(s.n for s in std.strata):>6} {std.coverage:>9.3f} {'':>15} "
-                     f"{ada.coverage:>9.3f}")
-        return lines
 
 
 def _finite(x) -> float | None:
@@ -173,19 +157,9 @@ def _finite(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _edge(x: float) -> str:
-    return "-inf" if x == -math.inf else "inf" if x == math.inf else f"{x:.4g}"
-
-
-def _cov(s) -> str:
-    cov = "-" if math.isnan(s.coverage) else f"{s.coverage:.3f}"
-    iv = "-" if math.isnan(s.interval[0]) else f"[{s.interval[0]:.3f}, {s.interval[1]:.3f}]"
-    return f"{cov:>9} {iv:>15}"
-
-
 def adaptive_region(method: str, difficulty, fit_fraction: float, alpha, kind: str, w_rot: float, w_trans: float,
                     cal: PosePairs, test: PosePairs | None, cal_scores: np.ndarray, test_scores: np.ndarray | None,
-                    standard_radius: float, speed: CausalSpeed) -> AdaptiveRegion:
+                    standard_radius: float) -> AdaptiveRegion:
     """Fit ``difficulty`` on the fitting part, calibrate on the rest, compare with the standard region.
 
     ``cal`` and ``test`` carry the columns of :func:`attach_inputs`; ``cal`` is in time order.
@@ -212,9 +186,8 @@ def adaptive_region(method: str, difficulty, fit_fraction: float, alpha, kind: s
     radius_cal = cp.threshold(**{key: d.apply(x_cal)})
     role = np.full(len(cal), "calibrate", dtype=object)
     role[fit] = "fit"
-    radius_test = rot = trans = cov = None
-    conditional = {}
-    cols = {"adaptive_role": list(role), "difficulty": list(cal.columns[_SPEED]), "adaptive_radius": list(radius_cal),
+    radius_test = rot = trans = cov = covered = None
+    cols = {"adaptive_role": list(role), "adaptive_radius": list(radius_cal),
             "adaptive_covered": list((cal_scores <= radius_cal).astype(int))}
     extents = kind in ("geodesic", "chordal")
     if extents:
@@ -225,11 +198,7 @@ def adaptive_region(method: str, difficulty, fit_fraction: float, alpha, kind: s
         radius_test = cp.threshold(**{key: d.apply(x_test)})
         covered = test_scores <= radius_test
         cov = float(covered.mean())
-        d_cal, d_test = cal.columns[_SPEED], test.columns[_SPEED]
-        conditional = {name: conditional_coverage(c, d_test, d_cal, definition=speed.definition())
-                       for name, c in (("standard", test_scores <= standard_radius), ("adaptive", covered))}
         cols["adaptive_role"] += ["test"] * len(test)
-        cols["difficulty"] += list(d_test)
         cols["adaptive_radius"] += list(radius_test)
         cols["adaptive_covered"] += list(covered.astype(int))
         if extents:
@@ -245,4 +214,4 @@ def adaptive_region(method: str, difficulty, fit_fraction: float, alpha, kind: s
                                                                                 float(t[part].max())),
         difficulty=d.description(), threshold=threshold, radius_cal=radius_cal, radius_test=radius_test,
         rotation_deg=rot, translation=trans, standard_radius=float(standard_radius), test_coverage=cov,
-        conditional=conditional, frame_columns={k: np.asarray(v) for k, v in cols.items()})
+        test_covered=covered, frame_columns={k: np.asarray(v) for k, v in cols.items()})

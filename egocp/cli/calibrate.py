@@ -27,6 +27,10 @@ FORMATS = ("auto", "tum", "kitti", "euroc", "aria", "csv", "epic")
 ALIGN_METHODS = ("none", "origin", "se3", "sim3")
 #: ``--split`` choices (:data:`egocp.calibrate.SPLITS`).
 SPLITS = ("random", "time", "sequence", "none")
+#: ``--difficulty`` choices (:data:`egocp.difficulty.causal.DIFFICULTY_KINDS`).
+DIFFICULTY_KINDS = ("angular", "linear")
+#: ``--difficulty-window``'s default, seconds (:data:`egocp.difficulty.causal.DEFAULT_WINDOW_S`).
+DEFAULT_WINDOW_S = 0.5
 
 #: Why a time split can under-cover (help text and README say the same).
 TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts along a trajectory, so its first "
@@ -43,10 +47,10 @@ FLAGS = {
     "kind": "--score", "alpha": "--alpha", "w_rot": "--w-rot", "w_trans": "--w-trans", "max_diff": "--max-diff",
     "split": "--split", "cal_fraction": "--cal-fraction", "seed": "--seed", "segments": "--segments",
     "alignment": "--align", "n_to_align": "--n-to-align",
+    "difficulty": "--difficulty", "difficulty_window": "--difficulty-window",
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
-    "read.graph_uid": "--graph-uid",
-    "adaptive": "--adaptive", "fit_fraction": "--fit-fraction",
+    "read.graph_uid": "--graph-uid", "adaptive": "--adaptive", "fit_fraction": "--fit-fraction",
 }
 
 # a field's name as a whole word (not part of a path, a flag or a longer name)
@@ -315,13 +319,17 @@ def _print_summary(r) -> None:
               f"target >= {1 - r.alpha:.6g}")
     if getattr(r, "adaptive", None) is not None:
         _print_adaptive(r.adaptive, unit)
+    from egocp.calibrate.conditional import conditional_lines
+
+    for line in conditional_lines(r):
+        print(line)
     if r.warnings:
         print(f"warnings: {len(r.warnings)}, on standard error and in --json's \"warnings\"")
 
 
 def _print_adaptive(a, unit: str) -> None:
-    """The adaptive region's lines: its parts, threshold, radius distribution and the side-by-side
-    conditional-coverage table."""
+    """The adaptive region's lines: its two parts, threshold, radius distribution and coverage (its
+    coverage per quartile is a column of the conditional-coverage table)."""
     print(f"adaptive region ({a.method}): fitted on the first {a.n_fit} calibration pairs in time "
           f"(--fit-fraction {a.fit_fraction:g}), calibrated on the other {a.n_calibrating}")
     thr = a.threshold
@@ -330,26 +338,18 @@ def _print_adaptive(a, unit: str) -> None:
     else:
         print(f"adaptive threshold: {thr:.6g} (score / sigma)")
     rs = a.radius_summary()
+
+    def f(x):
+        return "inf" if x is None else f"{x:.4g}"
+
     if "rotation_deg" in rs:
         r, t = rs["rotation_deg"], rs["translation"]
-
-        def f(x, fmt):
-            return "inf" if x is None else format(x, fmt)
-
-        print(f"adaptive radius over the test pairs: median {f(r['median'], '.4g')} deg (10-90%: "
-              f"{f(r['p10'], '.4g')}-{f(r['p90'], '.4g')}), median {f(t['median'], '.4g')} {unit} (10-90%: "
-              f"{f(t['p10'], '.4g')}-{f(t['p90'], '.4g')})")
+        print(f"adaptive radius over the test pairs: median {f(r['median'])} deg (10-90%: {f(r['p10'])} to "
+              f"{f(r['p90'])}), median {f(t['median'])} {unit} (10-90%: {f(t['p10'])} to {f(t['p90'])})")
     if rs.get("mean_relative_to_standard") is not None:
         print(f"adaptive mean radius: {rs['mean_relative_to_standard']:.3f} x the standard region's")
     if a.test_coverage is not None:
         print(f"adaptive test coverage: {a.test_coverage:.4f}")
-        std = a.conditional["standard"]
-        d = std.definition
-        print(f"test coverage per calibration-edged quartile of the causal {d.get('kind', '')} speed "
-              f"({d.get('window', 0):g} {d.get('window_unit', '')} window; 95% block-bootstrap intervals, "
-              f"block {std.block}):")
-        for line in a.table():
-            print("  " + line)
 
 
 def run(args) -> int:
@@ -440,26 +440,39 @@ def add_parser(sub) -> None:
                         "ground-truth pose pairs with at most one estimate pose, the nearest in time, as evo. "
                         "0.02 s is the TUM benchmark's associate.py tolerance; evo's is 0.01 s (pass --max-diff "
                         "0.01 for evo_ape's pairs)")
+    c.add_argument("--difficulty", choices=list(DIFFICULTY_KINDS), default="angular",
+                   help="the causal difficulty every run reports the test coverage by (per quartile, the edges "
+                        "fitted on the calibration pairs, each with a block-bootstrap interval): the estimate's own "
+                        "mean angular (rad/s) or linear (file unit/s) speed over the --difficulty-window before each "
+                        "frame, from the estimate file's poses and timestamps only, never the ground truth, so the "
+                        "quartiles are known before the outcome (default: angular)")
+    c.add_argument("--difficulty-window", type=float, default=DEFAULT_WINDOW_S, metavar="SECONDS",
+                   help="the window of --difficulty, seconds (> 0); frames for a file without times (KITTI, a csv "
+                        "without t, one file holding both), whose speed is then per frame "
+                        f"(default: {DEFAULT_WINDOW_S:g} s)")
     c.add_argument("--adaptive", choices=["none", "speed", "model", "mondrian"],
-                   help="also calibrate an adaptive region, reported beside the standard one: speed = normalized "
-                        "CP with sigma = a + b * the estimate's causal angular speed (0.5 s), fitted by least "
-                        "squares; model = sigma from a ridge regression of the log score on causal kinematic "
-                        "features (needs egocp[learn]); mondrian = one threshold per quartile bin of the causal "
-                        "speed. The first --fit-fraction of the calibration pairs in time fits sigma or the bin "
-                        "edges and never calibrates; the rest calibrates (default: none)")
+                   help="also calibrate an adaptive region, reported beside the standard one (its own column of "
+                        "the conditional-coverage table): speed = normalized CP with sigma = a + b * the causal "
+                        "--difficulty, fitted by least squares (floored at 0.1 x the median score); model = sigma "
+                        "from a ridge regression of the log score on causal kinematic features (angular speed at "
+                        "four horizons, linear at two, an angular acceleration; needs egocp[learn]); mondrian = one "
+                        "threshold per quartile bin of the causal --difficulty. The first --fit-fraction of the "
+                        "calibration pairs in time fits sigma or the bin edges and never calibrates; the rest "
+                        "calibrates (default: none)")
     c.add_argument("--fit-fraction", type=float, metavar="F",
                    help="with --adaptive: the share in (0, 1) of the calibration pairs, the first in time, that "
                         "fits the adaptive region (default: 0.5)")
     c.add_argument("--json", metavar="FILE",
                    help="also write the summary (units, pairing, split, alignment, weights, error statistics, "
-                        "bounds, warnings; a schema_version that egocp compare checks) to this JSON file; default: "
-                        "none")
+                        "bounds, the conditional coverage per quartile of --difficulty, warnings; a schema_version "
+                        "that egocp compare checks) to this JSON file; default: none")
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per pair (set, timestamp, score, rotation_error_deg, centre_error, "
-                        "radius, covered; with --adaptive also adaptive_role (fit, calibrate, test), difficulty, "
-                        "adaptive_radius, radius_rotation_deg, radius_translation, adaptive_covered) to this CSV "
-                        "file; default: none")
+                        "radius, covered, difficulty, quartile: 1-4 by the calibration edges, 0 without a "
+                        "difficulty; with --adaptive also adaptive_role (fit, calibrate, test), adaptive_radius, "
+                        "radius_rotation_deg, radius_translation, adaptive_covered) to this CSV file; default: none")
     c.add_argument("--plot", metavar="FILE.png",
                    help="also draw the rotation and centre errors (degrees, the files' unit) with the region's "
-                        "bounds, the trajectory by covered/missed test frames and the rolling test coverage into "
-                        "this image (needs egocp[plot]); default: none")
+                        "bounds, the trajectory by covered/missed test frames, the rolling test coverage and the "
+                        "test coverage per quartile of --difficulty with its intervals into this image (needs "
+                        "egocp[plot]); default: none")
