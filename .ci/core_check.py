@@ -1,6 +1,7 @@
 """Run inside a venv that holds `pip install .` alone (the core): no extra is installed, and
 the library's promises hold there: `egocp calibrate` (JSON and per-frame CSV) and the README's
-PoseCP example, on a pair of TUM files this script writes itself and on TUM fr1/xyz where
+PoseCP example, `--adaptive speed` / `mondrian` (and `model` refused naming egocp[learn]), on a pair
+of TUM files this script writes itself and on TUM fr1/xyz where
 ../shared is present. Called by .ci/core_only; exits non-zero on the first broken promise."""
 
 from __future__ import annotations
@@ -79,10 +80,33 @@ def readme_pose_example(est: Path, gt: Path) -> list[str]:
     return lines
 
 
+def adaptive(est: Path, gt: Path, folder: Path) -> None:
+    """``--adaptive speed`` and ``mondrian`` run without an extra; ``model`` is refused naming egocp[learn]."""
+    for method in ("speed", "mondrian"):
+        out, frames = folder / f"adaptive_{method}.json", folder / f"adaptive_{method}.csv"
+        proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--split", "time",
+                               "--adaptive", method, "--json", str(out), "--per-frame", str(frames)],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, f"egocp calibrate --adaptive {method}: exit {proc.returncode}\n{proc.stderr}"
+        a = json.loads(out.read_text())["adaptive"]
+        assert a["method"] == method and a["fitting_part"]["n"] + a["calibrating_part"]["n"] == 300, a
+        assert a["fitting_part"]["last_time"] < a["calibrating_part"]["first_time"], a
+        header = frames.read_text().splitlines()[0].split(",")
+        assert {"adaptive_role", "adaptive_radius", "radius_rotation_deg", "radius_translation"} <= set(header), header
+        assert f"adaptive region ({method})" in proc.stdout and "x the standard region's" in proc.stdout, proc.stdout
+        print(f"  egocp calibrate --adaptive {method}: test coverage {a['test_coverage']:.3f}, mean radius "
+              f"{a['radius']['mean_relative_to_standard']:.3f} x standard")
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--adaptive", "model"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--adaptive model needs scikit-learn" in proc.stderr \
+        and "pip install 'egocp[learn]'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
 with tempfile.TemporaryDirectory() as tmp:
     folder = Path(tmp)
     est, gt = write_pair(folder)
     calibrate(est, gt, folder)
+    adaptive(est, gt, folder)
     readme_pose_example(est, gt)
     if (REAL / "tum_fr1_xyz_groundtruth.txt").is_file():
         est, gt = REAL / "tum_fr1_xyz_rgbdslam_estimate.txt", REAL / "tum_fr1_xyz_groundtruth.txt"
