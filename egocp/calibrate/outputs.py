@@ -110,9 +110,55 @@ def _error_histogram(ax, cal, test, column: str, bound, xlabel: str, bound_label
     _legend_below(ax, ncol=3)
 
 
+def _conditional_panel(ax, result: CalibrationResult) -> None:
+    """Test coverage per quartile of the causal difficulty, each region's with its interval bar,
+    the ``1 - alpha`` line, and the pairs per quartile under its label."""
+    target = 1.0 - float(result.alpha)
+    reports = result.conditional_coverage
+    d = result.difficulty
+    ax.set_ylabel("test coverage")
+    if not reports:
+        note = result.conditional_note or "no conditional coverage"
+        ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=9, wrap=True)
+        ax.set_xticks([])
+        return
+    first = next(iter(reports.values()))
+    rows = list(first.strata) + ([first.undefined] if first.undefined is not None else [])
+    x = np.arange(len(rows), dtype=float)
+    width = 0.6 / len(reports)
+    low = target
+    for k, (name, rep) in enumerate(reports.items()):
+        strata = list(rep.strata) + ([rep.undefined] if rep.undefined is not None else [])
+        cov = np.array([s.coverage for s in strata], dtype=float)
+        lo = np.array([s.interval[0] for s in strata], dtype=float)
+        hi = np.array([s.interval[1] for s in strata], dtype=float)
+        err = np.vstack([np.where(np.isfinite(lo), cov - lo, 0.0), np.where(np.isfinite(hi), hi - cov, 0.0)])
+        xs = x + (k - (len(reports) - 1) / 2) * width
+        ax.errorbar(xs, cov, yerr=err, fmt="o", capsize=4, ms=6, label=f"{name} ({rep.coverage:.3f} overall)")
+        low = min(low, float(np.nanmin(np.where(np.isfinite(lo), lo, cov))))
+    ax.axhline(target, color="k", ls="--", label=f"1 - alpha = {target:g}")
+    labels = []
+    for s in rows:
+        if s.stratum == 0:
+            labels.append(f"no speed\n(n={s.n})")
+        else:
+            lo_s = "" if not math.isfinite(s.lo) else f"{s.lo:.3g}"
+            hi_s = "" if not math.isfinite(s.hi) else f"{s.hi:.3g}"
+            rng = f"<= {hi_s}" if not lo_s else f"> {lo_s}" if not hi_s else f"{lo_s} .. {hi_s}"
+            labels.append(f"Q{s.stratum}: {rng}\n(n={s.n})")
+    ax.set_xticks(x, labels, fontsize=8)
+    ax.set_xlim(-0.6, len(rows) - 0.4)
+    ax.set_ylim(max(0.0, min(0.5, low - 0.05)), 1.02)
+    ax.set_xlabel(f"quartile of the causal {d.get('kind', '')} speed ({d.get('unit', '')}), edges from the "
+                  f"calibration pairs; bars: {first.level:.0%} block-bootstrap intervals (block {first.block})")
+    ax.set_title("test coverage by difficulty (known before the outcome)", fontsize=9)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=len(reports) + 1, frameon=False)
+
+
 def calibration_figure(result: CalibrationResult, window: int = 50):
-    """Four panels: the rotation and centre errors with the region's bounds, the trajectory by
-    coverage, the rolling test coverage.
+    """Five panels: the rotation and centre errors with the region's bounds, the trajectory by
+    coverage, the rolling test coverage, and the test coverage per quartile of the causal
+    difficulty (one marker and interval bar per region, the ``1 - alpha`` line).
 
     Made to read at any frame rate: the error histograms are in degrees and the files'
     translation unit (with the region's bound on each: the largest rotation error covered
@@ -139,8 +185,10 @@ def calibration_figure(result: CalibrationResult, window: int = 50):
     alpha = float(r.alpha)
     unit = TRANSLATION_UNITS.get(r.format, ("file units",))[0]
     cal, test = f.rows(f["set"] == "cal"), f.rows(f["set"] == "test")
-    fig = Figure(figsize=(13, 9.5), layout="constrained")
-    (ax_r, ax_d), (ax_t, ax_c) = fig.subplots(2, 2)
+    fig = Figure(figsize=(13, 13), layout="constrained")
+    axes = fig.subplot_mosaic([["rot", "dist"], ["traj", "roll"], ["cond", "cond"]],
+                              height_ratios=[1.0, 1.1, 0.8])
+    ax_r, ax_d, ax_t, ax_c = axes["rot"], axes["dist"], axes["traj"], axes["roll"]
 
     rot_bound, trans_bound = r.region_rotation_deg, r.region_translation
     _error_histogram(ax_r, cal, test, "rotation_error_deg", rot_bound, "rotation error (deg)",
@@ -186,6 +234,7 @@ def calibration_figure(result: CalibrationResult, window: int = 50):
     else:
         ax_c.text(0.5, 0.5, "no test set (--split none)", ha="center", va="center", transform=ax_c.transAxes)
     ax_c.set_ylabel("coverage")
+    _conditional_panel(axes["cond"], r)
     fig.suptitle(f"egocp calibrate: {r.kind} score, alpha = {alpha:g}, split {r.split.method}, "
                  f"{_alignment_title(r)}")
     return fig

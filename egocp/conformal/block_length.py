@@ -11,7 +11,8 @@ Politis and White 2009) for the circular block bootstrap:
 
 over ``|k| <= M``, ``R`` the sample autocovariance, ``lambda`` the flat-top kernel (1 up to 1/2,
 falling linearly to 0 at 1) and ``M = 2 m``, ``m`` the first lag after which ``K = max(5,
-sqrt(log10 n))`` autocorrelations in a row lie within ``2 sqrt(log10(n) / n)`` of 0.
+sqrt(log10 n))`` autocorrelations in a row lie within ``2 sqrt(log10(n) / n)`` of 0. Where
+that holds from lag 1 on (``m = 0``: no autocorrelation stands out) the block is 1.
 
 numpy only.
 """
@@ -70,6 +71,10 @@ def automatic_block_length(x, max_block: int | None = None) -> int:
             break
     if m is None:
         m = len(rho) - k_n
+    if m == 0:
+        # no autocorrelation stands out at any lag: nothing to keep inside a block (the formula
+        # would turn the noise of the sample autocorrelations into a block of 2 to 4)
+        return 1
     big_m = min(2 * max(m, 1), max_lag)
     lags = np.arange(-big_m, big_m + 1)
     t = np.abs(lags) / big_m
