@@ -58,8 +58,24 @@ def calibrate(est: Path, gt: Path, folder: Path) -> dict:
     header = frames.read_text().splitlines()[0]
     assert header == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered,difficulty,quartile", header
     assert 0.8 <= summary["test_coverage"] <= 1.0, summary
+    # every run with a test set: the coverage per quartile of the estimate's causal speed (numpy only)
+    table = [line for line in proc.stdout.splitlines() if re.match(r"Q[1-4] ", line)]
+    assert "test coverage by quartile of the estimate's causal angular speed" in proc.stdout, proc.stdout
+    assert len(table) == 4 and all(line.endswith("]") for line in table), proc.stdout
+    strata = summary["conditional_coverage"]["regions"]["standard"]["strata"]
+    assert len(strata) == 4 and sum(q["n"] for q in strata) <= summary["n_test"], summary["conditional_coverage"]
     print(f"  egocp calibrate {est.name}: {summary['n_pairs']} pairs, threshold {summary['threshold']:.4g}, "
           f"test coverage {summary['test_coverage']:.3f}")
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--difficulty", "linear",
+                           "--difficulty-window", "0.2", "--split", "time", "--json", str(out)], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    difficulty = json.loads(out.read_text())["conditional_coverage"]["difficulty"]
+    assert (difficulty["kind"], difficulty["window"], difficulty["unit"]) == ("linear", 0.2, "m/s"), difficulty
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--difficulty-window",
+                           "0"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "error: --difficulty-window: must be" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--plot",
                            str(folder / "p.png")], capture_output=True, text=True)
     assert proc.returncode == 2 and "pip install 'egocp[plot]'" in proc.stderr, (proc.returncode, proc.stderr)

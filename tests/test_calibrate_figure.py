@@ -69,7 +69,20 @@ def test_the_title_names_the_alignment(dense_figure):
 def test_no_legend_covers_its_panel(dense_figure):
     _, fig = dense_figure
     legends = [(a, a.get_legend()) for a in fig.axes if a.get_legend() is not None]
-    assert len(legends) == 4
+    assert len(legends) == 5
     for ax, legend in legends:
         box, panel = legend.get_window_extent(), ax.get_window_extent()
         assert box.y1 <= panel.y0, ax.get_xlabel()          # below the panel, never over its data
+
+
+def test_the_conditional_panel_shows_each_quartile_with_its_interval_and_the_target(dense_figure):
+    result, fig = dense_figure
+    ax = next(a for a in fig.axes if a.get_title().startswith("test coverage by difficulty"))
+    (bars,) = ax.containers                                       # one region: standard CP
+    y = bars.lines[0].get_ydata()
+    rep = result.conditional_coverage["standard"]
+    np.testing.assert_allclose(y, rep.coverages)
+    assert len(bars.lines[2][0].get_segments()) == 4               # an interval bar per quartile
+    assert any(ln.get_ydata()[0] == pytest.approx(1 - result.alpha) for ln in ax.get_lines())
+    assert [t.get_text().split(":")[0] for t in ax.get_xticklabels()] == ["Q1", "Q2", "Q3", "Q4"]
+    assert "calibration pairs" in ax.get_xlabel() and "rad/s" in ax.get_xlabel()

@@ -240,19 +240,18 @@ def conditional_lines(result) -> list[str]:
     first = next(iter(reports.values()))
     d = result.difficulty
     if d["window_unit"] == "s":
-        span, clock = f"over the {d['window']:g} s before each frame", ""
+        span = f"its own path over the {d['window']:g} s before each frame"
     else:
-        span = (f"over the {d['window']:g} frames before each frame" if d["window"] >= 1 else
-                f"from the previous frame (the window, {d['window']:g} frames, is under one frame)")
-        clock = f"; time is {d['time']}"
+        span = (f"its own path over the {d['window']:g} frames before each frame" if d["window"] >= 1 else
+                f"its own step from the previous frame (window {d['window']:g} frames)")
+        span += ("; the file has no times, so time is its row index" if "row index" in d["time"]
+                 else "; time is the frame number")
     n_cal_def = int(np.sum((result.frames["set"] == "cal") & (result.frames["quartile"] > 0)))
     blocks = sorted({rep.block for rep in reports.values()})
-    block = f"block {blocks[0]} test frames" if len(blocks) == 1 else "blocks " + ", ".join(
+    block = f"block {blocks[0]} test frame{'s' if blocks[0] != 1 else ''}" if len(blocks) == 1 else "blocks " + ", ".join(
         f"{k} {rep.block}" for k, rep in reports.items())
-    none = ("; none: test pairs without a speed (no earlier estimate pose), counted apart"
-            if first.undefined is not None else "")
-    head = (f"coverage by quartile of the causal {d['kind']} speed ({d['unit']}: the estimate's own path {span}"
-            f"{clock}), quartile edges from the {n_cal_def} calibration pairs with a speed; {first.level:.0%} "
-            f"circular block-bootstrap intervals over the test frames in time order ({block}, "
-            f"{first.n_resamples} resamples){none}:")
+    none = "; none: test pairs without a speed (no earlier pose)" if first.undefined is not None else ""
+    head = (f"test coverage by quartile of the estimate's causal {d['kind']} speed ({d['unit']}, {span}; "
+            f"quartile edges from the {n_cal_def} calibration pairs), {first.level:.0%} block-bootstrap "
+            f"intervals in time ({block}){none}:")
     return [head, *coverage_table(reports)]
