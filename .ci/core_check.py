@@ -1,7 +1,8 @@
 """Run inside a venv that holds `pip install .` alone (the core): no extra is installed, and
 the library's promises hold there: `egocp calibrate` (JSON and per-frame CSV), the README's
-PoseCP example and `egocp forecast --online aci`, on a pair of TUM files this script writes
-itself and on TUM fr1/xyz where ../shared is present. Called by .ci/core_only; exits non-zero on the first broken promise."""
+PoseCP example, `--adaptive speed` / `mondrian` (and `model` refused naming egocp[learn]) and
+`egocp forecast --online aci`, on a pair of TUM files this script writes itself and on TUM
+fr1/xyz where ../shared is present. Called by .ci/core_only; exits non-zero on the first broken promise."""
 
 from __future__ import annotations
 
@@ -57,10 +58,26 @@ def calibrate(est: Path, gt: Path, folder: Path) -> dict:
     assert proc.returncode == 0, f"egocp calibrate on {est}: exit {proc.returncode}\n{proc.stderr}"
     summary = json.loads(out.read_text())
     header = frames.read_text().splitlines()[0]
-    assert header == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered", header
+    assert header == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered,difficulty,quartile", header
     assert 0.8 <= summary["test_coverage"] <= 1.0, summary
+    # every run with a test set: the coverage per quartile of the estimate's causal speed (numpy only)
+    table = [line for line in proc.stdout.splitlines() if re.match(r"Q[1-4] ", line)]
+    assert "test coverage by quartile of the estimate's causal angular speed" in proc.stdout, proc.stdout
+    assert len(table) == 4 and all(line.endswith("]") for line in table), proc.stdout
+    strata = summary["conditional_coverage"]["regions"]["standard"]["strata"]
+    assert len(strata) == 4 and sum(q["n"] for q in strata) <= summary["n_test"], summary["conditional_coverage"]
     print(f"  egocp calibrate {est.name}: {summary['n_pairs']} pairs, threshold {summary['threshold']:.4g}, "
           f"test coverage {summary['test_coverage']:.3f}")
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--difficulty", "linear",
+                           "--difficulty-window", "0.2", "--split", "time", "--json", str(out)], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    difficulty = json.loads(out.read_text())["conditional_coverage"]["difficulty"]
+    assert (difficulty["kind"], difficulty["window"], difficulty["unit"]) == ("linear", 0.2, "m/s"), difficulty
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--difficulty-window",
+                           "0"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "error: --difficulty-window: must be" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--plot",
                            str(folder / "p.png")], capture_output=True, text=True)
     assert proc.returncode == 2 and "pip install 'egocp[plot]'" in proc.stderr, (proc.returncode, proc.stderr)
@@ -117,7 +134,7 @@ def box_and_evo_spellings(est: Path, gt: Path, folder: Path) -> None:
     assert proc.returncode == 0, f"--region box: exit {proc.returncode}\n{proc.stderr}"
     box = json.loads(out.read_text())["box"]
     assert "deg and centre <=" in proc.stdout and "jointly" in proc.stdout, proc.stdout
-    assert frames.read_text().splitlines()[0].endswith(",covered,box_score,box_covered")
+    assert frames.read_text().splitlines()[0].endswith(",quartile,box_score,box_covered")
     assert 0.8 <= box["test_coverage"] <= 1.0 and box["ball"]["test_coverage"] is not None, box
     print(f"  --region box: rotation <= {box['rotation_deg']:.3g} deg and centre <= {box['translation']:.3g} m, "
           f"test coverage {box['test_coverage']:.3f}")
@@ -164,6 +181,28 @@ def readme_pose_example(est: Path, gt: Path) -> list[str]:
     return lines
 
 
+def adaptive(est: Path, gt: Path, folder: Path) -> None:
+    """``--adaptive speed`` and ``mondrian`` run without an extra; ``model`` is refused naming egocp[learn]."""
+    for method in ("speed", "mondrian"):
+        out, frames = folder / f"adaptive_{method}.json", folder / f"adaptive_{method}.csv"
+        proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--split", "time",
+                               "--adaptive", method, "--json", str(out), "--per-frame", str(frames)],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, f"egocp calibrate --adaptive {method}: exit {proc.returncode}\n{proc.stderr}"
+        a = json.loads(out.read_text())["adaptive"]
+        assert a["method"] == method and a["fitting_part"]["n"] + a["calibrating_part"]["n"] == 300, a
+        assert a["fitting_part"]["last_time"] < a["calibrating_part"]["first_time"], a
+        header = frames.read_text().splitlines()[0].split(",")
+        assert {"adaptive_role", "adaptive_radius", "radius_rotation_deg", "radius_translation"} <= set(header), header
+        assert f"adaptive region ({method})" in proc.stdout and "x the standard region's" in proc.stdout, proc.stdout
+        print(f"  egocp calibrate --adaptive {method}: test coverage {a['test_coverage']:.3f}, mean radius "
+              f"{a['radius']['mean_relative_to_standard']:.3f} x standard")
+    proc = subprocess.run([str(EGOCP), "calibrate", "--cal-est", str(est), "--cal-gt", str(gt), "--adaptive", "model"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--adaptive model needs scikit-learn" in proc.stderr \
+        and "pip install 'egocp[learn]'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
 with tempfile.TemporaryDirectory() as tmp:
     folder = Path(tmp)
     est, gt = write_pair(folder)
@@ -171,6 +210,7 @@ with tempfile.TemporaryDirectory() as tmp:
     group_split(est, gt, folder)
     relative_and_block_check(est, gt, folder)
     box_and_evo_spellings(est, gt, folder)
+    adaptive(est, gt, folder)
     readme_pose_example(est, gt)
     forecast(gt, folder)
     if (REAL / "tum_fr1_xyz_groundtruth.txt").is_file():

@@ -164,7 +164,10 @@ def test_the_default_region_is_the_ball_with_the_columns_it_always_had(tmp_path,
     assert "box" not in capsys.readouterr().out
     s = json.loads(out.read_text())
     assert s["region"] == "ball" and "box" not in s
-    assert frames.read_text().splitlines()[0] == "set,timestamp,score,rotation_error_deg,centre_error,radius,covered"
+    from egocp.calibrate import PER_FRAME_COLUMNS
+
+    assert frames.read_text().splitlines()[0] == ",".join(PER_FRAME_COLUMNS)
+    assert "box_score" not in PER_FRAME_COLUMNS
 
 
 def test_an_infinite_box_threshold_is_written_as_strict_json(tmp_path, capsys):

@@ -27,6 +27,8 @@ import math
 import os
 from dataclasses import dataclass, field, fields
 
+from egocp.difficulty.causal import DEFAULT_WINDOW_S, DIFFICULTY_KINDS
+
 __all__ = ["CalibrateOptions", "ReadOptions", "FIELDS", "REGIONS"]
 
 _TIME_UNITS = ("s", "ms", "us", "ns")
@@ -206,8 +208,26 @@ class CalibrateOptions:
         ``ball``: the score's ball (threshold, its extents, its coverage). ``box``: also
         "rotation <= X deg and centre <= Y units, jointly" from :class:`egocp.BoxCP`,
         calibrated on the same (aligned) calibration pairs and reported beside the ball.
+    difficulty : {"angular", "linear"}
+        The causal difficulty the conditional coverage is reported by: the estimate's own
+        mean angular (rad/s) or linear (length unit/s) speed over the ``difficulty_window``
+        before each frame (:class:`egocp.difficulty.causal.CausalSpeed`), from the estimate
+        file's poses and timestamps, never the ground truth.
+    difficulty_window : float
+        Its window in seconds (> 0; default
+        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.5 s); in frames for a file without
+        times (KITTI, a CSV without ``t``, one file holding both), whose speed is per frame.
     read : ReadOptions
         How the files are read.
+    adaptive : {"none", "speed", "model", "mondrian"}
+        An adaptive region beside the standard one (:mod:`egocp.calibrate.adaptive`):
+        normalized CP with sigma affine in the causal ``difficulty`` (``speed``), sigma from a
+        ridge regression of the log score on causal kinematic features (``model``, needs
+        scikit-learn: ``egocp[learn]``), or Mondrian CP on quartile bins of the causal
+        ``difficulty`` (``mondrian``); ``none``: the standard region only.
+    fit_fraction : float, optional
+        With ``adaptive``: the share in (0, 1) of the calibration pairs, the first in time,
+        that fits the difficulty object (None: 0.5); the rest calibrates.
 
     Raises
     ------
@@ -237,6 +257,10 @@ class CalibrateOptions:
     delta_unit: str | None = None
     region: str = "ball"
     read: ReadOptions = field(default_factory=ReadOptions)
+    difficulty: str = "angular"
+    difficulty_window: float = DEFAULT_WINDOW_S
+    adaptive: str = "none"
+    fit_fraction: float | None = None
 
     def __post_init__(self):
         from egocp.calibrate.steps import ALIGN_METHODS, SPLITS
@@ -285,6 +309,12 @@ class CalibrateOptions:
             if self.alignment == "none":
                 raise ValueError("n_to_align: only with alignment origin, se3 or sim3")
             _integer("n_to_align", self.n_to_align, 1, "a positive number of pairs")
+        _choice("difficulty", self.difficulty, DIFFICULTY_KINDS)
+        w = self.difficulty_window
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
+            raise ValueError(f"difficulty_window: must be a number of seconds > 0 (frames for a file without "
+                             f"times), got {w!r}")
+        self._check_adaptive()
         _choice("region", self.region, REGIONS)
         if self.read.fps is not None:
             timed = ("tum", "euroc", "aria")
@@ -292,6 +322,22 @@ class CalibrateOptions:
                 raise ValueError(fps_timed_message())
         self._check_groups()
         self._check_relation()
+
+    def _check_adaptive(self) -> None:
+        from egocp.calibrate.adaptive import ADAPTIVE_CHOICES
+
+        _choice("adaptive", self.adaptive, ADAPTIVE_CHOICES)
+        if self.fit_fraction is not None:
+            if self.adaptive == "none":
+                raise ValueError("fit_fraction: only with adaptive speed, model or mondrian (the share of the "
+                                 "calibration pairs that fits the adaptive region)")
+            from egocp.difficulty.adaptive import _fraction
+
+            _fraction(self.fit_fraction)
+        if self.adaptive == "model":
+            from egocp._extras import require
+
+            require("sklearn", "learn", "--adaptive model")
 
     @property
     def split_method(self) -> str:

@@ -109,6 +109,25 @@ class CalibrationResult:
         ``threshold``, ``rotation_deg``, ``translation``, ``cal_coverage``, ``test_coverage``,
         the ball's numbers beside them and which per-frame columns belong to which region);
         the frames then hold ``box_score`` and ``box_covered``.
+    difficulty : dict
+        The causal difficulty the frames are stratified by
+        (:meth:`egocp.difficulty.causal.CausalSpeed.definition`, with the clock it ran on);
+        each pair's value and quartile are the ``difficulty`` and ``quartile`` columns of
+        :attr:`frames` (quartile 0: no difficulty).
+    difficulty_edges : tuple of float or None
+        The interior quartile edges, fitted on the calibration pairs' difficulty alone (None
+        where none could be: :attr:`conditional_note`).
+    conditional_coverage : dict of str to ConditionalCoverage
+        Region name (``"standard"`` first) to its test coverage per quartile with
+        block-bootstrap intervals (:mod:`egocp.calibrate.conditional`); empty without a test set.
+    conditional_note : str or None
+        Why there is no report, where there is none.
+    adaptive : AdaptiveRegion or None
+        The adaptive region beside the standard one (``CalibrateOptions(adaptive=...)``): its
+        fitting and calibrating parts, threshold and per-pair radii
+        (:class:`egocp.calibrate.adaptive.AdaptiveRegion`; its conditional coverage is
+        :attr:`conditional_coverage` under its method's name); None without ``adaptive``. The
+        JSON's ``"adaptive"``.
     """
 
     alpha: float
@@ -141,6 +160,11 @@ class CalibrationResult:
     warnings: list = field(default_factory=list)
     region: str = "ball"
     box: dict | None = None
+    difficulty: dict = field(default_factory=dict)
+    difficulty_edges: tuple | None = None
+    conditional_coverage: dict = field(default_factory=dict)
+    conditional_note: str | None = None
+    adaptive: object = None
 
     @property
     def threshold_infinite(self) -> bool:
@@ -219,7 +243,13 @@ class CalibrationResult:
         out["region"] = self.region
         if self.box is not None:
             out["box"] = _finite_or_flagged(self.box)
+        if self.difficulty:
+            from egocp.calibrate.conditional import conditional_json
+
+            out["conditional_coverage"] = conditional_json(self)
         out["error_statistics"] = self.error_statistics
+        if self.adaptive is not None:
+            out["adaptive"] = self.adaptive.to_json()
         out["warnings"] = list(self.warnings)
         if outputs is not None:
             out["outputs"] = outputs

@@ -36,6 +36,18 @@ from egocp.calibrate.steps import (
 )
 from egocp.conformal import SplitCP, coverage, min_calibration_size
 
+from egocp.calibrate.conditional import (
+    STANDARD,
+    causal_difficulty,
+    conditional_reports,
+    difficulty_clock,
+    difficulty_definition,
+    difficulty_edges,
+    strata_of,
+    under_coverage_note,
+)
+from egocp.difficulty.causal import DEFAULT_WINDOW_S, CausalSpeed
+
 __all__ = ["run_calibrate", "SCHEMA_VERSION", "ReadOptions", "CalibrateOptions"]
 
 #: How the warnings name the files: in the words of ``egocp calibrate``, as the JSON summary's
@@ -50,12 +62,35 @@ def _parsed(columns):
 
 
 def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOptions, max_diff: float,
-                read: dict, notes: list, groups: str | None = None) -> PosePairs:
+                read: dict, notes: list, groups: str | None = None,
+                difficulty: tuple = ("angular", DEFAULT_WINDOW_S), adaptive=None) -> PosePairs:
     """Read one (estimate, ground truth) pair of files and pair their poses (steps 1-2).
 
     ``est_option``, ``gt_option``: the files' parameters (``cal_est``, ``cal_gt``), which errors
     name; ``read`` receives the format each file was read as, ``notes`` the warnings; ``groups``
-    a column of the estimate CSV that the pairs carry as ``columns["group"]``."""
+    a column of the estimate CSV that the pairs carry as ``columns["group"]``.
+    ``difficulty``: ``(kind, window)`` of the causal speed each pair gets as
+    ``columns["difficulty"]``, from the whole estimate trajectory as read (before pairing and
+    alignment; :mod:`egocp.calibrate.conditional`). ``adaptive``: a difficulty object whose
+    inputs each pair gets too, from the same trajectory on the same clock
+    (:func:`egocp.calibrate.adaptive.attach_inputs`)."""
+    pairs, est, clock = _paired(est_option, gt_option, est_path, gt_path, opts, max_diff, read, notes, groups)
+    speed = CausalSpeed(*difficulty, timed=clock == "seconds")
+    pairs = pairs.with_columns(difficulty=causal_difficulty(est.timestamps, est.poses, pairs.timestamps, speed, clock))
+    if adaptive is not None:
+        from egocp.calibrate.adaptive import attach_inputs
+
+        rows = clock == "row index"
+        times = np.arange(len(est), dtype=np.float64) if rows else est.timestamps
+        pairs = attach_inputs(pairs, times, est.poses, None if rows else pairs.timestamps, adaptive)
+    return pairs
+
+
+def _paired(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOptions, max_diff: float,
+            read: dict, notes: list, groups: str | None = None) -> tuple:
+    """:func:`_pair_files`' reading and pairing: ``(pairs, estimate trajectory, clock)``, the clock
+    what the estimate's times are (:func:`~egocp.calibrate.conditional.difficulty_clock`; seconds
+    for a file timed by ``read.fps``)."""
     loaded, extra = {}, {}
     for option, path, gt in ((est_option, est_path, False), (gt_option, gt_path, True)):
         f, cols, unit = opts.for_role(gt)
@@ -64,16 +99,18 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
             continue
         loaded[option], read[option] = read_input(path, f, cols, unit, option=option, graph_uid=opts.graph_uid)
     est_cols, gt_cols = opts.for_role(False)[1], opts.for_role(True)[1]
+    clock = _clock(read, est_option, est_path, gt_path, opts)
     if opts.fps is not None:
         loaded = _timed_by_fps(loaded, read, {est_option: est_cols, gt_option: gt_cols}, opts.fps)
+        clock = "seconds" if clock == "row index" else clock
     est, gt = loaded[est_option], loaded[gt_option]
     if checks.same_path(est_path, gt_path):
         csv_both = read[est_option] == read[gt_option] == "csv"
         checks.same_input(est_option, gt_option, est_path, _parsed(est_cols) if csv_both else None,
                           _parsed(gt_cols) if csv_both else None)
         # one file holding both (absolute-pose-regression results): each row is a pair
-        return _with_warning_names(pair_poses(est, gt, "kitti", None, name=f"{est_option} {est_path}",
-                                              columns=extra), est_option, est_path)
+        return (_with_warning_names(pair_poses(est, gt, "kitti", None, name=f"{est_option} {est_path}",
+                                               columns=extra), est_option, est_path), est, clock)
     how, note = pairing_format(read[est_option], read[gt_option], est_cols, gt_cols)
     if note is not None and note not in notes:
         notes.append(note)
@@ -85,7 +122,7 @@ def _pair_files(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOp
                      "paired once, so only one pose of each repeated time is paired and scored")
     if pairs.notes and not (dup and pairs.n_estimate <= len(gt)):   # repeats alone: said above
         notes.extend(pairs.notes)
-    return pairs
+    return pairs, est, clock
 
 
 def _timed_by_fps(loaded: dict, read: dict, columns: dict, fps: float) -> dict:
@@ -100,6 +137,12 @@ def _timed_by_fps(loaded: dict, read: dict, columns: dict, fps: float) -> dict:
         raise ValueError(fps_timed_message())
     return {o: Trajectory(np.arange(len(t), dtype=np.float64) / fps, t.poses) if o in untimed else t
             for o, t in loaded.items()}
+
+
+def _clock(read: dict, est_option: str, est_path, gt_path, opts: ReadOptions) -> str:
+    """What the estimate file's times are, for its causal difficulty: ``seconds``, ``row index``
+    (no times, or one file holding both) or ``frame number`` (EPIC-Fields)."""
+    return difficulty_clock(read[est_option], opts.for_role(False)[1], checks.same_path(est_path, gt_path))
 
 
 def _with_warning_names(pairs: PosePairs, option: str, path) -> PosePairs:
@@ -146,18 +189,20 @@ def _weights(w_rot, w_trans: float, kind: str, cal: PosePairs) -> dict:
             "balanced_length_scale": float(length)}
 
 
-def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float) -> FrameTable:
+def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float, edges=None) -> FrameTable:
     from egocp.geometry import matrix_to_quat_wxyz
 
     rot, centre = errors(pairs)
     # relative pairs carry the later frame's ground-truth centre (their own gt is a motion)
     gt_c = [pairs.columns.get(f"gt_{a}", pairs.gt.c[:, k]) for k, a in enumerate("xyz")]
     extra = {"group": pairs.columns["group"]} if "group" in pairs.columns else {}
+    difficulty = np.asarray(pairs.columns["difficulty"], dtype=np.float64)
     q = matrix_to_quat_wxyz(pairs.est.R).reshape(-1, 4)      # the (aligned) estimate, for --save_results
     return FrameTable({
         "set": np.full(len(scores), name), "timestamp": pairs.timestamps, "score": scores, "rotation_error_deg": rot,
         "centre_error": centre, "radius": np.full(len(scores), float(radius)),
-        "covered": (scores <= radius).astype(int), "gt_x": gt_c[0], "gt_y": gt_c[1], "gt_z": gt_c[2], **extra,
+        "covered": (scores <= radius).astype(int), "difficulty": difficulty, "quartile": strata_of(difficulty, edges),
+        "gt_x": gt_c[0], "gt_y": gt_c[1], "gt_z": gt_c[2], **extra,
         "est_x": pairs.est.c[:, 0], "est_y": pairs.est.c[:, 1], "est_z": pairs.est.c[:, 2],
         "est_qw": q[:, 0], "est_qx": q[:, 1], "est_qy": q[:, 2], "est_qz": q[:, 3],
     })
@@ -281,6 +326,41 @@ def _check_relation_input(o: CalibrateOptions, read: dict) -> None:
                              "are timed by frame number or row index); give delta in frames (delta_unit f)")
 
 
+def _fit_fraction(o: CalibrateOptions) -> float:
+    from egocp.difficulty.adaptive import DEFAULT_FIT_FRACTION
+
+    return DEFAULT_FIT_FRACTION if o.fit_fraction is None else float(o.fit_fraction)
+
+
+def _adaptive_difficulty(o: CalibrateOptions):
+    """The (unfitted) difficulty object of ``o.adaptive`` on the run's causal difficulty, or None."""
+    if o.adaptive == "none":
+        return None
+    from egocp.difficulty.adaptive import make_difficulty
+
+    return make_difficulty(o.adaptive, CausalSpeed(o.difficulty, o.difficulty_window))
+
+
+def _with_adaptive_columns(frames: FrameTable, region) -> FrameTable:
+    """``frames`` with the adaptive region's per-pair columns (calibration rows first, as ``frames``)."""
+    if region is None:
+        return frames
+    return FrameTable({**{c: frames[c] for c in frames.columns}, **region.frame_columns})
+
+
+def _adaptive_notes(region, alpha) -> list:
+    """A note where the adaptive threshold (or a Mondrian bin's) is infinite."""
+    thr = region.threshold
+    infinite = [k for k, v in thr.items() if math.isinf(v)] if isinstance(thr, dict) else (
+        ["all"] if math.isinf(thr) else [])
+    if not infinite:
+        return []
+    where = f" in bin(s) {', '.join(map(str, infinite))}" if isinstance(thr, dict) else ""
+    return [f"adaptive {region.method}: the calibrating part ({region.n_calibrating} pairs) is too small for alpha = "
+            f"{alpha}{where}: the adaptive threshold is infinite (each needs at least {min_calibration_size(alpha)} "
+            "pairs); lower --fit-fraction"]
+
+
 def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     """Calibrate a conformal region on (estimate, ground truth) files.
 
@@ -320,10 +400,14 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     test_est, test_gt = o.test_est, o.test_est if o.test_gt is None else o.test_gt
     read, notes = {}, []
     # 1-2: read the files and pair their poses
-    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes, o.groups)
+    speed = (o.difficulty, o.difficulty_window)
+    adaptive = _adaptive_difficulty(o)
+    cal_pairs = _pair_files("cal_est", "cal_gt", cal_est, cal_gt, o.read, o.max_diff, read, notes, o.groups, speed,
+                            adaptive)
     test_pairs = None
     if test_est is not None:
-        test_pairs = _pair_files("test_est", "test_gt", test_est, test_gt, o.read, o.max_diff, read, notes)
+        test_pairs = _pair_files("test_est", "test_gt", test_est, test_gt, o.read, o.max_diff, read, notes, None,
+                                 speed, adaptive)
         same = checks.same_test_files(cal_est, cal_gt, test_est, test_gt)
         notes += [] if same is None else [same]
     _check_relation_input(o, read)
@@ -348,14 +432,40 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
     if o.kind in ("geodesic", "chordal"):
         size = cp.region_size(kind=o.kind, **fixed)
         region = {"region_rotation_deg": float(size.rotation_deg), "region_translation": float(size.translation)}
-    frames = [_frame_rows("cal", cal, cal_scores, radius)]
-    tested = {}
+    # 7: the causal difficulty's quartiles, edged on the calibration pairs alone
+    clocks = [_clock(read, "cal_est", cal_est, cal_gt, o.read)]
+    clocks += [] if test_est is None else [_clock(read, "test_est", test_est, test_gt, o.read)]
+    if o.read.fps is not None:
+        clocks = ["seconds" if c == "row index" else c for c in clocks]
+    definition = difficulty_definition(CausalSpeed(*speed, timed=clocks[0] == "seconds"), clocks[0],
+                                       TRANSLATION_UNITS.get(read["cal_est"], ("file units",))[0])
+    edges, cond_note = difficulty_edges(cal.columns["difficulty"], clocks)
+    notes += [] if cond_note is None else [f"conditional coverage: {cond_note}"]
+    frames = [_frame_rows("cal", cal, cal_scores, radius, edges)]
+    region_adaptive = None
+    if adaptive is not None:          # fitted on the fitting part, calibrated on the rest of the calibration pairs
+        from egocp.calibrate.adaptive import adaptive_region
+
+        region_adaptive = adaptive_region(o.adaptive, adaptive, _fit_fraction(o), o.alpha, o.kind, fixed["w_rot"],
+                                          fixed["w_trans"], cal, test, cal_scores, test_scores, radius)
+        notes += _adaptive_notes(region_adaptive, o.alpha)
+    tested, reports = {}, {}
     if test is not None:
         tested = {"n_test": len(test), "test_coverage": fit.test_coverage,
                   "n_test_unmatched": test.n_unmatched if how.method == "files" else None}
-        frames.append(_frame_rows("test", test, test_scores, radius))
+        frames.append(_frame_rows("test", test, test_scores, radius, edges))
         drift = drift_warning(how.method, fit.test_coverage, test_scores, radius, o.alpha, o.relation)
         notes += [] if drift is None else [drift]
+        if edges is not None:
+            covered = {STANDARD: cp.covers(test_scores)}
+            if region_adaptive is not None:
+                covered[o.adaptive] = region_adaptive.test_covered
+            reports = conditional_reports(covered, test.columns["difficulty"], test.timestamps, edges, definition)
+            low = under_coverage_note(reports[STANDARD], o.alpha)
+            notes += [] if low is None else [low]
+    elif cond_note is None:
+        cond_note = ("no test set (split none): no conditional coverage; the per-frame rows still carry each "
+                     "calibration pair's difficulty and quartile")
     block = None
     if how.method == "random":
         block = block_split_coverage(lambda seed: _fit(cal_pairs, None, o, "sequence", seed).test_coverage,
@@ -363,7 +473,7 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         honest = exchangeability_warning(block, o.alpha)
         notes += [] if honest is None else [honest]
     error_statistics = _error_statistics(raw, [cal, test], alignment_info["method"], unit_format)
-    frames = FrameTable.concat(frames)
+    frames = _with_adaptive_columns(FrameTable.concat(frames), region_adaptive)
     if not math.isinf(radius):
         weight_note = checks.rotation_weight_warning(weights["w_rot_method"], weights["w_rot"],
                                                      region.get("region_rotation_deg"), errors(cal)[0])
@@ -395,4 +505,6 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         n_cal_unmatched=cal_pairs.n_unmatched, threshold=radius, cal_coverage=coverage(cal_scores <= radius),
         error_statistics=error_statistics, frames=frames, egocp_version=__version__,
         **region, **tested, relation=fit.relation, block_split_coverage=block, warnings=notes, region=o.region,
-        box=box)
+        box=box, difficulty=definition, adaptive=region_adaptive,
+        difficulty_edges=None if edges is None else tuple(float(e) for e in edges),
+        conditional_coverage=reports, conditional_note=cond_note)

@@ -33,6 +33,10 @@ RELATIONS = ("absolute", "relative")
 DELTA_UNITS = ("f", "s")
 #: ``--region`` choices (:data:`egocp.calibrate.REGIONS`).
 REGIONS = ("ball", "box")
+#: ``--difficulty`` choices (:data:`egocp.difficulty.causal.DIFFICULTY_KINDS`).
+DIFFICULTY_KINDS = ("angular", "linear")
+#: ``--difficulty-window``'s default, seconds (:data:`egocp.difficulty.causal.DEFAULT_WINDOW_S`).
+DEFAULT_WINDOW_S = 0.5
 
 #: Why a time split can under-cover (help text and README say the same).
 TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts along a trajectory, so its first "
@@ -53,6 +57,8 @@ FLAGS = {
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.gt_format": "--gt-format", "read.gt_columns": "--gt-columns", "read.gt_time_unit": "--gt-time-unit",
     "read.graph_uid": "--graph-uid", "read.fps": "--fps",
+    "difficulty": "--difficulty", "difficulty_window": "--difficulty-window", "adaptive": "--adaptive",
+    "fit_fraction": "--fit-fraction",
 }
 
 # a field's name as a whole word (not part of a path, a flag or a longer name)
@@ -359,8 +365,13 @@ def _print_summary(r) -> None:
         unmatched = f" ({r.n_test_unmatched} unmatched)" if r.n_test_unmatched is not None else ""
         print(f"test coverage: {r.test_coverage:.4f} on {r.n_test} pairs{unmatched}; "
               f"target >= {1 - r.alpha:.6g}")
+    from egocp.calibrate.conditional import conditional_lines
     from egocp.calibrate.exchangeability import describe
 
+    if r.adaptive is not None:
+        _print_adaptive(r.adaptive, unit)
+    for line in conditional_lines(r):
+        print(line)
     block = describe(r.block_split_coverage)
     if block is not None:
         print(block)
@@ -384,6 +395,31 @@ def _print_box(box: dict, unit: str) -> None:
         beside = "" if ball["test_coverage"] is None else f"; the {ball['score']} ball's: {ball['test_coverage']:.4f}"
         print(f"box test coverage: {box['test_coverage']:.4f} (both bounds at once){beside}")
     print("per-frame columns: radius and covered are the ball's, box_score and box_covered the box's")
+
+
+def _print_adaptive(a, unit: str) -> None:
+    """The adaptive region's lines: its two parts, threshold, radius distribution and coverage (its
+    coverage per quartile is a column of the conditional-coverage table)."""
+    print(f"adaptive region ({a.method}): fitted on the first {a.n_fit} calibration pairs in time "
+          f"(--fit-fraction {a.fit_fraction:g}), calibrated on the other {a.n_calibrating}")
+    thr = a.threshold
+    if isinstance(thr, dict):
+        print("adaptive threshold per bin: " + ", ".join(f"{k}: {v:.6g}" for k, v in thr.items()))
+    else:
+        print(f"adaptive threshold: {thr:.6g} (score / sigma)")
+    rs = a.radius_summary()
+
+    def f(x):
+        return "inf" if x is None else f"{x:.4g}"
+
+    if "rotation_deg" in rs:
+        r, t = rs["rotation_deg"], rs["translation"]
+        print(f"adaptive radius over the test pairs: median {f(r['median'])} deg (10-90%: {f(r['p10'])} to "
+              f"{f(r['p90'])}), median {f(t['median'])} {unit} (10-90%: {f(t['p10'])} to {f(t['p90'])})")
+    if rs.get("mean_relative_to_standard") is not None:
+        print(f"adaptive mean radius: {rs['mean_relative_to_standard']:.3f} x the standard region's")
+    if a.test_coverage is not None:
+        print(f"adaptive test coverage: {a.test_coverage:.4f}")
 
 
 def run(args) -> int:
@@ -499,17 +535,42 @@ def add_parser(sub) -> None:
                         "ground-truth pose pairs with at most one estimate pose, the nearest in time, as evo. "
                         "0.02 s is the TUM benchmark's associate.py tolerance; evo's is 0.01 s (pass --max-diff "
                         "0.01 for evo_ape's pairs)")
+    c.add_argument("--difficulty", choices=list(DIFFICULTY_KINDS), default="angular",
+                   help="the causal difficulty every run reports the test coverage by (per quartile, the edges "
+                        "fitted on the calibration pairs, each with a block-bootstrap interval): the estimate's own "
+                        "mean angular (rad/s) or linear (file unit/s) speed over the --difficulty-window before each "
+                        "frame, from the estimate file's poses and timestamps only, never the ground truth, so the "
+                        "quartiles are known before the outcome (default: angular)")
+    c.add_argument("--difficulty-window", type=float, default=DEFAULT_WINDOW_S, metavar="SECONDS",
+                   help="the window of --difficulty, seconds (> 0); frames for a file without times (KITTI, a csv "
+                        "without t, one file holding both), whose speed is then per frame "
+                        f"(default: {DEFAULT_WINDOW_S:g} s)")
+    c.add_argument("--adaptive", choices=["none", "speed", "model", "mondrian"],
+                   help="also calibrate an adaptive region, reported beside the standard one (its own column of "
+                        "the conditional-coverage table): speed = normalized CP with sigma = a + b * the causal "
+                        "--difficulty, fitted by least squares (floored at 0.1 x the median score); model = sigma "
+                        "from a ridge regression of the log score on causal kinematic features (angular speed at "
+                        "four horizons, linear at two, an angular acceleration; needs egocp[learn]); mondrian = one "
+                        "threshold per quartile bin of the causal --difficulty. The first --fit-fraction of the "
+                        "calibration pairs in time fits sigma or the bin edges and never calibrates; the rest "
+                        "calibrates (default: none)")
+    c.add_argument("--fit-fraction", type=float, metavar="F",
+                   help="with --adaptive: the share in (0, 1) of the calibration pairs, the first in time, that "
+                        "fits the adaptive region (default: 0.5)")
     c.add_argument("--json", metavar="FILE",
                    help="also write the summary (units, pairing, split, alignment, weights, error statistics, "
-                        "bounds, warnings; a schema_version that egocp compare checks) to this JSON file; default: "
-                        "none")
+                        "bounds, the conditional coverage per quartile of --difficulty, warnings; a schema_version "
+                        "that egocp compare checks) to this JSON file; default: none")
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per pair (set, timestamp, score, rotation_error_deg, centre_error, "
-                        "radius, covered) to this CSV file; default: none")
+                        "radius, covered, difficulty, quartile: 1-4 by the calibration edges, 0 without a "
+                        "difficulty; with --adaptive also adaptive_role (fit, calibrate, test), adaptive_radius, "
+                        "radius_rotation_deg, radius_translation, adaptive_covered) to this CSV file; default: none")
     c.add_argument("--plot", "-p", metavar="FILE.png", nargs="?", const="",
                    help="also draw the rotation and centre errors (degrees, the files' unit) with the region's "
-                        "bounds, the trajectory by covered/missed test frames and the rolling test coverage into "
-                        "this image (needs egocp[plot]); default: none")
+                        "bounds, the trajectory by covered/missed test frames, the rolling test coverage and the "
+                        "test coverage per quartile of --difficulty with its intervals into this image (needs "
+                        "egocp[plot]); default: none")
     c.add_argument("--region", choices=list(REGIONS), default="ball",
                    help="ball: the --score's region alone; box: also 'rotation <= X deg and centre <= Y, jointly' "
                         "from one threshold on max(theta / m_rot, |c - c_hat| / m_trans), m_rot and m_trans the "
