@@ -6,6 +6,7 @@ import contextlib
 import csv
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -186,3 +187,31 @@ def test_one_file_holding_both_is_timed_by_row(tmp_path):
     assert rc == 0
     d = json.loads((tmp_path / "s.json").read_text())["conditional_coverage"]["difficulty"]
     assert d["unit"] == "rad/frame" and "row index" in d["time"]
+
+
+def test_the_readme_quotes_what_the_quest_run_prints(quest):
+    out, _, _, _ = quest
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("test coverage:"))
+    for line in lines[start:start + 8]:
+        assert line in readme, line
+
+
+def test_separate_test_files_get_their_own_estimate_s_difficulty_and_mixed_clocks_are_said(tmp_path):
+    timed = tmp_path / "timed"
+    untimed = tmp_path / "untimed"
+    timed.mkdir()
+    untimed.mkdir()
+    est, gt = _synthetic(timed)
+    test_est, test_gt = _synthetic(untimed, untimed=True, seed=1)
+    cal_only = ["calibrate", "--cal-est", str(est), "--cal-gt", str(gt)]
+    rc = main([*cal_only, "--test-est", str(est), "--test-gt", str(gt), "--json", str(tmp_path / "same.json")])
+    assert rc == 0
+    same = json.loads((tmp_path / "same.json").read_text())["conditional_coverage"]
+    assert sum(q["n"] for q in same["regions"]["standard"]["strata"]) + same["n_test_undefined"] == 600
+    rc = main([*cal_only, "--test-est", str(test_est), "--test-gt", str(test_gt), "--json", str(tmp_path / "mix.json")])
+    assert rc == 0
+    s = json.loads((tmp_path / "mix.json").read_text())
+    assert s["conditional_coverage"]["regions"] == {} and "different units" in s["conditional_coverage"]["note"]
+    assert any(w.startswith("conditional coverage: the calibration estimate is timed by seconds") for w in s["warnings"])

@@ -27,6 +27,9 @@ step  function                    what it does
                                   coverage of the test pairs, one row per pair, the error
                                   statistics (:mod:`egocp.calibrate.stats`) and the checks
                                   (:mod:`egocp.calibrate.checks`); :mod:`egocp.calibrate.run`
+7     :func:`run_calibrate`       the test coverage per quartile of the estimate's causal
+                                  speed, edged on the calibration pairs, with block-bootstrap
+                                  intervals, per region (:mod:`egocp.calibrate.conditional`)
 ====  ==========================  ==============================================================
 
 :mod:`egocp.calibrate.compare` reads saved JSON summaries back (checking their

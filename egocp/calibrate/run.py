@@ -14,6 +14,16 @@ import numpy as np
 
 from egocp import __version__
 from egocp.calibrate import checks
+from egocp.calibrate.conditional import (
+    STANDARD,
+    causal_difficulty,
+    conditional_reports,
+    difficulty_clock,
+    difficulty_definition,
+    difficulty_edges,
+    strata_of,
+    under_coverage_note,
+)
 from egocp.calibrate.frames import FrameTable
 from egocp.calibrate.options import CalibrateOptions, ReadOptions
 from egocp.calibrate.result import SCHEMA_VERSION, CalibrationResult
@@ -32,16 +42,6 @@ from egocp.calibrate.steps import (
     split_pairs,
 )
 from egocp.conformal import SplitCP, coverage, min_calibration_size
-from egocp.calibrate.conditional import (
-    STANDARD,
-    causal_difficulty,
-    conditional_reports,
-    difficulty_clock,
-    difficulty_definition,
-    difficulty_edges,
-    strata_of,
-    under_coverage_note,
-)
 from egocp.difficulty.causal import DEFAULT_WINDOW_S, CausalSpeed
 
 __all__ = ["run_calibrate", "SCHEMA_VERSION", "ReadOptions", "CalibrateOptions"]
