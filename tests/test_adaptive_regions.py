@@ -53,6 +53,29 @@ def test_fitting_split_takes_the_first_fraction_in_time():
         fitting_split(6, 1.0)
 
 
+def test_a_random_fitting_part_is_seeded_disjoint_and_spans_the_time_range():
+    times = np.arange(100.0)
+    fit, cal = fitting_split(100, 0.5, times, random_seed=3)
+    again, _ = fitting_split(100, 0.5, times, random_seed=3)
+    np.testing.assert_array_equal(fit, again)
+    assert len(fit) == len(cal) == 50 and not set(fit) & set(cal) and set(fit) | set(cal) == set(range(100))
+    assert times[cal].min() < 10 and times[cal].max() > 90          # not the later half in time
+    assert list(fit) == sorted(fit) and list(cal) == sorted(cal)
+
+
+def test_a_random_split_draws_the_fitting_part_at_random(capsys, tmp_path):
+    """With a random split the test pairs span the whole trajectory: the calibrating part must too."""
+    from egocp.cli import main
+
+    js = tmp_path / "r.json"
+    assert main(["calibrate", "--cal-est", str(need(QUEST_EST)), "--cal-gt", str(need(QUEST_GT)), "--align", "se3",
+                 "--adaptive", "mondrian", "--json", str(js)]) == 0
+    assert "drawn at random, seed 0 (the split is random)" in capsys.readouterr().out
+    a = json.loads(js.read_text())["adaptive"]
+    assert a["fitting_part"]["drawn"] == "at random, seed 0"
+    assert a["calibrating_part"]["first_time"] < a["fitting_part"]["last_time"]
+
+
 def test_mondrian_covers_every_bin_of_a_heteroscedastic_exchangeable_set():
     rng = np.random.default_rng(0)
     n_cal, n_test = 4000, 8000

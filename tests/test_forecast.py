@@ -154,3 +154,22 @@ def test_calibrate_fps_times_a_kitti_file(tmp_path, capsys):
     write_tum(tum, _walk(50))
     assert main(["calibrate", "--cal-est", str(tum), "--cal-gt", str(tum), "--fps", "10"]) == 2
     assert "--fps: only for files without times" in capsys.readouterr().err
+
+
+def test_forecast_adaptive_region_beside_the_standard_one(walk_file, tmp_path, capsys):
+    js, csv = tmp_path / "f.json", tmp_path / "f.csv"
+    assert main(["forecast", str(walk_file), "--horizon", "5", "--adaptive", "speed", "--online", "aci",
+                 "--json", str(js), "--per-frame", str(csv)]) == 0
+    out = capsys.readouterr().out
+    head = next(line for line in out.splitlines() if line.strip().startswith("quartile"))
+    assert head.split()[-4:] == ["standard", "speed", "online", "aci"]   # one column per region
+    s = json.loads(js.read_text())
+    assert s["adaptive"]["method"] == "speed" and s["adaptive"]["fitting_part"]["drawn"] == "at random, seed 0"
+    assert list(s["conditional_coverage_regions"]) == ["standard", "speed", "online aci"]
+    assert s["online"]["conditional_coverage"] == s["conditional_coverage_regions"]["online aci"]
+    assert {"adaptive_role", "adaptive_radius", "adaptive_covered"} <= set(csv.read_text().splitlines()[0].split(","))
+
+
+def test_forecast_fit_fraction_needs_adaptive(walk_file, capsys):
+    assert main(["forecast", str(walk_file), "--horizon", "5", "--fit-fraction", "0.3"]) != 0
+    assert "--fit-fraction: only with --adaptive speed, model or mondrian" in capsys.readouterr().err

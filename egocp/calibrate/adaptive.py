@@ -111,6 +111,7 @@ class AdaptiveRegion:
     test_coverage: float | None
     test_covered: np.ndarray | None
     frame_columns: dict
+    fit_drawn: str = "first in time"
 
     def radius_summary(self) -> dict:
         """The test radii's median, 10th and 90th percentile (degrees, length unit, score units)
@@ -138,8 +139,9 @@ class AdaptiveRegion:
                else num(float(self.threshold)))
         return {
             "method": self.method, "fit_fraction": self.fit_fraction,
-            "fitting_part": {"pairs": "the first fit_fraction of the calibration pairs in time; they fit the "
-                                      "difficulty object and never calibrate", "n": self.n_fit,
+            "fitting_part": {"pairs": f"fit_fraction of the calibration pairs ({self.fit_drawn}); they fit the "
+                                      "difficulty object and never calibrate", "drawn": self.fit_drawn,
+                             "n": self.n_fit,
                              "first_time": self.fit_times[0], "last_time": self.fit_times[1]},
             "calibrating_part": {"pairs": "the other calibration pairs; they set the threshold",
                                  "n": self.n_calibrating, "first_time": self.calibrating_times[0],
@@ -159,10 +161,14 @@ def _finite(x) -> float | None:
 
 def adaptive_region(method: str, difficulty, fit_fraction: float, alpha, kind: str, w_rot: float, w_trans: float,
                     cal: PosePairs, test: PosePairs | None, cal_scores: np.ndarray, test_scores: np.ndarray | None,
-                    standard_radius: float) -> AdaptiveRegion:
+                    standard_radius: float, random_seed: int | None = None) -> AdaptiveRegion:
     """Fit ``difficulty`` on the fitting part, calibrate on the rest, compare with the standard region.
 
     ``cal`` and ``test`` carry the columns of :func:`attach_inputs`; ``cal`` is in time order.
+    The fitting part is the first ``fit_fraction`` of ``cal`` in time, or, with ``random_seed``
+    (a random split: the test pairs span the whole trajectory), a seeded random subset of that
+    size (:func:`~egocp.difficulty.adaptive.fitting_split`), so that the calibrating part stays
+    exchangeable with the test pairs.
 
     Raises
     ------
@@ -176,7 +182,7 @@ def adaptive_region(method: str, difficulty, fit_fraction: float, alpha, kind: s
     from egocp.difficulty.adaptive import fitting_split
 
     x_cal = _inputs(cal)
-    fit, part = fitting_split(len(cal), fit_fraction, cal.timestamps)
+    fit, part = fitting_split(len(cal), fit_fraction, cal.timestamps, random_seed)
     d = copy.deepcopy(difficulty).fit(x_cal[fit], cal_scores[fit])
     cp = SplitCP(alpha)
     key = d.output
@@ -214,4 +220,5 @@ def adaptive_region(method: str, difficulty, fit_fraction: float, alpha, kind: s
                                                                                 float(t[part].max())),
         difficulty=d.description(), threshold=threshold, radius_cal=radius_cal, radius_test=radius_test,
         rotation_deg=rot, translation=trans, standard_radius=float(standard_radius), test_coverage=cov,
-        test_covered=covered, frame_columns={k: np.asarray(v) for k, v in cols.items()})
+        test_covered=covered, frame_columns={k: np.asarray(v) for k, v in cols.items()},
+        fit_drawn="first in time" if random_seed is None else f"at random, seed {random_seed}")

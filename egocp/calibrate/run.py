@@ -446,7 +446,8 @@ def run_calibrate(options: CalibrateOptions) -> CalibrationResult:
         from egocp.calibrate.adaptive import adaptive_region
 
         region_adaptive = adaptive_region(o.adaptive, adaptive, _fit_fraction(o), o.alpha, o.kind, fixed["w_rot"],
-                                          fixed["w_trans"], cal, test, cal_scores, test_scores, radius)
+                                          fixed["w_trans"], cal, test, cal_scores, test_scores, radius,
+                                          o.seed if how.method == "random" else None)
         notes += _adaptive_notes(region_adaptive, o.alpha)
     tested, reports = {}, {}
     if test is not None:

@@ -400,7 +400,9 @@ def _print_box(box: dict, unit: str) -> None:
 def _print_adaptive(a, unit: str) -> None:
     """The adaptive region's lines: its two parts, threshold, radius distribution and coverage (its
     coverage per quartile is a column of the conditional-coverage table)."""
-    print(f"adaptive region ({a.method}): fitted on the first {a.n_fit} calibration pairs in time "
+    drawn = "the first {} calibration pairs in time" if a.fit_drawn == "first in time" else (
+        "{} calibration pairs drawn " + a.fit_drawn + " (the split is random)")
+    print(f"adaptive region ({a.method}): fitted on {drawn.format(a.n_fit)} "
           f"(--fit-fraction {a.fit_fraction:g}), calibrated on the other {a.n_calibrating}")
     thr = a.threshold
     if isinstance(thr, dict):

@@ -21,7 +21,8 @@ FLAGS = {
     "traj": "TRAJ", "horizon": "--horizon", "max_gap": "--max-gap", "alpha": "--alpha", "w_rot": "--w-rot",
     "w_trans": "--w-trans", "split": "--split", "cal_fraction": "--cal-fraction", "seed": "--seed",
     "segments": "--segments", "online": "--online", "gamma": "--gamma", "lr": "--lr",
-    "difficulty": "--difficulty", "difficulty_window": "--difficulty-window",
+    "difficulty": "--difficulty", "difficulty_window": "--difficulty-window", "adaptive": "--adaptive",
+    "fit_fraction": "--fit-fraction",
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.graph_uid": "--graph-uid", "read.fps": "--fps",
 }
@@ -144,8 +145,17 @@ def _print_summary(r) -> None:
         print(f"region: up to {r.region_rotation_deg:.4g} deg of rotation with an exact centre, or {trans} of "
               "centre error with an exact rotation")
     print(f"test coverage: {r.test_coverage:.4f} on {r.n_test} forecasts; target >= {1 - r.alpha:.6g}")
-    print("coverage by quartile of the causal difficulty (edges from the calibration forecasts):")
-    for line in r.conditional.table("split CP"):
+    if r.adaptive is not None:
+        from egocp.cli.calibrate import _print_adaptive
+
+        _print_adaptive(r.adaptive, unit)
+    from egocp.conformal.strata import coverage_table
+
+    d = r.conditional.definition
+    print(f"test coverage by quartile of the causal {d.get('kind', '')} speed ({d.get('unit', '')}, over the "
+          f"{d.get('window', 0):g} {d.get('window_unit', 's')} up to each anchor frame; edges from the calibration "
+          f"forecasts), 95% block-bootstrap intervals in time (block {r.conditional.block} test forecasts):")
+    for line in coverage_table(r.regions):
         print(f"  {line}")
     if r.online is not None:
         o = r.online
@@ -157,8 +167,7 @@ def _print_summary(r) -> None:
             print(f"  region: median {rot['median']:.4g} deg / {trans['median']:.4g} {unit} (p10-p90 "
                   f"{rot['p10']:.3g}-{rot['p90']:.3g} deg); {o.radius['n_infinite']} infinite, "
                   f"{o.radius['n_empty']} empty")
-        for line in o.conditional.table(f"online {o.method}"):
-            print(f"  {line}")
+        print(f"  (its coverage per quartile: the column 'online {o.method}' of the table above)")
     if r.warnings:
         print(f"warnings: {len(r.warnings)}, on standard error and in --json's \"warnings\"")
 
@@ -219,6 +228,15 @@ def add_parser(sub) -> None:
                         "calibration-edged quartiles stratify coverage (default: angular)")
     c.add_argument("--difficulty-window", type=float, metavar="SECONDS",
                    help="that speed's window (> 0; default: 0.5)")
+    c.add_argument("--adaptive", choices=["none", "speed", "model", "mondrian"],
+                   help="also an adaptive region beside the standard one, as egocp calibrate --adaptive (its own "
+                        "column of the conditional-coverage table): speed = sigma affine in the causal "
+                        "--difficulty, model = a ridge regression on causal kinematic features (needs egocp[learn]), "
+                        "mondrian = one threshold per calibration-edged quartile bin; fitted on the first "
+                        "--fit-fraction of the calibration forecasts in time, calibrated on the rest (default: none)")
+    c.add_argument("--fit-fraction", type=float, metavar="F",
+                   help="with --adaptive: the share in (0, 1) of the calibration forecasts, the first in time, that "
+                        "fits the adaptive region (default: 0.5)")
     c.add_argument("--json", metavar="FILE", help="also write the summary to this JSON file; default: none")
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per forecast (set, frame, timestamp, target_timestamp, score, errors, "

@@ -71,7 +71,8 @@ def _fraction(fit_fraction) -> float:
     return f
 
 
-def fitting_split(n: int, fit_fraction=DEFAULT_FIT_FRACTION, times=None) -> tuple[np.ndarray, np.ndarray]:
+def fitting_split(n: int, fit_fraction=DEFAULT_FIT_FRACTION, times=None,
+                  random_seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Indices of the fitting part and of the calibrating part of ``n`` calibration pairs.
 
     Parameters
@@ -83,6 +84,13 @@ def fitting_split(n: int, fit_fraction=DEFAULT_FIT_FRACTION, times=None) -> tupl
         ``round(fit_fraction * n)`` of them (at least 1, at most ``n - 1``).
     times : array_like, shape (n,), optional
         The pairs' times; default: the pairs are in time order.
+    random_seed : int, optional
+        Draw the fitting part at random (seeded) instead of taking the first pairs in time:
+        where calibration and test pairs were drawn at random from one trajectory, a random
+        calibrating part stays exchangeable with the test pairs, while the later half in time
+        would not (the test pairs span the whole trajectory). The first in time is right
+        where the test pairs come after the calibration pairs (a time split), or from other
+        stretches or files.
 
     Returns
     -------
@@ -104,6 +112,10 @@ def fitting_split(n: int, fit_fraction=DEFAULT_FIT_FRACTION, times=None) -> tupl
     if len(order) != n:
         raise ValueError(f"times: {len(order)} times for {n} calibration pairs")
     m = min(max(int(round(f * n)), 1), n - 1)
+    if random_seed is not None:
+        chosen = np.zeros(n, dtype=bool)
+        chosen[order[np.random.default_rng(random_seed).permutation(n)[:m]]] = True
+        return order[chosen[order]], order[~chosen[order]]
     return order[:m], order[m:]
 
 

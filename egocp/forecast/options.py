@@ -80,6 +80,14 @@ class ForecastOptions:
         quartiles stratify coverage.
     difficulty_window : float
         Seconds (> 0) of that speed's window.
+    adaptive : {"none", "speed", "model", "mondrian"}
+        Also an adaptive region beside the standard one, as ``egocp calibrate --adaptive``
+        (:mod:`egocp.calibrate.adaptive`): fitted on the first ``fit_fraction`` of the calibration
+        forecasts in time, calibrated on the rest; its inputs are the trajectory's own causal
+        motion up to each anchor frame. ``model`` needs scikit-learn (``egocp[learn]``).
+    fit_fraction : float, optional
+        The fitting part's share of the calibration forecasts, in (0, 1) (default 0.5); only
+        with ``adaptive``.
     read : ReadOptions
         How the file is read (format, CSV columns, time unit, Aria graph) and its frame rate
         ``read.fps`` (> 0): required for a file without times (KITTI, a CSV without ``t``),
@@ -102,6 +110,8 @@ class ForecastOptions:
     lr: float = 0.1
     difficulty: str = "angular"
     difficulty_window: float = 0.5
+    adaptive: str = "none"
+    fit_fraction: float | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
 
     def __post_init__(self):
@@ -138,6 +148,23 @@ class ForecastOptions:
         for name in ("gamma", "lr", "difficulty_window"):
             _positive(name, getattr(self, name))
         _choice("difficulty", self.difficulty, DIFFICULTY_KINDS)
+        self._check_adaptive()
+
+    def _check_adaptive(self) -> None:
+        from egocp.calibrate.adaptive import ADAPTIVE_CHOICES
+
+        _choice("adaptive", self.adaptive, ADAPTIVE_CHOICES)
+        if self.fit_fraction is not None:
+            if self.adaptive == "none":
+                raise ValueError("fit_fraction: only with adaptive speed, model or mondrian (the share of the "
+                                 "calibration forecasts that fits the adaptive region)")
+            from egocp.difficulty.adaptive import _fraction
+
+            _fraction(self.fit_fraction)
+        if self.adaptive == "model":
+            from egocp._extras import require
+
+            require("sklearn", "learn", "--adaptive model")
 
 
 #: Every field a message may name (``read.<name>`` for the reading options).

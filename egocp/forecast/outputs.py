@@ -25,8 +25,13 @@ ONLINE_COLUMNS = ("online_radius", "online_rotation_deg", "online_translation", 
 
 
 def forecast_table(result: ForecastResult) -> FrameTable:
-    """The ``--per-frame`` CSV's columns of ``result.frames``."""
+    """The ``--per-frame`` CSV's columns of ``result.frames`` (with ``adaptive``, also the adaptive
+    region's: :data:`~egocp.calibrate.adaptive.ADAPTIVE_FRAME_COLUMNS`)."""
     names = FORECAST_COLUMNS + (ONLINE_COLUMNS if result.online is not None else ())
+    if result.adaptive is not None:
+        from egocp.calibrate.adaptive import ADAPTIVE_FRAME_COLUMNS
+
+        names += tuple(c for c in ADAPTIVE_FRAME_COLUMNS if c in result.frames.columns)
     return result.frames.select(names)
 
 

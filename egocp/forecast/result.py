@@ -94,6 +94,14 @@ class ForecastResult:
     frames : FrameTable
         One row per forecast, calibration rows first (each set in time order).
     warnings : list of str
+    adaptive : AdaptiveRegion or None
+        The adaptive region beside the standard one (``adaptive``;
+        :class:`egocp.calibrate.adaptive.AdaptiveRegion`), its per-forecast columns in
+        :attr:`frames`.
+    regions : dict of str to ConditionalCoverage
+        Every region's coverage per quartile (``"standard"`` first = :attr:`conditional`, the
+        adaptive method's name, ``"online aci"`` / ``"online pid"``), on the same edges and
+        bootstrap block.
     """
 
     alpha: float
@@ -122,6 +130,8 @@ class ForecastResult:
     balanced_length_scale: float | None = None
     online: OnlineSummary | None = None
     warnings: list = field(default_factory=list)
+    adaptive: object = None
+    regions: dict = field(default_factory=dict)
 
     @property
     def threshold_infinite(self) -> bool:
@@ -147,6 +157,8 @@ class ForecastResult:
             "threshold_infinite": self.threshold_infinite, "region_rotation_deg": self.region_rotation_deg,
             "region_translation": self.region_translation, "cal_coverage": self.cal_coverage,
             "test_coverage": self.test_coverage, "conditional_coverage": self.conditional.to_json(),
+            "adaptive": None if self.adaptive is None else self.adaptive.to_json(),
+            "conditional_coverage_regions": {k: v.to_json() for k, v in self.regions.items()},
             "online": None if self.online is None else self.online.to_json(),
             "warnings": list(self.warnings),
         }

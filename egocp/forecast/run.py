@@ -13,9 +13,12 @@ The steps, one line each:
 4. the causal difficulty of each anchor: the trajectory's own speed over the window up to
    frame ``i`` (:func:`~egocp.difficulty.causal.causal_speed`), known when the forecast is made;
 5. split the forecasts (:func:`~egocp.calibrate.steps.split_pairs`), fit a balanced weight on
-   the calibration forecasts where asked, and calibrate standard split CP;
+   the calibration forecasts where asked, and calibrate standard split CP; with ``adaptive``,
+   also an adaptive region fitted on the first ``fit_fraction`` of the calibration forecasts in
+   time and calibrated on the rest (:func:`~egocp.calibrate.adaptive.adaptive_region`);
 6. coverage of the test forecasts, overall and per calibration-edged quartile of the
-   difficulty (:func:`~egocp.conformal.strata.conditional_coverage`);
+   difficulty, every region (standard, adaptive, online) on the same edges and bootstrap
+   block (:func:`~egocp.calibrate.conditional.conditional_reports`);
 7. with ``online``: :class:`~egocp.forecast.online_pose.OnlinePoseCP` started from the
    calibration scores and run along the test forecasts in time order, each truth handed in
    when its target frame arrives.
@@ -26,16 +29,18 @@ numpy and scipy only.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from egocp import __version__
 from egocp.calibrate.checks import split_warning
+from egocp.calibrate.conditional import STANDARD, conditional_reports
 from egocp.calibrate.frames import FrameTable
 from egocp.calibrate.steps import PosePairs, errors, is_timed, read_input, score_pairs, split_pairs
 from egocp.conformal import SplitCP, coverage
-from egocp.conformal.strata import calibration_edges, conditional_coverage
+from egocp.conformal.strata import calibration_edges
 from egocp.data.motion_stats import const_vel_pairs, resample_trajectory
 from egocp.data.trajectories import Trajectory
 from egocp.difficulty.causal import CausalSpeed
@@ -93,8 +98,10 @@ def _strata(difficulty: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return out
 
 
-def _online(o: ForecastOptions, cal: PosePairs, test: PosePairs, w: dict, definition: dict):
-    """The delayed-feedback online region along the test forecasts (time order), its summary and rows."""
+def _online(o: ForecastOptions, cal: PosePairs, test: PosePairs, w: dict):
+    """The delayed-feedback online region along the test forecasts (time order), its summary (whose
+    conditional coverage :func:`run_forecast` fills in, on the standard region's edges and block)
+    and rows."""
     from egocp.conformal.online_delayed import delayed_aci_error_bound, delayed_pid_error_bound
     from egocp.forecast.online_pose import OnlinePoseCP
 
@@ -126,9 +133,7 @@ def _online(o: ForecastOptions, cal: PosePairs, test: PosePairs, w: dict, defini
     summary = {"rotation_deg": {"median": q(rot, 0.5), "p10": q(rot, 0.1), "p90": q(rot, 0.9)},
                "translation": {"median": q(trans, 0.5), "p10": q(trans, 0.1), "p90": q(trans, 0.9)},
                "n_infinite": int(np.sum(np.isposinf(radius))), "n_empty": int(np.sum(radius < 0))}
-    cond = conditional_coverage(covered, test.columns["difficulty"], cal.columns["difficulty"], seed=o.seed,
-                                definition=definition)
-    result = OnlineSummary(o.online, delay, params, n, coverage(covered), bound, summary, cond)
+    result = OnlineSummary(o.online, delay, params, n, coverage(covered), bound, summary, None)
     return result, {"online_radius": radius, "online_rotation_deg": rot, "online_translation": trans,
                     "online_covered": covered.astype(int)}
 
@@ -183,6 +188,13 @@ def run_forecast(options: ForecastOptions) -> ForecastResult:
     difficulty = speed.values(times, video.poses, at=times[idx])
     pairs = PosePairs(pred, true, times[idx], str(o.traj), len(idx), len(idx),
                       columns={"difficulty": difficulty, "frame": video.frames[idx]})
+    adaptive = None
+    if o.adaptive != "none":           # its inputs: the trajectory's own motion up to each anchor frame
+        from egocp.calibrate.adaptive import attach_inputs
+        from egocp.difficulty.adaptive import make_difficulty
+
+        adaptive = make_difficulty(o.adaptive, CausalSpeed(o.difficulty, o.difficulty_window))
+        pairs = attach_inputs(pairs, times, video.poses, times[idx], adaptive)
     cal, test, how = split_pairs(pairs, o.split, o.cal_fraction, o.seed, o.segments)
     w = _weights(o, cal)
     fixed = {"w_rot": w["w_rot"], "w_trans": w["w_trans"]}
@@ -196,15 +208,31 @@ def run_forecast(options: ForecastOptions) -> ForecastResult:
     size = cp.region_size(kind="geodesic", **fixed)
     definition = speed.definition()
     edges = calibration_edges(cal.columns["difficulty"])
-    cond = conditional_coverage(cp.covers(test_s), test.columns["difficulty"], edges=edges, seed=o.seed,
-                                definition=definition)
+    covered = {STANDARD: cp.covers(test_s)}
+    region = None
+    if adaptive is not None:
+        from egocp.calibrate.adaptive import adaptive_region
+        from egocp.difficulty.adaptive import DEFAULT_FIT_FRACTION
+
+        fraction = DEFAULT_FIT_FRACTION if o.fit_fraction is None else float(o.fit_fraction)
+        region = adaptive_region(o.adaptive, adaptive, fraction, o.alpha, "geodesic", w["w_rot"], w["w_trans"],
+                                 cal, test, cal_s, test_s, radius, o.seed if how.method == "random" else None)
+        covered[o.adaptive] = region.test_covered
     online, online_cols = (None, None)
     if o.online is not None:
-        online, online_cols = _online(o, cal, test, w, definition)
+        online, online_cols = _online(o, cal, test, w)
+        covered[f"online {o.online}"] = online_cols["online_covered"].astype(bool)
+    # every region on the same test forecasts, edges and bootstrap block (the standard region's)
+    regions = conditional_reports(covered, test.columns["difficulty"], test.timestamps, edges, definition, o.seed)
+    cond = regions[STANDARD]
+    if online is not None:            # one number for one thing: the table's column
+        online = replace(online, conditional=regions[f"online {o.online}"])
     cal_online = None if online_cols is None else {
         key: np.full(len(cal), -1 if key == "online_covered" else np.nan) for key in online_cols}
     frames = FrameTable.concat([_rows("cal", cal, cal_s, radius, k, fps, edges, cal_online),
                                 _rows("test", test, test_s, radius, k, fps, edges, online_cols)])
+    if region is not None:
+        frames = FrameTable({**{c: frames[c] for c in frames.columns}, **region.frame_columns})
     notes = [] if split_warning(how.method) is None else [split_warning(how.method)]
     if math.isinf(radius):
         notes.append(f"n_cal = {len(cal)} calibration forecasts are too few for alpha = {o.alpha}: the threshold is "
@@ -216,4 +244,4 @@ def run_forecast(options: ForecastOptions) -> ForecastResult:
         n_forecasts=len(pairs), n_cal=len(cal), n_test=len(test), split=how, threshold=radius,
         region_rotation_deg=float(size.rotation_deg), region_translation=float(size.translation),
         cal_coverage=coverage(cal_s <= radius), test_coverage=coverage(cp.covers(test_s)), conditional=cond,
-        frames=frames, egocp_version=__version__, online=online, warnings=notes)
+        frames=frames, egocp_version=__version__, online=online, warnings=notes, adaptive=region, regions=regions)
