@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import importlib
 
-__all__ = ["MissingExtraError", "EXTRA_OF", "require", "missing_extra_message"]
+__all__ = ["MissingExtraError", "EXTRA_OF", "require", "needs", "missing_extra_message"]
 
 #: The extra that installs each optional top-level module.
 EXTRA_OF = {
@@ -82,3 +82,24 @@ def require(module: str, extra: str | None = None, what: str | None = None):
         if exc.name not in (module, module.split(".")[0]):
             raise                                   # installed, but broken inside: show that
         raise MissingExtraError(missing_extra_message(module, extra, what), name=module.split(".")[0]) from None
+
+
+def needs(*modules: str, extra: str | None = None, what: str | None = None) -> None:
+    """Raise :class:`MissingExtraError` in one line where any of ``modules`` is not installed.
+
+    A module that imports optional packages at its top calls this first, so that importing it
+    without them says which extra to install instead of a bare ``ModuleNotFoundError``. It
+    looks the modules up without importing them (:func:`importlib.util.find_spec`), so a
+    package-level check costs nothing where they are present.
+
+    >>> needs("numpy", "scipy")
+    """
+    import importlib.util
+
+    for module in modules:
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            raise MissingExtraError(missing_extra_message(module, extra, what), name=module.split(".")[0])

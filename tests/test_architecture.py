@@ -315,3 +315,28 @@ def test_every_page_name_the_notebooks_call_exists():
     missing = sorted(f"{nb}: {mod}.{name}" for nb, found in calls.items()
                      for (mod, name), ok in found.items() if not ok)
     assert not missing, missing
+
+
+def test_every_module_without_its_extra_names_the_extra_in_one_line():
+    """Importing any egocp module where no extra is installed either works or raises
+    MissingExtraError ("... pip install 'egocp[<extra>]'"), never a bare ModuleNotFoundError."""
+    code = """
+import importlib, pkgutil, egocp
+from egocp._extras import MissingExtraError
+bare, hinted = [], 0
+for m in pkgutil.walk_packages(egocp.__path__, "egocp."):
+    if m.name.endswith("__main__"):
+        continue
+    try:
+        importlib.import_module(m.name)
+    except MissingExtraError as exc:
+        assert "pip install 'egocp[" in str(exc) and "\\n" not in str(exc), (m.name, str(exc))
+        hinted += 1
+    except ImportError as exc:
+        bare.append((m.name, repr(exc)))
+print(hinted, bare)
+"""
+    proc = _run_isolated(code, blocked=EXTRAS_ONLY)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    hinted, bare = proc.stdout.strip().split(" ", 1)
+    assert bare == "[]" and int(hinted) >= 10, proc.stdout      # egocp.study: one (its package)

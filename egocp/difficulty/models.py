@@ -24,6 +24,10 @@ weights plus a JSON config and load with no pickle.
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("torch", "safetensors", extra="vision", what="egocp.difficulty.models")   # one line naming the extra, not a bare error
+
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path

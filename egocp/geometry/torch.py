@@ -13,6 +13,10 @@ for training loops where the inputs come from already validated poses.
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("torch", extra="vision", what="egocp.geometry.torch")   # one line naming the extra, not a bare error
+
 import math
 from typing import NamedTuple
 

@@ -73,6 +73,10 @@ and both give identical numbers (the prediction cache relies on it).
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("cv2", "torch", "tqdm", extra="vision", what="egocp.predictors.depth")   # one line naming the extra, not a bare error
+
 import dataclasses
 import hashlib
 import os

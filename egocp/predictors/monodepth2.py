@@ -40,6 +40,10 @@ unpickling (a saved Python object) is refused instead of executed.
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("torch", extra="vision", what="egocp.predictors.monodepth2")   # one line naming the extra, not a bare error
+
 import pickle
 import re
 from collections import OrderedDict

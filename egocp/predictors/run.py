@@ -29,6 +29,10 @@ Results on CUDA are not covered: its kernels may be nondeterministic whatever th
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("tqdm", extra="vision", what="egocp.predictors.run")   # one line naming the extra, not a bare error
+
 import contextlib
 import json
 import multiprocessing

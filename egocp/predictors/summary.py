@@ -7,6 +7,10 @@ study notebooks (:func:`egocp.study.anchors.prediction_overview`) and ``results/
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("pandas", extra="study", what="egocp.predictors.summary")   # one line naming the extra, not a bare error
+
 import numpy as np
 import pandas as pd
 

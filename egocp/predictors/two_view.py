@@ -11,6 +11,10 @@ Pixel coordinates put the centre of the top-left pixel at (0.5, 0.5) (COLMAP, th
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("cv2", extra="vision", what="egocp.predictors.two_view")   # one line naming the extra, not a bare error
+
 from dataclasses import dataclass
 
 import cv2

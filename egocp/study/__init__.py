@@ -24,6 +24,11 @@ Needs ``pip install 'egocp[study]'``. Imports point down the layers:
   for the stages a page reads, and the page only displays them.
 """
 
+from egocp._extras import needs as _needs
+
+# the study needs its extra: importing any of its modules without it says so in one line
+_needs("pandas", "matplotlib", "tqdm", "yaml", "pyarrow", extra="study", what="egocp.study")
+
 import warnings as _warnings
 
 # The study runs in papermill kernels, which lack ipywidgets: tqdm's notebook bars then fall

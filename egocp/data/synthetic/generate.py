@@ -12,6 +12,10 @@ are rendered on demand by :class:`SyntheticFrames` with identical results.
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("cv2", "tqdm", extra="vision", what="egocp.data.synthetic (the synthetic renderer)")   # one line naming the extra, not a bare error
+
 import json
 from dataclasses import asdict
 from pathlib import Path

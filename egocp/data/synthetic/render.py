@@ -16,6 +16,10 @@ images, frames for time.
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("cv2", extra="vision", what="egocp.data.synthetic (the synthetic renderer)")   # one line naming the extra, not a bare error
+
 from dataclasses import dataclass
 
 import cv2

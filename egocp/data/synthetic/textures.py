@@ -9,6 +9,10 @@ how much a feature matcher can hold on to: ``paint`` and ``ceiling`` are nearly 
 
 from __future__ import annotations
 
+from egocp._extras import needs
+
+needs("cv2", extra="vision", what="egocp.data.synthetic (the synthetic renderer)")   # one line naming the extra, not a bare error
+
 from dataclasses import dataclass
 
 import cv2
