@@ -3,8 +3,9 @@
 The Quest 2 pair (a headset's inside-out tracking against OptiTrack, ../shared/data/real),
 SE(3)-aligned on the calibration pairs, split in time (the first half calibrates, the second
 tests: not exchangeable, the harder case). For each option, the test coverage in the
-calibration-edged quartiles of the estimate's causal angular speed (over 0.5 s, from the
-estimate's own poses; edges = quartiles of all calibration pairs' speed), with block-bootstrap
+calibration-edged quartiles of the estimate's causal angular speed (over the difficulty's
+default window, 0.1 s, from the estimate's own poses; edges = quartiles of all calibration
+pairs' speed), with block-bootstrap
 intervals, and the mean radius relative to standard CP's:
 
 * ``standard``: one threshold from all calibration pairs;
@@ -14,9 +15,11 @@ intervals, and the mean radius relative to standard CP's:
   KinematicModelSigma() / MondrianBins())``, fitted on the first half of the calibration pairs
   in time (``fit_fraction`` 0.5), calibrated on the second.
 
-Nothing is chosen on the test half: the window (0.5 s, the difficulty's default), the floor
-(0.1 of the median fitting score), the bins (quartiles) and the model's form are fixed in the
-library; the model's ridge penalty is chosen by leave-one-out on the fitting pairs.
+Nothing is chosen on the test half: the window (0.1 s, the difficulty's default, chosen on
+the TUM fr1/xyz and fr2/desk development pairs: ``bench_difficulty_window.py``), the model's
+feature horizons (0.25 to 2 s), the floor (0.1 of the median fitting score), the bins
+(quartiles) and the model's form are fixed in the library; the model's ridge penalty is chosen
+by leave-one-out on the fitting pairs.
 
 Aim (egocp issue 28): one option >= 0.85 in every quartile with mean radius within 10 % of
 standard CP's. Not a timed test; about 2 s.
@@ -36,7 +39,7 @@ from egocp import PoseCP
 from egocp.calibrate.steps import align_estimates, pair_poses, read_input, split_pairs
 from egocp.conformal.strata import conditional_coverage
 from egocp.difficulty.adaptive import AffineSpeedSigma, KinematicModelSigma, MondrianBins
-from egocp.difficulty.causal import CausalSpeed
+from egocp.difficulty.causal import DEFAULT_WINDOW_S, CausalSpeed
 
 _DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 
@@ -54,7 +57,7 @@ def quest2_split(data: Path):
 def evaluate(data: Path, alpha: float = 0.1) -> list[dict]:
     """One row per option: its name, the conditional coverage, the mean radius ratio."""
     est, cal, test = quest2_split(data)
-    speed = CausalSpeed("angular", 0.5)
+    speed = CausalSpeed("angular", DEFAULT_WINDOW_S)
     d_cal = speed.values(est.timestamps, est.poses, at=cal.timestamps)
     d_test = speed.values(est.timestamps, est.poses, at=test.timestamps)
 
@@ -76,7 +79,7 @@ def evaluate(data: Path, alpha: float = 0.1) -> list[dict]:
     rows.append(row("raw speed (foil)", foil, foil.covers(test.gt, test.est, sigma=raw(d_test)),
                     {"sigma": raw(d_test)}))
 
-    for d in (AffineSpeedSigma(speed), KinematicModelSigma(window=speed.window), MondrianBins(speed)):
+    for d in (AffineSpeedSigma(speed), KinematicModelSigma(), MondrianBins(speed)):
         x_cal = d.inputs(est.timestamps, est.poses, at=cal.timestamps)
         x_test = d.inputs(est.timestamps, est.poses, at=test.timestamps)
         pcp = PoseCP(alpha, difficulty=d).calibrate(cal.gt, cal.est, difficulty_inputs=x_cal, times=cal.timestamps)
@@ -98,7 +101,7 @@ def main() -> None:
     rows = evaluate(args.data, args.alpha)
     target = 1 - args.alpha - 0.05
     print(f"Quest 2 pair, --align se3 --split time, alpha {args.alpha}: test coverage per calibration-edged "
-          f"quartile of the causal angular speed (0.5 s)")
+          f"quartile of the causal angular speed ({DEFAULT_WINDOW_S:g} s)")
     print(f"{'option':<18} {'Q1':>6} {'Q2':>6} {'Q3':>6} {'Q4':>6} {'all':>6} {'radius/std':>10} "
           f"{'mean deg':>9} {'mean m':>9}  aim")
     for r in rows:

@@ -12,7 +12,8 @@ The difficulty inputs come from the estimate's own poses and timestamps up to ea
 (the whole estimate file, paired or not), never the ground truth; :func:`attach_inputs` puts
 them on the pairs as per-pair columns before the split, so the split carries them along.
 ``speed`` and ``mondrian`` use the run's difficulty (``--difficulty``, ``--difficulty-window``),
-``model`` features at multiples of its window.
+``model`` its own fixed horizons of 0.25 to 2 s
+(:data:`~egocp.difficulty.adaptive.KINEMATIC_WINDOW_S`).
 
 numpy only (``model``: scikit-learn, ``egocp[learn]``).
 """

@@ -215,7 +215,7 @@ class CalibrateOptions:
         file's poses and timestamps, never the ground truth.
     difficulty_window : float
         Its window in seconds (> 0; default
-        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.5 s); in frames for a file without
+        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.1 s); in frames for a file without
         times (KITTI, a CSV without ``t``, one file holding both), whose speed is per frame.
     read : ReadOptions
         How the files are read.

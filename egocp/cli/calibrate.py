@@ -36,7 +36,7 @@ REGIONS = ("ball", "box")
 #: ``--difficulty`` choices (:data:`egocp.difficulty.causal.DIFFICULTY_KINDS`).
 DIFFICULTY_KINDS = ("angular", "linear")
 #: ``--difficulty-window``'s default, seconds (:data:`egocp.difficulty.causal.DEFAULT_WINDOW_S`).
-DEFAULT_WINDOW_S = 0.5
+DEFAULT_WINDOW_S = 0.1
 
 #: Why a time split can under-cover (help text and README say the same).
 TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts along a trajectory, so its first "
@@ -549,8 +549,9 @@ def add_parser(sub) -> None:
                    help="also calibrate an adaptive region, reported beside the standard one (its own column of "
                         "the conditional-coverage table): speed = normalized CP with sigma = a + b * the causal "
                         "--difficulty, fitted by least squares (floored at 0.1 x the median score); model = sigma "
-                        "from a ridge regression of the log score on causal kinematic features (angular speed at "
-                        "four horizons, linear at two, an angular acceleration; needs egocp[learn]); mondrian = one "
+                        "from a ridge regression of the log score on causal kinematic features (angular speed over "
+                        "0.25, 0.5, 1 and 2 s, linear over 0.25 and 1 s, an angular acceleration over 0.25 s, whatever "
+                        "the --difficulty-window; frames for a file without times; needs egocp[learn]); mondrian = one "
                         "threshold per quartile bin of the causal --difficulty. The first --fit-fraction of the "
                         "calibration pairs in time fits sigma or the bin edges and never calibrates; the rest "
                         "calibrates (default: none)")

@@ -11,7 +11,7 @@ import math
 import re
 import sys
 
-from egocp.cli.calibrate import FORMATS, _add, _sha256, check_outputs, weight
+from egocp.cli.calibrate import DEFAULT_WINDOW_S, FORMATS, _add, _sha256, check_outputs, weight
 
 __all__ = ["add_parser", "run", "forecast", "forecast_options", "flag_message", "FLAGS"]
 
@@ -218,7 +218,7 @@ def add_parser(sub) -> None:
                    help="the causal speed (over the window up to the anchor, from the trajectory's own poses) whose "
                         "calibration-edged quartiles stratify coverage (default: angular)")
     c.add_argument("--difficulty-window", type=float, metavar="SECONDS",
-                   help="that speed's window (> 0; default: 0.5)")
+                   help=f"that speed's window (> 0; default: {DEFAULT_WINDOW_S:g})")
     c.add_argument("--json", metavar="FILE", help="also write the summary to this JSON file; default: none")
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per forecast (set, frame, timestamp, target_timestamp, score, errors, "

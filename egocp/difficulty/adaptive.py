@@ -34,11 +34,11 @@ import math
 
 import numpy as np
 
-from egocp.difficulty.causal import DEFAULT_WINDOW_S, CausalSpeed, causal_speed
+from egocp.difficulty.causal import CausalSpeed, causal_speed
 
 __all__ = ["AffineSpeedSigma", "KinematicModelSigma", "MondrianBins", "ADAPTIVE_KINDS", "DEFAULT_FIT_FRACTION",
            "DEFAULT_FLOOR", "fitting_split", "causal_kinematic_features", "KINEMATIC_FEATURE_NAMES",
-           "make_difficulty"]
+           "KINEMATIC_WINDOW_S", "make_difficulty"]
 
 #: The ``--adaptive`` choices other than ``none``.
 ADAPTIVE_KINDS = ("speed", "model", "mondrian")
@@ -50,9 +50,16 @@ DEFAULT_FIT_FRACTION = 0.5
 #: that the fit calls easy still gets a radius of at least ``q_hat * 0.1 * median score``.
 DEFAULT_FLOOR = 0.1
 
-#: Multiples of the difficulty window of :func:`causal_kinematic_features` (with the default
-#: 0.5 s window: angular speed over 0.25, 0.5, 1 and 2 s, linear speed over 0.25 and 1 s,
-#: angular acceleration over 0.25 s). Fixed a priori: a short and a long horizon of each motion.
+#: The base window ``w`` (seconds) of :func:`causal_kinematic_features` and
+#: :class:`KinematicModelSigma`. Their own, not the causal difficulty's
+#: (:data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, which stratifies coverage): the
+#: features' horizons were fixed a priori in seconds, a short and a long horizon of each
+#: motion, and stay where they were when that default moved from 0.5 s to 0.1 s.
+KINEMATIC_WINDOW_S = 0.5
+
+#: Multiples of the base window of :func:`causal_kinematic_features` (with the default
+#: :data:`KINEMATIC_WINDOW_S`: angular speed over 0.25, 0.5, 1 and 2 s, linear speed over 0.25
+#: and 1 s, angular acceleration over 0.25 s).
 _ANGULAR_MULTIPLES = (0.5, 1.0, 2.0, 4.0)
 _LINEAR_MULTIPLES = (0.5, 2.0)
 _ACCEL_MULTIPLE = 0.5
@@ -166,7 +173,8 @@ class AffineSpeedSigma(_Difficulty):
     Parameters
     ----------
     speed : CausalSpeed, optional
-        How :meth:`inputs` computes the speed (default: angular over 0.5 s).
+        How :meth:`inputs` computes the speed (default: angular over
+        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.1 s).
     floor : float
         sigma's floor as a fraction of the fitting part's median score (> 0).
 
@@ -255,7 +263,8 @@ class MondrianBins(_Difficulty):
     Parameters
     ----------
     speed : CausalSpeed, optional
-        How :meth:`inputs` computes the speed (default: angular over 0.5 s).
+        How :meth:`inputs` computes the speed (default: angular over
+        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.1 s).
     n_bins : int
         Number of bins (>= 2; 4: quartiles).
 
@@ -317,7 +326,7 @@ class MondrianBins(_Difficulty):
                 "description": "Mondrian split CP: one threshold per quantile bin of the causal speed"}
 
 
-def causal_kinematic_features(times, poses, at=None, window: float = DEFAULT_WINDOW_S) -> np.ndarray:
+def causal_kinematic_features(times, poses, at=None, window: float = KINEMATIC_WINDOW_S) -> np.ndarray:
     """A few causal kinematic features (N, 7) of an estimate, numpy only.
 
     Columns (:data:`KINEMATIC_FEATURE_NAMES`, ``w`` = ``window``): the angular speed over
@@ -336,7 +345,8 @@ def causal_kinematic_features(times, poses, at=None, window: float = DEFAULT_WIN
     at : array_like, shape (N,), optional
         The frames' times (default ``times``).
     window : float
-        The base window (> 0, the unit of ``times``).
+        The base window (> 0, the unit of ``times``; default :data:`KINEMATIC_WINDOW_S`,
+        0.5 s: horizons of 0.25 to 2 s).
     """
     t = np.asarray(times, dtype=np.float64).reshape(-1)
     q = t if at is None else np.asarray(at, dtype=np.float64).reshape(-1)
@@ -373,7 +383,9 @@ class KinematicModelSigma(_Difficulty):
     Parameters
     ----------
     window : float
-        The base window of the features (seconds; frames for an untimed file).
+        The base window of the features (seconds; frames for an untimed file; default
+        :data:`KINEMATIC_WINDOW_S`, 0.5 s: horizons of 0.25 to 2 s). Not the causal
+        difficulty's window, which only stratifies the coverage report.
     floor : float
         sigma's floor as a fraction of the fitting part's median score (> 0).
 
@@ -390,7 +402,7 @@ class KinematicModelSigma(_Difficulty):
     name = "model"
     min_fit = 30
 
-    def __init__(self, window: float = DEFAULT_WINDOW_S, floor: float = DEFAULT_FLOOR):
+    def __init__(self, window: float = KINEMATIC_WINDOW_S, floor: float = DEFAULT_FLOOR):
         CausalSpeed(window=window)                                     # checks the window
         self.window = float(window)
         if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not (math.isfinite(floor) and floor > 0):
@@ -458,14 +470,16 @@ class KinematicModelSigma(_Difficulty):
 def make_difficulty(kind: str, speed: CausalSpeed | None = None):
     """The difficulty object of an ``--adaptive`` choice (``speed``, ``model``, ``mondrian``).
 
-    ``speed``: the causal speed of :class:`AffineSpeedSigma` and :class:`MondrianBins`, and the
-    base window of :class:`KinematicModelSigma` (default angular over 0.5 s).
+    ``speed``: the causal speed of :class:`AffineSpeedSigma` and :class:`MondrianBins`
+    (default angular over :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.1 s).
+    :class:`KinematicModelSigma` keeps its own horizons (:data:`KINEMATIC_WINDOW_S`), whatever
+    ``speed``'s window.
     """
     speed = CausalSpeed() if speed is None else speed
     if kind == "speed":
         return AffineSpeedSigma(speed)
     if kind == "model":
-        return KinematicModelSigma(window=speed.window)
+        return KinematicModelSigma()
     if kind == "mondrian":
         return MondrianBins(speed)
     raise ValueError(f"adaptive: expected one of none, {', '.join(ADAPTIVE_KINDS)}, got {kind!r}")

@@ -41,9 +41,16 @@ __all__ = ["CausalSpeed", "DIFFICULTY_KINDS", "DEFAULT_WINDOW_S", "causal_speed"
 #: ``kind`` choices of :class:`CausalSpeed`.
 DIFFICULTY_KINDS = ("angular", "linear")
 
-#: Default window (seconds): about one head turn; long enough to hold several poses of a
-#: 30 Hz tracker, short enough that the speed is the frame's and not the minute's.
-DEFAULT_WINDOW_S = 0.5
+#: Default window (seconds): the shortest that holds several poses of a 30 Hz tracker (3
+#: frames), so that the speed is the frame's and not the minute's. Chosen on the development
+#: trajectories, where shorter windows rank the errors better: the Spearman correlation of the
+#: causal angular speed with the rotation error over all pairs (``split="none"``) is, for
+#: windows of 0.05 / 0.1 / 0.2 / 0.5 / 1 s, 0.07 / 0.07 / 0.06 / 0.03 / -0.03 on TUM fr1/xyz
+#: (RGBD-SLAM, no alignment) and 0.08 / 0.06 / 0.04 / 0.01 / -0.03 on TUM fr2/desk (ORB-SLAM,
+#: Sim(3)-aligned). The Quest 2 pair (SE(3)-aligned), held out from that choice, confirms it:
+#: 0.39 / 0.38 / 0.33 / 0.19 / 0.14. ``python benchmarks/bench_difficulty_window.py`` prints
+#: the table.
+DEFAULT_WINDOW_S = 0.1
 
 
 def path_length(poses: Poses, kind: str = "angular") -> np.ndarray:
@@ -144,7 +151,8 @@ class CausalSpeed:
     kind : {"angular", "linear"}
         Rotation speed (rad/s) or camera-centre speed (length unit/s).
     window : float
-        Seconds (> 0) before the frame over which the speed is averaged.
+        Seconds (> 0) before the frame over which the speed is averaged (default
+        :data:`DEFAULT_WINDOW_S`, 0.1 s).
     timed : bool
         Whether the times are seconds; False for a file timed by row index (KITTI without a
         frame rate), which makes the speed per frame and ``window`` a number of frames.

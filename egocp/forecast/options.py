@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from egocp.calibrate.options import ReadOptions, _choice, _integer, _path, _real
+from egocp.difficulty.causal import DEFAULT_WINDOW_S
 
 __all__ = ["ForecastOptions", "FIELDS", "ONLINE_METHODS", "FORECAST_SPLITS", "DEFAULT_GAMMA", "untimed_message"]
 
@@ -79,7 +80,8 @@ class ForecastOptions:
         The causal speed of the trajectory up to each anchor, whose calibration-edged
         quartiles stratify coverage.
     difficulty_window : float
-        Seconds (> 0) of that speed's window.
+        Seconds (> 0) of that speed's window (default
+        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.1 s).
     read : ReadOptions
         How the file is read (format, CSV columns, time unit, Aria graph) and its frame rate
         ``read.fps`` (> 0): required for a file without times (KITTI, a CSV without ``t``),
@@ -101,7 +103,7 @@ class ForecastOptions:
     gamma: float = DEFAULT_GAMMA
     lr: float = 0.1
     difficulty: str = "angular"
-    difficulty_window: float = 0.5
+    difficulty_window: float = DEFAULT_WINDOW_S
     read: ReadOptions = field(default_factory=ReadOptions)
 
     def __post_init__(self):
