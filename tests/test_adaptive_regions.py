@@ -125,6 +125,20 @@ def test_model_without_sklearn_names_the_extra(monkeypatch):
         KinematicModelSigma().fit(np.ones((40, 7)), np.ones(40))
 
 
+def test_the_speed_objects_take_the_difficulty_window_and_the_model_keeps_its_horizons():
+    from egocp.difficulty.adaptive import KINEMATIC_WINDOW_S, make_difficulty
+    from egocp.difficulty.causal import DEFAULT_WINDOW_S, CausalSpeed
+
+    speed = CausalSpeed("angular", 0.2)
+    assert make_difficulty("speed", speed).speed == speed and make_difficulty("mondrian", speed).speed == speed
+    assert AffineSpeedSigma().speed.window == DEFAULT_WINDOW_S == MondrianBins().speed.window
+    assert make_difficulty("model", speed).window == KINEMATIC_WINDOW_S == KinematicModelSigma().window == 0.5
+    t = np.arange(40) / 40.0
+    _, pred = pose_pairs(t ** 2)                                  # the angle t^2 about z: 2 t rad/s
+    x = make_difficulty("model", speed).inputs(t, pred)
+    assert x[-1, 3] == pytest.approx(t[-1])                       # over 2 s: the whole path, t^2 / t
+
+
 @pytest.mark.parametrize("fields, match", [
     ({"adaptive": "speed", "fit_fraction": 0.0}, "^fit_fraction: must be in the open interval"),
     ({"adaptive": "mondrian", "fit_fraction": 1.5}, "^fit_fraction: must be in the open interval"),

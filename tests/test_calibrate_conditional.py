@@ -78,7 +78,7 @@ def test_the_json_block_has_the_definition_edges_and_four_quartiles_summing_to_n
     _, _, s, _ = quest
     c = s["conditional_coverage"]
     assert c["test_set"] is True and c["edges_from"] == "calibration pairs" and len(c["edges"]) == 3
-    assert c["difficulty"]["kind"] == "angular" and c["difficulty"]["window"] == 0.5
+    assert c["difficulty"]["kind"] == "angular" and c["difficulty"]["window"] == 0.1
     assert c["difficulty"]["window_unit"] == "s" and "seconds" in c["difficulty"]["time"]
     std = c["regions"]["standard"]
     assert len(std["strata"]) == 4 and std["edges"] == c["edges"]
@@ -174,6 +174,9 @@ def test_the_cli_spells_the_library_choices_and_default():
 
     o = CalibrateOptions(cal_est="e.txt", cal_gt="g.txt")
     assert (o.difficulty, o.difficulty_window) == ("angular", DEFAULT_WINDOW_S)
+    from egocp.forecast.options import ForecastOptions
+
+    assert ForecastOptions(traj="t.txt", horizon=1).difficulty_window == DEFAULT_WINDOW_S == 0.1
 
 
 def test_one_file_holding_both_is_timed_by_row(tmp_path):

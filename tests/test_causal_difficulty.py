@@ -97,7 +97,7 @@ def test_untimed_files_state_per_frame_units_and_timed_ones_seconds():
     d = CausalSpeed(window=0.5, timed=False).definition()
     assert d["unit"] == "rad/frame" and d["window_unit"] == "frames" and "never the ground truth" in d["description"]
     d = CausalSpeed("linear").definition()
-    assert d["unit"] == "length unit/s" and d["window"] == DEFAULT_WINDOW_S == 0.5 and d["name"] == "causal_linear_speed"
+    assert d["unit"] == "length unit/s" and d["window"] == DEFAULT_WINDOW_S == 0.1 and d["name"] == "causal_linear_speed"
 
 
 @pytest.mark.parametrize("window", [0, -1.0, float("nan"), float("inf"), True, "0.5"])
