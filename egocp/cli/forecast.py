@@ -11,7 +11,7 @@ import math
 import re
 import sys
 
-from egocp.cli.calibrate import FORMATS, _add, _sha256, check_outputs, weight
+from egocp.cli.calibrate import DEFAULT_WINDOW_S, FORMATS, _add, _sha256, check_outputs, weight
 
 __all__ = ["add_parser", "run", "forecast", "forecast_options", "flag_message", "FLAGS"]
 
@@ -227,16 +227,17 @@ def add_parser(sub) -> None:
                    help="the causal speed (over the window up to the anchor, from the trajectory's own poses) whose "
                         "calibration-edged quartiles stratify coverage (default: angular)")
     c.add_argument("--difficulty-window", type=float, metavar="SECONDS",
-                   help="that speed's window (> 0; default: 0.5)")
+                   help=f"that speed's window (> 0; default: {DEFAULT_WINDOW_S:g})")
     c.add_argument("--adaptive", choices=["none", "speed", "model", "mondrian"],
                    help="also an adaptive region beside the standard one, as egocp calibrate --adaptive (its own "
                         "column of the conditional-coverage table): speed = sigma affine in the causal "
                         "--difficulty, model = a ridge regression on causal kinematic features (needs egocp[learn]), "
-                        "mondrian = one threshold per calibration-edged quartile bin; fitted on the first "
-                        "--fit-fraction of the calibration forecasts in time, calibrated on the rest (default: none)")
+                        "mondrian = one threshold per calibration-edged quartile bin; fitted on --fit-fraction of "
+                        "the calibration forecasts (the first in time; drawn at random where the split is random), "
+                        "calibrated on the rest (default: none)")
     c.add_argument("--fit-fraction", type=float, metavar="F",
-                   help="with --adaptive: the share in (0, 1) of the calibration forecasts, the first in time, that "
-                        "fits the adaptive region (default: 0.5)")
+                   help="with --adaptive: the share in (0, 1) of the calibration forecasts that fits the adaptive "
+                        "region, the first in time (drawn at random, --seed, where the split is random) (default: 0.5)")
     c.add_argument("--json", metavar="FILE", help="also write the summary to this JSON file; default: none")
     c.add_argument("--per-frame", metavar="FILE.csv",
                    help="also write one row per forecast (set, frame, timestamp, target_timestamp, score, errors, "

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from egocp.calibrate.options import ReadOptions, _choice, _integer, _path, _real
+from egocp.difficulty.causal import DEFAULT_WINDOW_S
 
 __all__ = ["ForecastOptions", "FIELDS", "ONLINE_METHODS", "FORECAST_SPLITS", "DEFAULT_GAMMA", "untimed_message"]
 
@@ -79,11 +80,13 @@ class ForecastOptions:
         The causal speed of the trajectory up to each anchor, whose calibration-edged
         quartiles stratify coverage.
     difficulty_window : float
-        Seconds (> 0) of that speed's window.
+        Seconds (> 0) of that speed's window (default
+        :data:`~egocp.difficulty.causal.DEFAULT_WINDOW_S`, 0.1 s).
     adaptive : {"none", "speed", "model", "mondrian"}
         Also an adaptive region beside the standard one, as ``egocp calibrate --adaptive``
-        (:mod:`egocp.calibrate.adaptive`): fitted on the first ``fit_fraction`` of the calibration
-        forecasts in time, calibrated on the rest; its inputs are the trajectory's own causal
+        (:mod:`egocp.calibrate.adaptive`): fitted on ``fit_fraction`` of the calibration
+        forecasts (the first in time; drawn at random where ``split`` is random, so that the
+        calibrating part stays exchangeable with the test), calibrated on the rest; its inputs are the trajectory's own causal
         motion up to each anchor frame. ``model`` needs scikit-learn (``egocp[learn]``).
     fit_fraction : float, optional
         The fitting part's share of the calibration forecasts, in (0, 1) (default 0.5); only
@@ -109,7 +112,7 @@ class ForecastOptions:
     gamma: float = DEFAULT_GAMMA
     lr: float = 0.1
     difficulty: str = "angular"
-    difficulty_window: float = 0.5
+    difficulty_window: float = DEFAULT_WINDOW_S
     adaptive: str = "none"
     fit_fraction: float | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
