@@ -176,7 +176,7 @@ def test_the_command_line_imports_no_subcommand_to_build_its_parser():
         "print(sorted(m for m in sys.modules if m.startswith('egocp') or m in ('numpy', 'scipy')))")
     assert proc.returncode == 0, proc.stderr
     loaded = eval(proc.stdout)
-    assert set(loaded) <= {"egocp", "egocp._lazy", "egocp._io", "egocp.cli", "egocp.cli.calibrate", "egocp.cli.evo",
+    assert set(loaded) <= {"egocp", "egocp._lazy", "egocp._io", "egocp.cli", "egocp.cli.calibrate", "egocp.cli.evo", "egocp.cli.flags",
                            "egocp.cli.compare", "egocp.cli.forecast",
                            "egocp.cli.synth", "egocp.cli.weights", "egocp.cli.reproduce"}, loaded
 

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import sys
 from pathlib import Path
 
 import argparse
 
-from egocp.cli import HelpFormatter
+from egocp.cli import HelpFormatter, flags
 from egocp.cli.evo import POSE_RELATION_HINT, EvoParser, Refuse, StoreConstOnce, resolve_evo_spellings
 
 __all__ = ["add_parser", "run", "calibrate", "check_calibrate_args", "check_outputs", "calibrate_options",
@@ -61,12 +60,6 @@ FLAGS = {
     "fit_fraction": "--fit-fraction",
 }
 
-# a field's name as a whole word (not part of a path, a flag or a longer name)
-_FIELD = re.compile(r"(?<![\w./-])(" + "|".join(sorted(map(re.escape, FLAGS), key=len, reverse=True))
-                    + r")(?![\w/-]|\.\w)")
-# where a plain one-word field name is a name, not prose: at the start, or after ", ", " and ", " with "
-_NAME_SLOT = re.compile(r"(?:^|, | and | with )$")
-
 #: The output options of ``calibrate`` and the input options they must never overwrite.
 OUTPUTS = ("json", "per_frame", "plot", "save_results")
 INPUTS = ("cal_est", "cal_gt", "test_est", "test_gt")
@@ -80,11 +73,6 @@ def _opt(dest: str) -> str:
     return _SPELLED.get(dest) or "--" + dest.replace("_", "-")
 
 
-def _dest(flag: str) -> str:
-    """The argparse attribute of a flag (``--n-to-align`` -> ``n_to_align``)."""
-    return flag[2:].replace("-", "_")
-
-
 def flag_message(message: str) -> str:
     """A library message with the fields it names shown as their flags (:data:`FLAGS`).
 
@@ -96,13 +84,7 @@ def flag_message(message: str) -> str:
     >>> flag_message("split: the time split is not random; see read.fmt")
     '--split: the time split is not random; see --format'
     """
-    def flag(m: re.Match) -> str:
-        name = m.group(1)
-        if "_" in name or "." in name or _NAME_SLOT.search(message[:m.start()]):
-            return FLAGS[name]
-        return name
-
-    return _FIELD.sub(flag, message)
+    return flags.flag_message(message, FLAGS)
 
 
 def calibrate_options(args):
@@ -116,11 +98,7 @@ def calibrate_options(args):
     """
     from egocp.calibrate import CalibrateOptions, ReadOptions
 
-    top, read = {}, {}
-    for name, flag in FLAGS.items():
-        value = getattr(args, _dest(flag))
-        if value is not None:
-            (read if name.startswith("read.") else top)[name.removeprefix("read.")] = value
+    top, read = flags.field_values(args, FLAGS)
     try:
         return CalibrateOptions(**top, read=ReadOptions(**read))
     except ValueError as exc:
@@ -252,7 +230,7 @@ def _sha256(path) -> str:
     return h.hexdigest()
 
 
-def write_outputs(args, result) -> dict:
+def write_outputs(args, result, table=None, figure=None) -> dict:
     """Write ``--per-frame``, ``--plot``, ``--save_results`` and ``--json`` as one set (:class:`egocp._io.OutputSet`).
 
     Every file is written to its temporary file first, the JSON last, recording the
@@ -260,18 +238,24 @@ def write_outputs(args, result) -> dict:
     the three come from one run; then all are renamed. An error, Ctrl-C or SIGTERM before
     that leaves every earlier output as it was and no temporary file behind. Returns the
     summary (:meth:`~egocp.calibrate.CalibrationResult.to_json` with its ``"outputs"``).
+
+    ``table`` and ``figure`` (a result -> its :class:`~egocp.calibrate.frames.FrameTable`, its
+    matplotlib figure) draw another command's result (``egocp forecast``'s); default
+    :func:`~egocp.calibrate.outputs.per_frame_table` and
+    :func:`~egocp.calibrate.outputs.calibration_figure`. ``--save_results`` is written where
+    ``args`` has it.
     """
     from egocp._io import OutputSet
     from egocp.calibrate.outputs import calibration_figure, per_frame_table, summary_json
 
+    table, figure = table or per_frame_table, figure or calibration_figure
     with OutputSet() as out:
         written = {}
         if args.per_frame:
-            table = per_frame_table(result)
-            tmp = _add(out, "--per-frame", args.per_frame, table.to_csv, suffix=".csv")
+            tmp = _add(out, "--per-frame", args.per_frame, table(result).to_csv, suffix=".csv")
             written["per_frame"] = {"path": str(args.per_frame), "sha256": _sha256(tmp)}
         if args.plot:
-            fig = calibration_figure(result)
+            fig = figure(result)
             fmt = Path(args.plot).suffix.lower().lstrip(".")       # checked by check_outputs
             tmp = _add(out, "--plot", args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
                        suffix=f".{fmt}")

@@ -8,10 +8,10 @@ argparse only, so ``--help`` imports nothing. Outputs follow ``egocp calibrate``
 from __future__ import annotations
 
 import math
-import re
 import sys
 
-from egocp.cli.calibrate import DEFAULT_WINDOW_S, FORMATS, _add, _sha256, check_outputs, weight
+from egocp.cli import flags
+from egocp.cli.calibrate import DEFAULT_WINDOW_S, FORMATS, check_outputs, weight
 
 __all__ = ["add_parser", "run", "forecast", "forecast_options", "flag_message", "FLAGS"]
 
@@ -26,10 +26,6 @@ FLAGS = {
     "read.fmt": "--format", "read.columns": "--columns", "read.time_unit": "--time-unit",
     "read.graph_uid": "--graph-uid", "read.fps": "--fps",
 }
-_ARGS = {k: v for k, v in FLAGS.items() if v.startswith("--")}
-_FIELD = re.compile(r"(?<![\w./-])(" + "|".join(sorted(map(re.escape, FLAGS), key=len, reverse=True))
-                    + r")(?![\w/-]|\.\w)")
-_NAME_SLOT = re.compile(r"(?:^|, | and | with )$")
 
 
 def flag_message(message: str) -> str:
@@ -40,13 +36,7 @@ def flag_message(message: str) -> str:
     >>> flag_message("horizon 5000: longer than the trajectory (798 frames at 30 fps, 26.6 s)")
     '--horizon 5000: longer than the trajectory (798 frames at 30 fps, 26.6 s)'
     """
-    def flag(m: re.Match) -> str:
-        name = m.group(1)
-        if "_" in name or "." in name or _NAME_SLOT.search(message[:m.start()]):
-            return FLAGS[name]
-        return name
-
-    return _FIELD.sub(flag, message)
+    return flags.flag_message(message, FLAGS)
 
 
 def forecast_options(args):
@@ -55,13 +45,9 @@ def forecast_options(args):
     from egocp.calibrate import ReadOptions
     from egocp.forecast import ForecastOptions
 
-    top, read = {"traj": args.traj}, {}
-    for name, flag in _ARGS.items():
-        value = getattr(args, flag[2:].replace("-", "_"))
-        if value is not None:
-            (read if name.startswith("read.") else top)[name.removeprefix("read.")] = value
+    top, read = flags.field_values(args, FLAGS)
     try:
-        return ForecastOptions(**top, read=ReadOptions(**read))
+        return ForecastOptions(traj=args.traj, **top, read=ReadOptions(**read))
     except ValueError as exc:
         raise ValueError(flag_message(str(exc))) from None
 
@@ -81,28 +67,12 @@ def _check_args(args) -> None:
 
 
 def write_outputs(args, result) -> dict:
-    """``--per-frame``, ``--plot`` and ``--json`` as one set; returns the summary."""
-    from pathlib import Path
-
-    from egocp._io import OutputSet
-    from egocp.calibrate.outputs import summary_json
+    """``--per-frame``, ``--plot`` and ``--json`` as one set, as ``egocp calibrate`` writes them; returns the
+    summary."""
+    from egocp.cli.calibrate import write_outputs as write_set
     from egocp.forecast.outputs import forecast_figure, forecast_table
 
-    with OutputSet() as out:
-        written = {}
-        if args.per_frame:
-            tmp = _add(out, "--per-frame", args.per_frame, forecast_table(result).to_csv, suffix=".csv")
-            written["per_frame"] = {"path": str(args.per_frame), "sha256": _sha256(tmp)}
-        if args.plot:
-            fig = forecast_figure(result)
-            fmt = Path(args.plot).suffix.lower().lstrip(".")
-            tmp = _add(out, "--plot", args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110), suffix=f".{fmt}")
-            written["plot"] = {"path": str(args.plot), "sha256": _sha256(tmp)}
-        summary = result.to_json(outputs=written)
-        if args.json:
-            text = summary_json(summary)
-            _add(out, "--json", args.json, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-    return summary
+    return write_set(args, result, forecast_table, forecast_figure)
 
 
 def forecast(args):
