@@ -75,6 +75,53 @@ def _path(name: str, value, required: bool) -> None:
         raise ValueError(f"{name}: expected a file path (str or Path), got {type(value).__name__}")
 
 
+def _check_alpha(alpha) -> None:
+    if isinstance(alpha, bool) or not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and 0.0 < alpha < 1.0):
+        raise ValueError(f"alpha: must be in the open interval (0, 1), got {alpha!r}")
+
+
+def _check_weights(w_rot, w_trans) -> None:
+    """``w_rot`` a finite number >= 0 or ``"balanced"``, ``w_trans`` a finite number >= 0, not both 0
+    (nor ``w_trans`` 0 under a balanced ``w_rot``, which balances against it)."""
+    if not (isinstance(w_rot, str) and w_rot == "balanced"):
+        if isinstance(w_rot, str):
+            raise ValueError(f"w_rot: must be a finite number >= 0 or 'balanced', got {w_rot!r}")
+        _real("w_rot", w_rot)
+    w_trans = _real("w_trans", w_trans)
+    if w_rot == "balanced" and w_trans == 0:
+        raise ValueError("w_rot balanced: balances rotation against w_trans, which is 0; give w_trans > 0")
+    if w_rot != "balanced" and float(w_rot) == 0 and w_trans == 0:
+        raise ValueError("w_rot and w_trans: both are 0, so every score would be 0; give at least one > 0")
+
+
+def _check_split_fields(cal_fraction, seed, segments) -> None:
+    """The split's share in (0, 1), seed >= 0 and blocks >= 2 (whichever split runs)."""
+    if isinstance(cal_fraction, bool) or not (isinstance(cal_fraction, (int, float)) and 0.0 < cal_fraction < 1.0):
+        raise ValueError(f"cal_fraction: must be in the open interval (0, 1), got {cal_fraction!r}")
+    _integer("seed", seed, 0, "a non-negative integer")
+    _integer("segments", segments, 2, "an integer >= 2 (blocks of the sequence split)")
+
+
+def _check_adaptive(adaptive, fit_fraction, items: str) -> None:
+    """``adaptive`` one of :data:`~egocp.calibrate.adaptive.ADAPTIVE_CHOICES`, ``fit_fraction`` only
+    with one and in (0, 1), and scikit-learn there for ``model``; ``items``: what is calibrated
+    (``"pairs"``, ``"forecasts"``), for the messages."""
+    from egocp.calibrate.adaptive import ADAPTIVE_CHOICES
+
+    _choice("adaptive", adaptive, ADAPTIVE_CHOICES)
+    if fit_fraction is not None:
+        if adaptive == "none":
+            raise ValueError(f"fit_fraction: only with adaptive speed, model or mondrian (the share of the "
+                             f"calibration {items} that fits the adaptive region)")
+        from egocp.difficulty.adaptive import _fraction
+
+        _fraction(fit_fraction)
+    if adaptive == "model":
+        from egocp._extras import require
+
+        require("sklearn", "learn", "--adaptive model")
+
+
 @dataclass(frozen=True)
 class ReadOptions:
     """How the input files are read: format, CSV columns and time unit of each role.
@@ -280,18 +327,8 @@ class CalibrateOptions:
             raise ValueError("test_est and test_gt: give both or neither (or read.gt_columns where the test_est "
                              "CSV holds the ground truth too)")
         _choice("kind", self.kind, SCORE_KINDS)
-        if isinstance(self.alpha, bool) or not (isinstance(self.alpha, (int, float)) and math.isfinite(self.alpha)
-                                                and 0.0 < self.alpha < 1.0):
-            raise ValueError(f"alpha: must be in the open interval (0, 1), got {self.alpha!r}")
-        if not (isinstance(self.w_rot, str) and self.w_rot == "balanced"):
-            if isinstance(self.w_rot, str):
-                raise ValueError(f"w_rot: must be a finite number >= 0 or 'balanced', got {self.w_rot!r}")
-            _real("w_rot", self.w_rot)
-        w_trans = _real("w_trans", self.w_trans)
-        if self.w_rot == "balanced" and w_trans == 0:
-            raise ValueError("w_rot balanced: balances rotation against w_trans, which is 0; give w_trans > 0")
-        if self.w_rot != "balanced" and float(self.w_rot) == 0 and w_trans == 0:
-            raise ValueError("w_rot and w_trans: both are 0, so every score would be 0; give at least one > 0")
+        _check_alpha(self.alpha)
+        _check_weights(self.w_rot, self.w_trans)
         if isinstance(self.max_diff, bool) or not isinstance(self.max_diff, (int, float)) or not self.max_diff >= 0:
             raise ValueError(f"max_diff: must be >= 0 seconds, got {self.max_diff!r}")
         if self.split is not None:
@@ -299,11 +336,7 @@ class CalibrateOptions:
             if self.test_est is not None:
                 raise ValueError(f"split {self.split!r} with test_est: the test files define the split; give "
                                  "split None")
-        if isinstance(self.cal_fraction, bool) or not (isinstance(self.cal_fraction, (int, float))
-                                                       and 0.0 < self.cal_fraction < 1.0):
-            raise ValueError(f"cal_fraction: must be in the open interval (0, 1), got {self.cal_fraction!r}")
-        _integer("seed", self.seed, 0, "a non-negative integer")
-        _integer("segments", self.segments, 2, "an integer >= 2 (blocks of the sequence split)")
+        _check_split_fields(self.cal_fraction, self.seed, self.segments)
         _choice("alignment", self.alignment, ALIGN_METHODS)
         if self.n_to_align is not None:
             if self.alignment == "none":
@@ -314,7 +347,7 @@ class CalibrateOptions:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
             raise ValueError(f"difficulty_window: must be a number of seconds > 0 (frames for a file without "
                              f"times), got {w!r}")
-        self._check_adaptive()
+        _check_adaptive(self.adaptive, self.fit_fraction, "pairs")
         _choice("region", self.region, REGIONS)
         if self.read.fps is not None:
             timed = ("tum", "euroc", "aria")
@@ -322,22 +355,6 @@ class CalibrateOptions:
                 raise ValueError(fps_timed_message())
         self._check_groups()
         self._check_relation()
-
-    def _check_adaptive(self) -> None:
-        from egocp.calibrate.adaptive import ADAPTIVE_CHOICES
-
-        _choice("adaptive", self.adaptive, ADAPTIVE_CHOICES)
-        if self.fit_fraction is not None:
-            if self.adaptive == "none":
-                raise ValueError("fit_fraction: only with adaptive speed, model or mondrian (the share of the "
-                                 "calibration pairs that fits the adaptive region)")
-            from egocp.difficulty.adaptive import _fraction
-
-            _fraction(self.fit_fraction)
-        if self.adaptive == "model":
-            from egocp._extras import require
-
-            require("sklearn", "learn", "--adaptive model")
 
     @property
     def split_method(self) -> str:

@@ -20,7 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from egocp.calibrate.options import ReadOptions, _choice, _integer, _path, _real
+from egocp.calibrate.options import (ReadOptions, _check_adaptive, _check_alpha, _check_split_fields, _check_weights,
+                                     _choice, _integer, _path)
 from egocp.difficulty.causal import DEFAULT_WINDOW_S
 
 __all__ = ["ForecastOptions", "FIELDS", "ONLINE_METHODS", "FORECAST_SPLITS", "DEFAULT_GAMMA", "untimed_message"]
@@ -128,46 +129,16 @@ class ForecastOptions:
             _positive("max_gap", self.max_gap)
         if self.read.fps is None and self.read.fmt == "kitti":
             raise ValueError(untimed_message("kitti"))
-        if isinstance(self.alpha, bool) or not (isinstance(self.alpha, (int, float)) and math.isfinite(self.alpha)
-                                                and 0.0 < self.alpha < 1.0):
-            raise ValueError(f"alpha: must be in the open interval (0, 1), got {self.alpha!r}")
-        if not (isinstance(self.w_rot, str) and self.w_rot == "balanced"):
-            if isinstance(self.w_rot, str):
-                raise ValueError(f"w_rot: must be a finite number >= 0 or 'balanced', got {self.w_rot!r}")
-            _real("w_rot", self.w_rot)
-        w_trans = _real("w_trans", self.w_trans)
-        if self.w_rot != "balanced" and float(self.w_rot) == 0 and w_trans == 0:
-            raise ValueError("w_rot and w_trans: both are 0, so every score would be 0; give at least one > 0")
-        if self.w_rot == "balanced" and w_trans == 0:
-            raise ValueError("w_rot balanced: balances rotation against w_trans, which is 0; give w_trans > 0")
+        _check_alpha(self.alpha)
+        _check_weights(self.w_rot, self.w_trans)
         _choice("split", self.split, FORECAST_SPLITS)
-        if isinstance(self.cal_fraction, bool) or not (isinstance(self.cal_fraction, (int, float))
-                                                       and 0.0 < self.cal_fraction < 1.0):
-            raise ValueError(f"cal_fraction: must be in the open interval (0, 1), got {self.cal_fraction!r}")
-        _integer("seed", self.seed, 0, "a non-negative integer")
-        _integer("segments", self.segments, 2, "an integer >= 2 (blocks of the sequence split)")
+        _check_split_fields(self.cal_fraction, self.seed, self.segments)
         if self.online is not None:
             _choice("online", self.online, ONLINE_METHODS)
         for name in ("gamma", "lr", "difficulty_window"):
             _positive(name, getattr(self, name))
         _choice("difficulty", self.difficulty, DIFFICULTY_KINDS)
-        self._check_adaptive()
-
-    def _check_adaptive(self) -> None:
-        from egocp.calibrate.adaptive import ADAPTIVE_CHOICES
-
-        _choice("adaptive", self.adaptive, ADAPTIVE_CHOICES)
-        if self.fit_fraction is not None:
-            if self.adaptive == "none":
-                raise ValueError("fit_fraction: only with adaptive speed, model or mondrian (the share of the "
-                                 "calibration forecasts that fits the adaptive region)")
-            from egocp.difficulty.adaptive import _fraction
-
-            _fraction(self.fit_fraction)
-        if self.adaptive == "model":
-            from egocp._extras import require
-
-            require("sklearn", "learn", "--adaptive model")
+        _check_adaptive(self.adaptive, self.fit_fraction, "forecasts")
 
 
 #: Every field a message may name (``read.<name>`` for the reading options).
