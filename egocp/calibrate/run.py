@@ -42,6 +42,7 @@ from egocp.calibrate.steps import (
     read_group_input,
     read_input,
     score_pairs,
+    score_weights,
     split_pairs,
 )
 from egocp.conformal import SplitCP, coverage, min_calibration_size
@@ -173,21 +174,6 @@ def _pairing_method(read: dict, same_file: bool, opts: ReadOptions, max_diff: fl
                            "associate_trajectories; evo's default tolerance is 0.01 s)"}
 
 
-def _weights(w_rot, w_trans: float, kind: str, cal: PosePairs) -> dict:
-    """The score weights: ``w_rot`` fixed, or ``"balanced"`` fitted on the calibration pairs only."""
-    if w_rot != "balanced":
-        return {"w_rot": float(w_rot), "w_trans": float(w_trans), "w_rot_method": "fixed"}
-    from egocp.pose_cp import balanced_weight
-
-    try:
-        value, length = balanced_weight(cal.gt, cal.est, kind, float(w_trans))
-    except ValueError as exc:
-        reason = str(exc).removeprefix("w_rot='balanced': ")
-        raise ValueError(f"w_rot balanced: {reason}") from None
-    return {"w_rot": float(value), "w_trans": float(w_trans), "w_rot_method": "balanced",
-            "balanced_length_scale": float(length)}
-
-
 def _frame_rows(name: str, pairs: PosePairs, scores: np.ndarray, radius: float, edges=None) -> FrameTable:
     from egocp.geometry import matrix_to_quat_wxyz
 
@@ -246,7 +232,7 @@ def _fit(pairs: PosePairs, test_pairs: PosePairs | None, o: CalibrateOptions, sp
         raw = [cal, test]
         cal, test, alignment_info, hint = align_estimates(cal, test, o.alignment, o.n_to_align)
         relation = {"kind": "absolute"}
-    weights = _weights(o.w_rot, o.w_trans, o.kind, cal)
+    weights = score_weights(o.w_rot, o.w_trans, o.kind, cal)
     fixed = {"w_rot": weights["w_rot"], "w_trans": weights["w_trans"]}
     cal_scores = score_pairs(cal, o.kind, **fixed)
     test_scores = None if test is None else score_pairs(test, o.kind, **fixed)

@@ -24,7 +24,7 @@ from egocp.pairing import match_poses
 
 __all__ = ["FORMATS", "ALIGN_METHODS", "TRANSLATION_UNITS", "SPLITS", "PER_FRAME_COLUMNS", "PosePairs", "Split",
            "read_input", "read_group_input", "pair_poses", "split_pairs", "split_mask", "align_estimates",
-           "score_pairs", "units", "check_input_path", "errors", "cal_blocks"]
+           "score_pairs", "score_weights", "units", "check_input_path", "errors", "cal_blocks"]
 
 
 #: Translation unit of each format: (short name for printed lines, description for JSON).
@@ -435,6 +435,34 @@ def score_pairs(pairs: PosePairs, kind: str = "geodesic", w_rot: float = 1.0,
                 w_trans: float = 1.0) -> np.ndarray:
     """Non-conformity scores (N,) of the pairs (ground truth first, as in :func:`egocp.geometry.score`)."""
     return score(pairs.gt, pairs.est, kind=kind, w_rot=w_rot, w_trans=w_trans)
+
+
+def score_weights(w_rot, w_trans: float, kind: str, cal: PosePairs) -> dict:
+    """The score's weights: ``w_rot`` fixed, or ``"balanced"`` fitted on the calibration pairs ``cal`` only.
+
+    Returns
+    -------
+    dict
+        ``w_rot``, ``w_trans`` (floats) and ``w_rot_method`` (``"fixed"`` or ``"balanced"``); a
+        balanced one also ``balanced_length_scale`` (:func:`egocp.pose_cp.balanced_weight`'s l,
+        the files' length unit per radian).
+
+    Raises
+    ------
+    ValueError
+        ``w_rot balanced: ...`` where the calibration pairs cannot balance it.
+    """
+    if w_rot != "balanced":
+        return {"w_rot": float(w_rot), "w_trans": float(w_trans), "w_rot_method": "fixed"}
+    from egocp.pose_cp import balanced_weight
+
+    try:
+        value, length = balanced_weight(cal.gt, cal.est, kind, float(w_trans))
+    except ValueError as exc:
+        reason = str(exc).removeprefix("w_rot='balanced': ")
+        raise ValueError(f"w_rot balanced: {reason}") from None
+    return {"w_rot": float(value), "w_trans": float(w_trans), "w_rot_method": "balanced",
+            "balanced_length_scale": float(length)}
 
 
 def errors(pairs: PosePairs) -> tuple[np.ndarray, np.ndarray]:

@@ -36,9 +36,10 @@ import numpy as np
 
 from egocp import __version__
 from egocp.calibrate.checks import split_warning
-from egocp.calibrate.conditional import STANDARD, conditional_reports
+from egocp.calibrate.conditional import STANDARD, conditional_reports, strata_of
 from egocp.calibrate.frames import FrameTable
-from egocp.calibrate.steps import PosePairs, errors, is_timed, read_input, score_pairs, split_pairs
+from egocp.calibrate.steps import (PosePairs, errors, is_timed, read_input, score_pairs, score_weights,
+                                   split_pairs)
 from egocp.conformal import SplitCP, coverage
 from egocp.conformal.strata import calibration_edges
 from egocp.data.motion_stats import const_vel_pairs, resample_trajectory
@@ -74,28 +75,6 @@ def _read(o: ForecastOptions) -> tuple[Trajectory, str, float, str]:
     if r.fps is not None:
         return traj, fmt, float(r.fps), "fps"
     return traj, fmt, frame_rate(traj.timestamps), "median frame interval"
-
-
-def _weights(o: ForecastOptions, cal: PosePairs) -> dict:
-    if o.w_rot != "balanced":
-        return {"w_rot": float(o.w_rot), "w_trans": float(o.w_trans), "w_rot_method": "fixed"}
-    from egocp.pose_cp import balanced_weight
-
-    try:
-        value, length = balanced_weight(cal.gt, cal.est, "geodesic", float(o.w_trans))
-    except ValueError as exc:
-        reason = str(exc).removeprefix("w_rot='balanced': ")
-        raise ValueError(f"w_rot balanced: {reason}") from None
-    return {"w_rot": float(value), "w_trans": float(o.w_trans), "w_rot_method": "balanced",
-            "balanced_length_scale": float(length)}
-
-
-def _strata(difficulty: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Quartile (1..4; 0 where undefined) of each difficulty, by the calibration edges."""
-    out = np.zeros(len(difficulty), dtype=np.int64)
-    ok = np.isfinite(difficulty)
-    out[ok] = np.searchsorted(edges, difficulty[ok], side="left") + 1
-    return out
 
 
 def _online(o: ForecastOptions, cal: PosePairs, test: PosePairs, w: dict):
@@ -144,7 +123,7 @@ def _rows(name: str, pairs: PosePairs, scores, radius, k: int, fps: float, edges
     cols = {"set": np.full(n, name), "frame": pairs.columns["frame"], "timestamp": pairs.timestamps,
             "target_timestamp": pairs.timestamps + k / fps, "score": scores, "rotation_error_deg": rot,
             "centre_error": centre, "radius": np.full(n, float(radius)), "covered": (scores <= radius).astype(int),
-            "difficulty": pairs.columns["difficulty"], "quartile": _strata(pairs.columns["difficulty"], edges),
+            "difficulty": pairs.columns["difficulty"], "quartile": strata_of(pairs.columns["difficulty"], edges),
             "gt_x": pairs.gt.c[:, 0], "gt_y": pairs.gt.c[:, 1], "gt_z": pairs.gt.c[:, 2]}
     if online is not None:
         cols.update(online)
@@ -196,7 +175,7 @@ def run_forecast(options: ForecastOptions) -> ForecastResult:
         adaptive = make_difficulty(o.adaptive, CausalSpeed(o.difficulty, o.difficulty_window))
         pairs = attach_inputs(pairs, times, video.poses, times[idx], adaptive)
     cal, test, how = split_pairs(pairs, o.split, o.cal_fraction, o.seed, o.segments)
-    w = _weights(o, cal)
+    w = score_weights(o.w_rot, o.w_trans, "geodesic", cal)
     fixed = {"w_rot": w["w_rot"], "w_trans": w["w_trans"]}
     cal_s, test_s = score_pairs(cal, "geodesic", **fixed), score_pairs(test, "geodesic", **fixed)
     import warnings
