@@ -155,6 +155,13 @@ class AdaptiveCI:
     def _step(self, s: float) -> bool:
         """One validated, normalized score: test coverage, adapt, update the buffer."""
         covered = s <= self.threshold()
+        self._learn(s, covered)
+        return covered
+
+    def _learn(self, s: float, covered: bool) -> None:
+        """Adapt ``alpha_t`` by one outcome and add its normalized score ``s`` to the buffer (the
+        window's oldest out); :class:`~egocp.conformal.online_delayed.DelayedACI` calls it when a
+        delayed score arrives."""
         self.alpha_t += self.gamma * (self.alpha - (0.0 if covered else 1.0))
         if self.window is not None:
             self._fifo.append(s)
@@ -162,7 +169,6 @@ class AdaptiveCI:
             if len(self._fifo) > self.window:
                 old = self._fifo.popleft()
                 del self._sorted[bisect.bisect_left(self._sorted, old)]
-        return covered
 
     def run(self, scores, sigma=None) -> ACIResult:
         """Run over a whole stream in order.

@@ -221,17 +221,6 @@ class DelayedACI(_Delayed, AdaptiveCI):
         self._learn(ratio, covered)
         return covered
 
-    def _learn(self, s: float, covered: bool) -> None:
-        import bisect
-
-        self.alpha_t += self.gamma * (self.alpha - (0.0 if covered else 1.0))
-        if self.window is not None:
-            self._fifo.append(s)
-            bisect.insort(self._sorted, s)
-            if len(self._fifo) > self.window:
-                old = self._fifo.popleft()
-                del self._sorted[bisect.bisect_left(self._sorted, old)]
-
     def run(self, scores, sigma=None) -> ACIResult:
         """Run over a whole stream in order, each score revealed ``delay`` steps after its step
         (the last ``delay`` at the end, so that the state has seen them all).
