@@ -171,7 +171,20 @@ class _Difficulty:
         return {"name": self.name, "output": self.output, "n_fit": self.n_fit_, **self._fitted_json()}
 
 
-class AffineSpeedSigma(_Difficulty):
+class _SpeedDifficulty(_Difficulty):
+    """A difficulty object whose input is one causal speed per pair (its :class:`CausalSpeed`)."""
+
+    def __init__(self, speed: CausalSpeed | None = None):
+        self.speed = CausalSpeed() if speed is None else speed
+        if not isinstance(self.speed, CausalSpeed):
+            raise ValueError(f"speed: expected a CausalSpeed, got {type(self.speed).__name__}")
+
+    def inputs(self, times, poses, at=None) -> np.ndarray:
+        """The causal speed (N,) of the estimate ``(times, poses)`` at the pairs' times ``at``."""
+        return self.speed.values(times, poses, at=at)
+
+
+class AffineSpeedSigma(_SpeedDifficulty):
     """``sigma = max(a + b * speed, floor * median fitting score)``, fitted by least squares.
 
     The score grows with the estimate's recent speed, but not in proportion: dividing by the
@@ -213,9 +226,7 @@ class AffineSpeedSigma(_Difficulty):
     name = "speed"
 
     def __init__(self, speed: CausalSpeed | None = None, floor: float = DEFAULT_FLOOR):
-        self.speed = CausalSpeed() if speed is None else speed
-        if not isinstance(self.speed, CausalSpeed):
-            raise ValueError(f"speed: expected a CausalSpeed, got {type(self.speed).__name__}")
+        super().__init__(speed)
         if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not (math.isfinite(floor) and floor > 0):
             raise ValueError(f"floor: must be a fraction > 0 of the median fitting score, got {floor!r}")
         self.floor = float(floor)
@@ -224,10 +235,6 @@ class AffineSpeedSigma(_Difficulty):
         fitted = (f"; a={self.intercept_:.3g}, b={self.slope_:.3g}, n_fit={self.n_fit_}"
                   if hasattr(self, "n_fit_") else "")
         return f"AffineSpeedSigma(speed={self.speed!r}, floor={self.floor:g}{fitted})"
-
-    def inputs(self, times, poses, at=None) -> np.ndarray:
-        """The causal speed (N,) of the estimate ``(times, poses)`` at the pairs' times ``at``."""
-        return self.speed.values(times, poses, at=at)
 
     def fit(self, x, scores) -> "AffineSpeedSigma":
         """Fit ``a`` and ``b`` on the fitting pairs' speeds (N,) and scores (N,)."""
@@ -262,7 +269,7 @@ class AffineSpeedSigma(_Difficulty):
                                "the causal speed over the fitting pairs"}
 
 
-class MondrianBins(_Difficulty):
+class MondrianBins(_SpeedDifficulty):
     """Mondrian bins: quantile bins of the causal speed, edged on the fitting pairs.
 
     The edges are the ``n_bins``-quantiles of the fitting pairs' speeds
@@ -292,9 +299,7 @@ class MondrianBins(_Difficulty):
     output = "bins"
 
     def __init__(self, speed: CausalSpeed | None = None, n_bins: int = 4):
-        self.speed = CausalSpeed() if speed is None else speed
-        if not isinstance(self.speed, CausalSpeed):
-            raise ValueError(f"speed: expected a CausalSpeed, got {type(self.speed).__name__}")
+        super().__init__(speed)
         if isinstance(n_bins, bool) or not isinstance(n_bins, (int, np.integer)) or n_bins < 2:
             raise ValueError(f"n_bins: must be an integer >= 2, got {n_bins!r}")
         self.n_bins = int(n_bins)
@@ -303,10 +308,6 @@ class MondrianBins(_Difficulty):
     def __repr__(self) -> str:
         fitted = f"; edges={np.round(self.edges_, 4).tolist()}" if hasattr(self, "n_fit_") else ""
         return f"MondrianBins(speed={self.speed!r}, n_bins={self.n_bins}{fitted})"
-
-    def inputs(self, times, poses, at=None) -> np.ndarray:
-        """The causal speed (N,) of the estimate ``(times, poses)`` at the pairs' times ``at``."""
-        return self.speed.values(times, poses, at=at)
 
     def fit(self, x, scores=None) -> "MondrianBins":
         """Fit the edges on the fitting pairs' speeds (N,); ``scores`` only checked for length."""
