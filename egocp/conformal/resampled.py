@@ -421,7 +421,8 @@ def recalibrated_coverage_interval(cal_scores, test_scores, alpha, *, cal_sigma=
         n_labels = n_strata + 1
         cal_code = _strata_of(cal_d[None, :], edges[None, :])[0]
         test_code = test_strata
-    covered = _split_cp_covered(cp, cal_s, cal_sig, cal_code, test_s, test_sig, test_code)
+    covered = _split_cp_covered(cp, cal_s, cal_sig, cal_code if cal_b is None else cal_b, test_s, test_sig,
+                                test_code if test_b is None else test_b)
 
     choice = None
     if blocks is None:
@@ -482,15 +483,15 @@ def recalibrated_coverage_interval(cal_scores, test_scores, alpha, *, cal_sigma=
         stratum_replicates=per[:, 1:] if test_strata is not None else np.empty((n_resamples, 0)))
 
 
-def _split_cp_covered(cp: SplitCP, cal_s, cal_sig, cal_code, test_s, test_sig, test_code) -> np.ndarray:
+def _split_cp_covered(cp: SplitCP, cal_s, cal_sig, cal_bins, test_s, test_sig, test_bins) -> np.ndarray:
     """The test rows' coverage under ``cp`` calibrated on the whole calibration part; a test
     stratum with no calibration row (``mondrian_strata`` only) has an infinite threshold."""
-    cp.calibrate(cal_s, sigma=cal_sig, bins=cal_code)
-    if test_code is None:
+    cp.calibrate(cal_s, sigma=cal_sig, bins=cal_bins)
+    if test_bins is None:
         return cp.covers(test_s, sigma=test_sig)
     covered = np.ones(len(test_s), dtype=bool)
-    seen = np.isin(test_code, np.array(list(cp.q_by_bin_), dtype=np.int64))
-    covered[seen] = cp.covers(test_s[seen], sigma=None if test_sig is None else test_sig[seen], bins=test_code[seen])
+    seen = np.isin(test_bins, list(cp.q_by_bin_))
+    covered[seen] = cp.covers(test_s[seen], sigma=None if test_sig is None else test_sig[seen], bins=test_bins[seen])
     return covered
 
 
