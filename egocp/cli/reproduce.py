@@ -40,7 +40,10 @@ def add_parser(sub) -> None:
     r.add_argument("--no-paper", action="store_true", help="do not build paper/main.pdf even where latexmk is installed")
     r.add_argument("--real-data", metavar="DIR",
                    help="folder with the real trajectories: the TUM fr1/xyz estimate for the real-estimator resplits "
-                        "and the TUM/KITTI ground truths for the real-data sigma ranks (default: "
+                        "and the TUM/KITTI ground truths for the real-data sigma ranks; for the real-motion arm "
+                        "every <name>_groundtruth.<ext> file (forecasting) and <name>_estimate.<ext> beside it "
+                        "(tracking), with an optional manifest.json or manifest.csv (name, format, fps, "
+                        "length_unit, kind) where the rate or format cannot be detected (default: "
                         "shared/data/real beside the project folder; skipped with a note if absent)")
     r.add_argument("--alpha", type=float, default=0.1, help="miscoverage level of every table")
     r.add_argument("--resplits", type=int, default=1000,

@@ -40,11 +40,14 @@ import math
 
 import numpy as np
 
-__all__ = ["METHODS", "COLUMNS", "QUARTILES", "N_STRATA", "RESAMPLES", "CSV", "method_needs", "evaluate_task",
+__all__ = ["METHODS", "METHOD_LABELS", "COLUMNS", "QUARTILES", "N_STRATA", "RESAMPLES", "CSV", "method_needs", "evaluate_task",
            "real_motion_rows", "real_motion_table"]
 
 #: The methods, in table order.
 METHODS = ("std-cp", "speed", "model", "mondrian", "mondrian-displacement")
+#: How tables and pages name the methods.
+METHOD_LABELS = {"std-cp": "standard CP", "speed": "speed sigma", "model": "kinematic-model sigma",
+                 "mondrian": "Mondrian (speed)", "mondrian-displacement": "Mondrian (displacement)"}
 #: Columns of :func:`real_motion_table` (``results/real_motion_coverage.csv``).
 COLUMNS = ["sequence", "task", "k", "method", "quartile", "coverage", "lo", "hi", "radius_deg", "radius_m", "block",
            "capped", "n_cal", "n_test", "note"]

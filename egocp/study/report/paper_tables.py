@@ -20,7 +20,8 @@ from egocp.study.methods import method_names, method_tex
 from egocp.study.report.latex import latex_table, with_interval
 
 __all__ = ["interval_frame", "table1_frame", "table1_latex", "table2_frame", "table2_latex", "table3_frame",
-           "table3_latex", "write_table3s", "region_text"]
+           "table3_latex", "write_table3s", "region_text", "real_motion_frame",
+           "real_motion_latex"]
 
 
 def _participant_order(pids) -> list:
@@ -469,3 +470,73 @@ def write_table3s(adaptive: pd.DataFrame, balanced: pd.DataFrame, tables_dir, ca
                                        lead + caption_of(["const-vel"]), "tab:adaptive-balanced", splits, ["const-vel"],
                                        horizons, methods, score="balanced"))
     return out
+
+
+_RM_TASKS = {"forecast": "const-vel", "tracking": "tracking"}
+
+
+def real_motion_frame(table: pd.DataFrame, k: int = 10) -> pd.DataFrame:
+    """The real-motion table of the paper: one row per (sequence, task, method), k = ``k`` only.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        ``results/real_motion_coverage.csv`` (:data:`egocp.study.real_motion.COLUMNS`).
+    k : int
+        The forecasting horizon shown (the tracking rows have none).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index (Sequence, Task, Method); columns ``Cov.`` and ``Q4 disp.`` (each with its
+        interval, :class:`~egocp.study.report.latex.Tex`), ``Rot.`` (deg) and ``Trans.`` (m): the
+        mean radius, ``Block`` (rows, ``*`` where capped); a method with a note has ``--``.
+    """
+    from egocp.study.real_motion import METHOD_LABELS
+
+    missing = {"sequence", "task", "k", "method", "quartile", "coverage", "lo", "hi", "radius_deg", "radius_m",
+               "block", "capped"} - set(table.columns)
+    if missing:
+        raise ValueError(f"table: missing columns {sorted(missing)}")
+    t = table.copy()
+    t["quartile"] = t["quartile"].astype(str)
+    keep = (t["task"] == "tracking") | (t["k"] == int(k))
+    t = t[keep]
+    overall, q4 = t[t["quartile"] == "all"], t[t["quartile"] == "4"].set_index(["sequence", "task", "k", "method"])
+    rows, index = [], []
+    for r in overall.itertuples(index=False):
+        key = (r.sequence, r.task, r.k, r.method)
+        top = q4.loc[key] if key in q4.index else None
+        block = "--" if pd.isna(r.block) else f"{int(r.block)}{'*' if bool(r.capped) else ''}"
+        rows.append({"Cov.": with_interval(r.coverage, r.lo, r.hi) if np.isfinite(r.coverage) else None,
+                     "Q4 disp.": (with_interval(top.coverage, top.lo, top.hi)
+                                  if top is not None and np.isfinite(top.coverage) else None),
+                     "Rot.": None if not np.isfinite(r.radius_deg) else f"{r.radius_deg:.2f}",
+                     "Trans.": None if not np.isfinite(r.radius_m) else f"{r.radius_m:.3f}", "Block": block})
+        index.append((str(r.sequence).replace("_", " "),
+                      f"{_RM_TASKS.get(r.task, r.task)}" + (f" $k={int(r.k)}$" if r.task == "forecast" else ""),
+                      METHOD_LABELS.get(r.method, str(r.method))))
+    return pd.DataFrame(rows, index=pd.MultiIndex.from_tuples(index, names=["Sequence", "Task", "Method"]))
+
+
+def real_motion_latex(table: pd.DataFrame | None, path, k: int = 10, skipped: str | None = None,
+                      label: str = "tab:real-motion") -> Path:
+    """Write the real-motion table (:func:`real_motion_frame`) as LaTeX, or a one-row note where
+    the run had no real trajectories (``skipped``: why), so that the paper always compiles."""
+    if table is None or table.empty:
+        frame = pd.DataFrame({"": [f"not computed: {skipped or 'no real trajectories'}"]})
+        return latex_table(frame, path, "Adaptive CP on real camera motion.", label, column_format="l",
+                           index=False)
+    frame = real_motion_frame(table, k)
+    caption = (f"Adaptive CP on real camera motion: const-vel forecasting at $k={int(k)}$ frames (30 frames/s; "
+               "KITTI 00 at its 10 frames/s, a car as a non-head control) and the Quest 2 headset's own tracking "
+               "against its OptiTrack ground truth (SE(3)-aligned on the calibration pairs). Each sequence in "
+               "time order: the first quarter fits $\\sigma$, the second calibrates, the second half tests, no "
+               "forecast reading frames of two parts. Cov.: test coverage; Q4 disp.: coverage of the test "
+               "frames in the top calibration-edged quartile of the camera displacement known before the "
+               "outcome; sub- and superscripts: 95% intervals of a bootstrap that resamples calibration and test "
+               "blocks together and recomputes the threshold (Block: rows per block, chosen on the calibration "
+               "part; * where capped at a quarter of the shorter part). Rot., Trans.: the mean region's rotation "
+               "bound (deg) and translation bound (m). Mondrian (disp.): one threshold per calibration-edged "
+               "displacement quartile. Every horizon: results/real_motion_coverage.csv.")
+    return latex_table(frame, path, caption, label, max_width=r"\linewidth")

@@ -15,7 +15,9 @@ option          accepted
 ``--dinov2``    an existing folder holding ``config.json`` (``save_pretrained`` layout), used by
                 ``auto`` or a DINOv2 ``--backbone`` only; with it, weights that do not load are an
                 error, never a silent fall back to DISK
-``--real-data`` where given, an existing folder
+``--real-data`` where given, an existing folder whose ``<name>_groundtruth.<ext>`` files and
+                optional manifest (``manifest.json`` / ``manifest.csv``) the real-motion arm accepts
+                (:func:`egocp.study.real_motion_inputs.find_sequences`)
 ``--output``    a folder (created) or absent, not a file
 ``--project``   a checkout of the repository (its ``notebooks/``; checked where notebooks run)
 ==============  ================================================================================
@@ -157,6 +159,12 @@ def check_options(data: str = "synthetic", profile: str = "default", scheduler=N
     backbone, dinov2 = _backbone(backbone, dinov2)
     if real_data is not None:
         real_data = str(_folder(real_data, "--real-data", "the TUM fr1/xyz trajectories"))
+        from egocp.study.real_motion_inputs import find_sequences
+
+        try:
+            find_sequences(real_data)
+        except ValueError as exc:
+            raise ValueError(f"--real-data {real_data}: {exc}") from None
     if output is not None and Path(output).expanduser().exists() and not Path(output).expanduser().is_dir():
         raise ValueError(f"--output {output}: is a file, not a folder")
     for name, value in (("install_weights", install_weights), ("notebooks", notebooks), ("site", site),

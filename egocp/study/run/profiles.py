@@ -39,6 +39,10 @@ class Profile:
     stage1_stride, stage1_eval_stride : int
         Every n-th source anchor trains Stage 1 / the Bridge; the calibration/test anchors at
         every n-th frame number are embedded for the ``stage1`` row of the adaptive table.
+    real_motion_horizons : tuple of int
+        The const-vel horizons of the real-motion arm (``results/real_motion_coverage.csv``).
+    real_motion_resamples : int
+        Bootstrap resamples of each of its intervals.
     participant_pages : tuple of str or None
         The participants that get a ``01_gap`` page of their own (None: every participant of
         the data); the tables cover every participant either way.
@@ -55,6 +59,8 @@ class Profile:
     stage1_eval_stride: int = 8
     participant_pages: tuple | None = None
     budget: str = ""
+    real_motion_horizons: tuple = (10, 20, 30)
+    real_motion_resamples: int = 1000
 
     @property
     def predictors(self) -> list:
@@ -89,6 +95,7 @@ PROFILES = {
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
         participant_pages=("P01", "P02", "P05", "P07"),
+        real_motion_horizons=(10,), real_motion_resamples=200,
         budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
                "frame (at least 20 calibration anchors in every within-participant cell); a page of its own "
                "for two High and two Low participants (P01, P07; P02, P05); about 6 minutes on 2 cores "
