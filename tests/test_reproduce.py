@@ -27,7 +27,7 @@ PIDS = [f"P{i:02d}" for i in range(1, 13)]
 PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 HORIZONS = [10, 20, 30]
 TABLES = ["table1_gap.tex", "table2_geo_vs_euclidean.tex", "table3_adaptive.tex", "table3_adaptive_all.tex",
-          "table3_adaptive_balanced.tex", "numbers.tex"]
+          "table3_adaptive_balanced.tex", "numbers.tex", "table_real_motion.tex"]
 #: The figures stage's: the paper's figures and the front page's headline.
 FIGURES = ["gap_q4_identity", "gap_displacement_quartiles", "geo_overlap", "adaptive_sigma_quartiles",
            "adaptive_aci_stream", "adaptive_sigma_ranks", "adaptive_shift", "index_reported_vs_reproduced",
@@ -74,6 +74,15 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
 
     run = json.loads((quick_study["results"] / "run.json").read_text())
     assert run["profile"] == "quick" and run["data"]["kind"] == "synthetic"
+    # the real-motion arm: its CSV with its columns (k = 10 only on the quick profile), where ../shared has the files
+    from egocp.study.real_motion import COLUMNS, METHODS, QUARTILES
+
+    motion = quick_study["results"] / "real_motion_coverage.csv"
+    assert motion.is_file() == ("skipped" not in run["real_motion"]), run["real_motion"]
+    if motion.is_file():
+        rm = pd.read_csv(motion, dtype={"quartile": str})
+        assert list(rm.columns) == COLUMNS and set(rm.method) == set(METHODS) and set(rm.quartile) == set(QUARTILES)
+        assert set(rm.loc[rm.task == "forecast", "k"]) == {10} and run["graph"]["real-motion"]["seconds"] < 15
     assert sorted(run["data"]["participants"]) == PIDS
     assert set(run["predictors"]) == set(PREDICTORS) and all("backend" in p for p in run["predictors"].values())
     assert run["versions"]["torch"].split("+")[0] == "2.13.0" and run["wall_seconds"] > 0
