@@ -64,7 +64,7 @@ def real_motion_facts(table: pd.DataFrame, kinds: dict | None = None) -> list[di
     kinds = {**{n: e["kind"] for n, e in KNOWN_SEQUENCES.items()}, **(kinds or {})}
     t = table.copy()
     t["quartile"] = t["quartile"].astype(str)
-    t["note"] = t["note"].fillna("").astype(str)
+    t["note"] = [n if isinstance(n, str) else "" for n in t["note"]]   # read back as NaN where none
     out = []
     for (seq, task, k), cell in t.groupby(["sequence", "task", "k"], sort=False):
         std = cell[(cell["method"] == "std-cp") & (cell["quartile"] == "all")]
@@ -178,6 +178,6 @@ def real_motion_section(results) -> str:
     path = results / CSV
     if path.is_file():
         kinds = {n: s.get("kind", "user") for n, s in record.get("sequences", {}).items()}
-        return real_motion_markdown(pd.read_csv(path, dtype={"quartile": str}, keep_default_na=True), kinds)
+        return real_motion_markdown(pd.read_csv(path, dtype={"quartile": str, "note": str}), kinds)
     why = record.get("skipped")
     return f"No real-motion table in {results}" + (f": {why}." if why else " (the real-motion stage has not run).")

@@ -537,6 +537,6 @@ def real_motion_latex(table: pd.DataFrame | None, path, k: int = 10, skipped: st
                "outcome; sub- and superscripts: 95% intervals of a bootstrap that resamples calibration and test "
                "blocks together and recomputes the threshold (Block: rows per block, chosen on the calibration "
                "part; * where capped at a quarter of the shorter part). Rot., Trans.: the mean region's rotation "
-               "bound (deg) and translation bound (m). Mondrian (displacement): one threshold per calibration-edged "
+               "bound (deg; 180: no rotation bound) and translation bound (m). Mondrian (displacement): one threshold per calibration-edged "
                "displacement quartile. Every horizon: results/real_motion_coverage.csv.")
     return latex_table(frame, path, caption, label, max_width=r"\linewidth")
