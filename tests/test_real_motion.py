@@ -145,3 +145,18 @@ def test_a_bad_manifest_is_refused_in_one_line_naming_the_file(tmp_path, name, t
 def test_the_manifest_reader_accepts_both_layouts(tmp_path):
     (tmp_path / "manifest.json").write_text(json.dumps({"car": {"format": "kitti", "fps": 10}}))
     assert read_manifest(tmp_path) == {"car": {"name": "car", "format": "kitti", "fps": 10.0, "length_unit": "m"}}
+
+
+def test_the_page_states_the_table_numbers_and_a_note_for_a_short_part(task, tmp_path):
+    from egocp.study.pages.real_motion import real_motion_facts, real_motion_section
+    from egocp.study.report.files import write_csv
+
+    short = forecast_task("short", _trajectory(120, seed=3), 10, 30.0)
+    table = real_motion_table(evaluate_task(task, n_resamples=20) + evaluate_task(short, n_resamples=20))
+    write_csv(table, tmp_path / "real_motion_coverage.csv")
+    text = real_motion_section(tmp_path)
+    std = table[(table.sequence == "synthetic") & (table.method == "std-cp") & (table.quartile == "all")].iloc[0]
+    assert f"standard CP {std.coverage:.2f} [{std.lo:.2f}, {std.hi:.2f}] overall" in text
+    assert "Mondrian (displacement): calibration part has" in text
+    facts = {(f["sequence"], f["method"]): f for f in real_motion_facts(table)}
+    assert facts[("synthetic", "std-cp")]["overall"] == pytest.approx(std.coverage)
