@@ -107,11 +107,12 @@ def test_the_shift_table_puts_each_participants_own_threshold_beside_the_calibra
     assert shift_sentence(shift, "cal-X", k=10) == ""
 
 
-@pytest.mark.parametrize("lo, hi, expected", [(1.2, 1.6, "holds"), (0.97, 1.04, "no difference"),
-                                              (0.7, 0.9, "inverts")])
-def test_the_geodesic_verdict_is_read_from_the_ratio_interval(lo, hi, expected):
+@pytest.mark.parametrize("ratio, se, expected", [(1.4, 0.1, "holds"), (1.005, 0.01, "equivalent"),
+                                                  (0.8, 0.05, "cannot tell"), (1.04, 0.05, "cannot tell")])
+def test_the_geodesic_verdict_is_tested_on_the_ratios_standard_error(ratio, se, expected):
     geo = pd.DataFrame({"predictor": ["const-vel", "const-vel"], "k": [10, 10], "score": ["geodesic", "vector"],
-                        "geodesic_displacement_ratio": [1.0, (lo + hi) / 2],
-                        "geodesic_displacement_ratio_lo": [1.0, lo], "geodesic_displacement_ratio_hi": [1.0, hi]})
-    v = geo_verdicts(geo)
+                        "geodesic_displacement_ratio": [1.0, ratio], "geodesic_displacement_ratio_se": [0.0, se],
+                        "geodesic_displacement_ratio_lo": [1.0, ratio - 2 * se],
+                        "geodesic_displacement_ratio_hi": [1.0, ratio + 2 * se]})
+    v = geo_verdicts(geo, against=("vector",))
     assert list(v["score"]) == ["vector"] and v["verdict"].iloc[0] == expected

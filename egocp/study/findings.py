@@ -1,17 +1,29 @@
-"""Which of the paper's findings hold on this run: verdicts chosen from intervals.
+"""Which of the paper's findings hold on this run: verdicts tested over families of cells.
 
-Every claim the write-up makes about a finding is a count of cells whose 95% interval lies on
-one side of a line, never a comparison of point estimates:
+Every claim the write-up makes about a finding is a count of cells over a family, each cell
+tested with its bootstrap standard error (the normal approximation), Holm-corrected over the
+family, with three outcomes (:func:`egocp.conformal.verdicts.family_verdicts`): ``holds`` (the
+claim's one-sided test rejects), ``equivalent`` (two one-sided tests show the quantity within
+:data:`MARGIN` of the reference: the only outcome that says "no difference") and ``cannot
+tell`` (neither). Never a comparison of point estimates:
 
 - :func:`gap_verdicts`: the coverage gap of one threshold (Table 1): per within-participant
-  cell, is the coverage of the frames above the calibration frames' displacement quartile
-  below the target (``holds``), above it (``inverts``), or neither (``no difference``)?
+  cell, does the coverage of the frames above the calibration frames' displacement quartile
+  lie below ``1 - alpha - margin`` (0.85: the target minus the margin)? Equivalence: within
+  ``±margin`` of the target. With ``line=HALF_GAP_Q4`` the same family tests whether the gap
+  is at least half the paper's (Q4 below 0.75);
 - :func:`adaptive_verdicts`: adaptive CP against standard CP (Table 3): per cross-participant
-  cell, the paired difference of a method's Q4 coverage and standard CP's on the same test
-  frames and resamples;
+  cell, does the Bridge raise the coverage of the top calibration-edged displacement quartile
+  (:func:`egocp.study.tables.effects.method_effect_table`: both recalibrated on the same
+  resamples)? Equivalence: the paired difference within ``±margin`` of 0; the overall coverage
+  of both methods beside it;
 - :func:`geo_verdicts`: geodesic against Euclidean scores (Table 2): per cross-participant
-  cell, is the geodesic top quartile's mean camera displacement above the Euclidean score's
-  (the ratio's paired interval above 1)?
+  cell, is the geodesic top quartile's mean camera displacement above the other score's (the
+  ratio above 1)? One family per compared score (the raw-vector and the chordal one);
+  equivalence: the ratio within ``1 ± margin``;
+- :func:`paired_verdicts`: any paired difference above 0 (a sigma's rank correlation minus
+  the speed baseline's on the real trajectories);
+- :func:`verdict`: the side of one interval, for single-cell words of the pages;
 - :func:`shift_sentence`: why standard CP from one participant over- or under-covers the
   others (:func:`egocp.study.halves.shift_table`);
 - :func:`count_sentence`: one sentence from a verdict table.
@@ -22,32 +34,59 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["VERDICTS", "verdict", "gap_verdicts", "adaptive_verdicts", "geo_verdicts", "count_sentence",
-           "finding_summary", "shift_sentence"]
+__all__ = ["MARGIN", "LEVEL", "HALF_GAP_Q4", "verdict", "gap_verdicts", "adaptive_verdicts", "geo_verdicts",
+           "paired_verdicts", "count_sentence", "shift_sentence"]
 
-#: The words a verdict can take, in the order the sentences list them.
-VERDICTS = ("holds", "no difference", "inverts")
+#: Half-width of every equivalence band, and Table 1's margin below the target.
+MARGIN = 0.05
+#: Family-wise error rate of every family of tests.
+LEVEL = 0.05
+#: Top-quartile coverage at which the gap is half the paper's (about 0.3 below 0.9).
+HALF_GAP_Q4 = 0.75
+
+#: The columns every verdict table ends with.
+_TESTS = ["estimate", "se", "lo", "hi", "p", "p_holm", "p_tost_holm", "verdict"]
 
 
 def verdict(lo: float, hi: float, line: float = 0.0, holds_below: bool = True) -> str:
-    """``holds`` where the interval ``[lo, hi]`` lies on the finding's side of ``line``
-    (below it with ``holds_below``, else above), ``inverts`` where on the other side, ``no
-    difference`` where it contains the line or is NaN."""
+    """One cell's interval against a line, for a page's words about that cell alone (no
+    count): ``holds`` where ``[lo, hi]`` lies on the finding's side of ``line`` (below it with
+    ``holds_below``, else above), ``inverts`` where on the other side, ``cannot tell`` where it
+    contains the line or is NaN (which is no evidence of no difference)."""
     if not (np.isfinite(lo) and np.isfinite(hi)):
-        return "no difference"
+        return "cannot tell"
     below, above = hi < line, lo > line
     if below or above:
         return "holds" if below == holds_below else "inverts"
-    return "no difference"
+    return "cannot tell"
 
 
-def gap_verdicts(gap: pd.DataFrame, alpha: float = 0.1, metric: str = "q4c_displacement") -> pd.DataFrame:
-    """Table 1's finding per cell: does one threshold under-cover the hardest frames?
+def _tested(rows: pd.DataFrame, keys, estimate: str, null: float, alternative: str, reference: float,
+            margin: float, level: float) -> pd.DataFrame:
+    """``keys`` of ``rows`` with the family's :data:`_TESTS` columns (one family: all rows)."""
+    from egocp.conformal.verdicts import family_verdicts
+
+    se = f"{estimate}_se"
+    if se not in rows:
+        raise ValueError(f"{se}: the table has no bootstrap standard error of {estimate} (rerun its stage)")
+    out = rows[list(keys)].copy()
+    out["estimate"], out["se"] = rows[estimate].to_numpy(float), rows[se].to_numpy(float)
+    out["lo"], out["hi"] = rows[f"{estimate}_lo"].to_numpy(float), rows[f"{estimate}_hi"].to_numpy(float)
+    v = family_verdicts(out["estimate"], out["se"], null=null, alternative=alternative, reference=reference,
+                        margin=margin, level=level)
+    out["p"], out["p_holm"], out["p_tost_holm"], out["verdict"] = v.p, v.p_holm, v.p_tost_holm, list(v.outcomes)
+    return out.reset_index(drop=True)
+
+
+def gap_verdicts(gap: pd.DataFrame, alpha: float = 0.1, metric: str = "q4c_displacement", margin: float = MARGIN,
+                 line: float | None = None, level: float = LEVEL) -> pd.DataFrame:
+    """Table 1's finding per cell: does one threshold under-cover the hardest frames by more
+    than the margin?
 
     Parameters
     ----------
     gap : pandas.DataFrame
-        ``results/gap.csv`` (with ``<metric>_lo``/``<metric>_hi``).
+        ``results/gap.csv`` (with ``<metric>_se``, ``_lo`` and ``_hi``).
     alpha : float
         The target is ``1 - alpha``.
     metric : str
@@ -55,69 +94,107 @@ def gap_verdicts(gap: pd.DataFrame, alpha: float = 0.1, metric: str = "q4c_displ
         frames' 75th percentile of true displacement (edges known before any test outcome).
         The paper's own-score Q4 of standard CP is fixed by its overall coverage and so
         cannot tell.
+    margin : float
+        The claim is ``metric < 1 - alpha - margin``; equivalence ``|metric - (1 - alpha)| <
+        margin``.
+    line : float, optional
+        Another boundary of the claim (:data:`HALF_GAP_Q4`: the gap at least half the
+        paper's), instead of ``1 - alpha - margin``.
+    level : float
+        Family-wise error rate (Holm over the cells with a value).
 
     Returns
     -------
     pandas.DataFrame
-        ``participant, predictor, k, estimate, lo, hi, verdict``.
+        ``participant, predictor, k, estimate, se, lo, hi, p, p_holm, p_tost_holm, verdict``
+        (``holds``, ``equivalent`` or ``cannot tell``).
     """
     rows = gap.dropna(subset=[metric])
-    out = rows[["participant", "predictor", "k"]].copy()
-    out["estimate"], out["lo"], out["hi"] = rows[metric], rows[f"{metric}_lo"], rows[f"{metric}_hi"]
-    out["verdict"] = [verdict(lo, hi, 1 - alpha, holds_below=True) for lo, hi in zip(out.lo, out.hi)]
-    return out.reset_index(drop=True)
+    null = 1 - alpha - margin if line is None else float(line)
+    return _tested(rows, ["participant", "predictor", "k"], metric, null, "less", 1 - alpha, margin, level)
 
 
-def adaptive_verdicts(adaptive: pd.DataFrame, method: str = "bridge", metric: str = "q4_own",
-                      score: str = "geodesic") -> pd.DataFrame:
-    """Table 3's finding per cell: does ``method`` raise Q4 coverage over standard CP?
+def adaptive_verdicts(effect: pd.DataFrame, method: str = "bridge", stratum: str = "Q4", margin: float = MARGIN,
+                      level: float = LEVEL) -> pd.DataFrame:
+    """Table 3's finding per cell: does ``method`` raise the coverage of a calibration-edged
+    displacement quartile over standard CP's on the same frames?
 
     Parameters
     ----------
-    adaptive : pandas.DataFrame
-        ``results/adaptive.csv`` (with ``vs_std_<metric>`` and its interval: the paired
-        difference from standard CP on the same test frames and resamples).
-    method, metric, score : str
+    effect : pandas.DataFrame
+        ``results/adaptive_effect.csv`` (:func:`egocp.study.tables.effects.method_effect_table`:
+        ``difference`` with its paired ``_se``, ``_lo``, ``_hi``).
+    method : str
+    stratum : str
+        ``"Q4"`` (the fastest frames) .. ``"Q1"``, or ``"all"``.
+    margin, level : float
+        Equivalence: the difference within ``±margin`` of 0; Holm at ``level``.
 
     Returns
     -------
     pandas.DataFrame
-        ``split, predictor, k, estimate, lo, hi, verdict`` (``holds``: higher than
-        standard CP).
+        ``split, predictor, k, coverage, reference_coverage`` (both overall, beside the
+        verdict), ``estimate`` (the stratum's difference), ``se, lo, hi, p, p_holm,
+        p_tost_holm, verdict`` (``holds``: higher than standard CP).
     """
-    col = f"vs_std_{metric}"
-    rows = adaptive[(adaptive["method"] == method) & (adaptive["score"] == score)].dropna(subset=[col])
-    out = rows[["split", "predictor", "k"]].copy()
-    out["estimate"], out["lo"], out["hi"] = rows[col], rows[f"{col}_lo"], rows[f"{col}_hi"]
-    out["verdict"] = [verdict(lo, hi, 0.0, holds_below=False) for lo, hi in zip(out.lo, out.hi)]
-    return out.reset_index(drop=True)
+    keys = ["split", "predictor", "k"]
+    mine = effect[effect["method"] == method]
+    out = paired_verdicts(mine[mine["stratum"] == stratum], "difference", keys, margin, level)
+    overall = mine[mine["stratum"] == "all"].set_index(keys)[["coverage", "reference_coverage"]]
+    at = pd.MultiIndex.from_frame(out[keys])
+    out.insert(3, "coverage", overall["coverage"].reindex(at).to_numpy())
+    out.insert(4, "reference_coverage", overall["reference_coverage"].reindex(at).to_numpy())
+    return out
 
 
-def geo_verdicts(geo: pd.DataFrame, against=("vector",)) -> pd.DataFrame:
+def paired_verdicts(rows: pd.DataFrame, column: str, keys, margin: float = MARGIN, level: float = LEVEL) -> pd.DataFrame:
+    """Per row, is a paired difference above 0? One Holm family over the rows with a value.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        With ``column`` and its ``_se``, ``_lo``, ``_hi``.
+    column : str
+    keys : sequence of str
+        The columns that name a cell.
+    margin, level : float
+        Equivalence: the difference within ``±margin`` of 0; Holm at ``level``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``keys`` and ``estimate, se, lo, hi, p, p_holm, p_tost_holm, verdict``.
+    """
+    return _tested(rows.dropna(subset=[column]), list(keys), column, 0.0, "greater", 0.0, margin, level)
+
+
+def geo_verdicts(geo: pd.DataFrame, against=("vector", "chordal"), margin: float = MARGIN,
+                 level: float = LEVEL) -> pd.DataFrame:
     """Table 2's finding per cell: do the geodesic score's hardest frames move more?
 
     Parameters
     ----------
     geo : pandas.DataFrame
         ``results/geo_vs_euclidean.csv`` (with ``geodesic_displacement_ratio`` and its
-        interval: the geodesic top quartile's mean displacement over the other score's, the
-        same resamples).
+        ``_se``, ``_lo``, ``_hi``: the geodesic top quartile's mean displacement over the other
+        score's, the same resamples).
     against : sequence of str
-        The Euclidean scores compared (the paper's Euclidean score is the raw vector one;
-        the chordal score ranks frames like the geodesic one wherever rotations are small).
+        The scores compared, each its own family (the paper's Euclidean score is the raw
+        vector one; the chordal score ranks frames like the geodesic one wherever rotations are
+        small).
+    margin, level : float
+        Equivalence: the ratio within ``1 ± margin``; Holm at ``level`` within each family.
 
     Returns
     -------
     pandas.DataFrame
-        ``predictor, k, score, estimate, lo, hi, verdict`` (``holds``: the ratio's interval
-        above 1).
+        ``predictor, k, score, estimate, se, lo, hi, p, p_holm, p_tost_holm, verdict``
+        (``holds``: the ratio above 1), the families in the order of ``against``.
     """
     col = "geodesic_displacement_ratio"
-    rows = geo[geo["score"].isin(list(against))].dropna(subset=[col])
-    out = rows[["predictor", "k", "score"]].copy()
-    out["estimate"], out["lo"], out["hi"] = rows[col], rows[f"{col}_lo"], rows[f"{col}_hi"]
-    out["verdict"] = [verdict(lo, hi, 1.0, holds_below=False) for lo, hi in zip(out.lo, out.hi)]
-    return out.reset_index(drop=True)
+    parts = [_tested(geo[geo["score"] == kind].dropna(subset=[col]), ["predictor", "k", "score"], col, 1.0,
+                     "greater", 1.0, margin, level) for kind in against]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=["predictor", "k", "score", *_TESTS])
 
 
 def shift_sentence(shift: pd.DataFrame, split: str, predictor: str = "const-vel", k: int = 10,
@@ -160,24 +237,12 @@ def _range(rows: pd.DataFrame, col: str) -> str:
     return f"{lo:.3f}" if np.isclose(lo, hi) else f"{lo:.3f}-{hi:.3f}"
 
 
-def count_sentence(verdicts: pd.DataFrame, what: str) -> str:
-    """``"<what>: holds in 90 of 108 cells, no difference in 15, inverts in 3"``."""
-    counts = verdicts["verdict"].value_counts()
-    parts = [f"{v} in {int(counts.get(v, 0))}" for v in VERDICTS]
-    parts[0] += f" of {len(verdicts)} cells"
-    return f"{what}: " + ", ".join(parts)
+def count_sentence(verdicts: pd.DataFrame, what: str = "", unit: str = "cells", margin: float = MARGIN,
+                   level: float = LEVEL) -> str:
+    """``"<what>: holds in 18 of 36 cells (Holm, level 0.05); equivalent within ±0.05 in 3;
+    cannot tell in the rest (15)"`` (:func:`egocp.conformal.verdicts.verdict_sentence`) from a
+    verdict table of this module; without ``what`` the counts alone."""
+    from egocp.conformal.verdicts import count_verdicts, verdict_sentence
 
-
-def finding_summary(verdicts: pd.DataFrame) -> str:
-    """One word for a finding over its cells: ``holds`` where most cells hold and none
-    inverts, ``inverts`` where most invert and none holds, ``mixed`` where cells go both ways,
-    ``no difference`` otherwise."""
-    counts = verdicts["verdict"].value_counts()
-    holds, inverts, n = int(counts.get("holds", 0)), int(counts.get("inverts", 0)), len(verdicts)
-    if holds and inverts:
-        return "mixed"
-    if holds > n / 2:
-        return "holds"
-    if inverts > n / 2:
-        return "inverts"
-    return "no difference"
+    text = verdict_sentence(count_verdicts(verdicts["verdict"]), level=level, margin=margin, unit=unit)
+    return f"{what}: {text}" if what else text

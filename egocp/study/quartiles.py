@@ -15,8 +15,9 @@ any test outcome), so a test quartile may hold more or fewer than a quarter of t
 :func:`sigma_quartile_table` is a group-by over stored regions (``results/regions.parquet``
 or :func:`egocp.study.real_sigma.real_regions`): per cell (split, predictor, k) and sigma
 method, the method's coverage and the reference's (standard CP's) on the same frames, in each
-quartile and over all test frames, with block-bootstrap intervals
-(:func:`egocp.study.uncertainty.cell_resamples`, one set of resamples per cell, so that the
+quartile and over all test frames, with intervals that resample calibration and test
+together (:func:`egocp.study.uncertainty.recalibrated_cell`: both methods recalibrated and the
+sigma quartiles' edges refitted in every replicate, on the same resamples, so that the
 difference from the reference is paired).
 """
 
@@ -26,7 +27,8 @@ import numpy as np
 import pandas as pd
 
 from egocp.conformal import assign_bins, fit_bin_edges, quantile_bins
-from egocp.study.uncertainty import BLOCK_FRAMES, RESAMPLES, cell_resamples, interval_of
+from egocp.study.protocol import ALPHA
+from egocp.study.uncertainty import RESAMPLES
 
 __all__ = ["QUARTILE_COLUMNS", "QUARTILE_LABELS", "EDGES", "quartile_bins", "quartile_coverage", "sigma_quartile_table",
            "quartile_replicates"]
@@ -40,7 +42,7 @@ QUARTILE_LABELS = ("Q1", "Q2", "Q3", "Q4", "all")
 #: Columns of :func:`sigma_quartile_table`.
 QUARTILE_COLUMNS = ["split", "predictor", "k", "stratifier", "method", "quartile", "n", "coverage", "coverage_lo",
                     "coverage_hi", "vs_reference", "vs_reference_lo", "vs_reference_hi", "sigma_from", "sigma_to",
-                    "block_frames", "block_rows"]
+                    "coverage_se", "vs_reference_se", "block", "capped", "block_source", "cal_scheme", "test_scheme"]
 
 
 def quartile_bins(values, calibration=None, n_bins: int = 4) -> tuple[np.ndarray, np.ndarray]:
@@ -158,76 +160,102 @@ def _point(covered: np.ndarray, bins: np.ndarray, n_bins: int) -> np.ndarray:
     return quartile_replicates(covered, bins, np.arange(len(covered))[None, :], n_bins)[0]
 
 
+def _sigma_or_none(rows: pd.DataFrame):
+    sig = rows["sigma"].to_numpy(float)
+    return None if np.isnan(sig).all() else sig
+
+
 def sigma_quartile_table(regions: pd.DataFrame, reference: str = "std-cp", score: str = "geodesic",
-                         block_frames: int = BLOCK_FRAMES, n_resamples: int = RESAMPLES, seed: int = 0) -> pd.DataFrame:
+                         alpha: float = ALPHA, n_resamples: int = RESAMPLES, seed: int = 0) -> pd.DataFrame:
     """Coverage per calibration-edged quartile of each method's sigma, with intervals.
 
     Parameters
     ----------
     regions : pandas.DataFrame
         Stored regions: ``split, predictor, k, score, video, anchor, role, method, sigma,
-        covered``. A method needs test rows (``role == "test"``, ``covered`` known) and
-        calibration rows with its sigma (the quartile edges); methods without a sigma (the
-        reference) are only compared.
+        score_value, covered``. A method needs test rows (``role == "test"``, ``covered``
+        known) and calibration rows with its sigma (the quartile edges and its threshold:
+        normalized split CP on ``score_value / sigma``); methods without a sigma (the
+        reference, standard CP on ``score_value``) are only compared.
     reference : str
         The method compared on the same frames and quartiles (standard CP).
     score : str
         The score kind of the cells.
-    block_frames, n_resamples, seed
-        The block bootstrap of :func:`egocp.study.uncertainty.cell_resamples`.
+    alpha : float
+        The miscoverage level the regions were calibrated at (each replicate recalibrates).
+    n_resamples, seed
+        Of :func:`egocp.study.uncertainty.recalibrated_cell`.
 
     Returns
     -------
     pandas.DataFrame
         :data:`QUARTILE_COLUMNS`, per cell, ``stratifier`` (the sigma method whose quartiles
         stratify), ``method`` (the stratifier itself, or ``reference`` on its quartiles) and
-        ``quartile`` (:data:`QUARTILE_LABELS`): ``n`` test frames, ``coverage`` and its 95%
-        interval over resampled blocks of ``block_frames`` frames (``block_rows`` rows),
-        ``vs_reference`` the paired difference from ``reference`` (NaN for the reference's
-        own rows), ``sigma_from``/``sigma_to`` the quartile's calibration edges in sigma's unit
-        (``-inf``/``inf`` at the ends).
+        ``quartile`` (:data:`QUARTILE_LABELS`): ``n`` test frames, ``coverage`` (of the stored
+        ``covered`` flags) with its 95% interval and ``coverage_se``, ``vs_reference`` the
+        paired difference from ``reference`` with its interval and ``vs_reference_se`` (NaN for
+        the reference's own rows, and where the reference's calibration rows are not the
+        method's), ``sigma_from``/``sigma_to`` the quartile's calibration edges in sigma's unit
+        (``-inf``/``inf`` at the ends); ``block`` (rows per block, chosen on the method's
+        calibration rows and used for the reference too), ``capped``, ``block_source``,
+        ``cal_scheme`` and ``test_scheme`` as
+        :func:`egocp.study.uncertainty.cell_interval_columns` gives them.
     """
-    need = {"split", "predictor", "k", "score", "video", "anchor", "role", "method", "sigma", "covered"}
+    from egocp.conformal.resampled import paired_difference
+    from egocp.study.uncertainty import cell_interval_columns, recalibrated_cell
+
+    need = {"split", "predictor", "k", "score", "video", "anchor", "role", "method", "sigma", "score_value",
+            "covered"}
     missing = sorted(need - set(regions.columns))
     if missing:
         raise ValueError(f"regions: missing column(s) {missing}")
     keep = regions[regions["score"] == score]
+    nan2 = (np.nan, np.nan)
     out = []
     for (split, pred, k), cell in keep.groupby(["split", "predictor", "k"], sort=False):
         test = cell[cell["role"] == "test"]
         cal = cell[cell["role"] == "calibration"]
         ref = test[test["method"] == reference].set_index(["video", "anchor"])
-        resamples = {}
+        ref_cal = cal[cal["method"] == reference].set_index(["video", "anchor"])
         for method, g in test.groupby("method", sort=False):
-            sig_cal = cal.loc[cal["method"] == method, "sigma"].to_numpy(float)
+            own_cal = cal[cal["method"] == method]
+            sig_cal = own_cal["sigma"].to_numpy(float)
             if method == reference or not g["sigma"].notna().all() or not len(sig_cal) \
                     or not np.isfinite(sig_cal).all():
                 continue
             g = g.sort_values(["video", "anchor"], kind="stable")
-            key = (len(g), g["anchor"].to_numpy().tobytes(), g["video"].to_numpy().astype(str).tobytes())
-            if key not in resamples:
-                resamples[key] = cell_resamples(g["anchor"].to_numpy(), g["video"].to_numpy(), block_frames,
-                                                n_resamples, seed)
-            idx, rows = resamples[key]
             bins, bounds = quartile_bins(g["sigma"].to_numpy(float), calibration=sig_cal)
             counts = np.r_[np.bincount(bins, minlength=4), len(bins)]
+            sig_test = g["sigma"].to_numpy(float)
+            common = dict(cal_difficulty=sig_cal, test_difficulty=sig_test, cal_videos=own_cal["video"].to_numpy(),
+                          test_videos=g["video"].to_numpy(), n_resamples=n_resamples, seed=seed)
+            res = {method: recalibrated_cell(own_cal["score_value"].to_numpy(float), g["score_value"].to_numpy(float),
+                                             alpha, cal_sigma=sig_cal, test_sigma=sig_test, **common)}
             covered = {method: g["covered"].to_numpy(bool)}
             at = pd.MultiIndex.from_frame(g[["video", "anchor"]])
-            if len(ref) and at.isin(ref.index).all():
+            at_cal = pd.MultiIndex.from_frame(own_cal[["video", "anchor"]])
+            if len(ref) and at.isin(ref.index).all() and len(ref_cal) == len(at_cal) and at_cal.isin(ref_cal.index).all():
+                block = res[method].cal.block or res[method].test.block or 1
                 covered[reference] = ref.loc[at, "covered"].to_numpy(bool)
-            reps = {m: quartile_replicates(c, bins, idx) for m, c in covered.items()}
+                res[reference] = recalibrated_cell(
+                    ref_cal.loc[at_cal, "score_value"].to_numpy(float), ref.loc[at, "score_value"].to_numpy(float),
+                    alpha, cal_sigma=_sigma_or_none(ref_cal), test_sigma=_sigma_or_none(ref), block=block, **common)
+            facts = {c: v for c, v in cell_interval_columns(res[method]).items()
+                     if c in ("block", "capped", "block_source", "cal_scheme", "test_scheme")}
             points = {m: _point(c, bins, 4) for m, c in covered.items()}
             for m in covered:
+                paired = m != reference and reference in res
                 for q, label in enumerate(QUARTILE_LABELS):
-                    lo, hi = interval_of(reps[m][:, q])
-                    paired = m != reference and reference in reps
-                    d_lo, d_hi = interval_of(reps[m][:, q] - reps[reference][:, q]) if paired else (np.nan, np.nan)
+                    stratum = None if label == "all" else q + 1
+                    stat = res[m].overall if stratum is None else res[m].strata[q]
+                    diff = paired_difference(res[m], res[reference], stratum) if paired else None
                     out.append({"split": split, "predictor": pred, "k": int(k), "stratifier": method, "method": m,
                                 "quartile": label, "n": int(counts[q]), "coverage": float(points[m][q]),
-                                "coverage_lo": lo, "coverage_hi": hi,
+                                "coverage_lo": stat.lo, "coverage_hi": stat.hi,
                                 "vs_reference": float(points[m][q] - points[reference][q]) if paired else np.nan,
-                                "vs_reference_lo": d_lo, "vs_reference_hi": d_hi,
+                                "vs_reference_lo": diff.lo if paired else nan2[0],
+                                "vs_reference_hi": diff.hi if paired else nan2[1],
                                 "sigma_from": float(bounds[q]) if q < 4 else -np.inf,
                                 "sigma_to": float(bounds[q + 1]) if q < 4 else np.inf,
-                                "block_frames": int(block_frames), "block_rows": int(rows)})
+                                "coverage_se": stat.se, "vs_reference_se": diff.se if paired else np.nan, **facts})
     return pd.DataFrame(out, columns=QUARTILE_COLUMNS)

@@ -341,7 +341,7 @@ def _sequence_cell(seqs: dict, sid: str, cell: pd.DataFrame, k: int, trainings: 
 
 
 def real_rank_tables(regions: pd.DataFrame, block_frames: int | None = None, n_resamples: int | None = None,
-                     seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
+                     seed: int = 0, alpha: float = 0.1) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The rank table and the sigma-quartile coverages of :func:`real_regions`.
 
     Parameters
@@ -349,8 +349,12 @@ def real_rank_tables(regions: pd.DataFrame, block_frames: int | None = None, n_r
     regions : pandas.DataFrame
         :func:`real_regions`.
     block_frames, n_resamples, seed
-        The block bootstrap (default :data:`egocp.study.uncertainty.BLOCK_FRAMES` frames,
-        :data:`~egocp.study.uncertainty.RESAMPLES` resamples).
+        The block bootstrap of the rank table (default
+        :data:`egocp.study.uncertainty.BLOCK_FRAMES` frames,
+        :data:`~egocp.study.uncertainty.RESAMPLES` resamples); the quartile table chooses its
+        block on each method's calibration rows.
+    alpha : float
+        The level ``regions`` were calibrated at (the quartile table recalibrates).
 
     Returns
     -------
@@ -377,7 +381,7 @@ def real_rank_tables(regions: pd.DataFrame, block_frames: int | None = None, n_r
              .reset_index())
     ranks = ranks.merge(facts, on=keys, how="left")
     ranks = _with_leader(regions, ranks, bf, nr, seed)[SIGMA_RANK_COLUMNS + RANK_EXTRA_COLUMNS]
-    quartiles = sigma_quartile_table(regions, block_frames=bf, n_resamples=nr, seed=seed)
+    quartiles = sigma_quartile_table(regions, alpha=alpha, n_resamples=nr, seed=seed)
     return ranks, quartiles
 
 

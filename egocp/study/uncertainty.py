@@ -1,13 +1,29 @@
-"""Intervals on the study's numbers: block-bootstrap resamples of each cell's test frames.
+"""Intervals on the study's numbers: bootstrap resamples of each cell's frames.
 
-A cell's test frames are consecutive frames of a few videos, so their coverages are
-autocorrelated. Every interval here comes from the circular block bootstrap of
-:mod:`egocp.conformal.intervals`: blocks of :data:`BLOCK_FRAMES` video frames (fewer rows
-where a predictor ran on every n-th frame only), drawn within each video, the calibration
-held fixed. One set of resamples per cell serves every statistic and every method of that
-cell, so the interval of a difference between two methods is the paired one.
+A cell's frames are consecutive frames of a few videos, so their coverages are
+autocorrelated. Two kinds of interval:
+
+- **calibration and test resampled together** (:func:`recalibrated_cell`, the study's
+  coverage intervals wherever the method's threshold can be recomputed from stored scores:
+  standard and normalized split CP): every replicate resamples both parts (whole videos where
+  a part has at least :data:`~egocp.conformal.resampled.MIN_UNITS`, else circular blocks
+  within each video, the length chosen on the calibration part), recalibrates the threshold
+  and refits the calibration edges of the strata
+  (:func:`egocp.conformal.resampled.recalibrated_coverage_interval`); the replicates'
+  standard deviation is the standard error the verdicts of :mod:`egocp.study.findings` test
+  with;
+- **the test frames resampled, the calibration fixed** (:func:`cell_resamples`,
+  :class:`CellResamples`): circular blocks of :data:`BLOCK_FRAMES` video frames (fewer rows
+  where a predictor ran on every n-th frame only) within each video. What is left on it needs
+  it: statistics that do not depend on a threshold (rank correlations, the mean displacement of
+  a score's top quartile), strata ranked on the test frames themselves (the paper's Q4), and
+  methods whose regions the stored rows cannot recalibrate (online, weighted, conditional).
+  One set of resamples per cell serves every statistic and every method of that cell, so the
+  interval of a difference between two methods is the paired one.
 
 - :func:`block_rows`: rows per block for a cell's frame spacing;
+- :func:`recalibrated_cell`, :func:`cell_interval_columns`: one cell's calibration-and-test
+  interval and its table columns;
 - :func:`cell_resamples`: the resampled row indices of one cell;
 - :func:`top_quartile_coverage`: the paper's Q4 (test-edged) of resampled rows;
 - :func:`sigma_rank_table`: every sigma method's Spearman with the held-out scores
@@ -28,7 +44,8 @@ from egocp.conformal.intervals import (DEFAULT_RESAMPLES, block_bootstrap_indice
 from egocp.study.methods import method_names
 from egocp.study.protocol import guard_after
 
-__all__ = ["BLOCK_FRAMES", "RESAMPLES", "LEVEL", "block_rows", "cell_resamples", "top_quartile_coverage",
+__all__ = ["BLOCK_FRAMES", "RESAMPLES", "LEVEL", "block_rows", "recalibrated_cell", "cell_interval_columns",
+           "cell_resamples", "top_quartile_coverage",
            "interval_of", "sigma_rank_table", "CellResamples", "SIGMA_RANK_COLUMNS", "RANK_BASELINE",
            "RESPLITS", "block_resplits", "resplit_spread"]
 
@@ -42,7 +59,7 @@ LEVEL = 0.95
 SIGMA_RANK_COLUMNS = ["split", "predictor", "k", "method", "spearman", "spearman_lo", "spearman_hi", "n",
                       "block_frames", "block_rows", "vs_baseline", "vs_baseline_lo", "vs_baseline_hi",
                       "spearman_cal", "best_causal", "vs_best_causal", "vs_best_causal_lo", "vs_best_causal_hi",
-                      "spearman_displacement"]
+                      "spearman_displacement", "vs_baseline_se", "vs_best_causal_se"]
 
 
 def block_rows(anchors, videos=None, block_frames: int = BLOCK_FRAMES) -> int:
@@ -67,6 +84,81 @@ def block_rows(anchors, videos=None, block_frames: int = BLOCK_FRAMES) -> int:
     step = step[step > 0]
     spacing = float(np.median(step)) if len(step) else 1.0
     return max(1, int(round(block_frames / spacing)))
+
+
+def recalibrated_cell(cal_scores, test_scores, alpha: float, *, cal_difficulty=None, test_difficulty=None,
+                      cal_videos=None, test_videos=None, cal_sigma=None, test_sigma=None, block=None,
+                      n_resamples: int = RESAMPLES, seed: int = 0):
+    """One cell's test coverage, overall and per calibration-edged quartile of a difficulty,
+    with intervals that resample calibration and test together.
+
+    Parameters
+    ----------
+    cal_scores, test_scores : array_like of float, shape (n_cal,) / (n_test,)
+        The cell's scores, in time order within each video.
+    alpha : float
+    cal_difficulty, test_difficulty : array_like of float, optional
+        The stratifier (the true camera displacement, a method's sigma): quartile edges from
+        the calibration rows, refitted in every replicate.
+    cal_videos, test_videos : array_like, optional
+        Video of each row: the units of a part with at least
+        :data:`~egocp.conformal.resampled.MIN_UNITS` videos, the series of its blocks otherwise.
+    cal_sigma, test_sigma : array_like of float, optional
+        Normalized CP's scale (both or neither); standard CP without.
+    block : int, optional
+        Rows per block; default chosen on the calibration part
+        (:func:`~egocp.conformal.calibration_block.calibration_block_length`). Give the block of
+        another result to pair two methods (:func:`~egocp.conformal.resampled.paired_difference`).
+    n_resamples, seed
+        The same seed on the same rows and block gives the same resamples.
+
+    Returns
+    -------
+    egocp.conformal.resampled.RecalibratedCoverage
+    """
+    import warnings
+
+    from egocp.conformal.resampled import recalibrated_coverage_interval
+
+    with warnings.catch_warnings():        # a part too small for its threshold: inf, in the tables' notes
+        warnings.simplefilter("ignore", UserWarning)
+        return recalibrated_coverage_interval(
+            cal_scores, test_scores, alpha, cal_sigma=cal_sigma, test_sigma=test_sigma,
+            cal_difficulty=cal_difficulty, test_difficulty=test_difficulty, cal_groups=cal_videos,
+            test_groups=test_videos, block=block, n_resamples=n_resamples, level=LEVEL, seed=seed)
+
+
+def cell_interval_columns(res, strata=None) -> dict:
+    """The table columns of a :func:`recalibrated_cell` result.
+
+    Parameters
+    ----------
+    res : egocp.conformal.resampled.RecalibratedCoverage
+    strata : dict of int to str, optional
+        ``{quartile (1-4): column name}``, e.g. ``{4: "q4c_displacement"}``.
+
+    Returns
+    -------
+    dict
+        ``coverage_lo``, ``coverage_hi``, ``coverage_se``; per named stratum ``<name>``,
+        ``<name>_lo``, ``<name>_hi``, ``<name>_se``; ``block`` (rows per block, where a part is
+        resampled by blocks; NaN where both resample whole videos), ``capped`` (the
+        calibration-chosen block reached its cap; NaN where the block was given),
+        ``block_source`` (``"miss indicator"``, ``"score"`` or ``"given"``), ``cal_scheme`` and
+        ``test_scheme`` (``"units"`` or ``"blocks"``).
+    """
+    o = res.overall
+    out = {"coverage_lo": o.lo, "coverage_hi": o.hi, "coverage_se": o.se}
+    for q, name in (strata or {}).items():
+        st = res.strata[q - 1]
+        out.update({name: st.estimate, f"{name}_lo": st.lo, f"{name}_hi": st.hi, f"{name}_se": st.se})
+    block = res.cal.block if res.cal.block is not None else res.test.block
+    choice = res.block_choice
+    out.update({"block": float("nan") if block is None else int(block),
+                "capped": float("nan") if choice is None else bool(choice.capped),
+                "block_source": "given" if choice is None else choice.source,
+                "cal_scheme": res.cal.scheme, "test_scheme": res.test.scheme})
+    return out
 
 
 def cell_resamples(anchors, videos, block_frames: int = BLOCK_FRAMES, n_resamples: int = RESAMPLES,
@@ -140,11 +232,12 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
         of blocks of ``block_frames`` frames (``block_rows`` rows), every method of a cell on
         the same resamples; ``vs_baseline`` with ``vs_baseline_lo``/``vs_baseline_hi`` the
         paired difference ``spearman - spearman(baseline)`` (NaN where the method ranks other
-        rows, as Stage 1's strided subset); ``spearman_cal`` on the calibration rows;
+        rows, as Stage 1's strided subset), ``vs_baseline_se`` its bootstrap standard error
+        (the verdicts' input); ``spearman_cal`` on the calibration rows;
         ``best_causal`` the learned causal ranked sigma (``method_names(causal=True, learned=True,
         ranked=True)`` of :mod:`egocp.study.methods`) with the highest
         ``spearman_cal`` (chosen without a test outcome) and ``vs_best_causal`` (with its
-        interval) each method's paired difference from it; ``spearman_displacement`` sigma's
+        interval and ``vs_best_causal_se``) each method's paired difference from it; ``spearman_displacement`` sigma's
         rank correlation with the test frames' true camera displacement (does sigma grow with
         the speed of the head?).
     """
@@ -183,7 +276,10 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
             for prefix, ref in (("vs_baseline", baseline), ("vs_best_causal", best)):
                 paired = ref in reps and rows_of[m] == rows_of[ref]
                 row[prefix] = row["spearman"] - base[ref]["spearman"] if paired else np.nan
-                row[f"{prefix}_lo"], row[f"{prefix}_hi"] = interval_of(reps[m] - reps[ref] if paired else [])
+                diff = reps[m] - reps[ref] if paired else np.array([])
+                row[f"{prefix}_lo"], row[f"{prefix}_hi"] = interval_of(diff)
+                finite = diff[np.isfinite(diff)]
+                row[f"{prefix}_se"] = float(finite.std(ddof=1)) if finite.size > 1 else np.nan
             row["best_causal"] = best or ""
     return pd.DataFrame(out, columns=SIGMA_RANK_COLUMNS)
 

@@ -239,7 +239,7 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple, causal=None) -> list:
     speed = here.loc["speed"]
     lines = []
     words = {"holds": "ranks them better than", "inverts": "ranks them worse than",
-             "no difference": "cannot be told apart from"}
+             "cannot tell": "cannot be told apart from"}
     parts = []
     for m in [m for m in causal if m in here.index]:
         r = here.loc[m]
@@ -265,7 +265,7 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple, causal=None) -> list:
         said = verdict(r.vs_best_causal_lo, r.vs_best_causal_hi, 0.0, holds_below=False)
         verdict_text = {"holds": "ranks them better, as a model that sees the future must",
                         "inverts": "ranks them worse, so the ablation does not show what a leak buys here",
-                        "no difference": "cannot be told apart from it, so the ablation does not show a leak here"}[said]
+                        "cannot tell": "cannot be told apart from it, so the ablation does not show a leak here"}[said]
         lines.append(f"- The leakage ablation against the best causal sigma on the calibration frames ({best}, "
                      f"rho {here.loc[best].spearman_cal:.2f} there): {leak} rho {r.spearman:.2f} vs "
                      f"{here.loc[best].spearman:.2f} on the test frames; it {verdict_text} (paired difference "
@@ -283,8 +283,8 @@ def shift_markdown(shift: pd.DataFrame, halves: pd.DataFrame, splits, predictor:
                    unit: str) -> str:
     """The page's account of the two splits' asymmetry: one sentence per split from the
     shift table (:func:`egocp.study.findings.shift_sentence`) and, for each split, the
-    methods whose coverage on the oracle calibration's second halves is below, level with
-    and above the oracle's (paired 95% intervals).
+    methods whose coverage on the oracle calibration's second halves is below, not told apart
+    from and above the oracle's (paired 95% intervals).
 
     Parameters
     ----------
@@ -315,12 +315,12 @@ def shift_markdown(shift: pd.DataFrame, halves: pd.DataFrame, splits, predictor:
         d = halves[(halves["split"] == split) & (halves["predictor"] == predictor) & (halves["k"] == int(k))
                    & (halves["method"] != "oracle-calibration")]
         if len(d):
-            said = {v: [] for v in ("holds", "no difference", "inverts")}
+            said = {v: [] for v in ("holds", "cannot tell", "inverts")}
             for r in d.itertuples():
                 said[verdict(r.vs_reference_coverage_lo, r.vs_reference_coverage_hi, 0.0, holds_below=True)].append(
                     f"`{r.method}`")
             lines.append(f"  On the same second halves, below the oracle calibration: {', '.join(said['holds']) or 'none'}; "
-                         f"level with it: {', '.join(said['no difference']) or 'none'}; above it: "
+                         f"not told apart from it: {', '.join(said['cannot tell']) or 'none'}; above it: "
                          f"{', '.join(said['inverts']) or 'none'}.")
     return "\n".join(lines)
 

@@ -233,7 +233,9 @@ def _finding_lines(findings: Mapping | None) -> list:
     shown = [(FINDING_TITLES.get(k, k), v) for k, v in (findings or {}).items() if v and v != "n/a"]
     if not shown:
         return []
-    return (["**Which findings hold on this run** (each cell judged by its 95% block-bootstrap interval):", ""]
+    return (["**Which findings hold on this run** (each cell tested on its bootstrap standard error, calibration "
+             "and test resampled together, Holm-corrected over its family; three outcomes: holds, equivalent, "
+             "cannot tell):", ""]
             + [f"- {title}: {text[0].upper() + text[1:].rstrip('.')}." for title, text in shown] + [""])
 
 

@@ -109,7 +109,7 @@ def _versus(r, prefix: str) -> str:
     from egocp.study.findings import verdict
 
     said = verdict(getattr(r, f"{prefix}_lo"), getattr(r, f"{prefix}_hi"), 0.0, holds_below=False)
-    word = {"holds": "above", "inverts": "below", "no difference": "level with"}[said]
+    word = {"holds": "above", "inverts": "below", "cannot tell": "not told apart from"}[said]
     return f"{word} ({getattr(r, prefix):+.2f} {_ci(getattr(r, f'{prefix}_lo'), getattr(r, f'{prefix}_hi'))})"
 
 

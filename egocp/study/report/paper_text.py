@@ -70,62 +70,77 @@ def _transfer_sentence(transfer: pd.DataFrame | None) -> str:
             f"{worst.radius_ratio:.2f} times standard CP's).")
 
 
-def _counts(verdicts: pd.DataFrame) -> tuple[int, int, int, int]:
-    """Cells that hold, show no difference and invert, and all cells."""
-    c = verdicts["verdict"].value_counts()
-    return int(c.get("holds", 0)), int(c.get("no difference", 0)), int(c.get("inverts", 0)), len(verdicts)
+def _counts(verdicts: pd.DataFrame, unit: str) -> str:
+    """The three-outcome counts of a verdict table (:func:`egocp.study.findings.count_sentence`),
+    with LaTeX's plus-minus."""
+    from egocp.study.findings import count_sentence
+
+    return count_sentence(verdicts, unit=unit).replace("±", "$\\pm$")
+
+
+def _span(values) -> str:
+    v = pd.Series(values, dtype=float).dropna()
+    return "n/a" if v.empty else f"{v.min():.2f}-{v.max():.2f}"
 
 
 def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
-    """The verdicts the abstract and the reported-vs-reproduced section state, each counted
-    from the cells' 95% intervals (:mod:`egocp.study.findings`).
+    """The verdicts the abstract and the reported-vs-reproduced section state, each a count of
+    cells tested on their bootstrap standard errors (normal approximation), Holm-corrected
+    over the family, with three outcomes (:mod:`egocp.study.findings`).
 
     Returns
     -------
     dict
         ``EgoGapVerdict`` (Table 1: the coverage of the frames above the calibration frames'
-        displacement quartile against the target), ``EgoGeoVerdict`` (Table 2: the mean
-        camera step of the geodesic score's top quartile over the raw-vector score's),
-        ``EgoAdaptiveVerdict`` (Table 3: the Bridge's own-score Q4 coverage minus standard
-        CP's on the same frames, const-vel, every split and k) and ``EgoShiftSentence`` (why
-        standard CP's coverage depends on the calibration participant, k = 10) and
-        ``EgoRealRanks`` (the sigma methods on the real trajectories: the best learned causal
-        sigma against the speed baseline and the leaky ablation against it), text;
-        ``"n/a"`` where the run has no such table or no intervals.
+        displacement quartile below the target minus the margin, and how many cells show at
+        least half the paper's gap), ``EgoGeoVerdict`` (Table 2: the mean camera step of the
+        geodesic score's top quartile over the raw-vector score's and over the chordal
+        score's, one family each), ``EgoAdaptiveVerdict`` (Table 3: the Bridge's coverage of
+        the top calibration-edged displacement quartile minus standard CP's on the same frames
+        and resamples, const-vel, every split and k, with both methods' overall coverage beside
+        it) and ``EgoShiftSentence`` (why standard CP's coverage depends on the calibration
+        participant, k = 10) and ``EgoRealRanks`` (the sigma methods on the real trajectories:
+        the best learned causal sigma against the speed baseline and the leaky ablation
+        against it), text; ``"n/a"`` where the run has no such table or no standard errors.
     """
-    from egocp.study.findings import adaptive_verdicts, gap_verdicts, geo_verdicts, shift_sentence
+    from egocp.study.findings import HALF_GAP_Q4, MARGIN, adaptive_verdicts, gap_verdicts, geo_verdicts, shift_sentence
 
     results = Path(results_dir)
     out = {"EgoGapVerdict": "n/a", "EgoGeoVerdict": "n/a", "EgoAdaptiveVerdict": "n/a", "EgoShiftSentence": "n/a",
            "EgoRealRanks": "this run found no real trajectories, so it has no real-data row"}
+    target = 1 - alpha
     gap = _read(results / "gap.csv")
-    if gap is not None and "q4c_displacement_lo" in gap:
-        h, nd, inv, n = _counts(gap_verdicts(gap, alpha))
+    if gap is not None and "q4c_displacement_se" in gap:
+        v, half = gap_verdicts(gap, alpha), gap_verdicts(gap, alpha, line=HALF_GAP_Q4)
         out["EgoGapVerdict"] = (
-            f"one threshold under-covers the test frames above the calibration frames' displacement quartile "
-            f"(the 95% interval of their coverage below {1 - alpha:g}) in {h} of {n} within-participant cells, "
-            f"cannot be told from the target in {nd} and over-covers them in {inv}")
+            f"one threshold under-covers the test frames above the calibration frames' displacement quartile by "
+            f"more than {MARGIN:g} (their coverage below {target - MARGIN:g}; equivalent: within {MARGIN:g} of "
+            f"{target:g}): it {_counts(v, 'within-participant cells')}; the gap is at least half the paper's "
+            f"(coverage below {HALF_GAP_Q4:g}, Holm) in {int((half.verdict == 'holds').sum())} of {len(half)} "
+            f"(point estimates at or below {HALF_GAP_Q4:g} in {int((half.estimate <= HALF_GAP_Q4).sum())})")
     geo = _read(results / "geo_vs_euclidean.csv")
-    if geo is not None and "geodesic_displacement_ratio_lo" in geo:
-        v = geo_verdicts(geo)
-        if len(v):
-            h, nd, inv, n = _counts(v)
+    if geo is not None and "geodesic_displacement_ratio_se" in geo:
+        said = []
+        for kind, name in (("vector", "raw-vector"), ("chordal", "chordal")):
+            v = geo_verdicts(geo, against=(kind,))
+            if len(v):
+                said.append(f"against the {name} score it {_counts(v, 'cross-participant cells')} (ratios "
+                            f"{_span(v.estimate)})")
+        if said:
             out["EgoGeoVerdict"] = (
-                f"the geodesic score's top quartile moves faster than the raw-vector score's (the 95% interval of "
-                f"the ratio of their mean camera steps above 1) in {h} of {n} cross-participant cells, cannot be "
-                f"told apart in {nd} and moves slower in {inv} (ratios {v.estimate.min():.2f}-{v.estimate.max():.2f}; "
-                f"the paper: 2-3)")
-    adaptive = _read(results / "adaptive.csv")
-    if adaptive is not None and "vs_std_q4_own_lo" in adaptive:
-        v = adaptive_verdicts(adaptive[adaptive["predictor"] == "const-vel"], "bridge", "q4_own")
+                f"the geodesic score's top quartile moves faster than the other score's (the ratio of their mean "
+                f"camera steps above 1; equivalent: within 1 $\\pm$ {MARGIN:g}; the paper: 2-3): " + "; ".join(said))
+    effect = _read(results / "adaptive_effect.csv")
+    if effect is not None and "difference_se" in effect:
+        v = adaptive_verdicts(effect[effect["predictor"] == "const-vel"], "bridge", "Q4")
         if len(v):
-            h, nd, inv, n = _counts(v)
             out["EgoAdaptiveVerdict"] = (
-                f"the Bridge raises the Q4 coverage of standard CP on the same test frames (the paired 95% interval "
-                f"of the difference above 0) in {h} of {n} const-vel cells, makes no difference in {nd} and lowers "
-                f"it in {inv}")
+                f"the Bridge raises standard CP's coverage of the test frames above the calibration participant's "
+                f"displacement quartile (the paired difference above 0, calibration and test resampled together; "
+                f"equivalent: within {MARGIN:g} of 0): it {_counts(v, 'const-vel cells')}; overall coverage "
+                f"{_span(v.coverage)} with the Bridge, {_span(v.reference_coverage)} with standard CP")
     real = _read(results / "adaptive_sigma_ranks_real.csv")
-    if real is not None and len(real) and "vs_baseline_lo" in real:
+    if real is not None and len(real) and "vs_baseline_se" in real:
         out["EgoRealRanks"] = _real_sentence(real)
     shift = _read(results / "adaptive_shift.csv")
     if shift is not None and len(shift):
@@ -140,21 +155,22 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
 def _real_sentence(real: pd.DataFrame) -> str:
     """The real-data row in one sentence: per (sequence, training, k) cell, the best learned
     causal sigma (chosen on the calibration rows) against ``speed`` and the leaky ablation
-    against the best causal one, each counted from its paired interval."""
-    from egocp.study.findings import verdict
+    against the best causal one, each a Holm family of paired differences tested on their
+    bootstrap standard errors (:func:`egocp.study.findings.paired_verdicts`)."""
+    from egocp.study.findings import paired_verdicts
 
+    keys = [c for c in ("sequence", "split", "training", "predictor", "k") if c in real]
     best = real[real["method"] == real["best_causal"]]
     leak = real[real["method"] == "leaky-loglinear"]
-    n = len(best)
-    above = sum(verdict(lo, hi, 0.0, holds_below=False) == "holds" for lo, hi in zip(best.vs_baseline_lo, best.vs_baseline_hi))
-    below = sum(verdict(lo, hi, 0.0, holds_below=False) == "inverts" for lo, hi in zip(best.vs_baseline_lo, best.vs_baseline_hi))
-    leak_above = sum(verdict(lo, hi, 0.0, holds_below=False) == "holds"
-                     for lo, hi in zip(leak.vs_best_causal_lo, leak.vs_best_causal_hi))
     sequences = ", ".join(dict.fromkeys(real["sequence"].astype(str))) if "sequence" in real else "the real sequences"
-    return (f"on the real trajectories ({sequences}; const-vel, metres), the best learned causal sigma, chosen on the "
-            f"calibration frames, ranks the held-out scores above the speed baseline in {above} of {n} cells and below "
-            f"it in {below} (paired 95% intervals; rho from {best.spearman.min():.2f} to {best.spearman.max():.2f}), and the "
-            f"leaky ablation ranks above the best causal sigma in {leak_above} of {len(leak)}")
+    text = (f"on the real trajectories ({sequences}; const-vel, metres), the best learned causal sigma, chosen on the "
+            f"calibration frames, ranks the held-out scores above the speed baseline (rho from "
+            f"{best.spearman.min():.2f} to {best.spearman.max():.2f}): it "
+            f"{_counts(paired_verdicts(best, 'vs_baseline', keys), 'cells')}")
+    if len(leak):
+        text += (f"; the leaky ablation ranks above the best causal sigma: it "
+                 f"{_counts(paired_verdicts(leak, 'vs_best_causal', keys), 'cells')}")
+    return text
 
 
 def _read(path: Path) -> pd.DataFrame | None:

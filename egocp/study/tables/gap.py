@@ -4,6 +4,10 @@
   k), a group-by over the anchor table's roles (``results/gap.csv``);
 - :func:`within_participant_regions`: every anchor with its cell's threshold and covered flag
   (the regions Table 1 summarises);
+- :func:`block_sensitivity_table`: each cell's coverage and calibration-edged displacement
+  Q4 with the interval of :func:`egocp.study.uncertainty.recalibrated_cell` at fixed blocks of
+  100 / 300 / 1000 video frames instead of the calibration-chosen one
+  (``results/block_sensitivity.csv``);
 - :func:`egocp.study.quartiles.quartile_coverage` (re-exported): the coverage per quartile of
   the own score and the displacement (:data:`egocp.study.protocol.STRATA`).
 """
@@ -22,7 +26,7 @@ from egocp.study.quartiles import quartile_coverage
 from egocp.study.tables.common import (cell_backends, calibrate_quietly, infinite_note, names_in, nan_row,
                                         no_fallback_coverage, join_notes, quartile_note, unusable)
 
-__all__ = ["gap_table", "within_participant_regions", "quartile_coverage"]
+__all__ = ["gap_table", "within_participant_regions", "quartile_coverage", "block_sensitivity_table", "SENSITIVITY_COLUMNS"]
 
 _calibrate = calibrate_quietly
 
@@ -57,12 +61,19 @@ def gap_table(participants, predictions, ks=HORIZONS, alpha: float = ALPHA,
         that the threshold is infinite (a coverage of 1 that means nothing).
         ``fallback_rate`` is the fraction of the cell's anchors where the predictor fell back
         to const-vel, ``coverage_no_fallback`` the test coverage over the frames where it did
-        not (what the predictor's own estimates achieve). ``<metric>_lo``/``<metric>_hi``:
-        the 95% block-bootstrap interval of ``coverage``, ``q4_own`` and ``q4_displacement``
-        (blocks of ``block_frames`` video frames of the test half, the calibration fixed:
-        :mod:`egocp.study.uncertainty`); ``q4c_displacement`` the coverage of the test frames
-        above the calibration frames' 75th percentile of displacement (edges known before any
-        test outcome), with its interval. ``coverage_resplit_mean/_lo/_hi`` and
+        not (what the predictor's own estimates achieve). ``coverage`` and
+        ``q4c_displacement`` (the coverage of the test frames above the calibration frames'
+        75th percentile of displacement: edges known before any test outcome) have
+        ``_lo``/``_hi`` (95% interval) and ``_se`` (bootstrap standard error) from
+        :func:`recalibrated_cell`: calibration and test resampled together, the threshold and
+        the edges recomputed in every replicate, whole videos where a half has at least
+        :data:`~egocp.conformal.resampled.MIN_UNITS` of them and else blocks of ``block``
+        rows within each video, the length chosen on the calibration half (``block_source``:
+        the series that chose it; ``capped``: whether it reached a quarter of the shorter
+        half). ``q4_own`` and ``q4_displacement`` rank the test frames themselves (the paper's
+        Q4, not a stratum known before the outcome): their ``_lo``/``_hi`` resample the test
+        half in blocks of ``block_frames`` video frames with the calibration fixed
+        (:class:`egocp.study.uncertainty.CellResamples`). ``coverage_resplit_mean/_lo/_hi`` and
         ``q4c_displacement_resplit_mean/_lo/_hi``: the mean and the central 95% of the same
         statistics over ``n_resplits`` random halves made of whole blocks of video frames
         (:func:`egocp.study.uncertainty.block_resplits`, a ``k``-frame guard at every
@@ -70,7 +81,7 @@ def gap_table(participants, predictions, ks=HORIZONS, alpha: float = ALPHA,
         on where the halves fall.
     """
     from egocp.conformal import SplitCP, q4_identity, region_size, stratified_coverage
-    from egocp.study.uncertainty import CellResamples, resplit_spread
+    from egocp.study.uncertainty import CellResamples, cell_interval_columns, recalibrated_cell, resplit_spread
 
     anchors = anchor_table(participants, predictions, ks) if anchors is None else anchors
     cells, backends = anchor_cells(anchors), cell_backends(predictions, anchors)
@@ -97,9 +108,12 @@ def gap_table(participants, predictions, ks=HORIZONS, alpha: float = ALPHA,
         cp = _calibrate(SplitCP(alpha), cal)
         covered = cp.covers(test)
         cov = float(covered.mean())
-        spread = CellResamples(cell["anchor"].to_numpy()[is_test], cell["video"].to_numpy()[is_test],
-                               {"own": test, "displacement": disp[is_test]},
-                               {"displacement": float(np.quantile(disp[is_cal], 0.75))})
+        video = cell["video"].to_numpy()
+        spread = CellResamples(cell["anchor"].to_numpy()[is_test], video[is_test],
+                               {"own": test, "displacement": disp[is_test]})
+        test_edged = {c: v for c, v in spread.intervals(covered).items() if c.startswith(("q4_own", "q4_displacement"))}
+        both = recalibrated_cell(cal, test, alpha, cal_difficulty=disp[is_cal], test_difficulty=disp[is_test],
+                                 cal_videos=video[is_cal], test_videos=video[is_test])
         rows.append({
             "participant": pid, "predictor": name, "backend": backend, "k": k, "n_cal": len(cal),
             "n_test": len(test), "n_fallback": n_fallback, "threshold": cp.q_hat_,
@@ -112,7 +126,7 @@ def gap_table(participants, predictions, ks=HORIZONS, alpha: float = ALPHA,
             "coverage_no_fallback": no_fallback_coverage(covered, fb[is_test]),
             "n_guard": int((~is_cal & ~is_test).sum()),
             "radius_deg": float(region_size(cp.q_hat_).rotation_deg),
-            **spread.intervals(covered), "block_frames": spread.block_frames,
+            **test_edged, "block_frames": spread.block_frames, **cell_interval_columns(both, {4: "q4c_displacement"}),
             **resplit_spread(s, disp, cell["anchor"].to_numpy(), cell["video"].to_numpy(), k, alpha),
         })
     table = pd.DataFrame(rows)
@@ -150,3 +164,63 @@ def within_participant_regions(anchors: pd.DataFrame, alpha: float = ALPHA) -> p
                 out.loc[rows.index, "threshold"] = SplitCP(alpha).calibrate(cal).q_hat_
     out["covered"] = out["score_geodesic"] <= out["threshold"]
     return out
+
+
+#: Columns of :func:`block_sensitivity_table`.
+SENSITIVITY_COLUMNS = ["participant", "predictor", "k", "stratum", "block_frames", "block", "cal_scheme",
+                       "test_scheme", "n", "estimate", "lo", "hi", "se"]
+
+
+def block_sensitivity_table(anchors: pd.DataFrame, alpha: float = ALPHA, block_frames=(100, 300, 1000),
+                            predictors=None, n_resamples: int | None = None) -> pd.DataFrame:
+    """How Table 1's intervals depend on the block: each within-participant cell's overall
+    coverage and calibration-edged displacement Q4 with the interval of
+    :func:`egocp.study.uncertainty.recalibrated_cell` at fixed blocks of video frames.
+
+    Parameters
+    ----------
+    anchors : pandas.DataFrame
+        The anchor table with its ``role`` column (:func:`anchor_table`).
+    alpha : float
+    block_frames : sequence of int
+        Video frames per block; :func:`egocp.study.uncertainty.block_rows` turns them into rows
+        of each cell (a strided predictor's rows are fewer frames apart).
+    predictors : sequence of str, optional
+        Default every predictor of the table.
+    n_resamples : int, optional
+        Default :data:`egocp.study.uncertainty.RESAMPLES`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :data:`SENSITIVITY_COLUMNS`, per cell and block: ``stratum`` ``"all"`` (overall
+        coverage) or ``"Q4"`` (test frames above the calibration frames' 75th percentile of
+        displacement), ``block`` the rows per block (used where a half is resampled by blocks;
+        ``cal_scheme``/``test_scheme`` say which halves resampled whole videos instead),
+        ``estimate`` (the same at every block), ``lo``/``hi`` (95%) and ``se``. Cells without
+        calibration or test rows are left out.
+    """
+    from egocp.study.uncertainty import RESAMPLES, block_rows, recalibrated_cell
+
+    keep = anchors if predictors is None else anchors[anchors["predictor"].isin(list(predictors))]
+    out = []
+    for (pid, name, k), cell in keep.groupby(["participant", "predictor", "k"], sort=False):
+        cell = cell.sort_values("order", kind="stable") if "order" in cell else cell
+        is_cal = (cell["role"] == "calibration").to_numpy()
+        is_test = (cell["role"] == "test").to_numpy()
+        if unusable(int(is_cal.sum()), int(is_test.sum())):
+            continue
+        s, disp = cell["score_geodesic"].to_numpy(float), cell["displacement"].to_numpy(float)
+        video, anchor = cell["video"].to_numpy(), cell["anchor"].to_numpy()
+        for frames in block_frames:
+            rows = block_rows(anchor, video, int(frames))
+            res = recalibrated_cell(s[is_cal], s[is_test], alpha, cal_difficulty=disp[is_cal],
+                                    test_difficulty=disp[is_test], cal_videos=video[is_cal],
+                                    test_videos=video[is_test], block=rows,
+                                    n_resamples=RESAMPLES if n_resamples is None else n_resamples)
+            for stratum, stat in (("all", res.overall), ("Q4", res.strata[-1])):
+                out.append({"participant": pid, "predictor": name, "k": int(k), "stratum": stratum,
+                            "block_frames": int(frames), "block": rows, "cal_scheme": res.cal.scheme,
+                            "test_scheme": res.test.scheme, "n": stat.n, "estimate": stat.estimate,
+                            "lo": stat.lo, "hi": stat.hi, "se": stat.se})
+    return pd.DataFrame(out, columns=SENSITIVITY_COLUMNS)

@@ -90,24 +90,28 @@ def _extent(threshold: float, kind: str, w_rot: float) -> tuple[float, float, st
     return float(deg), float(trans), ""
 
 
-def _geo_intervals(test_rows: pd.DataFrame, cal_rows: pd.DataFrame, test: dict, kinds):
-    """The intervals of one Table 2 cell: a function ``(kind, covered) -> dict`` of the
-    block-bootstrap intervals of that score's row, every score on the same resamples."""
-    from egocp.study.uncertainty import CellResamples, interval_of
+def _geo_intervals(test_rows: pd.DataFrame, cal_rows: pd.DataFrame, test: dict, kinds, alpha: float):
+    """The intervals of one Table 2 cell: a function ``(kind, covered, cal_scores) -> dict`` of
+    that score's row. The coverage and the calibration-edged displacement Q4 recalibrate in
+    every replicate (:func:`egocp.study.uncertainty.recalibrated_cell`); the statistics ranked on
+    the test frames themselves (own-score and displacement Q4, the overlap, the top quartile's
+    mean displacement and the ratio) resample the test frames, every score on the same
+    resamples (the ratio's interval and ``_se`` are paired)."""
+    from egocp.study.uncertainty import CellResamples, cell_interval_columns, interval_of, recalibrated_cell
 
     disp = test["displacement"]
     res = CellResamples(test_rows["anchor"].to_numpy(), test_rows["video"].to_numpy(),
-                        {**{f"own_{kind}": test[kind] for kind in kinds}, "displacement": disp},
-                        {"displacement": float(np.quantile(cal_rows["displacement"].to_numpy(float), 0.75))})
+                        {**{f"own_{kind}": test[kind] for kind in kinds}, "displacement": disp})
     geo_top, geo_mean = res.top("own_geodesic"), res.top_means("own_geodesic", disp)
+    cal_disp, cal_videos = cal_rows["displacement"].to_numpy(float), cal_rows["video"].to_numpy()
 
-    def spread(kind: str, covered) -> dict:
+    def spread(kind: str, covered, cal_scores) -> dict:
         ci = res.intervals(covered)
-        out = {"coverage_lo": ci["coverage_lo"], "coverage_hi": ci["coverage_hi"],
-               "q4_own_lo": ci[f"q4_own_{kind}_lo"], "q4_own_hi": ci[f"q4_own_{kind}_hi"],
+        both = recalibrated_cell(cal_scores, test[kind], alpha, cal_difficulty=cal_disp, test_difficulty=disp,
+                                 cal_videos=cal_videos, test_videos=test_rows["video"].to_numpy())
+        out = {"q4_own_lo": ci[f"q4_own_{kind}_lo"], "q4_own_hi": ci[f"q4_own_{kind}_hi"],
                "q4_displacement_lo": ci["q4_displacement_lo"], "q4_displacement_hi": ci["q4_displacement_hi"],
-               "q4c_displacement": ci["q4c_displacement"], "q4c_displacement_lo": ci["q4c_displacement_lo"],
-               "q4c_displacement_hi": ci["q4c_displacement_hi"]}
+               **cell_interval_columns(both, {4: "q4c_displacement"})}
         mine = res.top(f"own_{kind}")
         with np.errstate(invalid="ignore", divide="ignore"):
             overlap = (mine & geo_top).sum(axis=1) / geo_top.sum(axis=1)
@@ -115,6 +119,8 @@ def _geo_intervals(test_rows: pd.DataFrame, cal_rows: pd.DataFrame, test: dict, 
         out["overlap_with_geodesic_lo"], out["overlap_with_geodesic_hi"] = interval_of(overlap)
         out["q4_mean_displacement_lo"], out["q4_mean_displacement_hi"] = interval_of(res.top_means(f"own_{kind}", disp))
         out["geodesic_displacement_ratio_lo"], out["geodesic_displacement_ratio_hi"] = interval_of(ratio)
+        finite = ratio[np.isfinite(ratio)]
+        out["geodesic_displacement_ratio_se"] = float(finite.std(ddof=1)) if finite.size > 1 else float("nan")
         out["block_frames"] = res.block_frames
         return out
 
@@ -148,12 +154,16 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=HORIZONS, a
         (its rotation bound in degrees at an exact centre; 180 where rotation is unbounded;
         NaN for ``vector``, whose translation part moves with rotation), ``radius_trans`` (its
         translation bound in scene units at an exact rotation) and ``w_rot``.
-        ``<metric>_lo``/``<metric>_hi``: 95% block-bootstrap intervals (blocks of
-        ``block_frames`` video frames of the test rows within each video, the calibration
-        fixed, every score of a cell on the same resamples) of ``coverage, q4_own,
-        q4_displacement, q4c_displacement`` (frames above the calibration frames' 75th
-        percentile of displacement), ``overlap_with_geodesic``, ``q4_mean_displacement`` and
-        ``geodesic_displacement_ratio`` (the ratio within each resample: paired).
+        ``coverage`` and ``q4c_displacement`` (frames above the calibration frames' 75th
+        percentile of displacement) have ``_lo``/``_hi`` (95%) and ``_se`` with calibration and
+        test resampled together (:func:`egocp.study.uncertainty.recalibrated_cell`; ``block``,
+        ``capped``, ``block_source``, ``cal_scheme``, ``test_scheme`` say how).
+        ``<metric>_lo``/``<metric>_hi`` of ``q4_own, q4_displacement``,
+        ``overlap_with_geodesic``, ``q4_mean_displacement`` and ``geodesic_displacement_ratio``
+        (with ``_se``; the ratio within each resample: paired): 95% block-bootstrap
+        intervals of the test rows (blocks of ``block_frames`` video frames within each
+        video, the calibration fixed: these rank the test frames and need no threshold), every
+        score of a cell on the same resamples.
     quartiles : pandas.DataFrame
         Mean true displacement per own-score quartile: ``predictor, k, score, quartile,
         mean_displacement, n``.
@@ -186,7 +196,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=HORIZONS, a
         test = {kind: score_values(test_rows, kind, weights[kind]) for kind in kinds}
         test["displacement"] = test_rows["displacement"].to_numpy(float)
         top = {kind: quantile_bins(test[kind], 4) == 3 for kind in kinds}
-        spread = _geo_intervals(test_rows, cal_rows, test, kinds)
+        spread = _geo_intervals(test_rows, cal_rows, test, kinds, alpha)
         for kind in kinds:
             cp = _calibrate(SplitCP(alpha), cal[kind])
             covered = cp.covers(test[kind])
@@ -209,7 +219,7 @@ def geo_vs_euclidean_table(participants: dict, predictions: dict, ks=HORIZONS, a
                 "fallback_rate": float(test_rows["fallback"].to_numpy(bool).mean()),
                 "coverage_no_fallback": no_fallback_coverage(covered, test_rows["fallback"].to_numpy(bool)),
                 "threshold": threshold, "radius_deg": deg, "radius_trans": trans, "w_rot": weights[kind],
-                **spread(kind, covered),
+                **spread(kind, covered, cal[kind]),
             })
             bins = quantile_bins(test[kind], 4)
             for q in range(4):

@@ -141,7 +141,7 @@ def real_rank_stage(results, real_data, dataset: dict | None = None, meta: dict 
         # fast as two on two busy cores (measured on the quick profile: 9.5 s against 18 s)
         with threadpool_limits(1):
             regions = real_regions(real, source, unit, horizons=horizons, alpha=alpha)
-            ranks, quartiles = real_rank_tables(regions, n_resamples=n_resamples, seed=seed)
+            ranks, quartiles = real_rank_tables(regions, n_resamples=n_resamples, seed=seed, alpha=alpha)
     except ValueError as exc:            # data too short to split or to train on: a note, not a failed run
         return skip(str(exc))
     write_csv(ranks, paths[0])

@@ -16,12 +16,14 @@ from egocp.study.run.stages.inputs import data_root
 __all__ = ["run_facts", "reported_table", "table1_stage", "table2_stage", "table3_stage", "report_stage",
            "TABLE1_FILES", "TABLE2_FILES", "TABLE3_FILES", "REPORT_FILES", "geo_split", "focus_of"]
 
-TABLE1_FILES = ("results/gap.csv", "results/gap_strata.csv", "results/gap_vs_reported.csv?",
+TABLE1_FILES = ("results/gap.csv", "results/gap_strata.csv", "results/block_sensitivity.csv",
+                "results/gap_vs_reported.csv?",
                 "paper/tables/table1_gap.tex")
 TABLE2_FILES = ("results/geo_overlap.csv", "results/geo_vs_euclidean.csv", "results/geo_vs_euclidean_quartiles.csv",
                 "paper/tables/table2_geo_vs_euclidean.tex")
 TABLE3_FILES = ("paper/tables/table3_adaptive.tex", "paper/tables/table3_adaptive_all.tex",
                 "paper/tables/table3_adaptive_balanced.tex?", "results/adaptive_sigma_quartiles.csv",
+                "results/adaptive_effect.csv",
                 "results/adaptive_vs_reported.csv?")
 REPORT_FILES = ("results/reported_vs_reproduced.csv?", "paper/tables/numbers.tex")
 
@@ -59,9 +61,10 @@ def _key(run) -> dict:
 @stage("table1", after=("predictions",), reads=("results/anchors.parquet",), writes=TABLE1_FILES, key=_key)
 def table1_stage(run) -> None:
     """Table 1: within-participant standard CP per participant, predictor and horizon, its
-    quartile coverages (own score and true displacement) and the paper's numbers beside it."""
+    quartile coverages (own score and true displacement), how its intervals depend on the
+    bootstrap block (``results/block_sensitivity.csv``) and the paper's numbers beside it."""
     from egocp.study.quartiles import quartile_coverage
-    from egocp.study.tables.gap import gap_table, within_participant_regions
+    from egocp.study.tables.gap import block_sensitivity_table, gap_table, within_participant_regions
     from egocp.study.pages import gap as page
     from egocp.study.report.files import write_csv
     from egocp.study.report.paper_tables import table1_latex
@@ -71,6 +74,7 @@ def table1_stage(run) -> None:
     gap = gap_table(f.participants, f.predictors, ks=run.profile.horizons, alpha=alpha, progress=False,
                     anchors=f.anchors)
     write_csv(gap, out.results / "gap.csv")
+    write_csv(block_sensitivity_table(f.anchors, alpha), out.results / "block_sensitivity.csv")
     table1_latex(gap, out.tables / "table1_gap.tex", caption=page.table1_caption(alpha, f.data_label))
     regions = within_participant_regions(f.anchors, alpha)
     strata = quartile_coverage(regions[regions.role == "test"],
@@ -149,10 +153,13 @@ def _table3_key(run) -> dict:
               "results/adaptive.json"))
 def table3_stage(run) -> None:
     """Table 3 in LaTeX (const-vel, every predictor, the balanced score), the sigma quartiles of
-    its focus cell and the paper's Table 3 beside this run's."""
+    its focus cell, the Bridge's effect on calibration-edged displacement quartiles with
+    calibration resampled too (``results/adaptive_effect.csv``) and the paper's Table 3 beside
+    this run's."""
     from egocp.study.methods import method_names
     from egocp.study.quartiles import quartile_coverage
     from egocp.study.tables.adaptive import cell_regions
+    from egocp.study.tables.effects import method_effect_table
     from egocp.study.pages.adaptive_notes import backbone_text
     from egocp.study.pages.table3_text import table3_captioner
     from egocp.study.report.files import write_csv
@@ -171,6 +178,7 @@ def table3_stage(run) -> None:
     regions = cell_regions(A.regions, split, pred, k)
     quart = quartile_coverage(regions, {"bridge sigma": "bridge_sigma"}, by=("method",)).drop(columns="stratifier")
     write_csv(quart.assign(split=split, predictor=pred, k=k), out.results / "adaptive_sigma_quartiles.csv")
+    write_csv(method_effect_table(A.regions, "bridge", "std-cp", s.alpha), out.results / "adaptive_effect.csv")
     paper = reported_table(run)
     compare = None if paper is None else reported_comparison(paper, A.table, A.splits, list(s.horizons))
     if compare is not None:
@@ -181,7 +189,7 @@ def table3_stage(run) -> None:
 
 
 @stage("report", after=("table1", "table2", "table3", "real-estimator", "real-ranks"), writes=REPORT_FILES,
-       reads=("results/gap.csv", "results/geo_vs_euclidean.csv?", "results/adaptive.csv?",
+       reads=("results/gap.csv", "results/geo_vs_euclidean.csv?", "results/adaptive.csv?", "results/adaptive_effect.csv?",
               "results/adaptive_sigma_ranks.csv?", "results/adaptive_sigma_ranks_real.csv?",
               "results/adaptive_headline.csv?", "results/adaptive_second_halves.csv?"), key=_key)
 def report_stage(run) -> None:
