@@ -39,8 +39,9 @@ def assert_same_table(new: pd.DataFrame, name: str):
     # ones keep their order
     assert [c for c in new.columns if c in set(old.columns)] == list(old.columns)
     extra = set(new.columns) - set(old.columns)
-    intervals = ({c for c in extra if c.endswith(("_lo", "_hi")) or c.startswith(("q4c_", "vs_std_")) or "_resplit_" in c}
-                 | {"block_frames", "n_resplits"})
+    intervals = ({c for c in extra if c.endswith(("_lo", "_hi", "_se")) or c.startswith(("q4c_", "vs_std_"))
+                  or "_resplit_" in c}
+                 | {"block_frames", "n_resplits", "block", "capped", "block_source", "cal_scheme", "test_scheme"})
     assert extra - intervals <= {"fallback_rate", "coverage_no_fallback", "unbounded_fraction", "n_guard", "score", "threshold",
                                  "radius_deg", "radius_trans", "w_rot", "sigma_from", "geodesic_displacement_ratio"}, extra
     if "method" in old:   # methods added since (baselines) have rows of their own; the old ones keep theirs

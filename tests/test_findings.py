@@ -64,7 +64,8 @@ def test_table3_verdict_reads_the_paired_difference_in_the_top_displacement_quar
 
 
 def test_table2_has_one_family_per_compared_score():
-    geo = pd.DataFrame({"predictor": "const-vel", "k": [10, 20, 10, 20], "score": ["vector", "vector", "chordal", "chordal"],
+    geo = pd.DataFrame({"predictor": "const-vel", "k": [10, 20, 10, 20],
+                        "score": ["vector", "vector", "chordal", "chordal"],
                         "geodesic_displacement_ratio": [1.5, 1.02, 1.0, 1.0],
                         "geodesic_displacement_ratio_se": [0.05, 0.05, 0.0, 0.0],
                         "geodesic_displacement_ratio_lo": [1.4, 0.92, 1.0, 1.0],

@@ -147,7 +147,8 @@ def adaptive_verdicts(effect: pd.DataFrame, method: str = "bridge", stratum: str
     return out
 
 
-def paired_verdicts(rows: pd.DataFrame, column: str, keys, margin: float = MARGIN, level: float = LEVEL) -> pd.DataFrame:
+def paired_verdicts(rows: pd.DataFrame, column: str, keys, margin: float = MARGIN,
+                    level: float = LEVEL) -> pd.DataFrame:
     """Per row, is a paired difference above 0? One Holm family over the rows with a value.
 
     Parameters

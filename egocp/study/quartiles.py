@@ -234,7 +234,8 @@ def sigma_quartile_table(regions: pd.DataFrame, reference: str = "std-cp", score
             covered = {method: g["covered"].to_numpy(bool)}
             at = pd.MultiIndex.from_frame(g[["video", "anchor"]])
             at_cal = pd.MultiIndex.from_frame(own_cal[["video", "anchor"]])
-            if len(ref) and at.isin(ref.index).all() and len(ref_cal) == len(at_cal) and at_cal.isin(ref_cal.index).all():
+            same_cal = len(ref_cal) == len(at_cal) and at_cal.isin(ref_cal.index).all()
+            if len(ref) and at.isin(ref.index).all() and same_cal:
                 block = res[method].cal.block or res[method].test.block or 1
                 covered[reference] = ref.loc[at, "covered"].to_numpy(bool)
                 res[reference] = recalibrated_cell(

@@ -26,7 +26,8 @@ from egocp.study.quartiles import quartile_coverage
 from egocp.study.tables.common import (cell_backends, calibrate_quietly, infinite_note, names_in, nan_row,
                                         no_fallback_coverage, join_notes, quartile_note, unusable)
 
-__all__ = ["gap_table", "within_participant_regions", "quartile_coverage", "block_sensitivity_table", "SENSITIVITY_COLUMNS"]
+__all__ = ["gap_table", "within_participant_regions", "quartile_coverage", "block_sensitivity_table",
+           "SENSITIVITY_COLUMNS"]
 
 _calibrate = calibrate_quietly
 

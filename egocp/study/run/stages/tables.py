@@ -189,7 +189,8 @@ def table3_stage(run) -> None:
 
 
 @stage("report", after=("table1", "table2", "table3", "real-estimator", "real-ranks"), writes=REPORT_FILES,
-       reads=("results/gap.csv", "results/geo_vs_euclidean.csv?", "results/adaptive.csv?", "results/adaptive_effect.csv?",
+       reads=("results/gap.csv", "results/geo_vs_euclidean.csv?", "results/adaptive.csv?",
+              "results/adaptive_effect.csv?",
               "results/adaptive_sigma_ranks.csv?", "results/adaptive_sigma_ranks_real.csv?",
               "results/adaptive_headline.csv?", "results/adaptive_second_halves.csv?"), key=_key)
 def report_stage(run) -> None:
