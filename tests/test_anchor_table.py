@@ -129,7 +129,7 @@ def test_a_missing_prediction_names_the_video(inputs):
 
 
 def test_features_join_on_video_and_anchor(inputs):
-    from egocp.difficulty import kinematic_features
+    from egocp.difficulty import FEATURE_NAMES, kinematic_features
 
     data, predictions, _, _ = inputs
     table = anchor_table(data, predictions, ks=[20])
@@ -139,17 +139,16 @@ def test_features_join_on_video_and_anchor(inputs):
     m = (rows.video == video.id).to_numpy()
     np.testing.assert_allclose(feats[m], kinematic_features(video, rows.anchor.to_numpy()[m]))
     leaky = anchor_features(data, rows, leaky=True)
-    assert leaky.shape == (len(rows), 54)
-    np.testing.assert_allclose(leaky[m][:, :20], feats[m])                  # the causal features first
-    np.testing.assert_allclose(leaky[m][:, 20:40], kinematic_features(video, rows.anchor.to_numpy()[m], leaky=True,
-                                                                      k=20))
-    # the realised motion over the horizon and its distance from the const-vel extrapolation
-    pred = predictions["const-vel"][(video.id, 20)]
-    miss = leaky[m][:, 52]
-    err = np.linalg.norm(pred.true.c - pred.pred.c, axis=1)
-    from scipy.stats import spearmanr
+    assert leaky.shape == (len(rows), 18)
+    # the leakage ablation's inputs: the causal features (less the residuals) of the target frame
+    from egocp.difficulty import LEAKY_FEATURE_NAMES, leaky_features
 
-    assert spearmanr(miss, err).statistic > 0.8
+    np.testing.assert_array_equal(leaky[m], leaky_features(video, rows.anchor.to_numpy()[m], 20))
+    frames = video.frames
+    j = frames[np.searchsorted(frames, rows.anchor.to_numpy()[m] + 20, side="right") - 1]   # <= i + k, gaps too
+    target = kinematic_features(video, j)
+    names = [n.removeprefix("target_") for n in LEAKY_FEATURE_NAMES]
+    np.testing.assert_allclose(leaky[m], target[:, [FEATURE_NAMES.index(n) for n in names]])
 
 
 def test_gap_table_keeps_its_numbers(inputs):

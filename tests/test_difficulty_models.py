@@ -156,7 +156,7 @@ def test_models_are_trained_on_the_source_only(study):
     assert models.source == "P01" and models.backbone_name == "image-stats"
     assert models.n_stage1 == len(range(0, models.n_source, 6))
     assert models.bridge.in_dim == 20 and models.kinematic.in_dim == 20
-    assert sorted(models.leaky) == [10, 20, 30] and all(m.in_dim == 54 for m in models.leaky.values())
+    assert sorted(models.leaky) == [10, 20, 30] and all(m.in_dim == 18 for m in models.leaky.values())
     assert models.leaky[20].kind == "leaky-k20"
 
 

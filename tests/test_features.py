@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from egocp.data import Video, load_epic_fields
 from egocp.data.synthetic import make_synthetic
-from egocp.difficulty import FEATURE_NAMES, FEATURE_UNITS, N_FEATURES, kinematic_features
+from egocp.difficulty import FEATURE_NAMES, FEATURE_UNITS, LEAKY_FEATURE_NAMES, N_FEATURES, kinematic_features, leaky_features
 from egocp.difficulty import features as features_module
 from egocp.geometry import Poses, compose, geodesic_score, rotation_angle, se3_exp, se3_log, relative_pose, so3_exp
 from egocp.predictors.const_vel import extrapolate_constant_velocity
@@ -76,7 +76,8 @@ def test_twenty_named_columns_documented_with_units(synthetic_videos):
 
 
 def test_leaky_is_labelled_for_the_ablation_only():
-    assert "**For the leakage ablation only" in kinematic_features.__doc__
+    assert "**The leakage ablation's inputs** (never a method's)" in leaky_features.__doc__
+    assert "leaky" not in kinematic_features.__doc__       # the causal features have no leaky mode
 
 
 # --- causality ----------------------------------------------------------------------------
@@ -108,27 +109,72 @@ def test_features_at_i_ignore_every_pose_after_i_bitwise(synthetic_videos):
     np.testing.assert_array_equal(nh, np.arange(len(video)))
 
 
-def test_leaky_variant_sees_the_future(synthetic_videos):
-    rng = np.random.default_rng(1)
+#: The leakage ablation's inputs, as the study's leaky methods declare them.
+LEAKY_INPUTS = ("target_rot_vel", "target_trans_vel", "target_rot_acc", "target_trans_acc", "target_rot_jerk",
+                "target_trans_jerk", "target_rot_speed_mean5", "target_rot_speed_std5", "target_rot_speed_mean15",
+                "target_rot_speed_std15", "target_rot_speed_max15", "target_trans_speed_mean5",
+                "target_trans_speed_std5", "target_trans_speed_mean15", "target_trans_speed_std15",
+                "target_trans_speed_max15", "target_dir_change", "target_axis_change")
+
+
+def test_the_leaky_inputs_are_the_target_frames_motion_and_none_is_a_residual_score_or_miss(synthetic_videos):
+    from egocp.study.methods import LeakyCP, LeakyLogLinearCP
+
+    assert LEAKY_FEATURE_NAMES == LEAKY_INPUTS == LeakyCP.input_names == LeakyLogLinearCP.input_names
+    forbidden = ("resid", "score", "miss", "pred", "forecast", "extrap", "realised", "error", "cv_")
+    assert not [n for n in LEAKY_INPUTS if any(f in n for f in forbidden)]
+    # by construction: each column is the causal feature of that name at the target frame j, the last
+    # registered frame <= i + k (gaps included)
     video = max(synthetic_videos, key=len)
     frames = video.frames
-    causal = kinematic_features(video, frames)
-    leaky = kinematic_features(video, frames, leaky=True, k=10)
-    assert leaky.shape == causal.shape and np.isfinite(leaky).all()
-    assert np.mean(np.any(leaky != causal, axis=1)) > 0.9
-    changed = 0
-    for i in rng.choice(frames[:-12], size=20, replace=False):
-        other = perturb_after(video, i, rng)
-        a = kinematic_features(video, [i], leaky=True, k=10)
-        b = kinematic_features(other, [i], leaky=True, k=10)
-        changed += not np.array_equal(a, b)
-        # the velocity pair is the mean twist of the motion i -> j (the last frame <= i + k)
-        j = frames[np.searchsorted(frames, i + 10, side="right") - 1]
-        P = video.poses
-        tw = se3_log(relative_pose(P[video.index_of(i)], P[video.index_of(j)]))[0] / (j - i)
-        np.testing.assert_allclose(a[0, COL["rot_vel"]], np.linalg.norm(tw[3:]), rtol=1e-9)
-        np.testing.assert_allclose(a[0, COL["trans_vel"]], np.linalg.norm(tw[:3]), rtol=1e-9)
-    assert changed == 20
+    for k in (10, 30):
+        leak = leaky_features(video, frames, k)
+        assert leak.shape == (len(frames), 18) and np.isfinite(leak).all()
+        j = frames[np.searchsorted(frames, frames + k, side="right") - 1]
+        at_j = kinematic_features(video, j)
+        for c, name in enumerate(LEAKY_INPUTS):
+            np.testing.assert_array_equal(leak[:, c], at_j[:, COL[name.removeprefix("target_")]], err_msg=name)
+
+
+def test_the_leaky_inputs_see_the_frames_up_to_i_plus_k_and_nothing_after(synthetic_videos):
+    rng = np.random.default_rng(1)
+    video = max(synthetic_videos, key=len)
+    frames, k = video.frames, 10
+    base = leaky_features(video, frames, k)
+    for i in rng.choice(frames[5:-12], size=12, replace=False):
+        after = perturb_after(video, i + k, rng)             # every pose after the target frame
+        np.testing.assert_array_equal(leaky_features(after, frames, k)[frames <= i], base[frames <= i])
+        within = perturb_after(video, i, rng)                # ... and those in (i, i + k] too
+        other = perturb_after(within, i + k, np.random.default_rng(0))
+        assert not np.array_equal(leaky_features(other, [i], k)[0], base[frames == i][0]), i
+
+
+def test_the_leaky_inputs_do_not_move_when_the_forecast_does():
+    """A pose before the anchor changes const-vel's forecast from it, never what the ablation
+    reads at a horizon beyond its windows (k = 30 > the 15-frame window + the 3 steps of a
+    jerk); and the inputs are read from the poses, never from a prediction or a score."""
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from egocp.study.anchors import anchor_features
+
+    rng = np.random.default_rng(5)
+    video = random_walk_video(200, rng)
+    k, i = 30, 100
+    R, c = video.poses.R.copy(), video.poses.c.copy()
+    c[i - 3: i] += rng.normal(scale=50.0, size=(3, 3))    # the history the forecast extrapolates
+    moved = Video(video.id, video.frames, Poses(R, c))
+    at = video.index_of(i)
+    forecast = [extrapolate_constant_velocity(v.poses[at - 1:at], v.poses[at:at + 1], k) for v in (video, moved)]
+    assert not np.allclose(forecast[0].c, forecast[1].c)
+    np.testing.assert_array_equal(leaky_features(moved, [i], k), leaky_features(video, [i], k))
+    rows = pd.DataFrame({"video": video.id, "anchor": video.frames[:150], "k": k})
+    participants = {"P01": SimpleNamespace(videos=[video])}
+    plain = anchor_features(participants, rows, leaky=True)
+    scored = rows.assign(score_geodesic=rng.random(len(rows)), pred_c=rng.random(len(rows)))
+    np.testing.assert_array_equal(anchor_features(participants, scored, leaky=True), plain)
+    assert plain.shape == (150, len(LEAKY_INPUTS))
 
 
 # --- exact cases ---------------------------------------------------------------------------
@@ -212,8 +258,8 @@ def test_gaps_short_history_and_stillness_never_give_nan(synthetic_videos):
         assert np.isfinite(F).all() and (F >= 0).all()
         np.testing.assert_array_equal(F[0], 0.0)
         assert (F[1, :2] > 0).all() and nh[0] == 0 and nh[1] == 1
-        Fl = kinematic_features(v, v.frames, leaky=True, k=30)
-        assert np.isfinite(Fl).all()
+        Fl = leaky_features(v, v.frames, 30)
+        assert np.isfinite(Fl).all() and (Fl >= 0).all()
     # a still camera: zero vectors have no direction -> 0, not NaN
     still = Video("P01_01", np.r_[1:10, 15:20], Poses.identity(14))
     F = kinematic_features(still, still.frames)
@@ -222,8 +268,10 @@ def test_gaps_short_history_and_stillness_never_give_nan(synthetic_videos):
     for n in (1, 2, 3):
         v = random_walk_video(30, np.random.default_rng(n))
         short = Video(v.id, v.frames[:n], v.poses[:n])
-        F = kinematic_features(short, short.frames, leaky=True)
+        F = kinematic_features(short, short.frames)
         assert F.shape == (n, 20) and np.isfinite(F).all()
+        Fl = leaky_features(short, short.frames, 10)
+        assert Fl.shape == (n, 18) and np.isfinite(Fl).all()
 
 
 def test_anchor_checks():
@@ -234,7 +282,7 @@ def test_anchor_checks():
     with pytest.raises(ValueError, match="anchors"):
         kinematic_features(v, np.array([1.5]))
     with pytest.raises(ValueError, match="k"):
-        kinematic_features(v, v.frames, leaky=True, k=0)
+        leaky_features(v, v.frames, k=0)
     F, nh = kinematic_features(v, np.zeros(0, dtype=int), return_mask=True)
     assert F.shape == (0, 20) and nh.shape == (0,)
     # repeated and unordered anchors are rows of the full result

@@ -9,6 +9,7 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from egocp.study.methods import METHODS, method_names, unregister
@@ -114,3 +115,34 @@ def test_the_readme_method_table_is_the_registry():
     for name, label, kind, causal, learned, ranked in rows:
         cls = METHODS[name]
         assert (label, kind, causal, learned, ranked) == (cls.label, cls.kind, cls.causal, cls.learned, cls.ranked), name
+
+
+def test_the_displacement_mondrian_has_rows_within_and_across_participants(study):
+    """A causal method with no sigma: a row of Table 3 (across participants), of the transfer
+    checks and of the second halves (within participants, against the oracle calibration), its
+    quartile edges those of the calibration frames' displacement."""
+    from egocp.conformal import fit_bin_edges
+    from egocp.study.halves import second_half_table
+    from egocp.study.tables.adaptive import adaptive_study
+    from egocp.study.transfer import transfer_table
+
+    data, preds, backbone, models = study
+    assert "mondrian-displacement" in method_names(causal=True, learned=False, ranked=False)
+    methods = ("std-cp", "mondrian", "mondrian-displacement", "oracle-calibration")
+    splits = {"cal-P06": ("P06", ("P07",))}
+    table, regions = adaptive_study(data, preds, models, backbone, splits=splits, ks=[10], methods=methods,
+                                    progress=False)
+    row = table.set_index("method").loc["mondrian-displacement"]
+    assert 0 < row.coverage <= 1 and row.mondrian_bins == 4 and row.note == ""
+    mine = regions[regions.method == "mondrian-displacement"]
+    cal = mine[mine.role == "calibration"]
+    assert len(cal) == row.n_cal and cal.sigma.isna().all()
+    edges = fit_bin_edges(cal.displacement.to_numpy(), 4)
+    test = mine[mine.role == "test"]
+    radius = test.groupby(np.searchsorted(edges, test.displacement.to_numpy()))["radius"].nunique()
+    assert (radius == 1).all() and len(radius) == 4                  # one threshold per calibration-edged quartile
+    checks = transfer_table(regions.assign(split="cal-P06", predictor="const-vel", k=10))
+    assert "mondrian-displacement" in set(checks.method)
+    assert np.isfinite(checks.set_index("method").loc["mondrian-displacement", ["q1", "q4"]].astype(float)).all()
+    halves = second_half_table(regions.assign(split="cal-P06", predictor="const-vel", k=10))
+    assert "mondrian-displacement" in set(halves.method)

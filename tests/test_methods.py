@@ -32,19 +32,21 @@ def fake_models(k: int = 10):
 
 
 def rows(n: int, seed: int, speed_column: int | None = None) -> SplitRows:
-    """Heteroscedastic scores whose scale is exp(feature 0): exchangeable across seeds. With
-    ``speed_column``, that feature column holds the difficulty as a (positive) speed."""
+    """Heteroscedastic scores whose scale is exp(feature 0), the displacement that scale:
+    exchangeable across seeds. With ``speed_column``, that feature column holds the difficulty
+    as a (positive) speed. The leaky features are 18 columns, the first the difficulty."""
     rng = np.random.default_rng(seed)
     feat = rng.normal(scale=0.7, size=(n, 20))
     score = np.exp(feat[:, 0]) * rng.exponential(size=n)
     if speed_column is not None:
         feat[:, speed_column] = np.exp(feat[:, 0])
-    return SplitRows(score, feat, np.c_[feat, feat, feat[:, :14]])
+    return SplitRows(score, feat, feat[:, :18].copy(), np.exp(feat[:, 0]))
 
 
 #: Table 3's rows as the paper prints them: the registry's order must keep them.
 TABLE3_ORDER = ("std-cp", "speed", "knn", "loglinear", "leaky-loglinear", "conditional", "bridge", "kinematic", "pooled",
-                "quantile", "weighted", "stage1", "mondrian", "oracle", "oracle-calibration", "leaky")
+                "quantile", "weighted", "stage1", "mondrian", "mondrian-displacement", "oracle", "oracle-calibration",
+                "leaky")
 
 
 def test_the_registry_gives_the_table_order_and_every_set_the_tables_use():
@@ -54,7 +56,7 @@ def test_the_registry_gives_the_table_order_and_every_set_the_tables_use():
     # the candidates of "the best causal sigma" (transfer), of the real-data leader, of the
     # learned best chosen on the calibration frames, and the sigma-rank table's rows
     assert method_names(causal=True) == ("speed", "knn", "loglinear", "conditional", "bridge", "kinematic", "pooled",
-                                         "quantile", "weighted")
+                                         "quantile", "weighted", "mondrian-displacement")
     assert method_names(causal=True, ranked=True) == ("speed", "knn", "loglinear", "conditional", "bridge",
                                                       "kinematic", "pooled", "quantile")
     assert method_names(causal=True, learned=True, ranked=True) == ("knn", "loglinear", "bridge", "kinematic",
@@ -94,7 +96,7 @@ def test_an_unknown_method_is_refused_naming_the_known_ones():
 
 
 @pytest.mark.parametrize("name", ["std-cp", "bridge", "kinematic", "pooled", "quantile", "leaky", "mondrian",
-                                  "weighted"])
+                                  "mondrian-displacement", "weighted"])
 def test_each_method_covers_exchangeable_rows(name):
     cal, test = rows(3000, 1), rows(3000, 2)
     region = get_method(name, alpha=0.1).fit(fake_models(), k=10).calibrate(cal).predict(test)
@@ -103,7 +105,7 @@ def test_each_method_covers_exchangeable_rows(name):
     assert region.n_cal == 3000
     covered = test.score[region.positions] <= region.radius
     assert 0.87 <= covered.mean() <= 0.93, covered.mean()
-    if name in ("std-cp", "mondrian"):
+    if name in ("std-cp", "mondrian", "mondrian-displacement"):
         assert region.sigma is None
     else:
         assert region.sigma.shape == (3000,) and (region.sigma > 0).all()
@@ -195,3 +197,33 @@ def test_the_baselines_cover_exchangeable_rows_and_the_trained_ones_learn_on_the
         assert obj.provenance["training_rows"] == 2000
         with pytest.raises(ValueError, match="source participant's rows"):
             get_method(name).fit(fake_models(), k=10)
+
+
+def test_mondrian_on_displacement_covers_every_calibration_edged_quartile_and_never_reads_the_test_edges():
+    from egocp.conformal import assign_bins, fit_bin_edges
+
+    cal, test = rows(4000, 1), rows(4000, 2)
+    obj = get_method("mondrian-displacement", alpha=0.1).fit(fake_models(), k=10).calibrate(cal)
+    np.testing.assert_array_equal(obj.edges, fit_bin_edges(cal.disp, 4))      # the calibration frames' quartiles
+    region = obj.predict(test)
+    assert region.extra["mondrian_bins"] == 4 and len(np.unique(region.radius)) == 4
+    quartile = assign_bins(test.disp, obj.edges)
+    covered = test.score <= region.radius
+    for q in range(4):
+        assert 0.86 <= covered[quartile == q].mean() <= 0.94, (q, covered[quartile == q].mean())
+    # where one threshold under-covers the top quartile of this heteroscedastic score
+    one = get_method("std-cp").fit(fake_models()).calibrate(cal).predict(test)
+    assert (test.score <= one.radius)[quartile == 3].mean() < 0.8
+    # the thresholds are a function of the calibration rows alone: other test rows, the same thresholds per bin
+    shifted = obj.predict(rows(500, 7))
+    assert set(np.unique(shifted.radius)) <= set(np.unique(region.radius))
+
+
+def test_mondrian_on_displacement_merges_quartiles_that_tied_displacements_leave_empty():
+    cal = rows(1000, 1)
+    still = SplitRows(cal.score, cal.feat, cal.leaky, np.where(np.arange(1000) < 600, 0.0, cal.disp))
+    obj = get_method("mondrian-displacement").fit(fake_models()).calibrate(still)
+    region = obj.predict(rows(1000, 2))
+    assert region.extra["mondrian_bins"] < 4 and np.isfinite(region.radius).all()
+    with pytest.raises(ValueError, match="displacement"):
+        get_method("mondrian-displacement").calibrate(SplitRows(cal.score, cal.feat))

@@ -7,7 +7,8 @@
   (``fit`` on the fitting pairs, then ``apply``): :class:`AffineSpeedSigma`,
   :class:`KinematicModelSigma` (scikit-learn) and :class:`MondrianBins` (numpy only otherwise).
 - :mod:`egocp.difficulty.features`: :func:`kinematic_features`, the 20 causal pose-history
-  features (the Stage-2 Bridge's input), :data:`FEATURE_NAMES`.
+  features (the Stage-2 Bridge's input), :data:`FEATURE_NAMES`; :func:`leaky_features`, the
+  leakage ablation's motion of the target frame (:data:`LEAKY_FEATURE_NAMES`).
 - :mod:`egocp.difficulty.backbones`: frame embeddings for Stage 1, :class:`Dinov2Backbone`
   (DINOv2 ViT-S/14 through ``transformers``, offline) and :class:`ImageStatsBackbone`
   (handcrafted image statistics, the baseline); :mod:`egocp.difficulty.disk`:
@@ -39,6 +40,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
         'FEATURE_NAMES': 'egocp.difficulty.features',
         'FEATURE_UNITS': 'egocp.difficulty.features',
         'N_FEATURES': 'egocp.difficulty.features',
+        'LEAKY_FEATURE_NAMES': 'egocp.difficulty.features',
         'Backbone': 'egocp.difficulty.backbones',
         'Dinov2Backbone': 'egocp.difficulty.backbones',
         'DiskBackbone': 'egocp.difficulty.disk',

@@ -68,6 +68,13 @@ also returns the number of earlier registered frames each anchor had.
 Windows are in video frames, not registered steps: a 15-frame window holds the steps that
 end in the last 15 frames (15 steps without gaps, fewer across a gap; always at least the
 last step). Means and standard deviations are unweighted over those steps.
+
+The leakage ablation
+--------------------
+:func:`leaky_features` evaluates the same columns, but for the two residuals, at an anchor's
+target frame (the last registered frame ``<= i + k``) instead of at ``i``: the local motion
+around the frame a horizon-``k`` forecast is scored at, named ``target_<name>``
+(:data:`LEAKY_FEATURE_NAMES`). It sees the future: the ablation's input, never a method's.
 """
 
 from __future__ import annotations
@@ -78,12 +85,13 @@ import numpy as np
 
 from egocp._jit import njit
 from egocp.data.model import Video
-from egocp.geometry import Poses, relative_pose, rotation_angle, se3_log
+from egocp.geometry import Poses, rotation_angle
 from egocp.geometry.kernels import relative_twist_at
 from egocp.geometry.validation import check_int
 from egocp.predictors.const_vel import extrapolate_constant_velocity
 
-__all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "WINDOWS", "kinematic_features", "leaky_features"]
+__all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "LEAKY_FEATURE_NAMES", "WINDOWS", "kinematic_features",
+           "leaky_features"]
 
 #: Column names of :func:`kinematic_features`, in order (see the module docstring).
 FEATURE_NAMES = [
@@ -103,6 +111,14 @@ FEATURE_UNITS = [
 ]
 
 N_FEATURES = len(FEATURE_NAMES)
+
+#: The causal columns the leakage ablation evaluates at the target frame: every one but the
+#: constant-velocity residuals (a forecast's miss, which the ablation must not see).
+_LEAKY_COLUMNS = tuple(c for c, name in enumerate(FEATURE_NAMES) if not name.startswith("cv_resid"))
+
+#: Column names of :func:`leaky_features`: ``target_<causal name>``, the causal feature
+#: evaluated at the target frame ``i + k`` (18 columns, no residual, score or miss).
+LEAKY_FEATURE_NAMES = tuple(f"target_{FEATURE_NAMES[c]}" for c in _LEAKY_COLUMNS)
 
 #: Window lengths (video frames) of the speed statistics.
 WINDOWS = (5, 15)
@@ -228,8 +244,7 @@ def _window_kernel(frames, pos, speed_r, speed_t, windows, out):  # pragma: no c
                     out[n, base + 2] = vmax
 
 
-def kinematic_features(video: Video, anchors=None, leaky: bool = False, k: int = 10,
-                       return_mask: bool = False):
+def kinematic_features(video: Video, anchors=None, return_mask: bool = False):
     """The 20 causal kinematic features of anchor frames of one video.
 
     Parameters
@@ -239,15 +254,6 @@ def kinematic_features(video: Video, anchors=None, leaky: bool = False, k: int =
     anchors : array_like of int, shape (N,), optional
         Anchor frame numbers ``i`` (registered frames of ``video``, for example
         ``Prediction.anchors``); default every registered frame.
-    leaky : bool, default False
-        **For the leakage ablation only: ``True`` deliberately breaks causality.** The
-        features of anchor ``i`` are then those of the last registered frame
-        ``j <= i + k`` (so the windows, accelerations and residual see the steps up to
-        ``j``), with the velocity pair replaced by the mean twist of the motion ``i -> j``
-        (the very motion a horizon-``k`` prediction from ``i`` is scored on). Never use it
-        for a reported adaptive-CP result.
-    k : int, default 10
-        Horizon in frames that the leaky variant looks ahead (ignored when causal).
     return_mask : bool, default False
         Also return ``n_history``.
 
@@ -279,10 +285,6 @@ def kinematic_features(video: Video, anchors=None, leaky: bool = False, k: int =
         raise ValueError(f"anchors: expected a 1-D integer array of frame numbers, got {anchors.dtype} "
                          f"{anchors.shape}")
     anchors = anchors.astype(np.int64)
-    try:
-        k = check_int(k, "k", minimum=1)
-    except ValueError:
-        raise ValueError(f"k: the look-ahead of the leaky variant must be a positive integer, got {k!r}") from None
     n_anchor = len(anchors)
     out = np.zeros((n_anchor, N_FEATURES))
     n_hist = np.zeros(n_anchor, dtype=np.int64)
@@ -297,8 +299,6 @@ def kinematic_features(video: Video, anchors=None, leaky: bool = False, k: int =
 
     steps = _step_features(frames, video.poses)
     at = pos
-    if leaky:
-        at = np.searchsorted(frames, anchors + int(k), side="right") - 1
 
     xi = steps["xi"][at]
     acc, jerk = steps["acc"][at], steps["jerk"][at]
@@ -317,51 +317,54 @@ def kinematic_features(video: Video, anchors=None, leaky: bool = False, k: int =
     out[:, 18] = steps["dir_change"][at]
     out[:, 19] = steps["axis_change"][at]
 
-    if leaky:
-        ahead = np.flatnonzero(at > pos)
-        if ahead.size:
-            P = video.poses
-            span = (frames[at[ahead]] - frames[pos[ahead]]).astype(np.float64)
-            tw = se3_log(relative_pose(P[pos[ahead]], P[at[ahead]])) / span[:, None]
-            out[ahead, 0] = np.linalg.norm(tw[:, 3:], axis=1)
-            out[ahead, 1] = np.linalg.norm(tw[:, :3], axis=1)
-
     # a pose validated as finite gives finite features; guard against overflow anyway
     np.nan_to_num(out, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
     return (out, n_hist) if return_mask else out
 
 
 def leaky_features(video: Video, anchors, k: int) -> np.ndarray:
-    """**The leakage ablation's inputs** (never a method's): features of anchor ``i`` that see
-    the poses up to ``i + k``.
+    """**The leakage ablation's inputs** (never a method's): the local motion of each anchor's
+    target frame, which sees the poses up to ``i + k``.
 
-    Columns: the 20 causal features of ``i`` (:func:`kinematic_features`); the 20 of
-    ``kinematic_features(..., leaky=True)`` (windows and accelerations of the last registered
-    frame ``j <= i + k``, the mean twist of ``i -> j``); the realised twist of ``i -> j``
-    (6, ``se3_log``, translation first, scene units and radians); and what const-vel
-    extrapolates for the same span, the last causal step's twist times the number of steps
-    (6); and the sizes of their difference, ``log1p`` of its translation norm (scene units) and
-    of its rotation norm (degrees) (2). These are what a horizon-``k`` const-vel error is made
-    of, so a regressor on these inputs can learn the target it must not see: the ablation
-    shows what such a leak buys.
+    For anchor ``i`` the target frame ``j`` is the last registered frame ``<= i + k`` (``i + k``
+    itself without a registration gap; ``i`` where no frame after it is registered). The
+    columns (:data:`LEAKY_FEATURE_NAMES`) are the causal features of :func:`kinematic_features`
+    evaluated at ``j`` instead of ``i``: speeds, accelerations and jerks of the steps ending at
+    ``j``, their windowed statistics over the steps ending in ``(j - 5, j]`` and
+    ``(j - 15, j]``, and the direction and axis changes between the last two steps before
+    ``j``. Left out are the two constant-velocity residuals; nothing compares the pose at
+    ``i + k`` with a forecast, with frame ``i``'s extrapolation or with frame ``i``'s pose, and
+    nothing reads a prediction or a score. What a model on these columns gains over the causal
+    features is what knowing how the head moves around the target frame buys: a leak of
+    future motion, not of the target itself.
+
+    Parameters
+    ----------
+    video : Video
+    anchors : array_like of int, shape (N,)
+        Registered anchor frame numbers.
+    k : int
+        Horizon in frames (positive).
 
     Returns
     -------
-    numpy.ndarray, shape (N, 54)
+    numpy.ndarray, shape (N, 18), float64
+        Columns as :data:`LEAKY_FEATURE_NAMES` (units those of the causal column each
+        renames, :data:`FEATURE_UNITS`).
+
+    Raises
+    ------
+    ValueError
+        Where ``k`` is not a positive integer or an anchor is not a registered frame.
     """
+    try:
+        k = check_int(k, "k", minimum=1)
+    except ValueError:
+        raise ValueError(f"k: the look-ahead of the leaky features must be a positive integer, got {k!r}") from None
     anchors = np.asarray(anchors, dtype=np.int64).reshape(-1)
-    frames, P = np.asarray(video.frames), video.poses
+    frames = np.asarray(video.frames)
     i = np.searchsorted(frames, anchors)
     if anchors.size and (i.max() >= len(frames) or np.any(frames[np.minimum(i, len(frames) - 1)] != anchors)):
         raise ValueError(f"video {video.id}: anchors must be registered frames")
-    j = np.maximum(np.searchsorted(frames, anchors + int(k), side="right") - 1, i)
-    prev = np.maximum(i - 1, 0)
-    realised = se3_log(relative_pose(P[i], P[j])) if anchors.size else np.zeros((0, 6))
-    step = se3_log(relative_pose(P[prev], P[i])) if anchors.size else np.zeros((0, 6))
-    gap = np.maximum(frames[i] - frames[prev], 1)
-    extrapolated = step * ((frames[j] - frames[i]) / gap)[:, None]
-    miss = realised - extrapolated
-    sizes = np.log1p(np.stack([np.linalg.norm(miss[:, :3], axis=1), np.degrees(np.linalg.norm(miss[:, 3:], axis=1))],
-                              axis=1))
-    return np.hstack([kinematic_features(video, anchors), kinematic_features(video, anchors, leaky=True, k=k),
-                      realised, extrapolated, sizes])
+    j = np.maximum(np.searchsorted(frames, anchors + k, side="right") - 1, i)
+    return kinematic_features(video, frames[j])[:, list(_LEAKY_COLUMNS)]

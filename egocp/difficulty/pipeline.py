@@ -10,8 +10,9 @@
    frames, so that test-time difficulty needs poses only;
 4. two comparisons: ``kinematic`` learns the log score directly from the kinematic features
    (no images anywhere), and ``leaky`` (the leakage ablation, never a method) is the same
-   model class, rows and target with features that also see the poses up to ``i + k``
-   (including the realised motion over the horizon), one model per horizon ``k``;
+   model class, rows and target on the local motion of the target frame ``i + k``
+   (:func:`~egocp.difficulty.features.leaky_features`: no residual, score or forecast), one
+   model per horizon ``k``;
 5. with ``pooled_sources``, ``pooled``: the kinematic model trained on the source and further
    participants that no evaluation split uses (more kinds of head motion to learn from, so that
    sigma transfers to participants it never saw);
@@ -61,8 +62,9 @@ class DifficultyModels:
     ----------
     stage1, bridge, kinematic : DifficultyRegressor
     leaky : dict of int to DifficultyRegressor
-        The leakage ablation, one per horizon: the kinematic model class on features that
-        see the poses up to ``i + k``, trained on the log score at ``k``.
+        The leakage ablation, one per horizon: the kinematic model class on the target
+        frame's local motion (:data:`~egocp.difficulty.features.LEAKY_FEATURE_NAMES`, poses
+        up to ``i + k``), trained on the log score at ``k``.
     pooled : DifficultyRegressor or None
         The kinematic model trained on the source and the ``pooled_sources`` participants
         (None where none were given); ``pooled_from`` lists them, ``n_pooled`` counts its

@@ -256,17 +256,18 @@ def anchor_features(participants: dict, rows: pd.DataFrame, leaky: bool = False)
     rows : pandas.DataFrame
         Rows of :func:`anchor_table` (``video, anchor`` and, for ``leaky``, ``k``).
     leaky : bool
-        The leakage ablation's 54 features that see poses up to ``i + k``
-        (:func:`egocp.difficulty.leaky_features`).
+        The leakage ablation's 18 features of the target frame's local motion, poses up to
+        ``i + k`` (:func:`egocp.difficulty.leaky_features`; they read the poses only, never
+        the rows' predictions or scores).
 
     Returns
     -------
-    numpy.ndarray, shape (len(rows), 20), or (len(rows), 54) with ``leaky``
+    numpy.ndarray, shape (len(rows), 20), or (len(rows), 18) with ``leaky``
     """
-    from egocp.difficulty import FEATURE_NAMES, kinematic_features, leaky_features
+    from egocp.difficulty import FEATURE_NAMES, LEAKY_FEATURE_NAMES, kinematic_features, leaky_features
 
     videos = _videos_of(participants)
-    out = np.zeros((len(rows), 2 * len(FEATURE_NAMES) + 14 if leaky else len(FEATURE_NAMES)))
+    out = np.zeros((len(rows), len(LEAKY_FEATURE_NAMES) if leaky else len(FEATURE_NAMES)))
     ks = rows["k"].to_numpy() if leaky else None
     for vid, pos, anchors in _by_video(rows):
         if leaky:

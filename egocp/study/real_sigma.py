@@ -211,7 +211,7 @@ def time_parts(anchors, k: int, bounds=PARTS) -> tuple[np.ndarray, ...]:
 
 def _arrays(participants: dict, rows: pd.DataFrame):
     """The method objects' rows: a :class:`egocp.study.methods.SplitRows` of ``rows``
-    (renumbered from 0), with ``feat`` (N, 20) and ``leaky`` (N, 54)."""
+    (renumbered from 0), with ``feat`` (N, 20) and ``leaky`` (N, 18)."""
     from egocp.study.methods import SplitRows
 
     return SplitRows.from_anchors(participants, rows.reset_index(drop=True))

@@ -104,12 +104,14 @@ def model_rows(models, backbone: str) -> list:
     -------
     list of ModelRow
     """
+    from egocp.difficulty.features import LEAKY_FEATURE_NAMES
+
     k = min(models.leaky)
     causal = "20 causal kinematic features"
     return [ModelRow("stage1", "Stage 1", f"{backbone} embedding", "log score", models.n_stage1, models.stage1),
             ModelRow("bridge", "Bridge", causal, "Stage 1 output", models.n_stage1, models.bridge),
             ModelRow("kinematic", "Kinematic", causal, "log score", models.n_stage1, models.kinematic),
-            ModelRow("leaky", f"Leaky, k={k} (ablation)", "54 features seeing poses up to i+k", "log score",
+            ModelRow("leaky", f"Leaky, k={k} (ablation)", f"{len(LEAKY_FEATURE_NAMES)} features of the target frame's motion (poses up to i+k)", "log score",
                      models.n_stage1, models.leaky[k])] + (
         [ModelRow("pooled", f"Kinematic, pooled ({len(models.pooled_from)} participants)", causal, "log score",
                   models.n_pooled, models.pooled)] if getattr(models, "pooled", None) is not None else []) + (

@@ -60,7 +60,8 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
     -------
     pandas.DataFrame
         One row per (split, k, method): ``coverage``, ``q1``..``q4`` (coverage by quartile of
-        the method's own sigma; of the Bridge's sigma for standard and Mondrian CP),
+        the method's own sigma; of the Bridge's sigma for the methods without one: standard
+        CP and both Mondrian methods),
         ``q_min``, ``q_max``, ``radius_ratio`` (mean radius over standard CP's, finite regions
         only), ``std_coverage`` (standard CP's on the same frames), ``shortfall`` (the summed
         amounts by which the method misses its targets; 0 where it meets them all),
@@ -126,7 +127,8 @@ def transfer_table(regions: pd.DataFrame, predictor: str = "const-vel", score: s
                 continue
             g = by_method[method]
             covered = g.covered.to_numpy(bool)
-            strata = g.bridge_sigma if method in ("std-cp", "mondrian") else g.sigma
+            # the methods without a sigma of their own (standard and Mondrian CP): the Bridge's
+            strata = g.bridge_sigma if g.sigma.isna().all() else g.sigma
             q = _quartiles(covered, strata.to_numpy(float))
             finite = np.isfinite(g.radius.to_numpy(float))
             ratio = float(np.mean(g.radius[finite]) / std_radius) if finite.any() and std_radius > 0 else np.nan

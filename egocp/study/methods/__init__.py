@@ -26,33 +26,35 @@ reference) and the flags ``causal``, ``learned`` and ``ranked``
 ``RANKED_METHODS`` (rank order) and ``CAUSAL_METHODS`` are read from the registry whenever
 they are looked up.
 
-=====================  ==========================================================================
-name                   sigma and calibration
-=====================  ==========================================================================
-``std-cp``             none: one threshold (split CP)
-``speed``              the last step's centre speed, untrained (a baseline); normalized CP
-``knn``                the 25 nearest source anchors' log score (crepes-style); normalized CP
-``loglinear``          a power law in the features, non-decreasing in the speeds; normalized CP
-``leaky-loglinear``    the same on features that see the future (its ablation)
-``conditional``        conditional calibration over (1, log speeds): the calibration quantile regression
-``bridge``             the Bridge (kinematics -> Stage 1's image target); normalized CP
-``kinematic``          the kinematic model (kinematics -> log score); normalized CP
-``pooled``             the kinematic model on the source and the pooled participants
-``quantile``           quantile regression of the score (pinball loss at 1 - alpha)
-``weighted``           pooled (else kinematic) sigma and likelihood-ratio weights (covariate shift)
-``stage1``             Stage 1 on images at test time (anchors at every stride-th frame number)
-``mondrian``           one threshold per quartile of the Bridge's sigma (calibration edges)
-``oracle``             the realised score itself (a reference, not a method)
-``oracle-calibration`` one threshold per test participant from its own first half (a reference)
-``leaky``              the kinematic model on features that see the future (an ablation)
-=====================  ==========================================================================
+=========================  ==========================================================================
+name                       sigma and calibration
+=========================  ==========================================================================
+``std-cp``                 none: one threshold (split CP)
+``speed``                  the last step's centre speed, untrained (a baseline); normalized CP
+``knn``                    the 25 nearest source anchors' log score (crepes-style); normalized CP
+``loglinear``              a power law in the features, non-decreasing in the speeds; normalized CP
+``leaky-loglinear``        the same on the target frame's motion, poses up to i+k (its ablation)
+``conditional``            conditional calibration over (1, log speeds): the calibration quantile regression
+``bridge``                 the Bridge (kinematics -> Stage 1's image target); normalized CP
+``kinematic``              the kinematic model (kinematics -> log score); normalized CP
+``pooled``                 the kinematic model on the source and the pooled participants
+``quantile``               quantile regression of the score (pinball loss at 1 - alpha)
+``weighted``               pooled (else kinematic) sigma and likelihood-ratio weights (covariate shift)
+``stage1``                 Stage 1 on images at test time (anchors at every stride-th frame number)
+``mondrian``               one threshold per quartile of the Bridge's sigma (calibration edges)
+``mondrian-displacement``  one threshold per quartile of the camera displacement (calibration edges)
+``oracle``                 the realised score itself (a reference, not a method)
+``oracle-calibration``     one threshold per test participant from its own first half (a reference)
+``leaky``                  the kinematic model on the target frame's motion, poses up to i+k (an ablation)
+=========================  ==========================================================================
 """
 
 from __future__ import annotations
 
 from egocp.study.methods.registry import (KINDS, METHODS, AdaptiveMethod, Region, SplitRows, calibrate_quietly,
                                           get_method, method_labels, method_names, method_tex, register, unregister)
-from egocp.study.methods.standard import MondrianCP, OracleCalibrationCP, StandardCP, first_halves
+from egocp.study.methods.standard import (MondrianCP, MondrianDisplacementCP, OracleCalibrationCP, StandardCP,
+                                          first_halves)
 from egocp.study.methods.normalized import (BridgeCP, KinematicCP, LeakyCP, NormalizedCP, OracleCP, PooledCP,
                                             QuantileCP, SpeedCP, Stage1CP, WeightedCP)
 from egocp.study.methods.trained import LeakyLogLinearCP, LogLinearCP, NeighbourCP, TrainedOnSourceCP
@@ -60,7 +62,7 @@ from egocp.study.methods.conditional import ConditionalMethod
 
 __all__ = ["SplitRows", "Region", "AdaptiveMethod", "METHODS", "KINDS", "register", "unregister", "get_method",
            "method_names", "method_labels", "method_tex", "calibrate_quietly", "first_halves",
-           "StandardCP", "MondrianCP", "OracleCalibrationCP", "NormalizedCP", "SpeedCP", "BridgeCP", "KinematicCP",
+           "StandardCP", "MondrianCP", "MondrianDisplacementCP", "OracleCalibrationCP", "NormalizedCP", "SpeedCP", "BridgeCP", "KinematicCP",
            "PooledCP", "QuantileCP", "LeakyCP", "OracleCP", "WeightedCP", "Stage1CP", "TrainedOnSourceCP",
            "LogLinearCP", "NeighbourCP", "LeakyLogLinearCP", "ConditionalMethod",
            "ADAPTIVE_METHODS", "METHOD_LABELS", "METHOD_TEX", "RANKED_METHODS", "CAUSAL_METHODS"]

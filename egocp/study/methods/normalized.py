@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from egocp.conformal import SplitCP
-from egocp.difficulty.features import FEATURE_NAMES
+from egocp.difficulty.features import FEATURE_NAMES, LEAKY_FEATURE_NAMES
 from egocp.study.methods.registry import AdaptiveMethod, Region, SplitRows, calibrate_quietly, register
 
 __all__ = ["NormalizedCP", "SpeedCP", "BridgeCP", "KinematicCP", "PooledCP", "QuantileCP", "LeakyCP", "OracleCP",
@@ -144,14 +144,18 @@ class QuantileCP(PooledCP):
 
 @register
 class LeakyCP(NormalizedCP):
-    """The leakage ablation: the kinematic model on features that see poses up to i + k."""
+    """The leakage ablation: the kinematic model on the local motion of the target frame
+    ``i + k`` (:data:`input_names`: the causal features evaluated there, without the
+    constant-velocity residuals; poses up to ``i + k``, never a forecast, a residual or a score)."""
 
-    name, inputs = "leaky", "54 features that see the future (an ablation)"
-    label = ('ABLATION: the kinematic model on features that see poses up to i+k (leaks the target)')
+    name, inputs = "leaky", "18 kinematic features of the target frame i+k (future motion only; an ablation)"
+    label = ('ABLATION: the kinematic model on the target frame\'s own motion (speeds, accelerations, jerks, windows, direction changes at i+k; no residual or score): what seeing future motion buys')
     tex = 'Kinematic, leaky (ablation)'
     order = 160
     kind = 'ablation'
     feature = "leaky"
+    #: The names of its input columns (:func:`egocp.difficulty.leaky_features`).
+    input_names: ClassVar[tuple] = LEAKY_FEATURE_NAMES
 
     def model(self):
         if self.k not in self.models.leaky:

@@ -53,10 +53,12 @@ class SplitRows:
     feat : numpy.ndarray of float, shape (N, 20), or None
         The causal kinematic features (:data:`egocp.difficulty.FEATURE_NAMES`; frames up to
         the anchor).
-    leaky : numpy.ndarray of float, shape (N, 54), or None
-        The leakage ablation's features (they see poses up to ``i + k``).
+    leaky : numpy.ndarray of float, shape (N, 18), or None
+        The leakage ablation's features: the target frame's local motion
+        (:data:`egocp.difficulty.LEAKY_FEATURE_NAMES`; poses up to ``i + k``, no residual or
+        score).
     disp : numpy.ndarray of float, shape (N,), or None
-        The true camera displacement ``||c_i - c_{i-1}||`` (scene units).
+        The true camera displacement ``||c_i - c_{i-1}||`` (scene units; known at the anchor).
     rows : pandas.DataFrame, or None
         The N anchor-table rows themselves (``participant, video, anchor, ...``), in time
         order within each video: what Stage 1 embeds and the oracle calibration halves.

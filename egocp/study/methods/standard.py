@@ -1,5 +1,6 @@
 """The methods that set a threshold without a sigma of their own: standard split CP, Mondrian
-CP on the Bridge's sigma quartiles, and the oracle calibration (a reference)."""
+CP on the Bridge's sigma quartiles and on the camera displacement's quartiles, and the oracle
+calibration (a reference)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from egocp.conformal import SplitCP
 from egocp.study.methods.registry import AdaptiveMethod, Region, calibrate_quietly, register
 from egocp.study.protocol import guard_after
 
-__all__ = ["StandardCP", "MondrianCP", "OracleCalibrationCP", "first_halves"]
+__all__ = ["StandardCP", "MondrianCP", "MondrianDisplacementCP", "OracleCalibrationCP", "first_halves"]
 
 _calibrate = calibrate_quietly
 
@@ -59,9 +60,52 @@ class MondrianCP(AdaptiveMethod):
     def predict(self, test):
         from egocp.conformal import assign_bins
 
-        b_test = assign_bins(self.models.bridge.sigma(test.feat), self.edges)
         # tied sigmas (many at the floor) leave calibration bins empty: merged, never dropped
-        b_test = self.present[np.clip(np.searchsorted(self.present, b_test, side="right") - 1, 0, None)]
+        b_test = _filled_bins(assign_bins(self.models.bridge.sigma(test.feat), self.edges), self.present)
+        return Region(np.arange(len(test.score)), self.cp.threshold(bins=b_test), None, self.cp, self.n_cal,
+                      {"mondrian_bins": int(len(self.present))})
+
+
+def _filled_bins(bins: np.ndarray, present: np.ndarray) -> np.ndarray:
+    """Each bin index of ``bins`` moved to the nearest bin at or below it that a calibration
+    frame fills (``present``, sorted), the lowest filled one where none lies below."""
+    return present[np.clip(np.searchsorted(present, bins, side="right") - 1, 0, None)]
+
+
+@register
+class MondrianDisplacementCP(AdaptiveMethod):
+    """One threshold per quartile of the camera displacement ``||c_i - c_{i-1}||`` (known at the
+    anchor, before the outcome: the stratifier of the study's conditional coverage), the
+    quartile edges fitted on the calibration frames only
+    (:func:`egocp.conformal.fit_bin_edges`); a test frame in a quartile that no calibration
+    frame fills (tied displacements) joins the nearest filled one below. No training, no sigma."""
+
+    name, inputs = "mondrian-displacement", "quartiles of the camera displacement (calibration edges)"
+    label = ('Mondrian CP on camera-displacement quartiles, edges from the calibration frames (one threshold per quartile; no training; per-quartile coverage guaranteed only where calibration and test frames are exchangeable)')
+    tex = 'Mondrian on displacement'
+    order = 135
+    causal = True
+    learned = False
+
+    def calibrate(self, cal):
+        from egocp.conformal import assign_bins, fit_bin_edges
+
+        if cal.disp is None:
+            raise ValueError("the mondrian-displacement method needs the rows' displacement (disp)")
+        self.edges = fit_bin_edges(cal.disp, 4)
+        b_cal = assign_bins(cal.disp, self.edges)
+        self.present = np.unique(b_cal)
+        self.cp = _calibrate(SplitCP(self.alpha), cal.score, sigma=None, bins=b_cal)
+        self.n_cal = len(cal.score)
+        self.calibration_positions = np.arange(self.n_cal)
+        return self
+
+    def predict(self, test):
+        from egocp.conformal import assign_bins
+
+        if test.disp is None:
+            raise ValueError("the mondrian-displacement method needs the rows' displacement (disp)")
+        b_test = _filled_bins(assign_bins(test.disp, self.edges), self.present)
         return Region(np.arange(len(test.score)), self.cp.threshold(bins=b_test), None, self.cp, self.n_cal,
                       {"mondrian_bins": int(len(self.present))})
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from egocp.difficulty.features import LEAKY_FEATURE_NAMES
+
 from egocp.study.methods.normalized import NormalizedCP
 from egocp.study.methods.registry import register
 
@@ -78,14 +80,17 @@ class NeighbourCP(TrainedOnSourceCP):
 @register
 class LeakyLogLinearCP(TrainedOnSourceCP):
     """The leakage ablation of ``loglinear``: the same model class and source rows, on the
-    features that see poses up to ``i + k`` (no sign constraint: what peeking buys)."""
+    local motion of the target frame ``i + k`` (:data:`input_names`; no residual, forecast or
+    score; no sign constraint: what seeing future motion buys)."""
 
-    name, inputs = "leaky-loglinear", "54 features that see the future, log-linear (an ablation)"
-    label = ('ABLATION: the log-linear model on features that see poses up to i+k, fitted on the same rows')
+    name, inputs = "leaky-loglinear", "18 kinematic features of the target frame i+k, log-linear (an ablation)"
+    label = ('ABLATION: the log-linear model on the target frame\'s own motion (the causal features at i+k without the residuals), fitted on the same rows')
     tex = 'Log-linear, leaky (ablation)'
     order = 50
     kind = 'ablation'
     feature = "leaky"
+    #: The names of its input columns (:func:`egocp.difficulty.leaky_features`).
+    input_names = LEAKY_FEATURE_NAMES
 
     def make_model(self):
         from egocp.difficulty.simple import LogLinearDifficulty

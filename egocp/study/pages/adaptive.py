@@ -27,7 +27,7 @@ METHOD_COLOURS = {"std-cp": "0.45", "speed": "tab:pink", "knn": "tab:gray", "log
                   "leaky-loglinear": "sienna", "conditional": "teal", "bridge": "tab:red", "kinematic": "tab:orange", "pooled": "tab:olive", "quantile": "gold",
                   "weighted": "tab:cyan",
                   "stage1": "tab:purple",
-                  "mondrian": "tab:blue", "oracle": "tab:green", "oracle-calibration": "darkgreen",
+                  "mondrian": "tab:blue", "mondrian-displacement": "navy", "oracle": "tab:green", "oracle-calibration": "darkgreen",
                   "leaky": "tab:brown"}
 
 #: Colours of the online stream's methods, in the order of :attr:`OnlineStream.covered
