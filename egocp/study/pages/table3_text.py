@@ -26,7 +26,9 @@ _CAPTION_GUIDE = (
     r"Cov.: test coverage; Q4 own: coverage of the quarter of test frames with the largest own score (the "
     r"paper's Q4; for standard CP it equals $(c-0.75)/0.25$); Q4 $\sigma$: coverage of the quarter with the "
     r"largest Bridge $\sigma$ (known before the outcome). The oracle row ($\sigma$ = the true score) is an "
-    r"upper bound, not a method; the leaky row is an ablation whose features see poses after the anchor; the "
+    r"upper bound, not a method; the leaky rows are ablations whose features are the motion around the target "
+    r"frame $i+k$ (poses after the anchor; no residual, forecast or score); Mondrian on displacement: one "
+    r"threshold per quartile of the camera step, edges from the calibration frames; the "
     r"oracle-calibration row is a reference calibrated on the first half of each test participant's own frames, "
     r"its numbers are those of the second halves.")
 
