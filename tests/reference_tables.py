@@ -8,8 +8,11 @@ the numbers the hand-written loops gave. ``adaptive.csv`` was written again when
 models changed on purpose (one training set for every regressor, the leakage ablation as the
 kinematic model on features that see the future; then sigma capped at the largest training
 target; then Stage 1's test-time subset taken by anchor frame number instead of row position,
-which changed the ``stage1`` rows only); it pins the adaptive table from then on. ``python tests/reference_tables.py adaptive``
-rewrites that file only.
+which changed the ``stage1`` rows only; then the leakage ablation's inputs restricted to the target
+frame's own motion, which changed the ``leaky`` rows only, with the ``mondrian-displacement`` rows
+added, the file keeping the columns and the other methods it pinned before); it pins the adaptive
+table from then on. ``python tests/reference_tables.py adaptive`` rewrites that file only (with
+every column and every registered method).
 
 The set: five participants (the adaptive splits' P01, P06, P07, P08, P10 and P12), 900 frames
 each, const-vel at k = 10 and 20, and a second predictor ``strided`` made from const-vel's
