@@ -295,21 +295,25 @@ def test_the_guard_keeps_calibration_targets_out_of_the_test_half(inputs):
     assert (gap.n_guard > 0).any() and (gap.n_test == gap.n_test).all()
 
 
-def test_the_leakage_ablation_shows_a_leak_on_held_out_participants(inputs):
-    """Features that see the poses up to i + k rank the test scores far better than causal ones."""
+def test_the_leakage_ablation_sees_future_motion_not_the_target(inputs):
+    """No input of the leaky methods ranks the held-out scores much better than a causal feature
+    does: the inputs hold the target frame's motion, not the const-vel miss (which, as an input,
+    ranked these scores at 0.99 on its own)."""
     from scipy.stats import spearmanr
 
-    from egocp.difficulty import fit_difficulty_models
     from egocp.study.protocol import ADAPTIVE_SPLITS
-    from egocp.study.tables.adaptive import adaptive_regions
 
-    data, predictions, backbone, _ = inputs
-    models = fit_difficulty_models(data["P01"], backbone, stage1_stride=2, leaky_ks=(10, 20))
+    data, predictions, _, _ = inputs
     for k in (10, 20):
-        regions = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "const-vel", k,
-                                   backbone=backbone, methods=("kinematic", "leaky"))
-        rho = {m: spearmanr(g.sigma, g.score_geodesic).statistic for m, g in regions.groupby("method")}
-        assert rho["leaky"] > rho["kinematic"] + 0.15, (k, rho)
+        table = anchor_table(data, predictions, ks=[k])
+        rows = table[table.participant.isin(ADAPTIVE_SPLITS["cal-P06"][1]) & (table.predictor == "const-vel")]
+        score = rows.score_geodesic.to_numpy()
+
+        def best(features):
+            return max(abs(spearmanr(features[:, c], score).statistic) for c in range(features.shape[1]))
+
+        leaky, causal = best(anchor_features(data, rows, leaky=True)), best(anchor_features(data, rows))
+        assert leaky < 0.85 and leaky < causal + 0.1, (k, leaky, causal)
 
 
 def test_a_stored_table_is_read_only_where_it_describes_the_same_predictions(inputs, tmp_path):
