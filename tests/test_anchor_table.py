@@ -130,7 +130,7 @@ def test_a_missing_prediction_names_the_video(inputs):
 
 
 def test_features_join_on_video_and_anchor(inputs):
-    from egocp.difficulty import kinematic_features
+    from egocp.difficulty import FEATURE_NAMES, kinematic_features
 
     data, predictions, _, _ = inputs
     table = anchor_table(data, predictions, ks=[20])
@@ -140,17 +140,16 @@ def test_features_join_on_video_and_anchor(inputs):
     m = (rows.video == video.id).to_numpy()
     np.testing.assert_allclose(feats[m], kinematic_features(video, rows.anchor.to_numpy()[m]))
     leaky = anchor_features(data, rows, leaky=True)
-    assert leaky.shape == (len(rows), 54)
-    np.testing.assert_allclose(leaky[m][:, :20], feats[m])                  # the causal features first
-    np.testing.assert_allclose(leaky[m][:, 20:40], kinematic_features(video, rows.anchor.to_numpy()[m], leaky=True,
-                                                                      k=20))
-    # the realised motion over the horizon and its distance from the const-vel extrapolation
-    pred = predictions["const-vel"][(video.id, 20)]
-    miss = leaky[m][:, 52]
-    err = np.linalg.norm(pred.true.c - pred.pred.c, axis=1)
-    from scipy.stats import spearmanr
+    assert leaky.shape == (len(rows), 18)
+    # the leakage ablation's inputs: the causal features (less the residuals) of the target frame
+    from egocp.difficulty import LEAKY_FEATURE_NAMES, leaky_features
 
-    assert spearmanr(miss, err).statistic > 0.8
+    np.testing.assert_array_equal(leaky[m], leaky_features(video, rows.anchor.to_numpy()[m], 20))
+    frames = video.frames
+    j = frames[np.searchsorted(frames, rows.anchor.to_numpy()[m] + 20, side="right") - 1]   # <= i + k, gaps too
+    target = kinematic_features(video, j)
+    names = [n.removeprefix("target_") for n in LEAKY_FEATURE_NAMES]
+    np.testing.assert_allclose(leaky[m], target[:, [FEATURE_NAMES.index(n) for n in names]])
 
 
 def test_gap_table_keeps_its_numbers(inputs):
@@ -297,21 +296,25 @@ def test_the_guard_keeps_calibration_targets_out_of_the_test_half(inputs):
     assert (gap.n_guard > 0).any() and (gap.n_test == gap.n_test).all()
 
 
-def test_the_leakage_ablation_shows_a_leak_on_held_out_participants(inputs):
-    """Features that see the poses up to i + k rank the test scores far better than causal ones."""
+def test_the_leakage_ablation_sees_future_motion_not_the_target(inputs):
+    """No input of the leaky methods ranks the held-out scores much better than a causal feature
+    does: the inputs hold the target frame's motion, not the const-vel miss (which, as an input,
+    ranked these scores at 0.99 on its own)."""
     from scipy.stats import spearmanr
 
-    from egocp.difficulty import fit_difficulty_models
     from egocp.study.protocol import ADAPTIVE_SPLITS
-    from egocp.study.tables.adaptive import adaptive_regions
 
-    data, predictions, backbone, _ = inputs
-    models = fit_difficulty_models(data["P01"], backbone, stage1_stride=2, leaky_ks=(10, 20))
+    data, predictions, _, _ = inputs
     for k in (10, 20):
-        regions = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "const-vel", k,
-                                   backbone=backbone, methods=("kinematic", "leaky"))
-        rho = {m: spearmanr(g.sigma, g.score_geodesic).statistic for m, g in regions.groupby("method")}
-        assert rho["leaky"] > rho["kinematic"] + 0.15, (k, rho)
+        table = anchor_table(data, predictions, ks=[k])
+        rows = table[table.participant.isin(ADAPTIVE_SPLITS["cal-P06"][1]) & (table.predictor == "const-vel")]
+        score = rows.score_geodesic.to_numpy()
+
+        def best(features):
+            return max(abs(spearmanr(features[:, c], score).statistic) for c in range(features.shape[1]))
+
+        leaky, causal = best(anchor_features(data, rows, leaky=True)), best(anchor_features(data, rows))
+        assert leaky < 0.85 and leaky < causal + 0.1, (k, leaky, causal)
 
 
 def test_a_stored_table_is_read_only_where_it_describes_the_same_predictions(inputs, tmp_path):
