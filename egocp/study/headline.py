@@ -1,12 +1,27 @@
-"""The site's headline: coverage by difficulty quartile, one threshold against the best causal σ.
+"""The site's headline: three methods on the calibration-edged displacement quartiles.
 
 Difficulty is the true camera step ``||c_i - c_{i-1}||`` of each test frame, cut into
 quartiles at the **calibration** frames' quartiles of it (edges known before any test
-outcome, so a quartile may hold more or fewer than a quarter of the test frames). Standard CP
-is compared with the learned causal σ that ranks the **calibration** scores best
-(``best_causal`` of ``results/adaptive_sigma_ranks.csv``), on the same test frames; every
-coverage has a 95% block-bootstrap interval, all methods of a cell on the same resamples.
-A group-by over ``results/regions.parquet``, stored as ``results/adaptive_headline.csv``.
+outcome, so a quartile may hold more or fewer than a quarter of the test frames). Three
+methods are shown on the same test frames of every cell (split, k) that has their rows:
+
+* standard CP (``std-cp``, role :data:`ROLES` ``"one threshold"``);
+* the study's recommended causal sigma (role ``"recommended causal sigma"``), picked per cell
+  by the one calibration-only rule of :mod:`egocp.study.methods.choice`
+  (:func:`~egocp.study.methods.recommended_method`);
+* Mondrian CP on the calibration-edged displacement quartiles (``mondrian-displacement``,
+  role ``"Mondrian on displacement"``).
+
+Each gets all four quartiles, its overall coverage and its mean region radius (score units,
+degrees of rotation at an exact centre, and scene units of translation at an exact rotation,
+as the regions store them). The coverage intervals resample calibration and test together and
+recompute the threshold in every replicate (:func:`egocp.study.uncertainty.recalibrated_cell`;
+Mondrian CP with its bins refitted with the edges, ``mondrian_strata``), all three methods of a
+cell on the same blocks and seed. A method whose stored regions that recalibration does not
+reproduce (its threshold is not split CP on the stored scores: conditional calibration) keeps
+the test-resampled interval of :func:`egocp.study.uncertainty.cell_resamples` and says so in
+``interval``. A group-by over ``results/regions.parquet``, stored as
+``results/adaptive_headline.csv``.
 """
 
 from __future__ import annotations
@@ -14,11 +29,24 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["HEADLINE_COLUMNS", "headline_table", "quartile_edges"]
+__all__ = ["HEADLINE_COLUMNS", "ROLES", "MONDRIAN", "headline_table", "quartile_edges"]
 
 #: Columns of :func:`headline_table`.
 HEADLINE_COLUMNS = ("split", "predictor", "k", "method", "role", "quartile", "lower_edge", "n", "coverage",
-                    "coverage_lo", "coverage_hi", "block_frames")
+                    "coverage_lo", "coverage_hi", "block_frames", "n_test", "overall", "overall_lo", "overall_hi",
+                    "radius", "radius_deg", "radius_trans", "overall_radius", "overall_radius_deg",
+                    "overall_radius_trans", "spearman_cal", "interval", "block")
+
+#: The Mondrian method of the headline.
+MONDRIAN = "mondrian-displacement"
+
+#: ``{role: what it is}`` of the headline's three methods, in display order.
+ROLES = {"one threshold": "standard CP (std-cp)",
+         "recommended causal sigma": "the causal sigma the calibration-only rule picks",
+         "Mondrian on displacement": "Mondrian CP on calibration-edged displacement quartiles"}
+
+_RECALIBRATED = "calibration and test resampled"
+_TEST_ONLY = "test resampled, calibration fixed"
 
 
 def quartile_edges(values) -> np.ndarray:
@@ -27,62 +55,133 @@ def quartile_edges(values) -> np.ndarray:
     return np.quantile(np.asarray(values, dtype=float), [0.25, 0.5, 0.75])
 
 
-def headline_table(regions: pd.DataFrame, sigma_ranks: pd.DataFrame, predictor: str = "const-vel",
-                   score: str = "geodesic", baseline: str = "std-cp") -> pd.DataFrame:
-    """Coverage per calibration-edged displacement quartile, standard CP and the best causal σ.
+def _finite_mean(values) -> float:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
+
+
+def _sigma(rows: pd.DataFrame):
+    s = rows["sigma"].to_numpy(float)
+    return None if np.isnan(s).all() else s
+
+
+def headline_table(regions: pd.DataFrame, sigma_ranks: pd.DataFrame | None = None, predictor: str = "const-vel",
+                   score: str = "geodesic", baseline: str = "std-cp", alpha: float | None = None,
+                   n_resamples: int | None = None, seed: int = 0) -> pd.DataFrame:
+    """Coverage per calibration-edged displacement quartile and overall, with the mean radius,
+    of standard CP, the recommended causal sigma and Mondrian CP on displacement.
 
     Parameters
     ----------
     regions : pandas.DataFrame
-        The stored regions (:func:`egocp.study.tables.adaptive.adaptive_study`).
-    sigma_ranks : pandas.DataFrame
-        :func:`egocp.study.uncertainty.sigma_rank_table` (its ``best_causal`` per cell,
-        chosen on the calibration rows).
+        The stored regions (:func:`egocp.study.tables.adaptive.adaptive_study`): each method's
+        calibration rows (``score_value``, ``sigma``, ``displacement``) and test rows (the same,
+        ``covered``, ``radius``, ``radius_deg``, ``radius_trans``), in time order within each video.
+    sigma_ranks : pandas.DataFrame, optional
+        :func:`egocp.study.uncertainty.sigma_rank_table`; its ``spearman_cal`` (calibration
+        rows) feeds the rule. Default: the same Spearmans from the regions' calibration rows.
     predictor, score : str
         The cells shown.
     baseline : str
-        The method the best causal σ is set against.
+        The one-threshold method.
+    alpha : float, optional
+        Miscoverage of the regions (default :data:`egocp.study.protocol.ALPHA`).
+    n_resamples : int, optional
+        Default :data:`egocp.study.uncertainty.RESAMPLES`.
+    seed : int
 
     Returns
     -------
     pandas.DataFrame
-        One row per (split, k, method, quartile), columns :data:`HEADLINE_COLUMNS`:
-        ``role`` (``"one threshold"`` or ``"best causal sigma"``), ``quartile`` 1-4,
-        ``lower_edge`` its lower displacement edge (scene units; 0 for the first), ``n`` test
-        frames in it, ``coverage`` with its interval.
+        :data:`HEADLINE_COLUMNS`, four rows (``quartile`` 1-4) per (split, k, method):
+        ``role`` (:data:`ROLES`), ``lower_edge`` the quartile's lower displacement edge (scene
+        units; 0 for the first), ``n`` test frames in it, ``coverage`` with its 95% interval,
+        ``radius``/``radius_deg``/``radius_trans`` the mean finite radius of its frames (score
+        units / degrees / scene units); per method, repeated on its four rows: ``n_test``,
+        ``overall`` coverage with ``overall_lo``/``overall_hi``, ``overall_radius*``,
+        ``spearman_cal`` (the recommended method's calibration Spearman; NaN for the others),
+        ``interval`` (what the interval resamples), ``block`` (rows per block; NaN where whole
+        videos were resampled) and ``block_frames`` (that block in video frames).
     """
-    from egocp.study.uncertainty import BLOCK_FRAMES, cell_resamples, interval_of
+    from egocp.study.methods import recommended_methods
+    from egocp.study.protocol import ALPHA
+    from egocp.study.uncertainty import RESAMPLES, block_rows, cell_resamples, interval_of, recalibrated_cell
 
+    alpha = ALPHA if alpha is None else float(alpha)
+    n_resamples = RESAMPLES if n_resamples is None else int(n_resamples)
     keep = (regions["predictor"] == predictor) & (regions["score"] == score)
     rows = regions[keep]
-    ranks = sigma_ranks[sigma_ranks["predictor"] == predictor].drop_duplicates(["split", "k"])
-    best = ranks.set_index(["split", "k"])["best_causal"]
+    picks = recommended_methods(rows if sigma_ranks is None else sigma_ranks[sigma_ranks["predictor"] == predictor],
+                                score)
+    pick = {(r.split, int(r.k)): (r.method, r.spearman_cal) for r in picks.itertuples()}
     out = []
     for (split, k), cell in rows.groupby(["split", "k"], sort=False):
-        method = best.get((split, k))
-        if not isinstance(method, str) or not method:
+        if (split, int(k)) not in pick:
             continue
-        cal = cell[(cell["role"] == "calibration") & (cell["method"] == baseline)]
-        test = cell[cell["role"] == "test"]
-        base, other = test[test["method"] == baseline], test[test["method"] == method]
-        if cal.empty or base.empty or other.empty:
+        chosen, rho = pick[(split, int(k))]
+        parts = {(m, role): g for (m, role), g in cell.groupby(["method", "role"], sort=False)}
+        trio = [(baseline, "one threshold"), (chosen, "recommended causal sigma"), (MONDRIAN, "Mondrian on displacement")]
+        trio = [(m, role) for m, role in trio if (m, "test") in parts and (m, "calibration") in parts]
+        if not trio or trio[0][0] != baseline:
             continue
-        edges = quartile_edges(cal["displacement"])
-        keys = pd.MultiIndex.from_arrays([base["video"].to_numpy(), base["anchor"].to_numpy()])
-        other = other.set_index(["video", "anchor"]).reindex(keys)
-        quartile = np.searchsorted(edges, base["displacement"].to_numpy(float), side="right")
-        idx, _ = cell_resamples(base["anchor"].to_numpy(), base["video"].to_numpy())
-        for role, name, covered in (("one threshold", baseline, base["covered"].to_numpy(bool)),
-                                    ("best causal sigma", method, other["covered"].to_numpy(bool))):
-            for q in range(4):
-                inside = quartile == q
-                ci, qi = covered[idx], inside[idx]
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    reps = (ci & qi).sum(axis=1) / qi.sum(axis=1)
-                lo, hi = interval_of(reps)
-                out.append({"split": split, "predictor": predictor, "k": int(k), "method": name, "role": role,
-                            "quartile": q + 1, "lower_edge": 0.0 if q == 0 else float(edges[q - 1]),
-                            "n": int(inside.sum()),
-                            "coverage": float(covered[inside].mean()) if inside.any() else float("nan"),
-                            "coverage_lo": lo, "coverage_hi": hi, "block_frames": BLOCK_FRAMES})
+        block = None
+        for method, role in trio:
+            cal, test = parts[(method, "calibration")], parts[(method, "test")]
+            d_test = test["displacement"].to_numpy(float)
+            covered = test["covered"].to_numpy(bool)
+            try:
+                res = recalibrated_cell(cal["score_value"].to_numpy(float), test["score_value"].to_numpy(float),
+                                        alpha, cal_sigma=_sigma(cal), test_sigma=_sigma(test),
+                                        cal_difficulty=cal["displacement"].to_numpy(float), test_difficulty=d_test,
+                                        cal_videos=cal["video"].to_numpy(), test_videos=test["video"].to_numpy(),
+                                        mondrian_strata=method == MONDRIAN, block=block, n_resamples=n_resamples,
+                                        seed=seed)
+            except ValueError:          # a sigma that is not a normalized-CP scale (zero somewhere)
+                res = recalibrated_cell(cal["score_value"].to_numpy(float), test["score_value"].to_numpy(float),
+                                        alpha, cal_difficulty=cal["displacement"].to_numpy(float),
+                                        test_difficulty=d_test, cal_videos=cal["video"].to_numpy(),
+                                        test_videos=test["video"].to_numpy(), block=block, n_resamples=2, seed=seed)
+                res_overall = np.nan
+            else:
+                res_overall = res.overall.estimate
+            if block is None:
+                block = res.cal.block if res.cal.block is not None else res.test.block
+                block = 1 if block is None else block
+            quartile = 1 + np.searchsorted(res.edges, d_test, side="left")
+            reproduced = abs(res_overall - covered.mean()) < 1e-9
+            if reproduced:
+                overall = (res.overall.estimate, res.overall.lo, res.overall.hi)
+                per_q = [(s.estimate, s.lo, s.hi) for s in res.strata]
+                how = _RECALIBRATED + f" ({res.cal.scheme} / {res.test.scheme})"
+            else:                       # not split CP on the stored scores: the test frames resampled only
+                idx, _ = cell_resamples(test["anchor"].to_numpy(), test["video"].to_numpy(), seed=seed)
+                ci = covered[idx]
+                overall = (float(covered.mean()), *interval_of(ci.mean(axis=1)))
+                per_q = []
+                for q in range(1, 5):
+                    inside = quartile == q
+                    qi = inside[idx]
+                    with np.errstate(invalid="ignore", divide="ignore"):
+                        reps = (ci & qi).sum(axis=1) / qi.sum(axis=1)
+                    per_q.append((float(covered[inside].mean()) if inside.any() else float("nan"), *interval_of(reps)))
+                how = _TEST_ONLY
+            used = res.cal.block if res.cal.block is not None else res.test.block
+            frames = (np.nan if used is None else
+                      float(used) * 100.0 / block_rows(test["anchor"].to_numpy(), test["video"].to_numpy(), 100))
+            facts = {"split": split, "predictor": predictor, "k": int(k), "method": method, "role": role,
+                     "block_frames": frames, "n_test": int(len(test)), "overall": float(overall[0]),
+                     "overall_lo": float(overall[1]), "overall_hi": float(overall[2]),
+                     "overall_radius": _finite_mean(test["radius"]), "overall_radius_deg": _finite_mean(test["radius_deg"]),
+                     "overall_radius_trans": _finite_mean(test["radius_trans"]),
+                     "spearman_cal": float(rho) if method == chosen else float("nan"), "interval": how,
+                     "block": float("nan") if used is None else int(used)}
+            for q in range(1, 5):
+                inside = (quartile == q) & np.isfinite(d_test)
+                est, lo, hi = per_q[q - 1]
+                out.append({**facts, "quartile": q, "lower_edge": 0.0 if q == 1 else float(res.edges[q - 2]),
+                            "n": int(inside.sum()), "coverage": float(est), "coverage_lo": float(lo),
+                            "coverage_hi": float(hi), "radius": _finite_mean(test["radius"][inside]),
+                            "radius_deg": _finite_mean(test["radius_deg"][inside]),
+                            "radius_trans": _finite_mean(test["radius_trans"][inside])})
     return pd.DataFrame(out, columns=list(HEADLINE_COLUMNS))

@@ -41,7 +41,7 @@ import pandas as pd
 from egocp.conformal import quantile_bins
 from egocp.conformal.intervals import (DEFAULT_RESAMPLES, block_bootstrap_indices, pearson_rows,
                                        percentile_interval, spearman_rows)
-from egocp.study.methods import method_names
+from egocp.study.methods import recommended_method
 from egocp.study.protocol import guard_after
 
 __all__ = ["BLOCK_FRAMES", "RESAMPLES", "LEVEL", "block_rows", "recalibrated_cell", "cell_interval_columns",
@@ -88,7 +88,7 @@ def block_rows(anchors, videos=None, block_frames: int = BLOCK_FRAMES) -> int:
 
 def recalibrated_cell(cal_scores, test_scores, alpha: float, *, cal_difficulty=None, test_difficulty=None,
                       cal_videos=None, test_videos=None, cal_sigma=None, test_sigma=None, block=None,
-                      n_resamples: int = RESAMPLES, seed: int = 0):
+                      n_resamples: int = RESAMPLES, seed: int = 0, mondrian_strata: bool = False):
     """One cell's test coverage, overall and per calibration-edged quartile of a difficulty,
     with intervals that resample calibration and test together.
 
@@ -111,6 +111,9 @@ def recalibrated_cell(cal_scores, test_scores, alpha: float, *, cal_difficulty=N
         another result to pair two methods (:func:`~egocp.conformal.resampled.paired_difference`).
     n_resamples, seed
         The same seed on the same rows and block gives the same resamples.
+    mondrian_strata : bool
+        Mondrian CP: one threshold per calibration-edged quartile of the difficulty, its bins
+        refitted with the edges in every replicate (the ``mondrian-displacement`` method).
 
     Returns
     -------
@@ -125,7 +128,8 @@ def recalibrated_cell(cal_scores, test_scores, alpha: float, *, cal_difficulty=N
         return recalibrated_coverage_interval(
             cal_scores, test_scores, alpha, cal_sigma=cal_sigma, test_sigma=test_sigma,
             cal_difficulty=cal_difficulty, test_difficulty=test_difficulty, cal_groups=cal_videos,
-            test_groups=test_videos, block=block, n_resamples=n_resamples, level=LEVEL, seed=seed)
+            test_groups=test_videos, block=block, n_resamples=n_resamples, level=LEVEL, seed=seed,
+            mondrian_strata=mondrian_strata)
 
 
 def cell_interval_columns(res, strata=None) -> dict:
@@ -234,9 +238,9 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
         paired difference ``spearman - spearman(baseline)`` (NaN where the method ranks other
         rows, as Stage 1's strided subset), ``vs_baseline_se`` its bootstrap standard error
         (the verdicts' input); ``spearman_cal`` on the calibration rows;
-        ``best_causal`` the learned causal ranked sigma (``method_names(causal=True, learned=True,
-        ranked=True)`` of :mod:`egocp.study.methods`) with the highest
-        ``spearman_cal`` (chosen without a test outcome) and ``vs_best_causal`` (with its
+        ``best_causal`` the recommended method of the cell
+        (:func:`egocp.study.methods.recommended_method`: the causal sigma with the highest
+        ``spearman_cal``, chosen without a test outcome) and ``vs_best_causal`` (with its
         interval and ``vs_best_causal_se``) each method's paired difference from it; ``spearman_displacement`` sigma's
         rank correlation with the test frames' true camera displacement (does sigma grow with
         the speed of the head?).
@@ -269,9 +273,7 @@ def sigma_rank_table(regions: pd.DataFrame, score: str = "geodesic", block_frame
                         "block_rows": int(rows), "spearman_cal": cal_rho.get((split, pred, k, method), np.nan),
                         "spearman_displacement": _rho(g, "displacement") if "displacement" in g else np.nan})
         base = {r["method"]: r for r in out[-len(reps):]}
-        learned = [m for m in method_names(causal=True, learned=True, ranked=True)
-                   if m in base and np.isfinite(base[m]["spearman_cal"])]
-        best = max(learned, key=lambda m: base[m]["spearman_cal"]) if learned else None
+        best = recommended_method({m: r["spearman_cal"] for m, r in base.items()})
         for m, row in base.items():
             for prefix, ref in (("vs_baseline", baseline), ("vs_best_causal", best)):
                 paired = ref in reps and rows_of[m] == rows_of[ref]

@@ -24,7 +24,9 @@ reference) and the flags ``causal``, ``learned`` and ``ranked``
 :func:`method_tex`. Adding a method is one class with :func:`register`. The names
 ``ADAPTIVE_METHODS`` (every method, table order), ``METHOD_LABELS``, ``METHOD_TEX``,
 ``RANKED_METHODS`` (rank order) and ``CAUSAL_METHODS`` are read from the registry whenever
-they are looked up.
+they are looked up. The method the study recommends is picked by one rule on calibration rows
+only (:mod:`egocp.study.methods.choice`: :func:`recommended_method`, among
+:func:`candidate_methods`, the causal and ranked ones).
 
 =========================  ==========================================================================
 name                       sigma and calibration
@@ -59,12 +61,15 @@ from egocp.study.methods.normalized import (BridgeCP, KinematicCP, LeakyCP, Norm
                                             QuantileCP, SpeedCP, Stage1CP, WeightedCP)
 from egocp.study.methods.trained import LeakyLogLinearCP, LogLinearCP, NeighbourCP, TrainedOnSourceCP
 from egocp.study.methods.conditional import ConditionalMethod
+from egocp.study.methods.choice import (RULE, calibration_spearman, candidate_methods, recommended_method,
+                                        recommended_methods)
 
 __all__ = ["SplitRows", "Region", "AdaptiveMethod", "METHODS", "KINDS", "register", "unregister", "get_method",
            "method_names", "method_labels", "method_tex", "calibrate_quietly", "first_halves",
            "StandardCP", "MondrianCP", "MondrianDisplacementCP", "OracleCalibrationCP", "NormalizedCP", "SpeedCP", "BridgeCP", "KinematicCP",
            "PooledCP", "QuantileCP", "LeakyCP", "OracleCP", "WeightedCP", "Stage1CP", "TrainedOnSourceCP",
            "LogLinearCP", "NeighbourCP", "LeakyLogLinearCP", "ConditionalMethod",
+           "RULE", "candidate_methods", "recommended_method", "recommended_methods", "calibration_spearman",
            "ADAPTIVE_METHODS", "METHOD_LABELS", "METHOD_TEX", "RANKED_METHODS", "CAUSAL_METHODS"]
 
 #: The registry-derived names, computed whenever they are looked up.

@@ -27,6 +27,8 @@ class ConditionalMethod(AdaptiveMethod):
     causal = True
     learned = False
     ranked = True
+    #: Its sigma is the threshold fitted on the calibration scores themselves.
+    sigma_from_calibration = True
 
     #: Feature columns of the class, besides the intercept.
     columns: ClassVar[tuple] = (FEATURE_NAMES.index("trans_vel"), FEATURE_NAMES.index("rot_vel"))

@@ -17,6 +17,9 @@ attribute       meaning
 ``learned``     its sigma (or bins) come from a model trained on source rows
 ``ranked``      its sigma is ranked against the held-out scores (the sigma-rank table)
 ``rank_order``  its position in the sigma-rank table (None: ``order``)
+``sigma_from_calibration``  its sigma is fitted on the calibration rows' scores (so its rank on
+                them is in-sample: not a candidate of the recommended method,
+                :mod:`egocp.study.methods.choice`)
 ==============  ===============================================================================
 
 Tables read the registry when they run (:func:`method_names`, :func:`method_labels`,
@@ -246,6 +249,8 @@ class AdaptiveMethod:
     ranked: ClassVar[bool] = False
     #: Position in the sigma-rank table (None: :attr:`order`).
     rank_order: ClassVar[float | None] = None
+    #: Its sigma is fitted on the calibration rows' scores (its calibration rank is in-sample).
+    sigma_from_calibration: ClassVar[bool] = False
 
     def __init__(self, alpha: float = 0.1):
         self.alpha = alpha
