@@ -51,8 +51,10 @@ _TEST_ONLY = "test resampled, calibration fixed"
 
 def quartile_edges(values) -> np.ndarray:
     """The three inner quartile edges of ``values`` (shape (3,)): the 25th, 50th and 75th
-    percentiles."""
-    return np.quantile(np.asarray(values, dtype=float), [0.25, 0.5, 0.75])
+    percentiles of its finite values (:func:`egocp.conformal.strata.calibration_edges`)."""
+    from egocp.conformal.strata import calibration_edges
+
+    return calibration_edges(values, 4)
 
 
 def _finite_mean(values) -> float:

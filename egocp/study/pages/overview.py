@@ -15,7 +15,7 @@ name          what                                                              
 ``geo``       (predictor, k, score): ``coverage, q4_own, overlap_with_geodesic ...``  ``results/geo_vs_euclidean.csv``
 ``compare``   reported value: ``table, metric, predictor, here_score, paper, here``   ``reported_vs_reproduced``
 ``by_table``  (table, metric, here_score): ``cells, computed, paper_mean, ...``       :func:`compare_summary`
-``headline``  (split, k, method, quartile): ``coverage, coverage_lo, coverage_hi``    ``results/adaptive_headline.csv``
+``headline``  (split, k, method, quartile): ``coverage, overall, radius, ...``         ``results/adaptive_headline.csv``
 ============  ======================================================================  ==================================
 
 A result table that a run did not write is passed as ``None``. Units: coverages are fractions
@@ -37,7 +37,7 @@ from matplotlib.figure import Figure
 from egocp.study.labels import PREDICTOR_LABELS
 
 __all__ = ["minutes", "mean_of", "read_result", "what_ran_table", "predictors_table", "versions_table",
-           "pages_table", "compare_summary", "reported_figure", "headline_figure"]
+           "pages_table", "compare_summary", "reported_figure", "headline_figure", "headline_frame", "HEADLINE_STYLES"]
 
 #: Marker of each predictor in :func:`reported_figure`.
 MARKERS = {"const-vel": "o", "lightglue": "s", "monodepth2": "^", "sift": "D"}
@@ -279,13 +279,49 @@ def reported_figure(compare: pd.DataFrame, data_kind: str, profile: str, labels:
     return fig
 
 
-def _headline_k(headline: pd.DataFrame) -> int:
-    return 10 if (headline["k"] == 10).any() else int(headline["k"].min())
+#: Colour, marker and x offset of each headline role (:data:`egocp.study.headline.ROLES`).
+HEADLINE_STYLES = {"one threshold": ("0.35", "o", -0.15), "recommended causal sigma": ("tab:red", "s", 0.0),
+                   "Mondrian on displacement": ("tab:blue", "^", 0.15)}
+
+
+def headline_frame(headline: pd.DataFrame) -> pd.DataFrame:
+    """The headline as one row per (split, k, method): every quartile, overall and the radius.
+
+    Parameters
+    ----------
+    headline : pandas.DataFrame
+        :func:`egocp.study.headline.headline_table` (``results/adaptive_headline.csv``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``split, k, role, method``, ``Q1``..``Q4`` and ``all`` (coverage with its 95%
+        interval, ``"0.863 [0.782, 0.944]"``; ``--`` where a quartile holds no test frame),
+        ``radius`` (mean region radius, score units), ``radius_deg`` (its rotation bound,
+        degrees; 180: none) and ``radius_trans`` (its translation bound, scene units), in the
+        table's order.
+    """
+    def cov(c, lo, hi):
+        return "--" if not np.isfinite(c) else f"{c:.3f} [{lo:.3f}, {hi:.3f}]"
+
+    rows = []
+    for (split, k, method), d in headline.groupby(["split", "k", "method"], sort=False):
+        first = d.iloc[0]
+        row = {"split": split, "k": int(k), "role": first["role"], "method": method}
+        for r in d.sort_values("quartile").itertuples():
+            row[f"Q{int(r.quartile)}"] = cov(r.coverage, r.coverage_lo, r.coverage_hi)
+        row["all"] = cov(first["overall"], first["overall_lo"], first["overall_hi"])
+        row.update(radius=float(first["overall_radius"]), radius_deg=float(first["overall_radius_deg"]),
+                   radius_trans=float(first["overall_radius_trans"]))
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["split", "k", "role", "method", "Q1", "Q2", "Q3", "Q4", "all", "radius",
+                                       "radius_deg", "radius_trans"])
 
 
 def headline_figure(headline: pd.DataFrame, alpha: float, title: str) -> Figure:
-    """Coverage by calibration-edged difficulty quartile: one threshold against the best causal
-    σ, one panel per split, at k = 10 (else the smallest horizon), with 95% intervals.
+    """Coverage by calibration-edged displacement quartile and overall: standard CP, the
+    recommended causal sigma and Mondrian CP on displacement, one panel per (k, split), with
+    95% intervals.
 
     Parameters
     ----------
@@ -299,29 +335,37 @@ def headline_figure(headline: pd.DataFrame, alpha: float, title: str) -> Figure:
     Returns
     -------
     matplotlib.figure.Figure
-        One axis per split: x the quartile of the true camera step (edges from the
-        calibration frames), y coverage, error bars the intervals.
+        One row of axes per horizon, one column per split: x the quartile of the true camera
+        step (edges from the calibration frames) and ``all`` (every test frame), y coverage,
+        error bars the intervals; each legend entry names the method and its mean radius.
     """
-    k = _headline_k(headline)
-    rows = headline[headline["k"] == k]
-    splits = list(dict.fromkeys(rows["split"]))
-    fig, axes = plt.subplots(1, max(1, len(splits)), figsize=(5.2 * max(1, len(splits)), 3.8), sharey=True,
-                             squeeze=False)
-    styles = {"one threshold": ("0.35", "o", -0.08), "best causal sigma": ("tab:red", "s", 0.08)}
-    for ax, split in zip(axes[0], splits):
-        for role, d in rows[rows["split"] == split].groupby("role", sort=False):
-            colour, marker, dx = styles.get(role, ("tab:blue", "^", 0.0))
-            x = d["quartile"].to_numpy(float) + dx
-            y = d["coverage"].to_numpy(float)
-            err = np.vstack([y - d["coverage_lo"].to_numpy(float), d["coverage_hi"].to_numpy(float) - y])
-            ax.errorbar(x, y, yerr=np.clip(err, 0, None), color=colour, marker=marker, capsize=3, lw=1.2,
-                        label=f"{role} ({d['method'].iloc[0]})")
-        ax.axhline(1 - alpha, color="k", ls="--", lw=0.8)
-        ax.set_xticks([1, 2, 3, 4], ["Q1 (slow)", "Q2", "Q3", "Q4 (fast)"])
-        ax.set_title(f"{split}, k = {k}", fontsize=10)
+    ks = sorted(int(k) for k in headline["k"].unique())
+    splits = list(dict.fromkeys(headline["split"]))
+    nr, nc = max(1, len(ks)), max(1, len(splits))
+    fig, axes = plt.subplots(nr, nc, figsize=(5.0 * nc, 3.0 * nr + 0.6), sharey=True, squeeze=False)
+    for i, k in enumerate(ks):
+        for j, split in enumerate(splits):
+            ax = axes[i][j]
+            cell = headline[(headline["k"] == k) & (headline["split"] == split)]
+            for (role, method), d in cell.groupby(["role", "method"], sort=False):
+                colour, marker, dx = HEADLINE_STYLES.get(role, ("tab:green", "D", 0.0))
+                d = d.sort_values("quartile")
+                x = np.r_[d["quartile"].to_numpy(float), 5.0] + dx
+                y = np.r_[d["coverage"].to_numpy(float), d["overall"].iloc[0]]
+                lo = np.r_[d["coverage_lo"].to_numpy(float), d["overall_lo"].iloc[0]]
+                hi = np.r_[d["coverage_hi"].to_numpy(float), d["overall_hi"].iloc[0]]
+                err = np.clip(np.vstack([y - lo, hi - y]), 0, None)
+                ax.errorbar(x, y, yerr=np.nan_to_num(err), color=colour, marker=marker, capsize=3, lw=1.0,
+                            ls="none", label=f"{method} (radius {d['overall_radius'].iloc[0]:.3g})")
+            ax.axhline(1 - alpha, color="k", ls="--", lw=0.8)
+            ax.axvline(4.5, color="0.8", lw=0.8)
+            ax.set_xticks([1, 2, 3, 4, 5], ["Q1 (slow)", "Q2", "Q3", "Q4 (fast)", "all"])
+            ax.set_title(f"{split}, k = {k}", fontsize=10)
+            ax.legend(fontsize=7, loc="lower left")
+            if j == 0:
+                ax.set_ylabel("test coverage (95% interval)")
+    for ax in axes[-1]:
         ax.set_xlabel("quartile of the camera step (calibration edges)")
-        ax.legend(fontsize=8, loc="lower left")
-    axes[0][0].set_ylabel("test coverage (95% interval)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig

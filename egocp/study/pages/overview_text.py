@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from egocp.study.pages.overview import _headline_k, _label, mean_of, minutes
+from egocp.study.pages.overview import _label, mean_of, minutes
 
 __all__ = ["PAGE_TITLES", "SUMMARY_PAGES", "FINDING_TITLES", "run_warnings", "page_links", "identity_check",
            "paper_numbers", "page_link", "pages_sentence", "pct", "summary_markdown", "headline_markdown"]
@@ -286,7 +286,8 @@ def summary_markdown(run: Mapping, by_table: pd.DataFrame, warnings: Sequence[st
 
 
 def headline_markdown(headline: pd.DataFrame, image, alpha: float, relative_to=None) -> str:
-    """The front page's opening: the headline figure and one sentence read from its numbers.
+    """The front page's opening: the headline figure, a sentence read from its numbers and
+    every one of them in a table (every split, horizon, quartile, overall and radius).
 
     Parameters
     ----------
@@ -303,23 +304,35 @@ def headline_markdown(headline: pd.DataFrame, image, alpha: float, relative_to=N
     str
         Markdown (``""`` where ``headline`` is empty).
     """
+    from egocp.study.methods import RULE
+    from egocp.study.pages.overview import headline_frame
+
     if headline is None or headline.empty:
         return ""
     if relative_to is not None:
         image = Path(os.path.relpath(image, relative_to)).as_posix()
-    k = _headline_k(headline)
-    q4 = headline[(headline["k"] == k) & (headline["quartile"] == 4)]
-    parts = []
-    for split, d in q4.groupby("split", sort=False):
-        one = d[d["role"] == "one threshold"].iloc[0]
-        best = d[d["role"] == "best causal sigma"].iloc[0]
-        parts.append(f"{split}: {one.coverage:.3f} [{one.coverage_lo:.3f}, {one.coverage_hi:.3f}] with one "
-                     f"threshold, {best.coverage:.3f} [{best.coverage_lo:.3f}, {best.coverage_hi:.3f}] with "
-                     f"`{best.method}`")
-    return "\n".join([
-        f"![Coverage of the test frames by quartile of the true camera step (edges from the calibration frames), "
-        f"one threshold against the best causal sigma (chosen by its rank on the calibration frames), "
-        f"k = {k}, with 95% block-bootstrap intervals.]({image})", "",
-        f"**The fastest quarter of frames** (target {1 - alpha:g}): " + "; ".join(parts) + ". The camera step "
-        "is known at the anchor (it is the untrained `speed` baseline's sigma), so these strata are fixed before "
-        "any outcome, and a sigma built from the speeds aims at them.", ""])
+    frame = headline_frame(headline)
+    rec = frame[frame["role"] == "recommended causal sigma"]
+    picks = ", ".join(f"{r.split} k = {r.k}: `{r.method}`" for r in rec.itertuples())
+    target = 1 - alpha
+    low = headline.groupby(["role", "method", "split", "k"], sort=False)["coverage"].min()
+    spans = {}
+    for role, v in low.groupby(level=0, sort=False):
+        v = v[np.isfinite(v)]
+        if len(v):
+            spans[role] = f"{role} {v.min():.3f}-{v.max():.3f}"
+    said = "; ".join(spans.values())
+    lines = [
+        f"![Coverage of the test frames by quartile of the true camera step (edges from the calibration frames) "
+        f"and overall: standard CP, the recommended causal sigma and Mondrian CP on displacement, every split "
+        f"and horizon, with 95% intervals that resample calibration and test together.]({image})", "",
+        f"**The recommended causal sigma** is {RULE}: {picks}. **Each method's lowest calibration-edged "
+        f"displacement quartile** (target {target:g}; the point estimates' span over the cells, intervals in the "
+        f"table): {said}. The camera step is known at the "
+        "anchor, so these strata are fixed before any outcome.", "",
+        "| split | k | method | Q1 (slow) | Q2 | Q3 | Q4 (fast) | all | mean radius (deg; translation) |",
+        "|---|---:|---|---|---|---|---|---|---|"]
+    for r in frame.itertuples():
+        lines.append(f"| {r.split} | {r.k} | `{r.method}` ({r.role}) | {r.Q1} | {r.Q2} | {r.Q3} | {r.Q4} | {r.all} | "
+                     f"{r.radius:.3g} ({r.radius_deg:.1f} deg; {r.radius_trans:.3g}) |")
+    return "\n".join(lines + [""])

@@ -60,14 +60,19 @@ def _transfer_sentence(transfer: pd.DataFrame | None) -> str:
     from egocp.study.transfer import best_causal
 
     best = best_causal(transfer)
+    if not len(best):
+        return ""
     met = int(best.meets.sum())
+    picked = ", ".join(f"{m} in {n}" for m, n in best["method"].value_counts(sort=False).items())
+    who = (f"the recommended causal method (picked per cell by its $\\sigma$'s rank on the calibration frames, the "
+           f"headline's pick: {picked} of {len(best)} cells)")
     if met == len(best):
-        return f"A causal $\\sigma$ met the transfer targets in all {len(best)} split and horizon cells."
+        return f"{who[0].upper()}{who[1:]} met the transfer targets in all {len(best)} split and horizon cells."
     worst = best.loc[best.shortfall.idxmax()]
-    return (f"$\\sigma$ did not transfer across participants everywhere: the best causal method met the transfer "
+    return (f"$\\sigma$ did not transfer across participants everywhere: {who} met the transfer "
             f"targets in {met} of {len(best)} split and horizon cells, the worst being {worst.split}, $k={worst.k}$ "
-            f"({worst.method}: coverage {worst.coverage:.3f}, lowest $\\sigma$ quartile {worst.q_min:.3f}, mean radius "
-            f"{worst.radius_ratio:.2f} times standard CP's).")
+            f"({worst.method}: coverage {worst.coverage:.3f}, lowest calibration-edged displacement quartile "
+            f"{worst.q_min:.3f}, mean radius {worst.radius_ratio:.2f} times standard CP's).")
 
 
 def _counts(verdicts: pd.DataFrame, unit: str) -> str:
@@ -100,8 +105,8 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
         and resamples, const-vel, every split and k, with both methods' overall coverage beside
         it) and ``EgoShiftSentence`` (why standard CP's coverage depends on the calibration
         participant, k = 10) and ``EgoRealRanks`` (the sigma methods on the real trajectories:
-        the best learned causal sigma against the speed baseline and the leaky ablation
-        against it), text; ``"n/a"`` where the run has no such table or no standard errors.
+        the recommended causal sigma, the trained picks against the speed baseline and the
+        leaky ablation against it), text; ``"n/a"`` where the run has no such table or no standard errors.
     """
     from egocp.study.findings import HALF_GAP_Q4, MARGIN, adaptive_verdicts, gap_verdicts, geo_verdicts, shift_sentence
 
@@ -153,22 +158,29 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
 
 
 def _real_sentence(real: pd.DataFrame) -> str:
-    """The real-data row in one sentence: per (sequence, training, k) cell, the best learned
-    causal sigma (chosen on the calibration rows) against ``speed`` and the leaky ablation
-    against the best causal one, each a Holm family of paired differences tested on their
+    """The real-data row in one sentence: per (sequence, training, k) cell, the recommended
+    causal sigma (:func:`egocp.study.methods.recommended_method`, on the calibration rows), how
+    often it is ``speed`` itself, the trained picks against ``speed`` and the leaky ablation
+    against the recommended one, each a Holm family of paired differences tested on their
     bootstrap standard errors (:func:`egocp.study.findings.paired_verdicts`)."""
     from egocp.study.findings import paired_verdicts
 
+    from egocp.study.uncertainty import RANK_BASELINE
+
     keys = [c for c in ("sequence", "split", "training", "predictor", "k") if c in real]
-    best = real[real["method"] == real["best_causal"]]
+    chosen = real[real["method"] == real["best_causal"]]
+    best = chosen[chosen["method"] != RANK_BASELINE]
     leak = real[real["method"] == "leaky-loglinear"]
     sequences = ", ".join(dict.fromkeys(real["sequence"].astype(str))) if "sequence" in real else "the real sequences"
-    text = (f"on the real trajectories ({sequences}; const-vel, metres), the best learned causal sigma, chosen on the "
-            f"calibration frames, ranks the held-out scores above the speed baseline (rho from "
-            f"{best.spearman.min():.2f} to {best.spearman.max():.2f}): it "
-            f"{_counts(paired_verdicts(best, 'vs_baseline', keys), 'cells')}")
+    text = (f"on the real trajectories ({sequences}; const-vel, metres), the recommended causal sigma (picked on the "
+            f"calibration frames by the study's one rule) is the {RANK_BASELINE} baseline itself in "
+            f"{len(chosen) - len(best)} of {len(chosen)} cells")
+    if len(best):
+        text += (f"; where it is a trained sigma, it ranks the held-out scores above the {RANK_BASELINE} baseline "
+                 f"(rho from {best.spearman.min():.2f} to {best.spearman.max():.2f}): it "
+                 f"{_counts(paired_verdicts(best, 'vs_baseline', keys), 'cells')}")
     if len(leak):
-        text += (f"; the leaky ablation ranks above the best causal sigma: it "
+        text += (f"; the leaky ablation ranks above the recommended sigma: it "
                  f"{_counts(paired_verdicts(leak, 'vs_best_causal', keys), 'cells')}")
     return text
 
