@@ -205,7 +205,9 @@ def transfer_sentences(checks: pd.DataFrame, alpha: float = 0.1) -> list[str]:
     lines = []
     met = int(best.meets.sum())
     lines.append(f"- **Transfer targets (the recommended causal method per split and horizon, picked by its sigma's "
-                 f"rank on the calibration frames, as in the headline):** met in {met} of {len(best)} "
+                 f"rank on the calibration frames, as in the headline: "
+                 + ", ".join(f"{r.split} k = {r.k} {r.method}" for r in best.itertuples())
+                 + f"):** met in {met} of {len(best)} "
                  f"cells (coverage >= {OVERALL}, every calibration-edged displacement quartile in "
                  f"[{QUARTILE_LOW}, {QUARTILE_HIGH}], mean radius <= {RADIUS_RATIO}x standard CP's).")
     for r in best.itertuples():

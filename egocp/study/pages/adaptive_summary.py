@@ -266,7 +266,7 @@ def rank_sentences(ranks: pd.DataFrame, cell: tuple, causal=None) -> list:
         verdict_text = {"holds": "ranks them better, as a model that sees the future must",
                         "inverts": "ranks them worse, so the ablation does not show what a leak buys here",
                         "cannot tell": "cannot be told apart from it, so the ablation does not show a leak here"}[said]
-        lines.append(f"- The leakage ablation against the best causal sigma on the calibration frames ({best}, "
+        lines.append(f"- The leakage ablation against the recommended causal sigma (picked on the calibration frames: {best}, "
                      f"rho {here.loc[best].spearman_cal:.2f} there): {leak} rho {r.spearman:.2f} vs "
                      f"{here.loc[best].spearman:.2f} on the test frames; it {verdict_text} (paired difference "
                      f"{r.vs_best_causal:+.2f}, 95% interval {_interval_text(r.vs_best_causal_lo, r.vs_best_causal_hi)}).")
@@ -326,12 +326,19 @@ def shift_markdown(shift: pd.DataFrame, halves: pd.DataFrame, splits, predictor:
 
 
 def transfer_pivot(transfer: pd.DataFrame) -> pd.DataFrame | None:
-    """The transfer checks per method, split and horizon (coverage, lowest sigma-quartile
-    coverage, radius ratio to standard CP); None where the run has none (no const-vel)."""
+    """The transfer checks per method, split and horizon: coverage, coverage in each
+    calibration-edged displacement quartile (``q1`` slowest .. ``q4``), radius ratio to
+    standard CP; the recommended causal method of each cell (the calibration-only rule, the
+    headline's pick) is marked ``*`` after its name where the table says it. None where the
+    run has none (no const-vel)."""
     if transfer is None or not len(transfer):
         return None
-    return transfer.pivot_table(index="method", columns=["split", "k"], values=["coverage", "q_min", "radius_ratio"],
-                                sort=False).round(3)
+    values = [c for c in ("coverage", "q1", "q2", "q3", "q4", "radius_ratio") if c in transfer]
+    pivot = transfer.pivot_table(index="method", columns=["split", "k"], values=values, sort=False).round(3)
+    if "recommended" in transfer:
+        picked = set(transfer.loc[transfer["method"] == transfer["recommended"], "method"])
+        pivot.index = [f"{m} *" if m in picked else m for m in pivot.index]
+    return pivot
 
 
 def summary_lines(adaptive: pd.DataFrame, ranks: pd.DataFrame, online: OnlineStream, *, data_label: str,

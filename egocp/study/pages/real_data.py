@@ -4,7 +4,7 @@
 (:func:`egocp.study.real_sigma.real_rank_tables`) and, where given, its sigma-quartile
 coverages into Markdown for page 03: a table of every method's Spearman with its interval per
 sequence, training and horizon, and per sequence and training the sentences that the paired
-intervals support (which causal sigma ranks best, whether the best learned causal sigma ranks
+intervals support (which causal sigma ranks best, whether the recommended causal sigma ranks
 at least as well as ``speed``, whether the leaky ablation ranks above it). Every comparative
 word is chosen by :func:`egocp.study.findings.verdict` from a paired interval.
 """
@@ -133,7 +133,7 @@ def real_rank_markdown(table: pd.DataFrame, quartiles: pd.DataFrame | None = Non
         ``results/adaptive_sigma_ranks_real.csv`` (:func:`egocp.study.real_sigma.real_rank_tables`).
     quartiles : pandas.DataFrame, optional
         ``results/adaptive_sigma_quartiles_real.csv``: adds the top-quartile coverages of the
-        best learned causal sigma against one threshold.
+        recommended causal sigma against one threshold.
 
     Returns
     -------
@@ -141,8 +141,9 @@ def real_rank_markdown(table: pd.DataFrame, quartiles: pd.DataFrame | None = Non
         A paragraph on the protocol, the rank table (Spearman of sigma with the held-out
         const-vel scores, 95% block-bootstrap intervals) and one bullet per sequence and
         training: per horizon the causal sigma that ranks best (:func:`leader_sentence`),
-        the best learned causal sigma (chosen on the calibration frames) against ``speed``,
-        and the leaky ablation against it.
+        the recommended causal sigma (:func:`egocp.study.methods.recommended_method`, picked
+        on the calibration frames) against ``speed`` where it is not ``speed`` itself, and the
+        leaky ablation against it.
     """
     _check(table)
     if table.empty:
@@ -169,8 +170,10 @@ def real_rank_markdown(table: pd.DataFrame, quartiles: pd.DataFrame | None = Non
             here = cell.set_index("method")
             text = f"k = {k}: best {leader_sentence(cell)}"
             best = str(here["best_causal"].iloc[0]) if isinstance(here["best_causal"].iloc[0], str) else ""
-            if best in here.index and "speed" in here.index:
-                text += f"; the best learned causal sigma on calibration, {best}, ranks {_versus(here.loc[best], 'vs_baseline')} speed"
+            if best == "speed":
+                text += "; the recommended causal sigma (picked on the calibration frames) is speed itself"
+            elif best in here.index and "speed" in here.index:
+                text += f"; the recommended causal sigma (picked on the calibration frames), {best}, ranks {_versus(here.loc[best], 'vs_baseline')} speed"
                 if quartiles is not None:
                     text += _quartile_text(quartiles, str(cell["split"].iloc[0]), k, best)
             leak = "leaky-loglinear"

@@ -21,7 +21,7 @@ Files (under ``results/``):
 ``adaptive_learning_curve.csv``      the log-linear sigma's rank against its training rows
 ``adaptive_second_halves.csv``       every method against the oracle calibration, second halves
 ``adaptive_shift.csv``               each participant's own threshold and coverage per split
-``adaptive_headline.csv``            coverage by calibration-edged step quartile (the site's figure)
+``adaptive_headline.csv``            three methods by calibration-edged step quartile, overall, radius
 ``adaptive.json``                   the settings, the backbone, the training facts, seconds
 ==================================  ===========================================================
 """
@@ -142,8 +142,10 @@ class AdaptiveResults:
         Each participant's own threshold beside the calibration participant's
         (:func:`egocp.study.halves.shift_table`).
     headline : pandas.DataFrame
-        Coverage by calibration-edged quartile of the camera step, standard CP against the
-        best causal sigma (:func:`egocp.study.headline.headline_table`; empty without const-vel).
+        Coverage by calibration-edged quartile of the camera step and overall, with the mean
+        radius, of standard CP, the recommended causal sigma (the calibration-only rule of
+        :mod:`egocp.study.methods.choice`) and Mondrian CP on displacement
+        (:func:`egocp.study.headline.headline_table`; empty without const-vel).
     record : dict
         ``settings``, ``data`` (``root, synthetic, label, unit_mm, unit, frames_of``),
         ``backends`` and ``labels`` per predictor, ``skipped`` predictors, ``backbone,
@@ -382,7 +384,8 @@ def build_adaptive(dataset: dict, predictions: dict, anchors: pd.DataFrame, sett
     seconds["learning_curve"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     halves, shift = second_half_table(regions), shift_table(regions, s.alpha)
-    headline = headline_table(regions, sigma_ranks) if "const-vel" in predictions else pd.DataFrame()
+    headline = (headline_table(regions, sigma_ranks, alpha=s.alpha, seed=0) if "const-vel" in predictions
+                else pd.DataFrame())
     seconds["halves"] = time.perf_counter() - t0
 
     files = ADAPTIVE_FILES

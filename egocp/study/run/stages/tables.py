@@ -24,7 +24,7 @@ TABLE2_FILES = ("results/geo_overlap.csv", "results/geo_vs_euclidean.csv", "resu
 TABLE3_FILES = ("paper/tables/table3_adaptive.tex", "paper/tables/table3_adaptive_all.tex",
                 "paper/tables/table3_adaptive_balanced.tex?", "results/adaptive_sigma_quartiles.csv",
                 "results/adaptive_effect.csv",
-                "results/adaptive_vs_reported.csv?")
+                "results/adaptive_vs_reported.csv?", "paper/tables/table_headline.tex")
 REPORT_FILES = ("results/reported_vs_reproduced.csv?", "paper/tables/numbers.tex")
 
 
@@ -152,7 +152,8 @@ def _table3_key(run) -> dict:
        reads=("results/adaptive.csv", "results/adaptive_balanced.csv", "results/regions.parquet",
               "results/adaptive.json"))
 def table3_stage(run) -> None:
-    """Table 3 in LaTeX (const-vel, every predictor, the balanced score), the sigma quartiles of
+    """Table 3 in LaTeX (const-vel, every predictor, the balanced score), the headline table
+    (``paper/tables/table_headline.tex``), the sigma quartiles of
     its focus cell, the Bridge's effect on calibration-edged displacement quartiles with
     calibration resampled too (``results/adaptive_effect.csv``) and the paper's Table 3 beside
     this run's."""
@@ -164,6 +165,7 @@ def table3_stage(run) -> None:
     from egocp.study.pages.table3_text import table3_captioner
     from egocp.study.report.files import write_csv
     from egocp.study.report.paper_tables import write_table3s
+    from egocp.study.report.headline_latex import HEADLINE_TEX, headline_latex
     from egocp.study.reported import reported_comparison
 
     if "skipped" in (run.record.entries.get("adaptive") or {}):
@@ -174,6 +176,7 @@ def table3_stage(run) -> None:
     caption_of = table3_captioner(A, s.alpha, run.profile.frames, s.source,
                                           backbone_text(A.backbone), s.stage1_eval_stride)
     write_table3s(A.table, A.balanced, out.tables, caption_of, A.splits, list(s.horizons), methods)
+    headline_latex(A.headline, out.tables / HEADLINE_TEX)
     split, pred, k = focus_of(A, s.horizons)
     regions = cell_regions(A.regions, split, pred, k)
     quart = quartile_coverage(regions, {"bridge sigma": "bridge_sigma"}, by=("method",)).drop(columns="stratifier")
