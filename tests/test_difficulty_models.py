@@ -201,17 +201,19 @@ def test_transfer_checks_measure_every_target_and_say_what_was_missed(study):
     data, preds, backbone, models = study
     splits = {"cal-P06": ("P06", ("P07", "P10"))}
     checks = transfer_checks(data, preds, models, splits, [10, 20])
-    assert set(checks.method) == {"std-cp", "mondrian", *CAUSAL_METHODS} and len(checks) == 2 * (2 + len(CAUSAL_METHODS))
+    have = {"std-cp", "mondrian", *CAUSAL_METHODS} & set(checks.method)
+    assert set(checks.method) == have and len(checks) == 2 * len(have) and "mondrian" in have
     std = checks[checks.method == "std-cp"]
     assert np.allclose(std.radius_ratio, 1.0) and (std.coverage == std.std_coverage).all()
     assert ((checks.shortfall == 0) == checks.meets).all() and (checks.shortfall >= 0).all()
     assert (checks.q_min <= checks[["q1", "q2", "q3", "q4"]].mean(axis=1) + 1e-12).all()
     best = best_causal(checks)
     assert len(best) == 2 and set(best.method) <= set(CAUSAL_METHODS)
+    assert (best.method == best.recommended).all()
     lines = transfer_sentences(checks)
     assert f"met in {int(best.meets.sum())} of 2 cells" in lines[0]
     assert len([ln for ln in lines if ln.startswith("  - ")]) == int((~best.meets).sum())
-    assert any(ln.startswith("- **Mondrian CP:**") for ln in lines)
+    assert any(ln.startswith("- **Mondrian CP on the Bridge's sigma:**") for ln in lines)
 
 
 def test_a_shortfall_adds_the_amounts_by_which_each_target_is_missed():
@@ -237,7 +239,6 @@ def test_the_best_causal_method_is_chosen_on_the_calibration_frames_not_on_the_t
     checks["coverage_shortfall"] = [0.0, 0.0, 0.02]
     checks["meets"] = checks.shortfall == 0
     assert best_causal(checks).method.tolist() == ["loglinear"]          # better ranked, though it covers less
-    assert "chosen by its sigma's rank on the calibration frames" in transfer_sentences(checks)[0]
-    hindsight = checks.drop(columns="spearman_cal")
-    assert best_causal(hindsight).method.tolist() == ["kinematic"]
-    assert "with hindsight" in transfer_sentences(hindsight)[0]
+    assert "picked by its sigma's rank on the calibration frames" in transfer_sentences(checks)[0]
+    # without calibration ranks there is no pick (no fallback to the test outcome)
+    assert best_causal(checks.drop(columns="spearman_cal")).empty

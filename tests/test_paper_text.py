@@ -22,8 +22,9 @@ def test_run_sentences_follow_the_results(tmp_path):
     pd.DataFrame({"score": ["geodesic", "balanced", "balanced"], "radius_deg": [180.0, 31.7, 99.0],
                   "overlap_with_geodesic": [1.0, 0.62, 0.7]}).to_csv(tmp_path / "geo_vs_euclidean.csv", index=False)
     rows = [{"split": "cal-P06", "k": k, "method": m, "coverage": c, "q_min": q, "radius_ratio": r, "shortfall": f,
-             "meets": f == 0} for k, m, c, q, r, f in [(10, "pooled", 0.9, 0.86, 0.8, 0.0), (10, "bridge", 0.8, 0.5, 3, 3.0),
-                                                         (20, "pooled", 0.81, 0.6, 0.9, 0.4)]]
+             "meets": f == 0, "spearman_cal": rho, "recommended": "pooled"}
+            for k, m, c, q, r, f, rho in [(10, "pooled", 0.9, 0.86, 0.8, 0.0, 0.5), (10, "bridge", 0.8, 0.5, 3, 3.0, 0.1),
+                                          (20, "pooled", 0.81, 0.6, 0.9, 0.4, 0.5)]]
     pd.DataFrame(rows).to_csv(tmp_path / "adaptive_transfer.csv", index=False)
     out = run_sentences(tmp_path, run)
     assert out["EgoBridgeName"].startswith("DISK-Bridge")
@@ -33,6 +34,7 @@ def test_run_sentences_follow_the_results(tmp_path):
     assert out["EgoBalancedRotBound"] == r"31.7--99.0$^\circ$" and out["EgoOverlapBalanced"] == "0.62--0.70"
     assert "in 1 of 2 split and horizon cells" in out["EgoTransferLimitation"]
     assert "cal-P06, $k=20$" in out["EgoTransferLimitation"]
+    assert "recommended causal method" in out["EgoTransferLimitation"] and "pooled in 2 of 2" in out["EgoTransferLimitation"]
     # without results, nothing is claimed
     bare = run_sentences(tmp_path / "missing", {"backbone": {"backbone": "dinov2-vits14"}, "predictors": {}})
     assert bare["EgoTransferLimitation"] == "" and bare["EgoRotShare"] == "n/a"
