@@ -89,7 +89,7 @@ def transfer_checks(participants: dict, predictions: dict, models, splits: dict,
     for split, (cal, tests) in splits.items():
         for k in ks:
             reg = adaptive_regions(participants, predictions, models, (cal, tests), predictor, int(k), methods=methods,
-                                   alpha=alpha, anchors=anchors, score=score, backbone=backbone)
+                                   alpha=alpha, anchors=anchors, score=score, backbone=backbone, calibration=True)
             parts.append(reg.assign(split=split, predictor=predictor, k=int(k)))
     return transfer_table(pd.concat(parts, ignore_index=True), predictor, score, methods)
 

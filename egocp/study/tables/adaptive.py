@@ -152,7 +152,8 @@ def _split_regions(participants, cal, test, models, backbone, methods, alpha, st
 
 def adaptive_regions(participants: dict, predictions: dict, models, split, predictor: str, k: int,
                      backbone=None, methods=None, alpha: float = ALPHA, stage1_stride: int = 1,
-                     anchors: pd.DataFrame | None = None, score: str = "geodesic") -> pd.DataFrame:
+                     anchors: pd.DataFrame | None = None, score: str = "geodesic",
+                     calibration: bool = False) -> pd.DataFrame:
     """Each test frame's region under every adaptive method, on one split, predictor and horizon.
 
     Parameters
@@ -167,6 +168,9 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
         The score the regions bound: the geodesic score with the paper's weights, or with the
         balanced rotation weight fitted on the calibration participant's rows
         (:func:`egocp.geometry.balanced_rotation_weight`).
+    calibration : bool
+        Also return the calibration rows each method used (``role`` ``"calibration"``, with
+        their sigma; no region), as the stored regions hold them.
 
     Returns
     -------
@@ -199,7 +203,8 @@ def adaptive_regions(participants: dict, predictions: dict, models, split, predi
     m = _models_for(models, predictor)
     train = _source_rows(participants, cells, m, predictor, int(k))
     return _split_regions(participants, cal, test, m, backbone, methods, alpha, stage1_stride, int(k),
-                          score, train=train)[0].assign(sigma_from=getattr(m, "predictor", "const-vel"))
+                          score, calibration=calibration,
+                          train=train)[0].assign(sigma_from=getattr(m, "predictor", "const-vel"))
 
 
 def _summary_row(method: str, regions: pd.DataFrame, n_cal: int, cal_displacement=None, resamples=None) -> dict:
