@@ -283,7 +283,7 @@ def test_sigma_ranks_read_the_stored_table_and_the_sentences_follow_its_interval
     # the bridge's sigma (score times a factor in 0.5-2) ranks better than speed's (0.2-5)
     assert "bridge (rho" in lines[0] and "ranks them better than it" in lines[0]
     leak = lines[1]
-    assert "best causal sigma on the calibration frames (" in leak and "ranks them better, as a model" in leak
+    assert "recommended causal sigma (picked on the calibration frames: " in leak and "ranks them better, as a model" in leak
     assert summary.rank_sentences(table[table.method != "speed"], ("cal-P06", "const-vel", 10)) == []
 
 
