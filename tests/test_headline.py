@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from egocp.conformal import SplitCP, assign_bins, fit_bin_edges
-from egocp.study.headline import HEADLINE_COLUMNS, MONDRIAN, ROLES, headline_table, quartile_edges
+from egocp.study.headline import ACROSS, HEADLINE_COLUMNS, MONDRIAN, ROLES, WITHIN, headline_table, quartile_edges
 from egocp.study.methods import (METHODS, AdaptiveMethod, candidate_methods, method_names, recommended_method,
                                  recommended_methods, register, unregister)
 
@@ -120,8 +120,12 @@ def test_the_rule_reads_calibration_rows_only(regions):
 
 def test_the_headline_has_four_quartiles_and_overall_for_each_of_three_methods_in_every_cell(regions, headline):
     assert list(headline.columns) == list(HEADLINE_COLUMNS)
+    assert set(headline.calibration) == {ACROSS, WITHIN}
+    for (split, calibration), d in headline.groupby(["split", "calibration"]):
+        assert len(d) == 12 and set(d.role) == set(ROLES)                 # three methods x four quartiles
+    across = headline[headline.calibration == ACROSS]
     for split, chosen in (("cal-P", "loglinear"), ("cal-R", "speed")):
-        d = headline[headline.split == split]
+        d = across[across.split == split]
         assert dict(zip(d.method, d.role)) == dict(zip(("std-cp", chosen, MONDRIAN), ROLES))
         assert all(sorted(g.quartile) == [1, 2, 3, 4] for _, g in d.groupby("method"))
         assert d.groupby("method").overall.nunique().eq(1).all() and d.overall.notna().all()
@@ -136,7 +140,7 @@ def test_the_headline_has_four_quartiles_and_overall_for_each_of_three_methods_i
     edges = quartile_edges(cal.displacement)
     for method, g in cell.groupby("method"):
         q = 1 + np.searchsorted(edges, g.displacement.to_numpy(), side="left")
-        mine = headline[(headline.split == "cal-P") & (headline.method == method)].set_index("quartile")
+        mine = across[(across.split == "cal-P") & (across.method == method)].set_index("quartile")
         if method == "speed":                   # not picked in this cell: not in its headline
             assert mine.empty
             continue
@@ -145,8 +149,12 @@ def test_the_headline_has_four_quartiles_and_overall_for_each_of_three_methods_i
             assert mine.loc[i, "coverage"] == pytest.approx(g.covered.astype(bool)[q == i].mean())
             assert mine.loc[i, "n"] == (q == i).sum()
     # the slow quartile of one threshold over-covers, the fast one under-covers: the table shows both
-    std = headline[(headline.split == "cal-P") & (headline.method == "std-cp")].set_index("quartile")
+    std = across[(across.split == "cal-P") & (across.method == "std-cp")].set_index("quartile")
     assert std.loc[1, "coverage"] > 0.95 > 0.85 > std.loc[4, "coverage"]
+    # within participants: the test participant's own first half calibrates its second half
+    within = headline[(headline.calibration == WITHIN) & (headline.split == "cal-P")]
+    test = regions[(regions.split == "cal-P") & (regions.role == "test") & (regions.method == "std-cp")]
+    assert (within.n_test < len(test) / 2 + 1).all() and within.overall.between(0.8, 1.0).all()
 
 
 def test_the_transfer_checks_use_the_headline_pick(regions, headline):
@@ -154,11 +162,13 @@ def test_the_transfer_checks_use_the_headline_pick(regions, headline):
 
     checks = transfer_table(regions)
     best = best_causal(checks).set_index("split")["method"]
-    picked = headline[headline.role == "recommended causal sigma"].groupby("split").method.first()
+    picked = headline[(headline.role == "recommended causal sigma")
+                      & (headline.calibration == ACROSS)].groupby("split").method.first()
     assert best.to_dict() == picked.to_dict() == {"cal-P": "loglinear", "cal-R": "speed"}
     # the transfer quartiles are the calibration-edged displacement quartiles of the headline
     for r in checks[checks.split == "cal-P"].itertuples():
-        mine = headline[(headline.split == "cal-P") & (headline.method == r.method)].set_index("quartile")
+        mine = headline[(headline.split == "cal-P") & (headline.method == r.method)
+                        & (headline.calibration == ACROSS)].set_index("quartile")
         if len(mine):
             assert [r.q1, r.q2, r.q3, r.q4] == pytest.approx(mine.coverage.tolist())
 
@@ -170,12 +180,12 @@ def test_the_front_page_shows_every_cell_quartile_and_the_overall_coverage(headl
     from egocp.study.pages import overview, overview_text
 
     fig = overview.headline_figure(headline, 0.1, "test data")
-    assert len(fig.axes) == 2 and {"cal-P, k = 10", "cal-R, k = 10"} == {a.get_title() for a in fig.axes}
+    assert len(fig.axes) == 4 and f"cal-P, k = 10, {WITHIN}" in {a.get_title() for a in fig.axes}
     md = overview_text.headline_markdown(headline, tmp_path / "paper" / "figures" / "index_headline.png", 0.1, tmp_path)
     assert md.startswith("![") and "](paper/figures/index_headline.png)" in md
-    assert "cal-P k = 10: `loglinear`" in md and "cal-R k = 10: `speed`" in md
+    assert f"cal-P k = 10 ({ACROSS}): `loglinear`" in md and f"cal-R k = 10 ({ACROSS}): `speed`" in md
     frame = overview.headline_frame(headline)
-    assert len(frame) == 6 and all(f"| {r.Q4} | {r.all} |" in md for r in frame.itertuples())
+    assert len(frame) == 12 and all(f"| {r.Q4} | {r.all} |" in md for r in frame.itertuples())
     assert overview_text.headline_markdown(headline.iloc[:0], "x.png", 0.1) == ""
 
 
@@ -183,7 +193,7 @@ def test_the_paper_headline_table_has_every_row(headline, tmp_path):
     from egocp.study.report.headline_latex import headline_latex, headline_latex_frame
 
     frame = headline_latex_frame(headline)
-    assert len(frame) == 6 and list(frame.columns) == ["Q1", "Q2", "Q3", "Q4", "All", "Radius"]
+    assert len(frame) == 12 and list(frame.columns) == ["Q1", "Q2", "Q3", "Q4", "All", "Radius"]
     text = headline_latex(headline, tmp_path / "t.tex").read_text()
     assert "tab:headline" in text and "recommended: loglinear" in text
     assert "not computed" in headline_latex(None, tmp_path / "n.tex").read_text()

@@ -88,7 +88,8 @@ def block_rows(anchors, videos=None, block_frames: int = BLOCK_FRAMES) -> int:
 
 def recalibrated_cell(cal_scores, test_scores, alpha: float, *, cal_difficulty=None, test_difficulty=None,
                       cal_videos=None, test_videos=None, cal_sigma=None, test_sigma=None, block=None,
-                      n_resamples: int = RESAMPLES, seed: int = 0, mondrian_strata: bool = False):
+                      n_resamples: int = RESAMPLES, seed: int = 0, mondrian_strata: bool = False,
+                      cal_bins=None, test_bins=None):
     """One cell's test coverage, overall and per calibration-edged quartile of a difficulty,
     with intervals that resample calibration and test together.
 
@@ -114,6 +115,8 @@ def recalibrated_cell(cal_scores, test_scores, alpha: float, *, cal_difficulty=N
     mondrian_strata : bool
         Mondrian CP: one threshold per calibration-edged quartile of the difficulty, its bins
         refitted with the edges in every replicate (the ``mondrian-displacement`` method).
+    cal_bins, test_bins : array_like, optional
+        Mondrian CP over fixed labels (a threshold per participant, say); both or neither.
 
     Returns
     -------
@@ -129,7 +132,7 @@ def recalibrated_cell(cal_scores, test_scores, alpha: float, *, cal_difficulty=N
             cal_scores, test_scores, alpha, cal_sigma=cal_sigma, test_sigma=test_sigma,
             cal_difficulty=cal_difficulty, test_difficulty=test_difficulty, cal_groups=cal_videos,
             test_groups=test_videos, block=block, n_resamples=n_resamples, level=LEVEL, seed=seed,
-            mondrian_strata=mondrian_strata)
+            mondrian_strata=mondrian_strata, cal_bins=cal_bins, test_bins=test_bins)
 
 
 def cell_interval_columns(res, strata=None) -> dict:

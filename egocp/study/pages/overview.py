@@ -295,7 +295,7 @@ def headline_frame(headline: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Columns ``split, k, role, method``, ``Q1``..``Q4`` and ``all`` (coverage with its 95%
+        Columns ``split, calibration, k, role, method``, ``Q1``..``Q4`` and ``all`` (coverage with its 95%
         interval, ``"0.863 [0.782, 0.944]"``; ``--`` where a quartile holds no test frame),
         ``radius`` (mean region radius, score units), ``radius_deg`` (its rotation bound,
         degrees; 180: none) and ``radius_trans`` (its translation bound, scene units), in the
@@ -305,17 +305,23 @@ def headline_frame(headline: pd.DataFrame) -> pd.DataFrame:
         return "--" if not np.isfinite(c) else f"{c:.3f} [{lo:.3f}, {hi:.3f}]"
 
     rows = []
-    for (split, k, method), d in headline.groupby(["split", "k", "method"], sort=False):
+    h = _with_calibration(headline)
+    for (split, calibration, k, method), d in h.groupby(["split", "calibration", "k", "method"], sort=False):
         first = d.iloc[0]
-        row = {"split": split, "k": int(k), "role": first["role"], "method": method}
+        row = {"split": split, "calibration": calibration, "k": int(k), "role": first["role"], "method": method}
         for r in d.sort_values("quartile").itertuples():
             row[f"Q{int(r.quartile)}"] = cov(r.coverage, r.coverage_lo, r.coverage_hi)
         row["all"] = cov(first["overall"], first["overall_lo"], first["overall_hi"])
         row.update(radius=float(first["overall_radius"]), radius_deg=float(first["overall_radius_deg"]),
                    radius_trans=float(first["overall_radius_trans"]))
         rows.append(row)
-    return pd.DataFrame(rows, columns=["split", "k", "role", "method", "Q1", "Q2", "Q3", "Q4", "all", "radius",
-                                       "radius_deg", "radius_trans"])
+    return pd.DataFrame(rows, columns=["split", "calibration", "k", "role", "method", "Q1", "Q2", "Q3", "Q4", "all",
+                                       "radius", "radius_deg", "radius_trans"])
+
+
+def _with_calibration(headline: pd.DataFrame) -> pd.DataFrame:
+    """The headline with its ``calibration`` column (tables written before it: across participants)."""
+    return headline if "calibration" in headline else headline.assign(calibration="across participants")
 
 
 def headline_figure(headline: pd.DataFrame, alpha: float, title: str) -> Figure:
@@ -335,18 +341,21 @@ def headline_figure(headline: pd.DataFrame, alpha: float, title: str) -> Figure:
     Returns
     -------
     matplotlib.figure.Figure
-        One row of axes per horizon, one column per split: x the quartile of the true camera
+        One row of axes per horizon, one column per split and calibration (across or within
+        participants): x the quartile of the true camera
         step (edges from the calibration frames) and ``all`` (every test frame), y coverage,
         error bars the intervals; each legend entry names the method and its mean radius.
     """
+    headline = _with_calibration(headline)
     ks = sorted(int(k) for k in headline["k"].unique())
-    splits = list(dict.fromkeys(headline["split"]))
-    nr, nc = max(1, len(ks)), max(1, len(splits))
-    fig, axes = plt.subplots(nr, nc, figsize=(5.0 * nc, 3.0 * nr + 0.6), sharey=True, squeeze=False)
+    columns = list(dict.fromkeys(zip(headline["split"], headline["calibration"])))
+    nr, nc = max(1, len(ks)), max(1, len(columns))
+    fig, axes = plt.subplots(nr, nc, figsize=(4.6 * nc, 3.0 * nr + 0.6), sharey=True, squeeze=False)
     for i, k in enumerate(ks):
-        for j, split in enumerate(splits):
+        for j, (split, calibration) in enumerate(columns):
             ax = axes[i][j]
-            cell = headline[(headline["k"] == k) & (headline["split"] == split)]
+            cell = headline[(headline["k"] == k) & (headline["split"] == split)
+                            & (headline["calibration"] == calibration)]
             for (role, method), d in cell.groupby(["role", "method"], sort=False):
                 colour, marker, dx = HEADLINE_STYLES.get(role, ("tab:green", "D", 0.0))
                 d = d.sort_values("quartile")
@@ -360,7 +369,7 @@ def headline_figure(headline: pd.DataFrame, alpha: float, title: str) -> Figure:
             ax.axhline(1 - alpha, color="k", ls="--", lw=0.8)
             ax.axvline(4.5, color="0.8", lw=0.8)
             ax.set_xticks([1, 2, 3, 4, 5], ["Q1 (slow)", "Q2", "Q3", "Q4 (fast)", "all"])
-            ax.set_title(f"{split}, k = {k}", fontsize=10)
+            ax.set_title(f"{split}, k = {k}, {calibration}", fontsize=9)
             ax.legend(fontsize=7, loc="lower left")
             if j == 0:
                 ax.set_ylabel("test coverage (95% interval)")

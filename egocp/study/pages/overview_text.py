@@ -313,7 +313,7 @@ def headline_markdown(headline: pd.DataFrame, image, alpha: float, relative_to=N
         image = Path(os.path.relpath(image, relative_to)).as_posix()
     frame = headline_frame(headline)
     rec = frame[frame["role"] == "recommended causal sigma"]
-    picks = ", ".join(f"{r.split} k = {r.k}: `{r.method}`" for r in rec.itertuples())
+    picks = ", ".join(f"{r.split} k = {r.k} ({r.calibration}): `{r.method}`" for r in rec.itertuples())
     target = 1 - alpha
     low = headline.groupby(["role", "method", "split", "k"], sort=False)["coverage"].min()
     spans = {}
@@ -325,14 +325,15 @@ def headline_markdown(headline: pd.DataFrame, image, alpha: float, relative_to=N
     lines = [
         f"![Coverage of the test frames by quartile of the true camera step (edges from the calibration frames) "
         f"and overall: standard CP, the recommended causal sigma and Mondrian CP on displacement, every split "
-        f"and horizon, with 95% intervals that resample calibration and test together.]({image})", "",
+        f"and horizon, calibrated across participants (the split's calibration participant) and within them (each "
+        f"test participant's first half), with 95% intervals that resample calibration and test together.]({image})", "",
         f"**The recommended causal sigma** is {RULE}: {picks}. **Each method's lowest calibration-edged "
         f"displacement quartile** (target {target:g}; the point estimates' span over the cells, intervals in the "
         f"table): {said}. The camera step is known at the "
         "anchor, so these strata are fixed before any outcome.", "",
-        "| split | k | method | Q1 (slow) | Q2 | Q3 | Q4 (fast) | all | mean radius (deg; translation) |",
-        "|---|---:|---|---|---|---|---|---|---|"]
+        "| split | calibration | k | method | Q1 (slow) | Q2 | Q3 | Q4 (fast) | all | mean radius (deg; translation) |",
+        "|---|---|---:|---|---|---|---|---|---|---|"]
     for r in frame.itertuples():
-        lines.append(f"| {r.split} | {r.k} | `{r.method}` ({r.role}) | {r.Q1} | {r.Q2} | {r.Q3} | {r.Q4} | {r.all} | "
+        lines.append(f"| {r.split} | {r.calibration} | {r.k} | `{r.method}` ({r.role}) | {r.Q1} | {r.Q2} | {r.Q3} | {r.Q4} | {r.all} | "
                      f"{r.radius:.3g} ({r.radius_deg:.1f} deg; {r.radius_trans:.3g}) |")
     return "\n".join(lines + [""])

@@ -32,14 +32,16 @@ def headline_latex_frame(headline: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Index (Split, $k$, Method: role and registry name); columns ``Q1``..``Q4`` and ``All``
+        Index (Split, Calibration: across or within participants, $k$, Method: role and registry name); columns ``Q1``..``Q4`` and ``All``
         (coverage with its 95% interval, :class:`~egocp.study.report.latex.Tex`) and ``Radius``
         (mean region radius, score units).
     """
     from egocp.study.report.latex import with_interval
 
     rows, index = [], []
-    for (split, k, method), d in headline.groupby(["split", "k", "method"], sort=False):
+    if "calibration" not in headline:
+        headline = headline.assign(calibration="across participants")
+    for (split, calibration, k, method), d in headline.groupby(["split", "calibration", "k", "method"], sort=False):
         d = d.sort_values("quartile")
         first = d.iloc[0]
         row = {f"Q{int(r.quartile)}": with_interval(r.coverage, r.coverage_lo, r.coverage_hi) for r in d.itertuples()}
@@ -47,9 +49,9 @@ def headline_latex_frame(headline: pd.DataFrame) -> pd.DataFrame:
         radius = float(first["overall_radius"])
         row["Radius"] = None if not np.isfinite(radius) else f"{radius:.3g}"
         rows.append(row)
-        index.append((str(split), f"{int(k)}", f"{_ROLE_TEX.get(first['role'], first['role'])}: "
-                      f"{str(method).replace('_', ' ')}"))
-    return pd.DataFrame(rows, index=pd.MultiIndex.from_tuples(index, names=["Split", "$k$", "Method"]),
+        index.append((str(split), str(calibration).replace(" participants", ""), f"{int(k)}",
+                      f"{_ROLE_TEX.get(first['role'], first['role'])}: {str(method).replace('_', ' ')}"))
+    return pd.DataFrame(rows, index=pd.MultiIndex.from_tuples(index, names=["Split", "Calibration", "$k$", "Method"]),
                         columns=["Q1", "Q2", "Q3", "Q4", "All", "Radius"])
 
 
@@ -65,7 +67,7 @@ def headline_latex(headline: pd.DataFrame | None, path, label: str = "tab:headli
                            column_format="l", index=False)
     caption = ("The headline (const-vel, geodesic score): test coverage per quartile of the true camera displacement "
                "(Q1 slowest; edges from the calibration frames, fixed before any outcome) and over every test frame "
-               "(All), with 95% intervals of a bootstrap that resamples calibration and test together and recomputes "
+               "(All), calibrated across participants (the split's calibration participant) and within them (each test participant's first half calibrates its guarded second half), with 95% intervals of a bootstrap that resamples calibration and test together and recomputes "
                "the threshold, for standard CP, the recommended causal sigma and Mondrian CP on the displacement "
                f"quartiles. The recommended method is picked per cell by one rule: {RULE}. Radius: the mean region "
                "radius (score units).")
