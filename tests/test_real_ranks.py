@@ -241,3 +241,26 @@ def test_the_page_section_reads_the_run_or_says_why_there_is_no_row(tmp_path):
     ranks.to_csv(tmp_path / RANKS_CSV, index=False)
     quartiles.to_csv(tmp_path / QUARTILES_CSV, index=False)
     assert "best loglinear" in real_rank_section(tmp_path)
+
+
+def test_a_sigma_with_zeros_keeps_its_rows_flagged_without_an_interval():
+    """A method whose sigma is not a normalized-CP scale (zero somewhere: conditional calibration's
+    threshold function) cannot be recalibrated from sigma: its quartile rows keep their stored coverage
+    and say so, where the run used to lose the whole real-data table."""
+    from egocp.study.quartiles import NOT_RESAMPLED, sigma_quartile_table
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for role, n in (("calibration", 200), ("test", 200)):
+        s = rng.gamma(2.0, size=n)
+        for method, sigma in (("std-cp", np.full(n, np.nan)), ("speed", 0.5 + rng.random(n)),
+                              ("conditional", np.where(np.arange(n) % 50 == 0, 0.0, 1.0 + rng.random(n)))):
+            rows.append(pd.DataFrame({"split": "s", "predictor": "const-vel", "k": 10, "score": "geodesic",
+                                      "video": "v", "anchor": np.arange(n), "role": role, "method": method,
+                                      "sigma": sigma, "score_value": s, "covered": s <= np.quantile(s, 0.9)}))
+    table = sigma_quartile_table(pd.concat(rows, ignore_index=True), n_resamples=20)
+    cond = table[table.stratifier == "conditional"]
+    assert len(cond) == 5 and (cond.block_source == NOT_RESAMPLED).all() and cond.coverage_lo.isna().all()
+    assert cond.coverage.notna().all()
+    speed = table[table.stratifier == "speed"]
+    assert len(speed) == 10 and speed.coverage_lo.notna().all()       # itself and std-cp on its quartiles

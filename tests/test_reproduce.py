@@ -83,6 +83,11 @@ def test_quick_run_writes_every_result_table_and_figure(quick_study):
         rm = pd.read_csv(motion, dtype={"quartile": str})
         assert list(rm.columns) == COLUMNS and set(rm.method) == set(METHODS) and set(rm.quartile) == set(QUARTILES)
         assert set(rm.loc[rm.task == "forecast", "k"]) == {10} and run["graph"]["real-motion"]["seconds"] < 15
+    # the real-data rank table is computed wherever the real trajectories are there (a skip is for a missing
+    # folder or too-short data, never a method that cannot be resampled)
+    real = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
+    if (real / "tum_fr1_xyz_groundtruth.txt").is_file():
+        assert "skipped" not in run["real_ranks"], run["real_ranks"]
     assert sorted(run["data"]["participants"]) == PIDS
     assert set(run["predictors"]) == set(PREDICTORS) and all("backend" in p for p in run["predictors"].values())
     assert run["versions"]["torch"].split("+")[0] == "2.13.0" and run["wall_seconds"] > 0

@@ -165,6 +165,23 @@ def _sigma_or_none(rows: pd.DataFrame):
     return None if np.isnan(sig).all() else sig
 
 
+#: ``block_source`` of the rows of a method whose sigma is not a normalized-CP scale.
+NOT_RESAMPLED = "none: sigma is not a normalized-CP scale (zero somewhere), so no recalibrated interval"
+
+
+def _unresampled_rows(split, pred, k: int, method: str, covered: np.ndarray, bins, bounds, counts) -> list:
+    """A method's quartile rows with their stored coverage and no interval (:data:`NOT_RESAMPLED`)."""
+    point = _point(covered, bins, 4)
+    nan = float("nan")
+    return [{"split": split, "predictor": pred, "k": k, "stratifier": method, "method": method, "quartile": label,
+             "n": int(counts[q]), "coverage": float(point[q]), "coverage_lo": nan, "coverage_hi": nan,
+             "vs_reference": nan, "vs_reference_lo": nan, "vs_reference_hi": nan,
+             "sigma_from": float(bounds[q]) if q < 4 else -np.inf, "sigma_to": float(bounds[q + 1]) if q < 4 else np.inf,
+             "coverage_se": nan, "vs_reference_se": nan, "block": nan, "capped": False, "block_source": NOT_RESAMPLED,
+             "cal_scheme": "not resampled", "test_scheme": "not resampled"}
+            for q, label in enumerate(QUARTILE_LABELS)]
+
+
 def sigma_quartile_table(regions: pd.DataFrame, reference: str = "std-cp", score: str = "geodesic",
                          alpha: float = ALPHA, n_resamples: int = RESAMPLES, seed: int = 0) -> pd.DataFrame:
     """Coverage per calibration-edged quartile of each method's sigma, with intervals.
@@ -229,9 +246,15 @@ def sigma_quartile_table(regions: pd.DataFrame, reference: str = "std-cp", score
             sig_test = g["sigma"].to_numpy(float)
             common = dict(cal_difficulty=sig_cal, test_difficulty=sig_test, cal_videos=own_cal["video"].to_numpy(),
                           test_videos=g["video"].to_numpy(), n_resamples=n_resamples, seed=seed)
+            covered = {method: g["covered"].to_numpy(bool)}
+            if not (np.all(sig_cal > 0) and np.all(sig_test > 0)):
+                # a sigma that is not a normalized-CP scale (conditional calibration's threshold
+                # function can be 0): its regions cannot be recalibrated from sigma, so its rows keep
+                # their stored coverage and say that no interval was computed (flagged, not dropped)
+                out += _unresampled_rows(split, pred, int(k), method, covered[method], bins, bounds, counts)
+                continue
             res = {method: recalibrated_cell(own_cal["score_value"].to_numpy(float), g["score_value"].to_numpy(float),
                                              alpha, cal_sigma=sig_cal, test_sigma=sig_test, **common)}
-            covered = {method: g["covered"].to_numpy(bool)}
             at = pd.MultiIndex.from_frame(g[["video", "anchor"]])
             at_cal = pd.MultiIndex.from_frame(own_cal[["video", "anchor"]])
             same_cal = len(ref_cal) == len(at_cal) and at_cal.isin(ref_cal.index).all()
