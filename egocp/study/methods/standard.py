@@ -45,12 +45,16 @@ class MondrianCP(AdaptiveMethod):
     tex = 'Mondrian on Bridge $\\sigma$'
     order = 130
 
+    def stratifier(self, rows) -> np.ndarray:
+        """The value (N,) whose calibration quartiles make the bins: the Bridge's sigma."""
+        return self.models.bridge.sigma(rows.feat)
+
     def calibrate(self, cal):
         from egocp.conformal import assign_bins, fit_bin_edges
 
-        sig_cal = self.models.bridge.sigma(cal.feat)
-        self.edges = fit_bin_edges(sig_cal, 4)
-        b_cal = assign_bins(sig_cal, self.edges)
+        values = self.stratifier(cal)
+        self.edges = fit_bin_edges(values, 4)
+        b_cal = assign_bins(values, self.edges)
         self.present = np.unique(b_cal)
         self.cp = _calibrate(SplitCP(self.alpha), cal.score, sigma=None, bins=b_cal)
         self.n_cal = len(cal.score)
@@ -60,8 +64,8 @@ class MondrianCP(AdaptiveMethod):
     def predict(self, test):
         from egocp.conformal import assign_bins
 
-        # tied sigmas (many at the floor) leave calibration bins empty: merged, never dropped
-        b_test = _filled_bins(assign_bins(self.models.bridge.sigma(test.feat), self.edges), self.present)
+        # tied values (many sigmas at the floor) leave calibration bins empty: merged, never dropped
+        b_test = _filled_bins(assign_bins(self.stratifier(test), self.edges), self.present)
         return Region(np.arange(len(test.score)), self.cp.threshold(bins=b_test), None, self.cp, self.n_cal,
                       {"mondrian_bins": int(len(self.present))})
 
@@ -73,7 +77,7 @@ def _filled_bins(bins: np.ndarray, present: np.ndarray) -> np.ndarray:
 
 
 @register
-class MondrianDisplacementCP(AdaptiveMethod):
+class MondrianDisplacementCP(MondrianCP):
     """One threshold per quartile of the camera displacement ``||c_i - c_{i-1}||`` (known at the
     anchor, before the outcome: the stratifier of the study's conditional coverage), the
     quartile edges fitted on the calibration frames only
@@ -87,27 +91,11 @@ class MondrianDisplacementCP(AdaptiveMethod):
     causal = True
     learned = False
 
-    def calibrate(self, cal):
-        from egocp.conformal import assign_bins, fit_bin_edges
-
-        if cal.disp is None:
+    def stratifier(self, rows) -> np.ndarray:
+        """The rows' camera displacement (N,)."""
+        if rows.disp is None:
             raise ValueError("the mondrian-displacement method needs the rows' displacement (disp)")
-        self.edges = fit_bin_edges(cal.disp, 4)
-        b_cal = assign_bins(cal.disp, self.edges)
-        self.present = np.unique(b_cal)
-        self.cp = _calibrate(SplitCP(self.alpha), cal.score, sigma=None, bins=b_cal)
-        self.n_cal = len(cal.score)
-        self.calibration_positions = np.arange(self.n_cal)
-        return self
-
-    def predict(self, test):
-        from egocp.conformal import assign_bins
-
-        if test.disp is None:
-            raise ValueError("the mondrian-displacement method needs the rows' displacement (disp)")
-        b_test = _filled_bins(assign_bins(test.disp, self.edges), self.present)
-        return Region(np.arange(len(test.score)), self.cp.threshold(bins=b_test), None, self.cp, self.n_cal,
-                      {"mondrian_bins": int(len(self.present))})
+        return rows.disp
 
 
 def first_halves(rows, k: int) -> tuple[np.ndarray, np.ndarray]:
