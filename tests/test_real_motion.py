@@ -86,10 +86,10 @@ def test_a_part_too_short_for_a_method_gives_note_rows_not_silence():
     by = {(r["method"], r["quartile"]): r for r in rows}
     n_cal = len(short.cal)
     assert 9 <= n_cal < 36
-    for m in ("mondrian", "mondrian-displacement"):
+    for m in ("calibrate-mondrian", "mondrian-displacement"):
         r = by[(m, "all")]
         assert math.isnan(r["coverage"]) and f"calibration part has {n_cal} rows; {m} needs at least 36" in r["note"]
-    assert "fit part has" in by[("model", "all")]["note"]           # fewer than 30 fit rows
+    assert "fit part has" in by[("calibrate-model", "all")]["note"]           # fewer than 30 fit rows
     assert math.isfinite(by[("std-cp", "all")]["coverage"]) and by[("std-cp", "all")]["note"] == ""
     table = real_motion_table(rows)
     assert list(table.columns) == COLUMNS and len(table) == len(rows)

@@ -44,10 +44,12 @@ __all__ = ["METHODS", "METHOD_LABELS", "COLUMNS", "QUARTILES", "N_STRATA", "RESA
            "real_motion_rows", "real_motion_table"]
 
 #: The methods, in table order.
-METHODS = ("std-cp", "speed", "model", "mondrian", "mondrian-displacement")
+#: ``calibrate-*`` are ``egocp calibrate --adaptive``'s methods (:mod:`egocp.difficulty.adaptive`), named apart
+#: from the study's registered ``speed`` and ``mondrian``, which are other methods.
+METHODS = ("std-cp", "calibrate-speed", "calibrate-model", "calibrate-mondrian", "mondrian-displacement")
 #: How tables and pages name the methods.
-METHOD_LABELS = {"std-cp": "standard CP", "speed": "speed sigma", "model": "kinematic-model sigma",
-                 "mondrian": "Mondrian (speed)", "mondrian-displacement": "Mondrian (displacement)"}
+METHOD_LABELS = {"std-cp": "standard CP", "calibrate-speed": "speed sigma", "calibrate-model": "kinematic-model sigma",
+                 "calibrate-mondrian": "Mondrian (speed)", "mondrian-displacement": "Mondrian (displacement)"}
 #: Columns of :func:`real_motion_table` (``results/real_motion_coverage.csv``).
 COLUMNS = ["sequence", "task", "k", "method", "quartile", "coverage", "lo", "hi", "radius_deg", "radius_m", "block",
            "capped", "n_cal", "n_test", "note"]
@@ -66,7 +68,7 @@ def method_needs(method: str, alpha: float) -> dict:
 
     A finite split-CP threshold needs :func:`egocp.conformal.split.min_calibration_size`
     calibration rows (9 at ``alpha = 0.1``), a Mondrian method as many in each of its
-    :data:`N_STRATA` bins; ``speed`` and ``model`` fit on the fit part
+    :data:`N_STRATA` bins; ``calibrate-speed`` and ``calibrate-model`` fit on the fit part
     (``AffineSpeedSigma.min_fit``, ``KinematicModelSigma.min_fit``).
     """
     from egocp.conformal.split import min_calibration_size
@@ -75,8 +77,8 @@ def method_needs(method: str, alpha: float) -> dict:
     per = min_calibration_size(alpha)
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-    cal = per * N_STRATA if method.startswith("mondrian") else per
-    fit = {"speed": AffineSpeedSigma.min_fit, "model": KinematicModelSigma.min_fit}.get(method, 0)
+    cal = per * N_STRATA if "mondrian" in method else per
+    fit = {"calibrate-speed": AffineSpeedSigma.min_fit, "calibrate-model": KinematicModelSigma.min_fit}.get(method, 0)
     return {"cal": cal, "fit": fit}
 
 
@@ -115,7 +117,7 @@ def _prepare(task, method: str, alpha: float):
     s, fit, cal, test = task.scores, task.fit, task.cal, task.test
     need = method_needs(method, alpha)
     if len(cal) < need["cal"]:
-        per = f" ({need['cal'] // N_STRATA} per quartile bin)" if method.startswith("mondrian") else ""
+        per = f" ({need['cal'] // N_STRATA} per quartile bin)" if "mondrian" in method else ""
         return f"calibration part has {len(cal)} rows; {method} needs at least {need['cal']}{per}"
     if len(fit) < need["fit"]:
         return f"fit part has {len(fit)} rows; {method} needs at least {need['fit']} to fit its sigma"
@@ -126,8 +128,8 @@ def _prepare(task, method: str, alpha: float):
     try:
         if method == "std-cp":
             radius = np.full(len(test), float(cp.calibrate(s[cal]).q_hat_))
-        elif method in ("speed", "model"):
-            if method == "model":
+        elif method in ("calibrate-speed", "calibrate-model"):
+            if method == "calibrate-model":
                 try:
                     import sklearn  # noqa: F401
                 except ImportError:
@@ -138,7 +140,7 @@ def _prepare(task, method: str, alpha: float):
             obj.fit(x[fit], s[fit])
             kw = {"cal_sigma": obj.sigma(x[cal]), "test_sigma": obj.sigma(x[test])}
             radius = cp.calibrate(s[cal], sigma=kw["cal_sigma"]).threshold(sigma=kw["test_sigma"])
-        elif method == "mondrian":
+        elif method == "calibrate-mondrian":
             bins = MondrianBins(n_bins=N_STRATA).fit(task.speed[cal])
             kw = {"cal_bins": bins.bins(task.speed[cal]), "test_bins": bins.bins(task.speed[test])}
             radius = cp.calibrate(s[cal], bins=kw["cal_bins"]).threshold(bins=kw["test_bins"])
