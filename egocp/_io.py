@@ -25,8 +25,10 @@ itself survives a crash. The temporary file is removed if anything fails.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+import signal
 import stat
 import tempfile
 import time
@@ -168,6 +170,32 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
     return path
 
 
+#: Signals held back while an output set is renamed (delivered right after the last rename).
+DEFERRED_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """Within the block, Ctrl-C, SIGTERM and SIGHUP wait (``pthread_sigmask``) and arrive after it.
+
+    An output set's renames take microseconds; a signal between two of them would leave new
+    files beside old ones (a new per-frame CSV next to a JSON whose recorded SHA-256 is the
+    old one's). Deferred, the signal lands after the whole set is in place. Where the
+    platform has no ``pthread_sigmask`` the block runs as it is; a power loss or SIGKILL
+    between two renames can still split a set, which the SHA-256 each summary records of
+    its companions then shows.
+    """
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None or not DEFERRED_SIGNALS:
+        yield
+        return
+    previous = mask(signal.SIG_BLOCK, DEFERRED_SIGNALS)
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, previous)
+
+
 class OutputSet:
     """Files written as one set: all to temporary files first, then all renamed.
 
@@ -225,8 +253,9 @@ class OutputSet:
             self._discard()
             return False
         try:
-            for _, dest, tmp in self._items:
-                os.replace(tmp, dest)
+            with signals_deferred():
+                for _, dest, tmp in self._items:
+                    os.replace(tmp, dest)
         except BaseException:
             self._discard()
             raise

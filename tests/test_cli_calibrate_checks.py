@@ -223,8 +223,11 @@ def test_an_interrupted_run_leaves_the_last_complete_set_and_the_json_names_its_
         raise KeyboardInterrupt
 
     monkeypatch.setattr(outputs, "calibration_figure", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        main(["calibrate", *args, "--seed", "3", "--json", str(out["json"])])
+    capsys.readouterr()
+    assert main(["calibrate", *args, "--seed", "3", "--json", str(out["json"])]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "egocp calibrate: interrupted (Ctrl-C); files it was writing were not replaced"
+    assert not any("Traceback" in line for line in err)
     assert {k: p.read_bytes() for k, p in out.items()} == first       # all three from the first run
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in out.values())
 

@@ -16,7 +16,7 @@ import json
 import math
 from pathlib import Path
 
-__all__ = ["ROWS", "read_summary", "compare_rows", "compare_table", "comparability_notes", "write_compare_csv"]
+__all__ = ["ROWS", "SUMMARY_FIELDS", "read_summary", "compare_rows", "compare_table", "comparability_notes", "write_compare_csv"]
 
 
 def _stat(kind: str, which: str, stat: str):
@@ -62,6 +62,67 @@ ROWS = (
 )
 
 
+_NUMBER, _TEXT, _OBJECT, _LIST, _FLAG, _COUNT = "a number", "a string", "an object", "a list", "true or false", \
+    "a whole number"
+
+#: Fields :data:`ROWS` reads: name -> (what it must be, whether it may be absent or null).
+SUMMARY_FIELDS = {
+    "threshold": (_NUMBER, True), "alpha": (_NUMBER, False), "score": (_TEXT, True), "w_rot": (_NUMBER, False),
+    "w_rot_method": (_TEXT, True), "w_trans": (_NUMBER, True), "format": (_TEXT, True),
+    "pairing": (_OBJECT, True), "split": (_OBJECT, True), "alignment": (_OBJECT, True), "units": (_OBJECT, True),
+    "n_cal": (_COUNT, True), "n_test": (_COUNT, True), "region_rotation_deg": (_NUMBER, True),
+    "region_translation": (_NUMBER, True), "test_coverage": (_NUMBER, True), "error_statistics": (_OBJECT, True),
+    "warnings": (_LIST, True), "threshold_infinite": (_FLAG, True), "region_rotation_deg_infinite": (_FLAG, True),
+    "region_translation_infinite": (_FLAG, True),
+}
+
+
+def _is(value, what: str) -> bool:
+    if what in (_NUMBER, _COUNT):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        return what == _NUMBER or (math.isfinite(value) and float(value).is_integer())
+    return isinstance(value, {_TEXT: str, _OBJECT: dict, _LIST: list, _FLAG: bool}[what])
+
+
+def _kind(value) -> str:
+    return {bool: "a boolean", str: "a string", dict: "an object", list: "a list", type(None): "null"}.get(
+        type(value), f"{value!r}")
+
+
+def _check_fields(path: Path, data: dict) -> None:
+    """Refuse a summary whose fields have the wrong JSON type, naming the file and the field."""
+    for name, (what, optional) in SUMMARY_FIELDS.items():
+        value = data.get(name)
+        if value is None and optional:
+            continue
+        if value is None or not _is(value, what):
+            got = "missing" if name not in data else f"got {_kind(value)}"
+            raise ValueError(f"{path}: field {name!r} must be {what}, {got}")
+    if not 0 < data["alpha"] < 1:
+        raise ValueError(f"{path}: field 'alpha' must lie in (0, 1), got {data['alpha']!r}")
+    for name in ("pairing", "split", "alignment"):
+        method = (data.get(name) or {}).get("method")
+        if method is not None and not isinstance(method, str):
+            raise ValueError(f"{path}: field '{name}.method' must be a string, got {_kind(method)}")
+    stats_of = data.get("error_statistics") or {}
+    for kind in ("centre_error", "rotation_error_deg"):
+        entry = stats_of.get(kind)
+        if entry is None:
+            continue
+        if not isinstance(entry, dict):
+            raise ValueError(f"{path}: field 'error_statistics.{kind}' must be an object, got {_kind(entry)}")
+        for which in ("aligned", "unaligned"):
+            stats = entry.get(which)
+            if stats is not None and not isinstance(stats, dict):
+                raise ValueError(f"{path}: field 'error_statistics.{kind}.{which}' must be an object, "
+                                 f"got {_kind(stats)}")
+            for stat, v in (stats or {}).items():
+                if v is not None and not _is(v, _NUMBER):
+                    raise ValueError(f"{path}: field 'error_statistics.{kind}.{which}.{stat}' must be a number, "
+                                     f"got {_kind(v)}")
+
+
 def read_summary(path, schema_version: int | None = None) -> dict:
     """One saved summary, checked.
 
@@ -101,9 +162,12 @@ def read_summary(path, schema_version: int | None = None) -> dict:
     if version is None:
         raise ValueError(f"{path}: no schema_version: written by an egocp calibrate from before schema "
                          f"{schema_version}; run egocp calibrate again to compare it")
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise ValueError(f"{path}: field 'schema_version' must be a whole number, got {_kind(version)}")
     if version != schema_version:
         raise ValueError(f"{path}: schema_version {version!r}, but this egocp reads schema {schema_version}; "
                          "compare it with the egocp that wrote it, or run egocp calibrate again")
+    _check_fields(path, data)
     return data
 
 

@@ -74,30 +74,42 @@ class StoreOnce(argparse._StoreAction):
 
 
 class Terminated(SystemExit):
-    """SIGTERM received: exits with status 143 (128 + 15) after the cleanup that an exception runs."""
+    """SIGTERM or SIGHUP received: exits with status 128 + the signal's number (143, 129) after
+    the cleanup that an exception runs."""
+
+    def __init__(self, signum: int):
+        super().__init__(128 + signum)
+        self.signum = signum
+
+
+#: The signals that end a command the way an exception does (Ctrl-C is KeyboardInterrupt already).
+TERMINATING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
 @contextlib.contextmanager
 def terminate_as_exit():
-    """Within the block, SIGTERM raises :class:`Terminated` instead of killing the process at once.
+    """Within the block, SIGTERM and SIGHUP raise :class:`Terminated` instead of killing the
+    process at once.
 
-    Python's default SIGTERM handling ends the process without unwinding, so a temporary
-    file that an atomic write had open stays behind; as an exception, every ``except
+    Python's default handling of these signals ends the process without unwinding, so a
+    temporary file that an atomic write had open stays behind; as an exception, every ``except
     BaseException``/``finally`` cleanup runs first (:mod:`egocp._io` removes its temporary
     files). Outside the main thread (where signal handlers cannot be set) the block runs as it is.
+    Nested use is harmless.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):
-        raise Terminated(128 + signum)
+        raise Terminated(signum)
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {s: signal.signal(s, handler) for s in TERMINATING_SIGNALS}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def _parsers(p: argparse.ArgumentParser):
@@ -137,7 +149,15 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     vars(args).pop("_given", None)
     try:
-        return importlib.import_module(f"egocp.cli.{args.command}").run(args)
+        with terminate_as_exit():
+            return importlib.import_module(f"egocp.cli.{args.command}").run(args)
+    except KeyboardInterrupt:
+        print(f"egocp {args.command}: interrupted (Ctrl-C); files it was writing were not replaced", file=sys.stderr)
+        return 130
+    except Terminated as exc:
+        name = signal.Signals(exc.signum).name
+        print(f"egocp {args.command}: stopped by {name}; files it was writing were not replaced", file=sys.stderr)
+        return int(exc.code)
     except ValueError as exc:
         print(f"egocp {args.command}: error: {exc}", file=sys.stderr)
         return 2

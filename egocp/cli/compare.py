@@ -25,6 +25,14 @@ def run(args) -> int:
     if len(set(args.files)) != len(args.files):
         seen = [p for i, p in enumerate(args.files) if p in args.files[:i]]
         raise ValueError(f"{seen[0]}: given twice; give each run once")
+    if args.csv is not None:
+        if args.csv == "-":
+            raise ValueError("--csv -: the table already goes to standard output; give a file name for the CSV")
+        csv_path = Path(args.csv).resolve()
+        clash = [p for p in args.files if Path(p).resolve() == csv_path]
+        if clash:
+            raise ValueError(f"--csv {args.csv}: is one of the runs to compare ({clash[0]}); writing the CSV "
+                             "there would replace it; choose another file")
     summaries = {}
     for label, path in zip(labels(args.files), args.files):
         check_input_path(path, "")

@@ -23,9 +23,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from egocp.geometry.validation import as_scores, check_alpha
+from egocp.geometry.validation import as_real_array, as_scores, check_alpha
 
 __all__ = ["ConditionalCP", "quantile_regression"]
+
+
+def _features(Phi, rows: int | None = None, d: int | None = None) -> np.ndarray:
+    """``Phi`` as a real (m, d) float array with finite entries, else a ``ValueError`` that
+    names the first bad row and column (a NaN feature would give a NaN threshold)."""
+    X = as_real_array(Phi, "Phi")
+    want = f"({'m' if rows is None else rows}, {'d' if d is None else d})"
+    if X.ndim != 2 or (rows is not None and X.shape[0] != rows) or (d is not None and X.shape[1] != d):
+        raise ValueError(f"Phi: expected shape {want}, got {X.shape}")
+    bad = ~np.isfinite(X)
+    if bad.any():
+        i, j = (int(v) for v in np.argwhere(bad)[0])
+        raise ValueError(f"Phi: non-finite value {float(X[i, j])!r} at row {i}, column {j}")
+    return X
 
 
 def quantile_regression(Phi, scores, level: float) -> np.ndarray:
@@ -49,10 +63,8 @@ def quantile_regression(Phi, scores, level: float) -> np.ndarray:
     """
     from scipy.optimize import linprog
 
-    X = np.asarray(Phi, dtype=float)
     y = as_scores(scores, "scores")
-    if X.ndim != 2 or X.shape[0] != len(y) or not np.isfinite(X).all():
-        raise ValueError(f"Phi: expected a finite array of shape ({len(y)}, d), got {X.shape}")
+    X = _features(Phi, rows=len(y))
     if not 0 < float(level) < 1:
         raise ValueError(f"level: expected a number in (0, 1), got {level!r}")
     tau = float(level)
@@ -87,7 +99,7 @@ class ConditionalCP:
 
     def calibrate(self, Phi, scores) -> "ConditionalCP":
         """Fit the ``1 - alpha`` quantile regression on the calibration rows; returns ``self``."""
-        X = np.asarray(Phi, dtype=float)
+        X = _features(Phi)
         self.theta = quantile_regression(X, scores, 1.0 - self.alpha)
         self.n, self.d = X.shape
         return self
@@ -100,9 +112,7 @@ class ConditionalCP:
     def threshold(self, Phi) -> np.ndarray:
         """Per-row thresholds ``Phi @ theta`` (score units; a negative one is the empty region,
         reported as 0)."""
-        X = np.asarray(Phi, dtype=float)
         if not hasattr(self, "theta"):
             raise RuntimeError("ConditionalCP: call calibrate() before threshold()")
-        if X.ndim != 2 or X.shape[1] != self.d:
-            raise ValueError(f"Phi: expected shape (m, {self.d}), got {X.shape}")
+        X = _features(Phi, d=self.d)
         return np.maximum(X @ self.theta, 0.0)

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from egocp.geometry.scores import radius_to_extent
-from egocp.geometry.validation import as_scores, check_int
+from egocp.geometry.validation import as_covered, as_real_array, as_scores, check_int, check_real
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -33,14 +33,7 @@ def coverage(covered) -> float:
     ----------
     covered : array_like of bool, shape (N,), N >= 1
     """
-    c = np.asarray(covered)
-    if c.ndim != 1 or c.size == 0:
-        raise ValueError(f"covered: expected a non-empty 1-D array, got shape {c.shape}")
-    if c.dtype != bool:
-        if not np.isin(c, (0, 1)).all():
-            raise ValueError("covered: expected booleans (or 0/1)")
-        c = c.astype(bool)
-    return float(c.mean())
+    return float(as_covered(covered).mean())
 
 
 def quantile_bins(values, n_bins: int = 4, name: str = "strata") -> np.ndarray:
@@ -79,9 +72,24 @@ def fit_bin_edges(values, n_bins: int = 4) -> np.ndarray:
 
 
 def assign_bins(values, edges) -> np.ndarray:
-    """Bin index (N,) in ``0 .. len(edges)`` of each value: ``i`` where ``edges[i-1] < v <= edges[i]``."""
+    """Bin index (N,) in ``0 .. len(edges)`` of each value: ``i`` where ``edges[i-1] < v <= edges[i]``.
+
+    ``edges`` (E,) must be finite and non-decreasing (equal edges, from tied calibration
+    values, leave a bin empty); anything else is refused, naming the first bad edge.
+    """
     v = as_scores(values, "values", allow_empty=True)
-    return np.searchsorted(np.asarray(edges, dtype=np.float64), v, side="left")
+    e = as_real_array(edges, "edges")
+    if e.ndim != 1:
+        raise ValueError(f"edges: expected a 1-D array, got shape {e.shape}")
+    bad = ~np.isfinite(e)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"edges: non-finite value {float(e[i])!r} at index {i}")
+    down = np.flatnonzero(np.diff(e) < 0)
+    if down.size:
+        i = int(down[0]) + 1
+        raise ValueError(f"edges: must be non-decreasing, got {float(e[i])!r} after {float(e[i - 1])!r} at index {i}")
+    return np.searchsorted(e, v, side="left")
 
 
 def stratified_coverage(covered, strata, n_bins: int = 4) -> "pd.DataFrame":
@@ -104,7 +112,7 @@ def stratified_coverage(covered, strata, n_bins: int = 4) -> "pd.DataFrame":
         ``n_covered``, ``coverage``, ``lo``, ``hi`` (the stratifier's range in the bin).
     """
     n_bins = check_int(n_bins, "n_bins", minimum=1)
-    c = np.asarray(covered).astype(bool)
+    c = as_covered(covered)
     v = as_scores(strata, "strata")
     if c.shape != v.shape:
         raise ValueError(f"mismatched lengths: covered={c.shape[0] if c.ndim else 0}, strata={len(v)}")
@@ -141,7 +149,13 @@ def q4_identity(c, top: float = 0.25):
     top : float
         Size of the top bin as a fraction (0.25 for Q4).
     """
-    c = np.asarray(c, dtype=np.float64)
+    c = as_real_array(c, "c")
+    bad = ~((c >= 0) & (c <= 1))
+    if bad.any():
+        raise ValueError(f"c: a coverage must lie in [0, 1], got {float(c[bad].ravel()[0])!r}")
+    top = check_real(top, "top")
+    if not 0 < top <= 1:
+        raise ValueError(f"top: must lie in (0, 1], got {top!r}")
     out = np.clip((c - (1.0 - top)) / top, 0.0, 1.0)
     return float(out) if out.ndim == 0 else out
 

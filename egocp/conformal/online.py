@@ -21,7 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from egocp.geometry.validation import as_scores, as_sigma, check_alpha, check_int, check_real, normalized_scores
+from egocp.geometry.validation import (as_covered, as_scores, as_sigma, check_alpha, check_int, check_real,
+                                      normalized_scores)
 
 __all__ = ["AdaptiveCI", "ACIResult", "ConformalPID", "PIDResult", "rolling_coverage", "aci_error_bound"]
 
@@ -255,7 +256,11 @@ class ConformalPID:
             raise ValueError(f"k_i: must be finite and > 0, got {k_i!r}")
         if c_sat is not None and not check_real(c_sat, "c_sat") > 0:
             raise ValueError(f"c_sat: must be finite and > 0, got {c_sat!r}")
-        self.k_i, self.c_sat, self.delta = k_i, c_sat, check_real(delta, "delta")
+        delta = check_real(delta, "delta")
+        if not delta > 0:
+            raise ValueError(f"delta: must be finite and > 0, got {delta!r} (it sets the integrator's "
+                             "saturation; 0 or less turns the integrator off and over-covers)")
+        self.k_i, self.c_sat, self.delta = k_i, c_sat, delta
 
     def calibrate(self, scores) -> "ConformalPID":
         """Start from calibration scores (shape (n,), finite, n >= 1): the tracker at their
@@ -349,9 +354,7 @@ def rolling_coverage(covered, window: int) -> np.ndarray:
     numpy.ndarray, shape (T,)
         ``out[t] = mean(covered[max(0, t - window + 1) : t + 1])``.
     """
-    c = np.asarray(covered, dtype=np.float64)
-    if c.ndim != 1:
-        raise ValueError(f"covered: expected a 1-D array, got shape {c.shape}")
+    c = as_covered(covered, allow_empty=True).astype(np.float64)
     window = check_int(window, "window", minimum=1)
     csum = np.concatenate([[0.0], np.cumsum(c)])
     t = np.arange(1, len(c) + 1)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from egocp.geometry.validation import as_scores
+from egocp.geometry.validation import as_real_array, as_scores, check_alpha
 
 __all__ = ["shift_weights", "weighted_thresholds"]
 
@@ -86,14 +86,13 @@ def weighted_thresholds(cal_scores, cal_weights, test_weights, alpha: float) -> 
         CP's ``ceil((n + 1)(1 - alpha))``-th smallest score.
     """
     s = as_scores(cal_scores, "cal_scores")
-    wc, wt = np.asarray(cal_weights, float).ravel(), np.asarray(test_weights, float).ravel()
+    wc, wt = as_real_array(cal_weights, "cal_weights").ravel(), as_real_array(test_weights, "test_weights").ravel()
     if wc.shape != s.shape:
         raise ValueError(f"cal_weights: expected shape {s.shape}, got {wc.shape}")
     for name, w in (("cal_weights", wc), ("test_weights", wt)):
         if not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ValueError(f"{name}: weights must be finite and > 0")
-    if not 0 < float(alpha) < 1:
-        raise ValueError(f"alpha: must lie in (0, 1), got {alpha}")
+    check_alpha(alpha)
     order = np.argsort(s, kind="stable")
     s, cw = s[order], np.cumsum(wc[order])
     need = (1 - float(alpha)) * (cw[-1] + wt)

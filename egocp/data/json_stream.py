@@ -49,6 +49,11 @@ _DICT_ENTRY = re.compile(rb"[ \t\r\n]*" + _STR + rb"[ \t\r\n]*:[ \t\r\n]*" + _FL
 #: One entry of the list form: ``[7 numbers, "name"]`` and the delimiter after it.
 _LIST_ENTRY = re.compile(rb"[ \t\r\n]*\[([^\[\]{}\"]*)" + _STR + rb"[ \t\r\n]*\][ \t\r\n]*([,\]])",
                          re.S)
+#: A JSON number (RFC 8259: no '+', no leading zeros, no '.5', '1.' or '1_0', all of which
+#: Python's float() would read), or the NaN / Infinity that Python's json writes (read, then
+#: refused as non-finite with their frame).
+_JSON_NUMBER = re.compile(rb"[ \t\r\n]*(?:-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?|NaN|-?Infinity)"
+                          rb"[ \t\r\n]*")
 _KEY = re.compile(rb"[ \t\r\n]*" + _STR + rb"[ \t\r\n]*:[ \t\r\n]*", re.S)
 
 #: +1 for an opening bracket, -1 for a closing one, 0 otherwise (indexed by byte value).
@@ -298,11 +303,11 @@ def _parse_images(s: _Stream) -> tuple[np.ndarray, np.ndarray]:
         if len(parts) != 7:
             raise s.error(f"images {name}: expected 7 values [qw, qx, qy, qz, tx, ty, tz], "
                           f"got {len(parts)}", pos)
-        try:
-            row = [float(p) for p in parts]
-        except ValueError:
-            raise s.error(f"images {name}: not a number in [{numbers.decode('utf-8', 'replace')}]",
-                          pos) from None
+        for j, p in enumerate(parts):
+            if _JSON_NUMBER.fullmatch(p) is None:
+                raise s.error(f"images {name}: value {j + 1} of 7 is not a number: "
+                              f"{p.strip().decode('utf-8', 'replace')[:40]!r}", pos)
+        row = [float(p) for p in parts]
         if not all(map(math.isfinite, row)):
             raise s.error(f"images {name}: non-finite value in {row}", pos)
         norm = math.sqrt(row[0] * row[0] + row[1] * row[1] + row[2] * row[2] + row[3] * row[3])

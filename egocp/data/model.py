@@ -8,6 +8,7 @@ synthetic kitchens both load into it.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,10 +91,25 @@ class Camera:
     @classmethod
     def from_json(cls, d: dict, name: str = "camera") -> "Camera":
         """Read an EPIC-Fields ``camera`` entry (``name`` labels errors)."""
-        try:
-            return cls(int(d["width"]), int(d["height"]), tuple(d["params"]), d.get("model", "OPENCV"))
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"{name}: malformed camera entry ({exc!r})") from None
+        if not isinstance(d, dict):
+            raise ValueError(f"{name}: expected an object with width, height and params, got {type(d).__name__}")
+        missing = [k for k in ("width", "height", "params") if k not in d]
+        if missing:
+            raise ValueError(f"{name}: malformed camera entry (missing {', '.join(missing)})")
+        if not isinstance(d["params"], (list, tuple)):
+            raise ValueError(f"{name}: params must be a list of 8 numbers, got {d['params']!r}")
+        return cls(_pixels(d["width"], f"{name} width"), _pixels(d["height"], f"{name} height"),
+                   tuple(d["params"]), d.get("model", "OPENCV"))
+
+
+def _pixels(value, name: str) -> int:
+    """An image side in pixels: a whole number (``640`` or ``640.0``), never a boolean, a
+    string, a fraction or an infinity."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}: expected a whole number of pixels, got {value!r}")
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        raise ValueError(f"{name}: expected a whole number of pixels, got {value!r}")
+    return int(value)
 
 
 @runtime_checkable

@@ -25,6 +25,7 @@ rename, so an interrupted write never leaves half a file.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -356,10 +357,14 @@ def associate(times_a, times_b, max_diff: float = 0.02, one_to_one: bool = False
     >>> associate([0.0, 0.004, 1.0], [0.0, 1.0], max_diff=0.01, one_to_one=True)[1].tolist()
     [0, 1]
     """
-    try:
-        tol = float(max_diff)
-    except (TypeError, ValueError):
-        raise ValueError(f"max_diff: expected a number of seconds >= 0, got {max_diff!r}") from None
+    tol = math.nan
+    if not isinstance(max_diff, (bool, np.bool_, str, bytes)):
+        try:
+            tol = float(max_diff)
+        except (TypeError, ValueError):
+            pass
+    if math.isnan(tol):
+        raise ValueError(f"max_diff: expected a number of seconds >= 0, got {max_diff!r}")
     if not tol >= 0:
         raise ValueError(f"max_diff: must be >= 0 seconds, got {max_diff!r} (a negative tolerance pairs nothing)")
     a, b = _times(times_a, "times_a"), _times(times_b, "times_b")

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from egocp.geometry.se3 import Poses
-from egocp.geometry.validation import check_int, check_weight, check_weights
+from egocp.geometry.validation import as_real_array, check_int, check_weight, check_weights
 
 __all__ = ["geodesic_score", "euclidean_score", "radius_to_extent", "balanced_rotation_weight", "SCORE_KINDS"]
 
@@ -34,6 +34,33 @@ SCORE_KINDS = ("geodesic", "chordal", "vector")
 
 #: Pairs per chunk of the structure-of-arrays kernel (keeps the working set in L2 cache).
 _CHUNK = 4096
+
+
+def _stable_norm(d: np.ndarray) -> np.ndarray:
+    """Row norms (M,) of ``d`` (M, 3) without overflow in the squares (``1e200`` apart is fine)."""
+    m = np.abs(d).max(axis=1)
+    safe = np.where(m > 0, m, 1.0)
+    return m * np.sqrt(np.einsum("ij,ij->i", d / safe[:, None], d / safe[:, None]))
+
+
+def _rescore_overflow(out: np.ndarray, rot: np.ndarray, d: np.ndarray, w_rot: float, w_trans: float,
+                      start: int = 0) -> None:
+    """Recompute in place the entries of ``out`` that overflowed: ``hypot`` of the two parts.
+
+    ``rot`` (M,) is the unweighted rotation part (an angle or a chordal norm, never large),
+    ``d`` (M, 3) the translation difference. An entry still infinite (a difference beyond the
+    largest float) is refused, naming the pair.
+    """
+    bad = np.flatnonzero(~np.isfinite(out))
+    if bad.size == 0:
+        return
+    with np.errstate(over="ignore", invalid="ignore"):
+        out[bad] = np.hypot(np.sqrt(w_rot) * rot[bad], np.sqrt(w_trans) * _stable_norm(d[bad]))
+    still = bad[~np.isfinite(out[bad])]
+    if still.size:
+        i = int(still[0])
+        raise ValueError(f"true, pred: the centres of pair {start + i} are farther apart than a float can hold "
+                         f"({d[i].tolist()})")
 
 
 def _check_pair(true: Poses, pred: Poses) -> int:
@@ -120,12 +147,15 @@ def geodesic_score(true: Poses, pred: Poses, w_rot: float = 1.0, w_trans: float 
         theta2 = _squared_angle_chunk(a, b, buf)
         if w_rot != 1.0:
             theta2 *= w_rot
-        d = true.c[s:e] - pred.c[s:e]
-        dd = np.einsum("ij,ij->i", d, d)
-        if w_trans != 1.0:
-            dd *= w_trans
-        theta2 += dd
+        with np.errstate(over="ignore"):   # centres ~1e154 apart: rescored below without squares
+            d = true.c[s:e] - pred.c[s:e]
+            dd = np.einsum("ij,ij->i", d, d)
+            if w_trans != 1.0:
+                dd *= w_trans
+            theta2 += dd
         np.sqrt(theta2, out=out[s:e])
+        if not np.isfinite(out[s:e]).all():
+            _rescore_overflow(out[s:e], np.sqrt(_squared_angle_chunk(a, b, buf)), d, w_rot, w_trans, s)
     return out
 
 
@@ -149,6 +179,15 @@ def euclidean_score(true: Poses, pred: Poses, kind: str = "chordal", w_rot: floa
     """
     n = _check_pair(true, pred)
     w_rot, w_trans = check_weights(w_rot, w_trans)
+    with np.errstate(over="ignore"):
+        rot2, d = _flat_parts(true, pred, kind, n)
+        out = np.sqrt(w_rot * rot2 + w_trans * np.einsum("ij,ij->i", d, d))
+    _rescore_overflow(out, np.sqrt(rot2), d, w_rot, w_trans)
+    return out
+
+
+def _flat_parts(true: Poses, pred: Poses, kind: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Squared rotation part (N,) and translation difference (N, 3) of a flat score."""
     if kind == "chordal":
         dR = (true.R - pred.R).reshape(n, 9)
         rot2 = np.einsum("ij,ij->i", dR, dR)
@@ -161,7 +200,7 @@ def euclidean_score(true: Poses, pred: Poses, kind: str = "chordal", w_rot: floa
         d = ta - tb
     else:
         raise ValueError(f"kind: expected 'chordal' or 'vector', got {kind!r}")
-    return np.sqrt(w_rot * rot2 + w_trans * np.einsum("ij,ij->i", d, d))
+    return rot2, d
 
 
 def score(true: Poses, pred: Poses, kind: str = "geodesic", w_rot: float = 1.0,
@@ -240,8 +279,8 @@ def balanced_rotation_weight(rotation_rad, centre_err) -> float:
         For empty, mismatched, negative or non-finite inputs, or where either median is 0
         (no scale to balance: half the pairs are exact in rotation or in centre).
     """
-    theta = np.asarray(rotation_rad, dtype=np.float64).ravel()
-    dist = np.asarray(centre_err, dtype=np.float64).ravel()
+    theta = as_real_array(rotation_rad, "rotation_rad").ravel()
+    dist = as_real_array(centre_err, "centre_err").ravel()
     if theta.size == 0 or theta.shape != dist.shape:
         raise ValueError(f"rotation_rad, centre_err: expected two equal non-empty arrays, got "
                          f"{theta.shape} and {dist.shape}")

@@ -26,7 +26,7 @@ from egocp.geometry.so3 import (
     quat_wxyz_to_matrix,
     so3_exp,
 )
-from egocp.geometry.validation import as_finite_array, check_rotations, check_same_length
+from egocp.geometry.validation import as_finite_array, as_real_array, check_rotations, check_same_length
 
 __all__ = ["Poses", "relative_pose", "compose", "se3_log", "se3_exp", "se3_power"]
 
@@ -100,11 +100,17 @@ class Poses:
     @classmethod
     def from_matrix(cls, T) -> "Poses":
         """Poses from camera-to-world homogeneous matrices, shape (N, 4, 4) or (N, 3, 4)."""
-        T = np.asarray(T, dtype=np.float64)
+        T = as_real_array(T, "T")
         if T.ndim == 2:
             T = T[None]
         if T.ndim != 3 or T.shape[1:] not in ((4, 4), (3, 4)):
             raise ValueError(f"T: expected shape (N, 4, 4) or (N, 3, 4), got {T.shape}")
+        if T.shape[1] == 4:
+            bad = np.flatnonzero(~(np.abs(T[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1) <= 1e-9))
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(f"T: the bottom row of matrix {i} is {T[i, 3].tolist()}, not [0, 0, 0, 1] "
+                                 "(not a rigid transform)")
         return cls(T[:, :3, :3], T[:, :3, 3])
 
     @classmethod

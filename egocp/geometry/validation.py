@@ -48,8 +48,9 @@ def as_finite_array(x, name: str, tail: tuple[int, ...] | None = None,
     numpy.ndarray
         ``(N, *tail)`` float64 array (or the input's shape when ``tail`` is None).
     """
+    arr = as_real_array(x, name)
     try:
-        arr = np.asarray(x, dtype=dtype)
+        arr = arr.astype(dtype, copy=False)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: cannot be read as a {np.dtype(dtype).name} array ({exc})") from None
     if tail is not None:
@@ -106,7 +107,8 @@ def as_real_array(x, name: str) -> np.ndarray:
     ...
     ValueError: scores: must be real numbers, got a boolean (True) at index 1
     """
-    kind = {"b": "booleans", "U": "strings", "S": "strings", "c": "complex numbers"}
+    kind = {"b": "booleans", "U": "strings", "S": "strings", "c": "complex numbers", "M": "dates",
+            "m": "time differences"}
     if isinstance(x, np.ndarray) or hasattr(x, "dtype"):
         arr = np.asarray(x)
         if arr.dtype.kind in kind:
@@ -152,6 +154,39 @@ def as_scores(x, name: str = "scores", allow_empty: bool = False) -> np.ndarray:
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{name}: non-finite value {float(arr[i])!r} at index {i}")
     return arr
+
+
+def as_covered(x, name: str = "covered", allow_empty: bool = False) -> np.ndarray:
+    """Validate per-frame coverage indicators: booleans, or numbers that are all 0 or 1.
+
+    Strings, dates, NaN and any other number are refused by name with the first bad index,
+    so that a column of scores or of text passed by mistake is not read as "covered".
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+    name : str
+        Argument name used in error messages.
+    allow_empty : bool
+        Whether ``N = 0`` is acceptable.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N,)
+    """
+    arr = np.asarray(x)
+    if arr.ndim != 1 or (arr.size == 0 and not allow_empty):
+        what = "a 1-D" if allow_empty else "a non-empty 1-D"
+        raise ValueError(f"{name}: expected {what} array of booleans, got shape {arr.shape}")
+    if arr.dtype == bool:
+        return arr
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"{name}: expected booleans (or 0/1), got dtype {arr.dtype}")
+    bad = ~np.isin(arr, (0, 1))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name}: expected booleans (or 0/1), got {arr[i].item()!r} at index {i}")
+    return arr.astype(bool)
 
 
 def as_sigma(x, n: int, name: str = "sigma") -> np.ndarray:
@@ -208,6 +243,8 @@ def check_rotations(R: np.ndarray, name: str = "R", tol: float = ORTHONORMAL_TOL
 
 def check_alpha(alpha) -> None:
     """Refuse a miscoverage level outside the open interval (0, 1)."""
+    if isinstance(alpha, (bool, np.bool_, str, bytes)):
+        raise ValueError(f"alpha: must be a number in (0, 1), got {alpha!r}")
     try:
         a = float(alpha)
     except (TypeError, ValueError):
