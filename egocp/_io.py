@@ -31,6 +31,7 @@ import re
 import signal
 import stat
 import tempfile
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -170,30 +171,39 @@ def atomic_write(path, write, suffix: str = ".tmp") -> Path:
     return path
 
 
-#: Signals held back while an output set is renamed (delivered right after the last rename).
+#: Signals held back while an output set is renamed (raised again right after the last rename).
 DEFERRED_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
 @contextlib.contextmanager
 def signals_deferred():
-    """Within the block, Ctrl-C, SIGTERM and SIGHUP wait (``pthread_sigmask``) and arrive after it.
+    """Within the block, Ctrl-C, SIGTERM and SIGHUP are held back and raised again after it.
 
     An output set's renames take microseconds; a signal between two of them would leave new
     files beside old ones (a new per-frame CSV next to a JSON whose recorded SHA-256 is the
-    old one's). Deferred, the signal lands after the whole set is in place. Where the
-    platform has no ``pthread_sigmask`` the block runs as it is; a power loss or SIGKILL
-    between two renames can still split a set, which the SHA-256 each summary records of
-    its companions then shows.
+    old one's). Held back, the signal lands after the whole set is in place. Python runs
+    signal handlers in the main thread only, so the block swaps the handlers there (a
+    ``pthread_sigmask`` would not do: another thread would take the signal); elsewhere it
+    runs as it is. A power loss or SIGKILL between two renames can still split a set, which
+    the SHA-256 each summary records of its companions then shows.
     """
-    mask = getattr(signal, "pthread_sigmask", None)
-    if mask is None or not DEFERRED_SIGNALS:
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = mask(signal.SIG_BLOCK, DEFERRED_SIGNALS)
+    pending: list[int] = []
+    previous = {}
+    for signum in DEFERRED_SIGNALS:
+        handler = signal.getsignal(signum)
+        if handler is None:            # set outside Python: leave it alone
+            continue
+        previous[signum] = signal.signal(signum, lambda s, frame: pending.append(s))
     try:
         yield
     finally:
-        mask(signal.SIG_SETMASK, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        for signum in dict.fromkeys(pending):
+            signal.raise_signal(signum)
 
 
 class OutputSet:

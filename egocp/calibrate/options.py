@@ -188,6 +188,9 @@ class ReadOptions:
                                  "their own time unit)")
         if self.graph_uid is not None and not used & {"auto", "aria"}:
             raise ValueError("read.graph_uid: only for Aria MPS files (read.fmt aria or auto)")
+        for name, cols in (("read.columns", self.columns), ("read.gt_columns", self.gt_columns)):
+            if cols is not None:
+                _check_columns(name, cols)
 
     def for_role(self, gt: bool) -> tuple[str, object, str | None]:
         """``(format, columns, time_unit)`` of the ground truth (``gt``) or the estimate."""
@@ -196,6 +199,16 @@ class ReadOptions:
         return (self.fmt if self.gt_format is None else self.gt_format,
                 self.columns if self.gt_columns is None else self.gt_columns,
                 self.time_unit if self.gt_time_unit is None else self.gt_time_unit)
+
+
+def _check_columns(name: str, columns) -> None:
+    """Refuse a malformed column mapping before any file is read, naming the field."""
+    from egocp.data.formats import parse_columns
+
+    try:
+        parse_columns(columns)
+    except ValueError as exc:
+        raise ValueError(f"{name}: {str(exc).removeprefix('columns: ')}") from None
 
 
 @dataclass(frozen=True)

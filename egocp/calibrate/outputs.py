@@ -114,14 +114,25 @@ def summary_json(summary: dict) -> str:
     ``json.dumps(..., allow_nan=False)`` guarantees that no ``Infinity``/``NaN`` (not JSON)
     is ever written.
     """
-    out = {}
-    for key, value in summary.items():
-        if isinstance(value, float) and math.isinf(value):
-            out[key] = None
-            out[f"{key}_infinite"] = True
-        elif key not in out:
-            out[key] = value
-    return json.dumps(out, indent=2, allow_nan=False) + "\n"
+    return json.dumps(_strict(summary), indent=2, allow_nan=False) + "\n"
+
+
+def _strict(value):
+    """``value`` with every infinite float of every object, at any depth, replaced as
+    :func:`summary_json` says (``-inf`` too, with ``"<key>_infinite": "-inf"``); in a list an
+    infinite or NaN entry becomes ``null``, and so does a NaN member of an object."""
+    if isinstance(value, dict):
+        out = {}
+        for key, v in value.items():
+            if isinstance(v, float) and math.isinf(v):
+                out[key] = None
+                out[f"{key}_infinite"] = True if v > 0 else "-inf"
+            elif key not in out:
+                out[key] = None if isinstance(v, float) and math.isnan(v) else _strict(v)
+        return out
+    if isinstance(value, (list, tuple)):
+        return [None if isinstance(v, float) and not math.isfinite(v) else _strict(v) for v in value]
+    return value
 
 
 # --- figure -----------------------------------------------------------------------------

@@ -98,6 +98,15 @@ def _paired(est_option: str, gt_option: str, est_path, gt_path, opts: ReadOption
             loaded[option], read[option], extra["group"] = read_group_input(path, f, cols, unit, option, groups)
             continue
         loaded[option], read[option] = read_input(path, f, cols, unit, option=option, graph_uid=opts.graph_uid)
+    if opts.columns is not None and "csv" not in (read[est_option], read[gt_option]):
+        raise ValueError(f"read.columns: no file is read as csv ({est_option} {est_path} is read as "
+                         f"{read[est_option]}, {gt_option} {gt_path} as {read[gt_option]}), so the columns name nothing")
+    if opts.gt_columns is not None and read[gt_option] != "csv":
+        raise ValueError(f"read.gt_columns: {gt_option} {gt_path} is read as {read[gt_option]}, not csv, so the "
+                         "columns name nothing")
+    if opts.graph_uid is not None and "aria" not in (read[est_option], read[gt_option]):
+        raise ValueError(f"read.graph_uid: only for Aria MPS files, but {est_option} {est_path} is read as "
+                         f"{read[est_option]} and {gt_option} {gt_path} as {read[gt_option]}")
     est_cols, gt_cols = opts.for_role(False)[1], opts.for_role(True)[1]
     clock = _clock(read, est_option, est_path, gt_path, opts)
     if opts.fps is not None:

@@ -122,7 +122,7 @@ def read_input(path, fmt: str = "auto", columns=None, time_unit: str | None = No
     p = check_input_path(path, option)
     if fmt == "auto":
         try:
-            resolved = detect_format(p)
+            resolved = detect_format(p, time_unit)
         except ValueError as exc:
             if columns is None:
                 raise ValueError(_time_unit_hint(str(exc), option)) from None

@@ -150,15 +150,48 @@ def conformal_quantile(scores, alpha) -> float:
 
 
 def _as_labels(bins, n: int, name: str = "bins") -> np.ndarray:
+    """Mondrian bin labels (n,): integers, finite numbers or strings, one kind throughout.
+
+    An object array (labels from a pandas column, ``None`` for a missing one) is read as
+    integers, numbers or strings where every entry is one; anything else (``None``, NaN,
+    mixed kinds, arbitrary objects) is refused naming the first such entry.
+    """
     b = np.asarray(bins)
     if b.shape != (n,):
         raise ValueError(f"{name}: expected shape ({n},) to match the scores, got {b.shape}")
+    if b.dtype.kind == "O":
+        b = _object_labels(b, name)
+    if b.dtype.kind not in "biufUS":
+        raise ValueError(f"{name}: bin labels must be integers, numbers or strings, got dtype {b.dtype}")
     if b.dtype.kind == "f":
         bad = ~np.isfinite(b)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise ValueError(f"{name}: non-finite bin label {float(b[i])!r} at index {i}")
     return b
+
+
+def _object_labels(b: np.ndarray, name: str) -> np.ndarray:
+    """An object array of labels as an integer, float or string array (see :func:`_as_labels`)."""
+    def kind(v):
+        if isinstance(v, (bool, np.bool_, int, np.integer)):
+            return "integer"
+        if isinstance(v, (float, np.floating)):
+            return "number" if np.isfinite(v) else None
+        return "string" if isinstance(v, (str, np.str_)) else None
+
+    kinds = [kind(v) for v in b]
+    for i, k in enumerate(kinds):
+        if k is None:
+            raise ValueError(f"{name}: bin label {b[i]!r} at index {i} is not an integer, a finite number or "
+                             "a string")
+    found = set(kinds)
+    if found == {"string"}:
+        return b.astype(str)
+    if "string" in found:
+        i = kinds.index("string" if kinds[0] != "string" else next(k for k in kinds if k != "string"))
+        raise ValueError(f"{name}: bin labels mix strings and numbers (index 0: {b[0]!r}, index {i}: {b[i]!r})")
+    return b.astype(np.int64 if found == {"integer"} else np.float64)
 
 
 class SplitCP:

@@ -388,7 +388,7 @@ def _header_kind(names: list[str]) -> str | None:
     return None
 
 
-def detect_format(path) -> str:
+def detect_format(path, time_unit: str | None = None) -> str:
     """The format of a trajectory file, told from its first line where unambiguous.
 
     Rules, on the first non-blank line (``#`` comment lines skipped, except a EuRoC header):
@@ -404,6 +404,10 @@ def detect_format(path) -> str:
     Parameters
     ----------
     path : str or Path
+
+    time_unit : str, optional
+        The unit the caller will read the first column in (``ns``, ``us``, ``ms``, ``s``):
+        where it is not seconds, an 8-number line with a large first value is TUM in that unit.
 
     Returns
     -------
@@ -442,7 +446,7 @@ def detect_format(path) -> str:
         parts = text.replace(",", " ").split()
         if all(_NUMBER.fullmatch(p) for p in parts):
             if len(parts) == 8:
-                if abs(float(parts[0])) >= 1e12:
+                if abs(float(parts[0])) >= 1e12 and time_unit in (None, "s"):
                     raise ValueError(
                         f"{path}:{no}: 8 numbers but the first ({parts[0]}) is too large for TUM "
                         f"seconds (nanoseconds?); pass --format tum --time-unit ns (or us, ms)")

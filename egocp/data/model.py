@@ -60,6 +60,9 @@ class Camera:
     model: str = "OPENCV"
 
     def __post_init__(self):
+        for i, p in enumerate(self.params):
+            if isinstance(p, (bool, str, bytes)) or not isinstance(p, (int, float, np.integer, np.floating)):
+                raise ValueError(f"camera params: value {i + 1} of 8 is not a number: {p!r}")
         params = tuple(float(p) for p in self.params)
         if self.model != "OPENCV":
             raise ValueError(f"camera model: only 'OPENCV' is supported, got {self.model!r}")

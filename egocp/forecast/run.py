@@ -68,6 +68,8 @@ def frame_rate(timestamps) -> float:
 def _read(o: ForecastOptions) -> tuple[Trajectory, str, float, str]:
     r = o.read
     traj, fmt = read_input(o.traj, r.fmt, r.columns, r.time_unit, option="traj", graph_uid=r.graph_uid)
+    if r.graph_uid is not None and fmt != "aria":
+        raise ValueError(f"read.graph_uid: only for Aria MPS files, but traj {o.traj} is read as {fmt}")
     if not is_timed(fmt, r.columns):
         if r.fps is None:
             raise ValueError(untimed_message(fmt))

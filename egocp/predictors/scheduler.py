@@ -69,7 +69,8 @@ def check_scheduler(address, name: str = "scheduler", connect: bool = False, tim
     name : str
         The argument's name in the messages (``--scheduler`` for the command line).
     connect : bool
-        Also open (and close) a TCP connection to a ``tcp`` address.
+        Also open (and close) a TCP connection to a ``tcp``, ``tls``, ``ws`` or ``wss``
+        address, and refuse ``inproc`` (only reachable inside the process that made it).
     timeout : float
         Seconds the connection may take.
 
@@ -82,7 +83,7 @@ def check_scheduler(address, name: str = "scheduler", connect: bool = False, tim
     ------
     ValueError
         An address of another form, a port outside 1-65535, an unknown protocol, or (with
-        ``connect``) a ``tcp`` address that refuses or does not answer; the message names
+        ``connect``) an address whose port refuses or does not answer, or an ``inproc`` one; the message names
         ``name``, the address and the cause.
     """
     if address is None:
@@ -101,7 +102,10 @@ def check_scheduler(address, name: str = "scheduler", connect: bool = False, tim
     port = int(m.group("port"))
     if not 1 <= port <= 65535:
         raise ValueError(f"{name} {address!r}: port {port} outside 1-65535")
-    if connect and proto == "tcp":
+    if connect and proto == "inproc":
+        raise ValueError(f"{name} {address!r}: an inproc scheduler lives inside one Python process, so a new "
+                         "command cannot reach it; give the tcp:// address of a running scheduler")
+    if connect and proto in ("tcp", "tls", "ws", "wss"):   # all four run over TCP: the port must answer
         host = m.group("host").strip("[]")
         try:
             with socket.create_connection((host, port), timeout=timeout):

@@ -265,6 +265,8 @@ def install_lightglue(dest=None, wheel=None, version: str = WHEEL_VERSION, progr
             if not wheel_path.is_file():
                 raise FileNotFoundError(f"wheel: no such file {wheel_path}")
             _check_wheel_hash(wheel_path)
+        if not zipfile.is_zipfile(wheel_path):
+            raise RuntimeError(f"{wheel_path}: not a wheel (a wheel is a zip archive; this file is not one)")
         dest.mkdir(parents=True, exist_ok=True)
         installed = {}
         with zipfile.ZipFile(wheel_path) as zf:

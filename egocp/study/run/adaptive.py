@@ -267,7 +267,7 @@ def make_backbone(choice: str = "auto", dinov2=None, cache_dir=None, device: str
         note = str(exc).split(";")[0]
     try:
         return get_backbone("disk", cache_dir=cache_dir, progress=False, device=device), note
-    except MissingWeightsError as exc:
+    except FileNotFoundError as exc:   # the LightGlue checkpoints' own error, as MissingWeightsError is one
         return get_backbone("image-stats", cache_dir=cache_dir, progress=False), f"{note}; {exc}"
 
 

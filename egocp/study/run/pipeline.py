@@ -151,7 +151,7 @@ def resolve_backbone(choice: str = "auto", dinov2: str | None = None) -> dict:
         return {"backbone": backbone.name, "note": f"weights from {dinov2}"}
     try:
         backbone, note = make_backbone(choice, dinov2)
-    except MissingWeightsError as exc:
+    except FileNotFoundError as exc:   # MissingWeightsError, or the DISK checkpoints absent
         raise ValueError(f"--backbone {choice}: {exc}") from None
     source = getattr(backbone, "source", None) or dinov2 or "the Hugging Face cache"
     if note:

@@ -91,7 +91,7 @@ class RunRecord:
         rec.finished = stored.get("finished")
         rec.wall_seconds = float(stored.get("wall_seconds") or 0.0)
         rec.entries = {k: v for k, v in stored.items() if k not in known}
-        rec.earlier = [r for r in stored.get("runs", []) if r.get("started") != rec.started]
+        rec.earlier = [r for r in _runs(stored) if r.get("started") != rec.started]
         rec.t_start = time.time() - rec.wall_seconds
         return rec
 
@@ -134,9 +134,19 @@ class RunRecord:
             drop = ("workers", "notebooks", "site", "paper", "install_weights", "scheduler")
             return {k: v for k, v in (a or {}).items() if k not in drop}
 
-        if stored.get("profile") != self.profile or same(stored.get("options")) != same(options):
+        if not isinstance(stored, dict) or stored.get("profile") != self.profile:
             return
-        self.earlier = [r for r in stored.get("runs", []) if r.get("started") != self.started]
-        self.graph = {**(stored.get("graph") or {}), **self.graph}
+        if not isinstance(stored.get("options"), dict) or same(stored.get("options")) != same(options):
+            return
+        self.earlier = [r for r in _runs(stored) if r.get("started") != self.started]
+        graph = stored.get("graph")
+        self.graph = {**(graph if isinstance(graph, dict) else {}), **self.graph}
         known = {"stages", "graph", "failed", "finished", "wall_seconds", "runs", *_FIXED}
         self.entries = {**{k: v for k, v in stored.items() if k not in known}, **self.entries}
+
+
+def _runs(stored: dict) -> list:
+    """The earlier invocations a stored record lists: its ``runs`` entries that are objects (a
+    hand-edited or foreign ``run.json`` may hold anything there; those are not carried on)."""
+    runs = stored.get("runs")
+    return [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []

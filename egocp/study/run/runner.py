@@ -67,9 +67,11 @@ class NotebookRun:
         if self.always or not (self.output.is_file() and self.marker.is_file()):
             return False
         try:
-            return json.loads(self.marker.read_text()).get("fingerprint") == self.fingerprint()
+            marker = json.loads(self.marker.read_text())
         except (OSError, ValueError):
             return False
+        # a marker that is not an object (hand-edited, another tool's) means "not done": rerun
+        return isinstance(marker, dict) and marker.get("fingerprint") == self.fingerprint()
 
 
 @functools.lru_cache(maxsize=None)
