@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp.data.trajectories import Trajectory, associate
 from egocp.geometry import score
 
@@ -36,7 +38,7 @@ SWAP_OVERHANG_INTERVALS = 10
 def median_rate(timestamps) -> float | None:
     """Poses per second from the median positive step between sorted timestamps (None with fewer
     than two distinct times)."""
-    t = np.sort(np.asarray(timestamps, dtype=float))
+    t = np.sort(as_real_array(timestamps, "timestamps"))
     steps = np.diff(t)
     steps = steps[steps > 0]
     return None if len(steps) == 0 else float(1.0 / np.median(steps))

@@ -27,6 +27,8 @@ import math
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp.difficulty.causal import CausalSpeed
 
 __all__ = ["STANDARD", "N_STRATA", "CLOCKS", "difficulty_clock", "causal_difficulty", "difficulty_definition",
@@ -136,11 +138,11 @@ def strata_of(difficulty, edges) -> np.ndarray:
 
     The rule of :func:`egocp.conformal.strata.conditional_coverage`: ``lo < d <= hi``.
     """
-    d = np.asarray(difficulty, dtype=np.float64).reshape(-1)
+    d = as_real_array(difficulty, "difficulty").reshape(-1)
     out = np.zeros(len(d), dtype=np.int64)
     ok = np.isfinite(d)
     if edges is not None:
-        out[ok] = np.searchsorted(np.asarray(edges, dtype=np.float64), d[ok], side="left") + 1
+        out[ok] = np.searchsorted(as_real_array(edges, "edges"), d[ok], side="left") + 1
     return out
 
 
@@ -167,8 +169,8 @@ def conditional_reports(covered: dict, test_difficulty, test_times, edges, defin
     """
     from egocp.conformal.strata import conditional_coverage
 
-    order = np.argsort(np.asarray(test_times, dtype=np.float64), kind="stable")
-    d = np.asarray(test_difficulty, dtype=np.float64)[order]
+    order = np.argsort(as_real_array(test_times, "test_times"), kind="stable")
+    d = as_real_array(test_difficulty, "test_difficulty")[order]
     out, block = {}, None
     for region, c in covered.items():
         rep = conditional_coverage(np.asarray(c, dtype=bool)[order], d, edges=edges, block=block, seed=seed,

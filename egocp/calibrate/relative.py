@@ -50,6 +50,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp.calibrate.splits import Split, split_mask
 from egocp.geometry.se3 import relative_pose
 
@@ -85,7 +87,7 @@ def chain_pairs(timestamps: np.ndarray, delta, delta_unit: str = "f") -> tuple[n
     >>> chain_pairs(np.array([0.0, 0.4, 1.0, 1.5, 2.2]), 1.0, "s")
     (array([0, 2]), array([2, 4]))
     """
-    t = np.asarray(timestamps, dtype=np.float64)
+    t = as_real_array(timestamps, "timestamps")
     if delta_unit == "f":
         ids = np.arange(0, len(t), int(delta))
     else:

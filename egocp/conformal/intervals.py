@@ -27,7 +27,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from egocp.geometry.validation import check_int
+from egocp.geometry.validation import as_real_array, check_int
 
 __all__ = ["BootstrapInterval", "block_bootstrap_indices", "bootstrap_interval", "coverage_interval",
            "spearman_interval", "spearman_rows", "pearson_rows", "percentile_interval", "difference_interval", "direction", "DEFAULT_BLOCK",
@@ -196,7 +196,7 @@ def bootstrap_interval(statistic: Callable, *arrays, block: int = DEFAULT_BLOCK,
 def percentile_interval(replicates, level: float = 0.95) -> tuple[float, float]:
     """The ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles of bootstrap replicates,
     non-finite ones left out (NaN, NaN where none is finite)."""
-    r = np.asarray(replicates, dtype=float)
+    r = as_real_array(replicates, "replicates")
     r = r[np.isfinite(r)]
     if r.size == 0:
         return float("nan"), float("nan")
@@ -280,7 +280,7 @@ def spearman_interval(x, y, **kwargs) -> BootstrapInterval:
     **kwargs
         As in :func:`coverage_interval`.
     """
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    x, y = as_real_array(x, "x"), as_real_array(y, "y")
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         raise ValueError("spearman_interval: x and y must be finite")
     return bootstrap_interval(spearman_rows, x, y, vectorized=True, **kwargs)
@@ -301,7 +301,8 @@ def difference_interval(a, b, **kwargs) -> BootstrapInterval:
     **kwargs
         As in :func:`coverage_interval`.
     """
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a, b = (np.asarray(v).astype(np.float64) if np.asarray(v).dtype == bool else as_real_array(v, name)
+            for v, name in ((a, "a"), (b, "b")))   # coverage indicators are booleans
     return bootstrap_interval(_mean_difference, a, b, vectorized=True, **kwargs)
 
 

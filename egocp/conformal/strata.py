@@ -31,7 +31,7 @@ import numpy as np
 
 from egocp.conformal.block_length import automatic_block_length
 from egocp.conformal.intervals import DEFAULT_RESAMPLES, block_bootstrap_indices, percentile_interval
-from egocp.geometry.validation import check_int
+from egocp.geometry.validation import as_real_array, check_int
 
 __all__ = ["ConditionalCoverage", "StratumCoverage", "conditional_coverage", "calibration_edges", "coverage_table"]
 
@@ -195,7 +195,7 @@ def calibration_edges(cal_difficulty, n_bins: int = 4) -> np.ndarray:
         Naming ``cal_difficulty`` where no calibration frame has a difficulty.
     """
     n_bins = check_int(n_bins, "n_bins", minimum=1)
-    d = np.asarray(cal_difficulty, dtype=np.float64).reshape(-1)
+    d = as_real_array(cal_difficulty, "cal_difficulty").reshape(-1)
     d = d[np.isfinite(d)]
     if d.size == 0:
         raise ValueError("cal_difficulty: no calibration frame has a defined difficulty")
@@ -246,14 +246,14 @@ def conditional_coverage(covered, difficulty, cal_difficulty=None, *, edges=None
             raise ValueError("covered: expected booleans (or 0/1)")
         c = c.astype(bool)
     c = c.reshape(-1)
-    d = np.asarray(difficulty, dtype=np.float64).reshape(-1)
+    d = as_real_array(difficulty, "difficulty").reshape(-1)
     if len(d) != len(c):
         raise ValueError(f"difficulty: {len(d)} values for {len(c)} test frames")
     if len(c) == 0:
         raise ValueError("covered: no test frame")
     if (cal_difficulty is None) == (edges is None):
         raise ValueError("cal_difficulty, edges: give exactly one (the edges come from the calibration frames)")
-    e = calibration_edges(cal_difficulty, n_bins) if edges is None else np.asarray(edges, dtype=np.float64).reshape(-1)
+    e = calibration_edges(cal_difficulty, n_bins) if edges is None else as_real_array(edges, "edges").reshape(-1)
     if np.any(np.diff(e) < 0) or not np.all(np.isfinite(e)):
         raise ValueError("edges: must be finite and sorted")
     if not 0 < float(level) < 1:

@@ -30,6 +30,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
+from egocp.geometry.validation import as_real_array
 from scipy.stats import norm
 
 __all__ = ["HOLDS", "EQUIVALENT", "CANNOT_TELL", "OUTCOMES", "one_sided_p", "tost_p", "holm", "Verdicts",
@@ -40,8 +42,8 @@ OUTCOMES = (HOLDS, EQUIVALENT, CANNOT_TELL)
 
 
 def _arrays(estimate, se):
-    est = np.asarray(estimate, dtype=np.float64)
-    s = np.asarray(se, dtype=np.float64)
+    est = as_real_array(estimate, "estimate")
+    s = as_real_array(se, "se")
     try:
         est, s = np.broadcast_arrays(est, s)
     except ValueError:
@@ -130,7 +132,7 @@ def holm(pvalues) -> np.ndarray:
     >>> holm([0.01, 0.04, 0.03, 0.005]).round(3).tolist()
     [0.03, 0.06, 0.06, 0.02]
     """
-    p = np.asarray(pvalues, dtype=np.float64).reshape(-1)
+    p = as_real_array(pvalues, "pvalues").reshape(-1)
     p = np.where(np.isnan(p), 1.0, p)
     if np.any((p < 0) | (p > 1)):
         raise ValueError("pvalues: must lie in [0, 1]")

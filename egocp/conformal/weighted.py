@@ -49,7 +49,7 @@ def shift_weights(cal_features, test_features, C: float = 1.0, clip: float = 1e-
     LogisticRegression = require("sklearn.linear_model", "learn", "shift_weights").LogisticRegression
     StandardScaler = require("sklearn.preprocessing", "learn", "shift_weights").StandardScaler
 
-    a, b = np.asarray(cal_features, float), np.asarray(test_features, float)
+    a, b = as_real_array(cal_features, "cal_features"), as_real_array(test_features, "test_features")
     if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1] or not len(a) or not len(b):
         raise ValueError(f"cal_features, test_features: expected (n, D) and (m, D) with n, m >= 1, got {a.shape} "
                          f"and {b.shape}")

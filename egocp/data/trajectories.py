@@ -36,7 +36,7 @@ from egocp._io import atomic_write_text
 from egocp._read import open_regular
 from egocp.geometry import Poses
 from egocp.geometry.so3 import _unit_quat_to_matrix
-from egocp.geometry.validation import ORTHONORMAL_TOL, QUAT_NORM_TOL
+from egocp.geometry.validation import as_real_array, ORTHONORMAL_TOL, QUAT_NORM_TOL
 
 __all__ = ["Trajectory", "read_tum", "write_tum", "read_kitti", "write_kitti", "associate",
            "atomic_write_text"]
@@ -253,7 +253,7 @@ def read_kitti(path, timestamps=None) -> Trajectory:
     T = arr.reshape(-1, 3, 4)
     _check_centres(T[:, :, 3], path, lines)
     R = _project_to_so3(T[:, :, :3], path, lines)
-    ts = np.arange(len(arr), dtype=np.float64) if timestamps is None else np.asarray(timestamps, float)
+    ts = np.arange(len(arr), dtype=np.float64) if timestamps is None else as_real_array(timestamps, "timestamps")
     return Trajectory(ts, Poses(R, T[:, :, 3], validate=False))
 
 
@@ -277,7 +277,7 @@ def write_kitti(path, traj: Trajectory) -> None:
 
 def _times(values, name: str) -> np.ndarray:
     """A 1-D float array of timestamps; NaN or infinite entries are refused with their count."""
-    t = np.asarray(values, dtype=np.float64)
+    t = as_real_array(values, "values")
     if t.ndim != 1:
         raise ValueError(f"{name}: expected a 1-D array of timestamps, got shape {t.shape}")
     bad = ~np.isfinite(t)

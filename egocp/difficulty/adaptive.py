@@ -34,6 +34,8 @@ import math
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp.difficulty.causal import CausalSpeed, causal_speed
 
 __all__ = ["AffineSpeedSigma", "KinematicModelSigma", "MondrianBins", "ADAPTIVE_KINDS", "DEFAULT_FIT_FRACTION",
@@ -114,7 +116,7 @@ def fitting_split(n: int, fit_fraction=DEFAULT_FIT_FRACTION, times=None,
     if n < 2:
         raise ValueError(f"fit_fraction: {n} calibration pair(s) cannot be shared between a fitting and a "
                          "calibrating part")
-    order = np.arange(n) if times is None else np.argsort(np.asarray(times, dtype=np.float64).reshape(-1),
+    order = np.arange(n) if times is None else np.argsort(as_real_array(times, "times").reshape(-1),
                                                           kind="stable")
     if len(order) != n:
         raise ValueError(f"times: {len(order)} times for {n} calibration pairs")
@@ -136,7 +138,7 @@ def _speed_inputs(x, name: str = "difficulty_inputs") -> np.ndarray:
 
 
 def _fit_scores(scores, n: int) -> np.ndarray:
-    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    s = as_real_array(scores, "scores").reshape(-1)
     if len(s) != n:
         raise ValueError(f"scores: {len(s)} scores for {n} fitting pairs")
     if not np.all(np.isfinite(s)) or (s < 0).any():
@@ -361,8 +363,8 @@ def causal_kinematic_features(times, poses, at=None, window: float = KINEMATIC_W
         The base window (> 0, the unit of ``times``; default :data:`KINEMATIC_WINDOW_S`,
         0.5 s: horizons of 0.25 to 2 s).
     """
-    t = np.asarray(times, dtype=np.float64).reshape(-1)
-    q = t if at is None else np.asarray(at, dtype=np.float64).reshape(-1)
+    t = as_real_array(times, "times").reshape(-1)
+    q = t if at is None else as_real_array(at, "at").reshape(-1)
     cols = [causal_speed(t, poses, "angular", window * k, at=q) for k in _ANGULAR_MULTIPLES]
     cols += [causal_speed(t, poses, "linear", window * k, at=q) for k in _LINEAR_MULTIPLES]
     h = window * _ACCEL_MULTIPLE

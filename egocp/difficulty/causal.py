@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp.geometry import Poses, rotation_angle
 
 __all__ = ["CausalSpeed", "DIFFICULTY_KINDS", "DEFAULT_WINDOW_S", "causal_speed", "path_length"]
@@ -103,12 +105,12 @@ def causal_speed(times, poses: Poses, kind: str = "angular", window: float = DEF
     if kind not in DIFFICULTY_KINDS:
         raise ValueError(f"kind: expected one of {', '.join(DIFFICULTY_KINDS)}, got {kind!r}")
     w = _window(window)
-    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    t = as_real_array(times, "times").reshape(-1)
     if len(t) != len(poses):
         raise ValueError(f"times: {len(t)} timestamps for {len(poses)} poses")
     if not np.all(np.isfinite(t)):
         raise ValueError(f"times: timestamp {int(np.argmin(np.isfinite(t)))} is not finite")
-    q = t if at is None else np.asarray(at, dtype=np.float64).reshape(-1)
+    q = t if at is None else as_real_array(at, "at").reshape(-1)
     if not np.all(np.isfinite(q)):
         raise ValueError(f"at: query time {int(np.argmin(np.isfinite(q)))} is not finite")
     order = np.argsort(t, kind="stable")

@@ -33,6 +33,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from egocp.geometry.validation import as_real_array
 import torch
 from safetensors.torch import load_file, save_file
 
@@ -219,7 +221,7 @@ def train_regressor(X, y, config: TrainConfig = TrainConfig(), kind: str = "regr
 
     loss_fn = _loss_fn(config)
     X = np.asarray(X, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
+    y = as_real_array(y, "y")
     if X.ndim != 2 or y.shape != (len(X),):
         raise ValueError(f"X, y: expected (N, D) and (N,), got {X.shape} and {y.shape}")
     for name, arr in (("X", X), ("y", y)):

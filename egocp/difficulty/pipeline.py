@@ -35,6 +35,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp.data.model import Participant, Video
 from egocp.geometry import geodesic_score
 from egocp.predictors import ConstantVelocity
@@ -48,7 +50,7 @@ __all__ = ["DifficultyModels", "fit_difficulty_models", "fit_models_by_predictor
 def prepare_embeddings(emb: np.ndarray, backbone_name: str) -> np.ndarray:
     """Model inputs from raw embeddings: handcrafted image statistics span orders of
     magnitude (sharpness), so they enter as signed ``log1p``; DINOv2 tokens as they are."""
-    emb = np.asarray(emb, dtype=np.float64)
+    emb = as_real_array(emb, "emb")
     if backbone_name == "image-stats":
         return np.sign(emb) * np.log1p(np.abs(emb))
     return emb

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp.difficulty.features import FEATURE_NAMES
 
 __all__ = ["LogLinearDifficulty", "NeighbourDifficulty", "SPEED_FEATURES", "MIN_ROWS", "log_offsets"]
@@ -45,7 +47,7 @@ def _check(X, scores=None) -> tuple[np.ndarray, np.ndarray | None]:
         raise ValueError(f"X: expected a finite 2-D array (rows, features), got shape {X.shape}")
     if scores is None:
         return X, None
-    s = np.asarray(scores, dtype=float)
+    s = as_real_array(scores, "scores")
     if s.shape != (len(X),) or not np.isfinite(s).all() or (s < 0).any():
         raise ValueError(f"scores: expected {len(X)} finite non-negative values, got shape {s.shape}")
     return X, s

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from egocp.geometry.validation import as_real_array
+
 from egocp import __version__
 from egocp.calibrate.checks import split_warning
 from egocp.calibrate.conditional import STANDARD, conditional_reports, strata_of
@@ -58,7 +60,7 @@ def frame_rate(timestamps) -> float:
     >>> frame_rate([0.0, 0.1, 0.2, 0.2, 0.4])
     10.0
     """
-    t = np.unique(np.asarray(timestamps, dtype=np.float64))
+    t = np.unique(as_real_array(timestamps, "timestamps"))
     dt = np.diff(t)
     if dt.size == 0 or not np.median(dt) > 0:
         raise ValueError("traj: fewer than two distinct timestamps, so the trajectory has no frame rate")

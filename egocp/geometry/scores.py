@@ -235,7 +235,7 @@ def radius_to_extent(radius, kind: str = "geodesic", w_rot: float = 1.0,
         Largest centre error (scene units) with zero rotation error; ``inf`` for
         ``w_trans = 0``.
     """
-    r = np.asarray(radius, dtype=np.float64)
+    r = as_real_array(radius, "radius")
     if np.any(np.isnan(r)) or np.any(r < 0):
         raise ValueError("radius: must be >= 0 (inf allowed)")
     w_rot, w_trans = check_weight(w_rot, "w_rot"), check_weight(w_trans, "w_trans")

@@ -255,5 +255,5 @@ def se3_power(T: Poses, k) -> Poses:
     k : float or array_like, shape (N,)
         Exponent (a horizon in frames for constant-velocity extrapolation).
     """
-    k = np.asarray(k, dtype=np.float64)
+    k = as_real_array(k, "k")
     return se3_exp(se3_log(T) * (k[:, None] if k.ndim else k))

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from egocp.geometry.validation import QUAT_NORM_TOL, as_finite_array, check_rotations
+from egocp.geometry.validation import as_real_array, QUAT_NORM_TOL, as_finite_array, check_rotations
 
 __all__ = [
     "hat",
@@ -49,7 +49,7 @@ def hat(omega) -> np.ndarray:
     numpy.ndarray, shape (N, 3, 3) or (3, 3)
         ``hat(w) @ x == cross(w, x)``.
     """
-    w, single = _batch(np.asarray(omega, dtype=np.float64), 1)
+    w, single = _batch(as_real_array(omega, "omega"), 1)
     out = np.zeros(w.shape[:-1] + (3, 3))
     out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
     out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]

@@ -243,7 +243,7 @@ def check_rotations(R: np.ndarray, name: str = "R", tol: float = ORTHONORMAL_TOL
 
 def check_alpha(alpha) -> None:
     """Refuse a miscoverage level outside the open interval (0, 1)."""
-    if isinstance(alpha, (bool, np.bool_, str, bytes)):
+    if isinstance(alpha, (bool, np.bool_, bytes)):    # a decimal string ("0.1") is exact, and allowed
         raise ValueError(f"alpha: must be a number in (0, 1), got {alpha!r}")
     try:
         a = float(alpha)

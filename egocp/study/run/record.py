@@ -136,7 +136,8 @@ class RunRecord:
 
         if not isinstance(stored, dict) or stored.get("profile") != self.profile:
             return
-        if not isinstance(stored.get("options"), dict) or same(stored.get("options")) != same(options):
+        before = stored.get("options") or {}
+        if not isinstance(before, dict) or same(before) != same(options):
             return
         self.earlier = [r for r in _runs(stored) if r.get("started") != self.started]
         graph = stored.get("graph")
