@@ -1,6 +1,7 @@
 """Every geometry and conformal name of the public API (docs/conventions.md, "Public names") exists, with a docstring."""
 
 import inspect
+import re
 
 import numpy as np
 import pytest
@@ -28,13 +29,43 @@ def test_name_exists_with_docstring(module, name):
     assert doc and len(doc) > 40, f"{module.__name__}.{name} needs a docstring"
 
 
+#: A dimension in a docstring: "shape (N, 3)", "(N,)", "(n, d)", "(T,)", "(3, 3)", "Poses, length N".
+_SHAPE = re.compile(r"shape|length [A-Za-z]\b|\((?:[A-Za-z]|\d+)(?:, ?(?:[A-Za-z]|\d+|\*?\w+))*,?\)")
+#: Words that say a parameter or result is an array.
+_ARRAY = re.compile(r"array_like|ndarray|\bPoses\b|\barray\b")
+
+
+def _array_entries(doc: str) -> list[str]:
+    """The ``name : type`` lines of a numpydoc Parameters/Returns section whose type is an array."""
+    out, section = [], None
+    for line in doc.splitlines():
+        if line.strip() in ("Parameters", "Returns", "Yields"):
+            section = line.strip()
+        elif section and re.match(r"^[A-Za-z_*][\w, *]* : ", line) and _ARRAY.search(line):
+            out.append(line)
+    return out
+
+
 @pytest.mark.parametrize("module", [geometry, conformal, online])
 def test_all_public_functions_document_their_shapes(module):
+    undocumented = []
     for name in module.__all__:
         obj = getattr(module, name)
-        if inspect.isfunction(obj) and name not in {"hat", "vee"}:
-            doc = inspect.getdoc(obj) or ""
-            assert doc, f"{module.__name__}.{name} has no docstring"
+        if not inspect.isfunction(obj) or name in {"hat", "vee"}:
+            continue
+        doc = inspect.getdoc(obj) or ""
+        assert doc, f"{module.__name__}.{name} has no docstring"
+        # every array it takes or returns states its shape, on its own line or in its description
+        entries = _array_entries(doc)
+        if entries and not _SHAPE.search(doc):
+            undocumented.append(f"{name}: {entries[0].strip()}")
+    assert not undocumented, f"{module.__name__}: arrays without a shape: {undocumented}"
+
+
+def test_the_shape_check_finds_an_array_without_its_shape():
+    assert _array_entries("Parameters\n----------\nx : array_like\n    Values.\n") == ["x : array_like"]
+    assert not _SHAPE.search("Parameters\n----------\nx : array_like\n    Values.\n")
+    assert _SHAPE.search("x : array_like, shape (N,)") and _SHAPE.search("R : numpy.ndarray (N, 3, 3)")
 
 
 def test_poses_methods_from_design():

@@ -144,11 +144,18 @@ def test_the_layer_check_finds_a_library_module_that_imports_the_study():
 
 
 def test_the_layers_are_folders():
+    # where Python's import system finds each module (not the path its name was derived from)
+    import importlib.util
+
     graph = import_graph()
     study = {m for m in graph if in_package(m, "egocp.study")}
     assert {"egocp.study.anchors", "egocp.study.tables.gap", "egocp.study.pages", "egocp.study.report",
             "egocp.study.run.reproduce"} <= study
-    assert all(modules()[m][0].is_relative_to(PACKAGE / "study") for m in study)
+    found = {m: Path(importlib.util.find_spec(m).origin).resolve() for m in graph}
+    misplaced = sorted(m for m, origin in found.items()
+                       if origin.is_relative_to((PACKAGE / "study").resolve()) != (m in study))
+    assert not misplaced, f"modules whose layer is not their folder: {misplaced}"
+    assert {p.resolve() for p in (PACKAGE / "study").rglob("*.py")} <= {found[m] for m in study}
 
 
 def _run_isolated(code: str, blocked=()) -> subprocess.CompletedProcess:

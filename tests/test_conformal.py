@@ -177,7 +177,11 @@ def test_coverage_and_errors():
 
 def test_quantile_bins_have_equal_counts_even_with_ties():
     b = quantile_bins(np.zeros(10), 4)
-    assert np.bincount(b).tolist() == [3, 2, 3, 2] or max(np.bincount(b)) - min(np.bincount(b)) <= 1
+    assert np.bincount(b).tolist() == [3, 2, 3, 2]            # rank * 4 // 10 for ranks 0..9
+    assert b.tolist() == sorted(b.tolist())                    # tied values: broken by frame order
+    for n in range(4, 40):                                      # sizes differ by at most one, whatever n
+        counts = np.bincount(quantile_bins(np.ones(n), 4), minlength=4)
+        assert counts.sum() == n and counts.max() - counts.min() <= 1
     v = np.arange(100.0)[::-1]
     b = quantile_bins(v, 4)
     assert set(np.flatnonzero(b == 3)) == set(range(25))  # the largest 25 values

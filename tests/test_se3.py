@@ -103,8 +103,12 @@ def test_bad_poses_are_refused_with_argument_and_index(R, c, message):
 
 def test_rotation_within_tolerance_accepted():
     R = np.eye(3)[None].copy()
-    R[0, 0, 1] = 4e-7
-    Poses(R, np.zeros((1, 3)))
+    R[0, 0, 1] = 4e-7                                   # |R^T R - I| = 4e-7 <= 1e-6: a rotation
+    p = Poses(R, np.zeros((1, 3)))
+    np.testing.assert_array_equal(p.R, R)               # kept as given, not re-orthonormalised
+    R[0, 0, 1] = 2e-6                                   # beyond the tolerance: refused by index
+    with pytest.raises(ValueError, match=r"R: matrix at index 0 is not a rotation"):
+        Poses(R, np.zeros((1, 3)))
 
 
 def test_from_w2c_refuses_bad_quaternion_naming_it():

@@ -144,7 +144,7 @@ def q4_identity(c, top: float = 0.25):
 
     Parameters
     ----------
-    c : float or array_like
+    c : float or array_like, shape (N,)
         Marginal test coverage.
     top : float
         Size of the top bin as a fraction (0.25 for Q4).

@@ -94,7 +94,7 @@ def tost_p(estimate, se, reference: float, margin: float) -> np.ndarray:
 
     Parameters
     ----------
-    estimate, se : array_like of float
+    estimate, se : array_like of float, shape (m,)
     reference : float
     margin : float
         Half-width of the equivalence band (> 0), in the estimate's units.
