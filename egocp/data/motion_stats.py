@@ -5,16 +5,20 @@ they are what the synthetic kitchens are calibrated against (docs/data.md). They
 :class:`~egocp.data.Video` (synthetic or EPIC-Fields), a :class:`~egocp.data.Participant`,
 a list of videos, a :class:`~egocp.data.Trajectory` or the path of a TUM file.
 
-===========================  ======  ===============================================================
-statistic                    unit    definition
-===========================  ======  ===============================================================
-``n_steps``                  --      adjacent registered frame pairs (frame numbers differ by 1)
-``angular_median/p90/p99``   deg/s   rotation angle between adjacent frames times ``fps``
-``linear_median/p90/p99``    mm/s    camera-centre displacement between adjacent frames times ``fps``
-``cv_rot_median_k``, p90     deg     rotation error of constant velocity at horizon ``k`` frames
-``cv_centre_median_k``, p90  mm      camera-centre error of constant velocity at horizon ``k``
-``n_anchors_k``              --      anchors ``i`` with ``i - 1`` and ``i + k`` registered
-===========================  ======  ===============================================================
+============================  ======  ===============================================================
+statistic                     unit    definition
+============================  ======  ===============================================================
+``n_steps``                   --      adjacent registered frame pairs (frame numbers differ by 1)
+``angular_median/p90/p99``    deg/s   rotation angle between adjacent frames times ``fps``
+``linear_median/p90/p99``     mm/s    camera-centre displacement between adjacent frames times ``fps``
+``cv_rot_median_k``, p90      deg     rotation error of constant velocity at horizon ``k`` frames
+``cv_centre_median_k``, p90   mm      camera-centre error of constant velocity at horizon ``k``
+``n_anchors_k``               --      anchors ``i`` with ``i - 1`` and ``i + k`` registered
+``rho_displacement_score_k``  --      Spearman rank correlation, over those anchors, between the
+                                      camera displacement ``||c_i - c_{i-1}||`` (known at the
+                                      anchor) and const-vel's geodesic score at ``k`` (weights 1,
+                                      lengths in mm, as :func:`displacement_coverage` scores)
+============================  ======  ===============================================================
 
 Constant velocity repeats the last one-frame motion ``k`` times on SE(3)
 (``T_i exp(k log(T_{i-1}^{-1} T_i))``, as :class:`egocp.predictors.ConstantVelocity` does).
@@ -206,18 +210,36 @@ def motion_statistics(source, fps: float = DEFAULT_FPS, horizons=(10, 20, 30),
         for label, q in (("median", 0.5), ("p90", 0.9), ("p99", 0.99)):
             out[f"{name}_{label}"] = _q(x, q)
     for k in ks:
-        rot, cen = [], []
+        rot, cen, score, disp = [], [], [], []
         for v in videos:
             idx, pred, true = const_vel_pairs(v, k)
             if idx.size:
                 rot.append(np.degrees(rotation_angle(true.R, pred.R, check=False)))
                 cen.append(np.linalg.norm(true.c - pred.c, axis=1) * unit)
+                score.append(geodesic_score(_in_mm(true, unit), _in_mm(pred, unit)))
+                disp.append(np.linalg.norm(v.poses.c[idx] - v.poses.c[idx - 1], axis=1) * unit)
         rot = np.concatenate(rot) if rot else np.zeros(0)
         cen = np.concatenate(cen) if cen else np.zeros(0)
         out[f"n_anchors_{k}"] = int(len(rot))
         out[f"cv_rot_median_{k}"], out[f"cv_rot_p90_{k}"] = _q(rot, 0.5), _q(rot, 0.9)
         out[f"cv_centre_median_{k}"], out[f"cv_centre_p90_{k}"] = _q(cen, 0.5), _q(cen, 0.9)
+        out[f"rho_displacement_score_{k}"] = _spearman(np.concatenate(disp) if disp else np.zeros(0),
+                                                       np.concatenate(score) if score else np.zeros(0))
     return out
+
+
+def _in_mm(poses: Poses, unit: float) -> Poses:
+    return Poses(poses.R, poses.c * unit, validate=False)
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation of ``x`` and ``y`` (average ranks for ties); NaN where fewer
+    than 3 pairs or either side is constant."""
+    from scipy.stats import rankdata
+
+    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return float("nan")
+    return float(np.corrcoef(rankdata(x), rankdata(y))[0, 1])
 
 
 def motion_statistics_table(sources: Mapping, fps: float = DEFAULT_FPS, horizons=(10, 20, 30),
@@ -267,8 +289,7 @@ def displacement_coverage(source, k: int = 10, alpha: float = 0.1, n_splits: int
     for v in videos:
         idx, pred, true = const_vel_pairs(v, k)
         if idx.size:
-            mm = lambda p: Poses(p.R, p.c * unit, validate=False)  # noqa: E731
-            scores.append(geodesic_score(mm(true), mm(pred)))
+            scores.append(geodesic_score(_in_mm(true, unit), _in_mm(pred, unit)))
             disp.append(np.linalg.norm(v.poses.c[idx] - v.poses.c[idx - 1], axis=1) * unit)
     if not scores or sum(len(s) for s in scores) < 2 * n_bins + 20:
         raise ValueError(f"source: too few const-vel anchors at k={k} for a split-CP coverage by quartile")

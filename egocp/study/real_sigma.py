@@ -81,6 +81,10 @@ RANK_EXTRA_COLUMNS = ["sequence", "training", "trained_on", "training_rows", "n_
 
 _SUFFIX = "_groundtruth.txt"
 
+#: The files of :data:`egocp.study.world.REAL_TRAJECTORIES` this table ranks on (the head-worn
+#: reference there is the real-motion arm's, :mod:`egocp.study.real_motion`).
+SIGMA_RANK_FILES = ("tum_fr1_xyz_groundtruth.txt", "tum_fr2_desk_groundtruth.txt", "kitti_00_groundtruth.txt")
+
 #: Fewest training anchors a learned method is fitted on (:data:`egocp.difficulty.simple.MIN_ROWS`).
 MIN_TRAIN_ROWS = 10
 
@@ -111,7 +115,8 @@ def real_sequences(folder, fps: float = 30.0) -> dict:
     from egocp.study.world import REAL_TRAJECTORIES, real_trajectories
 
     ids = {label: sequence_id(name) for name, (label, _, _) in REAL_TRAJECTORIES.items()}
-    return {ids[label]: Video(ids[label], v.frames, v.poses) for label, v in real_trajectories(folder, fps).items()}
+    return {ids[label]: Video(ids[label], v.frames, v.poses)
+            for label, v in real_trajectories(folder, fps, files=SIGMA_RANK_FILES).items()}
 
 
 def in_metres(participant, unit_mm: float):

@@ -37,6 +37,7 @@ from egocp.data.trajectories import Trajectory, read_kitti, read_tum
 from egocp.geometry import rotation_angle
 
 __all__ = ["MOTION_TARGETS", "FALLBACK_TARGETS", "ROTATION_TARGET_DEG", "PAPER_ORDER", "REAL_TRAJECTORIES",
+           "HEAD_WORN_REFERENCE", "HEAD_WORN_P90_DEG_S", "HEAD_WORN_BAND", "head_worn_checks",
            "real_trajectories", "participant_motion", "motion_checks", "ordering_checks", "predictor_accuracy",
            "predictor_checks", "world_checks", "checks_summary", "motion_comparison", "displacement_coverage_table",
            "fallback_by_activity"]
@@ -60,14 +61,26 @@ PAPER_HIGH = ("P01", "P06", "P07", "P08", "P10", "P12")
 REAL_TRAJECTORIES = {
     "tum_fr1_xyz_groundtruth.txt": ("TUM fr1/xyz (handheld)", "tum", None),
     "tum_fr2_desk_groundtruth.txt": ("TUM fr2/desk (handheld)", "tum", None),
+    "quest_traj1_groundtruth.txt": ("Quest traj1 gt (head-worn)", "tum", None),
     "kitti_00_groundtruth.txt": ("KITTI 00 (car, 10 Hz)", "kitti", 10.0),
 }
+
+#: The real head-worn trajectory the synthetic participants' head speed is held against: the
+#: OptiTrack ground truth of the Quest 2 traj1 run (an industrial robot replaying a recorded human
+#: VR-game head trajectory), a file of :data:`REAL_TRAJECTORIES`.
+HEAD_WORN_REFERENCE = "quest_traj1_groundtruth.txt"
+#: p90 angular speed (deg/s) of :data:`HEAD_WORN_REFERENCE` between consecutive frames at 30
+#: frames/s (:func:`~egocp.data.motion_stats.motion_statistics` of its resampling by
+#: :func:`real_trajectories`).
+HEAD_WORN_P90_DEG_S = 45.7
+#: Every participant's p90 angular speed must lie within these factors of :data:`HEAD_WORN_P90_DEG_S`.
+HEAD_WORN_BAND = (0.5, 2.0)
 
 _MOTION_LABELS = {"angular_median": "angular speed median [deg/s]", "angular_p90": "angular speed p90 [deg/s]",
                   "angular_p99": "angular speed p99 [deg/s]", "cv_rot_median_10": "const-vel rotation error k=10 [deg]"}
 
 
-def real_trajectories(folder, fps: float = 30.0) -> dict:
+def real_trajectories(folder, fps: float = 30.0, files=None) -> dict:
     """The real trajectories of :data:`REAL_TRAJECTORIES` found in ``folder``, at ``fps``.
 
     Parameters
@@ -76,6 +89,8 @@ def real_trajectories(folder, fps: float = 30.0) -> dict:
         Where the files are (``shared/data/real`` in the project workspace).
     fps : float
         Rate they are resampled to.
+    files : iterable of str, optional
+        Only these file names of :data:`REAL_TRAJECTORIES` (default every one).
 
     Returns
     -------
@@ -84,8 +99,11 @@ def real_trajectories(folder, fps: float = 30.0) -> dict:
     """
     folder = Path(folder)
     out = {}
+    chosen = set(REAL_TRAJECTORIES) if files is None else set(files)
     for name, (label, kind, rate) in REAL_TRAJECTORIES.items():
         path = folder / name
+        if name not in chosen:
+            continue
         if not path.is_file():
             continue
         traj = read_tum(path) if kind == "tum" else read_kitti(path)
@@ -131,6 +149,24 @@ def motion_checks(motion: pd.DataFrame) -> pd.DataFrame:
             target = f"<= {hi:g}" if lo == 0 else f"{lo:g}-{hi:g}"
             rows.append(_row(f"motion: {_MOTION_LABELS[stat]}", f"{r.source} ({r.group})", v, target,
                              np.isfinite(v) and lo <= v <= hi))
+    return pd.DataFrame(rows, columns=["check", "subject", "value", "target", "ok"])
+
+
+def head_worn_checks(motion: pd.DataFrame) -> pd.DataFrame:
+    """One row per participant: its p90 angular speed within :data:`HEAD_WORN_BAND` of the real
+    head-worn reference (:data:`HEAD_WORN_P90_DEG_S`).
+
+    Parameters
+    ----------
+    motion : pandas.DataFrame
+        :func:`participant_motion` (``source, group, angular_p90`` in deg/s over consecutive
+        frames at 30 frames/s, every video of the participant pooled).
+    """
+    lo, hi = (f * HEAD_WORN_P90_DEG_S for f in HEAD_WORN_BAND)
+    rows = [_row("motion: p90 angular speed within [0.5x, 2x] of the head-worn reference [deg/s]",
+                 f"{r.source} ({r.group})", float(r.angular_p90), f"{lo:.1f}-{hi:.1f}",
+                 bool(np.isfinite(r.angular_p90) and lo <= r.angular_p90 <= hi))
+            for r in motion.itertuples(index=False) if r.group != "real"]
     return pd.DataFrame(rows, columns=["check", "subject", "value", "target", "ok"])
 
 
@@ -242,8 +278,8 @@ def predictor_checks(accuracy: pd.DataFrame) -> pd.DataFrame:
 def world_checks(motion: pd.DataFrame | None = None, rule: pd.DataFrame | None = None,
                  accuracy: pd.DataFrame | None = None) -> pd.DataFrame:
     """Every check that applies to what is given, one row each (see the module table)."""
-    parts = [f(x) for f, x in ((motion_checks, motion), (ordering_checks, rule), (predictor_checks, accuracy))
-             if x is not None]
+    parts = [f(x) for f, x in ((motion_checks, motion), (head_worn_checks, motion), (ordering_checks, rule),
+                                (predictor_checks, accuracy)) if x is not None]
     parts = [p for p in parts if len(p)]
     if not parts:
         return pd.DataFrame(columns=["check", "subject", "value", "target", "ok"])
