@@ -27,7 +27,8 @@ PIDS = [f"P{i:02d}" for i in range(1, 13)]
 PREDICTORS = ["const-vel", "lightglue", "monodepth2"]
 HORIZONS = [10, 20, 30]
 TABLES = ["table1_gap.tex", "table2_geo_vs_euclidean.tex", "table3_adaptive.tex", "table3_adaptive_all.tex",
-          "table3_adaptive_balanced.tex", "numbers.tex", "table_real_motion.tex", "table_headline.tex"]
+          "table3_adaptive_balanced.tex", "numbers.tex", "table_real_motion.tex", "table_headline.tex",
+          "table_world_motion.tex"]
 #: The figures stage's: the paper's figures and the front page's headline.
 FIGURES = ["gap_q4_identity", "gap_displacement_quartiles", "geo_overlap", "adaptive_sigma_quartiles",
            "adaptive_aci_stream", "adaptive_sigma_ranks", "adaptive_shift", "index_reported_vs_reproduced",

@@ -241,6 +241,27 @@ def _span(values: pd.Series, fmt: str) -> str:
     return f"{values.min():{fmt}}-{values.max():{fmt}}"
 
 
+def _head_worn_lines(motion: pd.DataFrame) -> list:
+    """The bullet that holds the participants' p90 angular speed and rho(displacement, const-vel
+    score) at k = 10 against the real trajectories (none where ``motion`` has no participant or
+    no rho column)."""
+    from egocp.study.world import HEAD_WORN_BAND, HEAD_WORN_P90_DEG_S, HEAD_WORN_REFERENCE, REAL_TRAJECTORIES
+
+    synth, real = motion[motion.group != "real"], motion[motion.group == "real"]
+    if not len(synth) or "rho_displacement_score_10" not in motion:
+        return []
+    lo, hi = (f * HEAD_WORN_P90_DEG_S for f in HEAD_WORN_BAND)
+    inside = synth.angular_p90.between(lo, hi)
+    text = (f"- **Against real head motion.** The participants' p90 angular speed spans {_span(synth.angular_p90, '.0f')} "
+            f"deg/s ({int(inside.sum())} of {len(synth)} within [{HEAD_WORN_BAND[0]:g}x, {HEAD_WORN_BAND[1]:g}x] of "
+            f"{REAL_TRAJECTORIES[HEAD_WORN_REFERENCE][0]}'s {HEAD_WORN_P90_DEG_S:.1f}, i.e. {lo:.1f}-{hi:.1f}); "
+            f"rho(displacement, const-vel score) at k = 10 spans {_span(synth.rho_displacement_score_10, '.2f')}")
+    if len(real):
+        text += "; on the real trajectories " + ", ".join(
+            f"{r.source} {r.rho_displacement_score_10:.2f} (p90 {r.angular_p90:.0f} deg/s)" for r in real.itertuples())
+    return [text + "."]
+
+
 def summary_markdown(group_table: pd.DataFrame, motion: pd.DataFrame, coverage: pd.DataFrame,
                      accuracy: pd.DataFrame, checks: pd.DataFrame, horizon: int) -> str:
     """The page's summary: one Markdown bullet per finding, each chosen by the numbers.
@@ -283,6 +304,7 @@ def summary_markdown(group_table: pd.DataFrame, motion: pd.DataFrame, coverage: 
                      f"Low ones at {_span(speed['Low'], '.0f')} deg/s"
                      + (f"; the real handheld sequences at {_span(speed['real'], '.0f')} deg/s."
                         if len(speed["real"]) else "."))
+    lines.extend(_head_worn_lines(motion))
     c10 = coverage[coverage.k == 10].set_index("source")
     if len(c10):
         worst = c10[["Q1", "Q2", "Q3", "Q4"]].idxmin(axis=1)

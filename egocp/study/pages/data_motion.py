@@ -26,6 +26,7 @@ import pandas as pd
 
 from egocp.data.synthetic import FPS
 from egocp.study.pages import GROUP_COLOURS, group_colours, group_legend
+from egocp.study.world import HEAD_WORN_BAND, HEAD_WORN_P90_DEG_S, MOTION_TARGETS
 
 __all__ = ["SOURCE_COLOURS", "GROUP_BANDS", "draw_kitchen", "trajectories_figure", "speeds_figure",
            "real_motion_figure", "displacement_coverage_figure"]
@@ -34,7 +35,7 @@ __all__ = ["SOURCE_COLOURS", "GROUP_BANDS", "draw_kitchen", "trajectories_figure
 SOURCE_COLOURS = {**GROUP_COLOURS, "real": "k"}
 
 #: Target band of the median angular speed of each group [deg/s] (shaded in :func:`real_motion_figure`).
-GROUP_BANDS = {"High": (15, 45), "Low": (4, 20)}
+GROUP_BANDS = {g: MOTION_TARGETS[g]["angular_median"] for g in ("High", "Low")}
 
 
 
@@ -174,49 +175,66 @@ def speeds_figure(speeds: pd.DataFrame, participants: Sequence[str], groups: Map
 # -- does the world move like real video? ----------------------------------------------------
 
 def real_motion_figure(motion: pd.DataFrame, horizons: Sequence[int]):
-    """Angular speed per source (left) and const-vel rotation error by horizon (right).
+    """Angular speed per source (left), const-vel rotation error by horizon (middle) and
+    rho(displacement, const-vel score) by horizon (right).
 
     Parameters
     ----------
     motion : pandas.DataFrame
         :func:`egocp.study.world.motion_comparison`: ``source, group`` (``"High"``, ``"Low"`` or
-        ``"real"``), ``angular_median, angular_p90`` [deg/s] and ``cv_rot_median_<k>`` [deg]
-        for every k of ``horizons``.
+        ``"real"``), ``angular_median, angular_p90`` [deg/s], ``cv_rot_median_<k>`` [deg] and
+        ``rho_displacement_score_<k>`` (Spearman; the panel is left out where absent) for every k
+        of ``horizons``.
     horizons : sequence of int
-        Horizons k [frames] of the right panel.
+        Horizons k [frames] of the right panels.
 
     Returns
     -------
     matplotlib.figure.Figure
-        Left: bars of the median (dark) and p90 (pale) with the groups' target bands
-        (:data:`GROUP_BANDS`); right: one line per source, the real ones bold and labelled.
+        Left: bars of the median (dark) and p90 (pale) with the groups' target bands for the median
+        (:data:`GROUP_BANDS`) and the head-worn band for the p90 (hatched, [0.5x, 2x] of
+        :data:`~egocp.study.world.HEAD_WORN_P90_DEG_S`); right: one line per source, the real ones
+        bold and labelled.
     """
     import matplotlib.pyplot as plt
 
+    with_rho = all(f"rho_displacement_score_{k}" in motion for k in horizons)
     colours = [SOURCE_COLOURS.get(g, "0.6") for g in motion.group]
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.2), gridspec_kw={"width_ratios": [1.6, 1]})
+    ratios = [1.6, 1, 1] if with_rho else [1.6, 1]
+    fig, axes = plt.subplots(1, len(ratios), figsize=(6.5 * sum(ratios) / 1.3, 4.2),
+                             gridspec_kw={"width_ratios": ratios})
     ax = axes[0]
     x = np.arange(len(motion))
     ax.bar(x, motion.angular_p90, color=colours, alpha=0.3, label="p90")
     ax.bar(x, motion.angular_median, color=colours, alpha=0.85, label="median")
     for g, (lo, hi) in GROUP_BANDS.items():
         ax.axhspan(lo, hi, color=GROUP_COLOURS[g], alpha=0.07, lw=0)
+    lo, hi = (f * HEAD_WORN_P90_DEG_S for f in HEAD_WORN_BAND)
+    ax.axhspan(lo, hi, fill=False, hatch="..", edgecolor="0.75", lw=0, label="head-worn p90 band")
+    ax.axhline(HEAD_WORN_P90_DEG_S, color="k", lw=0.8, ls=":")
     ax.set_xticks(x, [s if len(s) < 12 else s.split(" (")[0] for s in motion.source], rotation=60, ha="right",
                   fontsize=8)
     ax.set_ylabel("angular speed [deg/s]")
-    ax.set_title("Angular speed (bars: median, pale: p90; bands: target medians)")
-    ax.legend(loc="upper right")
-    ax = axes[1]
-    for r in motion.itertuples():
-        ys = [getattr(r, f"cv_rot_median_{k}") for k in horizons]
-        real = r.group == "real"
-        ax.plot(horizons, ys, "-o", ms=3, lw=1.5 if real else 0.8, color=SOURCE_COLOURS.get(r.group, "0.6"),
-                alpha=1.0 if real else 0.6, label=r.source if real else None)
-    ax.set_xlabel("horizon k [frames]")
-    ax.set_ylabel("const-vel rotation error, median [deg]")
-    ax.set_title("Constant-velocity error grows with the horizon")
+    ax.set_title("Angular speed (bars: median, pale: p90; dotted: head-worn p90)", fontsize=10)
+    ax.legend(loc="upper right", fontsize=7)
+    panels = [(axes[1], "cv_rot_median", "const-vel rotation error, median [deg]",
+               "Constant-velocity error grows with the horizon")]
+    if with_rho:
+        panels.append((axes[2], "rho_displacement_score", "Spearman rho(displacement, const-vel score)",
+                       "Does the displacement rank the score?"))
+    for ax, col, ylabel, title in panels:
+        for r in motion.itertuples():
+            ys = [getattr(r, f"{col}_{k}") for k in horizons]
+            real = r.group == "real"
+            ax.plot(horizons, ys, "-o", ms=3, lw=1.5 if real else 0.8, color=SOURCE_COLOURS.get(r.group, "0.6"),
+                    alpha=1.0 if real else 0.6, ls="-" if not real else "--", label=r.source if real else None)
+        ax.set_xlabel("horizon k [frames]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=10)
+    if with_rho:
+        axes[2].axhline(0.0, color="k", lw=0.6)
     if (motion.group == "real").any():   # the real trajectories, where the real-data folder has them
-        ax.legend(fontsize=7, loc="upper left")
+        axes[1].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     return fig
 

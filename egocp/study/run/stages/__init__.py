@@ -11,6 +11,7 @@ stage                         what it makes
 ``real-estimator``            ``results/real_tum_resplits.csv`` (TUM fr1/xyz RGBD-SLAM)
 ``real-ranks``                ``results/adaptive_sigma_ranks_real.csv`` and its quartiles
 ``real-motion``               ``results/real_motion_coverage.csv``, ``paper/tables/table_real_motion.tex``
+``world-motion``              ``results/world_motion.csv``, ``paper/tables/table_world_motion.tex``
 ``adaptive``                  the difficulty models and every method's regions, Table 3's CSVs
 ``table1``                    ``results/gap*.csv``, ``paper/tables/table1_gap.tex``
 ``table2``                    ``results/geo_*.csv``, ``paper/tables/table2_geo_vs_euclidean.tex``
@@ -23,4 +24,4 @@ stage                         what it makes
 ============================  ==================================================================
 """
 
-from egocp.study.run.stages import inputs, real, real_motion, adaptive, tables, figures, outputs  # noqa: F401  (registration order)
+from egocp.study.run.stages import inputs, real, real_motion, world_motion, adaptive, tables, figures, outputs  # noqa: F401  (registration order)

@@ -188,7 +188,7 @@ def site_stage(run) -> None:
     run.log(f"  {state['message']}")
 
 
-@stage("paper", after=("figures", "real-motion"), key=lambda run: {"paper": run.options.paper},
+@stage("paper", after=("figures", "real-motion", "world-motion"), key=lambda run: {"paper": run.options.paper},
        reads=("paper/tables/", "paper/figures/", "paper/main.tex"), writes=("paper/main.pdf?",))
 def paper_stage(run) -> None:
     """``paper/main.pdf`` from ``paper/main.tex``, the tables and the figures, where ``latexmk`` is
