@@ -43,8 +43,47 @@ def test_every_participant_moves_within_the_real_head_motion_targets(poses_only)
     _, data, meta = poses_only
     groups = {p: i["group"] for p, i in meta["participants"].items()}
     checks = world.motion_checks(world.participant_motion(data, groups, length_unit_mm=meta["score_unit_mm"]))
-    assert len(checks) == 6 * 4 + 6 * 3
+    assert len(checks) == 6 * 3 + 6 * 2
     assert checks.ok.all(), checks.loc[~checks.ok].to_string()
+
+
+def test_every_participant_turns_like_the_real_head_worn_reference(poses_only):
+    _, data, meta = poses_only
+    groups = {p: i["group"] for p, i in meta["participants"].items()}
+    motion = world.participant_motion(data, groups, length_unit_mm=meta["score_unit_mm"])
+    checks = world.head_worn_checks(motion)
+    assert len(checks) == 12 and checks.ok.all(), checks.loc[~checks.ok].to_string()
+    # with margin inside [0.5x, 2x], so that another seed or length passes too
+    assert motion.angular_p90.between(0.7 * world.HEAD_WORN_P90_DEG_S, 1.7 * world.HEAD_WORN_P90_DEG_S).all()
+    assert set(checks.check) <= set(world.world_checks(motion).check)
+    slow = motion.assign(angular_p90=motion.angular_p90 * 3)
+    assert not world.head_worn_checks(slow).ok.any()
+
+
+def test_the_head_worn_reference_is_measured_on_its_file():
+    path = REAL / world.HEAD_WORN_REFERENCE
+    if not path.is_file():
+        pytest.skip(f"real head-worn trajectory not found under {REAL}")
+    (label, video), = world.real_trajectories(REAL, files=[world.HEAD_WORN_REFERENCE]).items()
+    assert label == world.REAL_TRAJECTORIES[world.HEAD_WORN_REFERENCE][0]
+    p90 = motion_statistics(video, horizons=(), length_unit_mm=1000.0)["angular_p90"]
+    assert p90 == pytest.approx(world.HEAD_WORN_P90_DEG_S, abs=0.05)
+
+
+def test_rho_ranks_the_displacement_against_the_const_vel_score():
+    from egocp.data import Video
+    from egocp.geometry import Poses
+
+    rng = np.random.default_rng(0)
+    n = 400
+    # a walk whose step length changes slowly: a long step now, a large const-vel miss later
+    step = 1.0 + 0.5 * np.sin(np.arange(n) / 15.0)
+    c = np.cumsum(np.column_stack([step * rng.uniform(0.5, 1.5, n), np.zeros(n), np.zeros(n)]), axis=0)
+    video = Video("v", np.arange(1, n + 1), Poses(np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), c))
+    s = motion_statistics(video, horizons=(10,), length_unit_mm=1.0)
+    assert 0.0 < s["rho_displacement_score_10"] <= 1.0
+    still = Video("still", np.arange(1, n + 1), Poses(np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros((n, 3))))
+    assert np.isnan(motion_statistics(still, horizons=(10,))["rho_displacement_score_10"])
 
 
 def test_participants_are_ordered_as_in_the_paper(poses_only):
@@ -123,6 +162,22 @@ def test_real_trajectories_and_the_synthetic_world_in_one_table(poses_only):
     low, high = m[m.group == "Low"], m[m.group == "High"]
     assert all(low.angular_median.max() < s["angular_median"] + 5 for s in handheld)
     assert high.angular_median.min() > min(s["angular_median"] for s in handheld)
+    table = world.head_motion_table(world.motion_comparison(data, groups, real, meta["score_unit_mm"]))
+    assert list(table.group).count("real") == len(real) and len(table) == 12 + len(real)
+    assert table.rho_displacement_score_10.notna().all()
+
+
+def test_the_paper_table_of_head_motion(tmp_path, poses_only):
+    from egocp.study.report.world_latex import world_motion_latex
+
+    _, data, meta = poses_only
+    groups = {p: i["group"] for p, i in meta["participants"].items()}
+    table = world.head_motion_table(world.motion_comparison(dict(list(data.items())[:2]), groups,
+                                                            length_unit_mm=meta["score_unit_mm"]))
+    tex = world_motion_latex(table, tmp_path / "t.tex", "Quest", world.HEAD_WORN_P90_DEG_S).read_text()
+    assert "tab:world-motion" in tex and "P01" in tex and r"\rho_{10}" in tex and "22.9-91.4" in tex
+    note = world_motion_latex(None, tmp_path / "n.tex", "Quest", 45.7).read_text()
+    assert "not computed" in note
 
 
 @pytest.mark.slow

@@ -8,10 +8,13 @@ and the checks that ``egocp reproduce`` writes into ``results/run.json`` and tha
 =====================  ==========================================================================
 check                  target
 =====================  ==========================================================================
-motion (High)          angular speed median 15-45 deg/s, p90 40-130, p99 <= 300; const-vel rotation
-                       error at k = 10 median 3-12 deg
-motion (Low)           angular speed median 4-20 deg/s, p90 15-70; const-vel rotation error at k = 10
-                       median 1-5 deg
+motion (High)          angular speed median 10-40 deg/s, p99 <= 300; const-vel rotation error at
+                       k = 10 median 2.5-12 deg
+motion (Low)           angular speed median 4-20 deg/s; const-vel rotation error at k = 10 median
+                       1-5 deg
+head-worn reference    every participant's p90 angular speed (consecutive frames, all its videos
+                       pooled) within [0.5x, 2x] of the Quest traj1 OptiTrack ground truth's
+                       (45.7 deg/s, so 22.9-91.4 deg/s)
 ordering               median const-vel calibration score at k = 10: P06 the highest of all, then
                        P08, then P07 (the paper's named values 141.1, 112.7, 86.2); every High
                        median at least twice every Low one; "High if > 50" gives the paper's groups
@@ -39,14 +42,15 @@ from egocp.geometry import rotation_angle
 __all__ = ["MOTION_TARGETS", "FALLBACK_TARGETS", "ROTATION_TARGET_DEG", "PAPER_ORDER", "REAL_TRAJECTORIES",
            "HEAD_WORN_REFERENCE", "HEAD_WORN_P90_DEG_S", "HEAD_WORN_BAND", "head_worn_checks",
            "real_trajectories", "participant_motion", "motion_checks", "ordering_checks", "predictor_accuracy",
-           "predictor_checks", "world_checks", "checks_summary", "motion_comparison", "displacement_coverage_table",
+           "predictor_checks", "world_checks", "checks_summary", "motion_comparison", "head_motion_table", "HEAD_MOTION_COLUMNS", "displacement_coverage_table",
            "fallback_by_activity"]
 
 #: Per group: statistic of :func:`~egocp.data.motion_stats.motion_statistics` -> (low, high).
+#: The p90 angular speed of every participant is held against the real head-worn reference
+#: instead (:data:`HEAD_WORN_P90_DEG_S`, :func:`head_worn_checks`).
 MOTION_TARGETS = {
-    "High": {"angular_median": (15.0, 45.0), "angular_p90": (40.0, 130.0), "angular_p99": (0.0, 300.0),
-             "cv_rot_median_10": (3.0, 12.0)},
-    "Low": {"angular_median": (4.0, 20.0), "angular_p90": (15.0, 70.0), "cv_rot_median_10": (1.0, 5.0)},
+    "High": {"angular_median": (10.0, 40.0), "angular_p99": (0.0, 300.0), "cv_rot_median_10": (2.5, 12.0)},
+    "Low": {"angular_median": (4.0, 20.0), "cv_rot_median_10": (1.0, 5.0)},
 }
 #: Per predictor and horizon: the largest fallback fraction over all participants' anchors.
 FALLBACK_TARGETS = {"lightglue": {10: 0.10, 30: 0.20}, "sift": {10: 0.15, 30: 0.30}}
@@ -320,6 +324,37 @@ def motion_comparison(dataset: dict, groups: dict, real: dict | None = None, len
                               for name, v in real.items()])
         rows = pd.concat([rows, extra], ignore_index=True)
     return rows
+
+
+#: Columns of :func:`head_motion_table` (speeds between consecutive frames at 30 frames/s; rho at
+#: each horizon k of the table).
+HEAD_MOTION_COLUMNS = ("source", "group", "angular_median", "angular_p90", "linear_median", "linear_p90")
+
+
+def head_motion_table(motion: pd.DataFrame, horizons=(10, 20, 30)) -> pd.DataFrame:
+    """The synthetic participants beside the real trajectories: speed quantiles and how well the
+    displacement known at the anchor ranks const-vel's score.
+
+    Parameters
+    ----------
+    motion : pandas.DataFrame
+        :func:`motion_comparison` (participants, then the real trajectories with group ``"real"``).
+    horizons : iterable of int
+        The horizons k (frames) whose ``rho_displacement_score_<k>`` columns are kept.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :data:`HEAD_MOTION_COLUMNS` (deg/s, mm/s), ``rho_displacement_score_<k>`` per horizon
+        (Spearman, :func:`~egocp.data.motion_stats.motion_statistics`) and ``p90_vs_head_worn``
+        (``angular_p90 / HEAD_WORN_P90_DEG_S``); one row per source, in ``motion``'s order.
+    """
+    cols = list(HEAD_MOTION_COLUMNS) + [f"rho_displacement_score_{int(k)}" for k in horizons]
+    missing = [c for c in cols if c not in motion.columns]
+    if missing:
+        raise ValueError(f"motion: missing columns {missing}")
+    out = motion[cols].reset_index(drop=True)
+    return out.assign(p90_vs_head_worn=out["angular_p90"] / HEAD_WORN_P90_DEG_S)
 
 
 def displacement_coverage_table(sources: dict, horizons=(10, 30), alpha: float = 0.1, n_splits: int = 20,

@@ -37,7 +37,9 @@ __all__ = ["make_synthetic", "check_image_size", "MIN_IMAGE_SIDE", "MAX_IMAGE_SI
 
 METADATA_NAME = "egocp_synthetic.json"
 #: 2.0: head motion calibrated to real recordings (docs/data.md), activities and their labels.
-GENERATOR_VERSION = "2.0"
+#: 3.0: head turns, gaze shifts and glances slowed so that every participant's p90 angular speed
+#: lies within [0.5x, 2x] of a real head-worn trajectory's (Quest traj1's OptiTrack ground truth).
+GENERATOR_VERSION = "3.0"
 #: Length of one scene unit in millimetres: the poses (camera centres), depths and scores of the
 #: synthetic set are in this unit. EPIC-Fields' COLMAP scale is arbitrary; here it is fixed and
 #: recorded (``score_unit_mm`` in the metadata), and chosen so that the participants' median

@@ -6,7 +6,7 @@ one. What the head does while working depends on the activity the station afford
 slowly; stirring at the hob alternates between the pot and the counter; reaching into the
 fridge moves the head in and out and scans shelves up and down; browsing the shelf sweeps
 along it. Walking turns towards the way, walks with head bob and sway and turns to the work
-surface on arrival. Rare fast *glances* to another station (up to ~300 deg/s, a fraction of
+surface on arrival. Rare fast *glances* to another station (up to ~240 deg/s, a fraction of
 a second each) are the brief events that make the hardest frames. On top come a slow head
 wobble, physiological tremor and per-frame registration jitter, which is what a
 structure-from-motion reconstruction adds to a real trajectory; the jitter grows with the
@@ -17,9 +17,14 @@ Every frame carries an activity label (the station activity's name, ``walk`` or
 
 Each participant has a :class:`MotionStyle`. The styles are calibrated in physical units
 against real recordings (docs/data.md, measured with :func:`egocp.data.motion_stats.motion_statistics`
-at 30 frames/s): High participants move their heads at a median 15-45 deg/s (p90 40-130,
-p99 <= 300), Low ones at 4-20 deg/s (p90 15-70), and the participants' constant-velocity
-difficulty is ordered as in the paper (P06 hardest, then P08, then P07). A recording's second
+at 30 frames/s): every participant's p90 angular speed lies within [0.5x, 2x] of a real
+head-worn trajectory's (the Quest traj1 OptiTrack ground truth, 45.7 deg/s: 22.9-91.4 deg/s;
+about 35-75 deg/s on the study's profiles and seeds), High participants move their heads at a
+median 10-40 deg/s (p99 <= 300), Low ones at 4-20 deg/s, and the participants'
+constant-velocity difficulty is ordered as in the paper (P06 hardest, then P08, then P07). The
+fast frames come mostly from walking (the turn towards the way, heading changes at waypoints,
+the turn to the work surface) and from glances, so the High template's turn speed and glance
+rate set the p90; the amplitude (:data:`AMPLITUDE_MM`) sets the ordering. A recording's second
 half uses a shifted style (``second_half``), so that the two halves can differ as real
 recordings do.
 
@@ -108,7 +113,7 @@ class MotionStyle:
     turn_speed : peak head-turn speed when setting off or arriving (deg/s).
     tempo : factor on the activities' gaze-shift speeds.
     glance_rate : fast glances to another station per second of work.
-    glance_speed : peak speed of those glances (deg/s; up to about 300).
+    glance_speed : peak speed of those glances (deg/s; up to about 240).
     fixation_scale : factor on the activities' fixation times.
     pause_s : mean time spent working at a station (s).
     lean_scale : factor on the activities' head translation while working.
@@ -168,8 +173,8 @@ INTENSITY = {"P01": 0.85, "P02": 0.75, "P03": 0.95, "P04": 0.65, "P05": 1.10, "P
 #: axis). With the walks and gaze shifts it sets the const-vel score at short horizons and is
 #: what orders the participants as in the paper: P06 > P08 > P07 > the other High > twice
 #: every Low one.
-AMPLITUDE_MM = {"P01": 2.45, "P02": 0.45, "P03": 0.75, "P04": 0.35, "P05": 0.85, "P06": 6.90,
-                "P07": 3.50, "P08": 4.80, "P09": 0.60, "P10": 2.45, "P11": 0.90, "P12": 2.50}
+AMPLITUDE_MM = {"P01": 2.70, "P02": 0.45, "P03": 0.75, "P04": 0.35, "P05": 0.55, "P06": 7.60,
+                "P07": 3.70, "P08": 5.20, "P09": 0.50, "P10": 3.30, "P11": 0.75, "P12": 2.90}
 
 #: Second-half shifts (pause, glance rate, walk speed, tremor/jitter), cycling over participants.
 _SHIFTS = [(0.7, 1.3, 1.1, 1.25), (1.3, 0.8, 0.9, 0.8), (1.0, 1.5, 1.0, 1.1), (0.8, 1.0, 1.2, 0.9)]
@@ -182,13 +187,13 @@ def _style(pid: str) -> MotionStyle:
     shift = _SHIFTS[i % 4]
     if pid in HIGH_GROUP:
         return MotionStyle(eye_height=1600 + 40 * a, walk_speed=1000 + 200 * a, bob=14 * a, step_hz=2.0,
-                           turn_speed=110 + 40 * a, tempo=0.9 + 0.3 * a, glance_rate=0.04 * a,
-                           glance_speed=min(180 + 60 * a, 280), fixation_scale=1.0 / (0.8 + 0.2 * a),
+                           turn_speed=55 + 20 * a, tempo=0.55 + 0.2 * a, glance_rate=0.02 * a,
+                           glance_speed=min(150 + 50 * a, 240), fixation_scale=1.0 / (0.8 + 0.2 * a),
                            pause_s=8.0, lean_scale=1.0 + 0.8 * a, wobble_deg=2.0 + 0.8 * a, sway_mm=2.0 * j,
                            tremor_mm=0.3 * a, tremor_deg=0.03 * a, jitter_mm=0.25 * j, jitter_deg=0.0125 * j,
                            second_half=shift)
     return MotionStyle(eye_height=1580 + 40 * a, walk_speed=600 + 150 * a, bob=5 * a, step_hz=1.7,
-                       turn_speed=40 + 20 * a, tempo=0.5 + 0.2 * a, glance_rate=0.012 * a,
+                       turn_speed=40 + 20 * a, tempo=0.75 + 0.25 * a, glance_rate=0.012 * a,
                        glance_speed=90 + 40 * a, fixation_scale=1.5, pause_s=22.0, lean_scale=0.4 * a,
                        wobble_deg=0.8 + 0.4 * a, sway_mm=2.0 * j, tremor_mm=0.1 * a, tremor_deg=0.012 * a,
                        jitter_mm=0.25 * j, jitter_deg=0.015 * j, second_half=shift)
@@ -341,8 +346,8 @@ def _walk(track: _Track, rng, kitchen: Kitchen, target_station, style: MotionSty
     k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
     xy = path[k] + (s - cum[k])[:, None] * (seg[k] / seg_len[k, None])
     heading = np.unwrap(np.arctan2(seg[k, 1], seg[k, 0]))
-    # smooth heading changes at waypoints over ~0.5 s
-    w = max(int(0.5 * FPS), 1)
+    # smooth heading changes at waypoints over ~0.8 s
+    w = max(int(0.8 * FPS), 1)
     heading = np.convolve(np.pad(heading, (w, w), mode="edge"), np.ones(2 * w + 1) / (2 * w + 1), "valid")
     heading = yaw + _wrap(heading - yaw)
     speed = np.gradient(s) * FPS / style.walk_speed
