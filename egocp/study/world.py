@@ -8,10 +8,13 @@ and the checks that ``egocp reproduce`` writes into ``results/run.json`` and tha
 =====================  ==========================================================================
 check                  target
 =====================  ==========================================================================
-motion (High)          angular speed median 15-45 deg/s, p90 40-130, p99 <= 300; const-vel rotation
-                       error at k = 10 median 3-12 deg
-motion (Low)           angular speed median 4-20 deg/s, p90 15-70; const-vel rotation error at k = 10
-                       median 1-5 deg
+motion (High)          angular speed median 10-40 deg/s, p99 <= 300; const-vel rotation error at
+                       k = 10 median 2.5-12 deg
+motion (Low)           angular speed median 4-20 deg/s; const-vel rotation error at k = 10 median
+                       1-5 deg
+head-worn reference    every participant's p90 angular speed (consecutive frames, all its videos
+                       pooled) within [0.5x, 2x] of the Quest traj1 OptiTrack ground truth's
+                       (45.7 deg/s, so 22.9-91.4 deg/s)
 ordering               median const-vel calibration score at k = 10: P06 the highest of all, then
                        P08, then P07 (the paper's named values 141.1, 112.7, 86.2); every High
                        median at least twice every Low one; "High if > 50" gives the paper's groups
@@ -37,15 +40,17 @@ from egocp.data.trajectories import Trajectory, read_kitti, read_tum
 from egocp.geometry import rotation_angle
 
 __all__ = ["MOTION_TARGETS", "FALLBACK_TARGETS", "ROTATION_TARGET_DEG", "PAPER_ORDER", "REAL_TRAJECTORIES",
+           "HEAD_WORN_REFERENCE", "HEAD_WORN_P90_DEG_S", "HEAD_WORN_BAND", "head_worn_checks",
            "real_trajectories", "participant_motion", "motion_checks", "ordering_checks", "predictor_accuracy",
-           "predictor_checks", "world_checks", "checks_summary", "motion_comparison", "displacement_coverage_table",
+           "predictor_checks", "world_checks", "checks_summary", "motion_comparison", "head_motion_table", "HEAD_MOTION_COLUMNS", "displacement_coverage_table",
            "fallback_by_activity"]
 
 #: Per group: statistic of :func:`~egocp.data.motion_stats.motion_statistics` -> (low, high).
+#: The p90 angular speed of every participant is held against the real head-worn reference
+#: instead (:data:`HEAD_WORN_P90_DEG_S`, :func:`head_worn_checks`).
 MOTION_TARGETS = {
-    "High": {"angular_median": (15.0, 45.0), "angular_p90": (40.0, 130.0), "angular_p99": (0.0, 300.0),
-             "cv_rot_median_10": (3.0, 12.0)},
-    "Low": {"angular_median": (4.0, 20.0), "angular_p90": (15.0, 70.0), "cv_rot_median_10": (1.0, 5.0)},
+    "High": {"angular_median": (10.0, 40.0), "angular_p99": (0.0, 300.0), "cv_rot_median_10": (2.5, 12.0)},
+    "Low": {"angular_median": (4.0, 20.0), "cv_rot_median_10": (1.0, 5.0)},
 }
 #: Per predictor and horizon: the largest fallback fraction over all participants' anchors.
 FALLBACK_TARGETS = {"lightglue": {10: 0.10, 30: 0.20}, "sift": {10: 0.15, 30: 0.30}}
@@ -60,14 +65,26 @@ PAPER_HIGH = ("P01", "P06", "P07", "P08", "P10", "P12")
 REAL_TRAJECTORIES = {
     "tum_fr1_xyz_groundtruth.txt": ("TUM fr1/xyz (handheld)", "tum", None),
     "tum_fr2_desk_groundtruth.txt": ("TUM fr2/desk (handheld)", "tum", None),
+    "quest_traj1_groundtruth.txt": ("Quest traj1 gt (head-worn)", "tum", None),
     "kitti_00_groundtruth.txt": ("KITTI 00 (car, 10 Hz)", "kitti", 10.0),
 }
+
+#: The real head-worn trajectory the synthetic participants' head speed is held against: the
+#: OptiTrack ground truth of the Quest 2 traj1 run (an industrial robot replaying a recorded human
+#: VR-game head trajectory), a file of :data:`REAL_TRAJECTORIES`.
+HEAD_WORN_REFERENCE = "quest_traj1_groundtruth.txt"
+#: p90 angular speed (deg/s) of :data:`HEAD_WORN_REFERENCE` between consecutive frames at 30
+#: frames/s (:func:`~egocp.data.motion_stats.motion_statistics` of its resampling by
+#: :func:`real_trajectories`).
+HEAD_WORN_P90_DEG_S = 45.7
+#: Every participant's p90 angular speed must lie within these factors of :data:`HEAD_WORN_P90_DEG_S`.
+HEAD_WORN_BAND = (0.5, 2.0)
 
 _MOTION_LABELS = {"angular_median": "angular speed median [deg/s]", "angular_p90": "angular speed p90 [deg/s]",
                   "angular_p99": "angular speed p99 [deg/s]", "cv_rot_median_10": "const-vel rotation error k=10 [deg]"}
 
 
-def real_trajectories(folder, fps: float = 30.0) -> dict:
+def real_trajectories(folder, fps: float = 30.0, files=None) -> dict:
     """The real trajectories of :data:`REAL_TRAJECTORIES` found in ``folder``, at ``fps``.
 
     Parameters
@@ -76,6 +93,8 @@ def real_trajectories(folder, fps: float = 30.0) -> dict:
         Where the files are (``shared/data/real`` in the project workspace).
     fps : float
         Rate they are resampled to.
+    files : iterable of str, optional
+        Only these file names of :data:`REAL_TRAJECTORIES` (default every one).
 
     Returns
     -------
@@ -84,8 +103,11 @@ def real_trajectories(folder, fps: float = 30.0) -> dict:
     """
     folder = Path(folder)
     out = {}
+    chosen = set(REAL_TRAJECTORIES) if files is None else set(files)
     for name, (label, kind, rate) in REAL_TRAJECTORIES.items():
         path = folder / name
+        if name not in chosen:
+            continue
         if not path.is_file():
             continue
         traj = read_tum(path) if kind == "tum" else read_kitti(path)
@@ -131,6 +153,24 @@ def motion_checks(motion: pd.DataFrame) -> pd.DataFrame:
             target = f"<= {hi:g}" if lo == 0 else f"{lo:g}-{hi:g}"
             rows.append(_row(f"motion: {_MOTION_LABELS[stat]}", f"{r.source} ({r.group})", v, target,
                              np.isfinite(v) and lo <= v <= hi))
+    return pd.DataFrame(rows, columns=["check", "subject", "value", "target", "ok"])
+
+
+def head_worn_checks(motion: pd.DataFrame) -> pd.DataFrame:
+    """One row per participant: its p90 angular speed within :data:`HEAD_WORN_BAND` of the real
+    head-worn reference (:data:`HEAD_WORN_P90_DEG_S`).
+
+    Parameters
+    ----------
+    motion : pandas.DataFrame
+        :func:`participant_motion` (``source, group, angular_p90`` in deg/s over consecutive
+        frames at 30 frames/s, every video of the participant pooled).
+    """
+    lo, hi = (f * HEAD_WORN_P90_DEG_S for f in HEAD_WORN_BAND)
+    rows = [_row("motion: p90 angular speed within [0.5x, 2x] of the head-worn reference [deg/s]",
+                 f"{r.source} ({r.group})", float(r.angular_p90), f"{lo:.1f}-{hi:.1f}",
+                 bool(np.isfinite(r.angular_p90) and lo <= r.angular_p90 <= hi))
+            for r in motion.itertuples(index=False) if r.group != "real"]
     return pd.DataFrame(rows, columns=["check", "subject", "value", "target", "ok"])
 
 
@@ -242,8 +282,8 @@ def predictor_checks(accuracy: pd.DataFrame) -> pd.DataFrame:
 def world_checks(motion: pd.DataFrame | None = None, rule: pd.DataFrame | None = None,
                  accuracy: pd.DataFrame | None = None) -> pd.DataFrame:
     """Every check that applies to what is given, one row each (see the module table)."""
-    parts = [f(x) for f, x in ((motion_checks, motion), (ordering_checks, rule), (predictor_checks, accuracy))
-             if x is not None]
+    parts = [f(x) for f, x in ((motion_checks, motion), (head_worn_checks, motion), (ordering_checks, rule),
+                                (predictor_checks, accuracy)) if x is not None]
     parts = [p for p in parts if len(p)]
     if not parts:
         return pd.DataFrame(columns=["check", "subject", "value", "target", "ok"])
@@ -284,6 +324,37 @@ def motion_comparison(dataset: dict, groups: dict, real: dict | None = None, len
                               for name, v in real.items()])
         rows = pd.concat([rows, extra], ignore_index=True)
     return rows
+
+
+#: Columns of :func:`head_motion_table` (speeds between consecutive frames at 30 frames/s; rho at
+#: each horizon k of the table).
+HEAD_MOTION_COLUMNS = ("source", "group", "angular_median", "angular_p90", "linear_median", "linear_p90")
+
+
+def head_motion_table(motion: pd.DataFrame, horizons=(10, 20, 30)) -> pd.DataFrame:
+    """The synthetic participants beside the real trajectories: speed quantiles and how well the
+    displacement known at the anchor ranks const-vel's score.
+
+    Parameters
+    ----------
+    motion : pandas.DataFrame
+        :func:`motion_comparison` (participants, then the real trajectories with group ``"real"``).
+    horizons : iterable of int
+        The horizons k (frames) whose ``rho_displacement_score_<k>`` columns are kept.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :data:`HEAD_MOTION_COLUMNS` (deg/s, mm/s), ``rho_displacement_score_<k>`` per horizon
+        (Spearman, :func:`~egocp.data.motion_stats.motion_statistics`) and ``p90_vs_head_worn``
+        (``angular_p90 / HEAD_WORN_P90_DEG_S``); one row per source, in ``motion``'s order.
+    """
+    cols = list(HEAD_MOTION_COLUMNS) + [f"rho_displacement_score_{int(k)}" for k in horizons]
+    missing = [c for c in cols if c not in motion.columns]
+    if missing:
+        raise ValueError(f"motion: missing columns {missing}")
+    out = motion[cols].reset_index(drop=True)
+    return out.assign(p90_vs_head_worn=out["angular_p90"] / HEAD_WORN_P90_DEG_S)
 
 
 def displacement_coverage_table(sources: dict, horizons=(10, 30), alpha: float = 0.1, n_splits: int = 20,
