@@ -419,9 +419,15 @@ def table3_latex(adaptive_df: pd.DataFrame, path, caption: str, label: str, spli
         for (cal, tests), d in ((splits[s], std[std.split == s]) for s in splits) if len(d))
     notes = rows["note"].fillna("").astype(str) if "note" in rows else pd.Series([], dtype=str)
     infinite = int(notes.str.contains("infinite threshold").sum())
-    spread = ("Sub- and superscripts: the 95% interval of a block bootstrap of the test frames (blocks of "
-              f"{int(shown['block_frames'].dropna().iloc[0]) if 'block_frames' in shown and shown['block_frames'].notna().any() else 100} "
-              "video frames within each video, the calibration fixed)." if has_intervals else "")
+    spread = ""
+    if has_intervals:   # which rows' intervals resample the calibration too, and why the others do not
+        from egocp.study.tables.adaptive_intervals import interval_caption
+
+        frames = (int(shown["block_frames"].dropna().iloc[0])
+                  if "block_frames" in shown and shown["block_frames"].notna().any() else 100)
+        drawn = shown[shown.predictor.isin(list(predictors)) & shown.method.isin(methods)]
+        spread = interval_caption(drawn, frames, shown=(_T3_METRICS["coverage"],),
+                                  test_edged=[v for m, v in _T3_METRICS.items() if m != "coverage"])
     full = " ".join(t for t in (caption.strip(), spread, f"Anchors per horizon: {counts}." if counts else "",
                                 _test_fallback_text(std),
                                 (f"-- marks the {infinite} of {len(rows)} cells that have an infinite threshold (too "

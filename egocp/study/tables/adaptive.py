@@ -20,6 +20,7 @@ from egocp.geometry import balanced_rotation_weight
 from egocp.study.anchors import anchor_cell, anchor_cells, anchor_errors, anchor_table, score_values
 from egocp.study.methods import SplitRows, get_method, method_names
 from egocp.study.protocol import ADAPTIVE_SPLITS, ALPHA, HORIZONS
+from egocp.study.tables.adaptive_intervals import INTERVAL_COLUMNS, cell_intervals
 from egocp.study.tables.common import (calibrate_quietly, infinite_note, nan_row,
                                         no_fallback_coverage, join_notes, quartile_note, unusable)
 
@@ -414,6 +415,7 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
                 block=regions["anchor"].to_numpy(np.int64) // REGION_BLOCK_FRAMES,
                 provenance=per_method.map({mm: json.dumps(f["provenance"], sort_keys=True)
                                            for mm, f in facts.items()})))
+            recalibrated = cell_intervals(regions, alpha)   # calibration and test resampled together
             shared = {}   # methods on the same test rows share one cell's resamples
             is_cal = regions["role"] == "calibration"
             is_test = regions["role"] == "test"
@@ -426,6 +428,9 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
                     shared[same] = region_resamples(group, cal_disp)
                 row = _summary_row(method, group, fact["n_cal"], resamples=shared[same])
                 row.update(_versus_standard(group, standard, shared[same]))
+                row.update({f"{stat}_fixed{end}": row[f"{stat}{end}"] for stat in ("coverage", "q4c_displacement")
+                            for end in ("_lo", "_hi")})
+                row.update(recalibrated[method])
                 if "mondrian_bins" in fact:
                     row["mondrian_bins"] = fact["mondrian_bins"]
                 rows.append({"split": split, "predictor": pname, "backend": backend, "k": k, **row,
@@ -437,9 +442,13 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
     for col in ("w_rot", "sigma_from", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"):
         if col not in table:
             table[col] = np.nan
+    for col in INTERVAL_COLUMNS:                # cells without anchors: no interval of either kind
+        if col not in table:
+            table[col] = np.nan
     first = ["split", "predictor", "backend", "k", "method", "score", "n_cal", "n_test", *_CP_METRICS, "note"]
     last = ["w_rot", "sigma_from", "mondrian_bins", "fallback_rate", "coverage_no_fallback", "unbounded_fraction"]
     spread = [c for c in table.columns if c.endswith(("_lo", "_hi")) or c.startswith(("q4c_", "vs_std_"))
+              or c in INTERVAL_COLUMNS
               or c == "block_frames"]      # the intervals and paired differences, after the numbers
     table = table[first + [c for c in table.columns if c not in first + last + spread] + last + spread]
     lead = ["split", "predictor", "backend", "k", "score", "method", "role", "participant", "video", "anchor", "block"]
