@@ -364,6 +364,15 @@ def adaptive_study(participants: dict, predictions: dict, models, backbone=None,
         interval. ``vs_std_<stat>`` (``coverage, q4_own, q4_sigma, q4_displacement,
         q4c_displacement``) with ``_lo``/``_hi``: the method's statistic minus standard CP's on
         the same test frames, with the paired interval (the same resamples).
+        Where the stored rows recompute the method's threshold (``interval_kind``
+        ``"recalibrated"``: standard, normalized and Mondrian CP), ``coverage_lo/hi`` and
+        ``q4c_displacement_lo/hi`` are replaced by intervals that resample calibration and test
+        together (:mod:`egocp.study.tables.adaptive_intervals`), with ``_se``, the quartiles
+        ``q1c_displacement`` .. ``q3c_displacement`` beside them, and ``vs_std_coverage`` and
+        ``vs_std_q4c_displacement`` paired on the same resamples (``vs_std_interval_kind``);
+        ``block, capped, block_source, cal_scheme, test_scheme`` say how; every row keeps its
+        calibration-fixed ``coverage_fixed_lo/hi`` and ``q4c_displacement_fixed_lo/hi``; a
+        flagged row's ``interval_kind`` is ``"calibration fixed: <why>"``.
     regions : pandas.DataFrame
         One row per (split, predictor, k, score, method, role, anchor): the test rows of
         :func:`adaptive_regions` and the calibration rows each method used (``role``
