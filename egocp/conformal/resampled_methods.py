@@ -249,7 +249,12 @@ def recalibrated_methods(methods: dict, alpha, *, cal_difficulty, test_difficult
     bad = ~np.isfinite(cal_edges).all(axis=1)
     tstr = _flat_strata(test_d[tidx], trep, cal_edges)
     cells = trep * (n_strata + 1) + tstr
-    in_stratum = np.bincount(cells, minlength=n_resamples * (n_strata + 1)).reshape(n_resamples, n_strata + 1)
+    # the test rows in (replicate, stratum) order: a cell's coverage is a difference of a cumsum
+    by_cell = np.argsort(cells, kind="stable")
+    cells, tidx, trep = cells[by_cell], tidx[by_cell], trep[by_cell]
+    counted = np.bincount(cells, minlength=n_resamples * (n_strata + 1))
+    ends = np.cumsum(counted) - 1
+    in_stratum = counted.reshape(n_resamples, n_strata + 1)
     bin_cache, scores_of = {}, {}             # methods on the same scores share their gathered rows
 
     out = {}
@@ -280,7 +285,8 @@ def recalibrated_methods(methods: dict, alpha, *, cal_difficulty, test_difficult
         if key not in scores_of:
             scores_of[key] = test_s[tidx]
         cov = scores_of[key] <= base
-        hits = np.bincount(cells[cov], minlength=n_resamples * (n_strata + 1)).reshape(in_stratum.shape)
+        running = np.r_[0, np.cumsum(cov, dtype=np.int64)]
+        hits = (running[ends + 1] - running[ends + 1 - counted]).reshape(in_stratum.shape)
         overall = hits.sum(axis=1) / tsize
         with np.errstate(invalid="ignore", divide="ignore"):
             per = np.where(in_stratum > 0, hits / np.maximum(in_stratum, 1), np.nan)

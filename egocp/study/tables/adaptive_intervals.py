@@ -153,7 +153,7 @@ def cell_intervals(regions: pd.DataFrame, alpha: float, n_resamples: int | None 
     n_resamples = RESAMPLES if n_resamples is None else int(n_resamples)
     parts = {key: g for key, g in regions.groupby(["method", "role"], sort=False)}
     empty = regions.iloc[:0]
-    methods = list(dict.fromkeys(regions.loc[regions["role"] == "test", "method"]))
+    methods = [str(m) for m in pd.unique(regions.loc[regions["role"] == "test", "method"].to_numpy(object))]
     out, batches = {}, {}
     for m in methods:
         cal, test = parts.get((m, "calibration"), empty), parts[(m, "test")]
