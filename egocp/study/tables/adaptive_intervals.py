@@ -231,9 +231,10 @@ def interval_caption(table: pd.DataFrame, block_frames: int = 100, shown=("Cov."
         capped = int((recal["capped"] == True).sum())   # noqa: E712 (NaN where the block was given)
         how = []
         if len(blocks):
-            how.append(f"circular blocks of {int(blocks.min())}--{int(blocks.max())} rows chosen on standard CP's "
-                       "calibration rows (the lag where the autocorrelation of its leave-block-out misses falls "
-                       f"below 0.05, at most a quarter of the shorter part; capped in {capped} of {len(recal)} rows)")
+            how.append(f"circular blocks of {int(blocks.min())}--{int(blocks.max())} rows chosen on the "
+                       "calibration rows, standard CP's wherever a method shares its frames (the lag where the "
+                       "autocorrelation of the leave-block-out misses falls below 0.05, at most a quarter of the "
+                       f"shorter part; capped in {capped} of {len(recal)} rows)")
         if units:
             how.append("whole videos where a part holds at least 8")
         parts.append(f"{what} of {', '.join(dict.fromkeys(recal['method']))}: calibration and test resampled "
