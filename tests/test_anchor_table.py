@@ -39,9 +39,10 @@ def assert_same_table(new: pd.DataFrame, name: str):
     # ones keep their order
     assert [c for c in new.columns if c in set(old.columns)] == list(old.columns)
     extra = set(new.columns) - set(old.columns)
-    intervals = ({c for c in extra if c.endswith(("_lo", "_hi", "_se")) or c.startswith(("q4c_", "vs_std_"))
-                  or "_resplit_" in c}
-                 | {"block_frames", "n_resplits", "block", "capped", "block_source", "cal_scheme", "test_scheme"})
+    intervals = ({c for c in extra if c.endswith(("_lo", "_hi", "_se"))
+                  or c.startswith(("q1c_", "q2c_", "q3c_", "q4c_", "vs_std_")) or "_resplit_" in c}
+                 | {"block_frames", "n_resplits", "block", "capped", "block_source", "cal_scheme", "test_scheme",
+                    "interval_kind"})
     assert extra - intervals <= {"fallback_rate", "coverage_no_fallback", "unbounded_fraction", "n_guard", "score", "threshold",
                                  "radius_deg", "radius_trans", "w_rot", "sigma_from", "geodesic_displacement_ratio"}, extra
     if "method" in old:   # methods added since (baselines) have rows of their own; the old ones keep theirs
@@ -452,12 +453,28 @@ def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(in
         cell = regions[(regions.split == row.split) & (regions.predictor == row.predictor) & (regions.k == row.k)
                        & (regions.method == row.method)]
         again = summarise_regions(cell)
-        # the intervals too: the same resamples from the same rows (and the calibration rows' edge)
+        # the intervals too: the same resamples from the same rows (and the calibration rows' edge);
+        # summarise_regions gives the calibration-fixed ones, kept in the table as *_fixed_*
+        fixed = {"coverage_lo": "coverage_fixed_lo", "coverage_hi": "coverage_fixed_hi",
+                 "q4c_displacement_lo": "q4c_displacement_fixed_lo"}
         for metric in ("n_cal", "n_test", "coverage", "q4_own", "q4_sigma", "radius_median", "coverage_lo",
                        "coverage_hi", "q4_own_lo", "q4_displacement_hi", "q4c_displacement", "q4c_displacement_lo",
                        "radius_median_hi"):
-            assert again[metric] == pytest.approx(row[metric], nan_ok=True), (row.split, row.method, metric)
+            assert again[metric] == pytest.approx(row[fixed.get(metric, metric)], nan_ok=True), \
+                (row.split, row.method, metric)
         assert row.coverage_lo <= row.coverage <= row.coverage_hi and row.block_frames == 100
+    # the recalibrated intervals: every method of a cell on one set of resamples of the stored rows
+    from egocp.study.tables.adaptive_intervals import RECALIBRATED, cell_intervals
+
+    for (split, pred, k), cell in regions[regions.score == "geodesic"].groupby(["split", "predictor", "k"]):
+        for method, cols in cell_intervals(cell, 0.1).items():
+            row = table[(table.split == split) & (table.predictor == pred) & (table.k == k)
+                        & (table.method == method)].iloc[0]
+            assert row.interval_kind == cols["interval_kind"]
+            if cols["interval_kind"] == RECALIBRATED:
+                assert (row.coverage_lo, row.coverage_hi) == (cols["coverage_lo"], cols["coverage_hi"])
+    assert set(table.loc[table.interval_kind != RECALIBRATED, "method"]) == {"conditional", "weighted",
+                                                                             "oracle-calibration"}
     # each method against standard CP on the same frames: the difference of the table's own numbers
     std = table[table.method == "std-cp"].set_index(["split", "predictor", "k", "score"])
     # (Stage 1 and the oracle calibration have regions for a subset of the frames only)

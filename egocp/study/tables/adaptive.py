@@ -500,7 +500,10 @@ def summarise_regions(regions: pd.DataFrame, method: str | None = None) -> dict:
     dict
         ``method, score, n_cal, n_test, coverage, q4_own, q4_identity, q4_sigma,
         q4_displacement, radius_median, radius_deg_median, radius_trans_median,
-        fallback_rate, coverage_no_fallback``.
+        fallback_rate, coverage_no_fallback`` and the calibration-fixed intervals (the table's
+        ``coverage_fixed_lo/hi``, ``q4c_displacement_fixed_lo/hi`` and its test-edged ones); the
+        recalibrated intervals of every method of a cell come from
+        :func:`egocp.study.tables.adaptive_intervals.cell_intervals` on the cell's rows.
     """
     cal_disp = None
     if "role" in regions:
