@@ -17,6 +17,8 @@
   part (blocks in time, or whole videos / participants where a part has at least 8), the
   threshold and the stratum edges recomputed in every replicate as :class:`SplitCP` computes
   them; :func:`block_sensitivity` at fixed blocks; :func:`paired_difference` of two methods;
+- :mod:`egocp.conformal.resampled_methods`: :func:`recalibrated_methods`, the same for several
+  methods on the same rows, on one set of resamples (paired differences between any two);
 - :mod:`egocp.conformal.calibration_block`: :func:`calibration_block_length`, the block chosen
   on the calibration part (autocorrelation of the leave-block-out miss indicator, or of the
   score where there are too few misses, capped at a quarter of the shorter part);
@@ -45,6 +47,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
      **{n: "egocp.conformal.box" for n in ("BoxCP", "BoxRegion")},
      **{n: "egocp.conformal.strata" for n in _STRATA}, "automatic_block_length": "egocp.conformal.block_length",
      **{n: "egocp.conformal.resampled" for n in _RESAMPLED},
+     **{n: "egocp.conformal.resampled_methods" for n in ("recalibrated_methods", "MethodRows")},
      **{n: "egocp.conformal.calibration_block" for n in _BLOCK},
      **{n: "egocp.conformal.verdicts" for n in _VERDICTS}},
 )
