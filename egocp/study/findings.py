@@ -25,7 +25,9 @@ tell`` (neither). Never a comparison of point estimates:
   the speed baseline's on the real trajectories);
 - :func:`verdict`: the side of one interval, for single-cell words of the pages;
 - :func:`shift_sentence`: why standard CP from one participant over- or under-covers the
-  others (:func:`egocp.study.halves.shift_table`);
+  others (:func:`egocp.study.halves.shift_table`), counted by :func:`directed_verdicts`;
+- :func:`interval_se`: the standard error a stored 95% interval implies, for tables that
+  store no standard error;
 - :func:`count_sentence`: one sentence from a verdict table.
 """
 
@@ -35,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["MARGIN", "LEVEL", "HALF_GAP_Q4", "verdict", "gap_verdicts", "adaptive_verdicts", "geo_verdicts",
-           "paired_verdicts", "count_sentence", "shift_sentence"]
+           "paired_verdicts", "count_sentence", "shift_sentence", "interval_se", "directed_verdicts"]
 
 #: Half-width of every equivalence band, and Table 1's margin below the target.
 MARGIN = 0.05
@@ -198,13 +200,73 @@ def geo_verdicts(geo: pd.DataFrame, against=("vector", "chordal"), margin: float
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=["predictor", "k", "score", *_TESTS])
 
 
+def interval_se(lo, hi, level: float = 0.95) -> np.ndarray:
+    """The standard error a stored two-sided interval implies under the normal approximation:
+    ``(hi - lo) / (2 z)``, ``z`` the standard normal's ``(1 + level) / 2`` quantile (1.96 at
+    0.95), as the paper's pooled Table 1 row reads its cells' intervals.
+
+    Parameters
+    ----------
+    lo, hi : array_like of float
+        The interval's ends (NaN where none: NaN out, which the verdicts read as p = 1).
+    level : float
+        The interval's confidence level.
+
+    Returns
+    -------
+    numpy.ndarray of float
+    """
+    from scipy.stats import norm
+
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    return np.maximum(hi - lo, 0.0) / (2 * norm.ppf(0.5 + level / 2))
+
+
+def directed_verdicts(estimate, se, target: float, margin: float = MARGIN, level: float = LEVEL) -> dict:
+    """Which cells lie above, below or within ``margin`` of ``target``, three outcomes per cell.
+
+    The two one-sided claims of every cell (above ``target``, below it) form one Holm family
+    of ``2 m`` tests (:func:`egocp.conformal.verdicts.one_sided_p`, normal approximation on
+    ``se``); a cell neither above nor below whose two one-sided tests of equivalence
+    (:func:`~egocp.conformal.verdicts.tost_p`, Holm over the ``m`` cells) show it within
+    ``target ± margin`` is ``equivalent``; the rest cannot tell.
+
+    Parameters
+    ----------
+    estimate, se : array_like of float, shape (m,)
+    target : float
+    margin, level : float
+
+    Returns
+    -------
+    dict
+        ``{"above": int, "below": int, "equivalent": int, "cannot tell": int}``.
+    """
+    from egocp.conformal.verdicts import holm, one_sided_p, tost_p
+
+    est, s = np.asarray(estimate, dtype=float).reshape(-1), np.asarray(se, dtype=float).reshape(-1)
+    m = len(est)
+    p = holm(np.concatenate([one_sided_p(est, s, target, "greater"), one_sided_p(est, s, target, "less")]))
+    above, below = p[:m] <= level, p[m:] <= level
+    equivalent = ~above & ~below & (holm(tost_p(est, s, target, margin)) <= level)
+    return {"above": int(above.sum()), "below": int(below.sum()), "equivalent": int(equivalent.sum()),
+            "cannot tell": int(m - above.sum() - below.sum() - equivalent.sum())}
+
+
 def shift_sentence(shift: pd.DataFrame, split: str, predictor: str = "const-vel", k: int = 10,
-                   alpha: float = 0.1, unit: str = "scene units") -> str:
+                   alpha: float = 0.1, unit: str = "scene units", margin: float = MARGIN,
+                   level: float = LEVEL) -> str:
     """One sentence on why standard CP calibrated on one participant misses the target on the
     others, from :func:`egocp.study.halves.shift_table`: the calibration participant's
     threshold against each test participant's own, how many test participants it over- or
-    under-covers (their 95% intervals above or below ``1 - alpha``), and what the oracle
-    calibration on their own first halves gives. ``""`` where the table lacks the cell."""
+    under-covers, and what the oracle calibration on their own first halves gives.
+
+    The counts have the three outcomes of every count of the write-up
+    (:func:`directed_verdicts`: one-sided tests on the bootstrap standard error, Holm over the
+    test participants, equivalence within ``±margin`` of ``1 - alpha`` by two one-sided
+    tests). The shift table stores each coverage's 95% interval, not its standard error: the
+    standard error is derived from the interval (:func:`interval_se`, half its width over
+    1.96). ``""`` where the table lacks the cell."""
     cell = shift[(shift["split"] == split) & (shift["predictor"] == predictor) & (shift["k"] == int(k))]
     cal, test = cell[cell["role"] == "calibration"], cell[cell["role"] == "test"]
     if cal.empty or test.empty:
@@ -212,8 +274,8 @@ def shift_sentence(shift: pd.DataFrame, split: str, predictor: str = "const-vel"
     c = cal.iloc[0]
     target = 1 - alpha
     above = int((test["threshold"] < c["threshold"]).sum())
-    over = int((test["std_coverage_lo"] > target).sum())
-    under = int((test["std_coverage_hi"] < target).sum())
+    std = directed_verdicts(test["std_coverage"], interval_se(test["std_coverage_lo"], test["std_coverage_hi"]),
+                            target, margin, level)
     steps = test["displacement_median"]
     rank = int((steps > c["displacement_median"]).sum())
     pace = ("faster than every test participant" if rank == 0 else
@@ -221,15 +283,18 @@ def shift_sentence(shift: pd.DataFrame, split: str, predictor: str = "const-vel"
             f"faster than {len(test) - rank} of the {len(test)} test participants")
     text = (f"Calibrated on {c['participant']} (median camera step {c['displacement_median']:.3g} {unit}, {pace}: "
             f"{steps.min():.3g}-{steps.max():.3g}), the one threshold ({c['threshold']:.4g}) is above the own "
-            f"threshold of {above} of the {len(test)} test participants; standard CP over-covers {over} of them and "
-            f"under-covers {under} (95% intervals against {target:g}; "
-            f"{_range(test, 'std_coverage')})")
+            f"threshold of {above} of the {len(test)} test participants; standard CP over-covers {std['above']} of "
+            f"them and under-covers {std['below']}, is equivalent to {target:g} within ±{margin:g} for "
+            f"{std['equivalent']} and cannot tell for {std['cannot tell']} (one-sided tests on standard errors from "
+            f"the 95% intervals, Holm over the test participants, level {level:g}; {_range(test, 'std_coverage')})")
     oracle = test.dropna(subset=["oracle_coverage"])
     if len(oracle):
-        low = int((oracle["oracle_coverage_hi"] < target).sum())
+        orc = directed_verdicts(oracle["oracle_coverage"],
+                                interval_se(oracle["oracle_coverage_lo"], oracle["oracle_coverage_hi"]),
+                                target, margin, level)
         text += (f". Calibrated on the first half of each test participant's own frames instead, one threshold "
-                 f"covers the second halves at {_range(oracle, 'oracle_coverage')}, below the target for "
-                 f"{low} of them")
+                 f"covers the second halves at {_range(oracle, 'oracle_coverage')}: below the target for "
+                 f"{orc['below']} of them, above it for {orc['above']}, equivalent for {orc['equivalent']}")
     return text + "."
 
 
