@@ -20,7 +20,8 @@ import pandas as pd
 from egocp.study.pages.overview import _label, mean_of, minutes
 
 __all__ = ["PAGE_TITLES", "SUMMARY_PAGES", "FINDING_TITLES", "run_warnings", "page_links", "identity_check",
-           "paper_numbers", "page_link", "pages_sentence", "pct", "summary_markdown", "headline_markdown"]
+           "paper_numbers", "page_link", "pages_sentence", "pct", "summary_markdown", "headline_markdown",
+           "where_lines"]
 
 #: Link text of each section page (by notebook stem); a participant page of 01 is named after its id.
 PAGE_TITLES = {"00_data": "00 · The data", "01_gap": "01 · The conditional coverage gap",
@@ -230,13 +231,45 @@ FINDING_TITLES = {"EgoGapVerdict": "Table 1, the coverage gap of one threshold",
 
 
 def _finding_lines(findings: Mapping | None) -> list:
-    shown = [(FINDING_TITLES.get(k, k), v) for k, v in (findings or {}).items() if v and v != "n/a"]
-    if not shown:
+    from egocp.study.pages.where_it_holds import WHERE_MACROS
+
+    where = set(WHERE_MACROS.values())
+    shown = [(FINDING_TITLES.get(k, k), v) for k, v in (findings or {}).items()
+             if v and v != "n/a" and k not in where]
+    lines = []
+    if shown:
+        lines += (["**Which findings hold on this run** (each cell tested on its bootstrap standard error, "
+                   "calibration and test resampled together, Holm-corrected over its family; three outcomes: "
+                   "holds, equivalent, cannot tell):", ""]
+                  + [f"- {title}: {text[0].upper() + text[1:].rstrip('.')}." for title, text in shown] + [""])
+    return lines + where_lines(findings)
+
+
+def where_lines(findings: Mapping | None) -> list:
+    """The landing page's block on where each finding holds (the synthetic world, real motion)
+    and which method to pick, one bullet per sentence of
+    :func:`egocp.study.pages.where_it_holds.where_it_holds` as
+    :func:`egocp.study.report.paper_text.finding_sentences` returns them (under
+    :data:`~egocp.study.pages.where_it_holds.WHERE_MACROS`); ``[]`` where it has none.
+
+    Parameters
+    ----------
+    findings : dict or None
+        ``{macro: text}``.
+
+    Returns
+    -------
+    list of str
+        Markdown lines, ending with a blank one.
+    """
+    from egocp.study.pages.where_it_holds import WHERE_MACROS
+
+    said = [findings[m] for m in WHERE_MACROS.values() if findings and findings.get(m) and findings[m] != "n/a"]
+    if not said:
         return []
-    return (["**Which findings hold on this run** (each cell tested on its bootstrap standard error, calibration "
-             "and test resampled together, Holm-corrected over its family; three outcomes: holds, equivalent, "
-             "cannot tell):", ""]
-            + [f"- {title}: {text[0].upper() + text[1:].rstrip('.')}." for title, text in shown] + [""])
+    return (["**Where each finding holds** (the synthetic world; real head motion apart from hand-held cameras "
+             "and the non-head control, KITTI), **and which method to pick**:", ""]
+            + [f"- {text}" for text in said] + [""])
 
 
 def summary_markdown(run: Mapping, by_table: pd.DataFrame, warnings: Sequence[str], pages, base,

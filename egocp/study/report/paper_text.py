@@ -107,6 +107,10 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
         participant, k = 10) and ``EgoRealRanks`` (the sigma methods on the real trajectories:
         the recommended causal sigma, the trained picks against the speed baseline and the
         leaky ablation against it), text; ``"n/a"`` where the run has no such table or no standard errors.
+        Then :data:`egocp.study.pages.where_it_holds.WHERE_MACROS`
+        (:func:`~egocp.study.pages.where_it_holds.where_it_holds_from`:
+        where each finding holds on the synthetic world and on real motion, and which method
+        to pick for forecasting and for tracking), each a sentence whatever tables exist.
     """
     from egocp.study.findings import HALF_GAP_Q4, MARGIN, adaptive_verdicts, gap_verdicts, geo_verdicts, shift_sentence
 
@@ -153,7 +157,11 @@ def finding_sentences(results_dir, alpha: float = 0.1) -> dict:
         said = [shift_sentence(shift, split, "const-vel", k, alpha) for split in dict.fromkeys(shift["split"])]
         said = [t for t in said if t]
         if said:
-            out["EgoShiftSentence"] = f"At $k={k}$ (const-vel): " + " ".join(said)
+            out["EgoShiftSentence"] = (f"At $k={k}$ (const-vel): " + " ".join(said)).replace("±", "$\\pm$")
+    from egocp.study.pages.where_it_holds import WHERE_MACROS, where_it_holds_from
+
+    where = where_it_holds_from(results, alpha)
+    out.update({WHERE_MACROS[key]: text.replace("±", "$\\pm$") for key, text in where.items()})
     return out
 
 

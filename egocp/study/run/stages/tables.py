@@ -191,11 +191,13 @@ def table3_stage(run) -> None:
     run.record.entries.pop("table3", None)
 
 
-@stage("report", after=("table1", "table2", "table3", "real-estimator", "real-ranks"), writes=REPORT_FILES,
+@stage("report", after=("table1", "table2", "table3", "real-estimator", "real-ranks", "real-motion"),
+       writes=REPORT_FILES,
        reads=("results/gap.csv", "results/geo_vs_euclidean.csv?", "results/adaptive.csv?",
               "results/adaptive_effect.csv?",
               "results/adaptive_sigma_ranks.csv?", "results/adaptive_sigma_ranks_real.csv?",
-              "results/adaptive_headline.csv?", "results/adaptive_second_halves.csv?"), key=_key)
+              "results/adaptive_headline.csv?", "results/adaptive_second_halves.csv?",
+              "results/adaptive_shift.csv?", "results/real_motion_coverage.csv?"), key=_key)
 def report_stage(run) -> None:
     """Every number the paper reports beside this run's (``results/reported_vs_reproduced.csv``)
     and the numbers and run-dependent sentences its prose quotes (``paper/tables/numbers.tex``)."""

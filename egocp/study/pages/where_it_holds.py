@@ -39,13 +39,18 @@ import pandas as pd
 
 from egocp.study.pages.real_motion import AIM_OVERALL, AIM_QUARTILE
 
-__all__ = ["AIM_OVERALL", "AIM_QUARTILE", "MOTION_GROUPS", "CONTROL_KINDS", "meets_aim", "Pick", "pick_method",
-           "where_it_holds", "where_it_holds_from"]
+__all__ = ["AIM_OVERALL", "AIM_QUARTILE", "MOTION_GROUPS", "CONTROL_KINDS", "WHERE_MACROS", "meets_aim", "Pick",
+           "pick_method", "where_it_holds", "where_it_holds_from"]
 
 #: How the sentences name each kind of real motion, in the order they are stated.
 MOTION_GROUPS = {"head": "real head motion", "handheld": "hand-held cameras", "car": "the non-head control"}
 #: Kinds of motion that are controls, never the motion a recommendation is for.
 CONTROL_KINDS = ("car",)
+
+#: The paper's macro of each sentence of :func:`where_it_holds`, by its key (``paper/main.tex``'s
+#: "Where each finding holds" section; the site lists them in this order).
+WHERE_MACROS = {"gap": "EgoHoldsGap", "geo": "EgoHoldsGeo", "adaptive": "EgoHoldsAdaptive",
+                "methods": "EgoHoldsMethods", "pick": "EgoPick"}
 
 _STD = "std-cp"
 
