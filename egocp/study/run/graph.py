@@ -36,7 +36,7 @@ from tqdm.auto import tqdm
 from egocp.study.run import registry
 from egocp.study.run.registry import Stage, StageFailure, stage
 
-__all__ = ["Stage", "stage", "StageFailure", "StudyRun", "plan", "run_stages", "ensure", "stale_reason"]
+__all__ = ["Stage", "stage", "StageFailure", "StudyRun", "plan", "edges", "run_stages", "ensure", "stale_reason"]
 
 
 def plan(targets=None) -> list:
@@ -59,6 +59,14 @@ def plan(targets=None) -> list:
     for t in targets:
         visit(t)
     return [s for n, s in registry.STAGES.items() if n in need]
+
+
+def edges() -> list:
+    """The stage graph's edges, ``(before, stage)`` for every name in a stage's ``after``, in
+    registration order: what ``docs/figures/stage_graph.svg`` draws (``docs/figures/stage_graph.py``
+    writes it from here; a test compares the two)."""
+    _load()
+    return [(a, s.name) for s in registry.STAGES.values() for a in s.after]
 
 
 def _load() -> None:
