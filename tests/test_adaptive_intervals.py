@@ -86,3 +86,30 @@ def test_methods_the_stored_rows_cannot_recalibrate_are_flagged_with_why():
     assert all("coverage_lo" not in c for m, c in cols.items() if m != "std-cp")   # the fixed interval stays
     text = interval_caption(pd.DataFrame([{"method": m, **c} for m, c in cols.items()]), shown=("Cov.",))
     assert "Cov. of std-cp: calibration and test resampled together" in text and "conditional: per-frame" in text
+
+
+def test_empty_strata_from_tied_difficulties_take_the_nearest_stratum_below():
+    from egocp.conformal import assign_bins, fit_bin_edges
+    from egocp.conformal.resampled_methods import _merged_down, _thresholds_merged_down
+
+    rng = np.random.default_rng(3)
+    nc, nt = 120, 200
+    cd = np.where(rng.random(nc) < 0.6, 0.1, rng.random(nc) + 0.2)   # 60% at a floor: equal edges
+    td = np.where(rng.random(nt) < 0.6, 0.1, rng.random(nt) + 0.2)
+    cs, ts = rng.gamma(2, size=nc) * (1 + cd), rng.gamma(2, size=nt) * (1 + td)
+    edges = fit_bin_edges(cd, 4)
+    b_cal, b_test = assign_bins(cd, edges), assign_bins(td, edges)
+    present = np.unique(b_cal)
+    assert len(present) < 4                                       # a stratum is empty
+    filled = present[np.clip(np.searchsorted(present, b_test, side="right") - 1, 0, None)]
+    cp = SplitCP(0.1).calibrate(cs, bins=b_cal)
+    want = float((ts <= cp.threshold(bins=filled)).mean())        # the study's MondrianCP rule
+    res = recalibrated_methods({"mon": MethodRows(cs, ts, cal_bin_difficulty=cd, test_bin_difficulty=td,
+                                                  merge_empty_bins=True)},
+                               0.1, cal_difficulty=cd, test_difficulty=td, n_resamples=30, seed=0)["mon"]
+    assert res.overall.estimate == pytest.approx(want)
+    # the merge itself: label 3 with no rows takes label 2's; label 1 with none below takes the lowest
+    assert _merged_down(np.array([0, 1, 2, 3, 4]), np.array([2, 4])).tolist() == [0, 2, 2, 2, 4]
+    thr = np.array([[9.0, np.inf, 1.0, np.inf, 3.0]])
+    out = _thresholds_merged_down(thr, np.array([[0, 0, 5, 0, 7]]))
+    assert out.tolist() == [[9.0, 1.0, 1.0, 1.0, 3.0]]

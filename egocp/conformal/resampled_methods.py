@@ -53,6 +53,11 @@ class MethodRows(NamedTuple):
     cal_bin_difficulty, test_bin_difficulty : array_like of float, optional
         Mondrian CP over the calibration-edged strata of this difficulty (NaN: stratum 0),
         the edges refitted on every resampled calibration part; both or neither.
+    merge_empty_bins : bool
+        Mondrian only: a test row whose stratum holds no calibration row (tied difficulties
+        make equal edges, so a stratum between them is empty) takes the threshold of the
+        nearest stratum below that holds some (of the lowest one where none lies below), in
+        the point estimate and in every replicate; ``False``: its threshold is infinite.
     """
 
     cal_scores: object
@@ -61,6 +66,37 @@ class MethodRows(NamedTuple):
     test_sigma: object = None
     cal_bin_difficulty: object = None
     test_bin_difficulty: object = None
+    merge_empty_bins: bool = False
+
+
+def _merged_down(labels: np.ndarray, present: np.ndarray) -> np.ndarray:
+    """Each stratum label >= 1 moved to the nearest label at or below it in ``present`` (sorted
+    labels >= 1 that calibration rows hold), the lowest present one where none lies below; label
+    0 (undefined difficulty) and every label where nothing is present stay."""
+    if present.size == 0:
+        return labels
+    out = labels.copy()
+    m = labels >= 1
+    out[m] = present[np.clip(np.searchsorted(present, labels[m], side="right") - 1, 0, None)]
+    return out
+
+
+def _thresholds_merged_down(thr: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Per replicate (rows of ``thr``, (B, L) thresholds per stratum with ``counts`` (B, L)
+    calibration rows each), every stratum >= 1 without rows given the threshold of the nearest
+    one below with rows (the lowest with rows where none lies below), as :func:`_merged_down`."""
+    b, n_labels = thr.shape
+    if n_labels <= 1:
+        return thr
+    j = np.arange(1, n_labels)
+    present = counts[:, 1:] > 0
+    below = np.maximum.accumulate(np.where(present, j, -1), axis=1)
+    lowest = np.where(present.any(axis=1), np.argmax(present, axis=1) + 1, -1)
+    idx = np.where(below >= 0, below, lowest[:, None])
+    idx = np.where(idx < 0, j, idx)                       # nothing present: the threshold stays
+    out = thr.copy()
+    out[:, 1:] = np.take_along_axis(thr, idx, axis=1)
+    return out
 
 
 def _flat(rows, n_resamples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -274,9 +310,15 @@ def recalibrated_methods(methods: dict, alpha, *, cal_difficulty, test_difficult
                                   trep * n_labels + _flat_strata(tb[tidx], trep, rep_edges),
                                   ~np.isfinite(rep_edges).all(axis=1))
             cal_code, test_code, labels, tlabels, bin_bad = bin_cache[key]
+        merge = cb is not None and bool(methods[name].merge_empty_bins)
+        if merge:
+            test_code = _merged_down(test_code, np.unique(cal_code[cal_code >= 1]))
         cp = SplitCP(alpha)
         covered = _split_cp_covered(cp, cal_s, cs, cal_code, test_s, ts, test_code)
         thr = _flat_thresholds(cal_c, cidx, crep, csize, labels, n_labels, alpha, matrix)
+        if merge:
+            counts = np.bincount(crep * n_labels + labels, minlength=n_resamples * n_labels)
+            thr = _thresholds_merged_down(thr, counts.reshape(n_resamples, n_labels))
         base = thr[:, 0][trep] if tlabels is None else thr.reshape(-1)[tlabels]
         if ts is not None:
             with np.errstate(over="ignore", invalid="ignore"):

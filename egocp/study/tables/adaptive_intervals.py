@@ -102,7 +102,8 @@ def _method_rows(method: str, cal: pd.DataFrame, test: pd.DataFrame):
     return MethodRows(cal["score_value"].to_numpy(float), test["score_value"].to_numpy(float),
                       sig_c if normalized else None, sig_t if normalized else None,
                       None if col is None else cal[col].to_numpy(float),
-                      None if col is None else test[col].to_numpy(float))
+                      None if col is None else test[col].to_numpy(float),
+                      merge_empty_bins=col is not None)   # as MondrianCP's predict merges them
 
 
 def _recalibrated_columns(res, std, paired: bool) -> dict:
