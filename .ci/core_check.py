@@ -170,7 +170,7 @@ def forecast(traj: Path, folder: Path) -> dict:
 
 def readme_pose_example(est: Path, gt: Path) -> list[str]:
     text = (ROOT / "README.md").read_text()
-    code = re.search(r"```python\n(.*?)```", text[text.index("## Pose-level API"):], re.S).group(1)
+    code = re.search(r"```python\n(.*?)```", text[text.index("### From Python"):], re.S).group(1)
     code = (code.replace('"tum_fr1_xyz_rgbdslam_estimate.txt"', repr(str(est)))
             .replace('"tum_fr1_xyz_groundtruth.txt"', repr(str(gt))))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -219,7 +219,7 @@ with tempfile.TemporaryDirectory() as tmp:
         lines = readme_pose_example(est, gt)
         assert abs(float(lines[1]) - 0.906) < 1e-3, lines      # the README's comment
         s = forecast(gt, folder)
-        assert abs(s["test_coverage"] - 0.9073) < 1e-3, s       # the README's example output
+        assert abs(s["test_coverage"] - 0.9073) < 1e-3, s       # docs/forecast.md's example output
     else:
         print(f"  {REAL} absent: the fr1/xyz checks are skipped")
 print(f"core-only install OK on Python {sys.version.split()[0]}")

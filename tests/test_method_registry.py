@@ -1,6 +1,6 @@
 """A method is one class: a method registered in a module of its own, after everything was
 imported, is in Table 3, the sigma-rank tables and the LaTeX Table 3 without any other edit;
-and the README's method table is the registry's."""
+and the method table of docs/study.md is the registry's."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 
 from egocp.study.methods import METHODS, method_names, unregister
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+STUDY_DOC = Path(__file__).resolve().parents[1] / "docs" / "study.md"
 
 #: A new method, as a user would write it in a module of their own.
 NEW_METHOD = '''
@@ -94,9 +94,9 @@ def test_a_method_registered_in_its_own_module_is_in_table3_the_ranks_and_the_la
     assert r"Rotation speed $\sigma$" in tex
 
 
-def readme_methods() -> list:
-    """The rows of the README's method table: ``(name, label, kind, causal, learned, ranked)``."""
-    lines = README.read_text(encoding="utf-8").splitlines()
+def documented_methods() -> list:
+    """The rows of docs/study.md's method table: ``(name, label, kind, causal, learned, ranked)``."""
+    lines = STUDY_DOC.read_text(encoding="utf-8").splitlines()
     head = next(i for i, ln in enumerate(lines) if ln.startswith("| method | what it is |"))
     rows = []
     for ln in lines[head + 2:]:
@@ -104,13 +104,13 @@ def readme_methods() -> list:
             break
         cells = [c.strip() for c in ln.strip("|").split("|")]
         name = re.fullmatch(r"`([^`]+)`", cells[0])
-        assert name, f"README method table: {ln!r} does not start with a `name`"
+        assert name, f"docs/study.md method table: {ln!r} does not start with a `name`"
         rows.append((name.group(1), cells[1], cells[2], *(c == "yes" for c in cells[3:6])))
     return rows
 
 
-def test_the_readme_method_table_is_the_registry():
-    rows = readme_methods()
+def test_the_documented_method_table_is_the_registry():
+    rows = documented_methods()
     assert [r[0] for r in rows] == list(method_names())
     for name, label, kind, causal, learned, ranked in rows:
         cls = METHODS[name]
