@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import re
 
 from docs_text import DOCS, README, python_blocks, section
@@ -115,3 +116,36 @@ def test_the_calibrate_example_runs_and_writes_what_egocp_compare_reads(tmp_path
     (tmp_path / "other.json").write_text((tmp_path / "region.json").read_text())
     assert main(["compare", "region.json", "other.json"]) == 0
     assert "test coverage" in capsys.readouterr().out
+
+
+def _forecast(*args: str) -> list[str]:
+    from egocp.cli import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["forecast", *args]) == 0
+    return out.getvalue().splitlines()
+
+
+def test_the_forecast_page_shows_what_egocp_forecast_prints(tmp_path):
+    """docs/forecast.md's fr1/xyz run line for line, its `--adaptive speed` quartiles and KITTI 00."""
+    from helpers import KITTI_GT
+
+    from docs_text import fenced_blocks
+
+    text = (DOCS / "forecast.md").read_text()
+    block = next(b for b in fenced_blocks(text) if b.startswith("$ egocp forecast"))
+    command, *shown = block.strip().splitlines()
+    assert command == "$ egocp forecast tum_fr1_xyz_groundtruth.txt --horizon 10 --online aci"
+    assert shown == _forecast(str(need(TUM_GT)), "--horizon", "10", "--online", "aci")
+    rows = [ln.split() for ln in _forecast(str(TUM_GT), "--horizon", "10", "--adaptive", "speed")
+            if ln.startswith(("  Q", "  all"))]
+    said = re.search(r"quartiles above become ([\d.]+) / ([\d.]+) / ([\d.]+) / ([\d.]+) \(all ([\d.]+)\)", text)
+    assert [r[-1] if r[0] == "all" else r[-3] for r in rows] == list(said.groups())
+    _forecast(str(need(KITTI_GT)), "--horizon", "10", "--fps", "10", "--w-rot", "balanced", "--online", "aci",
+              "--json", str(tmp_path / "kitti.json"))
+    s = json.loads((tmp_path / "kitti.json").read_text())
+    assert f"{s['region_rotation_deg']:.1f} deg / {s['region_translation']:.2f} m" == "11.8 deg / 1.77 m"
+    assert "the region is 11.8 deg / 1.77 m" in text.replace("\n", " ")
+    assert f"{s['test_coverage']:.3f} {s['online']['coverage']:.3f}" == "0.895 0.903"
+    assert "coverage 0.895, and online ACI covers 0.903" in text.replace("\n", " ")
