@@ -94,6 +94,8 @@ def test_every_number_the_readme_quotes_is_one_this_test_checks():
     full = next(line for line in text.splitlines() if line.startswith("| `full`"))
     assert "20000 frames (P01: 56000)" in full and PROFILES["full"].frames_overrides == {"P01": 56000}
     assert PROFILES["full"].predictor_configs["lightglue"].get("anchor_stride", 1) == 1   # "every frame"
+    quick = next(line for line in text.splitlines() if line.startswith("| `quick`"))
+    assert f"a page of its own for {', '.join(PROFILES['quick'].participant_pages)} " in quick
 
 
 def test_the_readme_quest_output_is_what_egocp_calibrate_prints():
