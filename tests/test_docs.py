@@ -109,11 +109,7 @@ def test_the_outside_citation_check_tells_data_from_documents():
 PAGES = sorted(DOCS.glob("*.md"))
 
 
-@pytest.mark.parametrize("page", [*PAGES, pytest.param(
-    ROOT / "README.md", marks=pytest.mark.xfail(
-        strict=True, reason="README.md cites the paper in ../shared/seed/; the README rewrite (issue 30, "
-                            "Deliver 2) drops it: then remove this mark"))],
-    ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("page", [*PAGES, ROOT / "README.md"], ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_page_cites_a_document_outside_the_repository(page):
     assert outside_citations(page.read_text(encoding="utf-8")) == [], page
 

@@ -1,7 +1,7 @@
 """What ``egocp calibrate`` refuses or warns of before it trusts a result.
 
 Each function returns a warning (one line, for stdout/stderr and the JSON ``warnings``
-list) or None, or raises ``ValueError`` naming the parameters; the README says what each
+list) or None, or raises ``ValueError`` naming the parameters; docs/calibrate.md says what each
 means for the guarantee:
 
 ======================================  ========  ============================================

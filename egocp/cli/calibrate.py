@@ -37,7 +37,7 @@ DIFFICULTY_KINDS = ("angular", "linear")
 #: ``--difficulty-window``'s default, seconds (:data:`egocp.difficulty.causal.DEFAULT_WINDOW_S`).
 DEFAULT_WINDOW_S = 0.1
 
-#: Why a time split can under-cover (help text and README say the same).
+#: Why a time split can under-cover (help text and docs/calibrate.md say the same).
 TIME_SPLIT_NOTE = ("a time split can under-cover: the error distribution drifts along a trajectory, so its first "
                    "part is not exchangeable with the rest (on TUM fr1/xyz at alpha 0.1 a time split covers 0.865, "
                    "random splits 0.902 on average)")

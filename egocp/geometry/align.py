@@ -293,8 +293,8 @@ def alignment_hint(est: Poses, gt: Poses, threshold: float = 10.0) -> str | None
     Returns
     -------
     str or None
-        One line quoting both RMS values (gt units) and naming ``--align sim3`` (as the
-        README does; where the fitted scale is within 1% of 1 it adds that ``--align se3``
+        One line quoting both RMS values (gt units) and naming ``--align sim3`` (as
+        docs/calibrate.md does; where the fitted scale is within 1% of 1 it adds that ``--align se3``
         gives nearly the same); None where the alignment
         would not help that much, or where no sim3 fit is possible (fewer than 3 pairs,
         collinear centres).

@@ -7,7 +7,7 @@ the tables and the paper say about it:
 attribute       meaning
 ==============  ===============================================================================
 ``name``        registry name (the ``method`` column of every table)
-``label``       what it is, for captions, the index page and the README's method table
+``label``       what it is, for captions, the index page and the method table of docs/study.md
 ``tex``         its row name in the LaTeX Table 3
 ``order``       its position in Table 3 (smaller first; ties in registration order)
 ``kind``        ``"method"``, ``"ablation"`` (sees the future) or ``"reference"`` (not a method)
