@@ -10,6 +10,7 @@ dataset's metadata and the renderer rebuilt from it.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -78,11 +79,17 @@ class Kitchen:
         xy = np.atleast_2d(xy)
         ok = ((xy[:, 0] > self.room_lo[0] + margin) & (xy[:, 0] < self.room_hi[0] - margin)
               & (xy[:, 1] > self.room_lo[1] + margin) & (xy[:, 1] < self.room_hi[1] - margin))
-        for b in self.boxes:
-            inside = ((xy[:, 0] > b.lo[0] - margin) & (xy[:, 0] < b.hi[0] + margin)
-                      & (xy[:, 1] > b.lo[1] - margin) & (xy[:, 1] < b.hi[1] + margin))
-            ok &= ~inside
-        return ok
+        lo, hi = self._footprints                       # every box at once: (N, B) comparisons
+        x, y = xy[:, :1], xy[:, 1:2]
+        inside = (x > lo[:, 0] - margin) & (x < hi[:, 0] + margin) & (y > lo[:, 1] - margin) & (y < hi[:, 1] + margin)
+        return ok & ~inside.any(axis=1)
+
+    @cached_property
+    def _footprints(self) -> tuple[np.ndarray, np.ndarray]:
+        """The boxes' floor rectangles: lower and upper (x, y) corners, each (B, 2) in mm."""
+        lo = np.array([b.lo[:2] for b in self.boxes], float).reshape(-1, 2)
+        hi = np.array([b.hi[:2] for b in self.boxes], float).reshape(-1, 2)
+        return lo, hi
 
 
 def default_kitchen(texture_seed: int = 0) -> Kitchen:
