@@ -136,6 +136,11 @@ def p02(tmp_path_factory):
     return videos
 
 
+#: SIFT keypoint counts by (image source, video id): (the source, {frame: count}), the source
+#: held so that its id names it for the session (see :func:`textured_subvideos`).
+_KEYPOINT_COUNTS: dict = {}
+
+
 def textured_subvideos(videos, k: int = 10, per_video: int = 4, min_keypoints: int = 100, stride: int = 4):
     """Sub-videos keeping only anchors whose frames i and i + k both show texture.
 
@@ -149,7 +154,8 @@ def textured_subvideos(videos, k: int = 10, per_video: int = 4, min_keypoints: i
     out = []
     for v in videos:
         frames = set(v.frames.tolist())
-        counts = {}
+        # a frame's count is a property of its image alone: kept across calls for the same frames
+        counts = _KEYPOINT_COUNTS.setdefault((id(v.images), v.id), (v.images, {}))[1]
 
         def n_kp(f):
             if f not in counts:

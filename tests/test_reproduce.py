@@ -422,6 +422,9 @@ def test_every_notebook_runs_against_the_finished_results_made_read_only(quick_s
             source = PROJECT / "notebooks" / f"{r['name'].split()[0]}.ipynb"
             runs.append((r["name"], source, params, tmp_path / r["name"].replace(" ", "_") / "page.ipynb"))
     assert {name for name, *_ in runs} == wanted
+    # longest first (as the run timed them), so that the two workers finish together
+    seconds = {r["name"]: r["seconds"] for r in recorded}
+    runs.sort(key=lambda run: -seconds[run[0]])
     before = _snapshot(root)
     modes = {p: p.stat().st_mode for folder in ("results", "paper", "data") for p in (root / folder).rglob("*")}
     try:
