@@ -43,7 +43,7 @@ pose. The predicted pose is ``compose(T_i, (R_rel, s · t̂_rel))``.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -180,6 +180,8 @@ class _DeepFeatures:
     kp: object  # torch (N, 2), kornia pixel convention
     desc: object  # torch (N, D)
     size: tuple  # (W, H)
+    # LightGlue's work on this frame alone (see LightGlueMatcher._frame_work), filled on first use
+    work: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 _OLD_LAYER = re.compile(r"^(self_attn|cross_attn)\.(\d+)\.")
@@ -397,18 +399,103 @@ class LightGlueMatcher:
 
         if len(fa.kp) == 0 or len(fb.kp) == 0:
             return np.zeros((0, 2)), np.zeros((0, 2))
+        with torch.inference_mode():
+            m = self._pair_matches(fa, fb) if self._reuses_frame_work() else self._kornia_matches(fa, fb)
+        ia, ib = m[:, 0], m[:, 1]
+        pa = fa.kp[ia].double().cpu().numpy() + PIXEL_OFFSET
+        pb = fb.kp[ib].double().cpu().numpy() + PIXEL_OFFSET
+        return pa, pb
+
+    #: Reuse each frame's own share of LightGlue's work across the pairs it is in
+    #: (:meth:`_frame_work`); ``False`` runs kornia's forward on every pair (the reference
+    #: path; the matches are the same to the bit, ``tests/test_lightglue_frame_work.py``).
+    reuse_frame_work = True
+
+    def _reuses_frame_work(self) -> bool:
+        lg = self.lightglue
+        c = lg.conf
+        return (self.reuse_frame_work and not c.mp and not c.add_scale_ori and not c.add_laf
+                and not lg.static_lengths and c.n_layers >= 1)
+
+    def _kornia_matches(self, fa: _DeepFeatures, fb: _DeepFeatures):
+        """Index pairs (S, 2) of kornia's LightGlue forward on one pair (the reference path)."""
+        import torch
+
         dev = fa.kp.device
 
         def item(f):
             return {"keypoints": f.kp[None], "descriptors": f.desc[None],
                     "image_size": torch.tensor([f.size], device=dev, dtype=torch.float32)}
 
-        with torch.inference_mode():
-            m = self.lightglue({"image0": item(fa), "image1": item(fb)})["matches"][0]
-        ia, ib = m[:, 0], m[:, 1]
-        pa = fa.kp[ia].double().cpu().numpy() + PIXEL_OFFSET
-        pb = fb.kp[ib].double().cpu().numpy() + PIXEL_OFFSET
-        return pa, pb
+        return self.lightglue({"image0": item(fa), "image1": item(fb)})["matches"][0]
+
+    def _frame_work(self, f: _DeepFeatures):
+        """What LightGlue computes from one frame alone, kept with its features: the positional
+        encoding and the descriptors after the input projection and layer 0's self-attention.
+
+        A frame is in up to ``2 len(ks)`` pairs (as anchor and as target), and kornia's forward
+        computes these on every pair; each op here is the one kornia's ``_forward`` runs on a
+        batch of one pair, on the same (1, N, D) tensor, so the result is the same to the bit.
+        About a tenth of a match's arithmetic at 192 keypoints and 4 layers.
+        """
+        import torch
+        from kornia.feature.lightglue import _check_keypoints_normalized, normalize_keypoints
+
+        if "enc" not in f.work:
+            lg = self.lightglue
+            size = torch.tensor([f.size], device=f.kp.device, dtype=torch.float32)
+            kpts = normalize_keypoints(f.kp[None], size).clone()
+            _check_keypoints_normalized(kpts)
+            desc = lg.input_proj(f.desc[None].detach().contiguous())
+            enc = lg.posenc(kpts.to(lg.posenc.Wr.weight.dtype))
+            f.work["enc"], f.work["self0"] = enc, lg.transformers[0].self_attn(desc, enc)
+        return f.work["self0"], f.work["enc"]
+
+    def _pair_matches(self, fa: _DeepFeatures, fb: _DeepFeatures):
+        """Index pairs (S, 2) of one pair from the frames' :meth:`_frame_work`: the rest of
+        kornia's ``LightGlue._forward`` for a batch of one pair (layer 0's cross-attention, the
+        later layers, early stopping and point pruning as configured, the assignment)."""
+        import torch
+        from kornia.feature.lightglue import filter_matches
+
+        lg = self.lightglue
+        c = lg.conf
+        desc0, encoding0 = self._frame_work(fa)
+        desc1, encoding1 = self._frame_work(fb)
+        m, n = desc0.shape[-2], desc1.shape[-2]
+        device = desc0.device
+        do_early_stop = c.depth_confidence > 0
+        do_point_pruning = c.width_confidence > 0
+        pruning_th = lg.pruning_min_kpts(device)
+        ind0 = torch.arange(0, m, device=device)[None]
+        ind1 = torch.arange(0, n, device=device)[None]
+        token0 = token1 = None
+        for i in range(c.n_layers):
+            layer = lg.transformers[i]
+            if i > 0:
+                desc0 = layer.self_attn(desc0, encoding0)
+                desc1 = layer.self_attn(desc1, encoding1)
+            desc0, desc1 = layer.cross_attn(desc0, desc1)
+            if i == c.n_layers - 1:
+                continue
+            if do_early_stop:
+                token0, token1 = lg.token_confidence[i](desc0, desc1)
+                if lg.check_if_stop(token0[..., :m], token1[..., :n], i, m + n):
+                    break
+            if do_point_pruning and desc0.shape[-2] > pruning_th:
+                keep0 = torch.where(lg.get_pruning_mask(token0, lg.log_assignment[i].get_matchability(desc0), i))[1]
+                ind0, desc0 = ind0.index_select(1, keep0), desc0.index_select(1, keep0)
+                encoding0 = encoding0.index_select(-2, keep0)
+            if do_point_pruning and desc1.shape[-2] > pruning_th:
+                keep1 = torch.where(lg.get_pruning_mask(token1, lg.log_assignment[i].get_matchability(desc1), i))[1]
+                ind1, desc1 = ind1.index_select(1, keep1), desc1.index_select(1, keep1)
+                encoding1 = encoding1.index_select(-2, keep1)
+        if desc0.shape[-2] == 0 or desc1.shape[-2] == 0:
+            return torch.zeros((0, 2), dtype=torch.long, device=device)
+        scores, _ = lg.log_assignment[i](desc0, desc1)
+        m0 = filter_matches(scores, c.filter_threshold)[0]
+        i0 = torch.nonzero(m0[0] > -1).squeeze(-1)
+        return torch.stack([ind0[0, i0], ind1[0, m0[0][i0]]], -1)
 
 
 # --------------------------------------------------------------------------------------
