@@ -232,6 +232,14 @@ class LightGlueMatcher:
     one: run one process per core. The old configuration is
     ``LightGluePredictor(**LightGluePredictor.DISK_1024)``.
 
+    What LightGlue computes from one frame alone (positional encoding, input projection,
+    layer 0's self-attention) is computed once per frame and kept with its features
+    (:meth:`_frame_work`), not once per pair: matching 1.16x, the whole prediction 1.10x as
+    fast (``benchmarks/bench_lightglue_frame_work.py``, a 600-frame participant, every 10th
+    anchor), with the same matches to the bit. Batching pairs would not help on CPU: point
+    pruning keeps a different number of points per pair (kornia then runs a batch pair by
+    pair), and the matrix products already run near one core's peak at 192 keypoints.
+
     Parameters
     ----------
     features : {"aliked", "disk"}
