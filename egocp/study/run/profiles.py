@@ -103,11 +103,10 @@ PROFILES = {
     "default": Profile(
         "default", frames=3000,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
-                           "monodepth2": {"depth": "auto", "anchor_stride": 5, "scale_stride": 5}},
-        budget="`make reproduce`: 3000 frames per participant, LightGlue on every 10th frame and "
-               "MonoDepth2 on every 5th; about 17 minutes on 2 cores (measured 2026-12-21 from a fresh clone "
-               "with nothing else running, the weights installed: predictions 11.4 min of which LightGlue "
-               "7.7, the adaptive stage 3.7 min, the notebooks 1.9 min)"),
+                           "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
+        budget="`make reproduce`: 3000 frames per participant, LightGlue and MonoDepth2 on every 10th frame "
+               "(the same anchors, so the two are compared on the same frames); within 15 minutes on 2 "
+               "cores from a fresh clone (docs/benchmarks.md has the measured stages)"),
     "full": Profile(
         "full", frames=20000, frames_overrides={"P01": 56000},
         predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},
