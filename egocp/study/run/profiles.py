@@ -102,11 +102,13 @@ PROFILES = {
                "(measured 2026-12-23 alone: 344 s with every page)"),
     "default": Profile(
         "default", frames=3000,
-        predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
-                           "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
-        budget="`make reproduce`: 3000 frames per participant, LightGlue and MonoDepth2 on every 10th frame "
-               "(the same anchors, so the two are compared on the same frames); within 15 minutes on 2 "
-               "cores from a fresh clone (docs/benchmarks.md has the measured stages)"),
+        predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 20},
+                           "monodepth2": {"depth": "auto", "anchor_stride": 20, "scale_stride": 20}},
+        stage1_eval_stride=16,
+        budget="`make reproduce`: 3000 frames per participant, LightGlue and MonoDepth2 on every 20th frame "
+               "(the same anchors, so the two are compared on the same frames; 150 per participant and "
+               "horizon), Stage 1 evaluated on every 16th test anchor; within 15 minutes on 2 cores from a "
+               "fresh clone (docs/benchmarks.md has the measured stages)"),
     "full": Profile(
         "full", frames=20000, frames_overrides={"P01": 56000},
         predictor_configs={"const-vel": {}, "lightglue": {}, "monodepth2": {"depth": "auto"}},
