@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from egocp.geometry.validation import as_real_array
+from egocp.geometry.validation import as_real_or_indicator
 
 __all__ = ["automatic_block_length"]
 
@@ -53,7 +53,7 @@ def automatic_block_length(x, max_block: int | None = None) -> int:
         In ``[1, max_block]``; 1 for a series without dependence, a constant series or
         fewer than 8 rows.
     """
-    v = as_real_array(x, "x").reshape(-1)
+    v = as_real_or_indicator(x, "x").reshape(-1)
     n = len(v)
     cap = max(1, math.ceil(n / 3)) if max_block is None else max(1, int(max_block))
     if n < 8 or not np.all(np.isfinite(v)) or np.ptp(v) == 0:

@@ -36,7 +36,8 @@ import numpy as np
 
 from egocp.conformal.intervals import _series_slices
 from egocp.conformal.split import SplitCP
-from egocp.geometry.validation import as_real_array, as_scores, as_sigma, check_int, normalized_scores
+from egocp.geometry.validation import (as_real_or_indicator, as_scores, as_sigma, check_int,
+                                      normalized_scores)
 
 __all__ = ["BlockLength", "calibration_block_length", "leave_block_out_misses", "autocorrelation",
            "MIN_MISSES", "ACF_THRESHOLD", "N_FOLDS"]
@@ -149,7 +150,7 @@ def autocorrelation(x, max_lag: int, groups=None) -> np.ndarray:
         minus its overall mean; 0 at lags no series is long enough for; NaN for a constant
         series.
     """
-    v = as_real_array(x, "x").reshape(-1)
+    v = as_real_or_indicator(x, "x").reshape(-1)
     max_lag = check_int(max_lag, "max_lag", minimum=1)
     d = v - v.mean() if v.size else v
     denom = float(np.sum(d * d))

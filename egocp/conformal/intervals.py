@@ -27,7 +27,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from egocp.geometry.validation import as_real_array, check_int
+from egocp.geometry.validation import as_real_array, as_real_or_indicator, check_int
 
 __all__ = ["BootstrapInterval", "block_bootstrap_indices", "bootstrap_interval", "coverage_interval",
            "spearman_interval", "spearman_rows", "pearson_rows", "percentile_interval", "difference_interval", "direction", "DEFAULT_BLOCK",
@@ -301,8 +301,7 @@ def difference_interval(a, b, **kwargs) -> BootstrapInterval:
     **kwargs
         As in :func:`coverage_interval`.
     """
-    a, b = (np.asarray(v).astype(np.float64) if np.asarray(v).dtype == bool else as_real_array(v, name)
-            for v, name in ((a, "a"), (b, "b")))   # coverage indicators are booleans
+    a, b = as_real_or_indicator(a, "a"), as_real_or_indicator(b, "b")   # coverage indicators are booleans
     return bootstrap_interval(_mean_difference, a, b, vectorized=True, **kwargs)
 
 

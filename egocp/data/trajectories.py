@@ -277,7 +277,7 @@ def write_kitti(path, traj: Trajectory) -> None:
 
 def _times(values, name: str) -> np.ndarray:
     """A 1-D float array of timestamps; NaN or infinite entries are refused with their count."""
-    t = as_real_array(values, "values")
+    t = as_real_array(values, name)
     if t.ndim != 1:
         raise ValueError(f"{name}: expected a 1-D array of timestamps, got shape {t.shape}")
     bad = ~np.isfinite(t)

@@ -129,6 +129,17 @@ def as_real_array(x, name: str) -> np.ndarray:
         raise ValueError(f"{name}: must be real numbers ({exc})") from None
 
 
+def as_real_or_indicator(x, name: str) -> np.ndarray:
+    """``x`` as float64 where it is real (:func:`as_real_array`) or a boolean array (0/1 indicators,
+    such as coverage or miss series, which a statistic of a series may take as they are)."""
+    arr = x if isinstance(x, np.ndarray) else None
+    if arr is None and isinstance(x, (list, tuple)) and x and all(isinstance(v, (bool, np.bool_)) for v in x):
+        arr = np.asarray(x)
+    if arr is not None and arr.dtype == bool:
+        return arr.astype(np.float64)
+    return as_real_array(x, name)
+
+
 def as_scores(x, name: str = "scores", allow_empty: bool = False) -> np.ndarray:
     """Validate a 1-D array of finite scores.
 
