@@ -235,6 +235,7 @@ def test_epic_fields_numbers_are_json_numbers(tmp_path, token):
     ("error_statistics", [1], "'error_statistics' must be an object, got a list"),
     ("warnings", 3, "'warnings' must be a list"),
     ("w_rot", None, "'w_rot' must be a number, missing"),
+    ("w_rot", "big", "'w_rot' must be a number, got a string"),   # was "Unknown format code 'g'", no file named
     ("alpha", [0.1], "'alpha' must be a number, got a list"),
 ])
 def test_compare_refuses_summaries_of_the_wrong_shape_in_one_line(summaries, tmp_path, capsys, field, value,

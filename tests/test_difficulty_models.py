@@ -189,7 +189,9 @@ def test_a_split_without_calibration_anchors_keeps_a_nan_row_per_method(study):
     bad, good = tab[tab.split == "cal-P06"], tab[tab.split == "cal-P10"]
     assert list(bad.method) == list(methods) and (bad.note == "no calibration anchors").all()
     assert bad.coverage.isna().all() and (bad.n_cal == 0).all() and (bad.n_test > 0).all()
-    assert (good.note == "").all() and good.coverage.notna().all()
+    assert good.coverage.notna().all() and (good[good.method != "mondrian"].note == "").all()
+    # a Mondrian bin with few calibration anchors is named, not hidden (generator 3.0's P10 has one)
+    assert good[good.method == "mondrian"].note.str.fullmatch(r"(infinite threshold in Mondrian bin.*)?").all()
 
 
 def test_transfer_checks_measure_every_target_and_say_what_was_missed(study):

@@ -139,9 +139,14 @@ def test_every_number_of_table3_and_the_sigma_quartiles_is_a_group_by_over_the_s
                        & (regions.predictor == "const-vel") & (regions.k == 10) & (regions.method == method)]
         again = summarise_regions(cell)     # test rows, and the calibration rows for the calibration edge
         assert again["n_cal"] == row.n_cal and again["n_test"] == row.n_test, method
+        # the regions' own (calibration-fixed) intervals are the table's *_fixed_* columns; its plain
+        # interval columns resample calibration too where the method allows (interval_kind)
+        fixed = {"coverage_lo": "coverage_fixed_lo", "coverage_hi": "coverage_fixed_hi",
+                 "q4c_displacement_hi": "q4c_displacement_fixed_hi"}
         for metric in ("coverage", "q4_sigma", "q4_displacement", "radius_median", "fallback_rate", "coverage_lo",
                        "coverage_hi", "q4_own_lo", "q4_own_hi", "q4c_displacement", "q4c_displacement_hi"):
-            assert again[metric] == pytest.approx(row[metric], rel=1e-9, nan_ok=True), (method, metric)
+            assert again[metric] == pytest.approx(row[fixed.get(metric, metric)], rel=1e-9, nan_ok=True), \
+                (method, metric)
     # the sigma ranks with their intervals: one group-by over the same rows
     from scipy.stats import spearmanr
 

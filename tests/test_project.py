@@ -92,5 +92,5 @@ def test_readme_profile_table_matches_the_profiles():
         assert f"{prof.frames} frames per participant" in row
         lg = prof.predictor_configs["lightglue"]["anchor_stride"]
         md = prof.predictor_configs["monodepth2"]["anchor_stride"]
-        ordinal = {5: "5th", 10: "10th", 30: "30th"}
+        ordinal = {5: "5th", 10: "10th", 20: "20th", 30: "30th"}
         assert f"LightGlue on every {ordinal[lg]} frame" in row and f"MonoDepth2 every {ordinal[md]}" in row

@@ -359,7 +359,8 @@ def test_tables_1_and_3_print_each_cell_with_its_interval(tmp_path):
     tex = paper_tables.table3_latex(pd.DataFrame(rows), tmp_path / "t3.tex", "Adaptive.", "tab:t3", splits,
                                     ["const-vel"], [10], ["std-cp", "bridge"]).read_text()
     assert tex.count("$0.900_{0.88}^{0.92}$") == 2 and "$0.600_{0.50}^{0.70}$" in tex
-    assert "95\\% interval of a block bootstrap of the test frames (blocks of 100 video frames" in tex
+    assert "95\\% intervals of a block bootstrap of the test frames (blocks of 100 video frames" in tex
+    assert "the calibration fixed" in tex        # rows without interval_kind: nothing recalibrated
     gap = pd.DataFrame([{"participant": p, "predictor": "const-vel", "k": 10, "n_cal": 100, "n_test": 100,
                          "coverage": 0.9, "q4_own": q, "q4_own_lo": q - 0.1, "q4_own_hi": q + 0.1,
                          "q4_displacement": 0.8, "threshold": 1.0, "radius_trans": 1.0, "radius_deg": 5.0,

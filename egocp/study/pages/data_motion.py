@@ -226,7 +226,7 @@ def real_motion_figure(motion: pd.DataFrame, horizons: Sequence[int]):
         for r in motion.itertuples():
             ys = [getattr(r, f"{col}_{k}") for k in horizons]
             real = r.group == "real"
-            ax.plot(horizons, ys, "-o", ms=3, lw=1.5 if real else 0.8, color=SOURCE_COLOURS.get(r.group, "0.6"),
+            ax.plot(horizons, ys, marker="o", ms=3, lw=1.5 if real else 0.8, color=SOURCE_COLOURS.get(r.group, "0.6"),
                     alpha=1.0 if real else 0.6, ls="-" if not real else "--", label=r.source if real else None)
         ax.set_xlabel("horizon k [frames]")
         ax.set_ylabel(ylabel)
