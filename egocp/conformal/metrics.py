@@ -22,7 +22,7 @@ from egocp.geometry.validation import as_covered, as_real_array, as_scores, chec
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["coverage", "quantile_bins", "fit_bin_edges", "assign_bins", "stratified_coverage", "q4_identity",
+__all__ = ["coverage", "quantile_bins", "fit_bin_edges", "assign_bins", "merge_empty_bins", "stratified_coverage", "q4_identity",
            "RegionSize", "region_size"]
 
 
@@ -90,6 +90,18 @@ def assign_bins(values, edges) -> np.ndarray:
         i = int(down[0]) + 1
         raise ValueError(f"edges: must be non-decreasing, got {float(e[i])!r} after {float(e[i - 1])!r} at index {i}")
     return np.searchsorted(e, v, side="left")
+
+
+def merge_empty_bins(bins, present) -> np.ndarray:
+    """Each bin index of ``bins`` (N,) moved to the nearest bin at or below it that calibration
+    frames fill (``present``, sorted, non-empty), the lowest filled one where none lies below.
+
+    Tied calibration values make equal edges (:func:`fit_bin_edges`), so a bin between them holds
+    no calibration frame: a test frame there joins its neighbour below instead of getting an
+    infinite threshold or being dropped.
+    """
+    b, p = np.asarray(bins), np.asarray(present)
+    return p[np.clip(np.searchsorted(p, b, side="right") - 1, 0, None)]
 
 
 def stratified_coverage(covered, strata, n_bins: int = 4) -> "pd.DataFrame":

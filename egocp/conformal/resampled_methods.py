@@ -35,6 +35,7 @@ from egocp.conformal.intervals import DEFAULT_RESAMPLES
 from egocp.conformal.resampled import (RecalibratedCoverage, _split_cp_covered, _strata_of, _stratum_summary,
                                        resample_part)
 from egocp.conformal.split import SplitCP, conformal_rank
+from egocp.conformal.metrics import merge_empty_bins
 from egocp.conformal.strata import calibration_edges
 from egocp.geometry.validation import as_scores, as_sigma, check_int, normalized_scores
 
@@ -77,7 +78,7 @@ def _merged_down(labels: np.ndarray, present: np.ndarray) -> np.ndarray:
         return labels
     out = labels.copy()
     m = labels >= 1
-    out[m] = present[np.clip(np.searchsorted(present, labels[m], side="right") - 1, 0, None)]
+    out[m] = merge_empty_bins(labels[m], present)
     return out
 
 

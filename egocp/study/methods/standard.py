@@ -62,18 +62,14 @@ class MondrianCP(AdaptiveMethod):
         return self
 
     def predict(self, test):
-        from egocp.conformal import assign_bins
+        from egocp.conformal.metrics import assign_bins, merge_empty_bins
 
         # tied values (many sigmas at the floor) leave calibration bins empty: merged, never dropped
-        b_test = _filled_bins(assign_bins(self.stratifier(test), self.edges), self.present)
+        b_test = merge_empty_bins(assign_bins(self.stratifier(test), self.edges), self.present)
         return Region(np.arange(len(test.score)), self.cp.threshold(bins=b_test), None, self.cp, self.n_cal,
                       {"mondrian_bins": int(len(self.present))})
 
 
-def _filled_bins(bins: np.ndarray, present: np.ndarray) -> np.ndarray:
-    """Each bin index of ``bins`` moved to the nearest bin at or below it that a calibration
-    frame fills (``present``, sorted), the lowest filled one where none lies below."""
-    return present[np.clip(np.searchsorted(present, bins, side="right") - 1, 0, None)]
 
 
 @register
