@@ -122,3 +122,30 @@ def test_a_second_run_runs_only_what_is_not_current_and_what_always_runs(toy, tm
     again.record.adopt(again.stored_record(), {})
     assert graph.run_stages(again) == ["a", "b"] and calls == {"a": 1, "b": 1} and seen == [0, 0]
     assert graph.run_stages(make(seed=2)) == [] and calls == {"a": 2, "b": 2}   # another option: stale
+
+
+def test_a_run_folder_copied_elsewhere_keeps_its_current_stages(toy, tmp_path):
+    """A finished run's folder copied (or moved) and run again: the stages are current by their
+    keys, the record carries their entries on, and nothing runs again (this was a KeyError)."""
+    import dataclasses
+    import shutil
+
+    make, calls = toy
+
+    def started(output):
+        opts = ReproduceOptions(output=str(output), seed=0, project=str(tmp_path))
+        run = study_run(opts, log=lambda m: None)
+        run.layout.results.mkdir(parents=True, exist_ok=True)
+        run.record.entries["options"] = dataclasses.asdict(opts)
+        run.record.adopt(run.stored_record(), run.record.entries["options"])
+        return run
+
+    first = started(tmp_path)
+    graph.run_stages(first)
+    first.record.save(first.layout.manifest)
+    moved = tmp_path.parent / f"{tmp_path.name}-copy"
+    shutil.copytree(tmp_path, moved)
+    again = started(moved)
+    assert graph.run_stages(again) == ["a", "b"] and calls == {"a": 1, "b": 1}
+    stored = json.loads((tmp_path / "results" / "run.json").read_text())["graph"]
+    assert again.record.graph == stored            # the stored entries, finished times and keys

@@ -225,7 +225,10 @@ def run_stages(run: StudyRun, targets=None, skip=()) -> list:
         if s.name in skip:
             continue
         if not s.always and stale_reason(s, run) is None:
-            run.log(f"stage {s.name}: current (outputs of {run.record.graph[s.name].get('finished', '?')}), not run")
+            # current by the stored record: this run's record carries its entry on (the record
+            # adopts the stored one only for the same options; the stage key decides here)
+            done = run.record.graph.setdefault(s.name, dict(run.stored_record()["graph"][s.name]))
+            run.log(f"stage {s.name}: current (outputs of {done.get('finished', '?')}), not run")
             current.append(s.name)
             continue
         _run_one(s, run)

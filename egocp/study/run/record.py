@@ -127,11 +127,12 @@ class RunRecord:
 
     def adopt(self, stored: dict, options: dict) -> None:
         """Continue the stored record ``stored`` (the previous ``run.json``) where it is a run
-        with the same ``options`` but for the switches and the workers: its earlier invocations
-        (so the index can state the whole cost), the stages it finished (which stay current
-        where their keys still match) and their entries."""
+        with the same ``options`` but for the switches, the workers and the output folder (the
+        record lives in that folder, so a folder moved or copied is the same run): its earlier
+        invocations (so the index can state the whole cost), the stages it finished (which stay
+        current where their keys still match) and their entries."""
         def same(a):
-            drop = ("workers", "notebooks", "site", "paper", "install_weights", "scheduler")
+            drop = ("workers", "notebooks", "site", "paper", "install_weights", "scheduler", "output")
             return {k: v for k, v in (a or {}).items() if k not in drop}
 
         if not isinstance(stored, dict) or stored.get("profile") != self.profile:
