@@ -54,6 +54,30 @@ def bench_render(size, n: int, blur: bool) -> float:
     return fps
 
 
+def bench_box_blocks(n: int) -> float:
+    """The ray cast with each box cast on the pixel block that can see it, against the same
+    cast with every box on the whole image (the renderer before the blocks), same poses."""
+    kitchen = default_kitchen()
+    cam = _camera((228, 128))
+    sim = simulate_video(STYLES["P07"], kitchen, n, np.random.default_rng(0))
+    r = KitchenRenderer(kitchen, cam.width, cam.height, cam.K, RenderSettings())
+    whole = object.__new__(KitchenRenderer)
+    whole.__dict__.update(r.__dict__)
+    whole._box_windows = lambda R, c: np.tile([0, r.height, 0, r.width], (len(r._lo), 1))
+    seconds = {}
+    for name, caster in (("whole image", whole), ("blocks", r)):
+        t0 = time.perf_counter()
+        for i in range(n):
+            caster._cast(sim["R"][i], sim["c"][i])
+        seconds[name] = (time.perf_counter() - t0) / n
+    same = all(np.array_equal(a, b) for i in range(0, n, 10)
+               for a, b in zip(r._cast(sim["R"][i], sim["c"][i])[:3], whole._cast(sim["R"][i], sim["c"][i])[:3]))
+    ratio = seconds["whole image"] / seconds["blocks"]
+    print(f"ray cast 228x128, {len(kitchen.boxes)} boxes: blocks {seconds['blocks'] * 1e3:.2f} ms/frame, whole image "
+          f"{seconds['whole image'] * 1e3:.2f} ms/frame ({ratio:.2f}x), identical: {same}")
+    return ratio
+
+
 def bench_poses() -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -71,6 +95,7 @@ def main() -> None:
     bench_render((228, 128), args.frames, blur=True)
     bench_render((228, 128), args.frames, blur=False)
     bench_render((456, 256), args.frames // 3, blur=True)
+    bench_box_blocks(args.frames)
     bench_poses()
 
 

@@ -66,6 +66,17 @@ def exposure_gain(frame: np.ndarray | int, seed: int, video_index: int, settings
     return np.exp(settings.gain_sigma * slow) * (1 + flick)
 
 
+#: Pixels added on every side of a box's projected bounding rectangle (:meth:`KitchenRenderer._box_window`):
+#: float32 rounding moves a silhouette by far less than a pixel.
+_WINDOW_MARGIN_PX = 2.0
+#: How far in front of the camera (z-depth, mm) every hit lies unless the camera is within
+#: reach of the box (:meth:`KitchenRenderer._box_windows`; then the block is the whole image).
+_NEAR_MM = 1.0
+#: The twelve edges of a box as pairs of corner indices (bit ``a`` of an index: the high side
+#: along axis ``a``).
+_BOX_EDGES = np.array([(i, i | 1 << a) for a in range(3) for i in range(8) if not i >> a & 1])
+
+
 def _pick(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """``v[axis[i], i]`` for a (3, P) array, without fancy-index overhead."""
     return np.where(axis == 0, v[0], np.where(axis == 1, v[1], v[2]))
@@ -103,6 +114,13 @@ class KitchenRenderer:
         self._shine = np.array([MATERIALS[n].shininess for n in names], np.float32)
         self._lo = np.array([b.lo for b in kitchen.boxes], np.float32)
         self._hi = np.array([b.hi for b in kitchen.boxes], np.float32)
+        # every box's eight corners (B, 8, 3) mm, for the pixel block that can see it
+        self._box_lo = np.array([b.lo for b in kitchen.boxes], float).reshape(-1, 3)
+        self._box_hi = np.array([b.hi for b in kitchen.boxes], float).reshape(-1, 3)
+        pick = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], bool)   # (8, 3)
+        self._corners = np.where(pick[None], self._box_hi[:, None, :], self._box_lo[:, None, :])
+        # the longest pixel ray with unit z-depth: a hit at distance r lies at z-depth >= r / this
+        self._max_ray_norm = float(np.sqrt((self._rays_cam.astype(float) ** 2).sum(0)).max())
         self._side = np.array([self._mat_index[b.side] for b in kitchen.boxes])
         self._top = np.array([self._mat_index[b.top] for b in kitchen.boxes])
         f = kitchen.room_faces
@@ -115,8 +133,47 @@ class KitchenRenderer:
         self._light = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] - 100], np.float32)
 
     # geometry ---------------------------------------------------------------------------
+    def _box_windows(self, R: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """The pixel block whose rays can hit each box: ``(B, 4)`` int rows ``(r0, r1, c0, c1)``
+        (rows ``r0:r1``, columns ``c0:c1``; empty where no ray can hit the box).
+
+        Every hit lies at least :data:`_NEAR_MM` in front of the camera unless the camera is
+        within reach of the box (then its block is the whole image). So the box's part in front
+        of that plane, a convex polytope whose vertices are the box's corners there and the
+        points where its edges cross the plane, holds every hit; its image lies inside the
+        bounding rectangle of those vertices' projections (a perspective image of a convex body
+        is convex), and rays through pixels outside that rectangle, widened by
+        :data:`_WINDOW_MARGIN_PX`, cannot hit the box. The hits inside a block are computed
+        exactly as on the whole image, so the render does not change.
+        """
+        H, W = self.height, self.width
+        gap = np.maximum(np.maximum(self._box_lo - c, c - self._box_hi), 0.0)      # (B, 3) mm
+        near = np.sqrt((gap * gap).sum(1)) <= _NEAR_MM * self._max_ray_norm
+        cam = (self._corners - c) @ R                       # (B, 8, 3): R.T @ (X - c) per corner
+        front = cam[..., 2] >= _NEAR_MM
+        a, e = cam[:, _BOX_EDGES[:, 0]], cam[:, _BOX_EDGES[:, 1]]                 # (B, 12, 3)
+        cross = front[:, _BOX_EDGES[:, 0]] != front[:, _BOX_EDGES[:, 1]]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(cross, (_NEAR_MM - a[..., 2]) / (e[..., 2] - a[..., 2]), 0.0)
+        points = np.concatenate([cam, a + s[..., None] * (e - a)], axis=1)           # (B, 20, 3)
+        valid = np.concatenate([front, cross], axis=1)
+        z = np.where(valid, points[..., 2], 1.0)
+        uv = (points @ self.K.T)[..., :2] / z[..., None]    # pixel coordinates, centres at j + 0.5
+        big = float(max(H, W) + 1)
+        lo_uv = np.clip(np.where(valid[..., None], uv, np.inf).min(1) - _WINDOW_MARGIN_PX - 0.5, -1.0, big)
+        hi_uv = np.clip(np.where(valid[..., None], uv, -np.inf).max(1) + _WINDOW_MARGIN_PX - 0.5, -1.0, big)
+        out = np.empty((len(cam), 4), np.int64)
+        out[:, 0] = np.maximum(0, np.floor(lo_uv[:, 1]))
+        out[:, 1] = np.minimum(H, np.ceil(hi_uv[:, 1]) + 1)
+        out[:, 2] = np.maximum(0, np.floor(lo_uv[:, 0]))
+        out[:, 3] = np.minimum(W, np.ceil(hi_uv[:, 0]) + 1)
+        out[~valid.any(1)] = 0
+        out[near] = (0, H, 0, W)
+        return out
+
     def _cast(self, R: np.ndarray, c: np.ndarray):
         """Nearest hit per pixel: z-depth t (P,), hit axis (P,), material (P,), ray dirs (3, P)."""
+        H, W = self.height, self.width
         d = (R.astype(np.float32) @ self._rays_cam)  # world directions with unit camera z
         o = c.astype(np.float32)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -132,27 +189,36 @@ class KitchenRenderer:
             axis[closer] = a
         positive = _pick(d, axis) > 0
         mat = self._room_mat[axis, positive.astype(np.int64)]
-        # furniture: slab test; a box face hit replaces the room if nearer
+        # furniture: slab test on the pixels that can see each box; a box face hit replaces
+        # the room (or an earlier box) if nearer
+        inv_img, dz_img = inv.reshape(3, H, W), d[2].reshape(H, W)
+        t_img, axis_img, mat_img = t_best.reshape(H, W), axis.reshape(H, W), mat.reshape(H, W)
+        windows = self._box_windows(R, c)
         for b in range(len(self._lo)):
+            r0, r1, c0, c1 = windows[b]
+            if r0 >= r1 or c0 >= c1:
+                continue
+            rows, cols = slice(r0, r1), slice(c0, c1)
+            inv_b = inv_img[:, rows, cols]
+            t_block = t_img[rows, cols]
             tmin = []
             t_far = None
             for a in range(3):
-                t1 = (self._lo[b, a] - o[a]) * inv[a]
-                t2 = (self._hi[b, a] - o[a]) * inv[a]
+                t1 = (self._lo[b, a] - o[a]) * inv_b[a]
+                t2 = (self._hi[b, a] - o[a]) * inv_b[a]
                 tmin.append(np.minimum(t1, t2))
                 far = np.maximum(t1, t2)
                 t_far = far if t_far is None else np.minimum(t_far, far)
             t_near = np.maximum(np.maximum(tmin[0], tmin[1]), tmin[2])
-            hit = (t_near <= t_far) & (t_near > 0) & (t_near < t_best)
-            idx = np.flatnonzero(hit)
-            if idx.size == 0:
+            hit = (t_near <= t_far) & (t_near > 0) & (t_near < t_block)
+            if not hit.any():
                 continue
-            tn = t_near[idx]
-            na = np.where(tmin[2][idx] >= tn, 2, np.where(tmin[1][idx] >= tn, 1, 0))
-            t_best[idx] = tn
-            axis[idx] = na
-            top = (na == 2) & (d[2, idx] < 0)
-            mat[idx] = np.where(top, self._top[b], self._side[b])
+            tn = t_near[hit]
+            na = np.where(tmin[2][hit] >= tn, 2, np.where(tmin[1][hit] >= tn, 1, 0))
+            t_block[hit] = tn                               # views: these write into t_best, axis, mat
+            axis_img[rows, cols][hit] = na
+            top = (na == 2) & (dz_img[rows, cols][hit] < 0)
+            mat_img[rows, cols][hit] = np.where(top, self._top[b], self._side[b])
         return t_best, axis, mat, d
 
     def render(self, R: np.ndarray, c: np.ndarray, video_index: int = 0, frame: int = 0,
@@ -190,15 +256,15 @@ class KitchenRenderer:
         lam = np.clip(_pick(to_light, axis) * sign / dist, 0, 1)
         shade = 0.35 + 0.75 * lam * (1.6e3 / (1.6e3 + 0.25 * dist))
         img = albedo * shade[:, None]
+        # Blinn-Phong highlight, computed on every pixel: a matte material's specular weight is
+        # 0, so it adds exactly 0 there (cheaper than gathering the shiny pixels)
         spec = self._spec[mat]
-        shiny = np.flatnonzero(spec > 0)
-        if shiny.size:
-            ds = d[:, shiny]
-            view = -ds / np.sqrt((ds * ds).sum(0))
-            half = to_light[:, shiny] / dist[shiny] + view
+        if spec.any():
+            view = -d / np.sqrt((d * d).sum(0))
+            half = to_light / dist + view
             half /= np.sqrt((half * half).sum(0)) + 1e-6
-            n_dot_h = np.clip(_pick(half, axis[shiny]) * sign[shiny], 0, 1)
-            img[shiny] += (spec[shiny] * n_dot_h ** self._shine[mat[shiny]])[:, None]
+            n_dot_h = np.clip(_pick(half, axis) * sign, 0, 1)
+            img += (spec * n_dot_h ** self._shine[mat])[:, None]
         img = img.reshape(H, W, 3)
         if self.settings.blur and R_prev is not None:
             img = self._motion_blur(img, t.reshape(H, W), np.asarray(R, float), np.asarray(c, float),
