@@ -2,8 +2,6 @@
 # Both create .venv and install the project with the study's extras, every package at the
 # version pinned in constraints.txt, when .venv is missing or pyproject.toml/constraints.txt
 # changed. `make check-core` checks the library alone (pip install ., numpy and scipy).
-# --no-compile: pip would byte-compile every installed module (about 60 of the install's 97 s
-# on 2 cores, 2026-12-24); Python compiles the ones a run imports instead, once, on first import.
 
 PYTHON ?= python3
 PROFILE ?= default
@@ -16,21 +14,26 @@ STAMP  := $(VENV)/.egocp-installed
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet --no-compile -c constraints.txt -e ".[study,dev]"
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[study,dev]"
 	touch $(STAMP)
 
 setup: $(STAMP)
 
+# egocp's own modules are byte-compiled first: where PYTHONDONTWRITEBYTECODE is set (as on CI),
+# every process that imports them (each notebook kernel, each subprocess) would compile them again.
 test: $(STAMP)
+	$(BIN)/python -m compileall -q egocp
 	$(BIN)/python -m pytest
 
 test-fast: $(STAMP)
+	$(BIN)/python -m compileall -q egocp
 	$(BIN)/python -m pytest -m "not slow"
 
 check-core:
 	bash .ci/core_only $(PYTHON)
 
 reproduce: $(STAMP)
+	$(BIN)/python -m compileall -q egocp
 	$(BIN)/egocp reproduce --profile $(PROFILE)
 
 bench: $(STAMP)

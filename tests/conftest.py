@@ -1,5 +1,6 @@
 """Shared fixtures: the real trajectories in ../shared, one torch thread, hypothesis settings."""
 
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -140,6 +141,27 @@ def _start_quick_study() -> None:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     _QUICK.update(root=out, cmd=cmd, log=log, t0=time.perf_counter(),
                   proc=subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True, env=env))
+    threading.Thread(target=_note_the_end, args=(_QUICK["proc"], _QUICK["t0"]), daemon=True).start()
+
+
+def _note_the_end(proc, t0: float) -> None:
+    """Record when the background reproduction ended (for :func:`pytest_terminal_summary`)."""
+    import time
+
+    proc.wait()
+    _TIMES["ended"] = time.perf_counter() - t0
+
+
+#: Seconds from the start of the background reproduction: when it ended, and when its first
+#: reader asked for it (the suite's longest path is whichever of the two is later).
+_TIMES: dict = {}
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """How long the background quick reproduction took and when its readers first needed it."""
+    if "ended" in _TIMES and "asked" in _TIMES:
+        terminalreporter.write_line(f"egocp reproduce --profile quick in the background: {_TIMES['ended']:.0f} s; "
+                                    f"its first reader asked for it at {_TIMES['asked']:.0f} s")
 
 
 def pytest_unconfigure(config):
@@ -180,6 +202,7 @@ def quick_study():
 
     if not _QUICK:   # collected without the hook (a plugin reordering or filtering late)
         _start_quick_study()
+    _TIMES.setdefault("asked", time.perf_counter() - _QUICK["t0"])
     proc = _QUICK["proc"]
     try:
         proc.wait(timeout=1800)
