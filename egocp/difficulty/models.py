@@ -130,7 +130,9 @@ class DifficultyRegressor:
 
     def sigma(self, X) -> np.ndarray:
         """Difficulty scales (N,) > 0: ``clip(exp(predict_log(X)), sigma_floor, sigma_ceiling)``."""
-        return np.clip(np.exp(self.predict_log(X)), self.sigma_floor, max(self.sigma_ceiling, self.sigma_floor))
+        with np.errstate(over="ignore"):   # a log beyond float range is capped by the ceiling anyway
+            scale = np.exp(self.predict_log(X))
+        return np.clip(scale, self.sigma_floor, max(self.sigma_ceiling, self.sigma_floor))
 
     # persistence ----------------------------------------------------------------------
     def save(self, path) -> Path:
