@@ -66,7 +66,7 @@ def exposure_gain(frame: np.ndarray | int, seed: int, video_index: int, settings
     return np.exp(settings.gain_sigma * slow) * (1 + flick)
 
 
-#: Pixels added on every side of a box's projected bounding rectangle (:meth:`KitchenRenderer._box_window`):
+#: Pixels added on every side of a box's projected bounding rectangle (:meth:`KitchenRenderer._box_windows`):
 #: float32 rounding moves a silhouette by far less than a pixel.
 _WINDOW_MARGIN_PX = 2.0
 #: How far in front of the camera (z-depth, mm) every hit lies unless the camera is within
@@ -112,11 +112,11 @@ class KitchenRenderer:
         self._scale = np.array([MATERIALS[n].scale for n in names], np.float32)
         self._spec = np.array([MATERIALS[n].specular for n in names], np.float32)
         self._shine = np.array([MATERIALS[n].shininess for n in names], np.float32)
-        self._lo = np.array([b.lo for b in kitchen.boxes], np.float32)
-        self._hi = np.array([b.hi for b in kitchen.boxes], np.float32)
-        # every box's eight corners (B, 8, 3) mm, for the pixel block that can see it
+        # the boxes in float64 (their pixel blocks) and float32 (the slab test, as the rays)
         self._box_lo = np.array([b.lo for b in kitchen.boxes], float).reshape(-1, 3)
         self._box_hi = np.array([b.hi for b in kitchen.boxes], float).reshape(-1, 3)
+        self._lo, self._hi = self._box_lo.astype(np.float32), self._box_hi.astype(np.float32)
+        # every box's eight corners (B, 8, 3) mm, for the pixel block that can see it
         pick = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], bool)   # (8, 3)
         self._corners = np.where(pick[None], self._box_hi[:, None, :], self._box_lo[:, None, :])
         # the longest pixel ray with unit z-depth: a hit at distance r lies at z-depth >= r / this
