@@ -1,6 +1,6 @@
 """``egocp reproduce --profile quick`` end to end: results, tables, figures, executed notebooks,
 the site (static HTML without Quarto) and the paper PDF that the run ends with, reuse on a rerun,
-and every notebook executed again against the finished results without writing a file."""
+and pages that read the stages' files without writing one."""
 
 import json
 import os
@@ -380,6 +380,23 @@ def test_paper_builds_from_the_generated_tables_and_figures(quick_study):
 # -- reuse and the participant page ---------------------------------------------------------------
 
 @pytest.mark.slow
+def test_the_pages_of_the_run_read_the_stages_and_write_nothing(quick_study):
+    """Every page of the run (each notebook, the participant pages and the index) executed under
+    the notebooks stage's watch over the results, the paper and the data: none created, changed
+    or removed a file there, and a participant page read its table instead of running a stage."""
+    # the record is the first run's where this runs before the rerun below (file order), and
+    # the rerun's otherwise: both watched the pages they ran
+    run = json.loads((quick_study["results"] / "run.json").read_text())
+    assert run["notebooks_wrote"] == [], run["notebooks_wrote"]
+    assert "the pages wrote" not in quick_study["stdout"]
+    executed = {r["name"] for r in run["notebooks"] if not r["reused"]}
+    assert {"index", "01_gap (P05)"} <= executed
+    page = nbformat.read(quick_study["pages"] / "gap" / "P07.ipynb", as_version=4)
+    said = "".join(o.get("text", "") for c in page.cells if c.cell_type == "code" for o in c.outputs)
+    assert "rows, read from" in said and "running it" not in said
+
+
+@pytest.mark.slow
 def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
     done = quick_study["pages"] / "gap" / ".done" / "P05.json"
     done.unlink()                                             # as if the run stopped inside the P05 page
@@ -399,54 +416,47 @@ def test_a_rerun_after_an_interruption_redoes_only_what_is_missing(quick_study):
     assert done.is_file()
 
 
-def _snapshot(root: Path) -> dict:
-    """Every file under ``root``'s results/, paper/ and data/: its size and content digest."""
-    import hashlib
+def test_the_notebooks_stage_records_and_warns_of_every_file_a_page_wrote(tmp_path, monkeypatch):
+    """A page that writes into the results, or removes a file of the data, is named in
+    ``notebooks_wrote`` and in the run's warnings; the pages' own outputs and the run record
+    are not counted."""
+    from egocp.study.pages.overview_text import run_warnings
+    from egocp.study.run.stages.inputs import data_root
+    from egocp.study.run.stages.outputs import files_written, notebooks_stage, watched_files
 
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for folder in ("results", "paper", "data") for p in sorted((root / folder).rglob("*")) if p.is_file()}
+    run = _run_of(tmp_path, ["P03"])
+    data = data_root(run)
+    (data / "P03").mkdir(parents=True)
+    (data / "P03" / "poses.json").write_text("{}")
+    (data / "P03" / "old.json").write_text("{}")
+    (tmp_path / "results" / "cache").mkdir(parents=True)
+    (tmp_path / "results" / "gap.csv").write_text("a\n1\n")
+    (tmp_path / "paper" / "tables").mkdir(parents=True)
+    (tmp_path / "paper" / "tables" / "numbers.tex").write_text("%")
+    lines = []
+    run.log = lines.append
 
+    def page(nb):   # every page writes its output; the P03 page also writes what it should only read
+        nb.output.parent.mkdir(parents=True, exist_ok=True)
+        nb.output.write_text("{}")
+        if nb.name == "01_gap (P03)":
+            (tmp_path / "results" / "cache" / "new.npz").write_bytes(b"x")
+            (tmp_path / "results" / "gap.csv").write_text("a\n1\n")         # the same bytes again
+            (data / "P03" / "old.json").unlink()
+        return nb
 
-@pytest.mark.slow
-def test_every_notebook_runs_against_the_finished_results_made_read_only(quick_study, tmp_path):
-    """Each notebook (and a participant page) executed again by papermill, with the run's own
-    parameters, against the finished results folder made read-only: it passes and writes nothing."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    root = quick_study["root"]
-    recorded = json.loads((quick_study["results"] / "run.json").read_text())["notebooks"]
-    wanted = {"00_data", "01_gap", "02_geo_vs_euclidean", "03_adaptive", "index", "01_gap (P07)"}   # every notebook
-    runs = []
-    for r in recorded:
-        if r["name"] in wanted:
-            params = root / Path(r["output"]).parent / ".done" / f"{Path(r['output']).stem}.parameters.json"
-            source = PROJECT / "notebooks" / f"{r['name'].split()[0]}.ipynb"
-            runs.append((r["name"], source, params, tmp_path / r["name"].replace(" ", "_") / "page.ipynb"))
-    assert {name for name, *_ in runs} == wanted
-    # longest first (as the run timed them), so that the two workers finish together
-    seconds = {r["name"]: r["seconds"] for r in recorded}
-    runs.sort(key=lambda run: -seconds[run[0]])
-    before = _snapshot(root)
-    modes = {p: p.stat().st_mode for folder in ("results", "paper", "data") for p in (root / folder).rglob("*")}
-    try:
-        for p in modes:
-            p.chmod(p.stat().st_mode & ~0o222)            # read-only (a root user passes over it: see below)
-
-        def execute(item):   # the run's runner: it starts a kernel again where one died at its start
-            name, source, params, out = item
-            return RUN.execute(RUN.NotebookRun(name, source, out, json.loads(params.read_text())))
-
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            done = list(pool.map(execute, runs))
-    finally:
-        for p, mode in modes.items():
-            p.chmod(mode)
-    for nb in done:
-        assert nb.error is None, (nb.name, nb.error)
-    assert _snapshot(root) == before                     # nothing written, changed or removed, even as root
-    page = nbformat.read(tmp_path / "01_gap_(P07)" / "page.ipynb", as_version=4)
-    said = "".join(o.get("text", "") for c in page.cells if c.cell_type == "code" for o in c.outputs)
-    assert "rows, read from" in said and "running it" not in said
+    monkeypatch.setattr(RUN, "execute", page)
+    notebooks_stage(run)
+    wrote = run.record.entries["notebooks_wrote"]
+    assert wrote == ["removed: data/synthetic/quick/P03/old.json", "created: results/cache/new.npz",
+                     "changed: results/gap.csv"], wrote                     # by path
+    assert any("WARNING: the pages wrote 3 file(s)" in line for line in lines), lines
+    said = [w for w in run_warnings(run.record.entries) if "skipped" not in w]   # (P03 alone: 02, 03 skipped)
+    assert len(said) == 1 and "the pages wrote 3 file(s)" in said[0] and "results/cache/new.npz" in said[0]
+    # the unchanged set, and a folder that does not exist, give nothing
+    assert files_written(watched_files(run), watched_files(run)) == []
+    run.record.entries["notebooks_wrote"] = []
+    assert not [w for w in run_warnings(run.record.entries) if "skipped" not in w]
 
 
 # -- pieces ---------------------------------------------------------------------------------------

@@ -40,7 +40,8 @@ _BACKBONES = {"image-stats": "handcrafted image statistics (image-stats; DINOv2 
 
 
 def run_warnings(run: Mapping) -> list[str]:
-    """What may be stale in this run: the notebooks that failed and the sections skipped.
+    """What may be stale in this run: the notebooks that failed, the sections skipped and the
+    files the pages wrote where they should only read.
 
     A section that failed or was skipped leaves the CSVs of an earlier run in place; the page
     says so wherever its numbers appear.
@@ -49,17 +50,22 @@ def run_warnings(run: Mapping) -> list[str]:
     ----------
     run : dict
         The manifest: ``notebooks`` (each with ``name``, ``error``), ``skipped_sections``
-        (``{section: why}``).
+        (``{section: why}``), ``notebooks_wrote`` (``"created: path"`` lines).
 
     Returns
     -------
     list of str
-        One sentence per failed notebook, then one per skipped section.
+        One sentence per failed notebook, then one per skipped section, then one for the files
+        the pages wrote (naming the first three).
     """
     failed = [r["name"] for r in run.get("notebooks", []) if r.get("error")]
     skipped = run.get("skipped_sections", {})
+    wrote = run.get("notebooks_wrote") or []
     return ([f"notebook {n} FAILED in this run: numbers from its section may be stale" for n in failed]
-            + [f"section {n} skipped: {why}" for n, why in skipped.items()])
+            + [f"section {n} skipped: {why}" for n, why in skipped.items()]
+            + ([f"the pages wrote {len(wrote)} file(s) they should only read ({'; '.join(wrote[:3])}"
+                f"{' ...' if len(wrote) > 3 else ''}): a stage was not current for a page's parameters"]
+               if wrote else []))
 
 
 def _page_title(output: str) -> str:

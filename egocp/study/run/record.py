@@ -19,13 +19,15 @@ key                   what
                       and data whose cached work this one reused, and this one
 (stage entries)       ``data``, ``predictors``, ``anchors``, ``world``, ``real_tum``, ``real_ranks``,
                       ``adaptive``, ``backbone``, ``lightglue_weights``, ``skipped_sections``,
-                      ``site_config``, ``notebooks``, ``site``, ``paper``: each stage's own facts
+                      ``site_config``, ``notebooks``, ``notebooks_wrote``, ``site``, ``paper``: each
+                      stage's own facts
 ====================  =========================================================================
 """
 
 from __future__ import annotations
 
 import json
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -144,7 +146,26 @@ class RunRecord:
         graph = stored.get("graph")
         self.graph = {**(graph if isinstance(graph, dict) else {}), **self.graph}
         known = {"stages", "graph", "failed", "finished", "wall_seconds", "runs", *_FIXED}
-        self.entries = {**{k: v for k, v in stored.items() if k not in known}, **self.entries}
+        carried = {k: v for k, v in stored.items() if k not in known}
+        if isinstance(before.get("output"), str) and isinstance(options.get("output"), str):
+            carried = _moved(carried, before["output"], options["output"])
+        self.entries = {**carried, **self.entries}
+
+
+def _moved(value, old: str, new: str):
+    """``value`` (a stored entry: dicts, lists, strings) with every path inside the folder
+    ``old`` rewritten into ``new``: the entries of a run folder copied or moved name the files of
+    its new place (``paper/main.pdf``, the site's index), not those of the folder it came from."""
+    if old == new:
+        return value
+    if isinstance(value, dict):
+        return {k: _moved(v, old, new) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_moved(v, old, new) for v in value]
+    if isinstance(value, str) and old in value:
+        # the folder itself, or a path inside it; not a sibling that shares its name's start
+        return re.sub(re.escape(old) + r"(?=$|[/\\\s:;,)'\"])", lambda m: new, value)
+    return value
 
 
 def _runs(stored: dict) -> list:

@@ -4,7 +4,9 @@ The notebooks (``00_data``, ``01_gap`` and one ``01_gap`` page per participant, 
 ``03``, and last the ``index`` page) are executed by papermill into ``results/notebooks``; a
 notebook whose source, parameters, run context and library are unchanged since its last
 successful run is not run again (:mod:`egocp.study.run.runner`). They read the stages' files
-and write none. The site is rendered by Quarto where it is on PATH, else built as static HTML
+and write none: the stage compares every file of the results (less the pages and the run
+record), the paper and the data before and after the pages ran, and records and warns of any a
+page created, changed or removed (``notebooks_wrote`` in ``results/run.json``). The site is rendered by Quarto where it is on PATH, else built as static HTML
 (:mod:`egocp.study.run.static_site`); the paper is built where ``latexmk`` is installed.
 """
 
@@ -25,7 +27,8 @@ from egocp.study.run.stages.adaptive import adaptive_settings
 from egocp.study.run.stages.inputs import data_root
 from egocp.study.run.stages.real import real_folder
 
-__all__ = ["notebook_runs", "run_context", "notebooks_stage", "site_stage", "paper_stage", "section_needs", "site_texts"]
+__all__ = ["notebook_runs", "run_context", "notebooks_stage", "site_stage", "paper_stage", "section_needs", "site_texts",
+           "watched_files", "files_written"]
 
 def section_needs() -> dict:
     """The participants each section's splits need (the section is skipped where the data lack one)."""
@@ -100,6 +103,39 @@ def _notebook_records(runs: list, layout) -> list:
              "reused": r.reused, "kernel_starts": r.attempts, "error": r.error} for r in runs]
 
 
+def watched_files(run) -> dict:
+    """What the pages must only read: every file under the results (less the executed pages
+    and the run record, which the stage itself writes), ``paper/`` and the data, by path
+    (relative to the output folder where it lies below it), with its size, modification time
+    (ns) and inode: a rewrite with the same bytes still counts."""
+    layout = run.layout
+    folders = [layout.results, layout.output / "paper", data_root(run)]
+    states = {}
+    for folder in folders:
+        if not folder.is_dir():
+            continue
+        for path in folder.rglob("*"):
+            if path == layout.manifest or layout.executed in path.parents:
+                continue
+            try:
+                st = path.lstat()
+            except OSError:   # removed while we looked: the comparison after sees it gone
+                continue
+            if not path.is_dir():
+                key = path.relative_to(layout.output) if layout.output in path.parents else path
+                states[str(key)] = (st.st_size, st.st_mtime_ns, st.st_ino)
+    return states
+
+
+def files_written(before: dict, after: dict) -> list:
+    """The paths of :func:`watched_files` created, changed or removed between two of its
+    snapshots, sorted, each with what happened (``"created: path"``)."""
+    created = [f"created: {p}" for p in after if p not in before]
+    removed = [f"removed: {p}" for p in before if p not in after]
+    changed = [f"changed: {p}" for p in after if p in before and after[p] != before[p]]
+    return sorted(created + changed + removed, key=lambda line: line.split(": ", 1)[1])
+
+
 def _notebooks_key(run) -> dict:
     o = run.options
     return {"alpha": o.alpha, "seed": o.seed, "profile": run.profile.notebook_parameters(),
@@ -124,6 +160,7 @@ def notebooks_stage(run) -> None:
     entries["site_config"] = out
     bar = tqdm(total=sum(len(w) for w in waves), desc="notebooks", unit="notebook")
     done, failed = [], []
+    before = watched_files(run)
     parallel = max(1, min(2, os.cpu_count() or 1))
     for i, wave in enumerate(waves):
         if i == len(waves) - 1:   # the index page reads the record's notebooks: write it first
@@ -140,6 +177,11 @@ def notebooks_stage(run) -> None:
                     run.log("    " + nb.error.replace("\n", "\n    "))
     bar.close()
     entries["notebooks"] = _notebook_records(done, layout)
+    entries["notebooks_wrote"] = wrote = files_written(before, watched_files(run))
+    if wrote:
+        run.log(f"  WARNING: the pages wrote {len(wrote)} file(s) they should only read (a stage they read was "
+                f"not current for their parameters, or a page writes): {'; '.join(wrote[:5])}"
+                + (" ..." if len(wrote) > 5 else ""))
     if failed:
         raise StageFailure("notebooks", [f"notebook {nb.name}: see {nb.output}" for nb in failed])
 
