@@ -9,12 +9,24 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.egocp-installed
 
+# The installed packages are byte-compiled after pip, on every core: PYTHONDONTWRITEBYTECODE is
+# set on CI, so a module left uncompiled is compiled again by every process that imports it
+# (with none compiled the suite took 689 s instead of about 500), and pip compiles one file
+# at a time (the install took 97 s, now 35 s + 36 s on 2 cores). Files that do not compile
+# (test fixtures in other Python versions' syntax) are skipped, as pip skips them.
+define COMPILE_SITE_PACKAGES
+import compileall, sysconfig
+compileall.compile_dir(sysconfig.get_path("purelib"), quiet=2, workers=0)
+endef
+export COMPILE_SITE_PACKAGES
+
 .PHONY: setup test test-fast check-core reproduce bench constraints site paper clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[study,dev]"
+	$(BIN)/python -m pip install --quiet --no-compile -c constraints.txt -e ".[study,dev]"
+	$(BIN)/python -c "$$COMPILE_SITE_PACKAGES"
 	touch $(STAMP)
 
 setup: $(STAMP)
