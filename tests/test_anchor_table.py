@@ -12,8 +12,8 @@ import pytest
 
 import reference_tables as ref
 from egocp.study.anchors import ANCHOR_COLUMNS, anchor_cells, anchor_features, anchor_table
-from egocp.study.methods import ADAPTIVE_METHODS
-from egocp.study.tables.adaptive import adaptive_table
+from egocp.study.protocol import ADAPTIVE_SPLITS
+from egocp.study.tables.adaptive import adaptive_study, adaptive_table
 from egocp.study.tables.gap import gap_table
 from egocp.study.tables.scores import geo_vs_euclidean_table
 from egocp.geometry import geodesic_score
@@ -29,6 +29,22 @@ def inputs(tmp_path_factory):
     torch.set_num_threads(1)
     try:
         return ref.study_inputs(tmp_path_factory.mktemp("reference"))
+    finally:
+        torch.set_num_threads(n)
+
+
+@pytest.fixture(scope="module")
+def adaptive_all(inputs):
+    """Table 3 and its per-frame regions for every method, split, predictor and horizon of the
+    reference set: ``adaptive_study`` once, read by the tests of its rows (each row and each
+    region depends only on its own cell)."""
+    import torch
+
+    data, predictions, backbone, models = inputs
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return adaptive_study(data, predictions, models, backbone, ks=ref.KS, stage1_stride=4, progress=False)
     finally:
         torch.set_num_threads(n)
 
@@ -167,13 +183,25 @@ def test_geo_vs_euclidean_tables_keep_their_numbers(inputs):
     assert_same_table(quartiles, "geo_quartiles")
 
 
-def test_adaptive_table_keeps_its_numbers(inputs):
+def test_adaptive_table_keeps_its_numbers(adaptive_all):
+    # the methods the reference holds (those added since are tested on their own; assert_same_table
+    # leaves their rows out)
+    assert_same_table(adaptive_all[0], "adaptive")
+
+
+def test_a_cell_of_the_adaptive_table_does_not_depend_on_the_other_methods(inputs, adaptive_all):
+    """What lets the tests read one study of every method: a cell computed with some methods
+    only has those methods' rows of the whole table, to the bit."""
     data, predictions, backbone, models = inputs
-    # the methods the reference holds (those added since are tested on their own)
-    stored = pd.read_csv(ref.REFERENCE / "adaptive.csv").method.unique()
-    table = adaptive_table(data, predictions, models, backbone, ks=ref.KS, stage1_stride=4, progress=False,
-                           methods=[m for m in ADAPTIVE_METHODS if m in set(stored)])
-    assert_same_table(table, "adaptive")
+    splits = {"cal-P06": ADAPTIVE_SPLITS["cal-P06"]}
+    few = adaptive_table(data, predictions, models, backbone, ks=[10], splits=splits, stage1_stride=4,
+                         methods=("std-cp", "bridge"), progress=False)
+    whole = adaptive_all[0]
+    whole = whole[(whole.split == "cal-P06") & (whole.k == 10) & whole.method.isin(["std-cp", "bridge"])]
+    shared = [c for c in few.columns if not c.endswith(("_lo", "_hi", "_se")) and not c.startswith("vs_std_")]
+    # (a column holding NaN for another method in the whole table is float there)
+    pd.testing.assert_frame_equal(few[shared].reset_index(drop=True), whole[shared].reset_index(drop=True),
+                                  check_dtype=False)
 
 
 def test_tables_accept_a_precomputed_anchor_table(inputs):
@@ -221,15 +249,15 @@ def test_an_infinite_threshold_is_a_note_not_a_warning(inputs):
     assert "infinite threshold" in row.note and "vacuous" in row.note
 
 
-def test_adaptive_regions_are_the_rows_the_table_summarises(inputs):
-    from egocp.study.protocol import ADAPTIVE_SPLITS
+def test_adaptive_regions_are_the_rows_the_table_summarises(inputs, adaptive_all):
     from egocp.study.tables.adaptive import adaptive_regions
 
     data, predictions, backbone, models = inputs
     regions = adaptive_regions(data, predictions, models, ADAPTIVE_SPLITS["cal-P06"], "strided", 20,
                                backbone=backbone, stage1_stride=4)
-    table = adaptive_table(data, predictions, models, backbone, ks=[20], stage1_stride=4, progress=False)
-    table = table[(table.split == "cal-P06") & (table.predictor == "strided")].set_index("method")
+    table = adaptive_all[0]
+    table = table[(table.split == "cal-P06") & (table.predictor == "strided") & (table.k == 20)
+                  & (table.score == "geodesic")].set_index("method")
     for method, rows in regions.groupby("method"):
         assert len(rows) == table.loc[method, "n_test"]
         assert rows.covered.mean() == pytest.approx(table.loc[method, "coverage"])
@@ -442,12 +470,12 @@ def test_each_predictor_can_have_difficulty_models_trained_on_its_own_scores(inp
         fit_difficulty_models(data["P01"], backbone, predictions=source)
 
 
-def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(inputs):
-    from egocp.study.protocol import ADAPTIVE_SPLITS
-    from egocp.study.tables.adaptive import adaptive_regions, adaptive_study, cell_regions, summarise_regions
+def test_the_stored_regions_are_the_rows_of_the_table_and_of_adaptive_regions(inputs, adaptive_all):
+    from egocp.study.tables.adaptive import adaptive_regions, cell_regions, summarise_regions
 
     data, predictions, backbone, models = inputs
-    table, regions = adaptive_study(data, predictions, models, backbone, ks=[10], stage1_stride=4, progress=False)
+    table, regions = adaptive_all
+    table, regions = table[table.k == 10].reset_index(drop=True), regions[regions.k == 10]
     assert len(regions.groupby(["split", "predictor", "k", "score", "method"])) == len(table)
     for _, row in table.iterrows():
         cell = regions[(regions.split == row.split) & (regions.predictor == row.predictor) & (regions.k == row.k)

@@ -95,13 +95,12 @@ PROFILES = {
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
         stage1_eval_stride=16,
-        participant_pages=("P01", "P02", "P05", "P07"),
+        participant_pages=("P05", "P07"),
         real_motion_horizons=(10,), real_motion_resamples=200,
         budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
-               "frame (at least 20 calibration anchors in every within-participant cell), Stage 1 evaluated on "
-               "every 16th test anchor as in the default profile; a page of its own for two High and two Low "
-               "participants (P01, P07; P02, P05); about 6 minutes on 2 cores (measured 2026-12-24 alone: "
-               "350 s with every page)"),
+               "frame (about 20 calibration anchors in every within-participant cell), Stage 1 evaluated on "
+               "every 16th test anchor as in the default profile; a page of its own for one Low and one High "
+               "participant (P05, P07); about 5 minutes on 2 cores (docs/benchmarks.md has the measured stages)"),
     "default": Profile(
         "default", frames=3000,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 20},
