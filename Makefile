@@ -9,16 +9,13 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.egocp-installed
 
-# The installed packages are byte-compiled after pip, on every core: PYTHONDONTWRITEBYTECODE is
-# set on CI, so a module left uncompiled is compiled again by every process that imports it
-# (with none compiled the suite took 689 s instead of about 500), and pip compiles one file
-# at a time (the install took 97 s, now 35 s + 36 s on 2 cores). Files that do not compile
-# (test fixtures in other Python versions' syntax) are skipped, as pip skips them.
-define COMPILE_SITE_PACKAGES
-import compileall, sysconfig
-compileall.compile_dir(sysconfig.get_path("purelib"), quiet=2, workers=0)
-endef
-export COMPILE_SITE_PACKAGES
+# Bytecode: PYTHONDONTWRITEBYTECODE (set on CI) is not passed on to the commands below. With it,
+# every process (each notebook kernel, each subprocess of the tests) compiles again every module
+# it imports; without it, the first import of a module writes its bytecode and the others read
+# it. So pip does not byte-compile at install (--no-compile): it compiles every file of every
+# package one at a time (about 60 s of a 97 s install), where the first imports compile the
+# sixth of them that is used (about 9 s).
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: setup test test-fast check-core reproduce bench constraints site paper clean
 
@@ -26,26 +23,20 @@ $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet --no-compile -c constraints.txt -e ".[study,dev]"
-	$(BIN)/python -c "$$COMPILE_SITE_PACKAGES"
 	touch $(STAMP)
 
 setup: $(STAMP)
 
-# egocp's own modules are byte-compiled first: where PYTHONDONTWRITEBYTECODE is set (as on CI),
-# every process that imports them (each notebook kernel, each subprocess) would compile them again.
 test: $(STAMP)
-	$(BIN)/python -m compileall -q egocp
 	$(BIN)/python -m pytest
 
 test-fast: $(STAMP)
-	$(BIN)/python -m compileall -q egocp
 	$(BIN)/python -m pytest -m "not slow"
 
 check-core:
 	bash .ci/core_only $(PYTHON)
 
 reproduce: $(STAMP)
-	$(BIN)/python -m compileall -q egocp
 	$(BIN)/egocp reproduce --profile $(PROFILE)
 
 bench: $(STAMP)
