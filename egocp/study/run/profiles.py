@@ -5,7 +5,8 @@ table, so a notebook run by hand with the profile of the last ``make reproduce``
 data and its cached predictions.
 
 The image-based predictors set the budget on a CPU: LightGlue as the profiles run it
-(:data:`FAST_LIGHTGLUE`: ALIKED features + a four-layer LightGlue) needs about 0.25 s per
+(:data:`FAST_LIGHTGLUE`: ALIKED features + a four-layer LightGlue; the quick profile's
+:data:`QUICK_LIGHTGLUE` has three) needs about 0.25 s per
 anchor and core at 228x128 for the three horizons where the targets are anchors too (DISK with
 1024 keypoints about 0.8 s), MonoDepth2-style depth + PnP about 40 ms. Profiles
 below ``full`` therefore evaluate them on every ``anchor_stride``-th frame (frame numbers
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["Profile", "PROFILES", "get_profile", "FAST_LIGHTGLUE"]
+__all__ = ["Profile", "PROFILES", "get_profile", "FAST_LIGHTGLUE", "QUICK_LIGHTGLUE"]
 
 
 @dataclass(frozen=True)
@@ -89,16 +90,25 @@ class Profile:
 FAST_LIGHTGLUE = {"features": "aliked", "max_keypoints": 192, "detection_threshold": 0.0, "n_layers": 4,
                   "depth_confidence": -1, "min_inliers": 20}
 
+#: The quick profile's LightGlue: :data:`FAST_LIGHTGLUE` with three layers instead of four. On
+#: 150-frame videos of P02 and P07 (``benchmarks/bench_predictors.py``, the configuration
+#: "aliked-192 L3", 2026-12-24) it took 0.225 and 0.184 CPU-s per anchor against 0.256 and
+#: 0.257 with four, with the same fallbacks (0.0% and 3.6% against 0.0% and 3.4%) and median
+#: rotation errors (0.0050 / 0.0219 deg against 0.0045 / 0.0219 at k = 10). The default keeps
+#: four layers: its tables are the reference results, and the choice of four was measured at
+#: its scale (see above).
+QUICK_LIGHTGLUE = {**FAST_LIGHTGLUE, "n_layers": 3}
+
 PROFILES = {
     "quick": Profile(
         "quick", frames=600,
-        predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 10},
+        predictor_configs={"const-vel": {}, "lightglue": {**QUICK_LIGHTGLUE, "anchor_stride": 10},
                            "monodepth2": {"depth": "auto", "anchor_stride": 10, "scale_stride": 10}},
         stage1_eval_stride=16,
         participant_pages=("P05", "P07"),
         real_motion_horizons=(10,), real_motion_resamples=200,
-        budget="continuous integration: 600 frames per participant, LightGlue and MonoDepth2 on every 10th "
-               "frame (about 20 calibration anchors in every within-participant cell), Stage 1 evaluated on "
+        budget="continuous integration: 600 frames per participant, LightGlue (three layers) and MonoDepth2 on "
+               "every 10th frame (about 20 calibration anchors in every within-participant cell), Stage 1 evaluated on "
                "every 16th test anchor as in the default profile; a page of its own for one Low and one High "
                "participant (P05, P07); about 5 minutes on 2 cores (docs/benchmarks.md has the measured stages)"),
     "default": Profile(
