@@ -137,6 +137,7 @@ def test_a_run_folder_copied_elsewhere_keeps_its_current_stages(toy, tmp_path):
         run = study_run(opts, log=lambda m: None)
         run.layout.results.mkdir(parents=True, exist_ok=True)
         run.record.entries["options"] = dataclasses.asdict(opts)
+        run.record.entries["output_folder"] = str(run.layout.output)
         run.record.adopt(run.stored_record(), run.record.entries["options"])
         return run
 

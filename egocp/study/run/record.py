@@ -21,6 +21,7 @@ key                   what
                       ``adaptive``, ``backbone``, ``lightglue_weights``, ``skipped_sections``,
                       ``site_config``, ``notebooks``, ``notebooks_wrote``, ``site``, ``paper``: each
                       stage's own facts
+``output_folder``     the resolved output folder (a copied or moved folder's paths are rebased)
 ====================  =========================================================================
 """
 
@@ -132,7 +133,9 @@ class RunRecord:
         with the same ``options`` but for the switches, the workers and the output folder (the
         record lives in that folder, so a folder moved or copied is the same run): its earlier
         invocations (so the index can state the whole cost), the stages it finished (which stay
-        current where their keys still match) and their entries."""
+        current where their keys still match) and their entries. Where both records name their
+        ``output_folder`` (the resolved folder, which :func:`~egocp.study.run.reproduce.reproduce_study`
+        enters), the paths inside the stored one are rewritten into this one."""
         def same(a):
             drop = ("workers", "notebooks", "site", "paper", "install_weights", "scheduler", "output")
             return {k: v for k, v in (a or {}).items() if k not in drop}
@@ -147,8 +150,9 @@ class RunRecord:
         self.graph = {**(graph if isinstance(graph, dict) else {}), **self.graph}
         known = {"stages", "graph", "failed", "finished", "wall_seconds", "runs", *_FIXED}
         carried = {k: v for k, v in stored.items() if k not in known}
-        if isinstance(before.get("output"), str) and isinstance(options.get("output"), str):
-            carried = _moved(carried, before["output"], options["output"])
+        old, new = stored.get("output_folder"), self.entries.get("output_folder")
+        if isinstance(old, str) and isinstance(new, str):
+            carried = _moved(carried, old, new)
         self.entries = {**carried, **self.entries}
 
 

@@ -99,6 +99,7 @@ def reproduce_study(options: ReproduceOptions) -> RunRecord:
     for folder in (layout.results, layout.tables, layout.figures, layout.executed):
         folder.mkdir(parents=True, exist_ok=True)
     run.record.entries["options"] = dataclasses.asdict(options)
+    run.record.entries["output_folder"] = str(layout.output)
     run.record.adopt(run.stored_record(), run.record.entries["options"])
     _copy_project_files(layout)
     run.log(f"egocp reproduce --profile {run.profile.name}: {run.profile.budget}")

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -105,13 +106,22 @@ def _notebook_records(runs: list, layout) -> list:
 
 def watched_files(run) -> dict:
     """What the pages must only read: every file under the results (less the executed pages
-    and the run record, which the stage itself writes), ``paper/`` and the data, by path
-    (relative to the output folder where it lies below it), with its size, modification time
-    (ns) and inode: a rewrite with the same bytes still counts."""
+    and the run record, which the stage itself writes), ``paper/`` and the data.
+
+    Parameters
+    ----------
+    run : egocp.study.run.graph.StudyRun
+
+    Returns
+    -------
+    dict of str to tuple
+        ``{path: (size in bytes, modification time in ns, inode)}``, the path relative to the
+        output folder where it lies below it (absolute otherwise): a rewrite with the same bytes
+        still changes the entry. Links are not followed.
+    """
     layout = run.layout
-    folders = [layout.results, layout.output / "paper", data_root(run)]
     states = {}
-    for folder in folders:
+    for folder in (layout.results, layout.output / "paper", data_root(run)):
         if not folder.is_dir():
             continue
         for path in folder.rglob("*"):
@@ -121,15 +131,20 @@ def watched_files(run) -> dict:
                 st = path.lstat()
             except OSError:   # removed while we looked: the comparison after sees it gone
                 continue
-            if not path.is_dir():
+            if not stat.S_ISDIR(st.st_mode):
                 key = path.relative_to(layout.output) if layout.output in path.parents else path
                 states[str(key)] = (st.st_size, st.st_mtime_ns, st.st_ino)
     return states
 
 
 def files_written(before: dict, after: dict) -> list:
-    """The paths of :func:`watched_files` created, changed or removed between two of its
-    snapshots, sorted, each with what happened (``"created: path"``)."""
+    """What changed between two snapshots of :func:`watched_files`.
+
+    Returns
+    -------
+    list of str
+        ``"created: path"``, ``"changed: path"`` or ``"removed: path"``, sorted by path.
+    """
     created = [f"created: {p}" for p in after if p not in before]
     removed = [f"removed: {p}" for p in before if p not in after]
     changed = [f"changed: {p}" for p in after if p in before and after[p] != before[p]]
