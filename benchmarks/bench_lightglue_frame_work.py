@@ -7,7 +7,7 @@ projection and layer 0's self-attention of both frames, which depend on one fram
 (``reuse_frame_work``, :meth:`~egocp.predictors.matching.LightGlueMatcher._frame_work`).
 
 On one rendered synthetic participant (``--participant``, ``--frames``; the configuration of
-the profiles, :data:`egocp.study.run.profiles.FAST_LIGHTGLUE`, every ``--stride``-th anchor),
+the default profile, :data:`egocp.study.run.profiles.FAST_LIGHTGLUE`, every ``--stride``-th anchor),
 ``predict_many(video, (10, 20, 30))`` runs on every video with the reference path and with the
 reused work, alternating, ``--rounds`` times each, in this process on one torch thread. Printed:
 CPU seconds of each path (``time.process_time``, robust to other jobs on the machine) for the

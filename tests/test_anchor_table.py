@@ -36,8 +36,8 @@ def inputs(tmp_path_factory):
 @pytest.fixture(scope="module")
 def adaptive_all(inputs):
     """Table 3 and its per-frame regions for every method, split, predictor and horizon of the
-    reference set: ``adaptive_study`` once, read by the tests of its rows (each row and each
-    region depends only on its own cell)."""
+    reference set: ``adaptive_study`` once, read by the tests of its rows (each row but its
+    intervals, and each region, depends only on its own cell and method)."""
     import torch
 
     data, predictions, backbone, models = inputs
@@ -191,17 +191,18 @@ def test_adaptive_table_keeps_its_numbers(adaptive_all):
 
 def test_a_cell_of_the_adaptive_table_does_not_depend_on_the_other_methods(inputs, adaptive_all):
     """What lets the tests read one study of every method: a cell computed with some methods
-    only has those methods' rows of the whole table, to the bit."""
+    only has those methods' rows of the whole table, exactly, in every column but the
+    intervals (whose resamples a cell's methods share)."""
     data, predictions, backbone, models = inputs
     splits = {"cal-P06": ADAPTIVE_SPLITS["cal-P06"]}
     few = adaptive_table(data, predictions, models, backbone, ks=[10], splits=splits, stage1_stride=4,
                          methods=("std-cp", "bridge"), progress=False)
     whole = adaptive_all[0]
     whole = whole[(whole.split == "cal-P06") & (whole.k == 10) & whole.method.isin(["std-cp", "bridge"])]
-    shared = [c for c in few.columns if not c.endswith(("_lo", "_hi", "_se")) and not c.startswith("vs_std_")]
+    shared = [c for c in few.columns if not c.endswith(("_lo", "_hi", "_se"))]
     # (a column holding NaN for another method in the whole table is float there)
     pd.testing.assert_frame_equal(few[shared].reset_index(drop=True), whole[shared].reset_index(drop=True),
-                                  check_dtype=False)
+                                  check_dtype=False, check_exact=True)
 
 
 def test_tables_accept_a_precomputed_anchor_table(inputs):

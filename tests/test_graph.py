@@ -145,7 +145,7 @@ def test_a_run_folder_copied_elsewhere_keeps_its_current_stages(toy, tmp_path):
     graph.run_stages(first)
     pdf = tmp_path / "paper" / "main.pdf"
     first.record.entries["paper"] = {"pdf": str(pdf), "message": f"paper built: {pdf}", "pages": [str(tmp_path)],
-                                     "sibling": f"{tmp_path}-other/x", "n": 3}
+                                     "sibling": f"{tmp_path}-other/x", "inside": f"/var{tmp_path}/x", "n": 3}
     first.record.save(first.layout.manifest)
     moved = tmp_path.parent / f"{tmp_path.name}-copy"      # its name starts with the old one's
     shutil.copytree(tmp_path, moved)
@@ -154,6 +154,7 @@ def test_a_run_folder_copied_elsewhere_keeps_its_current_stages(toy, tmp_path):
     # the carried entries name the files of the copy, not those of the folder it came from
     assert again.record.entries["paper"] == {"pdf": str(moved / "paper" / "main.pdf"),
                                              "message": f"paper built: {moved / 'paper' / 'main.pdf'}",
-                                             "pages": [str(moved)], "sibling": f"{tmp_path}-other/x", "n": 3}
+                                             "pages": [str(moved)], "sibling": f"{tmp_path}-other/x",
+                                             "inside": f"/var{tmp_path}/x", "n": 3}
     stored = json.loads((tmp_path / "results" / "run.json").read_text())["graph"]
     assert again.record.graph == stored            # the stored entries, finished times and keys

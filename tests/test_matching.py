@@ -455,11 +455,13 @@ def test_the_pinned_kornias_cache_names_are_known_without_importing_torch(tmp_pa
     from importlib import metadata
 
     version = metadata.version("kornia")
-    assert version in W.KORNIA_CACHE_NAMES, f"kornia {version}: add its names to KORNIA_CACHE_NAMES"
+    if version not in W.KORNIA_CACHE_NAMES:   # another kornia than the pinned one: its constants are asked
+        pytest.skip(f"kornia {version} is not in KORNIA_CACHE_NAMES (constraints.txt pins the one that is)")
     assert W.KORNIA_CACHE_NAMES[version] == W._kornia_constants_names()
-    code = ("import sys, json; from egocp.predictors import weights as W; s = W.lightglue_weights_status(); "
+    # the folder found without torch (s['dir']) against torch.hub's, asked after importing torch
+    code = ("import os, sys, json; from egocp.predictors import weights as W; s = W.lightglue_weights_status(); "
             "print(json.dumps([s['dir'], 'torch' in sys.modules, 'kornia' in sys.modules])); "
-            "import torch; print(json.dumps(str(W.checkpoints_dir()) == torch.hub.get_dir() + '/checkpoints'))")
+            "import torch; print(json.dumps(s['dir'] == os.path.join(torch.hub.get_dir(), 'checkpoints')))")
     for env in ({"TORCH_HOME": str(tmp_path / "th")}, {"XDG_CACHE_HOME": str(tmp_path / "xdg")}, {}):
         base = {k: v for k, v in os.environ.items() if k not in ("TORCH_HOME", "XDG_CACHE_HOME")}
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**base, **env},

@@ -431,14 +431,19 @@ def test_the_notebooks_stage_records_and_warns_of_every_file_a_page_wrote(tmp_pa
     (data / "P03" / "old.json").write_text("{}")
     (tmp_path / "results" / "cache").mkdir(parents=True)
     (tmp_path / "results" / "gap.csv").write_text("a\n1\n")
+    os.utime(tmp_path / "results" / "gap.csv", ns=(0, 0))      # a rewrite in place differs by its time
     (tmp_path / "paper" / "tables").mkdir(parents=True)
     (tmp_path / "paper" / "tables" / "numbers.tex").write_text("%")
     lines = []
     run.log = lines.append
 
+    seen_by_index = []
+
     def page(nb):   # every page writes its output; the P03 page also writes what it should only read
         nb.output.parent.mkdir(parents=True, exist_ok=True)
         nb.output.write_text("{}")
+        if nb.name == "index":   # the index reads the record written for it: this run's list, so far
+            seen_by_index.append(json.loads(run.layout.manifest.read_text())["notebooks_wrote"])
         if nb.name == "01_gap (P03)":
             (tmp_path / "results" / "cache" / "new.npz").write_bytes(b"x")
             (tmp_path / "results" / "gap.csv").write_text("a\n1\n")         # the same bytes again
@@ -450,11 +455,14 @@ def test_the_notebooks_stage_records_and_warns_of_every_file_a_page_wrote(tmp_pa
     wrote = run.record.entries["notebooks_wrote"]
     assert wrote == ["removed: data/synthetic/quick/P03/old.json", "created: results/cache/new.npz",
                      "changed: results/gap.csv"], wrote                     # by path
+    assert seen_by_index == [wrote]
     assert any("WARNING: the pages wrote 3 file(s)" in line for line in lines), lines
     said = [w for w in run_warnings(run.record.entries) if "skipped" not in w]   # (P03 alone: 02, 03 skipped)
     assert len(said) == 1 and "the pages wrote 3 file(s)" in said[0] and "results/cache/new.npz" in said[0]
-    # the unchanged set, and a folder that does not exist, give nothing
+    # the unchanged set gives nothing; a watched folder that does not exist is left out
     assert files_written(watched_files(run), watched_files(run)) == []
+    shutil.rmtree(tmp_path / "paper")
+    assert not [p for p in watched_files(run) if p.startswith("paper")]
     run.record.entries["notebooks_wrote"] = []
     assert not [w for w in run_warnings(run.record.entries) if "skipped" not in w]
 

@@ -19,6 +19,10 @@ import pandas as pd
 
 from egocp.study.pages.overview import _label, mean_of, minutes
 
+#: Why the pages wrote a file they should only read (``notebooks_wrote``), in the run's log and
+#: the front page's warnings.
+WROTE_WHY = "a stage a page reads was not current for its parameters, or a page writes"
+
 __all__ = ["PAGE_TITLES", "SUMMARY_PAGES", "FINDING_TITLES", "run_warnings", "page_links", "identity_check",
            "paper_numbers", "page_link", "pages_sentence", "pct", "summary_markdown", "headline_markdown",
            "where_lines"]
@@ -64,7 +68,7 @@ def run_warnings(run: Mapping) -> list[str]:
     return ([f"notebook {n} FAILED in this run: numbers from its section may be stale" for n in failed]
             + [f"section {n} skipped: {why}" for n, why in skipped.items()]
             + ([f"the pages wrote {len(wrote)} file(s) they should only read ({'; '.join(wrote[:3])}"
-                f"{' ...' if len(wrote) > 3 else ''}): a stage was not current for a page's parameters"]
+                f"{' ...' if len(wrote) > 3 else ''}): {WROTE_WHY}"]
                if wrote else []))
 
 

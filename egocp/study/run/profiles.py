@@ -79,7 +79,7 @@ class Profile:
                 "horizons": list(self.horizons)}
 
 
-#: LightGlue as the profiles run it: ALIKED with its 192 strongest keypoints and the first four
+#: LightGlue as the default profile runs it: ALIKED with its 192 strongest keypoints and the first four
 #: of LightGlue's nine layers, without early stopping (``benchmarks/bench_predictors.py --only
 #: lightglue-configs``: about 3x the anchors per second of DISK with 1024 keypoints on 2 cores at
 #: 228x128, with the same median rotation error and fallback rate on a High-motion video), and an
@@ -91,8 +91,8 @@ FAST_LIGHTGLUE = {"features": "aliked", "max_keypoints": 192, "detection_thresho
                   "depth_confidence": -1, "min_inliers": 20}
 
 #: The quick profile's LightGlue: :data:`FAST_LIGHTGLUE` with three layers instead of four. On
-#: 150-frame videos of P02 and P07 (``benchmarks/bench_predictors.py``, the configuration
-#: "aliked-192 L3", 2026-12-24) it took 0.225 and 0.184 CPU-s per anchor against 0.256 and
+#: 150-frame videos of P02 and P07 (``bench_lightglue_configs`` of ``benchmarks/bench_predictors.py``
+#: with ``{"n_layers": 3}``, "aliked-192 top-k L3 no-adapt" in its full set; 2026-12-24) it took 0.225 and 0.184 CPU-s per anchor against 0.256 and
 #: 0.257 with four, with the same fallbacks (0.0% and 3.6% against 0.0% and 3.4%) and median
 #: rotation errors (0.0050 / 0.0219 deg against 0.0045 / 0.0219 at k = 10). The default keeps
 #: four layers: its tables are the reference results, and the choice of four was measured at
@@ -110,7 +110,7 @@ PROFILES = {
         budget="continuous integration: 600 frames per participant, LightGlue (three layers) and MonoDepth2 on "
                "every 10th frame (about 20 calibration anchors in every within-participant cell), Stage 1 evaluated on "
                "every 16th test anchor as in the default profile; a page of its own for one Low and one High "
-               "participant (P05, P07); about 5 minutes on 2 cores (docs/benchmarks.md has the measured stages)"),
+               "participant (P05, P07); about 6 minutes on 2 cores (docs/benchmarks.md has the measured stages)"),
     "default": Profile(
         "default", frames=3000,
         predictor_configs={"const-vel": {}, "lightglue": {**FAST_LIGHTGLUE, "anchor_stride": 20},

@@ -167,8 +167,9 @@ def _moved(value, old: str, new: str):
     if isinstance(value, list):
         return [_moved(v, old, new) for v in value]
     if isinstance(value, str) and old in value:
-        # the folder itself, or a path inside it; not a sibling that shares its name's start
-        return re.sub(re.escape(old) + r"(?=$|[/\\\s:;,)'\"])", lambda m: new, value)
+        # the folder itself or a path inside it, standing alone in the text: not a sibling that
+        # shares its name's start (/run-copy), nor a folder that ends with it (/var/tmp/run)
+        return re.sub(r"(?<![^\s:;,('\"=\[])" + re.escape(old) + r"(?=$|[/\\\s:;,)'\"\]])", lambda m: new, value)
     return value
 
 

@@ -5,8 +5,9 @@ The notebooks (``00_data``, ``01_gap`` and one ``01_gap`` page per participant, 
 notebook whose source, parameters, run context and library are unchanged since its last
 successful run is not run again (:mod:`egocp.study.run.runner`). They read the stages' files
 and write none: the stage compares every file of the results (less the pages and the run
-record), the paper and the data before and after the pages ran, and records and warns of any a
-page created, changed or removed (``notebooks_wrote`` in ``results/run.json``). The site is rendered by Quarto where it is on PATH, else built as static HTML
+record), the paper and the synthetic data before and after the pages ran, and records and
+warns of any a page created, changed or removed (``notebooks_wrote`` in ``results/run.json``).
+The site is rendered by Quarto where it is on PATH, else built as static HTML
 (:mod:`egocp.study.run.static_site`); the paper is built where ``latexmk`` is installed.
 """
 
@@ -28,8 +29,8 @@ from egocp.study.run.stages.adaptive import adaptive_settings
 from egocp.study.run.stages.inputs import data_root
 from egocp.study.run.stages.real import real_folder
 
-__all__ = ["notebook_runs", "run_context", "notebooks_stage", "site_stage", "paper_stage", "section_needs", "site_texts",
-           "watched_files", "files_written"]
+__all__ = ["notebook_runs", "run_context", "notebooks_stage", "site_stage", "paper_stage", "section_needs",
+           "site_texts", "watched_files", "files_written"]
 
 def section_needs() -> dict:
     """The participants each section's splits need (the section is skipped where the data lack one)."""
@@ -106,7 +107,9 @@ def _notebook_records(runs: list, layout) -> list:
 
 def watched_files(run) -> dict:
     """What the pages must only read: every file under the results (less the executed pages
-    and the run record, which the stage itself writes), ``paper/`` and the data.
+    and the run record, which the stage itself writes), ``paper/`` and the data where they lie
+    in the output folder (the synthetic set; a user's EPIC-Fields folder, which may hold
+    millions of frames, is not walked).
 
     Parameters
     ----------
@@ -116,12 +119,15 @@ def watched_files(run) -> dict:
     -------
     dict of str to tuple
         ``{path: (size in bytes, modification time in ns, inode)}``, the path relative to the
-        output folder where it lies below it (absolute otherwise): a rewrite with the same bytes
-        still changes the entry. Links are not followed.
+        output folder: a file replaced changes its inode, one rewritten in place with the same
+        bytes its modification time. Links are not followed.
     """
     layout = run.layout
     states = {}
-    for folder in (layout.results, layout.output / "paper", data_root(run)):
+    data = data_root(run)
+    for folder in (layout.results, layout.output / "paper", data):
+        if folder == data and layout.output not in folder.parents:
+            continue
         if not folder.is_dir():
             continue
         for path in folder.rglob("*"):
@@ -132,8 +138,7 @@ def watched_files(run) -> dict:
             except OSError:   # removed while we looked: the comparison after sees it gone
                 continue
             if not stat.S_ISDIR(st.st_mode):
-                key = path.relative_to(layout.output) if layout.output in path.parents else path
-                states[str(key)] = (st.st_size, st.st_mtime_ns, st.st_ino)
+                states[str(path.relative_to(layout.output))] = (st.st_size, st.st_mtime_ns, st.st_ino)
     return states
 
 
@@ -180,6 +185,7 @@ def notebooks_stage(run) -> None:
     for i, wave in enumerate(waves):
         if i == len(waves) - 1:   # the index page reads the record's notebooks: write it first
             entries["notebooks"] = _notebook_records(done, layout)
+            entries["notebooks_wrote"] = files_written(before, watched_files(run))   # this run's, so far
             run.record.save(layout.manifest)
         with ThreadPoolExecutor(max_workers=parallel) as pool:
             for nb in pool.map(execute, wave):
@@ -194,8 +200,10 @@ def notebooks_stage(run) -> None:
     entries["notebooks"] = _notebook_records(done, layout)
     entries["notebooks_wrote"] = wrote = files_written(before, watched_files(run))
     if wrote:
-        run.log(f"  WARNING: the pages wrote {len(wrote)} file(s) they should only read (a stage they read was "
-                f"not current for their parameters, or a page writes): {'; '.join(wrote[:5])}"
+        from egocp.study.pages.overview_text import WROTE_WHY
+
+        run.log(f"  WARNING: the pages wrote {len(wrote)} file(s) they should only read ({WROTE_WHY}): "
+                f"{'; '.join(wrote[:5])}"
                 + (" ..." if len(wrote) > 5 else ""))
     if failed:
         raise StageFailure("notebooks", [f"notebook {nb.name}: see {nb.output}" for nb in failed])
