@@ -92,8 +92,9 @@ FAST_LIGHTGLUE = {"features": "aliked", "max_keypoints": 192, "detection_thresho
 
 #: The quick profile's LightGlue: :data:`FAST_LIGHTGLUE` with three layers instead of four. On
 #: 150-frame videos of P02 and P07 (``bench_lightglue_configs`` of ``benchmarks/bench_predictors.py``
-#: with ``{"n_layers": 3}``, "aliked-192 top-k L3 no-adapt" in its full set; 2026-12-24) it took 0.225 and 0.184 CPU-s per anchor against 0.256 and
-#: 0.257 with four, with the same fallbacks (0.0% and 3.6% against 0.0% and 3.4%) and median
+#: with ``{"n_layers": 3}``, "aliked-192 top-k L3 no-adapt" in its full set; 2026-12-24) it took
+#: 0.225 and 0.184 CPU-s per anchor against 0.256 and 0.257 with four, with the same fallbacks
+#: (0.0% and 3.6% against 0.0% and 3.4%) and median
 #: rotation errors (0.0050 / 0.0219 deg against 0.0045 / 0.0219 at k = 10). The default keeps
 #: four layers: its tables are the reference results, and the choice of four was measured at
 #: its scale (see above).

@@ -123,11 +123,10 @@ def watched_files(run) -> dict:
         bytes its modification time. Links are not followed.
     """
     layout = run.layout
-    states = {}
     data = data_root(run)
-    for folder in (layout.results, layout.output / "paper", data):
-        if folder == data and layout.output not in folder.parents:
-            continue
+    folders = [layout.results, layout.output / "paper"] + ([data] if layout.output in data.parents else [])
+    states = {}
+    for folder in folders:
         if not folder.is_dir():
             continue
         for path in folder.rglob("*"):
